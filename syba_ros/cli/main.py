@@ -1,0 +1,51 @@
+"""`syba_ros`: one command with subcommands, the way `ros2 bag` works.
+
+Each subcommand lives in its own module exposing ``register(subparsers)``; it sets
+``func(args) -> int`` on its parser. Errors the user can fix (``InputError``, ``ValueError``
+from a bad option) end the run with exit code 2 and one line on stderr; ``--debug`` shows the
+traceback instead.
+"""
+import argparse
+import importlib
+import sys
+
+from ..io.frames import InputError
+
+SUBCOMMANDS = ('field', 'ego', 'monitor', 'play', 'record', 'launch', 'bench')
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(
+        prog='syba_ros', description='SYBA motion fields, ego-motion and surrounding monitoring.')
+    parser.add_argument('--debug', action='store_true', help='show tracebacks on errors')
+    subparsers = parser.add_subparsers(dest='command', metavar='COMMAND', required=True)
+    for name in SUBCOMMANDS:
+        try:
+            module = importlib.import_module(f'{__package__}.{name}')
+        except ModuleNotFoundError as error:
+            if error.name != f'{__package__}.{name}':
+                raise
+            continue  # a subcommand not built yet
+        module.register(subparsers)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        print('syba_ros: interrupted', file=sys.stderr)
+        return 130
+    except (InputError, ValueError, OSError) as error:
+        if args.debug:
+            raise
+        text = str(error).strip().splitlines()
+        print(f'syba_ros {args.command}: error: {text[0] if text else type(error).__name__}',
+              file=sys.stderr)
+        return 2
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""The pure algorithms of syba_ros: numpy and OpenCV only, no ROS, no files, no printing."""

@@ -1,0 +1,113 @@
+"""The SYBA descriptor: 36 cells x 9 SBI similarity measures of a binarised 30x30 region.
+
+Exactly the paper's definition, in integer arithmetic:
+  * the feature region image (FRI) is the 30x30 block of rows y-15..y+14 and columns x-15..x+14
+    around the keypoint (x, y) rounded to the nearest pixel (halves round up);
+  * a pixel is 1 when it is brighter than the mean of the 900 pixels, tested without division
+    as 900 * p > sum(FRI);
+  * the binary FRI is split into 6x6 non-overlapping 5x5 cells (row-major), and each cell's SYBA
+    similarity measure (SSM) against SBI m is the number of positions that are 1 in both (0..13).
+The descriptor is the 324 SSMs, cell-major then SBI (index = 9 * cell + m), as uint8.
+Keypoints whose region does not fit inside the image are dropped and counted, never padded.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from .basis import SBI_SIDE, default_bank, validate_bank
+
+REGION_SIZE = 30
+REGION_HALF = REGION_SIZE // 2
+CELLS_PER_SIDE = REGION_SIZE // SBI_SIDE
+CELL_COUNT = CELLS_PER_SIDE * CELLS_PER_SIDE
+DESCRIPTOR_LENGTH = CELL_COUNT * 9
+PACKED_BYTES = DESCRIPTOR_LENGTH // 2  # 4 bits per SSM: 1296 bits
+
+
+@dataclass(frozen=True)
+class DescribedKeypoints:
+    """Keypoints that got a descriptor, and how many were dropped at the border."""
+
+    points: np.ndarray  # (K, 2) float32 x, y as detected (sub-pixel if the detector gives it)
+    descriptors: np.ndarray  # (K, 324) uint8, values 0..13
+    kept: np.ndarray  # (K,) int indices into the input points
+    dropped: int  # input points whose 30x30 region leaves the image
+
+    def __len__(self):
+        return len(self.points)
+
+
+def region_origins(points: np.ndarray) -> np.ndarray:
+    """Top-left corner (col, row) of each keypoint's 30x30 region, as int64."""
+    centres = np.floor(np.asarray(points, np.float64) + 0.5).astype(np.int64)
+    return centres - REGION_HALF
+
+
+def region_fits(points: np.ndarray, image_shape) -> np.ndarray:
+    """Boolean mask: whose 30x30 region lies wholly inside an image of image_shape (h, w, ...)."""
+    height, width = image_shape[:2]
+    origins = region_origins(points).reshape(-1, 2)
+    return ((origins[:, 0] >= 0) & (origins[:, 1] >= 0)
+            & (origins[:, 0] + REGION_SIZE <= width) & (origins[:, 1] + REGION_SIZE <= height))
+
+
+def binary_regions(gray: np.ndarray, origins: np.ndarray) -> np.ndarray:
+    """(K, 30, 30) uint8 binary FRIs: 1 where a pixel is brighter than its region's mean."""
+    windows = np.lib.stride_tricks.sliding_window_view(gray, (REGION_SIZE, REGION_SIZE))
+    regions = windows[origins[:, 1], origins[:, 0]].astype(np.int64)
+    sums = regions.reshape(len(origins), -1).sum(axis=1)
+    return (regions * (REGION_SIZE * REGION_SIZE) > sums[:, None, None]).astype(np.uint8)
+
+
+def cells_of(binary: np.ndarray) -> np.ndarray:
+    """Split (K, 30, 30) binary FRIs into (K, 36, 25) cells, both in row-major order."""
+    k = binary.shape[0]
+    grid = binary.reshape(k, CELLS_PER_SIDE, SBI_SIDE, CELLS_PER_SIDE, SBI_SIDE)
+    return grid.transpose(0, 1, 3, 2, 4).reshape(k, CELL_COUNT, SBI_SIDE * SBI_SIDE)
+
+
+def similarity_measures(cells: np.ndarray, bank: np.ndarray) -> np.ndarray:
+    """SSMs (..., M): per cell and SBI, the count of positions that are 1 in both."""
+    return np.matmul(cells.astype(np.uint8), validate_bank(bank).T)
+
+
+def check_gray(gray: np.ndarray) -> np.ndarray:
+    """Accept a 2-D uint8 or uint16 image; raise ValueError otherwise."""
+    gray = np.asarray(gray)
+    if gray.ndim != 2:
+        raise ValueError(f'SYBA needs a single-channel image, got shape {gray.shape}')
+    if gray.dtype not in (np.uint8, np.uint16):
+        raise ValueError(f'SYBA needs a uint8 or uint16 image, got {gray.dtype}')
+    return gray
+
+
+def describe(gray: np.ndarray, points: np.ndarray, bank: np.ndarray = None) -> DescribedKeypoints:
+    """SYBA descriptors of the keypoints whose region fits in the image."""
+    gray = check_gray(gray)
+    points = np.asarray(points, np.float32).reshape(-1, 2)
+    bank = default_bank() if bank is None else bank
+    fits = region_fits(points, gray.shape)
+    kept = np.flatnonzero(fits)
+    if len(kept):
+        cells = cells_of(binary_regions(gray, region_origins(points[kept])))
+        descriptors = similarity_measures(cells, bank).reshape(len(kept), -1)
+    else:
+        descriptors = np.zeros((0, CELL_COUNT * len(bank)), np.uint8)
+    return DescribedKeypoints(points[kept], descriptors, kept, int(len(points) - len(kept)))
+
+
+def pack(descriptors: np.ndarray) -> np.ndarray:
+    """Pack (K, 324) SSMs into (K, 162) bytes, 4 bits each (even index in the high nibble)."""
+    d = np.asarray(descriptors, np.uint8)
+    if d.shape[-1] % 2 or (d > 15).any():
+        raise ValueError('packing needs an even number of SSMs, each 0..15')
+    return (d[..., 0::2] << 4) | d[..., 1::2]
+
+
+def unpack(packed: np.ndarray) -> np.ndarray:
+    """Inverse of pack."""
+    p = np.asarray(packed, np.uint8)
+    out = np.empty(p.shape[:-1] + (p.shape[-1] * 2,), np.uint8)
+    out[..., 0::2] = p >> 4
+    out[..., 1::2] = p & 0x0F
+    return out

@@ -1,0 +1,137 @@
+"""Frames in, motion fields out: keypoints -> SYBA descriptors -> mutual-best matches.
+
+``MotionFieldEstimator`` remembers the previous frame's described keypoints, so every frame is
+detected and described once, whether it arrives from a topic, a bag or a folder.
+"""
+import time
+from dataclasses import dataclass, fields
+from typing import Optional
+
+import cv2
+import numpy as np
+
+from .basis import default_bank, validate_bank
+from .descriptor import DescribedKeypoints, describe, region_fits
+from .keypoints import KeypointConfig, detect
+from .matcher import MatchConfig, match
+from .motion_field import MotionField
+
+
+@dataclass(frozen=True)
+class FieldConfig(KeypointConfig, MatchConfig):
+    """Every knob of the motion-field pipeline, flat (the node's parameters mirror it).
+
+    Beyond the paper, ``refine`` polishes each matched current point to sub-pixel accuracy with
+    one pyramidal Lucas-Kanade step started at the SYBA match, and drops the match when the
+    polish moves it more than ``refine_max_shift`` px (the two disagree: SYBA picked a
+    neighbouring corner, or the patch is ambiguous). SYBA finds the correspondence, however far
+    it moved; LK only fixes the last pixel.
+    """
+
+    refine: bool = True
+    refine_max_shift: float = 1.0  # px
+    refine_window: int = 9  # px, odd
+
+    def validate(self):
+        KeypointConfig.validate(self)
+        MatchConfig.validate(self)
+        if not 0.0 < self.refine_max_shift <= 10.0:
+            raise ValueError(f'refine_max_shift must be in (0, 10] px, got {self.refine_max_shift}')
+        if self.refine_window < 3 or self.refine_window % 2 == 0 or self.refine_window > 31:
+            raise ValueError(f'refine_window must be odd, 3..31 px, got {self.refine_window}')
+        return self
+
+    @classmethod
+    def names(cls):
+        return [f.name for f in fields(cls)]
+
+
+@dataclass(frozen=True)
+class FrameFeatures:
+    """One frame's described keypoints and its size."""
+
+    features: DescribedKeypoints
+    image_size: tuple  # (width, height)
+    gray8: np.ndarray  # the 8-bit image the detector saw (kept for the refinement)
+
+
+def to_gray(image: np.ndarray) -> np.ndarray:
+    """Single-channel view of an image: uint8/uint16 gray, BGR or BGRA become gray."""
+    image = np.asarray(image)
+    if image.ndim == 3 and image.shape[2] == 1:
+        image = image[:, :, 0]
+    if image.ndim == 3 and image.shape[2] in (3, 4):
+        code = cv2.COLOR_BGR2GRAY if image.shape[2] == 3 else cv2.COLOR_BGRA2GRAY
+        image = cv2.cvtColor(image, code)
+    if image.ndim != 2 or image.dtype not in (np.uint8, np.uint16):
+        raise ValueError(f'need a uint8/uint16 gray, BGR or BGRA image, got {image.dtype} '
+                         f'{image.shape}')
+    return image
+
+
+def to_gray8(gray: np.ndarray) -> np.ndarray:
+    """8-bit version for the detectors (uint16 is stretched to its own min..max)."""
+    if gray.dtype == np.uint8:
+        return gray
+    return cv2.normalize(gray, None, 0, 255, cv2.NORM_MINMAX, cv2.CV_8U)
+
+
+class MotionFieldEstimator:
+    """Stateful SYBA motion-field estimator over a stream of frames."""
+
+    def __init__(self, config: FieldConfig = None, bank: np.ndarray = None):
+        self.config = (config or FieldConfig()).validate()
+        self.bank = validate_bank(default_bank() if bank is None else bank)
+        self._previous: Optional[FrameFeatures] = None
+
+    def describe_frame(self, image: np.ndarray) -> FrameFeatures:
+        gray = to_gray(image)
+        gray8 = to_gray8(gray)
+        points, _ = detect(gray8, self.config, valid=lambda p: region_fits(p, gray.shape))
+        features = describe(gray, points, self.bank)
+        return FrameFeatures(features, (gray.shape[1], gray.shape[0]), gray8)
+
+    def field_between(self, previous: FrameFeatures, current: FrameFeatures) -> MotionField:
+        if previous.image_size != current.image_size:
+            raise ValueError(f'frame size changed from {previous.image_size} to '
+                             f'{current.image_size}')
+        p, c = previous.features, current.features
+        matches = match(p.descriptors, c.descriptors, p.points, c.points, self.config)
+        motion = MotionField(p.points[matches.prev_idx], c.points[matches.cur_idx],
+                             matches.distance, matches.gap, current.image_size)
+        if self.config.refine:
+            motion = self._refined(motion, previous.gray8, current.gray8)
+        motion.stats.update(keypoints_prev=len(p), keypoints_cur=len(c), matches=len(matches),
+                            vectors=len(motion))
+        return motion
+
+    def _refined(self, motion: MotionField, prev_gray8, cur_gray8) -> MotionField:
+        if not len(motion):
+            return motion
+        start = motion.prev_points.reshape(-1, 1, 2)
+        guess = motion.cur_points.reshape(-1, 1, 2).copy()
+        window = (self.config.refine_window, self.config.refine_window)
+        criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 20, 0.01)
+        refined, status, _ = cv2.calcOpticalFlowPyrLK(
+            prev_gray8, cur_gray8, start, guess, winSize=window, maxLevel=1, criteria=criteria,
+            flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
+        refined = refined.reshape(-1, 2)
+        shift = np.hypot(*(refined - motion.cur_points).T)
+        keep = (status.ravel() == 1) & (shift <= self.config.refine_max_shift)
+        return MotionField(motion.prev_points[keep], refined[keep].astype(np.float32),
+                           motion.distance[keep], motion.gap[keep], motion.image_size)
+
+    def push(self, image: np.ndarray) -> Optional[MotionField]:
+        """Field from the previous frame to this one; None for the first frame after a reset."""
+        start = time.perf_counter()
+        current = self.describe_frame(image)
+        previous, self._previous = self._previous, current
+        if previous is None or previous.image_size != current.image_size:
+            return None
+        motion = self.field_between(previous, current)
+        motion.stats['elapsed_ms'] = 1000.0 * (time.perf_counter() - start)
+        return motion
+
+    def reset(self):
+        """Forget the previous frame (after a stamp jump, a loop, a resolution change)."""
+        self._previous = None

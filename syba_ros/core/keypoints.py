@@ -1,0 +1,119 @@
+"""Keypoint detection with grid bucketing.
+
+Detectors (all in pip OpenCV 4.x):
+  * ``harris``: Harris corners (the paper's choice for hardware), via goodFeaturesToTrack;
+  * ``gftt``: Shi-Tomasi minimum-eigenvalue corners, same machinery;
+  * ``fast``: FAST-9 with non-maximum suppression;
+  * ``akaze`` and ``sift``: scale-aware detectors. (SURF, the paper's detector, is patented and
+    only in opencv-contrib's non-free build, so it is not offered.)
+SYBA describes a fixed 30x30 region whatever the detector's scale; scale-aware detectors only
+change where the points are.
+
+Bucketing divides the image into a grid and keeps the strongest points of each cell, so the
+field covers the whole image instead of piling onto textured patches.
+"""
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+DETECTORS = ('harris', 'gftt', 'fast', 'akaze', 'sift')
+
+
+@dataclass(frozen=True)
+class KeypointConfig:
+    detector: str = 'harris'
+    max_keypoints: int = 1500
+    grid_rows: int = 4
+    grid_cols: int = 8
+    quality: float = 0.001  # harris/gftt: fraction of the strongest corner response
+    min_distance: int = 5  # harris/gftt: minimum spacing of corners, px
+    fast_threshold: int = 12  # fast: intensity threshold
+    subpixel: bool = True  # harris/gftt: refine corners with cornerSubPix
+
+    def validate(self):
+        """Raise ValueError naming the first invalid field."""
+        if self.detector not in DETECTORS:
+            raise ValueError(f'detector must be one of {", ".join(DETECTORS)}, got {self.detector!r}')
+        if self.max_keypoints < 1:
+            raise ValueError(f'max_keypoints must be >= 1, got {self.max_keypoints}')
+        if self.grid_rows < 1 or self.grid_cols < 1:
+            raise ValueError(f'grid must be at least 1x1, got {self.grid_rows}x{self.grid_cols}')
+        if not 0.0 < self.quality < 1.0:
+            raise ValueError(f'quality must be in (0, 1), got {self.quality}')
+        if self.min_distance < 1:
+            raise ValueError(f'min_distance must be >= 1, got {self.min_distance}')
+        if not 1 <= self.fast_threshold <= 255:
+            raise ValueError(f'fast_threshold must be in 1..255, got {self.fast_threshold}')
+        return self
+
+
+def _corners(gray8, config, candidates, harris):
+    corners = cv2.goodFeaturesToTrack(gray8, candidates, config.quality, config.min_distance,
+                                      blockSize=3, useHarrisDetector=harris, k=0.04)
+    if corners is None:
+        return np.zeros((0, 2), np.float32), np.zeros(0, np.float32)
+    corners = corners.reshape(-1, 2)
+    if config.subpixel and len(corners):
+        criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 10, 0.03)
+        corners = cv2.cornerSubPix(gray8, corners.copy(), (3, 3), (-1, -1), criteria)
+    # goodFeaturesToTrack sorts by strength; its rank stands in for the response.
+    return corners.astype(np.float32), -np.arange(len(corners), dtype=np.float32)
+
+
+def _opencv_keypoints(detector, gray8):
+    keypoints = detector.detect(gray8, None)
+    points = np.array([k.pt for k in keypoints], np.float32).reshape(-1, 2)
+    responses = np.array([k.response for k in keypoints], np.float32)
+    return points, responses
+
+
+def detect(gray8: np.ndarray, config: KeypointConfig, valid=None):
+    """Points (N, 2) float32 and responses (N,), bucketed and capped at max_keypoints.
+
+    ``valid`` is an optional predicate on points (e.g. "the descriptor region fits") applied
+    before bucketing, so no cell's quota is spent on points that would be thrown away.
+    """
+    candidates = 4 * config.max_keypoints
+    if config.detector in ('harris', 'gftt'):
+        points, responses = _corners(gray8, config, candidates, config.detector == 'harris')
+    elif config.detector == 'fast':
+        points, responses = _opencv_keypoints(
+            cv2.FastFeatureDetector_create(config.fast_threshold, True), gray8)
+    elif config.detector == 'akaze':
+        points, responses = _opencv_keypoints(cv2.AKAZE_create(), gray8)
+    else:
+        points, responses = _opencv_keypoints(cv2.SIFT_create(), gray8)
+    if valid is not None and len(points):
+        keep = valid(points)
+        points, responses = points[keep], responses[keep]
+    keep = bucket(points, responses, gray8.shape, config.grid_rows, config.grid_cols,
+                  config.max_keypoints)
+    return points[keep], responses[keep]
+
+
+def bucket(points, responses, image_shape, rows, cols, max_count):
+    """Indices of the points to keep: the strongest of each grid cell, max_count in all.
+
+    Each cell may keep max_count / cells points; quota a sparse cell leaves unused goes to the
+    strongest remaining points anywhere, so textureless cells do not shrink the field.
+    """
+    n = len(points)
+    if n <= max_count:
+        return np.arange(n)
+    height, width = image_shape[:2]
+    col = np.clip((points[:, 0] * cols / width).astype(np.int64), 0, cols - 1)
+    row = np.clip((points[:, 1] * rows / height).astype(np.int64), 0, rows - 1)
+    cell = row * cols + col
+    order = np.lexsort((-responses, cell))  # by cell, strongest first
+    sorted_cells = cell[order]
+    first_of_cell = np.searchsorted(sorted_cells, sorted_cells, side='left')
+    rank = np.arange(n) - first_of_cell
+    quota = max(1, max_count // (rows * cols))
+    chosen = order[rank < quota]
+    spare = max_count - len(chosen)
+    if spare > 0:
+        rest = order[rank >= quota]
+        rest = rest[np.argsort(-responses[rest], kind='stable')[:spare]]
+        chosen = np.concatenate([chosen, rest])
+    return np.sort(chosen[:max_count])

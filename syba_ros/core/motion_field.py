@@ -1,0 +1,87 @@
+"""The sparse motion field between two frames: a value type.
+
+Orientation follows the paper: the angle between the vector and the image's vertical axis
+pointing up, 0 = straight up, positive clockwise (pointing right = +90, left = -90, down = 180),
+in (-180, 180]. Image y grows downwards, so a vector (u, v) has orientation atan2(u, -v).
+A zero-length vector has orientation 0; consumers filter by magnitude first.
+"""
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+def orientation_deg(u, v) -> np.ndarray:
+    """Paper-convention orientation of displacement (u, v) in degrees, in (-180, 180]."""
+    angle = np.degrees(np.arctan2(np.asarray(u, np.float64), -np.asarray(v, np.float64)))
+    return np.where(angle <= -180.0, 180.0, angle)
+
+
+@dataclass(frozen=True)
+class MotionField:
+    """Vectors from previous-frame points to their matches in the current frame."""
+
+    prev_points: np.ndarray  # (N, 2) float32 x, y in the previous frame
+    cur_points: np.ndarray  # (N, 2) float32 x, y in the current frame
+    distance: np.ndarray  # (N,) int32 L1 descriptor distance of the match
+    gap: np.ndarray  # (N,) int32 second-best minus best L1 distance
+    image_size: tuple = (0, 0)  # (width, height) of the frames, px
+    stats: dict = field(default_factory=dict, compare=False)  # counts for logs and health
+
+    def __post_init__(self):
+        n = len(self.prev_points)
+        shapes = (np.shape(self.prev_points), np.shape(self.cur_points),
+                  np.shape(self.distance), np.shape(self.gap))
+        if shapes != ((n, 2), (n, 2), (n,), (n,)):
+            raise ValueError(f'inconsistent motion field arrays: {shapes}')
+
+    @classmethod
+    def empty(cls, image_size=(0, 0)):
+        zero = np.zeros((0, 2), np.float32)
+        return cls(zero, zero, np.zeros(0, np.int32), np.zeros(0, np.int32), image_size)
+
+    @classmethod
+    def from_displacements(cls, cur_points, displacements, distance=None, gap=None,
+                           image_size=(0, 0)):
+        """Build from current positions and (u, v) displacements (the topic's layout)."""
+        cur = np.asarray(cur_points, np.float32).reshape(-1, 2)
+        uv = np.asarray(displacements, np.float32).reshape(-1, 2)
+        n = len(cur)
+        distance = np.zeros(n, np.int32) if distance is None else np.asarray(distance, np.int32)
+        gap = np.zeros(n, np.int32) if gap is None else np.asarray(gap, np.int32)
+        return cls(cur - uv, cur, distance, gap, tuple(image_size))
+
+    def __len__(self):
+        return len(self.prev_points)
+
+    @property
+    def displacement(self) -> np.ndarray:
+        """(N, 2) float32 (u, v) = current - previous."""
+        return self.cur_points - self.prev_points
+
+    @property
+    def magnitude(self) -> np.ndarray:
+        u, v = self.displacement.T
+        return np.hypot(u, v)
+
+    @property
+    def orientation_deg(self) -> np.ndarray:
+        u, v = self.displacement.T
+        return orientation_deg(u, v)
+
+    def select(self, keep):
+        """A field with only the vectors picked by a boolean mask or index array."""
+        return MotionField(self.prev_points[keep], self.cur_points[keep], self.distance[keep],
+                           self.gap[keep], self.image_size, dict(self.stats))
+
+    def reversed(self):
+        """The same vectors from the current frame back to the previous one."""
+        return MotionField(self.cur_points, self.prev_points, self.distance, self.gap,
+                           self.image_size, dict(self.stats))
+
+    def mirrored(self):
+        """The field of the left-right mirrored frames (x -> width - 1 - x)."""
+        width = self.image_size[0]
+        flip = np.array([-1.0, 1.0], np.float32)
+        shift = np.array([width - 1, 0.0], np.float32)
+        return MotionField(self.prev_points * flip + shift, self.cur_points * flip + shift,
+                           self.distance, self.gap, self.image_size, dict(self.stats))

@@ -1,0 +1,168 @@
+"""Frame sources for the command line and benchmarks: an image folder, a video, a rosbag2.
+
+Every source yields ``Frame(index, stamp_ns, image)`` in order. A path that cannot be used
+raises ``InputError`` with a one-line reason before any frame is produced; a bag message that
+does not decode is skipped and counted in ``source.skipped`` (it costs one frame, not the run).
+"""
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from ..ros.conversions import MessageError, compressed_to_array, image_to_array
+
+IMAGE_SUFFIXES = ('.png', '.jpg', '.jpeg', '.bmp', '.pgm', '.ppm', '.tif', '.tiff')
+VIDEO_SUFFIXES = ('.mp4', '.avi', '.mkv', '.mov', '.webm', '.m4v', '.mpg', '.mpeg')
+BAG_SUFFIXES = ('.mcap', '.db3')
+IMAGE_TYPES = ('sensor_msgs/msg/Image', 'sensor_msgs/msg/CompressedImage')
+
+
+class InputError(Exception):
+    """An input that cannot be read, with a one-line reason."""
+
+
+@dataclass(frozen=True)
+class Frame:
+    index: int
+    stamp_ns: int  # header stamp (bags), or index / fps (videos, folders)
+    image: np.ndarray
+
+
+class ImageFolder:
+    def __init__(self, path: Path, fps: float):
+        self.files = sorted(p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+        if not self.files:
+            raise InputError(f'{path}: folder holds no images ({", ".join(IMAGE_SUFFIXES)})')
+        self.period_ns = int(round(1e9 / fps))
+        self.skipped = 0
+
+    def __len__(self):
+        return len(self.files)
+
+    def __iter__(self):
+        for index, file in enumerate(self.files):
+            image = cv2.imread(str(file), cv2.IMREAD_UNCHANGED)
+            if image is None:
+                raise InputError(f'{file}: not a readable image')
+            if image.ndim == 3 and image.shape[2] == 4:
+                image = cv2.cvtColor(image, cv2.COLOR_BGRA2BGR)
+            yield Frame(index, index * self.period_ns, image)
+
+
+class VideoFile:
+    def __init__(self, path: Path):
+        self.path = path
+        capture = cv2.VideoCapture(str(path))
+        ok = capture.isOpened() and capture.read()[0]
+        fps = capture.get(cv2.CAP_PROP_FPS) if ok else 0.0
+        self.count = int(capture.get(cv2.CAP_PROP_FRAME_COUNT)) if ok else 0
+        capture.release()
+        if not ok:
+            raise InputError(f'{path}: not a readable video')
+        self.period_ns = int(round(1e9 / fps)) if fps and fps > 0 else int(1e9 / 30)
+        self.skipped = 0
+
+    def __len__(self):
+        return max(self.count, 0)
+
+    def __iter__(self):
+        capture = cv2.VideoCapture(str(self.path))
+        try:
+            index = 0
+            while True:
+                ok, image = capture.read()
+                if not ok:
+                    break
+                yield Frame(index, index * self.period_ns, image)
+                index += 1
+        finally:
+            capture.release()
+
+
+class BagImages:
+    """Image or CompressedImage messages of one topic of a rosbag2 (mcap or sqlite3)."""
+
+    def __init__(self, path: Path, topic: str = None):
+        from rosbags.rosbag2 import Reader
+        from rosbags.typesys import Stores, get_typestore
+
+        self.path = path
+        self.typestore = get_typestore(Stores.ROS2_JAZZY)
+        try:
+            reader = Reader(path)
+            reader.open()
+        except Exception as error:  # rosbags raises several types for a bad bag
+            raise InputError(f'{path}: not a readable rosbag2 ({_one_line(error)})') from None
+        try:
+            images = [c for c in reader.connections if c.msgtype in IMAGE_TYPES]
+            if topic:
+                chosen = [c for c in images if c.topic == topic]
+                if not chosen:
+                    listed = ', '.join(sorted({c.topic for c in images})) or 'none'
+                    raise InputError(f'{path}: no image topic {topic!r} (image topics: {listed})')
+            else:
+                topics = sorted({c.topic for c in images})
+                if not topics:
+                    raise InputError(f'{path}: bag has no sensor_msgs Image or CompressedImage topic')
+                if len(topics) > 1:
+                    raise InputError(f'{path}: several image topics ({", ".join(topics)}); '
+                                     f'pick one with --topic')
+                chosen = images
+            self.topic = chosen[0].topic
+            self.count = sum(c.msgcount for c in chosen)
+        finally:
+            reader.close()
+        self.skipped = 0
+
+    def __len__(self):
+        return self.count
+
+    def __iter__(self):
+        from rosbags.rosbag2 import Reader
+
+        index = 0
+        with Reader(self.path) as reader:
+            connections = [c for c in reader.connections if c.topic == self.topic]
+            try:
+                for connection, _, raw in reader.messages(connections=connections):
+                    try:
+                        msg = self.typestore.deserialize_cdr(raw, connection.msgtype)
+                        image = (compressed_to_array(msg) if connection.msgtype.endswith('Compressed'
+                                                                                            'Image')
+                                 else image_to_array(msg))
+                    except (MessageError, ValueError, KeyError, IndexError, AssertionError):
+                        self.skipped += 1
+                        continue
+                    stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+                    yield Frame(index, stamp, image)
+                    index += 1
+            except InputError:
+                raise
+            except Exception as error:  # a truncated or corrupt bag ends the stream with a reason
+                raise InputError(f'{self.path}: bag is corrupt after {index} frames '
+                                 f'({_one_line(error)})') from None
+
+
+def _one_line(error: Exception) -> str:
+    text = str(error).strip().splitlines()
+    return text[0] if text else type(error).__name__
+
+
+def is_bag(path: Path) -> bool:
+    return path.suffix.lower() in BAG_SUFFIXES or (path.is_dir() and (path / 'metadata.yaml').exists())
+
+
+def open_frames(path, topic: str = None, fps: float = 10.0):
+    """The right source for path: an image folder (at fps), a video file or a rosbag2."""
+    path = Path(path)
+    if not path.exists():
+        raise InputError(f'{path}: no such file or folder')
+    if is_bag(path):
+        return BagImages(path, topic)
+    if path.is_dir():
+        return ImageFolder(path, fps)
+    if path.suffix.lower() in VIDEO_SUFFIXES:
+        return VideoFile(path)
+    raise InputError(f'{path}: not an image folder, a video ({", ".join(VIDEO_SUFFIXES)}) or a '
+                     f'rosbag2 ({", ".join(BAG_SUFFIXES)} or a folder with metadata.yaml)')

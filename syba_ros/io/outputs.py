@@ -1,0 +1,61 @@
+"""Output files that appear whole or not at all: written to a temporary name, then renamed."""
+import contextlib
+import csv
+import os
+from pathlib import Path
+
+import cv2
+
+
+@contextlib.contextmanager
+def atomic_path(path):
+    """Yield a temporary path beside ``path``; rename it to ``path`` only if the block succeeds."""
+    path = Path(path)
+    temporary = path.with_name(f'.{path.name}.partial{path.suffix}')
+    try:
+        yield temporary
+        os.replace(temporary, path)
+    finally:
+        if temporary.exists():
+            temporary.unlink()
+
+
+@contextlib.contextmanager
+def atomic_csv(path, columns):
+    """A csv.writer whose file appears under ``path`` only when the block completes."""
+    with atomic_path(path) as temporary:
+        with open(temporary, 'w', newline='') as handle:
+            writer = csv.writer(handle)
+            writer.writerow(columns)
+            yield writer
+
+
+def write_png(path, image):
+    """Write a PNG atomically; raise OSError if OpenCV cannot."""
+    with atomic_path(path) as temporary:
+        if not cv2.imwrite(str(temporary), image):
+            raise OSError(f'{path}: cannot write image')
+
+
+class AtomicVideo:
+    """An mp4 video written under a temporary name and renamed on close()."""
+
+    def __init__(self, path, fps):
+        self.path, self.fps = Path(path), fps
+        self.temporary = self.path.with_name(f'.{self.path.name}.partial{self.path.suffix}')
+        self.writer = None
+
+    def write(self, image):
+        if self.writer is None:
+            height, width = image.shape[:2]
+            self.writer = cv2.VideoWriter(str(self.temporary), cv2.VideoWriter_fourcc(*'mp4v'),
+                                          self.fps, (width, height))
+        self.writer.write(image if image.ndim == 3 else cv2.cvtColor(image, cv2.COLOR_GRAY2BGR))
+
+    def close(self, keep=True):
+        if self.writer is not None:
+            self.writer.release()
+            if keep:
+                os.replace(self.temporary, self.path)
+        if self.temporary.exists():
+            self.temporary.unlink()
