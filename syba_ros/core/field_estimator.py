@@ -11,6 +11,7 @@ import cv2
 import numpy as np
 
 from .basis import default_bank, validate_bank
+from .config import check, setting
 from .descriptor import DescribedKeypoints, describe, region_fits
 from .keypoints import KeypointConfig, detect
 from .matcher import MatchConfig, match
@@ -28,17 +29,15 @@ class FieldConfig(KeypointConfig, MatchConfig):
     it moved; LK only fixes the last pixel.
     """
 
-    refine: bool = True
-    refine_max_shift: float = 1.0  # px
-    refine_window: int = 9  # px, odd
+    refine: bool = setting(True, 'polish matched points to sub-pixel with one Lucas-Kanade step')
+    refine_max_shift: float = setting(1.0, 'drop a match the polish moves further than this, px',
+                                      0.1, 10.0)
+    refine_window: int = setting(9, 'Lucas-Kanade window side for the polish, px (odd)', 3, 31)
 
     def validate(self):
-        KeypointConfig.validate(self)
-        MatchConfig.validate(self)
-        if not 0.0 < self.refine_max_shift <= 10.0:
-            raise ValueError(f'refine_max_shift must be in (0, 10] px, got {self.refine_max_shift}')
-        if self.refine_window < 3 or self.refine_window % 2 == 0 or self.refine_window > 31:
-            raise ValueError(f'refine_window must be odd, 3..31 px, got {self.refine_window}')
+        check(self)
+        if self.refine_window % 2 == 0:
+            raise ValueError(f'refine_window must be odd, got {self.refine_window}')
         return self
 
     @classmethod

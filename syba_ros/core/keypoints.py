@@ -17,35 +17,26 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from .config import check, setting
+
 DETECTORS = ('harris', 'gftt', 'fast', 'akaze', 'sift')
 
 
 @dataclass(frozen=True)
 class KeypointConfig:
-    detector: str = 'harris'
-    max_keypoints: int = 1500
-    grid_rows: int = 4
-    grid_cols: int = 8
-    quality: float = 0.001  # harris/gftt: fraction of the strongest corner response
-    min_distance: int = 5  # harris/gftt: minimum spacing of corners, px
-    fast_threshold: int = 12  # fast: intensity threshold
-    subpixel: bool = True  # harris/gftt: refine corners with cornerSubPix
+    detector: str = setting('harris', 'keypoint detector', choices=DETECTORS)
+    max_keypoints: int = setting(1500, 'most keypoints kept per frame', 1, 20000)
+    grid_rows: int = setting(4, 'bucketing grid rows', 1, 64)
+    grid_cols: int = setting(8, 'bucketing grid columns', 1, 64)
+    quality: float = setting(0.001, 'harris/gftt: weakest corner kept, as a fraction of the '
+                                    'strongest', 1e-6, 0.5)
+    min_distance: int = setting(5, 'harris/gftt: minimum spacing of corners, px', 1, 100)
+    fast_threshold: int = setting(12, 'fast: intensity threshold', 1, 255)
+    subpixel: bool = setting(False, 'harris/gftt: refine corners with cornerSubPix')
 
     def validate(self):
         """Raise ValueError naming the first invalid field."""
-        if self.detector not in DETECTORS:
-            raise ValueError(f'detector must be one of {", ".join(DETECTORS)}, got {self.detector!r}')
-        if self.max_keypoints < 1:
-            raise ValueError(f'max_keypoints must be >= 1, got {self.max_keypoints}')
-        if self.grid_rows < 1 or self.grid_cols < 1:
-            raise ValueError(f'grid must be at least 1x1, got {self.grid_rows}x{self.grid_cols}')
-        if not 0.0 < self.quality < 1.0:
-            raise ValueError(f'quality must be in (0, 1), got {self.quality}')
-        if self.min_distance < 1:
-            raise ValueError(f'min_distance must be >= 1, got {self.min_distance}')
-        if not 1 <= self.fast_threshold <= 255:
-            raise ValueError(f'fast_threshold must be in 1..255, got {self.fast_threshold}')
-        return self
+        return check(self)
 
 
 def _corners(gray8, config, candidates, harris):

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from .config import check, setting
 from .descriptor import DESCRIPTOR_LENGTH
 
 MAX_DISTANCE = DESCRIPTOR_LENGTH * 13
@@ -24,18 +25,15 @@ MAX_DISTANCE = DESCRIPTOR_LENGTH * 13
 
 @dataclass(frozen=True)
 class MatchConfig:
-    search_radius: float = 0.0  # px; 0 = unbounded (brute force)
-    min_gap: int = 0  # reject matches whose best/second-best gap is smaller
-    max_ratio: float = 1.0  # reject matches with best > max_ratio * second best (1 = off)
+    search_radius: float = setting(80.0, 'most px a point moves between frames; 0 = unbounded '
+                                         '(brute force)', 0.0, 10000.0)
+    min_gap: int = setting(0, 'reject matches whose second-best minus best L1 distance is '
+                              'smaller', 0, MAX_DISTANCE)
+    max_ratio: float = setting(1.0, 'reject matches with best > max_ratio x second-best L1 '
+                                    'distance (1 = off)', 0.01, 1.0)
 
     def validate(self):
-        if self.search_radius < 0:
-            raise ValueError(f'search_radius must be >= 0 (0 = unbounded), got {self.search_radius}')
-        if not 0 <= self.min_gap <= MAX_DISTANCE:
-            raise ValueError(f'min_gap must be in 0..{MAX_DISTANCE}, got {self.min_gap}')
-        if not 0.0 < self.max_ratio <= 1.0:
-            raise ValueError(f'max_ratio must be in (0, 1], got {self.max_ratio}')
-        return self
+        return check(self)
 
 
 @dataclass(frozen=True)

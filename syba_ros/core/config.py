@@ -1,0 +1,55 @@
+"""Configuration fields that describe themselves: one source for defaults, ranges and help.
+
+Every tunable of the core is a dataclass field made with ``setting(...)``. Its metadata (a
+description, an inclusive range or a list of choices) serves three readers: ``check(config)``
+validates values with a one-line reason, the ROS layer turns it into parameter descriptors, and
+the docs tables are written from it. Cross-field rules stay in each config's ``validate()``.
+"""
+import dataclasses
+import math
+
+
+def setting(default, description, low=None, high=None, choices=None):
+    """A dataclass field with its description and valid values. Lists become tuples."""
+    if isinstance(default, list):
+        default = tuple(default)
+    metadata = {'description': description, 'low': low, 'high': high, 'choices': choices}
+    return dataclasses.field(default=default, metadata=metadata)
+
+
+def describe_settings(config_class):
+    """(name, default, description, low, high, choices) for every field of a config class."""
+    rows = []
+    for f in dataclasses.fields(config_class):
+        m = f.metadata
+        rows.append((f.name, f.default, m.get('description', ''), m.get('low'), m.get('high'),
+                     m.get('choices')))
+    return rows
+
+
+def _check_value(name, value, low, high, choices):
+    values = value if isinstance(value, (tuple, list)) else (value,)
+    for item in values:
+        if isinstance(item, float) and not math.isfinite(item):
+            raise ValueError(f'{name} must be finite, got {item}')
+        if choices is not None and item not in choices:
+            raise ValueError(f'{name} must be one of {", ".join(map(str, choices))}, got {item!r}')
+        if low is not None and item < low:
+            raise ValueError(f'{name} must be >= {low}, got {item}')
+        if high is not None and item > high:
+            raise ValueError(f'{name} must be <= {high}, got {item}')
+
+
+def check(config):
+    """Raise ValueError naming the first field whose value is out of its range or choices."""
+    for f in dataclasses.fields(config):
+        value = getattr(config, f.name)
+        expected = type(f.default)
+        if expected is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if expected in (int, float, bool, str) and type(value) is not expected:
+            raise ValueError(f'{f.name} must be {expected.__name__}, got {type(value).__name__} '
+                             f'{value!r}')
+        _check_value(f.name, value, f.metadata.get('low'), f.metadata.get('high'),
+                     f.metadata.get('choices'))
+    return config
