@@ -54,9 +54,10 @@ def region_fits(points: np.ndarray, image_shape) -> np.ndarray:
 def binary_regions(gray: np.ndarray, origins: np.ndarray) -> np.ndarray:
     """(K, 30, 30) uint8 binary FRIs: 1 where a pixel is brighter than its region's mean."""
     windows = np.lib.stride_tricks.sliding_window_view(gray, (REGION_SIZE, REGION_SIZE))
-    regions = windows[origins[:, 1], origins[:, 0]].astype(np.int64)
-    sums = regions.reshape(len(origins), -1).sum(axis=1)
-    return (regions * (REGION_SIZE * REGION_SIZE) > sums[:, None, None]).astype(np.uint8)
+    regions = windows[origins[:, 1], origins[:, 0]].astype(np.int32)  # 900 * 65535 fits
+    sums = regions.reshape(len(origins), -1).sum(axis=1, dtype=np.int32)
+    regions *= REGION_SIZE * REGION_SIZE
+    return (regions > sums[:, None, None]).view(np.uint8)
 
 
 def cells_of(binary: np.ndarray) -> np.ndarray:

@@ -23,15 +23,19 @@ class FieldConfig(KeypointConfig, MatchConfig):
     """Every knob of the motion-field pipeline, flat (the node's parameters mirror it).
 
     Beyond the paper, ``refine`` polishes each matched current point to sub-pixel accuracy with
-    one pyramidal Lucas-Kanade step started at the SYBA match, and drops the match when the
-    polish moves it more than ``refine_max_shift`` px (the two disagree: SYBA picked a
-    neighbouring corner, or the patch is ambiguous). SYBA finds the correspondence, however far
-    it moved; LK only fixes the last pixel.
+    one Lucas-Kanade step started at the SYBA match, then tracks it back to the previous frame.
+    The match is dropped when the polish moves it more than ``refine_max_shift`` px (SYBA picked
+    a neighbouring corner) or the track back misses the previous point by more than
+    ``refine_max_backtrack`` px (the patch is ambiguous). SYBA finds the correspondence however
+    far the point moved; LK only fixes the last pixel and vetoes the doubtful.
     """
 
     refine: bool = setting(True, 'polish matched points to sub-pixel with one Lucas-Kanade step')
     refine_max_shift: float = setting(1.0, 'drop a match the polish moves further than this, px',
                                       0.1, 10.0)
+    refine_max_backtrack: float = setting(0.3, 'drop a match whose polished point tracks back '
+                                               'further than this from its previous point, px',
+                                          0.05, 10.0)
     refine_window: int = setting(9, 'Lucas-Kanade window side for the polish, px (odd)', 3, 31)
 
     def validate(self):
@@ -107,16 +111,21 @@ class MotionFieldEstimator:
     def _refined(self, motion: MotionField, prev_gray8, cur_gray8) -> MotionField:
         if not len(motion):
             return motion
-        start = motion.prev_points.reshape(-1, 1, 2)
-        guess = motion.cur_points.reshape(-1, 1, 2).copy()
         window = (self.config.refine_window, self.config.refine_window)
         criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 20, 0.01)
-        refined, status, _ = cv2.calcOpticalFlowPyrLK(
-            prev_gray8, cur_gray8, start, guess, winSize=window, maxLevel=1, criteria=criteria,
-            flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
-        refined = refined.reshape(-1, 2)
+
+        def track(source, target, start, guess):
+            moved, status, _ = cv2.calcOpticalFlowPyrLK(
+                source, target, start.reshape(-1, 1, 2), guess.reshape(-1, 1, 2).copy(),
+                winSize=window, maxLevel=1, criteria=criteria, flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
+            return moved.reshape(-1, 2), status.ravel() == 1
+
+        refined, forward_ok = track(prev_gray8, cur_gray8, motion.prev_points, motion.cur_points)
+        back, backward_ok = track(cur_gray8, prev_gray8, refined, motion.prev_points)
         shift = np.hypot(*(refined - motion.cur_points).T)
-        keep = (status.ravel() == 1) & (shift <= self.config.refine_max_shift)
+        backtrack = np.hypot(*(back - motion.prev_points).T)
+        keep = (forward_ok & backward_ok & (shift <= self.config.refine_max_shift)
+                & (backtrack <= self.config.refine_max_backtrack))
         return MotionField(motion.prev_points[keep], refined[keep].astype(np.float32),
                            motion.distance[keep], motion.gap[keep], motion.image_size)
 

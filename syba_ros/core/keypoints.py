@@ -25,12 +25,12 @@ DETECTORS = ('harris', 'gftt', 'fast', 'akaze', 'sift')
 @dataclass(frozen=True)
 class KeypointConfig:
     detector: str = setting('harris', 'keypoint detector', choices=DETECTORS)
-    max_keypoints: int = setting(1500, 'most keypoints kept per frame', 1, 20000)
+    max_keypoints: int = setting(1000, 'most keypoints kept per frame', 1, 20000)
     grid_rows: int = setting(4, 'bucketing grid rows', 1, 64)
     grid_cols: int = setting(8, 'bucketing grid columns', 1, 64)
     quality: float = setting(0.001, 'harris/gftt: weakest corner kept, as a fraction of the '
                                     'strongest', 1e-6, 0.5)
-    min_distance: int = setting(5, 'harris/gftt: minimum spacing of corners, px', 1, 100)
+    min_distance: int = setting(3, 'harris/gftt: minimum spacing of corners, px', 1, 100)
     fast_threshold: int = setting(12, 'fast: intensity threshold', 1, 255)
     subpixel: bool = setting(False, 'harris/gftt: refine corners with cornerSubPix')
 

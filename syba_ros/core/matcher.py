@@ -98,12 +98,16 @@ def match(prev_desc, cur_desc, prev_points=None, cur_points=None,
     matcher = cv2.BFMatcher(cv2.NORM_L1)
     forward = matcher.knnMatch(prev_desc, cur_desc, k=2, mask=mask)
     best_idx, best_dist = _knn_arrays(forward, n_prev, 2)
-    backward = matcher.knnMatch(cur_desc, prev_desc, k=1,
-                                mask=None if mask is None else np.ascontiguousarray(mask.T))
-    back_idx, _ = _knn_arrays(backward, n_cur, 1)
     prev_idx = np.flatnonzero(best_idx[:, 0] >= 0)
     cur_idx = best_idx[prev_idx, 0]
-    mutual = back_idx[cur_idx, 0] == prev_idx
+    # Only current points that some previous point chose can be mutual: search back from those.
+    targets = np.unique(cur_idx)
+    back_mask = None if mask is None else np.ascontiguousarray(mask[:, targets].T)
+    backward = matcher.knnMatch(np.ascontiguousarray(cur_desc[targets]), prev_desc, k=1,
+                                mask=back_mask)
+    back_idx = np.full(n_cur, -1, np.int64)
+    back_idx[targets] = _knn_arrays(backward, len(targets), 1)[0][:, 0]
+    mutual = back_idx[cur_idx] == prev_idx
     prev_idx, cur_idx = prev_idx[mutual], cur_idx[mutual]
     distance = best_dist[prev_idx, 0]
     second = best_dist[prev_idx, 1]
