@@ -1,0 +1,90 @@
+"""`syba_ros field INPUT -o OUT_DIR`: the SYBA motion field of every consecutive frame pair."""
+from pathlib import Path
+
+import numpy as np
+
+from ..core.drawing import draw_motion_field
+from ..core.field_estimator import MotionFieldEstimator
+from ..io.frames import open_frames
+from ..io.outputs import AtomicVideo, atomic_csv, write_png
+from .common import Progress, add_field_options, add_input_options, field_config
+
+COLUMNS = ('pair', 'stamp_ns', 'x0', 'y0', 'x1', 'y1', 'distance', 'gap', 'magnitude',
+           'orientation_deg')
+
+
+def register(subparsers):
+    parser = subparsers.add_parser(
+        'field', help='motion field of each frame pair: CSV, annotated frames, summary')
+    add_input_options(parser)
+    add_field_options(parser)
+    parser.add_argument('--frames', choices=('png', 'video', 'both', 'none'), default='png',
+                        help='annotated frames as PNGs in OUT_DIR/frames/, OUT_DIR/field.mp4, '
+                             'both or none (default png)')
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    config = field_config(args)
+    source = open_frames(args.input, args.topic, args.fps)
+    out = Path(args.output)
+    pngs = args.frames in ('png', 'both')
+    (out / 'frames' if pngs else out).mkdir(parents=True, exist_ok=True)
+    estimator = MotionFieldEstimator(config)
+    total = min(len(source), args.max_frames) if args.max_frames else len(source)
+    progress = Progress(total, not args.quiet)
+    video = AtomicVideo(out / 'field.mp4', 1e9 / max(getattr(source, 'period_ns', 1e8), 1)) \
+        if args.frames in ('video', 'both') else None
+    pairs = vectors = 0
+    completed = False
+    try:
+        with atomic_csv(out / 'motion_field.csv', COLUMNS) as rows:
+            for frame in source:
+                if args.max_frames and frame.index >= args.max_frames:
+                    break
+                progress.step()
+                motion = estimator.push(frame.image)
+                if motion is None:
+                    continue
+                pair = frame.index - 1
+                write_field_rows(rows, pair, frame.stamp_ns, motion)
+                pairs, vectors = pairs + 1, vectors + len(motion)
+                if not args.quiet:
+                    print(summary_line(pair, motion), flush=True)
+                if video is not None or pngs:
+                    picture = draw_motion_field(frame.image, motion)
+                    if pngs:
+                        write_png(out / 'frames' / f'pair_{pair:06d}.png', picture)
+                    if video is not None:
+                        video.write(picture)
+        completed = True
+    finally:
+        progress.close()
+        if video is not None:
+            video.close(keep=completed)
+    if pairs == 0:
+        raise ValueError(f'{args.input}: fewer than two frames, no motion field')
+    if not args.quiet:
+        skipped = f', {source.skipped} undecodable frames skipped' if source.skipped else ''
+        print(f'{pairs} pairs, {vectors} vectors ({vectors / pairs:.0f} per pair){skipped}; '
+              f'wrote {out / "motion_field.csv"}')
+    return 0
+
+
+def write_field_rows(rows, pair, stamp_ns, motion):
+    magnitude, orientation = motion.magnitude, motion.orientation_deg
+    for k in range(len(motion)):
+        x0, y0 = motion.prev_points[k]
+        x1, y1 = motion.cur_points[k]
+        rows.writerow((pair, stamp_ns, f'{x0:.2f}', f'{y0:.2f}', f'{x1:.2f}', f'{y1:.2f}',
+                       int(motion.distance[k]), int(motion.gap[k]), f'{magnitude[k]:.2f}',
+                       f'{orientation[k]:.1f}'))
+
+
+def summary_line(pair, motion):
+    if not len(motion):
+        return f'pair {pair}: 0 vectors'
+    s = motion.stats
+    return (f'pair {pair}: {len(motion)} vectors from {s.get("keypoints_prev", 0)}/'
+            f'{s.get("keypoints_cur", 0)} keypoints, median |v| {float(np.median(motion.magnitude)):.1f} px, '
+            f'{s.get("elapsed_ms", 0.0):.0f} ms')
