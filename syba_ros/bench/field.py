@@ -1,0 +1,358 @@
+"""`syba_ros bench field`: SYBA motion fields against ORB and Harris+LK on real footage.
+
+Two questions, each on data with ground truth:
+  * KITTI clips (true camera poses): how many motion vectors per frame pair, what fraction of
+    them agree with the true relative pose (Sampson epipolar distance < 1 px), and how long the
+    whole streaming pipeline takes per pair;
+  * Graffiti (true homographies): how well the descriptor alone matches, SYBA against ORB's
+    descriptor computed on the very same keypoints, so only the descriptor differs.
+
+Timing is streaming for every method, as the ROS node runs: each frame is detected and described
+once and matched to the previous frame; a pair's time = detect+describe the current frame +
+match (for SYBA including its sub-pixel polish; for Harris+LK the corner detection plus the
+tracking). Frames are decoded before timing; one thread (cv2.setNumThreads(1)).
+"""
+import argparse
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from ..core.descriptor import describe, region_fits
+from ..core.field_estimator import FieldConfig, MotionFieldEstimator
+from ..core.keypoints import detect
+from ..core.matcher import MatchConfig, match
+from ..io.frames import InputError
+
+KITTI_CLIPS = ('seqA_straight', 'seqB_right_turn')
+GRAFFITI_PAIRS = (2, 3)
+EPIPOLAR_TOLERANCE_PX = 1.0
+HOMOGRAPHY_TOLERANCE_PX = 3.0
+ORB_PATCH = 31  # ORB's default patchSize: the keypoint size its descriptor expects
+LK_WINDOW = (21, 21)
+LK_LEVELS = 3
+
+
+# ---------------------------------------------------------------- geometry
+
+def skew(t) -> np.ndarray:
+    """[t]x, so that skew(t) @ v == cross(t, v)."""
+    x, y, z = t
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+def fundamental_from_poses(K, pose_a, pose_b) -> np.ndarray:
+    """F with x_b^T F x_a = 0, from 4x4 camera-to-world poses of the two frames.
+
+    T_rel = inv(T_b) @ T_a maps camera-a points into camera b: X_b = R X_a + t, so E = [t]x R.
+    """
+    relative = np.linalg.inv(pose_b) @ pose_a
+    essential = skew(relative[:3, 3]) @ relative[:3, :3]
+    K_inv = np.linalg.inv(K)
+    return K_inv.T @ essential @ K_inv
+
+
+def sampson_distance(F, points_a, points_b) -> np.ndarray:
+    """First-order geometric distance (px) of each correspondence a -> b to the epipolar geometry."""
+    a = np.column_stack([np.asarray(points_a, np.float64), np.ones(len(points_a))])
+    b = np.column_stack([np.asarray(points_b, np.float64), np.ones(len(points_b))])
+    line_b = a @ F.T  # F x_a: epipolar lines in image b
+    line_a = b @ F  # F^T x_b: epipolar lines in image a
+    residual = np.einsum('ij,ij->i', b, line_b)
+    norm = line_b[:, 0] ** 2 + line_b[:, 1] ** 2 + line_a[:, 0] ** 2 + line_a[:, 1] ** 2
+    return np.abs(residual) / np.sqrt(np.maximum(norm, 1e-300))
+
+
+def reprojection_error(H, points_a, points_b) -> np.ndarray:
+    """Distance (px) between H applied to a and b."""
+    projected = cv2.perspectiveTransform(np.asarray(points_a, np.float64).reshape(-1, 1, 2), H)
+    return np.hypot(*(projected.reshape(-1, 2) - np.asarray(points_b, np.float64)).T)
+
+
+# ---------------------------------------------------------------- data
+
+def resolve_data_dir(option=None) -> Path:
+    """--data, else /work/shared/data, else ../shared/data next to the repository."""
+    if option:
+        candidates = [Path(option)]
+    else:
+        repo_root = Path(__file__).resolve().parents[2]
+        candidates = [Path('/work/shared/data'), repo_root.parent / 'shared' / 'data']
+    for path in candidates:
+        if path.is_dir():
+            return path
+    raise InputError(f'benchmark data not found (looked in {", ".join(map(str, candidates))}); '
+                     f'pass --data DIR')
+
+
+@dataclass(frozen=True)
+class KittiClip:
+    name: str
+    images: list  # gray uint8 frames, decoded up front so timing excludes I/O
+    K: np.ndarray  # 3x3 intrinsics of the left camera
+    poses: np.ndarray  # (N, 4, 4) camera-to-world
+
+
+def load_kitti(clip_dir) -> KittiClip:
+    clip_dir = Path(clip_dir)
+    paths = sorted((clip_dir / 'image_l').glob('*.png'))
+    if not paths:
+        raise InputError(f'{clip_dir}: no image_l/*.png')
+    images = [cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) for p in paths]
+    P0 = np.loadtxt(clip_dir / 'calib.txt', max_rows=1).reshape(3, 4)
+    rows = np.loadtxt(clip_dir / 'poses.txt').reshape(-1, 3, 4)
+    if len(rows) != len(images):
+        raise InputError(f'{clip_dir}: {len(rows)} poses for {len(images)} images')
+    poses = np.tile(np.eye(4), (len(rows), 1, 1))
+    poses[:, :3, :] = rows
+    return KittiClip(clip_dir.name, images, P0[:, :3], poses)
+
+
+# ---------------------------------------------------------------- methods
+# Each method splits into describe(frame) -> state (once per frame) and match(prev, cur) ->
+# (prev points, cur points), so all are timed the same streaming way.
+
+class SybaMethod:
+    def __init__(self, config: FieldConfig = None, name='SYBA'):
+        self.estimator = MotionFieldEstimator(config or FieldConfig())
+        self.name = name
+
+    def describe(self, gray):
+        return self.estimator.describe_frame(gray)
+
+    def match(self, prev, cur):
+        motion = self.estimator.field_between(prev, cur)
+        return motion.prev_points, motion.cur_points
+
+    @staticmethod
+    def keypoints(state) -> int:
+        return len(state.features)
+
+
+class OrbMethod:
+    def __init__(self, nfeatures=500, name=None):
+        self.orb = cv2.ORB_create(nfeatures=nfeatures)
+        self.matcher = cv2.BFMatcher(cv2.NORM_HAMMING, crossCheck=True)
+        self.name = name or f'ORB({nfeatures})'
+
+    def describe(self, gray):
+        keypoints, descriptors = self.orb.detectAndCompute(gray, None)
+        points = np.array([k.pt for k in keypoints], np.float32).reshape(-1, 2)
+        return points, descriptors
+
+    def match(self, prev, cur):
+        (prev_points, prev_desc), (cur_points, cur_desc) = prev, cur
+        if prev_desc is None or cur_desc is None:
+            return prev_points[:0], cur_points[:0]
+        matches = self.matcher.match(prev_desc, cur_desc)
+        pairs = np.array([(m.queryIdx, m.trainIdx) for m in matches], np.int64).reshape(-1, 2)
+        return prev_points[pairs[:, 0]], cur_points[pairs[:, 1]]
+
+    @staticmethod
+    def keypoints(state) -> int:
+        return len(state[0])
+
+
+class HarrisLkMethod:
+    """Harris corners in every frame, tracked into the next one by pyramidal Lucas-Kanade.
+
+    The corners use SYBA's detector settings (quality, spacing) without its bucketing, so the
+    two start from the same kind of points.
+    """
+
+    def __init__(self, max_corners, config: FieldConfig = None, name='Harris+LK'):
+        self.max_corners = max_corners
+        self.config = config or FieldConfig()
+        self.name = name
+
+    def describe(self, gray):
+        corners = cv2.goodFeaturesToTrack(gray, self.max_corners, self.config.quality,
+                                          self.config.min_distance, useHarrisDetector=True)
+        corners = np.zeros((0, 1, 2), np.float32) if corners is None else corners
+        return gray, corners
+
+    def match(self, prev, cur):
+        (prev_gray, prev_corners), (cur_gray, _) = prev, cur
+        if not len(prev_corners):
+            return prev_corners.reshape(-1, 2), prev_corners.reshape(-1, 2)
+        tracked, status, _ = cv2.calcOpticalFlowPyrLK(prev_gray, cur_gray, prev_corners, None,
+                                                      winSize=LK_WINDOW, maxLevel=LK_LEVELS)
+        ok = status.ravel() == 1
+        return prev_corners.reshape(-1, 2)[ok], tracked.reshape(-1, 2)[ok]
+
+    @staticmethod
+    def keypoints(state) -> int:
+        return len(state[1])
+
+
+def syba_variants():
+    default = FieldConfig()
+    return [SybaMethod(default, 'SYBA'),
+            SybaMethod(replace(default, refine=False), 'SYBA refine=False'),
+            SybaMethod(replace(default, search_radius=0.0), 'SYBA search_radius=0 (brute force)')]
+
+
+def baseline_methods(syba_keypoints: int):
+    """ORB at its default budget and at SYBA's keypoint count; Harris+LK at SYBA's count."""
+    return [OrbMethod(500), OrbMethod(syba_keypoints), HarrisLkMethod(syba_keypoints)]
+
+
+# ---------------------------------------------------------------- KITTI
+
+def evaluate_kitti(clip, method, pairs=None) -> dict:
+    """Streaming run of method over a KITTI clip (a folder or a loaded KittiClip).
+
+    Returns pooled fraction_correct (all correct vectors / all vectors), per-pair means, the
+    median ms per pair and the mean keypoints per frame.
+    """
+    clip = clip if isinstance(clip, KittiClip) else load_kitti(clip)
+    count = len(clip.images) - 1 if pairs is None else min(pairs, len(clip.images) - 1)
+    previous = method.describe(clip.images[0])
+    keypoints = [method.keypoints(previous)]
+    vectors, correct, elapsed_ms = [], [], []
+    for index in range(1, count + 1):
+        start = time.perf_counter()
+        current = method.describe(clip.images[index])
+        prev_points, cur_points = method.match(previous, current)
+        elapsed_ms.append(1000.0 * (time.perf_counter() - start))
+        F = fundamental_from_poses(clip.K, clip.poses[index - 1], clip.poses[index])
+        error = sampson_distance(F, prev_points, cur_points)
+        vectors.append(len(error))
+        correct.append(int(np.count_nonzero(error < EPIPOLAR_TOLERANCE_PX)))
+        keypoints.append(method.keypoints(current))
+        previous = current
+    total = sum(vectors)
+    return {'clip': clip.name, 'method': method.name, 'pairs': count,
+            'keypoints_per_frame': float(np.mean(keypoints)),
+            'vectors_per_pair': total / count,
+            'correct_per_pair': sum(correct) / count,
+            'fraction_correct': sum(correct) / total if total else 0.0,
+            'median_ms': float(np.median(elapsed_ms))}
+
+
+def kitti_table(clip, pairs=None) -> list:
+    """All methods on one clip; the baselines' budgets follow SYBA's measured keypoint count."""
+    clip = clip if isinstance(clip, KittiClip) else load_kitti(clip)
+    rows = [evaluate_kitti(clip, method, pairs) for method in syba_variants()]
+    syba_keypoints = int(round(rows[0]['keypoints_per_frame']))
+    rows += [evaluate_kitti(clip, method, pairs) for method in baseline_methods(syba_keypoints)]
+    orb_ms = next(r['median_ms'] for r in rows if r['method'] == 'ORB(500)')
+    for row in rows:
+        row['ms_vs_orb500'] = row['median_ms'] / orb_ms
+    return rows
+
+
+# ---------------------------------------------------------------- Graffiti
+
+def load_graffiti(folder, index):
+    folder = Path(folder)
+    reference = cv2.imread(str(folder / 'img1.png'), cv2.IMREAD_GRAYSCALE)
+    other = cv2.imread(str(folder / f'img{index}.png'), cv2.IMREAD_GRAYSCALE)
+    if reference is None or other is None:
+        raise InputError(f'{folder}: img1.png or img{index}.png missing')
+    return reference, other, np.loadtxt(folder / f'H1to{index}p').reshape(3, 3)
+
+
+def shared_keypoints(gray, config: FieldConfig, orb):
+    """SYBA pipeline keypoints that both SYBA and ORB can describe, with both descriptors.
+
+    ORB is given the points upright (angle 0) at its patch size: SYBA has no orientation either,
+    so the two descriptors see the same points under the same conditions.
+    """
+    points, _ = detect(gray, config, valid=lambda p: region_fits(p, gray.shape))
+    syba = describe(gray, points)
+    keypoints = [cv2.KeyPoint(float(x), float(y), ORB_PATCH, 0.0, 0.0, 0, i)
+                 for i, (x, y) in enumerate(syba.points)]
+    kept, orb_desc = orb.compute(gray, keypoints)
+    orb_kept = np.array([k.class_id for k in kept], np.int64)
+    return syba.points[orb_kept], syba.descriptors[orb_kept], orb_desc
+
+
+def evaluate_graffiti(folder, index, config: FieldConfig = None) -> list:
+    """img1 -> imgN: mutual-best brute-force matches of SYBA and of ORB on the same keypoints."""
+    config = config or FieldConfig()
+    reference, other, H = load_graffiti(folder, index)
+    orb = cv2.ORB_create()
+    points_a, syba_a, orb_a = shared_keypoints(reference, config, orb)
+    points_b, syba_b, orb_b = shared_keypoints(other, config, orb)
+    syba = match(syba_a, syba_b, config=MatchConfig(search_radius=0.0))
+    orb_matches = cv2.BFMatcher(cv2.NORM_HAMMING, crossCheck=True).match(orb_a, orb_b)
+    orb_pairs = np.array([(m.queryIdx, m.trainIdx) for m in orb_matches], np.int64).reshape(-1, 2)
+    rows = []
+    for name, idx_a, idx_b in (('SYBA', syba.prev_idx, syba.cur_idx),
+                               ('ORB', orb_pairs[:, 0], orb_pairs[:, 1])):
+        error = reprojection_error(H, points_a[idx_a], points_b[idx_b])
+        correct = int(np.count_nonzero(error < HOMOGRAPHY_TOLERANCE_PX))
+        rows.append({'pair': f'img1->img{index}', 'descriptor': name,
+                     'keypoints': (len(points_a), len(points_b)), 'matches': len(error),
+                     'correct': correct, 'precision': correct / len(error) if len(error) else 0.0})
+    return rows
+
+
+# ---------------------------------------------------------------- output
+
+def kitti_markdown(clip_name, rows) -> str:
+    lines = [f'### {clip_name} ({rows[0]["pairs"]} pairs)', '',
+             '| method | keypoints/frame | vectors/pair | correct/pair | fraction correct '
+             '| median ms/pair | ms / ORB(500) ms |',
+             '|---|---:|---:|---:|---:|---:|---:|']
+    for r in rows:
+        lines.append(f'| {r["method"]} | {r["keypoints_per_frame"]:.0f} | '
+                     f'{r["vectors_per_pair"]:.1f} | {r["correct_per_pair"]:.1f} | '
+                     f'{r["fraction_correct"]:.3f} | {r["median_ms"]:.1f} | '
+                     f'{r["ms_vs_orb500"]:.2f} |')
+    return '\n'.join(lines)
+
+
+def graffiti_markdown(rows) -> str:
+    lines = ['| pair | descriptor | keypoints img1 / imgN | matches | correct | precision |',
+             '|---|---|---:|---:|---:|---:|']
+    for r in rows:
+        lines.append(f'| {r["pair"]} | {r["descriptor"]} | {r["keypoints"][0]} / '
+                     f'{r["keypoints"][1]} | {r["matches"]} | {r["correct"]} | '
+                     f'{r["precision"]:.3f} |')
+    return '\n'.join(lines)
+
+
+def run(args) -> int:
+    cv2.setNumThreads(1)
+    data = resolve_data_dir(args.data)
+    kitti_root = data / 'kitti_odometry_vo'
+    graffiti = data / 'homography_graffiti'
+    for path in [kitti_root / c for c in KITTI_CLIPS] + [graffiti]:
+        if not path.is_dir():
+            raise InputError(f'{path}: benchmark clip not found')
+    print(f'# Motion-field benchmark (OpenCV {cv2.__version__}, 1 thread)\n')
+    print('Streaming timing for every method: each frame detected+described once and matched to '
+          'the previous; ms/pair = detect+describe current frame + match (SYBA: + sub-pixel '
+          'polish; Harris+LK: corners + tracking). Correct = Sampson distance to the true '
+          f'relative pose < {EPIPOLAR_TOLERANCE_PX:g} px.\n')
+    print('## KITTI\n')
+    for clip in KITTI_CLIPS:
+        print(kitti_markdown(clip, kitti_table(kitti_root / clip, args.pairs)), '\n', flush=True)
+    print('## Graffiti: descriptor only (SYBA vs ORB on the same SYBA-pipeline keypoints, '
+          f'mutual-best brute force, correct = reprojection error < '
+          f'{HOMOGRAPHY_TOLERANCE_PX:g} px)\n')
+    rows = [row for index in GRAFFITI_PAIRS for row in evaluate_graffiti(graffiti, index)]
+    print(graffiti_markdown(rows))
+    return 0
+
+
+def positive_int(text):
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f'must be at least 1, got {value}')
+    return value
+
+
+def register(subparsers):
+    parser = subparsers.add_parser(
+        'field', help='SYBA vs ORB vs Harris+LK motion fields on KITTI (true poses) and '
+                      'Graffiti (true homographies)')
+    parser.add_argument('--data', help='shared data folder (default /work/shared/data, else '
+                                       '../shared/data next to the repository)')
+    parser.add_argument('--pairs', type=positive_int, default=None,
+                        help='frame pairs per KITTI clip (default all)')
+    parser.set_defaults(func=run)

@@ -1,0 +1,63 @@
+"""The benchmark's ground-truth checks: the epipolar distance itself, and a floor on SYBA's KITTI accuracy."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from syba_ros.bench.field import (SybaMethod, evaluate_kitti, fundamental_from_poses,
+                                  sampson_distance)
+
+KITTI_SEQ_B = Path('/work/shared/data/kitti_odometry_vo/seqB_right_turn')
+K = np.array([[718.856, 0.0, 607.19], [0.0, 718.856, 185.22], [0.0, 0.0, 1.0]])
+
+
+def pose(yaw_deg, translation):
+    """4x4 camera-to-world pose turned by yaw about the camera's y (down) axis."""
+    c, s = np.cos(np.radians(yaw_deg)), np.sin(np.radians(yaw_deg))
+    T = np.eye(4)
+    T[:3, :3] = [[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]]
+    T[:3, 3] = translation
+    return T
+
+
+def project(T_camera_to_world, world_points):
+    camera = (np.linalg.inv(T_camera_to_world) @ np.column_stack([world_points,
+                                                                  np.ones(len(world_points))]).T)
+    pixels = K @ camera[:3]
+    return (pixels[:2] / pixels[2]).T
+
+
+@pytest.fixture
+def two_views():
+    rng = np.random.default_rng(3)
+    world = np.column_stack([rng.uniform(-8, 8, 200), rng.uniform(-2, 2, 200),
+                             rng.uniform(5, 40, 200)])
+    pose_a, pose_b = pose(0.0, [0.0, 0.0, 0.0]), pose(3.0, [0.4, 0.05, 1.2])
+    return fundamental_from_poses(K, pose_a, pose_b), project(pose_a, world), project(pose_b, world)
+
+
+def test_true_correspondences_lie_on_their_epipolar_lines(two_views):
+    F, points_a, points_b = two_views
+    assert np.max(sampson_distance(F, points_a, points_b)) < 1e-6
+
+
+def test_shifted_correspondences_are_rejected(two_views):
+    F, points_a, points_b = two_views
+    # Move each point 4 px along the normal of its epipolar line: Sampson sees ~4 / sqrt(2) px.
+    line = np.column_stack([points_a, np.ones(len(points_a))]) @ F.T
+    normal = line[:, :2] / np.hypot(line[:, 0], line[:, 1])[:, None]
+    distance = sampson_distance(F, points_a, points_b + 4.0 * normal)
+    assert np.min(distance) > 1.0
+
+
+def test_swapped_frames_do_not_fit(two_views):
+    F, points_a, points_b = two_views
+    assert np.median(sampson_distance(F, points_b, points_a)) > 1.0
+
+
+@pytest.mark.skipif(not KITTI_SEQ_B.is_dir(), reason='shared KITTI data not available')
+def test_syba_field_agrees_with_kitti_poses():
+    result = evaluate_kitti(KITTI_SEQ_B, SybaMethod(), pairs=4)
+    assert result['pairs'] == 4
+    assert result['vectors_per_pair'] > 100
+    assert result['fraction_correct'] > 0.85  # measured 0.968 on these pairs
