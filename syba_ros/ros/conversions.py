@@ -110,3 +110,203 @@ def array_to_compressed(array: np.ndarray, header=None, fmt='jpeg', quality=90):
     msg.format = 'png' if fmt == 'png' else 'jpeg'
     msg.data = encoded.tobytes()
     return msg
+
+
+# --- PointCloud2 ---------------------------------------------------------------------------
+
+_NUMPY_TO_POINTFIELD = {np.dtype('int8'): 1, np.dtype('uint8'): 2, np.dtype('int16'): 3,
+                        np.dtype('uint16'): 4, np.dtype('int32'): 5, np.dtype('uint32'): 6,
+                        np.dtype('float32'): 7, np.dtype('float64'): 8}
+_POINTFIELD_TO_NUMPY = {code: dtype for dtype, code in _NUMPY_TO_POINTFIELD.items()}
+
+# The `motion_field` layout: one point per vector. The image size rides along on every point
+# (4 bytes) because PointCloud2 has no message-level slot for it; an empty field has no size.
+MOTION_FIELD_DTYPE = np.dtype([('x', '<f4'), ('y', '<f4'), ('u', '<f4'), ('v', '<f4'),
+                               ('distance', '<f4'), ('gap', '<f4'),
+                               ('image_width', '<u2'), ('image_height', '<u2')])
+MOTION_FIELD_REQUIRED = ('x', 'y', 'u', 'v')
+
+
+def array_to_cloud(points: np.ndarray, header=None):
+    """Structured numpy array (one row per point) -> sensor_msgs/PointCloud2, height 1."""
+    from sensor_msgs.msg import PointCloud2, PointField
+
+    points = np.ascontiguousarray(points)
+    fields = [PointField(name=name, offset=points.dtype.fields[name][1],
+                         datatype=_NUMPY_TO_POINTFIELD[points.dtype.fields[name][0].newbyteorder('=')],
+                         count=1)
+              for name in points.dtype.names]
+    msg = PointCloud2(height=1, width=len(points), fields=fields, is_bigendian=False,
+                      point_step=points.dtype.itemsize,
+                      row_step=points.dtype.itemsize * len(points), is_dense=True)
+    if header is not None:
+        msg.header = header
+    msg.data = points.tobytes()
+    return msg
+
+
+def cloud_to_array(msg) -> np.ndarray:
+    """sensor_msgs/PointCloud2 -> structured numpy array with one row per point."""
+    names, formats, offsets = [], [], []
+    order = '>' if msg.is_bigendian else '<'
+    for f in msg.fields:
+        if f.datatype not in _POINTFIELD_TO_NUMPY:
+            raise MessageError(f'point field {f.name!r} has unknown datatype {f.datatype}')
+        if f.count != 1:
+            raise MessageError(f'point field {f.name!r} has count {f.count}, expected 1')
+        names.append(f.name)
+        formats.append(_POINTFIELD_TO_NUMPY[f.datatype].newbyteorder(order))
+        offsets.append(f.offset)
+    count = int(msg.width) * int(msg.height)
+    step = int(msg.point_step)
+    try:
+        dtype = np.dtype({'names': names, 'formats': formats, 'offsets': offsets,
+                          'itemsize': step})
+    except ValueError as error:
+        raise MessageError(f'point fields do not fit point_step {step}: {error}') from None
+    data = bytes(msg.data)
+    if len(data) < count * step:
+        raise MessageError(f'data holds {len(data)} bytes, expected {count} points x {step}')
+    if int(msg.height) > 1 and int(msg.row_step) != int(msg.width) * step:
+        raise MessageError('padded rows are not supported')
+    return np.frombuffer(data, dtype=dtype, count=count)
+
+
+def motion_field_to_cloud(field, header=None):
+    """MotionField -> the `motion_field` PointCloud2 (x, y current; u, v = current - previous)."""
+    points = np.zeros(len(field), MOTION_FIELD_DTYPE)
+    points['x'], points['y'] = field.cur_points[:, 0], field.cur_points[:, 1]
+    displacement = field.displacement
+    points['u'], points['v'] = displacement[:, 0], displacement[:, 1]
+    points['distance'], points['gap'] = field.distance, field.gap
+    points['image_width'], points['image_height'] = field.image_size
+    return array_to_cloud(points, header)
+
+
+def cloud_to_motion_field(msg, default_size=(0, 0)):
+    """The `motion_field` PointCloud2 -> MotionField.
+
+    The image size comes from the points' image_width/image_height fields; an empty cloud or
+    one without them gets ``default_size``.
+    """
+    from ..core.motion_field import MotionField
+
+    points = cloud_to_array(msg)
+    names = points.dtype.names or ()
+    missing = [name for name in MOTION_FIELD_REQUIRED if name not in names]
+    if missing:
+        raise MessageError(f'motion field cloud lacks point fields {", ".join(missing)} '
+                           f'(has {", ".join(names) or "none"})')
+    cur = np.stack([points['x'], points['y']], axis=1).astype(np.float32)
+    uv = np.stack([points['u'], points['v']], axis=1).astype(np.float32)
+    if not np.isfinite(cur).all() or not np.isfinite(uv).all():
+        raise MessageError('motion field cloud holds non-finite coordinates')
+    scores = {name: points[name].astype(np.int32) if name in names else None
+              for name in ('distance', 'gap')}
+    image_size = tuple(default_size)
+    if len(points) and 'image_width' in names and 'image_height' in names:
+        image_size = (int(points['image_width'][0]), int(points['image_height'][0]))
+    return MotionField.from_displacements(cur, uv, scores['distance'], scores['gap'], image_size)
+
+
+# --- DiagnosticArray -----------------------------------------------------------------------
+
+EGO_MOTION_STATUS = 'syba/ego_motion'
+WARNING_STATUS_PREFIX = 'syba/vehicle/'
+EGO_MOTION_VALUES = ('confidence', 'left_peak_deg', 'right_peak_deg', 'n_left', 'n_right',
+                     'n_moving', 'n_vectors', 'median_magnitude', 'abrupt', 'abrupt_reason')
+WARNING_VALUES = ('track_id', 'x', 'y', 'width', 'height', 'vx', 'vy', 'scale_rate', 'ttc_s',
+                  'age')
+LEVELS = {'OK': b'\x00', 'WARN': b'\x01', 'ERROR': b'\x02', 'STALE': b'\x03'}
+
+
+def _value_text(value) -> str:
+    """Numbers as repr (exact round trip through float()); bools as true/false."""
+    if isinstance(value, (bool, np.bool_)):
+        return 'true' if value else 'false'
+    if isinstance(value, (float, np.floating)):
+        return repr(float(value))
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    return '' if value is None else str(value)
+
+
+def _status(name, level, message, hardware_id, values):
+    from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+
+    return DiagnosticStatus(level=LEVELS[level], name=name, message=message,
+                            hardware_id=hardware_id,
+                            values=[KeyValue(key=key, value=_value_text(value))
+                                    for key, value in values])
+
+
+def _diagnostic_array(header, statuses):
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    msg = DiagnosticArray(status=statuses)
+    if header is not None:
+        msg.header = header
+    return msg
+
+
+def ego_motion_to_diagnostics(result, header=None):
+    """EgoMotionResult -> the `ego_motion` DiagnosticArray: one status, WARN when abrupt."""
+    frame_id = header.frame_id if header is not None else ''
+    values = [(key, getattr(result, key)) for key in EGO_MOTION_VALUES]
+    level = 'WARN' if result.abrupt else 'OK'
+    return _diagnostic_array(header, [_status(EGO_MOTION_STATUS, level, result.motion, frame_id,
+                                              values)])
+
+
+def warnings_to_diagnostics(warnings, header=None):
+    """VehicleWarnings -> the `warnings` DiagnosticArray: one status per warning (maybe none)."""
+    frame_id = header.frame_id if header is not None else ''
+    statuses = [_status(f'{WARNING_STATUS_PREFIX}{w.track_id}', w.level, w.event, frame_id,
+                        [(key, getattr(w, key)) for key in WARNING_VALUES])
+                for w in warnings]
+    return _diagnostic_array(header, statuses)
+
+
+# --- MarkerArray ---------------------------------------------------------------------------
+
+MARKER_METRES_PER_PIXEL = 0.01  # image-plane markers: 1 px = 1 cm, x right, y down (z = 0)
+_LEVEL_COLOURS = {'WARN': (1.0, 0.65, 0.0), 'ERROR': (1.0, 0.0, 0.0)}
+
+
+def warnings_to_markers(warnings, header=None, lifetime_s=0.5):
+    """VehicleWarnings -> MarkerArray: a box outline and a label per warning, in the image plane.
+
+    The first marker is DELETEALL so boxes of vehicles no longer warned about disappear.
+    """
+    from builtin_interfaces.msg import Duration
+    from geometry_msgs.msg import Point
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    def base(marker_id, marker_type, namespace):
+        marker = Marker(ns=namespace, id=marker_id, type=marker_type, action=Marker.ADD)
+        if header is not None:
+            marker.header = header
+        marker.pose.orientation.w = 1.0
+        marker.lifetime = Duration(sec=int(lifetime_s), nanosec=int(lifetime_s % 1 * 1e9))
+        return marker
+
+    scale = MARKER_METRES_PER_PIXEL
+    markers = [Marker(action=Marker.DELETEALL)]
+    if header is not None:
+        markers[0].header = header
+    for w in warnings:
+        r, g, b = _LEVEL_COLOURS.get(w.level, (1.0, 1.0, 0.0))
+        box = base(int(w.track_id), Marker.LINE_STRIP, 'syba/vehicles')
+        corners = [(w.x, w.y), (w.x + w.width, w.y), (w.x + w.width, w.y + w.height),
+                   (w.x, w.y + w.height), (w.x, w.y)]
+        box.points = [Point(x=float(px) * scale, y=float(py) * scale, z=0.0) for px, py in corners]
+        box.scale.x = 2.0 * scale
+        box.color.r, box.color.g, box.color.b, box.color.a = r, g, b, 1.0
+        label = base(int(w.track_id), Marker.TEXT_VIEW_FACING, 'syba/labels')
+        label.pose.position.x = float(w.x) * scale
+        label.pose.position.y = (float(w.y) - 8.0) * scale
+        label.scale.z = 12.0 * scale
+        label.text = f'{w.track_id} {w.event}'
+        label.color.r, label.color.g, label.color.b, label.color.a = r, g, b, 1.0
+        markers += [box, label]
+    return MarkerArray(markers=markers)

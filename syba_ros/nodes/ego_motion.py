@@ -1,0 +1,82 @@
+"""ego_motion: motion fields in; the camera's ego-motion class and a rough depth image out.
+
+The classifier keeps a short history (smoothing, abrupt-motion checks); it starts over when the
+field stamps go backwards or jump by more than ``max_stamp_jump``. The image size comes with
+every field's points; an empty field reuses the last size seen.
+"""
+from collections import Counter
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from sensor_msgs.msg import Image, PointCloud2
+
+from ..core.ego_motion import EgoMotionClassifier, EgoMotionConfig
+from ..ros import qos
+from ..ros.camera import ContinuityOptions, discontinuity
+from ..ros.conversions import array_to_image, cloud_to_motion_field, ego_motion_to_diagnostics
+from ..ros.params import ConfigParameters
+from ..ros.runner import MessageGuard, main_for, stamp_ns
+
+try:  # the depth core lands separately; without it the node publishes ego-motion only
+    from ..core import depth as depth_core
+except ModuleNotFoundError as error:
+    if error.name != f'{__package__.rsplit(".", 1)[0]}.core.depth':
+        raise
+    depth_core = None
+
+PARAMETER_GROUPS = [('', EgoMotionConfig), ('', ContinuityOptions)] + (
+    [('depth', depth_core.DepthConfig)] if depth_core else [])
+
+
+class EgoMotion(Node):
+    def __init__(self, **kwargs):
+        super().__init__('ego_motion', **kwargs)
+        self.params = ConfigParameters(self, PARAMETER_GROUPS, self._reconfigure)
+        self.classifier = EgoMotionClassifier(self.params[EgoMotionConfig])
+        self.ego_publisher = self.create_publisher(DiagnosticArray, 'ego_motion', qos.RESULTS)
+        self.depth_publisher = self.create_publisher(Image, 'depth', qos.RESULTS)
+        self.debug_publisher = self.create_publisher(Image, '~/debug/depth', qos.RESULTS)
+        self.previous_stamp = None
+        self.image_size = (0, 0)
+        self.resets = Counter()
+        self.create_subscription(PointCloud2, 'motion_field',
+                                 MessageGuard(self).wrap(self._on_field, 'motion_field'),
+                                 qos.RESULTS)
+
+    def _reconfigure(self, params):
+        # The classifier's history length is part of its config: a new one starts over.
+        if params[EgoMotionConfig] != self.classifier.config:
+            self.classifier = EgoMotionClassifier(params[EgoMotionConfig])
+
+    def _on_field(self, msg):
+        field = cloud_to_motion_field(msg, default_size=self.image_size)
+        self.image_size = field.image_size
+        stamp = stamp_ns(msg.header.stamp)
+        reason = discontinuity(self.previous_stamp, stamp,
+                               self.params[ContinuityOptions].max_stamp_jump)
+        period_s = None
+        if reason:
+            self.resets[reason] += 1
+            self.get_logger().info(f'starting over: {reason}', throttle_duration_sec=5.0)
+            self.classifier.reset()
+        elif self.previous_stamp is not None:
+            period_s = (stamp - self.previous_stamp) * 1e-9
+        self.previous_stamp = stamp
+        self.ego_publisher.publish(ego_motion_to_diagnostics(self.classifier.update(field),
+                                                             msg.header))
+        if depth_core is not None and min(field.image_size) > 0:
+            self._publish_depth(field, msg.header, period_s)
+
+    def _publish_depth(self, field, header, period_s):
+        config = self.params[depth_core.DepthConfig]
+        result = depth_core.estimate_depth(field, config, period_s=period_s)
+        self.depth_publisher.publish(array_to_image(result.classes, header))
+        if self.debug_publisher.get_subscription_count() > 0:
+            self.debug_publisher.publish(array_to_image(
+                depth_core.colorize_depth(result.classes, result.n_classes), header))
+
+
+main = main_for(EgoMotion)
+
+if __name__ == '__main__':
+    main()

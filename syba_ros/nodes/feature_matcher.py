@@ -1,0 +1,78 @@
+"""feature_matcher: camera images in, one SYBA motion field per consecutive pair of frames out.
+
+Keeps the previous frame's described keypoints (in MotionFieldEstimator). Starts over, without
+publishing a field, when the stamps go backwards (a bag loop), jump by more than
+``max_stamp_jump`` or the resolution changes.
+"""
+from collections import Counter
+from dataclasses import dataclass
+
+from rclpy.node import Node
+from sensor_msgs.msg import Image, PointCloud2
+
+from ..core.config import check, setting
+from ..core.drawing import draw_motion_field
+from ..core.field_estimator import FieldConfig, MotionFieldEstimator
+from ..ros import qos
+from ..ros.camera import CameraSubscription, ContinuityOptions, TransportOptions, discontinuity
+from ..ros.conversions import array_to_image, motion_field_to_cloud
+from ..ros.params import ConfigParameters
+from ..ros.runner import MessageGuard, main_for, stamp_ns
+
+
+@dataclass(frozen=True)
+class MatcherOptions:
+    debug_image: bool = setting(True, 'draw the field on ~/debug/image (only while someone '
+                                'subscribes)')
+
+    def validate(self):
+        return check(self)
+
+
+PARAMETER_GROUPS = [('', FieldConfig), ('', TransportOptions), ('', ContinuityOptions),
+                    ('', MatcherOptions)]
+
+
+class FeatureMatcher(Node):
+    def __init__(self, **kwargs):
+        super().__init__('feature_matcher', **kwargs)
+        self.params = ConfigParameters(self, PARAMETER_GROUPS, self._reconfigure)
+        self.estimator = MotionFieldEstimator(self.params[FieldConfig])
+        self.field_publisher = self.create_publisher(PointCloud2, 'motion_field', qos.RESULTS)
+        self.debug_publisher = self.create_publisher(Image, '~/debug/image', qos.RESULTS)
+        self.previous = (None, None)  # stamp_ns and (width, height) of the last frame pushed
+        self.resets = Counter()
+        self.camera = CameraSubscription(self, self._on_image, MessageGuard(self))
+        self.camera.use(self.params[TransportOptions].image_transport)
+
+    def _reconfigure(self, params):
+        # Same estimator, new knobs: the previous frame is kept, so no field is lost.
+        self.estimator.config = params[FieldConfig]
+        self.camera.use(params[TransportOptions].image_transport)
+
+    def _on_image(self, msg, image):
+        stamp = stamp_ns(msg.header.stamp)
+        size = (image.shape[1], image.shape[0])
+        previous_stamp, previous_size = self.previous
+        reason = discontinuity(previous_stamp, stamp,
+                               self.params[ContinuityOptions].max_stamp_jump, previous_size, size)
+        if reason:
+            self.resets[reason] += 1
+            self.get_logger().info(f'starting over: {reason} ({self.resets[reason]} so far)',
+                                   throttle_duration_sec=5.0)
+            self.estimator.reset()
+        self.previous = (stamp, size)
+        field = self.estimator.push(image)
+        if field is None:
+            return
+        self.field_publisher.publish(motion_field_to_cloud(field, msg.header))
+        if (self.params[MatcherOptions].debug_image
+                and self.debug_publisher.get_subscription_count() > 0):
+            self.debug_publisher.publish(array_to_image(draw_motion_field(image, field),
+                                                        msg.header))
+
+
+main = main_for(FeatureMatcher)
+
+if __name__ == '__main__':
+    main()

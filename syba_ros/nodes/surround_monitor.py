@@ -1,0 +1,118 @@
+"""surround_monitor: camera images + motion fields in, vehicle warnings out.
+
+A field is paired with the image of the same stamp (and the field's previous frame is the
+newest buffered image before it), so the node keeps the last ``image_buffer`` images keyed by
+stamp. Fields usually arrive after their image (the matcher needs time); a field whose image
+has not come yet waits, and one whose image has gone is dropped and counted.
+"""
+from collections import Counter, OrderedDict, deque
+from dataclasses import dataclass
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from sensor_msgs.msg import Image, PointCloud2
+from visualization_msgs.msg import MarkerArray
+
+from ..core.config import check, setting
+from ..core.monitor import MonitorConfig, SurroundMonitor as Monitor, draw_monitor
+from ..ros import qos
+from ..ros.camera import CameraSubscription, ContinuityOptions, TransportOptions, discontinuity
+from ..ros.conversions import (array_to_image, cloud_to_motion_field, warnings_to_diagnostics,
+                               warnings_to_markers)
+from ..ros.params import ConfigParameters
+from ..ros.runner import MessageGuard, main_for, stamp_ns
+
+
+@dataclass(frozen=True)
+class PairingOptions:
+    image_buffer: int = setting(10, 'recent images kept to pair with motion fields by stamp',
+                                2, 200)
+
+    def validate(self):
+        return check(self)
+
+
+PARAMETER_GROUPS = [('', MonitorConfig), ('', TransportOptions), ('', ContinuityOptions),
+                    ('', PairingOptions)]
+
+
+class SurroundMonitor(Node):
+    def __init__(self, **kwargs):
+        super().__init__('surround_monitor', **kwargs)
+        self.params = ConfigParameters(self, PARAMETER_GROUPS, self._reconfigure)
+        self.monitor = Monitor(self.params[MonitorConfig])
+        self.warning_publisher = self.create_publisher(DiagnosticArray, 'warnings', qos.RESULTS)
+        self.marker_publisher = self.create_publisher(MarkerArray, '~/debug/markers', qos.RESULTS)
+        self.debug_publisher = self.create_publisher(Image, '~/debug/image', qos.RESULTS)
+        self.images = OrderedDict()  # stamp_ns -> image, oldest first
+        self.pending = deque()  # (header, field) waiting for their image
+        self.previous_stamp = None
+        self.dropped = Counter()
+        self.resets = Counter()
+        guard = MessageGuard(self)
+        self.camera = CameraSubscription(self, self._on_image, guard)
+        self.camera.use(self.params[TransportOptions].image_transport)
+        self.create_subscription(PointCloud2, 'motion_field',
+                                 guard.wrap(self._on_field, 'motion_field'), qos.RESULTS)
+
+    def _reconfigure(self, params):
+        if params[MonitorConfig] != self.monitor.config:
+            self.monitor = Monitor(params[MonitorConfig])  # tracks restart with the new knobs
+        self.camera.use(params[TransportOptions].image_transport)
+
+    def _on_image(self, msg, image):
+        stamp = stamp_ns(msg.header.stamp)
+        if self.images and stamp <= next(reversed(self.images)):
+            self.images.clear()  # the stream went back (a loop): older images belong to another run
+        self.images[stamp] = image
+        while len(self.images) > self.params[PairingOptions].image_buffer:
+            self.images.popitem(last=False)
+        self._process_pending()
+
+    def _on_field(self, msg):
+        self.pending.append((msg.header, cloud_to_motion_field(msg)))
+        while len(self.pending) > self.params[PairingOptions].image_buffer:
+            self.pending.popleft()
+            self.dropped['field_waited_too_long'] += 1
+        self._process_pending()
+
+    def _process_pending(self):
+        while self.pending:
+            header, field = self.pending[0]
+            stamp = stamp_ns(header.stamp)
+            if stamp not in self.images:
+                if self.images and stamp < next(iter(self.images)):
+                    self.pending.popleft()
+                    self._drop('image_gone')
+                    continue
+                return  # its image has not arrived yet
+            self.pending.popleft()
+            earlier = [s for s in self.images if s < stamp]
+            if not earlier:
+                self._drop('no_previous_image')
+                continue
+            self._monitor(header, stamp, self.images[earlier[-1]], self.images[stamp], field)
+
+    def _drop(self, reason):
+        self.dropped[reason] += 1
+        self.get_logger().warning(f'motion field dropped: {reason} ({self.dropped[reason]} so far)',
+                                  throttle_duration_sec=5.0)
+
+    def _monitor(self, header, stamp, prev_image, image, field):
+        reason = discontinuity(self.previous_stamp, stamp,
+                               self.params[ContinuityOptions].max_stamp_jump)
+        if reason:
+            self.resets[reason] += 1
+            self.monitor.reset()
+        self.previous_stamp = stamp
+        result = self.monitor.update(prev_image, image, field, stamp)
+        self.warning_publisher.publish(warnings_to_diagnostics(result.warnings, header))
+        self.marker_publisher.publish(warnings_to_markers(result.warnings, header))
+        if self.debug_publisher.get_subscription_count() > 0:
+            self.debug_publisher.publish(array_to_image(draw_monitor(image, result), header))
+
+
+main = main_for(SurroundMonitor)
+
+if __name__ == '__main__':
+    main()
