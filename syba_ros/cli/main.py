@@ -7,9 +7,15 @@ traceback instead.
 """
 import argparse
 import importlib
+import os
 import sys
 
-from ..io.frames import InputError
+# FFmpeg and OpenCV print their own complaints about a bad file straight to stderr; our one-line
+# reason says it better. Set before cv2 loads its video backend.
+os.environ.setdefault('OPENCV_FFMPEG_LOGLEVEL', '-8')
+os.environ.setdefault('OPENCV_LOG_LEVEL', 'ERROR')
+
+from ..io.frames import InputError  # noqa: E402 (after the environment above)
 
 SUBCOMMANDS = ('field', 'ego', 'monitor', 'play', 'record', 'launch', 'bench')
 

@@ -1,0 +1,84 @@
+import csv
+import subprocess
+import sys
+
+import cv2
+import pytest
+
+from conftest import REPO, shifted
+from syba_ros.cli.main import main
+
+COLUMNS = ['pair', 'stamp_ns', 'x0', 'y0', 'x1', 'y1', 'distance', 'gap', 'magnitude',
+           'orientation_deg']
+
+
+def run_cli(*args):
+    """The installed entry point in a fresh interpreter: what a user sees, stderr included."""
+    return subprocess.run([sys.executable, '-m', 'syba_ros.cli.main', *map(str, args)],
+                          capture_output=True, text=True, timeout=120, cwd=REPO)
+
+
+@pytest.fixture
+def image_folder(tmp_path, scene):
+    folder = tmp_path / 'frames'
+    folder.mkdir()
+    for k in range(3):
+        cv2.imwrite(str(folder / f'{k:03d}.png'), shifted(scene, 3 * k, 0))
+    return folder
+
+
+def test_folder_gives_csv_frames_and_summary(image_folder, tmp_path, capsys):
+    out = tmp_path / 'out'
+    assert main(['field', str(image_folder), '-o', str(out)]) == 0
+    with open(out / 'motion_field.csv') as handle:
+        rows = list(csv.DictReader(handle))
+    assert list(rows[0].keys()) == COLUMNS
+    assert {row['pair'] for row in rows} == {'0', '1'}
+    moving_right = [r for r in rows if abs(float(r['x1']) - float(r['x0']) - 3) < 0.2]
+    assert len(moving_right) > 0.9 * len(rows)
+    assert all(abs(float(r['orientation_deg']) - 90) < 5 for r in moving_right)
+    assert sorted(p.name for p in (out / 'frames').iterdir()) == ['pair_000000.png',
+                                                                  'pair_000001.png']
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith('pair 0: ') and lines[-1].startswith('2 pairs')
+
+
+def test_quiet_prints_nothing(image_folder, tmp_path, capsys):
+    assert main(['field', str(image_folder), '-o', str(tmp_path / 'o'), '--quiet',
+                 '--frames', 'none']) == 0
+    assert capsys.readouterr().out == ''
+
+
+@pytest.mark.parametrize('make_input,reason', [
+    (lambda tmp: tmp / 'missing', 'no such file'),
+    (lambda tmp: (tmp / 'empty').mkdir() or tmp / 'empty', 'no images'),
+    (lambda tmp: (tmp / 'notes.txt').write_text('hello') and tmp / 'notes.txt', 'not an image folder'),
+    (lambda tmp: (tmp / 'broken.mp4').write_bytes(b'\0' * 100) and tmp / 'broken.mp4', 'not a readable video'),
+    (lambda tmp: (tmp / 'broken.mcap').write_bytes(b'garbage') and tmp / 'broken.mcap', 'not a readable rosbag2'),
+])
+def test_bad_input_exits_nonzero_with_one_line(tmp_path, make_input, reason):
+    result = run_cli('field', make_input(tmp_path), '-o', tmp_path / 'out')
+    assert result.returncode == 2
+    assert len(result.stderr.strip().splitlines()) == 1, result.stderr
+    assert reason in result.stderr and 'Traceback' not in result.stderr
+
+
+def test_bad_option_value_is_one_line(image_folder, tmp_path):
+    result = run_cli('field', image_folder, '-o', tmp_path / 'out', '--max-keypoints', '0')
+    assert result.returncode == 2 and 'max_keypoints' in result.stderr
+    assert 'Traceback' not in result.stderr
+
+
+def test_bundled_bag(tmp_path):
+    bag = REPO / 'bags' / 'kitti_right_turn'
+    if not bag.exists():
+        pytest.skip('bundled bag not generated')
+    out = tmp_path / 'out'
+    assert main(['field', str(bag), '-o', str(out), '--max-frames', '3', '--quiet',
+                 '--frames', 'none']) == 0
+    with open(out / 'motion_field.csv') as handle:
+        rows = list(csv.DictReader(handle))
+    assert {row['pair'] for row in rows} == {'0', '1'}
+    # A right turn: the scene moves left.
+    left = [r for r in rows if -135 < float(r['orientation_deg']) < -45]
+    assert len(left) > 0.8 * len(rows)

@@ -1,0 +1,93 @@
+import dataclasses
+
+import numpy as np
+import pytest
+
+from conftest import KITTI, kitti_frames, shifted
+from syba_ros.core.field_estimator import FieldConfig, MotionFieldEstimator
+
+# Measured on seqB_right_turn pairs 0-4 with the defaults: 97-99% within 1 px (Sampson).
+# The floor leaves room for platform differences in OpenCV's corner detector.
+KITTI_CORRECT_FLOOR = 0.90
+
+
+@pytest.mark.parametrize('dx,dy,orientation', [(-7, 0, -90), (7, 0, 90), (0, -5, 0), (0, 5, 180)])
+def test_known_shift_gives_equal_vectors(scene, dx, dy, orientation):
+    estimator = MotionFieldEstimator()
+    assert estimator.push(scene) is None
+    motion = estimator.push(shifted(scene, dx, dy))
+    assert len(motion) > 100
+    # Points near the border see reflected content, not the shift: judge the interior.
+    inside = ((motion.prev_points[:, 0] > 20) & (motion.prev_points[:, 0] < 300)
+              & (motion.prev_points[:, 1] > 20) & (motion.prev_points[:, 1] < 220))
+    motion = motion.select(inside)
+    error = np.abs(motion.displacement - np.float32([dx, dy]))
+    assert np.mean(error.max(axis=1) < 0.1) > 0.98
+    assert np.median(motion.orientation_deg) == pytest.approx(orientation, abs=0.5)
+
+
+def test_brute_force_and_radius_agree_on_small_motion(scene):
+    moved = shifted(scene, 4, -3)
+    fields = []
+    for radius in (0.0, 80.0):
+        estimator = MotionFieldEstimator(FieldConfig(search_radius=radius, refine=False))
+        estimator.push(scene)
+        fields.append(estimator.push(moved))
+    correct = [np.mean(np.abs(f.displacement - np.float32([4, -3])).max(axis=1) < 1) for f in fields]
+    assert min(correct) > 0.9
+
+
+def sampson(F, p0, p1):
+    x0 = np.c_[p0, np.ones(len(p0))]
+    x1 = np.c_[p1, np.ones(len(p1))]
+    Fx0, Ftx1 = x0 @ F.T, x1 @ F
+    return np.abs(np.sum(x1 * Fx0, 1)) / np.sqrt(Fx0[:, 0] ** 2 + Fx0[:, 1] ** 2
+                                                   + Ftx1[:, 0] ** 2 + Ftx1[:, 1] ** 2)
+
+
+def fundamental(clip, a, b):
+    K = np.loadtxt(KITTI / clip / 'calib.txt')[0].reshape(3, 4)[:, :3]
+    poses = np.loadtxt(KITTI / clip / 'poses.txt').reshape(-1, 3, 4)
+    T = [np.vstack([p, [0, 0, 0, 1]]) for p in poses]
+    rel = np.linalg.inv(T[b]) @ T[a]
+    t = rel[:3, 3]
+    tx = np.array([[0, -t[2], t[1]], [t[2], 0, -t[0]], [-t[1], t[0], 0]])
+    Ki = np.linalg.inv(K)
+    return Ki.T @ tx @ rel[:3, :3] @ Ki
+
+
+def test_real_kitti_pairs_are_mostly_correct():
+    frames = kitti_frames('seqB_right_turn', 0, 5)
+    estimator = MotionFieldEstimator()
+    estimator.push(frames[0])
+    for k in range(1, len(frames)):
+        motion = estimator.push(frames[k])
+        d = sampson(fundamental('seqB_right_turn', k - 1, k), motion.prev_points, motion.cur_points)
+        assert len(motion) >= 300
+        assert np.mean(d < 1.0) > KITTI_CORRECT_FLOOR
+
+
+def test_reset_and_size_change_start_over(scene):
+    estimator = MotionFieldEstimator()
+    estimator.push(scene)
+    assert estimator.push(scene[:200, :300].copy()) is None  # new size: no bogus field
+    assert estimator.push(scene[:200, :300].copy()) is not None
+    estimator.reset()
+    assert estimator.push(scene) is None
+
+
+def test_colour_and_16bit_frames_are_accepted(scene):
+    import cv2
+    estimator = MotionFieldEstimator()
+    estimator.push(cv2.cvtColor(scene, cv2.COLOR_GRAY2BGR))
+    assert len(estimator.push(cv2.cvtColor(shifted(scene, 3, 0), cv2.COLOR_GRAY2BGR))) > 100
+    wide = MotionFieldEstimator()
+    wide.push(scene.astype(np.uint16) * 257)
+    assert len(wide.push(shifted(scene, 3, 0).astype(np.uint16) * 257)) > 100
+
+
+@pytest.mark.parametrize('change', [dict(detector='surf'), dict(max_keypoints=0),
+                                    dict(refine_window=8), dict(search_radius=-5.0)])
+def test_invalid_config_rejected_with_reason(change):
+    with pytest.raises(ValueError, match=list(change)[0]):
+        dataclasses.replace(FieldConfig(), **change).validate()

@@ -1,0 +1,104 @@
+import numpy as np
+import pytest
+
+from syba_ros.core.matcher import MAX_DISTANCE, MatchConfig, match
+
+
+def reference_match(prev_desc, cur_desc, prev_points=None, cur_points=None, radius=0.0):
+    """Mutual-best L1 matching by brute force in numpy: the definition, not the fast path."""
+    distances = np.abs(prev_desc[:, None, :].astype(np.int64)
+                       - cur_desc[None, :, :].astype(np.int64)).sum(axis=2)
+    if radius:
+        apart = np.linalg.norm(prev_points[:, None, :] - cur_points[None, :, :], axis=2)
+        distances = np.where(apart <= radius, distances, np.iinfo(np.int64).max)
+    result = []
+    for i in range(len(prev_desc)):
+        row = distances[i]
+        if row.min() == np.iinfo(np.int64).max:
+            continue
+        j = int(np.argmin(row))
+        if int(np.argmin(distances[:, j])) != i:
+            continue
+        candidates = np.sort(row[row != np.iinfo(np.int64).max])
+        second = candidates[1] if len(candidates) > 1 else MAX_DISTANCE
+        result.append((i, j, int(row[j]), int(second - row[j])))
+    return result
+
+
+def as_tuples(matches):
+    return list(zip(matches.prev_idx.tolist(), matches.cur_idx.tolist(),
+                    matches.distance.tolist(), matches.gap.tolist()))
+
+
+BRUTE_FORCE = MatchConfig(search_radius=0.0)
+
+
+def random_descriptors(n, seed):
+    return np.random.default_rng(seed).integers(0, 14, (n, 324), dtype=np.uint8)
+
+
+def test_mutual_best_rule():
+    # Previous points A (all 0) and C (all 2); one current point B (all 2).
+    # A's best is B, but B's best is C: A-B is no match, C-B is.
+    prev = np.vstack([np.zeros(324, np.uint8), np.full(324, 2, np.uint8)])
+    cur = np.full((1, 324), 2, np.uint8)
+    assert as_tuples(match(prev, cur, config=BRUTE_FORCE)) == [(1, 0, 0, MAX_DISTANCE)]
+
+
+def test_gap_is_second_minus_best():
+    prev = np.zeros((1, 324), np.uint8)
+    cur = np.vstack([np.full(324, 1, np.uint8), np.full(324, 3, np.uint8)])
+    result = match(prev, cur, config=BRUTE_FORCE)
+    assert as_tuples(result) == [(0, 0, 324, 3 * 324 - 324)]
+
+
+def test_unbounded_equals_brute_force_reference():
+    prev, cur = random_descriptors(150, 1), random_descriptors(170, 2)
+    cur[:100] = prev[:100] + np.random.default_rng(3).integers(0, 2, (100, 324)).astype(np.uint8)
+    assert as_tuples(match(prev, cur, config=BRUTE_FORCE)) == reference_match(prev, cur)
+
+
+def test_radius_equals_brute_force_within_radius():
+    rng = np.random.default_rng(4)
+    prev, cur = random_descriptors(200, 5), random_descriptors(220, 6)
+    prev_points = rng.uniform(0, 400, (200, 2)).astype(np.float32)
+    cur_points = rng.uniform(0, 400, (220, 2)).astype(np.float32)
+    for radius in (30.0, 90.0):
+        fast = match(prev, cur, prev_points, cur_points, MatchConfig(search_radius=radius))
+        assert as_tuples(fast) == reference_match(prev, cur, prev_points, cur_points, radius)
+
+
+def test_huge_radius_gives_exactly_the_brute_force_result():
+    rng = np.random.default_rng(7)
+    prev, cur = random_descriptors(120, 8), random_descriptors(130, 9)
+    points_prev = rng.uniform(0, 300, (120, 2)).astype(np.float32)
+    points_cur = rng.uniform(0, 300, (130, 2)).astype(np.float32)
+    unbounded = match(prev, cur, points_prev, points_cur, MatchConfig(search_radius=0.0))
+    huge = match(prev, cur, points_prev, points_cur, MatchConfig(search_radius=1e4))
+    assert as_tuples(unbounded) == as_tuples(huge)
+
+
+def test_gap_and_ratio_thresholds_trade_matches_for_precision():
+    prev, cur = random_descriptors(200, 10), random_descriptors(200, 11)
+    cur[:80] = prev[:80]
+    everything = match(prev, cur, config=BRUTE_FORCE)
+    strict = match(prev, cur, config=MatchConfig(search_radius=0.0, min_gap=200))
+    ratio = match(prev, cur, config=MatchConfig(search_radius=0.0, max_ratio=0.5))
+    assert len(strict) < len(everything) and (strict.gap >= 200).all()
+    assert len(ratio) < len(everything)
+    assert set(as_tuples(strict)) <= set(as_tuples(everything))
+
+
+def test_empty_inputs_give_no_matches():
+    assert len(match(np.zeros((0, 324), np.uint8), random_descriptors(5, 0), config=BRUTE_FORCE)) == 0
+
+
+def test_radius_needs_points():
+    with pytest.raises(ValueError):
+        match(random_descriptors(3, 0), random_descriptors(3, 1), config=MatchConfig(search_radius=5))
+
+
+@pytest.mark.parametrize('bad', [dict(search_radius=-1.0), dict(min_gap=-1), dict(max_ratio=0.0)])
+def test_config_rejects(bad):
+    with pytest.raises(ValueError):
+        MatchConfig(**bad).validate()

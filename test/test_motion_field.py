@@ -1,0 +1,46 @@
+import numpy as np
+import pytest
+
+from syba_ros.core.motion_field import MotionField, orientation_deg
+
+
+@pytest.mark.parametrize('u,v,expected', [(0, -1, 0.0), (1, 0, 90.0), (-1, 0, -90.0),
+                                          (0, 1, 180.0), (1, -1, 45.0), (-1, 1, -135.0)])
+def test_orientation_convention(u, v, expected):
+    assert orientation_deg(u, v) == pytest.approx(expected)
+
+
+def test_orientation_range_excludes_minus_180():
+    angles = orientation_deg(np.array([-0.0, 0.0, -1e-12]), np.array([1.0, 1.0, 1.0]))
+    assert (angles > -180).all() and (angles <= 180).all()
+
+
+def field(prev, cur, size=(100, 50)):
+    prev, cur = np.float32(prev), np.float32(cur)
+    n = len(prev)
+    return MotionField(prev, cur, np.arange(n, dtype=np.int32), np.ones(n, np.int32), size)
+
+
+def test_magnitude_and_displacement():
+    f = field([[10, 10], [20, 20]], [[13, 14], [20, 20]])
+    assert f.displacement.tolist() == [[3, 4], [0, 0]]
+    assert f.magnitude.tolist() == [5.0, 0.0]
+
+
+def test_reversed_and_mirrored():
+    f = field([[10, 10]], [[20, 10]])  # points right
+    assert f.orientation_deg[0] == 90
+    assert f.reversed().orientation_deg[0] == -90
+    mirrored = f.mirrored()
+    assert mirrored.prev_points.tolist() == [[89, 10]] and mirrored.orientation_deg[0] == -90
+
+
+def test_from_displacements_matches_previous_points():
+    f = MotionField.from_displacements([[5, 5]], [[2, -1]], image_size=(10, 10))
+    assert f.prev_points.tolist() == [[3, 6]]
+
+
+def test_inconsistent_arrays_rejected():
+    with pytest.raises(ValueError):
+        MotionField(np.zeros((2, 2), np.float32), np.zeros((3, 2), np.float32),
+                    np.zeros(2, np.int32), np.zeros(2, np.int32))
