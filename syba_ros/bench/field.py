@@ -331,7 +331,7 @@ def run(args) -> int:
           f'relative pose < {EPIPOLAR_TOLERANCE_PX:g} px.\n')
     print('## KITTI\n')
     for clip in KITTI_CLIPS:
-        print(kitti_markdown(clip, kitti_table(kitti_root / clip, args.pairs)), '\n', flush=True)
+        print(kitti_markdown(clip, kitti_table(kitti_root / clip, args.pairs)) + '\n', flush=True)
     print('## Graffiti: descriptor only (SYBA vs ORB on the same SYBA-pipeline keypoints, '
           f'mutual-best brute force, correct = reprojection error < '
           f'{HOMOGRAPHY_TOLERANCE_PX:g} px)\n')
