@@ -40,3 +40,13 @@ def kitti_frames(clip, first, count):
         pytest.skip(f'{folder} not available')
     files = sorted(folder.glob('*.png'))[first:first + count]
     return [cv2.imread(str(f), cv2.IMREAD_GRAYSCALE) for f in files]
+
+
+def pytest_configure(config):
+    """A ROS environment that cannot meet another graph: no foreign RMW, logs in a temp dir."""
+    import os
+    import tempfile
+
+    os.environ.pop('RMW_IMPLEMENTATION', None)  # only rmw_fastrtps_cpp exists in the wheels
+    os.environ.setdefault('ROS_LOG_DIR', tempfile.mkdtemp(prefix='syba_ros_log_'))
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
