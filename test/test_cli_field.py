@@ -82,3 +82,33 @@ def test_bundled_bag(tmp_path):
     # A right turn: the scene moves left.
     left = [r for r in rows if -135 < float(r['orientation_deg']) < -45]
     assert len(left) > 0.8 * len(rows)
+
+
+def copy_bag(tmp_path):
+    import shutil
+    bag = REPO / 'bags' / 'kitti_right_turn'
+    if not bag.exists():
+        pytest.skip('bundled bag not generated')
+    copy = tmp_path / 'bag'
+    shutil.copytree(bag, copy)
+    return copy
+
+
+def test_truncated_bag_fails_cleanly_and_keeps_earlier_output(tmp_path, image_folder):
+    out = tmp_path / 'out'
+    assert main(['field', str(image_folder), '-o', str(out), '--quiet', '--frames', 'none']) == 0
+    before = (out / 'motion_field.csv').read_bytes()
+    bag = copy_bag(tmp_path)
+    mcap = next(bag.glob('*.mcap'))
+    mcap.write_bytes(mcap.read_bytes()[: mcap.stat().st_size // 2])
+    result = run_cli('field', bag, '-o', out, '--quiet', '--frames', 'none')
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1 and 'Traceback' not in result.stderr
+    assert (out / 'motion_field.csv').read_bytes() == before  # nothing half-written
+    assert not any(p.name.startswith('.') for p in out.iterdir())  # no temporary left behind
+
+
+def test_bag_without_the_topic_names_the_topics(tmp_path):
+    result = run_cli('field', copy_bag(tmp_path), '-o', tmp_path / 'out', '--topic', '/nope')
+    assert result.returncode == 2
+    assert "no image topic '/nope'" in result.stderr and '/camera/image_raw' in result.stderr
