@@ -1,0 +1,187 @@
+"""`syba_ros ego INPUT -o OUT_DIR`: ego-motion class, abrupt warnings and rough depth per pair.
+
+Writes OUT_DIR/ego_motion.csv (one row per frame pair), OUT_DIR/depth/pair_NNNNNN.png (the
+depth classes over the frame) and, with --plots, OUT_DIR/plots/pair_NNNNNN.png: the paper's
+Figure 6 panels (field, depth, left and right orientation histograms). Time to contact is
+written only for pairs classified `approaching`: it assumes a camera translating forward.
+"""
+import dataclasses
+import math
+from collections import Counter
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from ..core.depth import DepthConfig, colorize_depth, estimate_depth, overlay_depth
+from ..core.drawing import draw_motion_field
+from ..core.ego_motion import MOTIONS, EgoMotionClassifier, EgoMotionConfig
+from ..core.field_estimator import MotionFieldEstimator
+from ..io.frames import open_frames
+from ..io.outputs import atomic_csv, write_png
+from .common import Progress, add_field_options, add_input_options, field_config
+
+COLUMNS = ('pair', 'stamp_ns', 'motion', 'confidence', 'left_peak_deg', 'right_peak_deg',
+           'n_left', 'n_right', 'n_moving', 'n_vectors', 'median_magnitude', 'abrupt',
+           'abrupt_reason', 'foe_x', 'foe_y', 'min_ttc_frames', 'min_ttc_s')
+DEPTH_PREFIX = 'depth_'
+WHITE, GRAY, CYAN = (255, 255, 255), (110, 110, 110), (255, 255, 0)
+
+
+def add_config_options(parser, config_class, title, prefix=''):
+    """One option per setting of a config dataclass: --{prefix}{name}, typed by its default."""
+    group = parser.add_argument_group(title)
+    for f in dataclasses.fields(config_class):
+        help_text = f'{f.metadata["description"]} (default %(default)s)'
+        flag = f'--{(prefix + f.name).replace("_", "-")}'
+        dest = prefix + f.name
+        if isinstance(f.default, tuple):
+            group.add_argument(flag, dest=dest, type=float, nargs='+', default=f.default,
+                               help=help_text)
+        else:
+            group.add_argument(flag, dest=dest, type=type(f.default), default=f.default,
+                               choices=f.metadata.get('choices'), help=help_text)
+
+
+def config_from_args(args, config_class, prefix=''):
+    """The validated config the options describe (ValueError on a bad value)."""
+    values = {f.name: getattr(args, prefix + f.name) for f in dataclasses.fields(config_class)}
+    values = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
+    return config_class(**values).validate()
+
+
+def register(subparsers):
+    parser = subparsers.add_parser(
+        'ego', help='ego-motion class, abrupt-motion warnings and rough depth of each frame pair')
+    add_input_options(parser)
+    add_field_options(parser)
+    add_config_options(parser, EgoMotionConfig, 'ego-motion')
+    add_config_options(parser, DepthConfig, 'depth', DEPTH_PREFIX)
+    parser.add_argument('--plots', action='store_true',
+                        help='also write Figure-6 panels (field, depth, histograms) to '
+                             'OUT_DIR/plots/')
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    estimator = MotionFieldEstimator(field_config(args))
+    classifier = EgoMotionClassifier(config_from_args(args, EgoMotionConfig))
+    depth_config = config_from_args(args, DepthConfig, DEPTH_PREFIX)
+    source = open_frames(args.input, args.topic, args.fps)
+    out = Path(args.output)
+    (out / 'depth').mkdir(parents=True, exist_ok=True)
+    if args.plots:
+        (out / 'plots').mkdir(exist_ok=True)
+    total = min(len(source), args.max_frames) if args.max_frames else len(source)
+    progress = Progress(total, not args.quiet)
+    counts, abrupt, previous_stamp = Counter(), 0, None
+    try:
+        with atomic_csv(out / 'ego_motion.csv', COLUMNS) as rows:
+            for frame in source:
+                if args.max_frames and frame.index >= args.max_frames:
+                    break
+                progress.step()
+                field = estimator.push(frame.image)
+                stamp, previous_stamp = previous_stamp, frame.stamp_ns
+                if field is None:
+                    classifier.reset()
+                    continue
+                pair = frame.index - 1
+                period_s = (frame.stamp_ns - stamp) * 1e-9 if frame.stamp_ns > stamp else None
+                result = classifier.update(field)
+                depth = estimate_depth(field, depth_config, period_s)
+                rows.writerow(csv_row(pair, frame.stamp_ns, result, depth, period_s))
+                counts[result.motion] += 1
+                abrupt += result.abrupt
+                if not args.quiet:
+                    print(summary_line(pair, result), flush=True)
+                write_png(out / 'depth' / f'pair_{pair:06d}.png',
+                          depth_picture(frame.image, depth, result.motion))
+                if args.plots:
+                    write_png(out / 'plots' / f'pair_{pair:06d}.png',
+                              figure6(frame.image, field, result, depth))
+    finally:
+        progress.close()
+    pairs = sum(counts.values())
+    if pairs == 0:
+        raise ValueError(f'{args.input}: fewer than two frames, no motion field')
+    classes = ', '.join(f'{name} {counts[name]}' for name in MOTIONS if counts[name])
+    print(f'{pairs} pairs: {classes}; {abrupt} abrupt; wrote {out / "ego_motion.csv"}')
+    return 0
+
+
+def _number(value, digits):
+    return '' if value is None or math.isnan(value) else f'{value:.{digits}f}'
+
+
+def csv_row(pair, stamp_ns, result, depth, period_s):
+    approaching = result.motion == 'approaching'
+    foe = depth.focus_of_expansion if approaching else None
+    ttc = depth.min_ttc_frames if approaching else math.nan
+    ttc_s = ttc * period_s if period_s else math.nan
+    return (pair, stamp_ns, result.motion, f'{result.confidence:.3f}',
+            _number(result.left_peak_deg, 1), _number(result.right_peak_deg, 1), result.n_left,
+            result.n_right, result.n_moving, result.n_vectors,
+            _number(result.median_magnitude, 2), int(result.abrupt), result.abrupt_reason,
+            _number(foe[0] if foe else None, 1), _number(foe[1] if foe else None, 1),
+            _number(ttc, 1), _number(ttc_s, 2))
+
+
+def summary_line(pair, result):
+    text = (f'pair {pair}: {result.motion} ({result.confidence:.2f}), peaks left '
+            f'{_number(result.left_peak_deg, 0) or "-"} right '
+            f'{_number(result.right_peak_deg, 0) or "-"} deg, {result.n_moving}/'
+            f'{result.n_vectors} moving, median |v| {_number(result.median_magnitude, 1)} px')
+    return text + (f', ABRUPT: {result.abrupt_reason}' if result.abrupt else '')
+
+
+def depth_picture(image, depth, motion):
+    """The depth overlay, with the focus of expansion marked when approaching."""
+    picture = overlay_depth(image, depth)
+    if motion == 'approaching' and depth.focus_of_expansion is not None:
+        x, y = (int(round(c)) for c in depth.focus_of_expansion)
+        cv2.drawMarker(picture, (x, y), WHITE, cv2.MARKER_TILTED_CROSS, 16, 2)
+    return picture
+
+
+def draw_histogram(histogram, edges, size, title, peak_deg):
+    """A bar chart of an orientation histogram with ticks at -180, -90, 0, 90, 180 deg."""
+    width, height = size
+    canvas = np.zeros((height, width, 3), np.uint8)
+    left, right, top, bottom = 40, width - 15, 30, height - 30
+    span = edges[-1] - edges[0]
+
+    def x_of(angle):
+        return int(round(left + (angle - edges[0]) / span * (right - left)))
+
+    peak_value = float(histogram.max()) if len(histogram) and histogram.max() > 0 else 1.0
+    for k, value in enumerate(histogram):
+        bar_top = int(round(bottom - value / peak_value * (bottom - top)))
+        cv2.rectangle(canvas, (x_of(edges[k]), bar_top), (x_of(edges[k + 1]) - 1, bottom),
+                      WHITE, -1)
+    for tick in (-180, -90, 0, 90, 180):
+        cv2.line(canvas, (x_of(tick), bottom), (x_of(tick), bottom + 5), GRAY, 1)
+        cv2.putText(canvas, str(tick), (x_of(tick) - 15, bottom + 20),
+                    cv2.FONT_HERSHEY_SIMPLEX, 0.4, GRAY, 1, cv2.LINE_AA)
+    if not math.isnan(peak_deg):
+        cv2.line(canvas, (x_of(peak_deg), top), (x_of(peak_deg), bottom), CYAN, 1)
+    cv2.putText(canvas, title, (left, top - 10), cv2.FONT_HERSHEY_SIMPLEX, 0.5, WHITE, 1,
+                cv2.LINE_AA)
+    return canvas
+
+
+def figure6(image, field, result, depth):
+    """The paper's Figure 6 as one PNG: (a) field, (b) depth, (c) left and (d) right histograms."""
+    field_panel = draw_motion_field(image, field)
+    height, width = field_panel.shape[:2]
+    label = f'{result.motion} ({result.confidence:.2f})' + (' ABRUPT' if result.abrupt else '')
+    cv2.putText(field_panel, label, (10, 25), cv2.FONT_HERSHEY_SIMPLEX, 0.7, CYAN, 2,
+                cv2.LINE_AA)
+    depth_panel = colorize_depth(depth.classes, depth.n_classes)
+    histograms = [draw_histogram(h, result.bin_edges_deg, (width, height),
+                                 f'{side} half: peak {_number(peak, 0) or "-"} deg', peak)
+                  for side, h, peak in (('left', result.left_histogram, result.left_peak_deg),
+                                        ('right', result.right_histogram,
+                                         result.right_peak_deg))]
+    return np.vstack([np.hstack([field_panel, depth_panel]), np.hstack(histograms)])
+
