@@ -1,0 +1,112 @@
+"""Frame-to-frame alignment: the background's homography from the motion field, and the warp.
+
+The paper's first two assumptions: most vectors belong to the background, so RANSAC's consensus
+is the background's motion and the vectors it rejects are candidates for moving things. A fit
+that cannot be trusted is reported as a status ('too_few_vectors', 'degenerate') instead of a
+matrix, so a caller never differences two frames through a wrong warp.
+"""
+from dataclasses import dataclass
+from typing import Optional
+
+import cv2
+import numpy as np
+
+from .config import check, setting
+from .motion_field import MotionField
+
+OK, TOO_FEW_VECTORS, DEGENERATE = 'ok', 'too_few_vectors', 'degenerate'
+
+
+@dataclass(frozen=True)
+class AlignmentConfig:
+    ransac_threshold: float = setting(1.0, 'RANSAC reprojection error for a background inlier, '
+                                           'px', 0.1, 50.0)
+    ransac_iterations: int = setting(2000, 'most RANSAC iterations', 10, 100000)
+    min_vectors: int = setting(12, 'fewest field vectors to fit a homography', 4, 10000)
+    min_inlier_ratio: float = setting(0.3, 'below this inlier fraction the fit is degenerate',
+                                      0.0, 1.0)
+    max_scale_change: float = setting(2.0, 'largest area change per frame a plausible background '
+                                           'warp makes at the inliers\' centre (ratio, either '
+                                           'way)', 1.01, 10.0)
+    valid_margin: int = setting(2, 'px shaved off the warped frame\'s border (interpolation '
+                                   'reads outside there)', 0, 50)
+
+    def validate(self):
+        check(self)
+        return self
+
+
+@dataclass(frozen=True)
+class Alignment:
+    """The background model between two frames, or a status saying why there is none."""
+
+    status: str  # OK, TOO_FEW_VECTORS or DEGENERATE
+    homography: Optional[np.ndarray]  # 3x3 float64 previous -> current, None unless OK
+    inlier_mask: np.ndarray  # (N,) bool over the field's vectors (all False unless fitted)
+    inliers: int
+    inlier_ratio: float
+
+    @property
+    def ok(self) -> bool:
+        return self.status == OK
+
+
+def _plausible(homography: np.ndarray, points: np.ndarray, config: AlignmentConfig) -> bool:
+    """A camera that moved between two frames cannot fold, mirror or collapse the background:
+    the warp keeps every inlier in front (same sign of w) and changes area moderately there."""
+    if not np.all(np.isfinite(homography)):
+        return False
+    w = points @ homography[2, :2] + homography[2, 2]
+    if not (np.all(w > 0) or np.all(w < 0)):
+        return False
+    centre_w = np.append(points.mean(axis=0), 1.0) @ homography[2]
+    area_change = np.linalg.det(homography) / centre_w ** 3
+    return 1.0 / config.max_scale_change <= area_change <= config.max_scale_change
+
+
+def estimate_alignment(field: MotionField, config: AlignmentConfig = None) -> Alignment:
+    """RANSAC homography of the field's dominant (background) motion."""
+    config = config or AlignmentConfig()
+    n = len(field)
+    none = np.zeros(n, bool)
+    if n < config.min_vectors:
+        return Alignment(TOO_FEW_VECTORS, None, none, 0, 0.0)
+    homography, mask = cv2.findHomography(
+        field.prev_points.astype(np.float64), field.cur_points.astype(np.float64), cv2.RANSAC,
+        config.ransac_threshold, maxIters=config.ransac_iterations, confidence=0.995)
+    if homography is None or mask is None:
+        return Alignment(DEGENERATE, None, none, 0, 0.0)
+    inlier_mask = mask.ravel().astype(bool)
+    inliers = int(inlier_mask.sum())
+    ratio = inliers / n
+    if (ratio < config.min_inlier_ratio
+            or not _plausible(homography, field.prev_points[inlier_mask].astype(np.float64), config)):
+        return Alignment(DEGENERATE, None, none, inliers, ratio)
+    return Alignment(OK, homography / homography[2, 2], inlier_mask, inliers, ratio)
+
+
+def residuals(field: MotionField, homography: np.ndarray) -> np.ndarray:
+    """(N,) px distance between each vector's end and where the homography sends its start."""
+    if not len(field):
+        return np.zeros(0, np.float32)
+    predicted = cv2.perspectiveTransform(field.prev_points.reshape(-1, 1, 2).astype(np.float64),
+                                         homography).reshape(-1, 2)
+    return np.hypot(*(field.cur_points - predicted).T).astype(np.float32)
+
+
+def warp_previous(previous: np.ndarray, homography: np.ndarray, margin: int = 2):
+    """The previous frame seen from the current viewpoint, and a uint8 mask (255 = has source).
+
+    Pixels the warp fills from outside the previous frame have no source; the mask excludes
+    them (eroded by ``margin`` so interpolated border pixels go too).
+    """
+    height, width = previous.shape[:2]
+    warped = cv2.warpPerspective(previous, homography, (width, height), flags=cv2.INTER_LINEAR,
+                                 borderMode=cv2.BORDER_REPLICATE)
+    valid = cv2.warpPerspective(np.full((height, width), 255, np.uint8), homography,
+                                (width, height), flags=cv2.INTER_NEAREST,
+                                borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    if margin:
+        valid = cv2.erode(valid, np.ones((2 * margin + 1, 2 * margin + 1), np.uint8),
+                          borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    return warped, valid

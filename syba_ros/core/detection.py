@@ -1,0 +1,150 @@
+"""Moving-object candidates from two aligned frames and the motion field.
+
+Two independent cues:
+
+* **difference**: |current - warped previous| above a threshold (fixed, or adaptive: a multiple
+  of the robust noise level of the difference), cleaned by an opening and a closing, split into
+  connected components; a component of at least ``min_area`` px is a candidate box. Pixels the
+  warp has no source for are excluded, never counted as change.
+* **outlier vectors**: field vectors whose end is more than ``outlier_threshold`` px from where
+  the background homography sends their start (something moving against the background).
+
+How they combine: with a **still camera** (the homography's median displacement of the inliers
+is below ``still_motion`` px) the aligned difference is plain frame differencing, which alone
+marks moving things, so every candidate is kept. With a **moving camera** the warp is exact only
+for the dominant plane; roadside structure off that plane (parallax), small misalignments at
+edges and noise leave difference blobs too, so a candidate is kept only when at least
+``min_outlier_vectors`` outlier vectors end inside it (grown by ``outlier_margin`` px). A vehicle
+is textured and moves against the background, so it carries both cues; a difference blob
+without matched outliers, or a lone outlier without a blob, is not a vehicle.
+"""
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from .alignment import Alignment, residuals
+from .config import check, setting
+from .motion_field import MotionField
+
+
+@dataclass(frozen=True)
+class DetectionConfig:
+    blur_size: int = setting(5, 'Gaussian blur of both frames before differencing, px (odd; '
+                                '1 = off)', 1, 31)
+    threshold: int = setting(30, 'difference above which a pixel changed (fixed mode), gray '
+                                 'levels', 1, 255)
+    adaptive: bool = setting(False, 'threshold at adaptive_k x the robust noise level of the '
+                                    'difference instead of the fixed threshold')
+    adaptive_k: float = setting(6.0, 'adaptive mode: threshold in robust standard deviations',
+                                1.0, 50.0)
+    adaptive_floor: int = setting(12, 'adaptive mode: lowest threshold, gray levels', 1, 255)
+    open_size: int = setting(3, 'opening kernel side that removes speckle, px (1 = off)', 1, 31)
+    close_size: int = setting(9, 'closing kernel side that joins a vehicle\'s fragments, px '
+                                 '(1 = off)', 1, 63)
+    min_area: int = setting(120, 'smallest changed component kept as a candidate, px', 1,
+                            1000000)
+    outlier_threshold: float = setting(3.0, 'residual beyond which a vector moves against the '
+                                            'background, px', 0.1, 100.0)
+    min_outlier_vectors: int = setting(2, 'moving camera: outlier vectors a candidate needs',
+                                       1, 1000)
+    outlier_margin: int = setting(8, 'px a candidate box grows when counting its outlier '
+                                     'vectors', 0, 200)
+    still_motion: float = setting(0.5, 'median inlier displacement below which the camera is '
+                                       'still, px', 0.0, 20.0)
+
+    def validate(self):
+        check(self)
+        if self.blur_size % 2 == 0:
+            raise ValueError(f'blur_size must be odd, got {self.blur_size}')
+        return self
+
+
+@dataclass(frozen=True)
+class Box:
+    """A detected moving region: top-left, size (px), changed area and its outlier support."""
+
+    x: int
+    y: int
+    width: int
+    height: int
+    area: int  # changed pixels in the component
+    outliers: int  # outlier vectors ending inside the (grown) box
+
+    @property
+    def corners(self):
+        return self.x, self.y, self.x + self.width, self.y + self.height
+
+
+@dataclass(frozen=True)
+class Detections:
+    boxes: list
+    difference_mask: np.ndarray  # uint8 HxW, 255 = changed (after morphology)
+    threshold: float  # the gray-level threshold used
+    camera_still: bool
+    outlier_mask: np.ndarray  # (N,) bool over the field's vectors
+
+
+def _blurred(image: np.ndarray, size: int) -> np.ndarray:
+    return image if size <= 1 else cv2.GaussianBlur(image, (size, size), 0)
+
+
+def difference_mask(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
+                    config: DetectionConfig):
+    """(uint8 mask of changed pixels with a source, threshold used) for two gray frames."""
+    a = _blurred(current, config.blur_size).astype(np.int16)
+    b = _blurred(warped_previous, config.blur_size).astype(np.int16)
+    difference = np.abs(a - b).astype(np.uint16)
+    threshold = float(config.threshold)
+    if config.adaptive:
+        inside = difference[valid > 0]
+        sigma = 1.4826 * float(np.median(inside)) if inside.size else 0.0
+        threshold = max(float(config.adaptive_floor), config.adaptive_k * sigma)
+    mask = np.where((difference > threshold) & (valid > 0), 255, 0).astype(np.uint8)
+    if config.open_size > 1:
+        mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((config.open_size,) * 2, np.uint8))
+    if config.close_size > 1:
+        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE,
+                                np.ones((config.close_size,) * 2, np.uint8))
+    return mask, threshold
+
+
+def components(mask: np.ndarray, min_area: int) -> np.ndarray:
+    """(K, 5) int rows x, y, width, height, area of the connected components >= min_area."""
+    _, _, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    stats = stats[1:]
+    return stats[stats[:, cv2.CC_STAT_AREA] >= min_area]
+
+
+def count_inside(points: np.ndarray, rows: np.ndarray, margin: int) -> np.ndarray:
+    """For each box row (x, y, w, h, ...) the number of points inside it grown by margin."""
+    if not len(rows) or not len(points):
+        return np.zeros(len(rows), int)
+    x0 = rows[:, 0:1] - margin
+    y0 = rows[:, 1:2] - margin
+    x1 = rows[:, 0:1] + rows[:, 2:3] + margin
+    y1 = rows[:, 1:2] + rows[:, 3:4] + margin
+    px, py = points[:, 0][None, :], points[:, 1][None, :]
+    return ((px >= x0) & (px < x1) & (py >= y0) & (py < y1)).sum(axis=1)
+
+
+def camera_is_still(field: MotionField, alignment: Alignment, still_motion: float) -> bool:
+    """The background barely moved: the inliers' median displacement is below still_motion."""
+    if not alignment.inliers:
+        return False
+    return float(np.median(field.magnitude[alignment.inlier_mask])) < still_motion
+
+
+def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
+           field: MotionField, alignment: Alignment, config: DetectionConfig = None) -> Detections:
+    """Candidate boxes of things that move against the background (see the module notes)."""
+    config = config or DetectionConfig()
+    mask, threshold = difference_mask(current, warped_previous, valid, config)
+    outlier_mask = residuals(field, alignment.homography) > config.outlier_threshold
+    still = camera_is_still(field, alignment, config.still_motion)
+    rows = components(mask, config.min_area)
+    support = count_inside(field.cur_points[outlier_mask], rows, config.outlier_margin)
+    keep = np.ones(len(rows), bool) if still else support >= config.min_outlier_vectors
+    boxes = [Box(int(x), int(y), int(w), int(h), int(area), int(n))
+             for (x, y, w, h, area), n in zip(rows[keep].tolist(), support[keep].tolist())]
+    return Detections(boxes, mask, threshold, still, outlier_mask)

@@ -1,0 +1,131 @@
+"""What a tracked vehicle is doing, from its image position and motion (forward camera).
+
+Regions: the ego lane is a triangle from the vanishing point (``vanishing_x``, ``horizon`` as
+fractions of the image) widening to ``ego_lane_width`` (fraction of the image width) at the
+bottom row. A box's bottom centre (where it meets the road) gets a lateral offset ``o``: 0 on
+the lane centre, +-1 on the lane edges, +-2 about the neighbouring lane centres. ``o`` does not
+change as a vehicle recedes along its lane, so lateral motion in ``o`` means a lane change.
+
+Rules, first match wins (rates per frame, over the last ``window`` boxes of the track):
+
+* ``changing_lane``: ``|o| <= 1 + lane_margin`` and ``o`` moves towards 0 faster than
+  ``min_lateral_rate``, having come from outside the lane: crossing into the ego lane ahead.
+* ``slowing_ahead``: in the ego lane (``|o| <= 1``) and growing faster than ``min_scale_rate``:
+  closing in on the ego vehicle.
+* ``approaching_from_behind``: on a side, the box touches that side (or the bottom) of the
+  image within ``edge_margin`` px and moves inwards faster than ``min_speed``: a vehicle
+  entering the view from behind, faster than the ego vehicle.
+* ``passing``: on a side and moving ahead (shrinking faster than ``min_scale_rate`` or its
+  bottom rising towards the horizon faster than ``min_speed``).
+* otherwise ``moving_vehicle``.
+
+A track's event is the most frequent of its last ``window`` frame events, so one noisy box does
+not flip it. Severity is ``ERROR`` when the time to contact from the scale change (the box's
+size over its growth rate) is below ``ttc_error_s``, else ``WARN``.
+"""
+from collections import Counter, deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import check, setting
+from .tracking import Track
+
+EVENTS = ('passing', 'changing_lane', 'approaching_from_behind', 'slowing_ahead',
+          'moving_vehicle')
+WARN, ERROR = 'WARN', 'ERROR'
+
+
+@dataclass(frozen=True)
+class EventConfig:
+    horizon: float = setting(0.5, 'horizon row as a fraction of the image height (a level '
+                                  'forward camera: 0.5)', 0.0, 0.95)
+    vanishing_x: float = setting(0.5, 'vanishing point column as a fraction of the width', 0.0,
+                                 1.0)
+    ego_lane_width: float = setting(0.7, 'ego lane width at the bottom row, fraction of the '
+                                         'image width', 0.05, 3.0)
+    lane_margin: float = setting(0.3, 'changing_lane: how far outside the lane edge (in lane '
+                                      'half-widths) the crossing already counts', 0.0, 2.0)
+    min_lateral_rate: float = setting(0.03, 'changing_lane: lateral offset change, lane '
+                                            'half-widths per frame', 0.001, 1.0)
+    min_scale_rate: float = setting(0.01, 'relative size change per frame that counts as '
+                                          'closing in or moving ahead', 0.0001, 1.0)
+    min_speed: float = setting(1.0, 'image motion that counts as moving in a direction, '
+                                    'px/frame', 0.0, 100.0)
+    edge_margin: int = setting(4, 'px from the image border that count as touching it', 0, 100)
+    window: int = setting(5, 'frames of a track the rates and the vote use', 2, 100)
+    ttc_error_s: float = setting(2.0, 'time to contact below which a warning is an ERROR, s',
+                                 0.0, 60.0)
+
+    def validate(self):
+        check(self)
+        return self
+
+
+def lateral_offset(x: float, y: float, image_size, config: EventConfig) -> float:
+    """Offset of road point (x, y) from the ego lane centre, in lane half-widths."""
+    width, height = image_size
+    horizon = config.horizon * height
+    depth = max(y - horizon, 1.0) / max(height - horizon, 1.0)
+    half_width = 0.5 * config.ego_lane_width * width * depth
+    return (x - config.vanishing_x * width) / half_width
+
+
+def time_to_contact(track: Track, period_s: float) -> float:
+    """Seconds until contact at the current growth rate; nan when not closing in or unknown."""
+    if track.scale_rate <= 0 or not np.isfinite(period_s) or period_s <= 0:
+        return float('nan')
+    return period_s / track.scale_rate
+
+
+def _frame_event(track: Track, image_size, config: EventConfig) -> str:
+    recent = list(track.boxes)[-config.window:]
+    if len(recent) < 2:
+        return 'moving_vehicle'
+    width, height = image_size
+    (f0, (x0, y0, w0, h0)), (f1, (x1, y1, w1, h1)) = recent[0], recent[-1]
+    frames = max(f1 - f0, 1)
+    o0 = lateral_offset(x0 + w0 / 2, y0 + h0, image_size, config)
+    o1 = lateral_offset(x1 + w1 / 2, y1 + h1, image_size, config)
+    lateral_rate = (abs(o0) - abs(o1)) / frames  # > 0: towards the lane centre
+    scale_rate = (np.sqrt(w1 * h1) / max(np.sqrt(w0 * h0), 1e-9)) ** (1.0 / frames) - 1.0
+    rise = ((y0 + h0) - (y1 + h1)) / frames  # > 0: bottom moves up, towards the horizon
+    inward = (x1 - x0) / frames if o1 < 0 else (x0 + w0 - x1 - w1) / frames
+    m = config.edge_margin
+    at_side = (x1 <= m) if o1 < 0 else (x1 + w1 >= width - m)
+    at_edge = at_side or (y1 + h1 >= height - m)
+    if (abs(o1) <= 1 + config.lane_margin and abs(o0) > 1
+            and lateral_rate > config.min_lateral_rate):
+        return 'changing_lane'
+    if abs(o1) <= 1:
+        return 'slowing_ahead' if scale_rate > config.min_scale_rate else 'moving_vehicle'
+    if at_edge and inward > config.min_speed:
+        return 'approaching_from_behind'
+    if scale_rate < -config.min_scale_rate or rise > config.min_speed:
+        return 'passing'
+    return 'moving_vehicle'
+
+
+class EventClassifier:
+    """Per-track event votes; forget a track with ``drop`` when it ends."""
+
+    def __init__(self, config: EventConfig = None):
+        self.config = (config or EventConfig()).validate()
+        self.votes = {}
+
+    def classify(self, track: Track, image_size) -> str:
+        votes = self.votes.setdefault(track.track_id, deque(maxlen=self.config.window))
+        votes.append(_frame_event(track, image_size, self.config))
+        counts = Counter(votes)
+        # Ties go to the newest of the tied events.
+        best = max(counts.values())
+        return next(e for e in reversed(votes) if counts[e] == best)
+
+    def level(self, ttc_s: float) -> str:
+        return ERROR if np.isfinite(ttc_s) and ttc_s < self.config.ttc_error_s else WARN
+
+    def drop(self, track_id: int):
+        self.votes.pop(track_id, None)
+
+    def reset(self):
+        self.votes.clear()

@@ -1,0 +1,161 @@
+"""Vehicle surrounding monitoring: alignment -> detection -> tracking -> events, per frame pair.
+
+The facade the CLI, the benchmark and the surround_monitor node share. One ``MonitorConfig``
+holds every parameter flat (the node's parameters mirror it); each stage reads its own part.
+"""
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Optional
+
+import cv2
+import numpy as np
+
+from .alignment import Alignment, AlignmentConfig, estimate_alignment, warp_previous
+from .config import check
+from .detection import DetectionConfig, Detections, detect
+from .drawing import as_bgr
+from .events import ERROR, EventClassifier, EventConfig, time_to_contact
+from .field_estimator import to_gray, to_gray8
+from .motion_field import MotionField
+from .tracking import Tracker, TrackerConfig
+
+
+@dataclass(frozen=True)
+class MonitorConfig(AlignmentConfig, DetectionConfig, TrackerConfig, EventConfig):
+    """Every knob of the monitor, flat: alignment, detection, tracking and event parameters."""
+
+    def validate(self):
+        check(self)
+        for part in (AlignmentConfig, DetectionConfig, TrackerConfig, EventConfig):
+            self.part(part).validate()
+        if self.outlier_threshold < self.ransac_threshold:
+            raise ValueError(f'outlier_threshold ({self.outlier_threshold}) must be >= '
+                             f'ransac_threshold ({self.ransac_threshold}): a background inlier '
+                             f'cannot also be an outlier')
+        if self.history < self.window:
+            raise ValueError(f'history ({self.history}) must be >= window ({self.window})')
+        return self
+
+    def part(self, config_class):
+        """The stage config made of this config's values for that stage's fields."""
+        names = [f.name for f in dataclasses.fields(config_class)]
+        return config_class(**{name: getattr(self, name) for name in names})
+
+    @classmethod
+    def names(cls):
+        return [f.name for f in dataclasses.fields(cls)]
+
+
+@dataclass(frozen=True)
+class VehicleWarning:
+    track_id: int
+    event: str
+    level: str  # 'WARN' or 'ERROR'
+    x: float  # box top-left and size, px
+    y: float
+    width: float
+    height: float
+    vx: float  # px/frame, box centre
+    vy: float
+    scale_rate: float  # relative size growth per frame (> 0: closing in)
+    ttc_s: float  # time to contact from the scale change, nan if unknown
+    age: int  # frames since the track was born
+
+
+@dataclass(frozen=True)
+class MonitorResult:
+    status: str  # alignment status: 'ok', 'too_few_vectors', 'degenerate'
+    homography: Optional[np.ndarray]  # 3x3 previous -> current, None unless status is 'ok'
+    inliers: int
+    inlier_ratio: float
+    detections: list  # detection.Box, this pair's candidates after the cue combination
+    warnings: list  # VehicleWarning for the confirmed tracks seen this frame
+    difference_mask: np.ndarray  # uint8 HxW, 255 = changed
+    camera_still: bool = False
+
+
+class SurroundMonitor:
+    def __init__(self, config: MonitorConfig = None):
+        self.config = (config or MonitorConfig()).validate()
+        self.alignment_config = self.config.part(AlignmentConfig)
+        self.detection_config = self.config.part(DetectionConfig)
+        self.tracker = Tracker(self.config.part(TrackerConfig))
+        self.events = EventClassifier(self.config.part(EventConfig))
+        self.reset()
+
+    def reset(self):
+        """Forget all tracks (after a stamp jump, a loop, a resolution change)."""
+        self.tracker.reset()
+        self.events.reset()
+        self._last_stamp_ns = None
+        self._period_s = math.nan
+
+    def _update_period(self, stamp_ns: int):
+        if self._last_stamp_ns is not None and stamp_ns > self._last_stamp_ns:
+            period = (stamp_ns - self._last_stamp_ns) * 1e-9
+            self._period_s = period if math.isnan(self._period_s) else (
+                0.8 * self._period_s + 0.2 * period)
+        self._last_stamp_ns = stamp_ns
+
+    def _detect(self, prev_gray, gray, field: MotionField, alignment: Alignment) -> Detections:
+        warped, valid = warp_previous(prev_gray, alignment.homography,
+                                      self.alignment_config.valid_margin)
+        return detect(gray, warped, valid, field, alignment, self.detection_config)
+
+    def update(self, prev_image, image, field: MotionField, stamp_ns: int) -> MonitorResult:
+        """One frame pair: prev_image -> image with the field between them; stamp of image."""
+        gray, prev_gray = to_gray8(to_gray(image)), to_gray8(to_gray(prev_image))
+        if gray.shape != prev_gray.shape:
+            raise ValueError(f'frame size changed from {prev_gray.shape[::-1]} to '
+                             f'{gray.shape[::-1]}')
+        self._update_period(stamp_ns)
+        alignment = estimate_alignment(field, self.alignment_config)
+        if alignment.ok:
+            found = self._detect(prev_gray, gray, field, alignment)
+            boxes, mask, still = found.boxes, found.difference_mask, found.camera_still
+        else:
+            boxes, mask, still = [], np.zeros(gray.shape, np.uint8), False
+        for ended in self.tracker.update([(b.x, b.y, b.width, b.height) for b in boxes]):
+            self.events.drop(ended.track_id)
+        image_size = (gray.shape[1], gray.shape[0])
+        warnings = []
+        for track in self.tracker.confirmed():
+            event = self.events.classify(track, image_size)
+            ttc = time_to_contact(track, self._period_s)
+            x, y, w, h = track.box
+            warnings.append(VehicleWarning(track.track_id, event, self.events.level(ttc), x, y,
+                                           w, h, track.vx, track.vy, track.scale_rate, ttc,
+                                           track.age))
+        return MonitorResult(alignment.status, alignment.homography, alignment.inliers,
+                             alignment.inlier_ratio, boxes, warnings, mask, still)
+
+
+LEVEL_COLOURS = {'WARN': (0, 200, 255), ERROR: (0, 0, 255)}
+CANDIDATE_COLOUR = (160, 160, 160)
+
+
+def draw_monitor(image: np.ndarray, result: MonitorResult, inset_fraction: float = 0.25):
+    """The frame with candidate boxes (grey), tracked vehicles (orange WARN, red ERROR) labelled
+    with id and event, the alignment status, and the difference mask as a top-right inset."""
+    canvas = as_bgr(image)
+    height, width = canvas.shape[:2]
+    for box in result.detections:
+        cv2.rectangle(canvas, (box.x, box.y), (box.x + box.width, box.y + box.height),
+                      CANDIDATE_COLOUR, 1)
+    for warning in result.warnings:
+        colour = LEVEL_COLOURS[warning.level]
+        top_left = (int(warning.x), int(warning.y))
+        cv2.rectangle(canvas, top_left, (int(warning.x + warning.width),
+                                         int(warning.y + warning.height)), colour, 2)
+        cv2.putText(canvas, f'#{warning.track_id} {warning.event}',
+                    (top_left[0], max(top_left[1] - 4, 12)), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
+                    colour, 1, cv2.LINE_AA)
+    cv2.putText(canvas, f'{result.status} inliers {result.inliers} ({result.inlier_ratio:.0%})',
+                (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+    inset_w, inset_h = max(int(width * inset_fraction), 1), max(int(height * inset_fraction), 1)
+    inset = cv2.resize(result.difference_mask, (inset_w, inset_h),
+                       interpolation=cv2.INTER_AREA)
+    canvas[:inset_h, width - inset_w:] = cv2.cvtColor(inset, cv2.COLOR_GRAY2BGR)
+    cv2.rectangle(canvas, (width - inset_w, 0), (width - 1, inset_h), (255, 255, 255), 1)
+    return canvas

@@ -1,0 +1,1 @@
+"""Synthetic scenes with exact ground truth, for tests and benchmarks."""

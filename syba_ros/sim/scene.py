@@ -1,0 +1,314 @@
+"""Synthetic road scenes with exact ground truth for the surrounding monitor.
+
+A level pinhole camera 1.5 m above a textured road (lanes 3.6 m wide, the ego vehicle in the
+middle one) drives forward at ``ego_speed`` m/frame (0: a still camera). Vehicles are textured
+boxes on known trajectories relative to the camera, one scenario per event:
+
+* ``passing``: beside on the left, pulling ahead;
+* ``changing_lane``: ahead in the left lane, moving across into the ego lane;
+* ``approaching_from_behind``: coming up from behind on the right, entering the view;
+* ``slowing_ahead``: ahead in the ego lane, closing in;
+* ``empty``: no vehicle (everything that is detected is false).
+
+Every visible face is rendered exactly by warping its texture through the face plane's
+homography ``K [A B O]`` (the road tiles with a wrapping border), masked by the face polygon
+clipped to the near plane, at 2x and then area-downsampled (anti-aliasing). The road far away
+is drawn from blurred copies of its texture, as a real lens would average it. Ground truth per
+frame: each vehicle's box (bounding rectangle of its visible faces, clipped to the image), its
+event label, and whether it moves in the image (assumption 3 of the paper: a vehicle keeping
+the ego vehicle's speed is background).
+"""
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+CAMERA_HEIGHT = 1.5  # m above the road
+LANE_WIDTH = 3.6  # m
+VEHICLE_SIZE = (1.8, 1.4, 4.5)  # width, height, length, m
+NEAR = 0.3  # m, near clipping plane
+TEXEL = 0.025  # m per road-texture pixel
+ROAD_PERIOD = 12.0  # m, lane-marking dash period (the texture tiles along the road)
+SUPERSAMPLE = 2
+# (distance m, blur sigma in texels) of the road's detail levels, near to far: about one
+# rendered pixel's footprint along the road at that distance.
+ROAD_LEVELS = ((5.0, 0.0), (10.0, 3.0), (20.0, 8.0), (40.0, 20.0), (200.0, 60.0))
+SCENARIOS = ('passing', 'changing_lane', 'approaching_from_behind', 'slowing_ahead', 'empty')
+
+
+@dataclass(frozen=True)
+class TruthBox:
+    vehicle_id: int
+    event: str
+    x: float
+    y: float
+    width: float
+    height: float
+    moving: bool  # moves in the image since the previous frame (> min_motion px)
+
+
+@dataclass(frozen=True)
+class SceneFrame:
+    index: int
+    stamp_ns: int
+    image: np.ndarray  # BGR uint8
+    truth: list  # TruthBox per visible vehicle
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A vehicle's centre-line x and rear z relative to the camera, per frame (m)."""
+
+    event: str
+    x: np.ndarray
+    z_rear: np.ndarray
+
+
+def intrinsics(size) -> np.ndarray:
+    """A level forward camera with a ~65 degree horizontal field of view, centred."""
+    width, height = size
+    focal = 0.78 * width
+    return np.array([[focal, 0, width / 2.0], [0, focal, height / 2.0], [0, 0, 1.0]])
+
+
+def _speckle(rng, shape, sigma, mean, spread):
+    noise = cv2.GaussianBlur(rng.standard_normal(shape).astype(np.float32), (0, 0), sigma)
+    noise /= max(float(noise.std()), 1e-6)
+    return np.clip(mean + spread * noise, 0, 255)
+
+
+def road_texture(rng) -> np.ndarray:
+    """Asphalt lanes with dashed markings between grass verges; x spans 60 m, z one period.
+
+    Fine grain, tar patches and stones give the corners a real road gives a detector, so the
+    background (not a vehicle) holds most of the field's vectors."""
+    width, length = int(60.0 / TEXEL), int(ROAD_PERIOD / TEXEL)
+    x = (np.arange(width) + 0.5) * TEXEL - 30.0
+    z = (np.arange(length) + 0.5) * TEXEL
+    texture = _speckle(rng, (length, width), 6.0, 95, 12) + _speckle(rng, (length, width), 1.0,
+                                                                       0, 10)
+    for _ in range(6000):  # patches and stones, 10-50 cm
+        r, c = rng.integers(0, length - 20), rng.integers(0, width - 20)
+        texture[r:r + rng.integers(4, 20), c:c + rng.integers(4, 20)] = rng.uniform(20, 200)
+    verge = np.abs(x) > 1.5 * LANE_WIDTH + 0.5
+    texture[:, verge] = _speckle(rng, (length, width), 2.0, 80, 30)[:, verge]
+    line = 0.15 / 2
+    dashed = (np.abs(np.abs(x) - LANE_WIDTH / 2) < line)[None, :] & (z < 3.0)[:, None]
+    solid = np.broadcast_to((np.abs(np.abs(x) - 1.5 * LANE_WIDTH) < line)[None, :],
+                            texture.shape)
+    texture[dashed | solid] = 225
+    return np.clip(texture, 0, 255).astype(np.uint8)
+
+
+def vehicle_textures(rng, size_px=(96, 80)):
+    """(rear, side) textures: body colour, windows, lights, wheels, random panel detail."""
+    width, height = size_px
+    body = rng.uniform(60, 200)
+    rear = _speckle(rng, (height, width), 1.5, body, 12)
+    rear[int(0.12 * height):int(0.45 * height), int(0.12 * width):int(0.88 * width)] = 35
+    for x0 in (0.05, 0.8):
+        rear[int(0.55 * height):int(0.7 * height), int(x0 * width):int((x0 + 0.15) * width)] = 230
+    rear[int(0.72 * height):int(0.82 * height), int(0.38 * width):int(0.62 * width)] = 240
+    rear[int(0.9 * height):, :] = 25
+    side = _speckle(rng, (height, 2 * width), 1.5, body, 12)
+    for x0 in (0.1, 0.45):
+        side[int(0.12 * height):int(0.42 * height), int(x0 * 2 * width):int((x0 + 0.3) * 2 * width)] = 40
+    for x0 in (0.12, 0.72):
+        side[int(0.65 * height):, int(x0 * 2 * width):int((x0 + 0.16) * 2 * width)] = 20
+    for texture in (rear, side):  # panel seams and stickers give corners to match
+        th, tw = texture.shape
+        for _ in range(6):
+            y, x = rng.integers(0, th - 6), rng.integers(0, tw - 6)
+            texture[y:y + rng.integers(3, 8), x:x + rng.integers(3, 10)] = rng.uniform(0, 255)
+    return rear.astype(np.uint8), side.astype(np.uint8)
+
+
+def backdrop(size, rng) -> np.ndarray:
+    """Sky and distant hills: at infinity (no motion under translation), low contrast."""
+    width, height = size
+    rows = np.linspace(0, 1, height, dtype=np.float32)[:, None]
+    sky = np.broadcast_to(200 - 40 * rows, (height, width)).copy()
+    ridge = height / 2 - 0.06 * height * (1 + np.sin(np.linspace(0, 5, width) + rng.uniform(0, 6)))
+    sky[np.arange(height)[:, None] > ridge[None, :]] = 120
+    return cv2.GaussianBlur(sky, (0, 0), 2.0).astype(np.uint8)
+
+
+def trajectory(event: str, frames: int) -> Trajectory:
+    """Relative x (lane centre -3.6 left, 0 ego, 3.6 right) and rear z of one scenario's car."""
+    t = np.arange(frames, dtype=np.float64)
+    if event == 'passing':
+        return Trajectory(event, np.full(frames, -LANE_WIDTH), 6.0 + 0.25 * t)
+    if event == 'changing_lane':
+        lateral = np.clip(t / (0.85 * frames), 0, 1)
+        return Trajectory(event, -LANE_WIDTH * (1 - lateral), 16.0 + 0.05 * t)
+    if event == 'approaching_from_behind':
+        return Trajectory(event, np.full(frames, LANE_WIDTH), -0.6 + 4.7 * t / frames)
+    if event == 'slowing_ahead':
+        return Trajectory(event, np.zeros(frames), 24.0 - 0.38 * t)
+    raise ValueError(f'unknown vehicle event {event!r}; expected one of {", ".join(SCENARIOS)}')
+
+
+def _clip_near(points: np.ndarray) -> np.ndarray:
+    """Sutherland-Hodgman clip of a 3-D polygon (camera frame) to z >= NEAR."""
+    out = []
+    for a, b in zip(points, np.roll(points, -1, axis=0)):
+        if a[2] >= NEAR:
+            out.append(a)
+        if (a[2] >= NEAR) != (b[2] >= NEAR):
+            s = (NEAR - a[2]) / (b[2] - a[2])
+            out.append(a + s * (b - a))
+    return np.array(out).reshape(-1, 3)
+
+
+def _plane_homography(K, origin, axis_u, axis_v, texture_shape, extent):
+    """Texture pixel -> image pixel for a plane origin + u axis_u + v axis_v (camera frame)."""
+    th, tw = texture_shape
+    to_plane = np.diag([extent[0] / tw, extent[1] / th, 1.0])
+    return K @ np.column_stack([axis_u, axis_v, origin]) @ to_plane
+
+
+def _paint(canvas, texture, homography, polygon_px, border=cv2.BORDER_REPLICATE):
+    """Warp texture into canvas inside the (convex) image polygon; only its bounding rect."""
+    height, width = canvas.shape
+    x0, y0 = np.floor(polygon_px.min(axis=0)).astype(int)
+    x1, y1 = np.ceil(polygon_px.max(axis=0)).astype(int)
+    x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, width), min(y1, height)
+    if x1 <= x0 or y1 <= y0:
+        return
+    shift = np.array([[1, 0, -x0], [0, 1, -y0], [0, 0, 1.0]])
+    patch = cv2.warpPerspective(texture, shift @ homography, (x1 - x0, y1 - y0),
+                                flags=cv2.INTER_LINEAR, borderMode=border)
+    mask = np.zeros((y1 - y0, x1 - x0), np.uint8)
+    cv2.fillConvexPoly(mask, np.rint((polygon_px - [x0, y0]) * 16).astype(np.int32), 255,
+                       cv2.LINE_8, 4)
+    region = canvas[y0:y1, x0:x1]
+    region[mask > 0] = patch[mask > 0]
+
+
+def _project(K, points):
+    p = points @ K.T
+    return p[:, :2] / p[:, 2:3]
+
+
+class Scene:
+    """One scenario seen by a moving (ego_speed > 0) or still camera; iterate for frames."""
+
+    def __init__(self, event='passing', moving_camera=True, size=(640, 360), frames=40,
+                 fps=25.0, ego_speed=1.0, seed=0, min_motion=1.0):
+        if event not in SCENARIOS:
+            raise ValueError(f'unknown scenario {event!r}; expected one of {", ".join(SCENARIOS)}')
+        rng = np.random.default_rng(seed)
+        self.event, self.size, self.frames, self.fps = event, tuple(size), frames, fps
+        self.ego_speed = ego_speed if moving_camera else 0.0
+        self.min_motion = min_motion
+        self.K = intrinsics(size)
+        self.K_render = np.diag([SUPERSAMPLE, SUPERSAMPLE, 1.0]) @ self.K
+        road = road_texture(rng)
+        self.road_levels = [road if sigma == 0 else
+                            cv2.GaussianBlur(road, (0, 0), sigma, borderType=cv2.BORDER_WRAP)
+                            for _, sigma in ROAD_LEVELS]
+        self.backdrop = backdrop((size[0] * SUPERSAMPLE, size[1] * SUPERSAMPLE), rng)
+        self.vehicles = [] if event == 'empty' else [(trajectory(event, frames),
+                                                      vehicle_textures(rng))]
+
+    def _road(self, canvas, ego_z):
+        """Road texture at its world position; each row blends the two detail levels nearest
+        its distance, so a road point's look changes smoothly as it comes closer."""
+        origin_z = ROAD_PERIOD * np.floor(ego_z / ROAD_PERIOD) - ego_z
+        texture_shape = self.road_levels[0].shape
+        extent = (texture_shape[1] * TEXEL, texture_shape[0] * TEXEL)
+        homography = _plane_homography(self.K_render, np.array([-30.0, CAMERA_HEIGHT, origin_z]),
+                                       np.array([1.0, 0, 0]), np.array([0, 0, 1.0]),
+                                       texture_shape, extent)
+        height, width = canvas.shape
+        focal, cy = self.K_render[1, 1], self.K_render[1, 2]
+        distances = [distance for distance, _ in ROAD_LEVELS]
+        top = int(np.ceil(cy + focal * CAMERA_HEIGHT / distances[-1]))
+        depth = focal * CAMERA_HEIGHT / (np.arange(top, height) + 0.5 - cy)
+        position = np.interp(depth, distances, np.arange(len(distances)))
+        road = np.zeros((height - top, width), np.float32)
+        for level, texture in enumerate(self.road_levels):
+            weight = np.clip(1 - np.abs(position - level), 0, None)
+            used = np.nonzero(weight > 0)[0]
+            if not len(used):
+                continue
+            r0, r1 = used[0], used[-1] + 1
+            shift = np.array([[1, 0, 0], [0, 1, -(top + r0)], [0, 0, 1.0]])
+            patch = cv2.warpPerspective(texture, shift @ homography, (width, r1 - r0),
+                                        flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
+            road[r0:r1] += weight[r0:r1, None] * patch
+        canvas[top:] = np.clip(road, 0, 255).astype(np.uint8)
+
+    def _vehicle_faces(self, x_centre, z_rear):
+        """Visible (corners, origin, u axis, v axis, which texture) faces, camera frame."""
+        w, h, length = VEHICLE_SIZE
+        left, right = x_centre - w / 2, x_centre + w / 2
+        top, bottom = CAMERA_HEIGHT - h, CAMERA_HEIGHT
+        front = z_rear + length
+        faces = []
+        if z_rear > 0:  # the camera sees the rear
+            faces.append((np.array([left, top, z_rear]), np.array([1.0, 0, 0]) * w,
+                          np.array([0, 1.0, 0]) * h, 0))
+        if left > 0:  # vehicle on the right: its left side faces the camera
+            faces.append((np.array([left, top, z_rear]), np.array([0, 0, 1.0]) * length,
+                          np.array([0, 1.0, 0]) * h, 1))
+        if right < 0:
+            faces.append((np.array([right, top, front]), np.array([0, 0, -1.0]) * length,
+                          np.array([0, 1.0, 0]) * h, 1))
+        return faces
+
+    def _vehicle(self, canvas, trajectory, textures, index):
+        """Paint one vehicle; return its clipped image box at 1x (x0, y0, x1, y1) or None."""
+        corners_px = []
+        for origin, u, v, which in self._vehicle_faces(trajectory.x[index],
+                                                       trajectory.z_rear[index]):
+            polygon = _clip_near(np.array([origin, origin + u, origin + u + v, origin + v]))
+            if len(polygon) < 3:
+                continue
+            texture = textures[which]
+            homography = _plane_homography(self.K_render, origin, u / np.linalg.norm(u),
+                                           v / np.linalg.norm(v), texture.shape,
+                                           (np.linalg.norm(u), np.linalg.norm(v)))
+            polygon_px = _project(self.K_render, polygon)
+            _paint(canvas, texture, homography, polygon_px)
+            corners_px.append(polygon_px / SUPERSAMPLE)
+        if not corners_px:
+            return None
+        points = np.vstack(corners_px)
+        width, height = self.size
+        x0, y0 = np.clip(points.min(axis=0), 0, [width, height])
+        x1, y1 = np.clip(points.max(axis=0), 0, [width, height])
+        return (x0, y0, x1, y1) if x1 - x0 >= 4 and y1 - y0 >= 4 else None
+
+    def render(self, index):
+        """(BGR image, [(vehicle_id, event, (x0, y0, x1, y1))]) of frame index."""
+        canvas = self.backdrop.copy()
+        self._road(canvas, self.ego_speed * index)
+        boxes = []
+        order = sorted(range(len(self.vehicles)),
+                       key=lambda i: -self.vehicles[i][0].z_rear[index])  # far ones first
+        for i in order:
+            trajectory, textures = self.vehicles[i]
+            box = self._vehicle(canvas, trajectory, textures, index)
+            if box is not None:
+                boxes.append((i, trajectory.event, box))
+        width, height = self.size
+        image = cv2.resize(canvas, (width, height), interpolation=cv2.INTER_AREA)
+        return cv2.cvtColor(image, cv2.COLOR_GRAY2BGR), boxes
+
+    def __len__(self):
+        return self.frames
+
+    def __iter__(self):
+        previous = {}
+        period_ns = int(round(1e9 / self.fps))
+        for index in range(self.frames):
+            image, boxes = self.render(index)
+            truth = []
+            for vehicle_id, event, box in boxes:
+                last = previous.get(vehicle_id)
+                motion = np.inf if last is None else float(np.max(np.abs(np.subtract(box, last))))
+                truth.append(TruthBox(vehicle_id, event, box[0], box[1], box[2] - box[0],
+                                      box[3] - box[1], motion > self.min_motion))
+            previous = {vehicle_id: box for vehicle_id, _, box in boxes}
+            yield SceneFrame(index, index * period_ns, image, truth)
