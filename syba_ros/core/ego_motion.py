@@ -186,22 +186,26 @@ def sector_share(histogram: np.ndarray, edges: np.ndarray, centre_deg: float,
 
 
 def histogram_peak_deg(histogram: np.ndarray, edges: np.ndarray, window_deg: float) -> float:
-    """Centre of the densest window_deg-wide sector of a circular histogram, in deg.
+    """Where the votes of a circular histogram concentrate, in deg.
 
-    Votes are summed over a sliding window centred on each bin, so a narrow cluster (one
-    passing car) cannot outvote a broad background; the maximum is refined by a parabola.
-    A window of one bin width is the plain histogram's peak.
+    The densest window_deg-wide sector is found by sliding it over the bin centres, and the
+    peak is the circular mean of the votes inside it: a narrow cluster (one passing car) cannot
+    outvote a broad background, and the peak is not quantised to the bins. A window of one
+    bin width gives the plain histogram's fullest bin.
     """
     if histogram.sum() <= 0:
         return math.nan
     centres = 0.5 * (edges[:-1] + edges[1:])
-    smooth = np.array([np.sum(histogram * _sector_overlap(edges, c, 0.5 * window_deg))
-                       for c in centres])
-    k = int(np.argmax(smooth))
-    before, at, after = smooth[k - 1], smooth[k], smooth[(k + 1) % len(smooth)]
-    curvature = before - 2.0 * at + after
-    offset = 0.5 * (before - after) / curvature if curvature < 0 else 0.0
-    return float(_wrap_deg(centres[k] + offset * (edges[1] - edges[0])))
+    windows = np.array([histogram * _sector_overlap(edges, c, 0.5 * window_deg)
+                        for c in centres])
+    votes = windows[int(np.argmax(windows.sum(axis=1)))]
+    return float(_wrap_deg(_circular_mean_deg(centres, votes)))
+
+
+def _circular_mean_deg(angles, weights=None) -> float:
+    radians = np.radians(angles)
+    return float(np.degrees(np.arctan2(np.average(np.sin(radians), weights=weights),
+                                       np.average(np.cos(radians), weights=weights))))
 
 
 def _direction(peak_deg: float, tolerance_deg: float):
@@ -246,11 +250,6 @@ def classify(field: MotionField, config: EgoMotionConfig = None) -> EgoMotionRes
     """Classify one pair's field on its own (no smoothing, never abrupt)."""
     config = (config or EgoMotionConfig()).validate()
     return _decide(_evidence(field, config), config)
-
-
-def _circular_mean_deg(angles) -> float:
-    radians = np.radians(angles)
-    return float(np.degrees(np.arctan2(np.mean(np.sin(radians)), np.mean(np.cos(radians)))))
 
 
 def abrupt_reasons(current: EgoMotionResult, history, config: EgoMotionConfig) -> list:
