@@ -49,8 +49,14 @@ def test_figure2_like_cell_gives_known_measures():
     sbi2[[12, 13, 14]] = 1
     bank = np.stack([sbi1, sbi2])
     assert (bank.sum(axis=1) == 13).all()
-    measures = similarity_measures(cell.reshape(1, 25), bank)
-    assert measures.tolist() == [[2, 10]]
+    region = np.zeros((1, 30, 30), np.uint8)
+    region[0, :5, :5] = cell  # the upper-left cell, as highlighted in Figure 2
+    region[0, 25:, 25:] = 1  # the lower-right cell: all ones share all 13 of each SBI
+    measures = similarity_measures(region, bank)
+    assert measures.shape == (1, 36, 2)
+    assert measures[0, 0].tolist() == [2, 10]
+    assert measures[0, 35].tolist() == [13, 13]
+    assert measures[0, 1:35].sum() == 0
 
 
 def test_every_value_in_range_and_repeatable():

@@ -60,16 +60,22 @@ def binary_regions(gray: np.ndarray, origins: np.ndarray) -> np.ndarray:
     return (regions > sums[:, None, None]).view(np.uint8)
 
 
-def cells_of(binary: np.ndarray) -> np.ndarray:
-    """Split (K, 30, 30) binary FRIs into (K, 36, 25) cells, both in row-major order."""
+def similarity_measures(binary: np.ndarray, bank: np.ndarray) -> np.ndarray:
+    """SSMs (K, 36, M) of binary FRIs (K, 30, 30): per cell and SBI, the ones they share.
+
+    Pixel (r, q) of every cell at once is the strided view binary[:, r::5, q::5] (K, 6, 6), so
+    an SBI's measure for all 36 cells is the sum of the 13 views at its ones: integer adds only.
+    """
+    bank = validate_bank(bank)
     k = binary.shape[0]
-    grid = binary.reshape(k, CELLS_PER_SIDE, SBI_SIDE, CELLS_PER_SIDE, SBI_SIDE)
-    return grid.transpose(0, 1, 3, 2, 4).reshape(k, CELL_COUNT, SBI_SIDE * SBI_SIDE)
-
-
-def similarity_measures(cells: np.ndarray, bank: np.ndarray) -> np.ndarray:
-    """SSMs (..., M): per cell and SBI, the count of positions that are 1 in both."""
-    return np.matmul(cells.astype(np.uint8), validate_bank(bank).T)
+    measures = np.empty((k, CELLS_PER_SIDE, CELLS_PER_SIDE, len(bank)), np.uint8)
+    for m, sbi in enumerate(bank):
+        total = np.zeros((k, CELLS_PER_SIDE, CELLS_PER_SIDE), np.uint8)
+        for position in np.flatnonzero(sbi):
+            row, col = divmod(int(position), SBI_SIDE)
+            total += binary[:, row::SBI_SIDE, col::SBI_SIDE]
+        measures[..., m] = total
+    return measures.reshape(k, CELL_COUNT, len(bank))
 
 
 def check_gray(gray: np.ndarray) -> np.ndarray:
@@ -90,8 +96,8 @@ def describe(gray: np.ndarray, points: np.ndarray, bank: np.ndarray = None) -> D
     fits = region_fits(points, gray.shape)
     kept = np.flatnonzero(fits)
     if len(kept):
-        cells = cells_of(binary_regions(gray, region_origins(points[kept])))
-        descriptors = similarity_measures(cells, bank).reshape(len(kept), -1)
+        binary = binary_regions(gray, region_origins(points[kept]))
+        descriptors = similarity_measures(binary, bank).reshape(len(kept), -1)
     else:
         descriptors = np.zeros((0, CELL_COUNT * len(bank)), np.uint8)
     return DescribedKeypoints(points[kept], descriptors, kept, int(len(points) - len(kept)))

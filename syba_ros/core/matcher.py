@@ -8,9 +8,14 @@ measured against the largest possible distance (324 x 13).
 
 Beyond the paper, an optional search radius R keeps only candidate pairs whose image positions
 are at most R px apart (a point moves at most R px between consecutive frames). Candidates are
-pruned before any distance is computed, through OpenCV's matcher mask; "best" then means best
+pruned before any distance is computed (vertical strips, then OpenCV's matcher mask); "best" then means best
 within the radius, in both directions. With no radius the result is exactly brute force.
 Ties go to the lower index, as with numpy's argmin.
+
+The L1 distance is computed exactly, as a Hamming distance: each SSM v (0..13) becomes a
+16-bit thermometer code with its low v bits set, so |a - b| = popcount(code(a) xor code(b)).
+OpenCV's Hamming kernel is vectorised (XOR + popcount, as hardware would do it) while its uint8
+L1 kernel is not; on 1000 x 1000 descriptors this is about 2.4x faster, with identical results.
 """
 from dataclasses import dataclass
 
@@ -71,42 +76,83 @@ def radius_mask(prev_points, cur_points, radius):
     return (dx <= np.float32(radius) ** 2).view(np.uint8)
 
 
+_THERMOMETER = ((1 << np.arange(16, dtype=np.uint32)) - 1).astype('<u2')
+
+
+def thermometer_codes(descriptors: np.ndarray) -> np.ndarray:
+    """(K, 324) SSMs -> (K, 648) bytes whose Hamming distances are the SSMs' L1 distances."""
+    return np.ascontiguousarray(_THERMOMETER[descriptors]).view(np.uint8).reshape(len(descriptors), -1)
+
+
 def _knn_arrays(knn, n_rows, k):
     """Best-k train indices and distances per query row from OpenCV's DMatch lists."""
     idx = np.full((n_rows, k), -1, np.int64)
     dist = np.full((n_rows, k), MAX_DISTANCE, np.int32)
-    for row, found in enumerate(knn):
-        for rank, m in enumerate(found):
-            idx[row, rank] = m.trainIdx
-            dist[row, rank] = int(round(m.distance))
+    flat = [(row, rank, m.trainIdx, m.distance)
+            for row, found in enumerate(knn) for rank, m in enumerate(found)]
+    if flat:
+        rows, ranks, train, distance = np.array(flat).T
+        rows, ranks = rows.astype(np.int64), ranks.astype(np.int64)
+        idx[rows, ranks] = train.astype(np.int64)
+        dist[rows, ranks] = distance.astype(np.int32)  # whole numbers, exact in float
+    return idx, dist
+
+
+def _nearest(query_desc, train_desc, k, query_points=None, train_points=None, radius=0.0):
+    """Best-k train indices and distances per query row of codes, optionally within radius px.
+
+    With a radius, queries are cut into vertical strips one radius wide; a strip only meets the
+    train points whose x lies within a radius of it, so neither the distances nor the mask
+    cover the whole image. Train subsets keep their original order: ties still go to the
+    lower index, exactly as without strips.
+    """
+    matcher = cv2.BFMatcher(cv2.NORM_HAMMING)
+    if not radius:
+        return _knn_arrays(matcher.knnMatch(query_desc, train_desc, k=k), len(query_desc), k)
+    idx = np.full((len(query_desc), k), -1, np.int64)
+    dist = np.full((len(query_desc), k), MAX_DISTANCE, np.int32)
+    strip = np.floor(query_points[:, 0] / radius).astype(np.int64)
+    query_order = np.argsort(strip, kind='stable')
+    strips, starts = np.unique(strip[query_order], return_index=True)
+    train_order = np.argsort(train_points[:, 0], kind='stable')
+    train_x = train_points[train_order, 0]
+    for s, rows in zip(strips, np.split(query_order, starts[1:])):
+        lo, hi = np.searchsorted(train_x, [(s - 1) * radius, (s + 2) * radius])
+        cols = np.sort(train_order[lo:hi])
+        if not len(cols):
+            continue
+        mask = radius_mask(query_points[rows], train_points[cols], radius)
+        found = matcher.knnMatch(query_desc[rows], np.ascontiguousarray(train_desc[cols]), k=k,
+                                 mask=mask)
+        sub_idx, sub_dist = _knn_arrays(found, len(rows), k)
+        idx[rows] = np.where(sub_idx >= 0, cols[np.maximum(sub_idx, 0)], -1)
+        dist[rows] = sub_dist
     return idx, dist
 
 
 def match(prev_desc, cur_desc, prev_points=None, cur_points=None,
           config: MatchConfig = MatchConfig()) -> Matches:
     """Mutual-best L1 matches between two descriptor sets (uint8, one row each)."""
-    prev_desc = np.ascontiguousarray(prev_desc, np.uint8)
-    cur_desc = np.ascontiguousarray(cur_desc, np.uint8)
     n_prev, n_cur = len(prev_desc), len(cur_desc)
     if n_prev == 0 or n_cur == 0:
         return _empty()
-    mask = None
-    if config.search_radius:
+    radius = float(config.search_radius)
+    if radius:
         if prev_points is None or cur_points is None:
             raise ValueError('a search radius needs the keypoint positions')
-        mask = radius_mask(np.asarray(prev_points), np.asarray(cur_points), config.search_radius)
-    matcher = cv2.BFMatcher(cv2.NORM_L1)
-    forward = matcher.knnMatch(prev_desc, cur_desc, k=2, mask=mask)
-    best_idx, best_dist = _knn_arrays(forward, n_prev, 2)
+        prev_points = np.asarray(prev_points, np.float32).reshape(-1, 2)
+        cur_points = np.asarray(cur_points, np.float32).reshape(-1, 2)
+    prev_desc = thermometer_codes(np.asarray(prev_desc, np.uint8))
+    cur_desc = thermometer_codes(np.asarray(cur_desc, np.uint8))
+    best_idx, best_dist = _nearest(prev_desc, cur_desc, 2, prev_points, cur_points, radius)
     prev_idx = np.flatnonzero(best_idx[:, 0] >= 0)
     cur_idx = best_idx[prev_idx, 0]
     # Only current points that some previous point chose can be mutual: search back from those.
     targets = np.unique(cur_idx)
-    back_mask = None if mask is None else np.ascontiguousarray(mask[:, targets].T)
-    backward = matcher.knnMatch(np.ascontiguousarray(cur_desc[targets]), prev_desc, k=1,
-                                mask=back_mask)
     back_idx = np.full(n_cur, -1, np.int64)
-    back_idx[targets] = _knn_arrays(backward, len(targets), 1)[0][:, 0]
+    back_idx[targets] = _nearest(np.ascontiguousarray(cur_desc[targets]), prev_desc, 1,
+                                 None if not radius else cur_points[targets], prev_points,
+                                 radius)[0][:, 0]
     mutual = back_idx[cur_idx] == prev_idx
     prev_idx, cur_idx = prev_idx[mutual], cur_idx[mutual]
     distance = best_dist[prev_idx, 0]
