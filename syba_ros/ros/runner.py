@@ -1,15 +1,19 @@
-"""The one main() of every syba_ros node, and the guard that keeps a node alive on bad input.
+"""The one main() of every syba_ros node and tool, and the guard that keeps a node alive.
 
 ``run_node`` initialises rclpy (so ``--ros-args`` remaps, params files and use_sim_time apply),
 spins, and ends cleanly on Ctrl-C / SIGTERM / an external shutdown with exit code 0. A node that
 cannot start because of an invalid parameter ends with code 2 and the reason on one line.
 """
+import importlib
+import signal
 import sys
 from collections import Counter
+from contextlib import contextmanager
 
 import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
+from rclpy.signals import SignalHandlerOptions
 
 LOG_THROTTLE_S = 5.0
 
@@ -62,3 +66,31 @@ def main_for(node_class):
     def main(args=None):
         sys.exit(run_node(node_class, args))
     return main
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+@contextmanager
+def tool_session():
+    """rclpy for a command-line tool: SIGINT and SIGTERM raise KeyboardInterrupt in Python (the
+    tool decides how to stop cleanly), and rclpy is always shut down at the end."""
+    previous = {number: signal.signal(number, _interrupt)
+                for number in (signal.SIGINT, signal.SIGTERM)}
+    rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        yield
+    finally:
+        rclpy.try_shutdown()
+        for number, handler in previous.items():
+            signal.signal(number, handler)
+
+
+def message_class(msgtype: str):
+    """'sensor_msgs/msg/Image' -> the rclpy message class (rosidl_runtime_py is not a wheel)."""
+    package, kind, name = msgtype.split('/')
+    try:
+        return getattr(importlib.import_module(f'{package}.{kind}'), name)
+    except (ImportError, AttributeError):
+        raise ValueError(f'message type {msgtype} is not installed') from None

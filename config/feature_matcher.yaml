@@ -1,0 +1,22 @@
+# feature_matcher parameters at their defaults (written by python -m syba_ros.ros.reference).
+# Load with: --ros-args --params-file feature_matcher.yaml
+/**:
+  ros__parameters:
+    search_radius: 80.0  # most px a point moves between frames; 0 = unbounded (brute force) [0.0 .. 10000.0]
+    min_gap: 0  # reject matches whose second-best minus best L1 distance is smaller [0 .. 4212]
+    max_ratio: 1.0  # reject matches with best > max_ratio x second-best L1 distance (1 = off) [0.01 .. 1.0]
+    detector: 'harris'  # keypoint detector [one of: harris, gftt, fast, akaze, sift]
+    max_keypoints: 1000  # most keypoints kept per frame [1 .. 20000]
+    grid_rows: 4  # bucketing grid rows [1 .. 64]
+    grid_cols: 8  # bucketing grid columns [1 .. 64]
+    quality: 0.001  # harris/gftt: weakest corner kept, as a fraction of the strongest [1e-06 .. 0.5]
+    min_distance: 3  # harris/gftt: minimum spacing of corners, px [1 .. 100]
+    fast_threshold: 12  # fast: intensity threshold [1 .. 255]
+    subpixel: false  # harris/gftt: refine corners with cornerSubPix
+    refine: true  # polish matched points to sub-pixel with one Lucas-Kanade step
+    refine_max_shift: 1.0  # drop a match the polish moves further than this, px [0.1 .. 10.0]
+    refine_max_backtrack: 0.3  # drop a match whose polished point tracks back further than this from its previous point, px [0.05 .. 10.0]
+    refine_window: 9  # Lucas-Kanade window side for the polish, px (odd) [3 .. 31]
+    image_transport: 'raw'  # camera input: 'raw' subscribes `image` (sensor_msgs/Image), 'compressed' `image/compressed` [one of: raw, compressed]
+    max_stamp_jump: 0.5  # start over when consecutive stamps are further apart than this, s (a stamp going backwards always does) [0.001 .. 3600.0]
+    debug_image: true  # draw the field on ~/debug/image (only while someone subscribes)

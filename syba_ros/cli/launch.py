@@ -1,0 +1,223 @@
+"""`syba_ros launch [BAG]`: the three nodes as separate processes, optionally fed by a bag.
+
+What `ros2 launch syba_ros syba.launch.py` does on a full ROS install, for environments with
+rclpy only. Each node gets its params file from the config folder; the player starts once the
+nodes' subscriptions are in the graph, so no frame is played into the void. Ego-motion and
+warnings are printed as they arrive. At the end of the bag (once the outputs have settled) or
+on Ctrl-C every process gets SIGINT; the exit code is 0 when all of them ended cleanly.
+"""
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from ..io.frames import InputError
+
+NODES = ('feature_matcher', 'ego_motion', 'surround_monitor')
+IMAGE_TYPES = {'sensor_msgs/msg/Image': 'raw', 'sensor_msgs/msg/CompressedImage': 'compressed'}
+STARTUP_TIMEOUT_S = 30.0
+SETTLE_S = 1.5  # the outputs are complete once nothing arrived for this long after the bag
+STOP_TIMEOUT_S = 10.0
+SHM_PROFILE = 'fastdds_shm.xml'
+
+
+def register(subparsers):
+    parser = subparsers.add_parser('launch', help='run the three nodes (and play a bag into them)')
+    parser.add_argument('bag', nargs='?', help='rosbag2 to play (omit to run on a live camera)')
+    parser.add_argument('--rate', type=float, default=1.0, help='playback speed (default 1)')
+    parser.add_argument('--params', metavar='DIR',
+                        help='folder with <node>.yaml params files (default: the package config)')
+    parser.add_argument('--topic', help='camera topic (default: the bag\'s image topic, else '
+                                        '/camera/image_raw)')
+    parser.add_argument('--transport', choices=('raw', 'compressed'),
+                        help='camera transport (default: from the bag\'s message type, else raw)')
+    parser.add_argument('--quiet', action='store_true', help='do not print each ego-motion')
+    parser.set_defaults(func=run)
+
+
+def config_dir() -> Path:
+    """The package's config folder: the source tree (editable install) or share/syba_ros."""
+    candidates = [Path(__file__).resolve().parents[2] / 'config']
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        candidates.append(Path(get_package_share_directory('syba_ros')) / 'config')
+    except Exception:  # no ament index (plain venv) or package not in it
+        pass
+    candidates.append(Path(sys.prefix) / 'share' / 'syba_ros' / 'config')
+    for candidate in candidates:
+        if (candidate / 'feature_matcher.yaml').exists():
+            return candidate
+    raise InputError('cannot find the syba_ros config folder (looked in '
+                     f'{", ".join(map(str, candidates))}); pass --params DIR')
+
+
+def _bag_camera(bag: Path):
+    from rosbags.rosbag2 import Reader
+
+    if not bag.exists():
+        raise InputError(f'{bag}: no such bag')
+    try:
+        with Reader(bag) as reader:
+            images = [(c.topic, c.msgtype) for c in reader.connections if c.msgtype in IMAGE_TYPES]
+    except Exception as error:  # rosbags raises several types for an unreadable bag
+        raise InputError(f'{bag}: not a readable rosbag2 ({error})') from None
+    if not images:
+        raise InputError(f'{bag}: no Image or CompressedImage topic')
+    return images[0]
+
+
+def node_command(node, params: Path, topic, transport):
+    """The command line of one node, as `ros2 run syba_ros <node>` with our remaps."""
+    command = [sys.executable, '-m', f'syba_ros.nodes.{node}', '--ros-args',
+               '--params-file', str(params / f'{node}.yaml')]
+    if node != 'ego_motion':
+        remap = f'image/compressed:={topic}' if transport == 'compressed' else f'image:={topic}'
+        command += ['-p', f'image_transport:={transport}', '-r', remap]
+    return command
+
+
+def child_environment(params: Path):
+    """Our environment plus the Fast DDS shared-memory profile (large raw images are lost
+    over the default transports with best effort), unless the user chose a profile."""
+    env = dict(os.environ)
+    profile = params / SHM_PROFILE
+    if profile.exists() and 'FASTRTPS_DEFAULT_PROFILES_FILE' not in env:
+        env['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(profile)
+    env.setdefault('RCUTILS_CONSOLE_OUTPUT_FORMAT', '[{severity}] [{name}]: {message}')
+    env['PYTHONUNBUFFERED'] = '1'
+    return env
+
+
+def run(args) -> int:
+    if args.rate <= 0:
+        raise ValueError(f'--rate must be > 0, got {args.rate}')
+    params = Path(args.params) if args.params else config_dir()
+    missing = [n for n in NODES if not (params / f'{n}.yaml').exists()]
+    if missing:
+        raise InputError(f'{params}: no {", ".join(m + ".yaml" for m in missing)}')
+    topic, transport = args.topic or '/camera/image_raw', args.transport or 'raw'
+    if args.bag:
+        bag_topic, msgtype = _bag_camera(Path(args.bag))
+        topic, transport = args.topic or bag_topic, args.transport or IMAGE_TYPES[msgtype]
+    env = child_environment(params)
+    os.environ.update({k: env[k] for k in ('FASTRTPS_DEFAULT_PROFILES_FILE',) if k in env})
+
+    from ..ros.runner import tool_session
+
+    with tool_session():
+        return Launch(args, params, topic, transport, env).run()
+
+
+class Launch:
+    def __init__(self, args, params, topic, transport, env):
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.node import Node
+
+        from ..ros import qos
+
+        self.args, self.topic, self.env = args, topic, env
+        self.commands = {n: node_command(n, params, topic, transport) for n in NODES}
+        self.processes = {}
+        self.node = Node('syba_ros_launch')
+        self.counts = {'ego_motion': 0, 'warnings': 0}
+        self.last_output = time.monotonic()
+        self.node.create_subscription(DiagnosticArray, 'ego_motion', self._on_ego, qos.RESULTS)
+        self.node.create_subscription(DiagnosticArray, 'warnings', self._on_warnings, qos.RESULTS)
+
+    def _on_ego(self, msg):
+        from ..ros.decoding import decode_ego_motion
+
+        ego = decode_ego_motion(msg)
+        self.counts['ego_motion'] += 1
+        self.last_output = time.monotonic()
+        if not self.args.quiet or ego.abrupt:
+            note = f'  ABRUPT: {ego.abrupt_reason}' if ego.abrupt else ''
+            print(f'{ego.stamp_ns / 1e9:.3f}  ego_motion  {ego.motion:<11} '
+                  f'confidence {ego.confidence:.2f}  peaks {ego.left_peak_deg:.0f}/'
+                  f'{ego.right_peak_deg:.0f} deg{note}', flush=True)
+
+    def _on_warnings(self, msg):
+        from ..ros.decoding import decode_warnings
+
+        self.last_output = time.monotonic()
+        for w in decode_warnings(msg):
+            self.counts['warnings'] += 1
+            print(f'{w.stamp_ns / 1e9:.3f}  {w.level:<5} {w.event:<24} vehicle {w.track_id} at '
+                  f'x={w.x:.0f} y={w.y:.0f} {w.width:.0f}x{w.height:.0f}', flush=True)
+
+    def _start(self, name, command):
+        # Own session: a terminal's Ctrl-C reaches only us, and we stop the children in order.
+        self.processes[name] = subprocess.Popen(command, env=self.env, start_new_session=True)
+
+    def _spin(self, seconds):
+        import rclpy
+
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            rclpy.spin_once(self.node, timeout_sec=min(0.05, max(end - time.monotonic(), 0)))
+            for name, process in self.processes.items():
+                if name != 'play' and process.poll() is not None:
+                    raise ChildProcessError(f'{name} ended early with code {process.returncode}')
+
+    def _nodes_ready(self):
+        return (self.node.count_subscribers(self.topic) >= 2
+                and self.node.count_subscribers('/motion_field') >= 2
+                and self.node.count_publishers('/ego_motion') >= 1
+                and self.node.count_publishers('/warnings') >= 1)
+
+    def run(self) -> int:
+        code = 0
+        try:
+            for name, command in self.commands.items():
+                self._start(name, command)
+            deadline = time.monotonic() + STARTUP_TIMEOUT_S
+            while not self._nodes_ready():
+                if time.monotonic() > deadline:
+                    raise ChildProcessError('the nodes did not come up in '
+                                            f'{STARTUP_TIMEOUT_S:.0f} s')
+                self._spin(0.1)
+            print(f'nodes up ({", ".join(NODES)}), camera {self.topic}', flush=True)
+            if not self.args.bag:
+                while True:
+                    self._spin(1.0)
+            self._start('play', [sys.executable, '-m', 'syba_ros.cli.main', 'play',
+                                 self.args.bag, '--rate', str(self.args.rate), '--topics',
+                                 self.topic, '--wait-subscribers', '2'])
+            while self.processes['play'].poll() is None:
+                self._spin(0.1)
+            self.last_output = max(self.last_output, time.monotonic())
+            while time.monotonic() - self.last_output < SETTLE_S:
+                self._spin(0.1)
+        except KeyboardInterrupt:
+            print('interrupted: stopping the nodes', flush=True)
+        except ChildProcessError as error:
+            print(f'syba_ros launch: {error}', file=sys.stderr, flush=True)
+            code = 1
+        finally:
+            code = self._stop() or code
+            self.node.destroy_node()
+        print(f'received {self.counts["ego_motion"]} ego_motion, {self.counts["warnings"]} '
+              f'warnings', flush=True)
+        return code
+
+    def _stop(self) -> int:
+        """SIGINT to every process still running, then wait; 1 if any ended badly."""
+        for process in self.processes.values():
+            if process.poll() is None:
+                process.send_signal(signal.SIGINT)
+        code = 0
+        for name, process in self.processes.items():
+            try:
+                process.wait(timeout=STOP_TIMEOUT_S)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
+                print(f'syba_ros launch: {name} did not stop on SIGINT; killed', file=sys.stderr)
+            if process.returncode != 0:
+                print(f'syba_ros launch: {name} exited with code {process.returncode}',
+                      file=sys.stderr)
+                code = 1
+        return code

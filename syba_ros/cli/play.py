@@ -1,0 +1,150 @@
+"""`syba_ros play BAG`: publish a rosbag2's messages at their recorded timing (ros2 bag play).
+
+The raw CDR bytes are published as they are, so any message type installed in the environment
+plays without conversion. With ``--clock`` the bag time goes out on /clock (for use_sim_time).
+"""
+import time
+from pathlib import Path
+
+from ..io.frames import InputError
+
+CLOCK_HZ = 40.0
+
+
+def register(subparsers):
+    parser = subparsers.add_parser('play', help='publish a rosbag2 at its recorded timing')
+    parser.add_argument('bag', help='rosbag2 folder (mcap or sqlite3)')
+    parser.add_argument('--rate', type=float, default=1.0, help='playback speed (default 1)')
+    parser.add_argument('--loop', action='store_true', help='play again from the start at the end')
+    parser.add_argument('--clock', action='store_true',
+                        help=f'publish the bag time on /clock at {CLOCK_HZ:g} Hz')
+    parser.add_argument('--topics', nargs='+', metavar='TOPIC', help='play only these topics')
+    parser.add_argument('--remap', nargs='+', default=[], metavar='FROM:=TO',
+                        help='publish a topic under another name')
+    parser.add_argument('--qos', choices=('reliable', 'sensor'), default='reliable',
+                        help='publisher QoS: reliable keep-last (default; matches every '
+                             'subscriber) or sensor data (best effort)')
+    parser.add_argument('--qos-depth', type=int, default=10, help='publisher history depth')
+    parser.add_argument('--delay', type=float, default=0.0,
+                        help='seconds to wait before the first message')
+    parser.add_argument('--wait-subscribers', type=int, default=0, metavar='N',
+                        help='before playing, wait (up to 20 s) until every topic has N '
+                             'subscribers')
+    parser.set_defaults(func=run)
+
+
+def _remaps(pairs):
+    remaps = {}
+    for pair in pairs:
+        source, sep, target = pair.partition(':=')
+        if not sep or not source or not target:
+            raise ValueError(f'--remap takes FROM:=TO, got {pair!r}')
+        remaps[source] = target
+    return remaps
+
+
+def _open(bag: Path, topics):
+    from rosbags.rosbag2 import Reader
+
+    if not bag.exists():
+        raise InputError(f'{bag}: no such bag')
+    try:
+        reader = Reader(bag)
+        reader.open()
+    except Exception as error:  # rosbags raises several types for an unreadable bag
+        raise InputError(f'{bag}: not a readable rosbag2 ({error})') from None
+    connections = [c for c in reader.connections if not topics or c.topic in topics]
+    missing = sorted(set(topics or ()) - {c.topic for c in connections})
+    if missing or not connections:
+        reader.close()
+        raise InputError(f'{bag}: no topic {", ".join(missing) or "to play"} (has '
+                         f'{", ".join(sorted(reader.topics))})')
+    return reader, connections
+
+
+def run(args) -> int:
+    if args.rate <= 0:
+        raise ValueError(f'--rate must be > 0, got {args.rate}')
+    remaps = _remaps(args.remap)
+    reader, connections = _open(Path(args.bag), args.topics)
+    try:
+        from ..ros.runner import tool_session
+
+        with tool_session():
+            return _play(args, reader, connections, remaps)
+    finally:
+        reader.close()
+
+
+def _play(args, reader, connections, remaps) -> int:
+    from rclpy.duration import Duration
+    from rclpy.node import Node
+    from rosgraph_msgs.msg import Clock
+
+    from ..ros import qos
+    from ..ros.runner import message_class
+
+    node = Node('syba_ros_play')
+    profile = qos.profile(args.qos, args.qos_depth)
+    publishers = {}
+    for c in connections:
+        if c.topic not in publishers:
+            publishers[c.topic] = node.create_publisher(message_class(c.msgtype),
+                                                        remaps.get(c.topic, c.topic), profile)
+    clock = node.create_publisher(Clock, '/clock', qos.CLOCK) if args.clock else None
+    count = sum(c.msgcount for c in connections)
+    print(f'playing {count} messages on {", ".join(sorted(publishers))} '
+          f'({reader.duration / 1e9:.2f} s at {args.rate:g}x)', flush=True)
+    published = 0
+    try:
+        _wait_for_subscribers(publishers.values(), args.wait_subscribers)
+        time.sleep(args.delay)
+        while True:
+            published += _play_once(reader, connections, publishers, clock, args.rate)
+            if not args.loop:
+                break
+        for publisher in publishers.values():  # reliable subscribers get the last messages
+            publisher.wait_for_all_acked(Duration(seconds=2.0))
+    except KeyboardInterrupt:
+        print('interrupted', flush=True)
+    finally:
+        node.destroy_node()
+    print(f'published {published} messages', flush=True)
+    return 0
+
+
+def _wait_for_subscribers(publishers, count, timeout_s=20.0):
+    deadline = time.monotonic() + timeout_s
+    while count and any(p.get_subscription_count() < count for p in publishers):
+        if time.monotonic() > deadline:
+            short = [p.topic_name for p in publishers if p.get_subscription_count() < count]
+            print(f'still waiting for subscribers on {", ".join(short)}; playing anyway',
+                  flush=True)
+            return
+        time.sleep(0.05)
+
+
+def _play_once(reader, connections, publishers, clock, rate) -> int:
+    from builtin_interfaces.msg import Time
+    from rosgraph_msgs.msg import Clock
+
+    def publish_clock(bag_ns):
+        if clock is not None:
+            clock.publish(Clock(clock=Time(sec=bag_ns // 1_000_000_000,
+                                           nanosec=bag_ns % 1_000_000_000)))
+
+    start_wall, start_bag = time.monotonic(), reader.start_time
+    published = 0
+    for connection, bag_ns, raw in reader.messages(connections=connections):
+        due = start_wall + (bag_ns - start_bag) / 1e9 / rate
+        while True:
+            now = time.monotonic()
+            if now >= due:
+                break
+            time.sleep(min(due - now, 1.0 / CLOCK_HZ))
+            publish_clock(start_bag + int(min(time.monotonic() - start_wall, due - start_wall)
+                                          * rate * 1e9))
+        publish_clock(bag_ns)
+        publishers[connection.topic].publish(raw)
+        published += 1
+    return published

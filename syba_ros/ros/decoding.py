@@ -1,0 +1,125 @@
+"""Decoding API for ADAS nodes that consume syba_ros topics: plain dataclasses, no core needed.
+
+    from syba_ros.ros.decoding import decode_motion_field, decode_ego_motion, decode_warnings
+
+Each function takes the rclpy message (or a rosbags-deserialised one: fields are read by name)
+and raises ``DecodeError`` (a ValueError) naming what it could not parse.
+"""
+import math
+from dataclasses import dataclass, field
+
+from .conversions import (EGO_MOTION_STATUS, EGO_MOTION_VALUES, LEVELS, WARNING_STATUS_PREFIX,
+                          WARNING_VALUES, MessageError, cloud_to_motion_field)
+
+_LEVEL_NAMES = {code: name for name, code in LEVELS.items()}
+
+
+class DecodeError(ValueError):
+    """A message that is not what the topic's contract says, with the reason."""
+
+
+def _stamp_ns(header) -> int:
+    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+
+
+@dataclass(frozen=True)
+class MotionFieldMessage:
+    stamp_ns: int  # the current image's stamp
+    frame_id: str
+    field: object  # syba_ros.core.motion_field.MotionField (x, y current; displacement; size)
+
+
+@dataclass(frozen=True)
+class EgoMotion:
+    stamp_ns: int
+    motion: str  # pan_left, pan_right, approaching, receding, stationary, uncertain
+    level: str  # 'OK', or 'WARN' on abrupt motion
+    confidence: float
+    left_peak_deg: float  # nan when the half had too few moving vectors
+    right_peak_deg: float
+    n_left: int
+    n_right: int
+    n_moving: int
+    n_vectors: int
+    median_magnitude: float
+    abrupt: bool
+    abrupt_reason: str
+
+
+@dataclass(frozen=True)
+class VehicleWarning:
+    stamp_ns: int
+    track_id: int
+    event: str  # passing, changing_lane, approaching_from_behind, slowing_ahead, moving_vehicle
+    level: str  # 'WARN' or 'ERROR'
+    x: float  # box top-left and size in the image, px
+    y: float
+    width: float
+    height: float
+    extra: dict = field(default_factory=dict)  # the other values (vx, vy, scale_rate, ttc_s, age)
+
+
+def decode_motion_field(msg) -> MotionFieldMessage:
+    """`motion_field` PointCloud2 -> MotionFieldMessage."""
+    try:
+        motion = cloud_to_motion_field(msg)
+    except (MessageError, ValueError, AttributeError, TypeError) as error:
+        raise DecodeError(f'not a motion_field cloud: {error}') from None
+    return MotionFieldMessage(_stamp_ns(msg.header), str(msg.header.frame_id), motion)
+
+
+def _level(status) -> str:
+    level = bytes(status.level) if not isinstance(status.level, int) else bytes([status.level])
+    if level not in _LEVEL_NAMES:
+        raise DecodeError(f'status {status.name!r} has unknown level {status.level!r}')
+    return _LEVEL_NAMES[level]
+
+
+def _values(status, required) -> dict:
+    values = {kv.key: kv.value for kv in status.values}
+    missing = [key for key in required if key not in values]
+    if missing:
+        raise DecodeError(f'status {status.name!r} lacks values {", ".join(missing)}')
+    return values
+
+
+def _number(values, key, kind, status):
+    try:
+        return kind(float(values[key])) if kind is int else kind(values[key])
+    except ValueError:
+        raise DecodeError(f'status {status.name!r}: {key}={values[key]!r} is not a number') from None
+
+
+def decode_ego_motion(msg) -> EgoMotion:
+    """`ego_motion` DiagnosticArray -> EgoMotion."""
+    statuses = [s for s in msg.status if s.name == EGO_MOTION_STATUS]
+    if len(statuses) != 1:
+        raise DecodeError(f'expected one {EGO_MOTION_STATUS!r} status, got {len(statuses)} '
+                          f'(of {len(msg.status)})')
+    status = statuses[0]
+    values = _values(status, EGO_MOTION_VALUES)
+    floats = {key: _number(values, key, float, status)
+              for key in ('confidence', 'left_peak_deg', 'right_peak_deg', 'median_magnitude')}
+    counts = {key: _number(values, key, int, status)
+              for key in ('n_left', 'n_right', 'n_moving', 'n_vectors')}
+    return EgoMotion(_stamp_ns(msg.header), str(status.message), _level(status),
+                     abrupt=values['abrupt'] == 'true', abrupt_reason=values['abrupt_reason'],
+                     **floats, **counts)
+
+
+def decode_warnings(msg) -> list:
+    """`warnings` DiagnosticArray -> [VehicleWarning] (empty when no vehicle is warned about)."""
+    stamp = _stamp_ns(msg.header)
+    warnings = []
+    for status in msg.status:
+        if not status.name.startswith(WARNING_STATUS_PREFIX):
+            raise DecodeError(f'status {status.name!r} is not a {WARNING_STATUS_PREFIX}<id> warning')
+        values = _values(status, WARNING_VALUES[:5])
+        box = {key: _number(values, key, float, status) for key in ('x', 'y', 'width', 'height')}
+        if not all(math.isfinite(v) for v in box.values()):
+            raise DecodeError(f'status {status.name!r} has a non-finite box')
+        extra = {key: _number(values, key, float, status) for key in WARNING_VALUES[5:]
+                 if key in values}
+        warnings.append(VehicleWarning(stamp, _number(values, 'track_id', int, status),
+                                       str(status.message), _level(status), extra=extra, **box))
+    return warnings
