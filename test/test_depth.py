@@ -1,0 +1,137 @@
+"""Rough depth: classes ordered by vector length, unknown cells, time to contact, colours."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from conftest import kitti_frames
+from syba_ros.core.depth import (DepthConfig, colorize_depth, depth_palette, estimate_depth,
+                                 focus_of_expansion, overlay_depth)
+from syba_ros.core.field_estimator import MotionFieldEstimator
+from syba_ros.core.motion_field import MotionField
+
+SIZE = (320, 160)
+
+
+def cell_field(lengths, cell=32, per_cell=3):
+    """Vectors pointing right, `per_cell` in each cell of the top row, of the given lengths."""
+    points, uv = [], []
+    for column, length in enumerate(lengths):
+        for k in range(per_cell):
+            points.append((column * cell + 8 + 6 * k, 10 + 5 * k))
+            uv.append((length, 0.0))
+    points, uv = np.float32(points), np.float32(uv)
+    return MotionField.from_displacements(points, uv, image_size=SIZE)
+
+
+def test_classes_increase_with_vector_length():
+    lengths = [0.5, 3.0, 7.0, 15.0, 40.0, 1.0, 12.0]
+    result = estimate_depth(cell_field(lengths))
+    assert result.n_classes == 5
+    top_row = result.cell_classes[0, :len(lengths)]
+    assert top_row.tolist() == [0, 1, 2, 3, 4, 0, 3]
+    order = np.argsort(lengths, kind='stable')
+    assert np.all(np.diff(top_row[order].astype(int)) >= 0)
+    assert result.cell_magnitude[0, 4] == pytest.approx(40.0)
+
+
+def test_classes_at_full_resolution_and_unknown_elsewhere():
+    result = estimate_depth(cell_field([30.0]))
+    assert result.classes.shape == (SIZE[1], SIZE[0]) and result.classes.dtype == np.uint8
+    assert np.all(result.classes[:32, :32] == 4)
+    assert np.all(result.classes[32:, :] == 0) and np.all(result.classes[:, 32:] == 0)
+    assert np.isnan(result.cell_magnitude[1:, :]).all()
+
+
+def test_a_cell_needs_enough_vectors():
+    sparse = estimate_depth(cell_field([30.0], per_cell=1))
+    assert sparse.cell_classes[0, 0] == 0
+    lenient = estimate_depth(cell_field([30.0], per_cell=1), DepthConfig(min_vectors_per_cell=1))
+    assert lenient.cell_classes[0, 0] == 4
+
+
+def radial_field(foe, ttc, size=(640, 360), step=24):
+    """An expansion about foe where every point's time to contact is ttc frames."""
+    xs, ys = np.meshgrid(np.arange(8, size[0], step), np.arange(8, size[1], step))
+    prev = np.stack([xs.ravel(), ys.ravel()], axis=1).astype(np.float32)
+    cur = np.float32(foe) + (prev - np.float32(foe)) * np.float32(1 + 1 / ttc)
+    n = len(prev)
+    return MotionField(prev, cur, np.zeros(n, np.int32), np.zeros(n, np.int32), size)
+
+
+def test_time_to_contact_of_an_exact_expansion():
+    field = radial_field((300.0, 170.0), ttc=12.0)
+    result = estimate_depth(field, period_s=0.1)
+    assert result.focus_of_expansion == pytest.approx((300.0, 170.0), abs=0.5)
+    known = ~np.isnan(result.ttc_frames)
+    assert known.sum() > 100
+    assert np.allclose(result.ttc_frames[known], 12.0, rtol=0.01)
+    assert np.allclose(result.ttc_s[known], 1.2, rtol=0.01)
+    assert result.min_ttc_frames == pytest.approx(12.0, rel=0.01)
+    # cells near the FOE have short vectors and no time to contact
+    assert np.isnan(result.ttc_frames[170 // 32, 300 // 32])
+
+
+def test_no_focus_of_expansion_for_a_pan_or_a_contraction():
+    points = radial_field((300, 170), 12.0).cur_points
+    pan = MotionField.from_displacements(points, np.tile(np.float32([-8.0, 0.0]), (len(points), 1)),
+                                         image_size=(640, 360))
+    contraction = radial_field((300.0, 170.0), ttc=12.0).reversed()
+    for field in (pan, contraction):
+        assert focus_of_expansion(field, DepthConfig()) is None
+        result = estimate_depth(field, period_s=0.1)
+        assert result.focus_of_expansion is None
+        assert np.isnan(result.ttc_frames).all() and np.isnan(result.min_ttc_frames)
+
+
+def test_without_a_period_there_are_no_seconds():
+    assert estimate_depth(radial_field((300.0, 170.0), 12.0)).ttc_s is None
+
+
+def test_real_kitti_forward_pair_expands_about_the_middle():
+    estimator = MotionFieldEstimator()
+    previous, current = kitti_frames('seqA_straight', 5, 2)
+    estimator.push(previous)
+    field = estimator.push(current)
+    result = estimate_depth(field, period_s=0.1)
+    x, y = result.focus_of_expansion
+    width, height = field.image_size
+    assert 0.35 * width < x < 0.65 * width and 0.2 * height < y < 0.8 * height
+    assert 1.0 < result.min_ttc_frames < 100.0  # ~12 m/s past parked cars a few metres away
+    assert result.classes.max() >= 3  # the nearby cars and trees are near classes
+
+
+def test_colours_dark_blue_unknown_red_nearest():
+    palette = depth_palette(5)
+    blue, green, red = palette[0].astype(int)
+    assert blue >= 100 and green == 0 and red == 0
+    blue, green, red = palette[-1].astype(int)
+    assert red >= 200 and blue <= 40 and green <= 40
+    assert len({tuple(c) for c in palette.tolist()}) == 5
+    classes = np.array([[0, 4], [2, 1]], np.uint8)
+    picture = colorize_depth(classes, 5)
+    assert picture.shape == (2, 2, 3) and picture.dtype == np.uint8
+    assert (picture[0, 1] == palette[4]).all()
+    with pytest.raises(ValueError):
+        colorize_depth(classes, 3)
+
+
+def test_overlay_matches_the_frame():
+    result = estimate_depth(cell_field([30.0]))
+    gray = np.full((SIZE[1], SIZE[0]), 128, np.uint8)
+    overlay = overlay_depth(gray, result)
+    assert overlay.shape == (SIZE[1], SIZE[0], 3)
+    assert overlay[5, 5, 2] > overlay[5, 5, 0]  # red-tinted where near
+    with pytest.raises(ValueError):
+        overlay_depth(np.zeros((10, 10), np.uint8), result)
+
+
+def test_config_validation():
+    for bad in (dict(thresholds_px=(5.0, 2.0)), dict(thresholds_px=()), dict(cell_px=2),
+                dict(foe_min_expanding=0.2)):
+        with pytest.raises(ValueError):
+            dataclasses.replace(DepthConfig(), **bad).validate()
+    for f in dataclasses.fields(DepthConfig):
+        assert f.metadata['description']
+    with pytest.raises(ValueError):
+        estimate_depth(MotionField.empty())
