@@ -1,0 +1,78 @@
+"""`syba_ros ego` in-process on a few real KITTI frames and on bad input."""
+import csv
+import shutil
+
+import cv2
+import pytest
+
+from conftest import KITTI
+from syba_ros.cli.main import main
+
+
+@pytest.fixture
+def kitti_folder(tmp_path):
+    source = KITTI / 'seqA_straight' / 'image_l'
+    if not source.is_dir():
+        pytest.skip(f'{source} not available')
+    folder = tmp_path / 'frames'
+    folder.mkdir()
+    for file in sorted(source.glob('*.png'))[:4]:
+        shutil.copy(file, folder)
+    return folder
+
+
+def read_rows(path):
+    with open(path, newline='') as handle:
+        return list(csv.DictReader(handle))
+
+
+def test_ego_writes_csv_depth_and_plots(kitti_folder, tmp_path, capsys):
+    out = tmp_path / 'out'
+    assert main(['ego', str(kitti_folder), '-o', str(out), '--plots']) == 0
+    rows = read_rows(out / 'ego_motion.csv')
+    assert [int(r['pair']) for r in rows] == [0, 1, 2]
+    for column in ('pair', 'motion', 'confidence', 'left_peak_deg', 'right_peak_deg', 'n_left',
+                   'n_right', 'abrupt', 'stamp_ns', 'median_magnitude'):
+        assert column in rows[0]
+    assert all(r['motion'] == 'approaching' for r in rows)
+    assert all(0.0 <= float(r['confidence']) <= 1.0 for r in rows)
+    assert all(float(r['left_peak_deg']) < 0 < float(r['right_peak_deg']) for r in rows)
+    assert all(float(r['min_ttc_s']) == pytest.approx(float(r['min_ttc_frames']) / 10, abs=0.01)
+               for r in rows)  # image folders run at --fps 10
+    height, width = cv2.imread(str(next(kitti_folder.iterdir()))).shape[:2]
+    for pair in range(3):
+        depth = cv2.imread(str(out / 'depth' / f'pair_{pair:06d}.png'))
+        assert depth.shape == (height, width, 3)
+        plot = cv2.imread(str(out / 'plots' / f'pair_{pair:06d}.png'))
+        assert plot.shape == (2 * height, 2 * width, 3)
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert len(lines) == 4 and lines[0].startswith('pair 0: approaching')
+    assert lines[-1].startswith('3 pairs: approaching 3; 0 abrupt')
+
+
+def test_quiet_prints_only_the_summary(kitti_folder, tmp_path, capsys):
+    out = tmp_path / 'out'
+    assert main(['ego', str(kitti_folder), '-o', str(out), '--quiet', '--max-frames', '3']) == 0
+    assert capsys.readouterr().out.strip().splitlines() == [
+        f'2 pairs: approaching 2; 0 abrupt; wrote {out / "ego_motion.csv"}']
+    assert not (out / 'plots').exists()
+    assert len(list((out / 'depth').glob('*.png'))) == 2
+
+
+def test_missing_input_exits_2(tmp_path, capsys):
+    assert main(['ego', str(tmp_path / 'nowhere'), '-o', str(tmp_path / 'out')]) == 2
+    assert 'no such file' in capsys.readouterr().err
+    assert not (tmp_path / 'out' / 'ego_motion.csv').exists()
+
+
+@pytest.mark.parametrize('option', [['--bin-width-deg', '7'], ['--depth-thresholds-px', '5', '2'],
+                                    ['--min-history', '9']])
+def test_bad_option_exits_2(kitti_folder, tmp_path, capsys, option):
+    assert main(['ego', str(kitti_folder), '-o', str(tmp_path / 'out')] + option) == 2
+    assert 'error' in capsys.readouterr().err
+
+
+def test_single_frame_exits_2(kitti_folder, tmp_path):
+    for file in sorted(kitti_folder.iterdir())[1:]:
+        file.unlink()
+    assert main(['ego', str(kitti_folder), '-o', str(tmp_path / 'out')]) == 2
