@@ -32,7 +32,7 @@ from .motion_field import MotionField
 class DetectionConfig:
     blur_size: int = setting(5, 'Gaussian blur of both frames before differencing, px (odd; '
                                 '1 = off)', 1, 31)
-    threshold: int = setting(30, 'difference above which a pixel changed (fixed mode), gray '
+    threshold: int = setting(20, 'difference above which a pixel changed (fixed mode), gray '
                                  'levels', 1, 255)
     adaptive: bool = setting(False, 'threshold at adaptive_k x the robust noise level of the '
                                     'difference instead of the fixed threshold')
@@ -40,8 +40,10 @@ class DetectionConfig:
                                 1.0, 50.0)
     adaptive_floor: int = setting(12, 'adaptive mode: lowest threshold, gray levels', 1, 255)
     open_size: int = setting(3, 'opening kernel side that removes speckle, px (1 = off)', 1, 31)
-    close_size: int = setting(9, 'closing kernel side that joins a vehicle\'s fragments, px '
-                                 '(1 = off)', 1, 63)
+    close_size: int = setting(5, 'closing kernel side that fills small holes, px (1 = off)',
+                              1, 63)
+    group_size: int = setting(15, 'changed fragments closer than this are one object, px',
+                              1, 200)
     min_area: int = setting(120, 'smallest changed component kept as a candidate, px', 1,
                             1000000)
     outlier_threshold: float = setting(3.0, 'residual beyond which a vector moves against the '
@@ -109,11 +111,24 @@ def difference_mask(current: np.ndarray, warped_previous: np.ndarray, valid: np.
     return mask, threshold
 
 
-def components(mask: np.ndarray, min_area: int) -> np.ndarray:
-    """(K, 5) int rows x, y, width, height, area of the connected components >= min_area."""
-    _, _, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
-    stats = stats[1:]
-    return stats[stats[:, cv2.CC_STAT_AREA] >= min_area]
+def components(mask: np.ndarray, min_area: int, group_size: int = 1) -> np.ndarray:
+    """(K, 5) int rows x, y, width, height, area of the changed objects with area >= min_area.
+
+    Fragments closer than group_size px (a dilation) form one object; its box is tight around
+    its changed pixels, so grouping does not inflate it."""
+    grouped = mask if group_size <= 1 else cv2.dilate(mask, np.ones((group_size,) * 2, np.uint8))
+    count, labels = cv2.connectedComponents(grouped, connectivity=8)
+    ys, xs = np.nonzero(mask)
+    label = labels[ys, xs]
+    area = np.bincount(label, minlength=count)
+    x0, y0 = np.full(count, mask.shape[1]), np.full(count, mask.shape[0])
+    x1, y1 = np.full(count, -1), np.full(count, -1)
+    np.minimum.at(x0, label, xs)
+    np.minimum.at(y0, label, ys)
+    np.maximum.at(x1, label, xs)
+    np.maximum.at(y1, label, ys)
+    rows = np.stack([x0, y0, x1 - x0 + 1, y1 - y0 + 1, area], axis=1)[1:]
+    return rows[rows[:, 4] >= min_area]
 
 
 def count_inside(points: np.ndarray, rows: np.ndarray, margin: int) -> np.ndarray:
@@ -142,7 +157,7 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
     mask, threshold = difference_mask(current, warped_previous, valid, config)
     outlier_mask = residuals(field, alignment.homography) > config.outlier_threshold
     still = camera_is_still(field, alignment, config.still_motion)
-    rows = components(mask, config.min_area)
+    rows = components(mask, config.min_area, config.group_size)
     support = count_inside(field.cur_points[outlier_mask], rows, config.outlier_margin)
     keep = np.ones(len(rows), bool) if still else support >= config.min_outlier_vectors
     boxes = [Box(int(x), int(y), int(w), int(h), int(area), int(n))

@@ -8,15 +8,17 @@ change as a vehicle recedes along its lane, so lateral motion in ``o`` means a l
 
 Rules, first match wins (rates per frame, over the last ``window`` boxes of the track):
 
-* ``changing_lane``: ``|o| <= 1 + lane_margin`` and ``o`` moves towards 0 faster than
-  ``min_lateral_rate``, having come from outside the lane: crossing into the ego lane ahead.
+* ``approaching_from_behind``: on a side (``|o| > 1``), the box touches that side (or the
+  bottom) of the image within ``edge_margin`` px, its inner edge moves inwards faster than
+  ``min_speed`` and it is not receding: a vehicle entering the view from behind, faster than
+  the ego vehicle.
+* ``changing_lane``: clear of the image border, within ``1 + lane_margin`` of the lane centre
+  (the default covers the neighbouring lanes' centres) and ``|o|`` falls faster than
+  ``min_lateral_rate``: moving across into the ego lane ahead.
 * ``slowing_ahead``: in the ego lane (``|o| <= 1``) and growing faster than ``min_scale_rate``:
   closing in on the ego vehicle.
-* ``approaching_from_behind``: on a side, the box touches that side (or the bottom) of the
-  image within ``edge_margin`` px and moves inwards faster than ``min_speed``: a vehicle
-  entering the view from behind, faster than the ego vehicle.
-* ``passing``: on a side and moving ahead (shrinking faster than ``min_scale_rate`` or its
-  bottom rising towards the horizon faster than ``min_speed``).
+* ``passing``: on a side and receding, i.e. moving ahead of the ego vehicle (shrinking faster
+  than ``min_scale_rate`` or its bottom rising towards the horizon faster than ``min_speed``).
 * otherwise ``moving_vehicle``.
 
 A track's event is the most frequent of its last ``window`` frame events, so one noisy box does
@@ -44,8 +46,9 @@ class EventConfig:
                                  1.0)
     ego_lane_width: float = setting(0.7, 'ego lane width at the bottom row, fraction of the '
                                          'image width', 0.05, 3.0)
-    lane_margin: float = setting(0.3, 'changing_lane: how far outside the lane edge (in lane '
-                                      'half-widths) the crossing already counts', 0.0, 2.0)
+    lane_margin: float = setting(1.2, 'changing_lane: how far outside the lane edge (in lane '
+                                      'half-widths) lateral motion inwards already counts',
+                                 0.0, 3.0)
     min_lateral_rate: float = setting(0.03, 'changing_lane: lateral offset change, lane '
                                             'half-widths per frame', 0.001, 1.0)
     min_scale_rate: float = setting(0.01, 'relative size change per frame that counts as '
@@ -90,20 +93,20 @@ def _frame_event(track: Track, image_size, config: EventConfig) -> str:
     lateral_rate = (abs(o0) - abs(o1)) / frames  # > 0: towards the lane centre
     scale_rate = (np.sqrt(w1 * h1) / max(np.sqrt(w0 * h0), 1e-9)) ** (1.0 / frames) - 1.0
     rise = ((y0 + h0) - (y1 + h1)) / frames  # > 0: bottom moves up, towards the horizon
-    inward = (x1 - x0) / frames if o1 < 0 else (x0 + w0 - x1 - w1) / frames
+    # Inward motion of the box's inner edge (the outer one may be held by the image border).
+    inward = ((x1 + w1) - (x0 + w0)) / frames if o1 < 0 else (x0 - x1) / frames
     m = config.edge_margin
     at_side = (x1 <= m) if o1 < 0 else (x1 + w1 >= width - m)
     at_edge = at_side or (y1 + h1 >= height - m)
-    if (abs(o1) <= 1 + config.lane_margin and abs(o0) > 1
+    receding = scale_rate < -config.min_scale_rate or rise > config.min_speed
+    if abs(o1) > 1 and at_edge and inward > config.min_speed and not receding:
+        return 'approaching_from_behind'
+    if (not at_edge and abs(o1) <= 1 + config.lane_margin
             and lateral_rate > config.min_lateral_rate):
         return 'changing_lane'
     if abs(o1) <= 1:
         return 'slowing_ahead' if scale_rate > config.min_scale_rate else 'moving_vehicle'
-    if at_edge and inward > config.min_speed:
-        return 'approaching_from_behind'
-    if scale_rate < -config.min_scale_rate or rise > config.min_speed:
-        return 'passing'
-    return 'moving_vehicle'
+    return 'passing' if receding else 'moving_vehicle'
 
 
 class EventClassifier:

@@ -103,7 +103,7 @@ def road_texture(rng) -> np.ndarray:
 def vehicle_textures(rng, size_px=(96, 80)):
     """(rear, side) textures: body colour, windows, lights, wheels, random panel detail."""
     width, height = size_px
-    body = rng.uniform(60, 200)
+    body = rng.choice([rng.uniform(35, 60), rng.uniform(150, 210)])  # dark or light paint
     rear = _speckle(rng, (height, width), 1.5, body, 12)
     rear[int(0.12 * height):int(0.45 * height), int(0.12 * width):int(0.88 * width)] = 35
     for x0 in (0.05, 0.8):

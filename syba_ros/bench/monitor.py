@@ -1,0 +1,265 @@
+"""`syba_ros bench monitor`: the surrounding monitor against ground truth and references.
+
+* synthetic scenarios (moving and still camera, exact truth): recall and precision of the
+  candidate boxes and of the tracked (reported) boxes at IoU >= 0.5, false boxes per frame, and
+  the share of tracks whose (majority) event is the scenario's;
+* the stationary traffic clip against OpenCV MOG2 foreground blobs above the minimum area;
+* the highway dashcam: tracks on the left labelled ``passing``, and boxes elsewhere;
+* time per frame (field + monitor) at the KITTI and dashcam sizes.
+"""
+import time
+from collections import Counter, defaultdict
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from ..core.field_estimator import FieldConfig, MotionFieldEstimator
+from ..core.monitor import MonitorConfig, SurroundMonitor
+from ..core.tracking import iou_matrix
+from ..io.frames import open_frames
+from ..sim.scene import SCENARIOS, Scene
+
+IOU = 0.5
+
+
+def data_dir(explicit=None) -> Path:
+    """--data, else /work/shared/data, else ../shared/data beside the repository."""
+    candidates = [Path(explicit)] if explicit else [
+        Path('/work/shared/data'), Path(__file__).resolve().parents[3] / 'shared' / 'data']
+    for candidate in candidates:
+        if candidate.is_dir():
+            return candidate
+    raise FileNotFoundError(f'no data folder (tried {", ".join(map(str, candidates))})')
+
+
+def run_pairs(frames, monitor_config=None, field_config=None):
+    """Yield (frame, MonitorResult, seconds) for every frame after the first."""
+    estimator = MotionFieldEstimator(field_config or FieldConfig())
+    monitor = SurroundMonitor(monitor_config)
+    previous = None
+    for frame in frames:
+        start = time.perf_counter()
+        field = estimator.push(frame.image)
+        if field is not None:
+            result = monitor.update(previous, frame.image, field, frame.stamp_ns)
+            yield frame, result, time.perf_counter() - start
+        previous = frame.image
+
+
+def _xywh(items):
+    return np.array([(b.x, b.y, b.width, b.height) for b in items], float).reshape(-1, 4)
+
+
+def matched_pairs(truth: np.ndarray, found: np.ndarray):
+    """One-to-one (truth, found) index pairs with IoU >= 0.5, best first."""
+    iou = iou_matrix(truth, found)
+    pairs, used_t, used_f = [], set(), set()
+    for flat in np.argsort(-iou, axis=None):
+        t, f = np.unravel_index(flat, iou.shape)
+        if iou[t, f] < IOU:
+            break
+        if t not in used_t and f not in used_f:
+            pairs.append((int(t), int(f)))
+            used_t.add(t)
+            used_f.add(f)
+    return pairs
+
+
+class Score:
+    """Counts for recall (relevant truth found), precision (found matching any truth)."""
+
+    def __init__(self):
+        self.relevant = self.hit = self.found = self.true = 0
+
+    def add(self, truth, relevant_mask, found):
+        pairs = matched_pairs(truth, found)
+        self.relevant += int(relevant_mask.sum())
+        self.hit += sum(1 for t, _ in pairs if relevant_mask[t])
+        self.found += len(found)
+        self.true += len(pairs)
+
+    @property
+    def recall(self):
+        return self.hit / self.relevant if self.relevant else float('nan')
+
+    @property
+    def precision(self):
+        return self.true / self.found if self.found else float('nan')
+
+    @property
+    def false(self):
+        return self.found - self.true
+
+
+def synthetic(event, moving_camera, config=None, seed=0):
+    """Scores of one scenario: candidates, tracked boxes, frames, event votes per track."""
+    candidates, tracked, frames = Score(), Score(), 0
+    votes = defaultdict(Counter)  # track id -> events
+    owner = defaultdict(Counter)  # track id -> truth event it overlapped
+    scene = Scene(event, moving_camera=moving_camera, seed=seed)
+    for frame, result, _ in run_pairs(scene, config):
+        truth = _xywh(frame.truth)
+        relevant = np.array([t.moving for t in frame.truth], bool)
+        candidates.add(truth, relevant, _xywh(result.detections))
+        reported = _xywh(result.warnings)
+        tracked.add(truth, relevant, reported)
+        frames += 1
+        for t, f in matched_pairs(truth, reported):
+            owner[result.warnings[f].track_id][frame.truth[t].event] += 1
+        for warning in result.warnings:
+            votes[warning.track_id][warning.event] += 1
+    right = sum(1 for track_id, events in owner.items()
+                if votes[track_id].most_common(1)[0][0] == events.most_common(1)[0][0])
+    events_seen = Counter(v.most_common(1)[0][0] for v in votes.values())
+    return candidates, tracked, frames, right, len(owner), events_seen
+
+
+def _pct(value):
+    return '-' if value != value else f'{100 * value:.1f}%'
+
+
+def synthetic_table(config=None):
+    lines = ['| camera | scenario | frames | recall (cand.) | precision (cand.) | false/frame '
+             '(cand.) | recall (tracked) | precision (tracked) | events right | track events |',
+             '|---|---|---|---|---|---|---|---|---|---|']
+    totals = defaultdict(float)
+    for moving in (True, False):
+        for event in SCENARIOS:
+            cand, tracked, frames, right, owned, seen = synthetic(event, moving, config)
+            lines.append(
+                f'| {"moving" if moving else "still"} | {event} | {frames} | {_pct(cand.recall)} '
+                f'| {_pct(cand.precision)} | {cand.false / frames:.3f} | {_pct(tracked.recall)} '
+                f'| {_pct(tracked.precision)} | {right}/{owned} | '
+                f'{", ".join(f"{e}:{n}" for e, n in sorted(seen.items())) or "-"} |')
+            for key, value in (('relevant', cand.relevant), ('hit', cand.hit),
+                               ('found', cand.found), ('true', cand.true), ('frames', frames),
+                               ('t_relevant', tracked.relevant), ('t_hit', tracked.hit),
+                               ('t_found', tracked.found), ('t_true', tracked.true),
+                               ('right', right), ('owned', owned)):
+                totals[key] += value
+    t = totals
+    lines.append(f'| all | all | {int(t["frames"])} | {_pct(t["hit"] / t["relevant"])} | '
+                 f'{_pct(t["true"] / max(t["found"], 1))} | '
+                 f'{(t["found"] - t["true"]) / t["frames"]:.3f} | '
+                 f'{_pct(t["t_hit"] / t["t_relevant"])} | '
+                 f'{_pct(t["t_true"] / max(t["t_found"], 1))} | '
+                 f'{int(t["right"])}/{int(t["owned"])} | |')
+    return '\n'.join(lines)
+
+
+def mog2_blobs(mog2, image, min_area):
+    """Reference foreground boxes: MOG2 mask without shadows, opened, components >= min_area."""
+    mask = mog2.apply(image)
+    mask = np.where(mask == 255, 255, 0).astype(np.uint8)  # 127 = shadow
+    mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((9, 9), np.uint8))
+    _, _, stats, _ = cv2.connectedComponentsWithStats(mask)
+    stats = stats[1:]
+    return stats[stats[:, 4] >= min_area][:, :4].astype(float)
+
+
+def stationary_table(root: Path, frames=400, warmup=100, config=None):
+    """Agreement with MOG2 on frames warmup..frames of the traffic clip (MOG2 learns first)."""
+    config = config or MonitorConfig()
+    path = root / 'traffic_stationary' / 'bgslibrary_video03.avi'
+    mog2 = cv2.createBackgroundSubtractorMOG2(history=500, varThreshold=16, detectShadows=True)
+    score, still, pairs = Score(), 0, 0
+    source = (f for f in open_frames(path) if f.index < frames)
+    cache = {}
+
+    def teed():
+        for frame in source:
+            cache[frame.index] = mog2_blobs(mog2, frame.image, config.min_area)
+            yield frame
+
+    for frame, result, _ in run_pairs(teed(), config):
+        reference = cache.pop(frame.index)
+        if frame.index < warmup:
+            continue
+        pairs += 1
+        still += result.camera_still
+        score.add(reference, np.ones(len(reference), bool), _xywh(result.detections))
+    return ('| clip | pairs | camera still | MOG2 blobs | recall | precision |\n'
+            '|---|---|---|---|---|---|\n'
+            f'| traffic_stationary frames {warmup}-{frames - 1} | {pairs} | {still}/{pairs} | '
+            f'{score.relevant} | {_pct(score.recall)} | {_pct(score.precision)} |')
+
+
+def highway_table(root: Path, config=None):
+    """Tracks on the left third below the horizon labelled passing; boxes elsewhere."""
+    path = root / 'highway_moving_camera' / 'solidWhiteRight.mp4'
+    left_tracks, passing_tracks, other_boxes, boxes, frames = set(), set(), 0, 0, 0
+    events = Counter()
+    for frame, result, _ in run_pairs(open_frames(path), config):
+        frames += 1
+        width = frame.image.shape[1]
+        for warning in result.warnings:
+            boxes += 1
+            centre = warning.x + warning.width / 2
+            if centre < width / 3:
+                left_tracks.add(warning.track_id)
+                if warning.event == 'passing':
+                    passing_tracks.add(warning.track_id)
+            else:
+                other_boxes += 1
+            events[warning.event] += 1
+    return ('| clip | pairs | reported boxes | tracks on the left | of them labelled passing | '
+            'boxes elsewhere / pair | events |\n|---|---|---|---|---|---|---|\n'
+            f'| solidWhiteRight | {frames} | {boxes} | {len(left_tracks)} | '
+            f'{len(passing_tracks)} | {other_boxes / max(frames, 1):.2f} | '
+            f'{", ".join(f"{e}:{n}" for e, n in sorted(events.items()))} |')
+
+
+def timing_table(root: Path, pairs=20, config=None):
+    rows = ['| input | size | pairs | field + monitor ms/frame (median) | monitor only ms |',
+            '|---|---|---|---|---|']
+    clips = (('kitti seqB_right_turn', root / 'kitti_odometry_vo' / 'seqB_right_turn' / 'image_l'),
+             ('highway dashcam', root / 'highway_moving_camera' / 'solidWhiteRight.mp4'))
+    for name, path in clips:
+        frames = [f for f in open_frames(path) if f.index <= pairs]
+        totals, monitor_times = [], []
+        estimator = MotionFieldEstimator(FieldConfig())
+        monitor = SurroundMonitor(config)
+        previous = None
+        for frame in frames:
+            start = time.perf_counter()
+            field = estimator.push(frame.image)
+            middle = time.perf_counter()
+            if field is not None:
+                monitor.update(previous, frame.image, field, frame.stamp_ns)
+                end = time.perf_counter()
+                totals.append(end - start)
+                monitor_times.append(end - middle)
+            previous = frame.image
+        height, width = frames[0].image.shape[:2]
+        rows.append(f'| {name} | {width}x{height} | {len(totals)} | '
+                    f'{1000 * np.median(totals):.1f} | {1000 * np.median(monitor_times):.1f} |')
+    return '\n'.join(rows)
+
+
+def run(args) -> int:
+    cv2.setNumThreads(1)
+    root = data_dir(args.data)
+    sections = (('Synthetic scenarios', lambda: synthetic_table()),
+                ('Stationary traffic camera vs MOG2', lambda: stationary_table(
+                    root, args.stationary_frames)),
+                ('Highway dashcam', lambda: highway_table(root)),
+                ('Timing', lambda: timing_table(root)))
+    for title, table in sections:
+        if args.only and args.only not in title.lower():
+            continue
+        print(f'### {title}\n\n{table()}\n', flush=True)
+    return 0
+
+
+def register(subparsers):
+    parser = subparsers.add_parser('monitor', help='surrounding monitor: synthetic truth, MOG2 '
+                                                   'agreement, dashcam, timing')
+    parser.add_argument('--data', help='data folder (default /work/shared/data or '
+                                       '../shared/data)')
+    parser.add_argument('--stationary-frames', type=int, default=400,
+                        help='frames of the traffic clip to use (default 400)')
+    parser.add_argument('--only', choices=('synthetic', 'stationary', 'highway', 'timing'),
+                        help='run one section')
+    parser.set_defaults(func=run)

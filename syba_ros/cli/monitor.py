@@ -1,0 +1,108 @@
+"""`syba_ros monitor INPUT -o OUT_DIR`: vehicle surrounding monitoring over a recording.
+
+Writes OUT_DIR/detections.csv (one row per reported vehicle per frame; ``frame`` is the 0-based
+index of the input frame), OUT_DIR/homography.csv (per pair: alignment status, inlier count
+and ratio, the 3x3 homography row-major) and OUT_DIR/monitor.mp4 (boxes, track ids, events,
+the difference mask inset). Files appear whole or not at all.
+"""
+import math
+from pathlib import Path
+
+from ..core.drawing import as_bgr
+from ..core.field_estimator import MotionFieldEstimator
+from ..core.monitor import MonitorConfig, SurroundMonitor, draw_monitor
+from ..io.frames import open_frames
+from ..io.outputs import AtomicVideo, atomic_csv
+from .common import Progress, add_field_options, add_input_options, field_config
+
+DETECTION_COLUMNS = ('frame', 'track_id', 'x', 'y', 'width', 'height', 'event', 'level', 'vx',
+                     'vy', 'scale_rate', 'ttc_s', 'age')
+HOMOGRAPHY_COLUMNS = ('pair', 'frame', 'status', 'vectors', 'inliers', 'inlier_ratio',
+                      'detections', *(f'h{i}{j}' for i in range(3) for j in range(3)))
+
+
+def _number(value, digits=2):
+    return '' if value is None or (isinstance(value, float) and math.isnan(value)) else (
+        f'{value:.{digits}f}')
+
+
+def run(args) -> int:
+    config = field_config(args)
+    monitor_config = MonitorConfig(threshold=args.threshold, adaptive=args.adaptive,
+                                   min_area=args.min_area).validate()
+    source = open_frames(args.input, args.topic, args.fps)
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    estimator = MotionFieldEstimator(config)
+    monitor = SurroundMonitor(monitor_config)
+    total = min(len(source), args.max_frames) if args.max_frames else len(source)
+    progress = Progress(total, not args.quiet)
+    video = AtomicVideo(out / 'monitor.mp4', args.video_fps or source_fps(source))
+    previous, pair = None, 0
+    try:
+        with atomic_csv(out / 'detections.csv', DETECTION_COLUMNS) as detections, \
+                atomic_csv(out / 'homography.csv', HOMOGRAPHY_COLUMNS) as homographies:
+            for frame in source:
+                if args.max_frames and frame.index >= args.max_frames:
+                    break
+                field = estimator.push(frame.image)
+                progress.step()
+                if field is None:
+                    previous = frame.image
+                    video.write(as_bgr(frame.image))
+                    continue
+                result = monitor.update(previous, frame.image, field, frame.stamp_ns)
+                previous = frame.image
+                matrix = (result.homography.ravel().tolist() if result.homography is not None
+                          else [None] * 9)
+                homographies.writerow([pair, frame.index, result.status, len(field),
+                                       result.inliers, _number(result.inlier_ratio, 4),
+                                       len(result.detections),
+                                       *(_number(v, 8) for v in matrix)])
+                for w in result.warnings:
+                    detections.writerow([frame.index, w.track_id, _number(w.x, 1),
+                                         _number(w.y, 1), _number(w.width, 1),
+                                         _number(w.height, 1), w.event, w.level, _number(w.vx),
+                                         _number(w.vy), _number(w.scale_rate, 4),
+                                         _number(w.ttc_s), w.age])
+                video.write(draw_monitor(frame.image, result))
+                if not args.quiet:
+                    events = ', '.join(f'#{w.track_id} {w.event} {w.level}'
+                                       for w in result.warnings) or '-'
+                    progress_line = (f'pair {pair} frame {frame.index}: {result.status} inliers '
+                                     f'{result.inliers}/{len(field)} '
+                                     f'candidates {len(result.detections)} vehicles: {events}')
+                    print(progress_line, flush=True)
+                pair += 1
+    except BaseException:
+        video.close(keep=False)
+        raise
+    finally:
+        progress.close()
+    video.close()
+    if not args.quiet:
+        print(f'{pair} pairs -> {out}/detections.csv, homography.csv, monitor.mp4')
+    return 0
+
+
+def source_fps(source) -> float:
+    period_ns = getattr(source, 'period_ns', 0)
+    return 1e9 / period_ns if period_ns else 10.0
+
+
+def register(subparsers):
+    defaults = MonitorConfig()
+    parser = subparsers.add_parser('monitor', help='detect and track moving vehicles around the '
+                                                   'ego vehicle; warnings per frame')
+    add_input_options(parser)
+    add_field_options(parser)
+    group = parser.add_argument_group('monitor')
+    group.add_argument('--threshold', type=int, default=defaults.threshold,
+                       help='difference threshold, gray levels (default %(default)s)')
+    group.add_argument('--adaptive', action='store_true',
+                       help='adaptive difference threshold (a multiple of the noise level)')
+    group.add_argument('--min-area', type=int, default=defaults.min_area,
+                       help='smallest changed region kept, px (default %(default)s)')
+    group.add_argument('--video-fps', type=float, default=0.0,
+                       help='frame rate of monitor.mp4 (default: the input\'s)')
+    parser.set_defaults(func=run)
