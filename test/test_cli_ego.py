@@ -3,6 +3,7 @@ import csv
 import shutil
 
 import cv2
+import numpy as np
 import pytest
 
 from conftest import KITTI
@@ -76,3 +77,16 @@ def test_single_frame_exits_2(kitti_folder, tmp_path):
     for file in sorted(kitti_folder.iterdir())[1:]:
         file.unlink()
     assert main(['ego', str(kitti_folder), '-o', str(tmp_path / 'out')]) == 2
+
+
+def test_bench_variants_derive_labels_exactly():
+    from syba_ros.bench.ego import variant_of
+    images = [np.arange(6, dtype=np.uint8).reshape(2, 3) + 10 * k for k in range(3)]
+    labels = ['approaching', 'pan_right']
+    mirrored, mirrored_labels = variant_of(images, labels, 'mirrored')
+    assert (mirrored[0] == images[0][:, ::-1]).all()
+    assert mirrored_labels == ['approaching', 'pan_left']
+    backwards, backwards_labels = variant_of(images, labels, 'reversed')
+    assert [b[0, 0] for b in backwards] == [20, 10, 0]
+    assert backwards_labels == ['pan_left', 'receding']  # pair (2 -> 1) first
+    assert variant_of(images, labels, 'mirrored+reversed')[1] == ['pan_right', 'receding']

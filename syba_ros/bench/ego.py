@@ -9,9 +9,9 @@
   and time per pair.
 * The stationary traffic camera: the share of pairs called `stationary`.
 * The highway dashcam (no labels; the car drives forward on a straight freeway): the class
-  distribution.
+  distribution, per pair and with smoothing over 3 pairs.
 
-Every stream runs through the default EgoMotionClassifier and the default depth estimate, as
+Every stream (except that one) runs through the default EgoMotionClassifier and the default depth estimate, as
 the node does. Frames are decoded before timing; one OpenCV thread.
 """
 import csv
@@ -23,7 +23,7 @@ import cv2
 import numpy as np
 
 from ..core.depth import estimate_depth
-from ..core.ego_motion import MOTIONS, EgoMotionClassifier
+from ..core.ego_motion import MOTIONS, EgoMotionClassifier, EgoMotionConfig
 from ..core.field_estimator import MotionFieldEstimator
 from ..io.frames import InputError, open_frames
 from .field import resolve_data_dir
@@ -37,11 +37,12 @@ VARIANTS = ('original', 'mirrored', 'reversed', 'mirrored+reversed')
 STATIONARY_VIDEO = Path('traffic_stationary') / 'bgslibrary_video03.avi'
 HIGHWAY_VIDEO = Path('highway_moving_camera') / 'solidWhiteRight.mp4'
 TARGET_ACCURACY, TARGET_STATIONARY = 0.98, 0.95
+SMOOTHED = EgoMotionConfig(smoothing_pairs=3)  # the optional smoothing, shown on the highway
 
 
-def run_stream(images, period_s):
+def run_stream(images, period_s, config=None):
     """Classify every consecutive pair: (results, field ms per pair, ego+depth ms per pair)."""
-    estimator, classifier = MotionFieldEstimator(), EgoMotionClassifier()
+    estimator, classifier = MotionFieldEstimator(), EgoMotionClassifier(config)
     results, field_ms, ego_ms = [], [], []
     for image in images:
         start = time.perf_counter()
@@ -107,9 +108,9 @@ def video_frames(path: Path, limit: int):
     return frames, open_frames(path).period_ns * 1e-9
 
 
-def video_row(name, path: Path, limit: int):
+def video_row(name, path: Path, limit: int, config=None):
     images, period_s = video_frames(path, limit)
-    results, field_ms, ego_ms = run_stream(images, period_s)
+    results, field_ms, ego_ms = run_stream(images, period_s, config)
     return dict(name=name, pairs=len(results), counts=Counter(r.motion for r in results),
                 abrupt=sum(r.abrupt for r in results), field_ms=field_ms, ego_ms=ego_ms)
 
@@ -175,8 +176,10 @@ def run(args) -> int:
                            args.stationary_frames)
     highway = video_row('highway_moving_camera (forward, straight freeway)',
                         data / HIGHWAY_VIDEO, 0)
+    smoothed = video_row(f'highway_moving_camera, smoothing_pairs={SMOOTHED.smoothing_pairs}',
+                         data / HIGHWAY_VIDEO, 0, SMOOTHED)
     print('## Videos without labels: class distribution\n')
-    print(video_markdown([stationary, highway]) + '\n')
+    print(video_markdown([stationary, highway, smoothed]) + '\n')
     print(verdict(kitti, stationary))
     return 0
 
