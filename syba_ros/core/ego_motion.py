@@ -166,12 +166,16 @@ def _pooled(evidence) -> _Evidence:
                      float(np.median(medians)) if medians else math.nan)
 
 
-def _sector_overlap(edges: np.ndarray, centre_deg: float, half_width_deg: float) -> np.ndarray:
-    """Fraction of each bin inside the circular sector centre +- half width."""
+def _sector_overlap(edges: np.ndarray, centre_deg, half_width_deg: float) -> np.ndarray:
+    """Fraction of each bin inside the circular sector centre +- half width.
+
+    One centre gives (bins,); an array of centres gives (centres, bins).
+    """
     low, high = edges[:-1], edges[1:]
-    overlap = np.zeros(len(low))
+    centre = np.asarray(centre_deg, np.float64)[..., None]
+    overlap = np.zeros(centre.shape[:-1] + low.shape)
     for shift in (-360.0, 0.0, 360.0):  # the sector may wrap around +-180
-        a, b = centre_deg - half_width_deg + shift, centre_deg + half_width_deg + shift
+        a, b = centre - half_width_deg + shift, centre + half_width_deg + shift
         overlap += np.clip(np.minimum(high, b) - np.maximum(low, a), 0.0, None)
     return overlap / (high - low)
 
@@ -196,8 +200,7 @@ def histogram_peak_deg(histogram: np.ndarray, edges: np.ndarray, window_deg: flo
     if histogram.sum() <= 0:
         return math.nan
     centres = 0.5 * (edges[:-1] + edges[1:])
-    windows = np.array([histogram * _sector_overlap(edges, c, 0.5 * window_deg)
-                        for c in centres])
+    windows = histogram * _sector_overlap(edges, centres, 0.5 * window_deg)
     votes = windows[int(np.argmax(windows.sum(axis=1)))]
     return float(_wrap_deg(_circular_mean_deg(centres, votes)))
 
