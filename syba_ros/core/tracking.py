@@ -1,7 +1,8 @@
 """Frame-to-frame association of detection boxes into tracks.
 
-Greedy matching, best pairs first: by IoU, then (for small or fast boxes that no longer overlap)
-by centroid distance within ``centroid_gate`` box sizes. A track keeps its id while it is missed
+Greedy matching, best pairs first, against each track's box moved on by its velocity: by IoU,
+then (for small or fast boxes that no longer overlap) by centroid distance within
+``centroid_gate`` box sizes. A track keeps its id while it is missed
 for at most ``max_missed`` frames (the difference cue blinks when a vehicle pauses against the
 background) and ends cleanly after that. Velocity and scale change are exponentially smoothed
 per-frame rates; across a missed frame the change is spread over the frames elapsed.
@@ -17,7 +18,8 @@ from .config import check, setting
 @dataclass(frozen=True)
 class TrackerConfig:
     min_iou: float = setting(0.1, 'least IoU for a detection to continue a track', 0.0, 1.0)
-    centroid_gate: float = setting(1.0, 'without overlap: farthest centroid jump, in box sizes',
+    centroid_gate: float = setting(1.5, 'without overlap: farthest centroid jump from the '
+                                        'predicted position, in box sizes',
                                    0.0, 10.0)
     max_missed: int = setting(2, 'frames a track survives without a detection', 0, 30)
     min_hits: int = setting(2, 'detections before a track is confirmed (reported)', 1, 30)
@@ -90,8 +92,13 @@ class Tracker:
         self.next_id = 1
         self.frame = -1
 
+    def _predicted(self, track: Track):
+        elapsed = self.frame - track.last_frame
+        x, y, w, h = track.box
+        return x + track.vx * elapsed, y + track.vy * elapsed, w, h
+
     def _associate(self, boxes: np.ndarray):
-        tracks = np.array([t.box for t in self.tracks], float).reshape(-1, 4)
+        tracks = np.array([self._predicted(t) for t in self.tracks], float).reshape(-1, 4)
         if not len(tracks) or not len(boxes):
             return []
         iou = iou_matrix(tracks, boxes)

@@ -139,7 +139,7 @@ def trajectory(event: str, frames: int) -> Trajectory:
     if event == 'passing':
         return Trajectory(event, np.full(frames, -LANE_WIDTH), 6.0 + 0.25 * t)
     if event == 'changing_lane':
-        lateral = np.clip(t / (0.85 * frames), 0, 1)
+        lateral = t / max(frames - 1, 1)
         return Trajectory(event, -LANE_WIDTH * (1 - lateral), 16.0 + 0.05 * t)
     if event == 'approaching_from_behind':
         return Trajectory(event, np.full(frames, LANE_WIDTH), -0.6 + 4.7 * t / frames)

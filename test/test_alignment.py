@@ -1,0 +1,97 @@
+"""Alignment: the background homography from the field, its failure statuses, the warp mask."""
+import cv2
+import numpy as np
+import pytest
+
+from syba_ros.core.alignment import (AlignmentConfig, DEGENERATE, OK, TOO_FEW_VECTORS,
+                                     estimate_alignment, residuals, warp_previous)
+from syba_ros.core.field_estimator import MotionFieldEstimator
+from syba_ros.core.motion_field import MotionField
+from syba_ros.sim.scene import Scene
+
+
+def textured(seed=0, size=(320, 240)):
+    rng = np.random.default_rng(seed)
+    image = cv2.GaussianBlur(rng.integers(0, 255, size[::-1]).astype(np.uint8), (0, 0), 1.5)
+    for _ in range(80):
+        x, y = rng.integers(0, size[0] - 20), rng.integers(0, size[1] - 20)
+        image[y:y + rng.integers(4, 20), x:x + rng.integers(4, 20)] = rng.integers(0, 255)
+    return image
+
+
+def field_of(a, b):
+    estimator = MotionFieldEstimator()
+    estimator.push(a)
+    return estimator.push(b)
+
+
+def field_from_points(prev, cur, size=(320, 240)):
+    n = len(prev)
+    return MotionField(np.float32(prev), np.float32(cur), np.zeros(n, np.int32),
+                       np.zeros(n, np.int32), size)
+
+
+def test_still_camera_gives_identity():
+    frames = list(Scene('passing', moving_camera=False, frames=12))
+    alignment = estimate_alignment(field_of(frames[10].image, frames[11].image))
+    assert alignment.status == OK
+    corners = np.float64([[[0, 0]], [[639, 0]], [[639, 359]], [[0, 359]]])
+    moved = cv2.perspectiveTransform(corners, alignment.homography) - corners
+    assert np.abs(moved).max() < 0.5
+
+
+def test_recovers_a_known_warp():
+    image = textured()
+    known = np.array([[1.02, 0.01, -4.0], [-0.008, 1.01, 3.0], [2e-5, -1e-5, 1.0]])
+    warped = cv2.warpPerspective(image, known, (320, 240), borderMode=cv2.BORDER_REFLECT)
+    alignment = estimate_alignment(field_of(image, warped))
+    assert alignment.ok and alignment.inlier_ratio > 0.8
+    corners = np.float64([[[0, 0]], [[319, 0]], [[319, 239]], [[0, 239]], [[160, 120]]])
+    got = cv2.perspectiveTransform(corners, alignment.homography)
+    np.testing.assert_allclose(got, cv2.perspectiveTransform(corners, known), atol=1.0)
+
+
+def test_outliers_are_excluded_and_have_large_residuals():
+    rng = np.random.default_rng(1)
+    prev = rng.uniform(0, 300, (60, 2))
+    cur = prev + [3.0, -2.0]
+    cur[:10] += 25.0  # ten vectors on something moving
+    alignment = estimate_alignment(field_from_points(prev, cur))
+    assert alignment.ok and alignment.inliers == 50
+    assert not alignment.inlier_mask[:10].any()
+    assert np.all(residuals(field_from_points(prev, cur), alignment.homography)[:10] > 20)
+
+
+def test_too_few_vectors_is_a_status():
+    alignment = estimate_alignment(field_from_points(np.zeros((5, 2)), np.ones((5, 2))))
+    assert alignment.status == TOO_FEW_VECTORS and alignment.homography is None
+
+
+def test_random_vectors_are_degenerate():
+    rng = np.random.default_rng(2)
+    alignment = estimate_alignment(field_from_points(rng.uniform(0, 300, (40, 2)),
+                                                     rng.uniform(0, 300, (40, 2))))
+    assert alignment.status == DEGENERATE and alignment.homography is None
+    assert not alignment.inlier_mask.any()
+
+
+def test_mirroring_warp_is_degenerate():
+    rng = np.random.default_rng(3)
+    prev = rng.uniform(0, 300, (40, 2))
+    cur = prev * [-1, 1] + [300, 0]
+    assert estimate_alignment(field_from_points(prev, cur)).status == DEGENERATE
+
+
+def test_border_without_source_is_masked():
+    image = textured()
+    shift = np.array([[1, 0, 10.0], [0, 1, -6.0], [0, 0, 1]])
+    warped, valid = warp_previous(image, shift, margin=2)
+    assert valid.dtype == np.uint8 and valid.shape == image.shape
+    assert not valid[:, :12].any() and not valid[-8:, :].any()
+    assert valid[20:200, 20:300].all()
+    np.testing.assert_array_equal(warped[50:100, 50:100], image[56:106, 40:90])
+
+
+def test_config_rejects_out_of_range():
+    with pytest.raises(ValueError, match='min_vectors'):
+        AlignmentConfig(min_vectors=2).validate()

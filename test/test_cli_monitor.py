@@ -1,0 +1,57 @@
+"""`syba_ros monitor` in-process on a small synthetic clip."""
+import csv
+
+import cv2
+import pytest
+
+from syba_ros.cli.main import main
+from syba_ros.sim.scene import Scene
+
+
+@pytest.fixture(scope='module')
+def clip(tmp_path_factory):
+    folder = tmp_path_factory.mktemp('frames')
+    for frame in Scene('passing', moving_camera=False, frames=10):
+        cv2.imwrite(str(folder / f'{frame.index:04d}.png'), frame.image)
+    return folder
+
+
+def rows(path):
+    with open(path, newline='') as handle:
+        return list(csv.DictReader(handle))
+
+
+def test_writes_detections_homography_and_video(clip, tmp_path, capsys):
+    out = tmp_path / 'out'
+    assert main(['monitor', str(clip), '-o', str(out), '--fps', '25']) == 0
+    detections = rows(out / 'detections.csv')
+    assert detections, 'the passing car is reported'
+    assert {'frame', 'track_id', 'x', 'y', 'width', 'height', 'event', 'level'} <= set(
+        detections[0])
+    assert {int(r['frame']) for r in detections} <= set(range(1, 10))
+    assert {r['level'] for r in detections} <= {'WARN', 'ERROR'}
+    homography = rows(out / 'homography.csv')
+    assert [int(r['pair']) for r in homography] == list(range(9))
+    assert all(r['status'] == 'ok' and int(r['inliers']) > 0 for r in homography)
+    capture = cv2.VideoCapture(str(out / 'monitor.mp4'))
+    assert int(capture.get(cv2.CAP_PROP_FRAME_COUNT)) == 10
+    capture.release()
+    assert len([line for line in capsys.readouterr().out.splitlines()
+                if line.startswith('pair ')]) == 9
+
+
+def test_quiet_prints_nothing(clip, tmp_path, capsys):
+    assert main(['monitor', str(clip), '-o', str(tmp_path / 'q'), '--quiet',
+                 '--max-frames', '3']) == 0
+    assert capsys.readouterr().out == ''
+    assert len(rows(tmp_path / 'q' / 'homography.csv')) == 2
+
+
+def test_missing_input_exits_2(tmp_path, capsys):
+    assert main(['monitor', str(tmp_path / 'nope'), '-o', str(tmp_path / 'out')]) == 2
+    assert 'no such file' in capsys.readouterr().err
+    assert not (tmp_path / 'out' / 'detections.csv').exists()
+
+
+def test_bad_option_exits_2(clip, tmp_path):
+    assert main(['monitor', str(clip), '-o', str(tmp_path / 'out'), '--min-area', '0']) == 2

@@ -1,0 +1,111 @@
+"""Detection: difference cue, outlier-vector cue, their combination."""
+import numpy as np
+import pytest
+
+from syba_ros.bench.monitor import run_pairs
+from syba_ros.core.alignment import Alignment, OK
+from syba_ros.core.detection import DetectionConfig, components, detect, difference_mask
+from syba_ros.core.motion_field import MotionField
+from syba_ros.core.tracking import iou_matrix
+from syba_ros.sim.scene import Scene
+
+
+PATTERN = np.kron(np.random.default_rng(5).integers(120, 255, (6, 8)), np.ones((5, 5)))
+
+
+def gray_with_box(x, y, size=(320, 240)):
+    """A flat background with a 40x30 textured box (a vehicle's panels) at x, y."""
+    image = np.full(size[::-1], 90, np.uint8)
+    image[y:y + 30, x:x + 40] = PATTERN
+    return image
+
+
+def identity_alignment(n):
+    return Alignment(OK, np.eye(3), np.ones(n, bool), n, 1.0)
+
+
+def still_field(n=40, moving=()):
+    rng = np.random.default_rng(0)
+    prev = rng.uniform(0, 300, (n, 2)).astype(np.float32)
+    cur = prev.copy()
+    for index, (dx, dy, x, y) in enumerate(moving):
+        prev[index] = (x - dx, y - dy)
+        cur[index] = (x, y)
+    return MotionField(prev, cur, np.zeros(n, np.int32), np.zeros(n, np.int32), (320, 240))
+
+
+def test_moving_box_is_detected_with_its_box():
+    previous, current = gray_with_box(100, 80), gray_with_box(106, 80)
+    valid = np.full(current.shape, 255, np.uint8)
+    field = still_field()
+    found = detect(current, previous, valid, field, identity_alignment(len(field)))
+    assert found.camera_still and len(found.boxes) == 1
+    box = found.boxes[0]
+    iou = iou_matrix(np.array([[box.x, box.y, box.width, box.height]], float),
+                     np.array([[100, 80, 46, 30]], float))[0, 0]
+    assert iou > 0.7
+
+
+def test_static_scene_gives_nothing():
+    image = gray_with_box(100, 80)
+    field = still_field()
+    found = detect(image, image, np.full(image.shape, 255, np.uint8), field,
+                   identity_alignment(len(field)))
+    assert found.boxes == [] and not found.difference_mask.any()
+
+
+def test_pixels_without_source_are_not_change():
+    previous, current = gray_with_box(100, 80), gray_with_box(106, 80)
+    valid = np.full(current.shape, 255, np.uint8)
+    valid[:, 90:160] = 0
+    mask, _ = difference_mask(current, previous, valid, DetectionConfig())
+    assert not mask[:, 90:160].any()
+
+
+def test_moving_camera_needs_outlier_vectors():
+    """A difference blob without outlier vectors (parallax, noise) is dropped when the camera
+    moves; with two outliers ending inside it, it is kept."""
+    previous, current = gray_with_box(100, 80), gray_with_box(106, 80)
+    valid = np.full(current.shape, 255, np.uint8)
+    moving_background = still_field()
+    shifted = MotionField(moving_background.prev_points, moving_background.cur_points + 3,
+                          moving_background.distance, moving_background.gap, (320, 240))
+    homography = np.array([[1, 0, 3.0], [0, 1, 3.0], [0, 0, 1]])
+    alignment = Alignment(OK, homography, np.ones(len(shifted), bool), len(shifted), 1.0)
+    assert detect(current, previous, valid, shifted, alignment).boxes == []
+    cur = shifted.cur_points.copy()
+    cur[:2] = [[120, 90], [130, 100]]
+    with_outliers = MotionField(shifted.prev_points, cur, shifted.distance, shifted.gap,
+                                (320, 240))
+    found = detect(current, previous, valid, with_outliers, alignment)
+    assert len(found.boxes) == 1 and found.boxes[0].outliers == 2
+
+
+def test_adaptive_threshold_follows_noise():
+    rng = np.random.default_rng(0)
+    base = rng.integers(60, 120, (240, 320)).astype(np.uint8)
+    noisy = np.clip(base + rng.normal(0, 8, base.shape), 0, 255).astype(np.uint8)
+    valid = np.full(base.shape, 255, np.uint8)
+    _, quiet = difference_mask(base, base, valid, DetectionConfig(adaptive=True, blur_size=1))
+    _, loud = difference_mask(noisy, base, valid, DetectionConfig(adaptive=True, blur_size=1))
+    assert quiet == DetectionConfig().adaptive_floor and loud > 30
+
+
+def test_fragments_group_into_one_tight_box():
+    mask = np.zeros((100, 100), np.uint8)
+    mask[10:20, 10:20] = 255
+    mask[10:20, 28:38] = 255
+    assert components(mask, 50, group_size=1).shape[0] == 2
+    (row,) = components(mask, 50, group_size=15).tolist()
+    assert row == [10, 10, 28, 10, 200]
+
+
+@pytest.mark.parametrize('moving_camera', [True, False])
+def test_empty_synthetic_road_gives_no_detections(moving_camera):
+    scene = Scene('empty', moving_camera=moving_camera, frames=12)
+    assert all(not result.detections for _, result, _ in run_pairs(scene))
+
+
+def test_blur_size_must_be_odd():
+    with pytest.raises(ValueError, match='blur_size'):
+        DetectionConfig(blur_size=4).validate()

@@ -1,0 +1,56 @@
+"""Events: each synthetic scenario produces its own event and no other."""
+from collections import Counter
+
+import numpy as np
+import pytest
+
+from syba_ros.bench.monitor import synthetic
+from syba_ros.core.events import EventClassifier, EventConfig, lateral_offset, time_to_contact
+from syba_ros.core.tracking import Track, Tracker
+from syba_ros.sim.scene import SCENARIOS, Scene
+
+VEHICLE_EVENTS = [e for e in SCENARIOS if e != 'empty']
+
+
+def events_on_truth(event):
+    """Events of the tracks fed with the scenario's exact boxes (isolates the rules)."""
+    scene = Scene(event, frames=40)
+    tracker, classifier, votes = Tracker(), EventClassifier(), Counter()
+    for index in range(scene.frames):
+        _, boxes = scene.render(index)
+        tracker.update([(x0, y0, x1 - x0, y1 - y0) for _, _, (x0, y0, x1, y1) in boxes])
+        for track in tracker.confirmed():
+            votes[classifier.classify(track, scene.size)] += 1
+    return votes
+
+
+@pytest.mark.parametrize('event', VEHICLE_EVENTS)
+def test_rules_give_the_scenario_event_only(event):
+    votes = events_on_truth(event)
+    assert set(votes) == {event}, votes
+
+
+@pytest.mark.parametrize('event', ['passing', 'changing_lane'])
+def test_pipeline_reports_the_scenario_event(event):
+    _, tracked, _, right, owned, seen = synthetic(event, moving_camera=False)
+    assert owned >= 1 and right == owned
+    assert seen.most_common(1)[0][0] == event
+
+
+def test_lateral_offset_regions():
+    config = EventConfig()
+    size = (640, 360)
+    assert lateral_offset(320, 359, size, config) == pytest.approx(0.0)
+    assert abs(lateral_offset(320 + 0.35 * 640, 360, size, config)) == pytest.approx(1.0)
+    # The same offset further up the image, towards the vanishing point.
+    assert lateral_offset(320 - 0.35 * 640 * 0.5, 270, size, config) == pytest.approx(-1.0)
+
+
+def test_time_to_contact_and_level():
+    track = Track(1, (0, 0, 10, 10), 0, 5, scale_rate=0.04)
+    assert time_to_contact(track, 0.04) == pytest.approx(1.0)
+    classifier = EventClassifier()
+    assert classifier.level(1.0) == 'ERROR' and classifier.level(5.0) == 'WARN'
+    assert classifier.level(float('nan')) == 'WARN'
+    receding = Track(2, (0, 0, 10, 10), 0, 5, scale_rate=-0.02)
+    assert np.isnan(time_to_contact(receding, 0.04))
