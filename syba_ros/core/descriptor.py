@@ -63,19 +63,20 @@ def binary_regions(gray: np.ndarray, origins: np.ndarray) -> np.ndarray:
 def similarity_measures(binary: np.ndarray, bank: np.ndarray) -> np.ndarray:
     """SSMs (K, 36, M) of binary FRIs (K, 30, 30): per cell and SBI, the ones they share.
 
-    Pixel (r, q) of every cell at once is the strided view binary[:, r::5, q::5] (K, 6, 6), so
-    an SBI's measure for all 36 cells is the sum of the 13 views at its ones: integer adds only.
+    The FRIs are rearranged once into 25 planes, plane (r, q) holding pixel (r, q) of every cell
+    of every keypoint; an SBI's measures for all cells are then the sum of the 13 planes at its
+    ones: contiguous integer adds only, no multiplication.
     """
     bank = validate_bank(bank)
     k = binary.shape[0]
-    measures = np.empty((k, CELLS_PER_SIDE, CELLS_PER_SIDE, len(bank)), np.uint8)
+    planes = np.ascontiguousarray(
+        binary.reshape(k, CELLS_PER_SIDE, SBI_SIDE, CELLS_PER_SIDE, SBI_SIDE)
+        .transpose(2, 4, 0, 1, 3)).reshape(SBI_SIDE * SBI_SIDE, k * CELL_COUNT)
+    measures = np.zeros((len(bank), k * CELL_COUNT), np.uint8)
     for m, sbi in enumerate(bank):
-        total = np.zeros((k, CELLS_PER_SIDE, CELLS_PER_SIDE), np.uint8)
         for position in np.flatnonzero(sbi):
-            row, col = divmod(int(position), SBI_SIDE)
-            total += binary[:, row::SBI_SIDE, col::SBI_SIDE]
-        measures[..., m] = total
-    return measures.reshape(k, CELL_COUNT, len(bank))
+            measures[m] += planes[position]
+    return measures.reshape(len(bank), k, CELL_COUNT).transpose(1, 2, 0)
 
 
 def check_gray(gray: np.ndarray) -> np.ndarray:
@@ -97,7 +98,7 @@ def describe(gray: np.ndarray, points: np.ndarray, bank: np.ndarray = None) -> D
     kept = np.flatnonzero(fits)
     if len(kept):
         binary = binary_regions(gray, region_origins(points[kept]))
-        descriptors = similarity_measures(binary, bank).reshape(len(kept), -1)
+        descriptors = np.ascontiguousarray(similarity_measures(binary, bank)).reshape(len(kept), -1)
     else:
         descriptors = np.zeros((0, CELL_COUNT * len(bank)), np.uint8)
     return DescribedKeypoints(points[kept], descriptors, kept, int(len(points) - len(kept)))

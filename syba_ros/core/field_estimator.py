@@ -14,7 +14,7 @@ from .basis import default_bank, validate_bank
 from .config import check, setting
 from .descriptor import DescribedKeypoints, describe, region_fits
 from .keypoints import KeypointConfig, detect
-from .matcher import MatchConfig, match
+from .matcher import MatchConfig, match_codes, thermometer_codes
 from .motion_field import MotionField
 
 
@@ -54,6 +54,7 @@ class FrameFeatures:
     """One frame's described keypoints and its size."""
 
     features: DescribedKeypoints
+    codes: np.ndarray  # the descriptors' thermometer codes, made once per frame for matching
     image_size: tuple  # (width, height)
     gray8: np.ndarray  # the 8-bit image the detector saw (kept for the refinement)
 
@@ -92,14 +93,15 @@ class MotionFieldEstimator:
         gray8 = to_gray8(gray)
         points, _ = detect(gray8, self.config, valid=lambda p: region_fits(p, gray.shape))
         features = describe(gray, points, self.bank)
-        return FrameFeatures(features, (gray.shape[1], gray.shape[0]), gray8)
+        return FrameFeatures(features, thermometer_codes(features.descriptors),
+                             (gray.shape[1], gray.shape[0]), gray8)
 
     def field_between(self, previous: FrameFeatures, current: FrameFeatures) -> MotionField:
         if previous.image_size != current.image_size:
             raise ValueError(f'frame size changed from {previous.image_size} to '
                              f'{current.image_size}')
         p, c = previous.features, current.features
-        matches = match(p.descriptors, c.descriptors, p.points, c.points, self.config)
+        matches = match_codes(previous.codes, current.codes, p.points, c.points, self.config)
         motion = MotionField(p.points[matches.prev_idx], c.points[matches.cur_idx],
                              matches.distance, matches.gap, current.image_size)
         if self.config.refine:
@@ -117,7 +119,7 @@ class MotionFieldEstimator:
         def track(source, target, start, guess):
             moved, status, _ = cv2.calcOpticalFlowPyrLK(
                 source, target, start.reshape(-1, 1, 2), guess.reshape(-1, 1, 2).copy(),
-                winSize=window, maxLevel=1, criteria=criteria, flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
+                winSize=window, maxLevel=0, criteria=criteria, flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
             return moved.reshape(-1, 2), status.ravel() == 1
 
         refined, forward_ok = track(prev_gray8, cur_gray8, motion.prev_points, motion.cur_points)

@@ -1,8 +1,11 @@
 """Keypoint detection with grid bucketing.
 
 Detectors (all in pip OpenCV 4.x):
-  * ``harris``: Harris corners (the paper's choice for hardware), via goodFeaturesToTrack;
-  * ``gftt``: Shi-Tomasi minimum-eigenvalue corners, same machinery;
+  * ``harris``: Harris corners (the paper's choice for hardware): local maxima of OpenCV's
+    Harris response (3x3 Sobel, 3x3 block, k = 0.04) over an odd square of about ``min_distance``
+    px (at least 3), above
+    ``quality`` x the strongest response;
+  * ``gftt``: Shi-Tomasi minimum-eigenvalue corners, same selection;
   * ``fast``: FAST-9 with non-maximum suppression;
   * ``akaze`` and ``sift``: scale-aware detectors. (SURF, the paper's detector, is patented and
     only in opencv-contrib's non-free build, so it is not offered.)
@@ -30,7 +33,8 @@ class KeypointConfig:
     grid_cols: int = setting(8, 'bucketing grid columns', 1, 64)
     quality: float = setting(0.001, 'harris/gftt: weakest corner kept, as a fraction of the '
                                     'strongest', 1e-6, 0.5)
-    min_distance: int = setting(3, 'harris/gftt: minimum spacing of corners, px', 1, 100)
+    min_distance: int = setting(3, 'harris/gftt: side of the non-maximum suppression square, px',
+                                 1, 99)
     fast_threshold: int = setting(12, 'fast: intensity threshold', 1, 255)
     subpixel: bool = setting(False, 'harris/gftt: refine corners with cornerSubPix')
 
@@ -39,17 +43,21 @@ class KeypointConfig:
         return check(self)
 
 
-def _corners(gray8, config, candidates, harris):
-    corners = cv2.goodFeaturesToTrack(gray8, candidates, config.quality, config.min_distance,
-                                      blockSize=3, useHarrisDetector=harris, k=0.04)
-    if corners is None:
-        return np.zeros((0, 2), np.float32), np.zeros(0, np.float32)
-    corners = corners.reshape(-1, 2)
+def _corners(gray8, config, harris):
+    """Local maxima of the corner response, with the response itself as strength."""
+    if harris:
+        response = cv2.cornerHarris(gray8, 3, 3, 0.04)
+    else:
+        response = cv2.cornerMinEigenVal(gray8, 3, 3)
+    side = max(3, config.min_distance | 1)  # odd square of about min_distance px
+    neighbourhood_max = cv2.dilate(response, np.ones((side, side), np.uint8))
+    floor = config.quality * max(float(response.max()), 0.0)
+    rows, cols = np.nonzero((response >= neighbourhood_max) & (response > floor))
+    corners = np.stack([cols, rows], axis=1).astype(np.float32)
     if config.subpixel and len(corners):
         criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 10, 0.03)
         corners = cv2.cornerSubPix(gray8, corners.copy(), (3, 3), (-1, -1), criteria)
-    # goodFeaturesToTrack sorts by strength; its rank stands in for the response.
-    return corners.astype(np.float32), -np.arange(len(corners), dtype=np.float32)
+    return corners, response[rows, cols]
 
 
 def _opencv_keypoints(detector, gray8):
@@ -65,9 +73,8 @@ def detect(gray8: np.ndarray, config: KeypointConfig, valid=None):
     ``valid`` is an optional predicate on points (e.g. "the descriptor region fits") applied
     before bucketing, so no cell's quota is spent on points that would be thrown away.
     """
-    candidates = 4 * config.max_keypoints
     if config.detector in ('harris', 'gftt'):
-        points, responses = _corners(gray8, config, candidates, config.detector == 'harris')
+        points, responses = _corners(gray8, config, config.detector == 'harris')
     elif config.detector == 'fast':
         points, responses = _opencv_keypoints(
             cv2.FastFeatureDetector_create(config.fast_threshold, True), gray8)

@@ -81,21 +81,20 @@ _THERMOMETER = ((1 << np.arange(16, dtype=np.uint32)) - 1).astype('<u2')
 
 def thermometer_codes(descriptors: np.ndarray) -> np.ndarray:
     """(K, 324) SSMs -> (K, 648) bytes whose Hamming distances are the SSMs' L1 distances."""
-    return np.ascontiguousarray(_THERMOMETER[descriptors]).view(np.uint8).reshape(len(descriptors), -1)
+    codes = np.ascontiguousarray(_THERMOMETER[descriptors]).view(np.uint8)
+    return codes.reshape(len(descriptors), 2 * descriptors.shape[1])
 
 
-def _knn_arrays(knn, n_rows, k):
-    """Best-k train indices and distances per query row from OpenCV's DMatch lists."""
-    idx = np.full((n_rows, k), -1, np.int64)
-    dist = np.full((n_rows, k), MAX_DISTANCE, np.int32)
-    flat = [(row, rank, m.trainIdx, m.distance)
-            for row, found in enumerate(knn) for rank, m in enumerate(found)]
-    if flat:
-        rows, ranks, train, distance = np.array(flat).T
-        rows, ranks = rows.astype(np.int64), ranks.astype(np.int64)
-        idx[rows, ranks] = train.astype(np.int64)
-        dist[rows, ranks] = distance.astype(np.int32)  # whole numbers, exact in float
-    return idx, dist
+def _knn(query, train, k, mask=None):
+    """Best-k train indices (-1: none) and Hamming distances per query row, as arrays."""
+    masked = {} if mask is None else {'mask': mask}  # an empty array is not "no mask" here
+    distance, found = cv2.batchDistance(query, train, cv2.CV_32S, normType=cv2.NORM_HAMMING,
+                                        K=k, **masked)
+    index = np.full((len(query), k), -1, np.int64)
+    index[:, :found.shape[1]] = found  # OpenCV gives min(k, len(train)) columns
+    padded = np.full((len(query), k), MAX_DISTANCE, np.int32)
+    padded[:, :found.shape[1]] = distance
+    return index, np.where(index >= 0, padded, MAX_DISTANCE).astype(np.int32)
 
 
 def _nearest(query_desc, train_desc, k, query_points=None, train_points=None, radius=0.0):
@@ -106,9 +105,8 @@ def _nearest(query_desc, train_desc, k, query_points=None, train_points=None, ra
     cover the whole image. Train subsets keep their original order: ties still go to the
     lower index, exactly as without strips.
     """
-    matcher = cv2.BFMatcher(cv2.NORM_HAMMING)
     if not radius:
-        return _knn_arrays(matcher.knnMatch(query_desc, train_desc, k=k), len(query_desc), k)
+        return _knn(query_desc, train_desc, k)
     idx = np.full((len(query_desc), k), -1, np.int64)
     dist = np.full((len(query_desc), k), MAX_DISTANCE, np.int32)
     strip = np.floor(query_points[:, 0] / radius).astype(np.int64)
@@ -122,9 +120,7 @@ def _nearest(query_desc, train_desc, k, query_points=None, train_points=None, ra
         if not len(cols):
             continue
         mask = radius_mask(query_points[rows], train_points[cols], radius)
-        found = matcher.knnMatch(query_desc[rows], np.ascontiguousarray(train_desc[cols]), k=k,
-                                 mask=mask)
-        sub_idx, sub_dist = _knn_arrays(found, len(rows), k)
+        sub_idx, sub_dist = _knn(query_desc[rows], train_desc[cols], k, mask)
         idx[rows] = np.where(sub_idx >= 0, cols[np.maximum(sub_idx, 0)], -1)
         dist[rows] = sub_dist
     return idx, dist
@@ -132,8 +128,16 @@ def _nearest(query_desc, train_desc, k, query_points=None, train_points=None, ra
 
 def match(prev_desc, cur_desc, prev_points=None, cur_points=None,
           config: MatchConfig = MatchConfig()) -> Matches:
-    """Mutual-best L1 matches between two descriptor sets (uint8, one row each)."""
-    n_prev, n_cur = len(prev_desc), len(cur_desc)
+    """Mutual-best L1 matches between two descriptor sets (uint8 SSMs, one row each)."""
+    return match_codes(thermometer_codes(np.asarray(prev_desc, np.uint8)),
+                       thermometer_codes(np.asarray(cur_desc, np.uint8)),
+                       prev_points, cur_points, config)
+
+
+def match_codes(prev_codes, cur_codes, prev_points=None, cur_points=None,
+                config: MatchConfig = MatchConfig()) -> Matches:
+    """``match`` on thermometer codes, for callers that keep each frame's codes."""
+    n_prev, n_cur = len(prev_codes), len(cur_codes)
     if n_prev == 0 or n_cur == 0:
         return _empty()
     radius = float(config.search_radius)
@@ -142,15 +146,13 @@ def match(prev_desc, cur_desc, prev_points=None, cur_points=None,
             raise ValueError('a search radius needs the keypoint positions')
         prev_points = np.asarray(prev_points, np.float32).reshape(-1, 2)
         cur_points = np.asarray(cur_points, np.float32).reshape(-1, 2)
-    prev_desc = thermometer_codes(np.asarray(prev_desc, np.uint8))
-    cur_desc = thermometer_codes(np.asarray(cur_desc, np.uint8))
-    best_idx, best_dist = _nearest(prev_desc, cur_desc, 2, prev_points, cur_points, radius)
+    best_idx, best_dist = _nearest(prev_codes, cur_codes, 2, prev_points, cur_points, radius)
     prev_idx = np.flatnonzero(best_idx[:, 0] >= 0)
     cur_idx = best_idx[prev_idx, 0]
     # Only current points that some previous point chose can be mutual: search back from those.
     targets = np.unique(cur_idx)
     back_idx = np.full(n_cur, -1, np.int64)
-    back_idx[targets] = _nearest(np.ascontiguousarray(cur_desc[targets]), prev_desc, 1,
+    back_idx[targets] = _nearest(np.ascontiguousarray(cur_codes[targets]), prev_codes, 1,
                                  None if not radius else cur_points[targets], prev_points,
                                  radius)[0][:, 0]
     mutual = back_idx[cur_idx] == prev_idx
