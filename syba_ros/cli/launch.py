@@ -91,6 +91,38 @@ def child_environment(params: Path):
     return env
 
 
+def start_process(command, env):
+    """A child in its own session: a terminal's Ctrl-C reaches only us, and we stop it."""
+    return subprocess.Popen(command, env=env, start_new_session=True)
+
+
+def nodes_ready(node, topic) -> bool:
+    """True once the graph shows the three nodes' camera, field and output endpoints."""
+    return (node.count_subscribers(topic) >= 2 and node.count_subscribers('/motion_field') >= 2
+            and node.count_publishers('/ego_motion') >= 1
+            and node.count_publishers('/warnings') >= 1)
+
+
+def stop_processes(processes: dict) -> int:
+    """SIGINT to every process still running, then wait; 1 if any ended badly or hung."""
+    for process in processes.values():
+        if process.poll() is None:
+            process.send_signal(signal.SIGINT)
+    code = 0
+    for name, process in processes.items():
+        try:
+            process.wait(timeout=STOP_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+            print(f'syba_ros launch: {name} did not stop on SIGINT; killed', file=sys.stderr)
+        if process.returncode != 0:
+            print(f'syba_ros launch: {name} exited with code {process.returncode}',
+                  file=sys.stderr)
+            code = 1
+    return code
+
+
 def run(args) -> int:
     if args.rate <= 0:
         raise ValueError(f'--rate must be > 0, got {args.rate}')
@@ -149,8 +181,7 @@ class Launch:
                   f'x={w.x:.0f} y={w.y:.0f} {w.width:.0f}x{w.height:.0f}', flush=True)
 
     def _start(self, name, command):
-        # Own session: a terminal's Ctrl-C reaches only us, and we stop the children in order.
-        self.processes[name] = subprocess.Popen(command, env=self.env, start_new_session=True)
+        self.processes[name] = start_process(command, self.env)
 
     def _spin(self, seconds):
         import rclpy
@@ -162,19 +193,13 @@ class Launch:
                 if name != 'play' and process.poll() is not None:
                     raise ChildProcessError(f'{name} ended early with code {process.returncode}')
 
-    def _nodes_ready(self):
-        return (self.node.count_subscribers(self.topic) >= 2
-                and self.node.count_subscribers('/motion_field') >= 2
-                and self.node.count_publishers('/ego_motion') >= 1
-                and self.node.count_publishers('/warnings') >= 1)
-
     def run(self) -> int:
         code = 0
         try:
             for name, command in self.commands.items():
                 self._start(name, command)
             deadline = time.monotonic() + STARTUP_TIMEOUT_S
-            while not self._nodes_ready():
+            while not nodes_ready(self.node, self.topic):
                 if time.monotonic() > deadline:
                     raise ChildProcessError('the nodes did not come up in '
                                             f'{STARTUP_TIMEOUT_S:.0f} s')
@@ -197,27 +222,8 @@ class Launch:
             print(f'syba_ros launch: {error}', file=sys.stderr, flush=True)
             code = 1
         finally:
-            code = self._stop() or code
+            code = stop_processes(self.processes) or code
             self.node.destroy_node()
         print(f'received {self.counts["ego_motion"]} ego_motion, {self.counts["warnings"]} '
               f'warnings', flush=True)
-        return code
-
-    def _stop(self) -> int:
-        """SIGINT to every process still running, then wait; 1 if any ended badly."""
-        for process in self.processes.values():
-            if process.poll() is None:
-                process.send_signal(signal.SIGINT)
-        code = 0
-        for name, process in self.processes.items():
-            try:
-                process.wait(timeout=STOP_TIMEOUT_S)
-            except subprocess.TimeoutExpired:
-                process.kill()
-                process.wait()
-                print(f'syba_ros launch: {name} did not stop on SIGINT; killed', file=sys.stderr)
-            if process.returncode != 0:
-                print(f'syba_ros launch: {name} exited with code {process.returncode}',
-                      file=sys.stderr)
-                code = 1
         return code

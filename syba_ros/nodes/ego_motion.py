@@ -10,6 +10,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from sensor_msgs.msg import Image, PointCloud2
 
+from ..core.depth import DepthConfig, colorize_depth, estimate_depth
 from ..core.ego_motion import EgoMotionClassifier, EgoMotionConfig
 from ..ros import qos
 from ..ros.camera import ContinuityOptions, discontinuity
@@ -17,15 +18,7 @@ from ..ros.conversions import array_to_image, cloud_to_motion_field, ego_motion_
 from ..ros.params import ConfigParameters
 from ..ros.runner import MessageGuard, main_for, stamp_ns
 
-try:  # the depth core lands separately; without it the node publishes ego-motion only
-    from ..core import depth as depth_core
-except ModuleNotFoundError as error:
-    if error.name != f'{__package__.rsplit(".", 1)[0]}.core.depth':
-        raise
-    depth_core = None
-
-PARAMETER_GROUPS = [('', EgoMotionConfig), ('', ContinuityOptions)] + (
-    [('depth', depth_core.DepthConfig)] if depth_core else [])
+PARAMETER_GROUPS = [('', EgoMotionConfig), ('', ContinuityOptions), ('depth', DepthConfig)]
 
 
 class EgoMotion(Node):
@@ -64,16 +57,15 @@ class EgoMotion(Node):
         self.previous_stamp = stamp
         self.ego_publisher.publish(ego_motion_to_diagnostics(self.classifier.update(field),
                                                              msg.header))
-        if depth_core is not None and min(field.image_size) > 0:
+        if min(field.image_size) > 0:  # an empty first field has no size to draw depth in
             self._publish_depth(field, msg.header, period_s)
 
     def _publish_depth(self, field, header, period_s):
-        config = self.params[depth_core.DepthConfig]
-        result = depth_core.estimate_depth(field, config, period_s=period_s)
+        result = estimate_depth(field, self.params[DepthConfig], period_s=period_s)
         self.depth_publisher.publish(array_to_image(result.classes, header))
         if self.debug_publisher.get_subscription_count() > 0:
             self.debug_publisher.publish(array_to_image(
-                depth_core.colorize_depth(result.classes, result.n_classes), header))
+                colorize_depth(result.classes, result.n_classes), header))
 
 
 main = main_for(EgoMotion)

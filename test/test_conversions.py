@@ -1,0 +1,206 @@
+"""Round trips of every message <-> array conversion syba_ros publishes or decodes."""
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from syba_ros.core.ego_motion import EgoMotionResult
+from syba_ros.core.monitor import VehicleWarning
+from syba_ros.core.motion_field import MotionField
+from syba_ros.ros.conversions import (MOTION_FIELD_DTYPE, MessageError, array_to_cloud,
+                                      cloud_to_array, cloud_to_motion_field,
+                                      ego_motion_to_diagnostics, motion_field_to_cloud,
+                                      warnings_to_diagnostics, warnings_to_markers)
+from syba_ros.ros.decoding import (DecodeError, decode_ego_motion, decode_motion_field,
+                                   decode_warnings)
+
+rclpy_serialization = pytest.importorskip('rclpy.serialization')
+from std_msgs.msg import Header  # noqa: E402
+
+
+def header(sec=1317646046, nanosec=100_000_000, frame_id='camera'):
+    h = Header(frame_id=frame_id)
+    h.stamp.sec, h.stamp.nanosec = sec, nanosec
+    return h
+
+
+def random_field(n, size=(1241, 376), seed=0):
+    rng = np.random.default_rng(seed)
+    cur = (rng.random((n, 2)) * size).astype(np.float32)
+    prev = (cur - rng.normal(0, 20, (n, 2))).astype(np.float32)
+    return MotionField(prev, cur, rng.integers(0, 4000, n).astype(np.int32),
+                       rng.integers(0, 500, n).astype(np.int32), size)
+
+
+def over_the_wire(msg):
+    """The message as a subscriber gets it (rclpy serialisation both ways)."""
+    data = rclpy_serialization.serialize_message(msg)
+    return rclpy_serialization.deserialize_message(data, type(msg))
+
+
+def assert_same_field(decoded, field):
+    np.testing.assert_array_equal(decoded.cur_points, field.cur_points)
+    np.testing.assert_allclose(decoded.prev_points, field.prev_points, atol=1e-3)
+    np.testing.assert_array_equal(decoded.distance, field.distance)
+    np.testing.assert_array_equal(decoded.gap, field.gap)
+    assert decoded.image_size == field.image_size
+
+
+def test_motion_field_cloud_round_trip():
+    field = random_field(500)
+    msg = over_the_wire(motion_field_to_cloud(field, header()))
+    assert (msg.height, msg.width, msg.point_step) == (1, 500, MOTION_FIELD_DTYPE.itemsize)
+    assert [f.name for f in msg.fields][:6] == ['x', 'y', 'u', 'v', 'distance', 'gap']
+    assert all(f.datatype == 7 for f in msg.fields[:6])  # float32
+    assert_same_field(cloud_to_motion_field(msg), field)
+    decoded = decode_motion_field(msg)
+    assert decoded.stamp_ns == 1317646046_100_000_000 and decoded.frame_id == 'camera'
+
+
+def test_displacement_is_current_minus_previous():
+    field = MotionField(np.float32([[10, 20]]), np.float32([[13, 16]]), np.int32([5]),
+                        np.int32([7]), (640, 480))
+    points = cloud_to_array(motion_field_to_cloud(field))
+    assert (points['x'][0], points['y'][0], points['u'][0], points['v'][0]) == (13, 16, 3, -4)
+
+
+def test_empty_field_takes_the_default_size():
+    msg = over_the_wire(motion_field_to_cloud(MotionField.empty((640, 480)), header()))
+    assert msg.width == 0
+    assert len(cloud_to_motion_field(msg)) == 0
+    assert cloud_to_motion_field(msg, default_size=(640, 480)).image_size == (640, 480)
+
+
+def test_rosbags_messages_decode_too():
+    from rosbags.typesys import Stores, get_typestore
+
+    field = random_field(50)
+    raw = rclpy_serialization.serialize_message(motion_field_to_cloud(field, header()))
+    msg = get_typestore(Stores.ROS2_JAZZY).deserialize_cdr(raw, 'sensor_msgs/msg/PointCloud2')
+    assert_same_field(cloud_to_motion_field(msg), field)
+
+
+def test_foreign_cloud_with_other_layout_and_big_endian():
+    layout = np.dtype([('u', '>f4'), ('pad', '>f8'), ('x', '>f4'), ('v', '>f4'), ('y', '>f4')])
+    points = np.zeros(3, layout)
+    points['x'], points['y'], points['u'], points['v'] = [1, 2, 3], [4, 5, 6], [1, 1, 1], [0, 2, 0]
+    msg = array_to_cloud(points.astype(layout.newbyteorder('<')))
+    msg.is_bigendian = True
+    msg.data = points.tobytes()
+    field = cloud_to_motion_field(msg, default_size=(100, 50))
+    np.testing.assert_array_equal(field.prev_points, [[0, 4], [1, 3], [2, 6]])
+    assert field.image_size == (100, 50) and field.distance.tolist() == [0, 0, 0]
+
+
+@pytest.mark.parametrize('breakage, reason', [
+    (lambda m: setattr(m, 'fields', [f for f in m.fields if f.name != 'u']), 'lacks point fields u'),
+    (lambda m: setattr(m, 'data', bytes(m.data)[:-1]), 'bytes, expected'),
+    (lambda m: setattr(m.fields[0], 'datatype', 42), 'unknown datatype'),
+    (lambda m: setattr(m, 'point_step', 4), 'do not fit point_step'),
+])
+def test_broken_clouds_are_rejected_with_a_reason(breakage, reason):
+    msg = motion_field_to_cloud(random_field(5))
+    breakage(msg)
+    with pytest.raises(MessageError, match=reason):
+        cloud_to_motion_field(msg)
+    with pytest.raises(DecodeError, match=reason):
+        decode_motion_field(msg)
+
+
+def test_non_finite_points_are_rejected():
+    msg = motion_field_to_cloud(random_field(5))
+    points = cloud_to_array(msg).copy()
+    points['u'][2] = np.nan
+    msg.data = points.tobytes()
+    with pytest.raises(MessageError, match='non-finite'):
+        cloud_to_motion_field(msg)
+
+
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(0, 300), width=st.integers(30, 4000), height=st.integers(30, 3000),
+       seed=st.integers(0, 2**16))
+def test_cloud_round_trip_property(n, width, height, seed):
+    field = random_field(n, (width, height), seed)
+    decoded = cloud_to_motion_field(motion_field_to_cloud(field), default_size=(width, height))
+    assert_same_field(decoded, field)
+
+
+def ego_result(**changes):
+    values = dict(motion='pan_right', confidence=0.93, left_peak_deg=-91.5, right_peak_deg=-96.0,
+                  n_left=120, n_right=300, n_moving=420, n_vectors=433, median_magnitude=33.8,
+                  left_histogram=np.zeros(36), right_histogram=np.zeros(36),
+                  bin_edges_deg=np.linspace(-180, 180, 37))
+    values.update(changes)
+    return EgoMotionResult(**values)
+
+
+def test_ego_motion_round_trip():
+    result = ego_result()
+    msg = over_the_wire(ego_motion_to_diagnostics(result, header()))
+    assert len(msg.status) == 1 and msg.status[0].name == 'syba/ego_motion'
+    assert msg.status[0].message == 'pan_right' and msg.status[0].level == b'\x00'
+    ego = decode_ego_motion(msg)
+    assert (ego.motion, ego.level, ego.abrupt) == ('pan_right', 'OK', False)
+    for key in ('confidence', 'left_peak_deg', 'right_peak_deg', 'n_left', 'n_right', 'n_moving',
+                'n_vectors', 'median_magnitude'):
+        assert getattr(ego, key) == getattr(result, key)
+    assert ego.stamp_ns == 1317646046_100_000_000
+
+
+def test_abrupt_ego_motion_is_warn_and_nan_peaks_survive():
+    result = ego_result(motion='uncertain', left_peak_deg=math.nan, abrupt=True,
+                        abrupt_reason='class pan_right -> uncertain')
+    ego = decode_ego_motion(over_the_wire(ego_motion_to_diagnostics(result, header())))
+    assert ego.level == 'WARN' and ego.abrupt and ego.abrupt_reason == result.abrupt_reason
+    assert math.isnan(ego.left_peak_deg)
+
+
+def test_ego_motion_decoding_errors():
+    msg = ego_motion_to_diagnostics(ego_result(), header())
+    msg.status[0].values = [kv for kv in msg.status[0].values if kv.key != 'n_left']
+    with pytest.raises(DecodeError, match='lacks values n_left'):
+        decode_ego_motion(msg)
+    msg.status = []
+    with pytest.raises(DecodeError, match="expected one 'syba/ego_motion' status"):
+        decode_ego_motion(msg)
+
+
+def vehicle(track_id=3, level='WARN', event='passing'):
+    return VehicleWarning(track_id, event, level, 100.0, 150.5, 80.0, 60.0, -3.0, 0.5, 0.02,
+                          math.nan, 7)
+
+
+def test_warnings_round_trip():
+    sent = [vehicle(), vehicle(9, 'ERROR', 'slowing_ahead')]
+    msg = over_the_wire(warnings_to_diagnostics(sent, header()))
+    assert [s.level for s in msg.status] == [b'\x01', b'\x02']
+    decoded = decode_warnings(msg)
+    assert [(w.track_id, w.event, w.level) for w in decoded] == [
+        (3, 'passing', 'WARN'), (9, 'slowing_ahead', 'ERROR')]
+    assert (decoded[0].x, decoded[0].y, decoded[0].width, decoded[0].height) == (100, 150.5, 80, 60)
+    assert decoded[0].extra['vx'] == -3.0 and math.isnan(decoded[0].extra['ttc_s'])
+    assert decoded[0].stamp_ns == 1317646046_100_000_000
+    assert decode_warnings(warnings_to_diagnostics([], header())) == []
+
+
+def test_warning_decoding_errors():
+    msg = warnings_to_diagnostics([vehicle()], header())
+    msg.status[0].values[1].value = 'left'
+    with pytest.raises(DecodeError, match='is not a number'):
+        decode_warnings(msg)
+    msg.status[0].name = 'other/thing'
+    with pytest.raises(DecodeError, match='is not a syba/vehicle/<id> warning'):
+        decode_warnings(msg)
+
+
+def test_markers_clear_then_box_and_label_per_warning():
+    from visualization_msgs.msg import Marker
+
+    markers = over_the_wire(warnings_to_markers([vehicle(), vehicle(9, 'ERROR')], header()))
+    assert markers.markers[0].action == Marker.DELETEALL
+    boxes = [m for m in markers.markers if m.type == Marker.LINE_STRIP]
+    assert [m.id for m in boxes] == [3, 9] and len(boxes[0].points) == 5
+    assert boxes[1].color.r == 1.0 and boxes[1].color.g == 0.0  # ERROR is red
+    assert all(m.header.frame_id == 'camera' for m in markers.markers)
+

@@ -1,0 +1,152 @@
+"""Parameters: declared from the core configs with descriptors, params files equal to the
+defaults, invalid updates rejected with the config's reason, valid ones reaching the core."""
+import os
+import random
+from pathlib import Path
+
+import pytest
+import yaml
+
+rclpy = pytest.importorskip('rclpy')
+from rcl_interfaces.msg import ParameterType  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+
+from syba_ros.core.config import describe_settings  # noqa: E402
+from syba_ros.ros import reference  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture
+def context():
+    os.environ['ROS_DOMAIN_ID'] = str(random.randint(120, 200))
+    context = rclpy.Context()
+    rclpy.init(context=context, args=[])
+    yield context
+    rclpy.try_shutdown(context=context)
+
+
+def make(node_name, context, **kwargs):
+    module = __import__(f'syba_ros.nodes.{node_name}', fromlist=['main'])
+    classes = {'feature_matcher': 'FeatureMatcher', 'ego_motion': 'EgoMotion',
+               'surround_monitor': 'SurroundMonitor'}
+    return getattr(module, classes[node_name])(context=context, **kwargs)
+
+
+@pytest.mark.parametrize('node_name', reference.NODES)
+def test_params_file_holds_every_parameter_at_its_default(node_name):
+    loaded = yaml.safe_load((REPO / 'config' / f'{node_name}.yaml').read_text())
+    flat = {}
+
+    def walk(prefix, values):
+        for key, value in values.items():
+            name = f'{prefix}.{key}' if prefix else key
+            walk(name, value) if isinstance(value, dict) else flat.__setitem__(name, value)
+
+    walk('', loaded['/**']['ros__parameters'])
+    expected = {name: list(default) if isinstance(default, tuple) else default
+                for name, default, _, _ in reference.parameter_rows(node_name)}
+    assert flat == expected
+    assert {k: type(v) for k, v in flat.items()} == {k: type(v) for k, v in expected.items()}
+
+
+def test_docs_tables_are_current():
+    docs = REPO / 'docs' / 'ros_interface.md'
+    if not docs.exists():
+        pytest.skip('docs/ros_interface.md not written yet')
+    text = docs.read_text()
+    assert reference.with_tables(text) == text, 'run: python -m syba_ros.ros.reference'
+    for node_name in reference.NODES:
+        assert f'<!-- params:{node_name} -->' in text
+
+
+@pytest.mark.parametrize('node_name', reference.NODES)
+def test_every_parameter_has_a_descriptor_with_its_range(node_name, context):
+    node = make(node_name, context)
+    try:
+        for name, default, description, valid in reference.parameter_rows(node_name):
+            descriptor = node.describe_parameter(name)
+            assert descriptor.description == description
+            assert descriptor.additional_constraints == valid
+            assert node.get_parameter(name).value == (list(default) if isinstance(default, tuple)
+                                                      else default)
+        _, cls = next(g for g in __import__(f'syba_ros.nodes.{node_name}', fromlist=['x'])
+                      .PARAMETER_GROUPS if g[0] == '')
+        for name, default, _, low, high, _ in describe_settings(cls):
+            descriptor = node.describe_parameter(name)
+            if type(default) is float and low is not None and high is not None:
+                assert descriptor.type == ParameterType.PARAMETER_DOUBLE
+                assert (descriptor.floating_point_range[0].from_value,
+                        descriptor.floating_point_range[0].to_value) == (low, high)
+            if type(default) is int and low is not None and high is not None:
+                assert (descriptor.integer_range[0].from_value,
+                        descriptor.integer_range[0].to_value) == (low, high)
+    finally:
+        node.destroy_node()
+
+
+@pytest.mark.parametrize('name, value, reason', [
+    ('refine_window', 8, 'refine_window must be odd, got 8'),
+    ('max_keypoints', 0, 'out of range'),
+    ('detector', 'nope', 'detector must be one of'),
+    ('max_ratio', 'high', 'Wrong parameter type'),
+    ('image_transport', 'theora', 'image_transport must be one of raw, compressed'),
+])
+def test_feature_matcher_rejects_invalid_updates_with_a_reason(context, name, value, reason):
+    node = make('feature_matcher', context)
+    try:
+        before = node.get_parameter(name).value
+        [result] = node.set_parameters([Parameter(name, value=value)])
+        assert not result.successful and reason in result.reason
+        assert node.get_parameter(name).value == before
+    finally:
+        node.destroy_node()
+
+
+def test_valid_updates_reach_the_core_and_the_subscription(context):
+    node = make('feature_matcher', context)
+    try:
+        results = node.set_parameters([Parameter('max_keypoints', value=500),
+                                       Parameter('image_transport', value='compressed')])
+        assert all(r.successful for r in results)
+        assert node.estimator.config.max_keypoints == 500
+        assert node.camera.subscription.topic_name == '/image/compressed'
+    finally:
+        node.destroy_node()
+
+
+def test_cross_field_rules_reject_atomically(context):
+    node = make('ego_motion', context)
+    try:
+        result = node.set_parameters_atomically([Parameter('history_pairs', value=2),
+                                                 Parameter('min_history', value=3)])
+        assert not result.successful and 'min_history' in result.reason
+        [ok] = node.set_parameters([Parameter('depth.thresholds_px', value=[1.0, 4.0, 9.0])])
+        assert ok.successful and node.params.configs[
+            __import__('syba_ros.core.depth', fromlist=['x']).DepthConfig].thresholds_px == (
+                1.0, 4.0, 9.0)
+        [bad] = node.set_parameters([Parameter('depth.thresholds_px', value=[5.0, 1.0])])
+        assert not bad.successful and bad.reason
+    finally:
+        node.destroy_node()
+
+
+def test_params_file_namespace_and_remap(context, tmp_path):
+    params = tmp_path / 'fm.yaml'
+    params.write_text('/**:\n  ros__parameters:\n    max_keypoints: 321\n    detector: fast\n')
+    node = make('feature_matcher', context, namespace='car1', cli_args=[
+        '--ros-args', '--params-file', str(params), '-r', 'image:=/cam/front'])
+    try:
+        assert node.estimator.config.max_keypoints == 321
+        assert node.estimator.config.detector == 'fast'
+        assert node.camera.subscription.topic_name == '/cam/front'
+        assert node.field_publisher.topic_name == '/car1/motion_field'
+        assert node.debug_publisher.topic_name == '/car1/feature_matcher/debug/image'
+    finally:
+        node.destroy_node()
+
+
+def test_invalid_startup_value_is_refused(context):
+    with pytest.raises(ValueError, match='refine_window must be odd'):
+        make('feature_matcher', context,
+             parameter_overrides=[Parameter('refine_window', value=8)])
