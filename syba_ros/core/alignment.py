@@ -1,7 +1,11 @@
 """Frame-to-frame alignment: the background's homography from the motion field, and the warp.
 
 The paper's first two assumptions: most vectors belong to the background, so RANSAC's consensus
-is the background's motion and the vectors it rejects are candidates for moving things. A fit
+is the background's motion and the vectors it rejects are candidates for moving things. "Most"
+is counted over the image, not over vectors: a near, textured vehicle can carry more vectors
+than the road, so RANSAC runs on a spatially balanced sample (at most ``balance_per_cell`` of
+the best-matched vectors per cell of a ``balance_rows`` x ``balance_cols`` grid), then the
+model is refitted by least squares on all the vectors it explains. A fit
 that cannot be trusted is reported as a status ('too_few_vectors', 'degenerate') instead of a
 matrix, so a caller never differences two frames through a wrong warp.
 """
@@ -22,6 +26,11 @@ class AlignmentConfig:
     ransac_threshold: float = setting(1.0, 'RANSAC reprojection error for a background inlier, '
                                            'px', 0.1, 50.0)
     ransac_iterations: int = setting(2000, 'most RANSAC iterations', 10, 100000)
+    balance_rows: int = setting(6, 'rows of the grid that balances the RANSAC sample', 1, 64)
+    balance_cols: int = setting(8, 'columns of the grid that balances the RANSAC sample', 1,
+                                64)
+    balance_per_cell: int = setting(4, 'most vectors per grid cell in the RANSAC sample', 1,
+                                    10000)
     min_vectors: int = setting(12, 'fewest field vectors to fit a homography', 4, 10000)
     min_inlier_ratio: float = setting(0.3, 'below this inlier fraction the fit is degenerate',
                                       0.0, 1.0)
@@ -64,6 +73,19 @@ def _plausible(homography: np.ndarray, points: np.ndarray, config: AlignmentConf
     return 1.0 / config.max_scale_change <= area_change <= config.max_scale_change
 
 
+def balanced_sample(field: MotionField, rows: int, cols: int, per_cell: int) -> np.ndarray:
+    """Indices of at most per_cell best-matched (lowest distance) vectors per grid cell."""
+    width, height = field.image_size
+    points = field.prev_points
+    col = np.clip((points[:, 0] * cols / max(width, 1)).astype(np.int64), 0, cols - 1)
+    row = np.clip((points[:, 1] * rows / max(height, 1)).astype(np.int64), 0, rows - 1)
+    cell = row * cols + col
+    order = np.lexsort((field.distance, cell))
+    sorted_cells = cell[order]
+    rank = np.arange(len(order)) - np.searchsorted(sorted_cells, sorted_cells, side='left')
+    return np.sort(order[rank < per_cell])
+
+
 def estimate_alignment(field: MotionField, config: AlignmentConfig = None) -> Alignment:
     """RANSAC homography of the field's dominant (background) motion."""
     config = config or AlignmentConfig()
@@ -71,16 +93,26 @@ def estimate_alignment(field: MotionField, config: AlignmentConfig = None) -> Al
     none = np.zeros(n, bool)
     if n < config.min_vectors:
         return Alignment(TOO_FEW_VECTORS, None, none, 0, 0.0)
-    homography, mask = cv2.findHomography(
-        field.prev_points.astype(np.float64), field.cur_points.astype(np.float64), cv2.RANSAC,
-        config.ransac_threshold, maxIters=config.ransac_iterations, confidence=0.995)
-    if homography is None or mask is None:
+    sample = balanced_sample(field, config.balance_rows, config.balance_cols,
+                             config.balance_per_cell)
+    if len(sample) < 4:
+        return Alignment(TOO_FEW_VECTORS, None, none, 0, 0.0)
+    prev, cur = field.prev_points.astype(np.float64), field.cur_points.astype(np.float64)
+    homography, _ = cv2.findHomography(prev[sample], cur[sample], cv2.RANSAC,
+                                       config.ransac_threshold,
+                                       maxIters=config.ransac_iterations, confidence=0.995)
+    if homography is None:
         return Alignment(DEGENERATE, None, none, 0, 0.0)
-    inlier_mask = mask.ravel().astype(bool)
+    inlier_mask = residuals(field, homography) <= config.ransac_threshold
+    if inlier_mask.sum() >= 4:
+        refit, _ = cv2.findHomography(prev[inlier_mask], cur[inlier_mask], 0)
+        if refit is not None:
+            homography = refit
+            inlier_mask = residuals(field, homography) <= config.ransac_threshold
     inliers = int(inlier_mask.sum())
     ratio = inliers / n
     if (ratio < config.min_inlier_ratio
-            or not _plausible(homography, field.prev_points[inlier_mask].astype(np.float64), config)):
+            or not _plausible(homography, prev[inlier_mask], config)):
         return Alignment(DEGENERATE, None, none, inliers, ratio)
     return Alignment(OK, homography / homography[2, 2], inlier_mask, inliers, ratio)
 
