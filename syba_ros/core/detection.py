@@ -127,8 +127,31 @@ def components(mask: np.ndarray, min_area: int, group_size: int = 1) -> np.ndarr
     np.minimum.at(y0, label, ys)
     np.maximum.at(x1, label, xs)
     np.maximum.at(y1, label, ys)
-    rows = np.stack([x0, y0, x1 - x0 + 1, y1 - y0 + 1, area], axis=1)[1:]
+    rows = merge_overlapping(np.stack([x0, y0, x1 - x0 + 1, y1 - y0 + 1, area], axis=1)[1:])
     return rows[rows[:, 4] >= min_area]
+
+
+def merge_overlapping(rows: np.ndarray) -> np.ndarray:
+    """Merge boxes (x, y, w, h, area rows) that overlap, until none do: a fragment inside or
+    across another object's box is part of it."""
+    rows = [list(r) for r in rows.tolist()]
+    merged = True
+    while merged:
+        merged = False
+        for i in range(len(rows)):
+            for j in range(i + 1, len(rows)):
+                a, b = rows[i], rows[j]
+                if (a[0] < b[0] + b[2] and b[0] < a[0] + a[2]
+                        and a[1] < b[1] + b[3] and b[1] < a[1] + a[3]):
+                    x0, y0 = min(a[0], b[0]), min(a[1], b[1])
+                    x1, y1 = max(a[0] + a[2], b[0] + b[2]), max(a[1] + a[3], b[1] + b[3])
+                    rows[i] = [x0, y0, x1 - x0, y1 - y0, a[4] + b[4]]
+                    del rows[j]
+                    merged = True
+                    break
+            if merged:
+                break
+    return np.array(rows, np.int64).reshape(-1, 5)
 
 
 def count_inside(points: np.ndarray, rows: np.ndarray, margin: int) -> np.ndarray:
