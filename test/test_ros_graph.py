@@ -1,0 +1,264 @@
+"""The node graph over real DDS, every node its own process, on a private ROS domain.
+
+The bundled bag is played through the three nodes by `syba_ros launch` while an independent
+subscriber (this process) records what comes out; the outputs must be what the core computes
+for the same frames. Also: runtime parameter updates over the parameter services, a bad
+message not killing a node, clean SIGINT shutdowns, and play + record keeping every message.
+"""
+import os
+import random
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
+from sensor_msgs.msg import Image, PointCloud2  # noqa: E402
+from std_msgs.msg import Header  # noqa: E402
+
+from syba_ros.core.ego_motion import MOTIONS, EgoMotionClassifier  # noqa: E402
+from syba_ros.core.field_estimator import MotionFieldEstimator  # noqa: E402
+from syba_ros.io.frames import open_frames  # noqa: E402
+from syba_ros.ros import qos  # noqa: E402
+from syba_ros.ros.conversions import array_to_image  # noqa: E402
+from syba_ros.ros.decoding import decode_ego_motion, decode_motion_field, decode_warnings  # noqa
+from syba_ros.ros.runner import stamp_ns  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+BUNDLED_BAG = REPO / 'bags' / 'kitti_right_turn'
+KITTI_PNGS = REPO.parent / 'shared' / 'data' / 'kitti_odometry_vo' / 'seqB_right_turn' / 'image_l'
+TOPIC = '/camera/image_raw'
+EVENTS = {'passing', 'changing_lane', 'approaching_from_behind', 'slowing_ahead',
+          'moving_vehicle'}
+
+
+@pytest.fixture(scope='module')
+def bag(tmp_path_factory):
+    """The bundled bag, or the same clip written here when it is not in the tree."""
+    if BUNDLED_BAG.exists():
+        return BUNDLED_BAG
+    import cv2
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    files = sorted(KITTI_PNGS.glob('*.png'))
+    if not files:
+        pytest.skip('neither bags/kitti_right_turn nor the KITTI frames are available')
+    store = get_typestore(Stores.ROS2_JAZZY)
+    Img, Hdr, Time = (store.types[t] for t in ('sensor_msgs/msg/Image', 'std_msgs/msg/Header',
+                                               'builtin_interfaces/msg/Time'))
+    path = tmp_path_factory.mktemp('bag') / 'kitti_right_turn'
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        connection = writer.add_connection(TOPIC, Img.__msgtype__, typestore=store)
+        for index, file in enumerate(files):
+            gray = cv2.imread(str(file), cv2.IMREAD_GRAYSCALE)
+            t = 1317646046_000_000_000 + index * 100_000_000
+            msg = Img(Hdr(Time(t // 10**9, t % 10**9), 'camera'), gray.shape[0], gray.shape[1],
+                      'mono8', 0, gray.shape[1], gray.ravel())
+            writer.write(connection, t, store.serialize_cdr(msg, Img.__msgtype__))
+    return path
+
+
+@pytest.fixture(scope='module')
+def frames(bag):
+    return [(f.stamp_ns, f.image) for f in open_frames(bag)]
+
+
+@pytest.fixture(scope='module')
+def ros_env(tmp_path_factory):
+    """A private domain for this module's processes and for the listener in this process."""
+    env = dict(os.environ)
+    env.pop('RMW_IMPLEMENTATION', None)
+    env.update(ROS_DOMAIN_ID=str(random.randint(30, 99)), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               ROS_LOG_DIR=str(tmp_path_factory.mktemp('roslog')), PYTHONUNBUFFERED='1')
+    os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE',
+                                           'ROS_LOG_DIR')})
+    return env
+
+
+class Listener:
+    """An rclpy node spun in a thread, keeping every message of the topics it is given."""
+
+    def __init__(self, name, topics):
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, args=[])
+        self.node = Node(name, context=self.context)
+        self.messages = {topic: [] for topic in topics}
+        for topic, kind in topics.items():
+            self.node.create_subscription(kind, topic, self.messages[topic].append, qos.RESULTS)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self):
+        while not self.stop.is_set():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def wait_for(self, predicate, timeout_s):
+        deadline = time.monotonic() + timeout_s
+        while not predicate():
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.05)
+        return True
+
+    def close(self):
+        self.stop.set()
+        self.thread.join(timeout=5)
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def syba(*args):
+    return [sys.executable, '-m', 'syba_ros.cli.main', *map(str, args)]
+
+
+@pytest.fixture(scope='module')
+def graph_run(bag, ros_env):
+    """`syba_ros launch BAG` to the end, with an independent subscriber recording outputs."""
+    listener = Listener('graph_test_listener', {'/motion_field': PointCloud2,
+                                                '/ego_motion': DiagnosticArray,
+                                                '/warnings': DiagnosticArray, '/depth': Image})
+    try:
+        launch = subprocess.Popen(syba('launch', bag, '--quiet'), env=ros_env, text=True,
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        try:
+            out, err = launch.communicate(timeout=90)
+        except subprocess.TimeoutExpired:
+            launch.kill()
+            out, err = launch.communicate()
+            pytest.fail(f'launch did not end:\n{out}\n{err}')
+        time.sleep(0.3)
+    finally:
+        listener.close()
+    return launch.returncode, out, err, listener.messages
+
+
+def test_launch_ends_cleanly_at_the_end_of_the_bag(graph_run):
+    code, out, err, _ = graph_run
+    assert code == 0, err
+    assert 'Traceback' not in err and 'nodes up' in out and 'published 26 messages' in out
+
+
+def test_one_motion_field_per_consecutive_pair_stamped_with_its_image(graph_run, frames):
+    fields = [decode_motion_field(m) for m in graph_run[3]['/motion_field']]
+    stamps = [s for s, _ in frames]
+    # the first frame has no predecessor; the bag is continuous (10 Hz, no loop): no resets
+    assert [f.stamp_ns for f in fields] == stamps[1:]
+    assert all(f.frame_id == 'camera' for f in fields)
+
+
+def test_fields_equal_the_core_result_for_the_same_frames(graph_run, frames):
+    estimator = MotionFieldEstimator()
+    core = [estimator.push(image) for _, image in frames][1:]
+    received = {f.stamp_ns: f.field for f in map(decode_motion_field, graph_run[3]['/motion_field'])}
+    for (stamp, _), expected in zip(frames[1:], core):
+        got = received[stamp]
+        assert got.image_size == expected.image_size == (1241, 376)
+        np.testing.assert_array_equal(got.cur_points, expected.cur_points)
+        np.testing.assert_allclose(got.prev_points, expected.prev_points, atol=1e-3)
+        np.testing.assert_array_equal(got.distance, expected.distance)
+
+
+def test_ego_motion_is_the_core_classification_and_mostly_pan_right(graph_run, frames):
+    egos = [decode_ego_motion(m) for m in graph_run[3]['/ego_motion']]
+    assert [e.stamp_ns for e in egos] == [s for s, _ in frames[1:]]
+    assert all(e.motion in MOTIONS and e.level in ('OK', 'WARN') for e in egos)
+    assert sum(e.motion == 'pan_right' for e in egos) >= 0.8 * len(egos)
+    estimator, classifier = MotionFieldEstimator(), EgoMotionClassifier()
+    fields = [estimator.push(image) for _, image in frames][1:]
+    assert [e.motion for e in egos] == [classifier.update(f).motion for f in fields]
+
+
+def test_depth_is_one_mono8_class_per_pixel(graph_run):
+    depth = graph_run[3]['/depth']
+    assert len(depth) == 25
+    assert all((d.encoding, d.width, d.height) == ('mono8', 1241, 376) for d in depth)
+
+
+def test_warnings_decode_and_follow_the_fields(graph_run):
+    messages = graph_run[3]['/warnings']
+    field_stamps = [stamp_ns(m.header.stamp) for m in graph_run[3]['/motion_field']]
+    assert [stamp_ns(m.header.stamp) for m in messages] == field_stamps
+    for warning in (w for m in messages for w in decode_warnings(m)):
+        assert warning.level in ('WARN', 'ERROR') and warning.event in EVENTS
+        assert warning.width > 0 and warning.height > 0
+
+
+def test_runtime_parameters_bad_input_and_sigint(ros_env, frames):
+    """A namespaced feature_matcher: parameter services, a bad image, then Ctrl-C."""
+    node = subprocess.Popen([sys.executable, '-m', 'syba_ros.nodes.feature_matcher', '--ros-args',
+                             '--params-file', REPO / 'config' / 'feature_matcher.yaml',
+                             '-r', '__ns:=/param_test'], env=ros_env, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    listener = Listener('param_test_client', {'/param_test/motion_field': PointCloud2})
+    try:
+        client = AsyncParameterClient(listener.node, '/param_test/feature_matcher')
+        assert client.wait_for_services(timeout_sec=20.0)
+
+        def set_one(name, value):
+            future = client.set_parameters([Parameter(name, value=value)])
+            assert listener.wait_for(future.done, 10.0)
+            return future.result().results[0]
+
+        accepted = set_one('max_stamp_jump', 2.0)
+        assert accepted.successful
+        odd = set_one('refine_window', 8)
+        assert not odd.successful and odd.reason == 'refine_window must be odd, got 8'
+        out_of_range = set_one('max_keypoints', 0)
+        assert not out_of_range.successful and 'out of range' in out_of_range.reason
+        future = client.get_parameters(['max_stamp_jump', 'refine_window'])
+        assert listener.wait_for(future.done, 10.0)
+        assert [v.double_value or v.integer_value for v in future.result().values] == [2.0, 9]
+
+        publisher = listener.node.create_publisher(Image, '/param_test/image', qos.RESULTS)
+        assert listener.wait_for(lambda: publisher.get_subscription_count() > 0, 10.0)
+        bad = Image(height=40, width=40, encoding='32FC1', step=160, data=bytes(6400))
+        publisher.publish(bad)
+        for index, (_, image) in enumerate(frames[:2]):
+            header = Header(frame_id='camera')
+            header.stamp.sec, header.stamp.nanosec = 50, index * 100_000_000
+            publisher.publish(array_to_image(image, header))
+            time.sleep(0.3)
+        got = listener.messages['/param_test/motion_field']
+        assert listener.wait_for(lambda: len(got) == 1, 10.0)
+        assert stamp_ns(got[0].header.stamp) == 50_100_000_000
+    finally:
+        listener.close()
+        node.send_signal(signal.SIGINT)
+        out, err = node.communicate(timeout=15)
+    assert node.returncode == 0, err
+    assert 'Traceback' not in err
+    assert "unsupported encoding '32FC1'" in err  # logged, counted, and the node carried on
+
+
+def test_play_and_record_keep_every_message(bag, frames, ros_env, tmp_path):
+    output = tmp_path / 'recorded'
+    recorder = subprocess.Popen(syba('record', '-o', output, TOPIC), env=ros_env, text=True,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        played = subprocess.run(syba('play', bag, '--rate', 2, '--wait-subscribers', 1),
+                                env=ros_env, text=True, capture_output=True, timeout=60)
+        assert played.returncode == 0, played.stderr
+        time.sleep(0.5)
+    finally:
+        recorder.send_signal(signal.SIGINT)
+        out, err = recorder.communicate(timeout=15)
+    assert recorder.returncode == 0 and 'Traceback' not in err, err
+    assert f'recorded {len(frames)} messages' in out
+    recorded = [(f.stamp_ns, f.image) for f in open_frames(output)]
+    assert [s for s, _ in recorded] == [s for s, _ in frames]
+    assert all(np.array_equal(a, b) for (_, a), (_, b) in zip(recorded, frames))
