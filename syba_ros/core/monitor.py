@@ -5,6 +5,7 @@ holds every parameter flat (the node's parameters mirror it); each stage reads i
 """
 import dataclasses
 import math
+from collections import deque
 from dataclasses import dataclass
 from typing import Optional
 
@@ -12,8 +13,8 @@ import cv2
 import numpy as np
 
 from .alignment import Alignment, AlignmentConfig, estimate_alignment, warp_previous
-from .config import check
-from .detection import DetectionConfig, Detections, detect
+from .config import check, setting
+from .detection import DetectionConfig, Detections, camera_is_still, detect
 from .drawing import as_bgr
 from .events import ERROR, EventClassifier, EventConfig, time_to_contact
 from .field_estimator import to_gray, to_gray8
@@ -23,7 +24,16 @@ from .tracking import Tracker, TrackerConfig
 
 @dataclass(frozen=True)
 class MonitorConfig(AlignmentConfig, DetectionConfig, TrackerConfig, EventConfig):
-    """Every knob of the monitor, flat: alignment, detection, tracking and event parameters."""
+    """Every knob of the monitor, flat: alignment, detection, tracking and event parameters.
+
+    ``difference_span`` > 1: with a still camera, the current frame is differenced against the
+    frame that many pairs back (through the chained homographies), so a vehicle that moves a
+    pixel a frame (closing in slowly, far ahead) changes enough to show, at the price of a box
+    spanning its last positions. A moving camera always differences consecutive frames: chained
+    warps of a road seen up close drift by more than a slow vehicle moves."""
+
+    difference_span: int = setting(3, 'pairs back the current frame is differenced against '
+                                      '(homographies chained)', 1, 10)
 
     def validate(self):
         check(self)
@@ -90,6 +100,7 @@ class SurroundMonitor:
         self.events.reset()
         self._last_stamp_ns = None
         self._period_s = math.nan
+        self._past = deque(maxlen=self.config.difference_span)  # (previous gray, homography)
 
     def _update_period(self, stamp_ns: int):
         if self._last_stamp_ns is not None and stamp_ns > self._last_stamp_ns:
@@ -99,8 +110,15 @@ class SurroundMonitor:
         self._last_stamp_ns = stamp_ns
 
     def _detect(self, prev_gray, gray, field: MotionField, alignment: Alignment) -> Detections:
-        warped, valid = warp_previous(prev_gray, alignment.homography,
-                                      self.alignment_config.valid_margin)
+        self._past.append((prev_gray, alignment.homography))
+        if camera_is_still(field, alignment, self.detection_config.still_motion):
+            homography = np.eye(3)
+            for _, step in reversed(self._past):
+                homography = homography @ step
+            reference, homography = self._past[0][0], homography / homography[2, 2]
+        else:
+            reference, homography = prev_gray, alignment.homography
+        warped, valid = warp_previous(reference, homography, self.alignment_config.valid_margin)
         return detect(gray, warped, valid, field, alignment, self.detection_config)
 
     def update(self, prev_image, image, field: MotionField, stamp_ns: int) -> MonitorResult:
@@ -115,6 +133,7 @@ class SurroundMonitor:
             found = self._detect(prev_gray, gray, field, alignment)
             boxes, mask, still = found.boxes, found.difference_mask, found.camera_still
         else:
+            self._past.clear()  # the chain of homographies is broken
             boxes, mask, still = [], np.zeros(gray.shape, np.uint8), False
         for ended in self.tracker.update([(b.x, b.y, b.width, b.height) for b in boxes]):
             self.events.drop(ended.track_id)
