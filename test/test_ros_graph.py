@@ -199,7 +199,7 @@ def test_warnings_decode_and_follow_the_fields(graph_run):
 
 
 def test_runtime_parameters_bad_input_and_sigint(ros_env, frames):
-    """A namespaced feature_matcher: parameter services, a bad image, then Ctrl-C."""
+    """A namespaced feature_matcher: parameter services, a bad image, stream restarts, Ctrl-C."""
     node = subprocess.Popen([sys.executable, '-m', 'syba_ros.nodes.feature_matcher', '--ros-args',
                              '--params-file', REPO / 'config' / 'feature_matcher.yaml',
                              '-r', '__ns:=/param_test'], env=ros_env, text=True,
@@ -228,14 +228,18 @@ def test_runtime_parameters_bad_input_and_sigint(ros_env, frames):
         assert listener.wait_for(lambda: publisher.get_subscription_count() > 0, 10.0)
         bad = Image(height=40, width=40, encoding='32FC1', step=160, data=bytes(6400))
         publisher.publish(bad)
-        for index, (_, image) in enumerate(frames[:2]):
+        # 50.0 -> 50.1 is a pair; back to 50.0 (a bag loop) starts over; 53.1 jumps > 2 s
+        sent = [(0, 50.0), (1, 50.1), (0, 50.0), (1, 50.1), (2, 53.1), (3, 53.2)]
+        for index, t in sent:
             header = Header(frame_id='camera')
-            header.stamp.sec, header.stamp.nanosec = 50, index * 100_000_000
-            publisher.publish(array_to_image(image, header))
+            header.stamp.sec, header.stamp.nanosec = int(t), round(t % 1 * 10) * 100_000_000
+            publisher.publish(array_to_image(frames[index][1], header))
             time.sleep(0.3)
         got = listener.messages['/param_test/motion_field']
-        assert listener.wait_for(lambda: len(got) == 1, 10.0)
-        assert stamp_ns(got[0].header.stamp) == 50_100_000_000
+        assert listener.wait_for(lambda: len(got) == 3, 10.0)
+        time.sleep(0.5)
+        assert [stamp_ns(m.header.stamp) for m in got] == [50_100_000_000, 50_100_000_000,
+                                                           53_200_000_000]
     finally:
         listener.close()
         node.send_signal(signal.SIGINT)
