@@ -40,6 +40,7 @@
     min_inlier_ratio: 0.3  # below this inlier fraction the fit is degenerate [0.0 .. 1.0]
     max_scale_change: 2.0  # largest area change per frame a plausible background warp makes at the inliers' centre (ratio, either way) [1.01 .. 10.0]
     valid_margin: 2  # px shaved off the warped frame's border (interpolation reads outside there) [0 .. 50]
+    difference_span: 3  # pairs back the current frame is differenced against (homographies chained) [1 .. 10]
     image_transport: 'raw'  # camera input: 'raw' subscribes `image` (sensor_msgs/Image), 'compressed' `image/compressed` [one of: raw, compressed]
     max_stamp_jump: 0.5  # start over when consecutive stamps are further apart than this, s (a stamp going backwards always does) [0.001 .. 3600.0]
     image_buffer: 10  # recent images kept to pair with motion fields by stamp [2 .. 200]

@@ -68,8 +68,10 @@ def parameter_markdown(node: str) -> str:
 def with_tables(text: str) -> str:
     """The docs text with every node's parameter table regenerated between its markers."""
     for node in NODES:
-        pattern = re.compile(rf'(<!-- params:{node} -->\n).*?(\n<!-- /params:{node} -->)', re.S)
-        text = pattern.sub(lambda m: m.group(1) + parameter_markdown(node) + m.group(2), text)
+        pattern = re.compile(rf'(<!-- params:{node} -->\n)(?:.*?\n)?(<!-- /params:{node} -->)',
+                             re.S)
+        text = pattern.sub(lambda m: m.group(1) + parameter_markdown(node) + '\n' + m.group(2),
+                           text)
     return text
 
 
