@@ -94,7 +94,8 @@ def test_foreign_cloud_with_other_layout_and_big_endian():
 
 
 @pytest.mark.parametrize('breakage, reason', [
-    (lambda m: setattr(m, 'fields', [f for f in m.fields if f.name != 'u']), 'lacks point fields u'),
+    (lambda m: setattr(m, 'fields', [f for f in m.fields if f.name != 'u']),
+     'lacks point fields u'),
     (lambda m: setattr(m, 'data', bytes(m.data)[:-1]), 'bytes, expected'),
     (lambda m: setattr(m.fields[0], 'datatype', 42), 'unknown datatype'),
     (lambda m: setattr(m, 'point_step', 4), 'do not fit point_step'),

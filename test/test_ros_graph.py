@@ -164,7 +164,8 @@ def test_one_motion_field_per_consecutive_pair_stamped_with_its_image(graph_run,
 def test_fields_equal_the_core_result_for_the_same_frames(graph_run, frames):
     estimator = MotionFieldEstimator()
     core = [estimator.push(image) for _, image in frames][1:]
-    received = {f.stamp_ns: f.field for f in map(decode_motion_field, graph_run[3]['/motion_field'])}
+    received = {f.stamp_ns: f.field
+                for f in map(decode_motion_field, graph_run[3]['/motion_field'])}
     for (stamp, _), expected in zip(frames[1:], core):
         got = received[stamp]
         assert got.image_size == expected.image_size == (1241, 376)
@@ -196,6 +197,20 @@ def test_warnings_decode_and_follow_the_fields(graph_run):
     for warning in (w for m in messages for w in decode_warnings(m)):
         assert warning.level in ('WARN', 'ERROR') and warning.event in EVENTS
         assert warning.width > 0 and warning.height > 0
+
+
+def test_launch_stops_cleanly_on_sigint(bag, ros_env):
+    listener = Listener('sigint_test_listener', {'/ego_motion': DiagnosticArray})
+    launch = subprocess.Popen(syba('launch', bag, '--rate', 0.5, '--quiet'), env=ros_env,
+                              text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        assert listener.wait_for(lambda: len(listener.messages['/ego_motion']) >= 3, 40.0)
+    finally:
+        listener.close()
+        launch.send_signal(signal.SIGINT)
+        out, err = launch.communicate(timeout=30)
+    assert launch.returncode == 0, err
+    assert 'interrupted: stopping the nodes' in out and 'Traceback' not in err
 
 
 def test_runtime_parameters_bad_input_and_sigint(ros_env, frames):

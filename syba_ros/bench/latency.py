@@ -87,7 +87,6 @@ def _percentiles(values):
 
 
 def worker(job) -> int:
-    import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node

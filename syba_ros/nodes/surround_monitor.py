@@ -3,7 +3,7 @@
 A field is paired with the image of the same stamp (and the field's previous frame is the
 newest buffered image before it), so the node keeps the last ``image_buffer`` images keyed by
 stamp. Fields usually arrive after their image (the matcher needs time); a field whose image
-has not come yet waits, and one whose image has gone is dropped and counted.
+has not come yet waits; one whose image was lost or has left the buffer is dropped and counted.
 """
 from collections import Counter, OrderedDict, deque
 from dataclasses import dataclass
@@ -81,9 +81,9 @@ class SurroundMonitor(Node):
             header, field = self.pending[0]
             stamp = stamp_ns(header.stamp)
             if stamp not in self.images:
-                if self.images and stamp < next(iter(self.images)):
-                    self.pending.popleft()
-                    self._drop('image_gone')
+                if self.images and stamp < next(reversed(self.images)):
+                    self.pending.popleft()  # images come in stamp order: this one was lost
+                    self._drop('image_missing')
                     continue
                 return  # its image has not arrived yet
             self.pending.popleft()

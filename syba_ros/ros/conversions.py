@@ -132,10 +132,11 @@ def array_to_cloud(points: np.ndarray, header=None):
     from sensor_msgs.msg import PointCloud2, PointField
 
     points = np.ascontiguousarray(points)
-    fields = [PointField(name=name, offset=points.dtype.fields[name][1],
-                         datatype=_NUMPY_TO_POINTFIELD[points.dtype.fields[name][0].newbyteorder('=')],
-                         count=1)
-              for name in points.dtype.names]
+    fields = []
+    for name in points.dtype.names:
+        dtype, offset = points.dtype.fields[name][:2]
+        fields.append(PointField(name=name, offset=offset, count=1,
+                                 datatype=_NUMPY_TO_POINTFIELD[dtype.newbyteorder('=')]))
     msg = PointCloud2(height=1, width=len(points), fields=fields, is_bigendian=False,
                       point_step=points.dtype.itemsize,
                       row_step=points.dtype.itemsize * len(points), is_dense=True)

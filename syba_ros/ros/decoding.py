@@ -87,7 +87,8 @@ def _number(values, key, kind, status):
     try:
         return kind(float(values[key])) if kind is int else kind(values[key])
     except ValueError:
-        raise DecodeError(f'status {status.name!r}: {key}={values[key]!r} is not a number') from None
+        raise DecodeError(f'status {status.name!r}: {key}={values[key]!r} is not a '
+                          f'number') from None
 
 
 def decode_ego_motion(msg) -> EgoMotion:
@@ -113,7 +114,8 @@ def decode_warnings(msg) -> list:
     warnings = []
     for status in msg.status:
         if not status.name.startswith(WARNING_STATUS_PREFIX):
-            raise DecodeError(f'status {status.name!r} is not a {WARNING_STATUS_PREFIX}<id> warning')
+            raise DecodeError(f'status {status.name!r} is not a {WARNING_STATUS_PREFIX}<id> '
+                              f'warning')
         values = _values(status, WARNING_VALUES[:5])
         box = {key: _number(values, key, float, status) for key in ('x', 'y', 'width', 'height')}
         if not all(math.isfinite(v) for v in box.values()):

@@ -42,7 +42,8 @@ def _yaml_value(value) -> str:
 
 
 def defaults_yaml(node: str) -> str:
-    lines = [f'# {node} parameters at their defaults (written by python -m syba_ros.ros.reference).',
+    lines = [f'# {node} parameters at their defaults '
+             '(written by python -m syba_ros.ros.reference).',
              f'# Load with: --ros-args --params-file {node}.yaml', '/**:', '  ros__parameters:']
     group = None
     for name, default, description, valid in parameter_rows(node):
