@@ -16,7 +16,12 @@ for the dominant plane; roadside structure off that plane (parallax), small misa
 edges and noise leave difference blobs too, so a candidate is kept only when at least
 ``min_outlier_vectors`` outlier vectors end inside it (grown by ``outlier_margin`` px). A vehicle
 is textured and moves against the background, so it carries both cues; a difference blob
-without matched outliers, or a lone outlier without a blob, is not a vehicle.
+without matched outliers, or a lone outlier without a blob, is not a vehicle. Under forward
+motion a static point nearer than the fitted plane (roadside, lane marks up close) leaves a
+residual pointing away from the focus of expansion; given the focus, such outliers (within
+``parallax_angle``) give no support. Vehicles that overtake, change lane or come from behind
+move against that direction; the price is that a vehicle closing in ahead of a moving camera
+(whose residual also points outwards) is not confirmed by this cue.
 """
 from dataclasses import dataclass
 
@@ -52,6 +57,10 @@ class DetectionConfig:
                                        1, 1000)
     outlier_margin: int = setting(8, 'px a candidate box grows when counting its outlier '
                                      'vectors', 0, 200)
+    parallax_angle: float = setting(40.0, 'moving camera: an outlier whose residual points '
+                                          'away from the focus of expansion within this angle '
+                                          'is static parallax, no support, deg (0 = off)',
+                                    0.0, 90.0)
     still_motion: float = setting(0.5, 'median inlier displacement below which the camera is '
                                        'still, px', 0.0, 20.0)
 
@@ -173,13 +182,31 @@ def camera_is_still(field: MotionField, alignment: Alignment, still_motion: floa
     return float(np.median(field.magnitude[alignment.inlier_mask])) < still_motion
 
 
+def outward(field: MotionField, homography: np.ndarray, focus, max_angle_deg: float):
+    """(N,) bool: the residual points away from the focus of expansion within max_angle_deg."""
+    if max_angle_deg <= 0 or not len(field):
+        return np.zeros(len(field), bool)
+    predicted = cv2.perspectiveTransform(field.prev_points.reshape(-1, 1, 2).astype(np.float64),
+                                         homography).reshape(-1, 2)
+    residual = field.cur_points - predicted
+    radial = field.cur_points - np.asarray(focus, np.float64)
+    norms = np.linalg.norm(residual, axis=1) * np.linalg.norm(radial, axis=1)
+    cosine = np.einsum('ij,ij->i', residual, radial) / np.maximum(norms, 1e-9)
+    return cosine > np.cos(np.radians(max_angle_deg))
+
+
 def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
-           field: MotionField, alignment: Alignment, config: DetectionConfig = None) -> Detections:
-    """Candidate boxes of things that move against the background (see the module notes)."""
+           field: MotionField, alignment: Alignment, config: DetectionConfig = None,
+           focus=None) -> Detections:
+    """Candidate boxes of things that move against the background (see the module notes).
+
+    ``focus``: the focus of expansion (x, y) px of a forward-moving camera, or None."""
     config = config or DetectionConfig()
     mask, threshold = difference_mask(current, warped_previous, valid, config)
     outlier_mask = residuals(field, alignment.homography) > config.outlier_threshold
     still = camera_is_still(field, alignment, config.still_motion)
+    if focus is not None and not still:
+        outlier_mask &= ~outward(field, alignment.homography, focus, config.parallax_angle)
     rows = components(mask, config.min_area, config.group_size)
     support = count_inside(field.cur_points[outlier_mask], rows, config.outlier_margin)
     keep = np.ones(len(rows), bool) if still else support >= config.min_outlier_vectors

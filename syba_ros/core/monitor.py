@@ -119,7 +119,9 @@ class SurroundMonitor:
         else:
             reference, homography = prev_gray, alignment.homography
         warped, valid = warp_previous(reference, homography, self.alignment_config.valid_margin)
-        return detect(gray, warped, valid, field, alignment, self.detection_config)
+        height, width = gray.shape
+        focus = (self.config.vanishing_x * width, self.config.horizon * height)
+        return detect(gray, warped, valid, field, alignment, self.detection_config, focus)
 
     def update(self, prev_image, image, field: MotionField, stamp_ns: int) -> MonitorResult:
         """One frame pair: prev_image -> image with the field between them; stamp of image."""
