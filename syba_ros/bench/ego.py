@@ -11,8 +11,8 @@
 * The highway dashcam (no labels; the car drives forward on a straight freeway): the class
   distribution, per pair and with smoothing over 3 pairs.
 
-Every stream (except that one) runs through the default EgoMotionClassifier and the default depth estimate, as
-the node does. Frames are decoded before timing; one OpenCV thread.
+Every other stream runs through the default EgoMotionClassifier and the default depth
+estimate, as the node does. Frames are decoded before timing; one OpenCV thread.
 """
 import csv
 import time
