@@ -175,8 +175,10 @@ def figure6(image, field, result, depth):
     field_panel = draw_motion_field(image, field)
     height, width = field_panel.shape[:2]
     label = f'{result.motion} ({result.confidence:.2f})' + (' ABRUPT' if result.abrupt else '')
-    cv2.putText(field_panel, label, (10, 25), cv2.FONT_HERSHEY_SIMPLEX, 0.7, CYAN, 2,
-                cv2.LINE_AA)
+    (text_width, text_height), _ = cv2.getTextSize(label, cv2.FONT_HERSHEY_SIMPLEX, 0.7, 2)
+    cv2.rectangle(field_panel, (4, 4), (16 + text_width, 16 + text_height), (0, 0, 0), -1)
+    cv2.putText(field_panel, label, (10, 10 + text_height), cv2.FONT_HERSHEY_SIMPLEX, 0.7, CYAN,
+                2, cv2.LINE_AA)
     depth_panel = colorize_depth(depth.classes, depth.n_classes)
     histograms = [draw_histogram(h, result.bin_edges_deg, (width, height),
                                  f'{side} half: peak {_number(peak, 0) or "-"} deg', peak)
