@@ -47,8 +47,8 @@ class DetectionConfig:
     open_size: int = setting(3, 'opening kernel side that removes speckle, px (1 = off)', 1, 31)
     close_size: int = setting(5, 'closing kernel side that fills small holes, px (1 = off)',
                               1, 63)
-    group_size: int = setting(15, 'changed fragments closer than this are one object, px',
-                              1, 200)
+    group_fraction: float = setting(0.025, 'changed fragments closer than this fraction of the '
+                                           'image width are one object', 0.0, 0.5)
     min_area: int = setting(120, 'smallest changed component kept as a candidate, px', 1,
                             1000000)
     outlier_threshold: float = setting(3.0, 'residual beyond which a vector moves against the '
@@ -140,9 +140,10 @@ def components(mask: np.ndarray, min_area: int, group_size: int = 1) -> np.ndarr
     return rows[rows[:, 4] >= min_area]
 
 
-def merge_overlapping(rows: np.ndarray) -> np.ndarray:
-    """Merge boxes (x, y, w, h, area rows) that overlap, until none do: a fragment inside or
-    across another object's box is part of it."""
+def merge_overlapping(rows: np.ndarray, min_overlap: float = 0.5) -> np.ndarray:
+    """Merge boxes (x, y, w, h, area rows) that share at least min_overlap of the smaller box,
+    until none do: a fragment inside another object's box is part of it, a neighbour that
+    only touches it is not."""
     rows = [list(r) for r in rows.tolist()]
     merged = True
     while merged:
@@ -150,8 +151,9 @@ def merge_overlapping(rows: np.ndarray) -> np.ndarray:
         for i in range(len(rows)):
             for j in range(i + 1, len(rows)):
                 a, b = rows[i], rows[j]
-                if (a[0] < b[0] + b[2] and b[0] < a[0] + a[2]
-                        and a[1] < b[1] + b[3] and b[1] < a[1] + a[3]):
+                w = min(a[0] + a[2], b[0] + b[2]) - max(a[0], b[0])
+                h = min(a[1] + a[3], b[1] + b[3]) - max(a[1], b[1])
+                if w > 0 and h > 0 and w * h >= min_overlap * min(a[2] * a[3], b[2] * b[3]):
                     x0, y0 = min(a[0], b[0]), min(a[1], b[1])
                     x1, y1 = max(a[0] + a[2], b[0] + b[2]), max(a[1] + a[3], b[1] + b[3])
                     rows[i] = [x0, y0, x1 - x0, y1 - y0, a[4] + b[4]]
@@ -207,7 +209,8 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
     still = camera_is_still(field, alignment, config.still_motion)
     if focus is not None and not still:
         outlier_mask &= ~outward(field, alignment.homography, focus, config.parallax_angle)
-    rows = components(mask, config.min_area, config.group_size)
+    group_size = max(int(round(config.group_fraction * mask.shape[1])), 1)
+    rows = components(mask, config.min_area, group_size)
     support = count_inside(field.cur_points[outlier_mask], rows, config.outlier_margin)
     keep = np.ones(len(rows), bool) if still else support >= config.min_outlier_vectors
     boxes = [Box(int(x), int(y), int(w), int(h), int(area), int(n))
