@@ -25,7 +25,7 @@
     adaptive_floor: 12  # adaptive mode: lowest threshold, gray levels [1 .. 255]
     open_size: 3  # opening kernel side that removes speckle, px (1 = off) [1 .. 31]
     close_size: 5  # closing kernel side that fills small holes, px (1 = off) [1 .. 63]
-    group_size: 15  # changed fragments closer than this are one object, px [1 .. 200]
+    group_fraction: 0.025  # changed fragments closer than this fraction of the image width are one object [0.0 .. 0.5]
     min_area: 120  # smallest changed component kept as a candidate, px [1 .. 1000000]
     outlier_threshold: 3.0  # residual beyond which a vector moves against the background, px [0.1 .. 100.0]
     min_outlier_vectors: 2  # moving camera: outlier vectors a candidate needs [1 .. 1000]
