@@ -187,28 +187,29 @@ def stationary_table(root: Path, frames=400, warmup=100, config=None):
 
 
 def highway_table(root: Path, config=None):
-    """Tracks on the left third below the horizon labelled passing; boxes elsewhere."""
+    """Tracks whose box centre is in the left third (where the overtaking cars are), with their
+    frames and events; and the reported boxes elsewhere (road, roadside, distant traffic)."""
     path = root / 'highway_moving_camera' / 'solidWhiteRight.mp4'
-    left_tracks, passing_tracks, other_boxes, boxes, frames = set(), set(), 0, 0, 0
-    events = Counter()
+    left = defaultdict(list)  # track id -> [(frame, event)]
+    other_boxes, boxes, frames = 0, 0, 0
     for frame, result, _ in run_pairs(open_frames(path), config):
         frames += 1
         width = frame.image.shape[1]
         for warning in result.warnings:
             boxes += 1
-            centre = warning.x + warning.width / 2
-            if centre < width / 3:
-                left_tracks.add(warning.track_id)
-                if warning.event == 'passing':
-                    passing_tracks.add(warning.track_id)
+            if warning.x + warning.width / 2 < width / 3:
+                left[warning.track_id].append((frame.index, warning.event))
             else:
                 other_boxes += 1
-            events[warning.event] += 1
+    passing = [t for t, seen in left.items() if any(e == 'passing' for _, e in seen)]
+    described = '; '.join(
+        f'#{t} frames {seen[0][0]}-{seen[-1][0]} '
+        f'({", ".join(f"{e}:{n}" for e, n in Counter(e for _, e in seen).most_common())})'
+        for t, seen in sorted(left.items()))
     return ('| clip | pairs | reported boxes | tracks on the left | of them labelled passing | '
-            'boxes elsewhere / pair | events |\n|---|---|---|---|---|---|---|\n'
-            f'| solidWhiteRight | {frames} | {boxes} | {len(left_tracks)} | '
-            f'{len(passing_tracks)} | {other_boxes / max(frames, 1):.2f} | '
-            f'{", ".join(f"{e}:{n}" for e, n in sorted(events.items()))} |')
+            'boxes elsewhere / pair | left tracks |\n|---|---|---|---|---|---|---|\n'
+            f'| solidWhiteRight | {frames} | {boxes} | {len(left)} | {len(passing)} | '
+            f'{other_boxes / max(frames, 1):.2f} | {described or "-"} |')
 
 
 def timing_table(root: Path, pairs=20, config=None):
