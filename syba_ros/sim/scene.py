@@ -111,10 +111,11 @@ def vehicle_textures(rng, size_px=(96, 80)):
     rear[int(0.72 * height):int(0.82 * height), int(0.38 * width):int(0.62 * width)] = 240
     rear[int(0.9 * height):, :] = 25
     side = _speckle(rng, (height, 2 * width), 1.5, body, 12)
-    for x0 in (0.1, 0.45):
-        side[int(0.12 * height):int(0.42 * height), int(x0 * 2 * width):int((x0 + 0.3) * 2 * width)] = 40
-    for x0 in (0.12, 0.72):
-        side[int(0.65 * height):, int(x0 * 2 * width):int((x0 + 0.16) * 2 * width)] = 20
+    length = 2 * width
+    for x0 in (0.1, 0.45):  # windows
+        side[int(0.12 * height):int(0.42 * height), int(x0 * length):int((x0 + 0.3) * length)] = 40
+    for x0 in (0.12, 0.72):  # wheels
+        side[int(0.65 * height):, int(x0 * length):int((x0 + 0.16) * length)] = 20
     for texture in (rear, side):  # panel seams and stickers give corners to match
         th, tw = texture.shape
         for _ in range(6):
