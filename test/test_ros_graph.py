@@ -199,9 +199,10 @@ def test_warnings_decode_and_follow_the_fields(graph_run):
         assert warning.width > 0 and warning.height > 0
 
 
-def test_launch_stops_cleanly_on_sigint(bag, ros_env):
+def test_launch_on_sim_time_stops_cleanly_on_sigint(bag, ros_env):
     listener = Listener('sigint_test_listener', {'/ego_motion': DiagnosticArray})
-    launch = subprocess.Popen(syba('launch', bag, '--rate', 0.5, '--quiet'), env=ros_env,
+    launch = subprocess.Popen(syba('launch', bag, '--rate', 0.5, '--quiet', '--use-sim-time'),
+                              env=ros_env,
                               text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
         assert listener.wait_for(lambda: len(listener.messages['/ego_motion']) >= 3, 40.0)
@@ -266,11 +267,13 @@ def test_runtime_parameters_bad_input_and_sigint(ros_env, frames):
 
 def test_play_and_record_keep_every_message(bag, frames, ros_env, tmp_path):
     output = tmp_path / 'recorded'
-    recorder = subprocess.Popen(syba('record', '-o', output, TOPIC), env=ros_env, text=True,
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    recorder = subprocess.Popen(syba('record', '-o', output, TOPIC, '--use-sim-time'),
+                                env=ros_env, text=True, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE)
     try:
-        played = subprocess.run(syba('play', bag, '--rate', 2, '--wait-subscribers', 1),
-                                env=ros_env, text=True, capture_output=True, timeout=60)
+        played = subprocess.run(syba('play', bag, '--rate', 2, '--wait-subscribers', 1,
+                                     '--clock'), env=ros_env, text=True, capture_output=True,
+                                timeout=60)
         assert played.returncode == 0, played.stderr
         time.sleep(0.5)
     finally:
@@ -281,3 +284,9 @@ def test_play_and_record_keep_every_message(bag, frames, ros_env, tmp_path):
     recorded = [(f.stamp_ns, f.image) for f in open_frames(output)]
     assert [s for s, _ in recorded] == [s for s, _ in frames]
     assert all(np.array_equal(a, b) for (_, a), (_, b) in zip(recorded, frames))
+    # the recorder ran on the player's /clock: bag times are the original ones (2011), not now
+    from rosbags.rosbag2 import Reader
+
+    with Reader(output) as reader:
+        times = [t for _, t, _ in reader.messages()]
+    assert all(abs(t - s) < 50_000_000 for t, (s, _) in zip(times, frames)), times[:3]

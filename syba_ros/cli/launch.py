@@ -33,6 +33,8 @@ def register(subparsers):
                                         '/camera/image_raw)')
     parser.add_argument('--transport', choices=('raw', 'compressed'),
                         help='camera transport (default: from the bag\'s message type, else raw)')
+    parser.add_argument('--use-sim-time', action='store_true',
+                        help='nodes on /clock time; the player publishes the bag time on /clock')
     parser.add_argument('--quiet', action='store_true', help='do not print each ego-motion')
     parser.set_defaults(func=run)
 
@@ -69,10 +71,11 @@ def _bag_camera(bag: Path):
     return images[0]
 
 
-def node_command(node, params: Path, topic, transport):
+def node_command(node, params: Path, topic, transport, use_sim_time=False):
     """The command line of one node, as `ros2 run syba_ros <node>` with our remaps."""
     command = [sys.executable, '-m', f'syba_ros.nodes.{node}', '--ros-args',
-               '--params-file', str(params / f'{node}.yaml')]
+               '--params-file', str(params / f'{node}.yaml'),
+               '-p', f'use_sim_time:={"true" if use_sim_time else "false"}']
     if node != 'ego_motion':
         remap = f'image/compressed:={topic}' if transport == 'compressed' else f'image:={topic}'
         command += ['-p', f'image_transport:={transport}', '-r', remap]
@@ -151,7 +154,8 @@ class Launch:
         from ..ros import qos
 
         self.args, self.topic, self.env = args, topic, env
-        self.commands = {n: node_command(n, params, topic, transport) for n in NODES}
+        self.commands = {n: node_command(n, params, topic, transport, args.use_sim_time)
+                         for n in NODES}
         self.processes = {}
         self.node = Node('syba_ros_launch')
         self.counts = {'ego_motion': 0, 'warnings': 0}
@@ -210,7 +214,8 @@ class Launch:
                     self._spin(1.0)
             self._start('play', [sys.executable, '-m', 'syba_ros.cli.main', 'play',
                                  self.args.bag, '--rate', str(self.args.rate), '--topics',
-                                 self.topic, '--wait-subscribers', '2'])
+                                 self.topic, '--wait-subscribers', '2']
+                        + (['--clock'] if self.args.use_sim_time else []))
             while self.processes['play'].poll() is None:
                 self._spin(0.1)
             self.last_output = max(self.last_output, time.monotonic())

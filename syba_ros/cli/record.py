@@ -61,6 +61,7 @@ def _qos_like_publishers(node, topic):
 
 def _record(args, topics, writer) -> Counter:
     import rclpy
+    from rclpy.clock import Clock, ClockType
     from rclpy.node import Node
     from rclpy.parameter import Parameter
     from rosbags.typesys import Stores, get_typestore
@@ -91,7 +92,8 @@ def _record(args, topics, writer) -> Counter:
                     _qos_like_publishers(node, topic), raw=True)
                 print(f'recording {topic} ({msgtype})', flush=True)
 
-    node.create_timer(0.1, subscribe_new_topics)
+    # discovery runs on the steady clock: sim time stands still until the first /clock
+    node.create_timer(0.1, subscribe_new_topics, clock=Clock(clock_type=ClockType.STEADY_TIME))
     subscribe_new_topics()
     deadline = time.monotonic() + args.duration if args.duration > 0 else None
     try:
