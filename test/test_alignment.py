@@ -95,3 +95,12 @@ def test_border_without_source_is_masked():
 def test_config_rejects_out_of_range():
     with pytest.raises(ValueError, match='min_vectors'):
         AlignmentConfig(min_vectors=2).validate()
+
+
+def test_field_without_image_size_still_balances():
+    """A field rebuilt from a topic may not carry the image size: all vectors still count."""
+    rng = np.random.default_rng(4)
+    prev = rng.uniform(0, 300, (80, 2))
+    field = MotionField.from_displacements(prev + [2.0, 1.0], np.tile([2.0, 1.0], (80, 1)))
+    alignment = estimate_alignment(field)
+    assert alignment.ok and alignment.inliers == 80

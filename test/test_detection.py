@@ -109,3 +109,38 @@ def test_empty_synthetic_road_gives_no_detections(moving_camera):
 def test_blur_size_must_be_odd():
     with pytest.raises(ValueError, match='blur_size'):
         DetectionConfig(blur_size=4).validate()
+
+
+def test_monitor_facade_reports_vehicle_warnings():
+    from syba_ros.core.field_estimator import MotionFieldEstimator
+    from syba_ros.core.monitor import MonitorConfig, SurroundMonitor, draw_monitor
+
+    frames = list(Scene('passing', moving_camera=False, frames=8))
+    estimator, monitor = MotionFieldEstimator(), SurroundMonitor(MonitorConfig())
+    estimator.push(frames[0].image)
+    for previous, frame in zip(frames, frames[1:]):
+        result = monitor.update(previous.image, frame.image, estimator.push(frame.image),
+                                frame.stamp_ns)
+    assert result.status == 'ok' and result.homography.shape == (3, 3)
+    assert result.difference_mask.dtype == np.uint8
+    assert result.difference_mask.shape == frames[0].image.shape[:2]
+    (warning,) = result.warnings
+    assert warning.event == 'passing' and warning.level in ('WARN', 'ERROR')
+    assert warning.age >= 1 and np.isfinite(warning.vx)
+    assert draw_monitor(frame.image, result).shape == frame.image.shape
+    monitor.reset()
+    small = [np.ascontiguousarray(f.image[::2, ::2]) for f in frames[:3]]
+    estimator.reset()
+    estimator.push(small[0])
+    for previous, image in zip(small, small[1:]):
+        result = monitor.update(previous, image, estimator.push(image), 0)
+    assert result.difference_mask.shape == small[0].shape[:2]
+
+
+def test_monitor_config_cross_field_rules():
+    from syba_ros.core.monitor import MonitorConfig
+
+    with pytest.raises(ValueError, match='outlier_threshold'):
+        MonitorConfig(outlier_threshold=0.5, ransac_threshold=1.0).validate()
+    with pytest.raises(ValueError, match='history'):
+        MonitorConfig(history=3, window=5).validate()

@@ -74,9 +74,13 @@ def _plausible(homography: np.ndarray, points: np.ndarray, config: AlignmentConf
 
 
 def balanced_sample(field: MotionField, rows: int, cols: int, per_cell: int) -> np.ndarray:
-    """Indices of at most per_cell best-matched (lowest distance) vectors per grid cell."""
-    width, height = field.image_size
+    """Indices of at most per_cell best-matched (lowest distance) vectors per grid cell.
+
+    The grid spans the image, or the points' extent when the field does not know its size."""
     points = field.prev_points
+    width, height = field.image_size
+    if not (width and height) and len(points):
+        width, height = points.max(axis=0) + 1
     col = np.clip((points[:, 0] * cols / max(width, 1)).astype(np.int64), 0, cols - 1)
     row = np.clip((points[:, 1] * rows / max(height, 1)).astype(np.int64), 0, rows - 1)
     cell = row * cols + col

@@ -110,6 +110,8 @@ class SurroundMonitor:
         self._last_stamp_ns = stamp_ns
 
     def _detect(self, prev_gray, gray, field: MotionField, alignment: Alignment) -> Detections:
+        if self._past and self._past[-1][0].shape != prev_gray.shape:
+            self._past.clear()  # the frame size changed
         self._past.append((prev_gray, alignment.homography))
         if camera_is_still(field, alignment, self.detection_config.still_motion):
             homography = np.eye(3)
