@@ -100,10 +100,16 @@ def start_process(command, env):
 
 
 def nodes_ready(node, topic) -> bool:
-    """True once the graph shows the three nodes' camera, field and output endpoints."""
-    return (node.count_subscribers(topic) >= 2 and node.count_subscribers('/motion_field') >= 2
-            and node.count_publishers('/ego_motion') >= 1
-            and node.count_publishers('/warnings') >= 1)
+    """True once the graph shows each node's own subscriptions (others' do not count)."""
+    from rclpy.node import NodeNameNonExistentError
+
+    wanted = {'feature_matcher': {topic}, 'ego_motion': {'/motion_field'},
+              'surround_monitor': {topic, '/motion_field'}}
+    try:
+        return all(topics <= {t for t, _ in node.get_subscriber_names_and_types_by_node(name, '/')}
+                   for name, topics in wanted.items())
+    except NodeNameNonExistentError:
+        return False
 
 
 def stop_processes(processes: dict) -> int:
