@@ -1,5 +1,6 @@
-"""The package builds with colcon like in a ROS workspace, and the installed node starts with
-its installed params file (what `ros2 run syba_ros feature_matcher` executes)."""
+"""The package builds with colcon like in a ROS workspace, the installed node starts with its
+installed params file (what `ros2 run syba_ros feature_matcher` executes), and the launch file
+describes the graph."""
 import os
 import shutil
 import signal
@@ -14,7 +15,7 @@ REPO = Path(__file__).resolve().parents[1]
 COLCON = shutil.which('colcon') or shutil.which('colcon', path=str(Path(sys.executable).parent))
 SOURCES = ('package.xml', 'setup.py', 'setup.cfg', 'resource', 'syba_ros', 'config', 'launch')
 
-pytestmark = pytest.mark.skipif(COLCON is None, reason='colcon is not installed')
+needs_colcon = pytest.mark.skipif(COLCON is None, reason='colcon is not installed')
 
 
 @pytest.fixture(scope='module')
@@ -48,6 +49,7 @@ def installed_env(install):
     return env
 
 
+@needs_colcon
 def test_install_layout(install):
     share = install / 'syba_ros' / 'share' / 'syba_ros'
     for name in ('feature_matcher.yaml', 'ego_motion.yaml', 'surround_monitor.yaml',
@@ -60,6 +62,7 @@ def test_install_layout(install):
         assert os.access(install / 'syba_ros' / 'lib' / 'syba_ros' / executable, os.X_OK)
 
 
+@needs_colcon
 def test_installed_config_is_found(install):
     found = subprocess.run([sys.executable, '-c', 'from syba_ros.cli.launch import config_dir; '
                                                   'print(config_dir())'],
@@ -69,6 +72,7 @@ def test_installed_config_is_found(install):
     assert Path(found.stdout.strip()) == install / 'syba_ros' / 'share' / 'syba_ros' / 'config'
 
 
+@needs_colcon
 def test_installed_feature_matcher_starts_and_stops_on_sigint(install):
     share = install / 'syba_ros' / 'share' / 'syba_ros'
     executable = install / 'syba_ros' / 'lib' / 'syba_ros' / 'feature_matcher'
@@ -82,3 +86,45 @@ def test_installed_feature_matcher_starts_and_stops_on_sigint(install):
     out, err = node.communicate(timeout=15)
     assert node.returncode == 0, err
     assert 'camera: /image (raw)' in err + out and 'Traceback' not in err
+
+
+def test_launch_file_describes_the_three_nodes(monkeypatch, tmp_path):
+    """syba.launch.py against recording stand-ins for launch/launch_ros (not wheels here)."""
+    import importlib.util
+    import types
+
+    class Recorded:
+        def __init__(self, *args, **kwargs):
+            self.args, self.kwargs = args, kwargs
+
+    modules = {name: types.ModuleType(name) for name in (
+        'launch', 'launch.actions', 'launch.conditions', 'launch.substitutions', 'launch_ros',
+        'launch_ros.actions')}
+    modules['launch'].LaunchDescription = lambda actions: list(actions)
+    for module, names in (('launch.actions', ('DeclareLaunchArgument', 'ExecuteProcess',
+                                              'SetEnvironmentVariable')),
+                          ('launch.conditions', ('IfCondition',)),
+                          ('launch.substitutions', ('LaunchConfiguration', 'PathJoinSubstitution',
+                                                    'PythonExpression')),
+                          ('launch_ros.actions', ('Node',))):
+        for name in names:
+            setattr(modules[module], name, type(name, (Recorded,), {}))
+    for name, module in modules.items():
+        monkeypatch.setitem(sys.modules, name, module)
+    import ament_index_python.packages as packages
+    monkeypatch.setattr(packages, 'get_package_share_directory', lambda name: str(tmp_path))
+
+    spec = importlib.util.spec_from_file_location('syba_launch', REPO / 'launch' / 'syba.launch.py')
+    launch_file = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(launch_file)
+    actions = launch_file.generate_launch_description()
+    nodes = [a for a in actions if type(a).__name__ == 'Node']
+    assert [n.kwargs['executable'] for n in nodes] == ['feature_matcher', 'ego_motion',
+                                                       'surround_monitor']
+    assert all(n.kwargs['package'] == 'syba_ros' for n in nodes)
+    assert [len(n.kwargs['remappings']) for n in nodes] == [2, 0, 2]
+    plays = [a for a in actions if type(a).__name__ == 'ExecuteProcess']
+    assert [a.kwargs['cmd'][:3] for a in plays] == [['ros2', 'bag', 'play']] * 2
+    shm = next(a for a in actions if type(a).__name__ == 'SetEnvironmentVariable')
+    assert shm.args == ('FASTRTPS_DEFAULT_PROFILES_FILE',
+                        os.path.join(str(tmp_path), 'config', 'fastdds_shm.xml'))

@@ -63,7 +63,8 @@ def compressed_to_array(msg) -> np.ndarray:
         raise MessageError('compressed image has no data')
     image = cv2.imdecode(buffer, cv2.IMREAD_UNCHANGED)
     if image is None:
-        raise MessageError(f'compressed image ({buffer.size} bytes, {msg.format!r}) does not decode')
+        raise MessageError(f'compressed image ({buffer.size} bytes, {msg.format!r}) does not '
+                           f'decode')
     if image.ndim == 3 and image.shape[2] == 4:
         image = cv2.cvtColor(image, cv2.COLOR_BGRA2BGR)
     if min(image.shape[:2]) < MIN_IMAGE_SIDE:
