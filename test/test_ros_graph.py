@@ -263,6 +263,9 @@ def test_runtime_parameters_bad_input_and_sigint(ros_env, frames):
     assert node.returncode == 0, err
     assert 'Traceback' not in err
     assert "unsupported encoding '32FC1'" in err  # logged, counted, and the node carried on
+    for count in ('fields: 3', 'images: 6', 'restart stamp_backwards: 1',
+                  'restart stamp_jump: 1', 'skipped image: 1'):
+        assert count in err, err
 
 
 def test_play_and_record_keep_every_message(bag, frames, ros_env, tmp_path):

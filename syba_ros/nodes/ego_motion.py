@@ -31,9 +31,10 @@ class EgoMotion(Node):
         self.debug_publisher = self.create_publisher(Image, '~/debug/depth', qos.RESULTS)
         self.previous_stamp = None
         self.image_size = (0, 0)
-        self.resets = Counter()
+        self.counts = Counter()
         self.create_subscription(PointCloud2, 'motion_field',
-                                 MessageGuard(self).wrap(self._on_field, 'motion_field'),
+                                 MessageGuard(self, self.counts).wrap(self._on_field,
+                                                                      'motion_field'),
                                  qos.RESULTS)
 
     def _reconfigure(self, params):
@@ -49,7 +50,7 @@ class EgoMotion(Node):
                                self.params[ContinuityOptions].max_stamp_jump)
         period_s = None
         if reason:
-            self.resets[reason] += 1
+            self.counts[f'restart {reason}'] += 1
             self.get_logger().info(f'starting over: {reason}', throttle_duration_sec=5.0)
             self.classifier.reset()
         elif self.previous_stamp is not None:
@@ -57,6 +58,7 @@ class EgoMotion(Node):
         self.previous_stamp = stamp
         self.ego_publisher.publish(ego_motion_to_diagnostics(self.classifier.update(field),
                                                              msg.header))
+        self.counts['ego_motion'] += 1
         if min(field.image_size) > 0:  # an empty first field has no size to draw depth in
             self._publish_depth(field, msg.header, period_s)
 

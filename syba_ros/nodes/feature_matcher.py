@@ -41,8 +41,8 @@ class FeatureMatcher(Node):
         self.field_publisher = self.create_publisher(PointCloud2, 'motion_field', qos.RESULTS)
         self.debug_publisher = self.create_publisher(Image, '~/debug/image', qos.RESULTS)
         self.previous = (None, None)  # stamp_ns and (width, height) of the last frame pushed
-        self.resets = Counter()
-        self.camera = CameraSubscription(self, self._on_image, MessageGuard(self))
+        self.counts = Counter()
+        self.camera = CameraSubscription(self, self._on_image, MessageGuard(self, self.counts))
         self.camera.use(self.params[TransportOptions].image_transport)
 
     def _reconfigure(self, params):
@@ -51,14 +51,15 @@ class FeatureMatcher(Node):
         self.camera.use(params[TransportOptions].image_transport)
 
     def _on_image(self, msg, image):
+        self.counts['images'] += 1
         stamp = stamp_ns(msg.header.stamp)
         size = (image.shape[1], image.shape[0])
         previous_stamp, previous_size = self.previous
         reason = discontinuity(previous_stamp, stamp,
                                self.params[ContinuityOptions].max_stamp_jump, previous_size, size)
         if reason:
-            self.resets[reason] += 1
-            self.get_logger().info(f'starting over: {reason} ({self.resets[reason]} so far)',
+            self.counts[f'restart {reason}'] += 1
+            self.get_logger().info(f'starting over: {reason}',
                                    throttle_duration_sec=5.0)
             self.estimator.reset()
         self.previous = (stamp, size)
@@ -66,6 +67,7 @@ class FeatureMatcher(Node):
         if field is None:
             return
         self.field_publisher.publish(motion_field_to_cloud(field, msg.header))
+        self.counts['fields'] += 1
         if (self.params[MatcherOptions].debug_image
                 and self.debug_publisher.get_subscription_count() > 0):
             self.debug_publisher.publish(array_to_image(draw_motion_field(image, field),

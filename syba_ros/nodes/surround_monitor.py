@@ -47,9 +47,8 @@ class SurroundMonitor(Node):
         self.images = OrderedDict()  # stamp_ns -> image, oldest first
         self.pending = deque()  # (header, field) waiting for their image
         self.previous_stamp = None
-        self.dropped = Counter()
-        self.resets = Counter()
-        guard = MessageGuard(self)
+        self.counts = Counter()
+        guard = MessageGuard(self, self.counts)
         self.camera = CameraSubscription(self, self._on_image, guard)
         self.camera.use(self.params[TransportOptions].image_transport)
         self.create_subscription(PointCloud2, 'motion_field',
@@ -73,7 +72,7 @@ class SurroundMonitor(Node):
         self.pending.append((msg.header, cloud_to_motion_field(msg)))
         while len(self.pending) > self.params[PairingOptions].image_buffer:
             self.pending.popleft()
-            self.dropped['field_waited_too_long'] += 1
+            self._drop('field_waited_too_long')
         self._process_pending()
 
     def _process_pending(self):
@@ -94,19 +93,21 @@ class SurroundMonitor(Node):
             self._monitor(header, stamp, self.images[earlier[-1]], self.images[stamp], field)
 
     def _drop(self, reason):
-        self.dropped[reason] += 1
-        self.get_logger().warning(f'motion field dropped: {reason} ({self.dropped[reason]} so far)',
+        self.counts[f'dropped {reason}'] += 1
+        self.get_logger().warning(f'motion field dropped: {reason} '
+                                  f'({self.counts[f"dropped {reason}"]} so far)',
                                   throttle_duration_sec=5.0)
 
     def _monitor(self, header, stamp, prev_image, image, field):
         reason = discontinuity(self.previous_stamp, stamp,
                                self.params[ContinuityOptions].max_stamp_jump)
         if reason:
-            self.resets[reason] += 1
+            self.counts[f'restart {reason}'] += 1
             self.monitor.reset()
         self.previous_stamp = stamp
         result = self.monitor.update(prev_image, image, field, stamp)
         self.warning_publisher.publish(warnings_to_diagnostics(result.warnings, header))
+        self.counts['pairs'] += 1
         self.marker_publisher.publish(warnings_to_markers(result.warnings, header))
         if self.debug_publisher.get_subscription_count() > 0:
             self.debug_publisher.publish(array_to_image(draw_monitor(image, result), header))

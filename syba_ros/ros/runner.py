@@ -23,26 +23,33 @@ def stamp_ns(stamp) -> int:
 
 
 class MessageGuard:
-    """Wraps callbacks so one bad message is logged (throttled) and counted, never fatal."""
+    """Wraps callbacks so one bad message is logged (throttled) and counted, never fatal.
 
-    def __init__(self, node):
-        self.node = node
-        self.skipped = Counter()
+    Skips are counted in ``counts['skipped <what>']``: the node's own Counter, which
+    ``run_node`` logs when the node stops.
+    """
+
+    def __init__(self, node, counts: Counter):
+        self.node, self.counts = node, counts
 
     def wrap(self, callback, what: str):
         def guarded(msg):
             try:
                 return callback(msg)
             except Exception as error:  # any bad message: count it and carry on
-                self.skipped[what] += 1
+                self.counts[f'skipped {what}'] += 1
                 self.node.get_logger().warning(
                     f'{what}: skipped a message ({type(error).__name__}: {error}); '
-                    f'{self.skipped[what]} skipped so far', throttle_duration_sec=LOG_THROTTLE_S)
+                    f'{self.counts[f"skipped {what}"]} skipped so far',
+                    throttle_duration_sec=LOG_THROTTLE_S)
         return guarded
 
 
 def run_node(node_class, args=None) -> int:
-    """Create node_class(), spin until shutdown; the exit code for the console script."""
+    """Create node_class(), spin until shutdown; the exit code for the console script.
+
+    A node keeps a ``counts`` Counter (messages in and out, skips, restarts, drops).
+    """
     rclpy.init(args=args)
     node = None
     try:
@@ -56,6 +63,8 @@ def run_node(node_class, args=None) -> int:
         return 2
     finally:
         if node is not None:
+            counts = ', '.join(f'{key}: {value}' for key, value in sorted(node.counts.items()))
+            node.get_logger().info(f'stopping; {counts or "no messages"}')
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
