@@ -293,3 +293,16 @@ def test_play_and_record_keep_every_message(bag, frames, ros_env, tmp_path):
     with Reader(output) as reader:
         times = [t for _, t, _ in reader.messages()]
     assert all(abs(t - s) < 50_000_000 for t, (s, _) in zip(times, frames)), times[:3]
+
+
+@pytest.mark.parametrize('args, reason', [
+    (('play', 'no/such/bag'), 'no/such/bag: no such bag'),
+    (('play', BUNDLED_BAG, '--topics', '/nope'), 'no topic /nope'),
+    (('play', BUNDLED_BAG, '--rate', 0), '--rate must be > 0'),
+    (('record', '-o', REPO, '/camera/image_raw'), 'already exists'),
+    (('launch', BUNDLED_BAG, '--params', REPO / 'docs'), 'no feature_matcher.yaml'),
+])
+def test_tool_errors_are_one_line_with_exit_code_2(args, reason, ros_env):
+    done = subprocess.run(syba(*args), env=ros_env, capture_output=True, text=True, timeout=30)
+    assert done.returncode == 2
+    assert reason in done.stderr and len(done.stderr.strip().splitlines()) == 1, done.stderr

@@ -56,9 +56,9 @@ def _open(bag: Path, topics):
     connections = [c for c in reader.connections if not topics or c.topic in topics]
     missing = sorted(set(topics or ()) - {c.topic for c in connections})
     if missing or not connections:
+        listed = ', '.join(sorted(reader.topics))
         reader.close()
-        raise InputError(f'{bag}: no topic {", ".join(missing) or "to play"} (has '
-                         f'{", ".join(sorted(reader.topics))})')
+        raise InputError(f'{bag}: no topic {", ".join(missing) or "to play"} (has {listed})')
     return reader, connections
 
 
