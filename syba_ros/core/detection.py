@@ -51,7 +51,7 @@ class DetectionConfig:
                                            'image width are one object', 0.0, 0.5)
     min_area: int = setting(120, 'smallest changed component kept as a candidate, px', 1,
                             1000000)
-    outlier_threshold: float = setting(3.0, 'residual beyond which a vector moves against the '
+    outlier_threshold: float = setting(2.0, 'residual beyond which a vector moves against the '
                                             'background, px', 0.1, 100.0)
     min_outlier_vectors: int = setting(2, 'moving camera: outlier vectors a candidate needs',
                                        1, 1000)
