@@ -11,6 +11,7 @@ from syba_ros.core.field_estimator import MotionFieldEstimator
 from syba_ros.core.motion_field import MotionField
 
 SIZE = (320, 160)
+RAW_LENGTHS = DepthConfig(remove_common_motion=False)  # these fields all point one way
 
 
 def cell_field(lengths, cell=32, per_cell=3):
@@ -26,7 +27,7 @@ def cell_field(lengths, cell=32, per_cell=3):
 
 def test_classes_increase_with_vector_length():
     lengths = [0.5, 3.0, 7.0, 15.0, 40.0, 1.0, 12.0]
-    result = estimate_depth(cell_field(lengths))
+    result = estimate_depth(cell_field(lengths), RAW_LENGTHS)
     assert result.n_classes == 5
     top_row = result.cell_classes[0, :len(lengths)]
     assert top_row.tolist() == [0, 1, 2, 3, 4, 0, 3]
@@ -36,7 +37,7 @@ def test_classes_increase_with_vector_length():
 
 
 def test_classes_at_full_resolution_and_unknown_elsewhere():
-    result = estimate_depth(cell_field([30.0]))
+    result = estimate_depth(cell_field([30.0]), RAW_LENGTHS)
     assert result.classes.shape == (SIZE[1], SIZE[0]) and result.classes.dtype == np.uint8
     assert np.all(result.classes[:32, :32] == 4)
     assert np.all(result.classes[32:, :] == 0) and np.all(result.classes[:, 32:] == 0)
@@ -44,10 +45,21 @@ def test_classes_at_full_resolution_and_unknown_elsewhere():
 
 
 def test_a_cell_needs_enough_vectors():
-    sparse = estimate_depth(cell_field([30.0], per_cell=1))
+    sparse = estimate_depth(cell_field([30.0], per_cell=1), RAW_LENGTHS)
     assert sparse.cell_classes[0, 0] == 0
-    lenient = estimate_depth(cell_field([30.0], per_cell=1), DepthConfig(min_vectors_per_cell=1))
+    lenient = estimate_depth(cell_field([30.0], per_cell=1),
+                             DepthConfig(min_vectors_per_cell=1, remove_common_motion=False))
     assert lenient.cell_classes[0, 0] == 4
+
+
+def test_a_turn_shared_flow_is_not_depth():
+    # A pan of 30 px everywhere plus parallax: 0.5 px in the first cells, 25 px in the last.
+    parallax = [0.5, 0.5, 0.5, 0.5, 0.5, 25.0, 25.0]
+    turning = cell_field([30.0 + p for p in parallax])
+    classes = estimate_depth(turning).cell_classes[0, :len(parallax)]
+    assert classes.tolist() == [0, 0, 0, 0, 0, 4, 4]
+    raw = estimate_depth(turning, RAW_LENGTHS).cell_classes[0, :len(parallax)]
+    assert raw.tolist() == [4] * len(parallax)  # what the paper's raw lengths would say
 
 
 def radial_field(foe, ttc, size=(640, 360), step=24):
@@ -117,7 +129,7 @@ def test_colours_dark_blue_unknown_red_nearest():
 
 
 def test_overlay_matches_the_frame():
-    result = estimate_depth(cell_field([30.0]))
+    result = estimate_depth(cell_field([30.0]), RAW_LENGTHS)
     gray = np.full((SIZE[1], SIZE[0]), 128, np.uint8)
     overlay = overlay_depth(gray, result)
     assert overlay.shape == (SIZE[1], SIZE[0], 3)

@@ -10,7 +10,13 @@ vectors, and the thresholds turn that length into a class:
 * class k, 1 <= k < K: ``thresholds_px[k-1] <= median < thresholds_px[k]``;
 * class K = len(thresholds_px): median >= the last threshold, the nearest.
 
-so ``n_classes = len(thresholds_px) + 1`` and a larger class is nearer. The cell classes are
+so ``n_classes = len(thresholds_px) + 1`` and a larger class is nearer.
+
+Beyond the paper, ``remove_common_motion``: a rotation of the camera (a turn, pitch on a bump)
+adds nearly the same flow to every point whatever its depth, about 35 px per pair on the KITTI
+right turn, which would paint every cell "nearest". The field's median vector is subtracted
+first, so the lengths measure parallax, the part of the motion depth explains. Forward motion
+expands symmetrically, its median vector is near zero, and the map hardly changes. The cell classes are
 spread to full image resolution (every pixel of a cell gets the cell's class).
 
 Beyond the paper, time to contact. For a camera translating towards the scene, the field
@@ -47,6 +53,8 @@ class DepthConfig:
                                              'to the focus of expansion, px', 0.0, 10000.0)
     foe_min_expanding: float = setting(0.7, 'share of vectors that must point away from the '
                                             'focus of expansion to accept it', 0.5, 1.0)
+    remove_common_motion: bool = setting(True, 'measure lengths after subtracting the field\'s '
+                                               'median vector (a turn\'s shared flow)')
     foe_margin: float = setting(0.5, 'the focus of expansion may lie outside the image by this '
                                      'fraction of its size', 0.0, 10.0)
 
@@ -134,7 +142,10 @@ def estimate_depth(field: MotionField, config: DepthConfig = None,
     cell_col = np.clip((cur[:, 0] // config.cell_px).astype(np.int64), 0, cols - 1)
     cell_row = np.clip((cur[:, 1] // config.cell_px).astype(np.int64), 0, rows - 1)
     cells = cell_row * cols + cell_col
-    magnitude = field.magnitude
+    displacement = field.displacement
+    if config.remove_common_motion and len(displacement):
+        displacement = displacement - np.median(displacement, axis=0)
+    magnitude = np.hypot(*displacement.T)
     cell_magnitude = _cell_medians(magnitude, cells, rows * cols,
                                    config.min_vectors_per_cell).reshape(rows, cols)
     known = ~np.isnan(cell_magnitude)
