@@ -27,7 +27,7 @@
     close_size: 5  # closing kernel side that fills small holes, px (1 = off) [1 .. 63]
     group_fraction: 0.025  # changed fragments closer than this fraction of the image width are one object [0.0 .. 0.5]
     min_area: 120  # smallest changed component kept as a candidate, px [1 .. 1000000]
-    outlier_threshold: 3.0  # residual beyond which a vector moves against the background, px [0.1 .. 100.0]
+    outlier_threshold: 2.0  # residual beyond which a vector moves against the background, px [0.1 .. 100.0]
     min_outlier_vectors: 2  # moving camera: outlier vectors a candidate needs [1 .. 1000]
     outlier_margin: 8  # px a candidate box grows when counting its outlier vectors [0 .. 200]
     parallax_angle: 40.0  # moving camera: an outlier whose residual points away from the focus of expansion within this angle is static parallax, no support, deg (0 = off) [0.0 .. 90.0]
