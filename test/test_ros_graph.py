@@ -94,8 +94,9 @@ class Listener:
         rclpy.init(context=self.context, args=[])
         self.node = Node(name, context=self.context)
         self.messages = {topic: [] for topic in topics}
-        for topic, kind in topics.items():
+        self.subscriptions = [
             self.node.create_subscription(kind, topic, self.messages[topic].append, qos.RESULTS)
+            for topic, kind in topics.items()]
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.stop = threading.Event()
@@ -105,6 +106,10 @@ class Listener:
     def _spin(self):
         while not self.stop.is_set():
             self.executor.spin_once(timeout_sec=0.05)
+
+    def matched(self):
+        """Every subscription is matched with a publisher (discovery is done both ways)."""
+        return all(s.get_publisher_count() for s in self.subscriptions)
 
     def wait_for(self, predicate, timeout_s):
         deadline = time.monotonic() + timeout_s
@@ -128,29 +133,43 @@ def syba(*args):
 
 @pytest.fixture(scope='module')
 def graph_run(bag, ros_env):
-    """`syba_ros launch BAG` to the end, with an independent subscriber recording outputs."""
+    """The nodes (`syba_ros launch`, no bag), an independent subscriber recording their
+    outputs, and the bag played once the subscriber is matched with every node's publisher
+    (volatile topics: what is published before the match is not delivered)."""
     listener = Listener('graph_test_listener', {'/motion_field': PointCloud2,
                                                 '/ego_motion': DiagnosticArray,
                                                 '/warnings': DiagnosticArray, '/depth': Image})
+    launch = subprocess.Popen(syba('launch', '--quiet'), env=ros_env, text=True,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
-        launch = subprocess.Popen(syba('launch', bag, '--quiet'), env=ros_env, text=True,
-                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-        try:
-            out, err = launch.communicate(timeout=90)
-        except subprocess.TimeoutExpired:
-            launch.kill()
-            out, err = launch.communicate()
-            pytest.fail(f'launch did not end:\n{out}\n{err}')
-        time.sleep(0.3)
+        assert listener.wait_for(listener.matched, 40.0), 'nodes not discovered'
+        played = subprocess.run(syba('play', bag, '--wait-subscribers', 2), env=ros_env,
+                                text=True, capture_output=True, timeout=60)
+        assert played.returncode == 0, played.stderr
+        expected = len(list(open_frames(bag))) - 1
+        listener.wait_for(lambda: len(listener.messages['/warnings']) >= expected, 20.0)
+        time.sleep(0.5)
     finally:
         listener.close()
+        launch.send_signal(signal.SIGINT)
+        out, err = launch.communicate(timeout=30)
     return launch.returncode, out, err, listener.messages
 
 
-def test_launch_ends_cleanly_at_the_end_of_the_bag(graph_run):
+def test_nodes_stop_cleanly_on_sigint(graph_run):
     code, out, err, _ = graph_run
     assert code == 0, err
-    assert 'Traceback' not in err and 'nodes up' in out and 'published 26 messages' in out
+    assert 'Traceback' not in err and 'nodes up' in out
+    for node in ('feature_matcher', 'ego_motion', 'surround_monitor'):
+        assert f'[{node}]: stopping;' in err
+
+
+def test_launch_plays_the_bag_and_stops_at_its_end(bag, ros_env):
+    done = subprocess.run(syba('launch', bag, '--quiet'), env=ros_env, text=True,
+                          capture_output=True, timeout=90)
+    assert done.returncode == 0, done.stderr
+    assert 'Traceback' not in done.stderr and 'published 26 messages' in done.stdout
+    assert 'received 25 ego_motion' in done.stdout  # launch prints from the very first pair
 
 
 def test_one_motion_field_per_consecutive_pair_stamped_with_its_image(graph_run, frames):
@@ -242,6 +261,7 @@ def test_runtime_parameters_bad_input_and_sigint(ros_env, frames):
 
         publisher = listener.node.create_publisher(Image, '/param_test/image', qos.RESULTS)
         assert listener.wait_for(lambda: publisher.get_subscription_count() > 0, 10.0)
+        assert listener.wait_for(listener.matched, 10.0)
         bad = Image(height=40, width=40, encoding='32FC1', step=160, data=bytes(6400))
         publisher.publish(bad)
         # 50.0 -> 50.1 is a pair; back to 50.0 (a bag loop) starts over; 53.1 jumps > 2 s

@@ -166,8 +166,11 @@ class Launch:
         self.node = Node('syba_ros_launch')
         self.counts = {'ego_motion': 0, 'warnings': 0}
         self.last_output = time.monotonic()
-        self.node.create_subscription(DiagnosticArray, 'ego_motion', self._on_ego, qos.RESULTS)
-        self.node.create_subscription(DiagnosticArray, 'warnings', self._on_warnings, qos.RESULTS)
+        self.outputs = [
+            self.node.create_subscription(DiagnosticArray, 'ego_motion', self._on_ego,
+                                          qos.RESULTS),
+            self.node.create_subscription(DiagnosticArray, 'warnings', self._on_warnings,
+                                          qos.RESULTS)]
 
     def _on_ego(self, msg):
         from ..ros.decoding import decode_ego_motion
@@ -209,7 +212,9 @@ class Launch:
             for name, command in self.commands.items():
                 self._start(name, command)
             deadline = time.monotonic() + STARTUP_TIMEOUT_S
-            while not nodes_ready(self.node, self.topic):
+            # our own output subscriptions matched too, or the first outputs would not be printed
+            while not (nodes_ready(self.node, self.topic)
+                       and all(s.get_publisher_count() for s in self.outputs)):
                 if time.monotonic() > deadline:
                     raise ChildProcessError('the nodes did not come up in '
                                             f'{STARTUP_TIMEOUT_S:.0f} s')
