@@ -76,13 +76,15 @@ def frames(bag):
 
 @pytest.fixture(scope='module')
 def ros_env(tmp_path_factory):
-    """A private domain for this module's processes and for the listener in this process."""
+    """A private domain for this module's processes and for the listener in this process, with
+    the shared-memory profile `syba_ros launch` gives its nodes (for the player and us too)."""
     env = dict(os.environ)
     env.pop('RMW_IMPLEMENTATION', None)
     env.update(ROS_DOMAIN_ID=str(random.randint(30, 99)), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               ROS_LOG_DIR=str(tmp_path_factory.mktemp('roslog')), PYTHONUNBUFFERED='1')
+               ROS_LOG_DIR=str(tmp_path_factory.mktemp('roslog')), PYTHONUNBUFFERED='1',
+               FASTRTPS_DEFAULT_PROFILES_FILE=str(REPO / 'config' / 'fastdds_shm.xml'))
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE',
-                                           'ROS_LOG_DIR')})
+                                           'ROS_LOG_DIR', 'FASTRTPS_DEFAULT_PROFILES_FILE')})
     return env
 
 
@@ -143,8 +145,8 @@ def graph_run(bag, ros_env):
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
         assert listener.wait_for(listener.matched, 40.0), 'nodes not discovered'
-        played = subprocess.run(syba('play', bag, '--wait-subscribers', 2), env=ros_env,
-                                text=True, capture_output=True, timeout=60)
+        played = subprocess.run(syba('play', bag, '--wait-subscribers', 2, '--delay', 1),
+                                env=ros_env, text=True, capture_output=True, timeout=60)
         assert played.returncode == 0, played.stderr
         expected = len(list(open_frames(bag))) - 1
         listener.wait_for(lambda: len(listener.messages['/warnings']) >= expected, 20.0)
@@ -212,7 +214,7 @@ def test_depth_is_one_mono8_class_per_pixel(graph_run):
 def test_warnings_decode_and_follow_the_fields(graph_run):
     messages = graph_run[3]['/warnings']
     field_stamps = [stamp_ns(m.header.stamp) for m in graph_run[3]['/motion_field']]
-    assert [stamp_ns(m.header.stamp) for m in messages] == field_stamps
+    assert [stamp_ns(m.header.stamp) for m in messages] == field_stamps, graph_run[2]
     for warning in (w for m in messages for w in decode_warnings(m)):
         assert warning.level in ('WARN', 'ERROR') and warning.event in EVENTS
         assert warning.width > 0 and warning.height > 0
@@ -262,6 +264,7 @@ def test_runtime_parameters_bad_input_and_sigint(ros_env, frames):
         publisher = listener.node.create_publisher(Image, '/param_test/image', qos.RESULTS)
         assert listener.wait_for(lambda: publisher.get_subscription_count() > 0, 10.0)
         assert listener.wait_for(listener.matched, 10.0)
+        time.sleep(1.0)  # the node's reader may not have matched our writer yet (see launch)
         bad = Image(height=40, width=40, encoding='32FC1', step=160, data=bytes(6400))
         publisher.publish(bad)
         # 50.0 -> 50.1 is a pair; back to 50.0 (a bag loop) starts over; 53.1 jumps > 2 s

@@ -20,6 +20,9 @@ IMAGE_TYPES = {'sensor_msgs/msg/Image': 'raw', 'sensor_msgs/msg/CompressedImage'
 STARTUP_TIMEOUT_S = 30.0
 SETTLE_S = 1.5  # the outputs are complete once nothing arrived for this long after the bag
 STOP_TIMEOUT_S = 10.0
+# The player sees the nodes' readers before they have matched its writer; data sent in between
+# is dropped by the reader. Give the reverse discovery this long (ros2 bag play --delay).
+PLAY_DELAY_S = 1.0
 SHM_PROFILE = 'fastdds_shm.xml'
 
 
@@ -225,7 +228,8 @@ class Launch:
                     self._spin(1.0)
             self._start('play', [sys.executable, '-m', 'syba_ros.cli.main', 'play',
                                  self.args.bag, '--rate', str(self.args.rate), '--topics',
-                                 self.topic, '--wait-subscribers', '2']
+                                 self.topic, '--wait-subscribers', '2',
+                                 '--delay', str(PLAY_DELAY_S)]
                         + (['--clock'] if self.args.use_sim_time else []))
             while self.processes['play'].poll() is None:
                 self._spin(0.1)

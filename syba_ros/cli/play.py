@@ -9,6 +9,9 @@ from pathlib import Path
 from ..io.frames import InputError
 
 CLOCK_HZ = 40.0
+# Best-effort readers send no acks to wait for; a writer destroyed right after its last message
+# loses it for a reader that was busy (measured: 1 run in 5). Stay this long after the end.
+LINGER_S = 0.5
 
 
 def register(subparsers):
@@ -26,7 +29,8 @@ def register(subparsers):
                              'subscriber) or sensor data (best effort)')
     parser.add_argument('--qos-depth', type=int, default=10, help='publisher history depth')
     parser.add_argument('--delay', type=float, default=0.0,
-                        help='seconds to wait before the first message')
+                        help='seconds to wait before the first message (after the subscribers '
+                             'are there: they may not have matched this player yet)')
     parser.add_argument('--wait-subscribers', type=int, default=0, metavar='N',
                         help='before playing, wait (up to 20 s) until every topic has N '
                              'subscribers')
@@ -105,6 +109,7 @@ def _play(args, reader, connections, remaps) -> int:
                 break
         for publisher in publishers.values():  # reliable subscribers get the last messages
             publisher.wait_for_all_acked(Duration(seconds=2.0))
+        time.sleep(LINGER_S)
     except KeyboardInterrupt:
         print('interrupted', flush=True)
     finally:

@@ -60,6 +60,7 @@ class SurroundMonitor(Node):
         self.camera.use(params[TransportOptions].image_transport)
 
     def _on_image(self, msg, image):
+        self.counts['images'] += 1
         stamp = stamp_ns(msg.header.stamp)
         if self.images and stamp <= next(reversed(self.images)):
             self.images.clear()  # the stream went back (a loop): older images belong to another run
@@ -69,6 +70,7 @@ class SurroundMonitor(Node):
         self._process_pending()
 
     def _on_field(self, msg):
+        self.counts['fields'] += 1
         self.pending.append((msg.header, cloud_to_motion_field(msg)))
         while len(self.pending) > self.params[PairingOptions].image_buffer:
             self.pending.popleft()
