@@ -140,7 +140,7 @@ def worker(job) -> int:
                 if time.monotonic() > deadline:
                     raise RuntimeError('nodes did not come up')
                 time.sleep(0.1)
-            time.sleep(0.5)
+            time.sleep(1.0)  # the nodes' readers match our writer after we see them (see play)
             messages = _messages(frames, job['encoding'], lambda: Header(frame_id='camera'))
             for rate in job['rates']:
                 stamps = []
