@@ -14,6 +14,7 @@ import threading
 import time
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
@@ -166,6 +167,19 @@ def test_nodes_stop_cleanly_on_sigint(graph_run):
         assert f'[{node}]: stopping;' in err
 
 
+def test_launch_takes_a_compressed_bag_on_image_compressed(ros_env):
+    bag = REPO / 'bags' / 'highway_passing'
+    if not bag.exists():
+        pytest.skip('bags/highway_passing is not in the tree')
+    done = subprocess.run(syba('launch', bag, '--quiet'), env=ros_env, text=True,
+                          capture_output=True, timeout=90)
+    assert done.returncode == 0, done.stderr
+    count = len(list(open_frames(bag)))
+    assert f'published {count} messages' in done.stdout
+    assert f'received {count - 1} ego_motion' in done.stdout, done.stdout[-500:]
+    assert 'camera: /camera/image_raw/compressed (compressed)' in done.stderr
+
+
 def test_launch_plays_the_bag_and_stops_at_its_end(bag, ros_env):
     done = subprocess.run(syba('launch', bag, '--quiet'), env=ros_env, text=True,
                           capture_output=True, timeout=90)
@@ -268,11 +282,15 @@ def test_runtime_parameters_bad_input_and_sigint(ros_env, frames):
         bad = Image(height=40, width=40, encoding='32FC1', step=160, data=bytes(6400))
         publisher.publish(bad)
         # 50.0 -> 50.1 is a pair; back to 50.0 (a bag loop) starts over; 53.1 jumps > 2 s
+        # (and arrives as bgr8, like a colour camera)
         sent = [(0, 50.0), (1, 50.1), (0, 50.0), (1, 50.1), (2, 53.1), (3, 53.2)]
         for index, t in sent:
             header = Header(frame_id='camera')
             header.stamp.sec, header.stamp.nanosec = int(t), round(t % 1 * 10) * 100_000_000
-            publisher.publish(array_to_image(frames[index][1], header))
+            image = frames[index][1]
+            if t > 53:
+                image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+            publisher.publish(array_to_image(image, header))
             time.sleep(0.3)
         got = listener.messages['/param_test/motion_field']
         assert listener.wait_for(lambda: len(got) == 3, 10.0)
