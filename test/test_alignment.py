@@ -104,3 +104,14 @@ def test_field_without_image_size_still_balances():
     field = MotionField.from_displacements(prev + [2.0, 1.0], np.tile([2.0, 1.0], (80, 1)))
     alignment = estimate_alignment(field)
     assert alignment.ok and alignment.inliers == 80
+
+
+def test_background_motion_of_a_warp():
+    from syba_ros.core.alignment import background_motion
+
+    assert not background_motion(np.eye(3), (20, 30)).any()
+    shift = np.array([[1, 0, 3.0], [0, 1, 4.0], [0, 0, 1]])
+    np.testing.assert_allclose(background_motion(shift, (20, 30)), 5.0, atol=1e-4)
+    zoom = np.diag([2.0, 2.0, 1.0])
+    motion = background_motion(zoom, (20, 30))
+    assert motion[0, 0] == 0 and motion[10, 20] == pytest.approx(np.hypot(10, 5))

@@ -144,3 +144,47 @@ def test_monitor_config_cross_field_rules():
         MonitorConfig(outlier_threshold=0.5, ransac_threshold=1.0).validate()
     with pytest.raises(ValueError, match='history'):
         MonitorConfig(history=3, window=5).validate()
+
+
+def test_residual_chains_add_up_a_steady_departure():
+    """A point that drifts 0.6 px a pair against a still background is an outlier only once its
+    residual is summed over the span; a point on the background stays near zero."""
+    from syba_ros.core.detection import ResidualChains
+
+    chains = ResidualChains(span=4)
+    drifting, static = np.array([100.0, 80.0]), np.array([200.0, 150.0])
+    for _ in range(6):
+        prev = np.array([drifting, static], np.float32)
+        drifting = drifting + [0.6, 0.0]
+        field = MotionField(prev, np.array([drifting, static], np.float32),
+                            np.zeros(2, np.int32), np.zeros(2, np.int32), (320, 240))
+        summed = chains.update(field, np.eye(3))
+    np.testing.assert_allclose(summed, [[2.4, 0.0], [0.0, 0.0]], atol=1e-4)
+    chains.reset()
+    np.testing.assert_allclose(chains.update(field, np.eye(3)), [[0.6, 0.0], [0.0, 0.0]],
+                               atol=1e-4)
+
+
+def test_residual_chains_carry_earlier_residuals_through_the_homography():
+    """Under a 2x zoom between the pairs, an earlier 1 px residual counts as 2 px now."""
+    from syba_ros.core.detection import ResidualChains
+
+    chains = ResidualChains(span=2)
+    first = MotionField(np.array([[50.0, 50.0]], np.float32), np.array([[51.0, 50.0]],
+                        np.float32), np.zeros(1, np.int32), np.zeros(1, np.int32), (320, 240))
+    chains.update(first, np.eye(3))
+    zoom = np.diag([2.0, 2.0, 1.0])
+    second = MotionField(np.array([[51.0, 50.0]], np.float32), np.array([[102.0, 100.0]],
+                         np.float32), np.zeros(1, np.int32), np.zeros(1, np.int32), (320, 240))
+    np.testing.assert_allclose(chains.update(second, zoom), [[2.0, 0.0]], atol=1e-4)
+
+
+def test_moving_span_finds_a_car_closing_in_slowly_ahead():
+    """With moving_span the slow car ahead of a moving camera is found (IoU >= 0.5) in most
+    frames where it moves; with consecutive frames only it is not."""
+    from syba_ros.bench.monitor import synthetic
+    from syba_ros.core.monitor import MonitorConfig
+
+    long_baseline, *_ = synthetic('slowing_ahead', True, MonitorConfig(moving_span=5))
+    consecutive, *_ = synthetic('slowing_ahead', True, MonitorConfig(moving_span=1))
+    assert long_baseline.recall >= 0.8 and consecutive.recall < 0.2

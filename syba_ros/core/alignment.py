@@ -121,13 +121,37 @@ def estimate_alignment(field: MotionField, config: AlignmentConfig = None) -> Al
     return Alignment(OK, homography / homography[2, 2], inlier_mask, inliers, ratio)
 
 
+def transform_points(points: np.ndarray, homography: np.ndarray) -> np.ndarray:
+    """(N, 2) float64 images of (N, 2) points under the homography."""
+    if not len(points):
+        return np.zeros((0, 2))
+    return cv2.perspectiveTransform(np.asarray(points, np.float64).reshape(-1, 1, 2),
+                                    homography).reshape(-1, 2)
+
+
+def residual_vectors(field: MotionField, homography: np.ndarray) -> np.ndarray:
+    """(N, 2) each vector's end minus where the homography sends its start, px."""
+    return field.cur_points - transform_points(field.prev_points, homography)
+
+
 def residuals(field: MotionField, homography: np.ndarray) -> np.ndarray:
     """(N,) px distance between each vector's end and where the homography sends its start."""
-    if not len(field):
-        return np.zeros(0, np.float32)
-    predicted = cv2.perspectiveTransform(field.prev_points.reshape(-1, 1, 2).astype(np.float64),
-                                         homography).reshape(-1, 2)
-    return np.hypot(*(field.cur_points - predicted).T).astype(np.float32)
+    return np.hypot(*residual_vectors(field, homography).T).astype(np.float32)
+
+
+def background_motion(homography: np.ndarray, shape) -> np.ndarray:
+    """(H, W) float32 px each current pixel moved by since the frame the warp comes from (inf
+    where that pixel's source is at infinity)."""
+    height, width = shape
+    inverse = np.linalg.inv(homography).astype(np.float32)
+    xs = np.arange(width, dtype=np.float32)[None, :]
+    ys = np.arange(height, dtype=np.float32)[:, None]
+    w = inverse[2, 0] * xs + inverse[2, 1] * ys + inverse[2, 2]
+    w = np.where(np.abs(w) > 1e-9, w, np.float32(np.nan))
+    source_x = (inverse[0, 0] * xs + inverse[0, 1] * ys + inverse[0, 2]) / w
+    source_y = (inverse[1, 0] * xs + inverse[1, 1] * ys + inverse[1, 2]) / w
+    motion = np.hypot(source_x - xs, source_y - ys)
+    return np.where(np.isfinite(motion), motion, np.float32(np.inf))
 
 
 def warp_previous(previous: np.ndarray, homography: np.ndarray, margin: int = 2):

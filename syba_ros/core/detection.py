@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .alignment import Alignment, residuals
+from .alignment import Alignment, residual_vectors, transform_points
 from .config import check, setting
 from .motion_field import MotionField
 
@@ -184,31 +184,76 @@ def camera_is_still(field: MotionField, alignment: Alignment, still_motion: floa
     return float(np.median(field.magnitude[alignment.inlier_mask])) < still_motion
 
 
-def outward(field: MotionField, homography: np.ndarray, focus, max_angle_deg: float):
-    """(N,) bool: the residual points away from the focus of expansion within max_angle_deg."""
-    if max_angle_deg <= 0 or not len(field):
-        return np.zeros(len(field), bool)
-    predicted = cv2.perspectiveTransform(field.prev_points.reshape(-1, 1, 2).astype(np.float64),
-                                         homography).reshape(-1, 2)
-    residual = field.cur_points - predicted
-    radial = field.cur_points - np.asarray(focus, np.float64)
+def outward(points: np.ndarray, residual: np.ndarray, focus, max_angle_deg: float):
+    """(N,) bool: the residual at each point points away from the focus of expansion within
+    max_angle_deg."""
+    if max_angle_deg <= 0 or not len(points):
+        return np.zeros(len(points), bool)
+    radial = points - np.asarray(focus, np.float64)
     norms = np.linalg.norm(residual, axis=1) * np.linalg.norm(radial, axis=1)
     cosine = np.einsum('ij,ij->i', residual, radial) / np.maximum(norms, 1e-9)
     return cosine > np.cos(np.radians(max_angle_deg))
 
 
+class ResidualChains:
+    """Each vector's residual against the background, summed along its chain over the last
+    ``span`` pairs.
+
+    A vehicle closing in slowly ahead of a moving camera departs from the road's homography by
+    well under a pixel a frame, below any per-pair threshold noise allows. Followed back
+    through the previous pairs (a vector starts where one of the previous pair's vectors ended,
+    within ``LINK_DISTANCE`` px), that steady departure adds up k-fold while a point on the
+    background stays at noise level. Earlier residuals are carried into the current frame by
+    each pair's homography, so the sum is how far the point is from where the background would
+    have put it ``span`` pairs ago."""
+
+    LINK_DISTANCE = 1.0  # px: the field's refined end and the next frame's keypoint agree
+
+    def __init__(self, span: int):
+        self.span = span
+        self.reset()
+
+    def reset(self):
+        self._ends = np.zeros((0, 2), np.float32)  # previous pair's vector ends
+        self._history = np.zeros((0, self.span, 2))  # their residuals, oldest first
+
+    def update(self, field: MotionField, homography: np.ndarray) -> np.ndarray:
+        """(N, 2) the field's residuals accumulated over at most ``span`` pairs."""
+        history = np.zeros((len(field), self.span, 2))
+        history[:, -1] = residual_vectors(field, homography)
+        if self.span > 1 and len(field) and len(self._ends):
+            matches = cv2.BFMatcher(cv2.NORM_L2).match(
+                np.ascontiguousarray(field.prev_points, np.float32), self._ends)
+            linked = np.array([(m.queryIdx, m.trainIdx) for m in matches
+                               if m.distance <= self.LINK_DISTANCE], int).reshape(-1, 2)
+            start = field.prev_points[linked[:, 0]].astype(np.float64)[:, None]
+            earlier = self._history[linked[:, 1], 1:]
+            # Where the background would have been, moved on by this pair's homography.
+            moved = transform_points((start - earlier).reshape(-1, 2), homography)
+            carried = transform_points(start.reshape(-1, 2), homography).reshape(
+                start.shape)
+            history[linked[:, 0], :-1] = carried - moved.reshape(earlier.shape)
+        self._ends = np.ascontiguousarray(field.cur_points, np.float32)
+        self._history = history
+        return history.sum(axis=1)
+
+
 def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
            field: MotionField, alignment: Alignment, config: DetectionConfig = None,
-           focus=None) -> Detections:
+           focus=None, residual=None) -> Detections:
     """Candidate boxes of things that move against the background (see the module notes).
 
-    ``focus``: the focus of expansion (x, y) px of a forward-moving camera, or None."""
+    ``focus``: the focus of expansion (x, y) px of a forward-moving camera, or None.
+    ``residual``: (N, 2) the field's residuals against the background (accumulated over
+    several pairs by ``ResidualChains``); by default this pair's."""
     config = config or DetectionConfig()
     mask, threshold = difference_mask(current, warped_previous, valid, config)
-    outlier_mask = residuals(field, alignment.homography) > config.outlier_threshold
+    if residual is None:
+        residual = residual_vectors(field, alignment.homography)
+    outlier_mask = np.hypot(*residual.T) > config.outlier_threshold
     still = camera_is_still(field, alignment, config.still_motion)
     if focus is not None and not still:
-        outlier_mask &= ~outward(field, alignment.homography, focus, config.parallax_angle)
+        outlier_mask &= ~outward(field.cur_points, residual, focus, config.parallax_angle)
     group_size = max(int(round(config.group_fraction * mask.shape[1])), 1)
     rows = components(mask, config.min_area, group_size)
     support = count_inside(field.cur_points[outlier_mask], rows, config.outlier_margin)

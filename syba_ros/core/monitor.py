@@ -12,9 +12,10 @@ from typing import Optional
 import cv2
 import numpy as np
 
-from .alignment import Alignment, AlignmentConfig, estimate_alignment, warp_previous
+from .alignment import (Alignment, AlignmentConfig, background_motion, estimate_alignment,
+                        warp_previous)
 from .config import check, setting
-from .detection import DetectionConfig, Detections, camera_is_still, detect
+from .detection import DetectionConfig, Detections, ResidualChains, camera_is_still, detect
 from .drawing import as_bgr
 from .events import ERROR, EventClassifier, EventConfig, time_to_contact
 from .field_estimator import to_gray, to_gray8
@@ -26,14 +27,22 @@ from .tracking import Tracker, TrackerConfig
 class MonitorConfig(AlignmentConfig, DetectionConfig, TrackerConfig, EventConfig):
     """Every knob of the monitor, flat: alignment, detection, tracking and event parameters.
 
-    ``difference_span`` > 1: with a still camera, the current frame is differenced against the
-    frame that many pairs back (through the chained homographies), so a vehicle that moves a
-    pixel a frame (closing in slowly, far ahead) changes enough to show, at the price of a box
-    spanning its last positions. A moving camera always differences consecutive frames: chained
-    warps of a road seen up close drift by more than a slow vehicle moves."""
+    Longer baselines, so that a vehicle moving a pixel a frame (closing in slowly, far ahead)
+    changes enough to show: with a still camera the current frame is differenced against the
+    frame ``difference_span`` pairs back (through the chained homographies), at the price of a
+    box spanning its last positions. With a moving camera each pixel uses the frame furthest
+    back, up to ``moving_span`` pairs, through which the background moved at most
+    ``span_motion`` px (see ``SurroundMonitor._reference``), and the outlier vectors that
+    confirm a candidate are judged on their residuals summed over up to ``moving_span`` pairs
+    (``detection.ResidualChains``)."""
 
-    difference_span: int = setting(3, 'pairs back the current frame is differenced against '
-                                      '(homographies chained)', 1, 10)
+    difference_span: int = setting(3, 'still camera: pairs back the current frame is '
+                                      'differenced against (homographies chained)', 1, 10)
+    moving_span: int = setting(1, 'moving camera: most pairs back a pixel is differenced '
+                                  'against, and over which vector residuals are summed', 1, 10)
+    span_motion: float = setting(10.0, 'moving camera: a pixel is differenced against an '
+                                       'earlier frame only while the chained background moved '
+                                       'at most this far, px', 0.0, 1000.0)
 
     def validate(self):
         check(self)
@@ -100,7 +109,9 @@ class SurroundMonitor:
         self.events.reset()
         self._last_stamp_ns = None
         self._period_s = math.nan
-        self._past = deque(maxlen=self.config.difference_span)  # (previous gray, homography)
+        span = max(self.config.difference_span, self.config.moving_span)
+        self._past = deque(maxlen=span)  # (previous gray, its homography onto the next frame)
+        self._chains = ResidualChains(self.config.moving_span)
 
     def _update_period(self, stamp_ns: int):
         if self._last_stamp_ns is not None and stamp_ns > self._last_stamp_ns:
@@ -109,21 +120,47 @@ class SurroundMonitor:
                 0.8 * self._period_s + 0.2 * period)
         self._last_stamp_ns = stamp_ns
 
+    def _reference(self, gray, still: bool):
+        """The earlier frames warped onto the current one, and where they have a source.
+
+        A still camera differences against the frame ``difference_span`` pairs back. A moving
+        camera takes, per pixel, the frame furthest back (up to ``moving_span`` pairs) through
+        which the chained background moved at most ``span_motion`` px: far ahead, near the
+        focus of expansion, slow relative motion adds up over the pairs; up close, where the
+        road moves fast, chained warps magnify its texture and displace a vehicle's ghost, so
+        consecutive frames are used there."""
+        margin = self.alignment_config.valid_margin
+        chained, homography = [], np.eye(3)
+        for frame, step in reversed(self._past):
+            homography = homography @ step
+            chained.append((frame, homography / homography[2, 2]))
+        if still:
+            return warp_previous(*chained[min(self.config.difference_span, len(chained)) - 1],
+                                 margin)
+        warped, valid = warp_previous(*chained[0], margin)
+        for frame, homography in chained[1:self.config.moving_span]:
+            further, has_source = warp_previous(frame, homography, margin)
+            use = (has_source > 0) & (
+                background_motion(homography, gray.shape) <= self.config.span_motion)
+            warped[use], valid[use] = further[use], has_source[use]
+        return warped, valid
+
     def _detect(self, prev_gray, gray, field: MotionField, alignment: Alignment) -> Detections:
         if self._past and self._past[-1][0].shape != prev_gray.shape:
-            self._past.clear()  # the frame size changed
+            self._forget()  # the frame size changed
         self._past.append((prev_gray, alignment.homography))
-        if camera_is_still(field, alignment, self.detection_config.still_motion):
-            homography = np.eye(3)
-            for _, step in reversed(self._past):
-                homography = homography @ step
-            reference, homography = self._past[0][0], homography / homography[2, 2]
-        else:
-            reference, homography = prev_gray, alignment.homography
-        warped, valid = warp_previous(reference, homography, self.alignment_config.valid_margin)
+        still = camera_is_still(field, alignment, self.detection_config.still_motion)
+        warped, valid = self._reference(gray, still)
+        residual = self._chains.update(field, alignment.homography)
         height, width = gray.shape
         focus = (self.config.vanishing_x * width, self.config.horizon * height)
-        return detect(gray, warped, valid, field, alignment, self.detection_config, focus)
+        return detect(gray, warped, valid, field, alignment, self.detection_config, focus,
+                      residual)
+
+    def _forget(self):
+        """Drop the frames and vector chains the next pair cannot be aligned with."""
+        self._past.clear()
+        self._chains.reset()
 
     def update(self, prev_image, image, field: MotionField, stamp_ns: int) -> MonitorResult:
         """One frame pair: prev_image -> image with the field between them; stamp of image."""
@@ -137,7 +174,7 @@ class SurroundMonitor:
             found = self._detect(prev_gray, gray, field, alignment)
             boxes, mask, still = found.boxes, found.difference_mask, found.camera_still
         else:
-            self._past.clear()  # the chain of homographies is broken
+            self._forget()  # the chain of homographies is broken
             boxes, mask, still = [], np.zeros(gray.shape, np.uint8), False
         for ended in self.tracker.update([(b.x, b.y, b.width, b.height) for b in boxes]):
             self.events.drop(ended.track_id)
