@@ -42,7 +42,7 @@
     max_scale_change: 2.0  # largest area change per frame a plausible background warp makes at the inliers' centre (ratio, either way) [1.01 .. 10.0]
     valid_margin: 2  # px shaved off the warped frame's border (interpolation reads outside there) [0 .. 50]
     difference_span: 3  # still camera: pairs back the current frame is differenced against (homographies chained) [1 .. 10]
-    moving_span: 5  # moving camera: most pairs back a pixel is differenced against, and over which vector residuals are summed [1 .. 10]
+    moving_span: 1  # moving camera: most pairs back a pixel is differenced against, and over which vector residuals are summed [1 .. 10]
     span_motion: 10.0  # moving camera: a pixel is differenced against an earlier frame only while the chained background moved at most this far, px [0.0 .. 1000.0]
     image_transport: 'raw'  # camera input: 'raw' subscribes `image` (sensor_msgs/Image), 'compressed' `image/compressed` [one of: raw, compressed]
     max_stamp_jump: 0.5  # start over when consecutive stamps are further apart than this, s (a stamp going backwards always does) [0.001 .. 3600.0]

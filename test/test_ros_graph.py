@@ -41,6 +41,10 @@ KITTI_PNGS = REPO.parent / 'shared' / 'data' / 'kitti_odometry_vo' / 'seqB_right
 TOPIC = '/camera/image_raw'
 EVENTS = {'passing', 'changing_lane', 'approaching_from_behind', 'slowing_ahead',
           'moving_vehicle'}
+SHM_PROFILE = str(REPO / 'config' / 'fastdds_shm.xml')
+# Fast DDS reads its profile once, at this process's first participant (maybe another test
+# module's): set it at import, or our bgr8 frames would go out over UDP and be lost.
+os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = SHM_PROFILE
 
 
 @pytest.fixture(scope='module')
@@ -83,9 +87,9 @@ def ros_env(tmp_path_factory):
     env.pop('RMW_IMPLEMENTATION', None)
     env.update(ROS_DOMAIN_ID=str(random.randint(30, 99)), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                ROS_LOG_DIR=str(tmp_path_factory.mktemp('roslog')), PYTHONUNBUFFERED='1',
-               FASTRTPS_DEFAULT_PROFILES_FILE=str(REPO / 'config' / 'fastdds_shm.xml'))
+               FASTRTPS_DEFAULT_PROFILES_FILE=SHM_PROFILE)
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE',
-                                           'ROS_LOG_DIR', 'FASTRTPS_DEFAULT_PROFILES_FILE')})
+                                           'ROS_LOG_DIR')})
     return env
 
 
@@ -171,9 +175,11 @@ def test_launch_takes_a_compressed_bag_on_image_compressed(ros_env):
     bag = REPO / 'bags' / 'highway_passing'
     if not bag.exists():
         pytest.skip('bags/highway_passing is not in the tree')
-    done = subprocess.run(syba('launch', bag, '--quiet'), env=ros_env, text=True,
+    # 25 fps JPEG decoded twice saturates a loaded 2-core machine; half rate checks the transport
+    done = subprocess.run(syba('launch', bag, '--quiet', '--rate', 0.5), env=ros_env, text=True,
                           capture_output=True, timeout=90)
     assert done.returncode == 0, done.stderr
+    assert 'Failed to publish' not in done.stderr
     count = len(list(open_frames(bag)))
     assert f'published {count} messages' in done.stdout
     assert f'received {count - 1} ego_motion' in done.stdout, done.stdout[-500:]
@@ -293,7 +299,7 @@ def test_runtime_parameters_bad_input_and_sigint(ros_env, frames):
             publisher.publish(array_to_image(image, header))
             time.sleep(0.3)
         got = listener.messages['/param_test/motion_field']
-        assert listener.wait_for(lambda: len(got) == 3, 10.0)
+        assert listener.wait_for(lambda: len(got) == 3, 10.0), [m.header.stamp for m in got]
         time.sleep(0.5)
         assert [stamp_ns(m.header.stamp) for m in got] == [50_100_000_000, 50_100_000_000,
                                                            53_200_000_000]

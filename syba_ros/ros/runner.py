@@ -11,6 +11,7 @@ from collections import Counter
 from contextlib import contextmanager
 
 import rclpy
+import rclpy.logging
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
@@ -63,9 +64,11 @@ def run_node(node_class, args=None) -> int:
         return 2
     finally:
         if node is not None:
+            name = node.get_name()
             counts = ', '.join(f'{key}: {value}' for key, value in sorted(node.counts.items()))
-            node.get_logger().info(f'stopping; {counts or "no messages"}')
             node.destroy_node()
+            # a plain logger: the node's would publish to /rosout of a context already shut down
+            rclpy.logging.get_logger(name).info(f'stopping; {counts or "no messages"}')
         rclpy.try_shutdown()
     return 0
 
