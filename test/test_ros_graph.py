@@ -353,3 +353,40 @@ def test_tool_errors_are_one_line_with_exit_code_2(args, reason, ros_env):
     done = subprocess.run(syba(*args), env=ros_env, capture_output=True, text=True, timeout=30)
     assert done.returncode == 2
     assert reason in done.stderr and len(done.stderr.strip().splitlines()) == 1, done.stderr
+
+
+def test_monitor_pairs_fields_with_their_images_by_stamp():
+    """surround_monitor's pairing, driven directly (no DDS): order, waiting, loss, loops."""
+    from syba_ros.core.motion_field import MotionField
+    from syba_ros.nodes.surround_monitor import SurroundMonitor
+    from syba_ros.ros.conversions import motion_field_to_cloud
+
+    context = rclpy.Context()
+    rclpy.init(context=context, args=[])
+    node = SurroundMonitor(context=context)
+    pairs = []
+    node._monitor = lambda header, stamp, prev, image, field: pairs.append(
+        (stamp, int(prev[0, 0]), int(image[0, 0])))
+
+    def header(t):
+        h = Header(frame_id='camera')
+        h.stamp.sec = t
+        return h
+
+    def image(t):
+        node._on_image(Image(header=header(t)), np.full((40, 60), t, np.uint8))
+
+    def field(t):
+        node._on_field(motion_field_to_cloud(MotionField.empty((60, 40)), header(t)))
+
+    try:
+        image(1), image(2), field(2)          # the usual order: image, then its field
+        field(3), image(3)                    # a field before its image waits for it
+        image(5), field(4), field(5)          # image 4 lost here: its field is dropped
+        image(1), image(2), field(2)          # the bag looped: only the new run pairs
+        assert pairs == [(2 * 10**9, 1, 2), (3 * 10**9, 2, 3), (5 * 10**9, 3, 5),
+                         (2 * 10**9, 1, 2)]
+        assert node.counts['dropped image_missing'] == 1
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)

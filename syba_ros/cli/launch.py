@@ -170,10 +170,21 @@ class Launch:
         self.counts = {'ego_motion': 0, 'warnings': 0}
         self.last_output = time.monotonic()
         self.outputs = [
-            self.node.create_subscription(DiagnosticArray, 'ego_motion', self._on_ego,
-                                          qos.RESULTS),
-            self.node.create_subscription(DiagnosticArray, 'warnings', self._on_warnings,
-                                          qos.RESULTS)]
+            self.node.create_subscription(DiagnosticArray, 'ego_motion',
+                                          self._printer(self._on_ego), qos.RESULTS),
+            self.node.create_subscription(DiagnosticArray, 'warnings',
+                                          self._printer(self._on_warnings), qos.RESULTS)]
+
+    def _printer(self, callback):
+        """A message some other publisher got wrong is reported, not fatal."""
+        from ..ros.decoding import DecodeError
+
+        def guarded(msg):
+            try:
+                callback(msg)
+            except DecodeError as error:
+                print(f'syba_ros launch: undecodable message: {error}', file=sys.stderr)
+        return guarded
 
     def _on_ego(self, msg):
         from ..ros.decoding import decode_ego_motion

@@ -62,8 +62,10 @@ class SurroundMonitor(Node):
     def _on_image(self, msg, image):
         self.counts['images'] += 1
         stamp = stamp_ns(msg.header.stamp)
-        if self.images and stamp <= next(reversed(self.images)):
-            self.images.clear()  # the stream went back (a loop): older images belong to another run
+        if self.images:
+            newest_stamp, newest = next(reversed(self.images.items()))
+            if stamp <= newest_stamp or newest.shape[:2] != image.shape[:2]:
+                self.images.clear()  # a loop or a new resolution: the old images cannot pair
         self.images[stamp] = image
         while len(self.images) > self.params[PairingOptions].image_buffer:
             self.images.popitem(last=False)
