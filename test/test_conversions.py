@@ -205,3 +205,16 @@ def test_markers_clear_then_box_and_label_per_warning():
     assert boxes[1].color.r == 1.0 and boxes[1].color.g == 0.0  # ERROR is red
     assert all(m.header.frame_id == 'camera' for m in markers.markers)
 
+
+
+def test_rosbags_diagnostics_decode_too():
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    raw = rclpy_serialization.serialize_message(ego_motion_to_diagnostics(ego_result(abrupt=True),
+                                                                          header()))
+    ego = decode_ego_motion(store.deserialize_cdr(raw, 'diagnostic_msgs/msg/DiagnosticArray'))
+    assert (ego.motion, ego.level) == ('pan_right', 'WARN')
+    raw = rclpy_serialization.serialize_message(warnings_to_diagnostics([vehicle()], header()))
+    [warning] = decode_warnings(store.deserialize_cdr(raw, 'diagnostic_msgs/msg/DiagnosticArray'))
+    assert (warning.track_id, warning.level) == (3, 'WARN')
