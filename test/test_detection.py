@@ -188,3 +188,17 @@ def test_moving_span_finds_a_car_closing_in_slowly_ahead():
     long_baseline, *_ = synthetic('slowing_ahead', True, MonitorConfig(moving_span=5))
     consecutive, *_ = synthetic('slowing_ahead', True, MonitorConfig(moving_span=1))
     assert long_baseline.recall >= 0.8 and consecutive.recall < 0.2
+
+
+def test_static_parallax_directions():
+    """Residuals along the line through the focus are parallax: outwards anywhere, inwards
+    only above the horizon (beyond the road's plane); a sideways residual is motion."""
+    from syba_ros.core.detection import static_parallax
+
+    focus = (320.0, 180.0)
+    points = np.array([[420.0, 280.0], [420.0, 280.0], [420.0, 80.0], [420.0, 80.0],
+                       [420.0, 280.0]])
+    residual = np.array([[3.0, 3.0], [-3.0, -3.0], [3.0, -3.0], [-3.0, 3.0], [3.0, -3.0]])
+    np.testing.assert_array_equal(static_parallax(points, residual, focus, 40.0),
+                                  [True, False, True, True, False])
+    assert not static_parallax(points, residual, focus, 0.0).any()

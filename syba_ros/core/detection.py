@@ -17,11 +17,13 @@ edges and noise leave difference blobs too, so a candidate is kept only when at 
 ``min_outlier_vectors`` outlier vectors end inside it (grown by ``outlier_margin`` px). A vehicle
 is textured and moves against the background, so it carries both cues; a difference blob
 without matched outliers, or a lone outlier without a blob, is not a vehicle. Under forward
-motion a static point nearer than the fitted plane (roadside, lane marks up close) leaves a
-residual pointing away from the focus of expansion; given the focus, such outliers (within
-``parallax_angle``) give no support. Vehicles that overtake, change lane or come from behind
-move against that direction; the price is that a vehicle closing in ahead of a moving camera
-(whose residual also points outwards) is not confirmed by this cue.
+motion a static point off the fitted plane leaves a residual along the line through the focus
+of expansion (plane plus parallax): pointing away from it below the horizon (roadside, lane
+marks up close: nearer than the road), and either way above it (trees and hills beyond the
+road's plane); given the focus, such outliers (within ``parallax_angle``) give no support.
+Vehicles that overtake, change lane or come from behind move against that direction; the
+price is that a vehicle closing in ahead of a moving camera (whose residual also points
+outwards) is not confirmed by this cue, and neither is traffic seen above the horizon row.
 """
 from dataclasses import dataclass
 
@@ -58,9 +60,9 @@ class DetectionConfig:
     outlier_margin: int = setting(8, 'px a candidate box grows when counting its outlier '
                                      'vectors', 0, 200)
     parallax_angle: float = setting(40.0, 'moving camera: an outlier whose residual points '
-                                          'away from the focus of expansion within this angle '
-                                          'is static parallax, no support, deg (0 = off)',
-                                    0.0, 90.0)
+                                          'away from the focus of expansion (above the '
+                                          'horizon: or towards it) within this angle is static '
+                                          'parallax, no support, deg (0 = off)', 0.0, 90.0)
     still_motion: float = setting(0.5, 'median inlier displacement below which the camera is '
                                        'still, px', 0.0, 20.0)
 
@@ -184,15 +186,23 @@ def camera_is_still(field: MotionField, alignment: Alignment, still_motion: floa
     return float(np.median(field.magnitude[alignment.inlier_mask])) < still_motion
 
 
-def outward(points: np.ndarray, residual: np.ndarray, focus, max_angle_deg: float):
-    """(N,) bool: the residual at each point points away from the focus of expansion within
-    max_angle_deg."""
+def static_parallax(points: np.ndarray, residual: np.ndarray, focus, max_angle_deg: float):
+    """(N,) bool: the residual is what a static point off the road plane would leave.
+
+    Plane plus parallax: under translation, a static point's residual against the road's
+    homography lies on the line through the focus of expansion, pointing away from it when
+    the point is nearer than the road at its pixel (anything standing on the road, below the
+    horizon) and towards it when beyond (above the horizon, where the road's plane has no
+    points in front of the camera: trees and hills far away). So residuals within
+    max_angle_deg of outward are parallax everywhere, and of inward above the horizon too."""
     if max_angle_deg <= 0 or not len(points):
         return np.zeros(len(points), bool)
     radial = points - np.asarray(focus, np.float64)
     norms = np.linalg.norm(residual, axis=1) * np.linalg.norm(radial, axis=1)
     cosine = np.einsum('ij,ij->i', residual, radial) / np.maximum(norms, 1e-9)
-    return cosine > np.cos(np.radians(max_angle_deg))
+    limit = np.cos(np.radians(max_angle_deg))
+    above = points[:, 1] < focus[1]
+    return (cosine > limit) | (above & (cosine < -limit))
 
 
 class ResidualChains:
@@ -253,7 +263,7 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
     outlier_mask = np.hypot(*residual.T) > config.outlier_threshold
     still = camera_is_still(field, alignment, config.still_motion)
     if focus is not None and not still:
-        outlier_mask &= ~outward(field.cur_points, residual, focus, config.parallax_angle)
+        outlier_mask &= ~static_parallax(field.cur_points, residual, focus, config.parallax_angle)
     group_size = max(int(round(config.group_fraction * mask.shape[1])), 1)
     rows = components(mask, config.min_area, group_size)
     support = count_inside(field.cur_points[outlier_mask], rows, config.outlier_margin)
