@@ -188,10 +188,11 @@ def stationary_table(root: Path, frames=400, warmup=100, config=None):
 
 def highway_table(root: Path, config=None):
     """Tracks whose box centre is in the left third (where the overtaking cars are), with their
-    frames and events; and the reported boxes elsewhere (road, roadside, distant traffic)."""
+    frames and events; and the reported boxes elsewhere (road, roadside, distant traffic),
+    with how many of those are labelled passing (the roadside's false flags)."""
     path = root / 'highway_moving_camera' / 'solidWhiteRight.mp4'
     left = defaultdict(list)  # track id -> [(frame, event)]
-    other_boxes, boxes, frames = 0, 0, 0
+    other_boxes, other_passing, boxes, frames = 0, 0, 0, 0
     for frame, result, _ in run_pairs(open_frames(path), config):
         frames += 1
         width = frame.image.shape[1]
@@ -201,15 +202,17 @@ def highway_table(root: Path, config=None):
                 left[warning.track_id].append((frame.index, warning.event))
             else:
                 other_boxes += 1
+                other_passing += warning.event == 'passing'
     passing = [t for t, seen in left.items() if any(e == 'passing' for _, e in seen)]
     described = '; '.join(
         f'#{t} frames {seen[0][0]}-{seen[-1][0]} '
         f'({", ".join(f"{e}:{n}" for e, n in Counter(e for _, e in seen).most_common())})'
         for t, seen in sorted(left.items()))
     return ('| clip | pairs | reported boxes | tracks on the left | of them labelled passing | '
-            'boxes elsewhere / pair | left tracks |\n|---|---|---|---|---|---|---|\n'
+            'boxes elsewhere / pair | of them labelled passing | left tracks |\n'
+            '|---|---|---|---|---|---|---|---|\n'
             f'| solidWhiteRight | {frames} | {boxes} | {len(left)} | {len(passing)} | '
-            f'{other_boxes / max(frames, 1):.2f} | {described or "-"} |')
+            f'{other_boxes / max(frames, 1):.2f} | {other_passing} | {described or "-"} |')
 
 
 def timing_table(root: Path, pairs=20, config=None):
