@@ -1,13 +1,12 @@
 """The benchmark's ground-truth checks: the epipolar distance itself, and a floor on SYBA's KITTI accuracy."""
-from pathlib import Path
-
 import numpy as np
 import pytest
 
+from conftest import KITTI
 from syba_ros.bench.field import (SybaMethod, evaluate_kitti, fundamental_from_poses,
                                   sampson_distance)
 
-KITTI_SEQ_B = Path('/work/shared/data/kitti_odometry_vo/seqB_right_turn')
+KITTI_SEQ_B = KITTI / 'seqB_right_turn'
 K = np.array([[718.856, 0.0, 607.19], [0.0, 718.856, 185.22], [0.0, 0.0, 1.0]])
 
 

@@ -187,7 +187,7 @@ def run(args) -> int:
 def register(subparsers):
     parser = subparsers.add_parser('ego', help='ego-motion accuracy on KITTI (original, '
                                                'mirrored, reversed), stationary and highway clips')
-    parser.add_argument('--data', help='data folder (default /work/shared/data or '
+    parser.add_argument('--data', help='data folder (default $SYBA_ROS_DATA, else '
                                        '../shared/data next to the repository)')
     parser.add_argument('--stationary-frames', type=int, default=0,
                         help='frames of the stationary traffic video to use (0 = all 1699)')

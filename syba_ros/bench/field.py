@@ -13,6 +13,7 @@ match (for SYBA including its sub-pixel polish; for Harris+LK the corner detecti
 tracking). Frames are decoded before timing; one thread (cv2.setNumThreads(1)).
 """
 import argparse
+import os
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -74,12 +75,13 @@ def reprojection_error(H, points_a, points_b) -> np.ndarray:
 # ---------------------------------------------------------------- data
 
 def resolve_data_dir(option=None) -> Path:
-    """--data, else /work/shared/data, else ../shared/data next to the repository."""
+    """--data, else $SYBA_ROS_DATA, else ../shared/data next to the repository."""
     if option:
         candidates = [Path(option)]
     else:
         repo_root = Path(__file__).resolve().parents[2]
-        candidates = [Path('/work/shared/data'), repo_root.parent / 'shared' / 'data']
+        candidates = ([Path(os.environ['SYBA_ROS_DATA'])] if os.environ.get('SYBA_ROS_DATA')
+                      else []) + [repo_root.parent / 'shared' / 'data']
     for path in candidates:
         if path.is_dir():
             return path
@@ -351,7 +353,7 @@ def register(subparsers):
     parser = subparsers.add_parser(
         'field', help='SYBA vs ORB vs Harris+LK motion fields on KITTI (true poses) and '
                       'Graffiti (true homographies)')
-    parser.add_argument('--data', help='shared data folder (default /work/shared/data, else '
+    parser.add_argument('--data', help='shared data folder (default $SYBA_ROS_DATA, else '
                                        '../shared/data next to the repository)')
     parser.add_argument('--pairs', type=positive_int, default=None,
                         help='frame pairs per KITTI clip (default all)')
