@@ -34,6 +34,13 @@ def scene():
     return textured_scene()
 
 
+def read_csv_rows(path):
+    """The rows of a CSV file written by the command line, as dicts."""
+    import csv
+    with open(path, newline='') as handle:
+        return list(csv.DictReader(handle))
+
+
 def kitti_frames(clip, first, count):
     folder = KITTI / clip / 'image_l'
     if not folder.is_dir():

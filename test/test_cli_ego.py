@@ -1,12 +1,11 @@
 """`syba_ros ego` in-process on a few real KITTI frames and on bad input."""
-import csv
 import shutil
 
 import cv2
 import numpy as np
 import pytest
 
-from conftest import KITTI
+from conftest import KITTI, read_csv_rows
 from syba_ros.cli.main import main
 
 
@@ -22,15 +21,10 @@ def kitti_folder(tmp_path):
     return folder
 
 
-def read_rows(path):
-    with open(path, newline='') as handle:
-        return list(csv.DictReader(handle))
-
-
 def test_ego_writes_csv_depth_and_plots(kitti_folder, tmp_path, capsys):
     out = tmp_path / 'out'
     assert main(['ego', str(kitti_folder), '-o', str(out), '--plots']) == 0
-    rows = read_rows(out / 'ego_motion.csv')
+    rows = read_csv_rows(out / 'ego_motion.csv')
     assert [int(r['pair']) for r in rows] == [0, 1, 2]
     for column in ('pair', 'motion', 'confidence', 'left_peak_deg', 'right_peak_deg', 'n_left',
                    'n_right', 'abrupt', 'stamp_ns', 'median_magnitude'):

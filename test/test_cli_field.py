@@ -1,11 +1,10 @@
-import csv
 import subprocess
 import sys
 
 import cv2
 import pytest
 
-from conftest import REPO, shifted
+from conftest import REPO, read_csv_rows, shifted
 from syba_ros.cli.main import main
 
 COLUMNS = ['pair', 'stamp_ns', 'x0', 'y0', 'x1', 'y1', 'distance', 'gap', 'magnitude',
@@ -30,8 +29,7 @@ def image_folder(tmp_path, scene):
 def test_folder_gives_csv_frames_and_summary(image_folder, tmp_path, capsys):
     out = tmp_path / 'out'
     assert main(['field', str(image_folder), '-o', str(out)]) == 0
-    with open(out / 'motion_field.csv') as handle:
-        rows = list(csv.DictReader(handle))
+    rows = read_csv_rows(out / 'motion_field.csv')
     assert list(rows[0].keys()) == COLUMNS
     assert {row['pair'] for row in rows} == {'0', '1'}
     moving_right = [r for r in rows if abs(float(r['x1']) - float(r['x0']) - 3) < 0.2]
@@ -76,8 +74,7 @@ def test_bundled_bag(tmp_path):
     out = tmp_path / 'out'
     assert main(['field', str(bag), '-o', str(out), '--max-frames', '3', '--quiet',
                  '--frames', 'none']) == 0
-    with open(out / 'motion_field.csv') as handle:
-        rows = list(csv.DictReader(handle))
+    rows = read_csv_rows(out / 'motion_field.csv')
     assert {row['pair'] for row in rows} == {'0', '1'}
     # A right turn: the scene moves left.
     left = [r for r in rows if -135 < float(r['orientation_deg']) < -45]

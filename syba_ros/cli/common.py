@@ -66,3 +66,21 @@ class Progress:
     def close(self):
         if self.enabled:
             sys.stderr.write('\n')
+
+
+def frames_and_fields(source, estimator, args):
+    """(frame, motion field or None) per input frame, up to --max-frames, with the progress bar.
+
+    The field is None for the first frame (nothing to match yet); the caller decides what a
+    frame without a field means for it.
+    """
+    total = min(len(source), args.max_frames) if args.max_frames else len(source)
+    progress = Progress(total, not args.quiet)
+    try:
+        for frame in source:
+            if args.max_frames and frame.index >= args.max_frames:
+                break
+            progress.step()
+            yield frame, estimator.push(frame.image)
+    finally:
+        progress.close()

@@ -19,7 +19,7 @@ from ..core.ego_motion import MOTIONS, EgoMotionClassifier, EgoMotionConfig
 from ..core.field_estimator import MotionFieldEstimator
 from ..io.frames import open_frames
 from ..io.outputs import atomic_csv, write_png
-from .common import Progress, add_field_options, add_input_options, field_config
+from .common import add_field_options, add_input_options, field_config, frames_and_fields
 
 COLUMNS = ('pair', 'stamp_ns', 'motion', 'confidence', 'left_peak_deg', 'right_peak_deg',
            'n_left', 'n_right', 'n_moving', 'n_vectors', 'median_magnitude', 'abrupt',
@@ -72,36 +72,27 @@ def run(args) -> int:
     (out / 'depth').mkdir(parents=True, exist_ok=True)
     if args.plots:
         (out / 'plots').mkdir(exist_ok=True)
-    total = min(len(source), args.max_frames) if args.max_frames else len(source)
-    progress = Progress(total, not args.quiet)
     counts, abrupt, previous_stamp = Counter(), 0, None
-    try:
-        with atomic_csv(out / 'ego_motion.csv', COLUMNS) as rows:
-            for frame in source:
-                if args.max_frames and frame.index >= args.max_frames:
-                    break
-                progress.step()
-                field = estimator.push(frame.image)
-                stamp, previous_stamp = previous_stamp, frame.stamp_ns
-                if field is None:
-                    classifier.reset()
-                    continue
-                pair = frame.index - 1
-                period_s = (frame.stamp_ns - stamp) * 1e-9 if frame.stamp_ns > stamp else None
-                result = classifier.update(field)
-                depth = estimate_depth(field, depth_config, period_s)
-                rows.writerow(csv_row(pair, frame.stamp_ns, result, depth, period_s))
-                counts[result.motion] += 1
-                abrupt += result.abrupt
-                if not args.quiet:
-                    print(summary_line(pair, result), flush=True)
-                write_png(out / 'depth' / f'pair_{pair:06d}.png',
-                          depth_picture(frame.image, depth, result.motion))
-                if args.plots:
-                    write_png(out / 'plots' / f'pair_{pair:06d}.png',
-                              figure6(frame.image, field, result, depth))
-    finally:
-        progress.close()
+    with atomic_csv(out / 'ego_motion.csv', COLUMNS) as rows:
+        for frame, field in frames_and_fields(source, estimator, args):
+            stamp, previous_stamp = previous_stamp, frame.stamp_ns
+            if field is None:
+                classifier.reset()
+                continue
+            pair = frame.index - 1
+            period_s = (frame.stamp_ns - stamp) * 1e-9 if frame.stamp_ns > stamp else None
+            result = classifier.update(field)
+            depth = estimate_depth(field, depth_config, period_s)
+            rows.writerow(csv_row(pair, frame.stamp_ns, result, depth, period_s))
+            counts[result.motion] += 1
+            abrupt += result.abrupt
+            if not args.quiet:
+                print(summary_line(pair, result), flush=True)
+            write_png(out / 'depth' / f'pair_{pair:06d}.png',
+                      depth_picture(frame.image, depth, result.motion))
+            if args.plots:
+                write_png(out / 'plots' / f'pair_{pair:06d}.png',
+                          figure6(frame.image, field, result, depth))
     pairs = sum(counts.values())
     if pairs == 0:
         raise ValueError(f'{args.input}: fewer than two frames, no motion field')

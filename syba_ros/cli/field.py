@@ -7,7 +7,7 @@ from ..core.drawing import draw_motion_field
 from ..core.field_estimator import MotionFieldEstimator
 from ..io.frames import open_frames
 from ..io.outputs import AtomicVideo, atomic_csv, write_png
-from .common import Progress, add_field_options, add_input_options, field_config
+from .common import add_field_options, add_input_options, field_config, frames_and_fields
 
 COLUMNS = ('pair', 'stamp_ns', 'x0', 'y0', 'x1', 'y1', 'distance', 'gap', 'magnitude',
            'orientation_deg')
@@ -31,19 +31,13 @@ def run(args) -> int:
     pngs = args.frames in ('png', 'both')
     (out / 'frames' if pngs else out).mkdir(parents=True, exist_ok=True)
     estimator = MotionFieldEstimator(config)
-    total = min(len(source), args.max_frames) if args.max_frames else len(source)
-    progress = Progress(total, not args.quiet)
     video = AtomicVideo(out / 'field.mp4', 1e9 / max(getattr(source, 'period_ns', 1e8), 1)) \
         if args.frames in ('video', 'both') else None
     pairs = vectors = 0
     completed = False
     try:
         with atomic_csv(out / 'motion_field.csv', COLUMNS) as rows:
-            for frame in source:
-                if args.max_frames and frame.index >= args.max_frames:
-                    break
-                progress.step()
-                motion = estimator.push(frame.image)
+            for frame, motion in frames_and_fields(source, estimator, args):
                 if motion is None:
                     continue
                 pair = frame.index - 1
@@ -59,7 +53,6 @@ def run(args) -> int:
                         video.write(picture)
         completed = True
     finally:
-        progress.close()
         if video is not None:
             video.close(keep=completed)
     if pairs == 0:
