@@ -7,6 +7,7 @@
 * the highway dashcam: tracks on the left labelled ``passing``, and boxes elsewhere;
 * time per frame (field + monitor) at the KITTI and dashcam sizes.
 """
+import os
 import time
 from collections import Counter, defaultdict
 from pathlib import Path
@@ -24,9 +25,12 @@ IOU = 0.5
 
 
 def data_dir(explicit=None) -> Path:
-    """--data, else /work/shared/data, else ../shared/data beside the repository."""
-    candidates = [Path(explicit)] if explicit else [
-        Path('/work/shared/data'), Path(__file__).resolve().parents[3] / 'shared' / 'data']
+    """--data, else $SYBA_ROS_DATA, else ../shared/data next to the repository."""
+    if explicit:
+        candidates = [Path(explicit)]
+    else:
+        candidates = ([Path(os.environ['SYBA_ROS_DATA'])] if os.environ.get('SYBA_ROS_DATA')
+                      else []) + [Path(__file__).resolve().parents[3] / 'shared' / 'data']
     for candidate in candidates:
         if candidate.is_dir():
             return candidate
@@ -260,8 +264,8 @@ def run(args) -> int:
 def register(subparsers):
     parser = subparsers.add_parser('monitor', help='surrounding monitor: synthetic truth, MOG2 '
                                                    'agreement, dashcam, timing')
-    parser.add_argument('--data', help='data folder (default /work/shared/data or '
-                                       '../shared/data)')
+    parser.add_argument('--data', help='data folder (default $SYBA_ROS_DATA, else '
+                                       '../shared/data next to the repository)')
     parser.add_argument('--stationary-frames', type=int, default=400,
                         help='frames of the traffic clip to use (default 400)')
     parser.add_argument('--only', choices=('synthetic', 'stationary', 'highway', 'timing'),
