@@ -25,3 +25,8 @@
       foe_min_expanding: 0.7  # share of vectors that must point away from the focus of expansion to accept it [0.5 .. 1.0]
       remove_common_motion: true  # measure lengths after subtracting the field's median vector (a turn's shared flow)
       foe_margin: 0.5  # the focus of expansion may lie outside the image by this fraction of its size [0.0 .. 10.0]
+    health:
+      period_s: 1.0  # seconds between the health reports on /diagnostics [0.1 .. 60.0]
+      stale_input_s: 3.0  # WARN when no message arrived for this long, s [0.1 .. 3600.0]
+      max_load: 0.9  # WARN when processing takes more than this share of the time (1 = slower than the input) [0.05 .. 1.0]
+      max_reject_fraction: 0.5  # ERROR when more than this share of the last period's messages was rejected as bad input [0.0 .. 1.0]

@@ -20,3 +20,8 @@
     image_transport: 'raw'  # camera input: 'raw' subscribes `image` (sensor_msgs/Image), 'compressed' `image/compressed` [one of: raw, compressed]
     max_stamp_jump: 0.5  # start over when consecutive stamps are further apart than this, s (a stamp going backwards always does) [0.001 .. 3600.0]
     debug_image: true  # draw the field on ~/debug/image (only while someone subscribes)
+    health:
+      period_s: 1.0  # seconds between the health reports on /diagnostics [0.1 .. 60.0]
+      stale_input_s: 3.0  # WARN when no message arrived for this long, s [0.1 .. 3600.0]
+      max_load: 0.9  # WARN when processing takes more than this share of the time (1 = slower than the input) [0.05 .. 1.0]
+      max_reject_fraction: 0.5  # ERROR when more than this share of the last period's messages was rejected as bad input [0.0 .. 1.0]

@@ -15,10 +15,12 @@ from ..core.ego_motion import EgoMotionClassifier, EgoMotionConfig
 from ..ros import qos
 from ..ros.camera import ContinuityOptions, discontinuity
 from ..ros.conversions import array_to_image, cloud_to_motion_field, ego_motion_to_diagnostics
+from ..ros.health import HealthConfig, HealthReporter
 from ..ros.params import ConfigParameters
 from ..ros.runner import MessageGuard, main_for, stamp_ns
 
-PARAMETER_GROUPS = [('', EgoMotionConfig), ('', ContinuityOptions), ('depth', DepthConfig)]
+PARAMETER_GROUPS = [('', EgoMotionConfig), ('', ContinuityOptions), ('depth', DepthConfig),
+                    ('health', HealthConfig)]
 
 
 class EgoMotion(Node):
@@ -32,15 +34,17 @@ class EgoMotion(Node):
         self.previous_stamp = None
         self.image_size = (0, 0)
         self.counts = Counter()
+        self.health = HealthReporter(self, self.counts, self.params[HealthConfig])
+        guard = MessageGuard(self, self.counts, self.health)
         self.create_subscription(PointCloud2, 'motion_field',
-                                 MessageGuard(self, self.counts).wrap(self._on_field,
-                                                                      'motion_field'),
+                                 guard.wrap(self._on_field, 'motion_field'),
                                  qos.RESULTS)
 
     def _reconfigure(self, params):
         # The classifier's history length is part of its config: a new one starts over.
         if params[EgoMotionConfig] != self.classifier.config:
             self.classifier = EgoMotionClassifier(params[EgoMotionConfig])
+        self.health.configure(params[HealthConfig])
 
     def _on_field(self, msg):
         field = cloud_to_motion_field(msg, default_size=self.image_size)

@@ -16,6 +16,7 @@ from ..core.field_estimator import FieldConfig, MotionFieldEstimator
 from ..ros import qos
 from ..ros.camera import CameraSubscription, ContinuityOptions, TransportOptions, discontinuity
 from ..ros.conversions import array_to_image, motion_field_to_cloud
+from ..ros.health import HealthConfig, HealthReporter
 from ..ros.params import ConfigParameters
 from ..ros.runner import MessageGuard, main_for, stamp_ns
 
@@ -30,7 +31,7 @@ class MatcherOptions:
 
 
 PARAMETER_GROUPS = [('', FieldConfig), ('', TransportOptions), ('', ContinuityOptions),
-                    ('', MatcherOptions)]
+                    ('', MatcherOptions), ('health', HealthConfig)]
 
 
 class FeatureMatcher(Node):
@@ -42,13 +43,16 @@ class FeatureMatcher(Node):
         self.debug_publisher = self.create_publisher(Image, '~/debug/image', qos.RESULTS)
         self.previous = (None, None)  # stamp_ns and (width, height) of the last frame pushed
         self.counts = Counter()
-        self.camera = CameraSubscription(self, self._on_image, MessageGuard(self, self.counts))
+        self.health = HealthReporter(self, self.counts, self.params[HealthConfig])
+        self.camera = CameraSubscription(self, self._on_image,
+                                         MessageGuard(self, self.counts, self.health))
         self.camera.use(self.params[TransportOptions].image_transport)
 
     def _reconfigure(self, params):
         # Same estimator, new knobs: the previous frame is kept, so no field is lost.
         self.estimator.config = params[FieldConfig]
         self.camera.use(params[TransportOptions].image_transport)
+        self.health.configure(params[HealthConfig])
 
     def _on_image(self, msg, image):
         self.counts['images'] += 1

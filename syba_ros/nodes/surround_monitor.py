@@ -19,6 +19,7 @@ from ..ros import qos
 from ..ros.camera import CameraSubscription, ContinuityOptions, TransportOptions, discontinuity
 from ..ros.conversions import (array_to_image, cloud_to_motion_field, warnings_to_diagnostics,
                                warnings_to_markers)
+from ..ros.health import HealthConfig, HealthReporter
 from ..ros.params import ConfigParameters
 from ..ros.runner import MessageGuard, main_for, stamp_ns
 
@@ -33,7 +34,7 @@ class PairingOptions:
 
 
 PARAMETER_GROUPS = [('', MonitorConfig), ('', TransportOptions), ('', ContinuityOptions),
-                    ('', PairingOptions)]
+                    ('', PairingOptions), ('health', HealthConfig)]
 
 
 class SurroundMonitor(Node):
@@ -48,7 +49,8 @@ class SurroundMonitor(Node):
         self.pending = deque()  # (header, field) waiting for their image
         self.previous_stamp = None
         self.counts = Counter()
-        guard = MessageGuard(self, self.counts)
+        self.health = HealthReporter(self, self.counts, self.params[HealthConfig])
+        guard = MessageGuard(self, self.counts, self.health)
         self.camera = CameraSubscription(self, self._on_image, guard)
         self.camera.use(self.params[TransportOptions].image_transport)
         self.create_subscription(PointCloud2, 'motion_field',
@@ -58,6 +60,7 @@ class SurroundMonitor(Node):
         if params[MonitorConfig] != self.monitor.config:
             self.monitor = Monitor(params[MonitorConfig])  # tracks restart with the new knobs
         self.camera.use(params[TransportOptions].image_transport)
+        self.health.configure(params[HealthConfig])
 
     def _on_image(self, msg, image):
         self.counts['images'] += 1

@@ -5,8 +5,10 @@ spins, and ends cleanly on Ctrl-C / SIGTERM / an external shutdown with exit cod
 cannot start because of an invalid parameter ends with code 2 and the reason on one line.
 """
 import importlib
+import re
 import signal
 import sys
+import time
 from collections import Counter
 from contextlib import contextmanager
 
@@ -24,17 +26,19 @@ def stamp_ns(stamp) -> int:
 
 
 class MessageGuard:
-    """Wraps callbacks so one bad message is logged (throttled) and counted, never fatal.
+    """Wraps callbacks so one bad message is logged (throttled) and counted, never fatal, and
+    every message's processing time reaches the node's health reporter.
 
-    Skips are counted in ``counts['skipped <what>']``: the node's own Counter, which
-    ``run_node`` logs when the node stops.
+    Skips are counted in ``counts['skipped <what>']``: the node's own Counter, which the health
+    reports read and ``run_node`` logs when the node stops.
     """
 
-    def __init__(self, node, counts: Counter):
-        self.node, self.counts = node, counts
+    def __init__(self, node, counts: Counter, health):
+        self.node, self.counts, self.health = node, counts, health
 
     def wrap(self, callback, what: str):
         def guarded(msg):
+            start = time.perf_counter()
             try:
                 return callback(msg)
             except Exception as error:  # any bad message: count it and carry on
@@ -43,6 +47,8 @@ class MessageGuard:
                     f'{what}: skipped a message ({type(error).__name__}: {error}); '
                     f'{self.counts[f"skipped {what}"]} skipped so far',
                     throttle_duration_sec=LOG_THROTTLE_S)
+            finally:
+                self.health.record(time.perf_counter() - start)
         return guarded
 
 
@@ -99,10 +105,23 @@ def tool_session():
             signal.signal(number, handler)
 
 
+MESSAGE_TYPE = re.compile(r'([a-z][a-z0-9_]*)/msg/([A-Z][A-Za-z0-9]*)')
+
+
 def message_class(msgtype: str):
-    """'sensor_msgs/msg/Image' -> the rclpy message class (rosidl_runtime_py is not a wheel)."""
-    package, kind, name = msgtype.split('/')
+    """'sensor_msgs/msg/Image' -> the rclpy message class (rosidl_runtime_py is not a wheel).
+
+    The name comes from a bag or the graph, so only <package>/msg/<Type> is imported, and only
+    a ROS message class is returned.
+    """
+    match = MESSAGE_TYPE.fullmatch(msgtype)
+    if not match:
+        raise ValueError(f'{msgtype!r} is not a message type name (<package>/msg/<Type>)')
+    package, name = match.groups()
     try:
-        return getattr(importlib.import_module(f'{package}.{kind}'), name)
+        cls = getattr(importlib.import_module(f'{package}.msg'), name)
     except (ImportError, AttributeError):
         raise ValueError(f'message type {msgtype} is not installed') from None
+    if not hasattr(cls, '__import_type_support__'):
+        raise ValueError(f'{msgtype} is not a ROS message class')
+    return cls
