@@ -342,6 +342,16 @@ def test_play_and_record_keep_every_message(bag, frames, ros_env, tmp_path):
     assert all(abs(t - s) < 50_000_000 for t, (s, _) in zip(times, frames)), times[:3]
 
 
+@pytest.mark.parametrize('name', ['os/path/join', 'sensor_msgs/msg/__init__', '../msg/Image',
+                                  'sensor_msgs/srv/SetCameraInfo', 'rclpy/msg/Node'])
+def test_message_class_imports_only_message_types(name):
+    from syba_ros.ros.runner import message_class
+
+    with pytest.raises(ValueError):
+        message_class(name)
+    assert message_class('sensor_msgs/msg/Image') is Image
+
+
 @pytest.mark.parametrize('args, reason', [
     (('play', 'no/such/bag'), 'no/such/bag: no such bag'),
     (('play', BUNDLED_BAG, '--topics', '/nope'), 'no topic /nope'),
