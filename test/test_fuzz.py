@@ -369,10 +369,10 @@ def test_unusable_images_are_a_value_error(shape, dtype):
         SurroundMonitor().update(image, image, MotionField.empty((0, 0)), 0)
 
 
-@pytest.mark.xfail(strict=True, raises=IndexError, reason='region_fits: a NaN/inf point casts to '
+@pytest.mark.xfail(strict=True, raises=IndexError, reason='region_fits: a NaN, inf or huge point casts to '
                    'INT64_MIN, the origin wraps around and "fits"; describe then indexes out of '
                    'bounds')
-@pytest.mark.parametrize('value', [np.nan, np.inf, -np.inf])
+@pytest.mark.parametrize('value', [np.nan, np.inf, -np.inf, 1e30])
 def test_non_finite_points_do_not_fit(value):
     described = describe(np.zeros((40, 40), np.uint8), np.float32([[20, 20], [value, value]]))
     assert len(described) == 1 and described.dropped == 1
