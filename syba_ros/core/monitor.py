@@ -124,11 +124,12 @@ class SurroundMonitor:
         """The earlier frames warped onto the current one, and where they have a source.
 
         A still camera differences against the frame ``difference_span`` pairs back. A moving
-        camera takes, per pixel, the frame furthest back (up to ``moving_span`` pairs) through
-        which the chained background moved at most ``span_motion`` px: far ahead, near the
-        focus of expansion, slow relative motion adds up over the pairs; up close, where the
-        road moves fast, chained warps magnify its texture and displace a vehicle's ghost, so
-        consecutive frames are used there."""
+        camera takes, per pixel below the horizon, the frame furthest back (up to
+        ``moving_span`` pairs) through which the chained background moved at most
+        ``span_motion`` px: far ahead, near the focus of expansion, slow relative motion adds
+        up over the pairs; up close, where the road moves fast, chained warps magnify its
+        texture and displace a vehicle's ghost, and above the horizon the road's homography
+        does not hold static structure (trees, hills), so consecutive frames are used there."""
         margin = self.alignment_config.valid_margin
         chained, homography = [], np.eye(3)
         for frame, step in reversed(self._past):
@@ -138,9 +139,10 @@ class SurroundMonitor:
             return warp_previous(*chained[min(self.config.difference_span, len(chained)) - 1],
                                  margin)
         warped, valid = warp_previous(*chained[0], margin)
+        below = np.arange(gray.shape[0])[:, None] >= self.config.horizon * gray.shape[0]
         for frame, homography in chained[1:self.config.moving_span]:
             further, has_source = warp_previous(frame, homography, margin)
-            use = (has_source > 0) & (
+            use = below & (has_source > 0) & (
                 background_motion(homography, gray.shape) <= self.config.span_motion)
             warped[use], valid[use] = further[use], has_source[use]
         return warped, valid
