@@ -50,11 +50,9 @@ def test_params_file_holds_every_parameter_at_its_default(node_name):
     assert {k: type(v) for k, v in flat.items()} == {k: type(v) for k, v in expected.items()}
 
 
-def test_docs_tables_are_current():
-    docs = REPO / 'docs' / 'ros_interface.md'
-    if not docs.exists():
-        pytest.skip('docs/ros_interface.md not written yet')
-    text = docs.read_text()
+@pytest.mark.parametrize('document', reference.DOCUMENTS)
+def test_docs_tables_are_current(document):
+    text = (REPO / document).read_text()
     assert reference.with_tables(text) == text, 'run: python -m syba_ros.ros.reference'
     for node_name in reference.NODES:
         assert f'<!-- params:{node_name} -->' in text

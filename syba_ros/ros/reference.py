@@ -3,8 +3,8 @@
     python -m syba_ros.ros.reference       # rewrites config/<node>.yaml and the docs tables
 
 config/<node>.yaml holds every parameter at its default under ``/**`` (so the file applies
-whatever the node is renamed or namespaced to); docs/ros_interface.md gets one table per node
-between ``<!-- params:<node> -->`` markers. The tests check both are current.
+whatever the node is renamed or namespaced to); docs/ros_interface.md and the README get one
+table per node between ``<!-- params:<node> -->`` markers. The tests check all are current.
 """
 import importlib
 import re
@@ -15,6 +15,7 @@ from ..core.config import describe_settings
 from .params import constraints_text
 
 NODES = ('feature_matcher', 'ego_motion', 'surround_monitor')
+DOCUMENTS = ('docs/ros_interface.md', 'README.md')  # files with <!-- params:<node> --> tables
 REPO = Path(__file__).resolve().parents[2]
 
 
@@ -79,9 +80,10 @@ def with_tables(text: str) -> str:
 def main() -> int:
     for node in NODES:
         (REPO / 'config' / f'{node}.yaml').write_text(defaults_yaml(node))
-    docs = REPO / 'docs' / 'ros_interface.md'
-    if docs.exists():
-        docs.write_text(with_tables(docs.read_text()))
+    for name in DOCUMENTS:
+        document = REPO / name
+        if document.exists():
+            document.write_text(with_tables(document.read_text()))
     return 0
 
 
