@@ -202,3 +202,18 @@ def test_static_parallax_directions():
     np.testing.assert_array_equal(static_parallax(points, residual, focus, 40.0),
                                   [True, False, True, True, False])
     assert not static_parallax(points, residual, focus, 0.0).any()
+
+
+def test_points_that_stay_put_on_a_moving_camera_give_no_support():
+    """Vectors that do not move while the background does (the ego car's bonnet) are outliers
+    of the homography but no evidence of traffic."""
+    previous, current = gray_with_box(100, 80), gray_with_box(106, 80)
+    valid = np.full(current.shape, 255, np.uint8)
+    background = still_field()
+    prev, cur = background.prev_points.copy(), background.cur_points + 3
+    prev[:2] = cur[:2] = [[120, 90], [130, 100]]
+    field = MotionField(prev, cur, background.distance, background.gap, (320, 240))
+    homography = np.array([[1, 0, 3.0], [0, 1, 3.0], [0, 0, 1]])
+    alignment = Alignment(OK, homography, np.ones(len(field), bool), len(field), 1.0)
+    found = detect(current, previous, valid, field, alignment)
+    assert found.boxes == [] and not found.outlier_mask[:2].any()

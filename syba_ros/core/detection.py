@@ -264,6 +264,10 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
     still = camera_is_still(field, alignment, config.still_motion)
     if focus is not None and not still:
         outlier_mask &= ~static_parallax(field.cur_points, residual, focus, config.parallax_angle)
+    if not still:
+        # A point that stays put while the camera moves rides with it (bonnet, mount, dirt on
+        # the glass) or keeps the ego speed: background by the paper's assumption 3.
+        outlier_mask &= field.magnitude >= config.still_motion
     group_size = max(int(round(config.group_fraction * mask.shape[1])), 1)
     rows = components(mask, config.min_area, group_size)
     support = count_inside(field.cur_points[outlier_mask], rows, config.outlier_margin)
