@@ -20,8 +20,8 @@ without matched outliers, or a lone outlier without a blob, is not a vehicle. Un
 motion a static point off the fitted plane leaves a residual along the line through the focus
 of expansion (plane plus parallax): pointing away from it below the horizon (roadside, lane
 marks up close: nearer than the road), and either way above it (trees and hills beyond the
-road's plane); given the focus, such outliers (within ``parallax_angle``) give no support.
-Vehicles that overtake, change lane or come from behind move against that direction; the
+road's plane); given the focus, such outliers (within ``parallax_angle``) give no support,
+and neither do vectors that stay put while the camera moves (they ride with it). Vehicles that overtake, change lane or come from behind move against that direction; the
 price is that a vehicle closing in ahead of a moving camera (whose residual also points
 outwards) is not confirmed by this cue, and neither is traffic seen above the horizon row.
 """

@@ -30,8 +30,8 @@ class MonitorConfig(AlignmentConfig, DetectionConfig, TrackerConfig, EventConfig
     Longer baselines, so that a vehicle moving a pixel a frame (closing in slowly, far ahead)
     changes enough to show: with a still camera the current frame is differenced against the
     frame ``difference_span`` pairs back (through the chained homographies), at the price of a
-    box spanning its last positions. With a moving camera each pixel uses the frame furthest
-    back, up to ``moving_span`` pairs, through which the background moved at most
+    box spanning its last positions. With a moving camera each pixel below the horizon uses the
+    frame furthest back, up to ``moving_span`` pairs, through which the background moved at most
     ``span_motion`` px (see ``SurroundMonitor._reference``), and the outlier vectors that
     confirm a candidate are judged on their residuals summed over up to ``moving_span`` pairs
     (``detection.ResidualChains``)."""
