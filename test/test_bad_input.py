@@ -1,0 +1,521 @@
+"""The bad-input catalogue (docs/reliability.md): every case over real DDS and on the command line.
+
+Node level: each node runs in its own process on a private domain and namespace; this process
+publishes a bad message and then good ones, and checks per case that the node
+* logs a one-line reason (its stderr, within the case's time window),
+* counts it (the "N skipped so far" of that line, or the counts logged at stop),
+* publishes nothing for the bad message, and
+* carries on: the next good message gets its output.
+The nodes throttle these log lines to one per 5 s per call site, so the cases of one node are
+spaced 5.3 s apart; the five node processes run their cases at the same time.
+
+CLI level: exit code 2, one line on stderr, no traceback, outputs already written kept intact.
+The `field` subcommand's cases live in test_cli_field.py; here the other subcommands.
+"""
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field as dataclass_field
+
+import cv2
+import numpy as np
+import pytest
+
+from conftest import REPO, shifted, textured_scene
+from test_ros_graph import Listener, ros_env, syba  # noqa: F401 (ros_env: private domain)
+
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from sensor_msgs.msg import CompressedImage, Image, PointCloud2, PointField  # noqa: E402
+from std_msgs.msg import Header  # noqa: E402
+
+from syba_ros.cli.launch import child_environment, config_dir, node_command  # noqa: E402
+from syba_ros.core.field_estimator import MotionFieldEstimator  # noqa: E402
+from syba_ros.ros import qos  # noqa: E402
+from syba_ros.ros.conversions import (array_to_compressed, array_to_image,  # noqa: E402
+                                      motion_field_to_cloud)
+from syba_ros.ros.decoding import (DecodeError, decode_ego_motion, decode_motion_field,  # noqa
+                                   decode_warnings)
+from syba_ros.ros.runner import stamp_ns  # noqa: E402
+
+THROTTLE_GAP_S = 5.3  # the nodes' LOG_THROTTLE_S plus a margin
+OUTPUT_TIMEOUT_S = 10.0
+PERIOD_NS = 100_000_000
+T0_NS = 1_700_000_000 * 10**9
+SCENE = textured_scene(120, 160, seed=3)
+
+
+def frame(k, size=(160, 120)):
+    """Frame k of a scene panning 2 px per frame, at size (width, height)."""
+    image = shifted(SCENE, 2 * k, 0)
+    return image if size == (160, 120) else cv2.resize(image, size)
+
+
+def header(t_ns):
+    h = Header(frame_id='camera')
+    h.stamp.sec, h.stamp.nanosec = t_ns // 10**9, t_ns % 10**9
+    return h
+
+
+# --- bad messages ------------------------------------------------------------------------------
+
+def image_msg(t_ns, k=0, **changes):
+    msg = array_to_image(frame(k), header(t_ns))
+    for key, value in changes.items():
+        setattr(msg, key, value)
+    return msg
+
+
+def jpeg(t_ns, k=0, **changes):
+    msg = array_to_compressed(frame(k), header(t_ns))
+    for key, value in changes.items():
+        setattr(msg, key, value)
+    return msg
+
+
+def cloud(t_ns, fields, point_step, data, width):
+    return PointCloud2(header=header(t_ns), height=1, width=width, fields=fields,
+                       is_bigendian=False, point_step=point_step, row_step=point_step * width,
+                       data=data, is_dense=True)
+
+
+def xyuv(values):
+    points = np.asarray(values, np.float32).reshape(-1, 4)
+    fields = [PointField(name=n, offset=4 * i, datatype=PointField.FLOAT32, count=1)
+              for i, n in enumerate('xyuv')]
+    return fields, points
+
+
+GOOD_FIELDS = {}  # k -> the core's MotionField from frame k-1 to frame k
+
+
+def good_field(k):
+    if k not in GOOD_FIELDS:
+        estimator = MotionFieldEstimator()
+        estimator.push(frame(k - 1))
+        GOOD_FIELDS[k] = estimator.push(frame(k))
+    return GOOD_FIELDS[k]
+
+
+def good_cloud(t_ns, k):
+    return motion_field_to_cloud(good_field(k), header(t_ns))
+
+
+@dataclass
+class Case:
+    """One catalogue entry sent to one node: what to publish, what the node must log."""
+
+    name: str
+    bad: object  # t_ns -> [(topic key, message)]
+    reason: str  # regex the node's log line must match
+    count: str = None  # counts key that must go up (skipped ... / restart ...)
+    accepted: bool = False  # the message is fine (an empty field): its output must come
+    good_frames: int = 1  # good frames after it until one must have an output
+    sent_at: float = 0.0
+    done_at: float = 0.0
+    bad_stamps: list = dataclass_field(default_factory=list)
+    good_stamp: int = None
+    good_output: bool = False
+
+
+def bad_image(**changes):
+    return lambda t: [('image', image_msg(t, **changes))]
+
+
+IMAGE_CASES = [
+    Case('image_data_length_mismatch', lambda t: [('image', image_msg(
+        t, data=bytes(160 * 120 - 7)))], r'data holds 19193 bytes, expected height x step',
+        'skipped image'),
+    Case('image_step_too_small', lambda t: [('image', image_msg(
+        t, step=100, data=bytes(100 * 120)))], r'step 100 is smaller than width x pixel size',
+        'skipped image'),
+    Case('image_zero_width_height', bad_image(width=0, height=0, step=0, data=b''),
+         r'image 0x0 is smaller than the 30x30 feature region', 'skipped image'),
+    Case('image_smaller_than_feature_region', lambda t: [('image', array_to_image(
+        frame(0)[:20, :25], header(t)))], r'image 25x20 is smaller than the 30x30', 'skipped image'),
+    Case('image_unsupported_encoding', bad_image(encoding='yuv422'),
+         r"unsupported encoding 'yuv422'", 'skipped image'),
+]
+
+COMPRESSED_CASES = [
+    Case('compressed_corrupt', lambda t: [('image', jpeg(t, data=b'\xff\xd8\xff\xe0' + bytes(
+        range(256)) * 8))], r'compressed image \(2052 bytes, .jpeg.\) does not decode',
+        'skipped image/compressed'),
+    Case('compressed_truncated', lambda t: [('image', jpeg(t, data=jpeg(t).data[:1500]))],
+         r'compressed image \(1500 bytes, .jpeg.\) does not decode', 'skipped image/compressed'),
+    Case('compressed_unknown_format', lambda t: [('image', jpeg(t, format='tiff'))],
+         r"unsupported compressed format 'tiff'", 'skipped image/compressed'),
+    Case('compressed_png_truncated', lambda t: [('image', CompressedImage(
+        header=header(t), format='png', data=cv2.imencode('.png', frame(0))[1].tobytes()[:900]))],
+        r'compressed image \(900 bytes, .png.\) does not decode', 'skipped image/compressed'),
+]
+
+# Stamp and size cases restart the stream: the bad frame itself gets no field, the next one does.
+STAMP_CASES = [
+    Case('stamp_duplicate', lambda t: [('image', image_msg(t - PERIOD_NS, 5))],
+         r'starting over: stamp_backwards', 'restart stamp_backwards'),
+    Case('stamp_out_of_order', lambda t: [('image', image_msg(t - 3 * PERIOD_NS // 2, 5))],
+         r'starting over: stamp_backwards', 'restart stamp_backwards'),
+    # the next normal frame is then "backwards" and restarts again: the second one gets a field
+    Case('stamp_far_future', lambda t: [('image', image_msg(t + 3600 * 10**9, 5))],
+         r'starting over: stamp_jump', 'restart stamp_jump', good_frames=2),
+    Case('resolution_change', lambda t: [('image', array_to_image(frame(5, (200, 150)),
+                                                                 header(t)))],
+         r'starting over: resolution_change', 'restart resolution_change'),
+]
+
+
+def nan_cloud(value):
+    def make(t):
+        fields, points = xyuv([[10, 10, 1, 1]] * 3)
+        points[1, 0] = value
+        return [('motion_field', cloud(t, fields, 16, points.tobytes(), 3))]
+    return make
+
+
+CLOUD_CASES = [
+    Case('cloud_lacks_fields', lambda t: [('motion_field', cloud(
+        t, xyuv([])[0][:2], 8, np.float32([[1, 2]] * 4).tobytes(), 4))],
+        r'motion field cloud lacks point fields u, v', 'skipped motion_field'),
+    Case('cloud_wrong_point_step', lambda t: [('motion_field', cloud(
+        t, xyuv([])[0], 12, bytes(48), 4))], r'point fields do not fit point_step 12',
+        'skipped motion_field'),
+    Case('cloud_nan', nan_cloud(np.nan), r'motion field cloud holds non-finite coordinates',
+         'skipped motion_field'),
+    Case('cloud_inf', nan_cloud(np.inf), r'motion field cloud holds non-finite coordinates',
+         'skipped motion_field'),
+    Case('cloud_empty', lambda t: [('motion_field', motion_field_to_cloud(
+        good_field(1).empty(), header(t)))], r'', accepted=True),
+]
+
+MONITOR_CASES = [
+    Case('monitor_image_unsupported_encoding', bad_image(encoding='16UC3'),
+         r"unsupported encoding '16UC3'", 'skipped image'),
+    Case('monitor_cloud_nan', nan_cloud(np.nan), r'holds non-finite coordinates',
+         'skipped motion_field'),
+]
+
+
+class NodeUnderTest:
+    """One node process in namespace /<namespace>, its stderr lines kept with arrival times."""
+
+    def __init__(self, node, namespace, transport, env):
+        params = config_dir()
+        camera = f'/{namespace}/image' + ('/compressed' if transport == 'compressed' else '')
+        command = node_command(node, params, camera, transport)
+        self.namespace = namespace
+        self.process = subprocess.Popen(command + ['-r', f'__ns:=/{namespace}'], env=env,
+                                        text=True, stdout=subprocess.DEVNULL,
+                                        stderr=subprocess.PIPE)
+        self.lines = []  # (monotonic time, line)
+        self.reader = threading.Thread(target=self._read, daemon=True)
+        self.reader.start()
+
+    def _read(self):
+        for line in self.process.stderr:
+            self.lines.append((time.monotonic(), line.rstrip('\n')))
+
+    def stop(self):
+        if self.process.poll() is None:
+            self.process.send_signal(signal.SIGINT)
+        try:
+            self.process.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            self.process.wait()
+        self.reader.join(timeout=5)
+        return self.process.returncode
+
+    def counts(self):
+        """The counts the node logged when it stopped: {'skipped image': 5, ...}."""
+        for _, line in self.lines:
+            if 'stopping;' in line:
+                return {key.strip(): int(value) for key, value in
+                        re.findall(r'([a-z][a-z_/ ]*): (\d+)', line.split('stopping;', 1)[1])}
+        return {}
+
+
+# Which outputs prove "carries on", per node: topic key -> (output topic, its stamps).
+def _field_stamps(msgs):
+    return [decode_motion_field(m).stamp_ns for m in msgs]
+
+
+def _ego_stamps(msgs):
+    return [decode_ego_motion(m).stamp_ns for m in msgs]
+
+
+def _warning_stamps(msgs):
+    return [stamp_ns(m.header.stamp) for m in msgs]
+
+
+SCENARIOS = {
+    # namespace: (node, transport, input topics, output topic, output type, stamps, cases)
+    'bad_fm': ('feature_matcher', 'raw', {'image': ('image', Image)}, 'motion_field',
+               PointCloud2, _field_stamps, IMAGE_CASES),
+    'bad_fmc': ('feature_matcher', 'compressed', {'image': ('image/compressed', CompressedImage)},
+                'motion_field', PointCloud2, _field_stamps, COMPRESSED_CASES),
+    'bad_fms': ('feature_matcher', 'raw', {'image': ('image', Image)}, 'motion_field',
+                PointCloud2, _field_stamps, STAMP_CASES),
+    'bad_ego': ('ego_motion', 'raw', {'motion_field': ('motion_field', PointCloud2)},
+                'ego_motion', DiagnosticArray, _ego_stamps, CLOUD_CASES),
+    'bad_mon': ('surround_monitor', 'raw', {'image': ('image', Image),
+                                            'motion_field': ('motion_field', PointCloud2)},
+                'warnings', DiagnosticArray, _warning_stamps, MONITOR_CASES),
+}
+
+
+class Scenario(threading.Thread):
+    """Feeds one node its cases, each followed by good input, THROTTLE_GAP_S apart."""
+
+    def __init__(self, namespace, listener):
+        super().__init__(daemon=True)
+        (self.node_name, transport, inputs, output, _, self.stamps_of,
+         cases) = SCENARIOS[namespace]
+        self.namespace, self.listener, self.transport = namespace, listener, transport
+        self.cases = [Case(**{k: v for k, v in vars(c).items()
+                              if k in ('name', 'bad', 'reason', 'count', 'accepted',
+                                       'good_frames')})
+                      for c in cases]
+        self.publishers = {key: listener.node.create_publisher(kind, f'/{namespace}/{topic}',
+                                                               qos.RESULTS)
+                           for key, (topic, kind) in inputs.items()}
+        self.output = f'/{namespace}/{output}'
+        self.k, self.t = 0, T0_NS
+        self.error = None
+
+    def outputs(self):
+        return self.stamps_of(list(self.listener.messages[self.output]))
+
+    def _good(self, size=(160, 120)):
+        """The next good frame (and, for the monitor, its field); its stamp."""
+        self.k, self.t = self.k + 1, self.t + PERIOD_NS
+        k, t = self.k, self.t
+        if 'motion_field' in self.publishers and 'image' not in self.publishers:
+            self.publishers['motion_field'].publish(good_cloud(t, k))
+            return t
+        image = frame(k, size)
+        msg = (array_to_compressed(image, header(t)) if self.transport == 'compressed'
+               else array_to_image(image, header(t)))
+        self.publishers['image'].publish(msg)
+        if 'motion_field' in self.publishers:  # the monitor: the field after its image
+            time.sleep(0.05)
+            self.publishers['motion_field'].publish(good_cloud(t, k))
+        return t
+
+    def _await(self, stamp):
+        deadline = time.monotonic() + OUTPUT_TIMEOUT_S
+        while stamp not in self.outputs():
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.05)
+        return True
+
+    def run(self):
+        try:
+            self._good()
+            assert self._await(self._good()), f'{self.namespace}: no output for good input'
+            for case in self.cases:
+                self._run_case(case)
+        except Exception as error:  # reported by the tests
+            self.error = error
+
+    def _run_case(self, case):
+        case.sent_at = time.monotonic()
+        self.t += PERIOD_NS
+        for key, msg in case.bad(self.t):
+            case.bad_stamps.append(stamp_ns(msg.header.stamp))
+            self.publishers[key].publish(msg)
+        if case.accepted:
+            case.good_stamp = self.t
+        else:
+            time.sleep(0.2)
+            size = (200, 150) if case.name == 'resolution_change' else (160, 120)
+            for _ in range(case.good_frames):
+                case.good_stamp = self._good(size)
+                time.sleep(0.05)
+        case.good_output = self._await(case.good_stamp)
+        remaining = case.sent_at + THROTTLE_GAP_S - time.monotonic()
+        time.sleep(max(remaining, 0))
+        case.done_at = time.monotonic()
+
+
+@pytest.fixture(scope='module')
+def catalogue_run(ros_env):
+    """Every node-level case, all scenarios at once; the nodes stopped and their logs kept."""
+    env = child_environment(config_dir()) | {k: ros_env[k] for k in (
+        'ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOG_DIR',
+        'FASTRTPS_DEFAULT_PROFILES_FILE')}
+    nodes = {ns: NodeUnderTest(spec[0], ns, spec[1], env) for ns, spec in SCENARIOS.items()}
+    listener = Listener('bad_input_listener', {f'/{ns}/{spec[3]}': spec[4]
+                                               for ns, spec in SCENARIOS.items()})
+    scenarios = {ns: Scenario(ns, listener) for ns in SCENARIOS}
+    try:
+        def matched():
+            return listener.matched() and all(
+                p.get_subscription_count() for s in scenarios.values()
+                for p in s.publishers.values())
+        assert listener.wait_for(matched, 40.0), 'nodes not discovered: ' + '; '.join(
+            f'{ns}: code {n.process.poll()} {n.lines[-3:]}' for ns, n in nodes.items())
+        time.sleep(1.0)  # the reverse match (see syba_ros launch PLAY_DELAY_S)
+        for scenario in scenarios.values():
+            scenario.start()
+        for scenario in scenarios.values():
+            scenario.join(timeout=90)
+    finally:
+        listener.close()
+        codes = {ns: node.stop() for ns, node in nodes.items()}
+    return scenarios, nodes, codes
+
+
+ALL_CASES = [(ns, c.name) for ns, spec in SCENARIOS.items() for c in spec[6]]
+
+
+@pytest.mark.parametrize('namespace, name', ALL_CASES, ids=[n for _, n in ALL_CASES])
+def test_node_logs_counts_publishes_nothing_wrong_and_carries_on(catalogue_run, namespace, name):
+    scenarios, nodes, codes = catalogue_run
+    scenario, node = scenarios[namespace], nodes[namespace]
+    assert scenario.error is None, scenario.error
+    case = next(c for c in scenario.cases if c.name == name)
+    assert case.done_at, f'{name} was not run'
+    outputs = scenario.outputs()
+    assert case.good_output, f'no output for the good message after {name}: {outputs[-5:]}'
+    assert codes[namespace] == 0 and not any('Traceback' in line for _, line in node.lines)
+    counts = node.counts()
+    if case.accepted:  # not bad input: the output is there and says nothing confident
+        egos = [decode_ego_motion(m) for m in scenario.listener.messages[scenario.output]]
+        ego = next(e for e in egos if e.stamp_ns == case.good_stamp)
+        assert (ego.motion, ego.n_vectors) == ('uncertain', 0)
+        assert counts.get('skipped motion_field') == sum(not c.accepted for c in scenario.cases)
+        return
+    for stamp in case.bad_stamps:  # nothing computed from the bad message
+        assert outputs.count(stamp) == (1 if name == 'stamp_duplicate' else 0), (stamp, outputs)
+    window = [line for at, line in node.lines if case.sent_at <= at < case.done_at]
+    matching = [line for line in window if re.search(case.reason, line)]
+    assert len(matching) == 1, f'{name}: expected one log line matching {case.reason!r}: {window}'
+    line = matching[0]
+    assert re.match(rf'\[(WARN|INFO)\] \[{namespace}\.{scenario.node_name}\]: ', line), line
+    before = [c for c in scenario.cases[:scenario.cases.index(case) + 1] if c.count == case.count]
+    expected = sum(c.count == case.count for c in scenario.cases)
+    if case.count.startswith('skipped'):  # the log line carries the running count
+        assert f'{len(before)} skipped so far' in line, line
+        assert counts.get(case.count, 0) == expected, counts
+    else:  # a far-future stamp restarts once more on the way back
+        assert counts.get(case.count, 0) >= expected, counts
+
+
+def test_resolution_change_field_has_the_new_size(catalogue_run):
+    scenarios = catalogue_run[0]
+    scenario = scenarios['bad_fms']
+    case = next(c for c in scenario.cases if c.name == 'resolution_change')
+    fields = [decode_motion_field(m) for m in scenario.listener.messages[scenario.output]]
+    assert next(f for f in fields if f.stamp_ns == case.good_stamp).field.image_size == (200, 150)
+
+
+# --- the decoding API on DiagnosticArrays it cannot parse ---------------------------------------
+
+def _status(name, values, level=b'\x00'):
+    from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+
+    return DiagnosticStatus(name=name, level=level, message='pan_left',
+                            values=[KeyValue(key=k, value=v) for k, v in values.items()])
+
+
+EGO_VALUES = {k: '1' for k in ('confidence', 'left_peak_deg', 'right_peak_deg', 'n_left',
+                               'n_right', 'n_moving', 'n_vectors', 'median_magnitude', 'abrupt',
+                               'abrupt_reason')}
+
+
+@pytest.mark.parametrize('statuses, reason', [
+    ([], "expected one 'syba/ego_motion' status, got 0"),
+    ([_status('syba/ego_motion', {'confidence': '1'})], 'lacks values'),
+    ([_status('syba/ego_motion', EGO_VALUES | {'n_left': 'many'})], "n_left='many' is not a"),
+    ([_status('syba/ego_motion', EGO_VALUES, level=b'\x09')], 'unknown level'),
+])
+def test_unparseable_ego_motion_is_a_decode_error(statuses, reason):
+    with pytest.raises(DecodeError, match=re.escape(reason)):
+        decode_ego_motion(DiagnosticArray(status=statuses))
+
+
+@pytest.mark.parametrize('statuses, reason', [
+    ([_status('other/thing', {})], "is not a syba/vehicle/<id> warning"),
+    ([_status('syba/vehicle/1', {'track_id': '1', 'x': '1', 'y': '1', 'width': 'nan',
+                                 'height': '1'})], 'non-finite box'),
+])
+def test_unparseable_warnings_are_a_decode_error(statuses, reason):
+    with pytest.raises(DecodeError, match=re.escape(reason)):
+        decode_warnings(DiagnosticArray(status=statuses))
+
+
+# --- command line ------------------------------------------------------------------------------
+
+def run_cli(*args, timeout=60):
+    return subprocess.run(syba(*args), capture_output=True, text=True, timeout=timeout, cwd=REPO)
+
+
+def one_line_error(result, reason):
+    assert result.returncode == 2, result.stdout[-300:] + result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1, result.stderr
+    assert reason in result.stderr and 'Traceback' not in result.stderr, result.stderr
+
+
+BUNDLED_BAG = REPO / 'bags' / 'kitti_right_turn'
+
+
+def truncated_bag(tmp_path):
+    import shutil
+
+    if not BUNDLED_BAG.exists():
+        pytest.skip('bags/kitti_right_turn is not in the tree')
+    bag = tmp_path / 'truncated'
+    shutil.copytree(BUNDLED_BAG, bag)
+    mcap = next(bag.glob('*.mcap'))
+    mcap.write_bytes(mcap.read_bytes()[: mcap.stat().st_size // 2])
+    return bag
+
+
+BAD_INPUTS = {
+    'missing': (lambda tmp: tmp / 'missing', 'no such file or folder'),
+    'empty_folder': (lambda tmp: (tmp / 'empty').mkdir() or tmp / 'empty', 'no images'),
+    'not_media': (lambda tmp: (tmp / 'notes.txt').write_text('hi') and tmp / 'notes.txt',
+                  'not an image folder, a video'),
+    'corrupt_bag': (lambda tmp: (tmp / 'b.mcap').write_bytes(b'garbage') and tmp / 'b.mcap',
+                    'not a readable rosbag2'),
+    'truncated_bag': (truncated_bag, 'not a readable rosbag2'),
+}
+
+
+@pytest.mark.parametrize('command', ['ego', 'monitor'])
+@pytest.mark.parametrize('case', list(BAD_INPUTS))
+def test_cli_bad_input_is_one_line_and_keeps_earlier_outputs(command, case, tmp_path):
+    out = tmp_path / 'out'
+    out.mkdir()
+    kept = out / 'earlier.csv'
+    kept.write_text('from an earlier run\n')
+    make, reason = BAD_INPUTS[case]
+    one_line_error(run_cli(command, make(tmp_path), '-o', out, '--quiet'), reason)
+    assert kept.read_text() == 'from an earlier run\n'
+    assert sorted(p.name for p in out.iterdir()) == ['earlier.csv'], list(out.iterdir())
+
+
+def test_cli_bag_without_the_topic(tmp_path):
+    if not BUNDLED_BAG.exists():
+        pytest.skip('bags/kitti_right_turn is not in the tree')
+    one_line_error(run_cli('ego', BUNDLED_BAG, '-o', tmp_path / 'o', '--topic', '/nope'),
+                   "no image topic '/nope'")
+
+
+@pytest.mark.parametrize('command', ['play', 'launch'])
+@pytest.mark.parametrize('case', ['corrupt_bag', 'truncated_bag'])
+def test_tools_refuse_a_bad_bag_in_one_line(command, case, tmp_path, ros_env):
+    bag = BAD_INPUTS[case][0](tmp_path)
+    result = subprocess.run(syba(command, bag), env=ros_env, capture_output=True, text=True,
+                            timeout=60)
+    assert result.returncode != 0 and 'Traceback' not in result.stderr, result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1, result.stderr
+
+
+def test_debug_shows_the_traceback(tmp_path):
+    result = run_cli('--debug', 'ego', tmp_path / 'missing', '-o', tmp_path / 'o')
+    assert result.returncode != 0 and 'Traceback' in result.stderr
