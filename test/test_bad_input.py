@@ -15,7 +15,6 @@ The `field` subcommand's cases live in test_cli_field.py; here the other subcomm
 import re
 import signal
 import subprocess
-import sys
 import threading
 import time
 from dataclasses import dataclass, field as dataclass_field

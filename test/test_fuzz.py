@@ -13,7 +13,7 @@ from types import SimpleNamespace as Msg
 import cv2
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings, strategies as st
+from hypothesis import HealthCheck, given, settings, strategies as st
 from hypothesis.extra import numpy as hnp
 
 from syba_ros.core.depth import DepthConfig, estimate_depth
