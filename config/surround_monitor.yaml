@@ -29,6 +29,7 @@
     min_area: 120  # smallest changed component kept as a candidate, px [1 .. 1000000]
     outlier_threshold: 2.0  # residual beyond which a vector moves against the background, px [0.1 .. 100.0]
     min_outlier_vectors: 2  # moving camera: outlier vectors a candidate needs [1 .. 1000]
+    min_outlier_share: 0.25  # moving camera: least share of the vectors inside a candidate that must be outliers [0.0 .. 1.0]
     outlier_margin: 8  # px a candidate box grows when counting its outlier vectors [0 .. 200]
     parallax_angle: 40.0  # moving camera: an outlier whose residual points away from the focus of expansion (above the horizon: or towards it) within this angle is static parallax, no support, deg (0 = off) [0.0 .. 90.0]
     still_motion: 0.5  # median inlier displacement below which the camera is still, px [0.0 .. 20.0]

@@ -217,3 +217,24 @@ def test_points_that_stay_put_on_a_moving_camera_give_no_support():
     alignment = Alignment(OK, homography, np.ones(len(field), bool), len(field), 1.0)
     found = detect(current, previous, valid, field, alignment)
     assert found.boxes == [] and not found.outlier_mask[:2].any()
+
+
+def test_turning_camera_with_parallax_flags_no_vehicle():
+    """KITTI right turn: trees far, road near, the few cars parked or far away. The road
+    homography leaves parallax blobs all over; none may become a vehicle warning, and single
+    frame candidates stay rare."""
+    from conftest import kitti_frames
+    from syba_ros.core.field_estimator import MotionFieldEstimator
+    from syba_ros.core.monitor import SurroundMonitor
+
+    frames = kitti_frames('seqB_right_turn', 0, 26)
+    estimator, monitor = MotionFieldEstimator(), SurroundMonitor()
+    estimator.push(frames[0])
+    warnings, candidates = [], 0
+    for k in range(1, len(frames)):
+        result = monitor.update(frames[k - 1], frames[k], estimator.push(frames[k]),
+                                k * 100_000_000)
+        warnings += result.warnings
+        candidates += len(result.detections)
+    assert warnings == []
+    assert candidates / (len(frames) - 1) < 0.2

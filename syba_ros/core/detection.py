@@ -16,7 +16,10 @@ for the dominant plane; roadside structure off that plane (parallax), small misa
 edges and noise leave difference blobs too, so a candidate is kept only when at least
 ``min_outlier_vectors`` outlier vectors end inside it (grown by ``outlier_margin`` px). A vehicle
 is textured and moves against the background, so it carries both cues; a difference blob
-without matched outliers, or a lone outlier without a blob, is not a vehicle. Under forward
+without matched outliers, or a lone outlier without a blob, is not a vehicle. Nor is a blob
+whose vectors mostly agree with the background (fewer than ``min_outlier_share`` outliers among
+the vectors inside it): a vehicle's box holds mostly its own vectors, while a blob spread over
+misaligned background (strong parallax in a turn) holds mostly background ones. Under forward
 motion a static point off the fitted plane leaves a residual along the line through the focus
 of expansion (plane plus parallax): pointing away from it below the horizon (roadside, lane
 marks up close: nearer than the road), and either way above it (trees and hills beyond the
@@ -57,6 +60,8 @@ class DetectionConfig:
                                             'background, px', 0.1, 100.0)
     min_outlier_vectors: int = setting(2, 'moving camera: outlier vectors a candidate needs',
                                        1, 1000)
+    min_outlier_share: float = setting(0.25, 'moving camera: least share of the vectors inside a '
+                                            'candidate that must be outliers', 0.0, 1.0)
     outlier_margin: int = setting(8, 'px a candidate box grows when counting its outlier '
                                      'vectors', 0, 200)
     parallax_angle: float = setting(40.0, 'moving camera: an outlier whose residual points '
@@ -271,7 +276,10 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
     group_size = max(int(round(config.group_fraction * mask.shape[1])), 1)
     rows = components(mask, config.min_area, group_size)
     support = count_inside(field.cur_points[outlier_mask], rows, config.outlier_margin)
-    keep = np.ones(len(rows), bool) if still else support >= config.min_outlier_vectors
+    inside = count_inside(field.cur_points, rows, config.outlier_margin)
+    keep = np.ones(len(rows), bool) if still else (
+        (support >= config.min_outlier_vectors)
+        & (support >= config.min_outlier_share * np.maximum(inside, 1)))
     boxes = [Box(int(x), int(y), int(w), int(h), int(area), int(n))
              for (x, y, w, h, area), n in zip(rows[keep].tolist(), support[keep].tolist())]
     return Detections(boxes, mask, threshold, still, outlier_mask)
