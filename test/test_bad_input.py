@@ -30,6 +30,7 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from sensor_msgs.msg import CompressedImage, Image, PointCloud2, PointField  # noqa: E402
 from std_msgs.msg import Header  # noqa: E402
 
+from syba_ros.bench.soak import stop_counts  # noqa: E402
 from syba_ros.cli.launch import child_environment, config_dir, node_command  # noqa: E402
 from syba_ros.core.field_estimator import MotionFieldEstimator  # noqa: E402
 from syba_ros.ros import qos  # noqa: E402
@@ -229,11 +230,7 @@ class NodeUnderTest:
 
     def counts(self):
         """The counts the node logged when it stopped: {'skipped image': 5, ...}."""
-        for _, line in self.lines:
-            if 'stopping;' in line:
-                return {key.strip(): int(value) for key, value in
-                        re.findall(r'([a-z][a-z_/ ]*): (\d+)', line.split('stopping;', 1)[1])}
-        return {}
+        return stop_counts('\n'.join(line for _, line in self.lines))
 
 
 # Which outputs prove "carries on", per node: topic key -> (output topic, its stamps).

@@ -75,14 +75,6 @@ def test_config_ranges_are_checked():
 
 # --- a node's report over DDS ----------------------------------------------------------------
 
-def _wired() -> bool:
-    from syba_ros.nodes import ego_motion
-
-    return any(cls is HealthConfig for _, cls in ego_motion.PARAMETER_GROUPS)
-
-
-@pytest.mark.skipif(not _wired(), reason='HealthReporter is not wired into the nodes yet '
-                    '(the patch for syba_ros/ros/runner.py and syba_ros/nodes/*.py is pending)')
 def test_a_node_publishes_its_health_on_diagnostics(ros_env):
     from diagnostic_msgs.msg import DiagnosticArray
 

@@ -30,8 +30,9 @@ ALLOWED = {
     ('ros/runner.py', '<module>'): 'imports importlib for message_class',
     ('ros/runner.py', 'message_class'):
         'the player and recorder need the rclpy class of a bag/graph message type '
-        '(rosidl_runtime_py is not a wheel); the name must match <package>/msg/<Type> and '
-        'only <package>.msg is imported (see test_message_class_refuses_other_names)',
+        '(rosidl_runtime_py is not a wheel); the name must match <package>/msg/<Type>, only '
+        '<package>.msg is imported and only a message class returned '
+        '(test_message_class_refuses_other_names)',
 }
 
 
@@ -112,9 +113,6 @@ def test_message_class_finds_message_types(name):
     assert cls.__name__ == name.rsplit('/', 1)[1] and cls.__module__.startswith(name.split('/')[0])
 
 
-@pytest.mark.xfail(strict=True, reason='runner.message_class imports any "<a>/<b>/<c>" a bag '
-                   'or the graph names (os/path/join returns os.path.join): it must accept only '
-                   '<package>/msg/<Type>; fix in the report')
 @pytest.mark.parametrize('name', ['os/path/join', 'json/decoder/JSONDecoder',
                                   'sensor_msgs/msg/__init__', '../msg/Image'])
 def test_message_class_refuses_other_names(name):

@@ -1,0 +1,51 @@
+"""The soak benchmark, 30 s in CI: every node alive, no exception, flat memory, outputs flowing.
+
+The full run is `syba_ros bench soak` (10 minutes at 30 Hz; figures in docs/reliability.md).
+"""
+import json
+import subprocess
+
+import pytest
+
+from syba_ros.bench.soak import slope_per_minute, stop_counts
+from test_ros_graph import ros_env, syba  # noqa: F401 (ros_env: private domain)
+
+SECONDS = 30
+# Python processes still settle their allocator arenas in the first minute; a leak of a frame
+# (0.47 MB) per second would be 28 MB/min.
+MAX_SLOPE_MB_PER_MIN = 20.0
+
+
+def test_slope_and_counts_helpers():
+    assert slope_per_minute([0, 30, 60, 90], [100, 101, 102, 103]) == pytest.approx(2.0)
+    assert stop_counts('[INFO] [fm]: stopping; fields: 3, skipped image: 2') == {
+        'fields': 3, 'skipped image': 2}
+
+
+@pytest.fixture(scope='module')
+def short_soak(ros_env, tmp_path_factory):
+    path = tmp_path_factory.mktemp('soak') / 'soak.json'
+    done = subprocess.run(syba('bench', 'soak', '--minutes', SECONDS / 60, '--warmup', 10,
+                               '--json', path), env=ros_env, capture_output=True, text=True,
+                          timeout=SECONDS + 90)
+    return done, json.loads(path.read_text()) if path.exists() else None
+
+
+def test_short_soak_keeps_every_node_alive_and_flat(short_soak):
+    done, figures = short_soak
+    assert done.returncode == 0 and figures, done.stdout + done.stderr
+    assert 'Traceback' not in done.stderr
+    for node in figures['nodes']:
+        assert node['exit_code'] == 0 and not node['traceback'], node
+        assert node['slope_mb_per_min'] < MAX_SLOPE_MB_PER_MIN, (node, done.stdout)
+
+
+def test_short_soak_outputs_arrive_and_drops_are_counted(short_soak):
+    done, figures = short_soak
+    assert figures['frames'] >= 0.9 * SECONDS * 30, done.stdout
+    assert figures['fields'] > 0.3 * figures['frames'], done.stdout  # 2 shared cores saturate
+    assert figures['ego_motion'] >= 0.95 * figures['fields'], done.stdout
+    assert figures['warnings'] >= 0.8 * figures['fields'], done.stdout
+    assert set(figures['drops']) == {'feature_matcher', 'ego_motion', 'surround_monitor'}
+    matcher = next(n for n in figures['nodes'] if n['name'] == 'feature_matcher')
+    assert matcher['counts']['fields'] == figures['fields']  # every field it sent arrived
