@@ -345,7 +345,8 @@ def catalogue_run(ros_env):
         'FASTRTPS_DEFAULT_PROFILES_FILE')}
     nodes = {ns: NodeUnderTest(spec[0], ns, spec[1], env) for ns, spec in SCENARIOS.items()}
     listener = Listener('bad_input_listener', {f'/{ns}/{spec[3]}': spec[4]
-                                               for ns, spec in SCENARIOS.items()})
+                                               for ns, spec in SCENARIOS.items()}
+                        | {'/diagnostics': DiagnosticArray})
     scenarios = {ns: Scenario(ns, listener) for ns in SCENARIOS}
     try:
         def matched():
@@ -399,6 +400,24 @@ def test_node_logs_counts_publishes_nothing_wrong_and_carries_on(catalogue_run, 
         assert counts.get(case.count, 0) == expected, counts
     else:  # a far-future stamp restarts once more on the way back
         assert counts.get(case.count, 0) >= expected, counts
+
+
+@pytest.mark.parametrize('namespace', list(SCENARIOS))
+def test_health_reports_count_the_rejections_by_cause(catalogue_run, namespace):
+    """The node's last /diagnostics report names each rejected cause with the stop count."""
+    scenarios, nodes, _ = catalogue_run
+    node_name = SCENARIOS[namespace][0]
+    reports = [s for m in scenarios[namespace].listener.messages['/diagnostics'] for s in m.status
+               if s.name == f'syba_ros/{namespace}/{node_name}'
+               and s.hardware_id == f'/{namespace}/{node_name}']
+    counts = nodes[namespace].counts()
+    rejected = {key[len('skipped '):]: n for key, n in counts.items() if key.startswith('skipped')}
+    assert reports, f'no health report from /{namespace}/{node_name}'
+    matching = [r for r in reports if {kv.key: kv.value for kv in r.values}.get('rejected')
+                == str(sum(rejected.values()))]
+    assert matching, f'no report with {rejected}: {reports[-1]}'
+    values = {kv.key: kv.value for kv in matching[-1].values}
+    assert all(values[f'rejected {cause}'] == str(n) for cause, n in rejected.items()), values
 
 
 def test_resolution_change_field_has_the_new_size(catalogue_run):

@@ -95,7 +95,7 @@ def test_a_node_publishes_its_health_on_diagnostics(ros_env):
     report = ours()[-1]
     values = {kv.key: kv.value for kv in report.values}
     assert report.level == b'\x01' and report.message == 'no input yet'  # WARN: no camera
-    assert report.hardware_id == 'ego_motion'
+    assert report.hardware_id == '/ego_motion'
     assert {'input_rate_hz', 'processing_mean_ms', 'processing_max_ms', 'load',
             'since_input_s', 'rejected', 'dropped', 'restarts'} <= set(values)
     assert float(values['input_rate_hz']) == 0.0

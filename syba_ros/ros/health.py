@@ -2,7 +2,8 @@
 
 Every ``period_s`` the reporter publishes a DiagnosticArray on the absolute topic
 ``/diagnostics`` (what diagnostic_aggregator and rqt_robot_monitor read) with one status named
-``syba_ros/<node name>``. The node calls ``record(duration_s)`` once per message it handled
+``syba_ros/<namespace>/<node name>`` (``syba_ros/feature_matcher`` without a namespace, so two
+cars' nodes on one domain stay apart), hardware_id the node's fully qualified name. The node calls ``record(duration_s)`` once per message it handled
 (accepted or rejected); rejections, drops and restarts come from the node's ``counts`` Counter
 (keys ``skipped <topic>``, ``dropped <reason>``, ``restart <reason>``). The level is worked out
 by ``health_status`` from plain numbers, so the rules are testable without a ROS graph:
@@ -106,7 +107,8 @@ class HealthReporter:
 
     def __init__(self, node, counts: Counter, config: HealthConfig = HealthConfig()):
         self.node, self.counts = node, counts
-        self.name = f'{STATUS_PREFIX}{node.get_name()}'
+        self.hardware_id = node.get_fully_qualified_name()
+        self.name = STATUS_PREFIX + self.hardware_id.lstrip('/')
         self.publisher = node.create_publisher(DiagnosticArray, '/diagnostics', qos.RESULTS)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._durations = []
@@ -141,5 +143,4 @@ class HealthReporter:
         self._counts_at_start = Counter(self.counts)
         header = Header(stamp=self.node.get_clock().now().to_msg())
         self.publisher.publish(_diagnostic_array(header, [
-            _status(self.name, status.level, status.message, self.node.get_name(),
-                    status.values)]))
+            _status(self.name, status.level, status.message, self.hardware_id, status.values)]))
