@@ -134,7 +134,8 @@ IMAGE_CASES = [
     Case('image_zero_width_height', bad_image(width=0, height=0, step=0, data=b''),
          r'image 0x0 is smaller than the 30x30 feature region', 'skipped image'),
     Case('image_smaller_than_feature_region', lambda t: [('image', array_to_image(
-        frame(0)[:20, :25], header(t)))], r'image 25x20 is smaller than the 30x30', 'skipped image'),
+        frame(0)[:20, :25], header(t)))], r'image 25x20 is smaller than the 30x30',
+        'skipped image'),
     Case('image_unsupported_encoding', bad_image(encoding='yuv422'),
          r"unsupported encoding 'yuv422'", 'skipped image'),
 ]

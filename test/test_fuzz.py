@@ -132,7 +132,7 @@ def motion_field_layout(draw):
     """The real layout (maybe with fields dropped or retyped), filled with any values."""
     names = [n for n in MOTION_FIELD_DTYPE.names if n in 'xyuv' and draw(st.integers(0, 9))
              or draw(st.booleans())]
-    sizes = ['<u2', '<i2', '<i1', '<f8']  # KNOWN BUG: add '<f4' with inf (test_cloud_image_size_...)
+    sizes = ['<u2', '<i2', '<i1', '<f8']  # KNOWN BUG: '<f4' inf (test_cloud_image_size_...)
     dtype = np.dtype([(n, draw(st.sampled_from(sizes if n.startswith('image_') else
                                                ['<f4', '<f8', '<i2', '<u2'])))
                       for n in names])
@@ -369,9 +369,9 @@ def test_unusable_images_are_a_value_error(shape, dtype):
         SurroundMonitor().update(image, image, MotionField.empty((0, 0)), 0)
 
 
-@pytest.mark.xfail(strict=True, raises=IndexError, reason='region_fits: a NaN, inf or huge point casts to '
-                   'INT64_MIN, the origin wraps around and "fits"; describe then indexes out of '
-                   'bounds')
+@pytest.mark.xfail(strict=True, raises=IndexError, reason='region_fits: a NaN, inf or huge '
+                   'point casts to INT64_MIN, the origin wraps around and "fits"; describe then '
+                   'indexes out of bounds')
 @pytest.mark.parametrize('value', [np.nan, np.inf, -np.inf, 1e30])
 def test_non_finite_points_do_not_fit(value):
     described = describe(np.zeros((40, 40), np.uint8), np.float32([[20, 20], [value, value]]))

@@ -3,10 +3,11 @@
 Every ``period_s`` the reporter publishes a DiagnosticArray on the absolute topic
 ``/diagnostics`` (what diagnostic_aggregator and rqt_robot_monitor read) with one status named
 ``syba_ros/<namespace>/<node name>`` (``syba_ros/feature_matcher`` without a namespace, so two
-cars' nodes on one domain stay apart), hardware_id the node's fully qualified name. The node calls ``record(duration_s)`` once per message it handled
-(accepted or rejected); rejections, drops and restarts come from the node's ``counts`` Counter
-(keys ``skipped <topic>``, ``dropped <reason>``, ``restart <reason>``). The level is worked out
-by ``health_status`` from plain numbers, so the rules are testable without a ROS graph:
+cars' nodes on one domain stay apart), hardware_id the node's fully qualified name. The node
+calls ``record(duration_s)`` once per message it handled (accepted or rejected); rejections,
+drops and restarts come from the node's ``counts`` Counter (keys ``skipped <topic>``, ``dropped
+<reason>``, ``restart <reason>``). The level is worked out by ``health_status`` from plain
+numbers, so the rules are testable without a ROS graph:
 
 * ERROR: more than ``max_reject_fraction`` of the messages of the last period were rejected;
 * WARN: no message for ``stale_input_s`` (or none yet); processing took more than ``max_load``
@@ -97,8 +98,9 @@ def health_status(window_s, durations_s, since_input_s, window_counts, total_cou
               ('rejected', sum(_with_prefix(total_counts, REJECTED).values())),
               ('dropped', sum(_with_prefix(total_counts, DROPPED).values())),
               ('restarts', sum(_with_prefix(total_counts, RESTARTED).values()))]
-    values += [(f'rejected {cause}', n) for cause, n in _with_prefix(total_counts, REJECTED).items()]
-    values += [(f'dropped {cause}', n) for cause, n in _with_prefix(total_counts, DROPPED).items()]
+    for prefix, label in ((REJECTED, 'rejected'), (DROPPED, 'dropped')):
+        values += [(f'{label} {cause}', n)
+                   for cause, n in _with_prefix(total_counts, prefix).items()]
     return HealthStatus(level, '; '.join(errors + warnings) or 'ok', tuple(values))
 
 
