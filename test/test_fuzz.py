@@ -132,7 +132,7 @@ def motion_field_layout(draw):
     """The real layout (maybe with fields dropped or retyped), filled with any values."""
     names = [n for n in MOTION_FIELD_DTYPE.names if n in 'xyuv' and draw(st.integers(0, 9))
              or draw(st.booleans())]
-    sizes = ['<u2', '<i2', '<i1', '<f8']  # KNOWN BUG: '<f4' inf (test_cloud_image_size_...)
+    sizes = ['<u2', '<i2', '<i1', '<f8', '<f4']
     dtype = np.dtype([(n, draw(st.sampled_from(sizes if n.startswith('image_') else
                                                ['<f4', '<f8', '<i2', '<u2'])))
                       for n in names])
@@ -142,8 +142,6 @@ def motion_field_layout(draw):
         special = [np.nan, np.inf, -np.inf] if draw(st.integers(0, 4)) == 0 else [0.0, 65535.0]
         column = draw(hnp.arrays(np.float64, count, elements=st.floats(-2000, 2000)
                                  | st.sampled_from(special)))
-        if name.startswith('image_') and dtype[name].kind == 'f':
-            column = np.nan_to_num(column, posinf=1e9, neginf=-1e9)
         with np.errstate(invalid='ignore', over='ignore'):
             points[name] = column.astype(dtype[name])
     return points
@@ -193,9 +191,8 @@ def test_cloud_decoders_return_points_or_a_message_error(msg):
 
 # --- DiagnosticArray -------------------------------------------------------------------------
 
-# KNOWN BUG: 'inf', '-inf', '1e400' in an integer value raise OverflowError
-# (test_infinite_counts_are_a_decode_error); add them here once decoding._number is fixed.
-number_text = st.sampled_from(['1', '-3', '2.5', 'nan', 'true', 'x', '', '0x10', '1_000']) | text
+number_text = st.sampled_from(['1', '-3', '2.5', 'nan', 'inf', '-inf', '1e400', 'true', 'x', '',
+                               '0x10', '1_000']) | text
 level = st.sampled_from([b'\x00', b'\x01', b'\x02', b'\x03', b'\x07']) | st.integers(0, 255)
 
 
@@ -228,9 +225,8 @@ def test_diagnostic_decoders_return_values_or_a_decode_error(msg):
 small_images = hnp.arrays(
     st.sampled_from([np.uint8, np.uint16, np.float32, np.int16, np.bool_]),
     hnp.array_shapes(min_dims=1, max_dims=3, min_side=0, max_side=70))
-# KNOWN BUG: a NaN/inf point "fits" (test_non_finite_points_do_not_fit): finite only for now
 points = hnp.arrays(np.float32, st.tuples(st.integers(0, 30), st.sampled_from([2, 2, 3])),
-                    elements=st.floats(-100, 100, width=32))
+                    elements=any_float)
 
 
 @SLOW
@@ -259,10 +255,8 @@ def test_match_gives_valid_index_pairs(prev, cur, radius, with_points, seed):
         assert (result.gap >= 0).all()
 
 
-# KNOWN BUG: 0-pixel images and multi-channel images of other dtypes raise cv2.error
-# (test_unusable_images_are_a_value_error): min side 1, uint8/uint16 only for now
-frames = hnp.arrays(st.sampled_from([np.uint8, np.uint16]),
-                    st.tuples(st.integers(1, 64), st.integers(1, 64))
+frames = hnp.arrays(st.sampled_from([np.uint8, np.uint16, np.float32, np.int8]),
+                    st.tuples(st.integers(0, 64), st.integers(0, 64))
                     .flatmap(lambda hw: st.sampled_from([hw, hw + (1,), hw + (3,), hw + (4,),
                                                          hw + (2,), hw[:1]])))
 
@@ -325,7 +319,7 @@ def test_surround_monitor_update_takes_any_pair(prev, image, field, stamp):
         survives(monitor.update, prev, image, field, stamp + offset)
 
 
-# --- bugs the fuzzing found (strict xfail until the fixes in docs/reliability.md are applied) --
+# --- bugs the fuzzing found, kept as regression tests ---------------------------------------
 
 def _ego_status_array(**overrides):
     values = {key: '1' for key in conversions.EGO_MOTION_VALUES} | overrides
@@ -334,17 +328,12 @@ def _ego_status_array(**overrides):
             hardware_id='', values=[Msg(key=k, value=v) for k, v in values.items()])])
 
 
-@pytest.mark.xfail(strict=True, raises=OverflowError, reason='decoding._number: int(float('
-                   "'inf')) raises OverflowError, not DecodeError (launch's printer dies)")
 @pytest.mark.parametrize('value', ['inf', '-inf', '1e400'])
 def test_infinite_counts_are_a_decode_error(value):
     with pytest.raises(DecodeError):
         decode_ego_motion(_ego_status_array(n_left=value))
 
 
-@pytest.mark.xfail(strict=True, reason='cloud_to_motion_field takes any image size from the '
-                   'points: inf raises OverflowError, -5 or 1e9 px are accepted (a 65535 px '
-                   'square makes estimate_depth allocate 4 GB)')
 @pytest.mark.parametrize('width', [np.inf, -5.0, 1e9, 0.5])
 def test_cloud_image_size_must_be_a_plausible_size(width):
     dtype = np.dtype([(n, '<f4') for n in ('x', 'y', 'u', 'v', 'image_width', 'image_height')])
@@ -355,9 +344,6 @@ def test_cloud_image_size_must_be_a_plausible_size(width):
         cloud_to_motion_field(msg)
 
 
-@pytest.mark.xfail(strict=True, reason='to_gray passes 0-pixel images and int8/float BGR to '
-                   'OpenCV, which raises cv2.error (push) or returns None (SurroundMonitor.update'
-                   ': AttributeError) instead of the documented ValueError')
 @pytest.mark.parametrize('shape, dtype', [((0, 0), np.uint8), ((0, 5, 3), np.uint8),
                                           ((0, 0), np.uint16), ((40, 40, 3), np.int8),
                                           ((40, 40, 4), np.int16)])
@@ -369,9 +355,6 @@ def test_unusable_images_are_a_value_error(shape, dtype):
         SurroundMonitor().update(image, image, MotionField.empty((0, 0)), 0)
 
 
-@pytest.mark.xfail(strict=True, raises=IndexError, reason='region_fits: a NaN, inf or huge '
-                   'point casts to INT64_MIN, the origin wraps around and "fits"; describe then '
-                   'indexes out of bounds')
 @pytest.mark.parametrize('value', [np.nan, np.inf, -np.inf, 1e30])
 def test_non_finite_points_do_not_fit(value):
     described = describe(np.zeros((40, 40), np.uint8), np.float32([[20, 20], [value, value]]))

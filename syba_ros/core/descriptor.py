@@ -46,8 +46,11 @@ def region_origins(points: np.ndarray) -> np.ndarray:
 def region_fits(points: np.ndarray, image_shape) -> np.ndarray:
     """Boolean mask: whose 30x30 region lies wholly inside an image of image_shape (h, w, ...)."""
     height, width = image_shape[:2]
-    origins = region_origins(points).reshape(-1, 2)
-    return ((origins[:, 0] >= 0) & (origins[:, 1] >= 0)
+    points = np.asarray(points, np.float64).reshape(-1, 2)
+    # NaN, inf and huge values cast to INT64_MIN, and the origin would wrap around into range
+    castable = (np.abs(points) < 2**31).all(axis=1)
+    origins = region_origins(np.where(castable[:, None], points, -REGION_SIZE))
+    return (castable & (origins[:, 0] >= 0) & (origins[:, 1] >= 0)
             & (origins[:, 0] + REGION_SIZE <= width) & (origins[:, 1] + REGION_SIZE <= height))
 
 

@@ -62,6 +62,8 @@ class FrameFeatures:
 def to_gray(image: np.ndarray) -> np.ndarray:
     """Single-channel view of an image: uint8/uint16 gray, BGR or BGRA become gray."""
     image = np.asarray(image)
+    if image.dtype not in (np.uint8, np.uint16) or image.size == 0:  # before OpenCV sees it
+        raise ValueError(f'need a non-empty uint8/uint16 image, got {image.dtype} {image.shape}')
     if image.ndim == 3 and image.shape[2] == 1:
         image = image[:, :, 0]
     if image.ndim == 3 and image.shape[2] in (3, 4):

@@ -19,6 +19,7 @@ IMAGE_ENCODINGS = {
 }
 COMPRESSED_FORMATS = ('jpeg', 'jpg', 'png')
 MIN_IMAGE_SIDE = 30  # one SYBA feature region
+MAX_IMAGE_SIDE = 16384  # a motion field's size claim beyond this is not a camera (depth memory)
 
 
 class MessageError(ValueError):
@@ -207,7 +208,11 @@ def cloud_to_motion_field(msg, default_size=(0, 0)):
               for name in ('distance', 'gap')}
     image_size = tuple(default_size)
     if len(points) and 'image_width' in names and 'image_height' in names:
-        image_size = (int(points['image_width'][0]), int(points['image_height'][0]))
+        size = (float(points['image_width'][0]), float(points['image_height'][0]))
+        if not all(side.is_integer() and 0 < side <= MAX_IMAGE_SIDE for side in size):
+            raise MessageError(f'motion field image size {size[0]:g}x{size[1]:g} is not a size '
+                               f'of 1 .. {MAX_IMAGE_SIDE} px')
+        image_size = (int(size[0]), int(size[1]))
     return MotionField.from_displacements(cur, uv, scores['distance'], scores['gap'], image_size)
 
 

@@ -86,7 +86,7 @@ def _values(status, required) -> dict:
 def _number(values, key, kind, status):
     try:
         return kind(float(values[key])) if kind is int else kind(values[key])
-    except ValueError:
+    except (ValueError, OverflowError):  # int('inf') overflows
         raise DecodeError(f'status {status.name!r}: {key}={values[key]!r} is not a '
                           f'number') from None
 
