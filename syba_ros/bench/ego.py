@@ -26,7 +26,7 @@ from ..core.depth import estimate_depth
 from ..core.ego_motion import MOTIONS, EgoMotionClassifier, EgoMotionConfig
 from ..core.field_estimator import MotionFieldEstimator
 from ..io.frames import InputError, open_frames
-from .field import resolve_data_dir
+from ._data import add_data_option, resolve_data_dir
 
 KITTI_CLIPS = ('seqA_straight', 'seqB_right_turn')
 LABELS = {'forward': 'approaching', 'turn_right': 'pan_right', 'turn_left': 'pan_left'}
@@ -187,8 +187,7 @@ def run(args) -> int:
 def register(subparsers):
     parser = subparsers.add_parser('ego', help='ego-motion accuracy on KITTI (original, '
                                                'mirrored, reversed), stationary and highway clips')
-    parser.add_argument('--data', help='data folder (default $SYBA_ROS_DATA, else '
-                                       '../shared/data next to the repository)')
+    add_data_option(parser)
     parser.add_argument('--stationary-frames', type=int, default=0,
                         help='frames of the stationary traffic video to use (0 = all 1699)')
     parser.set_defaults(func=run)

@@ -13,7 +13,6 @@ match (for SYBA including its sub-pixel polish; for Harris+LK the corner detecti
 tracking). Frames are decoded before timing; one thread (cv2.setNumThreads(1)).
 """
 import argparse
-import os
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -26,6 +25,7 @@ from ..core.field_estimator import FieldConfig, MotionFieldEstimator
 from ..core.keypoints import detect
 from ..core.matcher import MatchConfig, match
 from ..io.frames import InputError
+from ._data import add_data_option, resolve_data_dir
 
 KITTI_CLIPS = ('seqA_straight', 'seqB_right_turn')
 GRAFFITI_PAIRS = (2, 3)
@@ -73,21 +73,6 @@ def reprojection_error(H, points_a, points_b) -> np.ndarray:
 
 
 # ---------------------------------------------------------------- data
-
-def resolve_data_dir(option=None) -> Path:
-    """--data, else $SYBA_ROS_DATA, else ../shared/data next to the repository."""
-    if option:
-        candidates = [Path(option)]
-    else:
-        repo_root = Path(__file__).resolve().parents[2]
-        candidates = ([Path(os.environ['SYBA_ROS_DATA'])] if os.environ.get('SYBA_ROS_DATA')
-                      else []) + [repo_root.parent / 'shared' / 'data']
-    for path in candidates:
-        if path.is_dir():
-            return path
-    raise InputError(f'benchmark data not found (looked in {", ".join(map(str, candidates))}); '
-                     f'pass --data DIR')
-
 
 @dataclass(frozen=True)
 class KittiClip:
@@ -353,8 +338,7 @@ def register(subparsers):
     parser = subparsers.add_parser(
         'field', help='SYBA vs ORB vs Harris+LK motion fields on KITTI (true poses) and '
                       'Graffiti (true homographies)')
-    parser.add_argument('--data', help='shared data folder (default $SYBA_ROS_DATA, else '
-                                       '../shared/data next to the repository)')
+    add_data_option(parser)
     parser.add_argument('--pairs', type=positive_int, default=None,
                         help='frame pairs per KITTI clip (default all)')
     parser.set_defaults(func=run)

@@ -7,7 +7,6 @@
 * the highway dashcam: tracks on the left labelled ``passing``, and boxes elsewhere;
 * time per frame (field + monitor) at the KITTI and dashcam sizes.
 """
-import os
 import time
 from collections import Counter, defaultdict
 from pathlib import Path
@@ -20,21 +19,9 @@ from ..core.monitor import MonitorConfig, SurroundMonitor
 from ..core.tracking import iou_matrix
 from ..io.frames import open_frames
 from ..sim.scene import SCENARIOS, Scene
+from ._data import add_data_option, resolve_data_dir
 
 IOU = 0.5
-
-
-def data_dir(explicit=None) -> Path:
-    """--data, else $SYBA_ROS_DATA, else ../shared/data next to the repository."""
-    if explicit:
-        candidates = [Path(explicit)]
-    else:
-        candidates = ([Path(os.environ['SYBA_ROS_DATA'])] if os.environ.get('SYBA_ROS_DATA')
-                      else []) + [Path(__file__).resolve().parents[3] / 'shared' / 'data']
-    for candidate in candidates:
-        if candidate.is_dir():
-            return candidate
-    raise FileNotFoundError(f'no data folder (tried {", ".join(map(str, candidates))})')
 
 
 def run_pairs(frames, monitor_config=None, field_config=None):
@@ -248,7 +235,7 @@ def timing_table(root: Path, pairs=20, config=None):
 
 def run(args) -> int:
     cv2.setNumThreads(1)
-    root = data_dir(args.data)
+    root = resolve_data_dir(args.data)
     sections = (('Synthetic scenarios', lambda: synthetic_table()),
                 ('Stationary traffic camera vs MOG2', lambda: stationary_table(
                     root, args.stationary_frames)),
@@ -264,8 +251,7 @@ def run(args) -> int:
 def register(subparsers):
     parser = subparsers.add_parser('monitor', help='surrounding monitor: synthetic truth, MOG2 '
                                                    'agreement, dashcam, timing')
-    parser.add_argument('--data', help='data folder (default $SYBA_ROS_DATA, else '
-                                       '../shared/data next to the repository)')
+    add_data_option(parser)
     parser.add_argument('--stationary-frames', type=int, default=400,
                         help='frames of the traffic clip to use (default 400)')
     parser.add_argument('--only', choices=('synthetic', 'stationary', 'highway', 'timing'),
