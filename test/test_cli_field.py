@@ -109,3 +109,18 @@ def test_bag_without_the_topic_names_the_topics(tmp_path):
     result = run_cli('field', copy_bag(tmp_path), '-o', tmp_path / 'out', '--topic', '/nope')
     assert result.returncode == 2
     assert "no image topic '/nope'" in result.stderr and '/camera/image_raw' in result.stderr
+
+
+def test_boolean_settings_switch_both_ways(tmp_path):
+    bag = REPO / 'bags' / 'kitti_right_turn'
+    if not bag.exists():
+        pytest.skip('bundled bag not generated')
+    counts = {}
+    for value in ('true', 'false'):
+        out = tmp_path / value
+        assert main(['field', str(bag), '-o', str(out), '--quiet', '--frames', 'none',
+                     '--max-frames', '2', '--refine', value]) == 0
+        counts[value] = len(read_csv_rows(out / 'motion_field.csv'))
+    assert counts['false'] > counts['true']  # the polish drops doubtful matches
+    result = run_cli('field', bag, '-o', tmp_path / 'x', '--refine', 'maybe')
+    assert result.returncode == 2 and 'expected true or false' in result.stderr

@@ -1,9 +1,9 @@
 """Options and helpers shared by the frame-processing subcommands (field, ego, monitor)."""
+import argparse
 import dataclasses
 import sys
 
 from ..core.field_estimator import FieldConfig
-from ..core.keypoints import DETECTORS
 
 
 def add_input_options(parser):
@@ -18,33 +18,51 @@ def add_input_options(parser):
     parser.add_argument('--quiet', action='store_true', help='no per-pair lines, no progress bar')
 
 
+def parse_bool(text: str) -> bool:
+    """'true'/'false' (also yes/no, on/off, 1/0) for boolean settings on the command line."""
+    value = text.strip().lower()
+    if value in ('true', 'yes', 'on', '1'):
+        return True
+    if value in ('false', 'no', 'off', '0'):
+        return False
+    raise argparse.ArgumentTypeError(f'expected true or false, got {text!r}')
+
+
+def add_config_options(parser, config_class, title, prefix=''):
+    """One option per setting of a config dataclass: --{prefix}{name}, typed by its default."""
+    group = parser.add_argument_group(title)
+    for f in dataclasses.fields(config_class):
+        help_text = f'{f.metadata["description"]} (default %(default)s)'
+        flag = f'--{(prefix + f.name).replace("_", "-")}'
+        dest = prefix + f.name
+        if isinstance(f.default, tuple):
+            group.add_argument(flag, dest=dest, type=float, nargs='+', default=f.default,
+                               help=help_text)
+        else:
+            kind = parse_bool if isinstance(f.default, bool) else type(f.default)
+            group.add_argument(flag, dest=dest, type=kind, default=f.default,
+                               choices=f.metadata.get('choices'), help=help_text)
+
+
+def config_from_args(args, config_class, prefix=''):
+    """The validated config the options describe (ValueError on a bad value)."""
+    values = {f.name: getattr(args, prefix + f.name) for f in dataclasses.fields(config_class)}
+    values = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
+    return config_class(**values).validate()
+
+
 def add_field_options(parser):
-    """Motion-field options, one per FieldConfig field, defaults from FieldConfig."""
-    defaults = FieldConfig()
-    group = parser.add_argument_group('motion field')
-    group.add_argument('--detector', choices=DETECTORS, default=defaults.detector)
-    group.add_argument('--max-keypoints', type=int, default=defaults.max_keypoints)
-    group.add_argument('--grid', type=int, nargs=2, metavar=('ROWS', 'COLS'),
-                       default=(defaults.grid_rows, defaults.grid_cols),
-                       help='bucketing grid (default %(default)s)')
-    group.add_argument('--search-radius', type=float, default=defaults.search_radius,
-                       help='max px a point moves between frames; 0 = unbounded '
-                            '(default %(default)s)')
-    group.add_argument('--min-gap', type=int, default=defaults.min_gap,
-                       help='reject matches whose best/second-best L1 gap is smaller')
-    group.add_argument('--max-ratio', type=float, default=defaults.max_ratio,
-                       help='reject matches with best > ratio x second best (1 = off)')
-    group.add_argument('--no-refine', dest='refine', action='store_false', default=defaults.refine,
-                       help='skip the sub-pixel refinement of matched points')
+    add_config_options(parser, FieldConfig, 'motion field')
 
 
 def field_config(args) -> FieldConfig:
-    """The FieldConfig the options describe (validated: ValueError on a bad value)."""
-    values = dict(detector=args.detector, max_keypoints=args.max_keypoints,
-                  grid_rows=args.grid[0], grid_cols=args.grid[1],
-                  search_radius=args.search_radius, min_gap=args.min_gap,
-                  max_ratio=args.max_ratio, refine=args.refine)
-    return dataclasses.replace(FieldConfig(), **values).validate()
+    return config_from_args(args, FieldConfig)
+
+
+def source_fps(source, fallback=10.0) -> float:
+    """The frame rate of a frame source, from its frame period (fallback when unknown)."""
+    period_ns = getattr(source, 'period_ns', 0)
+    return 1e9 / period_ns if period_ns else fallback
 
 
 class Progress:

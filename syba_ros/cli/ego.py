@@ -5,7 +5,6 @@ depth classes over the frame) and, with --plots, OUT_DIR/plots/pair_NNNNNN.png: 
 Figure 6 panels (field, depth, left and right orientation histograms). Time to contact is
 written only for pairs classified `approaching`: it assumes a camera translating forward.
 """
-import dataclasses
 import math
 from collections import Counter
 from pathlib import Path
@@ -19,35 +18,14 @@ from ..core.ego_motion import MOTIONS, EgoMotionClassifier, EgoMotionConfig
 from ..core.field_estimator import MotionFieldEstimator
 from ..io.frames import open_frames
 from ..io.outputs import atomic_csv, write_png
-from .common import add_field_options, add_input_options, field_config, frames_and_fields
+from .common import (add_config_options, add_field_options, add_input_options, config_from_args,
+                     field_config, frames_and_fields)
 
 COLUMNS = ('pair', 'stamp_ns', 'motion', 'confidence', 'left_peak_deg', 'right_peak_deg',
            'n_left', 'n_right', 'n_moving', 'n_vectors', 'median_magnitude', 'abrupt',
            'abrupt_reason', 'foe_x', 'foe_y', 'min_ttc_frames', 'min_ttc_s')
 DEPTH_PREFIX = 'depth_'
 WHITE, GRAY, CYAN = (255, 255, 255), (110, 110, 110), (255, 255, 0)
-
-
-def add_config_options(parser, config_class, title, prefix=''):
-    """One option per setting of a config dataclass: --{prefix}{name}, typed by its default."""
-    group = parser.add_argument_group(title)
-    for f in dataclasses.fields(config_class):
-        help_text = f'{f.metadata["description"]} (default %(default)s)'
-        flag = f'--{(prefix + f.name).replace("_", "-")}'
-        dest = prefix + f.name
-        if isinstance(f.default, tuple):
-            group.add_argument(flag, dest=dest, type=float, nargs='+', default=f.default,
-                               help=help_text)
-        else:
-            group.add_argument(flag, dest=dest, type=type(f.default), default=f.default,
-                               choices=f.metadata.get('choices'), help=help_text)
-
-
-def config_from_args(args, config_class, prefix=''):
-    """The validated config the options describe (ValueError on a bad value)."""
-    values = {f.name: getattr(args, prefix + f.name) for f in dataclasses.fields(config_class)}
-    values = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
-    return config_class(**values).validate()
 
 
 def register(subparsers):

@@ -7,7 +7,8 @@ from ..core.drawing import draw_motion_field
 from ..core.field_estimator import MotionFieldEstimator
 from ..io.frames import open_frames
 from ..io.outputs import AtomicVideo, atomic_csv, write_png
-from .common import add_field_options, add_input_options, field_config, frames_and_fields
+from .common import (add_field_options, add_input_options, field_config, frames_and_fields,
+                     source_fps)
 
 COLUMNS = ('pair', 'stamp_ns', 'x0', 'y0', 'x1', 'y1', 'distance', 'gap', 'magnitude',
            'orientation_deg')
@@ -31,7 +32,7 @@ def run(args) -> int:
     pngs = args.frames in ('png', 'both')
     (out / 'frames' if pngs else out).mkdir(parents=True, exist_ok=True)
     estimator = MotionFieldEstimator(config)
-    video = AtomicVideo(out / 'field.mp4', 1e9 / max(getattr(source, 'period_ns', 1e8), 1)) \
+    video = AtomicVideo(out / 'field.mp4', source_fps(source)) \
         if args.frames in ('video', 'both') else None
     pairs = vectors = 0
     completed = False

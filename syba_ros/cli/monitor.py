@@ -13,7 +13,8 @@ from ..core.field_estimator import MotionFieldEstimator
 from ..core.monitor import MonitorConfig, SurroundMonitor, draw_monitor
 from ..io.frames import open_frames
 from ..io.outputs import AtomicVideo, atomic_csv
-from .common import Progress, add_field_options, add_input_options, field_config
+from .common import (add_config_options, add_field_options, add_input_options, config_from_args,
+                     field_config, frames_and_fields, source_fps)
 
 DETECTION_COLUMNS = ('frame', 'track_id', 'x', 'y', 'width', 'height', 'event', 'level', 'vx',
                      'vy', 'scale_rate', 'ttc_s', 'age')
@@ -28,25 +29,18 @@ def _number(value, digits=2):
 
 def run(args) -> int:
     config = field_config(args)
-    monitor_config = MonitorConfig(threshold=args.threshold, adaptive=args.adaptive,
-                                   min_area=args.min_area).validate()
+    monitor_config = config_from_args(args, MonitorConfig)
     source = open_frames(args.input, args.topic, args.fps)
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
     estimator = MotionFieldEstimator(config)
     monitor = SurroundMonitor(monitor_config)
-    total = min(len(source), args.max_frames) if args.max_frames else len(source)
-    progress = Progress(total, not args.quiet)
     video = AtomicVideo(out / 'monitor.mp4', args.video_fps or source_fps(source))
     previous, pair = None, 0
     try:
         with atomic_csv(out / 'detections.csv', DETECTION_COLUMNS) as detections, \
                 atomic_csv(out / 'homography.csv', HOMOGRAPHY_COLUMNS) as homographies:
-            for frame in source:
-                if args.max_frames and frame.index >= args.max_frames:
-                    break
-                field = estimator.push(frame.image)
-                progress.step()
+            for frame, field in frames_and_fields(source, estimator, args):
                 if field is None:
                     previous = frame.image
                     video.write(as_bgr(frame.image))
@@ -77,32 +71,19 @@ def run(args) -> int:
     except BaseException:
         video.close(keep=False)
         raise
-    finally:
-        progress.close()
     video.close()
     if not args.quiet:
         print(f'{pair} pairs -> {out}/detections.csv, homography.csv, monitor.mp4')
     return 0
 
 
-def source_fps(source) -> float:
-    period_ns = getattr(source, 'period_ns', 0)
-    return 1e9 / period_ns if period_ns else 10.0
-
-
 def register(subparsers):
-    defaults = MonitorConfig()
     parser = subparsers.add_parser('monitor', help='detect and track moving vehicles around the '
                                                    'ego vehicle; warnings per frame')
     add_input_options(parser)
     add_field_options(parser)
-    group = parser.add_argument_group('monitor')
-    group.add_argument('--threshold', type=int, default=defaults.threshold,
-                       help='difference threshold, gray levels (default %(default)s)')
-    group.add_argument('--adaptive', action='store_true',
-                       help='adaptive difference threshold (a multiple of the noise level)')
-    group.add_argument('--min-area', type=int, default=defaults.min_area,
-                       help='smallest changed region kept, px (default %(default)s)')
+    add_config_options(parser, MonitorConfig, 'monitor')
+    group = parser.add_argument_group('output')
     group.add_argument('--video-fps', type=float, default=0.0,
                        help='frame rate of monitor.mp4 (default: the input\'s)')
     parser.set_defaults(func=run)
