@@ -124,3 +124,9 @@ def test_boolean_settings_switch_both_ways(tmp_path):
     assert counts['false'] > counts['true']  # the polish drops doubtful matches
     result = run_cli('field', bag, '-o', tmp_path / 'x', '--refine', 'maybe')
     assert result.returncode == 2 and 'expected true or false' in result.stderr
+
+
+def test_zero_frame_rate_is_a_one_line_error(image_folder, tmp_path):
+    result = run_cli('field', image_folder, '-o', tmp_path / 'out', '--fps', '0')
+    assert result.returncode == 2 and 'frame rate must be > 0' in result.stderr
+    assert 'Traceback' not in result.stderr

@@ -44,3 +44,14 @@ def test_inconsistent_arrays_rejected():
     with pytest.raises(ValueError):
         MotionField(np.zeros((2, 2), np.float32), np.zeros((3, 2), np.float32),
                     np.zeros(2, np.int32), np.zeros(2, np.int32))
+
+
+@pytest.mark.parametrize('shape,dtype', [((20, 30), np.uint8), ((20, 30, 1), np.uint8),
+                                         ((20, 30, 3), np.uint8), ((20, 30, 4), np.uint8),
+                                         ((20, 30), np.uint16)])
+def test_every_accepted_frame_draws_as_bgr(shape, dtype):
+    from syba_ros.core.drawing import draw_motion_field
+    f = field([[5, 5]], [[9, 8]], size=(30, 20))
+    picture = draw_motion_field(np.zeros(shape, dtype), f)
+    assert picture.shape == (20, 30, 3) and picture.dtype == np.uint8
+    assert picture.any()  # the vector was drawn

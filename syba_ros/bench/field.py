@@ -20,6 +20,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from ..core.alignment import transform_points
 from ..core.descriptor import describe, region_fits
 from ..core.field_estimator import FieldConfig, MotionFieldEstimator
 from ..core.keypoints import detect
@@ -68,8 +69,7 @@ def sampson_distance(F, points_a, points_b) -> np.ndarray:
 
 def reprojection_error(H, points_a, points_b) -> np.ndarray:
     """Distance (px) between H applied to a and b."""
-    projected = cv2.perspectiveTransform(np.asarray(points_a, np.float64).reshape(-1, 1, 2), H)
-    return np.hypot(*(projected.reshape(-1, 2) - np.asarray(points_b, np.float64)).T)
+    return np.hypot(*(transform_points(points_a, H) - np.asarray(points_b, np.float64)).T)
 
 
 # ---------------------------------------------------------------- data

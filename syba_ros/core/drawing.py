@@ -9,11 +9,15 @@ GREEN, RED, YELLOW = (0, 255, 0), (0, 0, 255), (0, 255, 255)
 
 
 def as_bgr(image: np.ndarray) -> np.ndarray:
-    """A BGR uint8 copy of a gray, mono16 or BGR image, for drawing on."""
+    """A BGR uint8 copy of a gray, mono16, BGR or BGRA image, for drawing on."""
     if image.dtype == np.uint16:
         image = cv2.normalize(image, None, 0, 255, cv2.NORM_MINMAX, cv2.CV_8U)
+    if image.ndim == 3 and image.shape[2] == 1:
+        image = image[:, :, 0]
     if image.ndim == 2:
         return cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+    if image.shape[2] == 4:
+        return cv2.cvtColor(image, cv2.COLOR_BGRA2BGR)
     return image.copy()
 
 

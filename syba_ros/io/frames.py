@@ -156,6 +156,8 @@ def is_bag(path: Path) -> bool:
 def open_frames(path, topic: str = None, fps: float = 10.0):
     """The right source for path: an image folder (at fps), a video file or a rosbag2."""
     path = Path(path)
+    if not fps > 0:
+        raise InputError(f'frame rate must be > 0, got {fps}')
     if not path.exists():
         raise InputError(f'{path}: no such file or folder')
     if is_bag(path):
