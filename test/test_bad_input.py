@@ -38,7 +38,7 @@ from syba_ros.ros.conversions import (array_to_compressed, array_to_image,  # no
                                       motion_field_to_cloud)
 from syba_ros.ros.decoding import (DecodeError, decode_ego_motion, decode_motion_field,  # noqa
                                    decode_warnings)
-from syba_ros.ros.runner import stamp_ns  # noqa: E402
+from syba_ros.ros.conversions import stamp_ns  # noqa: E402
 
 THROTTLE_GAP_S = 5.3  # the nodes' LOG_THROTTLE_S plus a margin
 OUTPUT_TIMEOUT_S = 10.0

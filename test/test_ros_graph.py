@@ -33,14 +33,13 @@ from syba_ros.io.frames import open_frames  # noqa: E402
 from syba_ros.ros import qos  # noqa: E402
 from syba_ros.ros.conversions import array_to_image  # noqa: E402
 from syba_ros.ros.decoding import decode_ego_motion, decode_motion_field, decode_warnings  # noqa
-from syba_ros.ros.runner import stamp_ns  # noqa: E402
+from syba_ros.core.events import EVENTS  # noqa: E402
+from syba_ros.ros.conversions import stamp_ns  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 BUNDLED_BAG = REPO / 'bags' / 'kitti_right_turn'
 KITTI_PNGS = REPO.parent / 'shared' / 'data' / 'kitti_odometry_vo' / 'seqB_right_turn' / 'image_l'
 TOPIC = '/camera/image_raw'
-EVENTS = {'passing', 'changing_lane', 'approaching_from_behind', 'slowing_ahead',
-          'moving_vehicle'}
 SHM_PROFILE = str(REPO / 'config' / 'fastdds_shm.xml')
 # Fast DDS reads its profile once, at this process's first participant (maybe another test
 # module's): set it at import, or our bgr8 frames would go out over UDP and be lost.

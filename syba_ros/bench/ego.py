@@ -100,12 +100,12 @@ def kitti_rows(data: Path):
 
 
 def video_frames(path: Path, limit: int):
-    frames = []
-    for frame in open_frames(path):
+    frames, source = [], open_frames(path)
+    for frame in source:
         if limit and frame.index >= limit:
             break
         frames.append(frame.image)
-    return frames, open_frames(path).period_ns * 1e-9
+    return frames, source.period_ns * 1e-9
 
 
 def video_row(name, path: Path, limit: int, config=None):

@@ -97,7 +97,8 @@ def worker(job) -> int:
     from ..core.field_estimator import to_gray
     from ..io.frames import open_frames
     from ..ros import qos
-    from ..ros.runner import stamp_ns, tool_session
+    from ..ros.conversions import stamp_ns
+    from ..ros.runner import tool_session
 
     frames = [to_gray(f.image) for f in open_frames(job['bag'])]
     compressed = job['encoding'] == 'jpeg'

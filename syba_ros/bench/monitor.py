@@ -16,7 +16,7 @@ import numpy as np
 
 from ..core.field_estimator import FieldConfig, MotionFieldEstimator
 from ..core.monitor import MonitorConfig, SurroundMonitor
-from ..core.tracking import iou_matrix
+from ..core.tracking import greedy_pairs, iou_matrix
 from ..io.frames import open_frames
 from ..sim.scene import SCENARIOS, Scene
 from ._data import add_data_option, resolve_data_dir
@@ -45,16 +45,7 @@ def _xywh(items):
 def matched_pairs(truth: np.ndarray, found: np.ndarray):
     """One-to-one (truth, found) index pairs with IoU >= 0.5, best first."""
     iou = iou_matrix(truth, found)
-    pairs, used_t, used_f = [], set(), set()
-    for flat in np.argsort(-iou, axis=None):
-        t, f = np.unravel_index(flat, iou.shape)
-        if iou[t, f] < IOU:
-            break
-        if t not in used_t and f not in used_f:
-            pairs.append((int(t), int(f)))
-            used_t.add(t)
-            used_f.add(f)
-    return pairs
+    return greedy_pairs(iou, iou >= IOU)
 
 
 class Score:

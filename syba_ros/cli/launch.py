@@ -14,8 +14,8 @@ import time
 from pathlib import Path
 
 from ..io.frames import InputError
+from ..nodes import NODES
 
-NODES = ('feature_matcher', 'ego_motion', 'surround_monitor')
 IMAGE_TYPES = {'sensor_msgs/msg/Image': 'raw', 'sensor_msgs/msg/CompressedImage': 'compressed'}
 STARTUP_TIMEOUT_S = 30.0
 SETTLE_S = 1.5  # the outputs are complete once nothing arrived for this long after the bag

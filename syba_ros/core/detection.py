@@ -89,10 +89,6 @@ class Box:
     area: int  # changed pixels in the component
     outliers: int  # outlier vectors ending inside the (grown) box
 
-    @property
-    def corners(self):
-        return self.x, self.y, self.x + self.width, self.y + self.height
-
 
 @dataclass(frozen=True)
 class Detections:
@@ -255,18 +251,20 @@ class ResidualChains:
 
 def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
            field: MotionField, alignment: Alignment, config: DetectionConfig = None,
-           focus=None, residual=None) -> Detections:
+           focus=None, residual=None, still=None) -> Detections:
     """Candidate boxes of things that move against the background (see the module notes).
 
     ``focus``: the focus of expansion (x, y) px of a forward-moving camera, or None.
     ``residual``: (N, 2) the field's residuals against the background (accumulated over
-    several pairs by ``ResidualChains``); by default this pair's."""
+    several pairs by ``ResidualChains``); by default this pair's. ``still``: whether the camera
+    is still, if the caller already knows (``camera_is_still``)."""
     config = config or DetectionConfig()
     mask, threshold = difference_mask(current, warped_previous, valid, config)
     if residual is None:
         residual = residual_vectors(field, alignment.homography)
     outlier_mask = np.hypot(*residual.T) > config.outlier_threshold
-    still = camera_is_still(field, alignment, config.still_motion)
+    if still is None:
+        still = camera_is_still(field, alignment, config.still_motion)
     if focus is not None and not still:
         outlier_mask &= ~static_parallax(field.cur_points, residual, focus, config.parallax_angle)
     if not still:

@@ -4,7 +4,7 @@
 detected and described once, whether it arrives from a topic, a bag or a folder.
 """
 import time
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Optional
 
 import cv2
@@ -43,10 +43,6 @@ class FieldConfig(KeypointConfig, MatchConfig):
         if self.refine_window % 2 == 0:
             raise ValueError(f'refine_window must be odd, got {self.refine_window}')
         return self
-
-    @classmethod
-    def names(cls):
-        return [f.name for f in fields(cls)]
 
 
 @dataclass(frozen=True)

@@ -61,10 +61,6 @@ class MonitorConfig(AlignmentConfig, DetectionConfig, TrackerConfig, EventConfig
         names = [f.name for f in dataclasses.fields(config_class)]
         return config_class(**{name: getattr(self, name) for name in names})
 
-    @classmethod
-    def names(cls):
-        return [f.name for f in dataclasses.fields(cls)]
-
 
 @dataclass(frozen=True)
 class VehicleWarning:
@@ -157,7 +153,7 @@ class SurroundMonitor:
         height, width = gray.shape
         focus = (self.config.vanishing_x * width, self.config.horizon * height)
         return detect(gray, warped, valid, field, alignment, self.detection_config, focus,
-                      residual)
+                      residual, still)
 
     def _forget(self):
         """Drop the frames and vector chains the next pair cannot be aligned with."""

@@ -70,7 +70,7 @@ def iou_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return inter / np.maximum(aw * ah + bw * bh - inter, 1e-9)
 
 
-def _greedy(score: np.ndarray, allowed: np.ndarray):
+def greedy_pairs(score: np.ndarray, allowed: np.ndarray):
     """Pairs (row, col) taken best score first, each row and column at most once."""
     pairs, rows, cols = [], set(), set()
     for flat in np.argsort(-score, axis=None):
@@ -102,7 +102,7 @@ class Tracker:
         if not len(tracks) or not len(boxes):
             return []
         iou = iou_matrix(tracks, boxes)
-        pairs = _greedy(iou, iou >= max(self.config.min_iou, 1e-9))
+        pairs = greedy_pairs(iou, iou >= max(self.config.min_iou, 1e-9))
         taken_t = {r for r, _ in pairs}
         taken_b = {c for _, c in pairs}
         centres_t = tracks[:, :2] + tracks[:, 2:] / 2
@@ -112,7 +112,7 @@ class Tracker:
         allowed = distance <= self.config.centroid_gate * size
         allowed[list(taken_t), :] = False
         allowed[:, list(taken_b)] = False
-        return pairs + _greedy(-distance, allowed)
+        return pairs + greedy_pairs(-distance, allowed)
 
     def _continue(self, track: Track, box: tuple):
         elapsed = self.frame - track.last_frame

@@ -10,7 +10,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..ros.conversions import MessageError, compressed_to_array, image_to_array
+from ..ros.conversions import MessageError, compressed_to_array, image_to_array, stamp_ns
 
 IMAGE_SUFFIXES = ('.png', '.jpg', '.jpeg', '.bmp', '.pgm', '.ppm', '.tif', '.tiff')
 VIDEO_SUFFIXES = ('.mp4', '.avi', '.mkv', '.mov', '.webm', '.m4v', '.mpg', '.mpeg')
@@ -134,8 +134,7 @@ class BagImages:
                     except (MessageError, ValueError, KeyError, IndexError, AssertionError):
                         self.skipped += 1
                         continue
-                    stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-                    yield Frame(index, stamp, image)
+                    yield Frame(index, stamp_ns(msg.header.stamp), image)
                     index += 1
             except InputError:
                 raise

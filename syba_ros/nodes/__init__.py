@@ -1,0 +1,2 @@
+"""The node executables, one module each; NODES names them in graph order."""
+NODES = ('feature_matcher', 'ego_motion', 'surround_monitor')

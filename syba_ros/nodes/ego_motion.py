@@ -14,10 +14,11 @@ from ..core.depth import DepthConfig, colorize_depth, estimate_depth
 from ..core.ego_motion import EgoMotionClassifier, EgoMotionConfig
 from ..ros import qos
 from ..ros.camera import ContinuityOptions, discontinuity
-from ..ros.conversions import array_to_image, cloud_to_motion_field, ego_motion_to_diagnostics
+from ..ros.conversions import (array_to_image, cloud_to_motion_field, ego_motion_to_diagnostics,
+                               stamp_ns)
 from ..ros.health import HealthConfig, HealthReporter
 from ..ros.params import ConfigParameters
-from ..ros.runner import MessageGuard, main_for, stamp_ns
+from ..ros.runner import MessageGuard, main_for
 
 PARAMETER_GROUPS = [('', EgoMotionConfig), ('', ContinuityOptions), ('depth', DepthConfig),
                     ('health', HealthConfig)]

@@ -15,10 +15,10 @@ from ..core.drawing import draw_motion_field
 from ..core.field_estimator import FieldConfig, MotionFieldEstimator
 from ..ros import qos
 from ..ros.camera import CameraSubscription, ContinuityOptions, TransportOptions, discontinuity
-from ..ros.conversions import array_to_image, motion_field_to_cloud
+from ..ros.conversions import array_to_image, motion_field_to_cloud, stamp_ns
 from ..ros.health import HealthConfig, HealthReporter
 from ..ros.params import ConfigParameters
-from ..ros.runner import MessageGuard, main_for, stamp_ns
+from ..ros.runner import MessageGuard, main_for
 
 
 @dataclass(frozen=True)

@@ -17,11 +17,11 @@ from ..core.config import check, setting
 from ..core.monitor import MonitorConfig, SurroundMonitor as Monitor, draw_monitor
 from ..ros import qos
 from ..ros.camera import CameraSubscription, ContinuityOptions, TransportOptions, discontinuity
-from ..ros.conversions import (array_to_image, cloud_to_motion_field, warnings_to_diagnostics,
-                               warnings_to_markers)
+from ..ros.conversions import (array_to_image, cloud_to_motion_field, stamp_ns,
+                               warnings_to_diagnostics, warnings_to_markers)
 from ..ros.health import HealthConfig, HealthReporter
 from ..ros.params import ConfigParameters
-from ..ros.runner import MessageGuard, main_for, stamp_ns
+from ..ros.runner import MessageGuard, main_for
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,11 @@ MIN_IMAGE_SIDE = 30  # one SYBA feature region
 MAX_IMAGE_SIDE = 16384  # a motion field's size claim beyond this is not a camera (depth memory)
 
 
+def stamp_ns(stamp) -> int:
+    """builtin_interfaces/Time (rclpy or rosbags) as integer nanoseconds."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
 class MessageError(ValueError):
     """A message that cannot be used, with the reason."""
 

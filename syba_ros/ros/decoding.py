@@ -8,7 +8,7 @@ and raises ``DecodeError`` (a ValueError) naming what it could not parse.
 import math
 from dataclasses import dataclass, field
 
-from .conversions import (EGO_MOTION_STATUS, EGO_MOTION_VALUES, LEVELS, WARNING_STATUS_PREFIX,
+from .conversions import (stamp_ns, EGO_MOTION_STATUS, EGO_MOTION_VALUES, LEVELS, WARNING_STATUS_PREFIX,
                           WARNING_VALUES, MessageError, cloud_to_motion_field)
 
 _LEVEL_NAMES = {code: name for name, code in LEVELS.items()}
@@ -16,10 +16,6 @@ _LEVEL_NAMES = {code: name for name, code in LEVELS.items()}
 
 class DecodeError(ValueError):
     """A message that is not what the topic's contract says, with the reason."""
-
-
-def _stamp_ns(header) -> int:
-    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
 
 
 @dataclass(frozen=True)
@@ -65,7 +61,7 @@ def decode_motion_field(msg) -> MotionFieldMessage:
         motion = cloud_to_motion_field(msg)
     except (MessageError, ValueError, AttributeError, TypeError) as error:
         raise DecodeError(f'not a motion_field cloud: {error}') from None
-    return MotionFieldMessage(_stamp_ns(msg.header), str(msg.header.frame_id), motion)
+    return MotionFieldMessage(stamp_ns(msg.header.stamp), str(msg.header.frame_id), motion)
 
 
 def _level(status) -> str:
@@ -103,14 +99,14 @@ def decode_ego_motion(msg) -> EgoMotion:
               for key in ('confidence', 'left_peak_deg', 'right_peak_deg', 'median_magnitude')}
     counts = {key: _number(values, key, int, status)
               for key in ('n_left', 'n_right', 'n_moving', 'n_vectors')}
-    return EgoMotion(_stamp_ns(msg.header), str(status.message), _level(status),
+    return EgoMotion(stamp_ns(msg.header.stamp), str(status.message), _level(status),
                      abrupt=values['abrupt'] == 'true', abrupt_reason=values['abrupt_reason'],
                      **floats, **counts)
 
 
 def decode_warnings(msg) -> list:
     """`warnings` DiagnosticArray -> [VehicleWarning] (empty when no vehicle is warned about)."""
-    stamp = _stamp_ns(msg.header)
+    stamp = stamp_ns(msg.header.stamp)
     warnings = []
     for status in msg.status:
         if not status.name.startswith(WARNING_STATUS_PREFIX):

@@ -12,9 +12,9 @@ import sys
 from pathlib import Path
 
 from ..core.config import describe_settings
+from ..nodes import NODES
 from .params import constraints_text
 
-NODES = ('feature_matcher', 'ego_motion', 'surround_monitor')
 DOCUMENTS = ('docs/ros_interface.md', 'README.md')  # files with <!-- params:<node> --> tables
 REPO = Path(__file__).resolve().parents[2]
 

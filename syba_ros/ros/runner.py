@@ -21,10 +21,6 @@ from rclpy.signals import SignalHandlerOptions
 LOG_THROTTLE_S = 5.0
 
 
-def stamp_ns(stamp) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
 class MessageGuard:
     """Wraps callbacks so one bad message is logged (throttled) and counted, never fatal, and
     every message's processing time reaches the node's health reporter.

@@ -244,7 +244,7 @@ class Scene:
         """Visible (corners, origin, u axis, v axis, which texture) faces, camera frame."""
         w, h, length = VEHICLE_SIZE
         left, right = x_centre - w / 2, x_centre + w / 2
-        top, bottom = CAMERA_HEIGHT - h, CAMERA_HEIGHT
+        top = CAMERA_HEIGHT - h
         front = z_rear + length
         faces = []
         if z_rear > 0:  # the camera sees the rear
