@@ -54,7 +54,8 @@ def test_gap_is_second_minus_best():
 
 def test_unbounded_equals_brute_force_reference():
     prev, cur = random_descriptors(150, 1), random_descriptors(170, 2)
-    cur[:100] = prev[:100] + np.random.default_rng(3).integers(0, 2, (100, 324)).astype(np.uint8)
+    noise = np.random.default_rng(3).integers(0, 2, (100, 324)).astype(np.uint8)
+    cur[:100] = np.minimum(prev[:100] + noise, 13)
     assert as_tuples(match(prev, cur, config=BRUTE_FORCE)) == reference_match(prev, cur)
 
 
@@ -63,7 +64,7 @@ def test_radius_equals_brute_force_within_radius():
     prev, cur = random_descriptors(200, 5), random_descriptors(220, 6)
     prev_points = rng.uniform(0, 400, (200, 2)).astype(np.float32)
     cur_points = rng.uniform(0, 400, (220, 2)).astype(np.float32)
-    for radius in (30.0, 90.0):
+    for radius in (8.0, 30.0, 90.0):
         fast = match(prev, cur, prev_points, cur_points, MatchConfig(search_radius=radius))
         assert as_tuples(fast) == reference_match(prev, cur, prev_points, cur_points, radius)
 
@@ -102,3 +103,24 @@ def test_radius_needs_points():
 def test_config_rejects(bad):
     with pytest.raises(ValueError):
         MatchConfig(**bad).validate()
+
+
+def test_code_hamming_distance_is_the_l1_distance():
+    import cv2
+    from syba_ros.core.matcher import thermometer_codes
+    # every pair of values 0..13 at every position class (low/mid/top parts, odd/even, bytes)
+    levels = np.arange(14, dtype=np.uint8)
+    a = np.tile(np.repeat(levels, 14), (324, 1)).T.copy()
+    b = np.tile(np.tile(levels, 14), (324, 1)).T.copy()
+    rng = np.random.default_rng(7)
+    a = np.vstack([a, rng.integers(0, 14, (50, 324), dtype=np.uint8)])
+    b = np.vstack([b, rng.integers(0, 14, (50, 324), dtype=np.uint8)])
+    hamming = [cv2.norm(x, y, cv2.NORM_HAMMING) for x, y in
+               zip(thermometer_codes(a), thermometer_codes(b))]
+    assert hamming == np.abs(a.astype(int) - b).sum(axis=1).tolist()
+
+
+def test_ssm_out_of_range_is_refused():
+    bad = np.full((1, 324), 14, np.uint8)
+    with pytest.raises(ValueError, match='0..13'):
+        match(bad, bad, config=BRUTE_FORCE)

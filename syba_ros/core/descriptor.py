@@ -3,8 +3,8 @@
 Exactly the paper's definition, in integer arithmetic:
   * the feature region image (FRI) is the 30x30 block of rows y-15..y+14 and columns x-15..x+14
     around the keypoint (x, y) rounded to the nearest pixel (halves round up);
-  * a pixel is 1 when it is brighter than the mean of the 900 pixels, tested without division
-    as 900 * p > sum(FRI);
+  * a pixel is 1 when it is brighter than the mean of the 900 pixels, tested exactly in
+    integers as 900 * p > sum(FRI);
   * the binary FRI is split into 6x6 non-overlapping 5x5 cells (row-major), and each cell's SYBA
     similarity measure (SSM) against SBI m is the number of positions that are 1 in both (0..13).
 The descriptor is the 324 SSMs, cell-major then SBI (index = 9 * cell + m), as uint8.
@@ -55,12 +55,16 @@ def region_fits(points: np.ndarray, image_shape) -> np.ndarray:
 
 
 def binary_regions(gray: np.ndarray, origins: np.ndarray) -> np.ndarray:
-    """(K, 30, 30) uint8 binary FRIs: 1 where a pixel is brighter than its region's mean."""
+    """(K, 30, 30) uint8 binary FRIs: 1 where a pixel is brighter than its region's mean.
+
+    For integers, 900 p > sum exactly when p > floor(sum / 900), so the test runs on the
+    pixels' own dtype against one integer threshold per region.
+    """
     windows = np.lib.stride_tricks.sliding_window_view(gray, (REGION_SIZE, REGION_SIZE))
-    regions = windows[origins[:, 1], origins[:, 0]].astype(np.int32)  # 900 * 65535 fits
-    sums = regions.reshape(len(origins), -1).sum(axis=1, dtype=np.int32)
-    regions *= REGION_SIZE * REGION_SIZE
-    return (regions > sums[:, None, None]).view(np.uint8)
+    regions = windows[origins[:, 1], origins[:, 0]]
+    sums = regions.reshape(len(origins), -1).sum(axis=1, dtype=np.int64)
+    thresholds = (sums // (REGION_SIZE * REGION_SIZE)).astype(gray.dtype)
+    return (regions > thresholds[:, None, None]).view(np.uint8)
 
 
 def similarity_measures(binary: np.ndarray, bank: np.ndarray) -> np.ndarray:

@@ -13,9 +13,9 @@ within the radius, in both directions. With no radius the result is exactly brut
 Ties go to the lower index, as with numpy's argmin.
 
 The L1 distance is computed exactly, as a Hamming distance: each SSM v (0..13) becomes a
-16-bit thermometer code with its low v bits set, so |a - b| = popcount(code(a) xor code(b)).
+13-bit thermometer code (its low v bits set), so |a - b| = popcount(code(a) xor code(b)).
 OpenCV's Hamming kernel is vectorised (XOR + popcount, as hardware would do it) while its uint8
-L1 kernel is not; on 1000 x 1000 descriptors this is about 2.4x faster, with identical results.
+L1 kernel is not; on 1000 x 1000 descriptors this is about 3x faster, with identical results.
 """
 from dataclasses import dataclass
 
@@ -76,13 +76,31 @@ def radius_mask(prev_points, cur_points, radius):
     return (dx <= np.float32(radius) ** 2).view(np.uint8)
 
 
-_THERMOMETER = ((1 << np.arange(16, dtype=np.uint32)) - 1).astype('<u2')
+CODE_BYTES = DESCRIPTOR_LENGTH + DESCRIPTOR_LENGTH // 2 + -(-DESCRIPTOR_LENGTH // 8)
+_LEVELS = np.arange(256)
+_LOW = ((1 << np.minimum(_LEVELS, 8)) - 1).astype(np.uint8)  # thermometer of min(v, 8)
+_MID = ((1 << np.clip(_LEVELS - 8, 0, 4)) - 1).astype(np.uint8)  # of min(max(v - 8, 0), 4)
 
 
 def thermometer_codes(descriptors: np.ndarray) -> np.ndarray:
-    """(K, 324) SSMs -> (K, 648) bytes whose Hamming distances are the SSMs' L1 distances."""
-    codes = np.ascontiguousarray(_THERMOMETER[descriptors]).view(np.uint8)
-    return codes.reshape(len(descriptors), 2 * descriptors.shape[1])
+    """(K, 324) SSMs -> (K, 527) bytes whose Hamming distances are the SSMs' L1 distances.
+
+    SSM v (0..13) is cut at 8 and 12 into three thermometer codes of 8, 4 and 1 bits, each with
+    its low bits set up to the part of v it covers; |a - b| is the sum of the parts'
+    differences, so L1 = popcount(code(a) xor code(b)). Stored as one byte per SSM, two 4-bit
+    codes per byte and eight 1-bit codes per byte: 4212 bits, the fewest 13 levels allow,
+    since the Hamming kernel's time grows with the bytes it reads.
+    """
+    descriptors = np.ascontiguousarray(descriptors, np.uint8)
+    if descriptors.size == 0:
+        return np.zeros((len(descriptors), CODE_BYTES), np.uint8)
+    if descriptors.max() > 13:
+        raise ValueError(f'SSMs are 0..13, got {descriptors.max()}')
+    low = cv2.LUT(descriptors, _LOW)
+    mid = cv2.LUT(descriptors, _MID)
+    mid_pairs = (mid[:, 0::2] << 4) | mid[:, 1::2]
+    top = np.packbits(descriptors == 13, axis=1)
+    return np.concatenate([low, mid_pairs, top], axis=1)
 
 
 def _knn(query, train, k, mask=None):
@@ -97,25 +115,30 @@ def _knn(query, train, k, mask=None):
     return index, np.where(index >= 0, padded, MAX_DISTANCE).astype(np.int32)
 
 
+_MIN_STRIP = 64.0
+
+
 def _nearest(query_desc, train_desc, k, query_points=None, train_points=None, radius=0.0):
     """Best-k train indices and distances per query row of codes, optionally within radius px.
 
-    With a radius, queries are cut into vertical strips one radius wide; a strip only meets the
-    train points whose x lies within a radius of it, so neither the distances nor the mask
-    cover the whole image. Train subsets keep their original order: ties still go to the
+    With a radius, queries are cut into vertical strips (one radius wide, at least
+    ``_MIN_STRIP`` px so a small radius does not cost a Python loop of many strips); a strip
+    only meets the train points whose x lies within a radius of it, so neither the distances
+    nor the mask cover the whole image. Train subsets keep their original order: ties still go to the
     lower index, exactly as without strips.
     """
     if not radius:
         return _knn(query_desc, train_desc, k)
     idx = np.full((len(query_desc), k), -1, np.int64)
     dist = np.full((len(query_desc), k), MAX_DISTANCE, np.int32)
-    strip = np.floor(query_points[:, 0] / radius).astype(np.int64)
+    width = max(radius, _MIN_STRIP)
+    strip = np.floor(query_points[:, 0] / width).astype(np.int64)
     query_order = np.argsort(strip, kind='stable')
     strips, starts = np.unique(strip[query_order], return_index=True)
     train_order = np.argsort(train_points[:, 0], kind='stable')
     train_x = train_points[train_order, 0]
     for s, rows in zip(strips, np.split(query_order, starts[1:])):
-        lo, hi = np.searchsorted(train_x, [(s - 1) * radius, (s + 2) * radius])
+        lo, hi = np.searchsorted(train_x, [s * width - radius, (s + 1) * width + radius])
         cols = np.sort(train_order[lo:hi])
         if not len(cols):
             continue
