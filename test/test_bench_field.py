@@ -56,7 +56,7 @@ def test_swapped_frames_do_not_fit(two_views):
 
 @pytest.mark.skipif(not KITTI_SEQ_B.is_dir(), reason='shared KITTI data not available')
 def test_syba_field_agrees_with_kitti_poses():
-    result = evaluate_kitti(KITTI_SEQ_B, SybaMethod(), pairs=4)
+    [result] = evaluate_kitti(KITTI_SEQ_B, [SybaMethod()], pairs=4)
     assert result['pairs'] == 4
     assert result['vectors_per_pair'] > 100
     assert result['fraction_correct'] > 0.85  # measured 0.968 on these pairs

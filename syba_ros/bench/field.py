@@ -10,7 +10,8 @@ Two questions, each on data with ground truth:
 Timing is streaming for every method, as the ROS node runs: each frame is detected and described
 once and matched to the previous frame; a pair's time = detect+describe the current frame +
 match (for SYBA including its sub-pixel polish; for Harris+LK the corner detection plus the
-tracking). Frames are decoded before timing; one thread (cv2.setNumThreads(1)).
+tracking). Frames are decoded before timing; one thread (cv2.setNumThreads(1)); all methods
+step through a clip together, so they share the machine's good and bad moments.
 """
 import argparse
 import time
@@ -174,58 +175,73 @@ class HarrisLkMethod:
         return len(state[1])
 
 
+ORB_DEFAULT_FEATURES = 500
+
+
 def syba_variants():
+    """The defaults, each beyond-the-paper step undone, and SYBA at ORB's default budget."""
     default = FieldConfig()
     return [SybaMethod(default, 'SYBA'),
+            SybaMethod(replace(default, max_keypoints=ORB_DEFAULT_FEATURES),
+                       f'SYBA max_keypoints={ORB_DEFAULT_FEATURES}'),
             SybaMethod(replace(default, refine=False), 'SYBA refine=False'),
             SybaMethod(replace(default, search_radius=0.0), 'SYBA search_radius=0 (brute force)')]
 
 
 def baseline_methods(syba_keypoints: int):
     """ORB at its default budget and at SYBA's keypoint count; Harris+LK at SYBA's count."""
-    return [OrbMethod(500), OrbMethod(syba_keypoints), HarrisLkMethod(syba_keypoints)]
+    return [OrbMethod(ORB_DEFAULT_FEATURES), OrbMethod(syba_keypoints),
+            HarrisLkMethod(syba_keypoints)]
 
 
 # ---------------------------------------------------------------- KITTI
 
-def evaluate_kitti(clip, method, pairs=None) -> dict:
-    """Streaming run of method over a KITTI clip (a folder or a loaded KittiClip).
+def evaluate_kitti(clip, methods, pairs=None) -> list:
+    """Streaming run of methods over a KITTI clip (a folder or a loaded KittiClip).
 
-    Returns pooled fraction_correct (all correct vectors / all vectors), per-pair means, the
-    median ms per pair and the mean keypoints per frame.
+    The methods run in lockstep, frame by frame (the order rotating each frame), so a slow
+    spell of the machine lands on all of them alike and their time ratios stay comparable.
+    One dict per method: pooled fraction_correct (all correct vectors / all vectors),
+    per-pair means, the median ms per pair and the mean keypoints per frame.
     """
     clip = clip if isinstance(clip, KittiClip) else load_kitti(clip)
     count = len(clip.images) - 1 if pairs is None else min(pairs, len(clip.images) - 1)
-    previous = method.describe(clip.images[0])
-    keypoints = [method.keypoints(previous)]
-    vectors, correct, elapsed_ms = [], [], []
+    previous = [method.describe(clip.images[0]) for method in methods]
+    keypoints = [[method.keypoints(state)] for method, state in zip(methods, previous)]
+    vectors, correct, elapsed_ms = ([[] for _ in methods] for _ in range(3))
     for index in range(1, count + 1):
-        start = time.perf_counter()
-        current = method.describe(clip.images[index])
-        prev_points, cur_points = method.match(previous, current)
-        elapsed_ms.append(1000.0 * (time.perf_counter() - start))
         F = fundamental_from_poses(clip.K, clip.poses[index - 1], clip.poses[index])
-        error = sampson_distance(F, prev_points, cur_points)
-        vectors.append(len(error))
-        correct.append(int(np.count_nonzero(error < EPIPOLAR_TOLERANCE_PX)))
-        keypoints.append(method.keypoints(current))
-        previous = current
-    total = sum(vectors)
-    return {'clip': clip.name, 'method': method.name, 'pairs': count,
-            'keypoints_per_frame': float(np.mean(keypoints)),
-            'vectors_per_pair': total / count,
-            'correct_per_pair': sum(correct) / count,
-            'fraction_correct': sum(correct) / total if total else 0.0,
-            'median_ms': float(np.median(elapsed_ms))}
+        for turn in range(len(methods)):
+            m = (index + turn) % len(methods)
+            start = time.perf_counter()
+            current = methods[m].describe(clip.images[index])
+            prev_points, cur_points = methods[m].match(previous[m], current)
+            elapsed_ms[m].append(1000.0 * (time.perf_counter() - start))
+            error = sampson_distance(F, prev_points, cur_points)
+            vectors[m].append(len(error))
+            correct[m].append(int(np.count_nonzero(error < EPIPOLAR_TOLERANCE_PX)))
+            keypoints[m].append(methods[m].keypoints(current))
+            previous[m] = current
+    rows = []
+    for m, method in enumerate(methods):
+        total = sum(vectors[m])
+        rows.append({'clip': clip.name, 'method': method.name, 'pairs': count,
+                     'keypoints_per_frame': float(np.mean(keypoints[m])),
+                     'vectors_per_pair': total / count,
+                     'correct_per_pair': sum(correct[m]) / count,
+                     'fraction_correct': sum(correct[m]) / total if total else 0.0,
+                     'median_ms': float(np.median(elapsed_ms[m]))})
+    return rows
 
 
 def kitti_table(clip, pairs=None) -> list:
-    """All methods on one clip; the baselines' budgets follow SYBA's measured keypoint count."""
+    """All methods on one clip; the baselines' budgets follow SYBA's keypoint count."""
     clip = clip if isinstance(clip, KittiClip) else load_kitti(clip)
-    rows = [evaluate_kitti(clip, method, pairs) for method in syba_variants()]
-    syba_keypoints = int(round(rows[0]['keypoints_per_frame']))
-    rows += [evaluate_kitti(clip, method, pairs) for method in baseline_methods(syba_keypoints)]
-    orb_ms = next(r['median_ms'] for r in rows if r['method'] == 'ORB(500)')
+    syba = syba_variants()
+    syba_keypoints = int(round(np.mean([syba[0].keypoints(syba[0].describe(image))
+                                        for image in clip.images])))
+    rows = evaluate_kitti(clip, syba + baseline_methods(syba_keypoints), pairs)
+    orb_ms = next(r['median_ms'] for r in rows if r['method'] == f'ORB({ORB_DEFAULT_FEATURES})')
     for row in rows:
         row['ms_vs_orb500'] = row['median_ms'] / orb_ms
     return rows
