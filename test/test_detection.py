@@ -4,7 +4,8 @@ import pytest
 
 from syba_ros.bench.monitor import run_pairs
 from syba_ros.core.alignment import Alignment, OK
-from syba_ros.core.detection import DetectionConfig, components, detect, difference_mask
+from syba_ros.core.detection import (BackgroundModel, DetectionConfig, components, detect,
+                                     difference_mask)
 from syba_ros.core.motion_field import MotionField
 from syba_ros.core.tracking import iou_matrix
 from syba_ros.sim.scene import Scene
@@ -238,3 +239,59 @@ def test_turning_camera_with_parallax_flags_no_vehicle():
         candidates += len(result.detections)
     assert warnings == []
     assert candidates / (len(frames) - 1) < 0.2
+
+
+def plain_box_frames(count, step=2, size=(320, 240)):
+    """A uniform dark 60x40 box crossing a textured road slowly, one frame per step px."""
+    road = np.kron(np.random.default_rng(3).integers(150, 230, (size[1] // 4, size[0] // 4)),
+                   np.ones((4, 4))).astype(np.uint8)
+    frames = []
+    for index in range(count):
+        image = road.copy()
+        x = 20 + step * index
+        image[100:140, x:x + 60] = 40
+        frames.append((image, (x, 100, 60, 40)))
+    return frames
+
+
+def still_camera_boxes(frames, config):
+    """Candidate boxes of each pair, differencing against the frame difference_span back."""
+    background = (BackgroundModel(config.background_frames, config.background_warmup)
+                  if config.background_frames else None)
+    valid = np.full(frames[0][0].shape, 255, np.uint8)
+    field = still_field()
+    found = []
+    for index in range(3, len(frames)):
+        result = detect(frames[index][0], frames[index - 3][0], valid, field,
+                        identity_alignment(len(field)), config, still=True,
+                        background=background)
+        found.append(result.boxes)
+    return found
+
+
+def test_background_model_finds_a_plain_slow_cars_whole_silhouette():
+    frames = plain_box_frames(80)
+    config = DetectionConfig(background_warmup=20)
+    last = still_camera_boxes(frames, config)[-1]
+    truth = np.array([frames[-1][1]], float)
+    assert len(last) == 1
+    box = np.array([[last[0].x, last[0].y, last[0].width, last[0].height]], float)
+    assert iou_matrix(box, truth)[0, 0] > 0.85
+    # Differencing alone sees the front and rear edges only: two fragments, grouped by
+    # group_fraction into a box that also spans the trail.
+    alone = still_camera_boxes(frames, DetectionConfig(background_frames=0))[-1]
+    boxes = np.array([[b.x, b.y, b.width, b.height] for b in alone], float).reshape(-1, 4)
+    assert not len(boxes) or iou_matrix(boxes, truth).max() < iou_matrix(box, truth)[0, 0]
+
+
+def test_background_model_waits_for_its_warmup_and_drops_the_first_frames_ghost():
+    frames = plain_box_frames(80)
+    config = DetectionConfig(background_warmup=20)
+    found = still_camera_boxes(frames, config)
+    ghost = np.array([frames[0][1]], float)  # the box where the model's first frame had it
+    late = [b for boxes in found[40:] for b in boxes]
+    assert late and all(iou_matrix(np.array([[b.x, b.y, b.width, b.height]], float),
+                                   ghost)[0, 0] == 0 for b in late)
+    # During the warmup the boxes are those of frame differencing alone.
+    alone = still_camera_boxes(frames, DetectionConfig(background_frames=0))
+    assert found[:16] == alone[:16]

@@ -70,6 +70,14 @@ class DetectionConfig:
                                           'parallax, no support, deg (0 = off)', 0.0, 90.0)
     still_motion: float = setting(0.5, 'median inlier displacement below which the camera is '
                                        'still, px', 0.0, 20.0)
+    background_frames: int = setting(500, 'still camera: frames the background model averages '
+                                          'over (0 = off: frame differencing only)', 0, 100000)
+    background_warmup: int = setting(50, 'still camera: frames the background model learns '
+                                         'from before its silhouettes replace frame '
+                                         'differencing', 1, 100000)
+    background_k: float = setting(4.0, 'still camera: a pixel departing from the background '
+                                       'mean by more than this many of its standard deviations '
+                                       'is foreground', 1.0, 50.0)
 
     def validate(self):
         check(self)
@@ -103,6 +111,16 @@ def _blurred(image: np.ndarray, size: int) -> np.ndarray:
     return image if size <= 1 else cv2.GaussianBlur(image, (size, size), 0)
 
 
+def _cleaned(mask: np.ndarray, config: DetectionConfig) -> np.ndarray:
+    """The opening (speckle) and closing (small holes) every change mask gets."""
+    if config.open_size > 1:
+        mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((config.open_size,) * 2, np.uint8))
+    if config.close_size > 1:
+        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE,
+                                np.ones((config.close_size,) * 2, np.uint8))
+    return mask
+
+
 def difference_mask(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
                     config: DetectionConfig):
     """(uint8 mask of changed pixels with a source, threshold used) for two gray frames."""
@@ -115,12 +133,71 @@ def difference_mask(current: np.ndarray, warped_previous: np.ndarray, valid: np.
         sigma = 1.4826 * float(np.median(inside)) if inside.size else 0.0
         threshold = max(float(config.adaptive_floor), config.adaptive_k * sigma)
     mask = np.where((difference > threshold) & (valid > 0), 255, 0).astype(np.uint8)
-    if config.open_size > 1:
-        mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((config.open_size,) * 2, np.uint8))
-    if config.close_size > 1:
-        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE,
-                                np.ones((config.close_size,) * 2, np.uint8))
-    return mask, threshold
+    return _cleaned(mask, config), threshold
+
+
+class BackgroundModel:
+    """Per-pixel running mean and variance of a still camera's blurred frames.
+
+    Frame differencing marks where a car's image changed: its edges, and a uniform body only
+    where it has moved off the road, so a slow or plain car falls apart into fragments.
+    Against a background the whole silhouette differs. A pixel is foreground when it departs
+    from the mean by more than ``k`` of its standard deviations and by more than the frame
+    differencing threshold over sqrt(2) (a frame minus a mean of many has 1/sqrt(2) of the
+    noise of a frame minus a frame, so both flag noise equally rarely). The learning rate is
+    1/min(frames seen, ``frames``): a plain average at first, then exponential forgetting.
+    Only what the detector finally calls background updates the mean, so a passing car does
+    not smear into the model, while a ghost (a car that was there when the model started) or a
+    car that stopped, having no frame-difference support, is dropped and learnt away; the
+    variance learns only from pixels within the limit, so such a ghost does not inflate it.
+    Until ``warmup`` frames are seen the model learns but frame differencing is used (a young
+    model still carries the ghosts of what stood in its first frames)."""
+
+    def __init__(self, frames: int, warmup: int):
+        self.frames, self.warmup = frames, warmup
+        self.reset()
+
+    def reset(self):
+        self._mean = self._variance = None
+        self._seen = 0
+
+    @property
+    def started(self) -> bool:
+        return self._mean is not None
+
+    @property
+    def ready(self) -> bool:
+        """Seen enough frames for its variances to mean something."""
+        return self._seen >= self.warmup
+
+    def foreground(self, blurred: np.ndarray, floor: float, k: float) -> np.ndarray:
+        """uint8 mask (255 = foreground) of a blurred gray frame against the model."""
+        limit = np.maximum(k * np.sqrt(self._variance), floor)
+        return np.where(np.abs(blurred - self._mean) > limit, 255, 0).astype(np.uint8)
+
+    def learn(self, blurred: np.ndarray, background, quiet):
+        """Update the mean where ``background`` (bool HxW) is true, the variance where also
+        ``quiet`` (bool HxW: within the foreground limit); the first frame (or one of a new
+        size) starts the model whatever they say."""
+        blurred = blurred.astype(np.float32)
+        if self._mean is None or self._mean.shape != blurred.shape:
+            self._mean, self._variance, self._seen = blurred, np.zeros_like(blurred), 1
+            return
+        self._seen += 1
+        rate = 1.0 / min(self._seen, self.frames)
+        deviation = blurred - self._mean
+        self._mean = np.where(background, self._mean + rate * deviation, self._mean)
+        self._variance = np.where(background & quiet,
+                                  self._variance + rate * (deviation ** 2 - self._variance),
+                                  self._variance)
+
+
+def confirmed(mask: np.ndarray, support: np.ndarray) -> np.ndarray:
+    """The connected components of mask (uint8) that hold at least one support pixel."""
+    count, labels = cv2.connectedComponents(mask, connectivity=8)
+    keep = np.bincount(labels[support > 0], minlength=count) > 0
+    keep[0] = False
+    return np.where(keep[labels], 255, 0).astype(np.uint8)
 
 
 def components(mask: np.ndarray, min_area: int, group_size: int = 1) -> np.ndarray:
@@ -249,15 +326,30 @@ class ResidualChains:
         return history.sum(axis=1)
 
 
+def _still_foreground(current, valid, difference, threshold, background, config):
+    """A still camera's background silhouettes that frame differencing confirms (see
+    ``BackgroundModel``), or None while the model warms up (it learns all the same)."""
+    blurred = _blurred(current, config.blur_size).astype(np.float32)
+    if not background.started:
+        background.learn(blurred, None, None)
+        return None
+    silhouettes = background.foreground(blurred, threshold / np.sqrt(2), config.background_k)
+    mask = confirmed(_cleaned(silhouettes & valid, config), difference)
+    background.learn(blurred, mask == 0, silhouettes == 0)
+    return mask if background.ready else None
+
+
 def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
            field: MotionField, alignment: Alignment, config: DetectionConfig = None,
-           focus=None, residual=None, still=None) -> Detections:
+           focus=None, residual=None, still=None, background: BackgroundModel = None
+           ) -> Detections:
     """Candidate boxes of things that move against the background (see the module notes).
 
     ``focus``: the focus of expansion (x, y) px of a forward-moving camera, or None.
     ``residual``: (N, 2) the field's residuals against the background (accumulated over
     several pairs by ``ResidualChains``); by default this pair's. ``still``: whether the camera
-    is still, if the caller already knows (``camera_is_still``)."""
+    is still, if the caller already knows (``camera_is_still``). ``background``: a still
+    camera's model, used (and updated) only while the camera is still."""
     config = config or DetectionConfig()
     mask, threshold = difference_mask(current, warped_previous, valid, config)
     if residual is None:
@@ -272,6 +364,12 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
         # the glass) or keeps the ego speed: background by the paper's assumption 3.
         outlier_mask &= field.magnitude >= config.still_motion
     group_size = max(int(round(config.group_fraction * mask.shape[1])), 1)
+    if still and background is not None:
+        silhouettes = _still_foreground(current, valid, mask, threshold, background, config)
+        if silhouettes is not None:
+            # Whole silhouettes need no grouping: that joins a difference's fragments, and
+            # would join neighbouring cars too.
+            mask, group_size = silhouettes, 1
     rows = components(mask, config.min_area, group_size)
     support = count_inside(field.cur_points[outlier_mask], rows, config.outlier_margin)
     inside = count_inside(field.cur_points, rows, config.outlier_margin)

@@ -15,7 +15,8 @@ import numpy as np
 from .alignment import (Alignment, AlignmentConfig, background_motion, estimate_alignment,
                         warp_previous)
 from .config import check, setting
-from .detection import DetectionConfig, Detections, ResidualChains, camera_is_still, detect
+from .detection import (BackgroundModel, DetectionConfig, Detections, ResidualChains,
+                        camera_is_still, detect)
 from .drawing import as_bgr
 from .events import ERROR, EventClassifier, EventConfig, time_to_contact
 from .field_estimator import to_gray, to_gray8
@@ -108,6 +109,9 @@ class SurroundMonitor:
         span = max(self.config.difference_span, self.config.moving_span)
         self._past = deque(maxlen=span)  # (previous gray, its homography onto the next frame)
         self._chains = ResidualChains(self.config.moving_span)
+        self._background = (BackgroundModel(self.config.background_frames,
+                                            self.config.background_warmup)
+                            if self.config.background_frames else None)
 
     def _update_period(self, stamp_ns: int):
         if self._last_stamp_ns is not None and stamp_ns > self._last_stamp_ns:
@@ -150,15 +154,19 @@ class SurroundMonitor:
         still = camera_is_still(field, alignment, self.detection_config.still_motion)
         warped, valid = self._reference(gray, still)
         residual = self._chains.update(field, alignment.homography)
+        if not still and self._background is not None:
+            self._background.reset()  # the model holds only while the camera stands still
         height, width = gray.shape
         focus = (self.config.vanishing_x * width, self.config.horizon * height)
         return detect(gray, warped, valid, field, alignment, self.detection_config, focus,
-                      residual, still)
+                      residual, still, self._background)
 
     def _forget(self):
         """Drop the frames and vector chains the next pair cannot be aligned with."""
         self._past.clear()
         self._chains.reset()
+        if self._background is not None:
+            self._background.reset()
 
     def update(self, prev_image, image, field: MotionField, stamp_ns: int) -> MonitorResult:
         """One frame pair: prev_image -> image with the field between them; stamp of image."""
