@@ -118,17 +118,28 @@ def _knn(query, train, k, mask=None):
 _MIN_STRIP = 64.0
 
 
-def _nearest(query_desc, train_desc, k, query_points=None, train_points=None, radius=0.0):
+def _bound_mask(query_bound, train_bound, rows, cols):
+    """Pairs whose train row's bound does not exceed the query row's (uint8), or None."""
+    if query_bound is None:
+        return None
+    return (train_bound[cols][None, :] <= query_bound[rows][:, None]).view(np.uint8)
+
+
+def _nearest(query_desc, train_desc, k, query_points=None, train_points=None, radius=0.0,
+             query_bound=None, train_bound=None):
     """Best-k train indices and distances per query row of codes, optionally within radius px.
 
     With a radius, queries are cut into vertical strips (one radius wide, at least
     ``_MIN_STRIP`` px so a small radius does not cost a Python loop of many strips); a strip
     only meets the train points whose x lies within a radius of it, so neither the distances
-    nor the mask cover the whole image. Train subsets keep their original order: ties still go to the
-    lower index, exactly as without strips.
+    nor the mask cover the whole image. Train subsets keep their original order: ties still go
+    to the lower index, exactly as without strips. With bounds, a pair is only measured when
+    train_bound[col] <= query_bound[row] (see ``match_codes``).
     """
     if not radius:
-        return _knn(query_desc, train_desc, k)
+        everything = np.arange(len(query_desc)), np.arange(len(train_desc))
+        return _knn(query_desc, train_desc, k,
+                    _bound_mask(query_bound, train_bound, *everything))
     idx = np.full((len(query_desc), k), -1, np.int64)
     dist = np.full((len(query_desc), k), MAX_DISTANCE, np.int32)
     width = max(radius, _MIN_STRIP)
@@ -143,6 +154,9 @@ def _nearest(query_desc, train_desc, k, query_points=None, train_points=None, ra
         if not len(cols):
             continue
         mask = radius_mask(query_points[rows], train_points[cols], radius)
+        bounded = _bound_mask(query_bound, train_bound, rows, cols)
+        if bounded is not None:
+            mask &= bounded
         sub_idx, sub_dist = _knn(query_desc[rows], train_desc[cols], k, mask)
         idx[rows] = np.where(sub_idx >= 0, cols[np.maximum(sub_idx, 0)], -1)
         dist[rows] = sub_dist
@@ -173,11 +187,16 @@ def match_codes(prev_codes, cur_codes, prev_points=None, cur_points=None,
     prev_idx = np.flatnonzero(best_idx[:, 0] >= 0)
     cur_idx = best_idx[prev_idx, 0]
     # Only current points that some previous point chose can be mutual: search back from those.
+    # Current point j can only be mutual with its closest chooser, at distance t_j. A previous
+    # point i' whose own best distance exceeds t_j is further than t_j from every candidate,
+    # j included, so it cannot beat (or tie) that chooser: the search back skips it, exactly.
     targets = np.unique(cur_idx)
+    closest_chooser = np.full(n_cur, MAX_DISTANCE, np.int32)
+    np.minimum.at(closest_chooser, cur_idx, best_dist[prev_idx, 0])
     back_idx = np.full(n_cur, -1, np.int64)
     back_idx[targets] = _nearest(np.ascontiguousarray(cur_codes[targets]), prev_codes, 1,
                                  None if not radius else cur_points[targets], prev_points,
-                                 radius)[0][:, 0]
+                                 radius, closest_chooser[targets], best_dist[:, 0])[0][:, 0]
     mutual = back_idx[cur_idx] == prev_idx
     prev_idx, cur_idx = prev_idx[mutual], cur_idx[mutual]
     distance = best_dist[prev_idx, 0]
