@@ -90,6 +90,7 @@ class MotionFieldEstimator:
         gray = to_gray(image)
         gray8 = to_gray8(gray)
         points, _ = detect(gray8, self.config, valid=lambda p: region_fits(p, gray.shape))
+        points = points[np.argsort(points[:, 0], kind='stable')]  # left to right: see matcher
         features = describe(gray, points, self.bank)
         return FrameFeatures(features, thermometer_codes(features.descriptors),
                              (gray.shape[1], gray.shape[0]), gray8)

@@ -118,6 +118,11 @@ def _knn(query, train, k, mask=None):
 _MIN_STRIP = 64.0
 
 
+def _ascending(order):
+    """Whether a stable argsort left every index in place."""
+    return bool(np.array_equal(order, np.arange(len(order))))
+
+
 def _bound_mask(query_bound, train_bound, rows, cols):
     """Pairs whose train row's bound does not exceed the query row's (uint8), or None."""
     if query_bound is None:
@@ -148,7 +153,9 @@ def _nearest(query_desc, train_desc, k, query_points=None, train_points=None, ra
     strips, starts = np.unique(strip[query_order], return_index=True)
     train_order = np.argsort(train_points[:, 0], kind='stable')
     train_x = train_points[train_order, 0]
-    for s, rows in zip(strips, np.split(query_order, starts[1:])):
+    # Points sorted by x (as MotionFieldEstimator keeps them) make every strip a slice: no copies.
+    query_sorted, train_sorted = _ascending(query_order), _ascending(train_order)
+    for s, start, rows in zip(strips, starts, np.split(query_order, starts[1:])):
         lo, hi = np.searchsorted(train_x, [s * width - radius, (s + 1) * width + radius])
         cols = np.sort(train_order[lo:hi])
         if not len(cols):
@@ -157,7 +164,9 @@ def _nearest(query_desc, train_desc, k, query_points=None, train_points=None, ra
         bounded = _bound_mask(query_bound, train_bound, rows, cols)
         if bounded is not None:
             mask &= bounded
-        sub_idx, sub_dist = _knn(query_desc[rows], train_desc[cols], k, mask)
+        query_block = query_desc[start:start + len(rows)] if query_sorted else query_desc[rows]
+        train_block = train_desc[lo:hi] if train_sorted else train_desc[cols]
+        sub_idx, sub_dist = _knn(query_block, train_block, k, mask)
         idx[rows] = np.where(sub_idx >= 0, cols[np.maximum(sub_idx, 0)], -1)
         dist[rows] = sub_dist
     return idx, dist
