@@ -165,6 +165,8 @@ def cloud_to_array(msg) -> np.ndarray:
         names.append(f.name)
         formats.append(_POINTFIELD_TO_NUMPY[f.datatype].newbyteorder(order))
         offsets.append(f.offset)
+    if int(msg.width) < 0 or int(msg.height) < 0:  # uint32 on the wire; hand-made messages
+        raise MessageError(f'cloud size {msg.width}x{msg.height} is negative')
     count = int(msg.width) * int(msg.height)
     step = int(msg.point_step)
     try:
