@@ -122,11 +122,13 @@ class MotionFieldEstimator:
             return moved.reshape(-1, 2), status.ravel() == 1
 
         refined, forward_ok = track(prev_gray8, cur_gray8, motion.prev_points, motion.cur_points)
-        back, backward_ok = track(cur_gray8, prev_gray8, refined, motion.prev_points)
         shift = np.hypot(*(refined - motion.cur_points).T)
-        backtrack = np.hypot(*(back - motion.prev_points).T)
-        keep = (forward_ok & backward_ok & (shift <= self.config.refine_max_shift)
-                & (backtrack <= self.config.refine_max_backtrack))
+        keep = np.flatnonzero(forward_ok & (shift <= self.config.refine_max_shift))
+        if len(keep):  # only the polish survivors are tracked back
+            back, backward_ok = track(cur_gray8, prev_gray8, refined[keep],
+                                      motion.prev_points[keep])
+            backtrack = np.hypot(*(back - motion.prev_points[keep]).T)
+            keep = keep[backward_ok & (backtrack <= self.config.refine_max_backtrack)]
         return MotionField(motion.prev_points[keep], refined[keep].astype(np.float32),
                            motion.distance[keep], motion.gap[keep], motion.image_size)
 
