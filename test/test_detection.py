@@ -182,13 +182,61 @@ def test_residual_chains_carry_earlier_residuals_through_the_homography():
 
 def test_moving_span_finds_a_car_closing_in_slowly_ahead():
     """With moving_span the slow car ahead of a moving camera is found (IoU >= 0.5) in most
-    frames where it moves; with consecutive frames only it is not."""
+    frames where it moves; with consecutive frames only (and no expansion test) it is not."""
     from syba_ros.bench.monitor import synthetic
     from syba_ros.core.monitor import MonitorConfig
 
-    long_baseline, *_ = synthetic('slowing_ahead', True, MonitorConfig(moving_span=5))
-    consecutive, *_ = synthetic('slowing_ahead', True, MonitorConfig(moving_span=1))
+    long_baseline, *_ = synthetic('slowing_ahead', True,
+                                  MonitorConfig(moving_span=5, expansion_k=0))
+    consecutive, *_ = synthetic('slowing_ahead', True, MonitorConfig(moving_span=1,
+                                                                     expansion_k=0))
     assert long_baseline.recall >= 0.8 and consecutive.recall < 0.2
+
+
+def test_expansion_test_finds_the_car_closing_in_slowly_ahead():
+    """By default (consecutive frames) the slow car ahead of a moving camera is found with
+    its whole box and labelled slowing_ahead, through its time to contact alone."""
+    from syba_ros.bench.monitor import synthetic
+    from syba_ros.core.monitor import MonitorConfig
+
+    found, tracked, _, right, owned, events = synthetic('slowing_ahead', True, MonitorConfig())
+    without, *_ = synthetic('slowing_ahead', True, MonitorConfig(expansion_k=0))
+    assert found.recall >= 0.9 and tracked.recall >= 0.9 and without.recall < 0.2
+    assert right == owned == 1 and events.most_common(1)[0][0] == 'slowing_ahead'
+
+
+def expanding_field(rate, focus=(160.0, 120.0), seed=1):
+    """Road vectors under a pure expansion by 5 % about the focus, and an upright 60x40
+    surface above the row 200 (its foot) expanding at ``rate`` about the focus."""
+    rng = np.random.default_rng(seed)
+    focus = np.array(focus)
+    road = np.column_stack([rng.uniform(0, 320, 60), rng.uniform(125, 240, 60)])
+    surface = np.column_stack([rng.uniform(130, 190, 30), rng.uniform(160, 200, 30)])
+    road = road[~((road[:, 0] > 125) & (road[:, 0] < 195) & (road[:, 1] < 205))]
+    prev = np.vstack([road, surface])
+    rates = np.r_[np.full(len(road), 0.05), np.full(len(surface), rate)]
+    cur = prev + rates[:, None] * (prev - focus) + rng.normal(0, 0.05, prev.shape)
+    n = len(prev)
+    field = MotionField(prev.astype(np.float32), cur.astype(np.float32),
+                        np.zeros(n, np.int32), np.zeros(n, np.int32), (320, 240))
+    homography = np.array([[1.05, 0, -0.05 * focus[0]], [0, 1.05, -0.05 * focus[1]], [0, 0, 1]])
+    return field, homography, focus
+
+
+@pytest.mark.parametrize('rate, vehicle', [(0.02, True), (0.05, False), (0.08, False)])
+def test_expansion_support_tells_a_vehicle_ahead_from_static_structure(rate, vehicle):
+    """A candidate at the surface's foot (its lower part, as a slow car's difference is) is a
+    vehicle when the surface expands slower than the road at its foot (0.05); static
+    structure expands as fast (standing there) or faster (its real foot lower)."""
+    from syba_ros.core.detection import expansion_support
+
+    field, homography, focus = expanding_field(rate)
+    rows = np.array([[130, 190, 60, 12, 500]])
+    keep, grown = expansion_support(rows, field, homography, focus, DetectionConfig())
+    assert keep[0] == vehicle
+    if vehicle:  # the box grows up to the surface's vectors
+        x, y, w, h, _ = grown[0]
+        assert y <= 162 and y + h >= 200 and x <= 131 and x + w >= 189
 
 
 def test_static_parallax_directions():

@@ -27,6 +27,8 @@ road's plane); given the focus, such outliers (within ``parallax_angle``) give n
 and neither do vectors that stay put while the camera moves (they ride with it). Vehicles that overtake, change lane or come from behind move against that direction; the
 price is that a vehicle closing in ahead of a moving camera (whose residual also points
 outwards) is not confirmed by this cue, and neither is traffic seen above the horizon row.
+That vehicle is found by its **time to contact** instead (``expansion_support``): it expands
+about the focus slower than anything static standing where it stands.
 """
 from dataclasses import dataclass
 
@@ -70,6 +72,19 @@ class DetectionConfig:
                                           'parallax, no support, deg (0 = off)', 0.0, 90.0)
     still_motion: float = setting(0.5, 'median inlier displacement below which the camera is '
                                        'still, px', 0.0, 20.0)
+    expansion_k: float = setting(5.0, 'moving camera: a candidate is also a vehicle (its box '
+                                      'grown to it) when the vectors standing on it expand '
+                                      'this many standard errors slower than a static object '
+                                      'there would (0 = off)', 0.0, 100.0)
+    expansion_vectors: int = setting(8, 'moving camera: fewest vectors of one rigid expansion '
+                                        'the expansion test needs', 3, 1000)
+    expansion_road_rate: float = setting(0.02, 'moving camera: least expansion per frame of '
+                                               'the road at a candidate\'s foot for the '
+                                               'expansion test (1 / its time to contact in '
+                                               'frames; below it the fitted plane is not the '
+                                               'road, or the foot too far)', 0.0, 1.0)
+    expansion_tolerance: float = setting(0.5, 'moving camera: farthest a vector may be from a '
+                                              'rigid expansion and belong to it, px', 0.05, 10.0)
     background_frames: int = setting(500, 'still camera: frames the background model averages '
                                           'over (0 = off: frame differencing only)', 0, 100000)
     background_warmup: int = setting(50, 'still camera: frames the background model learns '
@@ -283,6 +298,118 @@ def static_parallax(points: np.ndarray, residual: np.ndarray, focus, max_angle_d
     return (cosine > limit) | (above & (cosine < -limit))
 
 
+def _expansion_fit(offsets: np.ndarray, displacement: np.ndarray, tolerance: float):
+    """Robust fit of displacement = s offsets: how a thing moving along the camera's direction
+    (or standing still) moves, offsets from the focus of expansion, s its inverse time to
+    contact per frame. Each vector proposes its own s, the one most vectors follow within
+    ``tolerance`` px is refitted by least squares on them.
+
+    Returns (inlier mask, s, standard error of s) or None."""
+    moment = np.einsum('ij,ij->i', offsets, offsets)
+    rates = np.einsum('ij,ij->i', displacement, offsets) / np.maximum(moment, 1e-9)
+    error = np.linalg.norm(displacement[None] - rates[:, None, None] * offsets[None], axis=2)
+    inliers = error[np.argmax((error <= tolerance).sum(axis=1))] <= tolerance
+    for _ in range(2):  # refit on the inliers, then take the vectors the refit explains
+        if inliers.sum() < 2:
+            return None
+        rate = _rate(offsets[inliers], displacement[inliers])
+        inliers = np.linalg.norm(displacement - rate * offsets, axis=1) <= tolerance
+    if inliers.sum() < 2:
+        return None
+    o, d = offsets[inliers], displacement[inliers]
+    rate = _rate(o, d)
+    rss = float(np.sum((d - rate * o) ** 2))
+    se = np.sqrt(rss / max(2 * len(o) - 1, 1) / max(float(np.einsum('ij,ij->', o, o)), 1e-9))
+    return inliers, rate, se
+
+
+def _rate(offsets: np.ndarray, displacement: np.ndarray) -> float:
+    """Least-squares s of displacement = s offsets."""
+    return float(np.einsum('ij,ij->', displacement, offsets)
+                 / max(np.einsum('ij,ij->', offsets, offsets), 1e-9))
+
+
+def _stretch(homography: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Horizontal stretch - 1 of the homography at (N, 2) source points: the inverse time to
+    contact of a static upright surface whose foot stands there on the fitted (road) plane."""
+    ends = transform_points(np.concatenate([points - [1.0, 0], points + [1.0, 0]]), homography)
+    return (ends[len(points):, 0] - ends[:len(points), 0]) / 2.0 - 1.0
+
+
+def expansion_support(rows: np.ndarray, field: MotionField, homography: np.ndarray, focus,
+                      config: DetectionConfig):
+    """(K,) bool: which candidate boxes hold a vehicle that closes in on the camera (or drives
+    ahead of it) along its direction, and (K, 5) the boxes grown to that vehicle's vectors.
+
+    Such a vehicle moves along the lines through the focus of expansion, as static structure
+    does, so its residuals look like parallax (``static_parallax``) and near the focus they are
+    sub-pixel. What sets it apart is its time to contact. Its image expands about the focus at
+    s per frame (inverse time to contact; the camera's rotation, the homography's motion at
+    the focus, added to every vector). Whatever stands on the road with its foot at the
+    candidate's bottom row is as far away as the road there, so if static it expands exactly
+    as fast as the road at that row (the homography's horizontal stretch; faster if its real
+    foot is lower, for a blob covering only part of it), and a surface seen in front of the
+    road expands at least as fast as the road under it. A vehicle ahead that is itself moving
+    forward expands slower than both; no static surface does.
+
+    Tested: candidates whose bottom is below the horizon, where the fitted plane expands by at
+    least ``expansion_road_rate`` per frame (a homography fitted to distant structure rather
+    than the road expands little everywhere, and says nothing about a static thing's rate).
+    The vectors in their columns from the horizon down to the bottom (things up to the
+    camera's height standing there) that follow one such expansion (``_expansion_fit``,
+    within ``expansion_tolerance`` px) must be at least ``expansion_vectors``, include enough
+    of the candidate's own vectors (as for outlier support: ``min_outlier_vectors``,
+    ``min_outlier_share``, ``outlier_margin``), and expand ``expansion_k`` standard errors
+    slower than both rates. The box then spans them too: a slow vehicle's difference marks
+    mostly its foot, where it departs most from the road."""
+    keep = np.zeros(len(rows), bool)
+    grown = rows.copy()
+    if config.expansion_k <= 0 or not len(rows) or not len(field):
+        return keep, grown
+    focus = np.asarray(focus, np.float64)
+    rotation = transform_points(focus[None], homography)[0] - focus
+    prev = field.prev_points.astype(np.float64)
+    cur = field.cur_points.astype(np.float64)
+    displacement = cur - prev - rotation
+    moving = field.magnitude >= config.still_motion
+    margin = config.outlier_margin
+    for k, (x, y, w, h, _) in enumerate(rows.tolist()):
+        bottom = y + h
+        if bottom <= focus[1]:
+            continue
+        inside = np.nonzero(moving & (cur[:, 0] >= x) & (cur[:, 0] < x + w)
+                            & (cur[:, 1] >= focus[1]) & (cur[:, 1] <= bottom))[0]
+        if len(inside) < config.expansion_vectors:
+            continue
+        fit = _expansion_fit(prev[inside] - focus, displacement[inside],
+                             config.expansion_tolerance)
+        if fit is None:
+            continue
+        inliers, rate, se = fit
+        members = inside[inliers]
+        points = cur[members]
+        own = count_inside(cur[moving], rows[k:k + 1], margin)[0]
+        follow = count_inside(points, rows[k:k + 1], margin)[0]
+        if (len(members) < config.expansion_vectors or follow < config.min_outlier_vectors
+                or follow < config.min_outlier_share * own):
+            continue  # too few, or the candidate is not the foot of that motion
+        foot = transform_points(np.array([[x + w / 2.0, bottom]], float),
+                                np.linalg.inv(homography))
+        road = float(_stretch(homography, foot)[0])
+        if road < config.expansion_road_rate:
+            continue  # not the road there, or too far for expansion to tell anything
+        # The same fit to the motion the homography gives those vectors: what the road under
+        # them (anything on the fitted plane) would show.
+        q = prev[members]
+        under = _rate(q - focus, transform_points(q, homography) - q - rotation)
+        if rate + config.expansion_k * se < min(road, under):
+            keep[k] = True
+            x0, y0 = np.minimum(np.floor(points.min(axis=0)).astype(int), [x, y])
+            x1, y1 = np.maximum(np.ceil(points.max(axis=0)).astype(int) + 1, [x + w, bottom])
+            grown[k, :4] = [x0, y0, x1 - x0, y1 - y0]
+    return keep, grown
+
+
 class ResidualChains:
     """Each vector's residual against the background, summed along its chain over the last
     ``span`` pairs.
@@ -376,6 +503,9 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
     keep = np.ones(len(rows), bool) if still else (
         (support >= config.min_outlier_vectors)
         & (support >= config.min_outlier_share * np.maximum(inside, 1)))
+    if not still and focus is not None:
+        expanding, rows = expansion_support(rows, field, alignment.homography, focus, config)
+        keep |= expanding
     boxes = [Box(int(x), int(y), int(w), int(h), int(area), int(n))
              for (x, y, w, h, area), n in zip(rows[keep].tolist(), support[keep].tolist())]
     return Detections(boxes, mask, threshold, still, outlier_mask)
