@@ -37,6 +37,8 @@
     expansion_vectors: 8  # moving camera: fewest vectors of one rigid expansion the expansion test needs [3 .. 1000]
     expansion_road_rate: 0.02  # moving camera: least expansion per frame of the road at a candidate's foot for the expansion test (1 / its time to contact in frames; below it the fitted plane is not the road, or the foot too far) [0.0 .. 1.0]
     expansion_tolerance: 0.5  # moving camera: farthest a vector may be from a rigid expansion and belong to it, px [0.05 .. 10.0]
+    receding_vectors: 8  # moving camera: fewest receding vectors (moving towards the focus of expansion beyond the camera's rotation, as nothing static does) that make a vehicle box on their own (0 = off) [0 .. 1000]
+    receding_group: 0.05  # moving camera: receding vectors closer than this fraction of the image width are one vehicle [0.0 .. 0.5]
     background_frames: 500  # still camera: frames the background model averages over (0 = off: frame differencing only) [0 .. 100000]
     background_warmup: 50  # still camera: frames the background model learns from before its silhouettes replace frame differencing [1 .. 100000]
     background_k: 4.0  # still camera: a pixel departing from the background mean by more than this many of its standard deviations is foreground [1.0 .. 50.0]

@@ -268,6 +268,58 @@ def test_points_that_stay_put_on_a_moving_camera_give_no_support():
     assert found.boxes == [] and not found.outlier_mask[:2].any()
 
 
+def forward_field(car_motion, seed=2):
+    """A camera moving forward (focus (160, 120), rotation 1 px right): distant structure
+    moving by the rotation, road expanding by 5 % a frame about the focus, and 20 vectors of a
+    car at x 30-90, y 140-180 moving by the rotation plus ``car_motion``."""
+    rng = np.random.default_rng(seed)
+    focus, rotation = np.array([160.0, 120.0]), np.array([1.0, 0.0])
+    distant = np.column_stack([rng.uniform(0, 320, 40), rng.uniform(20, 125, 40)])
+    road = np.column_stack([rng.uniform(100, 320, 30), rng.uniform(150, 235, 30)])
+    car = np.column_stack([rng.uniform(30, 90, 20), rng.uniform(140, 180, 20)])
+    prev = np.vstack([distant, road, car])
+    cur = prev + rotation + rng.normal(0, 0.1, prev.shape)
+    cur[40:70] += 0.05 * (road - focus)
+    cur[70:] += car_motion
+    n = len(prev)
+    field = MotionField(prev.astype(np.float32), cur.astype(np.float32), np.zeros(n, np.int32),
+                        np.zeros(n, np.int32), (320, 240))
+    # The homography of the plane at infinity, as fitted to the distant structure; the car
+    # leaves no difference (the frames are flat), as on a car the homography has aligned.
+    homography = np.array([[1, 0, rotation[0]], [0, 1, rotation[1]], [0, 0, 1.0]])
+    return field, Alignment(OK, homography, np.ones(n, bool), n, 1.0), tuple(focus)
+
+
+@pytest.mark.parametrize('car_motion, receding', [((3.0, -0.6), True), ((-3.0, 0.6), False),
+                                                  ((0.0, 3.0), False), ((0.5, 0.0), False)])
+def test_receding_vectors_are_what_no_static_point_does(car_motion, receding):
+    """Towards the focus beyond the rotation by more than outlier_threshold: receding. Away
+    from it (anything static and near), sideways (a lateral move, for the outlier cue) or
+    under the threshold: not; nor is any of the static vectors."""
+    from syba_ros.core.detection import receding_mask
+
+    field, alignment, focus = forward_field(car_motion)
+    mask = receding_mask(field, alignment.homography, focus, DetectionConfig())
+    assert not mask[:70].any()
+    assert mask[70:].all() if receding else not mask[70:].any()
+
+
+def test_receding_vectors_box_a_car_without_a_difference():
+    """A car pulling ahead that the homography aligned out of the difference is boxed by its
+    receding vectors; without the cue (receding_vectors 0) nothing is found."""
+    field, alignment, focus = forward_field((3.0, -0.6))
+    flat = np.full((240, 320), 90, np.uint8)
+    valid = np.full(flat.shape, 255, np.uint8)
+    found = detect(flat, flat, valid, field, alignment, DetectionConfig(), focus)
+    assert not found.difference_mask.any() and len(found.boxes) == 1
+    box, car = found.boxes[0], field.cur_points[70:]
+    assert box.x <= car[:, 0].min() and box.x + box.width >= car[:, 0].max()
+    assert box.y <= car[:, 1].min() and box.y + box.height >= car[:, 1].max()
+    assert box.width < 80 and box.height < 50
+    off = detect(flat, flat, valid, field, alignment, DetectionConfig(receding_vectors=0), focus)
+    assert off.boxes == []
+
+
 def test_turning_camera_with_parallax_flags_no_vehicle():
     """KITTI right turn: trees far, road near, the few cars parked or far away. The road
     homography leaves parallax blobs all over; none may become a vehicle warning, and single

@@ -28,7 +28,10 @@ and neither do vectors that stay put while the camera moves (they ride with it).
 price is that a vehicle closing in ahead of a moving camera (whose residual also points
 outwards) is not confirmed by this cue, and neither is traffic seen above the horizon row.
 That vehicle is found by its **time to contact** instead (``expansion_support``): it expands
-about the focus slower than anything static standing where it stands.
+about the focus slower than anything static standing where it stands. And a vehicle pulling
+ahead is found by its **receding vectors** (``receding_mask``) whichever plane the homography
+fits: beyond the camera's rotation they move towards the focus, which nothing static does;
+grouped, they box it without a difference (``receding_boxes``).
 """
 from dataclasses import dataclass
 
@@ -85,6 +88,13 @@ class DetectionConfig:
                                                'road, or the foot too far)', 0.0, 1.0)
     expansion_tolerance: float = setting(0.5, 'moving camera: farthest a vector may be from a '
                                               'rigid expansion and belong to it, px', 0.05, 10.0)
+    receding_vectors: int = setting(8, 'moving camera: fewest receding vectors (moving towards '
+                                       'the focus of expansion beyond the camera\'s rotation, '
+                                       'as nothing static does) that make a vehicle box on '
+                                       'their own (0 = off)', 0, 1000)
+    receding_group: float = setting(0.05, 'moving camera: receding vectors closer than this '
+                                          'fraction of the image width are one vehicle', 0.0,
+                                    0.5)
     background_frames: int = setting(500, 'still camera: frames the background model averages '
                                           'over (0 = off: frame differencing only)', 0, 100000)
     background_warmup: int = setting(50, 'still camera: frames the background model learns '
@@ -336,6 +346,64 @@ def _stretch(homography: np.ndarray, points: np.ndarray) -> np.ndarray:
     return (ends[len(points):, 0] - ends[:len(points), 0]) / 2.0 - 1.0
 
 
+def _rotation(homography: np.ndarray, focus: np.ndarray) -> np.ndarray:
+    """The homography's motion at the focus of expansion: the camera's rotation, which moves
+    every point, however far, by about as much (the plane at infinity's motion)."""
+    return transform_points(focus[None], homography)[0] - focus
+
+
+def receding_mask(field: MotionField, homography: np.ndarray, focus,
+                  config: DetectionConfig) -> np.ndarray:
+    """(N,) bool: vectors below the horizon that move towards the focus of expansion, beyond
+    the camera's rotation, by more than ``outlier_threshold`` px (within ``parallax_angle`` of
+    straight inwards).
+
+    Under forward motion nothing static does: the plane at infinity moves by the rotation
+    alone and anything nearer expands away from the focus, the nearer the faster. Such a
+    vector is on something pulling ahead of the camera, whichever plane the homography fits.
+    This matters where the fitted plane is not the road: with few vectors on a plain road
+    (the dashcam) it is fitted to distant structure and, with nothing near to contradict it,
+    bends to a car keeping nearly the ego speed beside the camera, so that car is an inlier,
+    leaves no residual and is aligned out of the difference."""
+    focus = np.asarray(focus, np.float64)
+    prev = field.prev_points.astype(np.float64)
+    motion = field.cur_points - prev - _rotation(homography, focus)
+    radial = prev - focus
+    norms = np.linalg.norm(motion, axis=1) * np.linalg.norm(radial, axis=1)
+    cosine = np.einsum('ij,ij->i', motion, radial) / np.maximum(norms, 1e-9)
+    return ((prev[:, 1] > focus[1]) & (field.magnitude >= config.still_motion)
+            & (np.linalg.norm(motion, axis=1) > config.outlier_threshold)
+            & (cosine < -np.cos(np.radians(config.parallax_angle))))
+
+
+def receding_boxes(points: np.ndarray, config: DetectionConfig, mask: np.ndarray) -> np.ndarray:
+    """(K, 5) boxes (x, y, w, h, changed pixels of mask inside) of the groups of at least
+    ``receding_vectors`` receding vectors (their (N, 2) ends: ``receding_mask``) closer than
+    ``receding_group`` of the image width: a vehicle pulling ahead, boxed by its vectors. It
+    needs no difference, which fades on a car the homography has bent to. The field is sparse
+    (a car's vectors sit on its lights, plate, wheels and edges), so it groups over a longer
+    distance than a difference's fragments do."""
+    if config.receding_vectors <= 0 or len(points) < config.receding_vectors:
+        return np.zeros((0, 5), np.int64)
+    height, width = mask.shape
+    xs = np.clip(points[:, 0].astype(int), 0, width - 1)
+    ys = np.clip(points[:, 1].astype(int), 0, height - 1)
+    pixels = np.zeros(mask.shape, np.uint8)
+    pixels[ys, xs] = 255
+    size = max(int(round(config.receding_group * width)), 1)
+    _, labels = cv2.connectedComponents(cv2.dilate(pixels, np.ones((size, size), np.uint8)))
+    group = labels[ys, xs]
+    rows = []
+    for label in np.unique(group):
+        members = points[group == label]
+        if len(members) < config.receding_vectors:
+            continue
+        x0, y0 = np.floor(members.min(axis=0)).astype(int)
+        x1, y1 = np.ceil(members.max(axis=0)).astype(int) + 1
+        rows.append([x0, y0, x1 - x0, y1 - y0, np.count_nonzero(mask[y0:y1, x0:x1])])
+    return np.array(rows, np.int64).reshape(-1, 5)
+
+
 def expansion_support(rows: np.ndarray, field: MotionField, homography: np.ndarray, focus,
                       config: DetectionConfig):
     """(K,) bool: which candidate boxes hold a vehicle that closes in on the camera (or drives
@@ -367,7 +435,7 @@ def expansion_support(rows: np.ndarray, field: MotionField, homography: np.ndarr
     if config.expansion_k <= 0 or not len(rows) or not len(field):
         return keep, grown
     focus = np.asarray(focus, np.float64)
-    rotation = transform_points(focus[None], homography)[0] - focus
+    rotation = _rotation(homography, focus)
     prev = field.prev_points.astype(np.float64)
     cur = field.cur_points.astype(np.float64)
     displacement = cur - prev - rotation
@@ -506,6 +574,14 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
     if not still and focus is not None:
         expanding, rows = expansion_support(rows, field, alignment.homography, focus, config)
         keep |= expanding
+        # A vehicle the homography aligned (or the difference missed) boxed by its receding
+        # vectors; where it overlaps a candidate they are one object.
+        receding = receding_mask(field, alignment.homography, focus, config)
+        rows = merge_overlapping(np.vstack([rows[keep], receding_boxes(
+            field.cur_points[receding], config, mask)]))
+        support = count_inside(field.cur_points[outlier_mask | receding], rows,
+                               config.outlier_margin)
+        keep = np.ones(len(rows), bool)
     boxes = [Box(int(x), int(y), int(w), int(h), int(area), int(n))
              for (x, y, w, h, area), n in zip(rows[keep].tolist(), support[keep].tolist())]
     return Detections(boxes, mask, threshold, still, outlier_mask)
