@@ -54,3 +54,23 @@ def test_time_to_contact_and_level():
     assert classifier.level(float('nan')) == 'WARN'
     receding = Track(2, (0, 0, 10, 10), 0, 5, scale_rate=-0.02)
     assert np.isnan(time_to_contact(receding, 0.04))
+
+
+@pytest.mark.parametrize('rate, event', [(0.007, 'passing'), (0.0, 'moving_vehicle'),
+                                         (-0.007, 'moving_vehicle')])
+def test_a_side_lane_vehicle_receding_slowly_is_passing(rate, event):
+    """A car in the lane to the left (960x540, vanishing point (480, 270)) converging on the
+    vanishing point by 0.7 % a frame: it shrinks and rises too slowly to tell (0.7 %, 0.8 px
+    a frame) but its bottom centre moves 3 px a frame along its lane, towards the vanishing
+    point. Standing still in the image, or moving away from the vanishing point, it is not
+    passing."""
+    vanishing, size = np.array([480.0, 270.0]), (960, 540)
+    foot = np.array([120.0, 384.0])
+    tracker, classifier, events = Tracker(), EventClassifier(), []
+    for frame in range(12):
+        scale = (1 - rate) ** frame
+        x, y = vanishing + (foot - vanishing) * scale
+        w, h = 140 * scale, 80 * scale
+        tracker.update([(x - w / 2, y - h, w, h)])
+        events += [classifier.classify(t, size) for t in tracker.confirmed()]
+    assert events[-1] == event

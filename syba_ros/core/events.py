@@ -18,7 +18,9 @@ Rules, first match wins (rates per frame, over the last ``window`` boxes of the 
 * ``slowing_ahead``: in the ego lane (``|o| <= 1``) and growing faster than ``min_scale_rate``:
   closing in on the ego vehicle.
 * ``passing``: on a side and receding, i.e. moving ahead of the ego vehicle (shrinking faster
-  than ``min_scale_rate`` or its bottom rising towards the horizon faster than ``min_speed``).
+  than ``min_scale_rate``, or its bottom centre moving towards the vanishing point faster than
+  ``min_speed``: along its lane, at constant ``o``; a box held by the image border has only
+  its bottom row for that, rising towards the horizon).
 * otherwise ``moving_vehicle``.
 
 A track's event is the most frequent of its last ``window`` frame events, so one noisy box does
@@ -98,7 +100,13 @@ def _frame_event(track: Track, image_size, config: EventConfig) -> str:
     m = config.edge_margin
     at_side = (x1 <= m) if o1 < 0 else (x1 + w1 >= width - m)
     at_edge = at_side or (y1 + h1 >= height - m)
-    receding = scale_rate < -config.min_scale_rate or rise > config.min_speed
+    # Receding along its lane, the bottom centre converges on the vanishing point: mostly
+    # sideways for a vehicle in a side lane, where its rise alone is a fraction of it.
+    vanishing = np.array([config.vanishing_x * width, config.horizon * height])
+    converge = (np.hypot(*(np.array([x0 + w0 / 2, y0 + h0]) - vanishing))
+                - np.hypot(*(np.array([x1 + w1 / 2, y1 + h1]) - vanishing))) / frames
+    receding = (scale_rate < -config.min_scale_rate or rise > config.min_speed
+                or (not at_edge and converge > config.min_speed))
     if abs(o1) > 1 and at_edge and inward > config.min_speed and not receding:
         return 'approaching_from_behind'
     if (not at_edge and abs(o1) <= 1 + config.lane_margin
