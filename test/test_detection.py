@@ -395,3 +395,18 @@ def test_background_model_waits_for_its_warmup_and_drops_the_first_frames_ghost(
     # During the warmup the boxes are those of frame differencing alone.
     alone = still_camera_boxes(frames, DetectionConfig(background_frames=0))
     assert found[:16] == alone[:16]
+
+
+def test_receding_boxes_group_nearby_vectors_only():
+    """Two tight clusters of 10 receding vectors far apart are two vehicles; 10 scattered
+    ones (stray mismatches, as in a sharp turn) are none."""
+    from syba_ros.core.detection import receding_boxes
+
+    rng = np.random.default_rng(3)
+    clusters = np.vstack([rng.uniform((20, 150), (60, 180), (10, 2)),
+                          rng.uniform((220, 150), (260, 180), (10, 2))])
+    mask = np.zeros((240, 320), np.uint8)
+    boxes = receding_boxes(clusters, DetectionConfig(), mask)
+    assert len(boxes) == 2 and sorted(boxes[:, 0] < 160) == [False, True]
+    scattered = np.column_stack([np.linspace(5, 315, 10), np.full(10, 200.0)])
+    assert len(receding_boxes(scattered, DetectionConfig(), mask)) == 0

@@ -385,20 +385,22 @@ def receding_boxes(points: np.ndarray, config: DetectionConfig, mask: np.ndarray
     distance than a difference's fragments do."""
     if config.receding_vectors <= 0 or len(points) < config.receding_vectors:
         return np.zeros((0, 5), np.int64)
-    height, width = mask.shape
-    xs = np.clip(points[:, 0].astype(int), 0, width - 1)
-    ys = np.clip(points[:, 1].astype(int), 0, height - 1)
-    pixels = np.zeros(mask.shape, np.uint8)
-    pixels[ys, xs] = 255
-    size = max(int(round(config.receding_group * width)), 1)
-    _, labels = cv2.connectedComponents(cv2.dilate(pixels, np.ones((size, size), np.uint8)))
-    group = labels[ys, xs]
+    size = max(config.receding_group * mask.shape[1], 1.0)
+    # Single linkage over the few points: neighbours within size px (either axis) are joined,
+    # labels spread as the smallest index reachable.
+    near = np.abs(points[:, None] - points[None]).max(axis=2) <= size
+    group = np.arange(len(points))
+    while True:
+        spread = np.where(near, group[None], len(points)).min(axis=1)
+        if np.array_equal(spread, group):
+            break
+        group = spread
     rows = []
     for label in np.unique(group):
         members = points[group == label]
         if len(members) < config.receding_vectors:
             continue
-        x0, y0 = np.floor(members.min(axis=0)).astype(int)
+        x0, y0 = np.maximum(np.floor(members.min(axis=0)).astype(int), 0)
         x1, y1 = np.ceil(members.max(axis=0)).astype(int) + 1
         rows.append([x0, y0, x1 - x0, y1 - y0, np.count_nonzero(mask[y0:y1, x0:x1])])
     return np.array(rows, np.int64).reshape(-1, 5)
