@@ -16,9 +16,9 @@ for the dominant plane; roadside structure off that plane (parallax), small misa
 edges and noise leave difference blobs too, so a candidate is kept only when at least
 ``min_outlier_vectors`` outlier vectors end inside it (grown by ``outlier_margin`` px). A vehicle
 is textured and moves against the background, so it carries both cues; a difference blob
-without matched outliers, or a lone outlier without a blob, is not a vehicle. Nor is a blob
-whose vectors mostly agree with the background (fewer than ``min_outlier_share`` outliers among
-the vectors inside it): a vehicle's box holds mostly its own vectors, while a blob spread over
+without matched outliers, or a lone outlier without a blob, is not a vehicle (a group of
+receding vectors is: below). Nor is a blob whose vectors mostly agree with the background
+(fewer than ``min_outlier_share`` outliers among the vectors inside it): a vehicle's box holds mostly its own vectors, while a blob spread over
 misaligned background (strong parallax in a turn) holds mostly background ones. Under forward
 motion a static point off the fitted plane leaves a residual along the line through the focus
 of expansion (plane plus parallax): pointing away from it below the horizon (roadside, lane
