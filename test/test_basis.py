@@ -28,7 +28,8 @@ def test_masks_round_trip():
     assert np.array_equal(masks_to_bank(bank_to_masks(bank)), bank)
 
 
-@pytest.mark.parametrize('bad', [np.zeros((9, 24)), np.full((9, 25), 2), np.zeros((9, 4, 4))])
+@pytest.mark.parametrize('bad', [np.zeros((9, 24)), np.full((9, 25), 2), np.zeros((9, 4, 4)),
+                                 np.ones((9, 25))])  # 25 ones: more than the paper's K = 13
 def test_validate_bank_rejects(bad):
     with pytest.raises(ValueError):
         validate_bank(bad)

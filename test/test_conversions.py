@@ -218,3 +218,12 @@ def test_rosbags_diagnostics_decode_too():
     raw = rclpy_serialization.serialize_message(warnings_to_diagnostics([vehicle()], header()))
     [warning] = decode_warnings(store.deserialize_cdr(raw, 'diagnostic_msgs/msg/DiagnosticArray'))
     assert (warning.track_id, warning.level) == (3, 'WARN')
+
+
+def test_cloud_of_negative_size_is_rejected():
+    """Hand-made messages (rosbags, fakes) can carry sizes a uint32 on the wire cannot."""
+    from types import SimpleNamespace
+    msg = SimpleNamespace(height=-1, width=-1, fields=[], is_bigendian=False, point_step=0,
+                          row_step=0, data=b'', is_dense=True)
+    with pytest.raises(MessageError, match='negative'):
+        cloud_to_array(msg)

@@ -124,3 +124,33 @@ def test_ssm_out_of_range_is_refused():
     bad = np.full((1, 324), 14, np.uint8)
     with pytest.raises(ValueError, match='0..13'):
         match(bad, bad, config=BRUTE_FORCE)
+
+
+@pytest.mark.parametrize('bad', [np.full((2, 324), 269), np.full((2, 324), -243),
+                                 np.zeros((2, 5), np.uint8), np.full((2, 324), 1.5)])
+def test_descriptors_that_are_not_ssms_are_refused(bad):
+    with pytest.raises(ValueError):
+        match(bad, random_descriptors(3, 0), config=BRUTE_FORCE)
+
+
+def test_points_must_match_the_descriptors():
+    prev, cur = random_descriptors(6, 1), random_descriptors(6, 2)
+    with pytest.raises(ValueError, match='points'):
+        match(prev, cur, np.zeros((4, 2)), np.zeros((6, 2)), MatchConfig(search_radius=10.0))
+
+
+@pytest.mark.parametrize('radius', [5.0, 30.0, 64.0, 100.0])
+@pytest.mark.parametrize('sort_by_x', [True, False])
+def test_many_ties_still_equal_the_reference(radius, sort_by_x):
+    """Descriptors drawn from a few prototypes tie often: ties, the search-back bound and the
+    slice path (points sorted by x, as the estimator keeps them) must all follow the definition."""
+    rng = np.random.default_rng(int(radius) + sort_by_x)
+    prototypes = rng.integers(0, 3, (5, 324), dtype=np.uint8)
+    prev, cur = prototypes[rng.integers(0, 5, 40)], prototypes[rng.integers(0, 5, 45)]
+    prev_points = rng.uniform(0, 200, (40, 2)).astype(np.float32)
+    cur_points = rng.uniform(0, 200, (45, 2)).astype(np.float32)
+    if sort_by_x:
+        prev_points = prev_points[np.argsort(prev_points[:, 0])]
+        cur_points = cur_points[np.argsort(cur_points[:, 0])]
+    found = match(prev, cur, prev_points, cur_points, MatchConfig(search_radius=radius))
+    assert as_tuples(found) == reference_match(prev, cur, prev_points, cur_points, radius)

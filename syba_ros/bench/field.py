@@ -238,8 +238,9 @@ def kitti_table(clip, pairs=None) -> list:
     """All methods on one clip; the baselines' budgets follow SYBA's keypoint count."""
     clip = clip if isinstance(clip, KittiClip) else load_kitti(clip)
     syba = syba_variants()
+    frames = clip.images if pairs is None else clip.images[:pairs + 1]
     syba_keypoints = int(round(np.mean([syba[0].keypoints(syba[0].describe(image))
-                                        for image in clip.images])))
+                                        for image in frames])))
     rows = evaluate_kitti(clip, syba + baseline_methods(syba_keypoints), pairs)
     orb_ms = next(r['median_ms'] for r in rows if r['method'] == f'ORB({ORB_DEFAULT_FEATURES})')
     for row in rows:

@@ -50,9 +50,9 @@ _BAND_PAD = 2  # context rows a 3x3 Sobel and a 3x3 block need on each side
 def corner_response(gray8, harris=True):
     """Harris (k = 0.04) or minimum-eigenvalue response, 3x3 Sobel, 3x3 block.
 
-    Computed in bands of rows with enough context to match the whole-image result; single-
-    threaded this is about 1.4x faster on a KITTI frame, as the intermediate float images
-    of a band stay in cache.
+    Computed in bands of rows with enough context to give the whole-image result (up to float
+    rounding: OpenCV's box filter keeps running sums); single-threaded this is about 1.4x
+    faster on a KITTI frame, as the intermediate float images of a band stay in cache.
     """
     height = gray8.shape[0]
     response = np.empty(gray8.shape, np.float32)

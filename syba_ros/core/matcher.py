@@ -13,7 +13,8 @@ within the radius, in both directions. With no radius the result is exactly brut
 Ties go to the lower index, as with numpy's argmin.
 
 The L1 distance is computed exactly, as a Hamming distance: each SSM v (0..13) becomes a
-13-bit thermometer code (its low v bits set), so |a - b| = popcount(code(a) xor code(b)).
+13-bit thermometer code (v of its bits set, see ``thermometer_codes``), so
+|a - b| = popcount(code(a) xor code(b)).
 OpenCV's Hamming kernel is vectorised (XOR + popcount, as hardware would do it) while its uint8
 L1 kernel is not; on 1000 x 1000 descriptors this is about 3x faster, with identical results.
 """
@@ -76,7 +77,24 @@ def radius_mask(prev_points, cur_points, radius):
     return (dx <= np.float32(radius) ** 2).view(np.uint8)
 
 
-CODE_BYTES = DESCRIPTOR_LENGTH + DESCRIPTOR_LENGTH // 2 + -(-DESCRIPTOR_LENGTH // 8)
+def _code_bytes(ssm_count):
+    """Bytes of one descriptor's codes: 8 + 4 + 1 bits per SSM, byte-aligned per part."""
+    return ssm_count + ssm_count // 2 + -(-ssm_count // 8)
+
+
+def _checked_ssms(descriptors) -> np.ndarray:
+    """(K, even count) uint8 SSMs of 0..13, or ValueError; checked before any cast wraps."""
+    descriptors = np.asarray(descriptors)
+    if descriptors.ndim != 2 or descriptors.shape[1] % 2:
+        raise ValueError(f'descriptors must be (K, even count) SSMs, got shape '
+                         f'{descriptors.shape}')
+    if descriptors.size and (descriptors.dtype.kind not in 'iub' or descriptors.min() < 0
+                             or descriptors.max() > 13):
+        raise ValueError(f'SSMs are integers 0..13, got {descriptors.dtype} '
+                         f'{descriptors.min()}..{descriptors.max()}')
+    return np.ascontiguousarray(descriptors, np.uint8)
+
+
 _LEVELS = np.arange(256)
 _LOW = ((1 << np.minimum(_LEVELS, 8)) - 1).astype(np.uint8)  # thermometer of min(v, 8)
 _MID = ((1 << np.clip(_LEVELS - 8, 0, 4)) - 1).astype(np.uint8)  # of min(max(v - 8, 0), 4)
@@ -88,14 +106,12 @@ def thermometer_codes(descriptors: np.ndarray) -> np.ndarray:
     SSM v (0..13) is cut at 8 and 12 into three thermometer codes of 8, 4 and 1 bits, each with
     its low bits set up to the part of v it covers; |a - b| is the sum of the parts'
     differences, so L1 = popcount(code(a) xor code(b)). Stored as one byte per SSM, two 4-bit
-    codes per byte and eight 1-bit codes per byte: 4212 bits, the fewest 13 levels allow,
-    since the Hamming kernel's time grows with the bytes it reads.
+    codes per byte and eight 1-bit codes per byte: 13 bits per SSM, the fewest an exact L1
+    embedding of 0..13 needs (brute force reads every byte).
     """
-    descriptors = np.ascontiguousarray(descriptors, np.uint8)
+    descriptors = _checked_ssms(descriptors)
     if descriptors.size == 0:
-        return np.zeros((len(descriptors), CODE_BYTES), np.uint8)
-    if descriptors.max() > 13:
-        raise ValueError(f'SSMs are 0..13, got {descriptors.max()}')
+        return np.zeros((len(descriptors), _code_bytes(descriptors.shape[1])), np.uint8)
     low = cv2.LUT(descriptors, _LOW)
     mid = cv2.LUT(descriptors, _MID)
     mid_pairs = (mid[:, 0::2] << 4) | mid[:, 1::2]
@@ -175,8 +191,7 @@ def _nearest(query_desc, train_desc, k, query_points=None, train_points=None, ra
 def match(prev_desc, cur_desc, prev_points=None, cur_points=None,
           config: MatchConfig = MatchConfig()) -> Matches:
     """Mutual-best L1 matches between two descriptor sets (uint8 SSMs, one row each)."""
-    return match_codes(thermometer_codes(np.asarray(prev_desc, np.uint8)),
-                       thermometer_codes(np.asarray(cur_desc, np.uint8)),
+    return match_codes(thermometer_codes(prev_desc), thermometer_codes(cur_desc),
                        prev_points, cur_points, config)
 
 
@@ -192,6 +207,9 @@ def match_codes(prev_codes, cur_codes, prev_points=None, cur_points=None,
             raise ValueError('a search radius needs the keypoint positions')
         prev_points = np.asarray(prev_points, np.float32).reshape(-1, 2)
         cur_points = np.asarray(cur_points, np.float32).reshape(-1, 2)
+        if len(prev_points) != n_prev or len(cur_points) != n_cur:
+            raise ValueError(f'{len(prev_points)} and {len(cur_points)} points for {n_prev} '
+                             f'and {n_cur} descriptors')
     best_idx, best_dist = _nearest(prev_codes, cur_codes, 2, prev_points, cur_points, radius)
     prev_idx = np.flatnonzero(best_idx[:, 0] >= 0)
     cur_idx = best_idx[prev_idx, 0]

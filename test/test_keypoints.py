@@ -1,0 +1,35 @@
+import cv2
+import numpy as np
+import pytest
+
+from syba_ros.core.keypoints import KeypointConfig, corner_response, detect
+
+
+def textured(height, width, seed=0):
+    rng = np.random.default_rng(seed)
+    small = rng.integers(0, 256, (height // 4 + 1, width // 4 + 1), dtype=np.uint8)
+    return cv2.resize(small, (width, height), interpolation=cv2.INTER_LINEAR)
+
+
+@pytest.mark.parametrize('height', [40, 65, 130, 376])
+@pytest.mark.parametrize('harris', [True, False])
+def test_banded_response_is_the_whole_image_response(height, harris):
+    """Bands of rows with context give OpenCV's whole-image response, up to float rounding."""
+    image = textured(height, 300, seed=height)
+    whole = cv2.cornerHarris(image, 3, 3, 0.04) if harris else cv2.cornerMinEigenVal(image, 3, 3)
+    banded = corner_response(image, harris)
+    assert banded.shape == whole.shape
+    np.testing.assert_allclose(banded, whole, rtol=1e-5, atol=1e-6 * np.abs(whole).max())
+
+
+def test_corners_are_local_maxima_above_the_floor_and_capped():
+    image = textured(200, 320, seed=3)
+    config = KeypointConfig(max_keypoints=150)
+    points, responses = detect(image, config)
+    assert len(points) == 150
+    response = cv2.cornerHarris(image, 3, 3, 0.04)
+    x, y = points[:, 0].astype(int), points[:, 1].astype(int)
+    neighbourhood_max = cv2.dilate(response, np.ones((3, 3), np.uint8))
+    assert np.allclose(responses, response[y, x], rtol=1e-5)
+    assert (response[y, x] >= neighbourhood_max[y, x] * (1 - 1e-5)).all()
+    assert (responses > config.quality * response.max()).all()
