@@ -9,6 +9,7 @@
     min_lateral_rate: 0.03  # changing_lane: lateral offset change, lane half-widths per frame [0.001 .. 1.0]
     min_scale_rate: 0.01  # relative size change per frame that counts as closing in or moving ahead [0.0001 .. 1.0]
     min_speed: 1.0  # image motion that counts as moving in a direction, px/frame [0.0 .. 100.0]
+    lane_angle: 15.0  # passing: most angle between a box's bottom-centre motion and the line to the vanishing point for it to recede along its lane, deg [0.0 .. 90.0]
     edge_margin: 4  # px from the image border that count as touching it [0 .. 100]
     window: 5  # frames of a track the rates and the vote use [2 .. 100]
     ttc_error_s: 2.0  # time to contact below which a warning is an ERROR, s [0.0 .. 60.0]

@@ -74,3 +74,14 @@ def test_a_side_lane_vehicle_receding_slowly_is_passing(rate, event):
         tracker.update([(x - w / 2, y - h, w, h)])
         events += [classifier.classify(t, size) for t in tracker.confirmed()]
     assert events[-1] == event
+
+
+def test_a_side_lane_vehicle_sliding_sideways_is_not_passing():
+    """Its bottom centre nears the vanishing point too, but across its lane, not along it:
+    a slow cut-in, not a vehicle pulling ahead."""
+    size = (960, 540)
+    tracker, classifier, events = Tracker(), EventClassifier(), []
+    for frame in range(12):
+        tracker.update([(50.0 + 2.0 * frame, 300.0, 140.0, 80.0)])
+        events += [classifier.classify(t, size) for t in tracker.confirmed()]
+    assert events and 'passing' not in events

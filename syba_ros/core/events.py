@@ -19,8 +19,9 @@ Rules, first match wins (rates per frame, over the last ``window`` boxes of the 
   closing in on the ego vehicle.
 * ``passing``: on a side and receding, i.e. moving ahead of the ego vehicle (shrinking faster
   than ``min_scale_rate``, or its bottom centre moving towards the vanishing point faster than
-  ``min_speed``: along its lane, at constant ``o``; a box held by the image border has only
-  its bottom row for that, rising towards the horizon).
+  ``min_speed`` and within ``lane_angle`` of the line to it: along its lane, at constant
+  ``o``, where a sideways slide is not; a box held by the image border has only its bottom
+  row for that, rising towards the horizon).
 * otherwise ``moving_vehicle``.
 
 A track's event is the most frequent of its last ``window`` frame events, so one noisy box does
@@ -57,6 +58,9 @@ class EventConfig:
                                           'closing in or moving ahead', 0.0001, 1.0)
     min_speed: float = setting(1.0, 'image motion that counts as moving in a direction, '
                                     'px/frame', 0.0, 100.0)
+    lane_angle: float = setting(15.0, 'passing: most angle between a box\'s bottom-centre motion '
+                                      'and the line to the vanishing point for it to recede '
+                                      'along its lane, deg', 0.0, 90.0)
     edge_margin: int = setting(4, 'px from the image border that count as touching it', 0, 100)
     window: int = setting(5, 'frames of a track the rates and the vote use', 2, 100)
     ttc_error_s: float = setting(2.0, 'time to contact below which a warning is an ERROR, s',
@@ -102,11 +106,16 @@ def _frame_event(track: Track, image_size, config: EventConfig) -> str:
     at_edge = at_side or (y1 + h1 >= height - m)
     # Receding along its lane, the bottom centre converges on the vanishing point: mostly
     # sideways for a vehicle in a side lane, where its rise alone is a fraction of it.
+    # Not a sideways slide: that nears the vanishing point too, but off the line to it.
     vanishing = np.array([config.vanishing_x * width, config.horizon * height])
-    converge = (np.hypot(*(np.array([x0 + w0 / 2, y0 + h0]) - vanishing))
-                - np.hypot(*(np.array([x1 + w1 / 2, y1 + h1]) - vanishing))) / frames
+    foot0, foot1 = np.array([x0 + w0 / 2, y0 + h0]), np.array([x1 + w1 / 2, y1 + h1])
+    converge = (np.hypot(*(foot0 - vanishing)) - np.hypot(*(foot1 - vanishing))) / frames
+    direction = (vanishing - foot0) / max(np.hypot(*(vanishing - foot0)), 1e-9)
+    motion = (foot1 - foot0) / frames
+    off_line = abs(direction[0] * motion[1] - direction[1] * motion[0])
+    along_lane = off_line <= np.tan(np.radians(config.lane_angle)) * converge
     receding = (scale_rate < -config.min_scale_rate or rise > config.min_speed
-                or (not at_edge and converge > config.min_speed))
+                or (not at_edge and along_lane and converge > config.min_speed))
     if abs(o1) > 1 and at_edge and inward > config.min_speed and not receding:
         return 'approaching_from_behind'
     if (not at_edge and abs(o1) <= 1 + config.lane_margin
