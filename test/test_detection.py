@@ -1,4 +1,5 @@
 """Detection: difference cue, outlier-vector cue, their combination."""
+import cv2
 import numpy as np
 import pytest
 
@@ -384,17 +385,31 @@ def test_background_model_finds_a_plain_slow_cars_whole_silhouette():
     assert not len(boxes) or iou_matrix(boxes, truth).max() < iou_matrix(box, truth)[0, 0]
 
 
-def test_background_model_waits_for_its_warmup_and_drops_the_first_frames_ghost():
+def test_background_model_waits_for_its_warmup_and_never_reports_the_first_frames_ghost():
+    """The model starts on frame 3, car and all: that ghost has no frame difference of its
+    own, so once the car has left it, it is never confirmed; while the two touch, the
+    car's box holds it (a limitation, see BackgroundModel)."""
     frames = plain_box_frames(80)
     config = DetectionConfig(background_warmup=20)
     found = still_camera_boxes(frames, config)
-    ghost = np.array([frames[0][1]], float)  # the box where the model's first frame had it
+    ghost = np.array([frames[3][1]], float)  # still_camera_boxes starts the model on frame 3
     late = [b for boxes in found[40:] for b in boxes]
     assert late and all(iou_matrix(np.array([[b.x, b.y, b.width, b.height]], float),
                                    ghost)[0, 0] == 0 for b in late)
-    # During the warmup the boxes are those of frame differencing alone.
+    # During the warmup the boxes are those of frame differencing alone; after it, not.
     alone = still_camera_boxes(frames, DetectionConfig(background_frames=0))
-    assert found[:16] == alone[:16]
+    assert found[:16] == alone[:16] and found[19:] != alone[19:]
+
+
+def test_background_model_restarts_on_a_new_frame_size():
+    background = BackgroundModel(500, 1)
+    for size in ((240, 320), (240, 320), (120, 160), (120, 160)):
+        image = np.full(size, 100, np.uint8)
+        result = detect(image, image, np.full(size, 255, np.uint8), still_field(),
+                        identity_alignment(len(still_field())), DetectionConfig(), still=True,
+                        background=background)
+        assert result.difference_mask.shape == size
+    assert background.fits((120, 160)) and not background.fits((240, 320))
 
 
 def test_receding_boxes_group_nearby_vectors_only():

@@ -16,8 +16,8 @@ Beyond the paper, ``remove_common_motion``: a rotation of the camera (a turn, pi
 adds nearly the same flow to every point whatever its depth, about 35 px per pair on the KITTI
 right turn, which would paint every cell "nearest". The field's median vector is subtracted
 first, so the lengths measure parallax, the part of the motion depth explains. Forward motion
-expands symmetrically, its median vector is near zero, and the map hardly changes. The cell classes are
-spread to full image resolution (every pixel of a cell gets the cell's class).
+expands symmetrically, its median vector is near zero, and the map hardly changes. The cell
+classes are spread to full image resolution (every pixel of a cell gets the cell's class).
 
 Beyond the paper, time to contact. For a camera translating towards the scene, the field
 expands from the focus of expansion (FOE). A point at radius r0 from the FOE in the previous

@@ -14,19 +14,21 @@ is below ``still_motion`` px) the aligned difference is plain frame differencing
 marks moving things, so every candidate is kept. With a **moving camera** the warp is exact only
 for the dominant plane; roadside structure off that plane (parallax), small misalignments at
 edges and noise leave difference blobs too, so a candidate is kept only when at least
-``min_outlier_vectors`` outlier vectors end inside it (grown by ``outlier_margin`` px). A vehicle
-is textured and moves against the background, so it carries both cues; a difference blob
+``min_outlier_vectors`` outlier vectors end inside it (grown by ``outlier_margin`` px). A
+vehicle is textured and moves against the background, so it carries both cues; a difference blob
 without matched outliers, or a lone outlier without a blob, is not a vehicle (a group of
-receding vectors is: below). Nor is a blob whose vectors mostly agree with the background
-(fewer than ``min_outlier_share`` outliers among the vectors inside it): a vehicle's box holds mostly its own vectors, while a blob spread over
-misaligned background (strong parallax in a turn) holds mostly background ones. Under forward
-motion a static point off the fitted plane leaves a residual along the line through the focus
-of expansion (plane plus parallax): pointing away from it below the horizon (roadside, lane
-marks up close: nearer than the road), and either way above it (trees and hills beyond the
-road's plane); given the focus, such outliers (within ``parallax_angle``) give no support,
-and neither do vectors that stay put while the camera moves (they ride with it). Vehicles that overtake, change lane or come from behind move against that direction; the
-price is that a vehicle closing in ahead of a moving camera (whose residual also points
-outwards) is not confirmed by this cue, and neither is traffic seen above the horizon row.
+receding vectors is: below). Nor is a blob whose vectors mostly agree with the background (fewer
+than ``min_outlier_share`` outliers among the vectors inside it): a vehicle's box holds mostly
+its own vectors, while a blob spread over misaligned background (strong parallax in a turn)
+holds mostly background ones. Under forward motion a static point off the fitted plane leaves a
+residual along the line through the focus of expansion (plane plus parallax): pointing away from
+it below the horizon (roadside, lane marks up close: nearer than the road), and either way above
+it (trees and hills beyond the road's plane); given the focus, such outliers (within
+``parallax_angle``) give no support, and neither do vectors that stay put while the camera moves
+(they ride with it). Vehicles that overtake, change lane or come from behind move against that
+direction; the price is that a vehicle closing in ahead of a moving camera (whose residual also
+points outwards) is not confirmed by this cue, and neither is traffic seen above the horizon
+row.
 That vehicle is found by its **time to contact** instead (``expansion_support``): it expands
 about the focus slower than anything static standing where it stands. And a vehicle pulling
 ahead is found by its **receding vectors** (``receding_mask``) whichever plane the homography
@@ -72,7 +74,8 @@ class DetectionConfig:
     parallax_angle: float = setting(40.0, 'moving camera: an outlier whose residual points '
                                           'away from the focus of expansion (above the '
                                           'horizon: or towards it) within this angle is static '
-                                          'parallax, no support, deg (0 = off)', 0.0, 90.0)
+                                          'parallax, no support, deg (0 = off; receding '
+                                          'vectors use the same cone)', 0.0, 90.0)
     still_motion: float = setting(0.5, 'median inlier displacement below which the camera is '
                                        'still, px', 0.0, 20.0)
     expansion_k: float = setting(5.0, 'moving camera: a candidate is also a vehicle (its box '
@@ -90,8 +93,9 @@ class DetectionConfig:
                                               'rigid expansion and belong to it, px', 0.05, 10.0)
     receding_vectors: int = setting(8, 'moving camera: fewest receding vectors (moving towards '
                                        'the focus of expansion beyond the camera\'s rotation, '
-                                       'as nothing static does) that make a vehicle box on '
-                                       'their own (0 = off)', 0, 1000)
+                                       'within parallax_angle of straight at it, as nothing '
+                                       'static does) that make a vehicle box on their own '
+                                       '(0 = off)', 0, 1000)
     receding_group: float = setting(0.05, 'moving camera: receding vectors closer than this '
                                           'fraction of the image width are one vehicle', 0.0,
                                     0.5)
@@ -120,7 +124,7 @@ class Box:
     width: int
     height: int
     area: int  # changed pixels in the component
-    outliers: int  # outlier vectors ending inside the (grown) box
+    outliers: int  # supporting vectors (outlier or receding) ending inside the (grown) box
 
 
 @dataclass(frozen=True)
@@ -173,8 +177,10 @@ class BackgroundModel:
     1/min(frames seen, ``frames``): a plain average at first, then exponential forgetting.
     Only what the detector finally calls background updates the mean, so a passing car does
     not smear into the model, while a ghost (a car that was there when the model started) or a
-    car that stopped, having no frame-difference support, is dropped and learnt away; the
-    variance learns only from pixels within the limit, so such a ghost does not inflate it.
+    car that stopped, having no frame-difference support, is dropped and learnt away at the
+    model's rate; the variance learns only from pixels within the limit, so such a ghost does
+    not inflate it. A ghost that touches a moving car's silhouette is confirmed with it and
+    stays in the model, inside that car's box, until the two part.
     Until ``warmup`` frames are seen the model learns but frame differencing is used (a young
     model still carries the ghosts of what stood in its first frames)."""
 
@@ -186,9 +192,9 @@ class BackgroundModel:
         self._mean = self._variance = None
         self._seen = 0
 
-    @property
-    def started(self) -> bool:
-        return self._mean is not None
+    def fits(self, shape) -> bool:
+        """Whether the model has started on frames of this shape."""
+        return self._mean is not None and self._mean.shape == tuple(shape)
 
     @property
     def ready(self) -> bool:
@@ -205,7 +211,7 @@ class BackgroundModel:
         ``quiet`` (bool HxW: within the foreground limit); the first frame (or one of a new
         size) starts the model whatever they say."""
         blurred = blurred.astype(np.float32)
-        if self._mean is None or self._mean.shape != blurred.shape:
+        if not self.fits(blurred.shape):
             self._mean, self._variance, self._seen = blurred, np.zeros_like(blurred), 1
             return
         self._seen += 1
@@ -376,6 +382,13 @@ def receding_mask(field: MotionField, homography: np.ndarray, focus,
             & (cosine < -np.cos(np.radians(config.parallax_angle))))
 
 
+def _points_box(points: np.ndarray):
+    """(x0, y0, x1, y1) integer bounds holding every point: floor of the least, past the most."""
+    x0, y0 = np.floor(points.min(axis=0)).astype(int)
+    x1, y1 = np.ceil(points.max(axis=0)).astype(int) + 1
+    return x0, y0, x1, y1
+
+
 def receding_boxes(points: np.ndarray, config: DetectionConfig, mask: np.ndarray) -> np.ndarray:
     """(K, 5) boxes (x, y, w, h, changed pixels of mask inside) of the groups of at least
     ``receding_vectors`` receding vectors (their (N, 2) ends: ``receding_mask``) closer than
@@ -386,8 +399,8 @@ def receding_boxes(points: np.ndarray, config: DetectionConfig, mask: np.ndarray
     if config.receding_vectors <= 0 or len(points) < config.receding_vectors:
         return np.zeros((0, 5), np.int64)
     size = max(config.receding_group * mask.shape[1], 1.0)
-    # Single linkage over the few points: neighbours within size px (either axis) are joined,
-    # labels spread as the smallest index reachable.
+    # Single linkage over the few points: neighbours within size px on both axes (Chebyshev
+    # distance) are joined, labels spread as the smallest index reachable.
     near = np.abs(points[:, None] - points[None]).max(axis=2) <= size
     group = np.arange(len(points))
     while True:
@@ -400,8 +413,9 @@ def receding_boxes(points: np.ndarray, config: DetectionConfig, mask: np.ndarray
         members = points[group == label]
         if len(members) < config.receding_vectors:
             continue
-        x0, y0 = np.maximum(np.floor(members.min(axis=0)).astype(int), 0)
-        x1, y1 = np.ceil(members.max(axis=0)).astype(int) + 1
+        x0, y0, x1, y1 = _points_box(members)
+        x0, y0 = max(x0, 0), max(y0, 0)
+        x1, y1 = min(x1, mask.shape[1]), min(y1, mask.shape[0])
         rows.append([x0, y0, x1 - x0, y1 - y0, np.count_nonzero(mask[y0:y1, x0:x1])])
     return np.array(rows, np.int64).reshape(-1, 5)
 
@@ -443,6 +457,8 @@ def expansion_support(rows: np.ndarray, field: MotionField, homography: np.ndarr
     displacement = cur - prev - rotation
     moving = field.magnitude >= config.still_motion
     margin = config.outlier_margin
+    own_vectors = count_inside(cur[moving], rows, margin)
+    to_previous = np.linalg.inv(homography)
     for k, (x, y, w, h, _) in enumerate(rows.tolist()):
         bottom = y + h
         if bottom <= focus[1]:
@@ -458,13 +474,11 @@ def expansion_support(rows: np.ndarray, field: MotionField, homography: np.ndarr
         inliers, rate, se = fit
         members = inside[inliers]
         points = cur[members]
-        own = count_inside(cur[moving], rows[k:k + 1], margin)[0]
         follow = count_inside(points, rows[k:k + 1], margin)[0]
         if (len(members) < config.expansion_vectors or follow < config.min_outlier_vectors
-                or follow < config.min_outlier_share * own):
+                or follow < config.min_outlier_share * own_vectors[k]):
             continue  # too few, or the candidate is not the foot of that motion
-        foot = transform_points(np.array([[x + w / 2.0, bottom]], float),
-                                np.linalg.inv(homography))
+        foot = transform_points(np.array([[x + w / 2.0, bottom]], float), to_previous)
         road = float(_stretch(homography, foot)[0])
         if road < config.expansion_road_rate:
             continue  # not the road there, or too far for expansion to tell anything
@@ -474,8 +488,8 @@ def expansion_support(rows: np.ndarray, field: MotionField, homography: np.ndarr
         under = _rate(q - focus, transform_points(q, homography) - q - rotation)
         if rate + config.expansion_k * se < min(road, under):
             keep[k] = True
-            x0, y0 = np.minimum(np.floor(points.min(axis=0)).astype(int), [x, y])
-            x1, y1 = np.maximum(np.ceil(points.max(axis=0)).astype(int) + 1, [x + w, bottom])
+            x0, y0, x1, y1 = _points_box(points)
+            x0, y0, x1, y1 = min(x0, x), min(y0, y), max(x1, x + w), max(y1, bottom)
             grown[k, :4] = [x0, y0, x1 - x0, y1 - y0]
     return keep, grown
 
@@ -527,11 +541,12 @@ def _still_foreground(current, valid, difference, threshold, background, config)
     """A still camera's background silhouettes that frame differencing confirms (see
     ``BackgroundModel``), or None while the model warms up (it learns all the same)."""
     blurred = _blurred(current, config.blur_size).astype(np.float32)
-    if not background.started:
+    if not background.fits(blurred.shape):  # first frame, or one of a new size: start over
         background.learn(blurred, None, None)
         return None
     silhouettes = background.foreground(blurred, threshold / np.sqrt(2), config.background_k)
-    mask = confirmed(_cleaned(silhouettes & valid, config), difference)
+    silhouettes = np.where(valid > 0, silhouettes, 0).astype(np.uint8)
+    mask = confirmed(_cleaned(silhouettes, config), difference)
     background.learn(blurred, mask == 0, silhouettes == 0)
     return mask if background.ready else None
 
@@ -578,7 +593,8 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
         keep |= expanding
         # A vehicle the homography aligned (or the difference missed) boxed by its receding
         # vectors; where it overlaps a candidate they are one object.
-        receding = receding_mask(field, alignment.homography, focus, config)
+        receding = (receding_mask(field, alignment.homography, focus, config)
+                    if config.receding_vectors else np.zeros(len(field), bool))
         rows = merge_overlapping(np.vstack([rows[keep], receding_boxes(
             field.cur_points[receding], config, mask)]))
         support = count_inside(field.cur_points[outlier_mask | receding], rows,
