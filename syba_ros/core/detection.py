@@ -206,14 +206,15 @@ class BackgroundModel:
         limit = np.maximum(k * np.sqrt(self._variance), floor)
         return np.where(np.abs(blurred - self._mean) > limit, 255, 0).astype(np.uint8)
 
+    def start(self, blurred: np.ndarray):
+        """Start over from this blurred frame (the first one, or one of a new size)."""
+        self._mean = blurred.astype(np.float32)
+        self._variance = np.zeros_like(self._mean)
+        self._seen = 1
+
     def learn(self, blurred: np.ndarray, background, quiet):
         """Update the mean where ``background`` (bool HxW) is true, the variance where also
-        ``quiet`` (bool HxW: within the foreground limit); the first frame (or one of a new
-        size) starts the model whatever they say."""
-        blurred = blurred.astype(np.float32)
-        if not self.fits(blurred.shape):
-            self._mean, self._variance, self._seen = blurred, np.zeros_like(blurred), 1
-            return
+        ``quiet`` (bool HxW: within the foreground limit)."""
         self._seen += 1
         rate = 1.0 / min(self._seen, self.frames)
         deviation = blurred - self._mean
@@ -541,8 +542,8 @@ def _still_foreground(current, valid, difference, threshold, background, config)
     """A still camera's background silhouettes that frame differencing confirms (see
     ``BackgroundModel``), or None while the model warms up (it learns all the same)."""
     blurred = _blurred(current, config.blur_size).astype(np.float32)
-    if not background.fits(blurred.shape):  # first frame, or one of a new size: start over
-        background.learn(blurred, None, None)
+    if not background.fits(blurred.shape):
+        background.start(blurred)
         return None
     silhouettes = background.foreground(blurred, threshold / np.sqrt(2), config.background_k)
     silhouettes = np.where(valid > 0, silhouettes, 0).astype(np.uint8)

@@ -109,8 +109,10 @@ def _frame_event(track: Track, image_size, config: EventConfig) -> str:
     # Not a sideways slide: that nears the vanishing point too, but off the line to it.
     vanishing = np.array([config.vanishing_x * width, config.horizon * height])
     foot0, foot1 = np.array([x0 + w0 / 2, y0 + h0]), np.array([x1 + w1 / 2, y1 + h1])
-    converge = (np.hypot(*(foot0 - vanishing)) - np.hypot(*(foot1 - vanishing))) / frames
-    direction = (vanishing - foot0) / max(np.hypot(*(vanishing - foot0)), 1e-9)
+    to_vanishing = vanishing - foot0
+    distance0 = np.hypot(*to_vanishing)
+    converge = (distance0 - np.hypot(*(vanishing - foot1))) / frames
+    direction = to_vanishing / max(distance0, 1e-9)
     motion = (foot1 - foot0) / frames
     off_line = abs(direction[0] * motion[1] - direction[1] * motion[0])
     along_lane = off_line <= np.tan(np.radians(config.lane_angle)) * converge
