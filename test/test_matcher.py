@@ -154,3 +154,18 @@ def test_many_ties_still_equal_the_reference(radius, sort_by_x):
         cur_points = cur_points[np.argsort(cur_points[:, 0])]
     found = match(prev, cur, prev_points, cur_points, MatchConfig(search_radius=radius))
     assert as_tuples(found) == reference_match(prev, cur, prev_points, cur_points, radius)
+
+
+@pytest.mark.parametrize('blocker_first', [True, False])
+def test_a_point_that_chose_another_still_blocks_through_its_second_best(blocker_first):
+    """The search back skips only points whose second-best is beyond the chooser's distance:
+    A (all 0) chooses X (all 0) but is as close to J (all 1) as J's chooser B (all 2) is, so
+    whichever of A and B has the lower index takes J in the search back."""
+    a, b = np.zeros(324, np.uint8), np.full(324, 2, np.uint8)
+    prev = np.vstack([a, b] if blocker_first else [b, a])
+    cur = np.vstack([np.zeros(324, np.uint8), np.ones(324, np.uint8)])
+    found = as_tuples(match(prev, cur, config=BRUTE_FORCE))
+    assert found == reference_match(prev, cur)
+    a_index = 0 if blocker_first else 1
+    expected_pairs = [(a_index, 0)] if blocker_first else [(0, 1), (1, 0)]
+    assert [(i, j) for i, j, _, _ in found] == expected_pairs

@@ -155,7 +155,7 @@ def _nearest(query_desc, train_desc, k, query_points=None, train_points=None, ra
     only meets the train points whose x lies within a radius of it, so neither the distances
     nor the mask cover the whole image. Train subsets keep their original order: ties still go
     to the lower index, exactly as without strips. With bounds, a pair is only measured when
-    train_bound[col] <= query_bound[row] (see ``match_codes``).
+    train_bound[col] <= query_bound[row] (see ``_mutual``).
     """
     if not radius:
         everything = np.arange(len(query_desc)), np.arange(len(train_desc))
@@ -188,6 +188,32 @@ def _nearest(query_desc, train_desc, k, query_points=None, train_points=None, ra
     return idx, dist
 
 
+def _mutual(prev_codes, cur_codes, prev_points, cur_points, radius, best_idx, best_dist):
+    """(previous, current) index pairs that are each other's best, previous index ascending.
+
+    Only current points that some previous point chose can be mutual, each with its closest
+    chooser i (lowest index among equals) at distance t. A previous point i' that did not
+    choose j is at least its own second-best distance from j, so only those whose second-best
+    is <= t can beat or tie i: the search back measures just those pairs, exactly, and j is
+    mutual with i when none of them comes first in (distance, index) order.
+    """
+    chooser = np.flatnonzero(best_idx >= 0)
+    order = np.lexsort((chooser, best_dist[chooser, 0], best_idx[chooser]))
+    chosen = best_idx[chooser[order]]
+    first = np.ones(len(order), bool)
+    first[1:] = chosen[1:] != chosen[:-1]
+    chooser, target = chooser[order[first]], chosen[first]
+    closest = best_dist[chooser, 0]
+    back_idx, back_dist = _nearest(np.ascontiguousarray(cur_codes[target]), prev_codes, 1,
+                                   None if not radius else cur_points[target], prev_points,
+                                   radius, closest, best_dist[:, 1])
+    back_idx, back_dist = back_idx[:, 0], back_dist[:, 0]
+    wins = ((back_idx < 0) | (closest < back_dist)
+            | ((closest == back_dist) & (chooser <= back_idx)))
+    ascending = np.argsort(chooser[wins])
+    return chooser[wins][ascending], target[wins][ascending]
+
+
 def match(prev_desc, cur_desc, prev_points=None, cur_points=None,
           config: MatchConfig = MatchConfig()) -> Matches:
     """Mutual-best L1 matches between two descriptor sets (uint8 SSMs, one row each)."""
@@ -211,21 +237,8 @@ def match_codes(prev_codes, cur_codes, prev_points=None, cur_points=None,
             raise ValueError(f'{len(prev_points)} and {len(cur_points)} points for {n_prev} '
                              f'and {n_cur} descriptors')
     best_idx, best_dist = _nearest(prev_codes, cur_codes, 2, prev_points, cur_points, radius)
-    prev_idx = np.flatnonzero(best_idx[:, 0] >= 0)
-    cur_idx = best_idx[prev_idx, 0]
-    # Only current points that some previous point chose can be mutual: search back from those.
-    # Current point j can only be mutual with its closest chooser, at distance t_j. A previous
-    # point i' whose own best distance exceeds t_j is further than t_j from every candidate,
-    # j included, so it cannot beat (or tie) that chooser: the search back skips it, exactly.
-    targets = np.unique(cur_idx)
-    closest_chooser = np.full(n_cur, MAX_DISTANCE, np.int32)
-    np.minimum.at(closest_chooser, cur_idx, best_dist[prev_idx, 0])
-    back_idx = np.full(n_cur, -1, np.int64)
-    back_idx[targets] = _nearest(np.ascontiguousarray(cur_codes[targets]), prev_codes, 1,
-                                 None if not radius else cur_points[targets], prev_points,
-                                 radius, closest_chooser[targets], best_dist[:, 0])[0][:, 0]
-    mutual = back_idx[cur_idx] == prev_idx
-    prev_idx, cur_idx = prev_idx[mutual], cur_idx[mutual]
+    prev_idx, cur_idx = _mutual(prev_codes, cur_codes, prev_points, cur_points, radius,
+                                best_idx[:, 0], best_dist)
     distance = best_dist[prev_idx, 0]
     second = best_dist[prev_idx, 1]
     result = Matches(prev_idx, cur_idx, distance, second - distance)
