@@ -78,8 +78,10 @@ def radius_mask(prev_points, cur_points, radius):
 
 
 def _code_bytes(ssm_count):
-    """Bytes of one descriptor's codes: 8 + 4 + 1 bits per SSM, byte-aligned per part."""
-    return ssm_count + ssm_count // 2 + -(-ssm_count // 8)
+    """Bytes of one descriptor's codes: 8 + 4 + 1 bits per SSM, byte-aligned per part, then
+    zero-padded to a multiple of 16 bytes (OpenCV's Hamming kernel counts a ragged tail byte by
+    byte: 528 bytes measure faster than 527)."""
+    return -(-(ssm_count + ssm_count // 2 + -(-ssm_count // 8)) // 16) * 16
 
 
 def _checked_ssms(descriptors) -> np.ndarray:
@@ -101,13 +103,13 @@ _MID = ((1 << np.clip(_LEVELS - 8, 0, 4)) - 1).astype(np.uint8)  # of min(max(v 
 
 
 def thermometer_codes(descriptors: np.ndarray) -> np.ndarray:
-    """(K, 324) SSMs -> (K, 527) bytes whose Hamming distances are the SSMs' L1 distances.
+    """(K, 324) SSMs -> (K, 528) bytes whose Hamming distances are the SSMs' L1 distances.
 
     SSM v (0..13) is cut at 8 and 12 into three thermometer codes of 8, 4 and 1 bits, each with
     its low bits set up to the part of v it covers; |a - b| is the sum of the parts'
     differences, so L1 = popcount(code(a) xor code(b)). Stored as one byte per SSM, two 4-bit
     codes per byte and eight 1-bit codes per byte: 13 bits per SSM, the fewest an exact L1
-    embedding of 0..13 needs (brute force reads every byte).
+    embedding of 0..13 needs (brute force reads every byte), 527 bytes and one of zero padding.
     """
     descriptors = _checked_ssms(descriptors)
     if descriptors.size == 0:
@@ -116,7 +118,9 @@ def thermometer_codes(descriptors: np.ndarray) -> np.ndarray:
     mid = cv2.LUT(descriptors, _MID)
     mid_pairs = (mid[:, 0::2] << 4) | mid[:, 1::2]
     top = np.packbits(descriptors == 13, axis=1)
-    return np.concatenate([low, mid_pairs, top], axis=1)
+    padding = np.zeros((len(descriptors), _code_bytes(descriptors.shape[1]) - low.shape[1]
+                        - mid_pairs.shape[1] - top.shape[1]), np.uint8)
+    return np.concatenate([low, mid_pairs, top, padding], axis=1)
 
 
 def _knn(query, train, k, mask=None):
