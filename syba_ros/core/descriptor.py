@@ -12,6 +12,7 @@ Keypoints whose region does not fit inside the image are dropped and counted, ne
 """
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from .basis import SBI_SIDE, default_bank, validate_bank
@@ -62,7 +63,11 @@ def binary_regions(gray: np.ndarray, origins: np.ndarray) -> np.ndarray:
     """
     windows = np.lib.stride_tricks.sliding_window_view(gray, (REGION_SIZE, REGION_SIZE))
     regions = windows[origins[:, 1], origins[:, 0]]
-    sums = regions.reshape(len(origins), -1).sum(axis=1, dtype=np.int64)
+    flat = regions.reshape(len(origins), -1)
+    if gray.dtype == np.uint8:  # OpenCV's int32 row sums are exact and 10x faster than numpy's
+        sums = cv2.reduce(flat, 1, cv2.REDUCE_SUM, dtype=cv2.CV_32S)[:, 0]
+    else:  # OpenCV has no 16-bit -> int32 row sum
+        sums = flat.sum(axis=1, dtype=np.int64)
     thresholds = (sums // (REGION_SIZE * REGION_SIZE)).astype(gray.dtype)
     return (regions > thresholds[:, None, None]).view(np.uint8)
 
