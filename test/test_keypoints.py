@@ -33,3 +33,20 @@ def test_corners_are_local_maxima_above_the_floor_and_capped():
     assert np.allclose(responses, response[y, x], rtol=1e-5)
     assert (response[y, x] >= neighbourhood_max[y, x] * (1 - 1e-5)).all()
     assert (responses > config.quality * response.max()).all()
+
+
+@pytest.mark.parametrize('detector, min_distance', [('harris', 3), ('gftt', 3), ('harris', 7)])
+def test_a_border_skips_the_edges_but_finds_the_same_corners_inside(detector, min_distance):
+    """With a border the response is computed only inside (plus its context): the corners
+    found are those the whole image gives in that area, with the same strengths."""
+    image = textured(150, 260, seed=5)
+    config = KeypointConfig(detector=detector, min_distance=min_distance, quality=1e-6,
+                            max_keypoints=20000)
+    border = 15
+    whole, whole_strength = detect(image, config)
+    wanted = ((whole >= border) & (whole <= np.float32([260, 150]) - border)).all(axis=1)
+    inside, inside_strength = detect(image, config, border=border)
+    assert len(inside) > 100
+    assert np.array_equal(inside, whole[wanted])
+    np.testing.assert_allclose(inside_strength, whole_strength[wanted], rtol=1e-5)
+    assert detect(image[:20, :20], config, border=border)[0].shape == (0, 2)

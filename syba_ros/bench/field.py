@@ -22,9 +22,8 @@ import cv2
 import numpy as np
 
 from ..core.alignment import transform_points
-from ..core.descriptor import describe, region_fits
-from ..core.field_estimator import FieldConfig, MotionFieldEstimator
-from ..core.keypoints import detect
+from ..core.descriptor import describe
+from ..core.field_estimator import FieldConfig, MotionFieldEstimator, detect_describable
 from ..core.matcher import MatchConfig, match
 from ..io.frames import InputError
 from ._data import add_data_option, resolve_data_dir
@@ -265,7 +264,7 @@ def shared_keypoints(gray, config: FieldConfig, orb):
     ORB is given the points upright (angle 0) at its patch size: SYBA has no orientation either,
     so the two descriptors see the same points under the same conditions.
     """
-    points, _ = detect(gray, config, valid=lambda p: region_fits(p, gray.shape))
+    points, _ = detect_describable(gray, config)
     syba = describe(gray, points)
     keypoints = [cv2.KeyPoint(float(x), float(y), ORB_PATCH, 0.0, 0.0, 0, i)
                  for i, (x, y) in enumerate(syba.points)]

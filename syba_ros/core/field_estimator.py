@@ -12,7 +12,7 @@ import numpy as np
 
 from .basis import default_bank, validate_bank
 from .config import check, setting
-from .descriptor import DescribedKeypoints, describe, region_fits
+from .descriptor import REGION_HALF, DescribedKeypoints, describe, region_fits
 from .keypoints import KeypointConfig, detect
 from .matcher import MatchConfig, match_codes, thermometer_codes
 from .motion_field import MotionField
@@ -78,6 +78,11 @@ def to_gray8(gray: np.ndarray) -> np.ndarray:
     return cv2.normalize(gray, None, 0, 255, cv2.NORM_MINMAX, cv2.CV_8U)
 
 
+def detect_describable(gray8: np.ndarray, config: KeypointConfig):
+    """The pipeline's keypoints: bucketed, and only where a SYBA region fits in the image."""
+    return detect(gray8, config, valid=lambda p: region_fits(p, gray8.shape), border=REGION_HALF)
+
+
 class MotionFieldEstimator:
     """Stateful SYBA motion-field estimator over a stream of frames."""
 
@@ -89,7 +94,7 @@ class MotionFieldEstimator:
     def describe_frame(self, image: np.ndarray) -> FrameFeatures:
         gray = to_gray(image)
         gray8 = to_gray8(gray)
-        points, _ = detect(gray8, self.config, valid=lambda p: region_fits(p, gray.shape))
+        points, _ = detect_describable(gray8, self.config)
         points = points[np.argsort(points[:, 0], kind='stable')]  # left to right: see matcher
         features = describe(gray, points, self.bank)
         return FrameFeatures(features, thermometer_codes(features.descriptors),

@@ -66,10 +66,22 @@ def corner_response(gray8, harris=True):
     return response
 
 
-def _corners(gray8, config, harris):
-    """Local maxima of the corner response, with the response itself as strength."""
-    response = corner_response(gray8, harris)
+def _corners(gray8, config, harris, border=0):
+    """Local maxima of the corner response, with the response itself as strength.
+
+    With a border, the response is computed only where points are wanted (border <= x <=
+    width - border, likewise y) plus the context the Sobel, block and suppression squares need,
+    and the weakest-corner floor is relative to the strongest response there.
+    """
     side = max(3, config.min_distance | 1)  # odd square of about min_distance px
+    context = 2 + side // 2
+    height, width = gray8.shape
+    top, left = max(0, border - context), max(0, border - context)
+    bottom = min(height, height - border + 1 + context)
+    right = min(width, width - border + 1 + context)
+    if min(height, width) < 2 * border:  # no point is wanted
+        return np.zeros((0, 2), np.float32), np.zeros(0, np.float32)
+    response = corner_response(gray8[top:bottom, left:right], harris)
     neighbourhood_max = cv2.dilate(response, np.ones((side, side), np.uint8))
     floor = config.quality * max(float(response.max()), 0.0)
     maxima = cv2.bitwise_and(cv2.compare(response, neighbourhood_max, cv2.CMP_GE),
@@ -78,6 +90,10 @@ def _corners(gray8, config, harris):
     corners = (np.zeros((0, 2), np.float32) if found is None
                else found.reshape(-1, 2).astype(np.float32))
     strength = response[corners[:, 1].astype(np.int64), corners[:, 0].astype(np.int64)]
+    corners += np.float32([left, top])
+    if border:
+        inside = ((corners >= border) & (corners <= np.float32([width, height]) - border)).all(1)
+        corners, strength = corners[inside], strength[inside]
     if config.subpixel and len(corners):
         criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 10, 0.03)
         corners = cv2.cornerSubPix(gray8, corners.copy(), (3, 3), (-1, -1), criteria)
@@ -91,14 +107,16 @@ def _opencv_keypoints(detector, gray8):
     return points, responses
 
 
-def detect(gray8: np.ndarray, config: KeypointConfig, valid=None):
+def detect(gray8: np.ndarray, config: KeypointConfig, valid=None, border=0):
     """Points (N, 2) float32 and responses (N,), bucketed and capped at max_keypoints.
 
     ``valid`` is an optional predicate on points (e.g. "the descriptor region fits") applied
     before bucketing, so no cell's quota is spent on points that would be thrown away.
+    ``border`` (px) says no point is wanted nearer the edge than that; harris and gftt then
+    skip the response there.
     """
     if config.detector in ('harris', 'gftt'):
-        points, responses = _corners(gray8, config, config.detector == 'harris')
+        points, responses = _corners(gray8, config, config.detector == 'harris', border)
     elif config.detector == 'fast':
         points, responses = _opencv_keypoints(
             cv2.FastFeatureDetector_create(config.fast_threshold, True), gray8)
