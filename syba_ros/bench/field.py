@@ -195,52 +195,56 @@ def baseline_methods(syba_keypoints: int):
 
 # ---------------------------------------------------------------- KITTI
 
-def evaluate_kitti(clip, methods, pairs=None) -> list:
+def evaluate_kitti(clip, methods, pairs=None, repeat=1) -> list:
     """Streaming run of methods over a KITTI clip (a folder or a loaded KittiClip).
 
     The methods run in lockstep, frame by frame (the order rotating each frame), so a slow
     spell of the machine lands on all of them alike and their time ratios stay comparable.
+    ``repeat`` passes over the clip pool their times (the vectors are the same every pass).
     One dict per method: pooled fraction_correct (all correct vectors / all vectors),
     per-pair means, the median ms per pair and the mean keypoints per frame.
     """
     clip = clip if isinstance(clip, KittiClip) else load_kitti(clip)
     count = len(clip.images) - 1 if pairs is None else min(pairs, len(clip.images) - 1)
-    previous = [method.describe(clip.images[0]) for method in methods]
-    keypoints = [[method.keypoints(state)] for method, state in zip(methods, previous)]
-    vectors, correct, elapsed_ms = ([[] for _ in methods] for _ in range(3))
-    for index in range(1, count + 1):
-        F = fundamental_from_poses(clip.K, clip.poses[index - 1], clip.poses[index])
-        for turn in range(len(methods)):
-            m = (index + turn) % len(methods)
-            start = time.perf_counter()
-            current = methods[m].describe(clip.images[index])
-            prev_points, cur_points = methods[m].match(previous[m], current)
-            elapsed_ms[m].append(1000.0 * (time.perf_counter() - start))
-            error = sampson_distance(F, prev_points, cur_points)
-            vectors[m].append(len(error))
-            correct[m].append(int(np.count_nonzero(error < EPIPOLAR_TOLERANCE_PX)))
-            keypoints[m].append(methods[m].keypoints(current))
-            previous[m] = current
+    keypoints, vectors, correct, elapsed_ms = ([[] for _ in methods] for _ in range(4))
+    for _ in range(repeat):
+        previous = [method.describe(clip.images[0]) for method in methods]
+        for m, state in enumerate(previous):
+            keypoints[m].append(methods[m].keypoints(state))
+        for index in range(1, count + 1):
+            F = fundamental_from_poses(clip.K, clip.poses[index - 1], clip.poses[index])
+            for turn in range(len(methods)):
+                m = (index + turn) % len(methods)
+                start = time.perf_counter()
+                current = methods[m].describe(clip.images[index])
+                prev_points, cur_points = methods[m].match(previous[m], current)
+                elapsed_ms[m].append(1000.0 * (time.perf_counter() - start))
+                error = sampson_distance(F, prev_points, cur_points)
+                vectors[m].append(len(error))
+                correct[m].append(int(np.count_nonzero(error < EPIPOLAR_TOLERANCE_PX)))
+                keypoints[m].append(methods[m].keypoints(current))
+                previous[m] = current
+    count_all = count * repeat
     rows = []
     for m, method in enumerate(methods):
         total = sum(vectors[m])
-        rows.append({'clip': clip.name, 'method': method.name, 'pairs': count,
+        rows.append({'clip': clip.name, 'method': method.name, 'pairs': count, 'passes': repeat,
                      'keypoints_per_frame': float(np.mean(keypoints[m])),
-                     'vectors_per_pair': total / count,
-                     'correct_per_pair': sum(correct[m]) / count,
+                     'vectors_per_pair': total / count_all,
+                     'correct_per_pair': sum(correct[m]) / count_all,
                      'fraction_correct': sum(correct[m]) / total if total else 0.0,
                      'median_ms': float(np.median(elapsed_ms[m]))})
     return rows
 
 
-def kitti_table(clip, pairs=None) -> list:
+def kitti_table(clip, pairs=None, repeat=1) -> list:
     """All methods on one clip; the baselines' budgets follow SYBA's keypoint count."""
     clip = clip if isinstance(clip, KittiClip) else load_kitti(clip)
     syba = syba_variants()
     frames = clip.images if pairs is None else clip.images[:pairs + 1]
     syba_keypoints = int(round(np.mean([syba[0].keypoints(syba[0].describe(image))
                                         for image in frames])))
-    rows = evaluate_kitti(clip, syba + baseline_methods(syba_keypoints), pairs)
+    rows = evaluate_kitti(clip, syba + baseline_methods(syba_keypoints), pairs, repeat)
     orb_ms = next(r['median_ms'] for r in rows if r['method'] == f'ORB({ORB_DEFAULT_FEATURES})')
     for row in rows:
         row['ms_vs_orb500'] = row['median_ms'] / orb_ms
@@ -297,7 +301,7 @@ def evaluate_graffiti(folder, index, config: FieldConfig = None) -> list:
 # ---------------------------------------------------------------- output
 
 def kitti_markdown(clip_name, rows) -> str:
-    lines = [f'### {clip_name} ({rows[0]["pairs"]} pairs)', '',
+    lines = [f'### {clip_name} ({rows[0]["pairs"]} pairs; times of {rows[0]["passes"]} passes)', '',
              '| method | keypoints/frame | vectors/pair | correct/pair | fraction correct '
              '| median ms/pair | ms / ORB(500) ms |',
              '|---|---:|---:|---:|---:|---:|---:|']
@@ -334,7 +338,7 @@ def run(args) -> int:
           f'relative pose < {EPIPOLAR_TOLERANCE_PX:g} px.\n')
     print('## KITTI\n')
     for clip in KITTI_CLIPS:
-        print(kitti_markdown(clip, kitti_table(kitti_root / clip, args.pairs)) + '\n', flush=True)
+        print(kitti_markdown(clip, kitti_table(kitti_root / clip, args.pairs, args.repeat)) + '\n', flush=True)
     print('## Graffiti: descriptor only (SYBA vs ORB on the same SYBA-pipeline keypoints, '
           f'mutual-best brute force, correct = reprojection error < '
           f'{HOMOGRAPHY_TOLERANCE_PX:g} px)\n')
@@ -357,4 +361,8 @@ def register(subparsers):
     add_data_option(parser)
     parser.add_argument('--pairs', type=positive_int, default=None,
                         help='frame pairs per KITTI clip (default all)')
+    parser.add_argument('--repeat', type=positive_int, default=5,
+                        help='passes over each KITTI clip; the times of all passes are pooled '
+                             '(default 5: a 25-pair median alone moves by 10-20 %% on a '
+                             'shared machine)')
     parser.set_defaults(func=run)
