@@ -2,7 +2,7 @@ import cv2
 import numpy as np
 import pytest
 
-from syba_ros.core.keypoints import KeypointConfig, corner_response, detect
+from syba_ros.core.keypoints import KeypointConfig, detect, local_maxima
 
 
 def textured(height, width, seed=0):
@@ -13,13 +13,19 @@ def textured(height, width, seed=0):
 
 @pytest.mark.parametrize('height', [40, 65, 130, 376])
 @pytest.mark.parametrize('harris', [True, False])
-def test_banded_response_is_the_whole_image_response(height, harris):
-    """Bands of rows with context give OpenCV's whole-image response, up to float rounding."""
+@pytest.mark.parametrize('side', [3, 7])
+def test_banded_maxima_are_the_whole_image_maxima(height, harris, side):
+    """Bands of rows with context give the maxima of OpenCV's whole-image response (the
+    responses up to float rounding)."""
     image = textured(height, 300, seed=height)
     whole = cv2.cornerHarris(image, 3, 3, 0.04) if harris else cv2.cornerMinEigenVal(image, 3, 3)
-    banded = corner_response(image, harris)
-    assert banded.shape == whole.shape
-    np.testing.assert_allclose(banded, whole, rtol=1e-5, atol=1e-6 * np.abs(whole).max())
+    square_max = cv2.dilate(whole, np.ones((side, side), np.uint8))
+    expected = np.argwhere((whole >= square_max) & (whole > 0))[:, ::-1]
+    points, responses, strongest = local_maxima(image, harris, side)
+    assert len(expected) > 20
+    assert np.array_equal(points, expected.astype(np.float32))
+    np.testing.assert_allclose(responses, whole[expected[:, 1], expected[:, 0]], rtol=1e-5)
+    assert strongest == pytest.approx(float(whole.max()), rel=1e-5)
 
 
 def test_corners_are_local_maxima_above_the_floor_and_capped():

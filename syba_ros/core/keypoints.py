@@ -44,53 +44,63 @@ class KeypointConfig:
 
 
 _BAND_ROWS = 64  # rows per band: the response's float images stay in the CPU cache
-_BAND_PAD = 2  # context rows a 3x3 Sobel and a 3x3 block need on each side
+_RESPONSE_PAD = 2  # context rows a 3x3 Sobel and a 3x3 block need on each side
 
 
-def corner_response(gray8, harris=True):
-    """Harris (k = 0.04) or minimum-eigenvalue response, 3x3 Sobel, 3x3 block.
+def _response(image, harris):
+    """Harris (k = 0.04) or minimum-eigenvalue response, 3x3 Sobel, 3x3 block."""
+    return cv2.cornerHarris(image, 3, 3, 0.04) if harris else cv2.cornerMinEigenVal(image, 3, 3)
 
-    Computed in bands of rows with enough context to give the whole-image result (up to float
-    rounding: OpenCV's box filter keeps running sums); single-threaded this is about 1.4x
-    faster on a KITTI frame, as the intermediate float images of a band stay in cache.
+
+def local_maxima(gray8, harris=True, side=3):
+    """Pixels (N, 2) whose response is positive and the largest of its side x side square,
+    their responses (N,), and the largest response anywhere (-inf for an empty image).
+
+    Computed in bands of rows, each with the context its response and its squares need, so the
+    result is the whole image's (up to float rounding: OpenCV's box filter keeps running sums);
+    single-threaded this is about 1.6x faster on a KITTI frame than whole-image passes, as the
+    float images of a band stay in the CPU cache.
     """
     height = gray8.shape[0]
-    response = np.empty(gray8.shape, np.float32)
+    pad = _RESPONSE_PAD + side // 2
+    square = np.ones((side, side), np.uint8)
+    points, responses, strongest = [], [], -np.inf
     for top in range(0, height, _BAND_ROWS):
         bottom = min(height, top + _BAND_ROWS)
-        first, last = max(0, top - _BAND_PAD), min(height, bottom + _BAND_PAD)
-        band = gray8[first:last]
-        band_response = (cv2.cornerHarris(band, 3, 3, 0.04) if harris
-                         else cv2.cornerMinEigenVal(band, 3, 3))
-        response[top:bottom] = band_response[top - first:bottom - first]
-    return response
+        first = max(0, top - pad)
+        response = _response(gray8[first:min(height, bottom + pad)], harris)
+        inner = response[top - first:bottom - first]
+        strongest = max(strongest, float(inner.max()))
+        square_max = cv2.dilate(response, square)[top - first:bottom - first]
+        found = cv2.findNonZero(cv2.bitwise_and(cv2.compare(inner, square_max, cv2.CMP_GE),
+                                                cv2.compare(inner, 0.0, cv2.CMP_GT)))
+        if found is not None:
+            found = found.reshape(-1, 2)
+            responses.append(inner[found[:, 1], found[:, 0]])
+            points.append(found + np.int32([0, top]))
+    if not points:
+        return np.zeros((0, 2), np.float32), np.zeros(0, np.float32), strongest
+    return (np.concatenate(points).astype(np.float32), np.concatenate(responses), strongest)
 
 
 def _corners(gray8, config, harris, border=0):
-    """Local maxima of the corner response, with the response itself as strength.
+    """Local maxima of the corner response above the floor, with the response as strength.
 
     With a border, the response is computed only where points are wanted (border <= x <=
     width - border, likewise y) plus the context the Sobel, block and suppression squares need,
     and the weakest-corner floor is relative to the strongest response there.
     """
     side = max(3, config.min_distance | 1)  # odd square of about min_distance px
-    context = 2 + side // 2
+    context = _RESPONSE_PAD + side // 2
     height, width = gray8.shape
+    if min(height, width) < 2 * border:  # no point is wanted
+        return np.zeros((0, 2), np.float32), np.zeros(0, np.float32)
     top, left = max(0, border - context), max(0, border - context)
     bottom = min(height, height - border + 1 + context)
     right = min(width, width - border + 1 + context)
-    if min(height, width) < 2 * border:  # no point is wanted
-        return np.zeros((0, 2), np.float32), np.zeros(0, np.float32)
-    response = corner_response(gray8[top:bottom, left:right], harris)
-    neighbourhood_max = cv2.dilate(response, np.ones((side, side), np.uint8))
-    floor = config.quality * max(float(response.max()), 0.0)
-    maxima = cv2.bitwise_and(cv2.compare(response, neighbourhood_max, cv2.CMP_GE),
-                             cv2.compare(response, floor, cv2.CMP_GT))
-    found = cv2.findNonZero(maxima)
-    corners = (np.zeros((0, 2), np.float32) if found is None
-               else found.reshape(-1, 2).astype(np.float32))
-    strength = response[corners[:, 1].astype(np.int64), corners[:, 0].astype(np.int64)]
-    corners += np.float32([left, top])
+    corners, strength, strongest = local_maxima(gray8[top:bottom, left:right], harris, side)
+    above = strength > config.quality * max(strongest, 0.0)
+    corners, strength = corners[above] + np.float32([left, top]), strength[above]
     if border:
         inside = ((corners >= border) & (corners <= np.float32([width, height]) - border)).all(1)
         corners, strength = corners[inside], strength[inside]
