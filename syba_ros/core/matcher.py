@@ -143,11 +143,9 @@ def _ascending(order):
     return bool(np.array_equal(order, np.arange(len(order))))
 
 
-def _bound_mask(query_bound, train_bound, rows, cols):
-    """Pairs whose train row's bound does not exceed the query row's (uint8), or None."""
-    if query_bound is None:
-        return None
-    return (train_bound[cols][None, :] <= query_bound[rows][:, None]).view(np.uint8)
+def _bound_mask(query_bound, train_bound):
+    """Pairs whose train point's bound does not exceed the query's (uint8)."""
+    return (train_bound[None, :] <= query_bound[:, None]).view(np.uint8)
 
 
 def _nearest(query_desc, train_desc, k, query_points=None, train_points=None, radius=0.0,
@@ -162,32 +160,32 @@ def _nearest(query_desc, train_desc, k, query_points=None, train_points=None, ra
     train_bound[col] <= query_bound[row] (see ``_mutual``).
     """
     if not radius:
-        everything = np.arange(len(query_desc)), np.arange(len(train_desc))
-        return _knn(query_desc, train_desc, k,
-                    _bound_mask(query_bound, train_bound, *everything))
+        return _knn(query_desc, train_desc, k, None if query_bound is None
+                    else _bound_mask(query_bound, train_bound))
     idx = np.full((len(query_desc), k), -1, np.int64)
     dist = np.full((len(query_desc), k), MAX_DISTANCE, np.int32)
     width = max(radius, _MIN_STRIP)
     strip = np.floor(query_points[:, 0] / width).astype(np.int64)
     query_order = np.argsort(strip, kind='stable')
     strips, starts = np.unique(strip[query_order], return_index=True)
+    ends = np.append(starts[1:], len(query_order))
     train_order = np.argsort(train_points[:, 0], kind='stable')
     train_x = train_points[train_order, 0]
-    # Points sorted by x (as MotionFieldEstimator keeps them) make every strip a slice: no copies.
+    los = np.searchsorted(train_x, strips * width - radius)
+    his = np.searchsorted(train_x, (strips + 1) * width + radius)
+    # Points sorted by x (as MotionFieldEstimator keeps them) make every block a pair of slices.
     query_sorted, train_sorted = _ascending(query_order), _ascending(train_order)
-    for s, start, rows in zip(strips, starts, np.split(query_order, starts[1:])):
-        lo, hi = np.searchsorted(train_x, [s * width - radius, (s + 1) * width + radius])
-        cols = np.sort(train_order[lo:hi])
-        if not len(cols):
+    for start, end, lo, hi in zip(starts.tolist(), ends.tolist(), los.tolist(), his.tolist()):
+        if lo == hi:
             continue
+        rows = slice(start, end) if query_sorted else query_order[start:end]
+        cols = slice(lo, hi) if train_sorted else np.sort(train_order[lo:hi])
         mask = radius_mask(query_points[rows], train_points[cols], radius)
-        bounded = _bound_mask(query_bound, train_bound, rows, cols)
-        if bounded is not None:
-            mask &= bounded
-        query_block = query_desc[start:start + len(rows)] if query_sorted else query_desc[rows]
-        train_block = train_desc[lo:hi] if train_sorted else train_desc[cols]
-        sub_idx, sub_dist = _knn(query_block, train_block, k, mask)
-        idx[rows] = np.where(sub_idx >= 0, cols[np.maximum(sub_idx, 0)], -1)
+        if query_bound is not None:
+            mask &= _bound_mask(query_bound[rows], train_bound[cols])
+        sub_idx, sub_dist = _knn(query_desc[rows], train_desc[cols], k, mask)
+        found = sub_idx + lo if train_sorted else cols[np.maximum(sub_idx, 0)]
+        idx[rows] = np.where(sub_idx >= 0, found, -1)
         dist[rows] = sub_dist
     return idx, dist
 
