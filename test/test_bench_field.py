@@ -60,3 +60,12 @@ def test_syba_field_agrees_with_kitti_poses():
     assert result['pairs'] == 4
     assert result['vectors_per_pair'] > 100
     assert result['fraction_correct'] > 0.85  # measured 0.968 on these pairs
+
+
+@pytest.mark.skipif(not KITTI_SEQ_B.is_dir(), reason='shared KITTI data not available')
+def test_repeated_passes_pool_times_but_count_vectors_per_pair():
+    [once] = evaluate_kitti(KITTI_SEQ_B, [SybaMethod()], pairs=2)
+    [twice] = evaluate_kitti(KITTI_SEQ_B, [SybaMethod()], pairs=2, repeat=2)
+    assert twice['passes'] == 2 and twice['pairs'] == 2
+    for key in ('vectors_per_pair', 'correct_per_pair', 'fraction_correct', 'keypoints_per_frame'):
+        assert twice[key] == once[key]

@@ -177,14 +177,16 @@ class HarrisLkMethod:
 ORB_DEFAULT_FEATURES = 500
 
 
-def syba_variants():
-    """The defaults, each beyond-the-paper step undone, and SYBA at ORB's default budget."""
+def syba_variants(budgets=(ORB_DEFAULT_FEATURES,)):
+    """The defaults, SYBA at other keypoint budgets (ORB's default 500 unless told), and each
+    beyond-the-paper step undone."""
     default = FieldConfig()
-    return [SybaMethod(default, 'SYBA'),
-            SybaMethod(replace(default, max_keypoints=ORB_DEFAULT_FEATURES),
-                       f'SYBA max_keypoints={ORB_DEFAULT_FEATURES}'),
-            SybaMethod(replace(default, refine=False), 'SYBA refine=False'),
-            SybaMethod(replace(default, search_radius=0.0), 'SYBA search_radius=0 (brute force)')]
+    return ([SybaMethod(default, 'SYBA')]
+            + [SybaMethod(replace(default, max_keypoints=budget), f'SYBA max_keypoints={budget}')
+               for budget in budgets]
+            + [SybaMethod(replace(default, refine=False), 'SYBA refine=False'),
+               SybaMethod(replace(default, search_radius=0.0),
+                          'SYBA search_radius=0 (brute force)')])
 
 
 def baseline_methods(syba_keypoints: int):
@@ -237,10 +239,10 @@ def evaluate_kitti(clip, methods, pairs=None, repeat=1) -> list:
     return rows
 
 
-def kitti_table(clip, pairs=None, repeat=1) -> list:
+def kitti_table(clip, pairs=None, repeat=1, budgets=(ORB_DEFAULT_FEATURES,)) -> list:
     """All methods on one clip; the baselines' budgets follow SYBA's keypoint count."""
     clip = clip if isinstance(clip, KittiClip) else load_kitti(clip)
-    syba = syba_variants()
+    syba = syba_variants(budgets)
     frames = clip.images if pairs is None else clip.images[:pairs + 1]
     syba_keypoints = int(round(np.mean([syba[0].keypoints(syba[0].describe(image))
                                         for image in frames])))
@@ -301,7 +303,9 @@ def evaluate_graffiti(folder, index, config: FieldConfig = None) -> list:
 # ---------------------------------------------------------------- output
 
 def kitti_markdown(clip_name, rows) -> str:
-    lines = [f'### {clip_name} ({rows[0]["pairs"]} pairs; times of {rows[0]["passes"]} passes)', '',
+    passes = rows[0]['passes']
+    lines = [f'### {clip_name} ({rows[0]["pairs"]} pairs; times of {passes} '
+             f'pass{"es" if passes != 1 else ""})', '',
              '| method | keypoints/frame | vectors/pair | correct/pair | fraction correct '
              '| median ms/pair | ms / ORB(500) ms |',
              '|---|---:|---:|---:|---:|---:|---:|']
@@ -338,7 +342,7 @@ def run(args) -> int:
           f'relative pose < {EPIPOLAR_TOLERANCE_PX:g} px.\n')
     print('## KITTI\n')
     for clip in KITTI_CLIPS:
-        print(kitti_markdown(clip, kitti_table(kitti_root / clip, args.pairs, args.repeat)) + '\n', flush=True)
+        print(kitti_markdown(clip, kitti_table(kitti_root / clip, args.pairs, args.repeat, args.budgets)) + '\n', flush=True)
     print('## Graffiti: descriptor only (SYBA vs ORB on the same SYBA-pipeline keypoints, '
           f'mutual-best brute force, correct = reprojection error < '
           f'{HOMOGRAPHY_TOLERANCE_PX:g} px)\n')
@@ -354,6 +358,16 @@ def positive_int(text):
     return value
 
 
+def budget_list(text):
+    try:
+        budgets = tuple(int(item) for item in text.split(','))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'need comma-separated integers, got {text!r}') from None
+    if any(budget < 1 for budget in budgets):
+        raise argparse.ArgumentTypeError(f'budgets must be at least 1, got {text!r}')
+    return budgets
+
+
 def register(subparsers):
     parser = subparsers.add_parser(
         'field', help='SYBA vs ORB vs Harris+LK motion fields on KITTI (true poses) and '
@@ -365,4 +379,7 @@ def register(subparsers):
                         help='passes over each KITTI clip; the times of all passes are pooled '
                              '(default 5: a 25-pair median alone moves by 10-20 %% on a '
                              'shared machine)')
+    parser.add_argument('--budgets', type=budget_list, default=(ORB_DEFAULT_FEATURES,),
+                        help='comma-separated max_keypoints for extra SYBA rows (default 500, '
+                             "ORB's default budget)")
     parser.set_defaults(func=run)
