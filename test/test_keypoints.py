@@ -21,11 +21,10 @@ def test_banded_maxima_are_the_whole_image_maxima(height, harris, side):
     whole = cv2.cornerHarris(image, 3, 3, 0.04) if harris else cv2.cornerMinEigenVal(image, 3, 3)
     square_max = cv2.dilate(whole, np.ones((side, side), np.uint8))
     expected = np.argwhere((whole >= square_max) & (whole > 0))[:, ::-1]
-    points, responses, strongest = local_maxima(image, harris, side)
+    points, responses = local_maxima(image, harris, side)
     assert len(expected) > 20
     assert np.array_equal(points, expected.astype(np.float32))
     np.testing.assert_allclose(responses, whole[expected[:, 1], expected[:, 0]], rtol=1e-5)
-    assert strongest == pytest.approx(float(whole.max()), rel=1e-5)
 
 
 def test_corners_are_local_maxima_above_the_floor_and_capped():
@@ -42,17 +41,34 @@ def test_corners_are_local_maxima_above_the_floor_and_capped():
 
 
 @pytest.mark.parametrize('detector, min_distance', [('harris', 3), ('gftt', 3), ('harris', 7)])
-def test_a_border_skips_the_edges_but_finds_the_same_corners_inside(detector, min_distance):
-    """With a border the response is computed only inside (plus its context): the corners
-    found are those the whole image gives in that area, with the same strengths."""
+@pytest.mark.parametrize('quality', [1e-6, 0.05])
+def test_a_border_skips_the_edges_but_finds_the_same_corners_inside(detector, min_distance,
+                                                                     quality):
+    """With a border the response is computed only inside (plus its context): the corners are
+    the whole image's maxima there, and the floor follows the strongest corner inside, so a
+    bright corner in the border (here the top-left block) does not raise it."""
     image = textured(150, 260, seed=5)
-    config = KeypointConfig(detector=detector, min_distance=min_distance, quality=1e-6,
+    image[:14, :14] = 255  # its corner lies in the computed context, outside the wanted area
+    config = KeypointConfig(detector=detector, min_distance=min_distance, quality=quality,
                             max_keypoints=20000)
     border = 15
-    whole, whole_strength = detect(image, config)
-    wanted = ((whole >= border) & (whole <= np.float32([260, 150]) - border)).all(axis=1)
+    side = max(3, min_distance | 1)
+    whole = (cv2.cornerHarris(image, 3, 3, 0.04) if detector == 'harris'
+             else cv2.cornerMinEigenVal(image, 3, 3))
+    maxima = np.argwhere((whole >= cv2.dilate(whole, np.ones((side, side), np.uint8)))
+                         & (whole > 0))[:, ::-1]
+    wanted = maxima[((maxima >= border) & (maxima <= np.array([260, 150]) - border)).all(axis=1)]
+    strength = whole[wanted[:, 1], wanted[:, 0]]
+    expected = wanted[strength > quality * strength.max()]
     inside, inside_strength = detect(image, config, border=border)
-    assert len(inside) > 100
-    assert np.array_equal(inside, whole[wanted])
-    np.testing.assert_allclose(inside_strength, whole_strength[wanted], rtol=1e-5)
+    assert len(inside) > 20
+    assert np.array_equal(inside, expected.astype(np.float32))
+    np.testing.assert_allclose(inside_strength, whole[expected[:, 1], expected[:, 0]], rtol=1e-5)
     assert detect(image[:20, :20], config, border=border)[0].shape == (0, 2)
+
+
+@pytest.mark.parametrize('shape', [(65, 1), (1, 1), (129, 2), (5, 300), (30, 30)])
+def test_tiny_and_thin_images_give_corners_or_none_without_error(shape):
+    image = textured(max(shape[0], 4), max(shape[1], 4), seed=9)[:shape[0], :shape[1]]
+    points, responses = detect(np.ascontiguousarray(image), KeypointConfig())
+    assert points.shape == (len(responses), 2)

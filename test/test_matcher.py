@@ -127,7 +127,8 @@ def test_ssm_out_of_range_is_refused():
 
 
 @pytest.mark.parametrize('bad', [np.full((2, 324), 269), np.full((2, 324), -243),
-                                 np.zeros((2, 5), np.uint8), np.full((2, 324), 1.5)])
+                                 np.zeros((2, 5), np.uint8), np.full((2, 324), 1.5),
+                                 np.zeros((2, 326), np.uint8)])
 def test_descriptors_that_are_not_ssms_are_refused(bad):
     with pytest.raises(ValueError):
         match(bad, random_descriptors(3, 0), config=BRUTE_FORCE)
@@ -169,3 +170,16 @@ def test_a_point_that_chose_another_still_blocks_through_its_second_best(blocker
     a_index = 0 if blocker_first else 1
     expected_pairs = [(a_index, 0)] if blocker_first else [(0, 1), (1, 0)]
     assert [(i, j) for i, j, _, _ in found] == expected_pairs
+
+
+@pytest.mark.parametrize('radius', [100.00000001, 99.99999999, 64.0000001, 80.0])
+def test_a_radius_not_exact_in_float32_keeps_every_pair_the_mask_admits(radius):
+    """Strips are assigned in float64 and their limits carry a hair of slack, so a pair the
+    radius admits is never lost at a strip edge (it was, with a float32 division)."""
+    descriptor = np.zeros((1, 324), np.uint8)
+    for x in (2 * radius, 2 * max(radius, 64.0), 200.0):
+        prev_points, cur_points = np.float32([[x, 0.0]]), np.float32([[x - radius, 0.0]])
+        found = match(descriptor, descriptor, prev_points, cur_points,
+                      MatchConfig(search_radius=radius))
+        assert as_tuples(found) == reference_match(descriptor, descriptor, prev_points,
+                                                   cur_points, radius)

@@ -206,6 +206,8 @@ def evaluate_kitti(clip, methods, pairs=None, repeat=1) -> list:
     One dict per method: pooled fraction_correct (all correct vectors / all vectors),
     per-pair means, the median ms per pair and the mean keypoints per frame.
     """
+    if repeat < 1:
+        raise ValueError(f'repeat must be at least 1, got {repeat}')
     clip = clip if isinstance(clip, KittiClip) else load_kitti(clip)
     count = len(clip.images) - 1 if pairs is None else min(pairs, len(clip.images) - 1)
     keypoints, vectors, correct, elapsed_ms = ([[] for _ in methods] for _ in range(4))
@@ -342,7 +344,8 @@ def run(args) -> int:
           f'relative pose < {EPIPOLAR_TOLERANCE_PX:g} px.\n')
     print('## KITTI\n')
     for clip in KITTI_CLIPS:
-        print(kitti_markdown(clip, kitti_table(kitti_root / clip, args.pairs, args.repeat, args.budgets)) + '\n', flush=True)
+        rows = kitti_table(kitti_root / clip, args.pairs, args.repeat, args.budgets)
+        print(kitti_markdown(clip, rows) + '\n', flush=True)
     print('## Graffiti: descriptor only (SYBA vs ORB on the same SYBA-pipeline keypoints, '
           f'mutual-best brute force, correct = reprojection error < '
           f'{HOMOGRAPHY_TOLERANCE_PX:g} px)\n')
@@ -363,8 +366,11 @@ def budget_list(text):
         budgets = tuple(int(item) for item in text.split(','))
     except ValueError:
         raise argparse.ArgumentTypeError(f'need comma-separated integers, got {text!r}') from None
-    if any(budget < 1 for budget in budgets):
-        raise argparse.ArgumentTypeError(f'budgets must be at least 1, got {text!r}')
+    for budget in budgets:
+        try:
+            FieldConfig(max_keypoints=budget).validate()
+        except ValueError as error:
+            raise argparse.ArgumentTypeError(str(error)) from None
     return budgets
 
 

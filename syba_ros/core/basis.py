@@ -66,6 +66,9 @@ def validate_bank(bank: np.ndarray) -> np.ndarray:
         bank = bank.reshape(bank.shape[0], -1)
     if bank.ndim != 2 or bank.shape[1] != SBI_PIXELS:
         raise ValueError(f'SBI bank must be (M, 25) or (M, 5, 5), got shape {bank.shape}')
+    if not 1 <= len(bank) <= SBI_COUNT:  # the matcher measures gaps up to 36 x 9 x 13
+        raise ValueError(f'SBI bank must have 1..{SBI_COUNT} SBIs (the paper\'s M), got '
+                         f'{len(bank)}')
     if not np.isin(bank, (0, 1)).all():
         raise ValueError('SBI bank must hold only 0 and 1')
     ones = bank.sum(axis=1)

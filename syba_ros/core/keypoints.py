@@ -3,8 +3,7 @@
 Detectors (all in pip OpenCV 4.x):
   * ``harris``: Harris corners (the paper's choice for hardware): local maxima of OpenCV's
     Harris response (3x3 Sobel, 3x3 block, k = 0.04) over an odd square of about ``min_distance``
-    px (at least 3), above
-    ``quality`` x the strongest response;
+    px (at least 3), above ``quality`` x the strongest of them;
   * ``gftt``: Shi-Tomasi minimum-eigenvalue corners, same selection;
   * ``fast``: FAST-9 with non-maximum suppression;
   * ``akaze`` and ``sift``: scale-aware detectors. (SURF, the paper's detector, is patented and
@@ -53,8 +52,8 @@ def _response(image, harris):
 
 
 def local_maxima(gray8, harris=True, side=3):
-    """Pixels (N, 2) whose response is positive and the largest of its side x side square,
-    their responses (N,), and the largest response anywhere (-inf for an empty image).
+    """Pixels (N, 2) whose response is positive and the largest of its side x side square, and
+    their responses (N,).
 
     Computed in bands of rows, each with the context its response and its squares need, so the
     result is the whole image's (up to float rounding: OpenCV's box filter keeps running sums);
@@ -64,31 +63,32 @@ def local_maxima(gray8, harris=True, side=3):
     height = gray8.shape[0]
     pad = _RESPONSE_PAD + side // 2
     square = np.ones((side, side), np.uint8)
-    points, responses, strongest = [], [], -np.inf
+    points, responses = [], []
     for top in range(0, height, _BAND_ROWS):
         bottom = min(height, top + _BAND_ROWS)
         first = max(0, top - pad)
         response = _response(gray8[first:min(height, bottom + pad)], harris)
         inner = response[top - first:bottom - first]
-        strongest = max(strongest, float(inner.max()))
         square_max = cv2.dilate(response, square)[top - first:bottom - first]
-        found = cv2.findNonZero(cv2.bitwise_and(cv2.compare(inner, square_max, cv2.CMP_GE),
-                                                cv2.compare(inner, 0.0, cv2.CMP_GT)))
+        # numpy, not cv2.compare: OpenCV takes a 1x1 band for a scalar
+        found = cv2.findNonZero(((inner >= square_max) & (inner > 0)).view(np.uint8))
         if found is not None:
             found = found.reshape(-1, 2)
             responses.append(inner[found[:, 1], found[:, 0]])
             points.append(found + np.int32([0, top]))
     if not points:
-        return np.zeros((0, 2), np.float32), np.zeros(0, np.float32), strongest
-    return (np.concatenate(points).astype(np.float32), np.concatenate(responses), strongest)
+        return np.zeros((0, 2), np.float32), np.zeros(0, np.float32)
+    return np.concatenate(points).astype(np.float32), np.concatenate(responses)
 
 
 def _corners(gray8, config, harris, border=0):
     """Local maxima of the corner response above the floor, with the response as strength.
 
-    With a border, the response is computed only where points are wanted (border <= x <=
-    width - border, likewise y) plus the context the Sobel, block and suppression squares need,
-    and the weakest-corner floor is relative to the strongest response there.
+    The floor is ``quality`` x the strongest of these corners. With a border, only corners where
+    points are wanted (border <= x <= width - border, likewise y) count, and the response is
+    computed only there plus the context the Sobel, block and suppression squares need: the
+    corners are the whole image's there, and a strong corner in the border (where no region
+    fits) does not raise the floor.
     """
     side = max(3, config.min_distance | 1)  # odd square of about min_distance px
     context = _RESPONSE_PAD + side // 2
@@ -98,12 +98,14 @@ def _corners(gray8, config, harris, border=0):
     top, left = max(0, border - context), max(0, border - context)
     bottom = min(height, height - border + 1 + context)
     right = min(width, width - border + 1 + context)
-    corners, strength, strongest = local_maxima(gray8[top:bottom, left:right], harris, side)
-    above = strength > config.quality * max(strongest, 0.0)
-    corners, strength = corners[above] + np.float32([left, top]), strength[above]
+    corners, strength = local_maxima(gray8[top:bottom, left:right], harris, side)
+    corners += np.float32([left, top])
     if border:
         inside = ((corners >= border) & (corners <= np.float32([width, height]) - border)).all(1)
         corners, strength = corners[inside], strength[inside]
+    if len(strength):
+        above = strength > config.quality * float(strength.max())
+        corners, strength = corners[above], strength[above]
     if config.subpixel and len(corners):
         criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 10, 0.03)
         corners = cv2.cornerSubPix(gray8, corners.copy(), (3, 3), (-1, -1), criteria)
@@ -123,7 +125,7 @@ def detect(gray8: np.ndarray, config: KeypointConfig, valid=None, border=0):
     ``valid`` is an optional predicate on points (e.g. "the descriptor region fits") applied
     before bucketing, so no cell's quota is spent on points that would be thrown away.
     ``border`` (px) says no point is wanted nearer the edge than that; harris and gftt then
-    skip the response there.
+    skip the response there, and their floor follows the strongest corner inside.
     """
     if config.detector in ('harris', 'gftt'):
         points, responses = _corners(gray8, config, config.detector == 'harris', border)

@@ -85,11 +85,15 @@ def _code_bytes(ssm_count):
 
 
 def _checked_ssms(descriptors) -> np.ndarray:
-    """(K, even count) uint8 SSMs of 0..13, or ValueError; checked before any cast wraps."""
+    """(K, even count <= 324) uint8 SSMs of 0..13, or ValueError; checked before any cast wraps.
+
+    At most 324 (36 cells x 9 SBIs): a gap without a second candidate is measured against
+    MAX_DISTANCE = 324 x 13, which a longer descriptor could exceed."""
     descriptors = np.asarray(descriptors)
-    if descriptors.ndim != 2 or descriptors.shape[1] % 2:
-        raise ValueError(f'descriptors must be (K, even count) SSMs, got shape '
-                         f'{descriptors.shape}')
+    if (descriptors.ndim != 2 or descriptors.shape[1] % 2
+            or descriptors.shape[1] > DESCRIPTOR_LENGTH):
+        raise ValueError(f'descriptors must be (K, even count up to {DESCRIPTOR_LENGTH}) SSMs, '
+                         f'got shape {descriptors.shape}')
     if descriptors.size and (descriptors.dtype.kind not in 'iub' or descriptors.min() < 0
                              or descriptors.max() > 13):
         raise ValueError(f'SSMs are integers 0..13, got {descriptors.dtype} '
@@ -109,7 +113,8 @@ def thermometer_codes(descriptors: np.ndarray) -> np.ndarray:
     its low bits set up to the part of v it covers; |a - b| is the sum of the parts'
     differences, so L1 = popcount(code(a) xor code(b)). Stored as one byte per SSM, two 4-bit
     codes per byte and eight 1-bit codes per byte: 13 bits per SSM, the fewest an exact L1
-    embedding of 0..13 needs (brute force reads every byte), 527 bytes and one of zero padding.
+    embedding of 0..13 needs (brute force reads every byte), then zero bytes up to a multiple
+    of 16 (for 324 SSMs: 527 bytes and one of padding).
     """
     descriptors = _checked_ssms(descriptors)
     if descriptors.size == 0:
@@ -165,14 +170,16 @@ def _nearest(query_desc, train_desc, k, query_points=None, train_points=None, ra
     idx = np.full((len(query_desc), k), -1, np.int64)
     dist = np.full((len(query_desc), k), MAX_DISTANCE, np.int32)
     width = max(radius, _MIN_STRIP)
-    strip = np.floor(query_points[:, 0] / width).astype(np.int64)
+    strip = np.floor(query_points[:, 0].astype(np.float64) / width).astype(np.int64)
     query_order = np.argsort(strip, kind='stable')
     strips, starts = np.unique(strip[query_order], return_index=True)
     ends = np.append(starts[1:], len(query_order))
     train_order = np.argsort(train_points[:, 0], kind='stable')
     train_x = train_points[train_order, 0]
-    los = np.searchsorted(train_x, strips * width - radius)
-    his = np.searchsorted(train_x, (strips + 1) * width + radius)
+    # the limits are widened by a hair: the float32 mask, not float64 rounding, decides
+    slack = radius * 1e-5 + 1e-3
+    los = np.searchsorted(train_x, strips * width - radius - slack)
+    his = np.searchsorted(train_x, (strips + 1) * width + radius + slack)
     # Points sorted by x (as MotionFieldEstimator keeps them) make every block a pair of slices.
     query_sorted, train_sorted = _ascending(query_order), _ascending(train_order)
     for start, end, lo, hi in zip(starts.tolist(), ends.tolist(), los.tolist(), his.tolist()):
