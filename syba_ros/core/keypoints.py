@@ -57,7 +57,7 @@ def local_maxima(gray8, harris=True, side=3):
 
     Computed in bands of rows, each with the context its response and its squares need, so the
     result is the whole image's (up to float rounding: OpenCV's box filter keeps running sums);
-    single-threaded this is about 1.6x faster on a KITTI frame than whole-image passes, as the
+    single-threaded this is about 1.5x faster on a KITTI frame than whole-image passes, as the
     float images of a band stay in the CPU cache.
     """
     height = gray8.shape[0]
