@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from conftest import KITTI, kitti_frames, shifted
-from syba_ros.core.field_estimator import FieldConfig, MotionFieldEstimator
+from syba_ros.core.field_estimator import FieldConfig, Gray8, MotionFieldEstimator
 
 # Measured on seqB_right_turn pairs 0-4 with the defaults: 97-99% within 1 px (Sampson).
 # The floor leaves room for platform differences in OpenCV's corner detector.
@@ -84,6 +84,26 @@ def test_colour_and_16bit_frames_are_accepted(scene):
     wide = MotionFieldEstimator()
     wide.push(scene.astype(np.uint16) * 257)
     assert len(wide.push(shifted(scene, 3, 0).astype(np.uint16) * 257)) > 100
+
+
+def test_a_16_bit_stream_keeps_one_scale_across_frames(scene):
+    """12-bit data in 16-bit frames is shifted by one stream-wide amount, not stretched per
+    frame: its field equals the 8-bit field, also when a bright pixel in the second frame
+    widens the scale (the first frame is then brought onto it for the polish)."""
+    first, second = scene // 2, shifted(scene, 3, 0) // 2
+    second[0, 0] = 255
+    narrow, wide = MotionFieldEstimator(), MotionFieldEstimator()
+    narrow.push(first)
+    wide.push(first.astype(np.uint16) * 16)  # at most 2032: 11 bits
+    expected = narrow.push(second)
+    found = wide.push((second.astype(np.uint16) * 16) | np.uint16(15) * (second == 255))  # 12 bits
+    assert len(expected) > 100
+    np.testing.assert_array_equal(found.prev_points, expected.prev_points)
+    np.testing.assert_array_equal(found.cur_points, expected.cur_points)
+    gray8 = Gray8()
+    gray8.observe(np.array([[4095]], np.uint16))
+    assert gray8.bits == 12
+    assert gray8.convert(np.array([[4095, 16]], np.uint16)).tolist() == [[255, 1]]
 
 
 @pytest.mark.parametrize('change', [dict(detector='surf'), dict(max_keypoints=0),

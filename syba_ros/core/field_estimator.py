@@ -53,6 +53,7 @@ class FrameFeatures:
     codes: np.ndarray  # the descriptors' thermometer codes, made once per frame for matching
     image_size: tuple  # (width, height)
     gray8: np.ndarray  # the 8-bit image the detector saw (kept for the refinement)
+    bits: int = 8  # the stream's bits when gray8 was made (see Gray8)
 
 
 def to_gray(image: np.ndarray) -> np.ndarray:
@@ -71,11 +72,34 @@ def to_gray(image: np.ndarray) -> np.ndarray:
     return image
 
 
-def to_gray8(gray: np.ndarray) -> np.ndarray:
-    """8-bit version for the detectors (uint16 is stretched to its own min..max)."""
-    if gray.dtype == np.uint8:
-        return gray
-    return cv2.normalize(gray, None, 0, 255, cv2.NORM_MINMAX, cv2.CV_8U)
+class Gray8:
+    """uint16 -> uint8 with one scale for a whole stream, so that frames compare.
+
+    Each frame is shifted right by the bits above 8 of the largest value seen since the last
+    reset (a 12-bit sensor: >> 4) instead of being stretched to its own range: Lucas-Kanade
+    and frame differencing compare gray levels across frames. uint8 passes through.
+    """
+
+    def __init__(self):
+        self.bits = 8
+
+    def observe(self, gray: np.ndarray):
+        """Widen the stream's scale to hold this frame's values."""
+        if gray.dtype != np.uint8 and gray.size:
+            self.bits = max(self.bits, int(gray.max()).bit_length())
+
+    def convert(self, gray: np.ndarray) -> np.ndarray:
+        """The frame on the stream's current scale (observe it first)."""
+        if gray.dtype == np.uint8:
+            return gray
+        return (gray >> (self.bits - 8)).astype(np.uint8)
+
+    def __call__(self, gray: np.ndarray) -> np.ndarray:
+        self.observe(gray)
+        return self.convert(gray)
+
+    def reset(self):
+        self.bits = 8
 
 
 def detect_describable(gray8: np.ndarray, config: KeypointConfig):
@@ -90,15 +114,16 @@ class MotionFieldEstimator:
         self.config = (config or FieldConfig()).validate()
         self.bank = validate_bank(default_bank() if bank is None else bank)
         self._previous: Optional[FrameFeatures] = None
+        self._gray8 = Gray8()
 
     def describe_frame(self, image: np.ndarray) -> FrameFeatures:
         gray = to_gray(image)
-        gray8 = to_gray8(gray)
+        gray8 = self._gray8(gray)
         points, _ = detect_describable(gray8, self.config)
         points = points[np.argsort(points[:, 0], kind='stable')]  # left to right: see matcher
         features = describe(gray, points, self.bank)
         return FrameFeatures(features, thermometer_codes(features.descriptors),
-                             (gray.shape[1], gray.shape[0]), gray8)
+                             (gray.shape[1], gray.shape[0]), gray8, self._gray8.bits)
 
     def field_between(self, previous: FrameFeatures, current: FrameFeatures) -> MotionField:
         if previous.image_size != current.image_size:
@@ -109,7 +134,10 @@ class MotionFieldEstimator:
         motion = MotionField(p.points[matches.prev_idx], c.points[matches.cur_idx],
                              matches.distance, matches.gap, current.image_size)
         if self.config.refine:
-            motion = self._refined(motion, previous.gray8, current.gray8)
+            # a frame that raised the stream's bits: bring the previous one to the same scale
+            prev_gray8 = (previous.gray8 if current.bits <= previous.bits
+                          else previous.gray8 >> (current.bits - previous.bits))
+            motion = self._refined(motion, prev_gray8, current.gray8)
         motion.stats.update(keypoints_prev=len(p), keypoints_cur=len(c), matches=len(matches),
                             vectors=len(motion))
         return motion
@@ -151,3 +179,4 @@ class MotionFieldEstimator:
     def reset(self):
         """Forget the previous frame (after a stamp jump, a loop, a resolution change)."""
         self._previous = None
+        self._gray8.reset()

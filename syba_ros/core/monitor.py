@@ -19,7 +19,7 @@ from .detection import (BackgroundModel, DetectionConfig, Detections, ResidualCh
                         camera_is_still, detect)
 from .drawing import as_bgr
 from .events import ERROR, EventClassifier, EventConfig, time_to_contact
-from .field_estimator import to_gray, to_gray8
+from .field_estimator import Gray8, to_gray
 from .motion_field import MotionField
 from .tracking import Tracker, TrackerConfig
 
@@ -106,6 +106,8 @@ class SurroundMonitor:
         self.events.reset()
         self._last_stamp_ns = None
         self._period_s = math.nan
+        self._frame_shape = None
+        self._gray8 = Gray8()
         span = max(self.config.difference_span, self.config.moving_span)
         self._past = deque(maxlen=span)  # (previous gray, its homography onto the next frame)
         self._chains = ResidualChains(self.config.moving_span)
@@ -148,8 +150,6 @@ class SurroundMonitor:
         return warped, valid
 
     def _detect(self, prev_gray, gray, field: MotionField, alignment: Alignment) -> Detections:
-        if self._past and self._past[-1][0].shape != prev_gray.shape:
-            self._forget()  # the frame size changed
         self._past.append((prev_gray, alignment.homography))
         still = camera_is_still(field, alignment, self.detection_config.still_motion)
         warped, valid = self._reference(gray, still)
@@ -170,10 +170,20 @@ class SurroundMonitor:
 
     def update(self, prev_image, image, field: MotionField, stamp_ns: int) -> MonitorResult:
         """One frame pair: prev_image -> image with the field between them; stamp of image."""
-        gray, prev_gray = to_gray8(to_gray(image)), to_gray8(to_gray(prev_image))
+        bits = self._gray8.bits
+        prev_gray, gray = to_gray(prev_image), to_gray(image)
+        self._gray8.observe(prev_gray)
+        self._gray8.observe(gray)
+        prev_gray, gray = self._gray8.convert(prev_gray), self._gray8.convert(gray)
         if gray.shape != prev_gray.shape:
+            self.reset()
             raise ValueError(f'frame size changed from {prev_gray.shape[::-1]} to '
                              f'{gray.shape[::-1]}')
+        if self._frame_shape not in (None, gray.shape):
+            self.reset()  # a new resolution: no track, frame or vote carries over
+        self._frame_shape = gray.shape
+        if self._gray8.bits != bits:
+            self._forget()  # the frames kept were made on the stream's old 16-bit scale
         self._update_period(stamp_ns)
         alignment = estimate_alignment(field, self.alignment_config)
         if alignment.ok:
