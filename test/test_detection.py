@@ -6,7 +6,7 @@ import pytest
 from syba_ros.bench.monitor import run_pairs
 from syba_ros.core.alignment import Alignment, OK
 from syba_ros.core.detection import (BackgroundModel, DetectionConfig, components, detect,
-                                     difference_mask)
+                                     difference_mask, receding_boxes)
 from syba_ros.core.motion_field import MotionField
 from syba_ros.core.tracking import iou_matrix
 from syba_ros.sim.scene import Scene
@@ -365,6 +365,17 @@ def test_receding_vectors_box_a_car_without_a_difference():
     assert off.boxes == []
 
 
+def test_receding_groups_outside_the_image_give_no_box():
+    """Vectors beyond the border (a field from a larger frame, a bad message) box nothing,
+    instead of a box of negative width; a group straddling the border is clipped to it."""
+    mask = np.zeros((240, 320), np.uint8)
+    outside = np.array([[330.0 + i, 200.0 + i] for i in range(8)])
+    assert receding_boxes(outside, DetectionConfig(), mask).shape == (0, 5)
+    straddling = np.array([[310.0 + 3 * i, 200.0 + i] for i in range(8)])
+    (box,) = receding_boxes(straddling, DetectionConfig(), mask)
+    assert box[0] == 310 and box[0] + box[2] == 320 and box[2] > 0 and box[3] > 0
+
+
 def test_turning_camera_with_parallax_flags_no_vehicle():
     """KITTI right turn: trees far, road near, the few cars parked or far away. The road
     homography leaves parallax blobs all over; none may become a vehicle warning, and single
@@ -459,7 +470,6 @@ def test_background_model_restarts_on_a_new_frame_size():
 def test_receding_boxes_group_nearby_vectors_only():
     """Two tight clusters of 10 receding vectors far apart are two vehicles; 10 scattered
     ones (stray mismatches, as in a sharp turn) are none."""
-    from syba_ros.core.detection import receding_boxes
 
     rng = np.random.default_rng(3)
     clusters = np.vstack([rng.uniform((20, 150), (60, 180), (10, 2)),

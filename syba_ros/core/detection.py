@@ -417,7 +417,8 @@ def receding_boxes(points: np.ndarray, config: DetectionConfig, mask: np.ndarray
         x0, y0, x1, y1 = _points_box(members)
         x0, y0 = max(x0, 0), max(y0, 0)
         x1, y1 = min(x1, mask.shape[1]), min(y1, mask.shape[0])
-        rows.append([x0, y0, x1 - x0, y1 - y0, np.count_nonzero(mask[y0:y1, x0:x1])])
+        if x1 > x0 and y1 > y0:  # a group wholly outside the image boxes nothing
+            rows.append([x0, y0, x1 - x0, y1 - y0, np.count_nonzero(mask[y0:y1, x0:x1])])
     return np.array(rows, np.int64).reshape(-1, 5)
 
 
