@@ -115,3 +115,10 @@ def test_background_motion_of_a_warp():
     zoom = np.diag([2.0, 2.0, 1.0])
     motion = background_motion(zoom, (20, 30))
     assert motion[0, 0] == 0 and motion[10, 20] == pytest.approx(np.hypot(10, 5))
+
+
+def test_an_invalid_config_is_refused_with_its_reason():
+    field = field_from_points(np.float32([[10, 10], [50, 10], [10, 50], [50, 50]] * 5),
+                              np.float32([[10, 10], [50, 10], [10, 50], [50, 50]] * 5))
+    with pytest.raises(ValueError, match='ransac_threshold'):
+        estimate_alignment(field, AlignmentConfig(ransac_threshold=-5.0))

@@ -63,11 +63,12 @@ def test_a_turn_shared_flow_is_not_depth():
 
 
 def radial_field(foe, ttc, size=(640, 360), step=24):
-    """An expansion about foe where every point's time to contact is ttc frames."""
+    """An expansion about foe where every point's time to contact is ttc frames; the current
+    points (where the detector found them) lie on a grid inside the image."""
     xs, ys = np.meshgrid(np.arange(8, size[0], step), np.arange(8, size[1], step))
-    prev = np.stack([xs.ravel(), ys.ravel()], axis=1).astype(np.float32)
-    cur = np.float32(foe) + (prev - np.float32(foe)) * np.float32(1 + 1 / ttc)
-    n = len(prev)
+    cur = np.stack([xs.ravel(), ys.ravel()], axis=1).astype(np.float32)
+    prev = np.float32(foe) + (cur - np.float32(foe)) / np.float32(1 + 1 / ttc)
+    n = len(cur)
     return MotionField(prev, cur, np.zeros(n, np.int32), np.zeros(n, np.int32), size)
 
 
@@ -147,3 +148,14 @@ def test_config_validation():
         assert f.metadata['description']
     with pytest.raises(ValueError):
         estimate_depth(MotionField.empty())
+
+
+def test_vectors_off_the_image_or_not_finite_paint_no_cell():
+    """A vector whose end lies outside the image (or is NaN) is dropped, not clipped onto a
+    border cell."""
+    far = np.float32([[5000.0, 5000.0], [5001.0, 5000.0]])
+    field = MotionField(far - 30.0, far, np.zeros(2, np.int32), np.zeros(2, np.int32), (320, 240))
+    assert (estimate_depth(field).cell_classes == 0).all()
+    nan = MotionField(np.float32([[np.nan, 10.0]]), np.float32([[20.0, 10.0]]),
+                      np.zeros(1, np.int32), np.zeros(1, np.int32), (320, 240))
+    assert (estimate_depth(nan).cell_classes == 0).all()

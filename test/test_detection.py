@@ -111,6 +111,10 @@ def test_empty_synthetic_road_gives_no_detections(moving_camera):
 def test_blur_size_must_be_odd():
     with pytest.raises(ValueError, match='blur_size'):
         DetectionConfig(blur_size=4).validate()
+    flat = np.full((60, 80), 90, np.uint8)
+    with pytest.raises(ValueError, match='blur_size'):  # detect checks its config too
+        detect(flat, flat, flat, still_field(), Alignment(OK, np.eye(3), np.ones(40, bool),
+                                                          40, 1.0), DetectionConfig(blur_size=4))
 
 
 def test_monitor_facade_reports_vehicle_warnings():

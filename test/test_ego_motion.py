@@ -226,3 +226,23 @@ def test_real_kitti_pairs(clip, first, motion):
     assert result.confidence > 0.5
     assert classify(field.reversed()).motion == {'approaching': 'receding',
                                                  'pan_right': 'pan_left'}[motion]
+
+
+def test_vectors_that_overflowed_do_not_vote_and_a_field_needs_its_size():
+    """NaN or infinite vectors (an overflowed input) are left out rather than turning the
+    median or a peak into NaN; a field with vectors but no image size cannot be split."""
+    pan = field_of((-8.0, 0.0))
+    clean = classify(pan)
+    extra_prev, extra_cur = np.float32([[np.nan, 5.0], [3e38, 5.0]]), np.float32([[3, 5], [-3e38, 5]])
+    broken = MotionField(np.vstack([pan.prev_points, extra_prev]),
+                         np.vstack([pan.cur_points, extra_cur]),
+                         np.zeros(len(pan) + 2, np.int32), np.zeros(len(pan) + 2, np.int32),
+                         pan.image_size)
+    with np.errstate(over='ignore'):  # the second extra vector's u overflows to -inf
+        result = classify(broken)
+    assert result.motion == clean.motion == 'pan_right'  # the scene slides left
+    assert result.right_peak_deg == clean.right_peak_deg
+    assert result.median_magnitude == clean.median_magnitude
+    with pytest.raises(ValueError, match='no image size'):
+        classify(MotionField(pan.prev_points, pan.cur_points, pan.distance, pan.gap, (0, 0)))
+    assert classify(MotionField.empty()).motion == 'uncertain'

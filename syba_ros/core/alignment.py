@@ -92,7 +92,7 @@ def balanced_sample(field: MotionField, rows: int, cols: int, per_cell: int) -> 
 
 def estimate_alignment(field: MotionField, config: AlignmentConfig = None) -> Alignment:
     """RANSAC homography of the field's dominant (background) motion."""
-    config = config or AlignmentConfig()
+    config = (config or AlignmentConfig()).validate()
     n = len(field)
     none = np.zeros(n, bool)
     if n < config.min_vectors:

@@ -138,6 +138,9 @@ def estimate_depth(field: MotionField, config: DepthConfig = None,
     if width <= 0 or height <= 0:
         raise ValueError(f'motion field has no image size ({width}x{height})')
     rows, cols = -(-height // config.cell_px), -(-width // config.cell_px)
+    field = field.finite()
+    inside = ((field.cur_points >= 0) & (field.cur_points < np.float32([width, height]))).all(1)
+    field = field if inside.all() else field.select(inside)  # no cell for a vector off the image
     cur = field.cur_points
     cell_col = np.clip((cur[:, 0] // config.cell_px).astype(np.int64), 0, cols - 1)
     cell_row = np.clip((cur[:, 1] // config.cell_px).astype(np.int64), 0, rows - 1)

@@ -564,7 +564,7 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
     several pairs by ``ResidualChains``); by default this pair's. ``still``: whether the camera
     is still, if the caller already knows (``camera_is_still``). ``background``: a still
     camera's model, used (and updated) only while the camera is still."""
-    config = config or DetectionConfig()
+    config = (config or DetectionConfig()).validate()
     mask, threshold = difference_mask(current, warped_previous, valid, config)
     if residual is None:
         residual = residual_vectors(field, alignment.homography)

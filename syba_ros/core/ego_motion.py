@@ -143,6 +143,9 @@ def _wrap_deg(angle):
 
 
 def _evidence(field: MotionField, config: EgoMotionConfig) -> _Evidence:
+    if len(field) and field.image_size[0] <= 0:
+        raise ValueError('motion field has vectors but no image size: the halves need its width')
+    field = field.finite()  # a vector that overflowed says nothing about the camera
     magnitude = field.magnitude
     orientation = field.orientation_deg
     moving = magnitude >= config.min_magnitude_px if config.min_magnitude_px > 0 else magnitude > 0
@@ -193,9 +196,11 @@ def histogram_peak_deg(histogram: np.ndarray, edges: np.ndarray, window_deg: flo
     """Where the votes of a circular histogram concentrate, in deg.
 
     The densest window_deg-wide sector is found by sliding it over the bin centres, and the
-    peak is the circular mean of the votes inside it: a narrow cluster (one passing car) cannot
-    outvote a broad background, and the peak is not quantised to the bins. A window of one
-    bin width gives the plain histogram's fullest bin.
+    peak is the circular mean of the bin centres inside it, weighted by their votes: a narrow
+    cluster (one passing car) cannot outvote a broad background, and a spread of votes gives a
+    peak between the centres. Votes that all fall in one bin give that bin's centre (up to half
+    a bin from their direction). A window of one bin width gives the plain histogram's fullest
+    bin.
     """
     if histogram.sum() <= 0:
         return math.nan

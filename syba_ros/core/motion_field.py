@@ -68,6 +68,13 @@ class MotionField:
         u, v = self.displacement.T
         return orientation_deg(u, v)
 
+    def finite(self):
+        """The field without vectors whose ends or displacement are NaN or infinite."""
+        keep = (np.isfinite(self.prev_points).all(axis=1)
+                & np.isfinite(self.cur_points).all(axis=1)
+                & np.isfinite(self.displacement).all(axis=1))
+        return self if keep.all() else self.select(keep)
+
     def select(self, keep):
         """A field with only the vectors picked by a boolean mask or index array."""
         return MotionField(self.prev_points[keep], self.cur_points[keep], self.distance[keep],
