@@ -76,7 +76,14 @@ class SurroundMonitor(Node):
 
     def _on_field(self, msg):
         self.counts['fields'] += 1
-        self.pending.append((msg.header, cloud_to_motion_field(msg)))
+        field = cloud_to_motion_field(msg)
+        stamp = stamp_ns(msg.header.stamp)
+        # Fields come in stamp order: one older than those waiting means the stream started
+        # over (a bag loop), and the waiting ones belong to the old pass: they cannot pair.
+        while self.pending and stamp_ns(self.pending[-1][0].stamp) >= stamp:
+            self.pending.pop()
+            self._drop('stream_restarted')
+        self.pending.append((msg.header, field))
         while len(self.pending) > self.params[PairingOptions].image_buffer:
             self.pending.popleft()
             self._drop('field_waited_too_long')
