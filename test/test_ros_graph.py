@@ -354,7 +354,15 @@ def test_message_class_imports_only_message_types(name):
 @pytest.mark.parametrize('args, reason', [
     (('play', 'no/such/bag'), 'no/such/bag: no such bag'),
     (('play', BUNDLED_BAG, '--topics', '/nope'), 'no topic /nope'),
-    (('play', BUNDLED_BAG, '--rate', 0), '--rate must be > 0'),
+    (('play', BUNDLED_BAG, '--rate', 0), 'argument --rate: expected a finite number > 0'),
+    (('play', BUNDLED_BAG, '--rate', 'nan'), 'argument --rate: expected a finite number > 0'),
+    (('play', BUNDLED_BAG, '--delay', -1), 'argument --delay: expected a finite number >= 0'),
+    (('play', BUNDLED_BAG, '--qos-depth', -1), 'argument --qos-depth: expected an integer >= 1'),
+    (('record', '-o', REPO / 'nope', '/a', '--duration', 'nan'), 'argument --duration'),
+    (('launch', BUNDLED_BAG, '--rate', -2), 'argument --rate: expected a finite number > 0'),
+    (('launch', BUNDLED_BAG, '--transport', 'compressed'), 'not --transport compressed'),
+    (('launch', BUNDLED_BAG, '--topic', '/nope'), 'no image topic /nope'),
+    (('play', BUNDLED_BAG, '--remap', '/camera/image_raw:=bad name'), 'not a valid topic name'),
     (('record', '-o', REPO, '/camera/image_raw'), 'already exists'),
     (('launch', BUNDLED_BAG, '--params', REPO / 'docs'), 'no feature_matcher.yaml'),
 ])
@@ -399,3 +407,13 @@ def test_monitor_pairs_fields_with_their_images_by_stamp():
     finally:
         node.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+@pytest.mark.parametrize('ros_args', [('--params-file', '/no/such/params.yaml'),
+                                      ('-p', 'min_vectors')])
+def test_a_node_that_rcl_cannot_start_says_why_with_exit_code_2(ros_args, ros_env):
+    done = subprocess.run([sys.executable, '-m', 'syba_ros.nodes.ego_motion', '--ros-args',
+                           *ros_args], env=ros_env, capture_output=True, text=True, timeout=30)
+    assert done.returncode == 2
+    assert 'EgoMotion: cannot start: failed to initialize rcl' in done.stderr
+    assert 'Traceback' not in done.stderr

@@ -25,6 +25,7 @@ from ..core.alignment import transform_points
 from ..core.descriptor import describe
 from ..core.field_estimator import FieldConfig, MotionFieldEstimator, detect_describable
 from ..core.matcher import MatchConfig, match
+from ..cli.common import positive_count
 from ..io.frames import InputError
 from ._data import add_data_option, resolve_data_dir
 
@@ -354,13 +355,6 @@ def run(args) -> int:
     return 0
 
 
-def positive_int(text):
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f'must be at least 1, got {value}')
-    return value
-
-
 def budget_list(text):
     try:
         budgets = tuple(int(item) for item in text.split(','))
@@ -379,9 +373,9 @@ def register(subparsers):
         'field', help='SYBA vs ORB vs Harris+LK motion fields on KITTI (true poses) and '
                       'Graffiti (true homographies)')
     add_data_option(parser)
-    parser.add_argument('--pairs', type=positive_int, default=None,
+    parser.add_argument('--pairs', type=positive_count, default=None,
                         help='frame pairs per KITTI clip (default all)')
-    parser.add_argument('--repeat', type=positive_int, default=5,
+    parser.add_argument('--repeat', type=positive_count, default=5,
                         help='passes over each KITTI clip; the times of all passes are pooled '
                              '(default 5: a 25-pair median alone moves by 10-20 %% on a '
                              'shared machine)')

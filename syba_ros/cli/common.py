@@ -12,10 +12,41 @@ def add_input_options(parser):
     parser.add_argument('-o', '--output', required=True, help='output folder (created)')
     parser.add_argument('--topic', help='image topic in a bag (Image or CompressedImage); '
                                         'needed only when the bag has several')
-    parser.add_argument('--fps', type=float, default=10.0,
+    parser.add_argument('--fps', type=positive_number, default=10.0,
                         help='frame rate assumed for an image folder (default 10)')
-    parser.add_argument('--max-frames', type=int, default=0, help='stop after N frames (0 = all)')
+    parser.add_argument('--max-frames', type=count, default=0,
+                        help='stop after N frames (0 = all)')
     parser.add_argument('--quiet', action='store_true', help='no per-pair lines, no progress bar')
+
+
+def _number(cast, text, ok, wanted):
+    try:
+        value = cast(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected {wanted}, got {text!r}') from None
+    if not ok(value):  # NaN fails every comparison, so it lands here too
+        raise argparse.ArgumentTypeError(f'expected {wanted}, got {text!r}')
+    return value
+
+
+def count(text: str) -> int:
+    """argparse type: an integer >= 0."""
+    return _number(int, text, lambda v: v >= 0, 'an integer >= 0')
+
+
+def positive_count(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    return _number(int, text, lambda v: v >= 1, 'an integer >= 1')
+
+
+def positive_number(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    return _number(float, text, lambda v: 0 < v < float('inf'), 'a finite number > 0')
+
+
+def non_negative_number(text: str) -> float:
+    """argparse type: a finite number >= 0."""
+    return _number(float, text, lambda v: 0 <= v < float('inf'), 'a finite number >= 0')
 
 
 def parse_bool(text: str) -> bool:

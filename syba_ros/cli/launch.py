@@ -15,6 +15,7 @@ from pathlib import Path
 
 from ..io.frames import InputError
 from ..nodes import NODES
+from .common import positive_number
 
 IMAGE_TYPES = {'sensor_msgs/msg/Image': 'raw', 'sensor_msgs/msg/CompressedImage': 'compressed'}
 STARTUP_TIMEOUT_S = 30.0
@@ -29,7 +30,8 @@ SHM_PROFILE = 'fastdds_shm.xml'
 def register(subparsers):
     parser = subparsers.add_parser('launch', help='run the three nodes (and play a bag into them)')
     parser.add_argument('bag', nargs='?', help='rosbag2 to play (omit to run on a live camera)')
-    parser.add_argument('--rate', type=float, default=1.0, help='playback speed (default 1)')
+    parser.add_argument('--rate', type=positive_number, default=1.0,
+                        help='playback speed (default 1)')
     parser.add_argument('--params', metavar='DIR',
                         help='folder with <node>.yaml params files (default: the package config)')
     parser.add_argument('--topic', help='camera topic (default: the bag\'s image topic, else '
@@ -71,7 +73,25 @@ def _bag_camera(bag: Path):
         raise InputError(f'{bag}: not a readable rosbag2 ({error})') from None
     if not images:
         raise InputError(f'{bag}: no Image or CompressedImage topic')
-    return images[0]
+    return images
+
+
+def camera_choice(args):
+    """(topic, transport) of the camera: the options, checked against the bag when there is
+    one (its first image topic and that topic's type by default). A relative topic is taken
+    from the root namespace, where the nodes run."""
+    topic = args.topic and ('/' + args.topic.lstrip('/'))
+    if not args.bag:
+        return topic or '/camera/image_raw', args.transport or 'raw'
+    images = dict(_bag_camera(Path(args.bag)))
+    topic = topic or next(iter(images))
+    if topic not in images:
+        raise InputError(f'{args.bag}: no image topic {topic} (has {", ".join(images)})')
+    transport = IMAGE_TYPES[images[topic]]
+    if args.transport and args.transport != transport:
+        raise InputError(f'{args.bag}: {topic} holds {images[topic]}, not --transport '
+                         f'{args.transport}')
+    return topic, transport
 
 
 def node_command(node, params: Path, topic, transport, use_sim_time=False):
@@ -136,16 +156,11 @@ def stop_processes(processes: dict) -> int:
 
 
 def run(args) -> int:
-    if args.rate <= 0:
-        raise ValueError(f'--rate must be > 0, got {args.rate}')
     params = Path(args.params) if args.params else config_dir()
     missing = [n for n in NODES if not (params / f'{n}.yaml').exists()]
     if missing:
         raise InputError(f'{params}: no {", ".join(m + ".yaml" for m in missing)}')
-    topic, transport = args.topic or '/camera/image_raw', args.transport or 'raw'
-    if args.bag:
-        bag_topic, msgtype = _bag_camera(Path(args.bag))
-        topic, transport = args.topic or bag_topic, args.transport or IMAGE_TYPES[msgtype]
+    topic, transport = camera_choice(args)
     env = child_environment(params)
     os.environ.update({k: env[k] for k in ('FASTRTPS_DEFAULT_PROFILES_FILE',) if k in env})
 

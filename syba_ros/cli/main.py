@@ -20,8 +20,15 @@ from ..io.frames import InputError  # noqa: E402 (after the environment above)
 SUBCOMMANDS = ('field', 'ego', 'monitor', 'play', 'record', 'launch', 'bench')
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """A usage error is one line too (the usage is what -h prints), exit code 2."""
+
+    def error(self, message):
+        self.exit(2, f'{self.prog}: error: {message}\n')
+
+
 def build_parser():
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog='syba_ros', description='SYBA motion fields, ego-motion and surrounding monitoring.')
     parser.add_argument('--debug', action='store_true', help='show tracebacks on errors')
     subparsers = parser.add_subparsers(dest='command', metavar='COMMAND', required=True)

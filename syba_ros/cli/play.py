@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 from ..io.frames import InputError
+from .common import count, non_negative_number, positive_count, positive_number
 
 CLOCK_HZ = 40.0
 # Best-effort readers send no acks to wait for; a writer destroyed right after its last message
@@ -17,7 +18,8 @@ LINGER_S = 0.5
 def register(subparsers):
     parser = subparsers.add_parser('play', help='publish a rosbag2 at its recorded timing')
     parser.add_argument('bag', help='rosbag2 folder (mcap or sqlite3)')
-    parser.add_argument('--rate', type=float, default=1.0, help='playback speed (default 1)')
+    parser.add_argument('--rate', type=positive_number, default=1.0,
+                        help='playback speed (default 1)')
     parser.add_argument('--loop', action='store_true', help='play again from the start at the end')
     parser.add_argument('--clock', action='store_true',
                         help=f'publish the bag time on /clock at {CLOCK_HZ:g} Hz')
@@ -27,11 +29,12 @@ def register(subparsers):
     parser.add_argument('--qos', choices=('reliable', 'sensor'), default='reliable',
                         help='publisher QoS: reliable keep-last (default; matches every '
                              'subscriber) or sensor data (best effort)')
-    parser.add_argument('--qos-depth', type=int, default=10, help='publisher history depth')
-    parser.add_argument('--delay', type=float, default=0.0,
+    parser.add_argument('--qos-depth', type=positive_count, default=10,
+                        help='publisher history depth')
+    parser.add_argument('--delay', type=non_negative_number, default=0.0,
                         help='seconds to wait before the first message (after the subscribers '
                              'are there: they may not have matched this player yet)')
-    parser.add_argument('--wait-subscribers', type=int, default=0, metavar='N',
+    parser.add_argument('--wait-subscribers', type=count, default=0, metavar='N',
                         help='before playing, wait (up to 20 s) until every topic has N '
                              'subscribers')
     parser.set_defaults(func=run)
@@ -67,8 +70,6 @@ def _open(bag: Path, topics):
 
 
 def run(args) -> int:
-    if args.rate <= 0:
-        raise ValueError(f'--rate must be > 0, got {args.rate}')
     remaps = _remaps(args.remap)
     reader, connections = _open(Path(args.bag), args.topics)
     try:
@@ -88,13 +89,21 @@ def _play(args, reader, connections, remaps) -> int:
     from ..ros import qos
     from ..ros.runner import message_class
 
+    from rclpy.exceptions import InvalidTopicNameException
+    from rosbags.rosbag2 import ReaderError
+
     node = Node('syba_ros_play')
     profile = qos.profile(args.qos, args.qos_depth)
     publishers = {}
     for c in connections:
         if c.topic not in publishers:
-            publishers[c.topic] = node.create_publisher(message_class(c.msgtype),
-                                                        remaps.get(c.topic, c.topic), profile)
+            name = remaps.get(c.topic, c.topic)
+            try:
+                publishers[c.topic] = node.create_publisher(message_class(c.msgtype), name,
+                                                            profile)
+            except InvalidTopicNameException:
+                node.destroy_node()
+                raise InputError(f'{name}: not a valid topic name') from None
     clock = node.create_publisher(Clock, '/clock', qos.CLOCK) if args.clock else None
     count = sum(c.msgcount for c in connections)
     print(f'playing {count} messages on {", ".join(sorted(publishers))} '
@@ -104,7 +113,11 @@ def _play(args, reader, connections, remaps) -> int:
         _wait_for_subscribers(publishers.values(), args.wait_subscribers)
         time.sleep(args.delay)
         while True:
-            published += _play_once(reader, connections, publishers, clock, args.rate)
+            try:
+                published += _play_once(reader, connections, publishers, clock, args.rate)
+            except ReaderError as error:  # damaged in the middle: what was played stays played
+                raise InputError(f'{args.bag}: bag is corrupt '
+                                 f'({str(error).strip().splitlines()[0]})') from None
             if not args.loop:
                 break
         for publisher in publishers.values():  # reliable subscribers get the last messages

@@ -9,6 +9,7 @@ from collections import Counter
 from pathlib import Path
 
 from ..io.frames import InputError
+from .common import non_negative_number
 
 HISTORY_DEPTH = 100  # a burst of big messages must not overwrite the subscriber's queue
 
@@ -18,7 +19,7 @@ def register(subparsers):
     parser.add_argument('topics', nargs='+', metavar='TOPIC')
     parser.add_argument('-o', '--output', required=True, help='bag folder to create')
     parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap')
-    parser.add_argument('--duration', type=float, default=0.0,
+    parser.add_argument('--duration', type=non_negative_number, default=0.0,
                         help='stop after S seconds (0 = until Ctrl-C)')
     parser.add_argument('--use-sim-time', action='store_true',
                         help='stamp messages in the bag with /clock time')

@@ -53,7 +53,12 @@ def run_node(node_class, args=None) -> int:
 
     A node keeps a ``counts`` Counter (messages in and out, skips, restarts, drops).
     """
-    rclpy.init(args=args)
+    name = node_class.__name__
+    try:
+        rclpy.init(args=args)
+    except RuntimeError as error:  # rcl's: an unreadable params file, a malformed -p
+        print(f'{name}: cannot start: {str(error).strip().splitlines()[0]}', file=sys.stderr)
+        return 2
     node = None
     try:
         node = node_class()
@@ -61,9 +66,12 @@ def run_node(node_class, args=None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ValueError, ParameterException) as error:
-        name = node_class.__name__
         print(f'{name}: cannot start: {str(error).strip().splitlines()[0]}', file=sys.stderr)
         return 2
+    except RuntimeError:
+        if rclpy.ok():
+            raise
+        # SIGINT/SIGTERM shut the context down while the node was still being built
     finally:
         if node is not None:
             name = node.get_name()
