@@ -118,6 +118,23 @@ def test_non_finite_points_are_rejected():
         cloud_to_motion_field(msg)
 
 
+@pytest.mark.parametrize('field_name, value, reason', [
+    ('distance', np.nan, 'distance must hold integers'),
+    ('gap', np.inf, 'gap must hold integers'),
+    ('distance', 1.7, 'distance must hold integers'),
+    ('image_width', 99, 'disagree on the image size'),
+])
+def test_bad_scores_and_sizes_are_rejected(field_name, value, reason):
+    """Scores are integer L1 distances and every point carries the same image size: a cloud
+    that breaks either is a bad message, not silently cast."""
+    msg = motion_field_to_cloud(random_field(5))
+    points = cloud_to_array(msg).copy()
+    points[field_name][2] = value
+    msg.data = points.tobytes()
+    with pytest.raises(MessageError, match=reason):
+        cloud_to_motion_field(msg)
+
+
 @settings(max_examples=40, deadline=None)
 @given(n=st.integers(0, 300), width=st.integers(30, 4000), height=st.integers(30, 3000),
        seed=st.integers(0, 2**16))

@@ -193,6 +193,15 @@ def motion_field_to_cloud(field, header=None):
     return array_to_cloud(points, header)
 
 
+def _integer_scores(values: np.ndarray, name: str) -> np.ndarray:
+    """L1 distances and gaps are integers: anything else (NaN, 1.7, 1e12) is a bad message."""
+    values = values.astype(np.float64)
+    if not (np.isfinite(values).all() and (values == np.round(values)).all()
+            and (np.abs(values) < 2**31).all()):
+        raise MessageError(f'motion field {name} must hold integers')
+    return values.astype(np.int32)
+
+
 def cloud_to_motion_field(msg, default_size=(0, 0)):
     """The `motion_field` PointCloud2 -> MotionField.
 
@@ -211,11 +220,14 @@ def cloud_to_motion_field(msg, default_size=(0, 0)):
     uv = np.stack([points['u'], points['v']], axis=1).astype(np.float32)
     if not np.isfinite(cur).all() or not np.isfinite(uv).all():
         raise MessageError('motion field cloud holds non-finite coordinates')
-    scores = {name: points[name].astype(np.int32) if name in names else None
+    scores = {name: _integer_scores(points[name], name) if name in names else None
               for name in ('distance', 'gap')}
     image_size = tuple(default_size)
     if len(points) and 'image_width' in names and 'image_height' in names:
-        size = (float(points['image_width'][0]), float(points['image_height'][0]))
+        widths, heights = points['image_width'], points['image_height']
+        if (widths != widths[0]).any() or (heights != heights[0]).any():
+            raise MessageError('motion field points disagree on the image size')
+        size = (float(widths[0]), float(heights[0]))
         if not all(side.is_integer() and 0 < side <= MAX_IMAGE_SIDE for side in size):
             raise MessageError(f'motion field image size {size[0]:g}x{size[1]:g} is not a size '
                                f'of 1 .. {MAX_IMAGE_SIDE} px')

@@ -38,6 +38,8 @@ class MessageGuard:
             try:
                 return callback(msg)
             except Exception as error:  # any bad message: count it and carry on
+                if not self.node.context.ok():
+                    return None  # shutting down: publishing failed, the message was fine
                 self.counts[f'skipped {what}'] += 1
                 self.node.get_logger().warning(
                     f'{what}: skipped a message ({type(error).__name__}: {error}); '
