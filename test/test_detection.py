@@ -483,3 +483,36 @@ def test_receding_boxes_group_nearby_vectors_only():
     assert len(boxes) == 2 and sorted(boxes[:, 0] < 160) == [False, True]
     scattered = np.column_stack([np.linspace(5, 315, 10), np.full(10, 200.0)])
     assert len(receding_boxes(scattered, DetectionConfig(), mask)) == 0
+
+
+def reference_merge(rows, min_overlap=0.5):
+    """The merge rule as plainly as possible: the first overlapping pair merges, start over."""
+    rows = [list(r) for r in rows.tolist()]
+    while True:
+        pairs = [(i, j) for i in range(len(rows)) for j in range(i + 1, len(rows))]
+        for i, j in pairs:
+            a, b = rows[i], rows[j]
+            w = min(a[0] + a[2], b[0] + b[2]) - max(a[0], b[0])
+            h = min(a[1] + a[3], b[1] + b[3]) - max(a[1], b[1])
+            if w > 0 and h > 0 and w * h >= min_overlap * min(a[2] * a[3], b[2] * b[3]):
+                x0, y0 = min(a[0], b[0]), min(a[1], b[1])
+                x1, y1 = max(a[0] + a[2], b[0] + b[2]), max(a[1] + a[3], b[1] + b[3])
+                rows[i] = [x0, y0, x1 - x0, y1 - y0, a[4] + b[4]]
+                del rows[j]
+                break
+        else:
+            return np.array(rows, np.int64).reshape(-1, 5)
+
+
+def test_merging_follows_the_pairwise_rule_and_leaves_specks_alone():
+    from syba_ros.core.detection import merge_overlapping
+
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        n = int(rng.integers(0, 20))
+        rows = np.hstack([rng.integers(0, 60, (n, 2)), rng.integers(1, 30, (n, 2)),
+                          rng.integers(1, 100, (n, 1))])
+        np.testing.assert_array_equal(merge_overlapping(rows), reference_merge(rows))
+    specks = np.zeros((480, 640), np.uint8)
+    specks[::7, ::7] = 255  # 6 300 one-pixel objects: none overlaps another
+    assert len(components(specks, 1, 1)) == specks[::7, ::7].size

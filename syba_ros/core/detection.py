@@ -255,26 +255,30 @@ def components(mask: np.ndarray, min_area: int, group_size: int = 1) -> np.ndarr
 def merge_overlapping(rows: np.ndarray, min_overlap: float = 0.5) -> np.ndarray:
     """Merge boxes (x, y, w, h, area rows) that share at least min_overlap of the smaller box,
     until none do: a fragment inside another object's box is part of it, a neighbour that
-    only touches it is not."""
-    rows = [list(r) for r in rows.tolist()]
-    merged = True
-    while merged:
-        merged = False
-        for i in range(len(rows)):
-            for j in range(i + 1, len(rows)):
-                a, b = rows[i], rows[j]
-                w = min(a[0] + a[2], b[0] + b[2]) - max(a[0], b[0])
-                h = min(a[1] + a[3], b[1] + b[3]) - max(a[1], b[1])
-                if w > 0 and h > 0 and w * h >= min_overlap * min(a[2] * a[3], b[2] * b[3]):
-                    x0, y0 = min(a[0], b[0]), min(a[1], b[1])
-                    x1, y1 = max(a[0] + a[2], b[0] + b[2]), max(a[1] + a[3], b[1] + b[3])
-                    rows[i] = [x0, y0, x1 - x0, y1 - y0, a[4] + b[4]]
-                    del rows[j]
-                    merged = True
-                    break
-            if merged:
-                break
-    return np.array(rows, np.int64).reshape(-1, 5)
+    only touches it is not.
+
+    Pairs merge in order (the first box that overlaps a later one takes the first such; then
+    the scan starts over, as the grown box may now overlap earlier ones). Each box is tested
+    against all later ones at once, so thousands of specks cost milliseconds, not seconds."""
+    boxes = np.asarray(rows, np.int64).reshape(-1, 5).copy()
+    i = 0
+    while i < len(boxes) - 1:
+        a, rest = boxes[i], boxes[i + 1:]
+        w = np.minimum(a[0] + a[2], rest[:, 0] + rest[:, 2]) - np.maximum(a[0], rest[:, 0])
+        h = np.minimum(a[1] + a[3], rest[:, 1] + rest[:, 3]) - np.maximum(a[1], rest[:, 1])
+        smaller = np.minimum(a[2] * a[3], rest[:, 2] * rest[:, 3])
+        hits = np.flatnonzero((w > 0) & (h > 0) & (w * h >= min_overlap * smaller))
+        if not len(hits):
+            i += 1
+            continue
+        j = i + 1 + hits[0]
+        b = boxes[j]
+        x0, y0 = min(a[0], b[0]), min(a[1], b[1])
+        x1, y1 = max(a[0] + a[2], b[0] + b[2]), max(a[1] + a[3], b[1] + b[3])
+        boxes[i] = [x0, y0, x1 - x0, y1 - y0, a[4] + b[4]]
+        boxes = np.delete(boxes, j, axis=0)
+        i = 0
+    return boxes
 
 
 def count_inside(points: np.ndarray, rows: np.ndarray, margin: int) -> np.ndarray:
