@@ -363,6 +363,7 @@ def test_message_class_imports_only_message_types(name):
     (('launch', BUNDLED_BAG, '--transport', 'compressed'), 'not --transport compressed'),
     (('launch', BUNDLED_BAG, '--topic', '/nope'), 'no image topic /nope'),
     (('play', BUNDLED_BAG, '--remap', '/camera/image_raw:=bad name'), 'not a valid topic name'),
+    (('record', '-o', REPO / 'nope', 'bad topic'), '/bad topic: not a valid topic name'),
     (('record', '-o', REPO, '/camera/image_raw'), 'already exists'),
     (('launch', BUNDLED_BAG, '--params', REPO / 'docs'), 'no feature_matcher.yaml'),
 ])

@@ -84,26 +84,20 @@ def run(args) -> int:
 def _play(args, reader, connections, remaps) -> int:
     from rclpy.duration import Duration
     from rclpy.node import Node
+    from rosbags.rosbag2 import ReaderError
     from rosgraph_msgs.msg import Clock
 
     from ..ros import qos
-    from ..ros.runner import message_class
+    from ..ros.runner import check_topic_names, message_class
 
-    from rclpy.exceptions import InvalidTopicNameException
-    from rosbags.rosbag2 import ReaderError
-
+    check_topic_names(remaps.values())
     node = Node('syba_ros_play')
     profile = qos.profile(args.qos, args.qos_depth)
     publishers = {}
     for c in connections:
         if c.topic not in publishers:
-            name = remaps.get(c.topic, c.topic)
-            try:
-                publishers[c.topic] = node.create_publisher(message_class(c.msgtype), name,
-                                                            profile)
-            except InvalidTopicNameException:
-                node.destroy_node()
-                raise InputError(f'{name}: not a valid topic name') from None
+            publishers[c.topic] = node.create_publisher(message_class(c.msgtype),
+                                                        remaps.get(c.topic, c.topic), profile)
     clock = node.create_publisher(Clock, '/clock', qos.CLOCK) if args.clock else None
     count = sum(c.msgcount for c in connections)
     print(f'playing {count} messages on {", ".join(sorted(publishers))} '

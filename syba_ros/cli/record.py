@@ -29,10 +29,13 @@ def register(subparsers):
 def run(args) -> int:
     from rosbags.rosbag2 import StoragePlugin, Writer
 
+    from ..ros.runner import check_topic_names
+
     output = Path(args.output)
     if output.exists():
         raise InputError(f'{output}: already exists')
     topics = [t if t.startswith('/') else '/' + t for t in args.topics]
+    check_topic_names(topics)
     storage = StoragePlugin.MCAP if args.storage == 'mcap' else StoragePlugin.SQLITE3
     writer = Writer(output, version=9, storage_plugin=storage)
     writer.open()

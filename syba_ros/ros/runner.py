@@ -111,6 +111,20 @@ def tool_session():
             signal.signal(number, handler)
 
 
+def check_topic_names(topics):
+    """InputError naming the first topic that is no valid ROS name (it would carry nothing)."""
+    from rclpy.exceptions import InvalidTopicNameException
+    from rclpy.validate_full_topic_name import validate_full_topic_name
+
+    from ..io.frames import InputError
+
+    for topic in topics:
+        try:
+            validate_full_topic_name(topic)
+        except InvalidTopicNameException:
+            raise InputError(f'{topic}: not a valid topic name') from None
+
+
 MESSAGE_TYPE = re.compile(r'([a-z][a-z0-9_]*)/msg/([A-Z][A-Za-z0-9]*)')
 
 
