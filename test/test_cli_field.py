@@ -126,7 +126,9 @@ def test_boolean_settings_switch_both_ways(tmp_path):
     assert result.returncode == 2 and 'expected true or false' in result.stderr
 
 
-def test_zero_frame_rate_is_a_one_line_error(image_folder, tmp_path):
-    result = run_cli('field', image_folder, '-o', tmp_path / 'out', '--fps', '0')
-    assert result.returncode == 2 and 'frame rate must be > 0' in result.stderr
-    assert 'Traceback' not in result.stderr
+@pytest.mark.parametrize('fps', ['0', 'nan', '-3'])
+def test_a_frame_rate_that_is_no_rate_is_a_one_line_error(image_folder, tmp_path, fps):
+    result = run_cli('field', image_folder, '-o', tmp_path / 'out', '--fps', fps)
+    assert result.returncode == 2
+    assert result.stderr.strip() == (f"syba_ros field: error: argument --fps: expected a "
+                                     f"finite number > 0, got '{fps}'")
