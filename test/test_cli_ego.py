@@ -71,6 +71,7 @@ def test_single_frame_exits_2(kitti_folder, tmp_path):
     for file in sorted(kitti_folder.iterdir())[1:]:
         file.unlink()
     assert main(['ego', str(kitti_folder), '-o', str(tmp_path / 'out')]) == 2
+    assert not (tmp_path / 'out' / 'ego_motion.csv').exists()  # no empty result either
 
 
 def test_bench_variants_derive_labels_exactly():

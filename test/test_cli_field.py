@@ -132,3 +132,11 @@ def test_a_frame_rate_that_is_no_rate_is_a_one_line_error(image_folder, tmp_path
     assert result.returncode == 2
     assert result.stderr.strip() == (f"syba_ros field: error: argument --fps: expected a "
                                      f"finite number > 0, got '{fps}'")
+
+
+def test_a_single_frame_leaves_no_csv(image_folder, tmp_path):
+    for image in sorted(image_folder.iterdir())[1:]:
+        image.unlink()
+    result = run_cli('field', image_folder, '-o', tmp_path / 'out')
+    assert result.returncode == 2 and 'fewer than two frames' in result.stderr
+    assert not (tmp_path / 'out' / 'motion_field.csv').exists()
