@@ -535,3 +535,25 @@ def test_tools_refuse_a_bad_bag_in_one_line(command, case, tmp_path, ros_env):
 def test_debug_shows_the_traceback(tmp_path):
     result = run_cli('--debug', 'ego', tmp_path / 'missing', '-o', tmp_path / 'o')
     assert result.returncode != 0 and 'Traceback' in result.stderr
+
+
+def test_an_undecodable_message_in_a_bag_is_skipped_and_counted(tmp_path):
+    """A message whose CDR bytes do not deserialize is one bad frame, not a corrupt bag."""
+    from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+
+    if not BUNDLED_BAG.exists():
+        pytest.skip('bags/kitti_right_turn is not in the tree')
+    bag = tmp_path / 'one_bad_message'
+    with Reader(BUNDLED_BAG) as reader, Writer(bag, version=9,
+                                               storage_plugin=StoragePlugin.MCAP) as writer:
+        (source,) = [c for c in reader.connections if c.topic == '/camera/image_raw']
+        target = writer.add_connection(source.topic, source.msgtype, typestore=None,
+                                       msgdef=source.msgdef.data, rihs01=source.digest)
+        for index, (_, stamp, raw) in enumerate(reader.messages(connections=[source])):
+            writer.write(target, stamp, raw[:40] if index == 2 else raw)
+            if index == 5:
+                break
+    result = run_cli('field', bag, '-o', tmp_path / 'out', '--frames', 'none')
+    assert result.returncode == 0, result.stderr
+    assert '1 undecodable frames skipped' in result.stdout
+    assert (tmp_path / 'out' / 'motion_field.csv').exists()

@@ -2,6 +2,7 @@ import subprocess
 import sys
 
 import cv2
+import numpy as np
 import pytest
 
 from conftest import REPO, read_csv_rows, shifted
@@ -140,3 +141,28 @@ def test_a_single_frame_leaves_no_csv(image_folder, tmp_path):
     result = run_cli('field', image_folder, '-o', tmp_path / 'out')
     assert result.returncode == 2 and 'fewer than two frames' in result.stderr
     assert not (tmp_path / 'out' / 'motion_field.csv').exists()
+
+
+def test_csv_angles_stay_in_range_after_rounding():
+    """-179.96 deg rounds to 180.0 in the csv, not to -180.0 (outside (-180, 180])."""
+    import csv
+    import io
+
+    from syba_ros.cli.field import write_field_rows
+    from syba_ros.core.motion_field import MotionField
+
+    motion = MotionField(np.float32([[100, 100]]), np.float32([[99.999, 102]]),
+                         np.zeros(1, np.int32), np.zeros(1, np.int32), (200, 200))
+    assert -180 < motion.orientation_deg[0] < -179.95
+    text = io.StringIO()
+    write_field_rows(csv.writer(text), 0, 0, motion)
+    assert text.getvalue().strip().endswith(',180.0')
+
+
+def test_a_video_that_cannot_be_written_fails_in_one_line_and_leaves_nothing(image_folder,
+                                                                           tmp_path):
+    result = run_cli('field', image_folder, '-o', tmp_path / 'out', '--frames', 'video',
+                     '--fps', '100000')
+    assert result.returncode == 2 and 'cannot write' in result.stderr.strip().splitlines()[-1]
+    assert 'Traceback' not in result.stderr
+    assert sorted(p.name for p in (tmp_path / 'out').iterdir()) == []

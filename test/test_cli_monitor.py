@@ -55,3 +55,14 @@ def test_missing_input_exits_2(tmp_path, capsys):
 
 def test_bad_option_exits_2(clip, tmp_path):
     assert main(['monitor', str(clip), '-o', str(tmp_path / 'out'), '--min-area', '0']) == 2
+
+
+def test_a_single_frame_exits_2_and_leaves_no_csv(clip, tmp_path, capsys):
+    import shutil
+
+    single = tmp_path / 'single'
+    single.mkdir()
+    shutil.copy(sorted(clip.iterdir())[0], single)
+    assert main(['monitor', str(single), '-o', str(tmp_path / 'out'), '--quiet']) == 2
+    assert 'fewer than two frames' in capsys.readouterr().err
+    assert sorted(p.name for p in (tmp_path / 'out').iterdir()) == []

@@ -10,6 +10,12 @@ def test_orientation_convention(u, v, expected):
     assert orientation_deg(u, v) == pytest.approx(expected)
 
 
+def test_a_vector_that_did_not_move_points_up():
+    """0 by the convention, whatever the signs of its zeros (arctan2 gives +-180 for them)."""
+    assert orientation_deg(np.array([0.0, -0.0, 0.0]), np.array([0.0, 0.0, -0.0])).tolist() == [
+        0.0, 0.0, 0.0]
+
+
 def test_orientation_range_excludes_minus_180():
     angles = orientation_deg(np.array([-0.0, 0.0, -1e-12]), np.array([1.0, 1.0, 1.0]))
     assert (angles > -180).all() and (angles <= 180).all()

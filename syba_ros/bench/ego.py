@@ -22,6 +22,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from ..cli.common import count
 from ..core.depth import estimate_depth
 from ..core.ego_motion import MOTIONS, EgoMotionClassifier, EgoMotionConfig
 from ..core.field_estimator import MotionFieldEstimator
@@ -58,8 +59,14 @@ def run_stream(images, period_s, config=None):
 
 
 def kitti_labels(clip_dir: Path) -> list:
-    with open(clip_dir / 'motion_labels.csv', newline='') as handle:
-        return [LABELS[row['label']] for row in csv.DictReader(handle)]
+    path = clip_dir / 'motion_labels.csv'
+    with open(path, newline='') as handle:
+        rows = list(csv.DictReader(handle))
+    try:
+        return [LABELS[row['label']] for row in rows]
+    except KeyError as error:
+        raise InputError(f'{path}: no label column, or a label other than '
+                         f'{", ".join(LABELS)} ({error})') from None
 
 
 def variant_of(images, labels, variant):
@@ -165,6 +172,8 @@ def verdict(kitti, stationary) -> str:
 
 def run(args) -> int:
     cv2.setNumThreads(1)
+    if args.stationary_frames == 1:
+        raise ValueError('--stationary-frames needs at least 2 frames (0 = all)')
     data = resolve_data_dir(args.data)
     print(f'# Ego-motion benchmark (OpenCV {cv2.__version__}, 1 thread, default configs)\n')
     kitti = kitti_rows(data)
@@ -188,6 +197,6 @@ def register(subparsers):
     parser = subparsers.add_parser('ego', help='ego-motion accuracy on KITTI (original, '
                                                'mirrored, reversed), stationary and highway clips')
     add_data_option(parser)
-    parser.add_argument('--stationary-frames', type=int, default=0,
+    parser.add_argument('--stationary-frames', type=count, default=0,
                         help='frames of the stationary traffic video to use (0 = all 1699)')
     parser.set_defaults(func=run)

@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..cli.common import positive_count, positive_number
+
 ENCODINGS = ('mono8', 'bgr8', 'jpeg')
 PROFILES = ('default', 'shm')
 TOPIC = '/bench/camera/image_raw'
@@ -28,11 +30,13 @@ def register(subparsers):
                                                    'and drops, per encoding and DDS profile')
     parser.add_argument('--bag', default=str(Path(__file__).resolve().parents[2] / 'bags' /
                                              'kitti_right_turn'))
-    parser.add_argument('--rates', type=float, nargs='+', default=[1.0, 3.0])
+    parser.add_argument('--rates', type=positive_number, nargs='+', default=[1.0, 3.0])
     parser.add_argument('--encodings', nargs='+', choices=ENCODINGS, default=list(ENCODINGS))
     parser.add_argument('--profiles', nargs='+', choices=PROFILES, default=list(PROFILES))
-    parser.add_argument('--repeat', type=int, default=2, help='passes over the bag per rate')
-    parser.add_argument('--period', type=float, default=0.1, help='bag frame period at 1x, s')
+    parser.add_argument('--repeat', type=positive_count, default=2,
+                        help='passes over the bag per rate')
+    parser.add_argument('--period', type=positive_number, default=0.1,
+                        help='bag frame period at 1x, s')
     parser.set_defaults(func=run)
 
 
@@ -42,6 +46,7 @@ def run(args) -> int:
     params = config_dir()
     print(f'{"encoding":8} {"profile":8} {"rate":>4} {"frames":>6} {"ego p50/p95 ms":>15} '
           f'{"warn p50/p95 ms":>16} {"drops fm/ego/mon":>17}', flush=True)
+    failed = 0
     for encoding in args.encodings:
         for profile in args.profiles:
             env = dict(os.environ)
@@ -56,6 +61,7 @@ def run(args) -> int:
             if done.returncode != 0 or not rows:
                 tail = (done.stderr.strip().splitlines() or ['no output'])[-1]
                 print(f'{encoding:8} {profile:8} failed: {tail}', flush=True)
+                failed += 1
                 continue
             for row in rows:
                 print(f'{encoding:8} {profile:8} {row["rate"]:>4g} {row["frames"]:>6} '
@@ -63,7 +69,7 @@ def run(args) -> int:
                       f'{row["warn_p50"]:>8.1f}/{row["warn_p95"]:<7.1f} '
                       f'{row["drop_matcher"]:>7}/{row["drop_ego"]}/{row["drop_monitor"]}',
                       flush=True)
-    return 0
+    return 1 if failed else 0
 
 
 def _messages(frames, encoding, header_factory):

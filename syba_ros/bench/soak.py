@@ -20,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..cli.common import positive_number
+
 NAMESPACE = '/soak'
 TOPIC = f'{NAMESPACE}/camera/image_raw'
 BAG = Path(__file__).resolve().parents[2] / 'bags' / 'kitti_right_turn'
@@ -31,8 +33,10 @@ SETTLE_S = 2.0
 def register(subparsers):
     parser = subparsers.add_parser('soak', help='the three nodes on 1241x376 frames for minutes: '
                                                 'RSS slope, drops, exceptions')
-    parser.add_argument('--minutes', type=float, default=10.0, help='feeding time (default 10)')
-    parser.add_argument('--rate', type=float, default=30.0, help='camera rate, Hz (default 30)')
+    parser.add_argument('--minutes', type=positive_number, default=10.0,
+                        help='feeding time (default 10)')
+    parser.add_argument('--rate', type=positive_number, default=30.0,
+                        help='camera rate, Hz (default 30)')
     parser.add_argument('--warmup', type=float, default=None, metavar='S',
                         help='seconds left out of the slope (default: a third, at most 60)')
     parser.add_argument('--json', metavar='PATH', help='also write the figures as JSON')
@@ -249,8 +253,6 @@ def table(figures: SoakFigures) -> str:
 
 
 def run(args) -> int:
-    if args.minutes <= 0 or args.rate <= 0:
-        raise ValueError('--minutes and --rate must be > 0')
     figures = soak(args.minutes * 60.0, args.rate, args.warmup)
     print(table(figures), flush=True)
     if args.json:

@@ -72,7 +72,13 @@ def write_field_rows(rows, pair, stamp_ns, motion):
         x1, y1 = motion.cur_points[k]
         rows.writerow((pair, stamp_ns, f'{x0:.2f}', f'{y0:.2f}', f'{x1:.2f}', f'{y1:.2f}',
                        int(motion.distance[k]), int(motion.gap[k]), f'{magnitude[k]:.2f}',
-                       f'{orientation[k]:.1f}'))
+                       _one_decimal_angle(orientation[k])))
+
+
+def _one_decimal_angle(degrees: float) -> str:
+    """The angle to 0.1 deg, kept in (-180, 180]: -179.96 rounds to 180.0, not -180.0."""
+    text = f'{degrees:.1f}'
+    return '180.0' if text == '-180.0' else text
 
 
 def summary_line(pair, motion):

@@ -14,7 +14,7 @@ from ..core.monitor import MonitorConfig, SurroundMonitor, draw_monitor
 from ..io.frames import open_frames
 from ..io.outputs import AtomicVideo, atomic_csv
 from .common import (add_config_options, add_field_options, add_input_options, config_from_args,
-                     field_config, frames_and_fields, source_fps)
+                     field_config, frames_and_fields, non_negative_number, source_fps)
 
 DETECTION_COLUMNS = ('frame', 'track_id', 'x', 'y', 'width', 'height', 'event', 'level', 'vx',
                      'vy', 'scale_rate', 'ttc_s', 'age')
@@ -68,6 +68,8 @@ def run(args) -> int:
                                      f'candidates {len(result.detections)} vehicles: {events}')
                     print(progress_line, flush=True)
                 pair += 1
+            if pair == 0:  # inside the block: no empty csv is left behind
+                raise ValueError(f'{args.input}: fewer than two frames, no motion field')
     except BaseException:
         video.close(keep=False)
         raise
@@ -84,6 +86,6 @@ def register(subparsers):
     add_field_options(parser)
     add_config_options(parser, MonitorConfig, 'monitor')
     group = parser.add_argument_group('output')
-    group.add_argument('--video-fps', type=float, default=0.0,
-                       help='frame rate of monitor.mp4 (default: the input\'s)')
+    group.add_argument('--video-fps', type=non_negative_number, default=0.0,
+                       help='frame rate of monitor.mp4 (default 0: the input\'s)')
     parser.set_defaults(func=run)

@@ -11,9 +11,11 @@ import numpy as np
 
 
 def orientation_deg(u, v) -> np.ndarray:
-    """Paper-convention orientation of displacement (u, v) in degrees, in (-180, 180]."""
-    angle = np.degrees(np.arctan2(np.asarray(u, np.float64), -np.asarray(v, np.float64)))
-    return np.where(angle <= -180.0, 180.0, angle)
+    """Paper-convention orientation of displacement (u, v) in degrees, in (-180, 180]; 0 for a
+    vector that did not move (arctan2 of +-0 would give +-180)."""
+    u, v = np.asarray(u, np.float64), np.asarray(v, np.float64)
+    angle = np.degrees(np.arctan2(u, -v))
+    return np.where((u == 0) & (v == 0), 0.0, np.where(angle <= -180.0, 180.0, angle))
 
 
 @dataclass(frozen=True)

@@ -120,6 +120,7 @@ class BagImages:
 
     def __iter__(self):
         from rosbags.rosbag2 import Reader
+        from rosbags.serde import SerdeError
 
         index = 0
         with Reader(self.path) as reader:
@@ -131,7 +132,8 @@ class BagImages:
                         image = (compressed_to_array(msg) if connection.msgtype.endswith('Compressed'
                                                                                             'Image')
                                  else image_to_array(msg))
-                    except (MessageError, ValueError, KeyError, IndexError, AssertionError):
+                    except (MessageError, SerdeError, ValueError, KeyError, IndexError,
+                            AssertionError):  # one undecodable message: skipped and counted
                         self.skipped += 1
                         continue
                     yield Frame(index, stamp_ns(msg.header.stamp), image)

@@ -50,12 +50,16 @@ class AtomicVideo:
             height, width = image.shape[:2]
             self.writer = cv2.VideoWriter(str(self.temporary), cv2.VideoWriter_fourcc(*'mp4v'),
                                           self.fps, (width, height))
+            if not self.writer.isOpened():
+                self.writer = None
+                raise OSError(f'{self.path}: cannot write a {width}x{height} video at '
+                              f'{self.fps:g} fps')
         self.writer.write(image if image.ndim == 3 else cv2.cvtColor(image, cv2.COLOR_GRAY2BGR))
 
     def close(self, keep=True):
         if self.writer is not None:
             self.writer.release()
-            if keep:
+            if keep and self.temporary.exists():
                 os.replace(self.temporary, self.path)
         if self.temporary.exists():
             self.temporary.unlink()
