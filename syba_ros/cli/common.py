@@ -97,7 +97,10 @@ def source_fps(source, fallback=10.0) -> float:
 
 
 class Progress:
-    """A one-line progress bar on stderr, shown only on a terminal and when not quiet."""
+    """A one-line progress bar on stderr, shown only on a terminal and when not quiet.
+
+    It is drawn while a frame is processed and erased before the caller prints its line, so
+    the per-pair lines start at the left margin, untouched by the bar."""
 
     def __init__(self, total: int, enabled: bool, width: int = 30):
         self.total, self.width = max(total, 0), width
@@ -112,9 +115,10 @@ class Progress:
                              f'{self.done}/{self.total}')
             sys.stderr.flush()
 
-    def close(self):
+    def clear(self):
         if self.enabled:
-            sys.stderr.write('\n')
+            sys.stderr.write('\r\033[K')  # carriage return, erase to the end of the line
+            sys.stderr.flush()
 
 
 def frames_and_fields(source, estimator, args):
@@ -130,6 +134,8 @@ def frames_and_fields(source, estimator, args):
             if args.max_frames and frame.index >= args.max_frames:
                 break
             progress.step()
-            yield frame, estimator.push(frame.image)
+            field = estimator.push(frame.image)
+            progress.clear()
+            yield frame, field
     finally:
-        progress.close()
+        progress.clear()
