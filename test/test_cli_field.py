@@ -166,3 +166,25 @@ def test_a_video_that_cannot_be_written_fails_in_one_line_and_leaves_nothing(ima
     assert result.returncode == 2 and 'cannot write' in result.stderr.strip().splitlines()[-1]
     assert 'Traceback' not in result.stderr
     assert sorted(p.name for p in (tmp_path / 'out').iterdir()) == []
+
+
+def test_sigterm_stops_a_run_like_ctrl_c_and_leaves_no_partial_file(tmp_path):
+    import signal
+    import time
+
+    bag = REPO / 'bags' / 'highway_passing'
+    if not bag.exists():
+        pytest.skip('bags/highway_passing is not in the tree')
+    out = tmp_path / 'out'
+    run = subprocess.Popen([sys.executable, '-m', 'syba_ros.cli.main', 'field', str(bag), '-o',
+                            str(out), '--quiet'], cwd=REPO, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not list(out.glob('.*.partial*')) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    run.send_signal(signal.SIGTERM)
+    _, err = run.communicate(timeout=60)
+    # 130 from our handler; about one run in ten Python then ends itself by SIGINT instead
+    # (with Ctrl-C too; not found why). Either way the run stopped and cleaned up.
+    assert run.returncode in (130, -signal.SIGINT), err
+    assert 'syba_ros: interrupted' in err and 'Traceback' not in err
+    assert not list(out.rglob('*.partial*')) and not (out / 'motion_field.csv').exists()

@@ -8,6 +8,7 @@ traceback instead.
 import argparse
 import importlib
 import os
+import signal
 import sys
 
 # FFmpeg and OpenCV print their own complaints about a bad file straight to stderr; our one-line
@@ -43,9 +44,14 @@ def build_parser():
     return parser
 
 
+def _terminate(signum, frame):
+    raise KeyboardInterrupt  # SIGTERM stops a run like Ctrl-C: temporary files are removed
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    signal.signal(signal.SIGTERM, _terminate)
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
