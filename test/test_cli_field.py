@@ -188,3 +188,18 @@ def test_sigterm_stops_a_run_like_ctrl_c_and_leaves_no_partial_file(tmp_path):
     assert run.returncode in (130, -signal.SIGINT), err
     assert 'syba_ros: interrupted' in err and 'Traceback' not in err
     assert not list(out.rglob('*.partial*')) and not (out / 'motion_field.csv').exists()
+
+
+def test_a_video_keeps_every_frame_when_the_size_changes(tmp_path):
+    """A video has one size: later frames of another size are scaled to it, not dropped."""
+    from syba_ros.io.outputs import AtomicVideo
+
+    video = AtomicVideo(tmp_path / 'v.mp4', 10.0)
+    for k in range(6):
+        video.write(np.full((120, 160, 3) if k < 3 else (240, 320, 3), 40 * k, np.uint8))
+    video.close()
+    capture = cv2.VideoCapture(str(tmp_path / 'v.mp4'))
+    frames = 0
+    while capture.read()[0]:
+        frames += 1
+    assert frames == 6

@@ -43,11 +43,16 @@ class AtomicVideo:
     def __init__(self, path, fps):
         self.path, self.fps = Path(path), fps
         self.temporary = self.path.with_name(f'.{self.path.name}.partial{self.path.suffix}')
-        self.writer = None
+        self.writer, self.size = None, None
 
     def write(self, image):
+        """Append a frame; one of another size than the first is scaled to it (a video has one
+        size, and OpenCV would drop the frame without a word)."""
+        if self.writer is not None and image.shape[1::-1] != self.size:
+            image = cv2.resize(image, self.size, interpolation=cv2.INTER_AREA)
         if self.writer is None:
             height, width = image.shape[:2]
+            self.size = (width, height)
             self.writer = cv2.VideoWriter(str(self.temporary), cv2.VideoWriter_fourcc(*'mp4v'),
                                           self.fps, (width, height))
             if not self.writer.isOpened():
