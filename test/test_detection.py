@@ -26,14 +26,16 @@ def identity_alignment(n):
     return Alignment(OK, np.eye(3), np.ones(n, bool), n, 1.0)
 
 
-def still_field(n=40, moving=()):
+def still_field(n=40, moving=(), size=(320, 240)):
+    """A still camera's field of a size-wide frame (points spread in proportion to it), with
+    the moving vectors (dx, dy, x, y) given."""
     rng = np.random.default_rng(0)
-    prev = rng.uniform(0, 300, (n, 2)).astype(np.float32)
+    prev = (rng.uniform(0, 300, (n, 2)) * np.divide(size, (320, 240))).astype(np.float32)
     cur = prev.copy()
     for index, (dx, dy, x, y) in enumerate(moving):
         prev[index] = (x - dx, y - dy)
         cur[index] = (x, y)
-    return MotionField(prev, cur, np.zeros(n, np.int32), np.zeros(n, np.int32), (320, 240))
+    return MotionField(prev, cur, np.zeros(n, np.int32), np.zeros(n, np.int32), size)
 
 
 def test_moving_box_is_detected_with_its_box():
@@ -143,14 +145,6 @@ def test_monitor_facade_reports_vehicle_warnings():
     assert result.difference_mask.shape == small[0].shape[:2]
 
 
-def motionless_field(width, height):
-    """A field of vectors that do not move: a still camera."""
-    gx, gy = np.meshgrid(np.linspace(20, width - 20, 10), np.linspace(20, height - 20, 8))
-    points = np.stack([gx.ravel(), gy.ravel()], 1).astype(np.float32)
-    zeros = np.zeros(len(points), np.int32)
-    return MotionField(points, points.copy(), zeros, zeros, (width, height))
-
-
 def test_a_16_bit_stream_is_differenced_on_one_scale():
     """Two 16-bit frames that differ by a hot 3x3 spot differ there only: both frames are on
     the stream's scale (stretching each to its own range made the whole frame change)."""
@@ -160,7 +154,7 @@ def test_a_16_bit_stream_is_differenced_on_one_scale():
     base = cv2.GaussianBlur(rng.integers(10000, 20000, (240, 320)).astype(np.uint16), (0, 0), 3)
     hot = base.copy()
     hot[5:8, 5:8] = 65535
-    result = SurroundMonitor().update(base, hot, motionless_field(320, 240), 1_000_000_000)
+    result = SurroundMonitor().update(base, hot, still_field(), 1_000_000_000)
     assert result.status == 'ok'
     assert 0 < np.count_nonzero(result.difference_mask) < 100
     assert not result.detections
@@ -177,13 +171,13 @@ def test_a_new_resolution_starts_the_monitor_over():
 
     monitor = SurroundMonitor()
     for k in range(1, 5):
-        monitor.update(frame(k - 1, 1), frame(k, 1), motionless_field(320, 240), k * 40_000_000)
+        monitor.update(frame(k - 1, 1), frame(k, 1), still_field(), k * 40_000_000)
     assert monitor.tracker.tracks
     with pytest.raises(ValueError, match='frame size changed'):
-        monitor.update(frame(4, 1), frame(5, 2), motionless_field(640, 480), 200_000_000)
+        monitor.update(frame(4, 1), frame(5, 2), still_field(size=(640, 480)), 200_000_000)
     assert not monitor.tracker.tracks
-    monitor.update(frame(4, 1), frame(5, 1), motionless_field(320, 240), 240_000_000)
-    monitor.update(frame(5, 2), frame(6, 2), motionless_field(640, 480), 280_000_000)
+    monitor.update(frame(4, 1), frame(5, 1), still_field(), 240_000_000)
+    monitor.update(frame(5, 2), frame(6, 2), still_field(size=(640, 480)), 280_000_000)
     assert all(track.first_frame == monitor.tracker.frame for track in monitor.tracker.tracks)
 
 
