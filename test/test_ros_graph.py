@@ -373,41 +373,79 @@ def test_tool_errors_are_one_line_with_exit_code_2(args, reason, ros_env):
     assert reason in done.stderr and len(done.stderr.strip().splitlines()) == 1, done.stderr
 
 
-def test_monitor_pairs_fields_with_their_images_by_stamp():
-    """surround_monitor's pairing, driven directly (no DDS): order, waiting, loss, loops."""
-    from syba_ros.core.motion_field import MotionField
-    from syba_ros.nodes.surround_monitor import SurroundMonitor
-    from syba_ros.ros.conversions import motion_field_to_cloud
+class Pairing:
+    """surround_monitor's pairing driven directly (no DDS): feed images and fields by stamp
+    (whole seconds); ``pairs`` holds (stamp, previous image's value, image's value)."""
 
-    context = rclpy.Context()
-    rclpy.init(context=context, args=[])
-    node = SurroundMonitor(context=context)
-    pairs = []
-    node._monitor = lambda header, stamp, prev, image, field: pairs.append(
-        (stamp, int(prev[0, 0]), int(image[0, 0])))
+    def __init__(self):
+        from syba_ros.nodes.surround_monitor import SurroundMonitor
 
-    def header(t):
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, args=[])
+        self.node = SurroundMonitor(context=self.context)
+        self.pairs = []
+        self.node._monitor = lambda header, stamp, prev, image, field: self.pairs.append(
+            (stamp, int(prev[0, 0]), int(image[0, 0])))
+
+    @staticmethod
+    def header(second):
         h = Header(frame_id='camera')
-        h.stamp.sec = t
+        h.stamp.sec = second
         return h
 
-    def image(t):
-        node._on_image(Image(header=header(t)), np.full((40, 60), t, np.uint8))
+    def image(self, second):
+        self.node._on_image(Image(header=self.header(second)),
+                            np.full((40, 60), second, np.uint8))
 
-    def field(t):
-        node._on_field(motion_field_to_cloud(MotionField.empty((60, 40)), header(t)))
+    def field(self, second):
+        from syba_ros.core.motion_field import MotionField
+        from syba_ros.ros.conversions import motion_field_to_cloud
 
-    try:
-        image(1), image(2), field(2)          # the usual order: image, then its field
-        field(3), image(3)                    # a field before its image waits for it
-        image(5), field(4), field(5)          # image 4 lost here: its field is dropped
-        image(1), image(2), field(2)          # the bag looped: only the new run pairs
-        assert pairs == [(2 * 10**9, 1, 2), (3 * 10**9, 2, 3), (5 * 10**9, 3, 5),
-                         (2 * 10**9, 1, 2)]
-        assert node.counts['dropped image_missing'] == 1
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
+        self.node._on_field(motion_field_to_cloud(MotionField.empty((60, 40)),
+                                                  self.header(second)))
+
+    def close(self):
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture
+def pairing():
+    pairing = Pairing()
+    yield pairing
+    pairing.close()
+
+
+def test_monitor_pairs_fields_with_their_images_by_stamp(pairing):
+    """Order, waiting, loss, loops."""
+    image, field = pairing.image, pairing.field
+    image(1), image(2), field(2)          # the usual order: image, then its field
+    field(3), image(3)                    # a field before its image waits for it
+    image(5), field(4), field(5)          # image 4 lost here: its field is dropped
+    image(1), image(2), field(2)          # the bag looped: only the new run pairs
+    assert pairing.pairs == [(2 * 10**9, 1, 2), (3 * 10**9, 2, 3), (5 * 10**9, 3, 5),
+                             (2 * 10**9, 1, 2)]
+    assert pairing.node.counts['dropped image_missing'] == 1
+
+
+def test_a_bag_loop_drops_the_old_pass_field_and_pairs_every_new_one(pairing):
+    """`play --loop` starts the next pass at once, so the old pass's last field can arrive
+    after the new pass's first image. It cannot pair any more (its images are gone) and must
+    not hold up the new pass's fields behind it."""
+    image, field = pairing.image, pairing.field
+    for second in range(1, 21):
+        image(second)
+        if second < 20:
+            field(second)
+    image(1)
+    field(20)  # the old pass's last field, after the new pass's first image
+    for second in range(2, 21):
+        image(second)
+        field(second)
+    assert [stamp // 10**9 for stamp, _, _ in pairing.pairs] == (list(range(2, 20))
+                                                                 + list(range(2, 21)))
+    assert pairing.node.counts['dropped stream_restarted'] == 1
+    assert 'dropped field_waited_too_long' not in pairing.node.counts
 
 
 @pytest.mark.parametrize('ros_args', [('--params-file', '/no/such/params.yaml'),
