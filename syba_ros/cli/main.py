@@ -16,7 +16,7 @@ import sys
 os.environ.setdefault('OPENCV_FFMPEG_LOGLEVEL', '-8')
 os.environ.setdefault('OPENCV_LOG_LEVEL', 'ERROR')
 
-from ..io.frames import InputError  # noqa: E402 (after the environment above)
+from ..io.frames import InputError, one_line  # noqa: E402 (after the environment above)
 
 SUBCOMMANDS = ('field', 'ego', 'monitor', 'play', 'record', 'launch', 'bench')
 
@@ -60,9 +60,7 @@ def main(argv=None) -> int:
     except (InputError, ValueError, OSError) as error:
         if args.debug:
             raise
-        text = str(error).strip().splitlines()
-        print(f'syba_ros {args.command}: error: {text[0] if text else type(error).__name__}',
-              file=sys.stderr)
+        print(f'syba_ros {args.command}: error: {one_line(error)}', file=sys.stderr)
         return 2
 
 

@@ -6,7 +6,7 @@ plays without conversion. With ``--clock`` the bag time goes out on /clock (for 
 import time
 from pathlib import Path
 
-from ..io.frames import InputError
+from ..io.frames import InputError, one_line
 from .common import count, non_negative_number, positive_count, positive_number
 
 CLOCK_HZ = 40.0
@@ -110,8 +110,7 @@ def _play(args, reader, connections, remaps) -> int:
             try:
                 published += _play_once(reader, connections, publishers, clock, args.rate)
             except ReaderError as error:  # damaged in the middle: what was played stays played
-                raise InputError(f'{args.bag}: bag is corrupt '
-                                 f'({str(error).strip().splitlines()[0]})') from None
+                raise InputError(f'{args.bag}: bag is corrupt ({one_line(error)})') from None
             if not args.loop:
                 break
         for publisher in publishers.values():  # reliable subscribers get the last messages

@@ -93,7 +93,7 @@ class BagImages:
             reader = Reader(path)
             reader.open()
         except Exception as error:  # rosbags raises several types for a bad bag
-            raise InputError(f'{path}: not a readable rosbag2 ({_one_line(error)})') from None
+            raise InputError(f'{path}: not a readable rosbag2 ({one_line(error)})') from None
         try:
             images = [c for c in reader.connections if c.msgtype in IMAGE_TYPES]
             if topic:
@@ -142,10 +142,11 @@ class BagImages:
                 raise
             except Exception as error:  # a truncated or corrupt bag ends the stream with a reason
                 raise InputError(f'{self.path}: bag is corrupt after {index} frames '
-                                 f'({_one_line(error)})') from None
+                                 f'({one_line(error)})') from None
 
 
-def _one_line(error: Exception) -> str:
+def one_line(error: Exception) -> str:
+    """The first line of an error's message (its type's name when it has none)."""
     text = str(error).strip().splitlines()
     return text[0] if text else type(error).__name__
 

@@ -18,6 +18,8 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 
+from ..io.frames import InputError, one_line
+
 LOG_THROTTLE_S = 5.0
 
 
@@ -55,12 +57,14 @@ def run_node(node_class, args=None) -> int:
 
     A node keeps a ``counts`` Counter (messages in and out, skips, restarts, drops).
     """
-    name = node_class.__name__
+    def cannot_start(error) -> int:
+        print(f'{node_class.__name__}: cannot start: {one_line(error)}', file=sys.stderr)
+        return 2
+
     try:
         rclpy.init(args=args)
     except RuntimeError as error:  # rcl's: an unreadable params file, a malformed -p
-        print(f'{name}: cannot start: {str(error).strip().splitlines()[0]}', file=sys.stderr)
-        return 2
+        return cannot_start(error)
     node = None
     try:
         node = node_class()
@@ -68,8 +72,7 @@ def run_node(node_class, args=None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ValueError, ParameterException) as error:
-        print(f'{name}: cannot start: {str(error).strip().splitlines()[0]}', file=sys.stderr)
-        return 2
+        return cannot_start(error)
     except RuntimeError:
         if rclpy.ok():
             raise
@@ -115,8 +118,6 @@ def check_topic_names(topics):
     """InputError naming the first topic that is no valid ROS name (it would carry nothing)."""
     from rclpy.exceptions import InvalidTopicNameException
     from rclpy.validate_full_topic_name import validate_full_topic_name
-
-    from ..io.frames import InputError
 
     for topic in topics:
         try:
