@@ -17,6 +17,7 @@ os.environ.setdefault('OPENCV_FFMPEG_LOGLEVEL', '-8')
 os.environ.setdefault('OPENCV_LOG_LEVEL', 'ERROR')
 
 from ..io.frames import InputError, one_line  # noqa: E402 (after the environment above)
+from ..io.outputs import interrupt  # noqa: E402
 
 SUBCOMMANDS = ('field', 'ego', 'monitor', 'play', 'record', 'launch', 'bench')
 
@@ -44,14 +45,10 @@ def build_parser():
     return parser
 
 
-def _terminate(signum, frame):
-    raise KeyboardInterrupt  # SIGTERM stops a run like Ctrl-C: temporary files are removed
-
-
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    signal.signal(signal.SIGTERM, _terminate)
+    signal.signal(signal.SIGTERM, interrupt)  # stop like Ctrl-C: temporary files go
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:

@@ -7,6 +7,12 @@ from pathlib import Path
 import cv2
 
 
+def interrupt(signum, frame):
+    """Signal handler: raise KeyboardInterrupt, so SIGTERM unwinds a run like Ctrl-C and the
+    temporary files of the outputs below are removed."""
+    raise KeyboardInterrupt
+
+
 @contextlib.contextmanager
 def atomic_path(path):
     """Yield a temporary path beside ``path``; rename it to ``path`` only if the block succeeds."""

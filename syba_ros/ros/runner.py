@@ -19,6 +19,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 
 from ..io.frames import InputError, one_line
+from ..io.outputs import interrupt
 
 LOG_THROTTLE_S = 5.0
 
@@ -95,15 +96,11 @@ def main_for(node_class):
     return main
 
 
-def _interrupt(signum, frame):
-    raise KeyboardInterrupt
-
-
 @contextmanager
 def tool_session():
     """rclpy for a command-line tool: SIGINT and SIGTERM raise KeyboardInterrupt in Python (the
     tool decides how to stop cleanly), and rclpy is always shut down at the end."""
-    previous = {number: signal.signal(number, _interrupt)
+    previous = {number: signal.signal(number, interrupt)
                 for number in (signal.SIGINT, signal.SIGTERM)}
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     try:
