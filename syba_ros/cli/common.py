@@ -125,10 +125,12 @@ def frames_and_fields(source, estimator, args):
     """(frame, motion field or None) per input frame, up to --max-frames, with the progress bar.
 
     The field is None for the first frame (nothing to match yet); the caller decides what a
-    frame without a field means for it.
+    frame without a field means for it. An input that gives no field at all ends in
+    ValueError, raised inside the caller's loop, so its atomic outputs never appear.
     """
     total = min(len(source), args.max_frames) if args.max_frames else len(source)
     progress = Progress(total, not args.quiet)
+    fields = 0
     try:
         for frame in source:
             if args.max_frames and frame.index >= args.max_frames:
@@ -136,6 +138,9 @@ def frames_and_fields(source, estimator, args):
             progress.step()
             field = estimator.push(frame.image)
             progress.clear()
+            fields += field is not None
             yield frame, field
     finally:
         progress.clear()
+    if not fields:
+        raise ValueError(f'{args.input}: fewer than two frames, no motion field')

@@ -71,11 +71,8 @@ def run(args) -> int:
             if args.plots:
                 write_png(out / 'plots' / f'pair_{pair:06d}.png',
                           figure6(frame.image, field, result, depth))
-        pairs = sum(counts.values())
-        if pairs == 0:  # inside the block: no empty csv is left behind
-            raise ValueError(f'{args.input}: fewer than two frames, no motion field')
     classes = ', '.join(f'{name} {counts[name]}' for name in MOTIONS if counts[name])
-    print(f'{pairs} pairs: {classes}; {abrupt} abrupt; wrote {out / "ego_motion.csv"}')
+    print(f'{sum(counts.values())} pairs: {classes}; {abrupt} abrupt; wrote {out / "ego_motion.csv"}')
     return 0
 
 

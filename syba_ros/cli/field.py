@@ -52,8 +52,6 @@ def run(args) -> int:
                         write_png(out / 'frames' / f'pair_{pair:06d}.png', picture)
                     if video is not None:
                         video.write(picture)
-            if pairs == 0:  # inside the block: no empty csv is left behind
-                raise ValueError(f'{args.input}: fewer than two frames, no motion field')
         completed = True
     finally:
         if video is not None:

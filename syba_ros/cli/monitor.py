@@ -68,8 +68,6 @@ def run(args) -> int:
                                      f'candidates {len(result.detections)} vehicles: {events}')
                     print(progress_line, flush=True)
                 pair += 1
-            if pair == 0:  # inside the block: no empty csv is left behind
-                raise ValueError(f'{args.input}: fewer than two frames, no motion field')
     except BaseException:
         video.close(keep=False)
         raise
