@@ -51,34 +51,44 @@ def _response(image, harris):
     return cv2.cornerHarris(image, 3, 3, 0.04) if harris else cv2.cornerMinEigenVal(image, 3, 3)
 
 
-def local_maxima(gray8, harris=True, side=3):
-    """Pixels (N, 2) whose response is positive and the largest of its side x side square, and
-    their responses (N,).
+def local_maxima(gray8, harris=True, side=3, quality=0.0, wanted=None):
+    """Pixels (N, 2) whose response is positive, the largest of its side x side square and
+    above ``quality`` x the strongest such pixel, and their responses (N,).
 
+    ``wanted`` = (left, top, right, bottom) limits the pixels to [left, right) x [top, bottom)
+    (the floor follows the strongest of them); the rest of the image only gives context.
     Computed in bands of rows, each with the context its response and its squares need, so the
     result is the whole image's (up to float rounding: OpenCV's box filter keeps running sums);
     single-threaded this is about 1.5x faster on a KITTI frame than whole-image passes, as the
-    float images of a band stay in the CPU cache.
+    float images of a band stay in the CPU cache. Each band already drops the pixels under
+    quality x the strongest found so far, which can only be lower than the final floor.
     """
-    height = gray8.shape[0]
+    height, width = gray8.shape
+    left, top, right, bottom = wanted or (0, 0, width, height)
     pad = _RESPONSE_PAD + side // 2
     square = np.ones((side, side), np.uint8)
     points, responses = [], []
-    for top in range(0, height, _BAND_ROWS):
-        bottom = min(height, top + _BAND_ROWS)
-        first = max(0, top - pad)
-        response = _response(gray8[first:min(height, bottom + pad)], harris)
-        inner = response[top - first:bottom - first]
-        square_max = cv2.dilate(response, square)[top - first:bottom - first]
+    strongest = 0.0
+    for band_top in range(top, bottom, _BAND_ROWS):
+        band_bottom = min(bottom, band_top + _BAND_ROWS)
+        first = max(0, band_top - pad)
+        response = _response(gray8[first:min(height, band_bottom + pad)], harris)
+        rows = slice(band_top - first, band_bottom - first)
+        inner = response[rows, left:right]
+        square_max = cv2.dilate(response, square)[rows, left:right]
         # numpy, not cv2.compare: OpenCV takes a 1x1 band for a scalar
-        found = cv2.findNonZero(((inner >= square_max) & (inner > 0)).view(np.uint8))
+        found = cv2.findNonZero(((inner >= square_max) & (inner > quality * strongest))
+                                .view(np.uint8))
         if found is not None:
             found = found.reshape(-1, 2)
             responses.append(inner[found[:, 1], found[:, 0]])
-            points.append(found + np.int32([0, top]))
+            points.append(found + np.int32([left, band_top]))
+            strongest = max(strongest, float(responses[-1].max()))
     if not points:
         return np.zeros((0, 2), np.float32), np.zeros(0, np.float32)
-    return np.concatenate(points).astype(np.float32), np.concatenate(responses)
+    points, responses = np.concatenate(points).astype(np.float32), np.concatenate(responses)
+    above = responses > quality * strongest
+    return points[above], responses[above]
 
 
 def _corners(gray8, config, harris, border=0):
@@ -98,14 +108,11 @@ def _corners(gray8, config, harris, border=0):
     top, left = max(0, border - context), max(0, border - context)
     bottom = min(height, height - border + 1 + context)
     right = min(width, width - border + 1 + context)
-    corners, strength = local_maxima(gray8[top:bottom, left:right], harris, side)
+    wanted = (border - left, border - top, min(width, width - border + 1) - left,
+              min(height, height - border + 1) - top)
+    corners, strength = local_maxima(gray8[top:bottom, left:right], harris, side,
+                                     config.quality, wanted)
     corners += np.float32([left, top])
-    if border:
-        inside = ((corners >= border) & (corners <= np.float32([width, height]) - border)).all(1)
-        corners, strength = corners[inside], strength[inside]
-    if len(strength):
-        above = strength > config.quality * float(strength.max())
-        corners, strength = corners[above], strength[above]
     if config.subpixel and len(corners):
         criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 10, 0.03)
         corners = cv2.cornerSubPix(gray8, corners.copy(), (3, 3), (-1, -1), criteria)
