@@ -553,7 +553,9 @@ def test_an_undecodable_message_in_a_bag_is_skipped_and_counted(tmp_path):
             writer.write(target, stamp, raw[:40] if index == 2 else raw)
             if index == 5:
                 break
-    result = run_cli('field', bag, '-o', tmp_path / 'out', '--frames', 'none')
+    result = run_cli('field', bag, '-o', tmp_path / 'out', '--frames', 'none', '--quiet')
     assert result.returncode == 0, result.stderr
-    assert '1 undecodable frames skipped' in result.stdout
+    assert result.stderr.splitlines() == [f'syba_ros: note: {bag}: 1 undecodable frames skipped']
     assert (tmp_path / 'out' / 'motion_field.csv').exists()
+    ego = run_cli('ego', bag, '-o', tmp_path / 'ego', '--quiet')
+    assert ego.returncode == 0 and '1 undecodable frames skipped' in ego.stderr, ego.stderr

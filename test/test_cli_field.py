@@ -42,6 +42,50 @@ def test_folder_gives_csv_frames_and_summary(image_folder, tmp_path, capsys):
     assert lines[0].startswith('pair 0: ') and lines[-1].startswith('2 pairs')
 
 
+def test_a_size_change_is_said_and_matching_starts_again(scene, tmp_path):
+    """Frames 0-2 at one size, 3-5 at another: pairs 0, 1, 3 and 4, and a note for pair 2."""
+    folder = tmp_path / 'frames'
+    folder.mkdir()
+    for k in range(6):
+        image = shifted(scene, 3 * k, 0)
+        cv2.imwrite(str(folder / f'{k:03d}.png'), image if k < 3 else image[:, :-40])
+    result = run_cli('field', folder, '-o', tmp_path / 'out', '--frames', 'none', '--quiet')
+    assert result.returncode == 0, result.stderr
+    height, width = scene.shape[:2]
+    assert result.stderr.splitlines() == [
+        f'syba_ros: note: {folder}: frame 3 is {width - 40}x{height}, the one before '
+        f'{width}x{height}: no field for pair 2; matching starts again']
+    rows = read_csv_rows(tmp_path / 'out' / 'motion_field.csv')
+    assert {row['pair'] for row in rows} == {'0', '1', '3', '4'}
+
+
+def test_an_input_shorter_than_its_header_is_said(scene, capsys):
+    """A video whose container lists more frames than it gives (a truncated file)."""
+    from argparse import Namespace
+    from syba_ros.cli.common import frames_and_fields
+    from syba_ros.core.field_estimator import MotionFieldEstimator
+    from syba_ros.io.frames import Frame
+
+    class Truncated:
+        skipped = 0
+
+        def __len__(self):
+            return 10
+
+        def __iter__(self):
+            return (Frame(k, k, shifted(scene, k, 0)) for k in range(4))
+
+    args = Namespace(input='clip.mp4', max_frames=0, quiet=True)
+    fields = [f for _, f in frames_and_fields(Truncated(), MotionFieldEstimator(), args)]
+    assert len(fields) == 4 and fields[0] is None and all(f is not None for f in fields[1:])
+    assert capsys.readouterr().err.splitlines() == [
+        'syba_ros: note: clip.mp4: the input ended after 4 frames; its header lists 10 '
+        '(truncated?)']
+    list(frames_and_fields(Truncated(), MotionFieldEstimator(), Namespace(
+        input='clip.mp4', max_frames=3, quiet=True)))
+    assert capsys.readouterr().err == ''  # stopped by --max-frames: nothing lost
+
+
 def test_quiet_prints_nothing(image_folder, tmp_path, capsys):
     assert main(['field', str(image_folder), '-o', str(tmp_path / 'o'), '--quiet',
                  '--frames', 'none']) == 0

@@ -124,13 +124,17 @@ class Progress:
 def frames_and_fields(source, estimator, args):
     """(frame, motion field or None) per input frame, up to --max-frames, with the progress bar.
 
-    The field is None for the first frame (nothing to match yet); the caller decides what a
-    frame without a field means for it. An input that gives no field at all ends in
-    ValueError, raised inside the caller's loop, so its atomic outputs never appear.
+    The field is None for the first frame (nothing to match yet) and for a frame whose size
+    differs from the one before (matching starts again); the caller decides what a frame
+    without a field means for it. What the input lost is said on stderr, whatever --quiet: a
+    size change when it happens, undecodable frames and an input shorter than its header at
+    the end. An input that gives no field at all ends in ValueError, raised inside the
+    caller's loop, so its atomic outputs never appear.
     """
     total = min(len(source), args.max_frames) if args.max_frames else len(source)
     progress = Progress(total, not args.quiet)
-    fields = 0
+    fields = read = 0
+    size = None
     try:
         for frame in source:
             if args.max_frames and frame.index >= args.max_frames:
@@ -139,8 +143,25 @@ def frames_and_fields(source, estimator, args):
             field = estimator.push(frame.image)
             progress.clear()
             fields += field is not None
+            read += 1
+            previous_size, size = size, frame.image.shape[1::-1]
+            if previous_size not in (None, size):
+                note(f'{args.input}: frame {frame.index} is {size[0]}x{size[1]}, the one before '
+                     f'{previous_size[0]}x{previous_size[1]}: no field for pair '
+                     f'{frame.index - 1}; matching starts again')
             yield frame, field
+        else:
+            if source.skipped:
+                note(f'{args.input}: {source.skipped} undecodable frames skipped')
+            if read + source.skipped < len(source):
+                note(f'{args.input}: the input ended after {read + source.skipped} frames; its '
+                     f'header lists {len(source)} (truncated?)')
     finally:
         progress.clear()
     if not fields:
         raise ValueError(f'{args.input}: fewer than two frames, no motion field')
+
+
+def note(text):
+    """A line on stderr about what the input lost (said whatever --quiet)."""
+    print(f'syba_ros: note: {text}', file=sys.stderr, flush=True)

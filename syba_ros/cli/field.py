@@ -57,8 +57,7 @@ def run(args) -> int:
         if video is not None:
             video.close(keep=completed)
     if not args.quiet:
-        skipped = f', {source.skipped} undecodable frames skipped' if source.skipped else ''
-        print(f'{pairs} pairs, {vectors} vectors ({vectors / pairs:.0f} per pair){skipped}; '
+        print(f'{pairs} pairs, {vectors} vectors ({vectors / pairs:.0f} per pair); '
               f'wrote {out / "motion_field.csv"}')
     return 0
 
