@@ -141,6 +141,7 @@ def _knn(query, train, k, mask=None):
 
 
 _MIN_STRIP = 64.0
+_NO_CANDIDATE = np.iinfo(np.int32).max  # batchDistance's distance where a row has no candidate
 
 
 def _ascending(order):
@@ -168,7 +169,7 @@ def _nearest(query_desc, train_desc, k, query_points=None, train_points=None, ra
         return _knn(query_desc, train_desc, k, None if query_bound is None
                     else _bound_mask(query_bound, train_bound))
     idx = np.full((len(query_desc), k), -1, np.int64)
-    dist = np.full((len(query_desc), k), MAX_DISTANCE, np.int32)
+    dist = np.full((len(query_desc), k), _NO_CANDIDATE, np.int32)
     width = max(radius, _MIN_STRIP)
     strip = np.floor(query_points[:, 0].astype(np.float64) / width).astype(np.int64)
     query_order = np.argsort(strip, kind='stable')
@@ -190,10 +191,14 @@ def _nearest(query_desc, train_desc, k, query_points=None, train_points=None, ra
         mask = radius_mask(query_points[rows], train_points[cols], radius)
         if query_bound is not None:
             mask &= _bound_mask(query_bound[rows], train_bound[cols])
-        sub_idx, sub_dist = _knn(query_desc[rows], train_desc[cols], k, mask)
-        found = sub_idx + lo if train_sorted else cols[np.maximum(sub_idx, 0)]
-        idx[rows] = np.where(sub_idx >= 0, found, -1)
-        dist[rows] = sub_dist
+        block_dist, block_idx = cv2.batchDistance(query_desc[rows], train_desc[cols], cv2.CV_32S,
+                                                  normType=cv2.NORM_HAMMING, K=k, mask=mask)
+        found = block_idx.shape[1]  # min(k, hi - lo); -1 and _NO_CANDIDATE where none
+        idx[rows, :found] = block_idx + lo if train_sorted else cols[block_idx]
+        dist[rows, :found] = block_dist
+    none = dist == _NO_CANDIDATE  # the block's -1 became lo - 1 or cols[-1]: reset once here
+    idx[none] = -1
+    dist[none] = MAX_DISTANCE
     return idx, dist
 
 
