@@ -75,20 +75,23 @@ def binary_regions(gray: np.ndarray, origins: np.ndarray) -> np.ndarray:
 def similarity_measures(binary: np.ndarray, bank: np.ndarray) -> np.ndarray:
     """SSMs (K, 36, M) of binary FRIs (K, 30, 30): per cell and SBI, the ones they share.
 
-    The FRIs are rearranged once into 25 planes, plane (r, q) holding pixel (r, q) of every cell
-    of every keypoint; an SBI's measures for all cells are then the sum of the 13 planes at its
-    ones: contiguous integer adds only, no multiplication.
+    The FRIs are transposed once (pixel-major, keypoints along rows), so pixel (r, q) of every
+    cell is a (6, 6, K) view whose rows run over the keypoints; an SBI's measures for all
+    cells are then the sum of the 13 views at its ones: integer adds over long rows, no
+    multiplication, and one more transpose gives the keypoint-major result.
     """
     bank = validate_bank(bank)
     k = binary.shape[0]
-    planes = np.ascontiguousarray(
-        binary.reshape(k, CELLS_PER_SIDE, SBI_SIDE, CELLS_PER_SIDE, SBI_SIDE)
-        .transpose(2, 4, 0, 1, 3)).reshape(SBI_SIDE * SBI_SIDE, k * CELL_COUNT)
-    measures = np.zeros((len(bank), k * CELL_COUNT), np.uint8)
+    if k == 0:
+        return np.zeros((0, CELL_COUNT, len(bank)), np.uint8)
+    pixels = cv2.transpose(binary.reshape(k, REGION_SIZE * REGION_SIZE)).reshape(
+        CELLS_PER_SIDE, SBI_SIDE, CELLS_PER_SIDE, SBI_SIDE, k)  # (cell row, r, cell col, q, K)
+    measures = np.zeros((CELLS_PER_SIDE, CELLS_PER_SIDE, len(bank), k), np.uint8)
     for m, sbi in enumerate(bank):
         for position in np.flatnonzero(sbi):
-            measures[m] += planes[position]
-    return measures.reshape(len(bank), k, CELL_COUNT).transpose(1, 2, 0)
+            measures[:, :, m] += pixels[:, position // SBI_SIDE, :, position % SBI_SIDE]
+    return cv2.transpose(measures.reshape(CELL_COUNT * len(bank), k)).reshape(
+        k, CELL_COUNT, len(bank))
 
 
 def check_gray(gray: np.ndarray) -> np.ndarray:
@@ -110,7 +113,7 @@ def describe(gray: np.ndarray, points: np.ndarray, bank: np.ndarray = None) -> D
     kept = np.flatnonzero(fits)
     if len(kept):
         binary = binary_regions(gray, region_origins(points[kept]))
-        descriptors = np.ascontiguousarray(similarity_measures(binary, bank)).reshape(len(kept), -1)
+        descriptors = similarity_measures(binary, bank).reshape(len(kept), -1)
     else:
         descriptors = np.zeros((0, CELL_COUNT * len(bank)), np.uint8)
     return DescribedKeypoints(points[kept], descriptors, kept, int(len(points) - len(kept)))
