@@ -86,6 +86,51 @@ def test_an_input_shorter_than_its_header_is_said(scene, capsys):
     assert capsys.readouterr().err == ''  # stopped by --max-frames: nothing lost
 
 
+@pytest.mark.parametrize('command, folders', [('field', ['frames']), ('ego', ['depth', 'plots'])])
+def test_a_failed_run_keeps_the_earlier_folders_and_a_rerun_replaces_them(command, folders, scene,
+                                                                          tmp_path):
+    """Image folders of an output are swapped in whole: a run that fails midway leaves the
+    earlier run's files as they were, a shorter rerun leaves none of the longer run's."""
+    frames = tmp_path / 'in'
+    frames.mkdir()
+    for k in range(4):
+        cv2.imwrite(str(frames / f'{k:03d}.png'), shifted(scene, 3 * k, 0))
+    plots = ['--plots'] if command == 'ego' else []
+    out = tmp_path / 'out'
+
+    def files():
+        return {p.relative_to(out): p.read_bytes() for p in out.rglob('*') if p.is_file()}
+
+    assert main([command, str(frames), '-o', str(out), '--quiet', *plots]) == 0
+    earlier = files()
+    assert len([p for p in earlier if p.parent.name == folders[0]]) == 3
+    (frames / '004.png').write_bytes(b'not a png')
+    failed = run_cli(command, frames, '-o', out, '--quiet', *plots)
+    assert failed.returncode == 2 and 'not a readable image' in failed.stderr, failed.stderr
+    assert files() == earlier
+    for name in ('004.png', '003.png'):
+        (frames / name).unlink()
+    assert main([command, str(frames), '-o', str(out), '--quiet', *plots]) == 0
+    for folder in folders:
+        assert sorted(p.name for p in (out / folder).iterdir()) == ['pair_000000.png',
+                                                                    'pair_000001.png']
+    assert not [p for p in out.iterdir() if p.name.startswith('.')]
+
+
+def test_a_video_from_a_bag_plays_at_the_bag_rate(tmp_path):
+    """The bag's frame period comes from its log times: the 25 Hz highway clip gives a 25 fps
+    video (it used to be the 10 fps fallback)."""
+    bag = REPO / 'bags' / 'highway_passing'
+    if not bag.exists():
+        pytest.skip('bags/highway_passing is not in the tree')
+    out = tmp_path / 'out'
+    assert main(['field', str(bag), '-o', str(out), '--quiet', '--frames', 'video',
+                 '--max-frames', '3']) == 0
+    video = cv2.VideoCapture(str(out / 'field.mp4'))
+    assert video.get(cv2.CAP_PROP_FPS) == pytest.approx(25.0)
+    video.release()
+
+
 def test_quiet_prints_nothing(image_folder, tmp_path, capsys):
     assert main(['field', str(image_folder), '-o', str(tmp_path / 'o'), '--quiet',
                  '--frames', 'none']) == 0

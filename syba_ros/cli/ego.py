@@ -5,6 +5,7 @@ depth classes over the frame) and, with --plots, OUT_DIR/plots/pair_NNNNNN.png: 
 Figure 6 panels (field, depth, left and right orientation histograms). Time to contact is
 written only for pairs classified `approaching`: it assumes a camera translating forward.
 """
+import contextlib
 import math
 from collections import Counter
 from pathlib import Path
@@ -17,7 +18,7 @@ from ..core.drawing import draw_motion_field
 from ..core.ego_motion import MOTIONS, EgoMotionClassifier, EgoMotionConfig
 from ..core.field_estimator import MotionFieldEstimator
 from ..io.frames import open_frames
-from ..io.outputs import atomic_csv, write_png
+from ..io.outputs import atomic_csv, atomic_folder, write_png
 from .common import (add_config_options, add_field_options, add_input_options, config_from_args,
                      field_config, frames_and_fields)
 
@@ -47,11 +48,11 @@ def run(args) -> int:
     depth_config = config_from_args(args, DepthConfig, DEPTH_PREFIX)
     source = open_frames(args.input, args.topic, args.fps)
     out = Path(args.output)
-    (out / 'depth').mkdir(parents=True, exist_ok=True)
-    if args.plots:
-        (out / 'plots').mkdir(exist_ok=True)
+    out.mkdir(parents=True, exist_ok=True)
     counts, abrupt, previous_stamp = Counter(), 0, None
-    with atomic_csv(out / 'ego_motion.csv', COLUMNS) as rows:
+    with atomic_csv(out / 'ego_motion.csv', COLUMNS) as rows, \
+            atomic_folder(out / 'depth') as depth_folder, \
+            (atomic_folder(out / 'plots') if args.plots else contextlib.nullcontext()) as plots:
         for frame, field in frames_and_fields(source, estimator, args):
             stamp, previous_stamp = previous_stamp, frame.stamp_ns
             if field is None:
@@ -66,10 +67,10 @@ def run(args) -> int:
             abrupt += result.abrupt
             if not args.quiet:
                 print(summary_line(pair, result), flush=True)
-            write_png(out / 'depth' / f'pair_{pair:06d}.png',
+            write_png(depth_folder / f'pair_{pair:06d}.png',
                       depth_picture(frame.image, depth, result.motion))
-            if args.plots:
-                write_png(out / 'plots' / f'pair_{pair:06d}.png',
+            if plots is not None:
+                write_png(plots / f'pair_{pair:06d}.png',
                           figure6(frame.image, field, result, depth))
     classes = ', '.join(f'{name} {counts[name]}' for name in MOTIONS if counts[name])
     print(f'{sum(counts.values())} pairs: {classes}; {abrupt} abrupt; wrote {out / "ego_motion.csv"}')

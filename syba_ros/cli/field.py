@@ -1,4 +1,5 @@
 """`syba_ros field INPUT -o OUT_DIR`: the SYBA motion field of every consecutive frame pair."""
+import contextlib
 from pathlib import Path
 
 import numpy as np
@@ -6,7 +7,7 @@ import numpy as np
 from ..core.drawing import draw_motion_field
 from ..core.field_estimator import MotionFieldEstimator
 from ..io.frames import open_frames
-from ..io.outputs import AtomicVideo, atomic_csv, write_png
+from ..io.outputs import AtomicVideo, atomic_csv, atomic_folder, write_png
 from .common import (add_field_options, add_input_options, field_config, frames_and_fields,
                      source_fps)
 
@@ -29,15 +30,16 @@ def run(args) -> int:
     config = field_config(args)
     source = open_frames(args.input, args.topic, args.fps)
     out = Path(args.output)
-    pngs = args.frames in ('png', 'both')
-    (out / 'frames' if pngs else out).mkdir(parents=True, exist_ok=True)
+    out.mkdir(parents=True, exist_ok=True)
     estimator = MotionFieldEstimator(config)
     video = AtomicVideo(out / 'field.mp4', source_fps(source)) \
         if args.frames in ('video', 'both') else None
     pairs = vectors = 0
     completed = False
     try:
-        with atomic_csv(out / 'motion_field.csv', COLUMNS) as rows:
+        with atomic_csv(out / 'motion_field.csv', COLUMNS) as rows, (
+                atomic_folder(out / 'frames') if args.frames in ('png', 'both')
+                else contextlib.nullcontext()) as frames:
             for frame, motion in frames_and_fields(source, estimator, args):
                 if motion is None:
                     continue
@@ -46,10 +48,10 @@ def run(args) -> int:
                 pairs, vectors = pairs + 1, vectors + len(motion)
                 if not args.quiet:
                     print(summary_line(pair, motion), flush=True)
-                if video is not None or pngs:
+                if video is not None or frames is not None:
                     picture = draw_motion_field(frame.image, motion)
-                    if pngs:
-                        write_png(out / 'frames' / f'pair_{pair:06d}.png', picture)
+                    if frames is not None:
+                        write_png(frames / f'pair_{pair:06d}.png', picture)
                     if video is not None:
                         video.write(picture)
         completed = True

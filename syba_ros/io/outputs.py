@@ -2,6 +2,7 @@
 import contextlib
 import csv
 import os
+import shutil
 from pathlib import Path
 
 import cv2
@@ -24,6 +25,29 @@ def atomic_path(path):
     finally:
         if temporary.exists():
             temporary.unlink()
+
+
+@contextlib.contextmanager
+def atomic_folder(path):
+    """Yield a temporary folder beside ``path``; only if the block succeeds does it replace
+    ``path``, with whatever an earlier run left there (a shorter rerun leaves no stale files,
+    a failed one leaves the earlier run's folder as it was)."""
+    path = Path(path)
+    temporary = path.with_name(f'.{path.name}.partial')
+    shutil.rmtree(temporary, ignore_errors=True)  # left by a run that was killed
+    temporary.mkdir(parents=True)
+    try:
+        yield temporary
+        if path.exists():
+            earlier = path.with_name(f'.{path.name}.earlier')
+            shutil.rmtree(earlier, ignore_errors=True)
+            os.replace(path, earlier)
+            os.replace(temporary, path)
+            shutil.rmtree(earlier)
+        else:
+            os.replace(temporary, path)
+    finally:
+        shutil.rmtree(temporary, ignore_errors=True)
 
 
 @contextlib.contextmanager
