@@ -111,6 +111,7 @@ class BagImages:
                 chosen = images
             self.topic = chosen[0].topic
             self.count = sum(c.msgcount for c in chosen)
+            self.period_ns = _median_period(reader, chosen)
         finally:
             reader.close()
         self.skipped = 0
@@ -143,6 +144,22 @@ class BagImages:
             except Exception as error:  # a truncated or corrupt bag ends the stream with a reason
                 raise InputError(f'{self.path}: bag is corrupt after {index} frames '
                                  f'({one_line(error)})') from None
+
+
+def _median_period(reader, connections, samples=50) -> int:
+    """The topic's frame period from the log times of its first messages (0 when unknown), so
+    that a video of a 25 Hz bag plays at 25 fps; no message is deserialized."""
+    stamps = []
+    try:
+        for _, stamp, _ in reader.messages(connections=connections):
+            stamps.append(stamp)
+            if len(stamps) == samples:
+                break
+    except Exception:  # a damaged bag: iterating it says so, with its reason
+        return 0
+    steps = np.diff(stamps)
+    steps = steps[steps > 0]
+    return int(np.median(steps)) if len(steps) else 0
 
 
 def one_line(error: Exception) -> str:
