@@ -532,9 +532,11 @@ def test_tools_refuse_a_bad_bag_in_one_line(command, case, tmp_path, ros_env):
     assert len(result.stderr.strip().splitlines()) == 1, result.stderr
 
 
-def test_debug_shows_the_traceback(tmp_path):
-    result = run_cli('--debug', 'ego', tmp_path / 'missing', '-o', tmp_path / 'o')
-    assert result.returncode != 0 and 'Traceback' in result.stderr
+@pytest.mark.parametrize('before', [True, False])
+def test_debug_shows_the_traceback(tmp_path, before):
+    args = ['ego', tmp_path / 'missing', '-o', tmp_path / 'o']
+    result = run_cli(*(['--debug', *args] if before else [*args, '--debug']))
+    assert result.returncode != 0 and 'Traceback' in result.stderr, result.stderr
 
 
 def test_an_undecodable_message_in_a_bag_is_skipped_and_counted(tmp_path):

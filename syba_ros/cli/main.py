@@ -42,7 +42,18 @@ def build_parser():
                 raise
             continue  # a subcommand not built yet
         module.register(subparsers)
+    _accept_debug(subparsers)
     return parser
+
+
+def _accept_debug(subparsers):
+    """--debug after a (sub)command works as well as before it."""
+    for subparser in subparsers.choices.values():
+        subparser.add_argument('--debug', action='store_true', default=argparse.SUPPRESS,
+                               help='show tracebacks on errors')
+        for action in subparser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                _accept_debug(action)
 
 
 def main(argv=None) -> int:
