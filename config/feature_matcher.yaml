@@ -10,7 +10,7 @@
     grid_rows: 4  # bucketing grid rows [1 .. 64]
     grid_cols: 8  # bucketing grid columns [1 .. 64]
     quality: 0.001  # harris/gftt: weakest corner kept, as a fraction of the strongest [1e-06 .. 0.5]
-    min_distance: 3  # harris/gftt: side of the non-maximum suppression square, px [1 .. 99]
+    min_distance: 3  # harris/gftt: side of the non-maximum suppression square, px (odd and at least 3: 1-3 are the same, an even side rounds up) [1 .. 99]
     fast_threshold: 12  # fast: intensity threshold [1 .. 255]
     subpixel: false  # harris/gftt: refine corners with cornerSubPix
     refine: true  # polish matched points to sub-pixel with one Lucas-Kanade step

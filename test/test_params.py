@@ -58,6 +58,14 @@ def test_docs_tables_are_current(document):
         assert f'<!-- params:{node_name} -->' in text
 
 
+@pytest.mark.parametrize('document', reference.SETTINGS_DOCUMENTS)
+def test_stage_docs_settings_tables_are_current(document):
+    """The stage docs' per-class tables are written from the config classes too."""
+    text = (REPO / document).read_text()
+    assert text.count('<!-- settings:') >= 2
+    assert reference.with_tables(text) == text, 'run: python -m syba_ros.ros.reference'
+
+
 @pytest.mark.parametrize('node_name', reference.NODES)
 def test_every_parameter_has_a_descriptor_with_its_range(node_name, context):
     node = make(node_name, context)

@@ -32,8 +32,9 @@ class KeypointConfig:
     grid_cols: int = setting(8, 'bucketing grid columns', 1, 64)
     quality: float = setting(0.001, 'harris/gftt: weakest corner kept, as a fraction of the '
                                     'strongest', 1e-6, 0.5)
-    min_distance: int = setting(3, 'harris/gftt: side of the non-maximum suppression square, px',
-                                 1, 99)
+    min_distance: int = setting(3, 'harris/gftt: side of the non-maximum suppression square, px '
+                                   '(odd and at least 3: 1-3 are the same, an even side rounds '
+                                   'up)', 1, 99)
     fast_threshold: int = setting(12, 'fast: intensity threshold', 1, 255)
     subpixel: bool = setting(False, 'harris/gftt: refine corners with cornerSubPix')
 

@@ -4,7 +4,9 @@
 
 config/<node>.yaml holds every parameter at its default under ``/**`` (so the file applies
 whatever the node is renamed or namespaced to); docs/ros_interface.md and the README get one
-table per node between ``<!-- params:<node> -->`` markers. The tests check all are current.
+table per node between ``<!-- params:<node> -->`` markers, and the stage docs one table per
+config class between ``<!-- settings:<core module>.<class> -->`` markers. The tests check all
+are current.
 """
 import importlib
 import re
@@ -16,6 +18,9 @@ from ..nodes import NODES
 from .params import constraints_text
 
 DOCUMENTS = ('docs/ros_interface.md', 'README.md')  # files with <!-- params:<node> --> tables
+SETTINGS_DOCUMENTS = ('docs/ego_motion.md', 'docs/monitoring.md')  # <!-- settings:... --> tables
+_SETTINGS = re.compile(
+    r'(<!-- settings:(\w+)\.(\w+) -->\n)(?:.*?\n)?(<!-- /settings:\2\.\3 -->)', re.S)
 REPO = Path(__file__).resolve().parents[2]
 
 
@@ -67,20 +72,39 @@ def parameter_markdown(node: str) -> str:
     return '\n'.join(lines)
 
 
+def settings_markdown(config_class) -> str:
+    """One config class's fields as a table: name, default, range, meaning."""
+    lines = ['| name | default | range | meaning |', '|---|---|---|---|']
+    for name, default, description, low, high, choices in describe_settings(config_class):
+        cell = (default if isinstance(default, str) else _yaml_value(default)).replace('|', '\\|')
+        valid = 'true / false' if isinstance(default, bool) else constraints_text(low, high,
+                                                                                 choices)
+        lines.append(f'| `{name}` | {cell} | {valid} | '
+                     f'{description.replace("|", "/")} |')
+    return '\n'.join(lines)
+
+
+def _settings_table(match) -> str:
+    module = importlib.import_module(f'syba_ros.core.{match.group(2)}')
+    table = settings_markdown(getattr(module, match.group(3)))
+    return match.group(1) + table + '\n' + match.group(4)
+
+
 def with_tables(text: str) -> str:
-    """The docs text with every node's parameter table regenerated between its markers."""
+    """The docs text with every node's parameter table and every config class's settings
+    table regenerated between its markers."""
     for node in NODES:
         pattern = re.compile(rf'(<!-- params:{node} -->\n)(?:.*?\n)?(<!-- /params:{node} -->)',
                              re.S)
         text = pattern.sub(lambda m: m.group(1) + parameter_markdown(node) + '\n' + m.group(2),
                            text)
-    return text
+    return _SETTINGS.sub(_settings_table, text)
 
 
 def main() -> int:
     for node in NODES:
         (REPO / 'config' / f'{node}.yaml').write_text(defaults_yaml(node))
-    for name in DOCUMENTS:
+    for name in DOCUMENTS + SETTINGS_DOCUMENTS:
         document = REPO / name
         if document.exists():
             document.write_text(with_tables(document.read_text()))
