@@ -1,7 +1,11 @@
+import subprocess
+import sys
+
 import cv2
 import numpy as np
 import pytest
 
+from conftest import REPO
 from syba_ros.core.keypoints import KeypointConfig, detect, local_maxima
 
 
@@ -25,6 +29,41 @@ def test_banded_maxima_are_the_whole_image_maxima(height, harris, side):
     assert len(expected) > 20
     assert np.array_equal(points, expected.astype(np.float32))
     np.testing.assert_allclose(responses, whole[expected[:, 1], expected[:, 0]], rtol=1e-5)
+
+
+@pytest.mark.parametrize('detector', ['harris', 'gftt'])
+def test_a_wanted_window_changes_no_response(detector):
+    """OpenCV's response depends in its last bit on where its band starts, so the bands keep
+    their grid whatever the window: the window's maxima are exactly the whole run's there
+    (ties included; this image has many)."""
+    rng = np.random.default_rng(72)
+    image = (rng.integers(0, 2, (289, 341)) * 255).astype(np.uint8)
+    harris = detector == 'harris'
+    wanted = (5, 13, 334, 280)
+    points, responses = local_maxima(image, harris, 5)
+    inside = ((points[:, 0] >= wanted[0]) & (points[:, 1] >= wanted[1])
+              & (points[:, 0] < wanted[2]) & (points[:, 1] < wanted[3]))
+    window_points, window_responses = local_maxima(image, harris, 5, wanted=wanted)
+    assert inside.sum() > 1000
+    assert np.array_equal(window_points, points[inside])
+    assert np.array_equal(window_responses, responses[inside])
+
+
+@pytest.mark.parametrize('detector', ['akaze', 'sift'])
+def test_scale_space_detectors_skip_images_no_region_fits(detector):
+    """OpenCV's AKAZE corrupts the heap on a one-row image (the process aborts), so images
+    smaller than the 30x30 region give no points; run apart, so a crash fails only this test."""
+    code = ('import numpy as np\n'
+            'from syba_ros.core.keypoints import KeypointConfig, detect\n'
+            'for shape in [(1, 758), (1, 40), (29, 400), (400, 29)]:\n'
+            '    image = np.random.default_rng(0).integers(0, 256, shape, dtype=np.uint8)\n'
+            f'    points, _ = detect(image, KeypointConfig(detector={detector!r}))\n'
+            '    assert points.shape == (0, 2), shape\n'
+            'image = np.random.default_rng(0).integers(0, 256, (120, 160), dtype=np.uint8)\n'
+            f'assert len(detect(image, KeypointConfig(detector={detector!r}))[0]) > 0\n')
+    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                            timeout=60, cwd=REPO)
+    assert result.returncode == 0, result.stderr
 
 
 def test_corners_are_local_maxima_above_the_floor_and_capped():

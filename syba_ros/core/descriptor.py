@@ -81,6 +81,7 @@ def similarity_measures(binary: np.ndarray, bank: np.ndarray) -> np.ndarray:
     multiplication, and one more transpose gives the keypoint-major result.
     """
     bank = validate_bank(bank)
+    binary = np.ascontiguousarray(binary, np.uint8)  # 0/1 of any dtype; OpenCV takes no bool
     k = binary.shape[0]
     if k == 0:
         return np.zeros((0, CELL_COUNT, len(bank)), np.uint8)

@@ -44,6 +44,9 @@ class KeypointConfig:
 
 
 _BAND_ROWS = 64  # rows per band: the response's float images stay in the CPU cache
+# akaze and sift build scale spaces: below the SYBA region's side (where no point could be
+# described anyway) they find nothing here; OpenCV's AKAZE corrupts the heap on a 1-row image
+_MIN_SCALE_SPACE_SIDE = 30
 _RESPONSE_PAD = 2  # context rows a 3x3 Sobel and a 3x3 block need on each side
 
 
@@ -59,21 +62,23 @@ def local_maxima(gray8, harris=True, side=3, quality=0.0, wanted=None):
     ``wanted`` = (left, top, right, bottom) limits the pixels to [left, right) x [top, bottom)
     (the floor follows the strongest of them); the rest of the image only gives context.
     Computed in bands of rows, each with the context its response and its squares need, so the
-    result is the whole image's (up to float rounding: OpenCV's box filter keeps running sums);
-    single-threaded this is about 1.5x faster on a KITTI frame than whole-image passes, as the
-    float images of a band stay in the CPU cache. Each band already drops the pixels under
-    quality x the strongest found so far, which can only be lower than the final floor.
+    result is the whole image's (up to float rounding: OpenCV's box filter keeps running sums,
+    so a response depends in its last bit on where its band starts; the bands always start at
+    multiples of ``_BAND_ROWS``, so ``wanted`` changes no response). Single-threaded this is
+    about 1.5x faster on a KITTI frame than whole-image passes, as the float images of a band
+    stay in the CPU cache. Each band already drops the pixels under quality x the strongest
+    found so far, which can only be lower than the final floor.
     """
-    height, width = gray8.shape
+    height, width = gray8.shape[:2]
     left, top, right, bottom = wanted or (0, 0, width, height)
     pad = _RESPONSE_PAD + side // 2
     square = np.ones((side, side), np.uint8)
     points, responses = [], []
     strongest = 0.0
-    for band_top in range(top, bottom, _BAND_ROWS):
-        band_bottom = min(bottom, band_top + _BAND_ROWS)
-        first = max(0, band_top - pad)
-        response = _response(gray8[first:min(height, band_bottom + pad)], harris)
+    for band in range(top - top % _BAND_ROWS, bottom, _BAND_ROWS):
+        first = max(0, band - pad)
+        response = _response(gray8[first:min(height, band + _BAND_ROWS + pad)], harris)
+        band_top, band_bottom = max(band, top), min(band + _BAND_ROWS, bottom)
         rows = slice(band_top - first, band_bottom - first)
         inner = response[rows, left:right]
         square_max = cv2.dilate(response, square)[rows, left:right]
@@ -140,6 +145,8 @@ def detect(gray8: np.ndarray, config: KeypointConfig, valid=None, border=0):
     elif config.detector == 'fast':
         points, responses = _opencv_keypoints(
             cv2.FastFeatureDetector_create(config.fast_threshold, True), gray8)
+    elif min(gray8.shape[:2]) < _MIN_SCALE_SPACE_SIDE:  # AKAZE corrupts the heap on one row
+        points, responses = np.zeros((0, 2), np.float32), np.zeros(0, np.float32)
     elif config.detector == 'akaze':
         points, responses = _opencv_keypoints(cv2.AKAZE_create(), gray8)
     else:
