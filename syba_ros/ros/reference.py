@@ -13,12 +13,22 @@ import re
 import sys
 from pathlib import Path
 
+from ..core.alignment import AlignmentConfig
 from ..core.config import describe_settings
+from ..core.depth import DepthConfig
+from ..core.detection import DetectionConfig
+from ..core.ego_motion import EgoMotionConfig
+from ..core.events import EventConfig
+from ..core.tracking import TrackerConfig
 from ..nodes import NODES
 from .params import constraints_text
 
 DOCUMENTS = ('docs/ros_interface.md', 'README.md')  # files with <!-- params:<node> --> tables
 SETTINGS_DOCUMENTS = ('docs/ego_motion.md', 'docs/monitoring.md')  # <!-- settings:... --> tables
+# the config classes a <!-- settings:<core module>.<class> --> marker may name
+SETTINGS_CLASSES = {f'{cls.__module__.rpartition(".")[2]}.{cls.__name__}': cls
+                    for cls in (AlignmentConfig, DetectionConfig, TrackerConfig, EventConfig,
+                                EgoMotionConfig, DepthConfig)}
 _SETTINGS = re.compile(
     r'(<!-- settings:(\w+)\.(\w+) -->\n)(?:.*?\n)?(<!-- /settings:\2\.\3 -->)', re.S)
 REPO = Path(__file__).resolve().parents[2]
@@ -85,8 +95,7 @@ def settings_markdown(config_class) -> str:
 
 
 def _settings_table(match) -> str:
-    module = importlib.import_module(f'syba_ros.core.{match.group(2)}')
-    table = settings_markdown(getattr(module, match.group(3)))
+    table = settings_markdown(SETTINGS_CLASSES[f'{match.group(2)}.{match.group(3)}'])
     return match.group(1) + table + '\n' + match.group(4)
 
 
