@@ -272,8 +272,11 @@ def test_sigterm_stops_a_run_like_ctrl_c_and_leaves_no_partial_file(tmp_path):
         time.sleep(0.05)
     run.send_signal(signal.SIGTERM)
     _, err = run.communicate(timeout=60)
-    # 130 from our handler; about one run in ten Python then ends itself by SIGINT instead
-    # (with Ctrl-C too; not found why). Either way the run stopped and cleaned up.
+    # 130 from our handler. Now and then CPython ends the process by SIGINT instead: when the
+    # interrupt passes through a string exec (a library building a dataclass or namedtuple as
+    # the stream starts), run_eval_code_obj sets the runtime's unhandled-KeyboardInterrupt flag
+    # although main() catches it, and Py_RunMain honours that flag under `python -m` (the
+    # console script exits 130). A shell shows 130 either way; the run stopped and cleaned up.
     assert run.returncode in (130, -signal.SIGINT), err
     assert 'syba_ros: interrupted' in err and 'Traceback' not in err
     assert not list(out.rglob('*.partial*')) and not (out / 'motion_field.csv').exists()
