@@ -41,6 +41,14 @@ def read_csv_rows(path):
         return list(csv.DictReader(handle))
 
 
+def bundled_bag(name):
+    """bags/<name>, or skip the test when the tree does not hold it."""
+    bag = REPO / 'bags' / name
+    if not bag.exists():
+        pytest.skip(f'bags/{name} is not in the tree')
+    return bag
+
+
 def kitti_frames(clip, first, count):
     folder = KITTI / clip / 'image_l'
     if not folder.is_dir():

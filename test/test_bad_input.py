@@ -23,7 +23,7 @@ import cv2
 import numpy as np
 import pytest
 
-from conftest import REPO, shifted, textured_scene
+from conftest import REPO, bundled_bag, shifted, textured_scene
 from test_ros_graph import Listener, ros_env, syba  # noqa: F401 (ros_env: private domain)
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
@@ -476,16 +476,14 @@ def one_line_error(result, reason):
     assert reason in result.stderr and 'Traceback' not in result.stderr, result.stderr
 
 
-BUNDLED_BAG = REPO / 'bags' / 'kitti_right_turn'
 
 
 def truncated_bag(tmp_path):
     import shutil
 
-    if not BUNDLED_BAG.exists():
-        pytest.skip('bags/kitti_right_turn is not in the tree')
+    bundled = bundled_bag('kitti_right_turn')
     bag = tmp_path / 'truncated'
-    shutil.copytree(BUNDLED_BAG, bag)
+    shutil.copytree(bundled, bag)
     mcap = next(bag.glob('*.mcap'))
     mcap.write_bytes(mcap.read_bytes()[: mcap.stat().st_size // 2])
     return bag
@@ -516,9 +514,8 @@ def test_cli_bad_input_is_one_line_and_keeps_earlier_outputs(command, case, tmp_
 
 
 def test_cli_bag_without_the_topic(tmp_path):
-    if not BUNDLED_BAG.exists():
-        pytest.skip('bags/kitti_right_turn is not in the tree')
-    one_line_error(run_cli('ego', BUNDLED_BAG, '-o', tmp_path / 'o', '--topic', '/nope'),
+    bundled = bundled_bag('kitti_right_turn')
+    one_line_error(run_cli('ego', bundled, '-o', tmp_path / 'o', '--topic', '/nope'),
                    "no image topic '/nope'")
 
 
@@ -543,10 +540,9 @@ def test_an_undecodable_message_in_a_bag_is_skipped_and_counted(tmp_path):
     """A message whose CDR bytes do not deserialize is one bad frame, not a corrupt bag."""
     from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 
-    if not BUNDLED_BAG.exists():
-        pytest.skip('bags/kitti_right_turn is not in the tree')
+    bundled = bundled_bag('kitti_right_turn')
     bag = tmp_path / 'one_bad_message'
-    with Reader(BUNDLED_BAG) as reader, Writer(bag, version=9,
+    with Reader(bundled) as reader, Writer(bag, version=9,
                                                storage_plugin=StoragePlugin.MCAP) as writer:
         (source,) = [c for c in reader.connections if c.topic == '/camera/image_raw']
         target = writer.add_connection(source.topic, source.msgtype, typestore=None,

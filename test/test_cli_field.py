@@ -5,7 +5,7 @@ import cv2
 import numpy as np
 import pytest
 
-from conftest import REPO, read_csv_rows, shifted
+from conftest import REPO, bundled_bag, read_csv_rows, shifted
 from syba_ros.cli.main import main
 
 COLUMNS = ['pair', 'stamp_ns', 'x0', 'y0', 'x1', 'y1', 'distance', 'gap', 'magnitude',
@@ -120,9 +120,7 @@ def test_a_failed_run_keeps_the_earlier_folders_and_a_rerun_replaces_them(comman
 def test_a_video_from_a_bag_plays_at_the_bag_rate(tmp_path):
     """The bag's frame period comes from its log times: the 25 Hz highway clip gives a 25 fps
     video (it used to be the 10 fps fallback)."""
-    bag = REPO / 'bags' / 'highway_passing'
-    if not bag.exists():
-        pytest.skip('bags/highway_passing is not in the tree')
+    bag = bundled_bag('highway_passing')
     out = tmp_path / 'out'
     assert main(['field', str(bag), '-o', str(out), '--quiet', '--frames', 'video',
                  '--max-frames', '3']) == 0
@@ -158,9 +156,7 @@ def test_bad_option_value_is_one_line(image_folder, tmp_path):
 
 
 def test_bundled_bag(tmp_path):
-    bag = REPO / 'bags' / 'kitti_right_turn'
-    if not bag.exists():
-        pytest.skip('bundled bag not generated')
+    bag = bundled_bag('kitti_right_turn')
     out = tmp_path / 'out'
     assert main(['field', str(bag), '-o', str(out), '--max-frames', '3', '--quiet',
                  '--frames', 'none']) == 0
@@ -173,9 +169,7 @@ def test_bundled_bag(tmp_path):
 
 def copy_bag(tmp_path):
     import shutil
-    bag = REPO / 'bags' / 'kitti_right_turn'
-    if not bag.exists():
-        pytest.skip('bundled bag not generated')
+    bag = bundled_bag('kitti_right_turn')
     copy = tmp_path / 'bag'
     shutil.copytree(bag, copy)
     return copy
@@ -202,9 +196,7 @@ def test_bag_without_the_topic_names_the_topics(tmp_path):
 
 
 def test_boolean_settings_switch_both_ways(tmp_path):
-    bag = REPO / 'bags' / 'kitti_right_turn'
-    if not bag.exists():
-        pytest.skip('bundled bag not generated')
+    bag = bundled_bag('kitti_right_turn')
     counts = {}
     for value in ('true', 'false'):
         out = tmp_path / value
@@ -261,9 +253,7 @@ def test_sigterm_stops_a_run_like_ctrl_c_and_leaves_no_partial_file(tmp_path):
     import signal
     import time
 
-    bag = REPO / 'bags' / 'highway_passing'
-    if not bag.exists():
-        pytest.skip('bags/highway_passing is not in the tree')
+    bag = bundled_bag('highway_passing')
     out = tmp_path / 'out'
     run = subprocess.Popen([sys.executable, '-m', 'syba_ros.cli.main', 'field', str(bag), '-o',
                             str(out), '--quiet'], cwd=REPO, stderr=subprocess.PIPE, text=True)

@@ -29,6 +29,7 @@ from std_msgs.msg import Header  # noqa: E402
 
 from syba_ros.core.ego_motion import MOTIONS, EgoMotionClassifier  # noqa: E402
 from syba_ros.core.field_estimator import MotionFieldEstimator  # noqa: E402
+from conftest import bundled_bag  # noqa: E402
 from syba_ros.io.frames import open_frames  # noqa: E402
 from syba_ros.ros import qos  # noqa: E402
 from syba_ros.ros.conversions import array_to_image  # noqa: E402
@@ -171,9 +172,7 @@ def test_nodes_stop_cleanly_on_sigint(graph_run):
 
 
 def test_launch_takes_a_compressed_bag_on_image_compressed(ros_env):
-    bag = REPO / 'bags' / 'highway_passing'
-    if not bag.exists():
-        pytest.skip('bags/highway_passing is not in the tree')
+    bag = bundled_bag('highway_passing')
     # 25 fps JPEG decoded twice saturates a loaded 2-core machine; half rate checks the transport
     done = subprocess.run(syba('launch', bag, '--quiet', '--rate', 0.5), env=ros_env, text=True,
                           capture_output=True, timeout=90)
