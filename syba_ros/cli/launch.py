@@ -13,7 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..io.frames import InputError
+from ..io.frames import InputError, open_bag
 from ..nodes import NODES
 from .common import positive_number
 
@@ -62,15 +62,13 @@ def config_dir() -> Path:
 
 
 def _bag_camera(bag: Path):
-    from rosbags.rosbag2 import Reader
-
     if not bag.exists():
         raise InputError(f'{bag}: no such bag')
+    reader = open_bag(bag)
     try:
-        with Reader(bag) as reader:
-            images = [(c.topic, c.msgtype) for c in reader.connections if c.msgtype in IMAGE_TYPES]
-    except Exception as error:  # rosbags raises several types for an unreadable bag
-        raise InputError(f'{bag}: not a readable rosbag2 ({error})') from None
+        images = [(c.topic, c.msgtype) for c in reader.connections if c.msgtype in IMAGE_TYPES]
+    finally:
+        reader.close()
     if not images:
         raise InputError(f'{bag}: no Image or CompressedImage topic')
     return images

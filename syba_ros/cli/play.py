@@ -6,7 +6,7 @@ plays without conversion. With ``--clock`` the bag time goes out on /clock (for 
 import time
 from pathlib import Path
 
-from ..io.frames import InputError, one_line
+from ..io.frames import InputError, one_line, open_bag
 from .common import count, non_negative_number, positive_count, positive_number
 
 CLOCK_HZ = 40.0
@@ -51,15 +51,9 @@ def _remaps(pairs):
 
 
 def _open(bag: Path, topics):
-    from rosbags.rosbag2 import Reader
-
     if not bag.exists():
         raise InputError(f'{bag}: no such bag')
-    try:
-        reader = Reader(bag)
-        reader.open()
-    except Exception as error:  # rosbags raises several types for an unreadable bag
-        raise InputError(f'{bag}: not a readable rosbag2 ({error})') from None
+    reader = open_bag(bag)
     connections = [c for c in reader.connections if not topics or c.topic in topics]
     missing = sorted(set(topics or ()) - {c.topic for c in connections})
     if missing or not connections:

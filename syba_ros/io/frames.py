@@ -84,16 +84,11 @@ class BagImages:
     """Image or CompressedImage messages of one topic of a rosbag2 (mcap or sqlite3)."""
 
     def __init__(self, path: Path, topic: str = None):
-        from rosbags.rosbag2 import Reader
         from rosbags.typesys import Stores, get_typestore
 
         self.path = path
         self.typestore = get_typestore(Stores.ROS2_JAZZY)
-        try:
-            reader = Reader(path)
-            reader.open()
-        except Exception as error:  # rosbags raises several types for a bad bag
-            raise InputError(f'{path}: not a readable rosbag2 ({one_line(error)})') from None
+        reader = open_bag(path)
         try:
             images = [c for c in reader.connections if c.msgtype in IMAGE_TYPES]
             if topic:
@@ -144,6 +139,18 @@ class BagImages:
             except Exception as error:  # a truncated or corrupt bag ends the stream with a reason
                 raise InputError(f'{self.path}: bag is corrupt after {index} frames '
                                  f'({one_line(error)})') from None
+
+
+def open_bag(path: Path):
+    """An open rosbags Reader of the bag at path, or InputError with a one-line reason."""
+    from rosbags.rosbag2 import Reader
+
+    try:
+        reader = Reader(path)
+        reader.open()
+    except Exception as error:  # rosbags raises several types for an unreadable bag
+        raise InputError(f'{path}: not a readable rosbag2 ({one_line(error)})') from None
+    return reader
 
 
 def _median_period(reader, connections, samples=50) -> int:
