@@ -34,15 +34,17 @@ _SETTINGS = re.compile(
 REPO = Path(__file__).resolve().parents[2]
 
 
+def settings_rows(config_class, prefix=''):
+    """(full name, default, description, valid values) of every field of a config class."""
+    return [(f'{prefix}.{name}' if prefix else name, default, description,
+             constraints_text(low, high, choices))
+            for name, default, description, low, high, choices in describe_settings(config_class)]
+
+
 def parameter_rows(node: str):
     """(full name, default, description, valid values) of every parameter of a node."""
     groups = importlib.import_module(f'syba_ros.nodes.{node}').PARAMETER_GROUPS
-    rows = []
-    for prefix, cls in groups:
-        for name, default, description, low, high, choices in describe_settings(cls):
-            rows.append((f'{prefix}.{name}' if prefix else name, default, description,
-                         constraints_text(low, high, choices)))
-    return rows
+    return [row for prefix, cls in groups for row in settings_rows(cls, prefix)]
 
 
 def _yaml_value(value) -> str:
@@ -74,29 +76,18 @@ def defaults_yaml(node: str) -> str:
     return '\n'.join(lines) + '\n'
 
 
-def parameter_markdown(node: str) -> str:
+def rows_markdown(rows) -> str:
+    """A parameter table: name, default, valid values, description."""
     lines = ['| parameter | default | valid values | description |', '|---|---|---|---|']
-    for name, default, description, valid in parameter_rows(node):
+    for name, default, description, valid in rows:
         cell = _yaml_value(default).replace('|', '\\|')
         lines.append(f'| `{name}` | `{cell}` | {valid} | {description.replace("|", "/")} |')
     return '\n'.join(lines)
 
 
-def settings_markdown(config_class) -> str:
-    """One config class's fields as a table: name, default, range, meaning."""
-    lines = ['| name | default | range | meaning |', '|---|---|---|---|']
-    for name, default, description, low, high, choices in describe_settings(config_class):
-        cell = (default if isinstance(default, str) else _yaml_value(default)).replace('|', '\\|')
-        valid = 'true / false' if isinstance(default, bool) else constraints_text(low, high,
-                                                                                 choices)
-        lines.append(f'| `{name}` | {cell} | {valid} | '
-                     f'{description.replace("|", "/")} |')
-    return '\n'.join(lines)
-
-
 def _settings_table(match) -> str:
-    table = settings_markdown(SETTINGS_CLASSES[f'{match.group(2)}.{match.group(3)}'])
-    return match.group(1) + table + '\n' + match.group(4)
+    rows = settings_rows(SETTINGS_CLASSES[f'{match.group(2)}.{match.group(3)}'])
+    return match.group(1) + rows_markdown(rows) + '\n' + match.group(4)
 
 
 def with_tables(text: str) -> str:
@@ -105,8 +96,8 @@ def with_tables(text: str) -> str:
     for node in NODES:
         pattern = re.compile(rf'(<!-- params:{node} -->\n)(?:.*?\n)?(<!-- /params:{node} -->)',
                              re.S)
-        text = pattern.sub(lambda m: m.group(1) + parameter_markdown(node) + '\n' + m.group(2),
-                           text)
+        text = pattern.sub(lambda m: m.group(1) + rows_markdown(parameter_rows(node)) + '\n'
+                           + m.group(2), text)
     return _SETTINGS.sub(_settings_table, text)
 
 
