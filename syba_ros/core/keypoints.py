@@ -20,6 +20,7 @@ import cv2
 import numpy as np
 
 from .config import check, setting
+from .descriptor import REGION_SIZE
 
 DETECTORS = ('harris', 'gftt', 'fast', 'akaze', 'sift')
 
@@ -46,7 +47,7 @@ class KeypointConfig:
 _BAND_ROWS = 64  # rows per band: the response's float images stay in the CPU cache
 # akaze and sift build scale spaces: below the SYBA region's side (where no point could be
 # described anyway) they find nothing here; OpenCV's AKAZE corrupts the heap on a 1-row image
-_MIN_SCALE_SPACE_SIDE = 30
+_MIN_SCALE_SPACE_SIDE = REGION_SIZE
 _RESPONSE_PAD = 2  # context rows a 3x3 Sobel and a 3x3 block need on each side
 
 
