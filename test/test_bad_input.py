@@ -553,7 +553,8 @@ def test_an_undecodable_message_in_a_bag_is_skipped_and_counted(tmp_path):
                 break
     result = run_cli('field', bag, '-o', tmp_path / 'out', '--frames', 'none', '--quiet')
     assert result.returncode == 0, result.stderr
-    assert result.stderr.splitlines() == [f'syba_ros: note: {bag}: 1 undecodable frames skipped']
+    assert result.stderr.splitlines() == [
+        f'syba_ros: note: {bag}: 1 undecodable frames skipped (message 2)']
     assert (tmp_path / 'out' / 'motion_field.csv').exists()
     ego = run_cli('ego', bag, '-o', tmp_path / 'ego', '--quiet')
     assert ego.returncode == 0 and '1 undecodable frames skipped' in ego.stderr, ego.stderr

@@ -59,6 +59,24 @@ def test_a_size_change_is_said_and_matching_starts_again(scene, tmp_path):
     assert {row['pair'] for row in rows} == {'0', '1', '3', '4'}
 
 
+def test_an_unreadable_image_in_a_folder_is_skipped_and_named(scene, tmp_path):
+    """One bad file costs its frame, not the run: the frames around it still pair up, and the
+    note names the file."""
+    folder = tmp_path / 'frames'
+    folder.mkdir()
+    for k in range(5):
+        cv2.imwrite(str(folder / f'{k:03d}.png'), shifted(scene, 3 * k, 0))
+    (folder / '002.png').write_bytes(b'not a png')
+    result = run_cli('field', folder, '-o', tmp_path / 'out', '--frames', 'none', '--quiet')
+    assert result.returncode == 0, result.stderr
+    assert result.stderr.splitlines() == [
+        f'syba_ros: note: {folder}: 1 undecodable frames skipped (002.png)']
+    rows = read_csv_rows(tmp_path / 'out' / 'motion_field.csv')
+    assert {row['pair'] for row in rows} == {'0', '1', '2'}
+    shifts = {row['pair']: round(float(row['x1']) - float(row['x0'])) for row in rows}
+    assert shifts == {'0': 3, '1': 6, '2': 3}  # 001 -> 003 moved twice as far
+
+
 def test_an_input_shorter_than_its_header_is_said(scene, capsys):
     """A video whose container lists more frames than it gives (a truncated file)."""
     from argparse import Namespace
@@ -67,7 +85,7 @@ def test_an_input_shorter_than_its_header_is_said(scene, capsys):
     from syba_ros.io.frames import Frame
 
     class Truncated:
-        skipped = 0
+        skipped = []
 
         def __len__(self):
             return 10
@@ -88,12 +106,16 @@ def test_an_input_shorter_than_its_header_is_said(scene, capsys):
 
 @pytest.mark.parametrize('command, folders', [('field', ['frames']), ('ego', ['depth', 'plots'])])
 def test_a_failed_run_keeps_the_earlier_folders_and_a_rerun_replaces_them(command, folders, scene,
-                                                                          tmp_path):
+                                                                          tmp_path, monkeypatch,
+                                                                          capsys):
     """Image folders of an output are swapped in whole: a run that fails midway leaves the
     earlier run's files as they were, a shorter rerun leaves none of the longer run's."""
+    from itertools import islice
+    from syba_ros.io.frames import ImageFolder, InputError
+
     frames = tmp_path / 'in'
     frames.mkdir()
-    for k in range(4):
+    for k in range(5):
         cv2.imwrite(str(frames / f'{k:03d}.png'), shifted(scene, 3 * k, 0))
     plots = ['--plots'] if command == 'ego' else []
     out = tmp_path / 'out'
@@ -101,12 +123,21 @@ def test_a_failed_run_keeps_the_earlier_folders_and_a_rerun_replaces_them(comman
     def files():
         return {p.relative_to(out): p.read_bytes() for p in out.rglob('*') if p.is_file()}
 
+    (frames / '004.png').rename(tmp_path / '004.png')
     assert main([command, str(frames), '-o', str(out), '--quiet', *plots]) == 0
     earlier = files()
     assert len([p for p in earlier if p.parent.name == folders[0]]) == 3
-    (frames / '004.png').write_bytes(b'not a png')
-    failed = run_cli(command, frames, '-o', out, '--quiet', *plots)
-    assert failed.returncode == 2 and 'not a readable image' in failed.stderr, failed.stderr
+    (tmp_path / '004.png').rename(frames / '004.png')
+    readable = ImageFolder.__iter__
+
+    def failing_after_four_frames(source):  # as a disk that fails midway
+        yield from islice(readable(source), 4)
+        raise InputError(f'{frames / "004.png"}: read error')
+
+    with monkeypatch.context() as patch:
+        patch.setattr(ImageFolder, '__iter__', failing_after_four_frames)
+        assert main([command, str(frames), '-o', str(out), '--quiet', *plots]) == 2
+    assert 'read error' in capsys.readouterr().err
     assert files() == earlier
     for name in ('004.png', '003.png'):
         (frames / name).unlink()

@@ -121,6 +121,9 @@ class Progress:
             sys.stderr.flush()
 
 
+_NAMED_SKIPS = 3  # skipped frames named in the note; the rest are counted
+
+
 def frames_and_fields(source, estimator, args):
     """(frame, motion field or None) per input frame, up to --max-frames, with the progress bar.
 
@@ -152,10 +155,13 @@ def frames_and_fields(source, estimator, args):
             yield frame, field
         else:
             if source.skipped:
-                note(f'{args.input}: {source.skipped} undecodable frames skipped')
-            if read + source.skipped < len(source):
-                note(f'{args.input}: the input ended after {read + source.skipped} frames; its '
-                     f'header lists {len(source)} (truncated?)')
+                named = ', '.join(source.skipped[:_NAMED_SKIPS])
+                more = ', ...' if len(source.skipped) > _NAMED_SKIPS else ''
+                note(f'{args.input}: {len(source.skipped)} undecodable frames skipped '
+                     f'({named}{more})')
+            if read + len(source.skipped) < len(source):
+                note(f'{args.input}: the input ended after {read + len(source.skipped)} frames; '
+                     f'its header lists {len(source)} (truncated?)')
     finally:
         progress.clear()
     if not fields:

@@ -1,8 +1,9 @@
 """Frame sources for the command line and benchmarks: an image folder, a video, a rosbag2.
 
-Every source yields ``Frame(index, stamp_ns, image)`` in order. A path that cannot be used
-raises ``InputError`` with a one-line reason before any frame is produced; a bag message that
-does not decode is skipped and counted in ``source.skipped`` (it costs one frame, not the run).
+Every source yields ``Frame(index, stamp_ns, image)`` in order, ``index`` counting the frames
+it yields. A path that cannot be used raises ``InputError`` with a one-line reason before any
+frame is produced; an image file or a bag message that does not decode is skipped and named in
+``source.skipped`` (it costs one frame, not the run).
 """
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,24 +31,30 @@ class Frame:
 
 
 class ImageFolder:
+    """The images of a folder, sorted by name; a file's stamp is its position / fps, so a
+    skipped file leaves its gap in the timing."""
+
     def __init__(self, path: Path, fps: float):
         self.files = sorted(p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
         if not self.files:
             raise InputError(f'{path}: folder holds no images ({", ".join(IMAGE_SUFFIXES)})')
         self.period_ns = int(round(1e9 / fps))
-        self.skipped = 0
+        self.skipped = []
 
     def __len__(self):
         return len(self.files)
 
     def __iter__(self):
-        for index, file in enumerate(self.files):
+        index = 0
+        for position, file in enumerate(self.files):
             image = cv2.imread(str(file), cv2.IMREAD_UNCHANGED)
-            if image is None:
-                raise InputError(f'{file}: not a readable image')
+            if image is None:  # one unreadable file: skipped and named
+                self.skipped.append(file.name)
+                continue
             if image.ndim == 3 and image.shape[2] == 4:
                 image = cv2.cvtColor(image, cv2.COLOR_BGRA2BGR)
-            yield Frame(index, index * self.period_ns, image)
+            yield Frame(index, position * self.period_ns, image)
+            index += 1
 
 
 class VideoFile:
@@ -61,7 +68,7 @@ class VideoFile:
         if not ok:
             raise InputError(f'{path}: not a readable video')
         self.period_ns = int(round(1e9 / fps)) if fps and fps > 0 else int(1e9 / 30)
-        self.skipped = 0
+        self.skipped = []  # OpenCV ends a video at a frame it cannot decode
 
     def __len__(self):
         return max(self.count, 0)
@@ -109,7 +116,7 @@ class BagImages:
             self.period_ns = _median_period(reader, chosen)
         finally:
             reader.close()
-        self.skipped = 0
+        self.skipped = []
 
     def __len__(self):
         return self.count
@@ -122,15 +129,16 @@ class BagImages:
         with Reader(self.path) as reader:
             connections = [c for c in reader.connections if c.topic == self.topic]
             try:
-                for connection, _, raw in reader.messages(connections=connections):
+                for position, (connection, _, raw) in enumerate(
+                        reader.messages(connections=connections)):
                     try:
                         msg = self.typestore.deserialize_cdr(raw, connection.msgtype)
                         image = (compressed_to_array(msg) if connection.msgtype.endswith('Compressed'
                                                                                             'Image')
                                  else image_to_array(msg))
                     except (MessageError, SerdeError, ValueError, KeyError, IndexError,
-                            AssertionError):  # one undecodable message: skipped and counted
-                        self.skipped += 1
+                            AssertionError):  # one undecodable message: skipped and named
+                        self.skipped.append(f'message {position}')
                         continue
                     yield Frame(index, stamp_ns(msg.header.stamp), image)
                     index += 1
