@@ -17,6 +17,9 @@ ROS_WHEELS = [
     'ros-jazzy-visualization-msgs==5.3.6',
     'ros-jazzy-diagnostic-msgs==5.3.6',
     'ros-jazzy-builtin-interfaces==2.0.3',
+    'ros-jazzy-rcl-interfaces==2.0.3',
+    'ros-jazzy-rosgraph-msgs==2.0.3',
+    'ros-jazzy-ament-index-python==1.8.1',
 ]
 
 setup(
@@ -34,10 +37,9 @@ setup(
         'numpy>=1.24',
         'opencv-python-headless>=4.8,<5',
         'rosbags==0.11.9',
-        'PyYAML>=6',
     ] + ROS_WHEELS,
-    extras_require={'test': ['pytest>=8', 'hypothesis>=6.100', 'colcon-core', 'colcon-ros',
-                             'colcon-python-setup-py', 'colcon-bash']},
+    extras_require={'test': ['pytest>=8', 'hypothesis>=6.100', 'PyYAML>=6', 'colcon-core',
+                             'colcon-ros', 'colcon-python-setup-py', 'colcon-bash']},
     tests_require=['pytest'],
     zip_safe=True,
     maintainer='syba_ros maintainers',

@@ -1,61 +1,90 @@
-"""ros2 launch syba_ros syba.launch.py [bag:=PATH] [rate:=1.0] [camera:=/camera/image_raw]
+"""ros2 launch syba_ros syba.launch.py [bag:=PATH] [rate:=1.0] [camera:=TOPIC]
    [transport:=raw|compressed] [params_dir:=DIR] [use_sim_time:=false] [shm:=true]
 
-The three nodes with their params files from the share directory (or params_dir), the camera
-remapped onto `image` / `image/compressed`, and optionally `ros2 bag play` of a bag (with
---clock when use_sim_time is true). shm:=true loads the Fast DDS shared-memory profile that
-keeps large raw images from being lost with best-effort QoS (see docs/ros_interface.md).
+The three nodes with their params files from the share directory (or params_dir), and
+optionally `ros2 bag play` of a bag (with --clock when use_sim_time is true), as
+`syba_ros launch` starts them: the camera topic and transport default to the bag's image
+topic and its message type (else /camera/image_raw, raw), and the player waits
+PLAY_DELAY_S after the nodes' start so the first frames are not lost to discovery.
+shm:=true loads the Fast DDS shared-memory profile that keeps large raw images from being
+lost with best-effort QoS, unless FASTRTPS_DEFAULT_PROFILES_FILE is already set (see
+docs/ros_interface.md).
 """
 import os
+from pathlib import Path
+from types import SimpleNamespace
 
+import yaml
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, ExecuteProcess, SetEnvironmentVariable
-from launch.conditions import IfCondition
-from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, PythonExpression
+from launch.actions import (DeclareLaunchArgument, ExecuteProcess, LogInfo, OpaqueFunction,
+                            SetEnvironmentVariable)
+from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-NODES = ('feature_matcher', 'ego_motion', 'surround_monitor')
+from syba_ros.cli.launch import PLAY_DELAY_S, camera_choice, node_settings, shm_profile
+from syba_ros.io.frames import InputError
+from syba_ros.nodes import NODES
+
+# ros2 launch cannot wait for the nodes' readers as `syba_ros launch` does: the player also
+# waits for the nodes to start (about 0.4 s here) before the discovery delay
+NODE_START_S = 1.0
+
+
+def _is_true(text):
+    """A launch argument as the nodes read it (YAML): true, True, yes, on ..."""
+    return yaml.safe_load(text or 'false') is True
+
+
+def _setup(context):
+    def value(name):
+        return LaunchConfiguration(name).perform(context)
+
+    bag, params_dir = value('bag'), value('params_dir')
+    use_sim_time = _is_true(value('use_sim_time'))
+    actions = []
+    choice = SimpleNamespace(bag=bag or None, topic=value('camera') or None,
+                             transport=value('transport') or None)
+    try:
+        topic, transport = camera_choice(choice)
+    except InputError as error:
+        raise RuntimeError(f'syba.launch.py: {error}') from None
+    except ImportError:  # rosbags (pip only) reads the bag's topics
+        topic, transport = camera_choice(SimpleNamespace(**{**vars(choice), 'bag': None}))
+        actions.append(LogInfo(msg='syba.launch.py: rosbags is not installed, so the camera '
+                                   f'is {topic} ({transport}) from the arguments'))
+    profile = shm_profile(Path(params_dir)) if _is_true(value('shm')) else None
+    if profile:
+        actions.append(SetEnvironmentVariable('FASTRTPS_DEFAULT_PROFILES_FILE', str(profile)))
+    for name in NODES:
+        overrides, remaps = node_settings(name, topic, transport, use_sim_time)
+        actions.append(Node(package='syba_ros', executable=name, name=name, output='screen',
+                            parameters=[os.path.join(params_dir, name + '.yaml'), overrides],
+                            remappings=remaps))
+    if bag:
+        actions.append(ExecuteProcess(
+            cmd=['ros2', 'bag', 'play', bag, '--rate', value('rate'), '--topics', topic,
+                 '--delay', str(NODE_START_S + PLAY_DELAY_S)]
+            + (['--clock'] if use_sim_time else []), output='screen'))
+    return actions
 
 
 def generate_launch_description():
     config = os.path.join(get_package_share_directory('syba_ros'), 'config')
-    arg = LaunchConfiguration
-    arguments = [
+    return LaunchDescription([
         DeclareLaunchArgument('bag', default_value='', description='rosbag2 to play (optional)'),
         DeclareLaunchArgument('rate', default_value='1.0', description='bag playback rate'),
-        DeclareLaunchArgument('camera', default_value='/camera/image_raw',
-                              description='raw camera topic'),
-        DeclareLaunchArgument('camera_compressed', default_value=[arg('camera'), '/compressed'],
-                              description='compressed camera topic'),
-        DeclareLaunchArgument('transport', default_value='raw', choices=['raw', 'compressed'],
-                              description='which camera topic the nodes take'),
+        DeclareLaunchArgument('camera', default_value='',
+                              description="camera topic (default: the bag's image topic, else "
+                                          '/camera/image_raw)'),
+        DeclareLaunchArgument('transport', default_value='', choices=['', 'raw', 'compressed'],
+                              description="camera transport (default: from the bag's message "
+                                          'type, else raw)'),
         DeclareLaunchArgument('params_dir', default_value=config,
                               description='folder with <node>.yaml params files'),
-        DeclareLaunchArgument('use_sim_time', default_value='false'),
+        DeclareLaunchArgument('use_sim_time', default_value='false',
+                              description='nodes on /clock time; the player publishes it'),
         DeclareLaunchArgument('shm', default_value='true',
                               description='use the Fast DDS shared-memory profile'),
-    ]
-    shm = SetEnvironmentVariable('FASTRTPS_DEFAULT_PROFILES_FILE',
-                                 os.path.join(config, 'fastdds_shm.xml'),
-                                 condition=IfCondition(arg('shm')))
-    nodes = []
-    for name in NODES:
-        takes_camera = name != 'ego_motion'
-        overrides = {'use_sim_time': arg('use_sim_time')}
-        if takes_camera:
-            overrides['image_transport'] = arg('transport')
-        nodes.append(Node(
-            package='syba_ros', executable=name, name=name, output='screen',
-            parameters=[PathJoinSubstitution([arg('params_dir'), name + '.yaml']), overrides],
-            remappings=[('image', arg('camera')), ('image/compressed', arg('camera_compressed'))]
-            if takes_camera else []))
-    has_bag = ["'", arg('bag'), "' != ''"]
-    play = ExecuteProcess(cmd=['ros2', 'bag', 'play', arg('bag'), '--rate', arg('rate')],
-                          output='screen', condition=IfCondition(PythonExpression(
-                              has_bag + [" and '", arg('use_sim_time'), "' != 'true'"])))
-    play_with_clock = ExecuteProcess(
-        cmd=['ros2', 'bag', 'play', arg('bag'), '--rate', arg('rate'), '--clock'],
-        output='screen', condition=IfCondition(PythonExpression(
-            has_bag + [" and '", arg('use_sim_time'), "' == 'true'"])))
-    return LaunchDescription(arguments + [shm] + nodes + [play, play_with_clock])
+        OpaqueFunction(function=_setup),
+    ])

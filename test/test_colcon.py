@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
+from conftest import REPO, bundled_bag
 COLCON = shutil.which('colcon') or shutil.which('colcon', path=str(Path(sys.executable).parent))
 SOURCES = ('package.xml', 'setup.py', 'setup.cfg', 'resource', 'syba_ros', 'config', 'launch')
 
@@ -88,8 +88,10 @@ def test_installed_feature_matcher_starts_and_stops_on_sigint(install):
     assert 'camera: /image (raw)' in err + out and 'Traceback' not in err
 
 
-def test_launch_file_describes_the_three_nodes(monkeypatch, tmp_path):
-    """syba.launch.py against recording stand-ins for launch/launch_ros (not wheels here)."""
+@pytest.fixture
+def launch_file(monkeypatch, tmp_path):
+    """syba.launch.py against recording stand-ins for launch/launch_ros (not wheels here);
+    ``launch_file.setup(**arguments)`` gives the actions its OpaqueFunction returns."""
     import importlib.util
     import types
 
@@ -97,34 +99,80 @@ def test_launch_file_describes_the_three_nodes(monkeypatch, tmp_path):
         def __init__(self, *args, **kwargs):
             self.args, self.kwargs = args, kwargs
 
+    class LaunchConfiguration(Recorded):
+        def perform(self, context):
+            return context[self.args[0]]
+
     modules = {name: types.ModuleType(name) for name in (
-        'launch', 'launch.actions', 'launch.conditions', 'launch.substitutions', 'launch_ros',
-        'launch_ros.actions')}
+        'launch', 'launch.actions', 'launch.substitutions', 'launch_ros', 'launch_ros.actions')}
     modules['launch'].LaunchDescription = lambda actions: list(actions)
+    modules['launch.substitutions'].LaunchConfiguration = LaunchConfiguration
     for module, names in (('launch.actions', ('DeclareLaunchArgument', 'ExecuteProcess',
+                                              'LogInfo', 'OpaqueFunction',
                                               'SetEnvironmentVariable')),
-                          ('launch.conditions', ('IfCondition',)),
-                          ('launch.substitutions', ('LaunchConfiguration', 'PathJoinSubstitution',
-                                                    'PythonExpression')),
                           ('launch_ros.actions', ('Node',))):
         for name in names:
             setattr(modules[module], name, type(name, (Recorded,), {}))
     for name, module in modules.items():
         monkeypatch.setitem(sys.modules, name, module)
     import ament_index_python.packages as packages
-    monkeypatch.setattr(packages, 'get_package_share_directory', lambda name: str(tmp_path))
+    monkeypatch.setattr(packages, 'get_package_share_directory', lambda name: str(REPO))
 
     spec = importlib.util.spec_from_file_location('syba_launch', REPO / 'launch' / 'syba.launch.py')
-    launch_file = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(launch_file)
-    actions = launch_file.generate_launch_description()
-    nodes = [a for a in actions if type(a).__name__ == 'Node']
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    declared = module.generate_launch_description()
+    defaults = {a.args[0]: a.kwargs['default_value'] for a in declared
+                if type(a).__name__ == 'DeclareLaunchArgument'}
+    (setup,) = [a.kwargs['function'] for a in declared if type(a).__name__ == 'OpaqueFunction']
+
+    def actions(**arguments):
+        by_kind = {}
+        for action in setup(defaults | arguments):
+            by_kind.setdefault(type(action).__name__, []).append(action)
+        return by_kind
+
+    return types.SimpleNamespace(setup=actions)
+
+
+def test_launch_file_starts_the_three_nodes_on_the_default_camera(launch_file, monkeypatch):
+    monkeypatch.delenv('FASTRTPS_DEFAULT_PROFILES_FILE', raising=False)
+    actions = launch_file.setup()
+    nodes = actions['Node']
     assert [n.kwargs['executable'] for n in nodes] == ['feature_matcher', 'ego_motion',
                                                        'surround_monitor']
     assert all(n.kwargs['package'] == 'syba_ros' for n in nodes)
-    assert [len(n.kwargs['remappings']) for n in nodes] == [2, 0, 2]
-    plays = [a for a in actions if type(a).__name__ == 'ExecuteProcess']
-    assert [a.kwargs['cmd'][:3] for a in plays] == [['ros2', 'bag', 'play']] * 2
-    shm = next(a for a in actions if type(a).__name__ == 'SetEnvironmentVariable')
-    assert shm.args == ('FASTRTPS_DEFAULT_PROFILES_FILE',
-                        os.path.join(str(tmp_path), 'config', 'fastdds_shm.xml'))
+    assert [n.kwargs['remappings'] for n in nodes] == [[('image', '/camera/image_raw')], [],
+                                                       [('image', '/camera/image_raw')]]
+    assert nodes[0].kwargs['parameters'] == [
+        str(REPO / 'config' / 'feature_matcher.yaml'),
+        {'use_sim_time': False, 'image_transport': 'raw'}]
+    assert 'ExecuteProcess' not in actions  # no bag, no player
+    (shm,) = actions['SetEnvironmentVariable']
+    assert shm.args == ('FASTRTPS_DEFAULT_PROFILES_FILE', str(REPO / 'config' / 'fastdds_shm.xml'))
+
+
+def test_launch_file_takes_the_camera_from_the_bag_and_plays_it_after_the_nodes(launch_file,
+                                                                               monkeypatch):
+    """The compressed highway bag: the nodes take image/compressed, the player waits for
+    them, and use_sim_time:=True (YAML, as the nodes read it) adds --clock. A profile the
+    user set wins over the shared-memory one."""
+    monkeypatch.setenv('FASTRTPS_DEFAULT_PROFILES_FILE', '/my/profile.xml')
+    bag = str(bundled_bag('highway_passing'))
+    actions = launch_file.setup(bag=bag, use_sim_time='True')
+    feature_matcher = actions['Node'][0]
+    assert feature_matcher.kwargs['remappings'] == [('image/compressed',
+                                                     '/camera/image_raw/compressed')]
+    assert feature_matcher.kwargs['parameters'][1] == {'use_sim_time': True,
+                                                       'image_transport': 'compressed'}
+    (play,) = actions['ExecuteProcess']
+    command = play.kwargs['cmd']
+    assert command[:4] == ['ros2', 'bag', 'play', bag] and command[-1] == '--clock'
+    assert command[command.index('--topics') + 1] == '/camera/image_raw/compressed'
+    assert float(command[command.index('--delay') + 1]) >= 1.0
+    assert 'SetEnvironmentVariable' not in actions
+
+
+def test_launch_file_refuses_a_missing_bag_with_the_reason(launch_file, tmp_path):
+    with pytest.raises(RuntimeError, match='no such bag'):
+        launch_file.setup(bag=str(tmp_path / 'missing'))

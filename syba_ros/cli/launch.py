@@ -92,23 +92,43 @@ def camera_choice(args):
     return topic, transport
 
 
+def node_settings(node, topic, transport, use_sim_time=False):
+    """(parameter overrides, remaps) of one node on top of its params file: the camera topic
+    of the chosen transport (the nodes that take images), and the clock. syba.launch.py
+    starts its nodes with these too."""
+    overrides, remaps = {'use_sim_time': bool(use_sim_time)}, []
+    if node != 'ego_motion':
+        overrides['image_transport'] = transport
+        remaps.append(('image/compressed' if transport == 'compressed' else 'image', topic))
+    return overrides, remaps
+
+
 def node_command(node, params: Path, topic, transport, use_sim_time=False):
     """The command line of one node, as `ros2 run syba_ros <node>` with our remaps."""
+    overrides, remaps = node_settings(node, topic, transport, use_sim_time)
     command = [sys.executable, '-m', f'syba_ros.nodes.{node}', '--ros-args',
-               '--params-file', str(params / f'{node}.yaml'),
-               '-p', f'use_sim_time:={"true" if use_sim_time else "false"}']
-    if node != 'ego_motion':
-        remap = f'image/compressed:={topic}' if transport == 'compressed' else f'image:={topic}'
-        command += ['-p', f'image_transport:={transport}', '-r', remap]
+               '--params-file', str(params / f'{node}.yaml')]
+    for name, value in overrides.items():
+        command += ['-p', f'{name}:={str(value).lower() if isinstance(value, bool) else value}']
+    for source, target in remaps:
+        command += ['-r', f'{source}:={target}']
     return command
 
 
-def child_environment(params: Path):
-    """Our environment plus the Fast DDS shared-memory profile (large raw images are lost
-    over the default transports with best effort), unless the user chose a profile."""
-    env = dict(os.environ)
+def shm_profile(params: Path):
+    """The Fast DDS shared-memory profile to load (large raw images are lost over the default
+    transports with best effort), or None: the user chose a profile, or params has none."""
     profile = params / SHM_PROFILE
-    if profile.exists() and 'FASTRTPS_DEFAULT_PROFILES_FILE' not in env:
+    if profile.exists() and 'FASTRTPS_DEFAULT_PROFILES_FILE' not in os.environ:
+        return profile
+    return None
+
+
+def child_environment(params: Path):
+    """Our environment plus the shared-memory profile (see ``shm_profile``)."""
+    env = dict(os.environ)
+    profile = shm_profile(params)
+    if profile:
         env['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(profile)
     env.setdefault('RCUTILS_CONSOLE_OUTPUT_FORMAT', '[{severity}] [{name}]: {message}')
     env['PYTHONUNBUFFERED'] = '1'
