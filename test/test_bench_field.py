@@ -69,3 +69,23 @@ def test_repeated_passes_pool_times_but_count_vectors_per_pair():
     assert twice['passes'] == 2 and twice['pairs'] == 2
     for key in ('vectors_per_pair', 'correct_per_pair', 'fraction_correct', 'keypoints_per_frame'):
         assert twice[key] == once[key]
+
+
+@pytest.mark.parametrize('how', ['option', 'variable'])
+def test_a_data_folder_the_user_names_must_exist(how, tmp_path, monkeypatch, capsys):
+    """--data or $SYBA_ROS_DATA naming nothing is a one-line error, not a quiet fallback to
+    ../shared/data; neither set, ../shared/data is the default."""
+    from syba_ros.bench._data import REPO, resolve_data_dir
+    from syba_ros.cli.main import main
+
+    missing = tmp_path / 'nowhere'
+    monkeypatch.delenv('SYBA_ROS_DATA', raising=False)
+    if how == 'variable':
+        monkeypatch.setenv('SYBA_ROS_DATA', str(missing))
+    args = ['bench', 'field'] + (['--data', str(missing)] if how == 'option' else [])
+    assert main(args) == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert str(missing) in line and ('--data' if how == 'option' else '$SYBA_ROS_DATA') in line
+    monkeypatch.delenv('SYBA_ROS_DATA', raising=False)
+    if (REPO.parent / 'shared' / 'data').is_dir():
+        assert resolve_data_dir() == REPO.parent / 'shared' / 'data'

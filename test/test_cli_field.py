@@ -148,6 +148,22 @@ def test_a_failed_run_keeps_the_earlier_folders_and_a_rerun_replaces_them(comman
     assert not [p for p in out.iterdir() if p.name.startswith('.')]
 
 
+def test_a_rerun_with_other_outputs_removes_the_earlier_ones(image_folder, tmp_path):
+    """After a run succeeds the folder holds its outputs only: no frames/ from an earlier
+    --frames both beside a --frames none CSV, no plots/ from an earlier --plots."""
+    out = tmp_path / 'out'
+    assert main(['field', str(image_folder), '-o', str(out), '--quiet', '--frames', 'both']) == 0
+    assert (out / 'frames').is_dir() and (out / 'field.mp4').exists()
+    assert main(['field', str(image_folder), '-o', str(out), '--quiet', '--frames', 'video']) == 0
+    assert not (out / 'frames').exists() and (out / 'field.mp4').exists()
+    assert main(['field', str(image_folder), '-o', str(out), '--quiet', '--frames', 'none']) == 0
+    assert sorted(p.name for p in out.iterdir()) == ['motion_field.csv']
+    assert main(['ego', str(image_folder), '-o', str(out), '--quiet', '--plots']) == 0
+    assert (out / 'plots').is_dir()
+    assert main(['ego', str(image_folder), '-o', str(out), '--quiet']) == 0
+    assert not (out / 'plots').exists() and (out / 'depth').is_dir()
+
+
 def test_a_video_from_a_bag_plays_at_the_bag_rate(tmp_path):
     """The bag's frame period comes from its log times: the 25 Hz highway clip gives a 25 fps
     video (it used to be the 10 fps fallback)."""

@@ -13,14 +13,12 @@ def add_data_option(parser):
 
 
 def resolve_data_dir(option=None) -> Path:
-    """--data, else $SYBA_ROS_DATA, else ../shared/data next to the repository."""
-    if option:
-        candidates = [Path(option)]
-    else:
-        candidates = ([Path(os.environ['SYBA_ROS_DATA'])] if os.environ.get('SYBA_ROS_DATA')
-                      else []) + [REPO.parent / 'shared' / 'data']
-    for path in candidates:
-        if path.is_dir():
-            return path
-    raise InputError(f'benchmark data not found (looked in {", ".join(map(str, candidates))}); '
-                     f'pass --data DIR')
+    """--data, else $SYBA_ROS_DATA, else ../shared/data next to the repository. A folder the
+    user named (option or variable) that does not exist is an error, not a silent fallback."""
+    chosen = option or os.environ.get('SYBA_ROS_DATA')
+    path = Path(chosen) if chosen else REPO.parent / 'shared' / 'data'
+    if path.is_dir():
+        return path
+    named = ('--data' if option else '$SYBA_ROS_DATA') if chosen else None
+    raise InputError(f'benchmark data not found: {path} ' + (
+        f'(from {named})' if named else '(pass --data DIR or set $SYBA_ROS_DATA)'))

@@ -21,7 +21,8 @@ from ..cli.common import positive_count, positive_number
 
 ENCODINGS = ('mono8', 'bgr8', 'jpeg')
 PROFILES = ('default', 'shm')
-TOPIC = '/bench/camera/image_raw'
+NAMESPACE = '/latency'  # apart from other syba_ros graphs on the host and domain
+TOPIC = f'{NAMESPACE}/camera/image_raw'
 SETTLE_S = 2.0
 
 
@@ -29,10 +30,15 @@ def register(subparsers):
     parser = subparsers.add_parser('latency', help='image stamp -> ego_motion / warnings latency '
                                                    'and drops, per encoding and DDS profile')
     parser.add_argument('--bag', default=str(Path(__file__).resolve().parents[2] / 'bags' /
-                                             'kitti_right_turn'))
-    parser.add_argument('--rates', type=positive_number, nargs='+', default=[1.0, 3.0])
-    parser.add_argument('--encodings', nargs='+', choices=ENCODINGS, default=list(ENCODINGS))
-    parser.add_argument('--profiles', nargs='+', choices=PROFILES, default=list(PROFILES))
+                                             'kitti_right_turn'),
+                        help='bag whose frames are published (default the KITTI sample)')
+    parser.add_argument('--rates', type=positive_number, nargs='+', default=[1.0, 3.0],
+                        help='playback speeds, x the bag period (default 1 3)')
+    parser.add_argument('--encodings', nargs='+', choices=ENCODINGS, default=list(ENCODINGS),
+                        help='camera encodings to publish (default all)')
+    parser.add_argument('--profiles', nargs='+', choices=PROFILES, default=list(PROFILES),
+                        help='Fast DDS profiles: the default transports and/or shared memory '
+                             '(default both)')
     parser.add_argument('--repeat', type=positive_count, default=2,
                         help='passes over the bag per rate')
     parser.add_argument('--period', type=positive_number, default=0.1,
@@ -123,10 +129,11 @@ def worker(job) -> int:
                     received[name][stamp_ns(msg.header.stamp)] = now
             return callback
 
-        node.create_subscription(PointCloud2, '/motion_field', receiver('motion_field'),
-                                 qos.RESULTS)
+        node.create_subscription(PointCloud2, f'{NAMESPACE}/motion_field',
+                                 receiver('motion_field'), qos.RESULTS)
         for name in ('ego_motion', 'warnings'):
-            node.create_subscription(DiagnosticArray, '/' + name, receiver(name), qos.RESULTS)
+            node.create_subscription(DiagnosticArray, f'{NAMESPACE}/{name}', receiver(name),
+                                     qos.RESULTS)
         publisher = node.create_publisher(CompressedImage if compressed else Image, topic,
                                           qos.RESULTS)
         executor = SingleThreadedExecutor()
@@ -139,11 +146,13 @@ def worker(job) -> int:
 
         spinner = threading.Thread(target=spin)
         spinner.start()
-        processes = {n: start_process(node_command(n, params, topic, transport), os.environ)
+        processes = {n: start_process(node_command(n, params, topic, transport)
+                                      + ['-r', f'__ns:={NAMESPACE}'], os.environ)
                      for n in ('feature_matcher', 'ego_motion', 'surround_monitor')}
         try:
             deadline = time.monotonic() + 30
-            while not (nodes_ready(node, topic) and publisher.get_subscription_count() >= 2):
+            while not (nodes_ready(node, topic, NAMESPACE)
+                       and publisher.get_subscription_count() >= 2):
                 if time.monotonic() > deadline:
                     raise RuntimeError('nodes did not come up')
                 time.sleep(0.1)

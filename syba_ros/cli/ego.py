@@ -18,7 +18,7 @@ from ..core.drawing import draw_motion_field
 from ..core.ego_motion import MOTIONS, EgoMotionClassifier, EgoMotionConfig
 from ..core.field_estimator import MotionFieldEstimator
 from ..io.frames import open_frames
-from ..io.outputs import atomic_csv, atomic_folder, write_png
+from ..io.outputs import atomic_csv, atomic_folder, remove_stale, write_png
 from .common import (add_config_options, add_field_options, add_input_options, config_from_args,
                      field_config, frames_and_fields)
 
@@ -72,6 +72,8 @@ def run(args) -> int:
             if plots is not None:
                 write_png(plots / f'pair_{pair:06d}.png',
                           figure6(frame.image, field, result, depth))
+    if plots is None:
+        remove_stale(out / 'plots')
     classes = ', '.join(f'{name} {counts[name]}' for name in MOTIONS if counts[name])
     print(f'{sum(counts.values())} pairs: {classes}; {abrupt} abrupt; wrote {out / "ego_motion.csv"}')
     return 0

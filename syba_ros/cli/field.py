@@ -7,7 +7,7 @@ import numpy as np
 from ..core.drawing import draw_motion_field
 from ..core.field_estimator import MotionFieldEstimator
 from ..io.frames import open_frames
-from ..io.outputs import AtomicVideo, atomic_csv, atomic_folder, write_png
+from ..io.outputs import AtomicVideo, atomic_csv, atomic_folder, remove_stale, write_png
 from .common import (add_field_options, add_input_options, field_config, frames_and_fields,
                      source_fps)
 
@@ -58,6 +58,8 @@ def run(args) -> int:
     finally:
         if video is not None:
             video.close(keep=completed)
+    remove_stale(*([] if frames is not None else [out / 'frames']),
+                 *([] if video is not None else [out / 'field.mp4']))
     if not args.quiet:
         print(f'{pairs} pairs, {vectors} vectors ({vectors / pairs:.0f} per pair); '
               f'wrote {out / "motion_field.csv"}')

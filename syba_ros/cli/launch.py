@@ -140,15 +140,17 @@ def start_process(command, env):
     return subprocess.Popen(command, env=env, start_new_session=True)
 
 
-def nodes_ready(node, topic) -> bool:
-    """True once the graph shows each node's own subscriptions (others' do not count)."""
+def nodes_ready(node, topic, namespace='/') -> bool:
+    """True once the graph shows each node's own subscriptions (others' do not count), the
+    nodes running in ``namespace``."""
     from rclpy.node import NodeNameNonExistentError
 
-    wanted = {'feature_matcher': {topic}, 'ego_motion': {'/motion_field'},
-              'surround_monitor': {topic, '/motion_field'}}
+    field = namespace.rstrip('/') + '/motion_field'
+    wanted = {'feature_matcher': {topic}, 'ego_motion': {field},
+              'surround_monitor': {topic, field}}
     try:
-        return all(topics <= {t for t, _ in node.get_subscriber_names_and_types_by_node(name, '/')}
-                   for name, topics in wanted.items())
+        return all(topics <= {t for t, _ in node.get_subscriber_names_and_types_by_node(
+            name, namespace)} for name, topics in wanted.items())
     except NodeNameNonExistentError:
         return False
 

@@ -50,6 +50,17 @@ def atomic_folder(path):
         shutil.rmtree(temporary, ignore_errors=True)
 
 
+def remove_stale(*paths):
+    """Remove outputs an earlier run wrote that this one, with other options, did not (a
+    frames/ folder after ``--frames none``): once a run succeeds, its folder holds only its
+    own outputs. Called only on success, so a failed run leaves the earlier run's files."""
+    for path in map(Path, paths):
+        if path.is_dir():
+            shutil.rmtree(path)
+        elif path.exists():
+            path.unlink()
+
+
 @contextlib.contextmanager
 def atomic_csv(path, columns):
     """A csv.writer whose file appears under ``path`` only when the block completes."""
