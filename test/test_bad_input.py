@@ -133,6 +133,9 @@ IMAGE_CASES = [
         'skipped image'),
     Case('image_zero_width_height', bad_image(width=0, height=0, step=0, data=b''),
          r'image 0x0 is smaller than the 30x30 feature region', 'skipped image'),
+    Case('image_larger_than_a_field_may_be', bad_image(width=70000, height=40, step=70000,
+                                                       data=b''),
+         r'image 70000x40 is larger than 16384 px a side', 'skipped image'),
     Case('image_smaller_than_feature_region', lambda t: [('image', array_to_image(
         frame(0)[:20, :25], header(t)))], r'image 25x20 is smaller than the 30x30',
         'skipped image'),
@@ -536,21 +539,35 @@ def test_debug_shows_the_traceback(tmp_path, before):
     assert result.returncode != 0 and 'Traceback' in result.stderr, result.stderr
 
 
-def test_an_undecodable_message_in_a_bag_is_skipped_and_counted(tmp_path):
-    """A message whose CDR bytes do not deserialize is one bad frame, not a corrupt bag."""
+def first_camera_messages(bag, count, cut=None):
+    """A bag of the bundled KITTI bag's first ``count`` camera messages, message ``cut``
+    truncated to 40 bytes."""
     from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 
-    bundled = bundled_bag('kitti_right_turn')
-    bag = tmp_path / 'one_bad_message'
-    with Reader(bundled) as reader, Writer(bag, version=9,
-                                               storage_plugin=StoragePlugin.MCAP) as writer:
+    with Reader(bundled_bag('kitti_right_turn')) as reader, Writer(
+            bag, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
         (source,) = [c for c in reader.connections if c.topic == '/camera/image_raw']
         target = writer.add_connection(source.topic, source.msgtype, typestore=None,
                                        msgdef=source.msgdef.data, rihs01=source.digest)
         for index, (_, stamp, raw) in enumerate(reader.messages(connections=[source])):
-            writer.write(target, stamp, raw[:40] if index == 2 else raw)
-            if index == 5:
+            if index == count:
                 break
+            writer.write(target, stamp, raw[:40] if index == cut else raw)
+    return bag
+
+
+def test_play_refuses_to_loop_a_bag_without_duration(tmp_path, ros_env):
+    """One message (or none) spans 0 s: a loop would republish it as fast as it can."""
+    bag = first_camera_messages(tmp_path / 'one_message', 1)
+    result = subprocess.run(syba('play', bag, '--loop'), env=ros_env, capture_output=True,
+                            text=True, timeout=60)
+    assert result.returncode == 2 and 'cannot loop 1 message(s) spanning 0.000 s' in result.stderr, (
+        result.stderr)
+
+
+def test_an_undecodable_message_in_a_bag_is_skipped_and_counted(tmp_path):
+    """A message whose CDR bytes do not deserialize is one bad frame, not a corrupt bag."""
+    bag = first_camera_messages(tmp_path / 'one_bad_message', 6, cut=2)
     result = run_cli('field', bag, '-o', tmp_path / 'out', '--frames', 'none', '--quiet')
     assert result.returncode == 0, result.stderr
     assert result.stderr.splitlines() == [

@@ -255,12 +255,12 @@ def test_boolean_settings_switch_both_ways(tmp_path):
     assert result.returncode == 2 and 'expected true or false' in result.stderr
 
 
-@pytest.mark.parametrize('fps', ['0', 'nan', '-3'])
+@pytest.mark.parametrize('fps', ['0', 'nan', '-3', '1e-300', '1e300'])
 def test_a_frame_rate_that_is_no_rate_is_a_one_line_error(image_folder, tmp_path, fps):
     result = run_cli('field', image_folder, '-o', tmp_path / 'out', '--fps', fps)
     assert result.returncode == 2
     assert result.stderr.strip() == (f"syba_ros field: error: argument --fps: expected a "
-                                     f"finite number > 0, got '{fps}'")
+                                     f"number from 1e-06 to 1e+06, got '{fps}'")
 
 
 def test_a_single_frame_leaves_no_csv(image_folder, tmp_path):
@@ -332,3 +332,42 @@ def test_a_video_keeps_every_frame_when_the_size_changes(tmp_path):
     while capture.read()[0]:
         frames += 1
     assert frames == 6
+
+
+def test_a_video_that_does_not_read_back_whole_is_an_error(image_folder, tmp_path,
+                                                            monkeypatch, capsys):
+    """OpenCV's writer says nothing when the disk fills up: the video must read back with
+    every frame, or the run fails and leaves no field.mp4."""
+    real = cv2.VideoWriter
+
+    class FullDisk:  # keeps only the first frame, like a writer whose disk filled up
+        def __init__(self, *args):
+            self.writer, self.frames = real(*args), 0
+
+        def isOpened(self):
+            return self.writer.isOpened()
+
+        def write(self, image):
+            self.frames += 1
+            if self.frames == 1:
+                self.writer.write(image)
+
+        def release(self):
+            self.writer.release()
+
+    monkeypatch.setattr(cv2, 'VideoWriter', FullDisk)
+    out = tmp_path / 'out'
+    assert main(['field', str(image_folder), '-o', str(out), '--quiet', '--frames', 'video']) == 2
+    assert 'the video holds 1 of its 2 frames' in capsys.readouterr().err
+    assert not (out / 'field.mp4').exists() and not [p for p in out.iterdir()
+                                                      if p.name.startswith('.')]
+
+
+def test_an_output_folder_taken_by_a_file_fails_before_the_run(image_folder, tmp_path, capsys):
+    out = tmp_path / 'out'
+    out.mkdir()
+    (out / 'frames').write_text('mine')
+    assert main(['field', str(image_folder), '-o', str(out), '--quiet']) == 2
+    assert 'is a file, not a folder' in capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == ['frames']
+    assert (out / 'frames').read_text() == 'mine'

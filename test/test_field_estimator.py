@@ -106,6 +106,21 @@ def test_a_16_bit_stream_keeps_one_scale_across_frames(scene):
     assert gray8.convert(np.array([[4095, 16]], np.uint16)).tolist() == [[255, 1]]
 
 
+def test_an_8_bit_frame_then_a_16_bit_frame_still_pair_up(scene):
+    """A stream that switches from mono8 to mono16 (same light, 257 x the values): the 8-bit
+    frame is full range on any scale and must not be shifted onto the 16-bit one (it would
+    turn black and the pair would lose its field)."""
+    eight = MotionFieldEstimator()
+    eight.push(scene)
+    expected = eight.push(shifted(scene, 3, 0))
+    mixed = MotionFieldEstimator()
+    mixed.push(scene)
+    found = mixed.push(shifted(scene, 3, 0).astype(np.uint16) * 257)
+    assert len(expected) > 100
+    np.testing.assert_array_equal(found.prev_points, expected.prev_points)
+    np.testing.assert_array_equal(found.cur_points, expected.cur_points)
+
+
 @pytest.mark.parametrize('change', [dict(detector='surf'), dict(max_keypoints=0),
                                     dict(refine_window=8), dict(search_radius=-5.0)])
 def test_invalid_config_rejected_with_reason(change):

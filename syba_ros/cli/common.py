@@ -29,24 +29,31 @@ def _number(cast, text, ok, wanted):
     return value
 
 
+# Option values stay within what timers, sleeps and queues can take (1e-300 fps would be a
+# frame period OpenCV and time.sleep overflow on): a finite number from 1e-6 up to 1e6.
+_SMALLEST, _LARGEST = 1e-6, 1e6
+
+
 def count(text: str) -> int:
-    """argparse type: an integer >= 0."""
-    return _number(int, text, lambda v: v >= 0, 'an integer >= 0')
+    """argparse type: an integer from 0 to 1e6."""
+    return _number(int, text, lambda v: 0 <= v <= _LARGEST, 'an integer from 0 to 1000000')
 
 
 def positive_count(text: str) -> int:
-    """argparse type: an integer >= 1."""
-    return _number(int, text, lambda v: v >= 1, 'an integer >= 1')
+    """argparse type: an integer from 1 to 1e6."""
+    return _number(int, text, lambda v: 1 <= v <= _LARGEST, 'an integer from 1 to 1000000')
 
 
 def positive_number(text: str) -> float:
-    """argparse type: a finite number > 0."""
-    return _number(float, text, lambda v: 0 < v < float('inf'), 'a finite number > 0')
+    """argparse type: a number from 1e-6 to 1e6."""
+    return _number(float, text, lambda v: _SMALLEST <= v <= _LARGEST,
+                   'a number from 1e-06 to 1e+06')
 
 
 def non_negative_number(text: str) -> float:
-    """argparse type: a finite number >= 0."""
-    return _number(float, text, lambda v: 0 <= v < float('inf'), 'a finite number >= 0')
+    """argparse type: 0 or a number from 1e-6 to 1e6."""
+    return _number(float, text, lambda v: v == 0 or _SMALLEST <= v <= _LARGEST,
+                   '0 or a number from 1e-06 to 1e+06')
 
 
 def parse_bool(text: str) -> bool:

@@ -15,6 +15,9 @@ CLOCK_HZ = 40.0
 LINGER_S = 0.5
 
 
+MIN_LOOP_NS = 1_000_000  # a loop of a bag shorter than 1 ms would only spin
+
+
 def register(subparsers):
     parser = subparsers.add_parser('play', help='publish a rosbag2 at its recorded timing')
     parser.add_argument('bag', help='rosbag2 folder (mcap or sqlite3)')
@@ -67,6 +70,11 @@ def run(args) -> int:
     remaps = _remaps(args.remap)
     reader, connections = _open(Path(args.bag), args.topics)
     try:
+        messages = sum(c.msgcount for c in connections)
+        if args.loop and (messages < 2 or reader.duration < MIN_LOOP_NS):
+            raise InputError(f'{args.bag}: cannot loop {messages} message(s) spanning '
+                             f'{reader.duration / 1e9:.3f} s (it would republish as fast as it '
+                             f'can)')
         from ..ros.runner import tool_session
 
         with tool_session():

@@ -53,7 +53,8 @@ class FrameFeatures:
     codes: np.ndarray  # the descriptors' thermometer codes, made once per frame for matching
     image_size: tuple  # (width, height)
     gray8: np.ndarray  # the 8-bit image the detector saw (kept for the refinement)
-    bits: int = 8  # the stream's bits when gray8 was made (see Gray8)
+    bits: Optional[int] = None  # the stream's bits when a uint16 frame's gray8 was made
+    # (see Gray8); None for a uint8 frame, whose gray8 is the frame on no stream's scale
 
 
 def to_gray(image: np.ndarray) -> np.ndarray:
@@ -123,7 +124,8 @@ class MotionFieldEstimator:
         points = points[np.argsort(points[:, 0], kind='stable')]  # left to right: see matcher
         features = describe(gray, points, self.bank)
         return FrameFeatures(features, thermometer_codes(features.descriptors),
-                             (gray.shape[1], gray.shape[0]), gray8, self._gray8.bits)
+                             (gray.shape[1], gray.shape[0]), gray8,
+                             None if gray.dtype == np.uint8 else self._gray8.bits)
 
     def field_between(self, previous: FrameFeatures, current: FrameFeatures) -> MotionField:
         if previous.image_size != current.image_size:
@@ -134,9 +136,11 @@ class MotionFieldEstimator:
         motion = MotionField(p.points[matches.prev_idx], c.points[matches.cur_idx],
                              matches.distance, matches.gap, current.image_size)
         if self.config.refine:
-            # a frame that raised the stream's bits: bring the previous one to the same scale
-            prev_gray8 = (previous.gray8 if current.bits <= previous.bits
-                          else previous.gray8 >> (current.bits - previous.bits))
+            # a 16-bit frame that raised the stream's bits: bring the previous 16-bit one to
+            # the same scale (an 8-bit frame is full range on any scale)
+            rescale = previous.bits is not None and current.bits is not None
+            prev_gray8 = (previous.gray8 >> (current.bits - previous.bits)
+                          if rescale and current.bits > previous.bits else previous.gray8)
             motion = self._refined(motion, prev_gray8, current.gray8)
         motion.stats.update(keypoints_prev=len(p), keypoints_cur=len(c), matches=len(matches),
                             vectors=len(motion))

@@ -33,6 +33,8 @@ def atomic_folder(path):
     ``path``, with whatever an earlier run left there (a shorter rerun leaves no stale files,
     a failed one leaves the earlier run's folder as it was)."""
     path = Path(path)
+    if path.exists() and not path.is_dir():  # before the run, not at its end
+        raise NotADirectoryError(f'{path}: is a file, not a folder this run can replace')
     temporary = path.with_name(f'.{path.name}.partial')
     shutil.rmtree(temporary, ignore_errors=True)  # left by a run that was killed
     temporary.mkdir(parents=True)
@@ -84,7 +86,7 @@ class AtomicVideo:
     def __init__(self, path, fps):
         self.path, self.fps = Path(path), fps
         self.temporary = self.path.with_name(f'.{self.path.name}.partial{self.path.suffix}')
-        self.writer, self.size = None, None
+        self.writer, self.size, self.frames = None, None, 0
 
     def write(self, image):
         """Append a frame; one of another size than the first is scaled to it (a video has one
@@ -101,11 +103,28 @@ class AtomicVideo:
                 raise OSError(f'{self.path}: cannot write a {width}x{height} video at '
                               f'{self.fps:g} fps')
         self.writer.write(image if image.ndim == 3 else cv2.cvtColor(image, cv2.COLOR_GRAY2BGR))
+        self.frames += 1
 
     def close(self, keep=True):
-        if self.writer is not None:
-            self.writer.release()
-            if keep and self.temporary.exists():
-                os.replace(self.temporary, self.path)
-        if self.temporary.exists():
-            self.temporary.unlink()
+        """Release the writer and, with keep, put the video in place, but only once it reads
+        back with every frame: OpenCV's writer says nothing when the disk fills up."""
+        try:
+            if self.writer is not None:
+                self.writer.release()
+                if keep:
+                    written = _frame_count(self.temporary)
+                    if written != self.frames:
+                        raise OSError(f'{self.path}: the video holds {written} of its '
+                                      f'{self.frames} frames (disk full?)')
+                    os.replace(self.temporary, self.path)
+        finally:
+            if self.temporary.exists():
+                self.temporary.unlink()
+
+
+def _frame_count(path) -> int:
+    capture = cv2.VideoCapture(str(path))
+    try:
+        return int(capture.get(cv2.CAP_PROP_FRAME_COUNT)) if capture.isOpened() else 0
+    finally:
+        capture.release()

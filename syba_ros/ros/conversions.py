@@ -19,7 +19,7 @@ IMAGE_ENCODINGS = {
 }
 COMPRESSED_FORMATS = ('jpeg', 'jpg', 'png')
 MIN_IMAGE_SIDE = 30  # one SYBA feature region
-MAX_IMAGE_SIDE = 16384  # a motion field's size claim beyond this is not a camera (depth memory)
+MAX_IMAGE_SIDE = 16384  # px a side: beyond this no camera (and a depth map's memory)
 
 
 def stamp_ns(stamp) -> int:
@@ -39,9 +39,7 @@ def image_to_array(msg) -> np.ndarray:
                            f'{", ".join(IMAGE_ENCODINGS)})')
     channels, dtype, code = IMAGE_ENCODINGS[encoding]
     height, width, step = int(msg.height), int(msg.width), int(msg.step)
-    if height < MIN_IMAGE_SIDE or width < MIN_IMAGE_SIDE:
-        raise MessageError(f'image {width}x{height} is smaller than the {MIN_IMAGE_SIDE}x'
-                           f'{MIN_IMAGE_SIDE} feature region')
+    _check_size(width, height)
     row_bytes = width * channels * np.dtype(dtype).itemsize
     if step < row_bytes:
         raise MessageError(f'step {step} is smaller than width x pixel size = {row_bytes}')
@@ -73,10 +71,18 @@ def compressed_to_array(msg) -> np.ndarray:
                            f'decode')
     if image.ndim == 3 and image.shape[2] == 4:
         image = cv2.cvtColor(image, cv2.COLOR_BGRA2BGR)
-    if min(image.shape[:2]) < MIN_IMAGE_SIDE:
-        raise MessageError(f'image {image.shape[1]}x{image.shape[0]} is smaller than the '
-                           f'{MIN_IMAGE_SIDE}x{MIN_IMAGE_SIDE} feature region')
+    _check_size(image.shape[1], image.shape[0])
     return image
+
+
+def _check_size(width, height):
+    """A camera image holds at least one feature region and is no larger than a motion field
+    may claim (the ego-motion and monitor nodes would refuse its fields)."""
+    if height < MIN_IMAGE_SIDE or width < MIN_IMAGE_SIDE:
+        raise MessageError(f'image {width}x{height} is smaller than the {MIN_IMAGE_SIDE}x'
+                           f'{MIN_IMAGE_SIDE} feature region')
+    if height > MAX_IMAGE_SIDE or width > MAX_IMAGE_SIDE:
+        raise MessageError(f'image {width}x{height} is larger than {MAX_IMAGE_SIDE} px a side')
 
 
 def array_to_image(array: np.ndarray, header=None):
