@@ -61,6 +61,16 @@ def test_drops_warn_and_restarts_are_only_counted():
     assert restarted.level == 'OK' and dict(restarted.values)['restarts'] == 1
 
 
+def test_a_stream_that_restarts_at_most_frames_warns():
+    """A 1 Hz camera against max_stamp_jump 0.5 s, or frames all stamped 0: every frame
+    starts the stream over and nothing comes out, which must not read as ok."""
+    slow = status(durations=[0.01], window={'restart stamp_jump': 1})
+    assert slow.level == 'WARN'
+    assert slow.message == '1 of 1 messages restarted the stream (stamp_jump 1): no output'
+    frozen = status(window={'restart stamp_backwards': 9})
+    assert frozen.level == 'WARN' and 'stamp_backwards 9' in frozen.message
+
+
 def test_an_error_and_warnings_are_all_named():
     both = status(durations=[0.2] * 5, since=5.0, window={'skipped image': 4})
     assert both.level == 'ERROR'

@@ -12,7 +12,9 @@ numbers, so the rules are testable without a ROS graph:
 * ERROR: more than ``max_reject_fraction`` of the messages of the last period were rejected;
 * WARN: no message for ``stale_input_s`` (or none yet); processing took more than ``max_load``
   of the period (slower than the input: the camera queue drops frames); any message rejected
-  or any field dropped in the last period;
+  or any field dropped in the last period; more than half of the period's messages restarted
+  the stream (a camera slower than ``max_stamp_jump`` allows, or stamps that do not advance:
+  nothing comes out). A restart now and then (a bag looping) is only counted;
 * OK otherwise.
 
 Times are monotonic wall time, not the node clock: a paused /clock must not hide a dead input.
@@ -74,6 +76,7 @@ def health_status(window_s, durations_s, since_input_s, window_counts, total_cou
     handled = len(durations_s)
     rejected = sum(_with_prefix(window_counts, REJECTED).values())
     dropped = sum(_with_prefix(window_counts, DROPPED).values())
+    restarts = _with_prefix(window_counts, RESTARTED)
     busy_s = float(sum(durations_s))
     load = busy_s / window_s if window_s > 0 else 0.0
     errors, warnings = [], []
@@ -89,6 +92,10 @@ def health_status(window_s, durations_s, since_input_s, window_counts, total_cou
         warnings.append(f'processing {100 * load:.0f} % of the time: slower than the input')
     if dropped:
         warnings.append(f'{dropped} dropped')
+    if handled and sum(restarts.values()) > handled / 2:
+        causes = ', '.join(f'{cause} {n}' for cause, n in restarts.items())
+        warnings.append(f'{sum(restarts.values())} of {handled} messages restarted the stream '
+                        f'({causes}): no output')
     level = 'ERROR' if errors else 'WARN' if warnings else 'OK'
     values = [('input_rate_hz', handled / window_s if window_s > 0 else 0.0),
               ('processing_mean_ms', 1000.0 * busy_s / handled if handled else float('nan')),
