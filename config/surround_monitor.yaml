@@ -12,7 +12,7 @@
     lane_angle: 15.0  # passing: most angle between a box's bottom-centre motion and the line to the vanishing point for it to recede along its lane, deg [0.0 .. 90.0]
     edge_margin: 4  # px from the image border that count as touching it [0 .. 100]
     window: 5  # frames of a track the rates and the vote use [2 .. 100]
-    ttc_error_s: 2.0  # time to contact below which a warning is an ERROR, s [0.0 .. 60.0]
+    ttc_error_s: 2.0  # time to contact below which a vehicle ahead in or moving into the ego lane is an ERROR, s [0.0 .. 60.0]
     min_iou: 0.1  # least IoU for a detection to continue a track [0.0 .. 1.0]
     centroid_gate: 1.5  # without overlap: farthest centroid jump from the predicted position, in box sizes [0.0 .. 10.0]
     max_missed: 2  # frames a track survives without a detection [0 .. 30]

@@ -37,6 +37,31 @@ def test_pipeline_reports_the_scenario_event(event):
     assert seen.most_common(1)[0][0] == event
 
 
+def levels_on_truth(event, period_s):
+    """(event, level) counts of the scenario's exact boxes, with the minimum time to contact."""
+    scene = Scene(event, frames=40)
+    tracker, classifier, levels, ttcs = Tracker(), EventClassifier(), Counter(), []
+    for index in range(scene.frames):
+        _, boxes = scene.render(index)
+        tracker.update([(x0, y0, x1 - x0, y1 - y0) for _, _, (x0, y0, x1, y1) in boxes])
+        for track in tracker.confirmed():
+            found = classifier.classify(track, scene.size)
+            ttc = time_to_contact(track, period_s)
+            ttcs.append(ttc)
+            levels[found, classifier.level(found, ttc)] += 1
+    return levels, np.nanmin(ttcs)
+
+
+def test_only_a_vehicle_closing_in_ahead_is_an_error():
+    """The car slowing ahead at 20 Hz comes within 2 s; a car entering from behind has a box
+    that grows faster still (more of it comes into view), but it is beside the ego vehicle,
+    not in its path: WARN."""
+    ahead, ahead_ttc = levels_on_truth('slowing_ahead', 0.05)
+    assert ahead_ttc < 2.0 and ahead['slowing_ahead', 'ERROR'] > 0
+    behind, behind_ttc = levels_on_truth('approaching_from_behind', 0.05)
+    assert behind_ttc < 1.0 and {level for _, level in behind} == {'WARN'}
+
+
 def test_lateral_offset_regions():
     config = EventConfig()
     size = (640, 360)
@@ -50,8 +75,11 @@ def test_time_to_contact_and_level():
     track = Track(1, (0, 0, 10, 10), 0, 5, scale_rate=0.04)
     assert time_to_contact(track, 0.04) == pytest.approx(1.0)
     classifier = EventClassifier()
-    assert classifier.level(1.0) == 'ERROR' and classifier.level(5.0) == 'WARN'
-    assert classifier.level(float('nan')) == 'WARN'
+    for event in ('slowing_ahead', 'changing_lane'):  # closing in on the ego vehicle's path
+        assert classifier.level(event, 1.0) == 'ERROR' and classifier.level(event, 5.0) == 'WARN'
+        assert classifier.level(event, float('nan')) == 'WARN'
+    for event in ('passing', 'approaching_from_behind', 'moving_vehicle'):  # beside, or away
+        assert classifier.level(event, 1.0) == 'WARN'
     receding = Track(2, (0, 0, 10, 10), 0, 5, scale_rate=-0.02)
     assert np.isnan(time_to_contact(receding, 0.04))
 

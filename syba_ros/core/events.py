@@ -25,8 +25,12 @@ Rules, first match wins (rates per frame, over the last ``window`` boxes of the 
 * otherwise ``moving_vehicle``.
 
 A track's event is the most frequent of its last ``window`` frame events, so one noisy box does
-not flip it. Severity is ``ERROR`` when the time to contact from the scale change (the box's
-size over its growth rate) is below ``ttc_error_s``, else ``WARN``.
+not flip it. Severity is ``ERROR`` for a vehicle ahead in or moving into the ego lane
+(``slowing_ahead``, ``changing_lane``: the events that close in on the ego vehicle's path)
+when the time to contact from the scale change (the box's size over its growth rate) is
+below ``ttc_error_s``, else ``WARN``. A vehicle passing or in a side lane is never an ERROR:
+its box also grows as it enters the view or jitters (a 2 % growth per frame at 25 Hz reads as
+2 s to contact), and it is not on the ego vehicle's path.
 """
 from collections import Counter, deque
 from dataclasses import dataclass
@@ -38,6 +42,7 @@ from .tracking import Track
 
 EVENTS = ('passing', 'changing_lane', 'approaching_from_behind', 'slowing_ahead',
           'moving_vehicle')
+IN_PATH = ('slowing_ahead', 'changing_lane')  # the events whose time to contact can be an ERROR
 WARN, ERROR = 'WARN', 'ERROR'
 
 
@@ -63,8 +68,8 @@ class EventConfig:
                                       'along its lane, deg', 0.0, 90.0)
     edge_margin: int = setting(4, 'px from the image border that count as touching it', 0, 100)
     window: int = setting(5, 'frames of a track the rates and the vote use', 2, 100)
-    ttc_error_s: float = setting(2.0, 'time to contact below which a warning is an ERROR, s',
-                                 0.0, 60.0)
+    ttc_error_s: float = setting(2.0, 'time to contact below which a vehicle ahead in or moving '
+                                      'into the ego lane is an ERROR, s', 0.0, 60.0)
 
     def validate(self):
         check(self)
@@ -143,8 +148,9 @@ class EventClassifier:
         best = max(counts.values())
         return next(e for e in reversed(votes) if counts[e] == best)
 
-    def level(self, ttc_s: float) -> str:
-        return ERROR if np.isfinite(ttc_s) and ttc_s < self.config.ttc_error_s else WARN
+    def level(self, event: str, ttc_s: float) -> str:
+        closing = event in IN_PATH and np.isfinite(ttc_s) and ttc_s < self.config.ttc_error_s
+        return ERROR if closing else WARN
 
     def drop(self, track_id: int):
         self.votes.pop(track_id, None)
