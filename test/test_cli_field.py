@@ -182,12 +182,22 @@ def test_quiet_prints_nothing(image_folder, tmp_path, capsys):
     assert capsys.readouterr().out == ''
 
 
+def float_images(folder):
+    """A folder of float32 TIFFs, which OpenCV reads but the pipeline does not take."""
+    folder.mkdir()
+    for k in range(2):
+        cv2.imwrite(str(folder / f'{k}.tiff'), np.full((60, 80), 0.5, np.float32))
+    return folder
+
+
 @pytest.mark.parametrize('make_input,reason', [
     (lambda tmp: tmp / 'missing', 'no such file'),
     (lambda tmp: (tmp / 'empty').mkdir() or tmp / 'empty', 'no images'),
     (lambda tmp: (tmp / 'notes.txt').write_text('hello') and tmp / 'notes.txt', 'not an image folder'),
     (lambda tmp: (tmp / 'broken.mp4').write_bytes(b'\0' * 100) and tmp / 'broken.mp4', 'not a readable video'),
     (lambda tmp: (tmp / 'broken.mcap').write_bytes(b'garbage') and tmp / 'broken.mcap', 'not a readable rosbag2'),
+    (lambda tmp: '', 'argument input: expected a path, got an empty string'),
+    (lambda tmp: float_images(tmp / 'float'), 'float: frame 0: need a non-empty uint8/uint16 image'),
 ])
 def test_bad_input_exits_nonzero_with_one_line(tmp_path, make_input, reason):
     result = run_cli('field', make_input(tmp_path), '-o', tmp_path / 'out')

@@ -61,3 +61,16 @@ def test_every_accepted_frame_draws_as_bgr(shape, dtype):
     picture = draw_motion_field(np.zeros(shape, dtype), f)
     assert picture.shape == (20, 30, 3) and picture.dtype == np.uint8
     assert picture.any()  # the vector was drawn
+
+
+@pytest.mark.parametrize('change', [dict(image_size=(640.5, 480)), dict(image_size=(np.nan, 480)),
+                                    dict(image_size=(640,)),
+                                    dict(distance=np.array(['a'], object)),
+                                    dict(prev_points=np.array([[1 + 2j, 0]]))])
+def test_a_field_of_the_wrong_kind_is_refused_when_built(change):
+    """Fractional or NaN sizes and object, text or complex arrays are a ValueError here, not a
+    TypeError from OpenCV or numpy deep inside the depth map or the classifier."""
+    arrays = dict(prev_points=np.zeros((1, 2), np.float32), cur_points=np.ones((1, 2), np.float32),
+                  distance=np.zeros(1, np.int32), gap=np.zeros(1, np.int32), image_size=(640, 480))
+    with pytest.raises(ValueError):
+        MotionField(**(arrays | change))

@@ -457,3 +457,21 @@ def test_a_node_that_rcl_cannot_start_says_why_with_exit_code_2(ros_args, ros_en
     assert done.returncode == 2
     assert 'EgoMotion: cannot start: failed to initialize rcl' in done.stderr
     assert 'Traceback' not in done.stderr
+
+
+def test_shutdown_tolerates_losing_the_race_with_the_signal_handler(monkeypatch):
+    """A SIGINT while a node starts can shut rclpy down between try_shutdown's check and its
+    call ("rcl_shutdown already called"): that is a clean stop, any other failure is not."""
+    import rclpy
+
+    from syba_ros.ros import runner
+
+    def already_called():
+        raise RuntimeError('rcl_shutdown already called')
+
+    monkeypatch.setattr(rclpy, 'try_shutdown', already_called)
+    monkeypatch.setattr(rclpy, 'ok', lambda: False)
+    runner.shut_down()
+    monkeypatch.setattr(rclpy, 'ok', lambda: True)
+    with pytest.raises(RuntimeError):
+        runner.shut_down()

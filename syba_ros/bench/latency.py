@@ -48,7 +48,10 @@ def register(subparsers):
 
 def run(args) -> int:
     from ..cli.launch import SHM_PROFILE, config_dir
+    from ..io.frames import InputError, open_frames
 
+    if len(open_frames(args.bag)) < 2:
+        raise InputError(f'{args.bag}: fewer than two frames to publish')
     params = config_dir()
     print(f'{"encoding":8} {"profile":8} {"rate":>4} {"frames":>6} {"ego p50/p95 ms":>15} '
           f'{"warn p50/p95 ms":>16} {"drops fm/ego/mon":>17}', flush=True)

@@ -10,6 +10,7 @@ without an ego_motion or a warnings output. Queues are bounded by QoS depth (sen
 5; results: keep last 10), so a flat RSS is the check that nothing else grows.
 """
 import json
+import os
 import re
 import subprocess
 import tempfile
@@ -21,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..cli.common import positive_number
+from ..io.frames import InputError
 
 NAMESPACE = '/soak'
 TOPIC = f'{NAMESPACE}/camera/image_raw'
@@ -253,6 +255,8 @@ def table(figures: SoakFigures) -> str:
 
 
 def run(args) -> int:
+    if args.json and not os.access(Path(args.json).resolve().parent, os.W_OK):
+        raise InputError(f'{args.json}: its folder is not writable (checked before the run)')
     figures = soak(args.minutes * 60.0, args.rate, args.warmup)
     print(table(figures), flush=True)
     if args.json:

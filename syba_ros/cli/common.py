@@ -7,9 +7,11 @@ from ..core.field_estimator import FieldConfig
 
 
 def add_input_options(parser):
-    parser.add_argument('input', help='image folder (sorted by name), video file, or rosbag2 '
-                                      '(folder or .mcap/.db3)')
-    parser.add_argument('-o', '--output', required=True, help='output folder (created)')
+    parser.add_argument('input', type=path_text,
+                        help='image folder (sorted by name), video file, or rosbag2 (folder or '
+                             '.mcap/.db3)')
+    parser.add_argument('-o', '--output', type=path_text, required=True,
+                        help='output folder (created)')
     parser.add_argument('--topic', help='image topic in a bag (Image or CompressedImage); '
                                         'needed only when the bag has several')
     parser.add_argument('--fps', type=positive_number, default=10.0,
@@ -54,6 +56,13 @@ def non_negative_number(text: str) -> float:
     """argparse type: 0 or a number from 1e-6 to 1e6."""
     return _number(float, text, lambda v: v == 0 or _SMALLEST <= v <= _LARGEST,
                    '0 or a number from 1e-06 to 1e+06')
+
+
+def path_text(text: str) -> str:
+    """argparse type: a path, not the empty string (which would mean the current folder)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError('expected a path, got an empty string')
+    return text
 
 
 def parse_bool(text: str) -> bool:
@@ -150,7 +159,10 @@ def frames_and_fields(source, estimator, args):
             if args.max_frames and frame.index >= args.max_frames:
                 break
             progress.step()
-            field = estimator.push(frame.image)
+            try:
+                field = estimator.push(frame.image)
+            except ValueError as error:  # a frame the pipeline cannot take (a float TIFF)
+                raise ValueError(f'{args.input}: frame {frame.index}: {error}') from None
             progress.clear()
             fields += field is not None
             read += 1

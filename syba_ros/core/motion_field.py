@@ -35,6 +35,13 @@ class MotionField:
                   np.shape(self.distance), np.shape(self.gap))
         if shapes != ((n, 2), (n, 2), (n,), (n,)):
             raise ValueError(f'inconsistent motion field arrays: {shapes}')
+        kinds = {np.asarray(a).dtype.kind for a in (self.prev_points, self.cur_points,
+                                                     self.distance, self.gap)}
+        if n and not kinds <= set('biuf'):  # object, complex or text arrays fail later, oddly
+            raise ValueError(f'motion field arrays must be real numbers, got kinds {kinds}')
+        size = self.image_size
+        if len(size) != 2 or not all(float(v).is_integer() for v in size):  # nan, 640.5
+            raise ValueError(f'image_size must be (width, height) in whole px, got {size}')
 
     @classmethod
     def empty(cls, image_size=(0, 0)):

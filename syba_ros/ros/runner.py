@@ -85,8 +85,18 @@ def run_node(node_class, args=None) -> int:
             node.destroy_node()
             # a plain logger: the node's would publish to /rosout of a context already shut down
             rclpy.logging.get_logger(name).info(f'stopping; {counts or "no messages"}')
-        rclpy.try_shutdown()
+        shut_down()
     return 0
+
+
+def shut_down():
+    """rclpy.try_shutdown, which can lose a race with rclpy's own signal handler: a SIGINT
+    between its "still running?" check and its shutdown makes rcl say "already called"."""
+    try:
+        rclpy.try_shutdown()
+    except RuntimeError:  # rclpy's RCLError
+        if rclpy.ok():
+            raise
 
 
 def main_for(node_class):
@@ -106,7 +116,7 @@ def tool_session():
     try:
         yield
     finally:
-        rclpy.try_shutdown()
+        shut_down()
         for number, handler in previous.items():
             signal.signal(number, handler)
 
