@@ -41,21 +41,45 @@ TARGET_ACCURACY, TARGET_STATIONARY = 0.98, 0.95
 SMOOTHED = EgoMotionConfig(smoothing_pairs=3)  # the optional smoothing, shown on the highway
 
 
-def run_stream(images, period_s, config=None):
-    """Classify every consecutive pair: (results, field ms per pair, ego+depth ms per pair)."""
-    estimator, classifier = MotionFieldEstimator(), EgoMotionClassifier(config)
-    results, field_ms, ego_ms = [], [], []
+# The sensitivity table of docs/ego_motion.md: one classifier setting changed at a time.
+SENSITIVITY = ((None, None), ('weighting', 'count'), ('bin_width_deg', 5.0),
+               ('bin_width_deg', 20.0), ('peak_window_deg', 10.0), ('peak_window_deg', 90.0),
+               ('peak_tolerance_deg', 30.0), ('peak_tolerance_deg', 60.0),
+               ('min_magnitude_px', 0.5), ('min_magnitude_px', 2.0),
+               ('stationary_fraction', 0.2), ('stationary_fraction', 0.4),
+               ('min_support', 0.4), ('min_support', 0.55), ('min_support', 0.6),
+               ('split_x', 0.4), ('split_x', 0.6), ('smoothing_pairs', 3))
+
+
+def stream_fields(images):
+    """The motion field of every consecutive pair, and the mean field ms per pair."""
+    estimator, fields, field_ms = MotionFieldEstimator(), [], []
     for image in images:
         start = time.perf_counter()
         field = estimator.push(image)
-        middle = time.perf_counter()
-        if field is None:
-            continue
+        if field is not None:
+            fields.append(field)
+            field_ms.append(1e3 * (time.perf_counter() - start))
+    return fields, float(np.mean(field_ms))
+
+
+def classify_stream(fields, period_s, config=None):
+    """Each field through one classifier and the depth estimate, as the node does: (results,
+    mean ego+depth ms per pair)."""
+    classifier, results, ego_ms = EgoMotionClassifier(config), [], []
+    for field in fields:
+        start = time.perf_counter()
         results.append(classifier.update(field))
         estimate_depth(field, period_s=period_s)
-        field_ms.append(1e3 * (middle - start))
-        ego_ms.append(1e3 * (time.perf_counter() - middle))
-    return results, float(np.mean(field_ms)), float(np.mean(ego_ms))
+        ego_ms.append(1e3 * (time.perf_counter() - start))
+    return results, float(np.mean(ego_ms))
+
+
+def run_stream(images, period_s, config=None):
+    """Classify every consecutive pair: (results, field ms per pair, ego+depth ms per pair)."""
+    fields, field_ms = stream_fields(images)
+    results, ego_ms = classify_stream(fields, period_s, config)
+    return results, field_ms, ego_ms
 
 
 def kitti_labels(clip_dir: Path) -> list:
@@ -80,9 +104,8 @@ def variant_of(images, labels, variant):
     return images, labels
 
 
-def kitti_rows(data: Path):
-    """One dict per clip and variant: accuracy, confusion counts, timing."""
-    rows = []
+def kitti_streams(data: Path):
+    """(clip, variant, images, per-pair labels) of every KITTI clip and variant."""
     for clip in KITTI_CLIPS:
         clip_dir = data / 'kitti_odometry_vo' / clip
         paths = sorted((clip_dir / 'image_l').glob('*.png'))
@@ -93,17 +116,51 @@ def kitti_rows(data: Path):
         if len(labels) != len(images) - 1:
             raise InputError(f'{clip_dir}: {len(labels)} labels for {len(images)} frames')
         for variant in VARIANTS:
-            frames, truth = variant_of(images, labels, variant)
-            results, field_ms, ego_ms = run_stream(frames, period_s=0.1)
-            called = [r.motion for r in results]
-            rows.append(dict(clip=clip, variant=variant, pairs=len(called),
-                             correct=sum(c == t for c, t in zip(called, truth)),
-                             stationary=called.count('stationary'),
-                             abrupt=sum(r.abrupt for r in results),
-                             confidence=float(np.median([r.confidence for r in results])),
-                             confusion=Counter(zip(truth, called)), field_ms=field_ms,
-                             ego_ms=ego_ms))
+            yield (clip, variant) + variant_of(images, labels, variant)
+
+
+def kitti_rows(data: Path):
+    """One dict per clip and variant: accuracy, confusion counts, timing."""
+    rows = []
+    for clip, variant, frames, truth in kitti_streams(data):
+        results, field_ms, ego_ms = run_stream(frames, period_s=0.1)
+        called = [r.motion for r in results]
+        rows.append(dict(clip=clip, variant=variant, pairs=len(called),
+                         correct=sum(c == t for c, t in zip(called, truth)),
+                         stationary=called.count('stationary'),
+                         abrupt=sum(r.abrupt for r in results),
+                         confidence=float(np.median([r.confidence for r in results])),
+                         confusion=Counter(zip(truth, called)), field_ms=field_ms,
+                         ego_ms=ego_ms))
     return rows
+
+
+def sensitivity_markdown(data: Path, stationary_frames: int) -> str:
+    """The classifier settings of SENSITIVITY, one at a time, on the same fields: the worst
+    KITTI clip/variant, the stationary camera's share called stationary and the highway's
+    calls. The fields are computed once; only the classifier runs per setting."""
+    kitti = [(stream_fields(frames)[0], truth) for _, _, frames, truth in kitti_streams(data)]
+    stationary = stream_fields(video_frames(data / STATIONARY_VIDEO, stationary_frames)[0])[0]
+    highway = stream_fields(video_frames(data / HIGHWAY_VIDEO, 0)[0])[0]
+    shown = ('approaching', 'uncertain', 'pan_left')
+    lines = [f'| change | worst KITTI clip/variant | traffic: stationary ({len(stationary)} '
+             f'pairs) | highway: {" / ".join(shown)} (of {len(highway)}) |', '|---|---:|---:|---|']
+    for name, value in SENSITIVITY:
+        config = EgoMotionConfig(**({} if name is None else {name: value}))
+
+        def calls(fields):
+            classifier = EgoMotionClassifier(config)
+            return [classifier.update(field).motion for field in fields]
+
+        worst = min(sum(c == t for c, t in zip(calls(fields), truth)) / len(truth)
+                    for fields, truth in kitti)
+        still = calls(stationary).count('stationary') / len(stationary)
+        counts = Counter(calls(highway))
+        others = ''.join(f', {counts[m]} {m}' for m in MOTIONS if m not in shown and counts[m])
+        lines.append(f'| `{"defaults" if name is None else f"{name}={value}"}` | '
+                     f'{100 * worst:.0f} % | {100 * still:.1f} % | '
+                     f'{" / ".join(str(counts[m]) for m in shown)}{others} |')
+    return '\n'.join(lines)
 
 
 def video_frames(path: Path, limit: int):
@@ -189,7 +246,10 @@ def run(args) -> int:
                          data / HIGHWAY_VIDEO, 0, SMOOTHED)
     print('## Videos without labels: class distribution\n')
     print(video_markdown([stationary, highway, smoothed]) + '\n')
-    print(verdict(kitti, stationary))
+    print(verdict(kitti, stationary), flush=True)
+    if args.sensitivity:
+        print('\n## Sensitivity: one classifier setting changed at a time, the same fields\n')
+        print(sensitivity_markdown(data, args.stationary_frames))
     return 0
 
 
@@ -199,4 +259,6 @@ def register(subparsers):
     add_data_option(parser)
     parser.add_argument('--stationary-frames', type=count, default=0,
                         help='frames of the stationary traffic video to use (0 = all 1699)')
+    parser.add_argument('--sensitivity', action='store_true',
+                        help='also the table of classifier settings changed one at a time')
     parser.set_defaults(func=run)
