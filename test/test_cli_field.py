@@ -59,6 +59,19 @@ def test_a_size_change_is_said_and_matching_starts_again(scene, tmp_path):
     assert {row['pair'] for row in rows} == {'0', '1', '3', '4'}
 
 
+def test_frames_too_small_for_a_region_are_said(tmp_path):
+    """A 20x20 video gives pairs without vectors: said once, not silently."""
+    folder = tmp_path / 'tiny'
+    folder.mkdir()
+    for k in range(3):
+        cv2.imwrite(str(folder / f'{k}.png'), np.full((20, 20), 40 * k, np.uint8))
+    result = run_cli('field', folder, '-o', tmp_path / 'out', '--frames', 'none', '--quiet')
+    assert result.returncode == 0, result.stderr
+    assert result.stderr.splitlines() == [
+        f'syba_ros: note: {folder}: frame 0 is 20x20, smaller than the 30x30 feature region: '
+        f'no vectors at this size']
+
+
 def test_an_unreadable_image_in_a_folder_is_skipped_and_named(scene, tmp_path):
     """One bad file costs its frame, not the run: the frames around it still pair up, and the
     note names the file."""

@@ -3,6 +3,7 @@ import argparse
 import dataclasses
 import sys
 
+from ..core.descriptor import REGION_SIZE
 from ..core.field_estimator import FieldConfig
 
 
@@ -146,8 +147,8 @@ def frames_and_fields(source, estimator, args):
     The field is None for the first frame (nothing to match yet) and for a frame whose size
     differs from the one before (matching starts again); the caller decides what a frame
     without a field means for it. What the input lost is said on stderr, whatever --quiet: a
-    size change when it happens, undecodable frames and an input shorter than its header at
-    the end. An input that gives no field at all ends in ValueError, raised inside the
+    size change or frames too small for a feature region when they start, undecodable frames
+    and an input shorter than its header at the end. An input that gives no field at all ends in ValueError, raised inside the
     caller's loop, so its atomic outputs never appear.
     """
     total = min(len(source), args.max_frames) if args.max_frames else len(source)
@@ -171,6 +172,9 @@ def frames_and_fields(source, estimator, args):
                 note(f'{args.input}: frame {frame.index} is {size[0]}x{size[1]}, the one before '
                      f'{previous_size[0]}x{previous_size[1]}: no field for pair '
                      f'{frame.index - 1}; matching starts again')
+            if size != previous_size and min(size) < REGION_SIZE:
+                note(f'{args.input}: frame {frame.index} is {size[0]}x{size[1]}, smaller than '
+                     f'the {REGION_SIZE}x{REGION_SIZE} feature region: no vectors at this size')
             yield frame, field
         else:
             if source.skipped:
