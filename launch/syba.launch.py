@@ -6,12 +6,11 @@ optionally `ros2 bag play` of a bag (with --clock when use_sim_time is true), as
 `syba_ros launch` starts them: the camera topic and transport default to the bag's image
 topic and its message type (else /camera/image_raw, raw), and the player waits
 PLAY_DELAY_S after the nodes' start so the first frames are not lost to discovery.
-shm:=true loads the Fast DDS shared-memory profile that keeps large raw images from being
-lost with best-effort QoS, unless FASTRTPS_DEFAULT_PROFILES_FILE is already set (see
-docs/ros_interface.md).
+shm:=true loads the package's Fast DDS shared-memory profile (whatever params_dir is) that
+keeps large raw images from being lost with best-effort QoS, unless
+FASTRTPS_DEFAULT_PROFILES_FILE is already set (see docs/ros_interface.md).
 """
 import os
-from pathlib import Path
 from types import SimpleNamespace
 
 import yaml
@@ -31,9 +30,18 @@ from syba_ros.nodes import NODES
 NODE_START_S = 1.0
 
 
-def _is_true(text):
-    """A launch argument as the nodes read it (YAML): true, True, yes, on ..."""
+def _parameter_true(text):
+    """A boolean launch argument that becomes a ROS parameter, read as the nodes read it
+    (YAML): true, True, yes, on ..."""
     return yaml.safe_load(text or 'false') is True
+
+
+def _condition_true(text):
+    """A boolean launch argument read as launch's IfCondition reads it: true/false or 1/0."""
+    value = text.strip().lower()
+    if value not in ('true', 'false', '1', '0'):
+        raise RuntimeError(f'syba.launch.py: expected true, false, 1 or 0, got {text!r}')
+    return value in ('true', '1')
 
 
 def _setup(context):
@@ -41,7 +49,7 @@ def _setup(context):
         return LaunchConfiguration(name).perform(context)
 
     bag, params_dir = value('bag'), value('params_dir')
-    use_sim_time = _is_true(value('use_sim_time'))
+    use_sim_time = _parameter_true(value('use_sim_time'))
     actions = []
     choice = SimpleNamespace(bag=bag or None, topic=value('camera') or None,
                              transport=value('transport') or None)
@@ -53,7 +61,7 @@ def _setup(context):
         topic, transport = camera_choice(SimpleNamespace(**{**vars(choice), 'bag': None}))
         actions.append(LogInfo(msg='syba.launch.py: rosbags is not installed, so the camera '
                                    f'is {topic} ({transport}) from the arguments'))
-    profile = shm_profile(Path(params_dir)) if _is_true(value('shm')) else None
+    profile = shm_profile() if _condition_true(value('shm')) else None
     if profile:
         actions.append(SetEnvironmentVariable('FASTRTPS_DEFAULT_PROFILES_FILE', str(profile)))
     for name in NODES:
@@ -75,8 +83,9 @@ def generate_launch_description():
         DeclareLaunchArgument('bag', default_value='', description='rosbag2 to play (optional)'),
         DeclareLaunchArgument('rate', default_value='1.0', description='bag playback rate'),
         DeclareLaunchArgument('camera', default_value='',
-                              description="camera topic (default: the bag's image topic, else "
-                                          '/camera/image_raw)'),
+                              description="camera topic of the transport (default: the bag's "
+                                          'image topic, else /camera/image_raw or its '
+                                          '/compressed)'),
         DeclareLaunchArgument('transport', default_value='', choices=['', 'raw', 'compressed'],
                               description="camera transport (default: from the bag's message "
                                           'type, else raw)'),

@@ -344,7 +344,7 @@ class Scenario(threading.Thread):
 @pytest.fixture(scope='module')
 def catalogue_run(ros_env):
     """Every node-level case, all scenarios at once; the nodes stopped and their logs kept."""
-    env = child_environment(config_dir()) | {k: ros_env[k] for k in (
+    env = child_environment() | {k: ros_env[k] for k in (
         'ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOG_DIR',
         'FASTRTPS_DEFAULT_PROFILES_FILE')}
     nodes = {ns: NodeUnderTest(spec[0], ns, spec[1], env) for ns, spec in SCENARIOS.items()}
@@ -561,8 +561,37 @@ def test_play_refuses_to_loop_a_bag_without_duration(tmp_path, ros_env):
     bag = first_camera_messages(tmp_path / 'one_message', 1)
     result = subprocess.run(syba('play', bag, '--loop'), env=ros_env, capture_output=True,
                             text=True, timeout=60)
-    assert result.returncode == 2 and 'cannot loop 1 message(s) spanning 0.000 s' in result.stderr, (
-        result.stderr)
+    assert result.returncode == 2, result.stderr
+    assert 'cannot loop 1 message(s) in a bag of 0.000 s' in result.stderr, result.stderr
+
+
+def test_a_loop_of_some_topics_keeps_the_bag_s_period(tmp_path, ros_env):
+    """Two /a messages 100 ns apart and one /b 0.5 s later: looping /a alone replays it once
+    per 0.5 s bag, not as fast as it can."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    String = typestore.types['std_msgs/msg/String']
+    bag = tmp_path / 'short_a_long_b'
+    with Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        a = writer.add_connection('/a', String.__msgtype__, typestore=typestore)
+        b = writer.add_connection('/b', String.__msgtype__, typestore=typestore)
+        raw = typestore.serialize_cdr(String(data='x'), String.__msgtype__)
+        start = 1_000_000_000
+        for connection, stamp in ((a, start), (a, start + 100), (b, start + 500_000_000)):
+            writer.write(connection, stamp, raw)
+    player = subprocess.Popen(syba('play', bag, '--topics', '/a', '--loop'), env=ros_env,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = player.stdout.readline()  # 'playing ...': the loop starts now
+        assert line.startswith('playing'), line
+        time.sleep(1.2)  # three passes at most
+    finally:
+        player.send_signal(signal.SIGINT)
+        out, err = player.communicate(timeout=30)
+    published = int(re.search(r'published (\d+) messages', out).group(1))
+    assert 2 <= published <= 6, (out, err)
 
 
 def test_an_undecodable_message_in_a_bag_is_skipped_and_counted(tmp_path):

@@ -378,12 +378,39 @@ def test_a_video_that_does_not_read_back_whole_is_an_error(image_folder, tmp_pat
         def release(self):
             self.writer.release()
 
-    monkeypatch.setattr(cv2, 'VideoWriter', FullDisk)
     out = tmp_path / 'out'
-    assert main(['field', str(image_folder), '-o', str(out), '--quiet', '--frames', 'video']) == 2
+    assert main(['field', str(image_folder), '-o', str(out), '--quiet', '--frames', 'both',
+                 '--max-frames', '2']) == 0
+    earlier = {p.relative_to(out): p.read_bytes() for p in out.rglob('*') if p.is_file()}
+    monkeypatch.setattr(cv2, 'VideoWriter', FullDisk)
+    assert main(['field', str(image_folder), '-o', str(out), '--quiet', '--frames', 'both']) == 2
     assert 'the video holds 1 of its 2 frames' in capsys.readouterr().err
-    assert not (out / 'field.mp4').exists() and not [p for p in out.iterdir()
-                                                      if p.name.startswith('.')]
+    # nothing of the failed run is put in place, the CSV and frames/ included
+    assert {p.relative_to(out): p.read_bytes() for p in out.rglob('*') if p.is_file()} == earlier
+
+
+@pytest.mark.parametrize('command, folder', [('field', 'frames'), ('ego', 'plots'),
+                                             ('ego', 'depth')])
+def test_an_input_that_is_one_of_the_outputs_is_refused(command, folder, image_folder, tmp_path,
+                                                        capsys):
+    """field OUT/frames -o OUT would replace (or, with --frames none, remove) its own input."""
+    out = tmp_path / 'out'
+    inside = out / folder
+    inside.mkdir(parents=True)
+    for image in image_folder.iterdir():
+        (inside / image.name).write_bytes(image.read_bytes())
+    before = sorted(p.name for p in inside.iterdir())
+    assert main([command, str(inside), '-o', str(out), '--quiet']) == 2
+    assert 'the input is the output' in capsys.readouterr().err
+    assert sorted(p.name for p in inside.iterdir()) == before
+
+
+def test_a_folder_of_the_user_s_own_with_an_output_name_is_not_removed(image_folder, tmp_path):
+    out = tmp_path / 'out'
+    (out / 'frames').mkdir(parents=True)
+    (out / 'frames' / 'notes.txt').write_text('mine')
+    assert main(['field', str(image_folder), '-o', str(out), '--quiet', '--frames', 'none']) == 0
+    assert (out / 'frames' / 'notes.txt').read_text() == 'mine'
 
 
 def test_an_output_folder_taken_by_a_file_fails_before_the_run(image_folder, tmp_path, capsys):

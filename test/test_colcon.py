@@ -176,3 +176,19 @@ def test_launch_file_takes_the_camera_from_the_bag_and_plays_it_after_the_nodes(
 def test_launch_file_refuses_a_missing_bag_with_the_reason(launch_file, tmp_path):
     with pytest.raises(RuntimeError, match='no such bag'):
         launch_file.setup(bag=str(tmp_path / 'missing'))
+
+
+def test_launch_file_compressed_without_a_bag_and_its_shm_switch(launch_file, monkeypatch,
+                                                                tmp_path):
+    """transport:=compressed alone takes the raw camera's /compressed topic (not the raw topic,
+    whose type would not match); shm reads as launch conditions do (1/0, true/false), and the
+    profile is the package's whatever params_dir says."""
+    monkeypatch.delenv('FASTRTPS_DEFAULT_PROFILES_FILE', raising=False)
+    actions = launch_file.setup(transport='compressed', shm='1', params_dir=str(tmp_path))
+    assert actions['Node'][0].kwargs['remappings'] == [('image/compressed',
+                                                        '/camera/image_raw/compressed')]
+    (shm,) = actions['SetEnvironmentVariable']
+    assert shm.args[1] == str(REPO / 'config' / 'fastdds_shm.xml')
+    assert 'SetEnvironmentVariable' not in launch_file.setup(shm='0')
+    with pytest.raises(RuntimeError, match="expected true, false, 1 or 0, got 'maybe'"):
+        launch_file.setup(shm='maybe')

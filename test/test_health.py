@@ -66,9 +66,14 @@ def test_a_stream_that_restarts_at_most_frames_warns():
     starts the stream over and nothing comes out, which must not read as ok."""
     slow = status(durations=[0.01], window={'restart stamp_jump': 1})
     assert slow.level == 'WARN'
-    assert slow.message == '1 of 1 messages restarted the stream (stamp_jump 1): no output'
+    assert slow.message == ('1 restarts in 1 messages (stamp_jump 1): the history starts over '
+                            'all the time')
     frozen = status(window={'restart stamp_backwards': 9})
     assert frozen.level == 'WARN' and 'stamp_backwards 9' in frozen.message
+    # surround_monitor: an image and a field per pair, a restart at every pair
+    every_pair = status(durations=[0.01] * 10, window={'restart stamp_jump': 5})
+    assert every_pair.level == 'WARN'
+    assert status(durations=[0.01] * 10, window={'restart stamp_jump': 4}).level == 'OK'
 
 
 def test_an_error_and_warnings_are_all_named():

@@ -54,5 +54,8 @@ def test_every_import_is_declared_for_rosdep_and_pip():
 
 
 def test_the_launch_file_s_player_is_declared():
-    if "'ros2', 'bag', 'play'" in (REPO / 'launch' / 'syba.launch.py').read_text():
-        assert '<exec_depend>ros2bag</exec_depend>' in (REPO / 'package.xml').read_text()
+    """The launch file runs `ros2 bag play` on mcap bags: ros2bag and its mcap storage."""
+    assert "'ros2', 'bag', 'play'" in (REPO / 'launch' / 'syba.launch.py').read_text()
+    package_xml = (REPO / 'package.xml').read_text()
+    for package in ('ros2bag', 'rosbag2_storage_mcap'):
+        assert f'<exec_depend>{package}</exec_depend>' in package_xml, package

@@ -175,7 +175,7 @@ def soak(seconds: float, rate: float, warmup_s: float = None, out=print) -> Soak
 
     warmup_s = min(seconds / 3.0, 60.0) if warmup_s is None else warmup_s
     params = config_dir()
-    env = child_environment(params)
+    env = child_environment()
     messages = [array_to_image(image) for image in camera_frames()]
     figures = SoakFigures(seconds, rate, nodes=[NodeFigures(name) for name in NODES])
     logs = {name: tempfile.TemporaryFile('w+') for name in NODES}

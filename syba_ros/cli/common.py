@@ -38,8 +38,8 @@ _SMALLEST, _LARGEST = 1e-6, 1e6
 
 
 def count(text: str) -> int:
-    """argparse type: an integer from 0 to 1e6."""
-    return _number(int, text, lambda v: 0 <= v <= _LARGEST, 'an integer from 0 to 1000000')
+    """argparse type: an integer >= 0 (a frame or subscriber count: no size overflows)."""
+    return _number(int, text, lambda v: v >= 0, 'an integer >= 0')
 
 
 def positive_count(text: str) -> int:

@@ -18,7 +18,7 @@ from ..core.drawing import draw_motion_field
 from ..core.ego_motion import MOTIONS, EgoMotionClassifier, EgoMotionConfig
 from ..core.field_estimator import MotionFieldEstimator
 from ..io.frames import open_frames
-from ..io.outputs import atomic_csv, atomic_folder, remove_stale, write_png
+from ..io.outputs import atomic_csv, atomic_folder, check_apart, remove_stale, write_png
 from .common import (add_config_options, add_field_options, add_input_options, config_from_args,
                      field_config, frames_and_fields)
 
@@ -27,6 +27,7 @@ COLUMNS = ('pair', 'stamp_ns', 'motion', 'confidence', 'left_peak_deg', 'right_p
            'abrupt_reason', 'foe_x', 'foe_y', 'min_ttc_frames', 'min_ttc_s')
 DEPTH_PREFIX = 'depth_'
 WHITE, GRAY, CYAN = (255, 255, 255), (110, 110, 110), (255, 255, 0)
+OUTPUTS = ('ego_motion.csv', 'depth', 'plots')  # in OUT_DIR
 
 
 def register(subparsers):
@@ -48,6 +49,7 @@ def run(args) -> int:
     depth_config = config_from_args(args, DepthConfig, DEPTH_PREFIX)
     source = open_frames(args.input, args.topic, args.fps)
     out = Path(args.output)
+    check_apart(args.input, [out / name for name in OUTPUTS])
     out.mkdir(parents=True, exist_ok=True)
     counts, abrupt, previous_stamp = Counter(), 0, None
     with atomic_csv(out / 'ego_motion.csv', COLUMNS) as rows, \

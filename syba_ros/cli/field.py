@@ -7,12 +7,14 @@ import numpy as np
 from ..core.drawing import draw_motion_field
 from ..core.field_estimator import MotionFieldEstimator
 from ..io.frames import open_frames
-from ..io.outputs import AtomicVideo, atomic_csv, atomic_folder, remove_stale, write_png
+from ..io.outputs import (AtomicVideo, atomic_csv, atomic_folder, check_apart,
+                          remove_stale, write_png)
 from .common import (add_field_options, add_input_options, field_config, frames_and_fields,
                      source_fps)
 
 COLUMNS = ('pair', 'stamp_ns', 'x0', 'y0', 'x1', 'y1', 'distance', 'gap', 'magnitude',
            'orientation_deg')
+OUTPUTS = ('motion_field.csv', 'frames', 'field.mp4')  # in OUT_DIR
 
 
 def register(subparsers):
@@ -30,12 +32,12 @@ def run(args) -> int:
     config = field_config(args)
     source = open_frames(args.input, args.topic, args.fps)
     out = Path(args.output)
+    check_apart(args.input, [out / name for name in OUTPUTS])
     out.mkdir(parents=True, exist_ok=True)
     estimator = MotionFieldEstimator(config)
     video = AtomicVideo(out / 'field.mp4', source_fps(source)) \
         if args.frames in ('video', 'both') else None
     pairs = vectors = 0
-    completed = False
     try:
         with atomic_csv(out / 'motion_field.csv', COLUMNS) as rows, (
                 atomic_folder(out / 'frames') if args.frames in ('png', 'both')
@@ -54,10 +56,11 @@ def run(args) -> int:
                         write_png(frames / f'pair_{pair:06d}.png', picture)
                     if video is not None:
                         video.write(picture)
-        completed = True
+            if video is not None:  # checked before the CSV and the frames are put in place
+                video.close()
     finally:
         if video is not None:
-            video.close(keep=completed)
+            video.close(keep=False)  # after a failure: the temporary goes
     remove_stale(*([] if frames is not None else [out / 'frames']),
                  *([] if video is not None else [out / 'field.mp4']))
     if not args.quiet:

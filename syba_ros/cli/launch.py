@@ -18,6 +18,7 @@ from ..nodes import NODES
 from .common import positive_number
 
 IMAGE_TYPES = {'sensor_msgs/msg/Image': 'raw', 'sensor_msgs/msg/CompressedImage': 'compressed'}
+DEFAULT_CAMERA = {'raw': '/camera/image_raw', 'compressed': '/camera/image_raw/compressed'}
 STARTUP_TIMEOUT_S = 30.0
 SETTLE_S = 1.5  # the outputs are complete once nothing arrived for this long after the bag
 STOP_TIMEOUT_S = 10.0
@@ -34,8 +35,8 @@ def register(subparsers):
                         help='playback speed (default 1)')
     parser.add_argument('--params', metavar='DIR',
                         help='folder with <node>.yaml params files (default: the package config)')
-    parser.add_argument('--topic', help='camera topic (default: the bag\'s image topic, else '
-                                        '/camera/image_raw)')
+    parser.add_argument('--topic', help='camera topic of the transport (default: the bag\'s '
+                                        'image topic, else /camera/image_raw or its /compressed)')
     parser.add_argument('--transport', choices=('raw', 'compressed'),
                         help='camera transport (default: from the bag\'s message type, else raw)')
     parser.add_argument('--use-sim-time', action='store_true',
@@ -80,7 +81,8 @@ def camera_choice(args):
     from the root namespace, where the nodes run."""
     topic = args.topic and ('/' + args.topic.lstrip('/'))
     if not args.bag:
-        return topic or '/camera/image_raw', args.transport or 'raw'
+        transport = args.transport or 'raw'
+        return topic or DEFAULT_CAMERA[transport], transport
     images = dict(_bag_camera(Path(args.bag)))
     topic = topic or next(iter(images))
     if topic not in images:
@@ -115,19 +117,20 @@ def node_command(node, params: Path, topic, transport, use_sim_time=False):
     return command
 
 
-def shm_profile(params: Path):
-    """The Fast DDS shared-memory profile to load (large raw images are lost over the default
-    transports with best effort), or None: the user chose a profile, or params has none."""
-    profile = params / SHM_PROFILE
-    if profile.exists() and 'FASTRTPS_DEFAULT_PROFILES_FILE' not in os.environ:
-        return profile
-    return None
+def shm_profile():
+    """The package's Fast DDS shared-memory profile to load (large raw images are lost over
+    the default transports with best effort), or None when the user chose a profile. It comes
+    from the package's config folder whatever folder the params files come from."""
+    if 'FASTRTPS_DEFAULT_PROFILES_FILE' in os.environ:
+        return None
+    profile = config_dir() / SHM_PROFILE
+    return profile if profile.exists() else None
 
 
-def child_environment(params: Path):
+def child_environment():
     """Our environment plus the shared-memory profile (see ``shm_profile``)."""
     env = dict(os.environ)
-    profile = shm_profile(params)
+    profile = shm_profile()
     if profile:
         env['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(profile)
     env.setdefault('RCUTILS_CONSOLE_OUTPUT_FORMAT', '[{severity}] [{name}]: {message}')
@@ -181,7 +184,7 @@ def run(args) -> int:
     if missing:
         raise InputError(f'{params}: no {", ".join(m + ".yaml" for m in missing)}')
     topic, transport = camera_choice(args)
-    env = child_environment(params)
+    env = child_environment()
     os.environ.update({k: env[k] for k in ('FASTRTPS_DEFAULT_PROFILES_FILE',) if k in env})
 
     from ..ros.runner import tool_session

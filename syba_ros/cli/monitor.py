@@ -1,7 +1,7 @@
 """`syba_ros monitor INPUT -o OUT_DIR`: vehicle surrounding monitoring over a recording.
 
 Writes OUT_DIR/detections.csv (one row per reported vehicle per frame; ``frame`` is the 0-based
-index of the input frame), OUT_DIR/homography.csv (per pair: alignment status, inlier count
+index of the frames read: an undecodable frame, skipped, is not counted), OUT_DIR/homography.csv (per pair: alignment status, inlier count
 and ratio, the 3x3 homography row-major) and OUT_DIR/monitor.mp4 (boxes, track ids, events,
 the difference mask inset). Files appear whole or not at all.
 """
@@ -12,7 +12,7 @@ from ..core.drawing import as_bgr
 from ..core.field_estimator import MotionFieldEstimator
 from ..core.monitor import MonitorConfig, SurroundMonitor, draw_monitor
 from ..io.frames import open_frames
-from ..io.outputs import AtomicVideo, atomic_csv
+from ..io.outputs import AtomicVideo, atomic_csv, check_apart
 from .common import (add_config_options, add_field_options, add_input_options, config_from_args,
                      field_config, frames_and_fields, non_negative_number, source_fps)
 
@@ -20,6 +20,7 @@ DETECTION_COLUMNS = ('frame', 'track_id', 'x', 'y', 'width', 'height', 'event', 
                      'vy', 'scale_rate', 'ttc_s', 'age')
 HOMOGRAPHY_COLUMNS = ('pair', 'frame', 'status', 'vectors', 'inliers', 'inlier_ratio',
                       'detections', *(f'h{i}{j}' for i in range(3) for j in range(3)))
+OUTPUTS = ('detections.csv', 'homography.csv', 'monitor.mp4')  # in OUT_DIR
 
 
 def _number(value, digits=2):
@@ -32,6 +33,7 @@ def run(args) -> int:
     monitor_config = config_from_args(args, MonitorConfig)
     source = open_frames(args.input, args.topic, args.fps)
     out = Path(args.output)
+    check_apart(args.input, [out / name for name in OUTPUTS])
     out.mkdir(parents=True, exist_ok=True)
     estimator = MotionFieldEstimator(config)
     monitor = SurroundMonitor(monitor_config)
@@ -68,10 +70,9 @@ def run(args) -> int:
                                      f'candidates {len(result.detections)} vehicles: {events}')
                     print(progress_line, flush=True)
                 pair += 1
-    except BaseException:
-        video.close(keep=False)
-        raise
-    video.close()
+            video.close()  # checked before the CSVs are put in place
+    finally:
+        video.close(keep=False)  # after a failure: the temporary goes
     if not args.quiet:
         print(f'{pair} pairs -> {out}/detections.csv, homography.csv, monitor.mp4')
     return 0

@@ -15,7 +15,8 @@ CLOCK_HZ = 40.0
 LINGER_S = 0.5
 
 
-MIN_LOOP_NS = 1_000_000  # a loop of a bag shorter than 1 ms would only spin
+MIN_LOOP_NS = 1_000_000  # a loop of a bag shorter than 1 ms would only spin (a pass
+# of some topics lasts the whole bag)
 
 
 def register(subparsers):
@@ -71,8 +72,8 @@ def run(args) -> int:
     reader, connections = _open(Path(args.bag), args.topics)
     try:
         messages = sum(c.msgcount for c in connections)
-        if args.loop and (messages < 2 or reader.duration < MIN_LOOP_NS):
-            raise InputError(f'{args.bag}: cannot loop {messages} message(s) spanning '
+        if args.loop and (messages == 0 or reader.duration < MIN_LOOP_NS):
+            raise InputError(f'{args.bag}: cannot loop {messages} message(s) in a bag of '
                              f'{reader.duration / 1e9:.3f} s (it would republish as fast as it '
                              f'can)')
         from ..ros.runner import tool_session
@@ -110,7 +111,8 @@ def _play(args, reader, connections, remaps) -> int:
         time.sleep(args.delay)
         while True:
             try:
-                published += _play_once(reader, connections, publishers, clock, args.rate)
+                published += _play_once(reader, connections, publishers, clock, args.rate,
+                                        to_the_end=args.loop)
             except ReaderError as error:  # damaged in the middle: what was played stays played
                 raise InputError(f'{args.bag}: bag is corrupt ({one_line(error)})') from None
             if not args.loop:
@@ -137,7 +139,9 @@ def _wait_for_subscribers(publishers, count, timeout_s=20.0):
         time.sleep(0.05)
 
 
-def _play_once(reader, connections, publishers, clock, rate) -> int:
+def _play_once(reader, connections, publishers, clock, rate, to_the_end=False) -> int:
+    """Publish the messages at their bag times; with to_the_end, the pass lasts until the bag
+    ends (a loop of some of its topics then keeps the bag's period, not just theirs)."""
     from builtin_interfaces.msg import Time
     from rosgraph_msgs.msg import Clock
 
@@ -147,8 +151,8 @@ def _play_once(reader, connections, publishers, clock, rate) -> int:
                                            nanosec=bag_ns % 1_000_000_000)))
 
     start_wall, start_bag = time.monotonic(), reader.start_time
-    published = 0
-    for connection, bag_ns, raw in reader.messages(connections=connections):
+
+    def wait_until(bag_ns):
         due = start_wall + (bag_ns - start_bag) / 1e9 / rate
         while True:
             now = time.monotonic()
@@ -158,6 +162,12 @@ def _play_once(reader, connections, publishers, clock, rate) -> int:
             publish_clock(start_bag + int(min(time.monotonic() - start_wall, due - start_wall)
                                           * rate * 1e9))
         publish_clock(bag_ns)
+
+    published = 0
+    for connection, bag_ns, raw in reader.messages(connections=connections):
+        wait_until(bag_ns)
         publishers[connection.topic].publish(raw)
         published += 1
+    if to_the_end:
+        wait_until(reader.end_time)
     return published

@@ -55,12 +55,25 @@ def atomic_folder(path):
 def remove_stale(*paths):
     """Remove outputs an earlier run wrote that this one, with other options, did not (a
     frames/ folder after ``--frames none``): once a run succeeds, its folder holds only its
-    own outputs. Called only on success, so a failed run leaves the earlier run's files."""
+    own outputs. Called only on success, so a failed run leaves the earlier run's files. A
+    folder is removed only when it holds nothing but our ``pair_*.png`` images, so a folder of
+    the user's own that happens to have the name stays."""
     for path in map(Path, paths):
         if path.is_dir():
-            shutil.rmtree(path)
+            if all(p.is_file() and p.match('pair_*.png') for p in path.iterdir()):
+                shutil.rmtree(path)
         elif path.exists():
             path.unlink()
+
+
+def check_apart(input_path, outputs):
+    """ValueError when the input is one of the outputs or inside one (``field out/frames -o
+    out`` would replace or remove the frames it reads)."""
+    source = Path(input_path).resolve()
+    for output in map(Path, outputs):
+        if source == output.resolve() or output.resolve() in source.parents:
+            raise ValueError(f'{input_path}: the input is the output {output}; pick another '
+                             f'output folder')
 
 
 @contextlib.contextmanager
@@ -111,6 +124,7 @@ class AtomicVideo:
         try:
             if self.writer is not None:
                 self.writer.release()
+                self.writer = None  # closing again (after a failure) only tidies up
                 if keep:
                     written = _frame_count(self.temporary)
                     if written != self.frames:
