@@ -591,7 +591,7 @@ def test_a_loop_of_some_topics_keeps_the_bag_s_period(tmp_path, ros_env):
         player.send_signal(signal.SIGINT)
         out, err = player.communicate(timeout=30)
     published = int(re.search(r'published (\d+) messages', out).group(1))
-    assert 2 <= published <= 6, (out, err)
+    assert 2 <= published <= 10, (out, err)  # about 6: a pass per 0.5 s, two messages each
 
 
 def test_an_undecodable_message_in_a_bag_is_skipped_and_counted(tmp_path):

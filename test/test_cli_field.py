@@ -405,12 +405,24 @@ def test_an_input_that_is_one_of_the_outputs_is_refused(command, folder, image_f
     assert sorted(p.name for p in inside.iterdir()) == before
 
 
-def test_a_folder_of_the_user_s_own_with_an_output_name_is_not_removed(image_folder, tmp_path):
+@pytest.mark.parametrize('kind', ['with a file of its own', 'empty', 'a symlink'])
+def test_a_folder_of_the_user_s_own_with_an_output_name_is_not_removed(kind, image_folder,
+                                                                       tmp_path):
+    """Only a folder of our pair_*.png goes: the user's own, an empty one or a link stays."""
     out = tmp_path / 'out'
-    (out / 'frames').mkdir(parents=True)
-    (out / 'frames' / 'notes.txt').write_text('mine')
+    out.mkdir()
+    if kind == 'a symlink':
+        (tmp_path / 'elsewhere').mkdir()
+        (tmp_path / 'elsewhere' / 'pair_000000.png').write_bytes(b'mine')
+        (out / 'frames').symlink_to(tmp_path / 'elsewhere')
+    else:
+        (out / 'frames').mkdir()
+        if kind == 'with a file of its own':
+            (out / 'frames' / 'notes.txt').write_text('mine')
     assert main(['field', str(image_folder), '-o', str(out), '--quiet', '--frames', 'none']) == 0
-    assert (out / 'frames' / 'notes.txt').read_text() == 'mine'
+    assert (out / 'frames').exists()
+    if kind == 'a symlink':
+        assert (tmp_path / 'elsewhere' / 'pair_000000.png').read_bytes() == b'mine'
 
 
 def test_an_output_folder_taken_by_a_file_fails_before_the_run(image_folder, tmp_path, capsys):
@@ -421,3 +433,34 @@ def test_an_output_folder_taken_by_a_file_fails_before_the_run(image_folder, tmp
     assert 'is a file, not a folder' in capsys.readouterr().err
     assert sorted(p.name for p in out.iterdir()) == ['frames']
     assert (out / 'frames').read_text() == 'mine'
+
+
+def test_an_interrupt_while_the_outputs_are_put_in_place_lands_after_them(image_folder, tmp_path,
+                                                                         monkeypatch):
+    """Ctrl-C while an earlier run's frames/ is being removed (seconds, for a long run) waits
+    until the last rename: the folder then holds the new run's outputs only, never the new
+    frames and video beside the old CSV, and no hidden leftover."""
+    import os
+    import signal
+
+    from syba_ros.io import outputs
+
+    out = tmp_path / 'out'
+    assert main(['field', str(image_folder), '-o', str(out), '--quiet', '--frames', 'both',
+                 '--max-frames', '2']) == 0
+    real_rmtree = outputs.shutil.rmtree
+
+    def interrupted_rmtree(path, *args, **kwargs):
+        if str(path).endswith('.earlier') and os.path.exists(path):
+            os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C now, in the middle of the commit
+        return real_rmtree(path, *args, **kwargs)
+
+    monkeypatch.setattr(outputs.shutil, 'rmtree', interrupted_rmtree)
+    assert main(['field', str(image_folder), '-o', str(out), '--quiet', '--frames', 'both']) == 130
+    assert {row['pair'] for row in read_csv_rows(out / 'motion_field.csv')} == {'0', '1'}
+    assert sorted(p.name for p in (out / 'frames').iterdir()) == ['pair_000000.png',
+                                                                 'pair_000001.png']
+    video = cv2.VideoCapture(str(out / 'field.mp4'))
+    assert video.get(cv2.CAP_PROP_FRAME_COUNT) == 2
+    video.release()
+    assert not [p for p in out.iterdir() if p.name.startswith('.')]

@@ -70,10 +70,8 @@ def test_a_stream_that_restarts_at_most_frames_warns():
                             'all the time')
     frozen = status(window={'restart stamp_backwards': 9})
     assert frozen.level == 'WARN' and 'stamp_backwards 9' in frozen.message
-    # surround_monitor: an image and a field per pair, a restart at every pair
-    every_pair = status(durations=[0.01] * 10, window={'restart stamp_jump': 5})
-    assert every_pair.level == 'WARN'
-    assert status(durations=[0.01] * 10, window={'restart stamp_jump': 4}).level == 'OK'
+    # one bag-loop restart at a 2 Hz camera is only counted
+    assert status(durations=[0.01] * 2, window={'restart stamp_backwards': 1}).level == 'OK'
 
 
 def test_an_error_and_warnings_are_all_named():

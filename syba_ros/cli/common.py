@@ -148,8 +148,8 @@ def frames_and_fields(source, estimator, args):
     differs from the one before (matching starts again); the caller decides what a frame
     without a field means for it. What the input lost is said on stderr, whatever --quiet: a
     size change or frames too small for a feature region when they start, undecodable frames
-    and an input shorter than its header at the end. An input that gives no field at all ends in ValueError, raised inside the
-    caller's loop, so its atomic outputs never appear.
+    and an input shorter than its header at the end. An input that gives no field at all ends
+    in ValueError, raised inside the caller's loop, so its atomic outputs never appear.
     """
     total = min(len(source), args.max_frames) if args.max_frames else len(source)
     progress = Progress(total, not args.quiet)

@@ -18,7 +18,8 @@ from ..core.drawing import draw_motion_field
 from ..core.ego_motion import MOTIONS, EgoMotionClassifier, EgoMotionConfig
 from ..core.field_estimator import MotionFieldEstimator
 from ..io.frames import open_frames
-from ..io.outputs import atomic_csv, atomic_folder, check_apart, remove_stale, write_png
+from ..io.outputs import (HeldSignals, atomic_csv, atomic_folder, check_apart, remove_stale,
+                          write_png)
 from .common import (add_config_options, add_field_options, add_input_options, config_from_args,
                      field_config, frames_and_fields)
 
@@ -52,30 +53,35 @@ def run(args) -> int:
     check_apart(args.input, [out / name for name in OUTPUTS])
     out.mkdir(parents=True, exist_ok=True)
     counts, abrupt, previous_stamp = Counter(), 0, None
-    with atomic_csv(out / 'ego_motion.csv', COLUMNS) as rows, \
-            atomic_folder(out / 'depth') as depth_folder, \
-            (atomic_folder(out / 'plots') if args.plots else contextlib.nullcontext()) as plots:
-        for frame, field in frames_and_fields(source, estimator, args):
-            stamp, previous_stamp = previous_stamp, frame.stamp_ns
-            if field is None:
-                classifier.reset()
-                continue
-            pair = frame.index - 1
-            period_s = (frame.stamp_ns - stamp) * 1e-9 if frame.stamp_ns > stamp else None
-            result = classifier.update(field)
-            depth = estimate_depth(field, depth_config, period_s)
-            rows.writerow(csv_row(pair, frame.stamp_ns, result, depth, period_s))
-            counts[result.motion] += 1
-            abrupt += result.abrupt
-            if not args.quiet:
-                print(summary_line(pair, result), flush=True)
-            write_png(depth_folder / f'pair_{pair:06d}.png',
-                      depth_picture(frame.image, depth, result.motion))
-            if plots is not None:
-                write_png(plots / f'pair_{pair:06d}.png',
-                          figure6(frame.image, field, result, depth))
-    if plots is None:
-        remove_stale(out / 'plots')
+    held = HeldSignals()
+    try:
+        with atomic_csv(out / 'ego_motion.csv', COLUMNS) as rows, \
+                atomic_folder(out / 'depth') as depth_folder, \
+                (atomic_folder(out / 'plots') if args.plots else contextlib.nullcontext()) as plots:
+            for frame, field in frames_and_fields(source, estimator, args):
+                stamp, previous_stamp = previous_stamp, frame.stamp_ns
+                if field is None:
+                    classifier.reset()
+                    continue
+                pair = frame.index - 1
+                period_s = (frame.stamp_ns - stamp) * 1e-9 if frame.stamp_ns > stamp else None
+                result = classifier.update(field)
+                depth = estimate_depth(field, depth_config, period_s)
+                rows.writerow(csv_row(pair, frame.stamp_ns, result, depth, period_s))
+                counts[result.motion] += 1
+                abrupt += result.abrupt
+                if not args.quiet:
+                    print(summary_line(pair, result), flush=True)
+                write_png(depth_folder / f'pair_{pair:06d}.png',
+                          depth_picture(frame.image, depth, result.motion))
+                if plots is not None:
+                    write_png(plots / f'pair_{pair:06d}.png',
+                              figure6(frame.image, field, result, depth))
+            held.hold()  # from here the outputs are put in place whole
+        if plots is None:
+            remove_stale(out / 'plots')
+    finally:
+        held.release()
     classes = ', '.join(f'{name} {counts[name]}' for name in MOTIONS if counts[name])
     print(f'{sum(counts.values())} pairs: {classes}; {abrupt} abrupt; wrote {out / "ego_motion.csv"}')
     return 0

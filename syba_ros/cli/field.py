@@ -7,7 +7,7 @@ import numpy as np
 from ..core.drawing import draw_motion_field
 from ..core.field_estimator import MotionFieldEstimator
 from ..io.frames import open_frames
-from ..io.outputs import (AtomicVideo, atomic_csv, atomic_folder, check_apart,
+from ..io.outputs import (AtomicVideo, HeldSignals, atomic_csv, atomic_folder, check_apart,
                           remove_stale, write_png)
 from .common import (add_field_options, add_input_options, field_config, frames_and_fields,
                      source_fps)
@@ -38,6 +38,7 @@ def run(args) -> int:
     video = AtomicVideo(out / 'field.mp4', source_fps(source)) \
         if args.frames in ('video', 'both') else None
     pairs = vectors = 0
+    held = HeldSignals()
     try:
         with atomic_csv(out / 'motion_field.csv', COLUMNS) as rows, (
                 atomic_folder(out / 'frames') if args.frames in ('png', 'both')
@@ -56,13 +57,15 @@ def run(args) -> int:
                         write_png(frames / f'pair_{pair:06d}.png', picture)
                     if video is not None:
                         video.write(picture)
+            held.hold()  # from here the outputs are put in place whole
             if video is not None:  # checked before the CSV and the frames are put in place
                 video.close()
+        remove_stale(*([] if frames is not None else [out / 'frames']),
+                     *([] if video is not None else [out / 'field.mp4']))
     finally:
         if video is not None:
             video.close(keep=False)  # after a failure: the temporary goes
-    remove_stale(*([] if frames is not None else [out / 'frames']),
-                 *([] if video is not None else [out / 'field.mp4']))
+        held.release()
     if not args.quiet:
         print(f'{pairs} pairs, {vectors} vectors ({vectors / pairs:.0f} per pair); '
               f'wrote {out / "motion_field.csv"}')

@@ -1,9 +1,10 @@
 """`syba_ros monitor INPUT -o OUT_DIR`: vehicle surrounding monitoring over a recording.
 
 Writes OUT_DIR/detections.csv (one row per reported vehicle per frame; ``frame`` is the 0-based
-index of the frames read: an undecodable frame, skipped, is not counted), OUT_DIR/homography.csv (per pair: alignment status, inlier count
-and ratio, the 3x3 homography row-major) and OUT_DIR/monitor.mp4 (boxes, track ids, events,
-the difference mask inset). Files appear whole or not at all.
+index of the frames read: an undecodable frame, skipped, is not counted),
+OUT_DIR/homography.csv (per pair: alignment status, inlier count and ratio, the 3x3 homography
+row-major) and OUT_DIR/monitor.mp4 (boxes, track ids, events, the difference mask inset).
+Files appear whole or not at all.
 """
 import math
 from pathlib import Path
@@ -12,7 +13,7 @@ from ..core.drawing import as_bgr
 from ..core.field_estimator import MotionFieldEstimator
 from ..core.monitor import MonitorConfig, SurroundMonitor, draw_monitor
 from ..io.frames import open_frames
-from ..io.outputs import AtomicVideo, atomic_csv, check_apart
+from ..io.outputs import AtomicVideo, HeldSignals, atomic_csv, check_apart
 from .common import (add_config_options, add_field_options, add_input_options, config_from_args,
                      field_config, frames_and_fields, non_negative_number, source_fps)
 
@@ -39,6 +40,7 @@ def run(args) -> int:
     monitor = SurroundMonitor(monitor_config)
     video = AtomicVideo(out / 'monitor.mp4', args.video_fps or source_fps(source))
     previous, pair = None, 0
+    held = HeldSignals()
     try:
         with atomic_csv(out / 'detections.csv', DETECTION_COLUMNS) as detections, \
                 atomic_csv(out / 'homography.csv', HOMOGRAPHY_COLUMNS) as homographies:
@@ -70,9 +72,11 @@ def run(args) -> int:
                                      f'candidates {len(result.detections)} vehicles: {events}')
                     print(progress_line, flush=True)
                 pair += 1
+            held.hold()  # from here the outputs are put in place whole
             video.close()  # checked before the CSVs are put in place
     finally:
         video.close(keep=False)  # after a failure: the temporary goes
+        held.release()
     if not args.quiet:
         print(f'{pair} pairs -> {out}/detections.csv, homography.csv, monitor.mp4')
     return 0

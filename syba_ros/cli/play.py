@@ -4,6 +4,7 @@ The raw CDR bytes are published as they are, so any message type installed in th
 plays without conversion. With ``--clock`` the bag time goes out on /clock (for use_sim_time).
 """
 import time
+from collections import Counter
 from pathlib import Path
 
 from ..io.frames import InputError, one_line, open_bag
@@ -105,14 +106,14 @@ def _play(args, reader, connections, remaps) -> int:
     count = sum(c.msgcount for c in connections)
     print(f'playing {count} messages on {", ".join(sorted(publishers))} '
           f'({reader.duration / 1e9:.2f} s at {args.rate:g}x)', flush=True)
-    published = 0
+    published = Counter()  # grows per message, so an interrupted pass is counted too
     try:
         _wait_for_subscribers(publishers.values(), args.wait_subscribers)
         time.sleep(args.delay)
         while True:
             try:
-                published += _play_once(reader, connections, publishers, clock, args.rate,
-                                        to_the_end=args.loop)
+                _play_once(reader, connections, publishers, clock, args.rate, published,
+                           to_the_end=args.loop)
             except ReaderError as error:  # damaged in the middle: what was played stays played
                 raise InputError(f'{args.bag}: bag is corrupt ({one_line(error)})') from None
             if not args.loop:
@@ -124,7 +125,7 @@ def _play(args, reader, connections, remaps) -> int:
         print('interrupted', flush=True)
     finally:
         node.destroy_node()
-    print(f'published {published} messages', flush=True)
+    print(f'published {published["messages"]} messages', flush=True)
     return 0
 
 
@@ -139,9 +140,11 @@ def _wait_for_subscribers(publishers, count, timeout_s=20.0):
         time.sleep(0.05)
 
 
-def _play_once(reader, connections, publishers, clock, rate, to_the_end=False) -> int:
-    """Publish the messages at their bag times; with to_the_end, the pass lasts until the bag
-    ends (a loop of some of its topics then keeps the bag's period, not just theirs)."""
+def _play_once(reader, connections, publishers, clock, rate, published: Counter,
+               to_the_end=False):
+    """Publish the messages at their bag times, counting them in ``published['messages']``;
+    with to_the_end, the pass lasts until the bag ends (a loop of some of its topics then
+    keeps the bag's period, not just theirs)."""
     from builtin_interfaces.msg import Time
     from rosgraph_msgs.msg import Clock
 
@@ -163,11 +166,9 @@ def _play_once(reader, connections, publishers, clock, rate, to_the_end=False) -
                                           * rate * 1e9))
         publish_clock(bag_ns)
 
-    published = 0
     for connection, bag_ns, raw in reader.messages(connections=connections):
         wait_until(bag_ns)
         publishers[connection.topic].publish(raw)
-        published += 1
+        published['messages'] += 1
     if to_the_end:
         wait_until(reader.end_time)
-    return published

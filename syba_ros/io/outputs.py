@@ -3,6 +3,7 @@ import contextlib
 import csv
 import os
 import shutil
+import signal
 from pathlib import Path
 
 import cv2
@@ -52,6 +53,36 @@ def atomic_folder(path):
         shutil.rmtree(temporary, ignore_errors=True)
 
 
+class HeldSignals:
+    """SIGINT and SIGTERM held back while a run puts its outputs in place (renames, and the
+    removal of an earlier run's folder, which can take seconds): an interrupt then lands after
+    the last rename, so the folder holds one run's outputs, never a mix. ``hold`` once the
+    run's work is done, ``release`` (also after a failure) once everything is in place. The
+    Python handlers are swapped, not the thread's signal mask: a signal can reach any thread
+    (OpenCV's among them), while Python handlers always run in the main one."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self):
+        self._previous, self._caught = None, []
+
+    def hold(self):
+        self._caught = []
+        self._previous = {number: signal.signal(number, self._catch) for number in self.SIGNALS}
+
+    def _catch(self, number, frame):
+        self._caught.append(number)
+
+    def release(self):
+        if self._previous is None:
+            return
+        previous, self._previous = self._previous, None
+        for number, handler in previous.items():
+            signal.signal(number, handler)
+        if self._caught:  # the interrupt lands now, through the handler it would have met
+            signal.raise_signal(self._caught[0])
+
+
 def remove_stale(*paths):
     """Remove outputs an earlier run wrote that this one, with other options, did not (a
     frames/ folder after ``--frames none``): once a run succeeds, its folder holds only its
@@ -59,8 +90,14 @@ def remove_stale(*paths):
     folder is removed only when it holds nothing but our ``pair_*.png`` images, so a folder of
     the user's own that happens to have the name stays."""
     for path in map(Path, paths):
+        for leftover in (path.with_name(f'.{path.name}.earlier'),
+                         path.with_name(f'.{path.name}.partial')):  # of an interrupted run
+            shutil.rmtree(leftover, ignore_errors=True)
+        if path.is_symlink():
+            continue  # not ours: our outputs are plain files and folders
         if path.is_dir():
-            if all(p.is_file() and p.match('pair_*.png') for p in path.iterdir()):
+            entries = list(path.iterdir())
+            if entries and all(p.is_file() and p.match('pair_*.png') for p in entries):
                 shutil.rmtree(path)
         elif path.exists():
             path.unlink()

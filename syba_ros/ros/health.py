@@ -12,11 +12,11 @@ numbers, so the rules are testable without a ROS graph:
 * ERROR: more than ``max_reject_fraction`` of the messages of the last period were rejected;
 * WARN: no message for ``stale_input_s`` (or none yet); processing took more than ``max_load``
   of the period (slower than the input: the camera queue drops frames); any message rejected
-  or any field dropped in the last period; restarts for half of the period's messages or more
-  (a camera slower than ``max_stamp_jump`` allows, or stamps that do not advance: the matcher
-  then publishes no field, and the other nodes never build a history; surround_monitor
-  handles an image and a field per pair, so a restart at every pair is half). A restart now
-  and then (a bag looping) is only counted;
+  or any field dropped in the last period; restarts for more than half of the period's
+  messages (a camera slower than ``max_stamp_jump`` allows, or stamps that do not advance: the
+  matcher then publishes no field, and says so; surround_monitor handles an image and a field
+  per pair, so its own restarts reach half at most, and ego_motion then gets no input). A
+  restart now and then (a bag looping) is only counted;
 * OK otherwise.
 
 Times are monotonic wall time, not the node clock: a paused /clock must not hide a dead input.
@@ -94,7 +94,7 @@ def health_status(window_s, durations_s, since_input_s, window_counts, total_cou
         warnings.append(f'processing {100 * load:.0f} % of the time: slower than the input')
     if dropped:
         warnings.append(f'{dropped} dropped')
-    if handled and sum(restarts.values()) >= handled / 2:
+    if handled and sum(restarts.values()) > handled / 2:
         causes = ', '.join(f'{cause} {n}' for cause, n in restarts.items())
         warnings.append(f'{sum(restarts.values())} restarts in {handled} messages ({causes}): '
                         f'the history starts over all the time')
