@@ -604,3 +604,23 @@ def test_an_undecodable_message_in_a_bag_is_skipped_and_counted(tmp_path):
     assert (tmp_path / 'out' / 'motion_field.csv').exists()
     ego = run_cli('ego', bag, '-o', tmp_path / 'ego', '--quiet')
     assert ego.returncode == 0 and '1 undecodable frames skipped' in ego.stderr, ego.stderr
+
+
+@pytest.mark.parametrize('content, reason', [
+    ('/**:\n  ros__parameters:\n    bin_width_deg: [1, \n', 'not a readable params file'),
+    ('just some words\n', 'not a params file (expected <node name>: ros__parameters'),
+])
+def test_launch_checks_the_params_files_before_any_node_starts(content, reason, tmp_path,
+                                                               ros_env):
+    """A broken ego_motion.yaml is one line and exit 2 before anything runs; rcl would find it
+    in one node while the others were stopped mid-start, with their tracebacks."""
+    params = tmp_path / 'params'
+    params.mkdir()
+    for path in (REPO / 'config').glob('*'):
+        (params / path.name).write_bytes(path.read_bytes())
+    (params / 'ego_motion.yaml').write_text(content)
+    result = subprocess.run(syba('launch', bundled_bag('kitti_right_turn'), '--params', params),
+                            env=ros_env, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2, result.stderr
+    (line,) = result.stderr.strip().splitlines()
+    assert 'ego_motion.yaml: ' in line and reason in line, line

@@ -10,7 +10,7 @@ from conftest import REPO
 DEPENDENCIES = {
     'numpy': ('python3-numpy', 'numpy'),
     'cv2': ('python3-opencv', 'opencv-python-headless'),
-    'yaml': ('python3-yaml', None),  # the launch file (a ROS install has it); tests via extra
+    'yaml': ('python3-yaml', 'PyYAML'),  # params-file checks and the launch file
     'rosbags': (None, 'rosbags'),  # no rosdep key: package.xml says to pip install it
     'rclpy': ('rclpy', 'ros-jazzy-rclpy'),
     'std_msgs': ('std_msgs', 'ros-jazzy-std-msgs'),

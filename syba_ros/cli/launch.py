@@ -13,7 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..io.frames import InputError, open_bag
+from ..io.frames import InputError, one_line, open_bag
 from ..nodes import NODES
 from .common import positive_number
 
@@ -92,6 +92,24 @@ def camera_choice(args):
         raise InputError(f'{args.bag}: {topic} holds {images[topic]}, not --transport '
                          f'{args.transport}')
     return topic, transport
+
+
+def check_params_file(path: Path):
+    """InputError unless path is a YAML mapping of node names to ``ros__parameters``: found
+    before any node starts (rcl would find it in one node, which then fails while the others
+    are still starting and are stopped mid-import)."""
+    import yaml  # PyYAML comes with rclpy
+
+    try:
+        content = yaml.safe_load(path.read_text())
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as error:
+        raise InputError(f'{path}: not a readable params file '
+                         f'({one_line(error)})') from None
+    if not isinstance(content, dict) or not all(
+            isinstance(v, dict) and isinstance(v.get('ros__parameters'), dict)
+            for v in content.values()):
+        raise InputError(f'{path}: not a params file (expected <node name>: ros__parameters: '
+                         f'{{...}})')
 
 
 def node_settings(node, topic, transport, use_sim_time=False):
@@ -183,6 +201,8 @@ def run(args) -> int:
     missing = [n for n in NODES if not (params / f'{n}.yaml').exists()]
     if missing:
         raise InputError(f'{params}: no {", ".join(m + ".yaml" for m in missing)}')
+    for node in NODES:
+        check_params_file(params / f'{node}.yaml')
     topic, transport = camera_choice(args)
     env = child_environment()
     os.environ.update({k: env[k] for k in ('FASTRTPS_DEFAULT_PROFILES_FILE',) if k in env})
