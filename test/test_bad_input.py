@@ -607,8 +607,8 @@ def test_an_undecodable_message_in_a_bag_is_skipped_and_counted(tmp_path):
 
 
 @pytest.mark.parametrize('content, reason', [
-    ('/**:\n  ros__parameters:\n    bin_width_deg: [1, \n', 'not a readable params file'),
-    ('just some words\n', 'not a params file (expected <node name>: ros__parameters'),
+    ('/**:\n  ros__parameters:\n    bin_width_deg: [1, \n', 'Error parsing'),
+    ('/**:\n  ros__parameters:\n    thresholds_px: [2, 5.0]\n', 'Sequence should be of same type'),
 ])
 def test_launch_checks_the_params_files_before_any_node_starts(content, reason, tmp_path,
                                                                ros_env):
@@ -623,4 +623,14 @@ def test_launch_checks_the_params_files_before_any_node_starts(content, reason, 
                             env=ros_env, capture_output=True, text=True, timeout=60)
     assert result.returncode == 2, result.stderr
     (line,) = result.stderr.strip().splitlines()
-    assert 'ego_motion.yaml: ' in line and reason in line, line
+    assert 'ego_motion.yaml: not a params file rcl reads' in line and reason in line, line
+
+
+def test_launch_takes_the_params_files_rcl_reads(tmp_path):
+    """Nested namespaces and an empty file are params files to rcl: no refusal for them."""
+    from syba_ros.cli.launch import check_params_file
+
+    for name, content in (('nested', '/**:\n  ego_motion:\n    ros__parameters:\n      a: 5.0\n'),
+                          ('empty', '')):
+        (tmp_path / f'{name}.yaml').write_text(content)
+        check_params_file(tmp_path / f'{name}.yaml')

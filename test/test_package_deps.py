@@ -10,7 +10,7 @@ from conftest import REPO
 DEPENDENCIES = {
     'numpy': ('python3-numpy', 'numpy'),
     'cv2': ('python3-opencv', 'opencv-python-headless'),
-    'yaml': ('python3-yaml', 'PyYAML'),  # params-file checks and the launch file
+    'yaml': ('python3-yaml', 'PyYAML'),  # the launch file (and rclpy's own needs)
     'rosbags': (None, 'rosbags'),  # no rosdep key: package.xml says to pip install it
     'rclpy': ('rclpy', 'ros-jazzy-rclpy'),
     'std_msgs': ('std_msgs', 'ros-jazzy-std-msgs'),

@@ -95,21 +95,28 @@ def camera_choice(args):
 
 
 def check_params_file(path: Path):
-    """InputError unless path is a YAML mapping of node names to ``ros__parameters``: found
-    before any node starts (rcl would find it in one node, which then fails while the others
-    are still starting and are stopped mid-import)."""
-    import yaml  # PyYAML comes with rclpy
+    """InputError unless rcl itself parses path as a params file, found before any node starts
+    (a node would find it while the others were still starting and were stopped mid-import).
+    rcl is the judge: a hand-written check both missed its errors (a float array with an
+    integer in it) and refused files it reads (nested namespaces, empty files)."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
 
+    context = Context()
+    stderr = os.dup(2)  # rcl also logs the failure on stderr: the one-line reason says it
     try:
-        content = yaml.safe_load(path.read_text())
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as error:
-        raise InputError(f'{path}: not a readable params file '
-                         f'({one_line(error)})') from None
-    if not isinstance(content, dict) or not all(
-            isinstance(v, dict) and isinstance(v.get('ros__parameters'), dict)
-            for v in content.values()):
-        raise InputError(f'{path}: not a params file (expected <node name>: ros__parameters: '
-                         f'{{...}})')
+        with open(os.devnull, 'w') as devnull:
+            os.dup2(devnull.fileno(), 2)
+            rclpy.init(args=['--ros-args', '--params-file', str(path)], context=context,
+                       signal_handler_options=SignalHandlerOptions.NO)
+    except RuntimeError as error:
+        reason = one_line(error).split('Error: ')[-1]
+        raise InputError(f'{path}: not a params file rcl reads ({reason})') from None
+    finally:
+        os.dup2(stderr, 2)
+        os.close(stderr)
+        rclpy.try_shutdown(context=context)
 
 
 def node_settings(node, topic, transport, use_sim_time=False):

@@ -37,16 +37,18 @@ def atomic_folder(path):
     if path.exists() and not path.is_dir():  # before the run, not at its end
         raise NotADirectoryError(f'{path}: is a file, not a folder this run can replace')
     temporary = path.with_name(f'.{path.name}.partial')
-    shutil.rmtree(temporary, ignore_errors=True)  # left by a run that was killed
+    earlier = path.with_name(f'.{path.name}.earlier')
+    for leftover in (temporary, earlier):  # left by a run that was killed
+        shutil.rmtree(leftover, ignore_errors=True)
     temporary.mkdir(parents=True)
     try:
         yield temporary
         if path.exists():
-            earlier = path.with_name(f'.{path.name}.earlier')
-            shutil.rmtree(earlier, ignore_errors=True)
             os.replace(path, earlier)
             os.replace(temporary, path)
-            shutil.rmtree(earlier)
+            # the new folder is in place: a removal that fails (NFS, permissions) must not fail
+            # the run; its leftovers go at the next run
+            shutil.rmtree(earlier, ignore_errors=True)
         else:
             os.replace(temporary, path)
     finally:
@@ -90,9 +92,13 @@ def remove_stale(*paths):
     folder is removed only when it holds nothing but our ``pair_*.png`` images, so a folder of
     the user's own that happens to have the name stays."""
     for path in map(Path, paths):
-        for leftover in (path.with_name(f'.{path.name}.earlier'),
-                         path.with_name(f'.{path.name}.partial')):  # of an interrupted run
-            shutil.rmtree(leftover, ignore_errors=True)
+        for leftover in (path.with_name(f'.{path.name}.earlier'),  # of an interrupted run
+                         path.with_name(f'.{path.name}.partial'),
+                         path.with_name(f'.{path.name}.partial{path.suffix}')):
+            if leftover.is_dir() and not leftover.is_symlink():
+                shutil.rmtree(leftover, ignore_errors=True)
+            elif leftover.exists() or leftover.is_symlink():
+                leftover.unlink()
         if path.is_symlink():
             continue  # not ours: our outputs are plain files and folders
         if path.is_dir():
