@@ -63,8 +63,6 @@ def config_dir() -> Path:
 
 
 def _bag_camera(bag: Path):
-    if not bag.exists():
-        raise InputError(f'{bag}: no such bag')
     reader = open_bag(bag)
     try:
         images = [(c.topic, c.msgtype) for c in reader.connections if c.msgtype in IMAGE_TYPES]

@@ -14,10 +14,7 @@ CLOCK_HZ = 40.0
 # Best-effort readers send no acks to wait for; a writer destroyed right after its last message
 # loses it for a reader that was busy (measured: 1 run in 5). Stay this long after the end.
 LINGER_S = 0.5
-
-
-MIN_LOOP_NS = 1_000_000  # a loop of a bag shorter than 1 ms would only spin (a pass
-# of some topics lasts the whole bag)
+MIN_LOOP_NS = 1_000_000  # a loop pass lasts the whole bag: one under 1 ms would only spin
 
 
 def register(subparsers):
@@ -56,8 +53,6 @@ def _remaps(pairs):
 
 
 def _open(bag: Path, topics):
-    if not bag.exists():
-        raise InputError(f'{bag}: no such bag')
     reader = open_bag(bag)
     connections = [c for c in reader.connections if not topics or c.topic in topics]
     missing = sorted(set(topics or ()) - {c.topic for c in connections})

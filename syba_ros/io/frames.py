@@ -153,6 +153,8 @@ def open_bag(path: Path):
     """An open rosbags Reader of the bag at path, or InputError with a one-line reason."""
     from rosbags.rosbag2 import Reader
 
+    if not Path(path).exists():
+        raise InputError(f'{path}: no such bag')
     try:
         reader = Reader(path)
         reader.open()

@@ -15,11 +15,22 @@ def interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
+def temporary_file(path: Path) -> Path:
+    """Where a file output is written before it is renamed to ``path``."""
+    return path.with_name(f'.{path.name}.partial{path.suffix}')
+
+
+def folder_leftovers(path: Path):
+    """(temporary, earlier): where a folder output is built, and where the earlier run's
+    folder waits for removal while the new one is renamed into place."""
+    return path.with_name(f'.{path.name}.partial'), path.with_name(f'.{path.name}.earlier')
+
+
 @contextlib.contextmanager
 def atomic_path(path):
     """Yield a temporary path beside ``path``; rename it to ``path`` only if the block succeeds."""
     path = Path(path)
-    temporary = path.with_name(f'.{path.name}.partial{path.suffix}')
+    temporary = temporary_file(path)
     try:
         yield temporary
         os.replace(temporary, path)
@@ -36,8 +47,7 @@ def atomic_folder(path):
     path = Path(path)
     if path.exists() and not path.is_dir():  # before the run, not at its end
         raise NotADirectoryError(f'{path}: is a file, not a folder this run can replace')
-    temporary = path.with_name(f'.{path.name}.partial')
-    earlier = path.with_name(f'.{path.name}.earlier')
+    temporary, earlier = folder_leftovers(path)
     for leftover in (temporary, earlier):  # left by a run that was killed
         shutil.rmtree(leftover, ignore_errors=True)
     temporary.mkdir(parents=True)
@@ -92,9 +102,7 @@ def remove_stale(*paths):
     folder is removed only when it holds nothing but our ``pair_*.png`` images, so a folder of
     the user's own that happens to have the name stays."""
     for path in map(Path, paths):
-        for leftover in (path.with_name(f'.{path.name}.earlier'),  # of an interrupted run
-                         path.with_name(f'.{path.name}.partial'),
-                         path.with_name(f'.{path.name}.partial{path.suffix}')):
+        for leftover in (*folder_leftovers(path), temporary_file(path)):  # interrupted runs
             if leftover.is_dir() and not leftover.is_symlink():
                 shutil.rmtree(leftover, ignore_errors=True)
             elif leftover.exists() or leftover.is_symlink():
@@ -141,7 +149,7 @@ class AtomicVideo:
 
     def __init__(self, path, fps):
         self.path, self.fps = Path(path), fps
-        self.temporary = self.path.with_name(f'.{self.path.name}.partial{self.path.suffix}')
+        self.temporary = temporary_file(self.path)
         self.writer, self.size, self.frames = None, None, 0
 
     def write(self, image):
