@@ -192,6 +192,9 @@ CLOUD_CASES = [
          'skipped motion_field'),
     Case('cloud_empty', lambda t: [('motion_field', motion_field_to_cloud(
         good_field(1).empty(), header(t)))], r'', accepted=True),
+    Case('cloud_previous_not_before', lambda t: [('motion_field', motion_field_to_cloud(
+        good_field(1), header(t), t))], r'previous stamp is not before its own stamp',
+        'skipped motion_field'),
 ]
 
 MONITOR_CASES = [

@@ -9,7 +9,8 @@ from syba_ros.core.ego_motion import EgoMotionResult
 from syba_ros.core.monitor import VehicleWarning
 from syba_ros.core.motion_field import MotionField
 from syba_ros.ros.conversions import (MOTION_FIELD_DTYPE, MessageError, array_to_cloud,
-                                      cloud_to_array, cloud_to_motion_field,
+                                      cloud_previous_stamp, cloud_to_array,
+                                      cloud_to_motion_field,
                                       ego_motion_to_diagnostics, motion_field_to_cloud,
                                       warnings_to_diagnostics, warnings_to_markers)
 from syba_ros.ros.decoding import (DecodeError, decode_ego_motion, decode_motion_field,
@@ -49,13 +50,39 @@ def assert_same_field(decoded, field):
 
 def test_motion_field_cloud_round_trip():
     field = random_field(500)
-    msg = over_the_wire(motion_field_to_cloud(field, header()))
+    msg = over_the_wire(motion_field_to_cloud(field, header(), 1317646045_999_999_999))
     assert (msg.height, msg.width, msg.point_step) == (1, 500, MOTION_FIELD_DTYPE.itemsize)
     assert [f.name for f in msg.fields][:6] == ['x', 'y', 'u', 'v', 'distance', 'gap']
     assert all(f.datatype == 7 for f in msg.fields[:6])  # float32
     assert_same_field(cloud_to_motion_field(msg), field)
+    assert cloud_previous_stamp(msg) == 1317646045_999_999_999
     decoded = decode_motion_field(msg)
     assert decoded.stamp_ns == 1317646046_100_000_000 and decoded.frame_id == 'camera'
+
+
+def test_a_field_says_its_previous_stamp_only_when_it_knows_and_has_points():
+    assert cloud_previous_stamp(motion_field_to_cloud(random_field(5), header())) is None
+    assert cloud_previous_stamp(motion_field_to_cloud(
+        MotionField.empty((640, 480)), header(), 1317646046_000_000_000)) is None
+
+
+@pytest.mark.parametrize('seconds, nanoseconds, reason', [
+    ([1317646046] * 5, [0] * 4 + [1], 'disagree on the previous stamp'),
+    ([1317646046] * 5, [100_000_000] * 5, 'not before its own stamp'),
+    ([1317646047] * 5, [0] * 5, 'not before its own stamp'),
+    ([1317646046] * 5, [np.nan] * 5, 'not a time'),
+    ([1317646046.5] * 5, [0] * 5, 'not a time'),
+    ([1317646046] * 5, [1e9] * 5, 'not a time'),
+])
+def test_bad_previous_stamps_are_rejected(seconds, nanoseconds, reason):
+    """A foreign producer may send them as floats: anything but one earlier time is refused."""
+    layout = np.dtype([('x', '<f4'), ('y', '<f4'), ('u', '<f4'), ('v', '<f4'),
+                       ('previous_sec', '<f8'), ('previous_nanosec', '<f8')])
+    points = np.zeros(5, layout)
+    points['previous_sec'], points['previous_nanosec'] = seconds, nanoseconds
+    msg = array_to_cloud(points, header())
+    with pytest.raises(MessageError, match=reason):
+        cloud_previous_stamp(msg)
 
 
 def test_displacement_is_current_minus_previous():

@@ -181,6 +181,32 @@ def test_a_new_resolution_starts_the_monitor_over():
     assert all(track.first_frame == monitor.tracker.frame for track in monitor.tracker.tracks)
 
 
+def test_a_skipped_pair_breaks_the_chain_of_earlier_frames():
+    """A still camera differences against the frame difference_span pairs back. When pair
+    3 -> 4 never reached the monitor, frame 1 is not three pairs before frame 5 any more: the
+    pair 4 -> 5 must be differenced as if it came first, not through a chain with a hole."""
+    from syba_ros.core.monitor import SurroundMonitor
+
+    frames = [gray_with_box(20 + 6 * k, 100) for k in range(6)]
+    stamp = [k * 40_000_000 for k in range(6)]
+
+    def last_mask(pairs, say_previous=True):
+        monitor = SurroundMonitor()
+        for k in pairs:
+            result = monitor.update(frames[k - 1], frames[k], still_field(), stamp[k],
+                                    stamp[k - 1] if say_previous else None)
+        return result.difference_mask
+
+    alone = last_mask([5])
+    assert np.count_nonzero(alone)
+    np.testing.assert_array_equal(last_mask([1, 2, 3, 5]), alone)
+    assert not np.array_equal(last_mask([1, 2, 3, 5], say_previous=False), alone)
+    # a continuous stream is one chain whether or not the previous stamps are given
+    chained = last_mask([1, 2, 3, 4, 5])
+    np.testing.assert_array_equal(last_mask([1, 2, 3, 4, 5], say_previous=False), chained)
+    assert not np.array_equal(chained, alone)
+
+
 def test_monitor_config_cross_field_rules():
     from syba_ros.core.monitor import MonitorConfig
 

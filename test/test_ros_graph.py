@@ -197,6 +197,7 @@ def test_one_motion_field_per_consecutive_pair_stamped_with_its_image(graph_run,
     stamps = [s for s, _ in frames]
     # the first frame has no predecessor; the bag is continuous (10 Hz, no loop): no resets
     assert [f.stamp_ns for f in fields] == stamps[1:]
+    assert [f.previous_stamp_ns for f in fields] == stamps[:-1]
     assert all(f.frame_id == 'camera' for f in fields)
 
 
@@ -385,8 +386,8 @@ class Pairing:
         rclpy.init(context=self.context, args=[])
         self.node = SurroundMonitor(context=self.context)
         self.pairs = []
-        self.node._monitor = lambda header, stamp, prev, image, field: self.pairs.append(
-            (stamp, int(prev[0, 0]), int(image[0, 0])))
+        self.node._monitor = lambda header, stamp, previous_stamp, prev, image, field: (
+            self.pairs.append((stamp, int(prev[0, 0]), int(image[0, 0]))))
 
     @staticmethod
     def header(second):
@@ -398,12 +399,18 @@ class Pairing:
         self.node._on_image(Image(header=self.header(second)),
                             np.full((40, 60), second, np.uint8))
 
-    def field(self, second):
+    def field(self, second, previous=None):
+        """An empty field (it cannot say where it starts), or one vector from ``previous``."""
         from syba_ros.core.motion_field import MotionField
         from syba_ros.ros.conversions import motion_field_to_cloud
 
-        self.node._on_field(motion_field_to_cloud(MotionField.empty((60, 40)),
-                                                  self.header(second)))
+        if previous is None:
+            field = MotionField.empty((60, 40))
+        else:
+            field = MotionField(np.float32([[10, 10]]), np.float32([[12, 10]]), np.int32([5]),
+                                np.int32([50]), (60, 40))
+        self.node._on_field(motion_field_to_cloud(
+            field, self.header(second), None if previous is None else previous * 10**9))
 
     def close(self):
         self.node.destroy_node()
@@ -427,6 +434,19 @@ def test_monitor_pairs_fields_with_their_images_by_stamp(pairing):
     assert pairing.pairs == [(2 * 10**9, 1, 2), (3 * 10**9, 2, 3), (5 * 10**9, 3, 5),
                              (2 * 10**9, 1, 2)]
     assert pairing.node.counts['dropped image_missing'] == 1
+
+
+def test_monitor_pairs_a_field_with_the_image_it_starts_from(pairing):
+    """The matcher lost image 2, the monitor did not: the field 1 -> 3 must not be paired with
+    image 2 (its homography would warp the wrong frame). A field whose starting image the
+    monitor never got cannot pair."""
+    image, field = pairing.image, pairing.field
+    image(1), image(2), image(3)
+    field(3, previous=1)
+    image(5), field(5, previous=4)        # image 4 reached the matcher, not the monitor
+    image(6), field(6, previous=5)
+    assert pairing.pairs == [(3 * 10**9, 1, 3), (6 * 10**9, 5, 6)]
+    assert pairing.node.counts['dropped no_previous_image'] == 1
 
 
 def test_a_bag_loop_drops_the_old_pass_field_and_pairs_every_new_one(pairing):

@@ -115,9 +115,10 @@ class SurroundMonitor:
                                             self.config.background_warmup)
                             if self.config.background_frames else None)
 
-    def _update_period(self, stamp_ns: int):
-        if self._last_stamp_ns is not None and stamp_ns > self._last_stamp_ns:
-            period = (stamp_ns - self._last_stamp_ns) * 1e-9
+    def _update_period(self, stamp_ns: int, previous_stamp_ns):
+        start = self._last_stamp_ns if previous_stamp_ns is None else previous_stamp_ns
+        if start is not None and stamp_ns > start:
+            period = (stamp_ns - start) * 1e-9
             self._period_s = period if math.isnan(self._period_s) else (
                 0.8 * self._period_s + 0.2 * period)
         self._last_stamp_ns = stamp_ns
@@ -161,15 +162,25 @@ class SurroundMonitor:
         return detect(gray, warped, valid, field, alignment, self.detection_config, focus,
                       residual, still, self._background)
 
-    def _forget(self):
-        """Drop the frames and vector chains the next pair cannot be aligned with."""
+    def _break_chain(self):
+        """Drop the frames and vector chains the next pair cannot be chained with."""
         self._past.clear()
         self._chains.reset()
+
+    def _forget(self):
+        """Drop the chains and the background model: the next pair cannot be aligned with them."""
+        self._break_chain()
         if self._background is not None:
             self._background.reset()
 
-    def update(self, prev_image, image, field: MotionField, stamp_ns: int) -> MonitorResult:
-        """One frame pair: prev_image -> image with the field between them; stamp of image."""
+    def update(self, prev_image, image, field: MotionField, stamp_ns: int,
+               previous_stamp_ns: int = None) -> MonitorResult:
+        """One frame pair: prev_image -> image with the field between them; stamp of image.
+
+        ``previous_stamp_ns`` (prev_image's stamp) says when a pair was skipped: if it is not
+        the last update's stamp, the chain of earlier frames and vectors cannot continue into
+        this pair (tracks and a still camera's background model carry on), and the field
+        spans that much time."""
         bits = self._gray8.bits
         prev_gray, gray = to_gray(prev_image), to_gray(image)
         self._gray8.observe(prev_gray)
@@ -184,7 +195,9 @@ class SurroundMonitor:
         self._frame_shape = gray.shape
         if self._gray8.bits != bits:
             self._forget()  # the frames kept were made on the stream's old 16-bit scale
-        self._update_period(stamp_ns)
+        if previous_stamp_ns is not None and previous_stamp_ns != self._last_stamp_ns:
+            self._break_chain()
+        self._update_period(stamp_ns, previous_stamp_ns)
         alignment = estimate_alignment(field, self.alignment_config)
         if alignment.ok:
             found = self._detect(prev_gray, gray, field, alignment)

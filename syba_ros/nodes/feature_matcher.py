@@ -70,7 +70,7 @@ class FeatureMatcher(Node):
         field = self.estimator.push(image)
         if field is None:
             return
-        self.field_publisher.publish(motion_field_to_cloud(field, msg.header))
+        self.field_publisher.publish(motion_field_to_cloud(field, msg.header, previous_stamp))
         self.counts['fields'] += 1
         if (self.params[MatcherOptions].debug_image
                 and self.debug_publisher.get_subscription_count() > 0):

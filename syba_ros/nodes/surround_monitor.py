@@ -1,8 +1,8 @@
 """surround_monitor: camera images + motion fields in, vehicle warnings out.
 
-A field is paired with the image of the same stamp (and the field's previous frame is the
-newest buffered image before it), so the node keeps the last ``image_buffer`` images keyed by
-stamp. Fields usually arrive after their image (the matcher needs time); a field whose image
+A field is paired with the image of the same stamp and the image of the stamp it starts from
+(which the matcher sends with it; a producer that does not gets the newest buffered image
+before it), so the node keeps the last ``image_buffer`` images keyed by stamp. Fields usually arrive after their image (the matcher needs time); a field whose image
 has not come yet waits; one whose image was lost or has left the buffer is dropped and counted.
 """
 from collections import Counter, OrderedDict, deque
@@ -17,8 +17,8 @@ from ..core.config import check, setting
 from ..core.monitor import MonitorConfig, SurroundMonitor as Monitor, draw_monitor
 from ..ros import qos
 from ..ros.camera import CameraSubscription, ContinuityOptions, TransportOptions, discontinuity
-from ..ros.conversions import (array_to_image, cloud_to_motion_field, stamp_ns,
-                               warnings_to_diagnostics, warnings_to_markers)
+from ..ros.conversions import (array_to_image, cloud_previous_stamp, cloud_to_motion_field,
+                               stamp_ns, warnings_to_diagnostics, warnings_to_markers)
 from ..ros.health import HealthConfig, HealthReporter
 from ..ros.params import ConfigParameters
 from ..ros.runner import MessageGuard, main_for
@@ -77,13 +77,14 @@ class SurroundMonitor(Node):
     def _on_field(self, msg):
         self.counts['fields'] += 1
         field = cloud_to_motion_field(msg)
+        previous = cloud_previous_stamp(msg)
         stamp = stamp_ns(msg.header.stamp)
         # Fields come in stamp order: one older than those waiting means the stream started
         # over (a bag loop), and the waiting ones belong to the old pass: they cannot pair.
         while self.pending and stamp_ns(self.pending[-1][0].stamp) >= stamp:
             self.pending.pop()
             self._drop('stream_restarted')
-        self.pending.append((msg.header, field))
+        self.pending.append((msg.header, field, previous))
         while len(self.pending) > self.params[PairingOptions].image_buffer:
             self.pending.popleft()
             self._drop('field_waited_too_long')
@@ -91,7 +92,7 @@ class SurroundMonitor(Node):
 
     def _process_pending(self):
         while self.pending:
-            header, field = self.pending[0]
+            header, field, previous = self.pending[0]
             stamp = stamp_ns(header.stamp)
             if stamp not in self.images:
                 if self.images and stamp < next(reversed(self.images)):
@@ -100,11 +101,13 @@ class SurroundMonitor(Node):
                     continue
                 return  # its image has not arrived yet
             self.pending.popleft()
-            earlier = [s for s in self.images if s < stamp]
-            if not earlier:
+            if previous is None:  # a producer that does not say: the newest image before
+                previous = max((s for s in self.images if s < stamp), default=None)
+            if previous not in self.images:
                 self._drop('no_previous_image')
                 continue
-            self._monitor(header, stamp, self.images[earlier[-1]], self.images[stamp], field)
+            self._monitor(header, stamp, previous, self.images[previous], self.images[stamp],
+                          field)
 
     def _drop(self, reason):
         self.counts[f'dropped {reason}'] += 1
@@ -112,14 +115,14 @@ class SurroundMonitor(Node):
                                   f'({self.counts[f"dropped {reason}"]} so far)',
                                   throttle_duration_sec=5.0)
 
-    def _monitor(self, header, stamp, prev_image, image, field):
+    def _monitor(self, header, stamp, previous_stamp, prev_image, image, field):
         reason = discontinuity(self.previous_stamp, stamp,
                                self.params[ContinuityOptions].max_stamp_jump)
         if reason:
             self.counts[f'restart {reason}'] += 1
             self.monitor.reset()
         self.previous_stamp = stamp
-        result = self.monitor.update(prev_image, image, field, stamp)
+        result = self.monitor.update(prev_image, image, field, stamp, previous_stamp)
         self.warning_publisher.publish(warnings_to_diagnostics(result.warnings, header))
         self.counts['pairs'] += 1
         self.marker_publisher.publish(warnings_to_markers(result.warnings, header))

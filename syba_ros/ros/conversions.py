@@ -132,12 +132,15 @@ _NUMPY_TO_POINTFIELD = {np.dtype('int8'): 1, np.dtype('uint8'): 2, np.dtype('int
                         np.dtype('float32'): 7, np.dtype('float64'): 8}
 _POINTFIELD_TO_NUMPY = {code: dtype for dtype, code in _NUMPY_TO_POINTFIELD.items()}
 
-# The `motion_field` layout: one point per vector. The image size rides along on every point
-# (4 bytes) because PointCloud2 has no message-level slot for it; an empty field has no size.
+# The `motion_field` layout: one point per vector. The image size and the previous frame's
+# stamp ride along on every point (12 bytes) because PointCloud2 has no message-level slot for
+# them; an empty field has neither.
 MOTION_FIELD_DTYPE = np.dtype([('x', '<f4'), ('y', '<f4'), ('u', '<f4'), ('v', '<f4'),
                                ('distance', '<f4'), ('gap', '<f4'),
-                               ('image_width', '<u2'), ('image_height', '<u2')])
+                               ('image_width', '<u2'), ('image_height', '<u2'),
+                               ('previous_sec', '<i4'), ('previous_nanosec', '<u4')])
 MOTION_FIELD_REQUIRED = ('x', 'y', 'u', 'v')
+PREVIOUS_STAMP_FIELDS = ('previous_sec', 'previous_nanosec')
 
 
 def array_to_cloud(points: np.ndarray, header=None):
@@ -188,15 +191,44 @@ def cloud_to_array(msg) -> np.ndarray:
     return np.frombuffer(data, dtype=dtype, count=count)
 
 
-def motion_field_to_cloud(field, header=None):
-    """MotionField -> the `motion_field` PointCloud2 (x, y current; u, v = current - previous)."""
-    points = np.zeros(len(field), MOTION_FIELD_DTYPE)
+def motion_field_to_cloud(field, header=None, previous_stamp_ns=None):
+    """MotionField -> the `motion_field` PointCloud2 (x, y current; u, v = current - previous).
+
+    ``previous_stamp_ns`` is the stamp of the frame the field starts from: after a lost frame
+    it is not the one before the header's, and only with it can a consumer pair the field with
+    the right previous image. It rides on every point, like the image size; None leaves its
+    point fields out."""
+    layout = MOTION_FIELD_DTYPE if previous_stamp_ns is not None else np.dtype(
+        [(name, MOTION_FIELD_DTYPE.fields[name][0]) for name in MOTION_FIELD_DTYPE.names
+         if name not in PREVIOUS_STAMP_FIELDS])
+    points = np.zeros(len(field), layout)
     points['x'], points['y'] = field.cur_points[:, 0], field.cur_points[:, 1]
     displacement = field.displacement
     points['u'], points['v'] = displacement[:, 0], displacement[:, 1]
     points['distance'], points['gap'] = field.distance, field.gap
     points['image_width'], points['image_height'] = field.image_size
+    if previous_stamp_ns is not None:
+        points['previous_sec'], points['previous_nanosec'] = divmod(int(previous_stamp_ns),
+                                                                    1_000_000_000)
     return array_to_cloud(points, header)
+
+
+def cloud_previous_stamp(msg):
+    """The stamp (ns) of the frame a `motion_field` cloud starts from, or None when the cloud
+    does not say (no points, or a producer without the previous-stamp point fields)."""
+    points = cloud_to_array(msg)
+    if not len(points) or not set(PREVIOUS_STAMP_FIELDS) <= set(points.dtype.names or ()):
+        return None
+    seconds, nanoseconds = (points[name].astype(np.float64) for name in PREVIOUS_STAMP_FIELDS)
+    whole = (np.mod(seconds, 1) == 0) & (np.mod(nanoseconds, 1) == 0)  # NaN and inf are not
+    if not (whole.all() and (nanoseconds >= 0).all() and (nanoseconds < 1e9).all()):
+        raise MessageError('motion field previous stamp is not a time')
+    if (seconds != seconds[0]).any() or (nanoseconds != nanoseconds[0]).any():
+        raise MessageError('motion field points disagree on the previous stamp')
+    previous = int(seconds[0]) * 1_000_000_000 + int(nanoseconds[0])
+    if previous >= stamp_ns(msg.header.stamp):
+        raise MessageError('motion field previous stamp is not before its own stamp')
+    return previous
 
 
 def _integer_scores(values: np.ndarray, name: str) -> np.ndarray:

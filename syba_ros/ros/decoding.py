@@ -7,9 +7,11 @@ and raises ``DecodeError`` (a ValueError) naming what it could not parse.
 """
 import math
 from dataclasses import dataclass, field
+from typing import Optional
 
 from .conversions import (stamp_ns, EGO_MOTION_STATUS, EGO_MOTION_VALUES, LEVELS, WARNING_STATUS_PREFIX,
-                          WARNING_VALUES, MessageError, cloud_to_motion_field)
+                          WARNING_VALUES, MessageError, cloud_previous_stamp,
+                          cloud_to_motion_field)
 
 _LEVEL_NAMES = {code: name for name, code in LEVELS.items()}
 
@@ -23,6 +25,7 @@ class MotionFieldMessage:
     stamp_ns: int  # the current image's stamp
     frame_id: str
     field: object  # syba_ros.core.motion_field.MotionField (x, y current; displacement; size)
+    previous_stamp_ns: Optional[int] = None  # the frame it starts from (None: not said)
 
 
 @dataclass(frozen=True)
@@ -58,10 +61,11 @@ class VehicleWarning:
 def decode_motion_field(msg) -> MotionFieldMessage:
     """`motion_field` PointCloud2 -> MotionFieldMessage."""
     try:
-        motion = cloud_to_motion_field(msg)
+        motion, previous = cloud_to_motion_field(msg), cloud_previous_stamp(msg)
     except (MessageError, ValueError, AttributeError, TypeError) as error:
         raise DecodeError(f'not a motion_field cloud: {error}') from None
-    return MotionFieldMessage(stamp_ns(msg.header.stamp), str(msg.header.frame_id), motion)
+    return MotionFieldMessage(stamp_ns(msg.header.stamp), str(msg.header.frame_id), motion,
+                              previous)
 
 
 def _level(status) -> str:
