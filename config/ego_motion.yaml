@@ -7,7 +7,7 @@
     split_x: 0.5  # left/right split line as a fraction of the image width [0.1 .. 0.9]
     weighting: 'magnitude'  # histogram votes: vector length (magnitude) or one per vector (count, as in the paper) [one of: magnitude, count]
     peak_tolerance_deg: 45.0  # a histogram peak within this of -90/+90 counts as pointing left/right, deg [5.0 .. 85.0]
-    peak_window_deg: 60.0  # the peak is the centre of the densest sector this wide (one bin width = the plain histogram peak), deg [1.0 .. 180.0]
+    peak_window_deg: 60.0  # the peak is the vote-weighted mean direction of the densest sector this wide (one bin width = the plain histogram peak), deg [1.0 .. 180.0]
     min_support: 0.5  # weakest share of a half's votes within the tolerance of its row's direction; below it the pair is uncertain [0.0 .. 1.0]
     min_vectors: 10  # fewest vectors in the field, and fewest moving vectors per half, for a decision [1 .. 100000]
     stationary_fraction: 0.3  # stationary when fewer than this share of the vectors move beyond the floor [0.0 .. 1.0]
@@ -20,9 +20,9 @@
     depth:
       thresholds_px: [2.0, 5.0, 10.0, 20.0]  # vector lengths separating the depth classes, increasing, px [0.0 .. 10000.0]
       cell_px: 32  # side of the square cells of the depth map, px [4 .. 1024]
-      min_vectors_per_cell: 2  # fewest vectors for a cell to get a class (else unknown) [1 .. 1000]
+      min_vectors_per_cell: 2  # fewest vectors for a cell to get a class (else unknown) or a time to contact [1 .. 1000]
       ttc_min_radius_px: 20.0  # time to contact ignores vectors closer than this to the focus of expansion, px [0.0 .. 10000.0]
-      foe_min_expanding: 0.7  # share of vectors that must point away from the focus of expansion to accept it [0.5 .. 1.0]
+      foe_min_expanding: 0.7  # share of the vectors it is fitted to (those at least the first threshold long) that must point away from the focus of expansion to accept it [0.5 .. 1.0]
       remove_common_motion: true  # measure lengths after subtracting the field's median vector (a turn's shared flow)
       foe_margin: 0.5  # the focus of expansion may lie outside the image by this fraction of its size [0.0 .. 10.0]
     health:

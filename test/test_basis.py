@@ -30,7 +30,9 @@ def test_masks_round_trip():
 
 @pytest.mark.parametrize('bad', [np.zeros((9, 24)), np.full((9, 25), 2), np.zeros((9, 4, 4)),
                                  np.ones((9, 25)),  # 25 ones: more than the paper's K = 13
-                                 np.zeros((10, 25)), np.zeros((0, 25))])  # M is 1..9
+                                 np.zeros((10, 25)), np.zeros((0, 25)),  # M is 1..9
+                                 np.zeros((9, 25)),  # SBIs that measure nothing
+                                 np.vstack([generate_bank(3)[:8], np.zeros((1, 25))])])
 def test_validate_bank_rejects(bad):
     with pytest.raises(ValueError):
         validate_bank(bad)

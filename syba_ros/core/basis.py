@@ -72,6 +72,8 @@ def validate_bank(bank: np.ndarray) -> np.ndarray:
     if not np.isin(bank, (0, 1)).all():
         raise ValueError('SBI bank must hold only 0 and 1')
     ones = bank.sum(axis=1)
+    if (ones == 0).any():
+        raise ValueError('an SBI needs at least one 1: an empty one measures nothing')
     if (ones > SBI_ONES).any():  # the matcher's codes hold SSMs of 0..K
         raise ValueError(f'an SBI may have at most {SBI_ONES} ones (the paper\'s K), got '
                          f'{int(ones.max())}')

@@ -27,7 +27,7 @@ The FOE is the least-squares intersection of the vectors' lines (vectors of at l
 ``thresholds_px[0]``, outliers beyond 3x the median line distance dropped, three rounds). It is
 reported only when the lines intersect well (not parallel, as in a pan), the point lies within
 the image grown by ``foe_margin`` of its size on each side, and at least ``foe_min_expanding``
-of the vectors point away from it; otherwise there is no FOE and every time to contact is nan.
+of those vectors point away from it; otherwise there is no FOE and every time to contact is nan.
 Each cell's time to contact is the median over its expanding vectors at least
 ``ttc_min_radius_px`` from the FOE (radii near the FOE are dominated by noise).
 """
@@ -48,11 +48,13 @@ class DepthConfig:
                                                            'classes, increasing, px', 0.0, 10000.0)
     cell_px: int = setting(32, 'side of the square cells of the depth map, px', 4, 1024)
     min_vectors_per_cell: int = setting(2, 'fewest vectors for a cell to get a class (else '
-                                           'unknown)', 1, 1000)
+                                           'unknown) or a time to contact', 1, 1000)
     ttc_min_radius_px: float = setting(20.0, 'time to contact ignores vectors closer than this '
                                              'to the focus of expansion, px', 0.0, 10000.0)
-    foe_min_expanding: float = setting(0.7, 'share of vectors that must point away from the '
-                                            'focus of expansion to accept it', 0.5, 1.0)
+    foe_min_expanding: float = setting(0.7, 'share of the vectors it is fitted to (those at '
+                                            'least the first threshold long) that must point '
+                                            'away from the focus of expansion to accept it',
+                                       0.5, 1.0)
     remove_common_motion: bool = setting(True, 'measure lengths after subtracting the field\'s '
                                                'median vector (a turn\'s shared flow)')
     foe_margin: float = setting(0.5, 'the focus of expansion may lie outside the image by this '

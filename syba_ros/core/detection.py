@@ -9,7 +9,7 @@ Two independent cues:
 * **outlier vectors**: field vectors whose end is more than ``outlier_threshold`` px from where
   the background homography sends their start (something moving against the background).
 
-How they combine: with a **still camera** (the homography's median displacement of the inliers
+How they combine: with a **still camera** (the median length of the inlier vectors
 is below ``still_motion`` px) the aligned difference is plain frame differencing, which alone
 marks moving things, so every candidate is kept. With a **moving camera** the warp is exact only
 for the dominant plane; roadside structure off that plane (parallax), small misalignments at

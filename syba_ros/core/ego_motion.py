@@ -67,8 +67,9 @@ class EgoMotionConfig:
                              choices=WEIGHTINGS)
     peak_tolerance_deg: float = setting(45.0, 'a histogram peak within this of -90/+90 counts '
                                               'as pointing left/right, deg', 5.0, 85.0)
-    peak_window_deg: float = setting(60.0, 'the peak is the centre of the densest sector this '
-                                           'wide (one bin width = the plain histogram peak), deg',
+    peak_window_deg: float = setting(60.0, 'the peak is the vote-weighted mean direction of the '
+                                           'densest sector this wide (one bin width = the plain '
+                                           'histogram peak), deg',
                                      1.0, 180.0)
     min_support: float = setting(0.5, 'weakest share of a half\'s votes within the tolerance '
                                       'of its row\'s direction; below it the pair is uncertain',

@@ -23,14 +23,15 @@ class FieldConfig(KeypointConfig, MatchConfig):
     """Every knob of the motion-field pipeline, flat (the node's parameters mirror it).
 
     Beyond the paper, ``refine`` polishes each matched current point to sub-pixel accuracy with
-    one Lucas-Kanade step started at the SYBA match, then tracks it back to the previous frame.
+    a Lucas-Kanade track started at the SYBA match (one pyramid level, at most 20 iterations,
+    stopping below 0.01 px; fixed), then tracks it back to the previous frame.
     The match is dropped when the polish moves it more than ``refine_max_shift`` px (SYBA picked
     a neighbouring corner) or the track back misses the previous point by more than
-    ``refine_max_backtrack`` px (the patch is ambiguous). SYBA finds the correspondence however
-    far the point moved; LK only fixes the last pixel and vetoes the doubtful.
+    ``refine_max_backtrack`` px (the patch is ambiguous). SYBA finds the correspondence anywhere
+    within the search radius; LK only fixes the last pixel and vetoes the doubtful.
     """
 
-    refine: bool = setting(True, 'polish matched points to sub-pixel with one Lucas-Kanade step')
+    refine: bool = setting(True, 'polish matched points to sub-pixel with a Lucas-Kanade track')
     refine_max_shift: float = setting(1.0, 'drop a match the polish moves further than this, px',
                                       0.1, 10.0)
     refine_max_backtrack: float = setting(0.3, 'drop a match whose polished point tracks back '
