@@ -49,10 +49,10 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'syba_ros = syba_ros.cli.main:main',
-            'feature_matcher = syba_ros.nodes.feature_matcher:main',
-            'ego_motion = syba_ros.nodes.ego_motion:main',
-            'surround_monitor = syba_ros.nodes.surround_monitor:main',
+            'syba_ros = syba_ros.entry_points:syba_ros',
+            'feature_matcher = syba_ros.entry_points:feature_matcher',
+            'ego_motion = syba_ros.entry_points:ego_motion',
+            'surround_monitor = syba_ros.entry_points:surround_monitor',
         ],
     },
 )

@@ -29,6 +29,7 @@ from std_msgs.msg import Header  # noqa: E402
 
 from syba_ros.core.ego_motion import MOTIONS, EgoMotionClassifier  # noqa: E402
 from syba_ros.core.field_estimator import MotionFieldEstimator  # noqa: E402
+from syba_ros.entry_points import module_command  # noqa: E402
 from conftest import bundled_bag  # noqa: E402
 from syba_ros.io.frames import open_frames  # noqa: E402
 from syba_ros.ros import qos  # noqa: E402
@@ -467,6 +468,26 @@ def test_a_bag_loop_drops_the_old_pass_field_and_pairs_every_new_one(pairing):
                                                                  + list(range(2, 21)))
     assert pairing.node.counts['dropped stream_restarted'] == 1
     assert 'dropped field_waited_too_long' not in pairing.node.counts
+
+
+@pytest.mark.parametrize('command, interrupted_code', [
+    (['feature_matcher', '--ros-args', '-r', '__ns:=/loading'], 0),
+    (['syba_ros', 'play', 'BAG'], 130),
+])
+@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_early_in_the_start_stops_without_a_traceback(command, interrupted_code,
+                                                               signum, bag, ros_env):
+    """Sent 0.1 s in, while Python loads rclpy, numpy and OpenCV: no KeyboardInterrupt or
+    ImportError traceback, no death by the signal; a node ends as a stopped node does (0), a
+    tool as an interrupted run does (130)."""
+    command = [str(bag) if word == 'BAG' else word for word in command]
+    process = subprocess.Popen(module_command(*command), env=ros_env,
+                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    time.sleep(0.1)
+    process.send_signal(signum)
+    _, stderr = process.communicate(timeout=30)
+    assert process.returncode == interrupted_code, stderr
+    assert 'Traceback' not in stderr and 'Error' not in stderr, stderr
 
 
 @pytest.mark.parametrize('ros_args', [('--params-file', '/no/such/params.yaml'),

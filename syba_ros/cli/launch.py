@@ -13,6 +13,7 @@ import sys
 import time
 from pathlib import Path
 
+from ..entry_points import module_command
 from ..io.frames import InputError, one_line, open_bag
 from ..nodes import NODES
 from .common import positive_number
@@ -131,8 +132,7 @@ def node_settings(node, topic, transport, use_sim_time=False):
 def node_command(node, params: Path, topic, transport, use_sim_time=False):
     """The command line of one node, as `ros2 run syba_ros <node>` with our remaps."""
     overrides, remaps = node_settings(node, topic, transport, use_sim_time)
-    command = [sys.executable, '-m', f'syba_ros.nodes.{node}', '--ros-args',
-               '--params-file', str(params / f'{node}.yaml')]
+    command = module_command(node, '--ros-args', '--params-file', params / f'{node}.yaml')
     for name, value in overrides.items():
         command += ['-p', f'{name}:={str(value).lower() if isinstance(value, bool) else value}']
     for source, target in remaps:
@@ -300,11 +300,10 @@ class Launch:
             if not self.args.bag:
                 while True:
                     self._spin(1.0)
-            self._start('play', [sys.executable, '-m', 'syba_ros.cli.main', 'play',
-                                 self.args.bag, '--rate', str(self.args.rate), '--topics',
-                                 self.topic, '--wait-subscribers', '2',
-                                 '--delay', str(PLAY_DELAY_S)]
-                        + (['--clock'] if self.args.use_sim_time else []))
+            self._start('play', module_command(
+                'syba_ros', 'play', self.args.bag, '--rate', self.args.rate, '--topics',
+                self.topic, '--wait-subscribers', 2, '--delay', PLAY_DELAY_S,
+                *(['--clock'] if self.args.use_sim_time else [])))
             while self.processes['play'].poll() is None:
                 self._spin(0.1)
             self.last_output = max(self.last_output, time.monotonic())

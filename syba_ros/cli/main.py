@@ -16,7 +16,8 @@ import sys
 os.environ.setdefault('OPENCV_FFMPEG_LOGLEVEL', '-8')
 os.environ.setdefault('OPENCV_LOG_LEVEL', 'ERROR')
 
-from ..io.frames import InputError, one_line  # noqa: E402 (after the environment above)
+from ..entry_points import tool_interrupted  # noqa: E402 (after the environment above)
+from ..io.frames import InputError, one_line  # noqa: E402
 from ..io.outputs import interrupt  # noqa: E402
 
 SUBCOMMANDS = ('field', 'ego', 'monitor', 'play', 'record', 'launch', 'bench')
@@ -57,14 +58,15 @@ def _accept_debug(subparsers):
 
 
 def main(argv=None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
     signal.signal(signal.SIGTERM, interrupt)  # stop like Ctrl-C: temporary files go
+    try:
+        args = build_parser().parse_args(argv)  # loads every subcommand's module
+    except KeyboardInterrupt:
+        return tool_interrupted()
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
-        print('syba_ros: interrupted', file=sys.stderr)
-        return 130
+        return tool_interrupted()
     except (InputError, ValueError, OSError) as error:
         if args.debug:
             raise
