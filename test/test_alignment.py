@@ -122,3 +122,49 @@ def test_an_invalid_config_is_refused_with_its_reason():
                               np.float32([[10, 10], [50, 10], [10, 50], [50, 50]] * 5))
     with pytest.raises(ValueError, match='ransac_threshold'):
         estimate_alignment(field, AlignmentConfig(ransac_threshold=-5.0))
+
+
+def test_balanced_sample_keeps_the_best_matched_vectors_of_each_cell():
+    """At most balance_per_cell vectors per cell go into RANSAC, the lowest-distance ones."""
+    from syba_ros.core.alignment import balanced_sample
+
+    rng = np.random.default_rng(5)
+    prev = np.vstack([rng.uniform(5, 35, (10, 2)),  # ten vectors in the top-left cell
+                      [[300.0, 220.0], [310.0, 230.0]]])  # two in the bottom-right one
+    distance = np.r_[[7, 3, 9, 0, 5, 8, 1, 6, 2, 4], 30, 20].astype(np.int32)
+    field = MotionField(np.float32(prev), np.float32(prev + 1), distance,
+                        np.zeros(len(prev), np.int32), (320, 240))
+    sample = balanced_sample(field, rows=6, cols=8, per_cell=4)
+    assert sorted(distance[sample].tolist()) == [0, 1, 2, 3, 20, 30]
+
+
+@pytest.mark.parametrize('background, status', [(30, OK), (29, DEGENERATE)])
+def test_an_inlier_ratio_below_min_inlier_ratio_is_degenerate(background, status):
+    """Below min_inlier_ratio (0.3) of the vectors on the background the fit is degenerate:
+    30 of 100 is enough, 29 of 100 is not."""
+    rng = np.random.default_rng(6)
+    prev = rng.uniform(0, 300, (100, 2))
+    cur = rng.uniform(0, 300, (100, 2))  # random matches
+    cur[:background] = prev[:background] + [3.0, -2.0]
+    alignment = estimate_alignment(field_from_points(prev, cur))
+    assert alignment.status == status
+    assert (alignment.homography is None) == (status == DEGENERATE)
+
+
+def test_a_textured_near_vehicle_does_not_outvote_the_road():
+    """120 vectors on a vehicle inside one cell of the balancing grid against 80 on the
+    background spread over the image: RANSAC's consensus is the background's motion, the
+    vehicle's vectors are its outliers."""
+    rng = np.random.default_rng(7)
+    vehicle = rng.uniform((202, 122), (238, 158), (120, 2))  # one 40x40 cell: col 5, row 3
+    background = rng.uniform((0, 0), (320, 240), (400, 2))
+    in_cell = (background[:, 0] >= 200) & (background[:, 0] < 240) & \
+        (background[:, 1] >= 120) & (background[:, 1] < 160)
+    background = background[~in_cell][:80]
+    prev = np.vstack([vehicle, background])
+    cur = np.vstack([vehicle + [12.0, 0.0], background + [3.0, -2.0]])
+    alignment = estimate_alignment(field_from_points(prev, cur))
+    assert alignment.ok
+    assert alignment.inlier_mask[120:].all() and not alignment.inlier_mask[:120].any()
+    np.testing.assert_allclose(alignment.homography, [[1, 0, 3], [0, 1, -2], [0, 0, 1]],
+                               atol=1e-3)

@@ -1,6 +1,7 @@
 """Round trips of every message <-> array conversion syba_ros publishes or decodes."""
 import math
 
+import cv2
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -9,8 +10,10 @@ from syba_ros.core.ego_motion import EgoMotionResult
 from syba_ros.core.monitor import VehicleWarning
 from syba_ros.core.motion_field import MotionField
 from syba_ros.ros.conversions import (MOTION_FIELD_DTYPE, MessageError, array_to_cloud,
+                                      array_to_compressed, array_to_image,
                                       cloud_previous_stamp, cloud_to_array,
-                                      cloud_to_motion_field,
+                                      cloud_to_motion_field, compressed_to_array,
+                                      image_to_array,
                                       ego_motion_to_diagnostics, motion_field_to_cloud,
                                       warnings_to_diagnostics, warnings_to_markers)
 from syba_ros.ros.decoding import (DecodeError, decode_ego_motion, decode_motion_field,
@@ -271,3 +274,105 @@ def test_cloud_of_negative_size_is_rejected():
                           row_step=0, data=b'', is_dense=True)
     with pytest.raises(MessageError, match='negative'):
         cloud_to_array(msg)
+
+
+# --- Image and CompressedImage decoding, by pixel value ------------------------------------
+
+def raw_image(encoding, rows, step, is_bigendian=0, width=30):
+    """A duck-typed sensor_msgs/Image (as rosbags gives one) of the given row bytes."""
+    from types import SimpleNamespace
+    data = b''.join(row.ljust(step, b'\xee') for row in rows)  # 0xee fills any row padding
+    return SimpleNamespace(encoding=encoding, height=len(rows), width=width, step=step,
+                           is_bigendian=is_bigendian, data=data)
+
+
+def ramp(height=30, width=30, scale=1, offset=0):
+    """A (height, width) array in which every pixel has its own value."""
+    return np.arange(height * width, dtype=np.int64).reshape(height, width) * scale + offset
+
+
+@pytest.mark.parametrize('is_bigendian, order', [(0, '<'), (1, '>')])
+def test_mono16_follows_the_message_byte_order(is_bigendian, order):
+    """is_bigendian=1 rows are read most significant byte first, 0 least significant first."""
+    expected = ramp(scale=70, offset=300).astype(np.uint16)  # both bytes vary
+    rows = [row.astype(order + 'u2').tobytes() for row in expected]
+    decoded = image_to_array(raw_image('mono16', rows, 60, is_bigendian))
+    assert decoded.dtype == np.uint16
+    np.testing.assert_array_equal(decoded, expected)
+
+
+@pytest.mark.parametrize('encoding', ['mono8', 'mono16', 'bgr8', 'rgb8'])
+def test_padded_rows_are_cut_at_width_times_pixel_size(encoding):
+    """A step larger than width x pixel size: each row's padding bytes are not pixels."""
+    channels, size = {'mono8': (1, 1), 'mono16': (1, 2), 'bgr8': (3, 1), 'rgb8': (3, 1)}[encoding]
+    pixels = (ramp(width=30 * channels) % 251).astype(np.uint16 if size == 2 else np.uint8)
+    rows = [row.astype('<u2').tobytes() if size == 2 else row.tobytes() for row in pixels]
+    decoded = image_to_array(raw_image(encoding, rows, 30 * channels * size + 6))
+    expected = pixels.reshape(30, 30, channels)[:, :, ::-1] if encoding == 'rgb8' else pixels
+    np.testing.assert_array_equal(decoded, expected.reshape(decoded.shape))
+
+
+@pytest.mark.parametrize('encoding, pixel', [
+    ('bgr8', (30, 20, 10)), ('rgb8', (10, 20, 30)), ('bgra8', (30, 20, 10, 255)),
+    ('rgba8', (10, 20, 30, 255))])
+def test_colour_encodings_decode_to_bgr(encoding, pixel):
+    """Blue 30, green 20, red 10 in any colour encoding decodes to BGR (30, 20, 10)."""
+    rows = [bytes(pixel) * 30] * 30
+    decoded = image_to_array(raw_image(encoding, rows, 30 * len(pixel)))
+    assert decoded.shape == (30, 30, 3) and decoded.dtype == np.uint8
+    assert (decoded == (30, 20, 10)).all()
+
+
+@pytest.mark.parametrize('encoding, array', [
+    ('mono8', (ramp(40, 50) % 256).astype(np.uint8)),
+    ('mono16', ramp(40, 50, 29).astype(np.uint16)),
+    ('bgr8', (ramp(40, 150) % 253).astype(np.uint8).reshape(40, 50, 3))])
+def test_array_to_image_round_trips_pixels_and_header(encoding, array):
+    """gray uint8 -> mono8, gray uint16 -> mono16, BGR -> bgr8, and back to the same pixels."""
+    msg = over_the_wire(array_to_image(array, header()))
+    assert msg.encoding == encoding
+    assert (msg.header.frame_id, msg.header.stamp.sec) == ('camera', 1317646046)
+    decoded = image_to_array(msg)
+    assert decoded.dtype == array.dtype
+    np.testing.assert_array_equal(decoded, array)
+
+
+@pytest.mark.parametrize('array', [
+    (ramp(40, 50) % 256).astype(np.uint8),
+    (ramp(40, 150) % 253).astype(np.uint8).reshape(40, 50, 3)], ids=['gray', 'bgr'])
+def test_png_compressed_images_decode_to_the_same_pixels(array):
+    """PNG is lossless: gray stays gray and BGR stays BGR, pixel for pixel."""
+    msg = over_the_wire(array_to_compressed(array, header(), fmt='png'))
+    assert msg.format == 'png'
+    np.testing.assert_array_equal(compressed_to_array(msg), array)
+
+
+def test_a_bgra_png_decodes_to_its_bgr_pixels():
+    """A PNG with alpha decodes to BGR: the colour channels kept, in order, alpha dropped."""
+    bgra = np.dstack([np.full((30, 40), 30), np.full((30, 40), 20), np.full((30, 40), 10),
+                      (ramp(30, 40) % 256)]).astype(np.uint8)
+    ok, png = cv2.imencode('.png', bgra)
+    from types import SimpleNamespace
+    decoded = compressed_to_array(SimpleNamespace(format='png', data=png.tobytes()))
+    assert decoded.shape == (30, 40, 3) and (decoded == (30, 20, 10)).all()
+
+
+def test_jpeg_compressed_images_keep_the_colour_order():
+    """A JPEG of a blue-left, red-right BGR image decodes to about the same BGR pixels."""
+    bgr = np.zeros((32, 64, 3), np.uint8)
+    bgr[:, :32] = (200, 40, 40)
+    bgr[:, 32:] = (40, 40, 200)
+    decoded = compressed_to_array(over_the_wire(array_to_compressed(bgr, header(), quality=95)))
+    assert decoded.shape == bgr.shape
+    inside = np.s_[8:24, list(range(4, 24)) + list(range(40, 60))]  # away from the colour edge
+    assert np.abs(decoded[inside].astype(int) - bgr[inside]).max() < 10  # JPEG noise only
+
+
+def test_statuses_name_the_image_frame_id():
+    """hardware_id of the ego-motion status and of every warning status is the frame_id."""
+    ego = ego_motion_to_diagnostics(ego_result(), header(frame_id='cam_left'))
+    assert ego.status[0].hardware_id == 'cam_left'
+    warnings = warnings_to_diagnostics([vehicle(), vehicle(9, 'ERROR')],
+                                       header(frame_id='cam_left'))
+    assert [s.hardware_id for s in warnings.status] == ['cam_left', 'cam_left']
+    assert warnings.header.frame_id == 'cam_left'

@@ -159,3 +159,34 @@ def test_vectors_off_the_image_or_not_finite_paint_no_cell():
     nan = MotionField(np.float32([[np.nan, 10.0]]), np.float32([[20.0, 10.0]]),
                       np.zeros(1, np.int32), np.zeros(1, np.int32), (320, 240))
     assert (estimate_depth(nan).cell_classes == 0).all()
+
+
+def test_a_length_equal_to_a_threshold_takes_the_nearer_class():
+    """Class k holds thresholds_px[k-1] <= median < thresholds_px[k]: a median exactly at
+    2, 5, 10 or 20 px is class 1, 2, 3 or 4."""
+    result = estimate_depth(cell_field([2.0, 5.0, 10.0, 20.0]), RAW_LENGTHS)
+    assert result.cell_classes[0, :4].tolist() == [1, 2, 3, 4]
+
+
+def test_the_median_of_an_even_count_is_the_mean_of_the_middle_two():
+    """A cell's length is the median of its vectors: of 3 and 12 px that is 7.5 (class 2, as
+    5 <= 7.5 < 10), of 1, 3, 12 and 40 px also 7.5."""
+    points = np.float32([[8, 10], [14, 15], [40, 10], [46, 15], [52, 20], [58, 25]])
+    lengths = np.float32([3.0, 12.0, 1.0, 3.0, 12.0, 40.0])
+    uv = np.stack([lengths, np.zeros_like(lengths)], axis=1)
+    result = estimate_depth(MotionField.from_displacements(points, uv, image_size=SIZE),
+                            RAW_LENGTHS)
+    assert result.cell_magnitude[0, :2].tolist() == [7.5, 7.5]
+    assert result.cell_classes[0, :2].tolist() == [2, 2]
+
+
+def test_time_to_contact_ignores_vectors_near_the_focus():
+    """Vectors closer than ttc_min_radius_px to the FOE give no time to contact: with 50 px
+    the cell holding the FOE (all its vectors within 30 px) has none; with 0 px it has one."""
+    field = radial_field((300.0, 170.0), ttc=12.0, step=8)
+    cell = 170 // 32, 300 // 32
+    near = estimate_depth(field, DepthConfig(ttc_min_radius_px=0.0))
+    assert near.ttc_frames[cell] == pytest.approx(12.0, rel=0.05)
+    far_only = estimate_depth(field, DepthConfig(ttc_min_radius_px=50.0))
+    assert np.isnan(far_only.ttc_frames[cell])
+    assert far_only.ttc_frames[0, 0] == pytest.approx(12.0, rel=0.01)  # 300 px out: kept

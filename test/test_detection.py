@@ -536,3 +536,65 @@ def test_merging_follows_the_pairwise_rule_and_leaves_specks_alone():
     specks = np.zeros((480, 640), np.uint8)
     specks[::7, ::7] = 255  # 6 300 one-pixel objects: none overlaps another
     assert len(components(specks, 1, 1)) == specks[::7, ::7].size
+
+
+def road_plane(focus=(160.0, 120.0)):
+    """A forward-moving camera's road homography: a point's expansion about the focus grows
+    with its row, 5 % a frame at row 200; and that expansion rate as a function of the row."""
+    c = 0.05 / 1.05 / (200 - focus[1])
+    shift = np.array([[1, 0, focus[0]], [0, 1, focus[1]], [0, 0, 1]])
+    homography = shift @ np.array([[1, 0, 0], [0, 1, 0], [0, -c, 1]]) @ np.linalg.inv(shift)
+    return homography, lambda row: 1 / (1 - c * (row - focus[1])) - 1
+
+
+def road_plane_field(surface_rate, focus=(160.0, 120.0), seed=1):
+    """Road vectors following ``road_plane`` left and right, and an upright 60x40 surface
+    above the row 190 expanding at ``surface_rate`` about the focus."""
+    homography, _ = road_plane(focus)
+    focus = np.array(focus)
+    rng = np.random.default_rng(seed)
+    surface = np.column_stack([rng.uniform(130, 190, 30), rng.uniform(150, 190, 30)])
+    road = np.column_stack([rng.uniform(0, 320, 60), rng.uniform(125, 240, 60)])
+    road = road[(road[:, 0] < 110) | (road[:, 0] > 210)]
+    prev = np.vstack([road, surface])
+    cur = np.vstack([cv2.perspectiveTransform(road.reshape(-1, 1, 2), homography).reshape(-1, 2),
+                     surface + surface_rate * (surface - focus)])
+    cur += rng.normal(0, 0.05, prev.shape)
+    n = len(prev)
+    return MotionField(prev.astype(np.float32), cur.astype(np.float32),
+                       np.zeros(n, np.int32), np.zeros(n, np.int32), (320, 240))
+
+
+def test_expansion_support_needs_slower_than_the_road_under_the_vectors_too():
+    """A static surface whose foot (row 190) is above the candidate's bottom (row 230)
+    expands slower than the road at the bottom, but as fast as the road at its own foot, so
+    faster than the road plane under its vectors: no vehicle. It must be slower than both."""
+    from syba_ros.core.detection import expansion_support
+
+    homography, road_rate = road_plane()
+    focus, rows = (160.0, 120.0), np.array([[130, 180, 60, 50, 500]])
+    static = road_plane_field(road_rate(190))
+    assert road_rate(190) < road_rate(230) - 0.02
+    assert not expansion_support(rows, static, homography, focus, DetectionConfig())[0][0]
+    slow = road_plane_field(0.02)  # slower than anything static there: a vehicle
+    assert expansion_support(rows, slow, homography, focus, DetectionConfig())[0][0]
+
+
+def test_background_model_is_a_plain_average_then_forgets_exponentially():
+    """The learning rate is 1 / min(frames seen, frames): with frames = 4, the mean of the
+    first four frames (100, 110, 120, 130) is their average, 115, and a fifth (140) moves it
+    a quarter of the way, to 121.25 (not to the average 120)."""
+    model = BackgroundModel(4, 1)
+    background, not_quiet = np.ones((4, 4), bool), np.zeros((4, 4), bool)  # variance stays 0
+
+    def mean_is(value):
+        return not model.foreground(np.full((4, 4), value, np.float32), 0.01, 4.0).any()
+
+    model.start(np.full((4, 4), 100.0, np.float32))
+    model.learn(np.full((4, 4), 110.0, np.float32), background, not_quiet)
+    assert mean_is(105.0)
+    for value in (120.0, 130.0):
+        model.learn(np.full((4, 4), value, np.float32), background, not_quiet)
+    assert mean_is(115.0)
+    model.learn(np.full((4, 4), 140.0, np.float32), background, not_quiet)
+    assert mean_is(121.25) and not mean_is(120.0)

@@ -246,3 +246,120 @@ def test_vectors_that_overflowed_do_not_vote_and_a_field_needs_its_size():
     with pytest.raises(ValueError, match='no image size'):
         classify(MotionField(pan.prev_points, pan.cur_points, pan.distance, pan.gap, (0, 0)))
     assert classify(MotionField.empty()).motion == 'uncertain'
+
+
+def pointing(angle_deg, length=5.0):
+    """The (u, v) displacement of the given paper-convention orientation (0 = up, clockwise)."""
+    angle = math.radians(angle_deg)
+    return length * math.sin(angle), -length * math.cos(angle)
+
+
+@pytest.mark.parametrize('angle', [-178.0, -175.0, -93.0, -2.0, 3.0, 88.0, 176.0, 180.0])
+def test_every_orientation_is_counted_in_its_documented_bin(angle):
+    """The histograms have bin_width_deg bins over (-180, 180]: bin k spans -180 + 10 k to
+    -170 + 10 k, and a vector pointing anywhere in the circle (even just past -180) votes."""
+    result = classify(field_of(pointing(angle), noise=0.0), EgoMotionConfig(weighting='count'))
+    np.testing.assert_allclose(result.bin_edges_deg, np.arange(-180.0, 181.0, 10.0))
+    expected = min(int((angle + 180.0) // 10.0), 35)  # 180 is the last bin's closed end
+    for histogram, n in ((result.left_histogram, result.n_left),
+                         (result.right_histogram, result.n_right)):
+        assert n > 0 and histogram.sum() == n
+        assert histogram[expected] == n
+
+
+def test_a_vector_exactly_at_the_motion_floor_votes():
+    """Vectors shorter than min_magnitude_px do not vote; one of exactly 1 px does."""
+    result = classify(field_of((-1.0, 0.0), noise=0.0))
+    assert result.n_moving == result.n_vectors
+    assert result.motion == 'pan_right'
+
+
+def test_exactly_the_stationary_fraction_moving_is_not_stationary():
+    """Stationary needs *fewer* than stationary_fraction (0.3) of the vectors moving: 30 of
+    100 moving vectors (15 per half, all panning) make a pan."""
+    points = np.float32([(x, y) for x in (100, 1100) for y in range(10, 360, 7)])
+    assert len(points) == 100
+    uv = np.zeros_like(points)
+    uv[(np.arange(100) % 50) < 15] = (-5.0, 0.0)
+    field = field_of(uv, points, noise=0.0)
+    result = classify(field)
+    assert result.n_moving == 30 and result.n_left == result.n_right == 15
+    assert result.motion == 'pan_right'
+    fewer = uv.copy()
+    fewer[0] = 0.0  # 29 moving of 100
+    assert classify(field_of(fewer, points, noise=0.0)).motion == 'stationary'
+
+
+def test_support_exactly_at_min_support_is_reported():
+    """A row is uncertain only *below* min_support: 30 of the left half's 50 vectors pointing
+    left (support 0.6) with min_support 0.6 is reported, with that support as confidence."""
+    points = np.float32([(x, y) for x in (100, 1100) for y in range(10, 360, 7)])
+    uv = np.tile(np.float32([-5.0, 0.0]), (len(points), 1))
+    uv[:20] = (0.0, -5.0)  # 20 of the left half's 50 point up
+    field = field_of(uv, points, noise=0.0)
+    config = EgoMotionConfig(weighting='count', min_support=0.6)
+    result = classify(field, config)
+    assert result.n_left == result.n_right == 50
+    assert result.motion == 'pan_right' and result.confidence == pytest.approx(0.6)
+    assert classify(field, EgoMotionConfig(weighting='count', min_support=0.61)).motion == \
+        'uncertain'
+
+
+def test_a_peak_exactly_at_the_tolerance_still_points():
+    """A peak within peak_tolerance_deg (45) of -90 points left, the bound included: votes all
+    in the bin -50..-40 give the peak -45, 45 from -90; in the bin -40..-30 (peak -35) none."""
+    config = EgoMotionConfig(min_support=0.4)
+    at_bound = classify(field_of(pointing(-48.0), noise=0.0), config)
+    assert at_bound.left_peak_deg == pytest.approx(-45.0)
+    assert at_bound.motion == 'pan_right'
+    beyond = classify(field_of(pointing(-38.0), noise=0.0), config)
+    assert beyond.left_peak_deg == pytest.approx(-35.0)
+    assert beyond.motion == 'uncertain'
+
+
+def test_abrupt_fires_when_a_peak_turns_beyond_the_orientation_jump():
+    """After a right turn (both peaks near -90), a left turn (peaks near +90) turns each half's
+    peak by about 180 deg, more than orientation_jump_deg (60): 'left/right peak' reasons."""
+    classifier = EgoMotionClassifier()
+    for seed in range(5):
+        assert not classifier.update(field_of((-8.0, 0.0), seed=seed)).abrupt
+    turned = classifier.update(field_of((8.0, 0.0), seed=9))
+    assert turned.motion == 'pan_left' and turned.abrupt
+    assert 'left peak' in turned.abrupt_reason and 'right peak' in turned.abrupt_reason
+
+
+def test_abrupt_orientation_jump_threshold():
+    """A peak that turns by 40 deg (within the 60 deg limit) raises no orientation reason;
+    with orientation_jump_deg 30 it does."""
+    def last(config):
+        classifier = EgoMotionClassifier(config)
+        for seed in range(5):
+            classifier.update(field_of(pointing(-90.0, 8.0), seed=seed))
+        return classifier.update(field_of(pointing(-50.0, 8.0), seed=9))
+
+    gentle = last(EgoMotionConfig())
+    assert gentle.motion == 'pan_right' and 'peak' not in gentle.abrupt_reason
+    strict = last(EgoMotionConfig(orientation_jump_deg=30.0))
+    assert 'left peak' in strict.abrupt_reason and 'right peak' in strict.abrupt_reason
+
+
+def test_magnitude_and_count_weighting_vote_differently():
+    """weighting='magnitude' votes with each vector's length (px), 'count' one per vector: a
+    few long vectors pointing left against many short ones pointing up in the left half win
+    by length (a right turn) and lose by count (the left peak points up: no row)."""
+    points = grid_points()
+    left = points[:, 0] < 620
+    uv = np.tile(np.float32([-10.0, 0.0]), (len(points), 1))
+    short_up = left & (np.arange(len(points)) % 3 > 0)  # two thirds of the left half
+    uv[short_up] = (0.0, -2.0)
+    field = field_of(uv, points, noise=0.0)
+    long_left = left & ~short_up
+    by_length = classify(field)
+    by_count = classify(field, EgoMotionConfig(weighting='count'))
+    bin_left, bin_up = 9, 18  # -90..-80 and 0..10
+    assert by_length.left_histogram[bin_left] == pytest.approx(10.0 * long_left.sum())
+    assert by_length.left_histogram[bin_up] == pytest.approx(2.0 * short_up.sum())
+    assert by_count.left_histogram[bin_left] == long_left.sum()
+    assert by_count.left_histogram[bin_up] == short_up.sum()
+    assert by_length.motion == 'pan_right'
+    assert by_count.motion == 'uncertain'

@@ -1,5 +1,5 @@
 """Events: each synthetic scenario produces its own event and no other."""
-from collections import Counter
+from collections import Counter, deque
 
 import numpy as np
 import pytest
@@ -113,3 +113,63 @@ def test_a_side_lane_vehicle_sliding_sideways_is_not_passing():
         tracker.update([(50.0 + 2.0 * frame, 300.0, 140.0, 80.0)])
         events += [classifier.classify(t, size) for t in tracker.confirmed()]
     assert events and 'passing' not in events
+
+
+def track_of(boxes, track_id=1):
+    """A track whose history is these (x, y, w, h) boxes on frames 0, 1, ..."""
+    history = deque(enumerate(boxes))
+    return Track(track_id, boxes[-1], 0, len(boxes) - 1, hits=len(boxes), boxes=history)
+
+
+def foot_box(foot_x, foot_y, size):
+    """A square box standing on road point (foot_x, foot_y)."""
+    return (foot_x - size / 2, foot_y - size, size, size)
+
+
+# 640x360, horizon row 180, lane width 0.5 * 640 at the bottom: at row 270 (halfway down to the
+# bottom) the lane is 160 px wide, its right edge (o = 1) at x = 400.
+LANE = EventConfig(ego_lane_width=0.5)
+
+
+@pytest.mark.parametrize('foot_x, growth, event', [
+    (400.0, 2.0, 'slowing_ahead'),  # on the lane edge, |o| = 1: in the ego lane
+    (401.0, 2.0, 'moving_vehicle'),  # just outside it
+    (320.0, 0.0, 'moving_vehicle'),  # lane centre, holding its distance
+])
+def test_slowing_ahead_is_growing_in_the_ego_lane(foot_x, growth, event):
+    """slowing_ahead needs |o| <= 1 and growth faster than min_scale_rate; a steady car is not."""
+    boxes = [foot_box(foot_x, 270.0, 40.0 + growth * frame) for frame in range(5)]
+    assert EventClassifier(LANE).classify(track_of(boxes), (640, 360)) == event
+
+
+@pytest.mark.parametrize('side', ['left', 'right'])
+def test_approaching_from_behind_at_a_side_edge(side):
+    """A side-lane car held by its own side of the image, its inner edge moving in 4 px a frame."""
+    widths = [60.0 + 4 * frame for frame in range(5)]
+    boxes = [(0.0 if side == 'left' else 640.0 - w, 240.0, w, 60.0) for w in widths]
+    assert EventClassifier().classify(track_of(boxes), (640, 360)) == 'approaching_from_behind'
+
+
+def test_vote_ties_go_to_the_newest_event():
+    """The event is the most frequent of the last window frame events; ties go to the newest."""
+    steady = [foot_box(320.0, 270.0, 40.0)] * 5
+    closing = [foot_box(320.0, 270.0, 40.0 + 2 * frame) for frame in range(5)]
+    classifier = EventClassifier(LANE)
+    found = [classifier.classify(track_of(boxes), (640, 360))
+             for boxes in (steady, closing, steady, closing, closing, steady)]
+    assert found == ['moving_vehicle', 'slowing_ahead', 'moving_vehicle', 'slowing_ahead',
+                     'slowing_ahead', 'slowing_ahead']
+
+
+def test_time_to_contact_is_nan_unless_closing_in():
+    """No growth, or no usable frame period, gives nan, not inf or an error."""
+    assert np.isnan(time_to_contact(Track(1, (0, 0, 10, 10), 0, 5, scale_rate=0.0), 0.04))
+    closing = Track(2, (0, 0, 10, 10), 0, 5, scale_rate=0.04)
+    assert all(np.isnan(time_to_contact(closing, period)) for period in (0.0, float('nan')))
+
+
+def test_error_only_below_ttc_error_s():
+    """ERROR needs a time to contact below ttc_error_s (2 s); exactly 2 s is a WARN."""
+    classifier = EventClassifier()
+    assert classifier.level('slowing_ahead', 2.0) == 'WARN'
+    assert classifier.level('slowing_ahead', 1.99) == 'ERROR'

@@ -126,3 +126,39 @@ def test_an_8_bit_frame_then_a_16_bit_frame_still_pair_up(scene):
 def test_invalid_config_rejected_with_reason(change):
     with pytest.raises(ValueError, match=list(change)[0]):
         dataclasses.replace(FieldConfig(), **change).validate()
+
+
+def test_stats_count_each_frames_keypoints(scene):
+    """keypoints_prev and keypoints_cur count the previous and the current frame's keypoints."""
+    estimator = MotionFieldEstimator()
+    flat_right = scene.copy()
+    flat_right[:, 160:] = 128  # the current frame loses its right half's corners
+    previous, current = estimator.describe_frame(scene), estimator.describe_frame(flat_right)
+    assert len(previous.features) > len(current.features) > 0
+    stats = estimator.field_between(previous, current).stats
+    assert stats['keypoints_prev'] == len(previous.features)
+    assert stats['keypoints_cur'] == len(current.features)
+
+
+def test_a_polished_point_that_does_not_track_back_is_dropped(scene):
+    """A blurred current frame: many polished points track back (Lucas-Kanade, one level, 20
+    iterations, 0.01 px, 9 px window, from the previous point) off their previous point;
+    exactly those missing it by more than refine_max_backtrack are dropped."""
+    import cv2
+    moved = cv2.GaussianBlur(shifted(scene, 3, 0), (0, 0), 1.5)
+    fields = {}
+    for limit in (0.3, 10.0):
+        estimator = MotionFieldEstimator(FieldConfig(refine_max_backtrack=limit))
+        estimator.push(scene)
+        fields[limit] = estimator.push(moved)
+    loose = fields[10.0]
+    criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 20, 0.01)
+    back, ok, _ = cv2.calcOpticalFlowPyrLK(
+        moved, scene, loose.cur_points.reshape(-1, 1, 2), loose.prev_points.reshape(-1, 1, 2).copy(),
+        winSize=(9, 9), maxLevel=0, criteria=criteria, flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
+    miss = np.hypot(*(back.reshape(-1, 2) - loose.prev_points).T)
+    assert ((miss > 0.3) & (miss <= 3.0)).sum() > 20  # the veto has work to do here
+    tracked = loose.select((ok.ravel() == 1) & (miss <= 0.3))
+    assert len(tracked) > 100
+    np.testing.assert_array_equal(fields[0.3].prev_points, tracked.prev_points)
+    np.testing.assert_array_equal(fields[0.3].cur_points, tracked.cur_points)

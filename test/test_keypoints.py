@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from conftest import REPO
-from syba_ros.core.keypoints import KeypointConfig, detect, local_maxima
+from syba_ros.core.keypoints import KeypointConfig, bucket, detect, local_maxima
 
 
 def textured(height, width, seed=0):
@@ -66,17 +66,106 @@ def test_scale_space_detectors_skip_images_no_region_fits(detector):
     assert result.returncode == 0, result.stderr
 
 
+def whole_image_corners(image, side=3, quality=0.001):
+    """The definition: local maxima of the whole image's Harris response over a side x side
+    square, positive and above quality x the strongest of them, in row-major order."""
+    whole = cv2.cornerHarris(image, 3, 3, 0.04)
+    maxima = np.argwhere((whole >= cv2.dilate(whole, np.ones((side, side), np.uint8)))
+                         & (whole > 0))[:, ::-1]
+    strength = whole[maxima[:, 1], maxima[:, 0]]
+    keep = strength > quality * strength.max() if len(strength) else np.zeros(0, bool)
+    return maxima[keep].astype(np.float32), strength[keep]
+
+
+def reference_bucket(points, responses, image_shape, rows, cols, max_count):
+    """Bucketing as its docstring says, one cell at a time: each cell keeps its strongest
+    max_count // cells (at least 1), the strongest points left anywhere fill the rest."""
+    if len(points) <= max_count:
+        return list(range(len(points)))
+    height, width = image_shape[:2]
+    quota = max(1, max_count // (rows * cols))
+    cells = {}
+    for i, (x, y) in enumerate(points):
+        cell = (min(int(y * rows / height), rows - 1), min(int(x * cols / width), cols - 1))
+        cells.setdefault(cell, []).append(i)
+    strongest_first = lambda indices: sorted(indices, key=lambda i: (-responses[i], i))
+    kept = [i for members in cells.values() for i in strongest_first(members)[:quota]]
+    rest = strongest_first(set(range(len(points))) - set(kept))
+    return sorted(kept + rest[:max_count - len(kept)])
+
+
 def test_corners_are_local_maxima_above_the_floor_and_capped():
+    """The capped corners are exactly the whole image's corners above the floor, bucketed."""
     image = textured(200, 320, seed=3)
     config = KeypointConfig(max_keypoints=150)
+    corners, strength = whole_image_corners(image)
+    assert len(corners) > 400
+    keep = reference_bucket(corners, strength, image.shape, 4, 8, 150)
     points, responses = detect(image, config)
     assert len(points) == 150
+    assert np.array_equal(points, corners[keep])
+    np.testing.assert_allclose(responses, strength[keep], rtol=1e-5)
+
+
+def test_a_corner_exactly_at_the_floor_is_dropped():
+    """The floor is strict: a block of half the contrast has corners of exactly 1/16 the
+    Harris response (gradients halve, the response is their fourth power), so quality 1/16
+    keeps only the brighter block's corners."""
+    image = np.zeros((64, 96), np.uint8)
+    image[10:22, 10:22] = 64
+    image[34:46, 60:72] = 128
     response = cv2.cornerHarris(image, 3, 3, 0.04)
-    x, y = points[:, 0].astype(int), points[:, 1].astype(int)
-    neighbourhood_max = cv2.dilate(response, np.ones((3, 3), np.uint8))
-    assert np.allclose(responses, response[y, x], rtol=1e-5)
-    assert (response[y, x] >= neighbourhood_max[y, x] * (1 - 1e-5)).all()
-    assert (responses > config.quality * response.max()).all()
+    assert np.array_equal(response[8:24, 8:24] * 16, response[32:48, 58:74])  # exactly
+    bright = [[60, 34], [71, 34], [60, 45], [71, 45]]
+    points, _ = detect(image, KeypointConfig(quality=1 / 16))
+    assert points.tolist() == bright
+    points, _ = detect(image, KeypointConfig(quality=0.06))
+    assert points.tolist() == [[10, 10], [21, 10], [10, 21], [21, 21]] + bright
+
+
+def test_an_even_min_distance_rounds_up_to_the_next_odd_square():
+    """min_distance 1-3 all mean a 3x3 square, 4 means 5x5 and 6 means 7x7."""
+    image = textured(200, 320, seed=4)
+    found = {d: detect(image, KeypointConfig(min_distance=d, max_keypoints=20000))[0]
+             for d in range(1, 8)}
+    for side in (3, 5, 7):
+        assert np.array_equal(found[side], whole_image_corners(image, side)[0])
+    for even, odd in ((1, 3), (2, 3), (4, 5), (6, 7)):
+        assert np.array_equal(found[even], found[odd])
+
+
+# (x, y, response) in a 200 x 100 image on a 2 x 2 grid: cells split at x = 100 and y = 50
+def hand_made(cells):
+    points = np.float32([(x, y) for x, y, _ in cells])
+    responses = np.float32([r for _, _, r in cells])
+    order = np.random.default_rng(0).permutation(len(points))  # no help from the input order
+    return points[order], responses[order]
+
+
+def kept_responses(points, responses, max_count):
+    keep = bucket(points, responses, (100, 200), 2, 2, max_count)
+    return sorted(responses[keep].tolist(), reverse=True)
+
+
+def test_each_cell_keeps_its_strongest_points_up_to_its_quota():
+    """8 points on 4 cells: a quota of 2 per cell, each cell's 2 strongest, however strong
+    the other cells' points are (points near the cell edges land in their own cell)."""
+    points, responses = hand_made(
+        [(10, 10, 100), (40, 20, 99), (20, 40, 98), (90, 45, 97), (95, 5, 96),  # top left
+         (105, 10, 10), (110, 40, 9), (115, 20, 8),                            # top right
+         (10, 55, 7), (40, 90, 6), (95, 60, 5),                                 # bottom left
+         (105, 55, 4), (190, 95, 3), (150, 70, 2)])                             # bottom right
+    assert kept_responses(points, responses, 8) == [100, 99, 10, 9, 7, 6, 4, 3]
+
+
+def test_quota_a_sparse_cell_leaves_goes_to_the_strongest_points_left():
+    """Quota 2 per cell, but one cell has a single point and one none: the 3 unused places
+    go to the strongest points beyond their cells' quotas."""
+    points, responses = hand_made(
+        [(10, 10, 100), (40, 20, 99), (20, 40, 98), (90, 45, 97), (95, 5, 96), (60, 30, 95),
+         (105, 10, 10), (110, 40, 9), (115, 20, 8),
+         (10, 55, 7)])
+    assert kept_responses(points, responses, 8) == [100, 99, 98, 97, 96, 10, 9, 7]
 
 
 @pytest.mark.parametrize('detector, min_distance', [('harris', 3), ('gftt', 3), ('harris', 7)])
@@ -108,6 +197,11 @@ def test_a_border_skips_the_edges_but_finds_the_same_corners_inside(detector, mi
 
 @pytest.mark.parametrize('shape', [(65, 1), (1, 1), (129, 2), (5, 300), (30, 30)])
 def test_tiny_and_thin_images_give_corners_or_none_without_error(shape):
-    image = textured(max(shape[0], 4), max(shape[1], 4), seed=9)[:shape[0], :shape[1]]
-    points, responses = detect(np.ascontiguousarray(image), KeypointConfig())
+    """Tiny and thin images give exactly their whole-image corners (often none), no error."""
+    image = np.ascontiguousarray(textured(max(shape[0], 4), max(shape[1], 4), seed=9)
+                                 [:shape[0], :shape[1]])
+    corners, strength = whole_image_corners(image)
+    points, responses = detect(image, KeypointConfig())
     assert points.shape == (len(responses), 2)
+    assert np.array_equal(points, corners)
+    np.testing.assert_allclose(responses, strength, rtol=1e-5)

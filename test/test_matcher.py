@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from syba_ros.core.matcher import MAX_DISTANCE, MatchConfig, match
+from syba_ros.core.matcher import MAX_DISTANCE, MatchConfig, match, radius_mask
 
 
 def reference_match(prev_desc, cur_desc, prev_points=None, cur_points=None, radius=0.0):
@@ -77,6 +77,26 @@ def test_huge_radius_gives_exactly_the_brute_force_result():
     unbounded = match(prev, cur, points_prev, points_cur, MatchConfig(search_radius=0.0))
     huge = match(prev, cur, points_prev, points_cur, MatchConfig(search_radius=1e4))
     assert as_tuples(unbounded) == as_tuples(huge)
+
+
+def test_without_a_second_candidate_the_gap_is_measured_to_324_x_13():
+    """No second candidate, in the frame or within the radius: the gap is 4212 - best."""
+    prev = np.zeros((1, 324), np.uint8)
+    assert as_tuples(match(prev, np.ones((1, 324), np.uint8), config=BRUTE_FORCE)) == [
+        (0, 0, 324, 4212 - 324)]
+    cur = np.vstack([np.ones(324, np.uint8), np.zeros(324, np.uint8)])
+    found = match(prev, cur, np.float32([[50, 50]]), np.float32([[52, 50], [90, 50]]),
+                  MatchConfig(search_radius=10.0))
+    assert as_tuples(found) == [(0, 0, 324, 4212 - 324)]
+
+
+def test_the_ratio_test_keeps_a_match_exactly_at_the_ratio():
+    """Only best > max_ratio x second-best is rejected: best 324 and second 648 pass at 0.5."""
+    prev = np.zeros((1, 324), np.uint8)
+    cur = np.vstack([np.ones(324, np.uint8), np.full(324, 2, np.uint8)])
+    assert as_tuples(match(prev, cur, config=MatchConfig(search_radius=0.0, max_ratio=0.5))) == [
+        (0, 0, 324, 324)]
+    assert len(match(prev, cur, config=MatchConfig(search_radius=0.0, max_ratio=0.49))) == 0
 
 
 def test_gap_and_ratio_thresholds_trade_matches_for_precision():
@@ -183,3 +203,17 @@ def test_a_radius_not_exact_in_float32_keeps_every_pair_the_mask_admits(radius):
                       MatchConfig(search_radius=radius))
         assert as_tuples(found) == reference_match(descriptor, descriptor, prev_points,
                                                    cur_points, radius)
+
+
+def test_a_pair_the_float32_mask_admits_at_a_strip_edge_is_kept():
+    """63.99999999 px is 64 in float32, so the mask admits points 64 px apart: the strips'
+    float64 limits (e.g. 128 - 63.99999999 > 64) must not cut such a pair off, either way."""
+    radius = 63.99999999
+    descriptor = np.zeros((1, 324), np.uint8)
+    for a, b in ((128.0, 64.0), (np.nextafter(np.float32(64), np.float32(0)), 128.0)):
+        for prev_points, cur_points in ((np.float32([[a, 7]]), np.float32([[b, 7]])),
+                                        (np.float32([[b, 7]]), np.float32([[a, 7]]))):
+            assert radius_mask(prev_points, cur_points, radius).tolist() == [[1]]
+            found = match(descriptor, descriptor, prev_points, cur_points,
+                          MatchConfig(search_radius=radius))
+            assert as_tuples(found) == [(0, 0, 0, 4212)]

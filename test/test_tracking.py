@@ -50,7 +50,7 @@ def test_two_vehicles_keep_their_own_ids():
     tracker = Tracker()
     for frame in range(8):
         tracker.update([moving_box(frame, x0=20, vx=3), moving_box(frame, x0=200, vx=-3)])
-    by_x = sorted(tracker.tracks, key=lambda t: t.first_frame * 0 + t.box[0])
+    by_x = sorted(tracker.tracks, key=lambda t: t.box[0])
     assert [t.track_id for t in by_x] == [1, 2] and all(t.hits == 8 for t in by_x)
 
 
@@ -68,3 +68,71 @@ def test_unconfirmed_tracks_are_not_reported():
     assert tracker.confirmed() == []
     tracker.update([moving_box(2)])
     assert len(tracker.confirmed()) == 1
+
+
+def test_crossing_vehicles_keep_their_own_ids():
+    """Two cars crossing in one row: each box goes to the track whose predicted box it is."""
+    tracker = Tracker()
+    for frame in range(6):
+        tracker.update([(15.0 * frame, 0.0, 40.0, 40.0), (70.0 - 15.0 * frame, 0.0, 40.0, 40.0)])
+    by_id = {t.track_id: t for t in tracker.tracks}
+    assert sorted(by_id) == [1, 2] and all(t.hits == 6 for t in by_id.values())
+    assert by_id[1].box[0] == 75.0 and by_id[1].vx == pytest.approx(15.0)
+    assert by_id[2].box[0] == -5.0 and by_id[2].vx == pytest.approx(-15.0)
+
+
+def test_a_box_at_the_predicted_position_wins_over_one_at_the_old_position():
+    """A moving track continues with the box where its velocity puts it, not where it was."""
+    tracker = Tracker()
+    tracker.update([(0.0, 0.0, 40.0, 40.0)])
+    tracker.update([(20.0, 0.0, 40.0, 40.0)])
+    tracker.update([(20.0, 0.0, 40.0, 40.0), (40.0, 0.0, 40.0, 40.0)])
+    by_id = {t.track_id: t.box for t in tracker.tracks}
+    assert by_id == {1: (40.0, 0.0, 40.0, 40.0), 2: (20.0, 0.0, 40.0, 40.0)}
+
+
+@pytest.mark.parametrize('shift, ids', [(30.0, [1]), (34.0, [2])])
+def test_iou_gate_is_min_iou(shift, ids):
+    """Without the centroid fallback a box continues a track iff its IoU is >= min_iou (0.1)."""
+    tracker = Tracker(TrackerConfig(centroid_gate=0.0))
+    tracker.update([(0.0, 0.0, 40.0, 40.0)])
+    tracker.update([(shift, 0.0, 40.0, 40.0)])  # IoU 10/70 = 0.14, 6/74 = 0.08
+    assert [t.track_id for t in tracker.tracks if t.missed == 0] == ids
+
+
+def test_centroid_fallback_takes_the_nearest_box():
+    """Of two boxes without overlap, both within the centroid gate, the nearer one continues."""
+    tracker = Tracker()
+    tracker.update([(0.0, 0.0, 10.0, 10.0)])
+    tracker.update([(0.0, 14.0, 10.0, 10.0), (12.0, 0.0, 10.0, 10.0)])  # 14 px, 12 px away
+    by_id = {t.track_id: t.box for t in tracker.tracks}
+    assert by_id == {1: (12.0, 0.0, 10.0, 10.0), 2: (0.0, 14.0, 10.0, 10.0)}
+
+
+def test_a_track_missed_this_frame_is_not_reported():
+    """confirmed() reports only tracks detected this frame, even while they survive a miss."""
+    tracker = Tracker()
+    tracker.update([moving_box(0)])
+    tracker.update([moving_box(1)])
+    assert [t.track_id for t in tracker.confirmed()] == [1]
+    tracker.update([])
+    assert tracker.confirmed() == [] and [t.track_id for t in tracker.tracks] == [1]
+
+
+def test_scale_rate_is_spread_over_missed_frames():
+    """A box growing 10 % a frame keeps a scale rate of 0.1 per frame across a missed frame."""
+    tracker = Tracker()
+    for frame in (0, 1, None, 3):
+        tracker.update([] if frame is None else [moving_box(frame, vx=0, vy=0, grow=0.1)])
+    (track,) = tracker.tracks
+    assert track.hits == 3 and track.scale_rate == pytest.approx(0.1)
+
+
+def test_smoothing_weighs_the_newest_frame():
+    """With smoothing 0.2 the newest frame's velocity and growth weigh 0.2, the old rate 0.8."""
+    tracker = Tracker(TrackerConfig(smoothing=0.2))
+    for cx, size in ((20.0, 40.0), (30.0, 44.0), (50.0, 52.8)):  # +10 px, +10 %; +20 px, +20 %
+        tracker.update([(cx - size / 2, 50.0 - size / 2, size, size)])
+    (track,) = tracker.tracks
+    assert track.vx == pytest.approx(0.2 * 20 + 0.8 * 10) and track.vy == pytest.approx(0.0)
+    assert track.scale_rate == pytest.approx(0.2 * 0.2 + 0.8 * 0.1)
