@@ -21,6 +21,9 @@ from .motion_field import MotionField
 OK, TOO_FEW_VECTORS, DEGENERATE = 'ok', 'too_few_vectors', 'degenerate'
 
 
+RANSAC_CONFIDENCE = 0.995  # findHomography's own default, fixed: ransac_iterations caps the work
+
+
 @dataclass(frozen=True)
 class AlignmentConfig:
     ransac_threshold: float = setting(1.0, 'RANSAC reprojection error for a background inlier, '
@@ -104,7 +107,8 @@ def estimate_alignment(field: MotionField, config: AlignmentConfig = None) -> Al
     prev, cur = field.prev_points.astype(np.float64), field.cur_points.astype(np.float64)
     homography, _ = cv2.findHomography(prev[sample], cur[sample], cv2.RANSAC,
                                        config.ransac_threshold,
-                                       maxIters=config.ransac_iterations, confidence=0.995)
+                                       maxIters=config.ransac_iterations,
+                                       confidence=RANSAC_CONFIDENCE)
     if homography is None:
         return Alignment(DEGENERATE, None, none, 0, 0.0)
     inlier_mask = residuals(field, homography) <= config.ransac_threshold
