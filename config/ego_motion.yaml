@@ -22,7 +22,7 @@
       cell_px: 32  # side of the square cells of the depth map, px [4 .. 1024]
       min_vectors_per_cell: 2  # fewest vectors for a cell to get a class (else unknown) or a time to contact [1 .. 1000]
       ttc_min_radius_px: 20.0  # time to contact ignores vectors closer than this to the focus of expansion, px [0.0 .. 10000.0]
-      foe_min_expanding: 0.7  # share of the vectors it is fitted to (those at least the first threshold long) that must point away from the focus of expansion to accept it [0.5 .. 1.0]
+      foe_min_expanding: 0.7  # share of the vectors at least the first threshold long that must point away from the focus of expansion to accept it [0.5 .. 1.0]
       remove_common_motion: true  # measure lengths after subtracting the field's median vector (a turn's shared flow)
       foe_margin: 0.5  # the focus of expansion may lie outside the image by this fraction of its size [0.0 .. 10.0]
     health:

@@ -4,8 +4,8 @@ Loading rclpy, numpy and OpenCV takes a few tenths of a second. A signal in that
 Ctrl-C, or `syba_ros launch` stopping the other nodes when one cannot start) printed a
 KeyboardInterrupt traceback, killed the process by the signal, or, landing in the
 initialisation of rclpy's C extension, turned into an ImportError. Each executable here loads
-its module with SIGINT and SIGTERM held (where the platform can hold signals), lets one that
-came meanwhile stop it quietly, then hands over: the command installs its own handlers.
+its module with SIGINT and SIGTERM held (where the platform can hold signals): one that came
+meanwhile stops it quietly, else it hands over and the command installs its own handlers.
 
     python -m syba_ros.entry_points COMMAND [ARGS...]   # as the console script COMMAND runs
 """
@@ -17,16 +17,21 @@ import sys
 _HELD = {signal.SIGINT, signal.SIGTERM}
 
 
-def _load_with_signals_held(load):
-    """load(), with SIGINT and SIGTERM held until it returns; one that came meanwhile is raised
-    as KeyboardInterrupt when they are let through (pthread_sigmask runs the handlers)."""
-    if not hasattr(signal, 'pthread_sigmask'):  # Windows: no holding, a signal raises at once
-        return load()
-    signal.pthread_sigmask(signal.SIG_BLOCK, _HELD)
+def _load_holding_signals(load):
+    """(load(), whether SIGINT or SIGTERM came meanwhile): both are held while it runs, and one
+    that came is then ignored, with any that follow, as the executable stops anyway."""
+    if not hasattr(signal, 'pthread_sigmask'):  # Windows: a Ctrl-C raises KeyboardInterrupt
+        return load(), False
+    inherited = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD)
     try:
-        return load()
+        main = load()
+        came = bool(signal.sigpending() & _HELD)
+        if came:
+            for signum in _HELD:
+                signal.signal(signum, signal.SIG_IGN)  # dropped when let through below
+        return main, came
     finally:
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, _HELD)
+        signal.pthread_sigmask(signal.SIG_SETMASK, inherited)
 
 
 def _guarded(interrupted_exit):
@@ -34,22 +39,22 @@ def _guarded(interrupted_exit):
     def wrap(load):
         @functools.wraps(load)
         def run():
-            previous = signal.signal(signal.SIGTERM, signal.default_int_handler)
             try:
-                main = _load_with_signals_held(load)
+                main, interrupted = _load_holding_signals(load)
             except KeyboardInterrupt:
-                return interrupted_exit()
-            finally:
-                signal.signal(signal.SIGTERM, previous)
-            return main()
+                interrupted = True
+            return interrupted_exit() if interrupted else main()
         return run
     return wrap
+
+
+INTERRUPTED_EXIT = 130  # a `syba_ros` command stopped by Ctrl-C or SIGTERM (nodes exit 0)
 
 
 def tool_interrupted():
     """What an interrupted `syba_ros` command says, and its exit code."""
     print('syba_ros: interrupted', file=sys.stderr)
-    return 130
+    return INTERRUPTED_EXIT
 
 
 def _node_interrupted():

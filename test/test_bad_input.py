@@ -192,9 +192,6 @@ CLOUD_CASES = [
          'skipped motion_field'),
     Case('cloud_empty', lambda t: [('motion_field', motion_field_to_cloud(
         good_field(1).empty(), header(t)))], r'', accepted=True),
-    Case('cloud_previous_not_before', lambda t: [('motion_field', motion_field_to_cloud(
-        good_field(1), header(t), t))], r'previous stamp is not before its own stamp',
-        'skipped motion_field'),
 ]
 
 MONITOR_CASES = [
@@ -202,6 +199,9 @@ MONITOR_CASES = [
          r"unsupported encoding '16UC3'", 'skipped image'),
     Case('monitor_cloud_nan', nan_cloud(np.nan), r'holds non-finite coordinates',
          'skipped motion_field'),
+    Case('monitor_cloud_previous_not_before', lambda t: [('motion_field', motion_field_to_cloud(
+        good_field(1), header(t), t))], r'previous stamp is not before its own stamp',
+        'skipped motion_field'),
 ]
 
 

@@ -207,6 +207,19 @@ def test_a_skipped_pair_breaks_the_chain_of_earlier_frames():
     assert not np.array_equal(chained, alone)
 
 
+def test_time_to_contact_counts_the_time_between_updates_not_the_fields_span():
+    """A track's scale rate is growth per update: with every other pair lost (fields 40 ms
+    long, updates 80 ms apart) the period that turns it into seconds is 80 ms."""
+    from syba_ros.core.monitor import SurroundMonitor
+
+    frames = [gray_with_box(20 + 6 * k, 100) for k in range(9)]
+    monitor = SurroundMonitor()
+    for k in (2, 4, 6, 8):
+        monitor.update(frames[k - 1], frames[k], still_field(), k * 40_000_000,
+                       (k - 1) * 40_000_000)
+    assert monitor._period_s == pytest.approx(0.08)
+
+
 def test_monitor_config_cross_field_rules():
     from syba_ros.core.monitor import MonitorConfig
 

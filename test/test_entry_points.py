@@ -1,8 +1,10 @@
 """The executables stop quietly on a signal that comes while they are still loading."""
-import os
 import re
 import signal
 import subprocess
+import threading
+
+import pytest
 
 from conftest import REPO
 from syba_ros import entry_points
@@ -13,29 +15,43 @@ def test_every_console_script_is_a_guarded_entry_point():
     assert scripts == {name: f'syba_ros.entry_points:{name}' for name in entry_points.COMMANDS}
 
 
-def test_a_signal_while_loading_is_held_until_the_load_ends_then_stops_quietly():
+@pytest.fixture
+def handlers():
+    """The test process's SIGINT/SIGTERM handlers and signal mask, put back afterwards."""
+    saved = {signum: signal.getsignal(signum) for signum in (signal.SIGINT, signal.SIGTERM)}
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, [])
+    yield saved, mask
+    for signum, handler in saved.items():
+        signal.signal(signum, handler)
+
+
+@pytest.mark.parametrize('signals', [[signal.SIGTERM], [signal.SIGINT, signal.SIGTERM]])
+def test_a_signal_while_loading_is_held_until_the_load_ends_then_stops_quietly(signals,
+                                                                               handlers):
     """The load runs to its end (a signal can land in a C extension's initialisation and
-    turn into an ImportError); the held signal then ends the run with the interrupted code,
-    and the command's main never starts."""
+    turn into an ImportError); then the run ends with the interrupted code, the command's
+    main never starts, and signals that follow are ignored while it stops (two at once used
+    to raise the second inside the handling of the first)."""
     steps = []
 
     def load():
-        os.kill(os.getpid(), signal.SIGTERM)
-        steps.append('loaded')  # reached: the signal is held
+        for signum in signals:  # to this thread: numpy's threads here do not hold them
+            signal.pthread_kill(threading.get_ident(), signum)
+        steps.append('loaded')  # reached: the signals are held
         return lambda: steps.append('main ran')
 
-    before = signal.getsignal(signal.SIGTERM)
-    run = entry_points._guarded(lambda: 42)(load)
-    assert run() == 42
+    assert entry_points._guarded(lambda: 42)(load)() == 42
     assert steps == ['loaded']
-    assert signal.getsignal(signal.SIGTERM) is before
+    assert signal.pthread_sigmask(signal.SIG_BLOCK, []) == handlers[1]
+    assert signal.getsignal(signal.SIGINT) == signal.getsignal(signal.SIGTERM) == signal.SIG_IGN
 
 
-def test_without_a_signal_the_command_runs_with_the_handlers_it_had():
-    before = signal.getsignal(signal.SIGTERM)
-    run = entry_points._guarded(lambda: 42)(
-        lambda: lambda: signal.getsignal(signal.SIGTERM))
-    assert run() is before
+def test_without_a_signal_the_command_runs_with_the_handlers_and_mask_it_had(handlers):
+    run = entry_points._guarded(lambda: 42)(lambda: lambda: (
+        signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM),
+        signal.pthread_sigmask(signal.SIG_BLOCK, [])))
+    saved, mask = handlers
+    assert run() == (saved[signal.SIGINT], saved[signal.SIGTERM], mask)
 
 
 def test_module_command_refuses_an_unknown_command():

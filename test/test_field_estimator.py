@@ -76,6 +76,26 @@ def test_reset_and_size_change_start_over(scene):
     assert estimator.push(scene) is None
 
 
+def test_a_frame_that_fails_is_not_kept(scene, monkeypatch):
+    """After a frame that raises (unreadable, or its pair failed), the next frame pairs with
+    the one before it: the feature matcher publishes that frame's stamp as the field's start."""
+    estimator = MotionFieldEstimator()
+    estimator.push(scene)
+    with pytest.raises(ValueError):
+        estimator.push(np.zeros((4, 4, 2), np.uint8))  # not an image
+    field = estimator.push(shifted(scene, 4, 0))
+    np.testing.assert_allclose(np.median(field.displacement, axis=0), (4, 0), atol=0.1)
+
+    def fails(previous, current):
+        raise RuntimeError('pair failed')
+    with monkeypatch.context() as patch:
+        patch.setattr(estimator, 'field_between', fails)
+        with pytest.raises(RuntimeError):
+            estimator.push(shifted(scene, 8, 0))
+    field = estimator.push(shifted(scene, 12, 0))  # from the 4 px frame: 8 px on
+    np.testing.assert_allclose(np.median(field.displacement, axis=0), (8, 0), atol=0.1)
+
+
 def test_colour_and_16bit_frames_are_accepted(scene):
     import cv2
     estimator = MotionFieldEstimator()

@@ -13,7 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..entry_points import module_command
+from ..entry_points import INTERRUPTED_EXIT, module_command
 from ..io.frames import InputError, one_line, open_bag
 from ..nodes import NODES
 from .common import positive_number
@@ -182,7 +182,9 @@ def nodes_ready(node, topic, namespace='/') -> bool:
 
 
 def stop_processes(processes: dict) -> int:
-    """SIGINT to every process still running, then wait; 1 if any ended badly or hung."""
+    """SIGINT to every process still running, then wait; 1 if any ended badly or hung (a
+    command that says it was interrupted, as `play` does while it is still loading, stopped
+    as asked)."""
     for process in processes.values():
         if process.poll() is None:
             process.send_signal(signal.SIGINT)
@@ -194,7 +196,7 @@ def stop_processes(processes: dict) -> int:
             process.kill()
             process.wait()
             print(f'syba_ros launch: {name} did not stop on SIGINT; killed', file=sys.stderr)
-        if process.returncode != 0:
+        if process.returncode not in (0, INTERRUPTED_EXIT):
             print(f'syba_ros launch: {name} exited with code {process.returncode}',
                   file=sys.stderr)
             code = 1

@@ -51,9 +51,9 @@ class DepthConfig:
                                            'unknown) or a time to contact', 1, 1000)
     ttc_min_radius_px: float = setting(20.0, 'time to contact ignores vectors closer than this '
                                              'to the focus of expansion, px', 0.0, 10000.0)
-    foe_min_expanding: float = setting(0.7, 'share of the vectors it is fitted to (those at '
-                                            'least the first threshold long) that must point '
-                                            'away from the focus of expansion to accept it',
+    foe_min_expanding: float = setting(0.7, 'share of the vectors at least the first threshold '
+                                            'long that must point away from the focus of '
+                                            'expansion to accept it',
                                        0.5, 1.0)
     remove_common_motion: bool = setting(True, 'measure lengths after subtracting the field\'s '
                                                'median vector (a turn\'s shared flow)')

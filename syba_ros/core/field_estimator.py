@@ -171,13 +171,17 @@ class MotionFieldEstimator:
                            motion.distance[keep], motion.gap[keep], motion.image_size)
 
     def push(self, image: np.ndarray) -> Optional[MotionField]:
-        """Field from the previous frame to this one; None for the first frame after a reset."""
+        """Field from the previous frame to this one; None for the first frame after a reset.
+
+        A frame that raises is not kept: the next one pairs with the frame before it."""
         start = time.perf_counter()
         current = self.describe_frame(image)
-        previous, self._previous = self._previous, current
+        previous = self._previous
         if previous is None or previous.image_size != current.image_size:
+            self._previous = current
             return None
         motion = self.field_between(previous, current)
+        self._previous = current
         motion.stats['elapsed_ms'] = 1000.0 * (time.perf_counter() - start)
         return motion
 

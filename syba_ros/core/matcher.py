@@ -10,9 +10,9 @@ Beyond the paper, an optional search radius R keeps only candidate pairs whose i
 are at most R px apart (a point moves at most R px between consecutive frames). Candidates are
 pruned before any distance is computed (vertical strips, then OpenCV's matcher mask); "best"
 then means best within the radius, in both directions, and so does the second best the gap is
-measured to (the paper's is over the whole frame: the gap can only grow). With no radius the
-result is exactly brute force. Ties go to the lower index, as with numpy's argmin. The ratio
-test (``max_ratio``) is also beyond the paper, off by default.
+measured to (the paper's is over the whole frame: for a match it would make too, the gap can
+only grow). With no radius the result is exactly brute force. Ties go to the lower index, as
+with numpy's argmin. The ratio test (``max_ratio``) is also beyond the paper, off by default.
 
 The L1 distance is computed exactly, as a Hamming distance: each SSM v (0..13) becomes a
 13-bit thermometer code (v of its bits set, see ``thermometer_codes``), so

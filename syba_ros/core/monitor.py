@@ -115,10 +115,10 @@ class SurroundMonitor:
                                             self.config.background_warmup)
                             if self.config.background_frames else None)
 
-    def _update_period(self, stamp_ns: int, previous_stamp_ns):
-        start = self._last_stamp_ns if previous_stamp_ns is None else previous_stamp_ns
-        if start is not None and stamp_ns > start:
-            period = (stamp_ns - start) * 1e-9
+    def _update_period(self, stamp_ns: int):
+        """The time between updates: a track's scale rate is growth per update."""
+        if self._last_stamp_ns is not None and stamp_ns > self._last_stamp_ns:
+            period = (stamp_ns - self._last_stamp_ns) * 1e-9
             self._period_s = period if math.isnan(self._period_s) else (
                 0.8 * self._period_s + 0.2 * period)
         self._last_stamp_ns = stamp_ns
@@ -179,8 +179,7 @@ class SurroundMonitor:
 
         ``previous_stamp_ns`` (prev_image's stamp) says when a pair was skipped: if it is not
         the last update's stamp, the chain of earlier frames and vectors cannot continue into
-        this pair (tracks and a still camera's background model carry on), and the field
-        spans that much time."""
+        this pair (tracks and a still camera's background model carry on)."""
         bits = self._gray8.bits
         prev_gray, gray = to_gray(prev_image), to_gray(image)
         self._gray8.observe(prev_gray)
@@ -197,7 +196,7 @@ class SurroundMonitor:
             self._forget()  # the frames kept were made on the stream's old 16-bit scale
         if previous_stamp_ns is not None and previous_stamp_ns != self._last_stamp_ns:
             self._break_chain()
-        self._update_period(stamp_ns, previous_stamp_ns)
+        self._update_period(stamp_ns)
         alignment = estimate_alignment(field, self.alignment_config)
         if alignment.ok:
             found = self._detect(prev_gray, gray, field, alignment)

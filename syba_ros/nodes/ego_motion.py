@@ -14,8 +14,8 @@ from ..core.depth import DepthConfig, colorize_depth, estimate_depth
 from ..core.ego_motion import EgoMotionClassifier, EgoMotionConfig
 from ..ros import qos
 from ..ros.camera import ContinuityOptions, discontinuity
-from ..ros.conversions import (array_to_image, cloud_previous_stamp, cloud_to_motion_field,
-                               ego_motion_to_diagnostics, stamp_ns)
+from ..ros.conversions import (array_to_image, cloud_to_motion_field, ego_motion_to_diagnostics,
+                               stamp_ns)
 from ..ros.health import HealthConfig, HealthReporter
 from ..ros.params import ConfigParameters
 from ..ros.runner import MessageGuard, main_for
@@ -49,7 +49,6 @@ class EgoMotion(Node):
 
     def _on_field(self, msg):
         field = cloud_to_motion_field(msg, default_size=self.image_size)
-        previous = cloud_previous_stamp(msg)
         self.image_size = field.image_size
         stamp = stamp_ns(msg.header.stamp)
         reason = discontinuity(self.previous_stamp, stamp,
@@ -59,9 +58,8 @@ class EgoMotion(Node):
             self.counts[f'restart {reason}'] += 1
             self.get_logger().info(f'starting over: {reason}', throttle_duration_sec=5.0)
             self.classifier.reset()
-        elif previous is not None or self.previous_stamp is not None:
-            # the field's own span: a field lost on the way does not stretch it
-            period_s = (stamp - (self.previous_stamp if previous is None else previous)) * 1e-9
+        elif self.previous_stamp is not None:
+            period_s = (stamp - self.previous_stamp) * 1e-9
         self.previous_stamp = stamp
         self.ego_publisher.publish(ego_motion_to_diagnostics(self.classifier.update(field),
                                                              msg.header))

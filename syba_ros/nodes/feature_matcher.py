@@ -66,8 +66,8 @@ class FeatureMatcher(Node):
             self.get_logger().info(f'starting over: {reason}',
                                    throttle_duration_sec=5.0)
             self.estimator.reset()
-        self.previous = (stamp, size)
         field = self.estimator.push(image)
+        self.previous = (stamp, size)  # as the estimator: a frame that raised is not kept
         if field is None:
             return
         self.field_publisher.publish(motion_field_to_cloud(field, msg.header, previous_stamp))

@@ -2,8 +2,10 @@
 
 A field is paired with the image of the same stamp and the image of the stamp it starts from
 (which the matcher sends with it; a producer that does not gets the newest buffered image
-before it), so the node keeps the last ``image_buffer`` images keyed by stamp. Fields usually arrive after their image (the matcher needs time); a field whose image
-has not come yet waits; one whose image was lost or has left the buffer is dropped and counted.
+before it), so the node keeps the last ``image_buffer`` images keyed by stamp. Fields usually
+arrive after their image (the matcher needs time); a field whose image has not come yet
+waits; one whose image or previous image was lost or has left the buffer is dropped and
+counted.
 """
 from collections import Counter, OrderedDict, deque
 from dataclasses import dataclass
@@ -46,7 +48,7 @@ class SurroundMonitor(Node):
         self.marker_publisher = self.create_publisher(MarkerArray, '~/debug/markers', qos.RESULTS)
         self.debug_publisher = self.create_publisher(Image, '~/debug/image', qos.RESULTS)
         self.images = OrderedDict()  # stamp_ns -> image, oldest first
-        self.pending = deque()  # (header, field) waiting for their image
+        self.pending = deque()  # (header, field, previous stamp) waiting for their image
         self.previous_stamp = None
         self.counts = Counter()
         self.health = HealthReporter(self, self.counts, self.params[HealthConfig])
