@@ -63,9 +63,9 @@ def _node_interrupted():
 
 @_guarded(tool_interrupted)
 def syba_ros():
-    """The `syba_ros` command line."""
-    from .cli.main import main
-    return main
+    """The `syba_ros` command line, its subcommands loaded too."""
+    from .cli.main import build_parser, main
+    return functools.partial(main, parser=build_parser())
 
 
 @_guarded(_node_interrupted)

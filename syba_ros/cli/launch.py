@@ -43,7 +43,7 @@ def register(subparsers):
     parser.add_argument('--use-sim-time', action='store_true',
                         help='nodes on /clock time; the player publishes the bag time on /clock')
     parser.add_argument('--quiet', action='store_true', help='do not print each ego-motion')
-    parser.set_defaults(func=run)
+    parser.set_defaults(func=run, needs_ros=True)
 
 
 def config_dir() -> Path:

@@ -1,7 +1,7 @@
 """`syba_ros`: one command with subcommands, the way `ros2 bag` works.
 
 Each subcommand lives in its own module exposing ``register(subparsers)``; it sets
-``func(args) -> int`` on its parser. Errors the user can fix (``InputError``, ``ValueError``
+``func(args) -> int`` on its parser, and ``needs_ros=True`` when it uses rclpy. Errors the user can fix (``InputError``, ``ValueError``
 from a bad option) end the run with exit code 2 and one line on stderr; ``--debug`` shows the
 traceback instead.
 """
@@ -18,7 +18,7 @@ os.environ.setdefault('OPENCV_LOG_LEVEL', 'ERROR')
 
 from ..entry_points import tool_interrupted  # noqa: E402 (after the environment above)
 from ..io.frames import InputError, one_line  # noqa: E402
-from ..io.outputs import interrupt  # noqa: E402
+from ..io.outputs import HeldSignals, interrupt  # noqa: E402
 
 SUBCOMMANDS = ('field', 'ego', 'monitor', 'play', 'record', 'launch', 'bench')
 
@@ -57,10 +57,24 @@ def _accept_debug(subparsers):
                 _accept_debug(action)
 
 
-def main(argv=None) -> int:
+def _load_rclpy():
+    """Import rclpy with SIGINT and SIGTERM held: a signal inside the initialisation of its C
+    extension turns into an ImportError ("C extension isn't present"); held, it lands after."""
+    held = HeldSignals()
+    held.hold()
+    try:
+        import rclpy  # noqa: F401 (the commands import it again, from the module cache)
+    finally:
+        held.release()
+
+
+def main(argv=None, parser=None) -> int:
+    """Run one command; ``parser`` is build_parser()'s, when the caller built it already."""
     signal.signal(signal.SIGTERM, interrupt)  # stop like Ctrl-C: temporary files go
     try:
-        args = build_parser().parse_args(argv)  # loads every subcommand's module
+        args = (parser or build_parser()).parse_args(argv)  # loads the subcommands' modules
+        if getattr(args, 'needs_ros', False):
+            _load_rclpy()
     except KeyboardInterrupt:
         return tool_interrupted()
     try:

@@ -39,7 +39,7 @@ def register(subparsers):
     parser.add_argument('--wait-subscribers', type=count, default=0, metavar='N',
                         help='before playing, wait (up to 20 s) until every topic has N '
                              'subscribers')
-    parser.set_defaults(func=run)
+    parser.set_defaults(func=run, needs_ros=True)
 
 
 def _remaps(pairs):

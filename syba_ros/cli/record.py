@@ -23,7 +23,7 @@ def register(subparsers):
                         help='stop after S seconds (0 = until Ctrl-C)')
     parser.add_argument('--use-sim-time', action='store_true',
                         help='stamp messages in the bag with /clock time')
-    parser.set_defaults(func=run)
+    parser.set_defaults(func=run, needs_ros=True)
 
 
 def run(args) -> int:
