@@ -25,7 +25,9 @@ def _load_holding_signals(load):
     inherited = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD)
     try:
         main = load()
-        came = bool(signal.sigpending() & _HELD)
+        # one the process was started to ignore stays pending while held: it did not "come"
+        came = any(signal.getsignal(signum) != signal.SIG_IGN
+                   for signum in signal.sigpending() & _HELD)
         if came:
             for signum in _HELD:
                 signal.signal(signum, signal.SIG_IGN)  # dropped when let through below
@@ -93,14 +95,23 @@ COMMANDS = {run.__name__: run for run in (syba_ros, feature_matcher, ego_motion,
                                           surround_monitor)}
 
 
+def run(argv) -> int:
+    """Run COMMAND [ARGS...] as its console script does."""
+    if not argv or argv[0] not in COMMANDS:
+        sys.exit(f'usage: python -m syba_ros.entry_points {{{",".join(COMMANDS)}}} [ARGS...]')
+    sys.argv[:] = argv  # the command's program name, then its arguments
+    return COMMANDS[argv[0]]()
+
+
 def module_command(command, *args):
-    """The command line that runs an executable with this interpreter (no install needed)."""
-    return [sys.executable, '-m', __name__, command, *map(str, args)]
+    """The command line that runs an executable with this interpreter (no install needed).
+
+    Through ``-c``, not ``-m``: under ``-m`` CPython ends the process by SIGINT (exit -2) once
+    a KeyboardInterrupt has passed through an ``exec``, as inside a dataclass being created,
+    even one the command caught (an interrupted ``syba_ros`` command that reads a bag)."""
+    return [sys.executable, '-c', 'import sys; from syba_ros.entry_points import run; '
+            'sys.exit(run(sys.argv[1:]))', command, *map(str, args)]
 
 
 if __name__ == '__main__':
-    if len(sys.argv) < 2 or sys.argv[1] not in COMMANDS:
-        sys.exit(f'usage: python -m {__spec__.name} {{{",".join(COMMANDS)}}} [ARGS...]')
-    command = sys.argv.pop(1)
-    sys.argv[0] = command  # what the command reports as its program name
-    sys.exit(COMMANDS[command]())
+    sys.exit(run(sys.argv[1:]))

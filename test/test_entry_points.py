@@ -46,6 +46,19 @@ def test_a_signal_while_loading_is_held_until_the_load_ends_then_stops_quietly(s
     assert signal.getsignal(signal.SIGINT) == signal.getsignal(signal.SIGTERM) == signal.SIG_IGN
 
 
+def test_a_signal_the_process_was_started_to_ignore_stays_ignored(handlers):
+    """A parent that ignores SIGINT for its child (a shell's `cmd &`): the signal stays pending
+    while held, and must not stop the command when it is let through."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def load():
+        signal.pthread_kill(threading.get_ident(), signal.SIGINT)
+        return lambda: 'main ran'
+
+    assert entry_points._guarded(lambda: 42)(load)() == 'main ran'
+    assert signal.getsignal(signal.SIGINT) == signal.SIG_IGN
+
+
 def test_without_a_signal_the_command_runs_with_the_handlers_and_mask_it_had(handlers):
     run = entry_points._guarded(lambda: 42)(lambda: lambda: (
         signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM),

@@ -240,13 +240,16 @@ def test_warnings_decode_and_follow_the_fields(graph_run):
         assert warning.width > 0 and warning.height > 0
 
 
-@pytest.mark.parametrize('exit_code, launch_code', [(0, 0), (130, 0), (3, 1)])
-def test_launch_counts_an_interrupted_command_as_stopped(exit_code, launch_code, capsys):
-    """`play` stopped while still loading says 130, interrupted: that is the stop launch
+@pytest.mark.parametrize('ending, launch_code', [
+    ('sys.exit(0)', 0), ('sys.exit(130)', 0), ('sys.exit(3)', 1),
+    ('signal.signal(signal.SIGINT, signal.SIG_DFL); os.kill(os.getpid(), signal.SIGINT)', 0)])
+def test_launch_counts_an_interrupted_command_as_stopped(ending, launch_code, capsys):
+    """`play` stopped while still loading says 130, interrupted, and a process in Python's own
+    start or end dies by the signal: both are the stop launch (or a Ctrl-C to the whole group)
     asked for, not a failure; any other code is."""
     from syba_ros.cli.launch import stop_processes
 
-    child = subprocess.Popen([sys.executable, '-c', f'import sys; sys.exit({exit_code})'])
+    child = subprocess.Popen([sys.executable, '-c', f'import os, signal, sys; {ending}'])
     child.wait()
     assert stop_processes({'play': child}) == launch_code
     assert ('exited with code' in capsys.readouterr().err) == bool(launch_code)
@@ -499,6 +502,8 @@ def test_a_signal_early_in_the_start_stops_without_a_traceback(command, interrup
     process.send_signal(signum)
     _, stderr = process.communicate(timeout=30)
     assert process.returncode == interrupted_code, stderr
+    # rclpy's own "Exception ignored in ... Executor.__del__" is the one traceback allowed
+    assert 'Traceback' not in stderr or 'Executor.__del__' in stderr, stderr
     assert 'KeyboardInterrupt' not in stderr and 'ImportError' not in stderr, stderr
 
 

@@ -181,10 +181,14 @@ def nodes_ready(node, topic, namespace='/') -> bool:
         return False
 
 
+# How a process launch (or a Ctrl-C to the whole group) stopped may end: cleanly, as a
+# command that says it was interrupted (`play` while still loading), or by the signal itself
+# (Python's own start and end, before and after any handler of ours).
+STOPPED = (0, INTERRUPTED_EXIT, -signal.SIGINT, -signal.SIGTERM)
+
+
 def stop_processes(processes: dict) -> int:
-    """SIGINT to every process still running, then wait; 1 if any ended badly or hung (a
-    command that says it was interrupted, as `play` does while it is still loading, stopped
-    as asked)."""
+    """SIGINT to every process still running, then wait; 1 if any ended badly or hung."""
     for process in processes.values():
         if process.poll() is None:
             process.send_signal(signal.SIGINT)
@@ -196,7 +200,7 @@ def stop_processes(processes: dict) -> int:
             process.kill()
             process.wait()
             print(f'syba_ros launch: {name} did not stop on SIGINT; killed', file=sys.stderr)
-        if process.returncode not in (0, INTERRUPTED_EXIT):
+        if process.returncode not in STOPPED:
             print(f'syba_ros launch: {name} exited with code {process.returncode}',
                   file=sys.stderr)
             code = 1

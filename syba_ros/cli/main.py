@@ -1,9 +1,9 @@
 """`syba_ros`: one command with subcommands, the way `ros2 bag` works.
 
 Each subcommand lives in its own module exposing ``register(subparsers)``; it sets
-``func(args) -> int`` on its parser, and ``needs_ros=True`` when it uses rclpy. Errors the user can fix (``InputError``, ``ValueError``
-from a bad option) end the run with exit code 2 and one line on stderr; ``--debug`` shows the
-traceback instead.
+``func(args) -> int`` on its parser, and ``needs_ros=True`` when it uses rclpy. Errors the
+user can fix (``InputError``, ``ValueError`` from a bad option) end the run with exit code 2
+and one line on stderr; ``--debug`` shows the traceback instead.
 """
 import argparse
 import importlib
