@@ -4,36 +4,15 @@ Loading rclpy, numpy and OpenCV takes a few tenths of a second. A signal in that
 Ctrl-C, or `syba_ros launch` stopping the other nodes when one cannot start) printed a
 KeyboardInterrupt traceback, killed the process by the signal, or, landing in the
 initialisation of rclpy's C extension, turned into an ImportError. Each executable here loads
-its module with SIGINT and SIGTERM held (where the platform can hold signals): one that came
-meanwhile stops it quietly, else it hands over and the command installs its own handlers.
+its module with SIGINT and SIGTERM held (``io.signals.HeldSignals``): one that came meanwhile
+stops it quietly, else it hands over and the command installs its own handlers.
 
     python -m syba_ros.entry_points COMMAND [ARGS...]   # as the console script COMMAND runs
 """
 import functools
-import signal
 import sys
 
-
-_HELD = {signal.SIGINT, signal.SIGTERM}
-
-
-def _load_holding_signals(load):
-    """(load(), whether SIGINT or SIGTERM came meanwhile): both are held while it runs, and one
-    that came is then ignored, with any that follow, as the executable stops anyway."""
-    if not hasattr(signal, 'pthread_sigmask'):  # Windows: a Ctrl-C raises KeyboardInterrupt
-        return load(), False
-    inherited = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD)
-    try:
-        main = load()
-        # one the process was started to ignore stays pending while held: it did not "come"
-        came = any(signal.getsignal(signum) != signal.SIG_IGN
-                   for signum in signal.sigpending() & _HELD)
-        if came:
-            for signum in _HELD:
-                signal.signal(signum, signal.SIG_IGN)  # dropped when let through below
-        return main, came
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, inherited)
+from .io.signals import HeldSignals
 
 
 def _guarded(interrupted_exit):
@@ -41,10 +20,16 @@ def _guarded(interrupted_exit):
     def wrap(load):
         @functools.wraps(load)
         def run():
+            held = HeldSignals()
+            held.hold()
             try:
-                main, interrupted = _load_holding_signals(load)
-            except KeyboardInterrupt:
-                interrupted = True
+                main = load()
+            finally:
+                interrupted = held.caught
+                if interrupted:
+                    held.ignore()  # and any signal that follows: the executable stops anyway
+                else:
+                    held.release()
             return interrupted_exit() if interrupted else main()
         return run
     return wrap

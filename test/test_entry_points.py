@@ -35,7 +35,7 @@ def test_a_signal_while_loading_is_held_until_the_load_ends_then_stops_quietly(s
     steps = []
 
     def load():
-        for signum in signals:  # to this thread: numpy's threads here do not hold them
+        for signum in signals:
             signal.pthread_kill(threading.get_ident(), signum)
         steps.append('loaded')  # reached: the signals are held
         return lambda: steps.append('main ran')

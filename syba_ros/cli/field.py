@@ -7,8 +7,9 @@ import numpy as np
 from ..core.drawing import draw_motion_field
 from ..core.field_estimator import MotionFieldEstimator
 from ..io.frames import open_frames
-from ..io.outputs import (AtomicVideo, HeldSignals, atomic_csv, atomic_folder, check_apart,
-                          remove_stale, write_png)
+from ..io.outputs import (AtomicVideo, atomic_csv, atomic_folder, check_apart, remove_stale,
+                          write_png)
+from ..io.signals import HeldSignals
 from .common import (add_field_options, add_input_options, field_config, frames_and_fields,
                      source_fps)
 

@@ -18,7 +18,7 @@ os.environ.setdefault('OPENCV_LOG_LEVEL', 'ERROR')
 
 from ..entry_points import tool_interrupted  # noqa: E402 (after the environment above)
 from ..io.frames import InputError, one_line  # noqa: E402
-from ..io.outputs import HeldSignals, interrupt  # noqa: E402
+from ..io.signals import HeldSignals, interrupt  # noqa: E402
 
 SUBCOMMANDS = ('field', 'ego', 'monitor', 'play', 'record', 'launch', 'bench')
 

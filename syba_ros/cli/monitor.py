@@ -13,7 +13,8 @@ from ..core.drawing import as_bgr
 from ..core.field_estimator import MotionFieldEstimator
 from ..core.monitor import MonitorConfig, SurroundMonitor, draw_monitor
 from ..io.frames import open_frames
-from ..io.outputs import AtomicVideo, HeldSignals, atomic_csv, check_apart
+from ..io.outputs import AtomicVideo, atomic_csv, check_apart
+from ..io.signals import HeldSignals
 from .common import (add_config_options, add_field_options, add_input_options, config_from_args,
                      field_config, frames_and_fields, non_negative_number, source_fps)
 

@@ -3,16 +3,9 @@ import contextlib
 import csv
 import os
 import shutil
-import signal
 from pathlib import Path
 
 import cv2
-
-
-def interrupt(signum, frame):
-    """Signal handler: raise KeyboardInterrupt, so SIGTERM unwinds a run like Ctrl-C and the
-    temporary files of the outputs below are removed."""
-    raise KeyboardInterrupt
 
 
 def temporary_file(path: Path) -> Path:
@@ -63,36 +56,6 @@ def atomic_folder(path):
             os.replace(temporary, path)
     finally:
         shutil.rmtree(temporary, ignore_errors=True)
-
-
-class HeldSignals:
-    """SIGINT and SIGTERM held back while a run puts its outputs in place (renames, and the
-    removal of an earlier run's folder, which can take seconds): an interrupt then lands after
-    the last rename, so the folder holds one run's outputs, never a mix. ``hold`` once the
-    run's work is done, ``release`` (also after a failure) once everything is in place. The
-    Python handlers are swapped, not the thread's signal mask: a signal can reach any thread
-    (OpenCV's among them), while Python handlers always run in the main one."""
-
-    SIGNALS = (signal.SIGINT, signal.SIGTERM)
-
-    def __init__(self):
-        self._previous, self._caught = None, []
-
-    def hold(self):
-        self._caught = []
-        self._previous = {number: signal.signal(number, self._catch) for number in self.SIGNALS}
-
-    def _catch(self, number, frame):
-        self._caught.append(number)
-
-    def release(self):
-        if self._previous is None:
-            return
-        previous, self._previous = self._previous, None
-        for number, handler in previous.items():
-            signal.signal(number, handler)
-        if self._caught:  # the interrupt lands now, through the handler it would have met
-            signal.raise_signal(self._caught[0])
 
 
 def remove_stale(*paths):

@@ -19,7 +19,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 
 from ..io.frames import InputError, one_line
-from ..io.outputs import interrupt
+from ..io.signals import interrupt
 
 LOG_THROTTLE_S = 5.0
 
