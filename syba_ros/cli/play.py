@@ -75,12 +75,12 @@ def run(args) -> int:
         from ..ros.runner import tool_session
 
         with tool_session():
-            return _play(args, reader, connections, remaps)
+            return _play(args, reader, connections, messages, remaps)
     finally:
         reader.close()
 
 
-def _play(args, reader, connections, remaps) -> int:
+def _play(args, reader, connections, messages, remaps) -> int:
     from rclpy.duration import Duration
     from rclpy.node import Node
     from rosbags.rosbag2 import ReaderError
@@ -98,8 +98,7 @@ def _play(args, reader, connections, remaps) -> int:
             publishers[c.topic] = node.create_publisher(message_class(c.msgtype),
                                                         remaps.get(c.topic, c.topic), profile)
     clock = node.create_publisher(Clock, '/clock', qos.CLOCK) if args.clock else None
-    count = sum(c.msgcount for c in connections)
-    print(f'playing {count} messages on {", ".join(sorted(publishers))} '
+    print(f'playing {messages} messages on {", ".join(sorted(publishers))} '
           f'({reader.duration / 1e9:.2f} s at {args.rate:g}x)', flush=True)
     published = Counter()  # grows per message, so an interrupted pass is counted too
     try:
