@@ -254,17 +254,29 @@ def pointing(angle_deg, length=5.0):
     return length * math.sin(angle), -length * math.cos(angle)
 
 
-@pytest.mark.parametrize('angle', [-178.0, -175.0, -93.0, -2.0, 3.0, 88.0, 176.0, 180.0])
+@pytest.mark.parametrize('angle', [-178.0, -172.0, -93.0, -2.0, 3.0, 88.0, 176.0, 180.0])
 def test_every_orientation_is_counted_in_its_documented_bin(angle):
-    """The histograms have bin_width_deg bins over (-180, 180]: bin k spans -180 + 10 k to
-    -170 + 10 k, and a vector pointing anywhere in the circle (even just past -180) votes."""
+    """The histograms have bin_width_deg bins centred on the multiples of 10 deg: bin k spans
+    [-175 + 10 k, -165 + 10 k), the last one [175, 185) wraps round to hold (-180, -175), and a
+    vector pointing anywhere in the circle votes."""
     result = classify(field_of(pointing(angle), noise=0.0), EgoMotionConfig(weighting='count'))
-    np.testing.assert_allclose(result.bin_edges_deg, np.arange(-180.0, 181.0, 10.0))
-    expected = min(int((angle + 180.0) // 10.0), 35)  # 180 is the last bin's closed end
+    np.testing.assert_allclose(result.bin_edges_deg, np.arange(-175.0, 186.0, 10.0))
+    expected = int((angle + 175.0) // 10.0) % 36
     for histogram, n in ((result.left_histogram, result.n_left),
                          (result.right_histogram, result.n_right)):
         assert n > 0 and histogram.sum() == n
         assert histogram[expected] == n
+
+
+@pytest.mark.parametrize('uv, motion, peaks', [
+    ((-5.0, 0.0), 'pan_right', (-90.0, -90.0)), ((5.0, 0.0), 'pan_left', (90.0, 90.0))])
+@pytest.mark.parametrize('bin_width', [5.0, 10.0, 20.0, 45.0])
+def test_a_noise_free_pan_peaks_exactly_at_its_table_1_direction(uv, motion, peaks, bin_width):
+    """-90 and +90 are bin centres, so a pure pan votes in the middle of one bin and its peaks
+    read Table 1's directions exactly, whatever the bin width."""
+    result = classify(field_of(uv, noise=0.0), EgoMotionConfig(bin_width_deg=bin_width))
+    assert result.motion == motion
+    assert (result.left_peak_deg, result.right_peak_deg) == pytest.approx(peaks, abs=1e-9)
 
 
 def test_a_vector_exactly_at_the_motion_floor_votes():
@@ -306,14 +318,15 @@ def test_support_exactly_at_min_support_is_reported():
 
 
 def test_a_peak_exactly_at_the_tolerance_still_points():
-    """A peak within peak_tolerance_deg (45) of -90 points left, the bound included: votes all
-    in the bin -50..-40 give the peak -45, 45 from -90; in the bin -40..-30 (peak -35) none."""
-    config = EgoMotionConfig(min_support=0.4)
-    at_bound = classify(field_of(pointing(-48.0), noise=0.0), config)
-    assert at_bound.left_peak_deg == pytest.approx(-45.0)
+    """A peak within peak_tolerance_deg of -90 points left, the bound included: with a
+    tolerance of 40, votes all in the bin -55..-45 give the peak -50, 40 from -90; in the bin
+    -45..-35 (peak -40) none."""
+    config = EgoMotionConfig(peak_tolerance_deg=40.0, min_support=0.4)
+    at_bound = classify(field_of(pointing(-52.0), noise=0.0), config)
+    assert at_bound.left_peak_deg == pytest.approx(-50.0)
     assert at_bound.motion == 'pan_right'
-    beyond = classify(field_of(pointing(-38.0), noise=0.0), config)
-    assert beyond.left_peak_deg == pytest.approx(-35.0)
+    beyond = classify(field_of(pointing(-42.0), noise=0.0), config)
+    assert beyond.left_peak_deg == pytest.approx(-40.0)
     assert beyond.motion == 'uncertain'
 
 
@@ -356,7 +369,7 @@ def test_magnitude_and_count_weighting_vote_differently():
     long_left = left & ~short_up
     by_length = classify(field)
     by_count = classify(field, EgoMotionConfig(weighting='count'))
-    bin_left, bin_up = 9, 18  # -90..-80 and 0..10
+    bin_left, bin_up = 8, 17  # -95..-85 and -5..5
     assert by_length.left_histogram[bin_left] == pytest.approx(10.0 * long_left.sum())
     assert by_length.left_histogram[bin_up] == pytest.approx(2.0 * short_up.sum())
     assert by_count.left_histogram[bin_left] == long_left.sum()

@@ -3,7 +3,8 @@
 The field is split into a left and a right half at ``split_x`` of the width (by the midpoint of
 each vector, so a reversed field keeps every vector in its half). Vectors shorter than the
 magnitude floor do not vote. Each half gets a 1-D histogram of orientation (paper convention:
-0 = up, clockwise positive, so pointing left = -90 and right = +90) and its peak gives the row:
+0 = up, clockwise positive, so pointing left = -90 and right = +90; bins centred on -90, see
+``EgoMotionConfig.bin_edges_deg``) and its peak gives the row:
 
 =========== ============= ==============
 motion      left peak     right peak
@@ -104,7 +105,12 @@ class EgoMotionConfig:
 
     @property
     def bin_edges_deg(self) -> np.ndarray:
-        return np.linspace(-180.0, 180.0, int(round(360.0 / self.bin_width_deg)) + 1)
+        """Bin edges, circular: -90 is a bin centre, and so is +90 when the width divides 180,
+        so a pure pan falls in the middle of one bin rather than on the edge of two. The first
+        edge lies in [-180, -180 + width); the last bin ends 360 after it, wrapping round."""
+        width = self.bin_width_deg
+        first = -180.0 + (90.0 - 0.5 * width) % width
+        return np.linspace(first, first + 360.0, int(round(360.0 / width)) + 1)
 
 
 @dataclass(frozen=True)
@@ -154,8 +160,11 @@ def _evidence(field: MotionField, config: EgoMotionConfig) -> _Evidence:
     left = mid_x < config.split_x * (field.image_size[0] - 1)
     votes = magnitude if config.weighting == 'magnitude' else np.ones_like(magnitude)
     edges = config.bin_edges_deg
-    histograms = [np.histogram(orientation[moving & side], bins=edges,
-                               weights=votes[moving & side])[0] for side in (left, ~left)]
+    bins = len(edges) - 1
+    # [edge, next edge) per bin, circularly
+    index = np.floor((orientation - edges[0]) / config.bin_width_deg).astype(np.int64) % bins
+    histograms = [np.bincount(index[moving & side], weights=votes[moving & side], minlength=bins)
+                  for side in (left, ~left)]
     median = float(np.median(magnitude)) if len(field) else math.nan
     return _Evidence(histograms[0], histograms[1], int(np.sum(moving & left)),
                      int(np.sum(moving & ~left)), len(field), median)
