@@ -11,8 +11,9 @@ from syba_ros.core.monitor import VehicleWarning
 from syba_ros.core.motion_field import MotionField
 from syba_ros.ros.conversions import (MOTION_FIELD_DTYPE, MessageError, array_to_cloud,
                                       array_to_compressed, array_to_image,
-                                      cloud_previous_stamp, cloud_to_array,
+                                      cloud_to_array,
                                       cloud_to_motion_field, compressed_to_array,
+                                      read_motion_field_cloud,
                                       image_to_array,
                                       ego_motion_to_diagnostics, motion_field_to_cloud,
                                       warnings_to_diagnostics, warnings_to_markers)
@@ -58,15 +59,15 @@ def test_motion_field_cloud_round_trip():
     assert [f.name for f in msg.fields][:6] == ['x', 'y', 'u', 'v', 'distance', 'gap']
     assert all(f.datatype == 7 for f in msg.fields[:6])  # float32
     assert_same_field(cloud_to_motion_field(msg), field)
-    assert cloud_previous_stamp(msg) == 1317646045_999_999_999
+    assert read_motion_field_cloud(msg)[1] == 1317646045_999_999_999
     decoded = decode_motion_field(msg)
     assert decoded.stamp_ns == 1317646046_100_000_000 and decoded.frame_id == 'camera'
 
 
 def test_a_field_says_its_previous_stamp_only_when_it_knows_and_has_points():
-    assert cloud_previous_stamp(motion_field_to_cloud(random_field(5), header())) is None
-    assert cloud_previous_stamp(motion_field_to_cloud(
-        MotionField.empty((640, 480)), header(), 1317646046_000_000_000)) is None
+    assert read_motion_field_cloud(motion_field_to_cloud(random_field(5), header()))[1] is None
+    assert read_motion_field_cloud(motion_field_to_cloud(
+        MotionField.empty((640, 480)), header(), 1317646046_000_000_000))[1] is None
 
 
 @pytest.mark.parametrize('seconds, nanoseconds, reason', [
@@ -85,7 +86,7 @@ def test_bad_previous_stamps_are_rejected(seconds, nanoseconds, reason):
     points['previous_sec'], points['previous_nanosec'] = seconds, nanoseconds
     msg = array_to_cloud(points, header())
     with pytest.raises(MessageError, match=reason):
-        cloud_previous_stamp(msg)
+        read_motion_field_cloud(msg)[1]
 
 
 def test_displacement_is_current_minus_previous():

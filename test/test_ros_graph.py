@@ -146,7 +146,8 @@ def graph_run(bag, ros_env):
     (volatile topics: what is published before the match is not delivered)."""
     listener = Listener('graph_test_listener', {'/motion_field': PointCloud2,
                                                 '/ego_motion': DiagnosticArray,
-                                                '/warnings': DiagnosticArray, '/depth': Image})
+                                                '/warnings': DiagnosticArray, '/depth': Image,
+                                                '/time_to_contact': Image})
     launch = subprocess.Popen(syba('launch', '--quiet'), env=ros_env, text=True,
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
@@ -229,6 +230,56 @@ def test_depth_is_one_mono8_class_per_pixel(graph_run):
     depth = graph_run[3]['/depth']
     assert len(depth) == 25
     assert all((d.encoding, d.width, d.height) == ('mono8', 1241, 376) for d in depth)
+
+
+def test_time_to_contact_is_one_float_per_depth_cell(graph_run):
+    """The right turn has no focus of expansion, so every cell is unknown (NaN)."""
+    ttc = graph_run[3]['/time_to_contact']
+    assert len(ttc) == 25
+    assert all((t.encoding, t.width, t.height) == ('32FC1', 39, 12) for t in ttc)  # 32 px cells
+    assert [stamp_ns(t.header.stamp) for t in ttc] == [stamp_ns(d.header.stamp)
+                                                       for d in graph_run[3]['/depth']]
+
+
+def test_ego_motion_times_contact_over_the_span_of_each_field():
+    """An expansion by 10 % about (600, 180): 10 frames to contact wherever a cell has
+    vectors. The first field spans 0.2 s (the matcher lost a frame), so 2 s; a cloud that does
+    not say where it starts is taken to span the time since the previous field (0.1 s)."""
+    from syba_ros.core.motion_field import MotionField
+    from syba_ros.nodes.ego_motion import EgoMotion
+    from syba_ros.ros.conversions import motion_field_to_cloud
+
+    xs, ys = np.meshgrid(np.arange(40.0, 1200.0, 12.0), np.arange(20.0, 360.0, 12.0))
+    previous = np.stack([xs.ravel(), ys.ravel()], axis=1).astype(np.float32)
+    foe = np.float32([600.0, 180.0])
+    previous = previous[np.hypot(*(previous - foe).T) >= 30.0]
+    zeros = np.zeros(len(previous), np.int32)
+    field = MotionField(previous, foe + (previous - foe) * np.float32(1.1), zeros, zeros,
+                        (1241, 376))
+
+    def header(ns):
+        h = Header(frame_id='camera')
+        h.stamp.sec, h.stamp.nanosec = divmod(ns, 10**9)
+        return h
+
+    context = rclpy.Context()
+    rclpy.init(context=context, args=[])
+    try:
+        node = EgoMotion(context=context)
+        published = []
+        node.ttc_publisher.publish = published.append
+        node._on_field(motion_field_to_cloud(field, header(10_000_000_000), 9_800_000_000))
+        node._on_field(motion_field_to_cloud(field, header(10_100_000_000)))
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+    assert [stamp_ns(m.header.stamp) for m in published] == [10_000_000_000, 10_100_000_000]
+    for msg, seconds in zip(published, (2.0, 1.0)):
+        assert (msg.encoding, msg.width, msg.height) == ('32FC1', 39, 12)
+        values = np.frombuffer(bytes(msg.data), np.float32).reshape(12, 39)
+        known = values[np.isfinite(values)]
+        assert len(known) > 0.8 * values.size
+        np.testing.assert_allclose(known, seconds, rtol=1e-3)
 
 
 def test_warnings_decode_and_follow_the_fields(graph_run):

@@ -1,10 +1,13 @@
-"""ego_motion: motion fields in; the camera's ego-motion class and a rough depth image out.
+"""ego_motion: motion fields in; the camera's ego-motion class, a rough depth image and the
+time to contact per depth cell out.
 
 The classifier keeps a short history (smoothing, abrupt-motion checks); it starts over when the
 field stamps go backwards or jump by more than ``max_stamp_jump``. The image size comes with
 every field's points; an empty field reuses the last size seen.
 """
 from collections import Counter
+
+import numpy as np
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
@@ -14,8 +17,8 @@ from ..core.depth import DepthConfig, colorize_depth, estimate_depth
 from ..core.ego_motion import EgoMotionClassifier, EgoMotionConfig
 from ..ros import qos
 from ..ros.camera import ContinuityOptions, discontinuity
-from ..ros.conversions import (array_to_image, cloud_to_motion_field, ego_motion_to_diagnostics,
-                               stamp_ns)
+from ..ros.conversions import (array_to_image, ego_motion_to_diagnostics,
+                               read_motion_field_cloud, stamp_ns)
 from ..ros.health import HealthConfig, HealthReporter
 from ..ros.params import ConfigParameters
 from ..ros.runner import MessageGuard, main_for
@@ -31,6 +34,7 @@ class EgoMotion(Node):
         self.classifier = EgoMotionClassifier(self.params[EgoMotionConfig])
         self.ego_publisher = self.create_publisher(DiagnosticArray, 'ego_motion', qos.RESULTS)
         self.depth_publisher = self.create_publisher(Image, 'depth', qos.RESULTS)
+        self.ttc_publisher = self.create_publisher(Image, 'time_to_contact', qos.RESULTS)
         self.debug_publisher = self.create_publisher(Image, '~/debug/depth', qos.RESULTS)
         self.previous_stamp = None
         self.image_size = (0, 0)
@@ -48,18 +52,20 @@ class EgoMotion(Node):
         self.health.configure(params[HealthConfig])
 
     def _on_field(self, msg):
-        field = cloud_to_motion_field(msg, default_size=self.image_size)
+        field, field_start = read_motion_field_cloud(msg, default_size=self.image_size)
         self.image_size = field.image_size
         stamp = stamp_ns(msg.header.stamp)
         reason = discontinuity(self.previous_stamp, stamp,
                                self.params[ContinuityOptions].max_stamp_jump)
-        period_s = None
         if reason:
             self.counts[f'restart {reason}'] += 1
             self.get_logger().info(f'starting over: {reason}', throttle_duration_sec=5.0)
             self.classifier.reset()
-        elif self.previous_stamp is not None:
-            period_s = (stamp - self.previous_stamp) * 1e-9
+        # time to contact is in units of the field's own span (after a lost frame, two
+        # periods); a producer that does not say is taken to pair consecutive fields
+        start = field_start if field_start is not None else (
+            None if reason else self.previous_stamp)
+        period_s = None if start is None else (stamp - start) * 1e-9
         self.previous_stamp = stamp
         self.ego_publisher.publish(ego_motion_to_diagnostics(self.classifier.update(field),
                                                              msg.header))
@@ -70,6 +76,9 @@ class EgoMotion(Node):
     def _publish_depth(self, field, header, period_s):
         result = estimate_depth(field, self.params[DepthConfig], period_s=period_s)
         self.depth_publisher.publish(array_to_image(result.classes, header))
+        unknown = np.full(result.ttc_frames.shape, np.nan, np.float32)
+        self.ttc_publisher.publish(array_to_image(
+            unknown if result.ttc_s is None else result.ttc_s, header))
         if self.debug_publisher.get_subscription_count() > 0:
             self.debug_publisher.publish(array_to_image(
                 colorize_depth(result.classes, result.n_classes), header))

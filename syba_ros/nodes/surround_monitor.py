@@ -19,8 +19,8 @@ from ..core.config import check, setting
 from ..core.monitor import MonitorConfig, SurroundMonitor as Monitor, draw_monitor
 from ..ros import qos
 from ..ros.camera import CameraSubscription, ContinuityOptions, TransportOptions, discontinuity
-from ..ros.conversions import (array_to_image, cloud_previous_stamp, cloud_to_motion_field,
-                               stamp_ns, warnings_to_diagnostics, warnings_to_markers)
+from ..ros.conversions import (array_to_image, read_motion_field_cloud, stamp_ns,
+                               warnings_to_diagnostics, warnings_to_markers)
 from ..ros.health import HealthConfig, HealthReporter
 from ..ros.params import ConfigParameters
 from ..ros.runner import MessageGuard, main_for
@@ -78,8 +78,7 @@ class SurroundMonitor(Node):
 
     def _on_field(self, msg):
         self.counts['fields'] += 1
-        field = cloud_to_motion_field(msg)
-        previous = cloud_previous_stamp(msg)
+        field, previous = read_motion_field_cloud(msg)
         stamp = stamp_ns(msg.header.stamp)
         # Fields come in stamp order: one older than those waiting means the stream started
         # over (a bag loop), and the waiting ones belong to the old pass: they cannot pair.

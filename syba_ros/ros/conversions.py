@@ -86,7 +86,8 @@ def _check_size(width, height):
 
 
 def array_to_image(array: np.ndarray, header=None):
-    """gray uint8 (mono8), gray uint16 (mono16) or BGR uint8 (bgr8) array -> sensor_msgs/Image."""
+    """gray uint8 (mono8), gray uint16 (mono16), BGR uint8 (bgr8) or float32 (32FC1) array ->
+    sensor_msgs/Image."""
     from sensor_msgs.msg import Image
 
     array = np.ascontiguousarray(array)
@@ -96,6 +97,8 @@ def array_to_image(array: np.ndarray, header=None):
         encoding, channels = 'mono16', 1
     elif array.ndim == 3 and array.shape[2] == 3 and array.dtype == np.uint8:
         encoding, channels = 'bgr8', 3
+    elif array.ndim == 2 and array.dtype == np.float32:
+        encoding, channels = '32FC1', 1
     else:
         raise MessageError(f'cannot encode a {array.dtype} array of shape {array.shape}')
     msg = Image()
@@ -213,10 +216,9 @@ def motion_field_to_cloud(field, header=None, previous_stamp_ns=None):
     return array_to_cloud(points, header)
 
 
-def cloud_previous_stamp(msg):
-    """The stamp (ns) of the frame a `motion_field` cloud starts from, or None when the cloud
-    does not say (no points, or a producer without the previous-stamp point fields)."""
-    points = cloud_to_array(msg)
+def _previous_stamp(points, msg):
+    """The stamp (ns) of the frame the cloud's field starts from, or None when it does not say
+    (no points, or a producer without the previous-stamp point fields)."""
     if not len(points) or not set(PREVIOUS_STAMP_FIELDS) <= set(points.dtype.names or ()):
         return None
     seconds, nanoseconds = (points[name].astype(np.float64) for name in PREVIOUS_STAMP_FIELDS)
@@ -240,15 +242,27 @@ def _integer_scores(values: np.ndarray, name: str) -> np.ndarray:
     return values.astype(np.int32)
 
 
-def cloud_to_motion_field(msg, default_size=(0, 0)):
-    """The `motion_field` PointCloud2 -> MotionField.
+def read_motion_field_cloud(msg, default_size=(0, 0)):
+    """The `motion_field` PointCloud2 -> (MotionField, stamp in ns of the frame it starts from).
 
     The image size comes from the points' image_width/image_height fields; an empty cloud or
-    one without them gets ``default_size``.
+    one without them gets ``default_size``. The previous stamp is None when the cloud does not
+    say (no points, or a producer without the previous_sec/previous_nanosec point fields); a
+    cloud whose points disagree on either is a bad message.
     """
+    points = cloud_to_array(msg)
+    return _motion_field(points, default_size), _previous_stamp(points, msg)
+
+
+def cloud_to_motion_field(msg, default_size=(0, 0)):
+    """The `motion_field` PointCloud2 -> MotionField (``read_motion_field_cloud`` without the
+    previous stamp, which is still checked)."""
+    return read_motion_field_cloud(msg, default_size)[0]
+
+
+def _motion_field(points, default_size):
     from ..core.motion_field import MotionField
 
-    points = cloud_to_array(msg)
     names = points.dtype.names or ()
     missing = [name for name in MOTION_FIELD_REQUIRED if name not in names]
     if missing:

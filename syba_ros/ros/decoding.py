@@ -10,8 +10,7 @@ from dataclasses import dataclass, field
 from typing import Optional
 
 from .conversions import (stamp_ns, EGO_MOTION_STATUS, EGO_MOTION_VALUES, LEVELS, WARNING_STATUS_PREFIX,
-                          WARNING_VALUES, MessageError, cloud_previous_stamp,
-                          cloud_to_motion_field)
+                          WARNING_VALUES, MessageError, read_motion_field_cloud)
 
 _LEVEL_NAMES = {code: name for name, code in LEVELS.items()}
 
@@ -61,7 +60,7 @@ class VehicleWarning:
 def decode_motion_field(msg) -> MotionFieldMessage:
     """`motion_field` PointCloud2 -> MotionFieldMessage."""
     try:
-        motion, previous = cloud_to_motion_field(msg), cloud_previous_stamp(msg)
+        motion, previous = read_motion_field_cloud(msg)
     except (MessageError, ValueError, AttributeError, TypeError) as error:
         raise DecodeError(f'not a motion_field cloud: {error}') from None
     return MotionFieldMessage(stamp_ns(msg.header.stamp), str(msg.header.frame_id), motion,
