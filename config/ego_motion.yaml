@@ -23,7 +23,7 @@
       min_vectors_per_cell: 2  # fewest vectors for a cell to get a class (else unknown) or a time to contact [1 .. 1000]
       ttc_min_radius_px: 20.0  # time to contact ignores vectors closer than this to the focus of expansion, px [0.0 .. 10000.0]
       foe_min_expanding: 0.7  # share of the vectors at least the first threshold long that must point away from the focus of expansion to accept it [0.5 .. 1.0]
-      remove_common_motion: true  # measure lengths after subtracting the field's median vector (a turn's shared flow)
+      remove_common_motion: true  # measure lengths after subtracting the motion both image halves share (a turn's rotation)
       foe_margin: 0.5  # the focus of expansion may lie outside the image by this fraction of its size [0.0 .. 10.0]
     health:
       period_s: 1.0  # seconds between the health reports on /diagnostics [0.1 .. 60.0]

@@ -138,10 +138,10 @@ def test_balanced_sample_keeps_the_best_matched_vectors_of_each_cell():
     assert sorted(distance[sample].tolist()) == [0, 1, 2, 3, 20, 30]
 
 
-@pytest.mark.parametrize('background, status', [(30, OK), (29, DEGENERATE)])
-def test_an_inlier_ratio_below_min_inlier_ratio_is_degenerate(background, status):
-    """Below min_inlier_ratio (0.3) of the vectors on the background the fit is degenerate:
-    30 of 100 is enough, 29 of 100 is not."""
+@pytest.mark.parametrize('background, status', [(38, OK), (37, DEGENERATE)])
+def test_too_few_inliers_are_degenerate(background, status):
+    """A fit needs min_inliers (8) + min_inlier_ratio (0.3) x vectors inliers: 38 of 100 on the
+    background is enough, 37 of 100 is not."""
     rng = np.random.default_rng(6)
     prev = rng.uniform(0, 300, (100, 2))
     cur = rng.uniform(0, 300, (100, 2))  # random matches
@@ -149,6 +149,18 @@ def test_an_inlier_ratio_below_min_inlier_ratio_is_degenerate(background, status
     alignment = estimate_alignment(field_from_points(prev, cur))
     assert alignment.status == status
     assert (alignment.homography is None) == (status == DEGENERATE)
+
+
+@pytest.mark.parametrize('n', [12, 16, 20, 30])
+def test_a_small_field_of_noise_is_never_aligned(n):
+    """Any 4 vectors fit a homography exactly: on a small field of random vectors RANSAC
+    always finds a consensus of 4 or more, which must not pass for the background's motion."""
+    rng = np.random.default_rng(n)
+    for _ in range(50):
+        prev = rng.uniform((0, 0), (640, 480), (n, 2))
+        alignment = estimate_alignment(field_from_points(prev, prev + rng.uniform(-40, 40, (n, 2)),
+                                                         size=(640, 480)))
+        assert alignment.status == DEGENERATE and alignment.homography is None
 
 
 def test_a_textured_near_vehicle_does_not_outvote_the_road():

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from conftest import kitti_frames
-from syba_ros.core.depth import (DepthConfig, colorize_depth, depth_palette, estimate_depth,
-                                 focus_of_expansion, overlay_depth)
+from syba_ros.core.depth import (DepthConfig, colorize_depth, common_motion, depth_palette,
+                                 estimate_depth, focus_of_expansion, overlay_depth)
 from syba_ros.core.field_estimator import MotionFieldEstimator
 from syba_ros.core.motion_field import MotionField
 
@@ -60,6 +60,40 @@ def test_a_turn_shared_flow_is_not_depth():
     assert classes.tolist() == [0, 0, 0, 0, 0, 4, 4]
     raw = estimate_depth(turning, RAW_LENGTHS).cell_classes[0, :len(parallax)]
     assert raw.tolist() == [4] * len(parallax)  # what the paper's raw lengths would say
+
+
+def test_forward_motion_past_one_sided_scenery_keeps_its_depth_order():
+    """Driving 1 m forward past buildings on the right (near, 8 m) and far scenery (40 m),
+    with only a little far scenery on the left: the field's median vector is a long expansion
+    to the right, not a rotation. The halves move apart, so nothing horizontal is removed and
+    the near cells stay nearest and the far ones far."""
+    rng = np.random.default_rng(3)
+    foe = np.float32([320.0, 180.0])
+    near = rng.uniform((480, 20), (560, 340), (400, 2))
+    far = np.vstack([rng.uniform((360, 20), (460, 340), (200, 2)),
+                     rng.uniform((80, 20), (200, 340), (40, 2))])
+    prev = np.float32(np.vstack([near, far]))
+    depth = np.r_[np.full(len(near), 8.0), np.full(len(far), 40.0)].astype(np.float32)
+    cur = foe + (prev - foe) * (depth / (depth - 1.0))[:, None]
+    field = MotionField(prev, cur, np.zeros(len(prev), np.int32), np.zeros(len(prev), np.int32),
+                        (640, 360))
+    assert np.median(field.displacement[:, 0]) > 10.0
+    assert common_motion(field)[0] == 0.0
+    classes = estimate_depth(field).cell_classes
+    near_cells = classes[5:9, 16:17].ravel()  # x 512-544, inside the near block
+    far_cells = classes[5:9, 12:14].ravel()  # x 384-448
+    assert near_cells.min() == 4 and far_cells.max() <= 1
+
+
+def test_common_motion_is_what_both_halves_share():
+    """Per axis the smaller of the halves' median displacements when they agree in sign, else
+    nothing; and nothing when a half has no vectors."""
+    prev = np.float32([[50, 50], [60, 60], [70, 70], [250, 50], [260, 60], [270, 70]])
+    uv = np.float32([[-30, 2], [-30, 2], [-30, 2], [-40, -3], [-40, -3], [-40, -3]])
+    field = MotionField.from_displacements(prev + uv, uv, image_size=SIZE)
+    np.testing.assert_allclose(common_motion(field), [-30.0, 0.0])
+    left_only = MotionField.from_displacements(prev[:3] + uv[:3], uv[:3], image_size=SIZE)
+    np.testing.assert_array_equal(common_motion(left_only), [0.0, 0.0])
 
 
 def radial_field(foe, ttc, size=(640, 360), step=24):

@@ -74,3 +74,14 @@ def test_a_field_of_the_wrong_kind_is_refused_when_built(change):
                   distance=np.zeros(1, np.int32), gap=np.zeros(1, np.int32), image_size=(640, 480))
     with pytest.raises(ValueError):
         MotionField(**(arrays | change))
+
+
+def test_a_whole_float_image_size_is_stored_as_ints():
+    """(640.0, 480.0) is a size in whole px: kept as ints, so the depth map's grid and image
+    can be built from it."""
+    from syba_ros.core.depth import estimate_depth
+
+    field = MotionField(np.float32([[10, 10], [12, 11]]), np.float32([[14, 10], [16, 11]]),
+                        np.zeros(2, np.int32), np.zeros(2, np.int32), (640.0, 480.0))
+    assert field.image_size == (640, 480) and all(type(v) is int for v in field.image_size)
+    assert estimate_depth(field).classes.shape == (480, 640)

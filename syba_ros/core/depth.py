@@ -14,9 +14,11 @@ so ``n_classes = len(thresholds_px) + 1`` and a larger class is nearer.
 
 Beyond the paper, ``remove_common_motion``: a rotation of the camera (a turn, pitch on a bump)
 adds nearly the same flow to every point whatever its depth, about 35 px per pair on the KITTI
-right turn, which would paint every cell "nearest". The field's median vector is subtracted
-first, so the lengths measure parallax, the part of the motion depth explains. Forward motion
-expands symmetrically, its median vector is near zero, and the map hardly changes. The cell
+right turn, which would paint every cell "nearest". The motion both halves of the image share
+is subtracted first (``common_motion``), so the lengths measure parallax, the part of the
+motion depth explains. Not the field's median vector: forward motion moves the two halves
+apart, and over one-sided scenery (buildings on the right only) its median is a large
+expansion vector whose removal would make near points short and far ones long. The cell
 classes are spread to full image resolution (every pixel of a cell gets the cell's class).
 
 Beyond the paper, time to contact. For a camera translating towards the scene, the field
@@ -55,8 +57,8 @@ class DepthConfig:
                                             'long that must point away from the focus of '
                                             'expansion to accept it',
                                        0.5, 1.0)
-    remove_common_motion: bool = setting(True, 'measure lengths after subtracting the field\'s '
-                                               'median vector (a turn\'s shared flow)')
+    remove_common_motion: bool = setting(True, 'measure lengths after subtracting the motion '
+                                               'both image halves share (a turn\'s rotation)')
     foe_margin: float = setting(0.5, 'the focus of expansion may lie outside the image by this '
                                      'fraction of its size', 0.0, 10.0)
 
@@ -97,6 +99,25 @@ def _cell_medians(values, cells, n_cells, min_count):
     enough = count >= min_count
     medians[unique[enough]] = median[enough]
     return medians
+
+
+def common_motion(field: MotionField) -> np.ndarray:
+    """(2,) the motion both image halves share: per axis, the smaller of the left and right
+    halves' median displacements when they point the same way, else 0.
+
+    A rotation moves both halves alike; a translation's expansion moves them apart, so forward
+    motion shares nothing horizontally however the scenery is spread. A half without vectors
+    shares nothing."""
+    middle = 0.5 * (field.image_size[0] - 1)
+    mid_x = 0.5 * (field.prev_points[:, 0] + field.cur_points[:, 0])
+    left, right = mid_x < middle, mid_x >= middle
+    if not (left.any() and right.any()):
+        return np.zeros(2, np.float32)
+    halves = np.stack([np.median(field.displacement[left], axis=0),
+                       np.median(field.displacement[right], axis=0)])
+    same_way = np.sign(halves[0]) == np.sign(halves[1])
+    smaller = halves[np.argmin(np.abs(halves), axis=0), [0, 1]]
+    return np.where(same_way, smaller, 0.0).astype(np.float32)
 
 
 def focus_of_expansion(field: MotionField, config: DepthConfig) -> Optional[tuple]:
@@ -149,7 +170,7 @@ def estimate_depth(field: MotionField, config: DepthConfig = None,
     cells = cell_row * cols + cell_col
     displacement = field.displacement
     if config.remove_common_motion and len(displacement):
-        displacement = displacement - np.median(displacement, axis=0)
+        displacement = displacement - common_motion(field)
     magnitude = np.hypot(*displacement.T)
     cell_magnitude = _cell_medians(magnitude, cells, rows * cols,
                                    config.min_vectors_per_cell).reshape(rows, cols)

@@ -42,6 +42,8 @@ class MotionField:
         size = self.image_size
         if len(size) != 2 or not all(float(v).is_integer() for v in size):  # nan, 640.5
             raise ValueError(f'image_size must be (width, height) in whole px, got {size}')
+        # stored as ints: 640.0 sizes grids and images downstream, where a float cannot
+        object.__setattr__(self, 'image_size', (int(size[0]), int(size[1])))
 
     @classmethod
     def empty(cls, image_size=(0, 0)):
