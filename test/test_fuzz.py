@@ -344,6 +344,30 @@ def test_cloud_image_size_must_be_a_plausible_size(width):
         cloud_to_motion_field(msg)
 
 
+@pytest.mark.parametrize('width, height, accepted', [(7680, 4320, True), (16384, 16384, False),
+                                                     (16384, 2026, False), (16384, 2025, True)])
+def test_a_claimed_image_size_is_at_most_8k_uhd_of_pixels(width, height, accepted):
+    """One 36-byte point claiming 16384 x 16384 px made ego_motion build a 268 MB depth image
+    (over 1 GB at its peak, 5 s); a camera image that large is refused the same way."""
+    from types import SimpleNamespace
+
+    dtype = np.dtype([(n, '<f4') for n in ('x', 'y', 'u', 'v', 'image_width', 'image_height')])
+    points = np.zeros(1, dtype)
+    points['image_width'], points['image_height'] = width, height
+    image = SimpleNamespace(encoding='mono8', width=width, height=height, step=width,
+                            is_bigendian=False, data=b'')
+    if accepted:
+        assert cloud_to_motion_field(conversions.array_to_cloud(points)).image_size == (width,
+                                                                                        height)
+        with pytest.raises(MessageError, match='bytes'):  # past the size check: the data
+            conversions.image_to_array(image)
+    else:
+        with pytest.raises(MessageError, match='pixels'):
+            cloud_to_motion_field(conversions.array_to_cloud(points))
+        with pytest.raises(MessageError, match='pixels'):
+            conversions.image_to_array(image)
+
+
 @pytest.mark.parametrize('shape, dtype', [((0, 0), np.uint8), ((0, 5, 3), np.uint8),
                                           ((0, 0), np.uint16), ((40, 40, 3), np.int8),
                                           ((40, 40, 4), np.int16)])

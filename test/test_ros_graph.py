@@ -558,6 +558,63 @@ def test_a_signal_early_in_the_start_stops_without_a_traceback(command, interrup
     assert 'KeyboardInterrupt' not in stderr and 'ImportError' not in stderr, stderr
 
 
+def started_node(name, ros_env, *ros_args):
+    """A node process, once the graph has seen its output publisher (it is spinning then),
+    and the listener that saw it."""
+    output = {'ego_motion': '/ego_motion', 'feature_matcher': '/motion_field',
+              'surround_monitor': '/warnings'}[name]
+    kind = PointCloud2 if name == 'feature_matcher' else DiagnosticArray
+    listener = Listener(f'{name}_watcher', {output: kind})
+    process = subprocess.Popen(module_command(name, '--ros-args', *ros_args), env=ros_env,
+                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    if not listener.wait_for(listener.matched, 40.0):
+        process.kill()
+        listener.close()
+        pytest.fail(f'{name} did not come up')
+    time.sleep(0.5)
+    return process, listener
+
+
+@pytest.mark.parametrize('gap_s', [0.005, 0.2])
+@pytest.mark.parametrize('name', ['feature_matcher', 'ego_motion', 'surround_monitor'])
+def test_a_second_ctrl_c_during_the_stop_changes_nothing(name, gap_s, ros_env):
+    """A terminal and `ros2 launch` each send SIGINT: the second one, while the node cleans up
+    or Python finalises, must not end it by the signal (-2) or with a traceback."""
+    process, listener = started_node(name, ros_env)
+    try:
+        process.send_signal(signal.SIGINT)
+        time.sleep(gap_s)
+        if process.poll() is None:
+            process.send_signal(signal.SIGINT)
+        _, stderr = process.communicate(timeout=30)
+    finally:
+        listener.close()
+    assert process.returncode == 0, stderr
+    assert 'Traceback' not in stderr and 'stopping;' in stderr, stderr
+
+
+def test_an_exception_in_rclpys_own_callback_is_counted_not_fatal(ros_env):
+    """Under use_sim_time a /clock message with a negative time makes rclpy's clock callback
+    raise: the node logs and counts it and carries on (before: exit 2, "cannot start")."""
+    from rosgraph_msgs.msg import Clock
+
+    process, listener = started_node('ego_motion', ros_env, '-p', 'use_sim_time:=true')
+    try:
+        clock = listener.node.create_publisher(Clock, '/clock', qos.CLOCK)
+        assert listener.wait_for(lambda: clock.get_subscription_count() > 0, 20.0)
+        negative = Clock()
+        negative.clock.sec = -5
+        clock.publish(negative)
+        time.sleep(1.5)
+        assert process.poll() is None, process.communicate()[1]
+        process.send_signal(signal.SIGINT)
+        _, stderr = process.communicate(timeout=30)
+    finally:
+        listener.close()
+    assert process.returncode == 0, stderr
+    assert 'Seconds value must not be negative' in stderr and 'callback errors: 1' in stderr
+
+
 @pytest.mark.parametrize('ros_args', [('--params-file', '/no/such/params.yaml'),
                                       ('-p', 'min_vectors')])
 def test_a_node_that_rcl_cannot_start_says_why_with_exit_code_2(ros_args, ros_env):

@@ -18,11 +18,12 @@ class HeldSignals:
     earlier run's folder, which can take seconds), so an interrupt lands after the last rename
     and the folder holds one run's outputs, never a mix; an executable holds them while it
     loads (see ``entry_points``), where a KeyboardInterrupt inside a C extension's
-    initialisation becomes an ImportError. ``hold``, then ``release`` (also after a failure),
-    which lets a noted signal land through the handler it would have met, or ``ignore``, when
-    the process stops anyway. A signal the process ignores stays ignored. The Python handlers
-    are swapped, not the thread's signal mask: a signal can reach any thread (OpenCV's among
-    them), while Python handlers always run in the main one."""
+    initialisation becomes an ImportError; a node holds them while it cleans up after a stop.
+    ``hold``, then ``release`` (also after a failure), which lets a noted signal land through
+    the handler it would have met, or ``ignore``, when the process stops anyway. A signal the
+    process ignores stays ignored. The Python handlers are swapped, not the thread's signal
+    mask: a signal can reach any thread (OpenCV's among them), while Python handlers always
+    run in the main one."""
 
     SIGNALS = (signal.SIGINT, signal.SIGTERM)
 

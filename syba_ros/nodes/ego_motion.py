@@ -53,7 +53,6 @@ class EgoMotion(Node):
 
     def _on_field(self, msg):
         field, field_start = read_motion_field_cloud(msg, default_size=self.image_size)
-        self.image_size = field.image_size
         stamp = stamp_ns(msg.header.stamp)
         reason = discontinuity(self.previous_stamp, stamp,
                                self.params[ContinuityOptions].max_stamp_jump)
@@ -72,6 +71,7 @@ class EgoMotion(Node):
         self.counts['ego_motion'] += 1
         if min(field.image_size) > 0:  # an empty first field has no size to draw depth in
             self._publish_depth(field, msg.header, period_s)
+        self.image_size = field.image_size  # only a field that went through gives empty ones theirs
 
     def _publish_depth(self, field, header, period_s):
         result = estimate_depth(field, self.params[DepthConfig], period_s=period_s)

@@ -19,7 +19,8 @@ IMAGE_ENCODINGS = {
 }
 COMPRESSED_FORMATS = ('jpeg', 'jpg', 'png')
 MIN_IMAGE_SIDE = 30  # one SYBA feature region
-MAX_IMAGE_SIDE = 16384  # px a side: beyond this no camera (and a depth map's memory)
+MAX_IMAGE_SIDE = 16384  # px a side: beyond this no camera
+MAX_IMAGE_PIXELS = 7680 * 4320  # 8K UHD: a field claiming more would cost a depth map's memory
 
 
 def stamp_ns(stamp) -> int:
@@ -83,6 +84,9 @@ def _check_size(width, height):
                            f'{MIN_IMAGE_SIDE} feature region')
     if height > MAX_IMAGE_SIDE or width > MAX_IMAGE_SIDE:
         raise MessageError(f'image {width}x{height} is larger than {MAX_IMAGE_SIDE} px a side')
+    if height * width > MAX_IMAGE_PIXELS:
+        raise MessageError(f'image {width}x{height} has more than {MAX_IMAGE_PIXELS} pixels '
+                           f'(8K UHD)')
 
 
 def array_to_image(array: np.ndarray, header=None):
@@ -280,9 +284,11 @@ def _motion_field(points, default_size):
         if (widths != widths[0]).any() or (heights != heights[0]).any():
             raise MessageError('motion field points disagree on the image size')
         size = (float(widths[0]), float(heights[0]))
-        if not all(side.is_integer() and 0 < side <= MAX_IMAGE_SIDE for side in size):
+        if not (all(side.is_integer() and 0 < side <= MAX_IMAGE_SIDE for side in size)
+                and size[0] * size[1] <= MAX_IMAGE_PIXELS):
             raise MessageError(f'motion field image size {size[0]:g}x{size[1]:g} is not a size '
-                               f'of 1 .. {MAX_IMAGE_SIDE} px')
+                               f'of 1 .. {MAX_IMAGE_SIDE} px a side and at most '
+                               f'{MAX_IMAGE_PIXELS} pixels')
         image_size = (int(size[0]), int(size[1]))
     return MotionField.from_displacements(cur, uv, scores['distance'], scores['gap'], image_size)
 

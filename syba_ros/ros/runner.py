@@ -1,8 +1,12 @@
 """The one main() of every syba_ros node and tool, and the guard that keeps a node alive.
 
 ``run_node`` initialises rclpy (so ``--ros-args`` remaps, params files and use_sim_time apply),
-spins, and ends cleanly on Ctrl-C / SIGTERM / an external shutdown with exit code 0. A node that
-cannot start because of an invalid parameter ends with code 2 and the reason on one line.
+spins, and ends cleanly on Ctrl-C / SIGTERM / an external shutdown with exit code 0, also when a
+second Ctrl-C comes during the cleanup (a terminal and ``ros2 launch`` each send one): from the
+stop on, both signals are ignored, as the process is ending. A node
+that cannot start (an invalid parameter, rcl refusing its arguments) ends with code 2 and the
+reason on one line; once running, an exception no MessageGuard catches (rclpy's own /clock
+callback on a negative time) is logged and counted, and the node carries on.
 """
 import importlib
 import re
@@ -15,11 +19,11 @@ from contextlib import contextmanager
 import rclpy
 import rclpy.logging
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from ..io.frames import InputError, one_line
-from ..io.signals import interrupt
+from ..io.signals import HeldSignals, interrupt
 
 LOG_THROTTLE_S = 5.0
 
@@ -68,25 +72,57 @@ def run_node(node_class, args=None) -> int:
         return cannot_start(error)
     node = None
     try:
-        node = node_class()
-        rclpy.spin(node)
+        try:
+            node = node_class()
+        except (ValueError, ParameterException) as error:
+            return cannot_start(error)
+        spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (ValueError, ParameterException) as error:
-        return cannot_start(error)
     except RuntimeError:
         if rclpy.ok():
             raise
         # SIGINT/SIGTERM shut the context down while the node was still being built
     finally:
-        if node is not None:
-            name = node.get_name()
-            counts = ', '.join(f'{key}: {value}' for key, value in sorted(node.counts.items()))
-            node.destroy_node()
-            # a plain logger: the node's would publish to /rosout of a context already shut down
-            rclpy.logging.get_logger(name).info(f'stopping; {counts or "no messages"}')
-        shut_down()
+        # the stop is under way: a second Ctrl-C (or launch's SIGTERM) must not cut the cleanup
+        # short, nor end the process by the signal while Python finalises
+        held = HeldSignals()
+        held.hold()
+        try:
+            if node is not None:
+                name = node.get_name()
+                counts = ', '.join(f'{key}: {value}'
+                                   for key, value in sorted(node.counts.items()))
+                node.destroy_node()
+                # a plain logger: the node's would publish to /rosout of a context shut down
+                rclpy.logging.get_logger(name).info(f'stopping; {counts or "no messages"}')
+            shut_down()
+        finally:
+            held.ignore()
     return 0
+
+
+def spin(node):
+    """Spin until shutdown. MessageGuard keeps the nodes' own callbacks alive; an exception
+    from any other (rclpy's /clock subscription raises on a negative time) is logged and
+    counted in ``counts['callback errors']``, not fatal."""
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        while rclpy.ok():
+            try:
+                executor.spin_once()
+            except (KeyboardInterrupt, ExternalShutdownException):
+                raise
+            except Exception as error:
+                if not rclpy.ok():
+                    break
+                node.counts['callback errors'] += 1
+                node.get_logger().error(f'a callback failed ({type(error).__name__}: {error}); '
+                                        f'{node.counts["callback errors"]} so far',
+                                        throttle_duration_sec=LOG_THROTTLE_S)
+    finally:
+        executor.shutdown()
 
 
 def shut_down():
