@@ -1,4 +1,6 @@
 """Detection: difference cue, outlier-vector cue, their combination."""
+import math
+
 import cv2
 import numpy as np
 import pytest
@@ -217,7 +219,47 @@ def test_time_to_contact_counts_the_time_between_updates_not_the_fields_span():
     for k in (2, 4, 6, 8):
         monitor.update(frames[k - 1], frames[k], still_field(), k * 40_000_000,
                        (k - 1) * 40_000_000)
-    assert monitor._period_s == pytest.approx(0.08)
+    assert monitor._clock.period_s == pytest.approx(0.08)
+
+
+def test_the_frame_clock_counts_lost_frames_and_keeps_its_period():
+    """Updates 40 ms apart, then one 400 ms later (9 frames lost): it spans 10 frames and the
+    period stays 40 ms; a stream that goes to 80 ms for good is 2 frames of 40 ms an update,
+    which keeps frames x period = the time between updates."""
+    from syba_ros.core.monitor import FrameClock
+
+    clock = FrameClock()
+    stamps = [0, 40, 80, 120, 520, 560, 640, 720, 800]
+    frames = [clock.tick(ms * 1_000_000) for ms in stamps]
+    assert frames == [1, 1, 1, 1, 10, 1, 2, 2, 2]
+    assert clock.period_s == pytest.approx(0.04)
+    assert math.isnan(FrameClock().period_s)
+
+
+def test_time_to_contact_holds_across_lost_frames():
+    """A car 20 m ahead closing at 5 m/s, filmed at 25 Hz, its box size falling as 1 / distance;
+    frames 40-50 never arrive. The pair across the gap measures the gap's mean growth, so its
+    time to contact lies between the truth and the last one before the gap (it read half the
+    truth); from two pairs on it is within 10 % of the truth again (it read 2.4-2.7 s for a true
+    1.6-1.8 s, and missed the ERROR for seven frames)."""
+    from syba_ros.core.events import time_to_contact
+    from syba_ros.core.monitor import FrameClock
+    from syba_ros.core.tracking import Tracker
+
+    tracker, clock = Tracker(), FrameClock()
+    measured, truth = {}, {}
+    for frame in [*range(40), *range(51, 70)]:
+        distance = 20.0 - 5.0 * frame / 25.0
+        side = 2000.0 / distance
+        ended = tracker.update([(300.0 - side / 2, 200.0 - side / 2, side, side)],
+                               clock.tick(frame * 40_000_000))
+        assert not ended
+        if frame:  # confirmed from its second box on
+            (track,) = tracker.confirmed()
+            measured[frame], truth[frame] = time_to_contact(track, clock.period_s), distance / 5
+    assert truth[51] < measured[51] < measured[39]
+    for frame in range(53, 70):
+        assert measured[frame] == pytest.approx(truth[frame], rel=0.1), frame
 
 
 def test_monitor_config_cross_field_rules():

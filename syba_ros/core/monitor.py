@@ -91,6 +91,39 @@ class MonitorResult:
     camera_still: bool = False
 
 
+class FrameClock:
+    """How many frames each update spans, and how long a frame lasts, from the stamps.
+
+    A frame lasts the median of the recent per-frame intervals, so a gap (frames lost between
+    two updates) does not stretch it, and an update k frames after the last counts as k: the
+    tracks' rates stay per frame, and a time to contact (a frame over a per-frame rate) holds
+    across the gap. When the stream's rate changes for good, the median follows within a few
+    updates; frames x period stays the time between updates either way. The first update
+    counts as one frame, as does one whose stamp is not after the last."""
+
+    INTERVALS = 9
+
+    def __init__(self):
+        self.last_stamp_ns = None
+        self._intervals = deque(maxlen=self.INTERVALS)
+
+    @property
+    def period_s(self) -> float:
+        """Seconds per frame (nan before two updates)."""
+        return float(np.median(self._intervals)) if self._intervals else math.nan
+
+    def tick(self, stamp_ns: int) -> int:
+        """Frames since the last update (at least 1)."""
+        frames = 1
+        if self.last_stamp_ns is not None and stamp_ns > self.last_stamp_ns:
+            interval = (stamp_ns - self.last_stamp_ns) * 1e-9
+            if self._intervals:
+                frames = max(1, round(interval / self.period_s))
+            self._intervals.append(interval / frames)
+        self.last_stamp_ns = stamp_ns
+        return frames
+
+
 class SurroundMonitor:
     def __init__(self, config: MonitorConfig = None):
         self.config = (config or MonitorConfig()).validate()
@@ -104,8 +137,7 @@ class SurroundMonitor:
         """Forget all tracks (after a stamp jump, a loop, a resolution change)."""
         self.tracker.reset()
         self.events.reset()
-        self._last_stamp_ns = None
-        self._period_s = math.nan
+        self._clock = FrameClock()
         self._frame_shape = None
         self._gray8 = Gray8()
         span = max(self.config.difference_span, self.config.moving_span)
@@ -114,14 +146,6 @@ class SurroundMonitor:
         self._background = (BackgroundModel(self.config.background_frames,
                                             self.config.background_warmup)
                             if self.config.background_frames else None)
-
-    def _update_period(self, stamp_ns: int):
-        """The time between updates: a track's scale rate is growth per update."""
-        if self._last_stamp_ns is not None and stamp_ns > self._last_stamp_ns:
-            period = (stamp_ns - self._last_stamp_ns) * 1e-9
-            self._period_s = period if math.isnan(self._period_s) else (
-                0.8 * self._period_s + 0.2 * period)
-        self._last_stamp_ns = stamp_ns
 
     def _reference(self, gray, still: bool):
         """The earlier frames warped onto the current one, and where they have a source.
@@ -194,9 +218,9 @@ class SurroundMonitor:
         self._frame_shape = gray.shape
         if self._gray8.bits != bits:
             self._forget()  # the frames kept were made on the stream's old 16-bit scale
-        if previous_stamp_ns is not None and previous_stamp_ns != self._last_stamp_ns:
+        if previous_stamp_ns is not None and previous_stamp_ns != self._clock.last_stamp_ns:
             self._break_chain()
-        self._update_period(stamp_ns)
+        frames = self._clock.tick(stamp_ns)
         alignment = estimate_alignment(field, self.alignment_config)
         if alignment.ok:
             found = self._detect(prev_gray, gray, field, alignment)
@@ -204,13 +228,14 @@ class SurroundMonitor:
         else:
             self._forget()  # the chain of homographies is broken
             boxes, mask, still = [], np.zeros(gray.shape, np.uint8), False
-        for ended in self.tracker.update([(b.x, b.y, b.width, b.height) for b in boxes]):
+        for ended in self.tracker.update([(b.x, b.y, b.width, b.height) for b in boxes],
+                                         frames):
             self.events.drop(ended.track_id)
         image_size = (gray.shape[1], gray.shape[0])
         warnings = []
         for track in self.tracker.confirmed():
             event = self.events.classify(track, image_size)
-            ttc = time_to_contact(track, self._period_s)
+            ttc = time_to_contact(track, self._clock.period_s)
             x, y, w, h = track.box
             warnings.append(VehicleWarning(track.track_id, event, self.events.level(event, ttc),
                                            x, y, w, h, track.vx, track.vy, track.scale_rate, ttc,

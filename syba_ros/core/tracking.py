@@ -5,7 +5,8 @@ then (for small or fast boxes that no longer overlap) by centroid distance withi
 ``centroid_gate`` box sizes. A track keeps its id while it is missed
 for at most ``max_missed`` frames (the difference cue blinks when a vehicle pauses against the
 background) and ends cleanly after that. Velocity and scale change are exponentially smoothed
-per-frame rates; across a missed frame the change is spread over the frames elapsed.
+per-frame rates; across a missed frame the change is spread over the frames elapsed, and an
+update may span several frames (the caller says how many: frames lost in the stream).
 """
 from collections import deque
 from dataclasses import dataclass, field
@@ -129,9 +130,10 @@ class Tracker:
         track.hits += 1
         track.boxes.append((self.frame, box))
 
-    def update(self, boxes) -> list:
-        """Advance one frame with this frame's (x, y, w, h) boxes; returns the ended tracks."""
-        self.frame += 1
+    def update(self, boxes, frames: int = 1) -> list:
+        """Advance ``frames`` frames (more than 1 when frames were lost) with this frame's
+        (x, y, w, h) boxes; returns the ended tracks."""
+        self.frame += frames
         boxes = np.asarray(boxes, float).reshape(-1, 4)
         pairs = self._associate(boxes)
         matched_t = {r for r, _ in pairs}
@@ -141,7 +143,7 @@ class Tracker:
         ended = []
         for index, track in enumerate(self.tracks):
             if index not in matched_t:
-                track.missed += 1
+                track.missed = self.frame - track.last_frame
                 if track.missed > self.config.max_missed:
                     ended.append(track)
         ended_ids = {t.track_id for t in ended}
