@@ -48,7 +48,7 @@ def levels_on_truth(event, period_s):
             found = classifier.classify(track, scene.size)
             ttc = time_to_contact(track, period_s)
             ttcs.append(ttc)
-            levels[found, classifier.level(found, ttc)] += 1
+            levels[found, classifier.level(track.track_id, found, ttc)] += 1
     return levels, np.nanmin(ttcs)
 
 
@@ -71,15 +71,26 @@ def test_lateral_offset_regions():
     assert lateral_offset(320 - 0.35 * 640 * 0.5, 270, size, config) == pytest.approx(-1.0)
 
 
+def settled_classifier(track_id=1):
+    """An EventClassifier that has voted on a full window of the track's frames."""
+    classifier = EventClassifier()
+    track = Track(track_id, (300, 200, 40, 40), 0, 1,
+                  boxes=deque([(0, (300, 200, 40, 40)), (1, (300, 200, 40, 40))]))
+    for _ in range(classifier.config.window):
+        classifier.classify(track, (640, 360))
+    return classifier
+
+
 def test_time_to_contact_and_level():
     track = Track(1, (0, 0, 10, 10), 0, 5, scale_rate=0.04)
     assert time_to_contact(track, 0.04) == pytest.approx(1.0)
-    classifier = EventClassifier()
+    classifier = settled_classifier(track_id=1)
     for event in ('slowing_ahead', 'changing_lane'):  # closing in on the ego vehicle's path
-        assert classifier.level(event, 1.0) == 'ERROR' and classifier.level(event, 5.0) == 'WARN'
-        assert classifier.level(event, float('nan')) == 'WARN'
+        assert classifier.level(1, event, 1.0) == 'ERROR'
+        assert classifier.level(1, event, 5.0) == 'WARN'
+        assert classifier.level(1, event, float('nan')) == 'WARN'
     for event in ('passing', 'approaching_from_behind', 'moving_vehicle'):  # beside, or away
-        assert classifier.level(event, 1.0) == 'WARN'
+        assert classifier.level(1, event, 1.0) == 'WARN'
     receding = Track(2, (0, 0, 10, 10), 0, 5, scale_rate=-0.02)
     assert np.isnan(time_to_contact(receding, 0.04))
 
@@ -170,6 +181,30 @@ def test_time_to_contact_is_nan_unless_closing_in():
 
 def test_error_only_below_ttc_error_s():
     """ERROR needs a time to contact below ttc_error_s (2 s); exactly 2 s is a WARN."""
-    classifier = EventClassifier()
-    assert classifier.level('slowing_ahead', 2.0) == 'WARN'
-    assert classifier.level('slowing_ahead', 1.99) == 'ERROR'
+    classifier = settled_classifier(track_id=1)
+    assert classifier.level(1, 'slowing_ahead', 2.0) == 'WARN'
+    assert classifier.level(1, 'slowing_ahead', 1.99) == 'ERROR'
+
+
+def test_a_young_tracks_jitter_is_no_error():
+    """A car standing ahead in the ego lane whose box size alternates 0 / +6 % (detection
+    jitter, no motion): its first scale rates read under a second to contact, which used to
+    raise slowing_ahead ERRORs on the second and fourth frame. A track needs a full window of
+    events before an ERROR; a car really closing in still gets one."""
+    def box(scale, bottom=340.0, width=60.0, height=50.0):
+        return (480.0 - width * scale / 2, bottom - height * scale, width * scale,
+                height * scale)
+
+    def levels(boxes, period_s=0.04):
+        tracker, classifier, seen = Tracker(), EventClassifier(), []
+        for frame_boxes in boxes:
+            tracker.update([frame_boxes])
+            for track in tracker.confirmed():
+                event = classifier.classify(track, (960, 540))
+                seen.append(classifier.level(track.track_id, event,
+                                             time_to_contact(track, period_s)))
+        return seen
+
+    assert set(levels([box(1.06 if k % 2 else 1.0) for k in range(8)])) == {'WARN'}
+    closing = levels([box(1.05 ** k) for k in range(12)])
+    assert closing[:4] == ['WARN'] * 4 and 'ERROR' in closing[4:]

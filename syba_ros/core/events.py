@@ -11,10 +11,13 @@ Rules, first match wins (rates per frame, over the last ``window`` boxes of the 
 * ``approaching_from_behind``: on a side (``|o| > 1``), the box touches that side (or the
   bottom) of the image within ``edge_margin`` px, its inner edge moves inwards faster than
   ``min_speed`` and it is not receding: a vehicle entering the view from behind, faster than
-  the ego vehicle.
+  the ego vehicle. Receding wins: one that enters with its bottom in view and that bottom
+  already rising (moving ahead) reads as ``passing`` from its first frame.
 * ``changing_lane``: clear of the image border, within ``1 + lane_margin`` of the lane centre
   (the default covers the neighbouring lanes' centres) and ``|o|`` falls faster than
-  ``min_lateral_rate``: moving across into the ego lane ahead.
+  ``min_lateral_rate``: moving across into the ego lane ahead, until it keeps to its line; a
+  vehicle already inside the ego lane that drifts towards its centre counts too, before
+  ``slowing_ahead``.
 * ``slowing_ahead``: in the ego lane (``|o| <= 1``) and growing faster than ``min_scale_rate``:
   closing in on the ego vehicle.
 * ``passing``: on a side and receding, i.e. moving ahead of the ego vehicle (shrinking faster
@@ -24,11 +27,13 @@ Rules, first match wins (rates per frame, over the last ``window`` boxes of the 
   row for that, rising towards the horizon).
 * otherwise ``moving_vehicle``.
 
-A track's event is the most frequent of its last ``window`` frame events, so one noisy box does
-not flip it. Severity is ``ERROR`` for a vehicle ahead in or moving into the ego lane
-(``slowing_ahead``, ``changing_lane``: the events that close in on the ego vehicle's path)
-when the time to contact from the scale change (the box's size over its growth rate) is
-below ``ttc_error_s``, else ``WARN``. A vehicle passing or in a side lane is never an ERROR:
+A track's event is the most frequent of its last ``window`` frame events, so once a track has
+that many, one noisy box does not flip it. Severity is ``ERROR`` for a vehicle ahead in or
+moving into the ego lane (``slowing_ahead``, ``changing_lane``: the events that close in on
+the ego vehicle's path) when the time to contact from the scale change (the box's size over
+its growth rate) is below ``ttc_error_s`` and the track has a full window of events, else
+``WARN``: a young track's growth rate comes from its first few boxes, and one box's jitter
+(6 % in size) reads as well under a second to contact. A vehicle passing or in a side lane is never an ERROR:
 its box also grows as it enters the view or jitters (a 2 % growth per frame at 25 Hz reads as
 2 s to contact), and it is not on the ego vehicle's path.
 """
@@ -148,9 +153,11 @@ class EventClassifier:
         best = max(counts.values())
         return next(e for e in reversed(votes) if counts[e] == best)
 
-    def level(self, event: str, ttc_s: float) -> str:
+    def level(self, track_id: int, event: str, ttc_s: float) -> str:
+        """ERROR or WARN for a track's event (see the module docstring)."""
+        settled = len(self.votes.get(track_id, ())) >= self.config.window
         closing = event in IN_PATH and np.isfinite(ttc_s) and ttc_s < self.config.ttc_error_s
-        return ERROR if closing else WARN
+        return ERROR if settled and closing else WARN
 
     def drop(self, track_id: int):
         self.votes.pop(track_id, None)

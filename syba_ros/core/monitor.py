@@ -237,9 +237,9 @@ class SurroundMonitor:
             event = self.events.classify(track, image_size)
             ttc = time_to_contact(track, self._clock.period_s)
             x, y, w, h = track.box
-            warnings.append(VehicleWarning(track.track_id, event, self.events.level(event, ttc),
-                                           x, y, w, h, track.vx, track.vy, track.scale_rate, ttc,
-                                           track.age))
+            level = self.events.level(track.track_id, event, ttc)
+            warnings.append(VehicleWarning(track.track_id, event, level, x, y, w, h, track.vx,
+                                           track.vy, track.scale_rate, ttc, track.age))
         return MonitorResult(alignment.status, alignment.homography, alignment.inliers,
                              alignment.inlier_ratio, boxes, warnings, mask, still)
 
