@@ -136,3 +136,13 @@ def test_smoothing_weighs_the_newest_frame():
     (track,) = tracker.tracks
     assert track.vx == pytest.approx(0.2 * 20 + 0.8 * 10) and track.vy == pytest.approx(0.0)
     assert track.scale_rate == pytest.approx(0.2 * 0.2 + 0.8 * 0.1)
+
+
+@pytest.mark.parametrize('box', [(10, 10, 0, 20), (10, 10, 20, -1), (np.nan, 10, 20, 20),
+                                 (10, 10, np.inf, 20)])
+def test_a_box_without_a_size_or_place_is_refused(box):
+    """A zero-width box made the next scale rate about 1e10, an instant ERROR."""
+    tracker = Tracker()
+    with pytest.raises(ValueError, match='positive width'):
+        tracker.update([box])
+    assert tracker.frame == -1 and not tracker.tracks

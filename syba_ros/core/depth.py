@@ -26,7 +26,8 @@ expands from the focus of expansion (FOE). A point at radius r0 from the FOE in 
 frame and r1 in the current one has r = f X / Z, so Z_current / speed = r0 / (r1 - r0) frames:
 the time to contact from the current frame, whatever the focal length or the point's distance.
 The FOE is the least-squares intersection of the vectors' lines (vectors of at least
-``thresholds_px[0]``, outliers beyond 3x the median line distance dropped, three rounds). It is
+``thresholds_px[0]``, fitted three times, each refit without the lines beyond 3x the median
+line distance from the last fit). It is
 reported only when the lines intersect well (not parallel, as in a pan), the point lies within
 the image grown by ``foe_margin`` of its size on each side, and at least ``foe_min_expanding``
 of those vectors point away from it; otherwise there is no FOE and every time to contact is nan.

@@ -133,8 +133,12 @@ class Tracker:
     def update(self, boxes, frames: int = 1) -> list:
         """Advance ``frames`` frames (more than 1 when frames were lost) with this frame's
         (x, y, w, h) boxes; returns the ended tracks."""
-        self.frame += frames
         boxes = np.asarray(boxes, float).reshape(-1, 4)
+        if not (np.isfinite(boxes).all() and (boxes[:, 2:] > 0).all()):
+            raise ValueError('boxes need finite coordinates and a positive width and height')
+        if frames < 1:
+            raise ValueError(f'an update spans at least one frame, got {frames}')
+        self.frame += frames
         pairs = self._associate(boxes)
         matched_t = {r for r, _ in pairs}
         matched_b = {c for _, c in pairs}
