@@ -495,6 +495,20 @@ def truncated_bag(tmp_path):
     return bag
 
 
+def damaged_bag(tmp_path):
+    """The bundled bag with 200 kB of its mcap overwritten across a record boundary (bytes
+    6 000 000 to 6 199 999, after the 12th frame): it opens, and reading fails half way."""
+    import shutil
+
+    bag = tmp_path / 'damaged'
+    shutil.copytree(bundled_bag('kitti_right_turn'), bag)
+    mcap = next(bag.glob('*.mcap'))
+    data = bytearray(mcap.read_bytes())
+    data[6_000_000:6_200_000] = b'\xab' * 200_000
+    mcap.write_bytes(bytes(data))
+    return bag
+
+
 BAD_INPUTS = {
     'missing': (lambda tmp: tmp / 'missing', 'no such file or folder'),
     'empty_folder': (lambda tmp: (tmp / 'empty').mkdir() or tmp / 'empty', 'no images'),
@@ -503,6 +517,7 @@ BAD_INPUTS = {
     'corrupt_bag': (lambda tmp: (tmp / 'b.mcap').write_bytes(b'garbage') and tmp / 'b.mcap',
                     'not a readable rosbag2'),
     'truncated_bag': (truncated_bag, 'not a readable rosbag2'),
+    'damaged_bag': (damaged_bag, 'bag is corrupt after'),
 }
 
 
@@ -526,13 +541,20 @@ def test_cli_bag_without_the_topic(tmp_path):
 
 
 @pytest.mark.parametrize('command', ['play', 'launch'])
-@pytest.mark.parametrize('case', ['corrupt_bag', 'truncated_bag'])
+@pytest.mark.parametrize('case', ['corrupt_bag', 'truncated_bag', 'damaged_bag'])
 def test_tools_refuse_a_bad_bag_in_one_line(command, case, tmp_path, ros_env):
+    """A bag damaged in the middle opens and plays its first frames, then fails with one line
+    (it was rosbags' traceback and exit 1); under launch the nodes have run by then, and say
+    so as they stop."""
     bag = BAD_INPUTS[case][0](tmp_path)
     result = subprocess.run(syba(command, bag), env=ros_env, capture_output=True, text=True,
                             timeout=60)
     assert result.returncode != 0 and 'Traceback' not in result.stderr, result.stderr
-    assert len(result.stderr.strip().splitlines()) == 1, result.stderr
+    if case == 'damaged_bag':
+        errors = [line for line in result.stderr.splitlines() if 'error' in line]
+        assert len(errors) == 1 and 'bag is corrupt after 12 messages' in errors[0], errors
+    else:
+        assert len(result.stderr.strip().splitlines()) == 1, result.stderr
 
 
 @pytest.mark.parametrize('before', [True, False])

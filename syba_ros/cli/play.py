@@ -59,7 +59,8 @@ def _open(bag: Path, topics):
     if missing or not connections:
         listed = ', '.join(sorted(reader.topics))
         reader.close()
-        raise InputError(f'{bag}: no topic {", ".join(missing) or "to play"} (has {listed})')
+        raise InputError(f'{bag}: no topic {", ".join(missing) or "to play"} '
+                         f'(has {listed or "none"})')
     return reader, connections
 
 
@@ -83,7 +84,6 @@ def run(args) -> int:
 def _play(args, reader, connections, messages, remaps) -> int:
     from rclpy.duration import Duration
     from rclpy.node import Node
-    from rosbags.rosbag2 import ReaderError
     from rosgraph_msgs.msg import Clock
 
     from ..ros import qos
@@ -98,18 +98,16 @@ def _play(args, reader, connections, messages, remaps) -> int:
             publishers[c.topic] = node.create_publisher(message_class(c.msgtype),
                                                         remaps.get(c.topic, c.topic), profile)
     clock = node.create_publisher(Clock, '/clock', qos.CLOCK) if args.clock else None
-    print(f'playing {messages} messages on {", ".join(sorted(publishers))} '
+    print(f'playing {messages} messages on '
+          f'{", ".join(sorted(p.topic_name for p in publishers.values()))} '
           f'({reader.duration / 1e9:.2f} s at {args.rate:g}x)', flush=True)
     published = Counter()  # grows per message, so an interrupted pass is counted too
     try:
         _wait_for_subscribers(publishers.values(), args.wait_subscribers)
         time.sleep(args.delay)
         while True:
-            try:
-                _play_once(reader, connections, publishers, clock, args.rate, published,
-                           to_the_end=args.loop)
-            except ReaderError as error:  # damaged in the middle: what was played stays played
-                raise InputError(f'{args.bag}: bag is corrupt ({one_line(error)})') from None
+            _play_once(reader, connections, publishers, clock, args.rate, published,
+                       to_the_end=args.loop)
             if not args.loop:
                 break
         for publisher in publishers.values():  # reliable subscribers get the last messages
@@ -132,6 +130,19 @@ def _wait_for_subscribers(publishers, count, timeout_s=20.0):
                   flush=True)
             return
         time.sleep(0.05)
+
+
+def _messages(reader, connections):
+    """The bag's messages; a bag damaged in the middle ends them with InputError (what was
+    played stays played), whatever rosbags raises for the damage."""
+    read = 0
+    try:
+        for message in reader.messages(connections=connections):
+            yield message
+            read += 1
+    except Exception as error:
+        raise InputError(f'{reader.path}: bag is corrupt after {read} messages '
+                         f'({one_line(error)})') from None
 
 
 def _play_once(reader, connections, publishers, clock, rate, published: Counter,
@@ -160,7 +171,7 @@ def _play_once(reader, connections, publishers, clock, rate, published: Counter,
                                           * rate * 1e9))
         publish_clock(bag_ns)
 
-    for connection, bag_ns, raw in reader.messages(connections=connections):
+    for connection, bag_ns, raw in _messages(reader, connections):
         wait_until(bag_ns)
         publishers[connection.topic].publish(raw)
         published['messages'] += 1
