@@ -66,3 +66,22 @@ def test_a_single_frame_exits_2_and_leaves_no_csv(clip, tmp_path, capsys):
     assert main(['monitor', str(single), '-o', str(tmp_path / 'out'), '--quiet']) == 2
     assert 'fewer than two frames' in capsys.readouterr().err
     assert sorted(p.name for p in (tmp_path / 'out').iterdir()) == []
+
+
+def test_pairs_are_numbered_as_field_numbers_them(tmp_path):
+    """Frames 0-4 at one size, 5-9 cropped: no pair 4 (a new size starts matching again), and
+    homography.csv's pairs are those of motion_field.csv (they counted the pairs processed:
+    5 where field says 5 was 4 here, and a join on `pair` mismatched rows)."""
+    folder = tmp_path / 'frames'
+    folder.mkdir()
+    for frame in Scene('passing', moving_camera=False, frames=10):
+        image = frame.image if frame.index < 5 else frame.image[:, :-40]
+        cv2.imwrite(str(folder / f'{frame.index:04d}.png'), image)
+    assert main(['monitor', str(folder), '-o', str(tmp_path / 'monitor'), '--quiet']) == 0
+    assert main(['field', str(folder), '-o', str(tmp_path / 'field'), '--quiet',
+                 '--frames', 'none']) == 0
+    monitor_pairs = [int(r['pair']) for r in rows(tmp_path / 'monitor' / 'homography.csv')]
+    field_pairs = sorted({int(r['pair']) for r in rows(tmp_path / 'field' / 'motion_field.csv')})
+    assert monitor_pairs == field_pairs == [0, 1, 2, 3, 5, 6, 7, 8]
+    assert all(int(r['frame']) == int(r['pair']) + 1
+               for r in rows(tmp_path / 'monitor' / 'homography.csv'))

@@ -2,7 +2,8 @@
 
 Writes OUT_DIR/detections.csv (one row per reported vehicle per frame; ``frame`` is the 0-based
 index of the frames read: an undecodable frame, skipped, is not counted),
-OUT_DIR/homography.csv (per pair: alignment status, inlier count and ratio, the 3x3 homography
+OUT_DIR/homography.csv (per pair, numbered as ``syba_ros field`` and ``ego`` number them:
+pair k = frames k and k + 1; alignment status, inlier count and ratio, the 3x3 homography
 row-major) and OUT_DIR/monitor.mp4 (boxes, track ids, events, the difference mask inset).
 Files appear whole or not at all.
 """
@@ -40,7 +41,7 @@ def run(args) -> int:
     estimator = MotionFieldEstimator(config)
     monitor = SurroundMonitor(monitor_config)
     video = AtomicVideo(out / 'monitor.mp4', args.video_fps or source_fps(source))
-    previous, pair = None, 0
+    previous, pairs = None, 0
     held = HeldSignals()
     try:
         with atomic_csv(out / 'detections.csv', DETECTION_COLUMNS) as detections, \
@@ -51,6 +52,7 @@ def run(args) -> int:
                     video.write(as_bgr(frame.image))
                     continue
                 result = monitor.update(previous, frame.image, field, frame.stamp_ns)
+                pair = frame.index - 1  # frames k and k + 1, as in field's and ego's CSVs
                 previous = frame.image
                 matrix = (result.homography.ravel().tolist() if result.homography is not None
                           else [None] * 9)
@@ -72,14 +74,14 @@ def run(args) -> int:
                                      f'{result.inliers}/{len(field)} '
                                      f'candidates {len(result.detections)} vehicles: {events}')
                     print(progress_line, flush=True)
-                pair += 1
+                pairs += 1
             held.hold()  # from here the outputs are put in place whole
             video.close()  # checked before the CSVs are put in place
     finally:
         video.close(keep=False)  # after a failure: the temporary goes
         held.release()
     if not args.quiet:
-        print(f'{pair} pairs -> {out}/detections.csv, homography.csv, monitor.mp4')
+        print(f'{pairs} pairs -> {out}/detections.csv, homography.csv, monitor.mp4')
     return 0
 
 
