@@ -534,6 +534,28 @@ def test_cli_bad_input_is_one_line_and_keeps_earlier_outputs(command, case, tmp_
     assert sorted(p.name for p in out.iterdir()) == ['earlier.csv'], list(out.iterdir())
 
 
+@pytest.mark.parametrize('command', ['field', 'ego', 'monitor'])
+@pytest.mark.parametrize('case', ['empty_folder', 'damaged_bag'])
+def test_a_failed_run_leaves_no_output_folder_it_made(command, case, tmp_path):
+    """A fresh -o (here two levels deep) is made when the run starts; a run that fails, early
+    or half way (a bag damaged after 12 frames), removes what it made and left empty."""
+    make, reason = BAD_INPUTS[case]
+    out = tmp_path / 'new' / 'out'
+    one_line_error(run_cli(command, make(tmp_path), '-o', out, '--quiet'), reason)
+    assert not (tmp_path / 'new').exists()
+
+
+@pytest.mark.parametrize('output, reason', [('a_file', 'a_file: cannot be the output folder '
+                                                       '(File exists)'),
+                                            ('a_file/out', 'cannot be the output folder')])
+def test_an_output_folder_that_cannot_be_made_is_one_line(output, reason, tmp_path):
+    """Not Python's "[Errno 17] File exists: '...'" but the path and the reason."""
+    (tmp_path / 'a_file').write_text('not a folder')
+    result = run_cli('field', bundled_bag('kitti_right_turn'), '-o', tmp_path / output)
+    one_line_error(result, reason)
+    assert '[Errno' not in result.stderr
+
+
 def test_cli_bag_without_the_topic(tmp_path):
     bundled = bundled_bag('kitti_right_turn')
     one_line_error(run_cli('ego', bundled, '-o', tmp_path / 'o', '--topic', '/nope'),

@@ -316,7 +316,7 @@ def test_a_video_that_cannot_be_written_fails_in_one_line_and_leaves_nothing(ima
                      '--fps', '100000')
     assert result.returncode == 2 and 'cannot write' in result.stderr.strip().splitlines()[-1]
     assert 'Traceback' not in result.stderr
-    assert sorted(p.name for p in (tmp_path / 'out').iterdir()) == []
+    assert not (tmp_path / 'out').exists()  # the run made it, and leaves it not even empty
 
 
 def test_sigterm_stops_a_run_like_ctrl_c_and_leaves_no_partial_file(tmp_path):

@@ -65,7 +65,7 @@ def test_a_single_frame_exits_2_and_leaves_no_csv(clip, tmp_path, capsys):
     shutil.copy(sorted(clip.iterdir())[0], single)
     assert main(['monitor', str(single), '-o', str(tmp_path / 'out'), '--quiet']) == 2
     assert 'fewer than two frames' in capsys.readouterr().err
-    assert sorted(p.name for p in (tmp_path / 'out').iterdir()) == []
+    assert not (tmp_path / 'out').exists()  # not even the folder the run made
 
 
 def test_pairs_are_numbered_as_field_numbers_them(tmp_path):

@@ -18,7 +18,8 @@ from ..core.drawing import draw_motion_field
 from ..core.ego_motion import MOTIONS, EgoMotionClassifier, EgoMotionConfig
 from ..core.field_estimator import MotionFieldEstimator
 from ..io.frames import open_frames
-from ..io.outputs import atomic_csv, atomic_folder, check_apart, remove_stale, write_png
+from ..io.outputs import (atomic_csv, atomic_folder, check_apart, make_output_folder,
+                          remove_stale, write_png)
 from ..io.signals import HeldSignals
 from .common import (add_config_options, add_field_options, add_input_options, config_from_args,
                      field_config, frames_and_fields)
@@ -51,7 +52,7 @@ def run(args) -> int:
     source = open_frames(args.input, args.topic, args.fps)
     out = Path(args.output)
     check_apart(args.input, [out / name for name in OUTPUTS])
-    out.mkdir(parents=True, exist_ok=True)
+    make_output_folder(out)
     counts, abrupt, previous_stamp = Counter(), 0, None
     held = HeldSignals()
     try:

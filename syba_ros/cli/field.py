@@ -7,8 +7,8 @@ import numpy as np
 from ..core.drawing import draw_motion_field
 from ..core.field_estimator import MotionFieldEstimator
 from ..io.frames import open_frames
-from ..io.outputs import (AtomicVideo, atomic_csv, atomic_folder, check_apart, remove_stale,
-                          write_png)
+from ..io.outputs import (AtomicVideo, atomic_csv, atomic_folder, check_apart,
+                          make_output_folder, remove_stale, write_png)
 from ..io.signals import HeldSignals
 from .common import (add_field_options, add_input_options, field_config, frames_and_fields,
                      source_fps)
@@ -34,7 +34,7 @@ def run(args) -> int:
     source = open_frames(args.input, args.topic, args.fps)
     out = Path(args.output)
     check_apart(args.input, [out / name for name in OUTPUTS])
-    out.mkdir(parents=True, exist_ok=True)
+    make_output_folder(out)
     estimator = MotionFieldEstimator(config)
     video = AtomicVideo(out / 'field.mp4', source_fps(source)) \
         if args.frames in ('video', 'both') else None

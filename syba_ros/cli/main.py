@@ -18,6 +18,7 @@ os.environ.setdefault('OPENCV_LOG_LEVEL', 'ERROR')
 
 from ..entry_points import tool_interrupted  # noqa: E402 (after the environment above)
 from ..io.frames import InputError, one_line  # noqa: E402
+from ..io.outputs import removed_if_left_empty  # noqa: E402
 from ..io.signals import HeldSignals, interrupt  # noqa: E402
 
 SUBCOMMANDS = ('field', 'ego', 'monitor', 'play', 'record', 'launch', 'bench')
@@ -78,7 +79,8 @@ def main(argv=None, parser=None) -> int:
     except KeyboardInterrupt:
         return tool_interrupted()
     try:
-        return int(args.func(args) or 0)
+        with removed_if_left_empty(getattr(args, 'output', None)):
+            return int(args.func(args) or 0)
     except KeyboardInterrupt:
         return tool_interrupted()
     except (InputError, ValueError, OSError) as error:

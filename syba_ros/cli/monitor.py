@@ -14,7 +14,7 @@ from ..core.drawing import as_bgr
 from ..core.field_estimator import MotionFieldEstimator
 from ..core.monitor import MonitorConfig, SurroundMonitor, draw_monitor
 from ..io.frames import open_frames
-from ..io.outputs import AtomicVideo, atomic_csv, check_apart
+from ..io.outputs import AtomicVideo, atomic_csv, check_apart, make_output_folder
 from ..io.signals import HeldSignals
 from .common import (add_config_options, add_field_options, add_input_options, config_from_args,
                      field_config, frames_and_fields, non_negative_number, source_fps)
@@ -37,7 +37,7 @@ def run(args) -> int:
     source = open_frames(args.input, args.topic, args.fps)
     out = Path(args.output)
     check_apart(args.input, [out / name for name in OUTPUTS])
-    out.mkdir(parents=True, exist_ok=True)
+    make_output_folder(out)
     estimator = MotionFieldEstimator(config)
     monitor = SurroundMonitor(monitor_config)
     video = AtomicVideo(out / 'monitor.mp4', args.video_fps or source_fps(source))

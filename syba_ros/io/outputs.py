@@ -7,6 +7,8 @@ from pathlib import Path
 
 import cv2
 
+from .frames import InputError
+
 
 def temporary_file(path: Path) -> Path:
     """Where a file output is written before it is renamed to ``path``."""
@@ -156,3 +158,33 @@ def _frame_count(path) -> int:
         return int(capture.get(cv2.CAP_PROP_FRAME_COUNT)) if capture.isOpened() else 0
     finally:
         capture.release()
+
+
+def make_output_folder(path: Path):
+    """Create a run's output folder (and its parents), or InputError saying why not."""
+    try:
+        Path(path).mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise InputError(f'{path}: cannot be the output folder ({error.strerror or error})') \
+            from None
+
+
+@contextlib.contextmanager
+def removed_if_left_empty(path):
+    """Around a run: the output folder (and parents) it creates, it removes again when it
+    fails or is interrupted and leaves them empty, so a failed run leaves nothing behind;
+    a folder that was there before stays."""
+    if path is None:
+        yield
+        return
+    path = Path(path).absolute()
+    missing = [folder for folder in (path, *path.parents) if not folder.exists()]
+    try:
+        yield
+    except BaseException:
+        for folder in missing:  # deepest first; one that holds something stops the climb
+            try:
+                folder.rmdir()
+            except OSError:
+                break
+        raise
