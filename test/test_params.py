@@ -156,3 +156,20 @@ def test_invalid_startup_value_is_refused(context):
     with pytest.raises(ValueError, match='refine_window must be odd'):
         make('feature_matcher', context,
              parameter_overrides=[Parameter('refine_window', value=8)])
+
+
+def test_a_misspelt_parameter_is_named_not_silently_ignored(context, tmp_path, capfd):
+    """rclpy ignores an override for a parameter a node does not declare: the default stays
+    in force and nothing says so. The node warns, naming it; its known parameters apply."""
+    params = tmp_path / 'fm.yaml'
+    params.write_text('feature_matcher:\n  ros__parameters:\n    serch_radius: 50.0\n'
+                      '    max_keypoints: 321\n    use_sim_time: false\n')
+    node = make('feature_matcher', context, cli_args=['--ros-args', '--params-file', str(params)])
+    try:
+        assert node.estimator.config.search_radius == 80.0
+        assert node.estimator.config.max_keypoints == 321
+    finally:
+        node.destroy_node()
+    err = capfd.readouterr().err
+    assert 'ignoring parameters feature_matcher does not have: serch_radius' in err, err
+    assert 'max_keypoints' not in err and 'use_sim_time' not in err

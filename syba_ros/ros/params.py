@@ -64,6 +64,19 @@ def _build(config_class, values):
     return validate() or config if validate else check(config)
 
 
+def _warn_unknown_overrides(node):
+    """A params file or -p value for a parameter the node does not have is ignored by rclpy
+    without a word: a misspelt name then leaves its default in force unseen. Say so once.
+    (rclpy keeps the overrides only in Node._parameter_overrides; qos_overrides.* belong to
+    publishers and subscriptions.)"""
+    unknown = sorted(name for name in getattr(node, '_parameter_overrides', {})
+                     if not node.has_parameter(name) and not name.startswith('qos_overrides.'))
+    if unknown:
+        node.get_logger().warning(f'ignoring parameters {node.get_name()} does not have: '
+                                  f'{", ".join(unknown)} (misspelt? its parameters are in '
+                                  f'config/{node.get_name()}.yaml)')
+
+
 class ConfigParameters:
     """The parameters of one node: several config dataclasses, each under an optional prefix.
 
@@ -86,6 +99,7 @@ class ConfigParameters:
                                        else default,
                                        descriptor(full, default, description, low, high, choices))
         self.configs = self._configs({})  # raises ValueError on invalid startup values
+        _warn_unknown_overrides(node)
         node.add_on_set_parameters_callback(self._check_request)
         node.add_post_set_parameters_callback(self._apply)
 
