@@ -173,3 +173,15 @@ def test_a_misspelt_parameter_is_named_not_silently_ignored(context, tmp_path, c
     err = capfd.readouterr().err
     assert 'ignoring parameters feature_matcher does not have: serch_radius' in err, err
     assert 'max_keypoints' not in err and 'use_sim_time' not in err
+
+
+def test_an_updated_list_is_logged_as_a_list(context, capfd):
+    """rclpy hands a double array over as array('d', [...]): the log line shows the values."""
+    node = make('ego_motion', context)
+    try:
+        result = node.set_parameters([Parameter('depth.thresholds_px', value=[3.0, 6.0, 12.0])])
+        assert result[0].successful, result[0].reason
+    finally:
+        node.destroy_node()
+    err = capfd.readouterr().err
+    assert 'parameters updated: depth.thresholds_px=(3.0, 6.0, 12.0)' in err, err

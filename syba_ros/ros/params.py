@@ -127,7 +127,8 @@ class ConfigParameters:
         if not any(p.name in self._names for p in parameters):
             return
         self.configs = self._configs({})
-        changed = ', '.join(f'{p.name}={p.value}' for p in parameters if p.name in self._names)
+        changed = ', '.join(f'{p.name}={_python_value(p.value, self._names[p.name][2])}'
+                            for p in parameters if p.name in self._names)  # not array('d', ...)
         self.node.get_logger().info(f'parameters updated: {changed}')
         if self.on_change is not None:
             self.on_change(self)
