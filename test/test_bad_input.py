@@ -586,6 +586,13 @@ def test_debug_shows_the_traceback(tmp_path, before):
     assert result.returncode != 0 and 'Traceback' in result.stderr, result.stderr
 
 
+def test_debug_shows_the_bag_readers_own_error_under_ours(tmp_path):
+    """--debug is for finding the cause: the traceback holds rosbags' exception too."""
+    result = run_cli('--debug', 'field', damaged_bag(tmp_path), '-o', tmp_path / 'o')
+    assert 'InputError' in result.stderr and 'bag is corrupt after 12 frames' in result.stderr
+    assert 'The above exception was the direct cause' in result.stderr, result.stderr
+
+
 def first_camera_messages(bag, count, cut=None):
     """A bag of the bundled KITTI bag's first ``count`` camera messages, message ``cut``
     truncated to 40 bytes."""

@@ -142,7 +142,7 @@ def _messages(reader, connections):
             read += 1
     except Exception as error:
         raise InputError(f'{reader.path}: bag is corrupt after {read} messages '
-                         f'({one_line(error)})') from None
+                         f'({one_line(error)})') from error
 
 
 def _play_once(reader, connections, publishers, clock, rate, published: Counter,

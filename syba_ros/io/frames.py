@@ -146,7 +146,7 @@ class BagImages:
                 raise
             except Exception as error:  # a truncated or corrupt bag ends the stream with a reason
                 raise InputError(f'{self.path}: bag is corrupt after {index} frames '
-                                 f'({one_line(error)})') from None
+                                 f'({one_line(error)})') from error
 
 
 def open_bag(path: Path):
@@ -159,7 +159,7 @@ def open_bag(path: Path):
         reader = Reader(path)
         reader.open()
     except Exception as error:  # rosbags raises several types for an unreadable bag
-        raise InputError(f'{path}: not a readable rosbag2 ({one_line(error)})') from None
+        raise InputError(f'{path}: not a readable rosbag2 ({one_line(error)})') from error
     return reader
 
 
