@@ -138,10 +138,10 @@ def test_balanced_sample_keeps_the_best_matched_vectors_of_each_cell():
     assert sorted(distance[sample].tolist()) == [0, 1, 2, 3, 20, 30]
 
 
-@pytest.mark.parametrize('background, status', [(38, OK), (37, DEGENERATE)])
-def test_too_few_inliers_are_degenerate(background, status):
-    """A fit needs min_inliers (8) + min_inlier_ratio (0.3) x vectors inliers: 38 of 100 on the
-    background is enough, 37 of 100 is not."""
+@pytest.mark.parametrize('background, status', [(30, OK), (29, DEGENERATE)])
+def test_an_inlier_ratio_below_min_inlier_ratio_is_degenerate(background, status):
+    """Below min_inlier_ratio (0.3) of the vectors on the background the fit is degenerate:
+    30 of 100 is enough, 29 of 100 is not."""
     rng = np.random.default_rng(6)
     prev = rng.uniform(0, 300, (100, 2))
     cur = rng.uniform(0, 300, (100, 2))  # random matches
@@ -149,6 +149,17 @@ def test_too_few_inliers_are_degenerate(background, status):
     alignment = estimate_alignment(field_from_points(prev, cur))
     assert alignment.status == status
     assert (alignment.homography is None) == (status == DEGENERATE)
+
+
+@pytest.mark.parametrize('background, status', [(12, OK), (11, DEGENERATE)])
+def test_fewer_than_min_inliers_are_degenerate(background, status):
+    """A small field needs min_inliers (12) inliers whatever its ratio: 12 of 20 on the
+    background is enough, 11 of 20 (55 %) is not."""
+    rng = np.random.default_rng(8)
+    prev = rng.uniform(0, 300, (20, 2))
+    cur = rng.uniform(0, 300, (20, 2))
+    cur[:background] = prev[:background] + [3.0, -2.0]
+    assert estimate_alignment(field_from_points(prev, cur)).status == status
 
 
 @pytest.mark.parametrize('n', [12, 16, 20, 30])

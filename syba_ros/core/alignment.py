@@ -6,10 +6,9 @@ is counted over the image, not over vectors: a near, textured vehicle can carry 
 than the road, so RANSAC runs on a spatially balanced sample (at most ``balance_per_cell`` of
 the best-matched vectors per cell of a ``balance_rows`` x ``balance_cols`` grid), then the
 model is refitted by least squares on all the vectors it explains. A fit is trusted only
-when its inliers number at least ``min_inliers + min_inlier_ratio x vectors`` (Brown and
-Lowe's verification of a homography, 8 + 0.3 n, as OpenCV's stitching module uses it): any 4
-vectors fit a homography exactly, so on a small field of noise a consensus of 4 or 5 means
-nothing. A fit that cannot be trusted is reported as a status ('too_few_vectors',
+when its inliers number at least ``min_inliers`` and ``min_inlier_ratio`` of the vectors: any
+4 vectors fit a homography exactly, and RANSAC finds a consensus of 5 or 6 in a small field of
+pure noise, which would pass a ratio alone (4 of 13 is 0.3). A fit that cannot be trusted is reported as a status ('too_few_vectors',
 'degenerate') instead of a matrix, so a caller does not difference two frames through a warp
 the field does not support.
 """
@@ -39,10 +38,10 @@ class AlignmentConfig:
     balance_per_cell: int = setting(4, 'most vectors per grid cell in the RANSAC sample', 1,
                                     10000)
     min_vectors: int = setting(12, 'fewest field vectors to fit a homography', 4, 10000)
-    min_inliers: int = setting(8, 'inliers a fit needs on top of min_inlier_ratio x vectors '
-                                  '(any 4 vectors fit exactly)', 0, 10000)
-    min_inlier_ratio: float = setting(0.3, 'inliers a fit needs per field vector, on top of '
-                                           'min_inliers', 0.0, 1.0)
+    min_inliers: int = setting(12, 'fewest inliers a fit needs (any 4 vectors fit exactly)', 4,
+                               10000)
+    min_inlier_ratio: float = setting(0.3, 'below this inlier fraction the fit is degenerate',
+                                      0.0, 1.0)
     max_scale_change: float = setting(2.0, 'largest area change per frame a plausible background '
                                            'warp makes at the inliers\' centre (ratio, either '
                                            'way)', 1.01, 10.0)
@@ -125,7 +124,7 @@ def estimate_alignment(field: MotionField, config: AlignmentConfig = None) -> Al
             inlier_mask = residuals(field, homography) <= config.ransac_threshold
     inliers = int(inlier_mask.sum())
     ratio = inliers / n
-    if (inliers < config.min_inliers + config.min_inlier_ratio * n
+    if (inliers < max(config.min_inliers, config.min_inlier_ratio * n)
             or not _plausible(homography, prev[inlier_mask], config)):
         return Alignment(DEGENERATE, None, none, inliers, ratio)
     return Alignment(OK, homography / homography[2, 2], inlier_mask, inliers, ratio)
