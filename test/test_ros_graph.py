@@ -191,7 +191,10 @@ def test_launch_plays_the_bag_and_stops_at_its_end(bag, ros_env):
                           capture_output=True, timeout=90)
     assert done.returncode == 0, done.stderr
     assert 'Traceback' not in done.stderr and 'published 26 messages' in done.stdout
-    assert 'received 25 ego_motion' in done.stdout  # launch prints from the very first pair
+    # launch prints from the very first pair; warnings messages come one per pair, and the
+    # right turn's hold no vehicle
+    assert ('received 25 ego_motion and 25 warnings messages, 0 vehicle warnings in them'
+            in done.stdout), done.stdout[-500:]
 
 
 def test_one_motion_field_per_consecutive_pair_stamped_with_its_image(graph_run, frames):

@@ -236,7 +236,7 @@ class Launch:
                          for n in NODES}
         self.processes = {}
         self.node = Node('syba_ros_launch')
-        self.counts = {'ego_motion': 0, 'warnings': 0}
+        self.counts = {'ego_motion': 0, 'warnings': 0, 'vehicle warnings': 0}
         self.last_output = time.monotonic()
         self.outputs = [
             self.node.create_subscription(DiagnosticArray, 'ego_motion',
@@ -271,8 +271,9 @@ class Launch:
         from ..ros.decoding import decode_warnings
 
         self.last_output = time.monotonic()
+        self.counts['warnings'] += 1
         for w in decode_warnings(msg):
-            self.counts['warnings'] += 1
+            self.counts['vehicle warnings'] += 1
             print(f'{w.stamp_ns / 1e9:.3f}  {w.level:<5} {w.event:<24} vehicle {w.track_id} at '
                   f'x={w.x:.0f} y={w.y:.0f} {w.width:.0f}x{w.height:.0f}', flush=True)
 
@@ -323,6 +324,7 @@ class Launch:
         finally:
             code = stop_processes(self.processes) or code
             self.node.destroy_node()
-        print(f'received {self.counts["ego_motion"]} ego_motion, {self.counts["warnings"]} '
-              f'warnings', flush=True)
+        print(f'received {self.counts["ego_motion"]} ego_motion and {self.counts["warnings"]} '
+              f'warnings messages, {self.counts["vehicle warnings"]} vehicle warnings in them',
+              flush=True)
         return code
