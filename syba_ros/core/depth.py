@@ -102,20 +102,26 @@ def _cell_medians(values, cells, n_cells, min_count):
     return medians
 
 
+HALF_SHARE = 0.1  # a half with fewer of the field's vectors cannot speak for its side
+
+
 def common_motion(field: MotionField) -> np.ndarray:
     """(2,) the motion both image halves share: per axis, the smaller of the left and right
     halves' median displacements when they point the same way, else 0.
 
     A rotation moves both halves alike; a translation's expansion moves them apart, so forward
-    motion shares nothing horizontally however the scenery is spread. A half without vectors
-    shares nothing."""
-    middle = 0.5 * (field.image_size[0] - 1)
-    mid_x = 0.5 * (field.prev_points[:, 0] + field.cur_points[:, 0])
-    left, right = mid_x < middle, mid_x >= middle
-    if not (left.any() and right.any()):
+    motion shares nothing horizontally however the scenery is spread. When a half holds under
+    ``HALF_SHARE`` of the vectors (a wall of sky, or three vectors on an oncoming car) it
+    cannot say which, and the field's median vector stands in (over one-sided scenery under
+    forward motion that is an expansion, and removing it shortens near points: the limit)."""
+    if not len(field):
         return np.zeros(2, np.float32)
+    middle = 0.5 * (field.image_size[0] - 1)
+    left = 0.5 * (field.prev_points[:, 0] + field.cur_points[:, 0]) < middle
+    if min(left.sum(), (~left).sum()) < HALF_SHARE * len(field):
+        return np.median(field.displacement, axis=0).astype(np.float32)
     halves = np.stack([np.median(field.displacement[left], axis=0),
-                       np.median(field.displacement[right], axis=0)])
+                       np.median(field.displacement[~left], axis=0)])
     same_way = np.sign(halves[0]) == np.sign(halves[1])
     smaller = halves[np.argmin(np.abs(halves), axis=0), [0, 1]]
     return np.where(same_way, smaller, 0.0).astype(np.float32)
