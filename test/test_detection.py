@@ -224,15 +224,16 @@ def test_time_to_contact_counts_the_time_between_updates_not_the_fields_span():
 
 def test_the_frame_clock_counts_lost_frames_and_keeps_its_period():
     """Updates 40 ms apart, then one 400 ms later (9 frames lost): it spans 10 frames and the
-    period stays 40 ms; a stream that goes to 80 ms for good is 2 frames of 40 ms an update,
-    which keeps frames x period = the time between updates."""
+    period stays 40 ms. A stream that goes to 80 ms for good counts 2 frames of 40 ms an update
+    until most of the last 9 intervals are 80 ms, then 1 frame of 80 ms."""
     from syba_ros.core.monitor import FrameClock
 
     clock = FrameClock()
-    stamps = [0, 40, 80, 120, 520, 560, 640, 720, 800]
+    stamps = [0, 40, 80, 120, 520, 560, *range(640, 1201, 80)]
     frames = [clock.tick(ms * 1_000_000) for ms in stamps]
-    assert frames == [1, 1, 1, 1, 10, 1, 2, 2, 2]
-    assert clock.period_s == pytest.approx(0.04)
+    assert frames[:6] == [1, 1, 1, 1, 10, 1]
+    assert clock.period_s == pytest.approx(0.08)
+    assert frames[6:9] == [2, 2, 2] and frames[-3:] == [1, 1, 1]
     assert math.isnan(FrameClock().period_s)
 
 

@@ -146,3 +146,17 @@ def test_a_box_without_a_size_or_place_is_refused(box):
     with pytest.raises(ValueError, match='positive width'):
         tracker.update([box])
     assert tracker.frame == -1 and not tracker.tracks
+
+
+def test_a_track_survives_max_missed_updates_however_many_frames_they_span():
+    """Missed detections are counted in updates: at 10 Hz after 30 Hz (3 frames an update) a
+    track missed once lives on, as at any rate; three misses in a row end it."""
+    tracker = Tracker()
+    box = (100.0, 100.0, 40.0, 30.0)
+    for _ in range(3):
+        tracker.update([box])
+    (track,) = tracker.tracks
+    assert not tracker.update([], frames=3)
+    assert not tracker.update([box], frames=3) and tracker.tracks == [track]
+    assert not tracker.update([], frames=3) and not tracker.update([], frames=3)
+    assert tracker.update([], frames=3) == [track] and not tracker.tracks

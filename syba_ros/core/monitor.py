@@ -94,12 +94,12 @@ class MonitorResult:
 class FrameClock:
     """How many frames each update spans, and how long a frame lasts, from the stamps.
 
-    A frame lasts the median of the recent per-frame intervals, so a gap (frames lost between
-    two updates) does not stretch it, and an update k frames after the last counts as k: the
-    tracks' rates stay per frame, and a time to contact (a frame over a per-frame rate) holds
-    across the gap. When the stream's rate changes for good, the median follows within a few
-    updates; frames x period stays the time between updates either way. The first update
-    counts as one frame, as does one whose stamp is not after the last."""
+    A frame lasts the median of the last ``INTERVALS`` intervals between updates, so a gap
+    (frames lost between two updates) does not stretch it, and an update k frames after the
+    last counts as k: the tracks' rates stay per frame, and a time to contact (a frame over a
+    per-frame rate) holds across the gap. When the stream's rate changes for good, the median
+    follows once most of the intervals have the new length. The first update counts as one
+    frame, as does one whose stamp is not after the last."""
 
     INTERVALS = 9
 
@@ -119,7 +119,7 @@ class FrameClock:
             interval = (stamp_ns - self.last_stamp_ns) * 1e-9
             if self._intervals:
                 frames = max(1, round(interval / self.period_s))
-            self._intervals.append(interval / frames)
+            self._intervals.append(interval)
         self.last_stamp_ns = stamp_ns
         return frames
 
