@@ -85,3 +85,20 @@ def test_bench_variants_derive_labels_exactly():
     assert [b[0, 0] for b in backwards] == [20, 10, 0]
     assert backwards_labels == ['pan_left', 'receding']  # pair (2 -> 1) first
     assert variant_of(images, labels, 'mirrored+reversed')[1] == ['pan_right', 'receding']
+
+
+def test_a_histogram_peak_is_drawn_on_its_bar():
+    """The chart runs over the bins' own circle: votes at -178 deg (the bin 175..-175 that
+    wraps round past 180) and the peak line at -178 both land at the chart's right end."""
+    from syba_ros.cli.ego import CYAN, WHITE, draw_histogram
+    from syba_ros.core.ego_motion import EgoMotionConfig
+
+    edges = EgoMotionConfig().bin_edges_deg
+    histogram = np.zeros(len(edges) - 1)
+    histogram[-1] = 5.0
+    picture = draw_histogram(histogram, edges, (400, 200), 'left', -178.0)
+    bar_columns = np.flatnonzero((picture[100] == WHITE).all(axis=1))
+    peak_columns = np.flatnonzero((picture[100] == CYAN).all(axis=1))
+    assert len(bar_columns) and len(peak_columns) == 1
+    assert bar_columns.min() <= peak_columns[0] <= bar_columns.max() + 1
+    assert bar_columns.min() > 300  # the right end of a 40..385 px chart

@@ -270,13 +270,30 @@ def test_every_orientation_is_counted_in_its_documented_bin(angle):
 
 @pytest.mark.parametrize('uv, motion, peaks', [
     ((-5.0, 0.0), 'pan_right', (-90.0, -90.0)), ((5.0, 0.0), 'pan_left', (90.0, 90.0))])
-@pytest.mark.parametrize('bin_width', [5.0, 10.0, 20.0, 45.0])
+@pytest.mark.parametrize('bin_width', [5.0, 10.0, 20.0, 45.0, 60.0])
 def test_a_noise_free_pan_peaks_exactly_at_its_table_1_direction(uv, motion, peaks, bin_width):
-    """-90 and +90 are bin centres, so a pure pan votes in the middle of one bin and its peaks
-    read Table 1's directions exactly, whatever the bin width."""
+    """With a width that divides 180, -90 and +90 are bin centres, so a pure pan votes in the
+    middle of one bin and its peaks read Table 1's directions exactly."""
     result = classify(field_of(uv, noise=0.0), EgoMotionConfig(bin_width_deg=bin_width))
     assert result.motion == motion
     assert (result.left_peak_deg, result.right_peak_deg) == pytest.approx(peaks, abs=1e-9)
+
+
+@pytest.mark.parametrize('bin_width', [5.0, 8.0, 10.0, 24.0, 40.0, 45.0])
+def test_the_bins_are_symmetric_so_a_mirrored_field_votes_mirrored(bin_width):
+    """Mirroring a field flips every orientation's sign: its histograms are the mirror image
+    of the original's, its peaks the negatives, its class the mirrored one, whatever the bin
+    width (with 8, 24 or 40, which do not divide 180, +90 fell on a bin edge while -90 was a
+    centre: a pan right read 94-126 deg, a pan left -90)."""
+    config = EgoMotionConfig(bin_width_deg=bin_width)
+    edges = config.bin_edges_deg
+    np.testing.assert_allclose(np.sort(np.mod(-edges[:-1] + 180.0, 360.0)),
+                               np.sort(np.mod(edges[:-1] + 180.0, 360.0)), atol=1e-9)
+    pan = field_of((-6.0, 0.5))
+    original, mirrored = classify(pan, config), classify(pan.mirrored(), config)
+    assert (original.motion, mirrored.motion) == ('pan_right', 'pan_left')
+    assert mirrored.left_peak_deg == pytest.approx(-original.right_peak_deg, abs=1e-6)
+    assert mirrored.right_peak_deg == pytest.approx(-original.left_peak_deg, abs=1e-6)
 
 
 def test_a_vector_exactly_at_the_motion_floor_votes():

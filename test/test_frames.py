@@ -151,3 +151,18 @@ def test_a_bag_with_several_image_topics_needs_one_picked(tmp_path):
                                          r"/right\)"):
         open_frames(bag, topic='/centre')
     assert open_frames(bag, topic='/right').topic == '/right'
+
+
+def test_an_os_error_reads_path_and_reason_with_both_paths_of_a_rename(tmp_path):
+    """Not Python's "[Errno 2] No such file or directory: 'a' -> 'b'": both paths, then why."""
+    import os
+
+    from syba_ros.io.frames import one_line
+
+    with pytest.raises(OSError) as failed:
+        os.replace(tmp_path / 'gone', tmp_path / 'target')
+    assert one_line(failed.value) == (f'{tmp_path / "gone"} -> {tmp_path / "target"}: '
+                                      f'No such file or directory')
+    with pytest.raises(OSError) as failed:
+        open(tmp_path / 'gone')
+    assert one_line(failed.value) == f'{tmp_path / "gone"}: No such file or directory'

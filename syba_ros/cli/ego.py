@@ -123,21 +123,22 @@ def depth_picture(image, depth, motion):
 
 
 def draw_histogram(histogram, edges, size, title, peak_deg):
-    """A bar chart of an orientation histogram with ticks at -180, -90, 0, 90, 180 deg."""
+    """A bar chart of an orientation histogram over its bins' own circle (from the first edge
+    round to it again), with ticks at -90, 0, 90 and 180 deg."""
     width, height = size
     canvas = np.zeros((height, width, 3), np.uint8)
     left, right, top, bottom = 40, width - 15, 30, height - 30
-    span = edges[-1] - edges[0]
 
-    def x_of(angle):
-        return int(round(left + (angle - edges[0]) / span * (right - left)))
+    def x_of(angle):  # angles wrap round into the chart's circle, as the votes did
+        return int(round(left + ((angle - edges[0]) % 360.0) / 360.0 * (right - left)))
 
     peak_value = float(histogram.max()) if len(histogram) and histogram.max() > 0 else 1.0
     for k, value in enumerate(histogram):
         bar_top = int(round(bottom - value / peak_value * (bottom - top)))
-        cv2.rectangle(canvas, (x_of(edges[k]), bar_top), (x_of(edges[k + 1]) - 1, bottom),
-                      WHITE, -1)
-    for tick in (-180, -90, 0, 90, 180):
+        bar_left = x_of(edges[k])
+        bar_right = bar_left + int(round((edges[k + 1] - edges[k]) / 360.0 * (right - left)))
+        cv2.rectangle(canvas, (bar_left, bar_top), (bar_right - 1, bottom), WHITE, -1)
+    for tick in (-90, 0, 90, 180):
         cv2.line(canvas, (x_of(tick), bottom), (x_of(tick), bottom + 5), GRAY, 1)
         cv2.putText(canvas, str(tick), (x_of(tick) - 15, bottom + 20),
                     cv2.FONT_HERSHEY_SIMPLEX, 0.4, GRAY, 1, cv2.LINE_AA)

@@ -7,8 +7,9 @@ than the road, so RANSAC runs on a spatially balanced sample (at most ``balance_
 the best-matched vectors per cell of a ``balance_rows`` x ``balance_cols`` grid), then the
 model is refitted by least squares on all the vectors it explains. A fit is trusted only
 when its inliers number at least ``min_inliers`` and ``min_inlier_ratio`` of the vectors: any
-4 vectors fit a homography exactly, and RANSAC finds a consensus of 5 or 6 in a small field of
-pure noise, which would pass a ratio alone (4 of 13 is 0.3). A fit that cannot be trusted is reported as a status ('too_few_vectors',
+4 vectors fit a homography exactly, and RANSAC finds a consensus of 4 to 7 in a field of pure
+noise (measured at 12 to 200 vectors), which passes a ratio alone on a small one (4 of 13 is
+0.3). A fit that cannot be trusted is reported as a status ('too_few_vectors',
 'degenerate') instead of a matrix, so a caller does not difference two frames through a warp
 the field does not support.
 """

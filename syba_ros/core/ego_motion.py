@@ -105,11 +105,13 @@ class EgoMotionConfig:
 
     @property
     def bin_edges_deg(self) -> np.ndarray:
-        """Bin edges, circular: -90 is a bin centre, and so is +90 when the width divides 180,
-        so a pure pan falls in the middle of one bin rather than on the edge of two. The first
-        edge lies in [-180, -180 + width); the last bin ends 360 after it, wrapping round."""
+        """Bin edges, circular and symmetric about 0 (a field and its mirror image vote alike).
+        When the width divides 180, -90 and +90 are bin centres, so a pure pan falls in the
+        middle of one bin rather than on the edge of two; otherwise 0 is. The first edge lies
+        in [-180, -180 + width); the last bin ends 360 after it, wrapping round."""
         width = self.bin_width_deg
-        first = -180.0 + (90.0 - 0.5 * width) % width
+        offset = 90.0 - 0.5 * width if (180.0 / width).is_integer() else 0.5 * width
+        first = -180.0 + (offset + 180.0) % width
         return np.linspace(first, first + 360.0, int(round(360.0 / width)) + 1)
 
 

@@ -183,7 +183,9 @@ def one_line(error: Exception) -> str:
     """The first line of an error's message (its type's name when it has none); an OS error
     as ``path: reason``, without Python's ``[Errno N]``."""
     if isinstance(error, OSError) and error.strerror:
-        return f'{error.filename}: {error.strerror}' if error.filename else error.strerror
+        paths = ' -> '.join(str(name) for name in (error.filename, error.filename2)
+                            if name is not None)
+        return f'{paths}: {error.strerror}' if paths else error.strerror
     text = str(error).strip().splitlines()
     return text[0] if text else type(error).__name__
 

@@ -3,7 +3,7 @@ time to contact per depth cell out.
 
 The classifier keeps a short history (smoothing, abrupt-motion checks); it starts over when the
 field stamps go backwards or jump by more than ``max_stamp_jump``. The image size comes with
-every field's points; an empty field reuses the last size seen.
+every field's points; an empty field takes that of the last field that went through.
 """
 from collections import Counter
 
