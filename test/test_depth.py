@@ -64,14 +64,14 @@ def test_a_turn_shared_flow_is_not_depth():
 
 def test_forward_motion_past_one_sided_scenery_keeps_its_depth_order():
     """Driving 1 m forward past buildings on the right (near, 8 m) and far scenery (40 m),
-    with a seventh of the vectors on far scenery on the left: the field's median vector is a
-    long expansion to the right, not a rotation. The halves move apart, so nothing horizontal is removed and
+    with only a little far scenery on the left (6 % of the vectors): the field's median vector
+    is a long expansion to the right, not a rotation. The halves move apart, so nothing horizontal is removed and
     the near cells stay nearest and the far ones far."""
     rng = np.random.default_rng(3)
     foe = np.float32([320.0, 180.0])
     near = rng.uniform((480, 20), (560, 340), (400, 2))
     far = np.vstack([rng.uniform((360, 20), (460, 340), (200, 2)),
-                     rng.uniform((80, 20), (200, 340), (100, 2))])
+                     rng.uniform((80, 20), (200, 340), (40, 2))])
     prev = np.float32(np.vstack([near, far]))
     depth = np.r_[np.full(len(near), 8.0), np.full(len(far), 40.0)].astype(np.float32)
     cur = foe + (prev - foe) * (depth / (depth - 1.0))[:, None]
@@ -87,29 +87,30 @@ def test_forward_motion_past_one_sided_scenery_keeps_its_depth_order():
 
 def test_common_motion_is_what_both_halves_share():
     """Per axis the smaller of the halves' median displacements when they agree in sign, else
-    nothing; a half with under a tenth of the vectors leaves it to the field's median."""
+    nothing; nothing either when a half holds under a tenth of the vectors."""
     prev = np.float32([[50, 50], [60, 60], [70, 70], [250, 50], [260, 60], [270, 70]])
     uv = np.float32([[-30, 2], [-30, 2], [-30, 2], [-40, -3], [-40, -3], [-40, -3]])
     field = MotionField.from_displacements(prev + uv, uv, image_size=SIZE)
     np.testing.assert_allclose(common_motion(field), [-30.0, 0.0])
     left_only = MotionField.from_displacements(prev[:3] + uv[:3], uv[:3], image_size=SIZE)
-    np.testing.assert_allclose(common_motion(left_only), [-30.0, 2.0])
+    np.testing.assert_array_equal(common_motion(left_only), [0.0, 0.0])
     np.testing.assert_array_equal(common_motion(MotionField.empty(SIZE)), [0.0, 0.0])
 
 
-def test_a_turn_seen_in_one_half_is_still_removed():
-    """A right turn (30 px to the left everywhere) with 40 vectors in the left half and three
-    on an oncoming car on the right: the halves cannot tell, the field's median stands in,
-    and the cells show their parallax (none: far), not the turn (all nearest)."""
-    xs, ys = np.meshgrid(np.arange(10.0, 110.0, 10.0), np.arange(10.0, 130.0, 30.0))
-    cur = np.vstack([np.stack([xs.ravel(), ys.ravel()], axis=1),
-                     [[280, 100], [290, 110], [300, 120]]]).astype(np.float32)
-    uv = np.float32([[-30.0, 0.0]] * (len(cur) - 3) + [[12.0, 0.0]] * 3)
-    field = MotionField.from_displacements(cur, uv, image_size=SIZE)
-    assert len(field) == 43
-    turned = estimate_depth(field).cell_classes[:4, :3]
-    assert (turned == 0).all()
-    assert (estimate_depth(field, RAW_LENGTHS).cell_classes[:4, :3] == 4).all()
+def test_a_sparse_half_cannot_vote_for_what_the_halves_share():
+    """40 vectors panning left on the left and three on the right that happen to point the
+    same way: three of 43 cannot speak for their half, so nothing is removed; with twelve on
+    the right (23 %) the halves agree and the shared 30 px go."""
+    def field_with(right_count):
+        xs, ys = np.meshgrid(np.arange(10.0, 110.0, 10.0), np.arange(10.0, 130.0, 30.0))
+        left = np.stack([xs.ravel(), ys.ravel()], axis=1)
+        right = np.stack([np.linspace(250, 300, right_count), np.full(right_count, 60.0)], 1)
+        cur = np.vstack([left, right]).astype(np.float32)
+        uv = np.float32([[-30.0, 0.0]] * len(left) + [[-42.0, 0.0]] * right_count)
+        return MotionField.from_displacements(cur, uv, image_size=SIZE)
+
+    np.testing.assert_array_equal(common_motion(field_with(3)), [0.0, 0.0])
+    np.testing.assert_allclose(common_motion(field_with(12)), [-30.0, 0.0])
 
 
 def radial_field(foe, ttc, size=(640, 360), step=24):

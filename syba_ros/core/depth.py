@@ -110,16 +110,15 @@ def common_motion(field: MotionField) -> np.ndarray:
     halves' median displacements when they point the same way, else 0.
 
     A rotation moves both halves alike; a translation's expansion moves them apart, so forward
-    motion shares nothing horizontally however the scenery is spread. When a half holds under
-    ``HALF_SHARE`` of the vectors (a wall of sky, or three vectors on an oncoming car) it
-    cannot say which, and the field's median vector stands in (over one-sided scenery under
-    forward motion that is an expansion, and removing it shortens near points: the limit)."""
-    if not len(field):
-        return np.zeros(2, np.float32)
+    motion shares nothing horizontally however the scenery is spread. A half that holds under
+    ``HALF_SHARE`` of the vectors (sky, or three vectors on an oncoming car) cannot say which,
+    and nothing is shared: a turn seen in one half then paints its cells near, where the
+    field's median would have made the near points of one-sided scenery far (the safe side of
+    a choice one half alone cannot make)."""
     middle = 0.5 * (field.image_size[0] - 1)
     left = 0.5 * (field.prev_points[:, 0] + field.cur_points[:, 0]) < middle
-    if min(left.sum(), (~left).sum()) < HALF_SHARE * len(field):
-        return np.median(field.displacement, axis=0).astype(np.float32)
+    if not len(field) or min(left.sum(), (~left).sum()) < HALF_SHARE * len(field):
+        return np.zeros(2, np.float32)
     halves = np.stack([np.median(field.displacement[left], axis=0),
                        np.median(field.displacement[~left], axis=0)])
     same_way = np.sign(halves[0]) == np.sign(halves[1])
@@ -176,7 +175,7 @@ def estimate_depth(field: MotionField, config: DepthConfig = None,
     cell_row = np.clip((cur[:, 1] // config.cell_px).astype(np.int64), 0, rows - 1)
     cells = cell_row * cols + cell_col
     displacement = field.displacement
-    if config.remove_common_motion and len(displacement):
+    if config.remove_common_motion:
         displacement = displacement - common_motion(field)
     magnitude = np.hypot(*displacement.T)
     cell_magnitude = _cell_medians(magnitude, cells, rows * cols,
