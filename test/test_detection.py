@@ -223,17 +223,29 @@ def test_time_to_contact_counts_the_time_between_updates_not_the_fields_span():
 
 
 def test_the_frame_clock_counts_lost_frames_and_keeps_its_period():
-    """Updates 40 ms apart, then one 400 ms later (9 frames lost): it spans 10 frames and the
-    period stays 40 ms. A stream that goes to 80 ms for good counts 2 frames of 40 ms an update
-    until most of the last 9 intervals are 80 ms, then 1 frame of 80 ms."""
+    """Updates 40 ms apart, then one 400 ms later (9 frames lost): 10 frames, and the period
+    stays 40 ms; so it does when every other frame is lost (40, 80, 40, 80 ms: the median
+    flipped between 40 and 80 and doubled the time to contact on every other update) or two
+    in three. A stream that goes to 80 ms for good counts 2 frames an update until three
+    quarters of the last 9 intervals are 80 ms, then 1."""
     from syba_ros.core.monitor import FrameClock
 
-    clock = FrameClock()
-    stamps = [0, 40, 80, 120, 520, 560, *range(640, 1201, 80)]
-    frames = [clock.tick(ms * 1_000_000) for ms in stamps]
-    assert frames[:6] == [1, 1, 1, 1, 10, 1]
+    def ticks(intervals_ms):
+        clock, stamp, frames = FrameClock(), 0, []
+        for interval in [0, *intervals_ms]:
+            stamp += interval
+            frames.append(clock.tick(stamp * 1_000_000))
+        return clock, frames
+
+    clock, frames = ticks([40, 40, 40, 400, 40])
+    assert frames == [1, 1, 1, 1, 10, 1] and clock.period_s == pytest.approx(0.04)
+    clock, frames = ticks([40, 80] * 10)
+    assert frames[1:] == [1, 2] * 10 and clock.period_s == pytest.approx(0.04)
+    clock, frames = ticks([40, 80, 80] * 6)
+    assert frames[1:] == [1, 2, 2] * 6 and clock.period_s == pytest.approx(0.04)
+    clock, frames = ticks([40] * 9 + [80] * 9)
+    assert frames[10:13] == [2, 2, 2] and frames[-2:] == [1, 1]
     assert clock.period_s == pytest.approx(0.08)
-    assert frames[6:9] == [2, 2, 2] and frames[-3:] == [1, 1, 1]
     assert math.isnan(FrameClock().period_s)
 
 

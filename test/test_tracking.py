@@ -148,15 +148,17 @@ def test_a_box_without_a_size_or_place_is_refused(box):
     assert tracker.frame == -1 and not tracker.tracks
 
 
-def test_a_track_survives_max_missed_updates_however_many_frames_they_span():
-    """Missed detections are counted in updates: at 10 Hz after 30 Hz (3 frames an update) a
-    track missed once lives on, as at any rate; three misses in a row end it."""
-    tracker = Tracker()
+def test_missed_frames_count_those_lost_in_the_stream():
+    """A track found again on the first update after a 10-frame gap lives on; one missed on
+    that update has not been seen for 10 frames, more than max_missed (2), and ends rather
+    than be guessed 10 frames along its velocity (a jittering parked car's track then took a
+    car entering 66 px away)."""
     box = (100.0, 100.0, 40.0, 30.0)
-    for _ in range(3):
-        tracker.update([box])
-    (track,) = tracker.tracks
-    assert not tracker.update([], frames=3)
-    assert not tracker.update([box], frames=3) and tracker.tracks == [track]
-    assert not tracker.update([], frames=3) and not tracker.update([], frames=3)
-    assert tracker.update([], frames=3) == [track] and not tracker.tracks
+    found_again, missed = Tracker(), Tracker()
+    for tracker in (found_again, missed):
+        for _ in range(3):
+            tracker.update([box])
+    (track,) = found_again.tracks
+    assert not found_again.update([box], frames=10) and found_again.tracks == [track]
+    (track,) = missed.tracks
+    assert missed.update([], frames=10) == [track] and not missed.tracks

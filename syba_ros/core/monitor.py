@@ -94,12 +94,14 @@ class MonitorResult:
 class FrameClock:
     """How many frames each update spans, and how long a frame lasts, from the stamps.
 
-    A frame lasts the median of the last ``INTERVALS`` intervals between updates, so a gap
-    (frames lost between two updates) does not stretch it, and an update k frames after the
-    last counts as k: the tracks' rates stay per frame, and a time to contact (a frame over a
-    per-frame rate) holds across the gap. When the stream's rate changes for good, the median
-    follows once most of the intervals have the new length. The first update counts as one
-    frame, as does one whose stamp is not after the last."""
+    A frame lasts the lower quartile of the last ``INTERVALS`` intervals between updates.
+    Frames lost in the stream make some intervals whole multiples of the frame (a gap, every
+    other frame, two in three), never shorter ones, so the quartile keeps to the frame while
+    up to three quarters of the updates come late; an update k frames after the last counts
+    as k: the tracks' rates stay per frame, and a time to contact (a frame over a per-frame
+    rate) holds. A stream that speeds up is followed within three updates, one that slows
+    down for good once three quarters of the intervals are long. The first update counts as
+    one frame, as does one whose stamp is not after the last."""
 
     INTERVALS = 9
 
@@ -110,16 +112,17 @@ class FrameClock:
     @property
     def period_s(self) -> float:
         """Seconds per frame (nan before two updates)."""
-        return float(np.median(self._intervals)) if self._intervals else math.nan
+        if not self._intervals:
+            return math.nan
+        return float(np.percentile(self._intervals, 25, method='lower'))
 
     def tick(self, stamp_ns: int) -> int:
         """Frames since the last update (at least 1)."""
         frames = 1
         if self.last_stamp_ns is not None and stamp_ns > self.last_stamp_ns:
             interval = (stamp_ns - self.last_stamp_ns) * 1e-9
-            if self._intervals:
-                frames = max(1, round(interval / self.period_s))
             self._intervals.append(interval)
+            frames = max(1, round(interval / self.period_s))
         self.last_stamp_ns = stamp_ns
         return frames
 

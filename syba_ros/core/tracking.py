@@ -3,8 +3,9 @@
 Greedy matching, best pairs first, against each track's box moved on by its velocity: by IoU,
 then (for small or fast boxes that no longer overlap) by centroid distance within
 ``centroid_gate`` box sizes. A track keeps its id while it is missed
-for at most ``max_missed`` updates (the difference cue blinks when a vehicle pauses against the
-background) and ends cleanly after that. Velocity and scale change are exponentially smoothed
+for at most ``max_missed`` frames (the difference cue blinks when a vehicle pauses against the
+background; frames lost in the stream count) and ends cleanly after that: one not found on
+the first update after a longer gap ends rather than be guessed far along its velocity. Velocity and scale change are exponentially smoothed
 per-frame rates; across a missed frame the change is spread over the frames elapsed, and an
 update may span several frames (the caller says how many: frames lost in the stream).
 """
@@ -22,7 +23,7 @@ class TrackerConfig:
     centroid_gate: float = setting(1.5, 'without overlap: farthest centroid jump from the '
                                         'predicted position, in box sizes',
                                    0.0, 10.0)
-    max_missed: int = setting(2, 'updates a track survives without a detection', 0, 30)
+    max_missed: int = setting(2, 'frames a track survives without a detection', 0, 30)
     min_hits: int = setting(2, 'detections before a track is confirmed (reported)', 1, 30)
     smoothing: float = setting(0.5, 'weight of the newest frame in velocity and scale rate',
                                0.05, 1.0)
@@ -147,7 +148,7 @@ class Tracker:
         ended = []
         for index, track in enumerate(self.tracks):
             if index not in matched_t:
-                track.missed += 1  # updates, not frames: one gap is one chance missed
+                track.missed = self.frame - track.last_frame  # frames, a gap's included
                 if track.missed > self.config.max_missed:
                     ended.append(track)
         ended_ids = {t.track_id for t in ended}
