@@ -102,3 +102,15 @@ def test_a_histogram_peak_is_drawn_on_its_bar():
     assert len(bar_columns) and len(peak_columns) == 1
     assert bar_columns.min() <= peak_columns[0] <= bar_columns.max() + 1
     assert bar_columns.min() > 300  # the right end of a 40..385 px chart
+
+
+def test_a_histogram_with_non_finite_votes_still_draws():
+    """An inf vote (a float32 length that overflowed) or an inf peak crashed the plot."""
+    from syba_ros.cli.ego import draw_histogram
+    from syba_ros.core.ego_motion import EgoMotionConfig
+
+    edges = EgoMotionConfig().bin_edges_deg
+    histogram = np.ones(len(edges) - 1)
+    histogram[[3, 7]] = (np.inf, np.nan)
+    for peak in (np.inf, np.nan, 10.0):
+        assert draw_histogram(histogram, edges, (400, 200), 'left', peak).shape == (200, 400, 3)

@@ -132,6 +132,8 @@ def draw_histogram(histogram, edges, size, title, peak_deg):
     def x_of(angle):  # angles wrap round into the chart's circle, as the votes did
         return int(round(left + ((angle - edges[0]) % 360.0) / 360.0 * (right - left)))
 
+    histogram = np.nan_to_num(np.asarray(histogram, np.float64), nan=0.0, posinf=0.0,
+                              neginf=0.0)  # a vote that overflowed has no bar height
     peak_value = float(histogram.max()) if len(histogram) and histogram.max() > 0 else 1.0
     for k, value in enumerate(histogram):
         bar_top = int(round(bottom - value / peak_value * (bottom - top)))
@@ -142,7 +144,7 @@ def draw_histogram(histogram, edges, size, title, peak_deg):
         cv2.line(canvas, (x_of(tick), bottom), (x_of(tick), bottom + 5), GRAY, 1)
         cv2.putText(canvas, str(tick), (x_of(tick) - 15, bottom + 20),
                     cv2.FONT_HERSHEY_SIMPLEX, 0.4, GRAY, 1, cv2.LINE_AA)
-    if not math.isnan(peak_deg):
+    if math.isfinite(peak_deg):
         cv2.line(canvas, (x_of(peak_deg), top), (x_of(peak_deg), bottom), CYAN, 1)
     cv2.putText(canvas, title, (left, top - 10), cv2.FONT_HERSHEY_SIMPLEX, 0.5, WHITE, 1,
                 cv2.LINE_AA)

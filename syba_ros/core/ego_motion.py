@@ -3,8 +3,9 @@
 The field is split into a left and a right half at ``split_x`` of the width (by the midpoint of
 each vector, so a reversed field keeps every vector in its half). Vectors shorter than the
 magnitude floor do not vote. Each half gets a 1-D histogram of orientation (paper convention:
-0 = up, clockwise positive, so pointing left = -90 and right = +90; bins centred on -90, see
-``EgoMotionConfig.bin_edges_deg``) and its peak gives the row:
+0 = up, clockwise positive, so pointing left = -90 and right = +90; bins symmetric about 0,
+centred on +-90 when the width divides 180, see ``EgoMotionConfig.bin_edges_deg``) and its
+peak gives the row:
 
 =========== ============= ==============
 motion      left peak     right peak
