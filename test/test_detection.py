@@ -226,8 +226,9 @@ def test_the_frame_clock_counts_lost_frames_and_keeps_its_period():
     """Updates 40 ms apart, then one 400 ms later (9 frames lost): 10 frames, and the period
     stays 40 ms; so it does when every other frame is lost (40, 80, 40, 80 ms: the median
     flipped between 40 and 80 and doubled the time to contact on every other update) or two
-    in three. A stream that goes to 80 ms for good counts 2 frames an update until three
-    quarters of the last 9 intervals are 80 ms, then 1."""
+    in three; stamp jitter of +-6 ms on 33 ms loses none. A stream that goes to 80 ms for
+    good counts 2 frames an update until three quarters of the last 9 intervals are 80 ms,
+    then 1."""
     from syba_ros.core.monitor import FrameClock
 
     def ticks(intervals_ms):
@@ -243,6 +244,9 @@ def test_the_frame_clock_counts_lost_frames_and_keeps_its_period():
     assert frames[1:] == [1, 2] * 10 and clock.period_s == pytest.approx(0.04)
     clock, frames = ticks([40, 80, 80] * 6)
     assert frames[1:] == [1, 2, 2] * 6 and clock.period_s == pytest.approx(0.04)
+    jittered = [33 + (-6, 4, 6, -5, 5, -2, 6, -6, 3)[k % 9] for k in range(27)]
+    clock, frames = ticks(jittered)  # 33 ms +- 6 ms of stamp jitter: no frame is lost
+    assert frames == [1] * 28 and clock.period_s == pytest.approx(0.036)
     clock, frames = ticks([40] * 9 + [80] * 9)
     assert frames[10:13] == [2, 2, 2] and frames[-2:] == [1, 1]
     assert clock.period_s == pytest.approx(0.08)

@@ -94,14 +94,16 @@ class MonitorResult:
 class FrameClock:
     """How many frames each update spans, and how long a frame lasts, from the stamps.
 
-    A frame lasts the lower quartile of the last ``INTERVALS`` intervals between updates.
     Frames lost in the stream make some intervals whole multiples of the frame (a gap, every
-    other frame, two in three), never shorter ones, so the quartile keeps to the frame while
-    up to three quarters of the updates come late; an update k frames after the last counts
-    as k: the tracks' rates stay per frame, and a time to contact (a frame over a per-frame
-    rate) holds. A stream that speeds up is followed within three updates, one that slows
-    down for good once three quarters of the intervals are long. The first update counts as
-    one frame, as does one whose stamp is not after the last."""
+    other frame, two in three), never shorter ones. So of the last ``INTERVALS`` intervals
+    between updates, those under 1.5 x their lower quartile are taken for one frame each, and
+    a frame lasts their median (the quartile alone would sit low in stamp jitter and count
+    a late frame as two); this holds while up to three quarters of the updates come late. An
+    update k frames after the last counts as k: the tracks' rates stay per frame, and a time
+    to contact (a frame over a per-frame rate) holds. A stream that speeds up is followed
+    within three updates, one that slows down for good once three quarters of the intervals
+    are long. The first update counts as one frame, as does one whose stamp is not after the
+    last."""
 
     INTERVALS = 9
 
@@ -114,7 +116,9 @@ class FrameClock:
         """Seconds per frame (nan before two updates)."""
         if not self._intervals:
             return math.nan
-        return float(np.percentile(self._intervals, 25, method='lower'))
+        intervals = np.asarray(self._intervals)
+        quartile = np.percentile(intervals, 25, method='lower')
+        return float(np.median(intervals[intervals < 1.5 * quartile]))
 
     def tick(self, stamp_ns: int) -> int:
         """Frames since the last update (at least 1)."""
