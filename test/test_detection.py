@@ -223,12 +223,15 @@ def test_time_to_contact_counts_the_time_between_updates_not_the_fields_span():
 
 
 def test_the_frame_clock_counts_lost_frames_and_keeps_its_period():
-    """Updates 40 ms apart, then one 400 ms later (9 frames lost): 10 frames, and the period
-    stays 40 ms; so it does when every other frame is lost (40, 80, 40, 80 ms: the median
-    flipped between 40 and 80 and doubled the time to contact on every other update) or two
-    in three; stamp jitter of +-6 ms on 33 ms loses none. A stream that goes to 80 ms for
-    good counts 2 frames an update until three quarters of the last 9 intervals are 80 ms,
-    then 1."""
+    """Updates 40 ms apart, then one 400 ms later (9 frames lost): 10 frames, and the frame
+    stays 40 ms; so it does when every other frame is lost (40, 80, 40, 80 ms: a median of
+    the intervals flipped between 40 and 80 and doubled the time to contact on every other
+    update) or two in three (three in four is beyond it: a third must come on time); under
+    stamp jitter (33 +- 6 ms) it is their median; a near-duplicate stamp 1 ms after the last
+    (which made the frame 1 ms and every later update 40 frames) counts half a frame and
+    changes nothing. A 25 Hz camera thinned to 10 Hz (80, 120 ms) counts 1 and 1.5 frames. A
+    stream that goes to 80 ms for good is followed once two thirds of the last 9 intervals
+    are 80 ms."""
     from syba_ros.core.monitor import FrameClock
 
     def ticks(intervals_ms):
@@ -238,19 +241,45 @@ def test_the_frame_clock_counts_lost_frames_and_keeps_its_period():
             frames.append(clock.tick(stamp * 1_000_000))
         return clock, frames
 
-    clock, frames = ticks([40, 40, 40, 400, 40])
-    assert frames == [1, 1, 1, 1, 10, 1] and clock.period_s == pytest.approx(0.04)
-    clock, frames = ticks([40, 80] * 10)
-    assert frames[1:] == [1, 2] * 10 and clock.period_s == pytest.approx(0.04)
-    clock, frames = ticks([40, 80, 80] * 6)
-    assert frames[1:] == [1, 2, 2] * 6 and clock.period_s == pytest.approx(0.04)
+    for intervals, expected, period in [
+            ([40, 40, 40, 400, 40], [1, 1, 1, 1, 10, 1], 0.04),
+            ([40, 80] * 10, [1] + [1, 2] * 10, 0.04),
+            ([40, 80, 80] * 6, [1] + [1, 2, 2] * 6, 0.04),
+            ([40] * 9 + [1, 39] + [40] * 4, [1] * 10 + [0.5, 0.975] + [1] * 4, 0.04),
+            ([80, 120] * 6, [1, 1, 1.5] + [1, 1.5] * 5, 0.08)]:
+        clock, frames = ticks(intervals)
+        assert frames == pytest.approx(expected), intervals
+        assert clock.period_s == pytest.approx(period), intervals
     jittered = [33 + (-6, 4, 6, -5, 5, -2, 6, -6, 3)[k % 9] for k in range(27)]
-    clock, frames = ticks(jittered)  # 33 ms +- 6 ms of stamp jitter: no frame is lost
-    assert frames == [1] * 28 and clock.period_s == pytest.approx(0.036)
+    clock, frames = ticks(jittered)
+    assert clock.period_s == pytest.approx(0.036)
+    assert frames[-9:] == pytest.approx([i / 36 for i in jittered[-9:]])
     clock, frames = ticks([40] * 9 + [80] * 9)
-    assert frames[10:13] == [2, 2, 2] and frames[-2:] == [1, 1]
+    assert frames[10] == pytest.approx(2.0) and frames[-1] == pytest.approx(1.0)
     assert clock.period_s == pytest.approx(0.08)
     assert math.isnan(FrameClock().period_s)
+
+
+def test_time_to_contact_is_exact_when_intervals_are_no_whole_frames():
+    """A car closing at constant speed seen by a 25 Hz camera thinned to 10 Hz (80, 120 ms):
+    counted in whole frames the 120 ms updates read 19-34 % too late; in fractions of the
+    frame the time to contact is the truth within the smoothing's lag."""
+    from syba_ros.core.events import time_to_contact
+    from syba_ros.core.monitor import FrameClock
+    from syba_ros.core.tracking import Tracker
+
+    tracker, clock, stamp = Tracker(), FrameClock(), 0
+    errors = []
+    for k in range(30):
+        stamp += (80, 120)[k % 2] if k else 0
+        distance = 20.0 - 5.0 * stamp / 1000.0
+        side = 2000.0 / distance
+        tracker.update([(300.0 - side / 2, 200.0 - side / 2, side, side)],
+                       clock.tick(stamp * 1_000_000))
+        if k >= 10:
+            (track,) = tracker.confirmed()
+            errors.append(time_to_contact(track, clock.period_s) / (distance / 5.0) - 1.0)
+    assert max(abs(e) for e in errors) < 0.1, errors
 
 
 def test_time_to_contact_holds_across_lost_frames():

@@ -132,8 +132,8 @@ def draw_histogram(histogram, edges, size, title, peak_deg):
     def x_of(angle):  # angles wrap round into the chart's circle, as the votes did
         return int(round(left + ((angle - edges[0]) % 360.0) / 360.0 * (right - left)))
 
-    histogram = np.nan_to_num(np.asarray(histogram, np.float64), nan=0.0, posinf=0.0,
-                              neginf=0.0)  # a vote that overflowed has no bar height
+    histogram = np.nan_to_num(np.asarray(histogram, np.float64), nan=0.0, neginf=0.0,
+                              posinf=np.finfo(np.float64).max)  # an overflowed vote: the top
     peak_value = float(histogram.max()) if len(histogram) and histogram.max() > 0 else 1.0
     for k, value in enumerate(histogram):
         bar_top = int(round(bottom - value / peak_value * (bottom - top)))

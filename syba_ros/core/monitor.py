@@ -76,7 +76,7 @@ class VehicleWarning:
     vy: float
     scale_rate: float  # relative size growth per frame (> 0: closing in)
     ttc_s: float  # time to contact from the scale change, nan if unknown
-    age: int  # frames since the track was born
+    age: int  # frames since the track was born, rounded
 
 
 @dataclass(frozen=True)
@@ -92,20 +92,23 @@ class MonitorResult:
 
 
 class FrameClock:
-    """How many frames each update spans, and how long a frame lasts, from the stamps.
+    """The time between updates in frames of the stream, and how long a frame lasts.
 
-    Frames lost in the stream make some intervals whole multiples of the frame (a gap, every
-    other frame, two in three), never shorter ones. So of the last ``INTERVALS`` intervals
-    between updates, those under 1.5 x their lower quartile are taken for one frame each, and
-    a frame lasts their median (the quartile alone would sit low in stamp jitter and count
-    a late frame as two); this holds while up to three quarters of the updates come late. An
-    update k frames after the last counts as k: the tracks' rates stay per frame, and a time
-    to contact (a frame over a per-frame rate) holds. A stream that speeds up is followed
-    within three updates, one that slows down for good once three quarters of the intervals
-    are long. The first update counts as one frame, as does one whose stamp is not after the
-    last."""
+    A frame lasts the median of the recent intervals between updates that look like one
+    frame: of the last ``INTERVALS``, leaving out near-duplicates (under half their median),
+    those under 1.5x their lower quartile. Frames lost in the stream only lengthen intervals,
+    by whole frames (a gap, every other frame, two in three), and the quartile alone would sit
+    low in stamp jitter; this holds while at least a third of the updates come on time. An
+    update counts as its interval in frames, fractions included, so
+    the tracks' rates are per frame of the stream, and a time to contact (a frame over a
+    per-frame rate) is the boxes' own time whatever the estimate of the frame: exact across
+    lost frames and where intervals are no whole multiples (a 25 Hz camera thinned to 10 Hz:
+    80, 120, 80 ms). An update counts as at least half a frame (a near-duplicate stamp would
+    magnify the boxes' jitter into rates); the first counts as one, as does one whose stamp
+    is not after the last."""
 
     INTERVALS = 9
+    MIN_FRAMES = 0.5
 
     def __init__(self):
         self.last_stamp_ns = None
@@ -116,17 +119,18 @@ class FrameClock:
         """Seconds per frame (nan before two updates)."""
         if not self._intervals:
             return math.nan
-        intervals = np.asarray(self._intervals)
-        quartile = np.percentile(intervals, 25, method='lower')
-        return float(np.median(intervals[intervals < 1.5 * quartile]))
+        seconds = np.asarray(self._intervals)
+        seconds = seconds[seconds >= 0.5 * np.median(seconds)]
+        quartile = np.percentile(seconds, 25, method='lower')
+        return float(np.median(seconds[seconds < 1.5 * quartile]))
 
-    def tick(self, stamp_ns: int) -> int:
-        """Frames since the last update (at least 1)."""
-        frames = 1
+    def tick(self, stamp_ns: int) -> float:
+        """Frames since the last update (at least ``MIN_FRAMES``)."""
+        frames = 1.0
         if self.last_stamp_ns is not None and stamp_ns > self.last_stamp_ns:
             interval = (stamp_ns - self.last_stamp_ns) * 1e-9
             self._intervals.append(interval)
-            frames = max(1, round(interval / self.period_s))
+            frames = max(self.MIN_FRAMES, interval / self.period_s)
         self.last_stamp_ns = stamp_ns
         return frames
 

@@ -7,7 +7,8 @@ for at most ``max_missed`` frames (the difference cue blinks when a vehicle paus
 background; frames lost in the stream count) and ends cleanly after that: one not found on
 the first update after a longer gap ends rather than be guessed far along its velocity. Velocity and scale change are exponentially smoothed
 per-frame rates; across a missed frame the change is spread over the frames elapsed, and an
-update may span several frames (the caller says how many: frames lost in the stream).
+update may span several frames, or a fraction of one (the caller says how many: frames lost in
+the stream, or a stream thinned unevenly).
 """
 from collections import deque
 from dataclasses import dataclass, field
@@ -40,10 +41,10 @@ class Track:
 
     track_id: int
     box: tuple
-    first_frame: int
-    last_frame: int
+    first_frame: float  # in frames of the stream, see Tracker.update
+    last_frame: float
     hits: int = 1
-    missed: int = 0
+    missed: float = 0.0  # frames since the last detection
     vx: float = 0.0  # px/frame, box centre
     vy: float = 0.0
     scale_rate: float = 0.0  # relative growth of sqrt(area) per frame (> 0: closing in)
@@ -51,8 +52,8 @@ class Track:
 
     @property
     def age(self) -> int:
-        """Frames since the track was born (0 on its first frame)."""
-        return self.last_frame - self.first_frame
+        """Frames since the track was born (0 on its first frame), rounded."""
+        return int(round(self.last_frame - self.first_frame))
 
     @property
     def centre(self):
@@ -131,14 +132,15 @@ class Tracker:
         track.hits += 1
         track.boxes.append((self.frame, box))
 
-    def update(self, boxes, frames: int = 1) -> list:
-        """Advance ``frames`` frames (more than 1 when frames were lost) with this frame's
-        (x, y, w, h) boxes; returns the ended tracks."""
+    def update(self, boxes, frames: float = 1.0) -> list:
+        """Advance ``frames`` frames (more than 1 when frames were lost; fractions for a stream
+        whose intervals are no whole frames) with this frame's (x, y, w, h) boxes; returns
+        the ended tracks."""
         boxes = np.asarray(boxes, float).reshape(-1, 4)
         if not (np.isfinite(boxes).all() and (boxes[:, 2:] > 0).all()):
             raise ValueError('boxes need finite coordinates and a positive width and height')
-        if frames < 1:
-            raise ValueError(f'an update spans at least one frame, got {frames}')
+        if not frames > 0:
+            raise ValueError(f'an update spans a positive number of frames, got {frames}')
         self.frame += frames
         pairs = self._associate(boxes)
         matched_t = {r for r, _ in pairs}
