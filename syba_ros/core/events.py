@@ -33,9 +33,9 @@ moving into the ego lane (``slowing_ahead``, ``changing_lane``: the events that 
 the ego vehicle's path) when the time to contact from the scale change (the box's size over
 its growth rate) is below ``ttc_error_s`` and the track has a full window of events, else
 ``WARN``: a young track's growth rate comes from its first few boxes, and one box's jitter
-(6 % in size) reads as well under a second to contact. A vehicle passing or in a side lane is never an ERROR:
-its box also grows as it enters the view or jitters (a 2 % growth per frame at 25 Hz reads as
-2 s to contact), and it is not on the ego vehicle's path.
+(6 % in size) reads as well under a second to contact. A vehicle passing or in a side lane is
+never an ERROR: its box also grows as it enters the view or jitters (a 2 % growth per frame at
+25 Hz reads as 2 s to contact), and it is not on the ego vehicle's path.
 """
 from collections import Counter, deque
 from dataclasses import dataclass

@@ -2,13 +2,13 @@
 
 Greedy matching, best pairs first, against each track's box moved on by its velocity: by IoU,
 then (for small or fast boxes that no longer overlap) by centroid distance within
-``centroid_gate`` box sizes. A track keeps its id while it is missed
-for at most ``max_missed`` frames (the difference cue blinks when a vehicle pauses against the
-background; frames lost in the stream count) and ends cleanly after that: one not found on
-the first update after a longer gap ends rather than be guessed far along its velocity. Velocity and scale change are exponentially smoothed
-per-frame rates; across a missed frame the change is spread over the frames elapsed, and an
-update may span several frames, or a fraction of one (the caller says how many: frames lost in
-the stream, or a stream thinned unevenly).
+``centroid_gate`` box sizes. A track keeps its id while it is missed for at most
+``max_missed`` frames (the difference cue blinks when a vehicle pauses against the background;
+frames lost in the stream count) and ends cleanly after that: one not found on the first
+update after a longer gap ends rather than be guessed far along its velocity. Velocity and
+scale change are exponentially smoothed per-frame rates; across a missed frame the change is
+spread over the frames elapsed, and an update may span several frames, or a fraction of one
+(the caller says how many: frames lost in the stream, or a stream thinned unevenly).
 """
 from collections import deque
 from dataclasses import dataclass, field

@@ -71,14 +71,14 @@ class EgoMotion(Node):
         self.counts['ego_motion'] += 1
         if min(field.image_size) > 0:  # an empty first field has no size to draw depth in
             self._publish_depth(field, msg.header, period_s)
-        self.image_size = field.image_size  # only a field that went through gives empty ones theirs
+        self.image_size = field.image_size  # only a field that went through sizes empty ones
 
     def _publish_depth(self, field, header, period_s):
         result = estimate_depth(field, self.params[DepthConfig], period_s=period_s)
         self.depth_publisher.publish(array_to_image(result.classes, header))
-        unknown = np.full(result.ttc_frames.shape, np.nan, np.float32)
-        self.ttc_publisher.publish(array_to_image(
-            unknown if result.ttc_s is None else result.ttc_s, header))
+        ttc_s = (result.ttc_s if result.ttc_s is not None  # no period: every cell unknown
+                 else np.full(result.ttc_frames.shape, np.nan, np.float32))
+        self.ttc_publisher.publish(array_to_image(ttc_s, header))
         if self.debug_publisher.get_subscription_count() > 0:
             self.debug_publisher.publish(array_to_image(
                 colorize_depth(result.classes, result.n_classes), header))

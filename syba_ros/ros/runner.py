@@ -112,7 +112,7 @@ def spin(node):
         while rclpy.ok():
             try:
                 executor.spin_once()
-            except (KeyboardInterrupt, ExternalShutdownException):
+            except ExternalShutdownException:  # the stop (KeyboardInterrupt is no Exception)
                 raise
             except Exception as error:
                 if not rclpy.ok():
