@@ -89,3 +89,35 @@ def test_a_data_folder_the_user_names_must_exist(how, tmp_path, monkeypatch, cap
     monkeypatch.delenv('SYBA_ROS_DATA', raising=False)
     if (REPO.parent / 'shared' / 'data').is_dir():
         assert resolve_data_dir() == REPO.parent / 'shared' / 'data'
+
+
+def ladder_rows(family, points):
+    return [{'family': family, 'correct_per_pair': correct, 'median_ms': ms,
+             'keypoints_per_frame': budget, 'fraction_correct': fraction}
+            for budget, correct, ms, fraction in points]
+
+
+def test_time_at_equal_correct_is_read_between_budgets():
+    from syba_ros.bench.field import at_correct
+    orb = ladder_rows('ORB', [(1000, 360.0, 19.0, 0.72), (500, 174.0, 10.0, 0.71)])
+    assert at_correct(orb, 'median_ms', 267.0) == pytest.approx(14.5)
+    assert at_correct(orb, 'median_ms', 360.0) == pytest.approx(19.0)
+    assert at_correct(orb, 'median_ms', 173.9) is None  # below the smallest budget's
+    assert at_correct(orb, 'median_ms', 400.0) is None  # no extrapolation past the largest
+    assert at_correct([], 'median_ms', 300.0) is None
+
+
+def test_floor_costs_read_each_family_at_its_own_budgets():
+    from syba_ros.bench.field import floor_costs, floor_markdown
+    rows = (ladder_rows('SYBA', [(500, 200.0, 8.0, 0.95), (1000, 400.0, 13.0, 0.95)])
+            + ladder_rows('SYBA variant', [(1000, 600.0, 1.0, 0.5)])
+            + ladder_rows('ORB', [(500, 170.0, 10.0, 0.70), (1000, 350.0, 19.0, 0.72)]))
+    costs = floor_costs(rows, floor=300)
+    assert costs['SYBA']['keypoints_per_frame'] == pytest.approx(750)
+    assert costs['SYBA']['median_ms'] == pytest.approx(10.5)
+    assert costs['ORB']['keypoints_per_frame'] == pytest.approx(500 + 500 * 130 / 180)
+    line = floor_markdown(costs, floor=300)
+    assert 'SYBA about 750 keypoints, 10.5 ms' in line and 'SYBA / ORB time' in line
+    costs = floor_costs(rows, floor=380)  # beyond ORB's largest budget
+    assert costs['ORB']['median_ms'] is None
+    assert 'ORB: not within its budgets' in floor_markdown(costs, floor=380)

@@ -12,6 +12,10 @@ once and matched to the previous frame; a pair's time = detect+describe the curr
 match (for SYBA including its sub-pixel polish; for Harris+LK the corner detection plus the
 tracking). Frames are decoded before timing; one thread (cv2.setNumThreads(1)); all methods
 step through a clip together, so they share the machine's good and bad moments.
+
+ORB runs at several budgets, so that each row's time can also be set against ORB's at the same
+number of correct vectors per pair, and the cost of CORRECT_FLOOR correct vectors read off for
+both (SYBA from its own budget rows).
 """
 import argparse
 import time
@@ -103,9 +107,10 @@ def load_kitti(clip_dir) -> KittiClip:
 # (prev points, cur points), so all are timed the same streaming way.
 
 class SybaMethod:
-    def __init__(self, config: FieldConfig = None, name='SYBA'):
+    def __init__(self, config: FieldConfig = None, name='SYBA', family='SYBA'):
         self.estimator = MotionFieldEstimator(config or FieldConfig())
         self.name = name
+        self.family = family  # 'SYBA': the defaults at some keypoint budget
 
     def describe(self, gray):
         return self.estimator.describe_frame(gray)
@@ -120,6 +125,8 @@ class SybaMethod:
 
 
 class OrbMethod:
+    family = 'ORB'
+
     def __init__(self, nfeatures=500, name=None):
         self.orb = cv2.ORB_create(nfeatures=nfeatures)
         self.matcher = cv2.BFMatcher(cv2.NORM_HAMMING, crossCheck=True)
@@ -150,6 +157,8 @@ class HarrisLkMethod:
     two start from the same kind of points.
     """
 
+    family = 'Harris+LK'
+
     def __init__(self, max_corners, config: FieldConfig = None, name='Harris+LK'):
         self.max_corners = max_corners
         self.config = config or FieldConfig()
@@ -176,6 +185,9 @@ class HarrisLkMethod:
 
 
 ORB_DEFAULT_FEATURES = 500
+# ORB's budgets, so that its time can be read off at any number of correct vectors per pair
+ORB_LADDER = (ORB_DEFAULT_FEATURES, 750, 1000, 1250, 1500)
+CORRECT_FLOOR = 300  # correct vectors per pair the motion field is to give (issue 2's target)
 
 
 def syba_variants(budgets=(ORB_DEFAULT_FEATURES,)):
@@ -185,15 +197,15 @@ def syba_variants(budgets=(ORB_DEFAULT_FEATURES,)):
     return ([SybaMethod(default, 'SYBA')]
             + [SybaMethod(replace(default, max_keypoints=budget), f'SYBA max_keypoints={budget}')
                for budget in budgets]
-            + [SybaMethod(replace(default, refine=False), 'SYBA refine=False'),
+            + [SybaMethod(replace(default, refine=False), 'SYBA refine=False', 'SYBA variant'),
                SybaMethod(replace(default, search_radius=0.0),
-                          'SYBA search_radius=0 (brute force)')])
+                          'SYBA search_radius=0 (brute force)', 'SYBA variant')])
 
 
 def baseline_methods(syba_keypoints: int):
-    """ORB at its default budget and at SYBA's keypoint count; Harris+LK at SYBA's count."""
-    return [OrbMethod(ORB_DEFAULT_FEATURES), OrbMethod(syba_keypoints),
-            HarrisLkMethod(syba_keypoints)]
+    """ORB at the budgets of ORB_LADDER and at SYBA's keypoint count; Harris+LK at SYBA's."""
+    budgets = sorted(set(ORB_LADDER) | {syba_keypoints})
+    return [OrbMethod(budget) for budget in budgets] + [HarrisLkMethod(syba_keypoints)]
 
 
 # ---------------------------------------------------------------- KITTI
@@ -233,7 +245,9 @@ def evaluate_kitti(clip, methods, pairs=None, repeat=1) -> list:
     rows = []
     for m, method in enumerate(methods):
         total = sum(vectors[m])
-        rows.append({'clip': clip.name, 'method': method.name, 'pairs': count, 'passes': repeat,
+        rows.append({'clip': clip.name, 'method': method.name,
+                     'family': getattr(method, 'family', method.name),
+                     'pairs': count, 'passes': repeat,
                      'keypoints_per_frame': float(np.mean(keypoints[m])),
                      'vectors_per_pair': total / count_all,
                      'correct_per_pair': sum(correct[m]) / count_all,
@@ -251,9 +265,36 @@ def kitti_table(clip, pairs=None, repeat=1, budgets=(ORB_DEFAULT_FEATURES,)) -> 
                                         for image in frames])))
     rows = evaluate_kitti(clip, syba + baseline_methods(syba_keypoints), pairs, repeat)
     orb_ms = next(r['median_ms'] for r in rows if r['method'] == f'ORB({ORB_DEFAULT_FEATURES})')
+    orb_rows = [r for r in rows if r['family'] == 'ORB']
     for row in rows:
         row['ms_vs_orb500'] = row['median_ms'] / orb_ms
+        equal = at_correct(orb_rows, 'median_ms', row['correct_per_pair'])
+        row['ms_vs_orb_equal'] = None if equal is None else row['median_ms'] / equal
     return rows
+
+
+def at_correct(rows, key, correct):
+    """``key`` of one method's rows (its budgets) where it would give ``correct`` correct
+    vectors per pair: linear between the two budgets around it; None outside their range.
+
+    Comparing at equal output asks what a correct vector costs: ORB's default 500 features
+    give fewer correct vectors than SYBA's default, so their times alone compare unlike fields.
+    """
+    points = sorted((r['correct_per_pair'], r[key]) for r in rows)
+    if not points or not points[0][0] <= correct <= points[-1][0]:
+        return None
+    return float(np.interp(correct, [p[0] for p in points], [p[1] for p in points]))
+
+
+def floor_costs(rows, floor=CORRECT_FLOOR) -> dict:
+    """Per family (SYBA at its budgets, ORB at its): keypoints per frame, fraction correct
+    and ms per pair at ``floor`` correct vectors per pair, each None outside the budgets."""
+    costs = {}
+    for family in ('SYBA', 'ORB'):
+        ladder = [r for r in rows if r['family'] == family]
+        costs[family] = {key: at_correct(ladder, key, floor)
+                         for key in ('keypoints_per_frame', 'fraction_correct', 'median_ms')}
+    return costs
 
 
 # ---------------------------------------------------------------- Graffiti
@@ -310,14 +351,30 @@ def kitti_markdown(clip_name, rows) -> str:
     lines = [f'### {clip_name} ({rows[0]["pairs"]} pairs; times of {passes} '
              f'pass{"es" if passes != 1 else ""})', '',
              '| method | keypoints/frame | vectors/pair | correct/pair | fraction correct '
-             '| median ms/pair | ms / ORB(500) ms |',
-             '|---|---:|---:|---:|---:|---:|---:|']
+             '| median ms/pair | ms / ORB(500) ms | ms / ORB ms at equal correct |',
+             '|---|---:|---:|---:|---:|---:|---:|---:|']
     for r in rows:
+        equal = r['ms_vs_orb_equal']
         lines.append(f'| {r["method"]} | {r["keypoints_per_frame"]:.0f} | '
                      f'{r["vectors_per_pair"]:.1f} | {r["correct_per_pair"]:.1f} | '
                      f'{r["fraction_correct"]:.3f} | {r["median_ms"]:.1f} | '
-                     f'{r["ms_vs_orb500"]:.2f} |')
+                     f'{r["ms_vs_orb500"]:.2f} | {"-" if equal is None else f"{equal:.2f}"} |')
+    lines += ['', floor_markdown(floor_costs(rows))]
     return '\n'.join(lines)
+
+
+def floor_markdown(costs, floor=CORRECT_FLOOR) -> str:
+    """One line: what SYBA and ORB each need for ``floor`` correct vectors per pair."""
+    def cost(family):
+        c = costs[family]
+        if c['median_ms'] is None:
+            return f'{family}: not within its budgets'
+        return (f'{family} about {c["keypoints_per_frame"]:.0f} keypoints, '
+                f'{c["median_ms"]:.1f} ms, fraction correct {c["fraction_correct"]:.3f}')
+    ratio = ('' if None in (costs['SYBA']['median_ms'], costs['ORB']['median_ms'])
+             else f'; SYBA / ORB time {costs["SYBA"]["median_ms"] / costs["ORB"]["median_ms"]:.2f}')
+    return (f'{floor} correct vectors per pair (linear between budgets): {cost("SYBA")}; '
+            f'{cost("ORB")}{ratio}')
 
 
 def graffiti_markdown(rows) -> str:
@@ -342,7 +399,8 @@ def run(args) -> int:
     print('Streaming timing for every method: each frame detected+described once and matched to '
           'the previous; ms/pair = detect+describe current frame + match (SYBA: + sub-pixel '
           'polish; Harris+LK: corners + tracking). Correct = Sampson distance to the true '
-          f'relative pose < {EPIPOLAR_TOLERANCE_PX:g} px.\n')
+          f'relative pose < {EPIPOLAR_TOLERANCE_PX:g} px. "At equal correct": ORB\'s time '
+          'interpolated between its budgets to the row\'s correct vectors per pair.\n')
     print('## KITTI\n')
     for clip in KITTI_CLIPS:
         rows = kitti_table(kitti_root / clip, args.pairs, args.repeat, args.budgets)
