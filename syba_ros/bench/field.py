@@ -185,13 +185,15 @@ class HarrisLkMethod:
 
 
 ORB_DEFAULT_FEATURES = 500
-# ORB's budgets, so that its time can be read off at any number of correct vectors per pair
+# SYBA's extra budgets below its default 1000, and ORB's budgets up to where it finds as many
+# correct vectors as SYBA's default: each family's time can be read off between its budgets
+SYBA_BUDGETS = (ORB_DEFAULT_FEATURES, 750)
 ORB_LADDER = (ORB_DEFAULT_FEATURES, 750, 1000, 1250, 1500)
 CORRECT_FLOOR = 300  # correct vectors per pair the motion field is to give (issue 2's target)
 
 
-def syba_variants(budgets=(ORB_DEFAULT_FEATURES,)):
-    """The defaults, SYBA at other keypoint budgets (ORB's default 500 unless told), and each
+def syba_variants(budgets=SYBA_BUDGETS):
+    """The defaults, SYBA at other keypoint budgets (SYBA_BUDGETS unless told), and each
     beyond-the-paper step undone."""
     default = FieldConfig()
     return ([SybaMethod(default, 'SYBA')]
@@ -256,7 +258,7 @@ def evaluate_kitti(clip, methods, pairs=None, repeat=1) -> list:
     return rows
 
 
-def kitti_table(clip, pairs=None, repeat=1, budgets=(ORB_DEFAULT_FEATURES,)) -> list:
+def kitti_table(clip, pairs=None, repeat=1, budgets=SYBA_BUDGETS) -> list:
     """All methods on one clip; the baselines' budgets follow SYBA's keypoint count."""
     clip = clip if isinstance(clip, KittiClip) else load_kitti(clip)
     syba = syba_variants(budgets)
@@ -437,7 +439,7 @@ def register(subparsers):
                         help='passes over each KITTI clip; the times of all passes are pooled '
                              '(default 5: a 25-pair median alone moves by 10-20 %% on a '
                              'shared machine)')
-    parser.add_argument('--budgets', type=budget_list, default=(ORB_DEFAULT_FEATURES,),
-                        help='comma-separated max_keypoints for extra SYBA rows (default 500, '
-                             "ORB's default budget)")
+    parser.add_argument('--budgets', type=budget_list, default=SYBA_BUDGETS,
+                        help='comma-separated max_keypoints for extra SYBA rows (default '
+                             f'{",".join(map(str, SYBA_BUDGETS))}, as ORB\'s lowest budgets)')
     parser.set_defaults(func=run)
