@@ -90,8 +90,24 @@ def reference_bucket(points, responses, image_shape, rows, cols, max_count):
         cells.setdefault(cell, []).append(i)
     strongest_first = lambda indices: sorted(indices, key=lambda i: (-responses[i], i))
     kept = [i for members in cells.values() for i in strongest_first(members)[:quota]]
+    kept = strongest_first(kept)[:max_count]  # more cells than max_count: their best winners
     rest = strongest_first(set(range(len(points))) - set(kept))
     return sorted(kept + rest[:max_count - len(kept)])
+
+
+@pytest.mark.parametrize('rows, cols, max_count', [(4, 8, 150), (4, 8, 10), (64, 64, 1000),
+                                                   (16, 16, 255)])
+def test_bucketing_keeps_the_strongest_of_each_cell_and_covers_the_image(rows, cols, max_count):
+    """Also with more cells than max_count: then the strongest cell winners, one per cell,
+    over the whole image (cutting the winners in cell order once kept only the top rows)."""
+    rng = np.random.default_rng(rows * cols + max_count)
+    points = rng.uniform(0, [1000, 400], (5000, 2)).astype(np.float32)
+    responses = rng.uniform(0, 1, 5000).astype(np.float32)
+    keep = bucket(points, responses, (400, 1000), rows, cols, max_count)
+    assert keep.tolist() == reference_bucket(points, responses, (400, 1000), rows, cols,
+                                             max_count)
+    assert len(keep) == max_count
+    assert points[keep, 1].min() < 0.2 * 400 and points[keep, 1].max() > 0.8 * 400
 
 
 def test_corners_are_local_maxima_above_the_floor_and_capped():

@@ -164,7 +164,9 @@ def bucket(points, responses, image_shape, rows, cols, max_count):
     """Indices of the points to keep: the strongest of each grid cell, max_count in all.
 
     Each cell may keep max_count / cells points; quota a sparse cell leaves unused goes to the
-    strongest remaining points anywhere, so textureless cells do not shrink the field.
+    strongest remaining points anywhere, so textureless cells do not shrink the field. With
+    more cells than max_count, each cell offers its strongest point and the max_count strongest
+    of these are kept, at most one per cell.
     """
     n = len(points)
     if n <= max_count:
@@ -179,6 +181,8 @@ def bucket(points, responses, image_shape, rows, cols, max_count):
     rank = np.arange(n) - first_of_cell
     quota = max(1, max_count // (rows * cols))
     chosen = order[rank < quota]
+    if len(chosen) > max_count:  # more cells than max_count: one point each, the strongest
+        chosen = chosen[np.argsort(-responses[chosen], kind='stable')[:max_count]]
     spare = max_count - len(chosen)
     if spare > 0:
         rest = order[rank >= quota]
