@@ -26,6 +26,24 @@ def test_known_shift_gives_equal_vectors(scene, dx, dy, orientation):
     assert np.median(motion.orientation_deg) == pytest.approx(orientation, abs=0.5)
 
 
+def test_a_caller_may_refill_one_frame_buffer(scene):
+    """The estimator keeps its own copy of the frame the next pair polishes against: a
+    capture loop refilling one array gives the same field as fresh arrays (it once polished
+    the new frame against itself and vetoed nearly every vector)."""
+    moved = shifted(scene, 6, -2)
+    fresh = MotionFieldEstimator()
+    fresh.push(scene.copy())
+    expected = fresh.push(moved.copy())
+    reused = MotionFieldEstimator()
+    buffer = scene.copy()
+    reused.push(buffer)
+    buffer[:] = moved
+    motion = reused.push(buffer)
+    assert len(expected) > 100
+    assert np.array_equal(motion.prev_points, expected.prev_points)
+    assert np.array_equal(motion.cur_points, expected.cur_points)
+
+
 def test_brute_force_and_radius_agree_on_small_motion(scene):
     moved = shifted(scene, 4, -3)
     fields = []

@@ -121,6 +121,8 @@ class MotionFieldEstimator:
     def describe_frame(self, image: np.ndarray) -> FrameFeatures:
         gray = to_gray(image)
         gray8 = self._gray8(gray)
+        if np.may_share_memory(gray8, image):  # kept for the next pair's polish: a caller
+            gray8 = gray8.copy()  # that refills one buffer must not change it under us
         points, _ = detect_describable(gray8, self.config)
         points = points[np.argsort(points[:, 0], kind='stable')]  # left to right: see matcher
         features = describe(gray, points, self.bank)
