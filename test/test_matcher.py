@@ -160,6 +160,18 @@ def test_points_must_match_the_descriptors():
         match(prev, cur, np.zeros((4, 2)), np.zeros((6, 2)), MatchConfig(search_radius=10.0))
 
 
+@pytest.mark.parametrize('bad', [np.nan, np.inf, -1e20, 2.0 ** 31])
+def test_a_radius_search_refuses_positions_it_cannot_place(bad):
+    """Far past 1e18 px the strips' limits round onto the point itself (a point matched
+    nothing the mask admitted), and NaN warned in a cast: both are refused with a reason."""
+    prev, cur = random_descriptors(3, 1), random_descriptors(3, 2)
+    points = np.zeros((3, 2))
+    points[1, 0] = bad
+    with pytest.raises(ValueError, match='finite and within'):
+        match(prev, cur, points, np.zeros((3, 2)), MatchConfig(search_radius=10.0))
+    assert len(match(prev, cur, points, np.zeros((3, 2)), BRUTE_FORCE)) > 0  # no radius: no use
+
+
 @pytest.mark.parametrize('radius', [5.0, 30.0, 64.0, 100.0])
 @pytest.mark.parametrize('sort_by_x', [True, False])
 def test_many_ties_still_equal_the_reference(radius, sort_by_x):

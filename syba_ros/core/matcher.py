@@ -29,6 +29,7 @@ from .config import check, setting
 from .descriptor import DESCRIPTOR_LENGTH
 
 MAX_DISTANCE = DESCRIPTOR_LENGTH * 13
+MAX_COORDINATE = 2.0 ** 31  # px; a search radius needs positions within it
 
 
 @dataclass(frozen=True)
@@ -252,6 +253,10 @@ def match_codes(prev_codes, cur_codes, prev_points=None, cur_points=None,
         if len(prev_points) != n_prev or len(cur_points) != n_cur:
             raise ValueError(f'{len(prev_points)} and {len(cur_points)} points for {n_prev} '
                              f'and {n_cur} descriptors')
+        for points in (prev_points, cur_points):  # the strips' float64 limits hold there
+            if not (np.abs(points) < MAX_COORDINATE).all():  # False for NaN too
+                raise ValueError(f'keypoint positions must be finite and within '
+                                 f'+-{MAX_COORDINATE:g} px for a search radius')
     best_idx, best_dist = _nearest(prev_codes, cur_codes, 2, prev_points, cur_points, radius)
     prev_idx, cur_idx = _mutual(prev_codes, cur_codes, prev_points, cur_points, radius,
                                 best_idx[:, 0], best_dist)
