@@ -154,15 +154,19 @@ class HarrisLkMethod:
     """Harris corners in every frame, tracked into the next one by pyramidal Lucas-Kanade.
 
     The corners use SYBA's detector settings (quality, spacing) without its bucketing, so the
-    two start from the same kind of points.
+    two start from the same kind of points. With ``max_backtrack`` each track is also tracked
+    back and dropped when it misses its corner by more than that (px), the veto SYBA's polish
+    applies (``refine_max_backtrack``), so the two can be compared with and without it.
     """
 
     family = 'Harris+LK'
 
-    def __init__(self, max_corners, config: FieldConfig = None, name='Harris+LK'):
+    def __init__(self, max_corners, config: FieldConfig = None, name='Harris+LK',
+                 max_backtrack=None):
         self.max_corners = max_corners
         self.config = config or FieldConfig()
         self.name = name
+        self.max_backtrack = max_backtrack
 
     def describe(self, gray):
         corners = cv2.goodFeaturesToTrack(gray, self.max_corners, self.config.quality,
@@ -177,7 +181,14 @@ class HarrisLkMethod:
         tracked, status, _ = cv2.calcOpticalFlowPyrLK(prev_gray, cur_gray, prev_corners, None,
                                                       winSize=LK_WINDOW, maxLevel=LK_LEVELS)
         ok = status.ravel() == 1
-        return prev_corners.reshape(-1, 2)[ok], tracked.reshape(-1, 2)[ok]
+        prev_corners, tracked = prev_corners[ok], tracked[ok]
+        if self.max_backtrack is not None and len(tracked):
+            back, status, _ = cv2.calcOpticalFlowPyrLK(cur_gray, prev_gray, tracked, None,
+                                                       winSize=LK_WINDOW, maxLevel=LK_LEVELS)
+            miss = np.hypot(*(back - prev_corners).reshape(-1, 2).T)
+            ok = (status.ravel() == 1) & (miss <= self.max_backtrack)
+            prev_corners, tracked = prev_corners[ok], tracked[ok]
+        return prev_corners.reshape(-1, 2), tracked.reshape(-1, 2)
 
     @staticmethod
     def keypoints(state) -> int:
@@ -205,9 +216,14 @@ def syba_variants(budgets=SYBA_BUDGETS):
 
 
 def baseline_methods(syba_keypoints: int):
-    """ORB at the budgets of ORB_LADDER and at SYBA's keypoint count; Harris+LK at SYBA's."""
+    """ORB at the budgets of ORB_LADDER and at SYBA's keypoint count; Harris+LK at SYBA's,
+    as it comes and with SYBA's back-tracking veto."""
     budgets = sorted(set(ORB_LADDER) | {syba_keypoints})
-    return [OrbMethod(budget) for budget in budgets] + [HarrisLkMethod(syba_keypoints)]
+    backtrack = FieldConfig().refine_max_backtrack
+    return [OrbMethod(budget) for budget in budgets] + [
+        HarrisLkMethod(syba_keypoints),
+        HarrisLkMethod(syba_keypoints, name=f'Harris+LK back-track <= {backtrack:g} px',
+                       max_backtrack=backtrack)]
 
 
 # ---------------------------------------------------------------- KITTI

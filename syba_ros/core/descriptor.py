@@ -2,7 +2,8 @@
 
 Exactly the paper's definition, in integer arithmetic:
   * the feature region image (FRI) is the 30x30 block of rows y-15..y+14 and columns x-15..x+14
-    around the keypoint (x, y) rounded to the nearest pixel (halves round up);
+    around the keypoint (x, y), taken as float32 (as the detectors give it), rounded to the
+    nearest pixel (halves round up);
   * a pixel is 1 when it is brighter than the mean of the 900 pixels, tested exactly in
     integers as 900 * p > sum(FRI);
   * the binary FRI is split into 6x6 non-overlapping 5x5 cells (row-major), and each cell's SYBA
