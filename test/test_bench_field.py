@@ -121,3 +121,12 @@ def test_floor_costs_read_each_family_at_its_own_budgets():
     costs = floor_costs(rows, floor=380)  # beyond ORB's largest budget
     assert costs['ORB']['median_ms'] is None
     assert 'ORB: not within its budgets' in floor_markdown(costs, floor=380)
+
+
+@pytest.mark.skipif(not KITTI_SEQ_B.is_dir(), reason='shared KITTI data not available')
+def test_the_back_tracking_veto_makes_the_lk_peer_keep_fewer_and_better_vectors():
+    from syba_ros.bench.field import HarrisLkMethod
+    plain, vetoed = evaluate_kitti(KITTI_SEQ_B, [HarrisLkMethod(1000),
+                                                 HarrisLkMethod(1000, max_backtrack=0.3)], pairs=3)
+    assert vetoed['vectors_per_pair'] < 0.9 * plain['vectors_per_pair']
+    assert vetoed['fraction_correct'] > plain['fraction_correct'] + 0.1  # 0.55 -> 0.92 measured
