@@ -162,6 +162,18 @@ def test_a_16_bit_stream_is_differenced_on_one_scale():
     assert not result.detections
 
 
+def test_a_field_of_other_frames_is_refused_and_one_of_unknown_size_is_taken():
+    from syba_ros.core.monitor import SurroundMonitor
+
+    frame = np.zeros((240, 320), np.uint8)
+    with pytest.raises(ValueError, match='640x480 frames for 320x240 images'):
+        SurroundMonitor().update(frame, frame, still_field(size=(640, 480)), 1_000_000_000)
+    unknown = still_field()
+    unknown = MotionField(unknown.prev_points, unknown.cur_points, unknown.distance,
+                          unknown.gap, (0, 0))
+    assert SurroundMonitor().update(frame, frame, unknown, 1_000_000_000).status == 'ok'
+
+
 def test_a_new_resolution_starts_the_monitor_over():
     """Tracks, frames and votes of the old resolution do not carry over to the new one."""
     from syba_ros.core.monitor import SurroundMonitor

@@ -469,16 +469,16 @@ class Pairing:
         self.node._on_image(Image(header=self.header(second)),
                             np.full((40, 60), second, np.uint8))
 
-    def field(self, second, previous=None):
+    def field(self, second, previous=None, size=(60, 40)):
         """An empty field (it cannot say where it starts), or one vector from ``previous``."""
         from syba_ros.core.motion_field import MotionField
         from syba_ros.ros.conversions import motion_field_to_cloud
 
         if previous is None:
-            field = MotionField.empty((60, 40))
+            field = MotionField.empty(size)
         else:
             field = MotionField(np.float32([[10, 10]]), np.float32([[12, 10]]), np.int32([5]),
-                                np.int32([50]), (60, 40))
+                                np.int32([50]), size)
         self.node._on_field(motion_field_to_cloud(
             field, self.header(second), None if previous is None else previous * 10**9))
 
@@ -517,6 +517,17 @@ def test_monitor_pairs_a_field_with_the_image_it_starts_from(pairing):
     image(6), field(6, previous=5)
     assert pairing.pairs == [(3 * 10**9, 1, 3), (6 * 10**9, 5, 6)]
     assert pairing.node.counts['dropped no_previous_image'] == 1
+
+
+def test_monitor_drops_a_field_made_on_frames_of_another_size(pairing):
+    """The monitor's camera topic remapped to another (or a resized) camera than the
+    matcher's: its fields' vectors point into other frames, so they are dropped and counted,
+    not monitored as if they were these images'."""
+    image, field = pairing.image, pairing.field
+    image(1), image(2), field(2, previous=1, size=(800, 484))
+    image(3), field(3, previous=2)
+    assert pairing.pairs == [(3 * 10**9, 2, 3)]
+    assert pairing.node.counts['dropped size_mismatch'] == 1
 
 
 def test_a_bag_loop_drops_the_old_pass_field_and_pairs_every_new_one(pairing):

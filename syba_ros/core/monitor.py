@@ -219,6 +219,9 @@ class SurroundMonitor:
             self.reset()
             raise ValueError(f'frame size changed from {prev_gray.shape[::-1]} to '
                              f'{gray.shape[::-1]}')
+        if not field.made_on(gray.shape):  # its vectors point into other frames
+            raise ValueError(f'motion field of {field.image_size[0]}x{field.image_size[1]} '
+                             f'frames for {gray.shape[1]}x{gray.shape[0]} images')
         if self._frame_shape not in (None, gray.shape):
             self.reset()  # a new resolution: no track, frame or vote carries over
         self._frame_shape = gray.shape

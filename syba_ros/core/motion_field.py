@@ -26,7 +26,7 @@ class MotionField:
     cur_points: np.ndarray  # (N, 2) float32 x, y in the current frame
     distance: np.ndarray  # (N,) int32 L1 descriptor distance of the match
     gap: np.ndarray  # (N,) int32 second-best minus best L1 distance
-    image_size: tuple = (0, 0)  # (width, height) of the frames, px
+    image_size: tuple = (0, 0)  # (width, height) of the frames, px; (0, 0) = not known
     stats: dict = field(default_factory=dict, compare=False)  # counts for logs and health
 
     def __post_init__(self):
@@ -60,6 +60,11 @@ class MotionField:
         distance = np.zeros(n, np.int32) if distance is None else np.asarray(distance, np.int32)
         gap = np.zeros(n, np.int32) if gap is None else np.asarray(gap, np.int32)
         return cls(cur - uv, cur, distance, gap, tuple(image_size))
+
+    def made_on(self, image_shape) -> bool:
+        """Whether the field can belong to frames of image_shape (h, w, ...): its size is
+        theirs, or not known."""
+        return self.image_size in ((0, 0), (image_shape[1], image_shape[0]))
 
     def __len__(self):
         return len(self.prev_points)

@@ -4,7 +4,8 @@ A field is paired with the image of the same stamp and the image of the stamp it
 (which the matcher sends with it; a producer that does not gets the newest buffered image
 before it), so the node keeps the last ``image_buffer`` images keyed by stamp. Fields usually
 arrive after their image (the matcher needs time); a field whose image has not come yet
-waits; one whose image or previous image was lost or has left the buffer is dropped and
+waits; one whose image or previous image was lost or has left the buffer, or whose image
+size is not the images' (the node's camera topic is not the matcher's), is dropped and
 counted.
 """
 from collections import Counter, OrderedDict, deque
@@ -106,6 +107,9 @@ class SurroundMonitor(Node):
                 previous = max((s for s in self.images if s < stamp), default=None)
             if previous not in self.images:
                 self._drop('no_previous_image')
+                continue
+            if not field.made_on(self.images[stamp].shape):  # the camera topic is another
+                self._drop('size_mismatch')  # than the matcher's, or resized
                 continue
             self._monitor(header, stamp, previous, self.images[previous], self.images[stamp],
                           field)
