@@ -285,6 +285,38 @@ def test_ego_motion_times_contact_over_the_span_of_each_field():
         np.testing.assert_allclose(known, seconds, rtol=1e-3)
 
 
+def test_a_cloud_ego_motion_refuses_leaves_its_stream_clock_alone():
+    """A sizeless cloud (before any sized one) stamped an hour ahead is refused; it used to
+    set the node's last stamp first, so the next good field restarted as 'stamp_backwards'."""
+    from syba_ros.core.motion_field import MotionField
+    from syba_ros.nodes.ego_motion import EgoMotion
+    from syba_ros.ros.conversions import array_to_cloud, motion_field_to_cloud
+
+    def header(ns):
+        h = Header(frame_id='camera')
+        h.stamp.sec, h.stamp.nanosec = divmod(ns, 10**9)
+        return h
+
+    sizeless = np.zeros(3, [(name, np.float32) for name in ('x', 'y', 'u', 'v')])
+    field = MotionField(np.float32([[10, 10], [20, 30]]), np.float32([[12, 10], [22, 30]]),
+                        np.int32([5, 5]), np.int32([50, 50]), (640, 480))
+    context = rclpy.Context()
+    rclpy.init(context=context, args=[])
+    try:
+        node = EgoMotion(context=context)
+        t0 = 10_000_000_000
+        with pytest.raises(ValueError, match='no image size'):  # no size seen yet to lend it
+            node._on_field(array_to_cloud(sizeless, header(t0 + 3600 * 10**9)))
+        node._on_field(motion_field_to_cloud(field, header(t0)))
+        node._on_field(motion_field_to_cloud(field, header(t0 + 100_000_000)))
+        counts = dict(node.counts)
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+    assert counts.get('ego_motion') == 2
+    assert not [name for name in counts if name.startswith('restart')], counts
+
+
 def test_warnings_decode_and_follow_the_fields(graph_run):
     messages = graph_run[3]['/warnings']
     field_stamps = [stamp_ns(m.header.stamp) for m in graph_run[3]['/motion_field']]

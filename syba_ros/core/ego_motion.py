@@ -152,10 +152,16 @@ def _wrap_deg(angle):
     return np.where(wrapped == -180.0, 180.0, wrapped)
 
 
-def _evidence(field: MotionField, config: EgoMotionConfig) -> _Evidence:
+def check_field(field: MotionField) -> MotionField:
+    """The field, or ValueError when it cannot be classified (callers check before they
+    change any state for it)."""
     if len(field) and field.image_size[0] <= 0:
         raise ValueError('motion field has vectors but no image size: the halves need its width')
-    field = field.finite()  # a vector that overflowed says nothing about the camera
+    return field
+
+
+def _evidence(field: MotionField, config: EgoMotionConfig) -> _Evidence:
+    field = check_field(field).finite()  # a vector that overflowed says nothing about the camera
     magnitude = field.magnitude
     orientation = field.orientation_deg
     moving = magnitude >= config.min_magnitude_px if config.min_magnitude_px > 0 else magnitude > 0

@@ -14,7 +14,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import Image, PointCloud2
 
 from ..core.depth import DepthConfig, colorize_depth, estimate_depth
-from ..core.ego_motion import EgoMotionClassifier, EgoMotionConfig
+from ..core.ego_motion import EgoMotionClassifier, EgoMotionConfig, check_field
 from ..ros import qos
 from ..ros.camera import ContinuityOptions, discontinuity
 from ..ros.conversions import (array_to_image, ego_motion_to_diagnostics,
@@ -53,6 +53,7 @@ class EgoMotion(Node):
 
     def _on_field(self, msg):
         field, field_start = read_motion_field_cloud(msg, default_size=self.image_size)
+        check_field(field)  # a message refused here leaves the stream's clock as it was
         stamp = stamp_ns(msg.header.stamp)
         reason = discontinuity(self.previous_stamp, stamp,
                                self.params[ContinuityOptions].max_stamp_jump)
