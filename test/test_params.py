@@ -175,6 +175,18 @@ def test_a_misspelt_parameter_is_named_not_silently_ignored(context, tmp_path, c
     assert 'max_keypoints' not in err and 'use_sim_time' not in err
 
 
+def test_a_qos_override_is_named_as_ignored(context, capfd):
+    """No topic takes QoS overrides, so rclpy declares no qos_overrides.* parameter: setting
+    one changed nothing and said nothing."""
+    node = make('feature_matcher', context, parameter_overrides=[
+        Parameter('qos_overrides./image.subscription.reliability', value='reliable')])
+    node.destroy_node()
+    err = capfd.readouterr().err
+    assert ('ignoring parameters feature_matcher does not have: '
+            'qos_overrides./image.subscription.reliability') in err, err
+    assert 'the QoS of its topics is fixed' in err
+
+
 def test_an_updated_list_is_logged_as_a_list(context, capfd):
     """rclpy hands a double array over as array('d', [...]): the log line shows the values."""
     node = make('ego_motion', context)

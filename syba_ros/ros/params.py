@@ -67,14 +67,17 @@ def _build(config_class, values):
 def _warn_unknown_overrides(node):
     """A params file or -p value for a parameter the node does not have is ignored by rclpy
     without a word: a misspelt name then leaves its default in force unseen. Say so once.
-    (rclpy keeps the overrides only in Node._parameter_overrides; qos_overrides.* belong to
-    publishers and subscriptions.)"""
+    (rclpy keeps the overrides only in Node._parameter_overrides.) ``qos_overrides.*`` are
+    among them: no topic of these nodes takes QoS overrides (their QoS is fixed, see
+    docs/ros_interface.md)."""
     unknown = sorted(name for name in getattr(node, '_parameter_overrides', {})
-                     if not node.has_parameter(name) and not name.startswith('qos_overrides.'))
+                     if not node.has_parameter(name))
     if unknown:
+        qos = ' (the QoS of its topics is fixed)' if any(
+            name.startswith('qos_overrides.') for name in unknown) else ''
         node.get_logger().warning(f'ignoring parameters {node.get_name()} does not have: '
                                   f'{", ".join(unknown)} (misspelt? its parameters are in '
-                                  f'config/{node.get_name()}.yaml)')
+                                  f'config/{node.get_name()}.yaml){qos}')
 
 
 class ConfigParameters:
