@@ -124,6 +124,38 @@ def test_foreign_cloud_with_other_layout_and_big_endian():
     assert field.image_size == (100, 50) and field.distance.tolist() == [0, 0, 0]
 
 
+def test_a_big_endian_array_makes_a_cloud_of_its_values():
+    """The cloud says little endian, so the bytes must be: a '>f4' array's bytes were sent as
+    they were and (1.5, 2.5) came back as 6.9e-41."""
+    points = np.array([(1.5, 2.5, -7)], dtype=[('x', '>f4'), ('y', '>f4'), ('n', '>i2')])
+    msg = array_to_cloud(points)
+    assert not msg.is_bigendian
+    back = cloud_to_array(msg)
+    assert back.tolist() == [(1.5, 2.5, -7)]
+    with pytest.raises(ValueError, match="field 'xyz'"):
+        array_to_cloud(np.zeros(2, [('xyz', '<f4', (3,))]))
+
+
+def test_fields_a_motion_field_does_not_use_are_skipped_whatever_their_type():
+    """A producer may add fields (a normal of 3 floats, flags of a type we do not know): the
+    reader takes its own fields by name and offset; the cloud used to be refused whole."""
+    from sensor_msgs.msg import PointField
+
+    field = random_field(4)
+    msg = motion_field_to_cloud(field, header(), 99)
+    step = msg.point_step
+    extra = np.arange(4 * 16, dtype=np.uint8).reshape(4, 16)
+    rows = np.frombuffer(bytes(msg.data), np.uint8).reshape(4, step)
+    msg.data = np.hstack([rows, extra]).tobytes()
+    msg.fields = list(msg.fields) + [
+        PointField(name='normal', offset=step, datatype=PointField.FLOAT32, count=3),
+        PointField(name='flags', offset=step + 12, datatype=0, count=1)]
+    msg.point_step, msg.row_step = step + 16, (step + 16) * 4
+    decoded, previous = read_motion_field_cloud(msg)
+    assert_same_field(decoded, field)
+    assert previous == 99
+
+
 @pytest.mark.parametrize('breakage, reason', [
     (lambda m: setattr(m, 'fields', [f for f in m.fields if f.name != 'u']),
      'lacks point fields u'),

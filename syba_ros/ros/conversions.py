@@ -154,12 +154,16 @@ def array_to_cloud(points: np.ndarray, header=None):
     """Structured numpy array (one row per point) -> sensor_msgs/PointCloud2, height 1."""
     from sensor_msgs.msg import PointCloud2, PointField
 
-    points = np.ascontiguousarray(points)
+    # the message says little endian, so the bytes are made little endian (a '>f4' field kept
+    # its bytes and decoded as garbage)
+    points = np.ascontiguousarray(points, points.dtype.newbyteorder('<'))
     fields = []
     for name in points.dtype.names:
         dtype, offset = points.dtype.fields[name][:2]
-        fields.append(PointField(name=name, offset=offset, count=1,
-                                 datatype=_NUMPY_TO_POINTFIELD[dtype.newbyteorder('=')]))
+        datatype = _NUMPY_TO_POINTFIELD.get(dtype.newbyteorder('='))
+        if datatype is None:
+            raise ValueError(f'point field {name!r} of dtype {dtype} has no PointField type')
+        fields.append(PointField(name=name, offset=offset, count=1, datatype=datatype))
     msg = PointCloud2(height=1, width=len(points), fields=fields, is_bigendian=False,
                       point_step=points.dtype.itemsize,
                       row_step=points.dtype.itemsize * len(points), is_dense=True)
@@ -169,11 +173,16 @@ def array_to_cloud(points: np.ndarray, header=None):
     return msg
 
 
-def cloud_to_array(msg) -> np.ndarray:
-    """sensor_msgs/PointCloud2 -> structured numpy array with one row per point."""
+def cloud_to_array(msg, field_names=None) -> np.ndarray:
+    """sensor_msgs/PointCloud2 -> structured numpy array with one row per point.
+
+    With ``field_names``, only those of the cloud's fields are read: others (of any type or
+    count) are skipped, as a reader by name and offset does."""
     names, formats, offsets = [], [], []
     order = '>' if msg.is_bigendian else '<'
     for f in msg.fields:
+        if field_names is not None and f.name not in field_names:
+            continue
         if f.datatype not in _POINTFIELD_TO_NUMPY:
             raise MessageError(f'point field {f.name!r} has unknown datatype {f.datatype}')
         if f.count != 1:
@@ -254,7 +263,7 @@ def read_motion_field_cloud(msg, default_size=(0, 0)):
     say (no points, or a producer without the previous_sec/previous_nanosec point fields); a
     cloud whose points disagree on either is a bad message.
     """
-    points = cloud_to_array(msg)
+    points = cloud_to_array(msg, MOTION_FIELD_DTYPE.names)
     return _motion_field(points, default_size), _previous_stamp(points, msg)
 
 
