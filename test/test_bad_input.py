@@ -6,7 +6,7 @@ publishes a bad message and then good ones, and checks per case that the node
 * counts it (the "N skipped so far" of that line, or the counts logged at stop),
 * publishes nothing for the bad message, and
 * carries on: the next good message gets its output.
-The nodes throttle these log lines to one per 5 s per call site, so the cases of one node are
+The nodes throttle these log lines to one per 5 s per input topic, so the cases of one node are
 spaced 5.3 s apart; the five node processes run their cases at the same time.
 
 CLI level: exit code 2, one line on stderr, no traceback, outputs already written kept intact.

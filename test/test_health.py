@@ -112,3 +112,25 @@ def test_a_node_publishes_its_health_on_diagnostics(ros_env):
     assert {'input_rate_hz', 'processing_mean_ms', 'processing_max_ms', 'load',
             'since_input_s', 'rejected', 'dropped', 'restarts'} <= set(values)
     assert float(values['input_rate_hz']) == 0.0
+
+
+def test_a_bad_message_on_another_topic_is_logged_within_the_throttle():
+    """The skip line is throttled per input: a bad cloud a second after a bad image is
+    logged too (rclpy's throttle per call site kept it quiet); a second bad image is not."""
+    from types import SimpleNamespace
+    from syba_ros.ros.runner import MessageGuard
+
+    lines = []
+    node = SimpleNamespace(context=SimpleNamespace(ok=lambda: True),
+                           get_logger=lambda: SimpleNamespace(warning=lines.append))
+    counts = Counter()
+    guard = MessageGuard(node, counts, SimpleNamespace(record=lambda seconds: None))
+
+    def bad(msg):
+        raise ValueError(f'bad {msg}')
+
+    on_image, on_field = guard.wrap(bad, 'image'), guard.wrap(bad, 'motion_field')
+    on_image(1), on_image(2), on_field(3)
+    assert counts == {'skipped image': 2, 'skipped motion_field': 1}
+    assert lines == ['image: skipped a message (ValueError: bad 1); 1 skipped so far',
+                     'motion_field: skipped a message (ValueError: bad 3); 1 skipped so far']

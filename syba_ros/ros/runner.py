@@ -9,6 +9,7 @@ reason on one line; once running, an exception no MessageGuard catches (rclpy's 
 callback on a negative time) is logged and counted, and the node carries on.
 """
 import importlib
+import math
 import re
 import signal
 import sys
@@ -33,11 +34,14 @@ class MessageGuard:
     every message's processing time reaches the node's health reporter.
 
     Skips are counted in ``counts['skipped <what>']``: the node's own Counter, which the health
-    reports read and ``run_node`` logs when the node stops.
+    reports read and ``run_node`` logs when the node stops. The log line is throttled per
+    ``what`` (rclpy's throttle is per call site: a bad cloud 1 s after a bad image went
+    unlogged).
     """
 
     def __init__(self, node, counts: Counter, health):
         self.node, self.counts, self.health = node, counts, health
+        self._logged_at = {}  # what -> time.monotonic() of its last log line
 
     def wrap(self, callback, what: str):
         def guarded(msg):
@@ -48,10 +52,12 @@ class MessageGuard:
                 if not self.node.context.ok():
                     return None  # shutting down: publishing failed, the message was fine
                 self.counts[f'skipped {what}'] += 1
-                self.node.get_logger().warning(
-                    f'{what}: skipped a message ({type(error).__name__}: {error}); '
-                    f'{self.counts[f"skipped {what}"]} skipped so far',
-                    throttle_duration_sec=LOG_THROTTLE_S)
+                now = time.monotonic()
+                if now - self._logged_at.get(what, -math.inf) >= LOG_THROTTLE_S:
+                    self._logged_at[what] = now
+                    self.node.get_logger().warning(
+                        f'{what}: skipped a message ({type(error).__name__}: {error}); '
+                        f'{self.counts[f"skipped {what}"]} skipped so far')
             finally:
                 self.health.record(time.perf_counter() - start)
         return guarded
