@@ -216,9 +216,11 @@ def syba_variants(budgets=SYBA_BUDGETS):
 
 
 def baseline_methods(syba_keypoints: int):
-    """ORB at the budgets of ORB_LADDER and at SYBA's keypoint count; Harris+LK at SYBA's,
-    as it comes and with SYBA's back-tracking veto."""
-    budgets = sorted(set(ORB_LADDER) | {syba_keypoints})
+    """ORB at the budgets of ORB_LADDER and at SYBA's keypoint count (unless a budget of the
+    ladder is within 1 % of it); Harris+LK at SYBA's, as it comes and with SYBA's
+    back-tracking veto."""
+    near = any(abs(budget - syba_keypoints) <= 0.01 * syba_keypoints for budget in ORB_LADDER)
+    budgets = sorted(set(ORB_LADDER) | (set() if near else {syba_keypoints}))
     backtrack = FieldConfig().refine_max_backtrack
     return [OrbMethod(budget) for budget in budgets] + [
         HarrisLkMethod(syba_keypoints),
