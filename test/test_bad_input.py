@@ -653,8 +653,9 @@ def test_an_undecodable_message_in_a_bag_is_skipped_and_counted(tmp_path):
     bag = first_camera_messages(tmp_path / 'one_bad_message', 6, cut=2)
     result = run_cli('field', bag, '-o', tmp_path / 'out', '--frames', 'none', '--quiet')
     assert result.returncode == 0, result.stderr
-    assert result.stderr.splitlines() == [
-        f'syba_ros: note: {bag}: 1 undecodable frames skipped (message 2)']
+    (line,) = result.stderr.splitlines()  # with rosbags' reason, which is its own wording
+    assert line.startswith(f'syba_ros: note: {bag}: 1 undecodable frames skipped (message 2); '
+                           'message 2: ') and len(line) > len(str(bag)) + 70, line
     assert (tmp_path / 'out' / 'motion_field.csv').exists()
     ego = run_cli('ego', bag, '-o', tmp_path / 'ego', '--quiet')
     assert ego.returncode == 0 and '1 undecodable frames skipped' in ego.stderr, ego.stderr

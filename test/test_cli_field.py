@@ -1,3 +1,5 @@
+import os
+import shutil
 import subprocess
 import sys
 
@@ -83,7 +85,8 @@ def test_an_unreadable_image_in_a_folder_is_skipped_and_named(scene, tmp_path):
     result = run_cli('field', folder, '-o', tmp_path / 'out', '--frames', 'none', '--quiet')
     assert result.returncode == 0, result.stderr
     assert result.stderr.splitlines() == [
-        f'syba_ros: note: {folder}: 1 undecodable frames skipped (002.png)']
+        f'syba_ros: note: {folder}: 1 undecodable frames skipped (002.png); 002.png: not a '
+        'file OpenCV decodes as an image']
     rows = read_csv_rows(tmp_path / 'out' / 'motion_field.csv')
     assert {row['pair'] for row in rows} == {'0', '1', '2'}
     shifts = {row['pair']: round(float(row['x1']) - float(row['x0'])) for row in rows}
@@ -310,13 +313,39 @@ def test_csv_angles_stay_in_range_after_rounding():
     assert text.getvalue().strip().endswith(',180.0')
 
 
-def test_a_video_that_cannot_be_written_fails_in_one_line_and_leaves_nothing(image_folder,
-                                                                           tmp_path):
-    result = run_cli('field', image_folder, '-o', tmp_path / 'out', '--frames', 'video',
-                     '--fps', '100000')
-    assert result.returncode == 2 and 'cannot write' in result.stderr.strip().splitlines()[-1]
-    assert 'Traceback' not in result.stderr
+def test_a_video_that_cannot_be_written_fails_in_one_line_and_leaves_nothing(
+        image_folder, tmp_path, monkeypatch, capsys):
+    """A writer OpenCV cannot open (no codec, say)."""
+    import syba_ros.io.outputs as outputs
+
+    class Unopened:
+        def __init__(self, *args):
+            pass
+
+        def isOpened(self):
+            return False
+
+    monkeypatch.setattr(outputs.cv2, 'VideoWriter', Unopened)
+    assert main(['field', str(image_folder), '-o', str(tmp_path / 'out'), '--frames', 'video',
+                 '--quiet']) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert 'cannot write a 320x240 video at 10 fps' in line, line
     assert not (tmp_path / 'out').exists()  # the run made it, and leaves it not even empty
+
+
+@pytest.mark.parametrize('fps, plays_at', [(100000.0, 120.0), (0.001, 1.0), (25.0, 25.0)])
+def test_the_video_plays_at_the_streams_rate_kept_within_what_mp4v_plays(
+        image_folder, tmp_path, fps, plays_at):
+    """0.001 and 100000 fps failed to open the writer at the first frame, after OpenCV's own
+    error lines; the stamps (and so any time in seconds) keep the stream's real rate."""
+    result = run_cli('field', image_folder, '-o', tmp_path / 'out', '--frames', 'video',
+                     '--fps', fps, '--quiet')
+    assert result.returncode == 0 and not result.stderr, result.stderr
+    video = cv2.VideoCapture(str(tmp_path / 'out' / 'field.mp4'))
+    assert video.get(cv2.CAP_PROP_FPS) == pytest.approx(plays_at, rel=1e-3)
+    assert video.get(cv2.CAP_PROP_FRAME_COUNT) == len(list(image_folder.iterdir())) - 1
+    stamps = {row['stamp_ns'] for row in read_csv_rows(tmp_path / 'out' / 'motion_field.csv')}
+    assert str(round(1e9 / fps)) in stamps  # pair 0 ends at frame 1, one period in
 
 
 def test_sigterm_stops_a_run_like_ctrl_c_and_leaves_no_partial_file(tmp_path):
@@ -464,3 +493,78 @@ def test_an_interrupt_while_the_outputs_are_put_in_place_lands_after_them(image_
     assert video.get(cv2.CAP_PROP_FRAME_COUNT) == 2
     video.release()
     assert not [p for p in out.iterdir() if p.name.startswith('.')]
+
+
+# --- names, folders and encodings a run cannot use as they are ------------------------------
+
+NOT_UTF8 = os.fsdecode(b'caf\xe9')  # a Latin-1 name: its stray byte is a surrogate in Python
+
+
+def test_an_image_whose_name_is_not_utf8_is_read_like_any_other(image_folder, tmp_path,
+                                                                 capsys):
+    """OpenCV segfaulted on such a name (exit 139, partial files left)."""
+    folder = tmp_path / 'latin1'
+    folder.mkdir()
+    files = sorted(image_folder.iterdir())[:3]
+    for file, name in zip(files, ['000.png', '001.png', f'{NOT_UTF8}.png']):
+        shutil.copy(file, folder / name)
+    assert main(['field', str(folder), '-o', str(tmp_path / 'out'), '--quiet']) == 0
+    assert {row['pair'] for row in read_csv_rows(tmp_path / 'out' / 'motion_field.csv')} == {
+        '0', '1'}
+
+
+def test_a_video_or_video_output_whose_name_is_not_utf8_is_refused_in_one_line(
+        image_folder, tmp_path, capsys):
+    video = tmp_path / f'{NOT_UTF8}.avi'
+    writer = cv2.VideoWriter(str(tmp_path / 'clip.avi'), cv2.VideoWriter_fourcc(*'MJPG'), 10.0,
+                             (320, 240))
+    for file in sorted(image_folder.iterdir())[:3]:
+        writer.write(cv2.imread(str(file)))
+    writer.release()
+    (tmp_path / 'clip.avi').rename(video)
+    assert main(['field', str(video), '-o', str(tmp_path / 'out'), '--quiet']) == 2
+    out = tmp_path / f'out_{NOT_UTF8}'
+    assert main(['field', str(image_folder), '-o', str(out), '--frames', 'both']) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 2 and all('not valid UTF-8' in line for line in lines), lines
+    assert not (tmp_path / 'out').exists() and not out.exists()
+    assert main(['field', str(image_folder), '-o', str(out), '--frames', 'png', '--quiet']) == 0
+    assert len(list((out / 'frames').glob('pair_*.png'))) == len(list(image_folder.iterdir())) - 1
+
+
+@pytest.mark.parametrize('command, folder', [('field', 'frames'), ('ego', 'depth')])
+def test_a_folder_of_the_users_where_an_output_folder_goes_is_never_replaced(
+        image_folder, tmp_path, capsys, command, folder):
+    """`-o` at a project folder with its own depth/ or frames/: the run used to replace it
+    with its images and delete what was in it."""
+    out = tmp_path / 'project'
+    (out / folder).mkdir(parents=True)
+    (out / folder / 'calib.txt').write_text('mine')
+    assert main([command, str(image_folder), '-o', str(out), '--quiet']) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert 'holds files that are not syba_ros output' in line, line
+    assert (out / folder / 'calib.txt').read_text() == 'mine'
+    assert sorted(p.name for p in out.iterdir()) == [folder]  # nothing else written
+
+
+def test_a_folder_where_the_csv_goes_is_refused_before_the_run(image_folder, tmp_path, capsys):
+    """It failed only when the CSV was put in place, after the frames and video were."""
+    (tmp_path / 'out' / 'motion_field.csv').mkdir(parents=True)
+    assert main(['field', str(image_folder), '-o', str(tmp_path / 'out'), '--frames', 'both',
+                 '--quiet']) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert 'is a folder, not a file' in line, line
+    assert sorted(p.name for p in (tmp_path / 'out').iterdir()) == ['motion_field.csv']
+
+
+def test_a_bag_of_an_encoding_syba_cannot_read_says_which(scene, tmp_path, capsys):
+    """Every message of a Bayer camera is undecodable: the error said only 'fewer than two
+    frames' for a bag of four."""
+    from test_frames import write_image_bag
+
+    bag = write_image_bag(tmp_path / 'bayer', [(k, k, scene) for k in range(1, 5)],
+                          encoding='bayer_rggb8')
+    assert main(['field', str(bag), '-o', str(tmp_path / 'out'), '--quiet']) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert 'fewer than two frames (4 undecodable; message 0: ' in err, err
+    assert "'bayer_rggb8'" in err, err

@@ -72,7 +72,7 @@ def test_a_video_stamps_its_frames_index_over_its_own_fps(tmp_path):
 
 # --- rosbag2 --------------------------------------------------------------------------------
 
-def write_image_bag(path, messages, compressed=False):
+def write_image_bag(path, messages, compressed=False, encoding='mono8'):
     """An mcap bag of one /camera topic; messages: (log time, header stamp, image or raw bytes)."""
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
@@ -91,7 +91,7 @@ def write_image_bag(path, messages, compressed=False):
             if compressed:
                 msg = Message(head, 'png', cv2.imencode('.png', image)[1].ravel())
             else:
-                msg = Message(head, image.shape[0], image.shape[1], 'mono8', 0, image.shape[1],
+                msg = Message(head, image.shape[0], image.shape[1], encoding, 0, image.shape[1],
                               image.ravel())
             writer.write(connection, log_ns, store.serialize_cdr(msg, kind))
     return path

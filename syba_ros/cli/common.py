@@ -5,6 +5,7 @@ import sys
 
 from ..core.descriptor import REGION_SIZE
 from ..core.field_estimator import FieldConfig
+from ..io.outputs import VIDEO_FPS_RANGE
 
 
 def add_input_options(parser):
@@ -57,6 +58,13 @@ def non_negative_number(text: str) -> float:
     """argparse type: 0 or a number from 1e-6 to 1e6."""
     return _number(float, text, lambda v: v == 0 or _SMALLEST <= v <= _LARGEST,
                    '0 or a number from 1e-06 to 1e+06')
+
+
+def video_rate(text: str) -> float:
+    """argparse type: 0 (the input's rate) or a video frame rate mp4v plays."""
+    low, high = VIDEO_FPS_RANGE
+    return _number(float, text, lambda v: v == 0 or low <= v <= high,
+                   f'0 or a number from {low:g} to {high:g}')
 
 
 def path_text(text: str) -> str:
@@ -181,14 +189,16 @@ def frames_and_fields(source, estimator, args):
                 named = ', '.join(source.skipped[:_NAMED_SKIPS])
                 more = ', ...' if len(source.skipped) > _NAMED_SKIPS else ''
                 note(f'{args.input}: {len(source.skipped)} undecodable frames skipped '
-                     f'({named}{more})')
+                     f'({named}{more}); {source.skipped[0]}: {source.first_skip_reason}')
             if read + len(source.skipped) < len(source):
                 note(f'{args.input}: the input ended after {read + len(source.skipped)} frames; '
                      f'its header lists {len(source)} (truncated?)')
     finally:
         progress.clear()
     if not fields:
-        raise ValueError(f'{args.input}: fewer than two frames, no motion field')
+        why = (f' ({len(source.skipped)} undecodable; {source.skipped[0]}: '
+               f'{source.first_skip_reason})' if source.skipped else '')
+        raise ValueError(f'{args.input}: fewer than two frames{why}, no motion field')
 
 
 def note(text):

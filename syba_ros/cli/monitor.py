@@ -17,7 +17,7 @@ from ..io.frames import open_frames
 from ..io.outputs import AtomicVideo, atomic_csv, check_apart, make_output_folder
 from ..io.signals import HeldSignals
 from .common import (add_config_options, add_field_options, add_input_options, config_from_args,
-                     field_config, frames_and_fields, non_negative_number, source_fps)
+                     field_config, frames_and_fields, source_fps, video_rate)
 
 DETECTION_COLUMNS = ('frame', 'track_id', 'x', 'y', 'width', 'height', 'event', 'level', 'vx',
                      'vy', 'scale_rate', 'ttc_s', 'age')
@@ -92,6 +92,7 @@ def register(subparsers):
     add_field_options(parser)
     add_config_options(parser, MonitorConfig, 'monitor')
     group = parser.add_argument_group('output')
-    group.add_argument('--video-fps', type=non_negative_number, default=0.0,
-                       help='frame rate of monitor.mp4 (default 0: the input\'s)')
+    group.add_argument('--video-fps', type=video_rate, default=0.0,
+                       help='frame rate of monitor.mp4, 1 to 120 (default 0: the input\'s, '
+                            'kept within 1 to 120)')
     parser.set_defaults(func=run)

@@ -3,7 +3,8 @@
 Every source yields ``Frame(index, stamp_ns, image)`` in order, ``index`` counting the frames
 it yields. A path that cannot be used raises ``InputError`` with a one-line reason before any
 frame is produced; an image file or a bag message that does not decode is skipped and named in
-``source.skipped`` (it costs one frame, not the run).
+``source.skipped`` (it costs one frame, not the run), why the first was in
+``source.first_skip_reason``.
 """
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,6 +24,28 @@ class InputError(Exception):
     """An input that cannot be read, with a one-line reason."""
 
 
+def opencv_path(path) -> str:
+    """The path as OpenCV's video classes take it, or InputError: a name that is not valid
+    UTF-8 (its stray bytes are surrogates in Python) crashes OpenCV's string conversion."""
+    text = str(path)
+    try:
+        text.encode('utf-8')
+    except UnicodeEncodeError:
+        raise InputError(f'{text!r}: the name is not valid UTF-8, which OpenCV cannot open; '
+                         f'rename it') from None
+    return text
+
+
+def read_image(path) -> np.ndarray:
+    """An image file as OpenCV decodes it (any depth and channels), or None; read by Python,
+    so any file name works."""
+    try:
+        data = np.fromfile(path, np.uint8)
+    except OSError:
+        return None
+    return cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
+
+
 @dataclass(frozen=True)
 class Frame:
     index: int
@@ -40,6 +63,7 @@ class ImageFolder:
             raise InputError(f'{path}: folder holds no images ({", ".join(IMAGE_SUFFIXES)})')
         self.period_ns = int(round(1e9 / fps))
         self.skipped = []
+        self.first_skip_reason = None
 
     def __len__(self):
         return len(self.files)
@@ -47,9 +71,11 @@ class ImageFolder:
     def __iter__(self):
         index = 0
         for position, file in enumerate(self.files):
-            image = cv2.imread(str(file), cv2.IMREAD_UNCHANGED)
+            image = read_image(file)
             if image is None:  # one unreadable file: skipped and named
                 self.skipped.append(file.name)
+                self.first_skip_reason = (self.first_skip_reason
+                                          or 'not a file OpenCV decodes as an image')
                 continue
             if image.ndim == 3 and image.shape[2] == 4:
                 image = cv2.cvtColor(image, cv2.COLOR_BGRA2BGR)
@@ -60,7 +86,7 @@ class ImageFolder:
 class VideoFile:
     def __init__(self, path: Path):
         self.path = path
-        capture = cv2.VideoCapture(str(path))
+        capture = cv2.VideoCapture(opencv_path(path))
         ok = capture.isOpened() and capture.read()[0]
         fps = capture.get(cv2.CAP_PROP_FPS) if ok else 0.0
         self.count = int(capture.get(cv2.CAP_PROP_FRAME_COUNT)) if ok else 0
@@ -69,12 +95,13 @@ class VideoFile:
             raise InputError(f'{path}: not a readable video')
         self.period_ns = int(round(1e9 / fps)) if fps and fps > 0 else int(1e9 / 30)
         self.skipped = []  # OpenCV ends a video at a frame it cannot decode
+        self.first_skip_reason = None
 
     def __len__(self):
         return max(self.count, 0)
 
     def __iter__(self):
-        capture = cv2.VideoCapture(str(self.path))
+        capture = cv2.VideoCapture(opencv_path(self.path))
         try:
             index = 0
             while True:
@@ -117,6 +144,7 @@ class BagImages:
         finally:
             reader.close()
         self.skipped = []
+        self.first_skip_reason = None
 
     def __len__(self):
         return self.count
@@ -137,8 +165,9 @@ class BagImages:
                                                                                             'Image')
                                  else image_to_array(msg))
                     except (MessageError, SerdeError, ValueError, KeyError, IndexError,
-                            AssertionError):  # one undecodable message: skipped and named
+                            AssertionError) as error:  # one undecodable message: skipped, named
                         self.skipped.append(f'message {position}')
+                        self.first_skip_reason = self.first_skip_reason or one_line(error)
                         continue
                     yield Frame(index, stamp_ns(msg.header.stamp), image)
                     index += 1

@@ -6,8 +6,12 @@ import shutil
 from pathlib import Path
 
 import cv2
+import numpy as np
 
-from .frames import InputError
+from .frames import InputError, opencv_path
+
+# mp4v plays 1-120 fps wherever OpenCV's FFmpeg runs (0.001 or 30000 fps failed to open)
+VIDEO_FPS_RANGE = (1.0, 120.0)
 
 
 def temporary_file(path: Path) -> Path:
@@ -25,6 +29,8 @@ def folder_leftovers(path: Path):
 def atomic_path(path):
     """Yield a temporary path beside ``path``; rename it to ``path`` only if the block succeeds."""
     path = Path(path)
+    if path.is_dir():  # before the run, not at its end
+        raise IsADirectoryError(f'{path}: is a folder, not a file this run can replace')
     temporary = temporary_file(path)
     try:
         yield temporary
@@ -42,6 +48,9 @@ def atomic_folder(path):
     path = Path(path)
     if path.exists() and not path.is_dir():  # before the run, not at its end
         raise NotADirectoryError(f'{path}: is a file, not a folder this run can replace')
+    if path.is_dir() and not holds_only_our_images(path):
+        raise InputError(f'{path}: holds files that are not syba_ros output; pick another '
+                         f'output folder')
     temporary, earlier = folder_leftovers(path)
     for leftover in (temporary, earlier):  # left by a run that was killed
         shutil.rmtree(leftover, ignore_errors=True)
@@ -75,11 +84,16 @@ def remove_stale(*paths):
         if path.is_symlink():
             continue  # not ours: our outputs are plain files and folders
         if path.is_dir():
-            entries = list(path.iterdir())
-            if entries and all(p.is_file() and p.match('pair_*.png') for p in entries):
+            if any(path.iterdir()) and holds_only_our_images(path):
                 shutil.rmtree(path)
         elif path.exists():
             path.unlink()
+
+
+def holds_only_our_images(folder: Path) -> bool:
+    """Whether a folder holds nothing but ``pair_*.png`` files, as a run's image folders do:
+    only such a folder is replaced or removed, so one of the user's that has the name stays."""
+    return all(p.is_file() and p.match('pair_*.png') for p in folder.iterdir())
 
 
 def check_apart(input_path, outputs):
@@ -103,18 +117,25 @@ def atomic_csv(path, columns):
 
 
 def write_png(path, image):
-    """Write a PNG atomically; raise OSError if OpenCV cannot."""
+    """Write a PNG atomically; raise OSError if OpenCV cannot encode it. Encoded by OpenCV,
+    written by Python, so any folder name works."""
+    ok, data = cv2.imencode('.png', image)
+    if not ok:
+        raise OSError(f'{path}: cannot encode the image as PNG')
     with atomic_path(path) as temporary:
-        if not cv2.imwrite(str(temporary), image):
-            raise OSError(f'{path}: cannot write image')
+        np.asarray(data).tofile(temporary)
 
 
 class AtomicVideo:
-    """An mp4 video written under a temporary name and renamed on close()."""
+    """An mp4 video written under a temporary name and renamed on close(). It plays at
+    ``fps`` kept within VIDEO_FPS_RANGE. A path OpenCV cannot take is refused here, before
+    the run."""
 
     def __init__(self, path, fps):
-        self.path, self.fps = Path(path), fps
+        self.path = Path(path)
+        self.fps = min(max(fps, VIDEO_FPS_RANGE[0]), VIDEO_FPS_RANGE[1])
         self.temporary = temporary_file(self.path)
+        opencv_path(self.temporary)
         self.writer, self.size, self.frames = None, None, 0
 
     def write(self, image):
@@ -125,7 +146,8 @@ class AtomicVideo:
         if self.writer is None:
             height, width = image.shape[:2]
             self.size = (width, height)
-            self.writer = cv2.VideoWriter(str(self.temporary), cv2.VideoWriter_fourcc(*'mp4v'),
+            self.writer = cv2.VideoWriter(opencv_path(self.temporary),
+                                          cv2.VideoWriter_fourcc(*'mp4v'),
                                           self.fps, (width, height))
             if not self.writer.isOpened():
                 self.writer = None
@@ -153,7 +175,7 @@ class AtomicVideo:
 
 
 def _frame_count(path) -> int:
-    capture = cv2.VideoCapture(str(path))
+    capture = cv2.VideoCapture(opencv_path(path))
     try:
         return int(capture.get(cv2.CAP_PROP_FRAME_COUNT)) if capture.isOpened() else 0
     finally:
