@@ -151,6 +151,14 @@ def test_a_bag_with_several_image_topics_needs_one_picked(tmp_path):
                                          r"/right\)"):
         open_frames(bag, topic='/centre')
     assert open_frames(bag, topic='/right').topic == '/right'
+    # launch picks its camera by the same rule (it took the first, even an empty one)
+    from types import SimpleNamespace
+    from syba_ros.cli.launch import camera_choice
+
+    with pytest.raises(InputError, match=r'several image topics \(/left, /right\); pick one'):
+        camera_choice(SimpleNamespace(bag=str(bag), topic=None, transport=None))
+    assert camera_choice(SimpleNamespace(bag=str(bag), topic='right', transport=None)) == (
+        '/right', 'raw')
 
 
 def test_an_os_error_reads_path_and_reason_with_both_paths_of_a_rename(tmp_path):

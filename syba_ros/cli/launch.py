@@ -76,13 +76,16 @@ def _bag_camera(bag: Path):
 
 def camera_choice(args):
     """(topic, transport) of the camera: the options, checked against the bag when there is
-    one (its first image topic and that topic's type by default). A relative topic is taken
-    from the root namespace, where the nodes run."""
+    one (its image topic and that topic's type by default; a bag of several needs --topic, as
+    for `field`). A relative topic is taken from the root namespace, where the nodes run."""
     topic = args.topic and ('/' + args.topic.lstrip('/'))
     if not args.bag:
         transport = args.transport or 'raw'
         return topic or DEFAULT_CAMERA[transport], transport
     images = dict(_bag_camera(Path(args.bag)))
+    if not topic and len(images) > 1:
+        raise InputError(f'{args.bag}: several image topics ({", ".join(sorted(images))}); '
+                         f'pick one with --topic')
     topic = topic or next(iter(images))
     if topic not in images:
         raise InputError(f'{args.bag}: no image topic {topic} (has {", ".join(images)})')
