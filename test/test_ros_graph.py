@@ -582,6 +582,21 @@ def test_a_bag_loop_drops_the_old_pass_field_and_pairs_every_new_one(pairing):
     assert 'dropped field_waited_too_long' not in pairing.node.counts
 
 
+def wait_until_mapped(process, library, timeout_s=30.0):
+    """Return once the process has mapped a shared object whose path holds ``library`` (or has
+    ended); Linux's /proc tells."""
+    maps = Path(f'/proc/{process.pid}/maps')
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline and process.poll() is None:
+        try:
+            if library in maps.read_text():
+                return
+        except OSError:  # the process is gone
+            return
+        time.sleep(0.001)
+    pytest.fail(f'{library} never loaded (exit code {process.poll()})')
+
+
 @pytest.mark.parametrize('command, interrupted_code', [
     (['feature_matcher', '--ros-args', '-r', '__ns:=/loading'], 0),
     (['syba_ros', 'play', 'BAG'], 130),
@@ -589,13 +604,15 @@ def test_a_bag_loop_drops_the_old_pass_field_and_pairs_every_new_one(pairing):
 @pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_early_in_the_start_stops_without_a_traceback(command, interrupted_code,
                                                                signum, bag, ros_env):
-    """Sent 0.1 s in, while Python loads rclpy, numpy and OpenCV: no KeyboardInterrupt or
-    ImportError traceback, no death by the signal; a node ends as a stopped node does (0), a
-    tool as an interrupted run does (130)."""
+    """Sent while Python loads rclpy, numpy and OpenCV: no KeyboardInterrupt or ImportError
+    traceback, no death by the signal; a node ends as a stopped node does (0), a tool as an
+    interrupted run does (130). The signal goes once numpy's C extension is mapped: the
+    executables hold signals from before that import (a fixed 0.1 s landed, on a loaded
+    machine, in the interpreter's own start, which no Python code can guard)."""
     command = [str(bag) if word == 'BAG' else word for word in command]
     process = subprocess.Popen(module_command(*command), env=ros_env,
                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    time.sleep(0.1)
+    wait_until_mapped(process, '_multiarray_umath')
     process.send_signal(signum)
     _, stderr = process.communicate(timeout=30)
     assert process.returncode == interrupted_code, stderr
