@@ -7,6 +7,7 @@ message not killing a node, clean SIGINT shutdowns, and play + record keeping ev
 """
 import os
 import random
+import re
 import signal
 import subprocess
 import sys
@@ -667,15 +668,19 @@ def test_an_exception_in_rclpys_own_callback_is_counted_not_fatal(ros_env):
         assert listener.wait_for(lambda: clock.get_subscription_count() > 0, 20.0)
         negative = Clock()
         negative.clock.sec = -5
-        clock.publish(negative)
-        time.sleep(1.5)
+        # again and again for 2 s: the node's reader may match the writer after the writer
+        # has matched it (discovery is not symmetric), and a loaded machine is slow to
+        for _ in range(20):
+            clock.publish(negative)
+            time.sleep(0.1)
         assert process.poll() is None, process.communicate()[1]
         process.send_signal(signal.SIGINT)
         _, stderr = process.communicate(timeout=30)
     finally:
         listener.close()
     assert process.returncode == 0, stderr
-    assert 'Seconds value must not be negative' in stderr and 'callback errors: 1' in stderr
+    assert 'Seconds value must not be negative' in stderr, stderr
+    assert re.search(r'callback errors: [1-9]', stderr), stderr
 
 
 @pytest.mark.parametrize('ros_args', [('--params-file', '/no/such/params.yaml'),
