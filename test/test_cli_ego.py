@@ -114,3 +114,90 @@ def test_a_histogram_with_non_finite_votes_still_draws():
     histogram[[3, 7]] = (np.inf, np.nan)
     for peak in (np.inf, np.nan, 10.0):
         assert draw_histogram(histogram, edges, (400, 200), 'left', peak).shape == (200, 400, 3)
+
+
+def turn_folder(tmp_path, name, order, crop_from=None):
+    """KITTI's right-turn clip played in the given frame order into tmp_path/name: forward
+    pairs pan right, a step back pans left. Frames from position `crop_from` on are cut to
+    1000x360 (a resolution change; the motion in the image stays the same)."""
+    source = KITTI / 'seqB_right_turn' / 'image_l'
+    if not source.is_dir():
+        pytest.skip(f'{source} not available')
+    folder = tmp_path / name
+    folder.mkdir()
+    for position, frame in enumerate(order):
+        image = cv2.imread(str(source / f'{frame:06d}.png'), cv2.IMREAD_GRAYSCALE)
+        if crop_from is not None and position >= crop_from:
+            image = image[8:368, 120:1120]
+        cv2.imwrite(str(folder / f'{position:06d}.png'), image)
+    return folder
+
+
+FOE_AND_TTC = ('foe_x', 'foe_y', 'min_ttc_frames', 'min_ttc_s')
+
+
+def test_foe_and_time_to_contact_are_written_only_for_approaching_pairs(tmp_path):
+    """On a right turn (pan_right pairs) the FOE and time-to-contact columns stay empty: the
+    formula assumes a camera translating forward."""
+    folder = turn_folder(tmp_path, 'turn', [12, 13, 14, 15])
+    out = tmp_path / 'out'
+    assert main(['ego', str(folder), '-o', str(out), '--quiet']) == 0
+    rows = read_csv_rows(out / 'ego_motion.csv')
+    assert [r['motion'] for r in rows] == ['pan_right'] * 3
+    for row in rows:
+        assert all(row[column] == '' for column in FOE_AND_TTC), row
+
+
+def test_approaching_pairs_do_get_foe_and_time_to_contact(kitti_folder, tmp_path):
+    """The other side of the rule: driving straight, every pair has an FOE inside the frame's
+    margin and a finite positive time to contact."""
+    out = tmp_path / 'out'
+    assert main(['ego', str(kitti_folder), '-o', str(out), '--quiet']) == 0
+    for row in read_csv_rows(out / 'ego_motion.csv'):
+        assert row['motion'] == 'approaching'
+        assert all(row[column] != '' for column in FOE_AND_TTC), row
+        assert float(row['min_ttc_frames']) > 0
+
+
+def test_the_abrupt_column_marks_a_turn_spliced_into_the_clip(tmp_path, capsys):
+    """Three pairs panning right, then the clip steps back (pans left): that pair is a class
+    flip, abrupt = 1 with its reason; the column agrees with the reason and the summary count."""
+    folder = turn_folder(tmp_path, 'splice', [12, 13, 14, 15, 14])
+    out = tmp_path / 'out'
+    assert main(['ego', str(folder), '-o', str(out), '--quiet']) == 0
+    rows = read_csv_rows(out / 'ego_motion.csv')
+    assert [r['motion'] for r in rows] == ['pan_right'] * 3 + ['pan_left']
+    assert [r['abrupt'] for r in rows] == ['0', '0', '0', '1']
+    assert 'class pan_right -> pan_left' in rows[3]['abrupt_reason']
+    assert all(r['abrupt'] == str(int(bool(r['abrupt_reason']))) for r in rows)
+    assert capsys.readouterr().out.strip().endswith(
+        f'4 pairs: pan_left 1, pan_right 3; 1 abrupt; wrote {out / "ego_motion.csv"}')
+
+
+def test_a_resolution_change_forgets_the_history(tmp_path):
+    """The same splice with the frames after the turn at another size: the frame where the size
+    changes has no field, the classifier starts again, so the pan left that follows has no
+    history to break with and is not abrupt."""
+    folder = turn_folder(tmp_path, 'resized', [12, 13, 14, 15, 15, 14, 13], crop_from=4)
+    out = tmp_path / 'out'
+    assert main(['ego', str(folder), '-o', str(out), '--quiet']) == 0
+    rows = read_csv_rows(out / 'ego_motion.csv')
+    assert [int(r['pair']) for r in rows] == [0, 1, 2, 4, 5]  # no pair 3 across the change
+    assert [r['motion'] for r in rows] == ['pan_right'] * 3 + ['pan_left'] * 2
+    assert [r['abrupt'] for r in rows] == ['0'] * 5
+    assert all(r['abrupt_reason'] == '' for r in rows)
+
+
+def test_time_to_contact_in_seconds_uses_the_stamps_period(kitti_folder, tmp_path):
+    """At --fps 25 the frames are 40 ms apart: stamp_ns = frame index * 40 ms and
+    min_ttc_s = min_ttc_frames * 0.04 s (not the default 10 fps period)."""
+    out = tmp_path / 'out'
+    assert main(['ego', str(kitti_folder), '-o', str(out), '--quiet', '--fps', '25']) == 0
+    rows = read_csv_rows(out / 'ego_motion.csv')
+    assert len(rows) == 3
+    for row in rows:
+        assert int(row['stamp_ns']) == (int(row['pair']) + 1) * 40_000_000
+        assert row['min_ttc_frames'] != ''
+        # rounded to 0.01 s and 0.1 frame, the two agree within 0.005 + 0.05 * 0.04 = 0.007 s
+        assert float(row['min_ttc_s']) == pytest.approx(float(row['min_ttc_frames']) * 0.04,
+                                                        abs=0.0075)

@@ -393,3 +393,156 @@ def test_magnitude_and_count_weighting_vote_differently():
     assert by_count.left_histogram[bin_up] == short_up.sum()
     assert by_length.motion == 'pan_right'
     assert by_count.motion == 'uncertain'
+
+
+# --- abrupt-motion rules and the decision's edge cases, each from a closed-form field ---------
+
+def column_field(uv_per_half, per_half=60):
+    """Noise-free field: `per_half` vectors in each half (columns x=100 and x=1100), the left
+    ones moving by uv_per_half[0], the right ones by uv_per_half[1] (None = not moving)."""
+    points = np.float32([(x, 10 + 6 * k) for x in (100, 1100) for k in range(per_half)])
+    uv = np.zeros_like(points)
+    for half, displacement in enumerate(uv_per_half):
+        if displacement is not None:
+            uv[half * per_half:(half + 1) * per_half] = displacement
+    return field_of(uv, points, noise=0.0)
+
+
+def stream(classifier, fields):
+    return [classifier.update(f) for f in fields]
+
+
+@pytest.mark.parametrize('min_history', [1, 3, 4])
+def test_nothing_is_abrupt_before_min_history_pairs_of_history(min_history):
+    """A pan left after min_history - 1 steady pans right is not abrupt; after min_history it
+    is (a class flip)."""
+    config = EgoMotionConfig(min_history=min_history)
+    pan_right, pan_left = column_field(((-8.0, 0.0),) * 2), column_field(((8.0, 0.0),) * 2)
+    short = EgoMotionClassifier(config)
+    stream(short, [pan_right] * (min_history - 1))
+    early = short.update(pan_left)
+    assert early.motion == 'pan_left' and not early.abrupt and early.abrupt_reason == ''
+    enough = EgoMotionClassifier(config)
+    assert not any(r.abrupt for r in stream(enough, [pan_right] * min_history))
+    flip = enough.update(pan_left)
+    assert flip.abrupt and 'class pan_right -> pan_left' in flip.abrupt_reason
+
+
+@pytest.mark.parametrize('before, after, fires', [
+    (10.0, 2.0, True),    # a drop by 5: hard braking
+    (10.0, 4.0, True),    # a drop by exactly magnitude_jump_ratio (2.5) fires
+    (10.0, 4.25, False),  # a drop by 2.35 does not
+    (2.0, 10.0, True),    # the same steps upwards
+    (4.0, 10.0, True),
+    (4.25, 10.0, False),
+])
+def test_a_speed_change_either_way_is_abrupt_from_magnitude_jump_ratio(before, after, fires):
+    """The magnitude rule is symmetric: a median length falling as well as rising by
+    magnitude_jump_ratio or more against the history's median fires, with both medians named."""
+    classifier = EgoMotionClassifier()
+    history = stream(classifier, [column_field(((-before, 0.0),) * 2)] * 5)
+    assert not any(r.abrupt for r in history)
+    assert history[-1].median_magnitude == pytest.approx(before, abs=1e-4)
+    current = classifier.update(column_field(((-after, 0.0),) * 2))
+    assert current.motion == 'pan_right'  # same class, same peaks: only the speed changed
+    assert current.abrupt == fires
+    assert current.abrupt_reason == (
+        f'median magnitude {before:.1f} -> {after:.1f} px' if fires else '')
+
+
+def test_lengths_under_the_floor_count_as_the_floor():
+    """A stopped camera's jitter (0.1 px median, then 0.4 px) is no speed change: both medians
+    count as the 1 px floor."""
+    classifier = EgoMotionClassifier()
+    stream(classifier, [column_field(((0.1, 0.0),) * 2)] * 5)
+    current = classifier.update(column_field(((0.4, 0.0),) * 2))
+    assert current.motion == 'stationary' and not current.abrupt
+
+
+def test_an_uncertain_pair_after_a_steady_stream_is_no_class_flip():
+    """Uncertain is not a class that breaks with history: a vertical field (no Table-1 row) of
+    the same speed after steady pans raises no warning at all."""
+    classifier = EgoMotionClassifier()
+    stream(classifier, [column_field(((-8.0, 0.0),) * 2)] * 5)
+    current = classifier.update(column_field(((0.0, -8.0),) * 2))
+    assert current.motion == 'uncertain'
+    assert not current.abrupt and current.abrupt_reason == ''
+
+
+def test_orientation_history_uses_only_table_1_pairs():
+    """The orientation rule averages the peaks of the history's Table-1 pairs only: upward
+    peaks (0 deg) of uncertain pairs neither pull the mean towards them nor count towards
+    min_history."""
+    pan = column_field(((-8.0, 0.0),) * 2)  # peaks -90
+    up = column_field(((0.0, -8.0),) * 2)  # uncertain, peaks 0
+    assert classify(up).motion == 'uncertain' and classify(up).left_peak_deg == pytest.approx(0)
+    # 3 pans and 2 uncertain pairs: mean -90 over the pans; a peak at -130 is 40 deg away (< 60).
+    # Averaged with the uncertain peaks the mean would be -56 deg and -130 would be 74 away.
+    classifier = EgoMotionClassifier()
+    stream(classifier, [pan, up, pan, up, pan])
+    slanted = classifier.update(column_field((pointing(-130.0, 8.0),) * 2))
+    assert slanted.motion == 'pan_right'
+    assert slanted.left_peak_deg == pytest.approx(-130.0)
+    assert not slanted.abrupt and slanted.abrupt_reason == ''
+    # 2 pans (fewer than min_history = 3 Table-1 pairs) and 3 uncertain: no orientation rule,
+    # and the 2 pans are not more than half of 5 pairs, so a pan left is not abrupt either
+    classifier = EgoMotionClassifier()
+    stream(classifier, [up, pan, up, pan, up])
+    turned = classifier.update(column_field(((8.0, 0.0),) * 2))
+    assert turned.motion == 'pan_left' and not turned.abrupt
+
+
+@pytest.mark.parametrize('n_left, motion', [(5, 'uncertain'), (9, 'uncertain'),
+                                            (10, 'pan_right')])
+def test_a_half_needs_min_vectors_moving_vectors_for_a_peak(n_left, motion):
+    """A half with fewer than min_vectors (10) moving vectors has no peak (nan) and the pair is
+    uncertain, however clear the other half; with 10 it has a peak and decides."""
+    points = np.float32([(100, 10 + 30 * k) for k in range(n_left)] +
+                        [(1100, 10 + 6 * k) for k in range(60)])
+    result = classify(field_of((-8.0, 0.0), points, noise=0.0))
+    assert (result.n_left, result.n_right, result.n_moving) == (n_left, 60, n_left + 60)
+    assert result.motion == motion
+    assert math.isnan(result.left_peak_deg) == (n_left < 10)
+    assert result.right_peak_deg == pytest.approx(-90.0)
+    if n_left >= 10:
+        assert result.left_peak_deg == pytest.approx(-90.0)
+
+
+@pytest.mark.parametrize('n_vectors, n_moving, fraction, motion, confidence', [
+    (100, 0, 0.3, 'stationary', 1.0),        # a still camera, nothing moving
+    (100, 5, 0.3, 'stationary', 1 - 0.05 / 0.3),   # 5 moving: fewer than min_vectors move
+    (100, 10, 0.3, 'stationary', 1 - 0.10 / 0.3),
+    (100, 20, 0.3, 'stationary', 1 - 0.20 / 0.3),
+    (100, 10, 0.5, 'stationary', 1 - 0.10 / 0.5),
+    (10, 0, 0.3, 'stationary', 1.0),         # exactly min_vectors vectors is enough evidence
+    (9, 0, 0.3, 'uncertain', 0.0),           # fewer is not
+])
+def test_stationary_is_judged_on_all_vectors_with_its_documented_confidence(
+        n_vectors, n_moving, fraction, motion, confidence):
+    """Stationary needs min_vectors vectors in the field, not min_vectors *moving* ones, and its
+    confidence is 1 - moving share / stationary_fraction."""
+    points = np.float32([(100 + 1000 * (k % 2), 10 + 3 * k) for k in range(n_vectors)])
+    uv = np.zeros_like(points)
+    uv[:n_moving] = (0.0, 4.0)
+    result = classify(field_of(uv, points, noise=0.0),
+                      EgoMotionConfig(stationary_fraction=fraction))
+    assert (result.n_vectors, result.n_moving) == (n_vectors, n_moving)
+    assert result.motion == motion
+    assert result.confidence == pytest.approx(confidence, abs=1e-12)
+
+
+def test_halves_are_split_by_each_vectors_midpoint():
+    """A vector belongs to the half its midpoint lies in (split at 0.5 * (1240 - 1) = 619.5):
+    600 -> 630 (midpoint 615) is left, 640 -> 610 (midpoint 625) is right; reversing keeps
+    both halves, mirroring swaps them."""
+    ys = np.arange(10, 370, 6, dtype=np.float32)
+    rightwards = np.stack([np.full_like(ys, 600.0), ys], axis=1)  # to x = 630
+    leftwards = np.stack([np.full_like(ys, 640.0), ys], axis=1)  # to x = 610
+    points = np.vstack([rightwards, leftwards[:20]])
+    uv = np.vstack([np.tile(np.float32([30.0, 0.0]), (len(ys), 1)),
+                    np.tile(np.float32([-30.0, 0.0]), (20, 1))])
+    field = field_of(uv, points, noise=0.0)
+    for variant, halves in ((field, (len(ys), 20)), (field.reversed(), (len(ys), 20)),
+                            (field.mirrored(), (20, len(ys)))):
+        result = classify(variant)
+        assert (result.n_left, result.n_right) == halves
