@@ -409,3 +409,152 @@ def test_statuses_name_the_image_frame_id():
                                        header(frame_id='cam_left'))
     assert [s.hardware_id for s in warnings.status] == ['cam_left', 'cam_left']
     assert warnings.header.frame_id == 'cam_left'
+
+
+# --- What the mutation review found unpinned ----------------------------------------------
+
+@pytest.mark.parametrize('n', [0, 1, 37])
+def test_a_published_cloud_says_its_row_is_width_points_long(n):
+    """height 1, so row_step (bytes in a row) is point_step x width, as a reader by rows needs."""
+    msg = over_the_wire(motion_field_to_cloud(random_field(n), header(), 5))
+    assert msg.height == 1 and msg.width == n
+    assert msg.row_step == msg.point_step * msg.width == len(msg.data)
+    points = np.zeros(4, [('a', '<f8'), ('b', '<u1')])
+    msg = array_to_cloud(points)
+    assert (msg.point_step, msg.row_step) == (points.dtype.itemsize, 4 * points.dtype.itemsize)
+
+
+def two_row_cloud(padding):
+    """The 6 points of a field as a 2 x 3 cloud, each row followed by `padding` bytes."""
+    field = random_field(6)
+    msg = motion_field_to_cloud(field, header())
+    rows = np.frombuffer(bytes(msg.data), np.uint8).reshape(2, 3 * msg.point_step)
+    msg.data = np.hstack([rows, np.full((2, padding), 0xee, np.uint8)]).tobytes()
+    msg.height, msg.width, msg.row_step = 2, 3, 3 * msg.point_step + padding
+    return msg, field
+
+
+def test_a_cloud_of_padded_rows_is_refused_and_of_packed_rows_read():
+    """Rows of height > 1 clouds are read as packed: a row_step beyond width x point_step
+    (padding the reader would take for points) is refused; a packed 2 x 3 cloud is 6 points."""
+    msg, field = two_row_cloud(0)
+    assert_same_field(cloud_to_motion_field(msg), field)
+    msg, _ = two_row_cloud(8)
+    with pytest.raises(MessageError, match='padded rows'):
+        cloud_to_motion_field(msg)
+
+
+def test_a_read_point_field_of_several_values_is_refused():
+    """A field the reader uses must hold one value a point (count 1): a 'u' of count 2 is a
+    layout this reader does not understand, so the cloud is refused, not read half."""
+    msg = motion_field_to_cloud(random_field(4), header())
+    [u] = [f for f in msg.fields if f.name == 'u']
+    u.count = 2
+    with pytest.raises(MessageError, match="'u' has count 2"):
+        cloud_to_motion_field(msg)
+
+
+@pytest.mark.parametrize('field_name, value', [
+    ('distance', 2.0 ** 31), ('gap', 2.0 ** 31), ('distance', -2.0 ** 32), ('gap', 1e12)])
+def test_scores_beyond_int32_are_refused_not_wrapped(field_name, value):
+    """Scores become int32: an integer value of 2**31 or more in size (1e12) is a bad
+    message, not wrapped round to another score."""
+    msg = motion_field_to_cloud(random_field(5))
+    points = cloud_to_array(msg).copy()
+    points[field_name][2] = value
+    msg.data = points.tobytes()
+    with pytest.raises(MessageError, match=f'{field_name} must hold integers'):
+        cloud_to_motion_field(msg)
+
+
+def test_the_largest_int32_scores_are_kept():
+    """2**31 - 128 (float32's largest integer under 2**31) still reads as that score."""
+    msg = motion_field_to_cloud(random_field(5))
+    points = cloud_to_array(msg).copy()
+    points['distance'][2] = points['gap'][3] = 2.0 ** 31 - 128
+    msg.data = points.tobytes()
+    field = cloud_to_motion_field(msg)
+    assert field.distance[2] == field.gap[3] == 2 ** 31 - 128
+
+
+def test_points_disagreeing_on_the_image_height_are_refused():
+    """Every point carries the same image size: one point with another height is refused, as
+    one with another width is."""
+    msg = motion_field_to_cloud(random_field(5))
+    points = cloud_to_array(msg).copy()
+    points['image_height'][2] = 99
+    msg.data = points.tobytes()
+    with pytest.raises(MessageError, match='disagree on the image size'):
+        cloud_to_motion_field(msg)
+
+
+def test_a_field_image_size_over_8k_pixels_is_refused():
+    """16384 px a side is allowed, but 16384 x 16384 is more than 7680 x 4320 pixels."""
+    msg = motion_field_to_cloud(random_field(5, (16384, 16384)))
+    with pytest.raises(MessageError, match='is not a size'):
+        cloud_to_motion_field(msg)
+
+
+@pytest.mark.parametrize('width, height', [(29, 30), (30, 29), (16384, 2100)])
+def test_camera_images_narrower_than_a_region_or_over_8k_pixels_are_refused(width, height):
+    """Either side under 30 px, or more than 7680 x 4320 pixels in all, is refused for its
+    size before the data is looked at."""
+    from types import SimpleNamespace
+    msg = SimpleNamespace(encoding='mono8', height=height, width=width, step=width,
+                          is_bigendian=0, data=b'')
+    with pytest.raises(MessageError, match='smaller than the 30x30|more than .* pixels'):
+        image_to_array(msg)
+
+
+def test_numbers_in_statuses_round_trip_exactly():
+    """Values are written as repr: 0.1 + 0.2, 1/3 and 1234567.891 decode to the same floats."""
+    exact = VehicleWarning(3, 'passing', 'WARN', 0.1 + 0.2, 1234567.891, 80.0, 60.0, 1 / 3,
+                           -2 / 3, 1e-7, 12.345678901, 7)
+    [decoded] = decode_warnings(over_the_wire(warnings_to_diagnostics([exact], header())))
+    assert (decoded.x, decoded.y) == (0.1 + 0.2, 1234567.891)
+    assert decoded.extra['vx'] == 1 / 3 and decoded.extra['vy'] == -2 / 3
+    assert decoded.extra['scale_rate'] == 1e-7 and decoded.extra['ttc_s'] == 12.345678901
+    ego = decode_ego_motion(ego_motion_to_diagnostics(ego_result(confidence=1 / 3,
+                                                                 median_magnitude=33.8000001),
+                                                      header()))
+    assert (ego.confidence, ego.median_magnitude) == (1 / 3, 33.8000001)
+
+
+@pytest.mark.parametrize('fmt', ['16UC1; compressedDepth png', '32FC1; compressedDepth png',
+                                 'compressedDepth'])
+def test_compressed_depth_images_are_refused_even_when_their_png_decodes(fmt):
+    """compressedDepth carries depth, not a camera image: refused by its format, even with a
+    payload that is a plain 16-bit PNG."""
+    from types import SimpleNamespace
+    ok, png = cv2.imencode('.png', ramp(40, 50, 29).astype(np.uint16))
+    assert ok
+    with pytest.raises(MessageError, match='unsupported compressed format'):
+        compressed_to_array(SimpleNamespace(format=fmt, data=png.tobytes()))
+
+
+def test_marker_label_sits_above_its_box_and_the_outline_is_two_pixels_wide():
+    """At 1 px = 1 cm: the label starts at the box's left edge, 8 px above its top (inside
+    one 12 px text height); the LINE_STRIP outline is 2 px wide."""
+    from syba_ros.ros.conversions import MARKER_METRES_PER_PIXEL as scale
+    from visualization_msgs.msg import Marker
+
+    markers = warnings_to_markers([vehicle()]).markers
+    [box] = [m for m in markers if m.type == Marker.LINE_STRIP]
+    [label] = [m for m in markers if m.type == Marker.TEXT_VIEW_FACING]
+    top = min(p.y for p in box.points)
+    assert top == pytest.approx(150.5 * scale)
+    assert label.pose.position.x == pytest.approx(100.0 * scale)
+    assert label.pose.position.y == pytest.approx(top - 8 * scale)
+    assert top - label.scale.z < label.pose.position.y < top
+    assert box.scale.x == pytest.approx(2 * scale)
+
+
+@pytest.mark.parametrize('lifetime_s, sec, nanosec', [(0.5, 0, 500_000_000),
+                                                      (1.25, 1, 250_000_000), (2.0, 2, 0)])
+def test_markers_live_for_their_lifetime_fractions_included(lifetime_s, sec, nanosec):
+    """Box and label last lifetime_s (0.5 s by default, as documented), not its whole seconds:
+    a lifetime of 0 would make them last forever in RViz."""
+    markers = over_the_wire(warnings_to_markers([vehicle()], header(), lifetime_s)).markers[1:]
+    assert [(m.lifetime.sec, m.lifetime.nanosec) for m in markers] == [(sec, nanosec)] * 2
+    default = warnings_to_markers([vehicle()]).markers[1]
+    assert (default.lifetime.sec, default.lifetime.nanosec) == (0, 500_000_000)

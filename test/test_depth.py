@@ -241,3 +241,82 @@ def test_time_to_contact_ignores_vectors_near_the_focus():
     far_only = estimate_depth(field, DepthConfig(ttc_min_radius_px=50.0))
     assert np.isnan(far_only.ttc_frames[cell])
     assert far_only.ttc_frames[0, 0] == pytest.approx(12.0, rel=0.01)  # 300 px out: kept
+
+
+def expansion_with_stray_vectors(share, seed, foe=(300.0, 170.0), size=(640, 360)):
+    """radial_field's exact expansion (time to contact 12 frames) plus `share` as many
+    mismatches: 3-15 px vectors in random directions at random places."""
+    field = radial_field(foe, 12.0, size)
+    rng = np.random.default_rng(seed)
+    n = int(share * len(field))
+    cur = rng.uniform((0, 0), size, (n, 2))
+    angle, length = rng.uniform(0, 2 * np.pi, n), rng.uniform(3.0, 15.0, n)
+    prev = cur - np.stack([np.cos(angle), np.sin(angle)], axis=1) * length[:, None]
+    prev = np.vstack([field.prev_points, prev]).astype(np.float32)
+    cur = np.vstack([field.cur_points, cur]).astype(np.float32)
+    return MotionField(prev, cur, np.zeros(len(cur), np.int32), np.zeros(len(cur), np.int32),
+                       size)
+
+
+@pytest.mark.parametrize('seed', [0, 1, 2, 3])
+def test_stray_vectors_do_not_move_the_focus_of_expansion(seed):
+    """The refits drop lines beyond 3x the median line distance: 20 % mismatched vectors
+    leave the FOE of an exact expansion where it is (within 0.5 px)."""
+    field = expansion_with_stray_vectors(0.2, seed)
+    assert focus_of_expansion(field, DepthConfig()) == pytest.approx((300.0, 170.0), abs=0.5)
+
+
+def test_sub_threshold_vectors_take_no_part_in_the_focus_of_expansion():
+    """Only vectors at least thresholds_px[0] long define the FOE: adding twice as many
+    1-1.9 px jitter vectors (random directions) leaves the FOE exactly where the expansion
+    alone puts it; with a first threshold of 0.5 px they count, and the FOE moves or goes."""
+    expansion = radial_field((300.0, 170.0), 12.0)
+    keep = expansion.magnitude >= 2.0
+    expansion = expansion.select(keep)  # the expansion's own short vectors near the FOE out
+    rng = np.random.default_rng(5)
+    n = 2 * len(expansion)
+    cur = rng.uniform((0, 0), (640, 360), (n, 2))
+    angle, length = rng.uniform(0, 2 * np.pi, n), rng.uniform(1.0, 1.9, n)
+    prev = cur - np.stack([np.cos(angle), np.sin(angle)], axis=1) * length[:, None]
+    field = MotionField(np.vstack([expansion.prev_points, prev]).astype(np.float32),
+                        np.vstack([expansion.cur_points, cur]).astype(np.float32),
+                        np.zeros(len(expansion) + n, np.int32),
+                        np.zeros(len(expansion) + n, np.int32), (640, 360))
+    alone = focus_of_expansion(expansion, DepthConfig())
+    assert alone == pytest.approx((300.0, 170.0), abs=0.01)
+    assert focus_of_expansion(field, DepthConfig()) == pytest.approx(alone, abs=1e-6)
+    lower = focus_of_expansion(field, DepthConfig(thresholds_px=(0.5, 5.0, 10.0, 20.0)))
+    assert lower is None or lower != pytest.approx(alone, abs=0.5)
+
+
+@pytest.mark.parametrize('foe, found', [
+    ((300.0, 359 + 170.0), True),  # below the image by 0.47 of its height
+    ((300.0, 359 + 200.0), False),  # 0.56 of its height (but only 0.31 of its width)
+    ((300.0, -170.0), True),
+    ((300.0, -200.0), False),
+    ((639 + 300.0, 170.0), True),  # beside it by 0.47 of its width
+    ((639 + 340.0, 170.0), False),
+])
+def test_the_focus_may_lie_outside_the_image_by_foe_margin_of_its_size(foe, found):
+    """foe_margin (0.5) is a fraction of the image's width horizontally and of its height
+    vertically: 640x360 lets the FOE lie up to 320 px beside it and 180 px above or below."""
+    field = radial_field(foe, 12.0)
+    result = focus_of_expansion(field, DepthConfig())
+    if found:
+        assert result == pytest.approx(foe, abs=0.5)
+    else:
+        assert result is None
+
+
+def test_a_vector_counts_in_the_cell_of_its_current_point():
+    """Cells take their vectors by the current point: vectors moving 40 px straight down
+    from the top row of cells into the second give the second row its length, not the first."""
+    prev = np.float32([[8, 10], [14, 15], [20, 20], [72, 40], [78, 45]])
+    uv = np.float32([[0, 40]] * 3 + [[0, -30]] * 2)  # the last two move up into row 0
+    field = MotionField.from_displacements(prev + uv, uv, image_size=SIZE)
+    result = estimate_depth(field, RAW_LENGTHS)
+    assert result.cell_magnitude[1, 0] == pytest.approx(40.0)  # current points y 50-60
+    assert np.isnan(result.cell_magnitude[0, 0])  # where they came from
+    assert result.cell_magnitude[0, 2] == pytest.approx(30.0)  # current y 10-15, from y 40-45
+    assert np.isnan(result.cell_magnitude[1, 2])
+    assert result.cell_classes[1, 0] == 4 and result.cell_classes[0, 2] == 4
