@@ -191,3 +191,63 @@ def test_a_textured_near_vehicle_does_not_outvote_the_road():
     assert alignment.inlier_mask[120:].all() and not alignment.inlier_mask[:120].any()
     np.testing.assert_allclose(alignment.homography, [[1, 0, 3], [0, 1, -2], [0, 0, 1]],
                                atol=1e-3)
+
+
+def noisy_known_warp(n=2000, outliers=300, seed=11):
+    """A known homography's field: n vectors with +-0.3 px uniform noise, the last
+    ``outliers`` of them moved 5-30 px off it per axis (things moving), and the truth."""
+    from syba_ros.core.alignment import transform_points
+
+    rng = np.random.default_rng(seed)
+    known = np.array([[1.02, 0.01, -4.0], [-0.008, 1.01, 3.0], [2e-5, -1e-5, 1.0]])
+    prev = rng.uniform((0, 0), (320, 240), (n, 2))
+    cur = transform_points(prev, known) + rng.uniform(-0.3, 0.3, (n, 2))
+    cur[n - outliers:] += rng.uniform(5, 30, (outliers, 2)) * rng.choice([-1, 1], (outliers, 2))
+    inlier = np.arange(n) < n - outliers
+    return field_from_points(prev, cur), known, inlier
+
+
+def test_the_fit_is_refitted_by_least_squares_on_all_its_inliers():
+    """With far more vectors than the balanced RANSAC sample holds (at most 4 x 48), the
+    homography is the least-squares fit on all the vectors it explains, not the sample's."""
+    from syba_ros.core.alignment import transform_points
+
+    field, known, inlier = noisy_known_warp()
+    alignment = estimate_alignment(field)
+    assert alignment.ok
+    np.testing.assert_array_equal(alignment.inlier_mask, inlier)  # noise <= 0.43 px < 1 px
+    prev, cur = field.prev_points.astype(np.float64), field.cur_points.astype(np.float64)
+    least_squares, _ = cv2.findHomography(prev[inlier], cur[inlier], 0)
+    grid = np.stack(np.meshgrid(np.linspace(0, 319, 9), np.linspace(0, 239, 7)), -1)
+    grid = grid.reshape(-1, 2)
+    got = transform_points(grid, alignment.homography)
+    np.testing.assert_allclose(got, transform_points(grid, least_squares), atol=5e-3)
+    # 1700 vectors of 0.17 px noise: the fit is far better than any one vector
+    assert np.abs(got - transform_points(grid, known)).max() < 0.1
+
+
+def test_inlier_ratio_is_inliers_over_all_the_fields_vectors():
+    """inlier_ratio = inliers / len(field) (1700 of 2000 here), not over the RANSAC sample."""
+    field, _, inlier = noisy_known_warp()
+    alignment = estimate_alignment(field)
+    assert alignment.inliers == inlier.sum() == 1700
+    assert alignment.inlier_ratio == pytest.approx(1700 / 2000)
+
+
+def test_a_warp_that_folds_the_background_behind_the_camera_is_degenerate():
+    """A homography whose w changes sign among the inliers (the line at infinity crosses the
+    background) folds part of it behind the camera: degenerate, even though it fits every
+    vector exactly and keeps the area at the inliers' centre (a camera cannot do that)."""
+    from syba_ros.core.alignment import transform_points
+
+    rng = np.random.default_rng(12)
+    a = -1 / 250.0  # w = 1 - x / 250: negative right of x = 250
+    prev = np.vstack([rng.uniform((0, 0), (200, 240), (50, 2)),  # w 1 .. 0.2
+                      rng.uniform((290, 0), (300, 240), (10, 2))])  # w -0.16 .. -0.2
+    centre_w = 1 + a * prev[:, 0].mean()
+    s = np.sqrt(centre_w ** 3)  # det(H) / centre_w^3 = 1: no area change at the centre
+    fold = np.array([[s, 0, 0], [0, s, 0], [a, 0, 1]])
+    w = 1 + a * prev[:, 0]
+    assert (w < 0).sum() == 10 and (w > 0).sum() == 50
+    alignment = estimate_alignment(field_from_points(prev, transform_points(prev, fold)))
+    assert alignment.status == DEGENERATE and alignment.homography is None

@@ -711,3 +711,99 @@ def test_background_model_is_a_plain_average_then_forgets_exponentially():
     assert mean_is(115.0)
     model.learn(np.full((4, 4), 140.0, np.float32), background, not_quiet)
     assert mean_is(121.25) and not mean_is(120.0)
+
+
+def test_the_frame_clock_leaves_near_duplicate_stamps_out_of_the_period():
+    """Intervals under half their median are near-duplicates and do not count towards the
+    frame: stamps 0, 40, 41, 80, 120 ms give a 40 ms frame, not 1 ms."""
+    from syba_ros.core.monitor import FrameClock
+
+    clock = FrameClock()
+    frames = [clock.tick(ms * 1_000_000) for ms in (0, 40, 41, 80, 120)]
+    assert clock.period_s == pytest.approx(0.04)
+    # at 80 ms the frame is the median of 40 and 39 ms (the 1 ms interval left out)
+    assert frames == pytest.approx([1, 1, 0.5, 39 / 39.5, 1])
+
+
+def test_a_moving_camera_resets_the_still_cameras_background_model():
+    """The background model holds only while the camera stands still: one pair with the
+    camera moving (every vector 3 px) drops it, and it starts over when the camera stops."""
+    from syba_ros.core.monitor import SurroundMonitor
+
+    frames = [gray_with_box(20 + 6 * k, 100) for k in range(5)]
+    monitor = SurroundMonitor()
+    for k in (1, 2, 3):
+        result = monitor.update(frames[k - 1], frames[k], still_field(), k * 40_000_000)
+        assert result.status == 'ok' and result.camera_still
+    assert monitor._background.fits(frames[0].shape)
+    moved = np.roll(frames[3], 3, axis=1)
+    field = still_field()
+    field = MotionField(field.prev_points, field.prev_points + [3.0, 0.0], field.distance,
+                        field.gap, field.image_size)
+    result = monitor.update(frames[3], moved, field, 4 * 40_000_000)
+    assert result.status == 'ok' and not result.camera_still
+    assert not monitor._background.fits(moved.shape) and not monitor._background.ready
+
+
+def test_a_failed_alignment_breaks_the_chain_of_earlier_frames():
+    """A pair that cannot be aligned (degenerate: random vectors) breaks the chain of
+    homographies: the next still pair is differenced as if it came first, not against a frame
+    difference_span pairs back through the failed pair."""
+    from syba_ros.core.monitor import SurroundMonitor
+
+    frames = [gray_with_box(20 + 6 * k, 100) for k in range(6)]
+    rng = np.random.default_rng(2)
+    noise = MotionField(np.float32(rng.uniform(0, 300, (40, 2))),
+                        np.float32(rng.uniform(0, 230, (40, 2))), np.zeros(40, np.int32),
+                        np.zeros(40, np.int32), (320, 240))
+
+    def last_mask(pairs):
+        monitor = SurroundMonitor()
+        for k, field in pairs:
+            result = monitor.update(frames[k - 1], frames[k], field, k * 40_000_000,
+                                    (k - 1) * 40_000_000)
+        return result
+
+    alone = last_mask([(5, still_field())]).difference_mask
+    assert np.count_nonzero(alone)
+    broken = last_mask([(1, still_field()), (2, still_field()), (3, still_field()),
+                        (4, noise), (5, still_field())])
+    assert broken.status == 'ok'
+    np.testing.assert_array_equal(broken.difference_mask, alone)
+
+
+@pytest.mark.parametrize('background_motion, still', [(0.0, True), (3.0, False)])
+def test_camera_is_still_judges_the_inlier_vectors_only(background_motion, still):
+    """camera_is_still is the median length of the *inlier* vectors below still_motion: a
+    still background under a majority of fast car vectors (outliers) is still; a moving
+    background under a majority of vectors that stay put (outliers: the bonnet) is not."""
+    from syba_ros.core.detection import camera_is_still
+
+    rng = np.random.default_rng(3)
+    prev = rng.uniform(0, 300, (50, 2)).astype(np.float32)
+    moves = np.zeros((50, 2), np.float32)
+    moves[:20] = (background_motion, 0.0)  # 20 background vectors, the inliers
+    moves[20:] = (10.0, 0.0) if still else (0.0, 0.0)  # 30 outliers
+    field = MotionField(prev, prev + moves, np.zeros(50, np.int32), np.zeros(50, np.int32),
+                        (320, 240))
+    mask = np.arange(50) < 20
+    homography = np.array([[1, 0, background_motion], [0, 1, 0], [0, 0, 1]])
+    alignment = Alignment(OK, homography, mask, 20, 0.4)
+    assert camera_is_still(field, alignment, 0.5) == still
+
+
+@pytest.mark.parametrize('gap, summed', [(0.5, 2.0), (5.0, 1.0)])
+def test_residual_chains_link_only_vectors_that_start_where_one_ended(gap, summed):
+    """A vector continues a chain only when it starts within LINK_DISTANCE (1 px) of where
+    one of the previous pair's vectors ended: 0.5 px away the two 1 px residuals add up, 5 px
+    away the second vector starts a chain of its own."""
+    from syba_ros.core.detection import ResidualChains
+
+    def pair(start):
+        return MotionField(np.array([start], np.float32), np.array([start + [1.0, 0.0]],
+                           np.float32), np.zeros(1, np.int32), np.zeros(1, np.int32), (320, 240))
+
+    chains = ResidualChains(span=2)
+    chains.update(pair(np.array([50.0, 50.0])), np.eye(3))  # ends at (51, 50)
+    np.testing.assert_allclose(chains.update(pair(np.array([51.0, 50.0 + gap])), np.eye(3)),
+                               [[summed, 0.0]], atol=1e-4)

@@ -208,3 +208,77 @@ def test_a_young_tracks_jitter_is_no_error():
     assert set(levels([box(1.06 if k % 2 else 1.0) for k in range(8)])) == {'WARN'}
     closing = levels([box(1.05 ** k) for k in range(12)])
     assert closing[:4] == ['WARN'] * 4 and 'ERROR' in closing[4:]
+
+
+def track_on_frames(frames, boxes, track_id=1):
+    """A track whose history is these (x, y, w, h) boxes on these frames of the stream."""
+    frames = list(frames)
+    return Track(track_id, boxes[-1], frames[0], frames[-1], hits=len(boxes),
+                 boxes=deque(zip(frames, boxes)))
+
+
+def test_a_side_lane_car_touching_the_bottom_edge_approaches_from_behind():
+    """approaching_from_behind also counts a box touching the bottom of the image (not its
+    side): a car in the right lane (o 1.16 -> 1.09 on the bottom row) whose inner edge moves
+    in 4 px a frame; lifted 20 px off the bottom it is clear of every border and is not."""
+    def boxes(bottom):
+        return [(550.0 - 4 * k, bottom - 60.0, 60.0, 60.0) for k in range(5)]
+
+    assert EventClassifier().classify(track_of(boxes(360.0)), (640, 360)) \
+        == 'approaching_from_behind'
+    assert EventClassifier().classify(track_of(boxes(340.0)), (640, 360)) \
+        != 'approaching_from_behind'
+
+
+@pytest.mark.parametrize('case', ['bottom', 'side'])
+def test_changing_lane_needs_a_box_clear_of_the_image_border(case):
+    """A box whose |o| falls faster than min_lateral_rate is changing_lane only when it is
+    clear of the image border; the same motion touching the bottom (or its own side) edge is
+    judged by the later rules: in the ego lane, holding its size (moving_vehicle) or growing
+    (slowing_ahead)."""
+    size = (640, 360)
+    if case == 'bottom':  # o 0.8 -> 0.6 at the bottom row, constant size
+        def boxes(bottom):
+            return [(320 + 0.8 * 224 - 30 - 11.2 * k, bottom - 60.0, 60.0, 60.0)
+                    for k in range(5)]
+        touching, clear, held = boxes(360.0), boxes(340.0), 'moving_vehicle'
+    else:  # a close car held by the right border, its inner edge moving in 15 px a frame
+        def boxes(right):
+            return [(420.0 - 15 * k, 280.0, right - 420.0 + 15 * k, 60.0) for k in range(5)]
+        touching, clear, held = boxes(640.0), boxes(620.0), 'slowing_ahead'
+    o = [lateral_offset(x + w / 2, y + h, size, EventConfig()) for x, y, w, h in touching]
+    assert abs(o[-1]) <= 1 and (abs(o[0]) - abs(o[-1])) / 4 > EventConfig().min_lateral_rate
+    assert EventClassifier().classify(track_of(clear), size) == 'changing_lane'
+    assert EventClassifier().classify(track_of(touching), size) == held
+
+
+def _growing(frames, rate):
+    """A square box in the ego lane growing ``rate`` a frame."""
+    return [(320 - 20 * (1 + rate) ** f, 300 - 40 * (1 + rate) ** f, 40 * (1 + rate) ** f,
+             40 * (1 + rate) ** f) for f in frames]
+
+
+def _sliding_in(frames, rate):
+    """A box on row 340 (lane half-width 199.1 px) whose offset falls ``rate`` a frame from 1.5."""
+    return [(320 + (1.5 - rate * f) * 0.35 * 640 * 160 / 180 - 20, 300, 40, 40) for f in frames]
+
+
+def _entering(frames, speed):
+    """A left-lane box held by the left border whose inner edge moves in ``speed`` px a frame."""
+    return [(0.0, 240.0, 60.0 + speed * f, 60.0) for f in frames]
+
+
+@pytest.mark.parametrize('make, rate, event', [
+    (_growing, 0.007, 'moving_vehicle'), (_growing, 0.015, 'slowing_ahead'),
+    (_sliding_in, 0.02, 'moving_vehicle'), (_sliding_in, 0.04, 'changing_lane'),
+    (_entering, 0.8, 'moving_vehicle'), (_entering, 1.6, 'approaching_from_behind')])
+def test_event_rates_are_per_frame_of_the_stream_across_lost_frames(make, rate, event):
+    """The rules' rates are per frame of the stream, not per box: a track seen on every other
+    frame (0, 2, ..., 8) moves twice as far between its boxes and gets the same event as one
+    seen on every frame, on either side of min_scale_rate (0.01), min_lateral_rate (0.03) and
+    min_speed (1 px)."""
+    every = EventClassifier().classify(track_on_frames(range(5), make(range(5), rate)),
+                                       (640, 360))
+    other = EventClassifier().classify(
+        track_on_frames(range(0, 10, 2), make(range(0, 10, 2), rate)), (640, 360))
+    assert every == other == event

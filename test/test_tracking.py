@@ -162,3 +162,66 @@ def test_missed_frames_count_those_lost_in_the_stream():
     assert not found_again.update([box], frames=10) and found_again.tracks == [track]
     (track,) = missed.tracks
     assert missed.update([], frames=10) == [track] and not missed.tracks
+
+
+def test_a_box_taken_by_iou_does_not_also_continue_a_second_track():
+    """Each detection continues at most one track: a box matched by IoU is not also taken by
+    another track's centroid fallback."""
+    tracker = Tracker()
+    first, second = (100.0, 100.0, 20.0, 20.0), (125.0, 100.0, 20.0, 20.0)  # 25 px apart
+    tracker.update([first, second])
+    tracker.update([first, second])  # both tracks stand still
+    # Overlaps the first track (IoU 17/23); 22 px from the second's centre, inside its
+    # 1.5 x 20 px centroid gate, but already taken.
+    tracker.update([(103.0, 100.0, 20.0, 20.0)])
+    by_id = {t.track_id: t for t in tracker.tracks}
+    assert sorted(by_id) == [1, 2]
+    assert by_id[1].box == (103.0, 100.0, 20.0, 20.0) and by_id[1].missed == 0
+    assert by_id[2].box == second and by_id[2].missed == 1 and by_id[2].hits == 2
+
+
+@pytest.mark.parametrize('frames', [1.0, 3.0])
+def test_a_missed_track_is_predicted_over_all_the_frames_elapsed(frames):
+    """A fast 12 px box moving 15 px a frame, unseen for 2 frames (missed updates, or one
+    update spanning 3 frames), is looked for 3 x 15 px on: it reappears 45 px on, 30 px from
+    its last box and beyond the 18 px centroid gate there, and keeps its id and velocity."""
+    tracker = Tracker(TrackerConfig(max_missed=2))
+    for frame in range(3):
+        tracker.update([(10.0 + 15 * frame, 50.0, 12.0, 12.0)])
+    if frames == 1.0:
+        tracker.update([])
+        tracker.update([])
+    tracker.update([(10.0 + 15 * 5, 50.0, 12.0, 12.0)], frames=frames)
+    (track,) = tracker.tracks
+    assert track.track_id == 1 and track.hits == 4 and track.missed == 0
+    assert track.vx == pytest.approx(15.0) and track.vy == pytest.approx(0.0)
+
+
+@pytest.mark.parametrize('size', [(20.0, 24.2), (24.2, 20.0), (22.0, 22.0)])
+def test_scale_rate_is_the_growth_of_the_square_root_of_the_area(size):
+    """scale_rate is the relative growth of sqrt(w * h): a box growing only in height, only
+    in width, or in both, from 20 x 20 to an area of 484 px (sqrt 22) grows 0.1 a frame."""
+    tracker = Tracker()
+    tracker.update([(100.0, 100.0, 20.0, 20.0)])
+    tracker.update([(100.0, 100.0, *size)])
+    (track,) = tracker.tracks
+    assert track.scale_rate == pytest.approx(0.1)
+
+
+@pytest.mark.parametrize('size, jump', [((10.0, 40.0), (30.0, 0.0)), ((40.0, 10.0), (0.0, 30.0))])
+def test_centroid_gate_is_in_units_of_the_larger_box_side(size, jump):
+    """The centroid gate is centroid_gate x max(w, h): a thin box (10 x 40 or 40 x 10) that
+    jumps 30 px across its thin side, without overlap, is within 1.5 x 40 px and continues."""
+    tracker = Tracker()
+    tracker.update([(100.0, 100.0, *size)])
+    tracker.update([(100.0 + jump[0], 100.0 + jump[1], *size)])
+    (track,) = tracker.tracks
+    assert track.track_id == 1 and track.hits == 2
+
+
+def test_centroid_gate_bounds_the_jump():
+    """Beyond centroid_gate x max(w, h) (1.5 x 40 = 60 px) a thin box starts a new track."""
+    tracker = Tracker()
+    tracker.update([(100.0, 100.0, 10.0, 40.0)])
+    tracker.update([(161.0, 100.0, 10.0, 40.0)])
+    assert sorted(t.track_id for t in tracker.tracks) == [1, 2]
