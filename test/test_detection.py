@@ -807,3 +807,145 @@ def test_residual_chains_link_only_vectors_that_start_where_one_ended(gap, summe
     chains.update(pair(np.array([50.0, 50.0])), np.eye(3))  # ends at (51, 50)
     np.testing.assert_allclose(chains.update(pair(np.array([51.0, 50.0 + gap])), np.eye(3)),
                                [[summed, 0.0]], atol=1e-4)
+
+
+def expanding_plane(rate, focus=(160.0, 120.0), rotation=(2.0, 0.0)):
+    """A homography that moves every point by the camera's ``rotation`` and expands it about
+    the focus at ``rate`` per frame: the same stretch on every row, as a plane fitted to
+    distant structure (rather than the road) gives."""
+    shift = np.array([[1, 0, focus[0]], [0, 1, focus[1]], [0, 0, 1]])
+    scale = np.diag([1.0 + rate, 1.0 + rate, 1.0])
+    move = np.array([[1, 0, rotation[0]], [0, 1, rotation[1]], [0, 0, 1]])
+    return move @ shift @ scale @ np.linalg.inv(shift)
+
+
+def plane_and_surface_field(homography, surface_rate, focus=(160.0, 120.0),
+                            rotation=(0.0, 0.0), seed=1):
+    """Background vectors following ``homography`` left and right, and a 60x40 surface above
+    row 190 moving by ``rotation`` plus an expansion at ``surface_rate`` about the focus."""
+    focus = np.array(focus)
+    rng = np.random.default_rng(seed)
+    surface = np.column_stack([rng.uniform(130, 190, 30), rng.uniform(150, 190, 30)])
+    road = np.column_stack([rng.uniform(0, 320, 60), rng.uniform(125, 240, 60)])
+    road = road[(road[:, 0] < 110) | (road[:, 0] > 210)]
+    prev = np.vstack([road, surface])
+    cur = np.vstack([cv2.perspectiveTransform(road.reshape(-1, 1, 2), homography).reshape(-1, 2),
+                     surface + np.asarray(rotation) + surface_rate * (surface - focus)])
+    cur += rng.normal(0, 0.05, prev.shape)
+    n = len(prev)
+    return MotionField(prev.astype(np.float32), cur.astype(np.float32),
+                       np.zeros(n, np.int32), np.zeros(n, np.int32), (320, 240))
+
+
+def test_expansion_support_is_skipped_where_the_fitted_plane_barely_expands():
+    """The time-to-contact test needs the fitted plane to be the road: where it expands by
+    less than expansion_road_rate at the candidate's foot (a plane of distant structure,
+    0.3 % a frame everywhere) a surface expanding slower still (contracting 1 % a frame) is
+    no vehicle by that test; on a road plane expanding faster than the gate it is one."""
+    from syba_ros.core.detection import expansion_support
+
+    focus, rows = (160.0, 120.0), np.array([[130, 180, 60, 50, 500]])
+    config = DetectionConfig()
+    distant = expanding_plane(0.003, focus, rotation=(2.0, 0.0))
+    field = plane_and_surface_field(distant, -0.01, focus, rotation=(2.0, 0.0))
+    assert not expansion_support(rows, field, distant, focus, config)[0][0]
+    # The same surface and the same homography pass once the gate is below the plane's rate:
+    # the gate alone decides.
+    assert expansion_support(rows, field, distant, focus,
+                             DetectionConfig(expansion_road_rate=0.001))[0][0]
+    # A plane expanding above the gate at the foot (4 % a frame) lets the test run.
+    near = expanding_plane(0.04, focus, rotation=(2.0, 0.0))
+    field = plane_and_surface_field(near, -0.01, focus, rotation=(2.0, 0.0))
+    assert expansion_support(rows, field, near, focus, config)[0][0]
+
+
+def still_camera_last(frames, config, last_image=None, valid=None):
+    """detect on the last pair of ``still_camera_boxes``' run (difference_span 3), its current
+    frame optionally replaced and its validity mask given: the model has learnt the rest."""
+    background = BackgroundModel(config.background_frames, config.background_warmup)
+    full = np.full(frames[0][0].shape, 255, np.uint8)
+    field = still_field()
+    for index in range(3, len(frames)):
+        last = index == len(frames) - 1
+        image = last_image if last and last_image is not None else frames[index][0]
+        result = detect(image, frames[index - 3][0], valid if last and valid is not None
+                        else full, field, identity_alignment(len(field)), config, still=True,
+                        background=background)
+    return result
+
+
+@pytest.mark.parametrize('brighter, spreads', [(10, False), (18, True)])
+def test_background_foreground_needs_the_differencing_threshold_over_sqrt2(brighter, spreads):
+    """A pixel is foreground only when it departs from the background mean by more than
+    threshold / sqrt(2) (14.1 at threshold 20), however small its variance: the road lit up
+    by 10 levels (a static texture, variance 0) stays background, the car's silhouette
+    alone; lit up by 18 it is foreground everywhere, joined to the car. (At 4 px a frame the
+    car has left the ghost of frame 3, where the model started.)"""
+    frames = plain_box_frames(30, step=4)
+    config = DetectionConfig(background_warmup=20)
+    image, (x, y, w, h) = frames[-1]
+    lit = np.clip(image.astype(int) + brighter, 0, 255).astype(np.uint8)
+    result = still_camera_last(frames, config, lit)
+    assert frames[-1][0].min() >= 40 and lit.max() < 255  # no level clipped
+    car = np.zeros(image.shape, bool)
+    car[y - 4:y + h + 4, x - 10:x + w + 4] = True  # the car and its last steps' trail
+    mask = result.difference_mask > 0
+    assert mask[y:y + h, x:x + w].mean() > 0.9
+    if spreads:
+        assert mask[~car].mean() > 0.9
+    else:
+        assert not mask[~car].any()
+
+
+def test_background_silhouettes_exclude_pixels_without_a_source():
+    """Pixels the warp has no source for are never change, for the background model's
+    silhouettes too: with the right part of the frame (cutting through the car) without a
+    source, the car's mask stops at the cut; with a source it reaches the car's front."""
+    frames = plain_box_frames(30, step=4)
+    config = DetectionConfig(background_warmup=20)
+    _, (x, y, w, h) = frames[-1]
+    cut = x + w // 2
+    valid = np.full(frames[0][0].shape, 255, np.uint8)
+    valid[:, cut:] = 0
+    whole = still_camera_last(frames, config).difference_mask
+    assert whole[y:y + h, cut:x + w].mean() > 0.9  # the model sees the car's front
+    clipped = still_camera_last(frames, config, valid=valid).difference_mask
+    assert not clipped[:, cut:].any()
+    assert clipped[y:y + h, x:cut].mean() > 0.9
+
+
+def test_a_long_baseline_is_used_below_the_horizon_only():
+    """With moving_span 3 a moving camera differences each pixel below the horizon against the
+    frame furthest back (here 3 pairs: the background moves 2 px a pair, under span_motion)
+    but above it against the previous frame, as moving_span 1 does: two textured patches
+    creeping 1 px a frame against the background, one above the horizon row and one below,
+    give the span-1 mask above it and a wider change than span 1's below it."""
+    from conftest import shifted, textured_scene
+    from syba_ros.core.monitor import MonitorConfig, SurroundMonitor
+
+    background = textured_scene()
+    rng = np.random.default_rng(4)
+    prev = rng.uniform((10, 10), (310, 230), (60, 2)).astype(np.float32)
+    field = MotionField(prev, prev + np.float32([2.0, 0.0]), np.zeros(60, np.int32),
+                        np.zeros(60, np.int32), (320, 240))
+
+    def frame(k):
+        image = shifted(background, 2 * k, 0)  # the camera pans: everything moves 2 px
+        for top in (40, 160):  # above and below the horizon row 120
+            left = 100 + 3 * k  # 2 px with the background, 1 px of its own
+            image[top:top + 30, left:left + 40] = PATTERN
+        return image
+
+    def last_mask(span):
+        monitor = SurroundMonitor(MonitorConfig(moving_span=span))
+        for k in (1, 2, 3):
+            result = monitor.update(frame(k - 1), frame(k), field, k * 40_000_000,
+                                    (k - 1) * 40_000_000)
+            assert result.status == 'ok' and not result.camera_still
+        return result.difference_mask
+
+    consecutive, long_baseline = last_mask(1), last_mask(3)
+    horizon = 120
+    np.testing.assert_array_equal(long_baseline[:horizon], consecutive[:horizon])
+    assert (np.count_nonzero(long_baseline[horizon:])
+            > 2 * np.count_nonzero(consecutive[horizon:]) + 100)
