@@ -693,6 +693,36 @@ def test_a_node_that_rcl_cannot_start_says_why_with_exit_code_2(ros_args, ros_en
     assert 'Traceback' not in done.stderr
 
 
+def test_a_node_whose_cleanup_blocks_still_stops_on_sigint(ros_env):
+    """launch once found surround_monitor still running 10 s after SIGINT (not reproduced
+    since): should destroying its DDS entities block, the node ends anyway once STOP_GRACE_S
+    has passed, with a line saying so, as a stopped node (0)."""
+    from syba_ros.ros.runner import STOP_GRACE_S
+
+    code = '\n'.join([
+        'import collections, sys, time',
+        'from rclpy.node import Node',
+        'from syba_ros.ros.runner import run_node',
+        'class Stuck(Node):',
+        '    def __init__(self):',
+        '        super().__init__("stuck_cleanup")',
+        '        self.counts = collections.Counter()',
+        '        print("up", flush=True)',
+        '    def destroy_node(self):',
+        '        time.sleep(3600)',
+        'sys.exit(run_node(Stuck))'])
+    process = subprocess.Popen([sys.executable, '-c', code], env=ros_env, text=True,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert process.stdout.readline().strip() == 'up'
+    time.sleep(0.5)  # spinning
+    process.send_signal(signal.SIGINT)
+    start = time.monotonic()
+    _, stderr = process.communicate(timeout=STOP_GRACE_S + 20)
+    assert process.returncode == 0, stderr
+    assert time.monotonic() - start < STOP_GRACE_S + 5
+    assert f'Stuck: the stop took over {STOP_GRACE_S:g} s' in stderr, stderr
+
+
 def test_shutdown_tolerates_losing_the_race_with_the_signal_handler(monkeypatch):
     """A SIGINT while a node starts can shut rclpy down between try_shutdown's check and its
     call ("rcl_shutdown already called"): that is a clean stop, any other failure is not."""

@@ -10,9 +10,11 @@ callback on a negative time) is logged and counted, and the node carries on.
 """
 import importlib
 import math
+import os
 import re
 import signal
 import sys
+import threading
 import time
 from collections import Counter
 from contextlib import contextmanager
@@ -27,6 +29,10 @@ from ..io.frames import InputError, one_line
 from ..io.signals import HeldSignals, interrupt
 
 LOG_THROTTLE_S = 5.0
+SPIN_WAKE_S = 0.5  # the spin loop looks at rclpy.ok() at least this often
+# A stop that has not ended this long after the node stopped spinning ends the process without
+# the rest of the cleanup: `ros2 launch` escalates to SIGTERM after 5 s and SIGKILL after 10
+STOP_GRACE_S = 4.0
 
 
 class MessageGuard:
@@ -94,6 +100,7 @@ def run_node(node_class, args=None) -> int:
         # short, nor end the process by the signal while Python finalises
         held = HeldSignals()
         held.hold()
+        watchdog = _stop_watchdog(node_class.__name__)
         try:
             if node is not None:
                 name = node.get_name()
@@ -104,8 +111,24 @@ def run_node(node_class, args=None) -> int:
                 rclpy.logging.get_logger(name).info(f'stopping; {counts or "no messages"}')
             shut_down()
         finally:
+            watchdog.cancel()
             held.ignore()
     return 0
+
+
+def _stop_watchdog(name):
+    """A timer that ends the process (exit 0: it was asked to stop) when the cleanup has not
+    finished within STOP_GRACE_S: a node must stop on SIGINT even when destroying its DDS
+    entities blocks. Cancelled once the cleanup is done."""
+    def give_up():
+        print(f'{name}: the stop took over {STOP_GRACE_S:g} s; ending without the rest of '
+              f'the cleanup', file=sys.stderr, flush=True)
+        os._exit(0)
+
+    watchdog = threading.Timer(STOP_GRACE_S, give_up)
+    watchdog.daemon = True
+    watchdog.start()
+    return watchdog
 
 
 def spin(node):
@@ -117,7 +140,7 @@ def spin(node):
     try:
         while rclpy.ok():
             try:
-                executor.spin_once()
+                executor.spin_once(timeout_sec=SPIN_WAKE_S)
             except ExternalShutdownException:  # the stop (KeyboardInterrupt is no Exception)
                 raise
             except Exception as error:
