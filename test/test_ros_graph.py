@@ -721,6 +721,34 @@ def test_a_node_whose_cleanup_blocks_still_stops_on_sigint(ros_env):
     assert process.returncode == 0, stderr
     assert time.monotonic() - start < STOP_GRACE_S + 5
     assert f'Stuck: the stop took over {STOP_GRACE_S:g} s' in stderr, stderr
+    assert 'no messages' in stderr  # the counts the stopping line would have given
+
+
+def test_a_node_that_fails_shows_its_traceback_however_long_its_cleanup(ros_env):
+    """The stop watchdog is for a stop only: a node whose spin raises (a bug) and whose
+    cleanup outlasts STOP_GRACE_S still ends with its traceback and exit 1, not a quiet 0."""
+    from syba_ros.ros.runner import STOP_GRACE_S
+
+    code = '\n'.join([
+        'import collections, sys, time',
+        'from rclpy.node import Node',
+        'import syba_ros.ros.runner as runner',
+        'class Failing(Node):',
+        '    def __init__(self):',
+        '        super().__init__("failing_node")',
+        '        self.counts = collections.Counter()',
+        '    def destroy_node(self):',
+        f'        time.sleep({STOP_GRACE_S + 1.0})',
+        '        super().destroy_node()',
+        'def spin(node):',
+        '    raise RuntimeError("a bug in spin")',
+        'runner.spin = spin',
+        'sys.exit(runner.run_node(Failing))'])
+    done = subprocess.run([sys.executable, '-c', code], env=ros_env, text=True,
+                          capture_output=True, timeout=STOP_GRACE_S + 30)
+    assert done.returncode == 1, done.stderr
+    assert 'RuntimeError: a bug in spin' in done.stderr
+    assert 'the stop took over' not in done.stderr
 
 
 def test_shutdown_tolerates_losing_the_race_with_the_signal_handler(monkeypatch):

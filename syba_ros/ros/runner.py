@@ -83,46 +83,51 @@ def run_node(node_class, args=None) -> int:
     except RuntimeError as error:  # rcl's: an unreadable params file, a malformed -p
         return cannot_start(error)
     node = None
+    stopping = False  # asked to stop (not failing): only then may the cleanup be cut short
     try:
         try:
             node = node_class()
         except (ValueError, ParameterException) as error:
             return cannot_start(error)
         spin(node)
+        stopping = True
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        stopping = True
     except RuntimeError:
         if rclpy.ok():
             raise
-        # SIGINT/SIGTERM shut the context down while the node was still being built
+        stopping = True  # SIGINT/SIGTERM shut the context down while the node was being built
     finally:
         # the stop is under way: a second Ctrl-C (or launch's SIGTERM) must not cut the cleanup
         # short, nor end the process by the signal while Python finalises
         held = HeldSignals()
         held.hold()
-        watchdog = _stop_watchdog(node_class.__name__)
+        counts = '' if node is None else ', '.join(
+            f'{key}: {value}' for key, value in sorted(node.counts.items()))
+        watchdog = _stop_watchdog(node_class.__name__, counts) if stopping else None
         try:
             if node is not None:
                 name = node.get_name()
-                counts = ', '.join(f'{key}: {value}'
-                                   for key, value in sorted(node.counts.items()))
                 node.destroy_node()
                 # a plain logger: the node's would publish to /rosout of a context shut down
                 rclpy.logging.get_logger(name).info(f'stopping; {counts or "no messages"}')
             shut_down()
         finally:
-            watchdog.cancel()
+            if watchdog is not None:
+                watchdog.cancel()
             held.ignore()
     return 0
 
 
-def _stop_watchdog(name):
+def _stop_watchdog(name, counts):
     """A timer that ends the process (exit 0: it was asked to stop) when the cleanup has not
     finished within STOP_GRACE_S: a node must stop on SIGINT even when destroying its DDS
-    entities blocks. Cancelled once the cleanup is done."""
+    entities blocks. Its line carries the counts the "stopping" line would have logged (the
+    ROS log file may lose its last buffered lines). Cancelled once the cleanup is done; only
+    armed for a stop, so a node that fails still shows its traceback."""
     def give_up():
         print(f'{name}: the stop took over {STOP_GRACE_S:g} s; ending without the rest of '
-              f'the cleanup', file=sys.stderr, flush=True)
+              f'the cleanup; {counts or "no messages"}', file=sys.stderr, flush=True)
         os._exit(0)
 
     watchdog = threading.Timer(STOP_GRACE_S, give_up)
