@@ -568,3 +568,38 @@ def test_a_bag_of_an_encoding_syba_cannot_read_says_which(scene, tmp_path, capsy
     err = capsys.readouterr().err.strip().splitlines()[-1]
     assert 'fewer than two frames (4 undecodable; message 0: ' in err, err
     assert "'bayer_rggb8'" in err, err
+
+
+@pytest.mark.parametrize('command, folder', [('field', 'frames'), ('ego', 'depth')])
+def test_a_file_managers_metadata_does_not_make_an_output_folder_the_users(
+        image_folder, tmp_path, command, folder):
+    """A file manager's .DS_Store or .directory in an earlier run's image folder: the folder
+    is still the tool's to replace."""
+    out = tmp_path / 'out'
+    assert main([command, str(image_folder), '-o', str(out), '--quiet']) == 0
+    (out / folder / '.DS_Store').write_bytes(b'finder')
+    (out / folder / '.directory').write_text('[Dolphin]')
+    assert main([command, str(image_folder), '-o', str(out), '--quiet']) == 0
+    assert sorted(p.name for p in (out / folder).iterdir())[0].startswith('pair_')
+
+
+def test_a_link_where_an_output_folder_goes_is_refused_before_the_run(image_folder, tmp_path,
+                                                                       capsys):
+    """Replacing a link moved the link and left one the next run could not remove: every later
+    run failed after all its frames."""
+    out = tmp_path / 'out'
+    (tmp_path / 'elsewhere').mkdir()
+    out.mkdir()
+    (out / 'frames').symlink_to(tmp_path / 'elsewhere')
+    assert main(['field', str(image_folder), '-o', str(out), '--quiet']) == 2
+    assert 'is a link; pick another output folder' in capsys.readouterr().err
+    assert (out / 'frames').is_symlink() and not list((tmp_path / 'elsewhere').iterdir())
+
+
+def test_a_folder_where_the_video_goes_is_refused_before_the_run(image_folder, tmp_path, capsys):
+    (tmp_path / 'out' / 'field.mp4').mkdir(parents=True)
+    assert main(['field', str(image_folder), '-o', str(tmp_path / 'out'), '--frames', 'video',
+                 '--quiet']) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert 'field.mp4: is a folder, not a file' in line, line
+    assert sorted(p.name for p in (tmp_path / 'out').iterdir()) == ['field.mp4']

@@ -46,6 +46,8 @@ def atomic_folder(path):
     ``path``, with whatever an earlier run left there (a shorter rerun leaves no stale files,
     a failed one leaves the earlier run's folder as it was)."""
     path = Path(path)
+    if path.is_symlink():  # replacing it would move the link, not the folder it points to
+        raise InputError(f'{path}: is a link; pick another output folder')
     if path.exists() and not path.is_dir():  # before the run, not at its end
         raise NotADirectoryError(f'{path}: is a file, not a folder this run can replace')
     if path.is_dir() and not holds_only_our_images(path):
@@ -90,10 +92,18 @@ def remove_stale(*paths):
             path.unlink()
 
 
+# what file managers leave in any folder they show (macOS, KDE, Windows): not the user's
+FILE_MANAGER_FILES = ('.DS_Store', '.directory', 'Thumbs.db', 'desktop.ini')
+
+
 def holds_only_our_images(folder: Path) -> bool:
-    """Whether a folder holds nothing but ``pair_*.png`` files, as a run's image folders do:
-    only such a folder is replaced or removed, so one of the user's that has the name stays."""
-    return all(p.is_file() and p.match('pair_*.png') for p in folder.iterdir())
+    """Whether a folder holds nothing but ``pair_*.png`` files (and file managers' metadata),
+    as a run's image folders do: only such a folder is replaced or removed, so one of the
+    user's that has the name stays."""
+    return all(p.is_file() and not p.is_symlink()
+               and (p.match('pair_*.png') or p.name in FILE_MANAGER_FILES
+                    or p.name.startswith('._'))  # macOS's resource forks
+               for p in folder.iterdir())
 
 
 def check_apart(input_path, outputs):
@@ -133,6 +143,9 @@ class AtomicVideo:
 
     def __init__(self, path, fps):
         self.path = Path(path)
+        if self.path.is_dir():  # before the run, not at its end
+            raise IsADirectoryError(f'{self.path}: is a folder, not a file this run can '
+                                    f'replace')
         self.fps = min(max(fps, VIDEO_FPS_RANGE[0]), VIDEO_FPS_RANGE[1])
         self.temporary = temporary_file(self.path)
         opencv_path(self.temporary)
