@@ -563,6 +563,19 @@ def test_monitor_drops_a_field_made_on_frames_of_another_size(pairing):
     assert pairing.node.counts['dropped size_mismatch'] == 1
 
 
+def test_each_drop_reason_gets_its_own_log_line(pairing, capfd):
+    """The drop line was throttled per call site: a size mismatch within 5 s of a lost image
+    was counted but never logged."""
+    image, field = pairing.image, pairing.field
+    image(1), image(3), field(2)                            # image 2 lost
+    image(4), field(4, previous=3, size=(800, 484))         # another camera's field
+    image(5), image(7), field(6)                            # image 6 lost: within 5 s
+    err = capfd.readouterr().err
+    assert err.count('motion field dropped: image_missing') == 1, err
+    assert err.count('motion field dropped: size_mismatch') == 1, err
+    assert pairing.node.counts['dropped image_missing'] == 2
+
+
 def test_a_bag_loop_drops_the_old_pass_field_and_pairs_every_new_one(pairing):
     """`play --loop` starts the next pass at once, so the old pass's last field can arrive
     after the new pass's first image. It cannot pair any more (its images are gone) and must

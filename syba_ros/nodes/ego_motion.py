@@ -21,7 +21,7 @@ from ..ros.conversions import (array_to_image, ego_motion_to_diagnostics,
                                read_motion_field_cloud, stamp_ns)
 from ..ros.health import HealthConfig, HealthReporter
 from ..ros.params import ConfigParameters
-from ..ros.runner import MessageGuard, main_for
+from ..ros.runner import KeyedThrottle, MessageGuard, main_for
 
 PARAMETER_GROUPS = [('', EgoMotionConfig), ('', ContinuityOptions), ('depth', DepthConfig),
                     ('health', HealthConfig)]
@@ -39,6 +39,7 @@ class EgoMotion(Node):
         self.previous_stamp = None
         self.image_size = (0, 0)
         self.counts = Counter()
+        self.restart_log = KeyedThrottle()  # a line per restart reason, at most one per 5 s
         self.health = HealthReporter(self, self.counts, self.params[HealthConfig])
         guard = MessageGuard(self, self.counts, self.health)
         self.create_subscription(PointCloud2, 'motion_field',
@@ -59,7 +60,8 @@ class EgoMotion(Node):
                                self.params[ContinuityOptions].max_stamp_jump)
         if reason:
             self.counts[f'restart {reason}'] += 1
-            self.get_logger().info(f'starting over: {reason}', throttle_duration_sec=5.0)
+            if self.restart_log.ready(reason):
+                self.get_logger().info(f'starting over: {reason}')
             self.classifier.reset()
         # time to contact is in units of the field's own span (after a lost frame, two
         # periods); a producer that does not say is taken to pair consecutive fields

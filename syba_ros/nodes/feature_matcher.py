@@ -18,7 +18,7 @@ from ..ros.camera import CameraSubscription, ContinuityOptions, TransportOptions
 from ..ros.conversions import array_to_image, motion_field_to_cloud, stamp_ns
 from ..ros.health import HealthConfig, HealthReporter
 from ..ros.params import ConfigParameters
-from ..ros.runner import MessageGuard, main_for
+from ..ros.runner import KeyedThrottle, MessageGuard, main_for
 
 
 @dataclass(frozen=True)
@@ -43,6 +43,7 @@ class FeatureMatcher(Node):
         self.debug_publisher = self.create_publisher(Image, '~/debug/image', qos.RESULTS)
         self.previous = (None, None)  # stamp_ns and (width, height) of the last frame pushed
         self.counts = Counter()
+        self.restart_log = KeyedThrottle()  # a line per restart reason, at most one per 5 s
         self.health = HealthReporter(self, self.counts, self.params[HealthConfig])
         self.camera = CameraSubscription(self, self._on_image,
                                          MessageGuard(self, self.counts, self.health))
@@ -63,8 +64,8 @@ class FeatureMatcher(Node):
                                self.params[ContinuityOptions].max_stamp_jump, previous_size, size)
         if reason:
             self.counts[f'restart {reason}'] += 1
-            self.get_logger().info(f'starting over: {reason}',
-                                   throttle_duration_sec=5.0)
+            if self.restart_log.ready(reason):
+                self.get_logger().info(f'starting over: {reason}')
             self.estimator.reset()
         field = self.estimator.push(image)
         self.previous = (stamp, size)  # as the estimator: a frame that raised is not kept

@@ -24,7 +24,7 @@ from ..ros.conversions import (array_to_image, read_motion_field_cloud, stamp_ns
                                warnings_to_diagnostics, warnings_to_markers)
 from ..ros.health import HealthConfig, HealthReporter
 from ..ros.params import ConfigParameters
-from ..ros.runner import MessageGuard, main_for
+from ..ros.runner import KeyedThrottle, MessageGuard, main_for
 
 
 @dataclass(frozen=True)
@@ -52,6 +52,7 @@ class SurroundMonitor(Node):
         self.pending = deque()  # (header, field, previous stamp) waiting for their image
         self.previous_stamp = None
         self.counts = Counter()
+        self.drop_log = KeyedThrottle()  # a line per drop reason, at most one per 5 s each
         self.health = HealthReporter(self, self.counts, self.params[HealthConfig])
         guard = MessageGuard(self, self.counts, self.health)
         self.camera = CameraSubscription(self, self._on_image, guard)
@@ -116,9 +117,9 @@ class SurroundMonitor(Node):
 
     def _drop(self, reason):
         self.counts[f'dropped {reason}'] += 1
-        self.get_logger().warning(f'motion field dropped: {reason} '
-                                  f'({self.counts[f"dropped {reason}"]} so far)',
-                                  throttle_duration_sec=5.0)
+        if self.drop_log.ready(reason):
+            self.get_logger().warning(f'motion field dropped: {reason} '
+                                      f'({self.counts[f"dropped {reason}"]} so far)')
 
     def _monitor(self, header, stamp, previous_stamp, prev_image, image, field):
         reason = discontinuity(self.previous_stamp, stamp,

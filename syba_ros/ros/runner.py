@@ -35,19 +35,35 @@ SPIN_WAKE_S = 0.5  # the spin loop looks at rclpy.ok() at least this often
 STOP_GRACE_S = 4.0
 
 
+class KeyedThrottle:
+    """At most one log line per ``period_s`` for each key (an input topic, a drop reason):
+    rclpy's throttle is per call site, so one cause kept another's first line quiet."""
+
+    def __init__(self, period_s: float = LOG_THROTTLE_S):
+        self.period_s = period_s
+        self._logged_at = {}  # key -> time.monotonic() of its last line
+
+    def ready(self, key) -> bool:
+        """Whether a line for key may be logged now (and note that it is)."""
+        now = time.monotonic()
+        if now - self._logged_at.get(key, -math.inf) < self.period_s:
+            return False
+        self._logged_at[key] = now
+        return True
+
+
 class MessageGuard:
     """Wraps callbacks so one bad message is logged (throttled) and counted, never fatal, and
     every message's processing time reaches the node's health reporter.
 
     Skips are counted in ``counts['skipped <what>']``: the node's own Counter, which the health
     reports read and ``run_node`` logs when the node stops. The log line is throttled per
-    ``what`` (rclpy's throttle is per call site: a bad cloud 1 s after a bad image went
-    unlogged).
+    ``what`` (a bad cloud 1 s after a bad image went unlogged).
     """
 
     def __init__(self, node, counts: Counter, health):
         self.node, self.counts, self.health = node, counts, health
-        self._logged_at = {}  # what -> time.monotonic() of its last log line
+        self._throttle = KeyedThrottle()
 
     def wrap(self, callback, what: str):
         def guarded(msg):
@@ -58,9 +74,7 @@ class MessageGuard:
                 if not self.node.context.ok():
                     return None  # shutting down: publishing failed, the message was fine
                 self.counts[f'skipped {what}'] += 1
-                now = time.monotonic()
-                if now - self._logged_at.get(what, -math.inf) >= LOG_THROTTLE_S:
-                    self._logged_at[what] = now
+                if self._throttle.ready(what):
                     self.node.get_logger().warning(
                         f'{what}: skipped a message ({type(error).__name__}: {error}); '
                         f'{self.counts[f"skipped {what}"]} skipped so far')
