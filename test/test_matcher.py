@@ -160,7 +160,8 @@ def test_points_must_match_the_descriptors():
         match(prev, cur, np.zeros((4, 2)), np.zeros((6, 2)), MatchConfig(search_radius=10.0))
 
 
-@pytest.mark.parametrize('bad', [np.nan, np.inf, -1e20, 2.0 ** 31])
+@pytest.mark.parametrize('bad', [np.nan, np.inf, -1e20, 2.0 ** 31, 1e39])
+@pytest.mark.filterwarnings('error')  # 1e39 overflowed in the float32 cast before the check
 def test_a_radius_search_refuses_positions_it_cannot_place(bad):
     """Far past 1e18 px the strips' limits round onto the point itself (a point matched
     nothing the mask admitted), and NaN warned in a cast: both are refused with a reason."""

@@ -391,8 +391,8 @@ def floor_markdown(costs, floor=CORRECT_FLOOR) -> str:
             return f'{family}: not within its budgets'
         return (f'{family} about {c["keypoints_per_frame"]:.0f} keypoints, '
                 f'{c["median_ms"]:.1f} ms, fraction correct {c["fraction_correct"]:.3f}')
-    ratio = ('' if None in (costs['SYBA']['median_ms'], costs['ORB']['median_ms'])
-             else f'; SYBA / ORB time {costs["SYBA"]["median_ms"] / costs["ORB"]["median_ms"]:.2f}')
+    syba_ms, orb_ms = costs['SYBA']['median_ms'], costs['ORB']['median_ms']
+    ratio = '' if None in (syba_ms, orb_ms) else f'; SYBA / ORB time {syba_ms / orb_ms:.2f}'
     return (f'{floor} correct vectors per pair (linear between budgets): {cost("SYBA")}; '
             f'{cost("ORB")}{ratio}')
 

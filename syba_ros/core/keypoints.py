@@ -166,7 +166,8 @@ def bucket(points, responses, image_shape, rows, cols, max_count):
     Each cell may keep max_count / cells points; quota a sparse cell leaves unused goes to the
     strongest remaining points anywhere, so textureless cells do not shrink the field. With
     more cells than max_count, each cell offers its strongest point and the max_count strongest
-    of these are kept, at most one per cell.
+    of these are kept; when fewer cells than max_count hold points, the rest of the quota goes
+    to the strongest points left, as above.
     """
     n = len(points)
     if n <= max_count:

@@ -248,8 +248,8 @@ def match_codes(prev_codes, cur_codes, prev_points=None, cur_points=None,
     if radius:
         if prev_points is None or cur_points is None:
             raise ValueError('a search radius needs the keypoint positions')
-        prev_points = np.asarray(prev_points, np.float32).reshape(-1, 2)
-        cur_points = np.asarray(cur_points, np.float32).reshape(-1, 2)
+        prev_points = np.asarray(prev_points, np.float64).reshape(-1, 2)
+        cur_points = np.asarray(cur_points, np.float64).reshape(-1, 2)
         if len(prev_points) != n_prev or len(cur_points) != n_cur:
             raise ValueError(f'{len(prev_points)} and {len(cur_points)} points for {n_prev} '
                              f'and {n_cur} descriptors')
@@ -257,6 +257,8 @@ def match_codes(prev_codes, cur_codes, prev_points=None, cur_points=None,
             if not (np.abs(points) < MAX_COORDINATE).all():  # False for NaN too
                 raise ValueError(f'keypoint positions must be finite and within '
                                  f'+-{MAX_COORDINATE:g} px for a search radius')
+        # checked before the cast: float32 rounds 2147483600 up to 2**31, and 1e39 overflows
+        prev_points, cur_points = prev_points.astype(np.float32), cur_points.astype(np.float32)
     best_idx, best_dist = _nearest(prev_codes, cur_codes, 2, prev_points, cur_points, radius)
     prev_idx, cur_idx = _mutual(prev_codes, cur_codes, prev_points, cur_points, radius,
                                 best_idx[:, 0], best_dist)
