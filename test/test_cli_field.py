@@ -547,14 +547,17 @@ def test_a_folder_of_the_users_where_an_output_folder_goes_is_never_replaced(
     assert sorted(p.name for p in out.iterdir()) == [folder]  # nothing else written
 
 
-def test_a_folder_where_the_csv_goes_is_refused_before_the_run(image_folder, tmp_path, capsys):
-    """It failed only when the CSV was put in place, after the frames and video were."""
-    (tmp_path / 'out' / 'motion_field.csv').mkdir(parents=True)
-    assert main(['field', str(image_folder), '-o', str(tmp_path / 'out'), '--frames', 'both',
+@pytest.mark.parametrize('name, frames', [('motion_field.csv', 'both'), ('field.mp4', 'video')])
+def test_a_folder_where_an_output_file_goes_is_refused_before_the_run(image_folder, tmp_path,
+                                                                      capsys, name, frames):
+    """It failed only when that file was put in place, after every frame (the CSV: after the
+    frames and video were in place)."""
+    (tmp_path / 'out' / name).mkdir(parents=True)
+    assert main(['field', str(image_folder), '-o', str(tmp_path / 'out'), '--frames', frames,
                  '--quiet']) == 2
     (line,) = capsys.readouterr().err.strip().splitlines()
-    assert 'is a folder, not a file' in line, line
-    assert sorted(p.name for p in (tmp_path / 'out').iterdir()) == ['motion_field.csv']
+    assert f'{name}: is a folder, not a file' in line, line
+    assert sorted(p.name for p in (tmp_path / 'out').iterdir()) == [name]
 
 
 def test_a_bag_of_an_encoding_syba_cannot_read_says_which(scene, tmp_path, capsys):
@@ -594,12 +597,3 @@ def test_a_link_where_an_output_folder_goes_is_refused_before_the_run(image_fold
     assert main(['field', str(image_folder), '-o', str(out), '--quiet']) == 2
     assert 'is a link; pick another output folder' in capsys.readouterr().err
     assert (out / 'frames').is_symlink() and not list((tmp_path / 'elsewhere').iterdir())
-
-
-def test_a_folder_where_the_video_goes_is_refused_before_the_run(image_folder, tmp_path, capsys):
-    (tmp_path / 'out' / 'field.mp4').mkdir(parents=True)
-    assert main(['field', str(image_folder), '-o', str(tmp_path / 'out'), '--frames', 'video',
-                 '--quiet']) == 2
-    (line,) = capsys.readouterr().err.strip().splitlines()
-    assert 'field.mp4: is a folder, not a file' in line, line
-    assert sorted(p.name for p in (tmp_path / 'out').iterdir()) == ['field.mp4']

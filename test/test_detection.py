@@ -663,19 +663,7 @@ def road_plane(focus=(160.0, 120.0)):
 def road_plane_field(surface_rate, focus=(160.0, 120.0), seed=1):
     """Road vectors following ``road_plane`` left and right, and an upright 60x40 surface
     above the row 190 expanding at ``surface_rate`` about the focus."""
-    homography, _ = road_plane(focus)
-    focus = np.array(focus)
-    rng = np.random.default_rng(seed)
-    surface = np.column_stack([rng.uniform(130, 190, 30), rng.uniform(150, 190, 30)])
-    road = np.column_stack([rng.uniform(0, 320, 60), rng.uniform(125, 240, 60)])
-    road = road[(road[:, 0] < 110) | (road[:, 0] > 210)]
-    prev = np.vstack([road, surface])
-    cur = np.vstack([cv2.perspectiveTransform(road.reshape(-1, 1, 2), homography).reshape(-1, 2),
-                     surface + surface_rate * (surface - focus)])
-    cur += rng.normal(0, 0.05, prev.shape)
-    n = len(prev)
-    return MotionField(prev.astype(np.float32), cur.astype(np.float32),
-                       np.zeros(n, np.int32), np.zeros(n, np.int32), (320, 240))
+    return plane_and_surface_field(road_plane(focus)[0], surface_rate, focus, seed=seed)
 
 
 def test_expansion_support_needs_slower_than_the_road_under_the_vectors_too():
