@@ -25,12 +25,18 @@ def folder_leftovers(path: Path):
     return path.with_name(f'.{path.name}.partial'), path.with_name(f'.{path.name}.earlier')
 
 
+def _refuse_a_folder(path: Path):
+    """IsADirectoryError when a folder stands where a file output goes: said before the run,
+    not when the file is put in place at its end."""
+    if path.is_dir():
+        raise IsADirectoryError(f'{path}: is a folder, not a file this run can replace')
+
+
 @contextlib.contextmanager
 def atomic_path(path):
     """Yield a temporary path beside ``path``; rename it to ``path`` only if the block succeeds."""
     path = Path(path)
-    if path.is_dir():  # before the run, not at its end
-        raise IsADirectoryError(f'{path}: is a folder, not a file this run can replace')
+    _refuse_a_folder(path)
     temporary = temporary_file(path)
     try:
         yield temporary
@@ -143,9 +149,7 @@ class AtomicVideo:
 
     def __init__(self, path, fps):
         self.path = Path(path)
-        if self.path.is_dir():  # before the run, not at its end
-            raise IsADirectoryError(f'{self.path}: is a folder, not a file this run can '
-                                    f'replace')
+        _refuse_a_folder(self.path)
         self.fps = min(max(fps, VIDEO_FPS_RANGE[0]), VIDEO_FPS_RANGE[1])
         self.temporary = temporary_file(self.path)
         opencv_path(self.temporary)

@@ -30,7 +30,7 @@ from ..io.signals import HeldSignals, interrupt
 
 LOG_THROTTLE_S = 5.0
 SPIN_WAKE_S = 0.5  # the spin loop looks at rclpy.ok() at least this often
-# A stop that has not ended this long after the node stopped spinning ends the process without
+# A stop that has not ended this long after the node was asked to stop ends the process without
 # the rest of the cleanup: `ros2 launch` escalates to SIGTERM after 5 s and SIGKILL after 10
 STOP_GRACE_S = 4.0
 
