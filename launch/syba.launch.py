@@ -21,7 +21,8 @@ from launch.actions import (DeclareLaunchArgument, ExecuteProcess, LogInfo, Opaq
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from syba_ros.cli.launch import PLAY_DELAY_S, camera_choice, node_settings, shm_profile
+from syba_ros.cli.launch import PLAY_DELAY_S, bag_topics, camera_choice, node_settings, shm_profile
+from syba_ros.io.calibration import camera_info_topic_of
 from syba_ros.io.frames import InputError
 from syba_ros.nodes import NODES
 
@@ -70,8 +71,12 @@ def _setup(context):
                             parameters=[os.path.join(params_dir, name + '.yaml'), overrides],
                             remappings=remaps))
     if bag:
+        try:
+            topics = bag_topics(bag, topic)  # the camera and its camera_info
+        except ImportError:
+            topics = [topic, camera_info_topic_of(topic)]
         actions.append(ExecuteProcess(
-            cmd=['ros2', 'bag', 'play', bag, '--rate', value('rate'), '--topics', topic,
+            cmd=['ros2', 'bag', 'play', bag, '--rate', value('rate'), '--topics', *topics,
                  '--delay', str(NODE_START_S + PLAY_DELAY_S)]
             + (['--clock'] if use_sim_time else []), output='screen'))
     return actions

@@ -2,8 +2,9 @@
 """Write the sample rosbag2 (mcap) bags in bags/ from the real clips in the shared data folder.
 
 The bags let anyone replay real camera footage into the nodes without the original datasets.
-Deterministic: fixed epochs, fixed frame lists, lossless mono8 for KITTI and a fixed JPEG
-quality for the highway clip, so a rerun gives the same messages. Nothing is downloaded.
+Deterministic: fixed epochs, fixed frame lists, lossless mono8 for KITTI (with its camera_info
+from the clip's calib.txt) and a fixed JPEG quality for the highway clip, so a rerun gives the
+same messages. Nothing is downloaded.
 
     python tools/make_sample_bag.py --data ../shared/data --out bags
 """
@@ -77,14 +78,19 @@ def header(ts, stamp_ns):
     return ts.types['std_msgs/msg/Header'](stamp=stamp, frame_id=FRAME_ID)
 
 
-def write_bag(path: Path, topic, msgtype, messages, ts):
-    """messages: (stamp_ns, message) pairs; bag time = header stamp, so replays keep the timing."""
+def write_bag(path: Path, streams, ts):
+    """streams: (topic, msgtype, messages) with messages (stamp_ns, message) pairs; written in
+    stamp order, bag time = header stamp, so replays keep the timing."""
     if path.exists():
         shutil.rmtree(path)
     with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-        connection = writer.add_connection(topic, msgtype, typestore=ts,
-                                           offered_qos_profiles=[SENSOR_QOS])
-        for stamp_ns, message in messages:
+        timeline = []
+        for order, (topic, msgtype, messages) in enumerate(streams):
+            connection = writer.add_connection(topic, msgtype, typestore=ts,
+                                               offered_qos_profiles=[SENSOR_QOS])
+            timeline += [(stamp_ns, order, connection, msgtype, message)
+                         for stamp_ns, message in messages]
+        for stamp_ns, _, connection, msgtype, message in sorted(timeline, key=lambda m: m[:2]):
             writer.write(connection, stamp_ns, ts.serialize_cdr(message, msgtype))
 
 
@@ -96,6 +102,34 @@ def kitti_messages(data: Path, ts):
         yield stamp_ns, image_type(header=header(ts, stamp_ns), height=height, width=width,
                                    encoding='mono8', is_bigendian=0, step=width,
                                    data=np.ascontiguousarray(image).ravel())
+
+
+def kitti_camera_matrix(data: Path) -> np.ndarray:
+    """The 3x4 projection matrix P0 of the clip's left camera (KITTI calib.txt, rectified)."""
+    path = data / KITTI_CLIP / 'calib.txt'
+    try:
+        first = path.read_text().split('\n', 1)[0].split()
+        values = [float(v) for v in (first[1:] if first[0].endswith(':') else first)]
+    except (OSError, ValueError, IndexError) as error:
+        raise MissingData(f'{path}: no P0 line ({error})') from None
+    if len(values) != 12:
+        raise MissingData(f'{path}: P0 has {len(values)} values, not 12')
+    return np.array(values).reshape(3, 4)
+
+
+def kitti_camera_infos(data: Path, ts, size):
+    """One CameraInfo per frame of the rectified left camera, at the frames' stamps."""
+    info_type = ts.types['sensor_msgs/msg/CameraInfo']
+    roi_type = ts.types['sensor_msgs/msg/RegionOfInterest']
+    projection = kitti_camera_matrix(data)
+    width, height = size
+    for index in range(KITTI_FRAMES):
+        stamp_ns = KITTI_EPOCH_NS + index * KITTI_PERIOD_NS
+        yield stamp_ns, info_type(
+            header=header(ts, stamp_ns), height=height, width=width,
+            distortion_model='plumb_bob', d=np.zeros(5), k=projection[:, :3].ravel().copy(),
+            r=np.eye(3).ravel(), p=projection.ravel().copy(), binning_x=0, binning_y=0,
+            roi=roi_type(x_offset=0, y_offset=0, height=0, width=0, do_rectify=False))
 
 
 def highway_messages(data: Path, ts):
@@ -115,6 +149,7 @@ def check_inputs(data: Path):
         raise MissingData(f'{data}: data folder not found (pass --data)')
     if not (data / KITTI_CLIP / 'image_l').is_dir():
         raise MissingData(f'{data / KITTI_CLIP / "image_l"}: not found')
+    kitti_camera_matrix(data)
     if not (data / HIGHWAY_VIDEO).is_file():
         raise MissingData(f'{data / HIGHWAY_VIDEO}: not found')
 
@@ -130,11 +165,16 @@ def main(argv=None) -> int:
         check_inputs(args.data)
         args.out.mkdir(parents=True, exist_ok=True)
         kitti = args.out / 'kitti_right_turn'
-        write_bag(kitti, '/camera/image_raw', 'sensor_msgs/msg/Image', kitti_messages(args.data, ts), ts)
-        print(f'{kitti}: {KITTI_FRAMES} frames, {folder_bytes(kitti) / 1e6:.1f} MB')
+        images = list(kitti_messages(args.data, ts))
+        size = (images[0][1].width, images[0][1].height)
+        write_bag(kitti, [('/camera/image_raw', 'sensor_msgs/msg/Image', images),
+                          ('/camera/camera_info', 'sensor_msgs/msg/CameraInfo',
+                           kitti_camera_infos(args.data, ts, size))], ts)
+        print(f'{kitti}: {KITTI_FRAMES} frames and camera_info, '
+              f'{folder_bytes(kitti) / 1e6:.1f} MB')
         highway = args.out / 'highway_passing'
-        write_bag(highway, '/camera/image_raw/compressed', 'sensor_msgs/msg/CompressedImage',
-                  highway_messages(args.data, ts), ts)
+        write_bag(highway, [('/camera/image_raw/compressed', 'sensor_msgs/msg/CompressedImage',
+                             highway_messages(args.data, ts))], ts)
         print(f'{highway}: {HIGHWAY_FRAMES} frames, {folder_bytes(highway) / 1e6:.1f} MB')
     except MissingData as error:
         print(f'make_sample_bag: error: {error}', file=sys.stderr)

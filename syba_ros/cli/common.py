@@ -150,19 +150,22 @@ _NAMED_SKIPS = 3  # skipped frames named in the note; the rest are counted
 
 
 def frames_and_fields(source, estimator, args):
-    """(frame, motion field or None) per input frame, up to --max-frames, with the progress bar.
+    """(frame, motion field or None, the frame the field starts from or None) per input frame,
+    up to --max-frames, with the progress bar.
 
-    The field is None for the first frame (nothing to match yet) and for a frame whose size
-    differs from the one before (matching starts again); the caller decides what a frame
-    without a field means for it. What the input lost is said on stderr, whatever --quiet: a
-    size change or frames too small for a feature region when they start, undecodable frames
-    and an input shorter than its header at the end. An input that gives no field at all ends
-    in ValueError, raised inside the caller's loop, so its atomic outputs never appear.
+    The field is None for the first frame (nothing to match yet), for a frame whose size
+    differs from the one before (matching starts again) and for a repeated frame the estimator
+    skipped (``estimator.repeated``; the next field starts from the frame before it); the
+    caller decides what a frame without a field means for it. What the input lost is said on
+    stderr, whatever --quiet: a size change or frames too small for a feature region when they
+    start, undecodable frames and an input shorter than its header at the end. An input that
+    gives no field at all ends in ValueError, raised inside the caller's loop, so its atomic
+    outputs never appear.
     """
     total = min(len(source), args.max_frames) if args.max_frames else len(source)
     progress = Progress(total, not args.quiet)
     fields = read = 0
-    size = None
+    size = kept = None  # kept: the last frame the estimator kept, where the next field starts
     try:
         for frame in source:
             if args.max_frames and frame.index >= args.max_frames:
@@ -183,7 +186,10 @@ def frames_and_fields(source, estimator, args):
             if size != previous_size and min(size) < REGION_SIZE:
                 note(f'{args.input}: frame {frame.index} is {size[0]}x{size[1]}, smaller than '
                      f'the {REGION_SIZE}x{REGION_SIZE} feature region: no vectors at this size')
-            yield frame, field
+            start = kept if field is not None else None
+            if not estimator.repeated:
+                kept = frame
+            yield frame, field, start
         else:
             if source.skipped:
                 named = ', '.join(source.skipped[:_NAMED_SKIPS])

@@ -44,10 +44,10 @@ def run(args) -> int:
         with atomic_csv(out / 'motion_field.csv', COLUMNS) as rows, (
                 atomic_folder(out / 'frames') if args.frames in ('png', 'both')
                 else contextlib.nullcontext()) as frames:
-            for frame, motion in frames_and_fields(source, estimator, args):
+            for frame, motion, start in frames_and_fields(source, estimator, args):
                 if motion is None:
                     continue
-                pair = frame.index - 1
+                pair = start.index  # the pair starts there: a skipped repeat widens it
                 write_field_rows(rows, pair, frame.stamp_ns, motion)
                 pairs, vectors = pairs + 1, vectors + len(motion)
                 if not args.quiet:

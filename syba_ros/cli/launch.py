@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 from ..entry_points import INTERRUPTED_EXIT, module_command
+from ..io.calibration import camera_info_topic_of
 from ..io.frames import InputError, one_line, open_bag
 from ..nodes import NODES
 from .common import positive_number
@@ -123,13 +124,26 @@ def check_params_file(path: Path):
 
 def node_settings(node, topic, transport, use_sim_time=False):
     """(parameter overrides, remaps) of one node on top of its params file: the camera topic
-    of the chosen transport (the nodes that take images), and the clock. syba.launch.py
-    starts its nodes with these too."""
+    of the chosen transport (the nodes that take images), its camera_info (ego_motion), and
+    the clock. syba.launch.py starts its nodes with these too."""
     overrides, remaps = {'use_sim_time': bool(use_sim_time)}, []
-    if node != 'ego_motion':
+    if node == 'ego_motion':
+        remaps.append(('camera_info', camera_info_topic_of(topic)))
+    else:
         overrides['image_transport'] = transport
         remaps.append(('image/compressed' if transport == 'compressed' else 'image', topic))
     return overrides, remaps
+
+
+def bag_topics(bag, topic) -> list:
+    """The bag's topics to play: the camera and, when the bag holds it, its camera_info."""
+    reader = open_bag(Path(bag))
+    try:
+        present = {c.topic for c in reader.connections}
+    finally:
+        reader.close()
+    info = camera_info_topic_of(topic)
+    return [topic] + ([info] if info in present else [])
 
 
 def node_command(node, params: Path, topic, transport, use_sim_time=False):
@@ -227,6 +241,24 @@ def run(args) -> int:
         return Launch(args, params, topic, transport, env).run()
 
 
+def ego_line(ego) -> str:
+    """One printed line of a decoded ego_motion: the class and the rotation rate beside it
+    (deg/s with intrinsics, else px per frame), the time to contact when approaching."""
+    if ego.calibrated:
+        rotation = f'yaw {ego.yaw_deg_s:+6.1f} deg/s'
+    elif ego.yaw_px == ego.yaw_px:  # not nan: the camera model ran
+        rotation = f'yaw {ego.yaw_px:+6.2f} px/frame'
+    else:
+        rotation = f'peaks {ego.left_peak_deg:.0f}/{ego.right_peak_deg:.0f} deg'
+    contact = (f'  ttc {ego.time_to_contact_s:.1f} s'
+               if ego.motion == 'approaching' and ego.time_to_contact_s == ego.time_to_contact_s
+               else '')
+    note = (f'  ABRUPT: {ego.abrupt_reason}' if ego.abrupt else '') + (
+        '  (repeated frame)' if ego.repeated_frame else '')
+    return (f'{ego.stamp_ns / 1e9:.3f}  ego_motion  {ego.motion:<11} confidence '
+            f'{ego.confidence:.2f}  {rotation}{contact}{note}')
+
+
 class Launch:
     def __init__(self, args, params, topic, transport, env):
         from diagnostic_msgs.msg import DiagnosticArray
@@ -265,10 +297,7 @@ class Launch:
         self.counts['ego_motion'] += 1
         self.last_output = time.monotonic()
         if not self.args.quiet or ego.abrupt:
-            note = f'  ABRUPT: {ego.abrupt_reason}' if ego.abrupt else ''
-            print(f'{ego.stamp_ns / 1e9:.3f}  ego_motion  {ego.motion:<11} '
-                  f'confidence {ego.confidence:.2f}  peaks {ego.left_peak_deg:.0f}/'
-                  f'{ego.right_peak_deg:.0f} deg{note}', flush=True)
+            print(ego_line(ego), flush=True)
 
     def _on_warnings(self, msg):
         from ..ros.decoding import decode_warnings
@@ -312,8 +341,8 @@ class Launch:
                     self._spin(1.0)
             self._start('play', module_command(
                 'syba_ros', 'play', self.args.bag, '--rate', self.args.rate, '--topics',
-                self.topic, '--wait-subscribers', 2, '--delay', PLAY_DELAY_S,
-                *(['--clock'] if self.args.use_sim_time else [])))
+                *bag_topics(self.args.bag, self.topic), '--wait-subscribers', 2,
+                '--delay', PLAY_DELAY_S, *(['--clock'] if self.args.use_sim_time else [])))
             while self.processes['play'].poll() is None:
                 self._spin(0.1)
             self.last_output = max(self.last_output, time.monotonic())

@@ -41,19 +41,18 @@ def run(args) -> int:
     estimator = MotionFieldEstimator(config)
     monitor = SurroundMonitor(monitor_config)
     video = AtomicVideo(out / 'monitor.mp4', args.video_fps or source_fps(source))
-    previous, pairs = None, 0
+    pairs = 0
     held = HeldSignals()
     try:
         with atomic_csv(out / 'detections.csv', DETECTION_COLUMNS) as detections, \
                 atomic_csv(out / 'homography.csv', HOMOGRAPHY_COLUMNS) as homographies:
-            for frame, field in frames_and_fields(source, estimator, args):
+            for frame, field, start in frames_and_fields(source, estimator, args):
                 if field is None:
-                    previous = frame.image
                     video.write(as_bgr(frame.image))
                     continue
-                result = monitor.update(previous, frame.image, field, frame.stamp_ns)
-                pair = frame.index - 1  # frames k and k + 1, as in field's and ego's CSVs
-                previous = frame.image
+                result = monitor.update(start.image, frame.image, field, frame.stamp_ns,
+                                        start.stamp_ns)
+                pair = start.index  # frames k and k + 1, as in field's and ego's CSVs
                 matrix = (result.homography.ravel().tolist() if result.homography is not None
                           else [None] * 9)
                 homographies.writerow([pair, frame.index, result.status, len(field),

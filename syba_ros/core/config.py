@@ -53,3 +53,10 @@ def check(config):
         _check_value(f.name, value, f.metadata.get('low'), f.metadata.get('high'),
                      f.metadata.get('choices'))
     return config
+
+
+def part_of(config, config_class):
+    """The ``config_class`` made of a flat config's values for that class's fields (the flat
+    configs of the pipelines inherit the configs of their stages)."""
+    names = [f.name for f in dataclasses.fields(config_class)]
+    return config_class(**{name: getattr(config, name) for name in names})

@@ -1,104 +1,81 @@
-"""Ego-motion classification by the paper's Table 1, with stationary/uncertain and abrupt warnings.
+"""Ego-motion class of every frame pair, with abrupt-motion warnings.
 
-The field is split into a left and a right half at ``split_x`` of the width (by the midpoint of
-each vector, so a reversed field keeps every vector in its half). Vectors shorter than the
-magnitude floor do not vote. Each half gets a 1-D histogram of orientation (paper convention:
-0 = up, clockwise positive, so pointing left = -90 and right = +90; bins symmetric about 0,
-centred on +-90 when the width divides 180, see ``EgoMotionConfig.bin_edges_deg``) and its
-peak gives the row:
-
-=========== ============= ==============
-motion      left peak     right peak
-=========== ============= ==============
-pan_right   -90           -90            (right turn: everything moves left)
-pan_left    +90           +90
-approaching -90           +90            (vectors leave the focus of expansion)
-receding    +90           -90
-=========== ============= ==============
-
-A peak "is" +-90 when it lies within ``peak_tolerance_deg`` of it. Beyond the paper:
-
-* ``stationary`` when fewer than ``stationary_fraction`` of the vectors move beyond the floor: a
-  still camera sees only the moving objects move, a moving camera sees the whole scene move.
-* ``uncertain`` when a half has too few moving vectors, a peak matches no row, or the row's
-  support is weak: the support of a half is the share of its histogram mass within the
-  tolerance of the row's direction, and the row's score is the smaller of the two halves'.
-  Below ``min_support`` the row is a guess, so it is not reported.
-* ``confidence``: the row's score; for ``stationary`` 1 - moving share / stationary_fraction;
-  0 for ``uncertain``.
-* By default votes are weighted by vector length (``weighting='magnitude'``): near static
-  background moves most and speaks for the camera, while short vectors near the focus of
-  expansion, far away or on vehicles keeping pace with the camera, carry little information.
-  ``weighting='count'`` is the paper's plain histogram.
-
-``EgoMotionClassifier`` adds history: the decision can pool the histograms of the last
-``smoothing_pairs`` pairs, and every raw pair is checked against the previous ``history_pairs``
-raw pairs for abrupt motion (see ``abrupt_reasons``).
+The default ``method: model`` reads the pair's camera-motion model (``camera_motion``),
+pooled over the last ``evidence_pairs`` pairs: a significant expansion whose focus of
+expansion lies in view is ``approaching`` (contraction: ``receding``), a significant turn
+whose image motion outweighs the translation's is ``pan_right``/``pan_left``, neither is
+``stationary``; ``uncertain`` only when the model is not determined. A frozen pair (a
+repeated frame) holds the previous class. Abrupt motion is a sudden change of the yaw, pitch
+or expansion rate beyond what the recent history and the pair's noise explain.
+``method: table1`` is the paper's histogram rule (``table1``). Details: docs/ego_motion.md.
 """
 import math
 from collections import deque
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field as dataclass_field, replace
+from typing import Optional
 
 import numpy as np
 
-from .config import check, setting
+from .camera_motion import (CameraMotion, CameraMotionConfig, CameraMotionEstimator, Intrinsics,
+                            expansion_change)
+from .config import check, part_of, setting
 from .motion_field import MotionField
+from .table1 import (TABLE_1, HalfHistograms, Table1Config, circular_mean_deg, decide,
+                     half_histograms, pooled, wrap_deg)
+from .timing import FrameClock
 
 MOTIONS = ('pan_left', 'pan_right', 'approaching', 'receding', 'stationary', 'uncertain')
-
-# Table 1: (left-half peak, right-half peak) directions in degrees for each moving class.
-TABLE_1 = {
-    'pan_right': (-90.0, -90.0),
-    'pan_left': (90.0, 90.0),
-    'approaching': (-90.0, 90.0),
-    'receding': (90.0, -90.0),
-}
-WEIGHTINGS = ('magnitude', 'count')
+MOVING = ('pan_left', 'pan_right', 'approaching', 'receding')
+METHODS = ('model', 'table1')
+MIN_CELLS = 4  # fewest grid cells of inliers for a determined model
+CONSISTENT_SHARE = 0.75  # share of a window's pairs whose expansion must agree in sign
+Z_CAP = 3.0  # a pair's expansion counts up to this many min_z in a window
 
 
 @dataclass(frozen=True)
-class EgoMotionConfig:
-    bin_width_deg: float = setting(10.0, 'orientation histogram bin width, deg (divides 360)',
-                                   1.0, 90.0)
-    min_magnitude_px: float = setting(1.0, 'vectors shorter than this do not vote (the motion '
-                                           'floor), px', 0.0, 1000.0)
-    split_x: float = setting(0.5, 'left/right split line as a fraction of the image width',
-                             0.1, 0.9)
-    weighting: str = setting('magnitude', 'histogram votes: vector length (magnitude) or one '
-                                          'per vector (count, as in the paper)',
-                             choices=WEIGHTINGS)
-    peak_tolerance_deg: float = setting(45.0, 'a histogram peak within this of -90/+90 counts '
-                                              'as pointing left/right, deg', 5.0, 85.0)
-    peak_window_deg: float = setting(60.0, 'the peak is the vote-weighted mean direction of the '
-                                           'densest sector this wide (one bin width = the plain '
-                                           'histogram peak), deg',
-                                     1.0, 180.0)
-    min_support: float = setting(0.5, 'weakest share of a half\'s votes within the tolerance '
-                                      'of its row\'s direction; below it the pair is uncertain',
-                                 0.0, 1.0)
-    min_vectors: int = setting(10, 'fewest vectors in the field, and fewest moving vectors per '
-                                   'half, for a decision', 1, 100000)
-    stationary_fraction: float = setting(0.3, 'stationary when fewer than this share of the '
-                                              'vectors move beyond the floor', 0.0, 1.0)
-    smoothing_pairs: int = setting(1, 'classifier: pool the histograms of the last N pairs '
-                                      '(1 = per pair)', 1, 100)
-    history_pairs: int = setting(5, 'classifier: recent raw pairs abrupt motion is judged '
-                                    'against', 1, 100)
-    min_history: int = setting(3, 'classifier: fewest pairs of history before abrupt warnings',
-                               1, 100)
-    magnitude_jump_ratio: float = setting(2.5, 'abrupt when the median vector length changes by '
-                                               'this factor against history', 1.01, 1000.0)
-    orientation_jump_deg: float = setting(60.0, 'abrupt when a half\'s peak turns by more than '
-                                                'this against history, deg', 1.0, 180.0)
+class EgoMotionConfig(CameraMotionConfig, Table1Config):
+    method: str = setting('model', 'classification: the camera-motion model, or the paper\'s '
+                                   'Table 1 on the halves\' histograms', choices=METHODS)
+    evidence_pairs: int = setting(5, 'model: recent pairs whose evidence a decision pools',
+                                  1, 100)
+    min_z: float = setting(5.0, 'model: standard errors (pooled) an expansion or a turn needs '
+                                'to count as motion', 1.0, 100.0)
+    foe_margin: float = setting(0.1, 'model: an expansion is the camera\'s own only while its '
+                                     'focus lies within the image grown by this share of its '
+                                     'size (else it is an object\'s)', 0.0, 10.0)
+    min_turn_rate_deg_s: float = setting(3.0, 'model: slowest yaw rate called a turn, deg/s '
+                                              '(without intrinsics: from the assumed field of '
+                                              'view)', 0.0, 360.0)
+    turn_dominance: float = setting(1.0, 'model: a turn is the class when its image motion is '
+                                         'at least this multiple of the translation\'s', 0.0,
+                                    1000.0)
+    max_held_pairs: int = setting(2, 'model: frozen pairs in a row (repeated frames) that hold '
+                                     'the previous class; beyond them the camera stopped', 0,
+                                  100)
+    assumed_frame_rate: float = setting(30.0, 'frames per second assumed for pairs that come '
+                                              'without stamps', 0.1, 1000.0)
+    history_pairs: int = setting(10, 'recent pairs abrupt motion is judged against', 1, 100)
+    min_history: int = setting(3, 'fewest pairs of history before abrupt warnings', 1, 100)
+    abrupt_sigmas: float = setting(6.0, 'model: abrupt when the yaw, pitch or expansion rate '
+                                        'departs from its recent median by more than this many '
+                                        'robust spreads of the history and the pair\'s noise',
+                                   1.0, 1000.0)
+    min_abrupt_rate_deg_s: float = setting(5.0, 'model: smallest change of the yaw or pitch '
+                                                'rate that is abrupt, deg/s', 0.0, 1000.0)
+    min_abrupt_expansion: float = setting(0.5, 'model: smallest change of the expansion rate '
+                                               'that is abrupt, as a share of its recent '
+                                               'median', 0.0, 100.0)
+    magnitude_jump_ratio: float = setting(2.5, 'table1: abrupt when the median vector length '
+                                               'changes by this factor against history', 1.01,
+                                          1000.0)
+    orientation_jump_deg: float = setting(60.0, 'table1: abrupt when a half\'s peak turns by '
+                                                'more than this against history, deg', 1.0,
+                                          180.0)
 
     def validate(self):
         check(self)
-        bins = 360.0 / self.bin_width_deg
-        if abs(bins - round(bins)) > 1e-9:
-            raise ValueError(f'bin_width_deg must divide 360, got {self.bin_width_deg}')
-        if self.peak_window_deg < self.bin_width_deg:
-            raise ValueError(f'peak_window_deg ({self.peak_window_deg}) must be >= bin_width_deg '
-                             f'({self.bin_width_deg})')
+        for part in (CameraMotionConfig, Table1Config):
+            part_of(self, part).validate()
         if self.min_history > self.history_pairs:
             raise ValueError(f'min_history ({self.min_history}) must be <= history_pairs '
                              f'({self.history_pairs})')
@@ -106,50 +83,64 @@ class EgoMotionConfig:
 
     @property
     def bin_edges_deg(self) -> np.ndarray:
-        """Bin edges, circular and symmetric about 0 (a field and its mirror image vote alike).
-        When the width divides 180, -90 and +90 are bin centres, so a pure pan falls in the
-        middle of one bin rather than on the edge of two; otherwise 0 is. The first edge lies
-        in [-180, -180 + width); the last bin ends 360 after it, wrapping round."""
-        width = self.bin_width_deg
-        offset = 90.0 - 0.5 * width if (180.0 / width).is_integer() else 0.5 * width
-        first = -180.0 + (offset + 180.0) % width
-        return np.linspace(first, first + 360.0, int(round(360.0 / width)) + 1)
+        return part_of(self, Table1Config).bin_edges_deg
+
+
+NAN = math.nan
 
 
 @dataclass(frozen=True)
 class EgoMotionResult:
     motion: str  # one of MOTIONS
-    confidence: float  # in [0, 1], see the module docstring
+    confidence: float  # in [0, 1], see docs/ego_motion.md
+    method: str
+    n_vectors: int
+    # the camera-motion model, per frame of the stream (nan without a model)
+    yaw_px: float  # image motion of the principal point by the yaw, px (> 0: turning right)
+    pitch_px: float  # by the pitch, px (> 0: nose up)
+    yaw_deg_s: float  # the rotation rates, deg/s (nan without intrinsics)
+    pitch_deg_s: float
+    roll_deg_s: float
+    foe: Optional[tuple]  # (x, y) px, None when the translation is not determined
+    expansion_rate: float  # the median static point's, 1/frame (> 0: approaching)
+    time_to_contact_s: float  # 1 / expansion rate of the median static point (nan unless > 0)
+    noise_px: float
+    inliers: int
+    z_expansion: float  # the expansion's pooled significance, standard errors
+    calibrated: bool
+    baseline_frames: int  # frames between the pair's two images
+    repeated_frame: bool  # a frozen pair: the previous class held
+    # the paper's Table-1 view of the same pair
     left_peak_deg: float  # nan when the half has too few moving vectors
     right_peak_deg: float
-    n_left: int  # moving vectors (beyond the floor) in the left half
+    n_left: int  # moving vectors (beyond the Table-1 floor) in the left half
     n_right: int
     n_moving: int
-    n_vectors: int
     median_magnitude: float  # median length of all vectors, px (nan for an empty field)
     left_histogram: np.ndarray  # votes per bin: summed lengths (px) or counts, per `weighting`
     right_histogram: np.ndarray
     bin_edges_deg: np.ndarray
     abrupt: bool = False
     abrupt_reason: str = ''
+    camera: Optional[CameraMotion] = dataclass_field(default=None, compare=False)
 
 
 @dataclass(frozen=True)
-class _Evidence:
-    """What a decision needs from one or more pairs; sums of evidence pool pairs."""
+class _Sample:
+    """One pair's model, per frame of the stream and per second."""
 
-    left_histogram: np.ndarray
-    right_histogram: np.ndarray
-    n_left: int
-    n_right: int
-    n_vectors: int
-    median_magnitude: float
-
-
-def _wrap_deg(angle):
-    """Angle in (-180, 180]."""
-    wrapped = np.mod(np.asarray(angle, np.float64) + 180.0, 360.0) - 180.0
-    return np.where(wrapped == -180.0, 180.0, wrapped)
+    camera: CameraMotion
+    yaw_px: float
+    pitch_px: float
+    yaw_deg_s: float  # from the model's intrinsics, assumed or not
+    pitch_deg_s: float
+    roll_deg_s: float
+    expansion_rate: float  # 1/frame
+    expansion_per_s: float
+    translational_px: float
+    rate_noise_deg_s: float  # the pair's own standard error of a rotation rate
+    foe_inside: bool
+    speed_change: tuple = (0.0, math.inf, 0)  # camera_motion.expansion_change, per frame
 
 
 def check_field(field: MotionField) -> MotionField:
@@ -160,127 +151,60 @@ def check_field(field: MotionField) -> MotionField:
     return field
 
 
-def _evidence(field: MotionField, config: EgoMotionConfig) -> _Evidence:
-    field = check_field(field).finite()  # a vector that overflowed says nothing about the camera
-    magnitude = field.magnitude
-    orientation = field.orientation_deg
-    moving = magnitude >= config.min_magnitude_px if config.min_magnitude_px > 0 else magnitude > 0
-    mid_x = 0.5 * (field.prev_points[:, 0] + field.cur_points[:, 0])
-    left = mid_x < config.split_x * (field.image_size[0] - 1)
-    votes = magnitude if config.weighting == 'magnitude' else np.ones_like(magnitude)
-    edges = config.bin_edges_deg
-    bins = len(edges) - 1
-    # [edge, next edge) per bin, circularly
-    index = np.floor((orientation - edges[0]) / config.bin_width_deg).astype(np.int64) % bins
-    histograms = [np.bincount(index[moving & side], weights=votes[moving & side], minlength=bins)
-                  for side in (left, ~left)]
-    median = float(np.median(magnitude)) if len(field) else math.nan
-    return _Evidence(histograms[0], histograms[1], int(np.sum(moving & left)),
-                     int(np.sum(moving & ~left)), len(field), median)
+def _sample(camera: CameraMotion, baseline: int, period_s: float, config) -> _Sample:
+    per_frame = 1.0 / baseline
+    to_deg_s = math.degrees(1.0) * per_frame / period_s
+    rotation = camera.rotation
+    intrinsics = camera.intrinsics
+    focal = min(intrinsics.fx, intrinsics.fy)
+    standard_error = camera.noise_px / focal / math.sqrt(max(camera.cells, 1))
+    expansion = camera.expansion_rate * per_frame
+    return _Sample(camera, camera.yaw_px * per_frame, camera.pitch_px * per_frame,
+                   float(rotation[1]) * to_deg_s, float(rotation[0]) * to_deg_s,
+                   float(rotation[2]) * to_deg_s, expansion, expansion / period_s,
+                   camera.translational_px * per_frame, standard_error * to_deg_s,
+                   camera.foe_inside(config.foe_margin))
 
 
-def _pooled(evidence) -> _Evidence:
-    medians = [e.median_magnitude for e in evidence if not math.isnan(e.median_magnitude)]
-    return _Evidence(sum(e.left_histogram for e in evidence),
-                     sum(e.right_histogram for e in evidence),
-                     sum(e.n_left for e in evidence), sum(e.n_right for e in evidence),
-                     sum(e.n_vectors for e in evidence),
-                     float(np.median(medians)) if medians else math.nan)
+def _robust_spread(values) -> float:
+    values = np.asarray(values, np.float64)
+    return 1.4826 * float(np.median(np.abs(values - np.median(values))))
 
 
-def _sector_overlap(edges: np.ndarray, centre_deg, half_width_deg: float) -> np.ndarray:
-    """Fraction of each bin inside the circular sector centre +- half width.
+def model_abrupt_reasons(current: _Sample, history, config: EgoMotionConfig) -> list:
+    """Why ``current`` breaks with ``history`` (earlier samples); [] if it doesn't:
 
-    One centre gives (bins,); an array of centres gives (centres, bins).
-    """
-    low, high = edges[:-1], edges[1:]
-    centre = np.asarray(centre_deg, np.float64)[..., None]
-    overlap = np.zeros(centre.shape[:-1] + low.shape)
-    for shift in (-360.0, 0.0, 360.0):  # the sector may wrap around +-180
-        a, b = centre - half_width_deg + shift, centre + half_width_deg + shift
-        overlap += np.clip(np.minimum(high, b) - np.maximum(low, a), 0.0, None)
-    return overlap / (high - low)
-
-
-def sector_share(histogram: np.ndarray, edges: np.ndarray, centre_deg: float,
-                 tolerance_deg: float) -> float:
-    """Share of the histogram's mass within tolerance of centre (bins split by overlap)."""
-    total = histogram.sum()
-    if total <= 0:
-        return 0.0
-    return float(np.sum(histogram * _sector_overlap(edges, centre_deg, tolerance_deg)) / total)
-
-
-def histogram_peak_deg(histogram: np.ndarray, edges: np.ndarray, window_deg: float) -> float:
-    """Where the votes of a circular histogram concentrate, in deg.
-
-    The densest window_deg-wide sector is found by sliding it over the bin centres, and the
-    peak is the circular mean of the bin centres inside it, weighted by their votes: a narrow
-    cluster (one passing car) cannot outvote a broad background, and a spread of votes gives a
-    peak between the centres. Votes that all fall in one bin give that bin's centre (up to half
-    a bin from their direction). A window of one bin width gives the plain histogram's fullest
-    bin.
-    """
-    if histogram.sum() <= 0:
-        return math.nan
-    centres = 0.5 * (edges[:-1] + edges[1:])
-    windows = histogram * _sector_overlap(edges, centres, 0.5 * window_deg)
-    votes = windows[int(np.argmax(windows.sum(axis=1)))]
-    return float(_wrap_deg(_circular_mean_deg(centres, votes)))
+    * a yaw or pitch rate that departs from the history's median by more than
+      ``abrupt_sigmas`` robust spreads (of the history, with the pair's own noise) and by at
+      least ``min_abrupt_rate_deg_s``: a swerve, a bump;
+    * a change of speed: the same static points expand faster or slower than in the previous
+      pair (``camera_motion.expansion_change``) by a ratio of at least
+      ``min_abrupt_expansion``, departing from the recent ratios by more than
+      ``abrupt_sigmas`` robust spreads (of the history, with the pair's standard error): hard
+      braking, a crash.
+    Nothing fires before ``min_history`` pairs of history."""
+    if len(history) < config.min_history:
+        return []
+    reasons = []
+    for name, key in (('yaw rate', 'yaw_deg_s'), ('pitch rate', 'pitch_deg_s')):
+        earlier = [getattr(s, key) for s in history]
+        before, now = float(np.median(earlier)), getattr(current, key)
+        limit = config.abrupt_sigmas * math.hypot(_robust_spread(earlier),
+                                                  current.rate_noise_deg_s)
+        if abs(now - before) > max(limit, config.min_abrupt_rate_deg_s):
+            reasons.append(f'{name} {before:.1f} -> {now:.1f} deg/s')
+    change, standard_error, _ = current.speed_change
+    earlier = [s.speed_change[0] for s in history if math.isfinite(s.speed_change[1])]
+    if math.isfinite(standard_error) and len(earlier) >= config.min_history:
+        departure = abs(change - float(np.median(earlier)))
+        limit = config.abrupt_sigmas * math.hypot(_robust_spread(earlier), standard_error)
+        if abs(change) >= math.log1p(config.min_abrupt_expansion) and departure > limit:
+            reasons.append(f'speed x{math.exp(change):.2f} in one frame')
+    return reasons
 
 
-def _circular_mean_deg(angles, weights=None) -> float:
-    radians = np.radians(angles)
-    return float(np.degrees(np.arctan2(np.average(np.sin(radians), weights=weights),
-                                       np.average(np.cos(radians), weights=weights))))
-
-
-def _direction(peak_deg: float, tolerance_deg: float):
-    """-90 or +90 when the peak is within tolerance of it, else None."""
-    for direction in (-90.0, 90.0):
-        if abs(float(_wrap_deg(peak_deg - direction))) <= tolerance_deg:
-            return direction
-    return None
-
-
-def _decide(evidence: _Evidence, config: EgoMotionConfig) -> EgoMotionResult:
-    edges = config.bin_edges_deg
-    n_moving = evidence.n_left + evidence.n_right
-    halves = ((evidence.left_histogram, evidence.n_left),
-              (evidence.right_histogram, evidence.n_right))
-    peaks = [histogram_peak_deg(h, edges, config.peak_window_deg)
-             if n >= config.min_vectors else math.nan for h, n in halves]
-    result = EgoMotionResult('uncertain', 0.0, peaks[0], peaks[1], evidence.n_left,
-                             evidence.n_right, n_moving, evidence.n_vectors,
-                             evidence.median_magnitude, evidence.left_histogram,
-                             evidence.right_histogram, edges)
-    if evidence.n_vectors < config.min_vectors:
-        return result
-    moving_share = n_moving / evidence.n_vectors
-    if moving_share < config.stationary_fraction:
-        return replace(result, motion='stationary',
-                       confidence=float(1.0 - moving_share / config.stationary_fraction))
-    if any(math.isnan(p) for p in peaks):
-        return result
-    directions = tuple(_direction(p, config.peak_tolerance_deg) for p in peaks)
-    motion = next((name for name, row in TABLE_1.items() if row == directions), None)
-    if motion is None:
-        return result
-    score = min(sector_share(h, edges, d, config.peak_tolerance_deg)
-                for h, d in zip((evidence.left_histogram, evidence.right_histogram), directions))
-    if score < config.min_support:
-        return result
-    return replace(result, motion=motion, confidence=score)
-
-
-def classify(field: MotionField, config: EgoMotionConfig = None) -> EgoMotionResult:
-    """Classify one pair's field on its own (no smoothing, never abrupt)."""
-    config = (config or EgoMotionConfig()).validate()
-    return _decide(_evidence(field, config), config)
-
-
-def abrupt_reasons(current: EgoMotionResult, history, config: EgoMotionConfig) -> list:
-    """Why ``current`` (a raw pair) breaks with ``history`` (earlier raw pairs); [] if it doesn't.
+def table1_abrupt_reasons(current: EgoMotionResult, history, config: EgoMotionConfig) -> list:
+    """Why ``current`` (a raw Table-1 pair) breaks with ``history`` (earlier raw pairs):
 
     * class flip: more than half of the history holds one class (not uncertain) and the
       current pair is another class that is not uncertain;
@@ -288,8 +212,7 @@ def abrupt_reasons(current: EgoMotionResult, history, config: EgoMotionConfig) -
       ``magnitude_jump_ratio`` or more (lengths below the floor count as the floor);
     * orientation jump: the current pair and at least ``min_history`` pairs of the history are
       Table-1 classes, and a half's peak is more than ``orientation_jump_deg`` from the
-      circular mean of that half's peaks over those pairs (peaks of stationary or uncertain
-      pairs describe other vehicles or noise, not the camera).
+      circular mean of that half's peaks over those pairs.
     Nothing fires before ``min_history`` pairs of history.
     """
     if len(history) < config.min_history:
@@ -313,35 +236,221 @@ def abrupt_reasons(current: EgoMotionResult, history, config: EgoMotionConfig) -
             earlier = [getattr(r, f'{side}_peak_deg') for r in decided]
             if len(earlier) < config.min_history:
                 continue
-            before, peak = _circular_mean_deg(earlier), getattr(current, f'{side}_peak_deg')
-            if abs(float(_wrap_deg(peak - before))) > config.orientation_jump_deg:
+            before, peak = circular_mean_deg(earlier), getattr(current, f'{side}_peak_deg')
+            if abs(float(wrap_deg(peak - before))) > config.orientation_jump_deg:
                 reasons.append(f'{side} peak {before:.0f} -> {peak:.0f} deg')
     return reasons
 
 
+def _own(sample: _Sample) -> bool:
+    """Whether a pair's expansion can be the camera's: its FOE (when known) in view and its
+    rotation not contradicted by cells that keep still."""
+    camera = sample.camera
+    return (camera.foe is None or sample.foe_inside) and not camera.rotation_contradicted
+
+
+def _model_decision(window, config: EgoMotionConfig, direction: Optional[str]):
+    """(motion, confidence, pooled z of the expansion) from the recent samples.
+
+    The expansion is the camera's own while the latest known FOE lies in view and the rotation
+    is not contradicted. ``direction``: the last translation class decided (approaching or
+    receding), which an ambiguous window keeps: the static scene moves significantly in most
+    pairs, but the sign of its expansion flips between them (a scene mostly hidden by traffic
+    that moves along), and a car does not reverse its direction of travel from one frame to
+    the next."""
+    latest = window[-1]
+    if not latest.camera.ok or latest.camera.cells < MIN_CELLS:
+        return 'uncertain', 0.0, NAN
+    # A pair whose expansion is an object's (its FOE out of view, or its rotation contradicted
+    # by a still background) says nothing of the camera's; each pair's say is capped, so one
+    # pair cannot carry the window.
+    pair_z = np.clip([s.camera.z_expansion if _own(s) else 0.0 for s in window],
+                     -Z_CAP * config.min_z, Z_CAP * config.min_z)
+    z = float(pair_z.sum()) / math.sqrt(len(window))
+    contradicted = latest.camera.rotation_contradicted
+    known = [s for s in window if s.camera.foe is not None]
+    own = bool(known) and known[-1].foe_inside and not contradicted
+    consistent = np.mean(np.sign(pair_z) == np.sign(z)) >= CONSISTENT_SHARE
+    translating = own and abs(z) >= config.min_z and consistent
+    ambiguous = (own and not translating and direction is not None
+                 and float(np.median(np.abs(pair_z))) >= config.min_z)
+    yaw_rates = np.array([s.yaw_deg_s for s in window])
+    mean_yaw = float(yaw_rates.mean())
+    if len(window) >= 3:
+        spread = float(yaw_rates.std(ddof=1)) / math.sqrt(len(window))
+        yaw_z = abs(mean_yaw) / max(spread, latest.rate_noise_deg_s, 1e-12)
+    else:
+        yaw_z = abs(latest.camera.z_yaw)
+    turning = (abs(mean_yaw) >= config.min_turn_rate_deg_s and yaw_z >= config.min_z
+               and not contradicted)
+    yaw_px = abs(float(np.mean([s.yaw_px for s in window])))
+    translation_px = float(np.median([s.translational_px for s in window]))
+    if turning and (not (translating or ambiguous)
+                    or yaw_px >= config.turn_dominance * translation_px):
+        confidence = min(1.0, abs(mean_yaw) / (2.0 * max(config.min_turn_rate_deg_s, 1e-9)))
+        return ('pan_right' if mean_yaw > 0 else 'pan_left'), confidence, z
+    if translating:
+        return ('approaching' if z > 0 else 'receding'), min(1.0, abs(z) / (2 * config.min_z)), z
+    if ambiguous:
+        return direction, 0.5 * float(np.mean(np.sign(pair_z) == (
+            1.0 if direction == 'approaching' else -1.0))), z
+    turn_share = abs(mean_yaw) / max(config.min_turn_rate_deg_s, 1e-9)
+    return 'stationary', float(np.clip(1.0 - max(abs(z) / config.min_z, turn_share), 0, 1)), z
+
+
+def _result(motion, confidence, method, histograms: HalfHistograms, peaks, edges,
+            sample: Optional[_Sample], z, baseline, repeated=False) -> EgoMotionResult:
+    if sample is None or not sample.camera.ok:
+        model = dict(yaw_px=NAN, pitch_px=NAN, yaw_deg_s=NAN, pitch_deg_s=NAN, roll_deg_s=NAN,
+                     foe=None, expansion_rate=NAN, time_to_contact_s=NAN, noise_px=NAN,
+                     inliers=0, z_expansion=NAN, calibrated=False,
+                     camera=None if sample is None else sample.camera)
+    else:
+        camera = sample.camera
+        calibrated = camera.calibrated
+        model = dict(yaw_px=sample.yaw_px, pitch_px=sample.pitch_px,
+                     yaw_deg_s=sample.yaw_deg_s if calibrated else NAN,
+                     pitch_deg_s=sample.pitch_deg_s if calibrated else NAN,
+                     roll_deg_s=sample.roll_deg_s if calibrated else NAN, foe=camera.foe,
+                     expansion_rate=sample.expansion_rate,
+                     time_to_contact_s=(1.0 / sample.expansion_per_s
+                                        if sample.expansion_per_s > 0 else NAN),
+                     noise_px=camera.noise_px, inliers=int(camera.inliers.sum()),
+                     z_expansion=z, calibrated=calibrated, camera=camera)
+    n_moving = histograms.n_left + histograms.n_right
+    return EgoMotionResult(motion, float(confidence), method, histograms.n_vectors,
+                           baseline_frames=baseline, repeated_frame=repeated,
+                           left_peak_deg=peaks[0], right_peak_deg=peaks[1],
+                           n_left=histograms.n_left, n_right=histograms.n_right,
+                           n_moving=n_moving, median_magnitude=histograms.median_magnitude,
+                           left_histogram=histograms.left_histogram,
+                           right_histogram=histograms.right_histogram, bin_edges_deg=edges,
+                           **model)
+
+
 class EgoMotionClassifier:
-    """Per-pair classification over a stream: optional smoothing and abrupt-motion warnings.
+    """Per-pair classification over a stream (see the module docstring).
 
-    The reported class comes from the histograms pooled over the last ``smoothing_pairs``
-    pairs (counts are then sums over the window, the median magnitude the median of the
-    pairs' medians). Abrupt motion is always judged on the raw current pair against the
-    raw previous ``history_pairs`` pairs, so smoothing never hides or delays a warning.
-    """
+    ``update(field, stamp_ns, previous_stamp_ns)``: the stamps of the pair's two frames give
+    its time span and, against the stream's frame period (``FrameClock``), its baseline in
+    frames, so rates are per frame and per second whatever frames the producer skipped.
+    ``intrinsics`` (``camera_motion.Intrinsics``) make the rates angles; without them the
+    rotation stays in px per frame."""
 
-    def __init__(self, config: EgoMotionConfig = None):
+    def __init__(self, config: EgoMotionConfig = None, intrinsics: Intrinsics = None):
         self.config = (config or EgoMotionConfig()).validate()
+        self.table1 = part_of(self.config, Table1Config)
+        self.camera = CameraMotionEstimator(part_of(self.config, CameraMotionConfig),
+                                            intrinsics)
         self.reset()
+
+    @property
+    def intrinsics(self) -> Optional[Intrinsics]:
+        return self.camera.intrinsics
+
+    @intrinsics.setter
+    def intrinsics(self, intrinsics: Optional[Intrinsics]):
+        """New intrinsics: the model's prior and learnt cells start over."""
+        if intrinsics != self.camera.intrinsics:
+            self.camera.intrinsics = intrinsics
+            self.camera.reset()
 
     def reset(self):
         """Forget the history (after a stamp jump, a loop, a resolution change)."""
-        self._evidence = deque(maxlen=self.config.smoothing_pairs)
+        self.camera.reset()
+        self._clock = FrameClock()
+        self._histograms = deque(maxlen=self.table1.smoothing_pairs)
         self._history = deque(maxlen=self.config.history_pairs)
+        self._window = deque(maxlen=self.config.evidence_pairs)
+        self._last = None
+        self._held = 0
+        self._ends = self._ends_expansion = None  # the last pair's vector ends, their expansion
+        self._direction = None  # the last translation class decided
 
-    def update(self, field: MotionField) -> EgoMotionResult:
-        evidence = _evidence(field, self.config)
-        raw = _decide(evidence, self.config)
-        reasons = abrupt_reasons(raw, self._history, self.config)
-        self._history.append(raw)
-        self._evidence.append(evidence)
-        result = raw if len(self._evidence) == 1 else _decide(_pooled(self._evidence), self.config)
-        return replace(result, abrupt=bool(reasons), abrupt_reason='; '.join(reasons))
+    def _timing(self, stamp_ns, previous_stamp_ns):
+        """(baseline in frames, seconds per frame) of a pair."""
+        if stamp_ns is None:
+            return 1, 1.0 / self.config.assumed_frame_rate
+        self._clock.tick(stamp_ns)
+        span = ((stamp_ns - previous_stamp_ns) * 1e-9
+                if previous_stamp_ns is not None and stamp_ns > previous_stamp_ns else NAN)
+        period = self._clock.period_s
+        if math.isnan(period):
+            period = span if not math.isnan(span) else 1.0 / self.config.assumed_frame_rate
+        baseline = 1 if math.isnan(span) else max(1, int(round(span / period)))
+        return baseline, period
+
+    def update(self, field: MotionField, stamp_ns: int = None,
+               previous_stamp_ns: int = None) -> EgoMotionResult:
+        check_field(field)
+        baseline, period_s = self._timing(stamp_ns, previous_stamp_ns)
+        histograms = half_histograms(field, self.table1)
+        edges = self.table1.bin_edges_deg
+        if self.config.method == 'table1':
+            return self._table1(histograms, edges, baseline)
+        camera = self.camera.update(field) if field.image_size[0] > 0 else None
+        sample = (_sample(camera, baseline, period_s, self.config)
+                  if camera is not None and camera.ok else None)
+        table1 = decide(histograms, self.table1)
+        peaks = (table1.left_peak_deg, table1.right_peak_deg)
+        if (sample is not None and camera.frozen and self._last is not None
+                and self._last.motion in MOVING and self._held < self.config.max_held_pairs):
+            self._held += 1  # a repeated frame: the camera did not stop between two frames
+            return replace(self.held(), n_vectors=histograms.n_vectors,
+                           baseline_frames=baseline, camera=camera)
+        self._held = 0
+        if sample is None:
+            result = replace(_result('uncertain', 0.0, 'model', histograms, peaks, edges, None,
+                                     NAN, baseline), camera=camera)
+            self._ends = None
+        else:
+            expansion = camera.point_expansion / baseline
+            if self._ends is not None:
+                sample = replace(sample, speed_change=expansion_change(
+                    self._ends, self._ends_expansion, field, replace(
+                        camera, point_expansion=expansion)))
+            self._ends, self._ends_expansion = field.cur_points, expansion
+            self._window.append(sample)
+            motion, confidence, z = _model_decision(list(self._window), self.config,
+                                                    self._direction)
+            if motion in ('approaching', 'receding'):
+                self._direction = motion
+            elif motion == 'stationary':
+                self._direction = None
+            result = _result(motion, confidence, 'model', histograms, peaks, edges, sample, z,
+                             baseline)
+            if motion in MOVING:  # the camera's own motion: its history and learnt overlay
+                reasons = model_abrupt_reasons(sample, self._history, self.config)
+                result = replace(result, abrupt=bool(reasons), abrupt_reason='; '.join(reasons))
+                self._history.append(sample)
+                self.camera.learn_overlay(camera)
+        self._last = result
+        return result
+
+    def held(self) -> Optional[EgoMotionResult]:
+        """The last result, held for a repeated frame (one the producer skipped, or a frozen
+        pair): marked ``repeated_frame``, never abrupt; None before the first pair."""
+        if self._last is None:
+            return None
+        return replace(self._last, repeated_frame=True, abrupt=False, abrupt_reason='')
+
+    def _table1(self, histograms, edges, baseline) -> EgoMotionResult:
+        raw = decide(histograms, self.table1)
+        raw_result = _result(raw.motion, raw.confidence, 'table1', histograms,
+                             (raw.left_peak_deg, raw.right_peak_deg), edges, None, NAN, baseline)
+        reasons = table1_abrupt_reasons(raw_result, self._history, self.config)
+        self._history.append(raw_result)
+        self._histograms.append(histograms)
+        if len(self._histograms) > 1:
+            smoothed = pooled(self._histograms)
+            decision = decide(smoothed, self.table1)
+            raw_result = _result(decision.motion, decision.confidence, 'table1', smoothed,
+                                 (decision.left_peak_deg, decision.right_peak_deg), edges, None,
+                                 NAN, baseline)
+        return replace(raw_result, abrupt=bool(reasons), abrupt_reason='; '.join(reasons))
+
+
+def classify(field: MotionField, config: EgoMotionConfig = None,
+             intrinsics: Intrinsics = None) -> EgoMotionResult:
+    """Classify one pair's field on its own (no history, never abrupt)."""
+    return EgoMotionClassifier(config, intrinsics).update(field)

@@ -4,6 +4,7 @@
 detected and described once, whether it arrives from a topic, a bag or a folder.
 """
 import time
+from collections import deque
 from dataclasses import dataclass
 from typing import Optional
 
@@ -22,6 +23,11 @@ from .motion_field import MotionField
 class FieldConfig(KeypointConfig, MatchConfig):
     """Every knob of the motion-field pipeline, flat (the node's parameters mirror it).
 
+    A frame that repeats the last one kept (``skip_repeated``: frame-rate conversion repeats
+    every 5th or 6th frame of a 25 or 24 fps source) gives no field: pairing it would show a
+    camera that stopped for one frame. It is detected from the frames alone, against the
+    stream's own typical difference (``RepeatDetector``), before any keypoint is described.
+
     Beyond the paper, ``refine`` polishes each matched current point to sub-pixel accuracy with
     a Lucas-Kanade track started at the SYBA match (one pyramid level, at most 20 iterations,
     stopping below 0.01 px; fixed), then tracks it back to the previous frame.
@@ -38,6 +44,11 @@ class FieldConfig(KeypointConfig, MatchConfig):
                                                'further than this from its previous point, px',
                                           0.05, 10.0)
     refine_window: int = setting(9, 'Lucas-Kanade window side for the polish, px (odd)', 3, 31)
+    skip_repeated: bool = setting(True, 'skip a frame that repeats the last one (frame-rate '
+                                        'conversion): the next frame pairs with the one kept')
+    repeated_ratio: float = setting(0.1, 'a frame repeats the last one kept when their mean '
+                                         'absolute difference is under this share of the '
+                                         'stream\'s recent median difference', 0.001, 1.0)
 
     def validate(self):
         check(self)
@@ -109,18 +120,63 @@ def detect_describable(gray8: np.ndarray, config: KeypointConfig):
     return detect(gray8, config, valid=lambda p: region_fits(p, gray8.shape), border=REGION_HALF)
 
 
+class RepeatDetector:
+    """Whether a frame repeats the last one kept: their mean absolute difference (at a quarter
+    of the resolution, which averages the sensor and compression noise) is under ``ratio``
+    times the median of the last ``RECENT`` differences between kept frames. A repeated frame
+    differs from its original by re-encoding noise alone, tens of times less than consecutive
+    frames of a moving camera; a still camera's frames all differ little, so none stands
+    out. No frame is judged before ``MIN_RECENT`` differences are known."""
+
+    RECENT = 9
+    MIN_RECENT = 3
+    SCALE = 4
+
+    def __init__(self, ratio: float):
+        self.ratio = ratio
+        self.reset()
+
+    def reset(self):
+        self._kept = None
+        self._differences = deque(maxlen=self.RECENT)
+
+    def repeats(self, gray8: np.ndarray) -> bool:
+        """Judge a frame; a frame that does not repeat becomes the last one kept."""
+        height, width = gray8.shape
+        small = cv2.resize(gray8, (max(width // self.SCALE, 1), max(height // self.SCALE, 1)),
+                           interpolation=cv2.INTER_AREA)
+        if self._kept is None or self._kept.shape != small.shape:
+            self._kept = small
+            self._differences.clear()
+            return False
+        difference = float(cv2.absdiff(small, self._kept).mean())
+        if (len(self._differences) >= self.MIN_RECENT
+                and difference < self.ratio * float(np.median(self._differences))):
+            return True
+        self._differences.append(difference)
+        self._kept = small
+        return False
+
+
 class MotionFieldEstimator:
-    """Stateful SYBA motion-field estimator over a stream of frames."""
+    """Stateful SYBA motion-field estimator over a stream of frames.
+
+    ``repeated``: whether the last frame pushed was skipped as a repeat (``push`` then
+    returned None and kept the frame before)."""
 
     def __init__(self, config: FieldConfig = None, bank: np.ndarray = None):
         self.config = (config or FieldConfig()).validate()
         self.bank = validate_bank(default_bank() if bank is None else bank)
         self._previous: Optional[FrameFeatures] = None
         self._gray8 = Gray8()
+        self._repeats = RepeatDetector(self.config.repeated_ratio)
+        self.repeated = False
 
     def describe_frame(self, image: np.ndarray) -> FrameFeatures:
         gray = to_gray(image)
-        gray8 = self._gray8(gray)
+        return self._describe(image, gray, self._gray8(gray))
+
+    def _describe(self, image, gray, gray8) -> FrameFeatures:
         if np.may_share_memory(gray8, image):  # kept for the next pair's polish: a caller
             gray8 = gray8.copy()  # that refills one buffer must not change it under us
         points, _ = detect_describable(gray8, self.config)
@@ -173,11 +229,18 @@ class MotionFieldEstimator:
                            motion.distance[keep], motion.gap[keep], motion.image_size)
 
     def push(self, image: np.ndarray) -> Optional[MotionField]:
-        """Field from the previous frame to this one; None for the first frame after a reset.
+        """Field from the previous frame to this one; None for the first frame after a reset
+        and for a repeated frame (``repeated``).
 
         A frame that raises is not kept: the next one pairs with the frame before it."""
         start = time.perf_counter()
-        current = self.describe_frame(image)
+        gray = to_gray(image)
+        gray8 = self._gray8(gray)
+        self._repeats.ratio = self.config.repeated_ratio
+        self.repeated = self.config.skip_repeated and self._repeats.repeats(gray8)
+        if self.repeated:
+            return None
+        current = self._describe(image, gray, gray8)
         previous = self._previous
         if previous is None or previous.image_size != current.image_size:
             self._previous = current
@@ -191,3 +254,5 @@ class MotionFieldEstimator:
         """Forget the previous frame (after a stamp jump, a loop, a resolution change)."""
         self._previous = None
         self._gray8.reset()
+        self._repeats.reset()
+        self.repeated = False

@@ -3,8 +3,6 @@
 The facade the CLI, the benchmark and the surround_monitor node share. One ``MonitorConfig``
 holds every parameter flat (the node's parameters mirror it); each stage reads its own part.
 """
-import dataclasses
-import math
 from collections import deque
 from dataclasses import dataclass
 from typing import Optional
@@ -14,12 +12,13 @@ import numpy as np
 
 from .alignment import (Alignment, AlignmentConfig, background_motion, estimate_alignment,
                         warp_previous)
-from .config import check, setting
+from .config import check, part_of, setting
 from .detection import (BackgroundModel, DetectionConfig, Detections, ResidualChains,
                         camera_is_still, detect)
 from .drawing import as_bgr
 from .events import ERROR, EventClassifier, EventConfig, time_to_contact
 from .field_estimator import Gray8, to_gray
+from .timing import FrameClock
 from .motion_field import MotionField
 from .tracking import Tracker, TrackerConfig
 
@@ -59,8 +58,7 @@ class MonitorConfig(AlignmentConfig, DetectionConfig, TrackerConfig, EventConfig
 
     def part(self, config_class):
         """The stage config made of this config's values for that stage's fields."""
-        names = [f.name for f in dataclasses.fields(config_class)]
-        return config_class(**{name: getattr(self, name) for name in names})
+        return part_of(self, config_class)
 
 
 @dataclass(frozen=True)
@@ -89,45 +87,6 @@ class MonitorResult:
     warnings: list  # VehicleWarning for the confirmed tracks seen this frame
     difference_mask: np.ndarray  # uint8 HxW, 255 = changed
     camera_still: bool = False
-
-
-class FrameClock:
-    """The time between updates in frames of the stream, and how long a frame lasts.
-
-    A frame lasts the median of the recent intervals between updates that look like one
-    frame: of the last ``INTERVALS``, leaving out near-duplicates (under half their median),
-    those under 1.5x their lower quartile. Frames lost in the stream only lengthen intervals,
-    by whole frames (a gap, every other frame, two in three), and the quartile alone would sit
-    low in stamp jitter; this holds while at least a third of the updates come on time. An
-    update counts as its interval in frames, fractions included, so the tracks' rates are per
-    frame of the stream, and a time to contact (a frame over a per-frame rate) is the boxes'
-    own time whatever the estimate of the frame: exact across lost frames and where intervals
-    are no whole multiples (a 25 Hz camera thinned to 10 Hz: 80, 120, 80 ms). An update counts
-    as at least half a frame (a near-duplicate stamp would magnify the boxes' jitter into
-    rates); the first counts as one, as does one whose stamp is not after the last.
-    ``period_s`` (seconds per frame, nan before two updates) is estimated once per tick."""
-
-    INTERVALS = 9
-    MIN_FRAMES = 0.5
-
-    def __init__(self):
-        self.last_stamp_ns = None
-        self.period_s = math.nan
-        self._intervals = deque(maxlen=self.INTERVALS)
-
-    def tick(self, stamp_ns: int) -> float:
-        """Frames since the last update (at least ``MIN_FRAMES``)."""
-        frames = 1.0
-        if self.last_stamp_ns is not None and stamp_ns > self.last_stamp_ns:
-            interval = (stamp_ns - self.last_stamp_ns) * 1e-9
-            self._intervals.append(interval)
-            seconds = np.asarray(self._intervals)
-            seconds = seconds[seconds >= 0.5 * np.median(seconds)]
-            quartile = np.percentile(seconds, 25, method='lower')
-            self.period_s = float(np.median(seconds[seconds < 1.5 * quartile]))
-            frames = max(self.MIN_FRAMES, interval / self.period_s)
-        self.last_stamp_ns = stamp_ns
-        return frames
 
 
 class SurroundMonitor:

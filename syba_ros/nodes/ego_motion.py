@@ -1,9 +1,12 @@
-"""ego_motion: motion fields in; the camera's ego-motion class, a rough depth image and the
-time to contact per depth cell out.
+"""ego_motion: motion fields in; the camera's ego-motion class and rates, a rough depth image
+and the time to contact per depth cell out.
 
-The classifier keeps a short history (smoothing, abrupt-motion checks); it starts over when the
-field stamps go backwards or jump by more than ``max_stamp_jump``. The image size comes with
-every field's points; an empty field takes that of the last field that went through.
+The classifier keeps a short history (the camera model's prior and overlay cells, pooled
+evidence, abrupt-motion checks); it starts over when the field stamps go backwards or jump by
+more than ``max_stamp_jump``. Intrinsics come from ``camera_info`` when one is published for
+the fields' image size; without them the model assumes a field of view and the rates stay in
+px per frame. The image size comes with every field's points; an empty field takes that of
+the last field that went through. Topics and values: docs/ros_interface.md.
 """
 from collections import Counter
 
@@ -11,14 +14,14 @@ import numpy as np
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
-from sensor_msgs.msg import Image, PointCloud2
+from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 
 from ..core.depth import DepthConfig, colorize_depth, estimate_depth
 from ..core.ego_motion import EgoMotionClassifier, EgoMotionConfig, check_field
 from ..ros import qos
 from ..ros.camera import ContinuityOptions, discontinuity
-from ..ros.conversions import (array_to_image, ego_motion_to_diagnostics,
-                               read_motion_field_cloud, stamp_ns)
+from ..ros.conversions import (array_to_image, camera_info_to_intrinsics,
+                               ego_motion_to_diagnostics, read_motion_field_cloud, stamp_ns)
 from ..ros.health import HealthConfig, HealthReporter
 from ..ros.params import ConfigParameters
 from ..ros.runner import KeyedThrottle, MessageGuard, main_for
@@ -28,6 +31,8 @@ PARAMETER_GROUPS = [('', EgoMotionConfig), ('', ContinuityOptions), ('depth', De
 
 
 class EgoMotion(Node):
+    """The ego_motion node: a thin wrapper of ``EgoMotionClassifier`` and ``estimate_depth``."""
+
     def __init__(self, **kwargs):
         super().__init__('ego_motion', **kwargs)
         self.params = ConfigParameters(self, PARAMETER_GROUPS, self._reconfigure)
@@ -38,19 +43,43 @@ class EgoMotion(Node):
         self.debug_publisher = self.create_publisher(Image, '~/debug/depth', qos.RESULTS)
         self.previous_stamp = None
         self.image_size = (0, 0)
+        self.camera_info = None  # (Intrinsics, (width, height)) of the last good camera_info
         self.counts = Counter()
-        self.restart_log = KeyedThrottle()  # a line per restart reason, at most one per 5 s
+        self.log = KeyedThrottle()  # a line per restart reason or note, at most one per 5 s
         self.health = HealthReporter(self, self.counts, self.params[HealthConfig])
         guard = MessageGuard(self, self.counts, self.health)
         self.create_subscription(PointCloud2, 'motion_field',
-                                 guard.wrap(self._on_field, 'motion_field'),
-                                 qos.RESULTS)
+                                 guard.wrap(self._on_field, 'motion_field'), qos.RESULTS)
+        self.create_subscription(CameraInfo, 'camera_info',
+                                 guard.wrap(self._on_camera_info, 'camera_info'), qos.SENSOR)
 
     def _reconfigure(self, params):
         # The classifier's history length is part of its config: a new one starts over.
         if params[EgoMotionConfig] != self.classifier.config:
             self.classifier = EgoMotionClassifier(params[EgoMotionConfig])
         self.health.configure(params[HealthConfig])
+
+    def _on_camera_info(self, msg):
+        intrinsics, size = camera_info_to_intrinsics(msg)  # a bad one is refused and counted
+        if self.camera_info is None or self.camera_info != (intrinsics, size):
+            self.get_logger().info(f'camera_info: fx {intrinsics.fx:.1f} fy {intrinsics.fy:.1f} '
+                                   f'cx {intrinsics.cx:.1f} cy {intrinsics.cy:.1f} for '
+                                   f'{size[0]}x{size[1]} images')
+        self.camera_info = (intrinsics, size)
+        self.counts['camera_info'] += 1
+
+    def _intrinsics_for(self, image_size):
+        """The camera_info's intrinsics when they are for fields of this size, else None."""
+        if self.camera_info is None:
+            return None
+        intrinsics, size = self.camera_info
+        if size == tuple(image_size):
+            return intrinsics
+        if self.log.ready('camera_info size'):
+            self.get_logger().warning(f'camera_info is for {size[0]}x{size[1]} images, the '
+                                      f'motion field for {image_size[0]}x{image_size[1]}: '
+                                      f'running uncalibrated')
+        return None
 
     def _on_field(self, msg):
         field, field_start = read_motion_field_cloud(msg, default_size=self.image_size)
@@ -60,24 +89,26 @@ class EgoMotion(Node):
                                self.params[ContinuityOptions].max_stamp_jump)
         if reason:
             self.counts[f'restart {reason}'] += 1
-            if self.restart_log.ready(reason):
+            if self.log.ready(reason):
                 self.get_logger().info(f'starting over: {reason}')
             self.classifier.reset()
-        # time to contact is in units of the field's own span (after a lost frame, two
+        # rates are per frame of the field's own span (a skipped repeated frame: two
         # periods); a producer that does not say is taken to pair consecutive fields
         start = field_start if field_start is not None else (
             None if reason else self.previous_stamp)
         period_s = None if start is None else (stamp - start) * 1e-9
         self.previous_stamp = stamp
-        self.ego_publisher.publish(ego_motion_to_diagnostics(self.classifier.update(field),
-                                                             msg.header))
+        if min(field.image_size) > 0:
+            self.classifier.intrinsics = self._intrinsics_for(field.image_size)
+        result = self.classifier.update(field, stamp, start)
+        self.ego_publisher.publish(ego_motion_to_diagnostics(result, msg.header))
         self.counts['ego_motion'] += 1
         if min(field.image_size) > 0:  # an empty first field has no size to draw depth in
-            self._publish_depth(field, msg.header, period_s)
+            self._publish_depth(field, msg.header, period_s, result.camera)
         self.image_size = field.image_size  # only a field that went through sizes empty ones
 
-    def _publish_depth(self, field, header, period_s):
-        result = estimate_depth(field, self.params[DepthConfig], period_s=period_s)
+    def _publish_depth(self, field, header, period_s, camera):
+        result = estimate_depth(field, self.params[DepthConfig], period_s, camera)
         self.depth_publisher.publish(array_to_image(result.classes, header))
         ttc_s = (result.ttc_s if result.ttc_s is not None  # no period: every cell unknown
                  else np.full(result.ttc_frames.shape, np.nan, np.float32))

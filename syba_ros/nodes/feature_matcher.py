@@ -1,8 +1,10 @@
 """feature_matcher: camera images in, one SYBA motion field per consecutive pair of frames out.
 
-Keeps the previous frame's described keypoints (in MotionFieldEstimator). Starts over, without
-publishing a field, when the stamps go backwards (a bag loop), jump by more than
-``max_stamp_jump`` or the resolution changes.
+Keeps the previous frame's described keypoints (in MotionFieldEstimator). A frame that repeats
+the last one (``skip_repeated``) is skipped and counted: the next field starts from the frame
+before it, and says so in its previous stamp. Starts over, without publishing a field, when
+the stamps go backwards (a bag loop), jump by more than ``max_stamp_jump`` or the resolution
+changes. Topics: docs/ros_interface.md.
 """
 from collections import Counter
 from dataclasses import dataclass
@@ -35,6 +37,8 @@ PARAMETER_GROUPS = [('', FieldConfig), ('', TransportOptions), ('', ContinuityOp
 
 
 class FeatureMatcher(Node):
+    """The feature_matcher node: a thin wrapper of ``MotionFieldEstimator``."""
+
     def __init__(self, **kwargs):
         super().__init__('feature_matcher', **kwargs)
         self.params = ConfigParameters(self, PARAMETER_GROUPS, self._reconfigure)
@@ -68,6 +72,9 @@ class FeatureMatcher(Node):
                 self.get_logger().info(f'starting over: {reason}')
             self.estimator.reset()
         field = self.estimator.push(image)
+        if self.estimator.repeated:  # the next field starts from the frame kept before it
+            self.counts['repeated frames'] += 1
+            return
         self.previous = (stamp, size)  # as the estimator: a frame that raised is not kept
         if field is None:
             return

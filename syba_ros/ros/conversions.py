@@ -76,6 +76,41 @@ def compressed_to_array(msg) -> np.ndarray:
     return image
 
 
+def camera_info_to_intrinsics(msg):
+    """sensor_msgs/CameraInfo -> (core Intrinsics, (width, height)); MessageError when the
+    camera matrix is not a pinhole camera's (zero or negative focal lengths, NaN, no size).
+    The images are taken as rectified (``image_rect``): the distortion is not applied."""
+    from ..core.camera_motion import Intrinsics
+
+    k = np.asarray(msg.k, np.float64).ravel()
+    if k.size != 9:
+        raise MessageError(f'camera_info k has {k.size} values, not 9')
+    width, height = int(msg.width), int(msg.height)
+    if width <= 0 or height <= 0:
+        raise MessageError(f'camera_info is for {width}x{height} images: no size')
+    try:
+        return Intrinsics.from_matrix(k), (width, height)
+    except ValueError as error:
+        raise MessageError(f'camera_info k is not a pinhole camera matrix: {error}') from None
+
+
+def intrinsics_to_camera_info(intrinsics, image_size, header=None):
+    """(core Intrinsics, (width, height)) -> sensor_msgs/CameraInfo of a rectified pinhole
+    camera (no distortion)."""
+    from sensor_msgs.msg import CameraInfo
+
+    msg = CameraInfo(width=int(image_size[0]), height=int(image_size[1]),
+                     distortion_model='plumb_bob')
+    if header is not None:
+        msg.header = header
+    fx, fy, cx, cy = intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy
+    msg.k = [fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0]
+    msg.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    msg.p = [fx, 0.0, cx, 0.0, 0.0, fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0]
+    msg.d = [0.0] * 5
+    return msg
+
+
 def _check_size(width, height):
     """A camera image holds at least one feature region and is no larger than a motion field
     may claim (the ego-motion and monitor nodes would refuse its fields)."""
@@ -306,7 +341,10 @@ def _motion_field(points, default_size):
 
 EGO_MOTION_STATUS = 'syba/ego_motion'
 WARNING_STATUS_PREFIX = 'syba/vehicle/'
-EGO_MOTION_VALUES = ('confidence', 'left_peak_deg', 'right_peak_deg', 'n_left', 'n_right',
+EGO_MOTION_VALUES = ('method', 'confidence', 'yaw_px', 'pitch_px', 'yaw_deg_s', 'pitch_deg_s',
+                     'roll_deg_s', 'foe_x', 'foe_y', 'expansion_rate', 'time_to_contact_s',
+                     'noise_px', 'inliers', 'z_expansion', 'calibrated', 'baseline_frames',
+                     'repeated_frame', 'left_peak_deg', 'right_peak_deg', 'n_left', 'n_right',
                      'n_moving', 'n_vectors', 'median_magnitude', 'abrupt', 'abrupt_reason')
 WARNING_VALUES = ('track_id', 'x', 'y', 'width', 'height', 'vx', 'vy', 'scale_rate', 'ttc_s',
                   'age')
@@ -342,10 +380,19 @@ def _diagnostic_array(header, statuses):
     return msg
 
 
+def ego_motion_values(result) -> list:
+    """(key, value) of every EGO_MOTION_VALUES entry of an EgoMotionResult (the FOE as foe_x
+    and foe_y, nan when there is none)."""
+    foe = result.foe if result.foe is not None else (float('nan'), float('nan'))
+    extra = {'foe_x': foe[0], 'foe_y': foe[1]}
+    return [(key, extra[key] if key in extra else getattr(result, key))
+            for key in EGO_MOTION_VALUES]
+
+
 def ego_motion_to_diagnostics(result, header=None):
     """EgoMotionResult -> the `ego_motion` DiagnosticArray: one status, WARN when abrupt."""
     frame_id = header.frame_id if header is not None else ''
-    values = [(key, getattr(result, key)) for key in EGO_MOTION_VALUES]
+    values = ego_motion_values(result)
     level = 'WARN' if result.abrupt else 'OK'
     return _diagnostic_array(header, [_status(EGO_MOTION_STATUS, level, result.motion, frame_id,
                                               values)])

@@ -9,10 +9,17 @@ import math
 from dataclasses import dataclass, field
 from typing import Optional
 
-from .conversions import (stamp_ns, EGO_MOTION_STATUS, EGO_MOTION_VALUES, LEVELS, WARNING_STATUS_PREFIX,
-                          WARNING_VALUES, MessageError, read_motion_field_cloud)
+from .conversions import (EGO_MOTION_STATUS, LEVELS, WARNING_STATUS_PREFIX, WARNING_VALUES,
+                          MessageError, read_motion_field_cloud, stamp_ns)
 
 _LEVEL_NAMES = {code: name for name, code in LEVELS.items()}
+# what every producer of ego_motion sends; the camera model's values are read when present
+TABLE1_VALUES = ('confidence', 'left_peak_deg', 'right_peak_deg', 'n_left', 'n_right',
+                 'n_moving', 'n_vectors', 'median_magnitude', 'abrupt', 'abrupt_reason')
+MODEL_FLOATS = ('yaw_px', 'pitch_px', 'yaw_deg_s', 'pitch_deg_s', 'roll_deg_s', 'foe_x', 'foe_y',
+                'expansion_rate', 'time_to_contact_s', 'noise_px', 'z_expansion')
+MODEL_COUNTS = ('inliers', 'baseline_frames')
+MODEL_FLAGS = ('calibrated', 'repeated_frame')
 
 
 class DecodeError(ValueError):
@@ -25,6 +32,9 @@ class MotionFieldMessage:
     frame_id: str
     field: object  # syba_ros.core.motion_field.MotionField (x, y current; displacement; size)
     previous_stamp_ns: Optional[int] = None  # the frame it starts from (None: not said)
+
+
+NAN = float('nan')
 
 
 @dataclass(frozen=True)
@@ -42,6 +52,23 @@ class EgoMotion:
     median_magnitude: float
     abrupt: bool
     abrupt_reason: str
+    # the camera-motion model (nan, or the defaults, from a producer that does not say)
+    method: str = ''
+    yaw_px: float = NAN  # per frame, px (> 0: turning right)
+    pitch_px: float = NAN
+    yaw_deg_s: float = NAN  # nan without intrinsics
+    pitch_deg_s: float = NAN
+    roll_deg_s: float = NAN
+    foe_x: float = NAN
+    foe_y: float = NAN
+    expansion_rate: float = NAN  # 1/frame
+    time_to_contact_s: float = NAN
+    noise_px: float = NAN
+    inliers: int = 0
+    z_expansion: float = NAN
+    calibrated: bool = False
+    baseline_frames: int = 1
+    repeated_frame: bool = False
 
 
 @dataclass(frozen=True)
@@ -97,14 +124,20 @@ def decode_ego_motion(msg) -> EgoMotion:
         raise DecodeError(f'expected one {EGO_MOTION_STATUS!r} status, got {len(statuses)} '
                           f'(of {len(msg.status)})')
     status = statuses[0]
-    values = _values(status, EGO_MOTION_VALUES)
+    values = _values(status, TABLE1_VALUES)
     floats = {key: _number(values, key, float, status)
               for key in ('confidence', 'left_peak_deg', 'right_peak_deg', 'median_magnitude')}
     counts = {key: _number(values, key, int, status)
               for key in ('n_left', 'n_right', 'n_moving', 'n_vectors')}
+    model = {key: _number(values, key, float, status) for key in MODEL_FLOATS if key in values}
+    model.update({key: _number(values, key, int, status) for key in MODEL_COUNTS
+                  if key in values})
+    model.update({key: values[key] == 'true' for key in MODEL_FLAGS if key in values})
+    if 'method' in values:
+        model['method'] = values['method']
     return EgoMotion(stamp_ns(msg.header.stamp), str(status.message), _level(status),
                      abrupt=values['abrupt'] == 'true', abrupt_reason=values['abrupt_reason'],
-                     **floats, **counts)
+                     **floats, **counts, **model)
 
 
 def decode_warnings(msg) -> list:

@@ -1,0 +1,550 @@
+"""The camera's own motion between two frames, estimated from the whole motion field.
+
+One ``CameraMotion`` per pair: the camera's rotation (pitch, yaw, roll), the focus of expansion
+(FOE) and expansion rate of its translation, which vectors belong to the static scene
+(inliers), and the field's own noise level. Details and the choices behind them:
+docs/ego_motion.md.
+
+The model is the instantaneous motion of a pinhole camera (Longuet-Higgins and Prazdny): a
+static point at normalised image position x moves by B(x) w + s (x - e), a rotational flow
+that depends only on the rotation w, plus a translational flow radial about the FOE e whose
+rate s = Vz / Z is the point's own (its inverse time to contact, in frames). Every vector thus
+constrains only the direction of its derotated motion: it must lie along the line through e.
+Without intrinsics the focal length is taken from ``assumed_hfov_deg`` and the principal point
+is the image centre; rates then stay in px per frame.
+"""
+import math
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from .cells import cell_index, cell_medians
+from .config import check, setting
+from .motion_field import MotionField
+
+OK, TOO_FEW_VECTORS = 'ok', 'too_few_vectors'
+FOE_LIMIT = 10.0  # the FOE is kept within this many focal lengths of the principal point
+FOE_PRIOR_WEIGHT = 1e-3  # the FOE's pull towards its prior, as a share of the field's own
+RADIAL_MIN = 0.05  # radial components count from this share of the image's larger side
+REFINE_ROUNDS = 4
+OVERLAY_FOE_DISTANCE = 0.25  # a cell this share of the larger side from the FOE can be overlay
+EXPANSION_SIGMAS = 3.0  # a point's expansion is measured when its radial motion is this many sigma
+LINK_DISTANCE = 1.0  # px: a vector starts where one of the previous pair's ended
+HASH_STRIDE = 1 << 32  # row stride of the cell keys that hash points
+CONTRADICTION_SIGMAS = 3.0  # a rotation that moves a still cell this far contradicts it
+PRIOR_SIGN_Z = 3.0  # a prior this significant carries its direction of travel over
+SIGN_MARGIN = 1.5  # ... unless the other direction's cost is less than 1 / this of its own
+
+
+@dataclass(frozen=True)
+class Intrinsics:
+    """A pinhole camera's focal lengths and principal point, px."""
+
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+
+    def __post_init__(self):
+        values = (self.fx, self.fy, self.cx, self.cy)
+        if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in values):
+            raise ValueError(f'intrinsics must be finite numbers, got {values}')
+        if self.fx <= 0 or self.fy <= 0:
+            raise ValueError(f'focal lengths must be positive, got fx={self.fx}, fy={self.fy}')
+
+    @classmethod
+    def from_matrix(cls, matrix):
+        """From a 3x3 camera matrix K (or its 9 row-major values)."""
+        k = np.asarray(matrix, np.float64).reshape(3, 3)
+        return cls(float(k[0, 0]), float(k[1, 1]), float(k[0, 2]), float(k[1, 2]))
+
+    @classmethod
+    def assumed(cls, image_size, hfov_deg: float):
+        """A camera with the given horizontal field of view, its principal point centred."""
+        width, height = image_size
+        focal = 0.5 * width / math.tan(math.radians(0.5 * hfov_deg))
+        return cls(focal, focal, 0.5 * (width - 1), 0.5 * (height - 1))
+
+    def normalised(self, points: np.ndarray) -> np.ndarray:
+        points = np.asarray(points, np.float64)
+        return np.stack([(points[:, 0] - self.cx) / self.fx, (points[:, 1] - self.cy) / self.fy],
+                        axis=1)
+
+    def pixels(self, normalised) -> np.ndarray:
+        normalised = np.asarray(normalised, np.float64)
+        return np.stack([normalised[..., 0] * self.fx + self.cx,
+                         normalised[..., 1] * self.fy + self.cy], axis=-1)
+
+
+@dataclass(frozen=True)
+class CameraMotionConfig:
+    evidence_rows: int = setting(6, 'camera model: rows of the grid whose cells are the units '
+                                    'of independent evidence', 1, 64)
+    evidence_cols: int = setting(8, 'camera model: columns of that grid', 1, 64)
+    cell_vectors: float = setting(4.0, 'camera model: vectors of one grid cell that weigh in '
+                                       'full; a cell with more shares that weight, so a '
+                                       'textured car or a text overlay cannot outvote the '
+                                       'scene', 1.0, 10000.0)
+    min_noise_px: float = setting(0.1, 'camera model: least noise of a vector, px (matches on '
+                                       'static overlays are more precise than on the moving '
+                                       'scene)', 0.001, 10.0)
+    inlier_sigmas: float = setting(2.5, 'camera model: a vector further than this many noise '
+                                        'levels from the model is not static scene', 1.0, 10.0)
+    assumed_hfov_deg: float = setting(80.0, 'camera model: horizontal field of view assumed '
+                                            'without intrinsics, deg', 10.0, 170.0)
+    min_inliers: int = setting(10, 'camera model: fewest vectors, and fewest inliers, to fit',
+                               5, 100000)
+    frozen_share: float = setting(0.03, 'camera model: a field in which fewer than this share '
+                                        'of the vectors move beyond the noise is frozen (a '
+                                        'repeated frame, or nothing moves at all)', 0.0, 1.0)
+    overlay_pairs: int = setting(30, 'camera model: moving pairs of evidence before a grid '
+                                     'cell whose vectors keep still while the camera moves is '
+                                     'taken as part of the car (bonnet, mount, burnt-in text) '
+                                     'and ignored (0 = off)', 0, 10000)
+    overlay_share: float = setting(0.9, 'camera model: share of those pairs in which the cell '
+                                        'kept still', 0.5, 1.0)
+
+    def validate(self):
+        return check(self)
+
+
+@dataclass(frozen=True)
+class CameraMotion:
+    """One pair's camera motion (see the module docstring); rates are per pair of frames."""
+
+    status: str  # OK or TOO_FEW_VECTORS
+    image_size: tuple  # (width, height) of the frames, px
+    intrinsics: Intrinsics
+    calibrated: bool  # intrinsics given, not assumed
+    rotation: np.ndarray  # (3,) rad per pair about x, y, z: pitch (+ up), yaw (+ right), roll
+    foe: Optional[tuple]  # (x, y) px, None when the translation is not determined
+    expansion_rate: float  # median static point's expansion, 1/pair (> 0: approaching)
+    noise_px: float  # robust sigma of the inliers' residual, at least min_noise_px
+    inliers: np.ndarray  # (N,) bool over the field's vectors
+    radial_px: np.ndarray  # (N,) derotated motion away from the FOE, px
+    epipolar_px: np.ndarray  # (N,) derotated motion across the line through the FOE, px
+    point_expansion: np.ndarray  # (N,) each inlier's expansion, 1/pair; nan where not measured
+    cells: int  # grid cells holding inliers (the units of evidence)
+    z_expansion: float  # median radial component of the inliers in standard errors
+    z_yaw: float  # yaw flow at the principal point in standard errors
+    z_pitch: float
+    translational_px: float  # median |radial| of the inliers: the translation's image motion
+    frozen: bool  # (nearly) nothing in the field moves beyond the noise
+    rotation_contradicted: bool  # the rotation moves cells the field shows standing still
+    cell_occupied: np.ndarray  # (cells,) bool: the grid cells holding vectors
+    cell_still: np.ndarray  # (cells,) bool: ... whose median vector stays within the noise
+    overlay_cells: int = 0  # cells ignored as part of the car
+
+    @property
+    def ok(self) -> bool:
+        return self.status == OK
+
+    @property
+    def yaw_px(self) -> float:
+        """Yaw as image motion of the principal point, px per pair (> 0: turning right)."""
+        return float(self.rotation[1] * self.intrinsics.fx)
+
+    @property
+    def pitch_px(self) -> float:
+        """Pitch as image motion of the principal point, px per pair (> 0: nose up)."""
+        return float(self.rotation[0] * self.intrinsics.fy)
+
+    def foe_inside(self, margin: float) -> bool:
+        """Whether the FOE lies within the image grown by margin of its size on each side."""
+        if self.foe is None:
+            return False
+        width, height = self.image_size
+        x, y = self.foe
+        return (-margin * width <= x <= width - 1 + margin * width
+                and -margin * height <= y <= height - 1 + margin * height)
+
+    def rotational_flow(self, points) -> np.ndarray:
+        """(N, 2) px: how the rotation alone moves points (px, previous frame)."""
+        x = self.intrinsics.normalised(np.asarray(points, np.float64).reshape(-1, 2))
+        flow = _rotation_basis(x) @ self.rotation
+        return flow * np.array([self.intrinsics.fx, self.intrinsics.fy])
+
+    def derotated(self, field: MotionField) -> np.ndarray:
+        """(N, 2) px: each vector's motion without the rotation (the translation's part)."""
+        midpoints = 0.5 * (field.prev_points + field.cur_points)
+        return field.displacement - self.rotational_flow(midpoints)
+
+
+def _rotation_basis(x: np.ndarray) -> np.ndarray:
+    """(N, 2, 3) the rotational flow per unit rotation about x, y, z at normalised points."""
+    u, v = x[:, 0], x[:, 1]
+    basis = np.empty((len(x), 2, 3))
+    basis[:, 0, 0], basis[:, 0, 1], basis[:, 0, 2] = u * v, -(1.0 + u * u), v
+    basis[:, 1, 0], basis[:, 1, 1], basis[:, 1, 2] = 1.0 + v * v, -u * v, -u
+    return basis
+
+
+def _cross(a, b):
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def _weighted_median(values: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Weighted median along the last axis (0 where the weights are all zero); weights
+    broadcast against values."""
+    if values.ndim == 1:
+        order = np.argsort(values)
+        cumulative = np.cumsum(weights[order])
+        if cumulative[-1] <= 0:
+            return 0.0
+        return float(values[order[np.searchsorted(cumulative, 0.5 * cumulative[-1])]])
+    weights = np.broadcast_to(weights, values.shape)
+    order = np.argsort(values, axis=-1)
+    cumulative = np.cumsum(np.take_along_axis(weights, order, -1), axis=-1)
+    total = cumulative[..., -1:]
+    index = np.argmax(cumulative >= 0.5 * total, axis=-1)[..., None]
+    median = np.take_along_axis(np.take_along_axis(values, order, -1), index, -1)[..., 0]
+    return np.where(total[..., 0] > 0, median, 0.0)
+
+
+class _Problem:
+    """One field in the model's normalised coordinates, with its cells and weights."""
+
+    def __init__(self, field: MotionField, intrinsics: Intrinsics, config: CameraMotionConfig,
+                 ignored_cells: np.ndarray):
+        self.intrinsics, self.config = intrinsics, config
+        midpoints = 0.5 * (field.prev_points.astype(np.float64)
+                           + field.cur_points.astype(np.float64))
+        self.x = intrinsics.normalised(midpoints)
+        self.d = field.displacement.astype(np.float64) / np.array([intrinsics.fx, intrinsics.fy])
+        self.basis = _rotation_basis(self.x)
+        self.cell = cell_index(midpoints, field.image_size, config.evidence_rows,
+                               config.evidence_cols)
+        self.n_cells = config.evidence_rows * config.evidence_cols
+        self.usable = ~ignored_cells[self.cell] if ignored_cells is not None else (
+            np.ones(len(field), bool))
+        self.balance = self.cell_weights(self.usable)
+        self.scale = min(intrinsics.fx, intrinsics.fy)  # px per normalised unit
+        rows, cols = np.divmod(np.arange(self.n_cells), config.evidence_cols)
+        width, height = field.image_size
+        self.cell_centres = intrinsics.normalised(np.stack(
+            [(cols + 0.5) * width / config.evidence_cols,
+             (rows + 0.5) * height / config.evidence_rows], axis=1))
+        self.usable_cells = (np.ones(self.n_cells, bool) if ignored_cells is None
+                             else ~ignored_cells)
+        self.floor = config.min_noise_px / self.scale
+        self.radial_min = RADIAL_MIN * max(field.image_size) / self.scale
+
+    def cell_weights(self, mask: np.ndarray) -> np.ndarray:
+        """Weights of the masked vectors: a cell's sum at most ``cell_vectors``."""
+        counts = np.bincount(self.cell[mask], minlength=self.n_cells)
+        weights = np.zeros(len(mask))
+        weights[mask] = np.minimum(1.0, self.config.cell_vectors / counts[self.cell[mask]])
+        return weights
+
+    def residuals(self, rotation, foe):
+        """(epipolar, radial, distance from the FOE, derotated motion) per vector; rotation
+        (H, 3) and foe (H, 2) give (H, N) arrays."""
+        rotation = np.asarray(rotation)
+        flow = (self.basis @ rotation if rotation.ndim == 1
+                else np.einsum('nij,hj->hni', self.basis, rotation))
+        derotated = self.d - flow
+        offset = self.x - np.asarray(foe)[..., None, :]
+        distance = np.maximum(np.hypot(offset[..., 0], offset[..., 1]), 1e-12)
+        unit = offset / distance[..., None]
+        return _cross(derotated, unit), np.sum(derotated * unit, -1), distance, derotated
+
+    def errors(self, rotation, foe, weights, sign=None):
+        """Per-vector error of a hypothesis: the epipolar residual, or the motion towards the
+        FOE when the scene moves away from it (and the other way round): a static scene moves
+        all one way, as all its points lie in front of the camera. The way is ``sign`` (+1:
+        away), or by default the weighted median's."""
+        epipolar, radial, _, _ = self.residuals(rotation, foe)
+        return self.errors_of(epipolar, radial, weights, sign)
+
+    @staticmethod
+    def errors_of(epipolar, radial, weights, sign=None):
+        """``errors`` from a hypothesis' residuals."""
+        if sign is None:
+            sign = np.where(_weighted_median(radial, weights) >= 0, 1.0, -1.0)[..., None]
+        return np.maximum(np.abs(epipolar), np.maximum(-sign * radial, 0.0))
+
+    def rotation_only(self):
+        """The least-squares rotation of the balanced field, as if nothing translated."""
+        weighted = self.basis * self.balance[:, None, None]
+        normal = np.einsum('nij,nik->jk', weighted, self.basis)
+        rhs = np.einsum('nij,ni->j', weighted, self.d)
+        return np.linalg.lstsq(normal + 1e-12 * np.eye(3), rhs, rcond=None)[0]
+
+    def refine(self, rotation, foe, prior_foe, sigma, sign):
+        """Alternate the rotation (lines through the FOE fixed) and the FOE (rotation fixed),
+        each a weighted least-squares step over the current inliers."""
+        epipolar, radial, distance, _ = self.residuals(rotation, foe)
+        previous = None
+        for _ in range(REFINE_ROUNDS):
+            inliers = self.usable & (self.errors_of(epipolar, radial, self.balance, sign)
+                                     < self.config.inlier_sigmas * sigma)
+            if inliers.sum() < self.config.min_inliers or (
+                    previous is not None and np.array_equal(inliers, previous)):
+                break
+            previous = inliers
+            weights = self.cell_weights(inliers)
+            unit = (self.x - foe) / distance[:, None]
+            # epipolar = d x u - (B w) x u: linear in w
+            columns = _cross(np.transpose(self.basis, (0, 2, 1)), unit[:, None, :])
+            weighted = columns * weights[:, None]
+            normal = weighted.T @ columns
+            rotation = np.linalg.solve(normal + 1e-12 * (np.trace(normal) + 1e-12) * np.eye(3),
+                                       weighted.T @ _cross(self.d, unit))
+            # g x (x - e) = 0 for the derotated g: linear in e, divided by |x - e|
+            derotated = self.d - self.basis @ rotation
+            rows = np.stack([-derotated[:, 1], derotated[:, 0]], axis=1)
+            weighted = rows * (weights / distance ** 2)[:, None]
+            normal = weighted.T @ rows
+            ridge = FOE_PRIOR_WEIGHT * np.trace(normal) + 1e-18
+            foe = np.clip(np.linalg.solve(normal + ridge * np.eye(2),
+                                          weighted.T @ _cross(derotated, self.x)
+                                          + ridge * prior_foe), -FOE_LIMIT, FOE_LIMIT)
+            epipolar, radial, distance, _ = self.residuals(rotation, foe)
+            sigma = max(1.4826 * float(_weighted_median(np.abs(epipolar), weights)), self.floor)
+        return rotation, foe, sigma
+
+
+def _no_motion(field, intrinsics, calibrated, config, overlay_cells):
+    n = len(field)
+    zeros = np.zeros(n)
+    lengths = _cell_lengths(field, config)
+    occupied = ~np.isnan(lengths)
+    still = occupied & (np.nan_to_num(lengths) <= config.inlier_sigmas * config.min_noise_px)
+    return CameraMotion(TOO_FEW_VECTORS, field.image_size, intrinsics, calibrated, np.zeros(3),
+                        None, 0.0, config.min_noise_px, np.zeros(n, bool), zeros, zeros,
+                        np.full(n, np.nan), 0, 0.0, 0.0, 0.0, 0.0, False, False, occupied, still,
+                        overlay_cells)
+
+
+def estimate_camera_motion(field: MotionField, config: CameraMotionConfig = None,
+                           intrinsics: Intrinsics = None, prior: CameraMotion = None,
+                           ignored_cells: np.ndarray = None) -> CameraMotion:
+    """The camera motion of one pair (see the module docstring and docs/ego_motion.md).
+
+    ``prior``: the previous pair's motion, a starting hypothesis and the FOE's weak prior.
+    ``ignored_cells``: (evidence_rows * evidence_cols,) bool, cells whose vectors ride with the
+    camera.
+    """
+    config = (config or CameraMotionConfig()).validate()
+    field = field.finite()
+    width, height = field.image_size
+    if width <= 0 or height <= 0:
+        raise ValueError('motion field has no image size: the camera model needs it')
+    calibrated = intrinsics is not None
+    intrinsics = intrinsics or Intrinsics.assumed(field.image_size, config.assumed_hfov_deg)
+    overlay_cells = int(ignored_cells.sum()) if ignored_cells is not None else 0
+    problem = _Problem(field, intrinsics, config, ignored_cells)
+    if problem.usable.sum() < config.min_inliers:
+        return _no_motion(field, intrinsics, calibrated, config, overlay_cells)
+    centre = np.zeros(2)
+    prior_foe = centre
+    rotations, foes = [np.zeros(3), problem.rotation_only()], [centre, centre]
+    if prior is not None and prior.ok:
+        prior_foe = (intrinsics.normalised(np.array([prior.foe]))[0] if prior.foe is not None
+                     else centre)
+        rotations.append(prior.rotation)
+        foes.append(prior_foe)
+    rotations, foes = np.array(rotations), np.array(foes)
+    errors = problem.errors(rotations, foes, problem.balance)
+    medians = _weighted_median(errors, problem.balance)
+    sigma = max(1.4826 * float(medians.min()), problem.floor)
+    cutoff = config.inlier_sigmas * sigma
+    costs = np.sum(problem.balance * np.minimum(errors, cutoff) ** 2, axis=1)
+    if prior is not None and prior.ok and abs(prior.z_expansion) >= PRIOR_SIGN_Z:
+        # The direction of travel carries over unless the other explains the field far
+        # better, and as long as the field still expands significantly that way: on a
+        # field of noise, a sign kept would select its own evidence.
+        prior_sign = 1.0 if prior.z_expansion > 0 else -1.0
+        kept = np.sum(problem.balance * np.minimum(
+            problem.errors(rotations, foes, problem.balance, prior_sign), cutoff) ** 2, axis=1)
+        if kept.min() <= SIGN_MARGIN * costs.min():
+            best = int(np.argmin(kept))
+            motion = _summary(field, problem, intrinsics, calibrated, *problem.refine(
+                rotations[best], foes[best], prior_foe, sigma, prior_sign), overlay_cells,
+                prior_sign)
+            if motion.ok and motion.z_expansion * prior_sign >= PRIOR_SIGN_Z:
+                return motion
+    best = int(np.argmin(costs))
+    rotation, foe, sigma = problem.refine(rotations[best], foes[best], prior_foe, sigma, None)
+    return _summary(field, problem, intrinsics, calibrated, rotation, foe, sigma, overlay_cells,
+                    None)
+
+
+def _summary(field, problem, intrinsics, calibrated, rotation, foe, sigma, overlay_cells, sign):
+    config = problem.config
+    epipolar, radial, distance, _ = problem.residuals(rotation, foe)
+    inliers = problem.usable & (problem.errors_of(epipolar, radial, problem.balance, sign)
+                                < config.inlier_sigmas * sigma)
+    if inliers.sum() < config.min_inliers:
+        return _no_motion(field, intrinsics, calibrated, config, overlay_cells)
+    weights = problem.cell_weights(inliers)
+    counted = weights * (distance >= problem.radial_min)
+    cells = int(np.count_nonzero(np.bincount(problem.cell[inliers], minlength=problem.n_cells)))
+    standard_error = sigma / math.sqrt(cells)  # per component, normalised units
+    median_radial = float(_weighted_median(radial, counted))
+    expansion = float(_weighted_median(radial / distance, counted))
+    z_expansion = median_radial / (1.2533 * standard_error) if counted.any() else 0.0
+    flow_at_centre = _rotation_basis(np.zeros((1, 2)))[0] @ rotation  # (-yaw, pitch)
+    noise_px = sigma * problem.scale
+    length = np.hypot(*field.displacement.T)  # frozen against the least noise: nothing moves
+    frozen = bool(np.mean(length > config.inlier_sigmas * config.min_noise_px)
+                  < config.frozen_share)
+    foe_known = abs(z_expansion) > 1.0 and bool(np.all(np.abs(foe) < FOE_LIMIT))
+    measured = (inliers & (distance >= problem.radial_min)
+                & (np.abs(radial) >= EXPANSION_SIGMAS * sigma))
+    point_expansion = np.where(measured, radial / distance, np.nan)
+    lengths = _cell_lengths(field, config)
+    occupied = ~np.isnan(lengths)
+    return CameraMotion(
+        OK, field.image_size, intrinsics, calibrated, rotation,
+        tuple(intrinsics.pixels(foe)) if foe_known else None, expansion, noise_px, inliers,
+        radial * problem.scale, epipolar * problem.scale, point_expansion, cells,
+        z_expansion, float(-flow_at_centre[0] / standard_error),
+        float(flow_at_centre[1] / standard_error), float(_weighted_median(
+            np.abs(radial), weights)) * problem.scale, frozen,
+        _rotation_contradicted(problem, rotation, lengths, noise_px), occupied,
+        occupied & (np.nan_to_num(lengths) <= config.inlier_sigmas * noise_px), overlay_cells)
+
+
+def _cell_lengths(field: MotionField, config: CameraMotionConfig) -> np.ndarray:
+    """(cells,) the median vector length per grid cell, px (nan for an empty cell)."""
+    midpoints = 0.5 * (field.prev_points + field.cur_points)
+    cells = cell_index(midpoints, field.image_size, config.evidence_rows, config.evidence_cols)
+    return cell_medians(np.hypot(*field.displacement.T), cells,
+                        config.evidence_rows * config.evidence_cols)
+
+
+def _rotation_contradicted(problem, rotation, lengths, noise_px) -> bool:
+    """Whether at least a quarter of the occupied cells (not ignored) keep their median vector
+    within the noise where the rotation would move them (at their centres) by several noise
+    levels: then the rotation is an object's, not the camera's."""
+    occupied = ~np.isnan(lengths) & problem.usable_cells
+    if not occupied.any():
+        return False
+    predicted = np.linalg.norm(_rotation_basis(problem.cell_centres) @ rotation, axis=1)
+    contradicting = (occupied & (np.nan_to_num(lengths) < noise_px)
+                     & (predicted * problem.scale > CONTRADICTION_SIGMAS * noise_px))
+    return bool(contradicting.sum() >= 0.25 * occupied.sum())
+
+
+def expansion_change(previous_ends: np.ndarray, previous_expansion: np.ndarray,
+                     field: MotionField, motion: CameraMotion):
+    """(median log ratio, its standard error, points) of the expansion of the same static
+    points in this pair against the previous one: the change of the camera's speed, whatever
+    the depth of the scene (a bridge overhead brings near points, not a change of speed).
+
+    ``previous_ends`` (M, 2): the previous pair's vector ends; ``previous_expansion`` (M,) their
+    expansion per frame (nan where not measured); ``motion.point_expansion`` per frame, too.
+    A vector links to the previous one that ended within ``LINK_DISTANCE`` px of its start."""
+    known = ~np.isnan(previous_expansion)
+    current = motion.point_expansion
+    if not known.any() or not np.any(~np.isnan(current)):
+        return 0.0, math.inf, 0
+    ends = np.asarray(previous_ends[known], np.float64)
+    nearest = _nearest(np.asarray(field.prev_points, np.float64), ends)
+    linked = (nearest[1] <= LINK_DISTANCE) & ~np.isnan(current)
+    before = previous_expansion[known][nearest[0][linked]]
+    now = current[linked]
+    same_sign = np.sign(before) == np.sign(now)
+    ratios = np.log(now[same_sign] / before[same_sign])
+    if len(ratios) < 5:
+        return 0.0, math.inf, len(ratios)
+    median = float(np.median(ratios))
+    spread = 1.4826 * float(np.median(np.abs(ratios - median)))
+    return median, 1.2533 * max(spread, 1e-12) / math.sqrt(len(ratios)), len(ratios)
+
+
+def _nearest(queries: np.ndarray, points: np.ndarray, radius: float = LINK_DISTANCE):
+    """(index, distance) of each query's nearest point within radius (distance inf where
+    none): points are hashed into cells of the radius, and each query looks in its cell's
+    3 x 3 neighbourhood."""
+    index = np.zeros(len(queries), np.int64)
+    distance = np.full(len(queries), np.inf)
+    if not len(points) or not len(queries):
+        return index, distance
+    cells = np.floor(points / radius).astype(np.int64)
+    keys = cells[:, 0] * HASH_STRIDE + cells[:, 1]
+    order = np.argsort(keys)
+    keys = keys[order]
+    query_cells = np.floor(queries / radius).astype(np.int64)
+    for dx in (-1, 0, 1):
+        for dy in (-1, 0, 1):
+            wanted = (query_cells[:, 0] + dx) * HASH_STRIDE + query_cells[:, 1] + dy
+            first = np.searchsorted(keys, wanted, side='left')
+            last = np.searchsorted(keys, wanted, side='right')
+            while True:  # a cell holds few points: walk them all
+                present = first < last
+                if not present.any():
+                    break
+                candidate = order[np.minimum(first, len(order) - 1)]
+                gap = np.hypot(*(points[candidate] - queries).T)
+                better = present & (gap < distance)
+                index[better], distance[better] = candidate[better], gap[better]
+                first = first + present
+    distance[distance > radius] = np.inf
+    return index, distance
+
+
+class CameraMotionEstimator:
+    """Camera motion over a stream: the previous pair as prior, and the cells that ride with
+    the camera (bonnet, dashboard, mirror mount, burnt-in text) learnt and ignored.
+
+    A cell counts as riding with the camera once, over at least ``overlay_pairs`` pairs in
+    which the camera moved (``learn_overlay``: the classifier says which), its vectors kept
+    still (median length within the noise) in ``overlay_share`` of them while it lay away from
+    the FOE (far scenery near the FOE also keeps still). Evidence decays with the same time
+    constant, so a cell that starts moving is taken back."""
+
+    def __init__(self, config: CameraMotionConfig = None, intrinsics: Intrinsics = None):
+        self.config = (config or CameraMotionConfig()).validate()
+        self.intrinsics = intrinsics
+        self.reset()
+
+    def reset(self):
+        """Forget the prior and the learnt cells (a new stream, a new resolution)."""
+        self._prior = None
+        self._size = None
+        n_cells = self.config.evidence_rows * self.config.evidence_cols
+        self._seen = np.zeros(n_cells)
+        self._still = np.zeros(n_cells)
+
+    @property
+    def overlay(self) -> np.ndarray:
+        """(cells,) bool: the cells taken as riding with the camera."""
+        pairs = self.config.overlay_pairs
+        if pairs <= 0:
+            return np.zeros_like(self._seen, bool)
+        return (self._seen >= pairs * (1.0 - math.exp(-1.0))) & (
+            self._still >= self.config.overlay_share * self._seen)
+
+    def update(self, field: MotionField) -> CameraMotion:
+        """This pair's motion; the next pair takes it as its prior."""
+        if field.image_size != self._size:
+            self.reset()
+            self._size = field.image_size
+        overlay = self.overlay
+        motion = estimate_camera_motion(field, self.config, self.intrinsics, self._prior,
+                                        overlay if overlay.any() else None)
+        if motion.ok:
+            self._prior = motion
+        return motion
+
+    def learn_overlay(self, motion: CameraMotion):
+        """Count a pair in which the camera moved (the caller decides): which cells away from
+        the FOE kept still."""
+        config = self.config
+        if config.overlay_pairs <= 0 or motion.frozen:
+            return
+        n_cells = len(self._seen)
+        rows, cols = np.divmod(np.arange(n_cells), config.evidence_cols)
+        width, height = motion.image_size
+        centres = np.stack([(cols + 0.5) * width / config.evidence_cols,
+                            (rows + 0.5) * height / config.evidence_rows], axis=1)
+        far = np.hypot(*(centres - np.asarray(motion.foe or (width / 2, height / 2))).T) >= (
+            OVERLAY_FOE_DISTANCE * max(width, height))
+        decay = 1.0 - 1.0 / config.overlay_pairs
+        self._seen *= decay
+        self._still *= decay
+        self._seen[motion.cell_occupied & far] += 1.0
+        self._still[motion.cell_still & far] += 1.0

@@ -1,0 +1,26 @@
+"""Grid cells of an image: which cell a point falls in, and per-cell medians."""
+import numpy as np
+
+
+def cell_index(points: np.ndarray, image_size, rows: int, cols: int) -> np.ndarray:
+    """(N,) the cell (row-major) of each point on a rows x cols grid over an image of
+    image_size (width, height); points outside count in the nearest cell."""
+    width, height = (max(side, 1) for side in image_size)
+    col = np.clip((points[:, 0] * cols / width).astype(np.int64), 0, cols - 1)
+    row = np.clip((points[:, 1] * rows / height).astype(np.int64), 0, rows - 1)
+    return row * cols + col
+
+
+def cell_medians(values, cells, n_cells: int, min_count: int = 1) -> np.ndarray:
+    """(n_cells,) the median of the values of each cell index, nan where a cell holds fewer
+    than min_count values."""
+    medians = np.full(n_cells, np.nan, np.float32)
+    if not len(values):
+        return medians
+    order = np.lexsort((values, cells))
+    values, cells = values[order], cells[order]
+    unique, start, count = np.unique(cells, return_index=True, return_counts=True)
+    median = 0.5 * (values[start + (count - 1) // 2] + values[start + count // 2])
+    enough = count >= min_count
+    medians[unique[enough]] = median[enough]
+    return medians

@@ -1,0 +1,44 @@
+"""The time base of a stream of frames: how long a frame lasts, from the stamps alone."""
+import math
+from collections import deque
+
+import numpy as np
+
+
+class FrameClock:
+    """The time between updates in frames of the stream, and how long a frame lasts.
+
+    A frame lasts the median of the recent intervals between updates that look like one
+    frame: of the last ``INTERVALS``, leaving out near-duplicates (under half their median),
+    those under 1.5x their lower quartile. Frames lost in the stream only lengthen intervals,
+    by whole frames (a gap, every other frame, two in three), and the quartile alone would sit
+    low in stamp jitter; this holds while at least a third of the updates come on time. An
+    update counts as its interval in frames, fractions included, so the tracks' rates are per
+    frame of the stream, and a time to contact (a frame over a per-frame rate) is the boxes'
+    own time whatever the estimate of the frame: exact across lost frames and where intervals
+    are no whole multiples (a 25 Hz camera thinned to 10 Hz: 80, 120, 80 ms). An update counts
+    as at least half a frame (a near-duplicate stamp would magnify the boxes' jitter into
+    rates); the first counts as one, as does one whose stamp is not after the last.
+    ``period_s`` (seconds per frame, nan before two updates) is estimated once per tick."""
+
+    INTERVALS = 9
+    MIN_FRAMES = 0.5
+
+    def __init__(self):
+        self.last_stamp_ns = None
+        self.period_s = math.nan
+        self._intervals = deque(maxlen=self.INTERVALS)
+
+    def tick(self, stamp_ns: int) -> float:
+        """Frames since the last update (at least ``MIN_FRAMES``)."""
+        frames = 1.0
+        if self.last_stamp_ns is not None and stamp_ns > self.last_stamp_ns:
+            interval = (stamp_ns - self.last_stamp_ns) * 1e-9
+            self._intervals.append(interval)
+            seconds = np.asarray(self._intervals)
+            seconds = seconds[seconds >= 0.5 * np.median(seconds)]
+            quartile = np.percentile(seconds, 25, method='lower')
+            self.period_s = float(np.median(seconds[seconds < 1.5 * quartile]))
+            frames = max(self.MIN_FRAMES, interval / self.period_s)
+        self.last_stamp_ns = stamp_ns
+        return frames
