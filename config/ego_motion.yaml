@@ -32,7 +32,7 @@
     assumed_frame_rate: 30.0  # frames per second assumed for pairs that come without stamps [0.1 .. 1000.0]
     history_pairs: 10  # recent pairs abrupt motion is judged against [1 .. 100]
     min_history: 3  # fewest pairs of history before abrupt warnings [1 .. 100]
-    abrupt_sigmas: 6.0  # model: abrupt when the yaw, pitch or expansion rate departs from its recent median by more than this many robust spreads of the history and the pair's noise [1.0 .. 1000.0]
+    abrupt_sigmas: 6.0  # model: abrupt when the yaw or pitch rate, or the speed, changes from one pair to the next by more than this many robust spreads of the recent changes and the pairs' noise [1.0 .. 1000.0]
     min_abrupt_rate_deg_s: 5.0  # model: smallest change of the yaw or pitch rate that is abrupt, deg/s [0.0 .. 1000.0]
     min_abrupt_expansion: 0.5  # model: smallest change of the expansion rate that is abrupt, as a share of its recent median [0.0 .. 100.0]
     magnitude_jump_ratio: 2.5  # table1: abrupt when the median vector length changes by this factor against history [1.01 .. 1000.0]

@@ -17,6 +17,8 @@
     refine_max_shift: 1.0  # drop a match the polish moves further than this, px [0.1 .. 10.0]
     refine_max_backtrack: 0.3  # drop a match whose polished point tracks back further than this from its previous point, px [0.05 .. 10.0]
     refine_window: 9  # Lucas-Kanade window side for the polish, px (odd) [3 .. 31]
+    keyframe_frames: 1  # most frames a field may span: while a field's motion stays under keyframe_motion_px, the next frame is matched against the same older frame (1 = consecutive pairs only) [1 .. 30]
+    keyframe_motion_px: 0.5  # a field whose upper quartile of vector lengths is under this keeps its start frame for the next field (with keyframe_frames > 1), px [0.0 .. 100.0]
     skip_repeated: true  # skip a frame that repeats the last one (frame-rate conversion): the next frame pairs with the one kept
     repeated_ratio: 0.1  # a frame repeats the last one kept when their mean absolute difference is under this share of the stream's recent median difference [0.001 .. 1.0]
     image_transport: 'raw'  # camera input: 'raw' subscribes `image` (sensor_msgs/Image), 'compressed' `image/compressed` [one of: raw, compressed]

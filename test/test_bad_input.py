@@ -12,6 +12,7 @@ spaced 5.3 s apart; the five node processes run their cases at the same time.
 CLI level: exit code 2, one line on stderr, no traceback, outputs already written kept intact.
 The `field` subcommand's cases live in test_cli_field.py; here the other subcommands.
 """
+import math
 import re
 import signal
 import subprocess
@@ -27,7 +28,8 @@ from conftest import REPO, bundled_bag, shifted, textured_scene
 from test_ros_graph import Listener, ros_env, syba  # noqa: F401 (ros_env: private domain)
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from sensor_msgs.msg import CompressedImage, Image, PointCloud2, PointField  # noqa: E402
+from sensor_msgs.msg import (CameraInfo, CompressedImage, Image, PointCloud2,  # noqa: E402
+                             PointField)
 from std_msgs.msg import Header  # noqa: E402
 
 from syba_ros.bench.soak import stop_counts  # noqa: E402
@@ -194,6 +196,35 @@ CLOUD_CASES = [
         good_field(1).empty(), header(t)))], r'', accepted=True),
 ]
 
+FRAME_K = [150.0, 0.0, 79.5, 0.0, 150.0, 59.5, 0.0, 0.0, 1.0]  # a pinhole camera for the frames
+
+
+def camera_info(t_ns, k=FRAME_K, width=160, height=120):
+    msg = CameraInfo(header=header(t_ns), width=width, height=height,
+                     distortion_model='plumb_bob')
+    msg.k = [float(v) for v in k]
+    return msg
+
+
+def with_k(index, value):
+    k = list(FRAME_K)
+    k[index] = value
+    return k
+
+
+# A refused camera_info leaves the node uncalibrated: the next field's output still comes.
+CAMERA_INFO_CASES = [
+    Case('camera_info_zero_k', lambda t: [('camera_info', camera_info(t, [0.0] * 9))],
+         r'camera_info: skipped a message .*focal lengths must be positive, got fx=0.0, '
+         r'fy=0.0', 'skipped camera_info'),
+    Case('camera_info_nan_focal', lambda t: [('camera_info', camera_info(
+        t, with_k(0, float('nan'))))], r'camera_info: skipped a message .*camera matrix values '
+         r'must be finite numbers, got \[nan', 'skipped camera_info'),
+    Case('camera_info_no_size', lambda t: [('camera_info', camera_info(t, width=0, height=0))],
+         r'camera_info: skipped a message .*camera_info is for 0x0 images: no size',
+         'skipped camera_info'),
+]
+
 MONITOR_CASES = [
     Case('monitor_image_unsupported_encoding', bad_image(encoding='16UC3'),
          r"unsupported encoding '16UC3'", 'skipped image'),
@@ -261,8 +292,9 @@ SCENARIOS = {
                 'motion_field', PointCloud2, _field_stamps, COMPRESSED_CASES),
     'bad_fms': ('feature_matcher', 'raw', {'image': ('image', Image)}, 'motion_field',
                 PointCloud2, _field_stamps, STAMP_CASES),
-    'bad_ego': ('ego_motion', 'raw', {'motion_field': ('motion_field', PointCloud2)},
-                'ego_motion', DiagnosticArray, _ego_stamps, CLOUD_CASES),
+    'bad_ego': ('ego_motion', 'raw', {'motion_field': ('motion_field', PointCloud2),
+                                       'camera_info': ('camera_info', CameraInfo)},
+                'ego_motion', DiagnosticArray, _ego_stamps, CLOUD_CASES + CAMERA_INFO_CASES),
     'bad_mon': ('surround_monitor', 'raw', {'image': ('image', Image),
                                             'motion_field': ('motion_field', PointCloud2)},
                 'warnings', DiagnosticArray, _warning_stamps, MONITOR_CASES),
@@ -391,8 +423,13 @@ def test_node_logs_counts_publishes_nothing_wrong_and_carries_on(catalogue_run, 
         egos = [decode_ego_motion(m) for m in scenario.listener.messages[scenario.output]]
         ego = next(e for e in egos if e.stamp_ns == case.good_stamp)
         assert (ego.motion, ego.n_vectors) == ('uncertain', 0)
-        assert counts.get('skipped motion_field') == sum(not c.accepted for c in scenario.cases)
+        assert counts.get('skipped motion_field') == sum(c.count == 'skipped motion_field'
+                                                         for c in scenario.cases)
         return
+    if case.count == 'skipped camera_info':  # never a good one: the node runs uncalibrated
+        egos = [decode_ego_motion(m) for m in scenario.listener.messages[scenario.output]]
+        ego = next(e for e in egos if e.stamp_ns == case.good_stamp)
+        assert not ego.calibrated and math.isnan(ego.yaw_deg_s) and ego.n_vectors > 0, ego
     for stamp in case.bad_stamps:  # nothing computed from the bad message
         assert outputs.count(stamp) == (1 if name == 'stamp_duplicate' else 0), (stamp, outputs)
     window = [line for at, line in node.lines if case.sent_at <= at < case.done_at]
@@ -497,7 +534,9 @@ def truncated_bag(tmp_path):
 
 def damaged_bag(tmp_path):
     """The bundled bag with 200 kB of its mcap overwritten across a record boundary (bytes
-    6 000 000 to 6 199 999, after the 12th frame): it opens, and reading fails half way."""
+    6 000 000 to 6 199 999): it opens, and reading fails half way, after 11 frames (22
+    messages with their camera_info). The damage lies in the chunk that starts with frame 11's
+    camera_info, at frame 11's stamp, so the reader, in stamp order, stops before frame 11."""
     import shutil
 
     bag = tmp_path / 'damaged'
@@ -574,7 +613,7 @@ def test_tools_refuse_a_bad_bag_in_one_line(command, case, tmp_path, ros_env):
     assert result.returncode != 0 and 'Traceback' not in result.stderr, result.stderr
     if case == 'damaged_bag':
         errors = [line for line in result.stderr.splitlines() if 'error' in line]
-        assert len(errors) == 1 and 'bag is corrupt after 12 messages' in errors[0], errors
+        assert len(errors) == 1 and 'bag is corrupt after 22 messages' in errors[0], errors
     else:
         assert len(result.stderr.strip().splitlines()) == 1, result.stderr
 
@@ -589,7 +628,7 @@ def test_debug_shows_the_traceback(tmp_path, before):
 def test_debug_shows_the_bag_readers_own_error_under_ours(tmp_path):
     """--debug is for finding the cause: the traceback holds rosbags' exception too."""
     result = run_cli('--debug', 'field', damaged_bag(tmp_path), '-o', tmp_path / 'o')
-    assert 'InputError' in result.stderr and 'bag is corrupt after 12 frames' in result.stderr
+    assert 'InputError' in result.stderr and 'bag is corrupt after 11 frames' in result.stderr
     assert 'The above exception was the direct cause' in result.stderr, result.stderr
 
 

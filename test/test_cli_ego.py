@@ -1,12 +1,15 @@
 """`syba_ros ego` in-process on a few real KITTI frames and on bad input."""
+import math
+import re
 import shutil
 
 import cv2
 import numpy as np
 import pytest
 
-from conftest import KITTI, read_csv_rows
+from conftest import KITTI, bundled_bag, read_csv_rows, shifted, textured_scene
 from syba_ros.cli.main import main
+from syba_ros.core.ego_motion import EgoMotionConfig
 
 
 @pytest.fixture
@@ -61,7 +64,7 @@ def test_missing_input_exits_2(tmp_path, capsys):
 
 
 @pytest.mark.parametrize('option', [['--bin-width-deg', '7'], ['--depth-thresholds-px', '5', '2'],
-                                    ['--min-history', '9']])
+                                    ['--min-history', str(EgoMotionConfig().history_pairs + 1)]])
 def test_bad_option_exits_2(kitti_folder, tmp_path, capsys, option):
     assert main(['ego', str(kitti_folder), '-o', str(tmp_path / 'out')] + option) == 2
     assert 'error' in capsys.readouterr().err
@@ -160,16 +163,36 @@ def test_approaching_pairs_do_get_foe_and_time_to_contact(kitti_folder, tmp_path
 
 
 def test_the_abrupt_column_marks_a_turn_spliced_into_the_clip(tmp_path, capsys):
-    """Three pairs panning right, then the clip steps back (pans left): that pair is a class
-    flip, abrupt = 1 with its reason; the column agrees with the reason and the summary count."""
+    """Three pairs panning right, then the clip steps back: that pair's own yaw turns left, a
+    sudden change of the yaw rate against the history, abrupt = 1 with its reason; the column
+    agrees with the reason and the summary count."""
     folder = turn_folder(tmp_path, 'splice', [12, 13, 14, 15, 14])
     out = tmp_path / 'out'
     assert main(['ego', str(folder), '-o', str(out), '--quiet']) == 0
     rows = read_csv_rows(out / 'ego_motion.csv')
+    assert [r['motion'] for r in rows][:3] == ['pan_right'] * 3
+    assert all(float(r['yaw_px']) > 20 for r in rows[:3]) and float(rows[3]['yaw_px']) < -20
+    assert [r['abrupt'] for r in rows] == ['0', '0', '0', '1']
+    before, after = map(float, re.fullmatch(r'yaw rate (\S+) -> (\S+) deg/s',
+                                            rows[3]['abrupt_reason'].split('; ')[0]).groups())
+    assert before > 10 and after < -10  # the uncalibrated rates, from the assumed field of view
+    assert all(r['abrupt'] == str(int(bool(r['abrupt_reason']))) for r in rows)
+    assert re.search(rf'^4 pairs: .*; 1 abrupt; wrote {re.escape(str(out))}/ego_motion.csv$',
+                     capsys.readouterr().out.strip().splitlines()[-1])
+
+
+def test_table1_marks_the_spliced_turn_as_a_class_flip(tmp_path, capsys):
+    """The paper's rule (--method table1) on the same splice: the step back pans left, a flip
+    from the pan right of the history, abrupt with its 'class' reason."""
+    folder = turn_folder(tmp_path, 'splice', [12, 13, 14, 15, 14])
+    out = tmp_path / 'out'
+    assert main(['ego', str(folder), '-o', str(out), '--quiet', '--method', 'table1']) == 0
+    rows = read_csv_rows(out / 'ego_motion.csv')
+    assert [r['method'] for r in rows] == ['table1'] * 4
     assert [r['motion'] for r in rows] == ['pan_right'] * 3 + ['pan_left']
     assert [r['abrupt'] for r in rows] == ['0', '0', '0', '1']
     assert 'class pan_right -> pan_left' in rows[3]['abrupt_reason']
-    assert all(r['abrupt'] == str(int(bool(r['abrupt_reason']))) for r in rows)
+    assert all(r['yaw_px'] == '' for r in rows)  # no camera model under table1
     assert capsys.readouterr().out.strip().endswith(
         f'4 pairs: pan_left 1, pan_right 3; 1 abrupt; wrote {out / "ego_motion.csv"}')
 
@@ -201,3 +224,194 @@ def test_time_to_contact_in_seconds_uses_the_stamps_period(kitti_folder, tmp_pat
         # rounded to 0.01 s and 0.1 frame, the two agree within 0.005 + 0.05 * 0.04 = 0.007 s
         assert float(row['min_ttc_s']) == pytest.approx(float(row['min_ttc_frames']) * 0.04,
                                                         abs=0.0075)
+
+
+# --- intrinsics: --calib and the bag's camera_info -------------------------------------------
+
+KITTI_K = (718.856, 0.0, 607.1928, 0.0, 718.856, 185.2157, 0.0, 0.0, 1.0)  # seqB's calib.txt P0
+
+
+def pose_yaw_rates_deg_s(clip, fps=10.0):
+    """Per consecutive pair of the clip, the camera's true yaw rate from its KITTI poses, deg/s
+    (> 0: turning right, the model's sign)."""
+    path = KITTI / clip / 'poses.txt'
+    if not path.is_file():
+        pytest.skip(f'{path} not available')
+    rotations = np.loadtxt(path).reshape(-1, 3, 4)[:, :, :3]
+    relative = [a.T @ b for a, b in zip(rotations[:-1], rotations[1:])]
+    return [math.degrees(math.atan2(r[0, 2], r[2, 2])) * fps for r in relative]
+
+
+def calibration_yaml(path, k=KITTI_K, width=1241, height=376, extra=''):
+    """A camera_info YAML as camera_calibration writes one."""
+    path.write_text(f'image_width: {width}\nimage_height: {height}\ncamera_name: left\n'
+                    f'camera_matrix:\n  rows: 3\n  cols: 3\n  data: [{", ".join(map(str, k))}]\n'
+                    'distortion_model: plumb_bob\n'
+                    'distortion_coefficients: {rows: 1, cols: 5, data: [0, 0, 0, 0, 0]}\n'
+                    + extra)
+    return path
+
+
+def test_calib_yaml_gives_the_rotation_in_degrees_per_second(tmp_path, capsys):
+    """With the clip's own K (--calib) the right turn's yaw_deg_s is filled, and each pair's
+    rate is the poses' within 1 deg/s; pitch and roll rates are filled too."""
+    order = [12, 13, 14, 15]
+    folder = turn_folder(tmp_path, 'turn', order)
+    calib = calibration_yaml(tmp_path / 'left.yaml')
+    out = tmp_path / 'out'
+    assert main(['ego', str(folder), '-o', str(out), '--calib', str(calib)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == (f'intrinsics from {calib}: fx 718.9 fy 718.9 cx 607.2 cy 185.2 '
+                        '(1241x376)')
+    assert all(re.search(r'yaw \+\d+\.\d deg/s', line) for line in lines[1:4]), lines
+    rows = read_csv_rows(out / 'ego_motion.csv')
+    truth = pose_yaw_rates_deg_s('seqB_right_turn')
+    assert len(rows) == 3
+    for row, first in zip(rows, order):
+        assert row['motion'] == 'pan_right'
+        assert float(row['yaw_deg_s']) == pytest.approx(truth[first], abs=1.0), row
+        assert row['pitch_deg_s'] != '' and row['roll_deg_s'] != ''
+
+
+def test_a_calibration_for_another_image_size_is_not_used(tmp_path, capsys):
+    """A 640x480 calibration on 1241x376 frames: the run is uncalibrated (rates in px per
+    frame, yaw_deg_s empty) and a note says why."""
+    folder = turn_folder(tmp_path, 'turn', [12, 13, 14])
+    calib = calibration_yaml(tmp_path / 'other.yaml', width=640, height=480)
+    out = tmp_path / 'out'
+    assert main(['ego', str(folder), '-o', str(out), '--calib', str(calib), '--quiet']) == 0
+    rows = read_csv_rows(out / 'ego_motion.csv')
+    assert [r['yaw_deg_s'] for r in rows] == ['', ''] and all(float(r['yaw_px']) > 20
+                                                                 for r in rows)
+    assert capsys.readouterr().err.splitlines() == [
+        f'syba_ros: note: {calib} is for 640x480 images, the input 1241x376: ran uncalibrated']
+
+
+BAD_CALIBRATIONS = {
+    'zero_k': (dict(k=(0,) * 9), 'focal lengths must be positive, got fx=0.0, fy=0.0'),
+    'negative_fx': (dict(k=(-718.856,) + KITTI_K[1:]), 'focal lengths must be positive'),
+    'nan_cx': (dict(k=KITTI_K[:2] + ('.nan',) + KITTI_K[3:]), 'must be finite numbers'),
+    'eight_values': (dict(k=KITTI_K[:8]), 'camera_matrix has 8 values, not 9'),
+    'zero_width': (dict(width=0), 'image size 0x376'),
+    'no_width': (None, "a 3x3 camera_matrix ('image_width')"),
+    'not_yaml': ('image_width: [1241\n', 'not a camera_info YAML'),
+}
+
+
+@pytest.mark.parametrize('case', list(BAD_CALIBRATIONS))
+def test_a_bad_calibration_exits_2_in_one_line_before_any_output(case, kitti_folder, tmp_path,
+                                                                 capsys):
+    """A YAML that is no pinhole camera's calibration: exit 2, one line naming the file and
+    the reason, and no output folder made."""
+    content, reason = BAD_CALIBRATIONS[case]
+    calib = tmp_path / 'bad.yaml'
+    if isinstance(content, dict):
+        calibration_yaml(calib, **content)
+    elif content is None:
+        calib.write_text('image_height: 376\ncamera_matrix: {data: [1, 0, 0, 0, 1, 0, 0, 0, 1]}\n')
+    else:
+        calib.write_text(content)
+    out = tmp_path / 'out'
+    assert main(['ego', str(kitti_folder), '-o', str(out), '--calib', str(calib)]) == 2
+    [line] = capsys.readouterr().err.strip().splitlines()
+    assert line.startswith(f'syba_ros ego: error: {calib}: ') and reason in line, line
+    assert not out.exists()
+
+
+def test_a_missing_calibration_file_is_named_once(kitti_folder, tmp_path, capsys):
+    """--calib of a file that is not there: exit 2, 'PATH: No such file or directory'."""
+    calib = tmp_path / 'missing.yaml'
+    assert main(['ego', str(kitti_folder), '-o', str(tmp_path / 'out'), '--calib',
+                 str(calib)]) == 2
+    assert capsys.readouterr().err.strip() == (f'syba_ros ego: error: {calib}: No such file or '
+                                               'directory')
+
+
+def test_the_bag_s_own_camera_info_makes_the_rates_degrees_per_second(tmp_path, capsys):
+    """bags/kitti_right_turn carries /camera/camera_info: without --calib the run uses it, and
+    every pair's yaw rate is the poses' right turn (about 25-27 deg/s) within 1 deg/s."""
+    bag = bundled_bag('kitti_right_turn')
+    out = tmp_path / 'out'
+    assert main(['ego', str(bag), '-o', str(out)]) == 0
+    assert capsys.readouterr().out.splitlines()[0] == (
+        'intrinsics from /camera/camera_info in the bag: fx 718.9 fy 718.9 cx 607.2 cy 185.2 '
+        '(1241x376)')
+    rows = read_csv_rows(out / 'ego_motion.csv')
+    truth = pose_yaw_rates_deg_s('seqB_right_turn')
+    assert len(rows) == len(truth) == 25
+    rates = [float(r['yaw_deg_s']) for r in rows]
+    assert all(20.0 < rate < 30.0 for rate in rates), rates
+    np.testing.assert_allclose(rates, truth, atol=1.0)
+    assert [r['motion'] for r in rows] == ['pan_right'] * 25
+
+
+# --- repeated frames ------------------------------------------------------------------------
+
+def panning_folder(tmp_path, name, steps):
+    """A textured scene seen by a camera turning right: frame k shows the scene moved 4 px left
+    per step ``steps[k]`` (a step repeated: a frame shown twice)."""
+    scene = textured_scene(240, 320, seed=5)
+    folder = tmp_path / name
+    folder.mkdir()
+    for position, step in enumerate(steps):
+        cv2.imwrite(str(folder / f'{position:06d}.png'), shifted(scene, -4 * step, 0))
+    return folder
+
+
+def test_a_repeated_frame_gets_a_held_row_and_the_next_pair_spans_two_frames(tmp_path):
+    """Frame 5 repeats frame 4 (a frame stuck in place of the next): its row holds the class of
+    the row before with repeated_frame 1; the next pair starts from frame 4, spans two frames
+    and still turns 4 px per frame, as every other pair."""
+    folder = panning_folder(tmp_path, 'stuck', [0, 1, 2, 3, 4, 4, 6, 7, 8])
+    out = tmp_path / 'out'
+    assert main(['ego', str(folder), '-o', str(out), '--quiet']) == 0
+    rows = read_csv_rows(out / 'ego_motion.csv')
+    assert len(rows) == 8  # one per frame after the first
+    assert [r['repeated_frame'] for r in rows] == ['0'] * 4 + ['1'] + ['0'] * 3
+    held, before, after = rows[4], rows[3], rows[5]
+    assert held['motion'] == before['motion'] == 'pan_right'
+    assert int(held['stamp_ns']) == 500_000_000 and held['abrupt'] == '0'
+    assert (int(after['stamp_ns']), after['baseline_frames']) == (600_000_000, '2')
+    assert [r['baseline_frames'] for r in rows if r is not after] == ['1'] * 7
+    assert all(float(r['yaw_px']) == pytest.approx(4.0, abs=0.2) for r in rows), rows
+    assert all(r['abrupt'] == '0' for r in rows)
+
+
+def test_with_skip_repeated_off_the_repeat_is_a_frozen_pair_that_holds_the_class(tmp_path):
+    """--skip-repeated false: the repeated frame is paired (a field of zero motion) and the
+    classifier holds the moving class over it (a car does not stop for one frame); the pair
+    after it moves two steps in one frame."""
+    folder = panning_folder(tmp_path, 'stuck', [0, 1, 2, 3, 4, 4, 6, 7, 8])
+    out = tmp_path / 'out'
+    assert main(['ego', str(folder), '-o', str(out), '--quiet', '--skip-repeated', 'false']) == 0
+    rows = read_csv_rows(out / 'ego_motion.csv')
+    assert [int(r['pair']) for r in rows] == list(range(8))
+    assert [r['baseline_frames'] for r in rows] == ['1'] * 8
+    assert [r['motion'] for r in rows] == ['pan_right'] * 8
+    assert [r['repeated_frame'] for r in rows] == ['0'] * 4 + ['1'] + ['0'] * 3
+    assert float(rows[5]['yaw_px']) == pytest.approx(8.0, abs=0.4)
+
+
+def test_every_row_has_its_own_pair_number_around_a_repeated_frame(tmp_path):
+    """One row per frame pair: the held row and the pair after it must not share a number
+    (a join with field's or monitor's CSV on pair would match both)."""
+    folder = panning_folder(tmp_path, 'stuck', [0, 1, 2, 3, 4, 4, 6, 7, 8])
+    out = tmp_path / 'out'
+    assert main(['ego', str(folder), '-o', str(out), '--quiet']) == 0
+    pairs = [int(r['pair']) for r in read_csv_rows(out / 'ego_motion.csv')]
+    assert len(set(pairs)) == len(pairs), pairs
+
+
+@pytest.mark.xfail(strict=True, reason='package bug: after a skipped repeat of frame-rate '
+                   'conversion the next pair spans 2 frames but the content moved one source '
+                   'frame, so its per-frame rates halve and the yaw-rate and speed checks fire '
+                   'twice (going down and coming back) for one steady turn')
+def test_frame_rate_conversion_raises_no_abrupt_warning(tmp_path):
+    """A steady turn converted to a higher frame rate (source frame 4 shown twice, the clip
+    goes on from source frame 5): no abrupt motion happened."""
+    folder = panning_folder(tmp_path, 'converted', [0, 1, 2, 3, 4, 4, 5, 6, 7])
+    out = tmp_path / 'out'
+    assert main(['ego', str(folder), '-o', str(out), '--quiet']) == 0
+    rows = read_csv_rows(out / 'ego_motion.csv')
+    assert rows[4]['repeated_frame'] == '1'
+    assert [r['abrupt_reason'] for r in rows] == [''] * len(rows)

@@ -110,7 +110,7 @@ def test_an_input_shorter_than_its_header_is_said(scene, capsys):
             return (Frame(k, k, shifted(scene, k, 0)) for k in range(4))
 
     args = Namespace(input='clip.mp4', max_frames=0, quiet=True)
-    fields = [f for _, f in frames_and_fields(Truncated(), MotionFieldEstimator(), args)]
+    fields = [f for _, f, _ in frames_and_fields(Truncated(), MotionFieldEstimator(), args)]
     assert len(fields) == 4 and fields[0] is None and all(f is not None for f in fields[1:])
     assert capsys.readouterr().err.splitlines() == [
         'syba_ros: note: clip.mp4: the input ended after 4 frames; its header lists 10 '

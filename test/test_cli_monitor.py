@@ -136,17 +136,20 @@ def test_the_passing_car_is_reported_where_and_as_the_scene_says(clip, truth, tm
 
 def test_csv_columns_are_the_monitor_result_verbatim(clip, tmp_path, monkeypatch):
     """Every detections.csv and homography.csv column is the monitor's own value (here a stub
-    whose inlier ratio is not inliers / vectors and whose vx, vy differ), not recomputed."""
+    whose inlier ratio is not inliers / vectors and whose vx, vy differ), not recomputed; the
+    monitor is told each pair's two stamps (frames 100 ms apart at the default --fps 10)."""
     from syba_ros.cli import monitor as cli_monitor
     from syba_ros.core.monitor import MonitorResult, VehicleWarning
 
     homography = np.array([[1.0, 0.01, 2.5], [-0.02, 1.0, -3.0], [1e-5, 0.0, 1.0]])
+    stamps = []
 
     class StubMonitor:
         def __init__(self, config):
             pass
 
-        def update(self, previous, image, field, stamp_ns):
+        def update(self, previous, image, field, stamp_ns, previous_stamp_ns=None):
+            stamps.append((previous_stamp_ns, stamp_ns))
             warning = VehicleWarning(4, 'changing_lane', 'ERROR', 10.5, 20.5, 30.0, 40.0,
                                      1.5, -2.5, 0.0123, 3.25, 2)
             return MonitorResult('ok', homography, 7, 0.125, [], [warning],
@@ -160,6 +163,7 @@ def test_csv_columns_are_the_monitor_result_verbatim(clip, tmp_path, monkeypatch
     assert int(first['vectors']) > 7 and first['detections'] == '0'
     assert [float(first[f'h{i}{j}']) for i in range(3) for j in range(3)] == pytest.approx(
         homography.ravel().tolist())
+    assert stamps == [(0, 100_000_000), (100_000_000, 200_000_000)]
     detections = rows(out / 'detections.csv')
     assert [int(r['frame']) for r in detections] == [1, 2]
     assert {k: detections[0][k] for k in cli_monitor.DETECTION_COLUMNS[1:]} == dict(

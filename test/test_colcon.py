@@ -142,8 +142,9 @@ def test_launch_file_starts_the_three_nodes_on_the_default_camera(launch_file, m
     assert [n.kwargs['executable'] for n in nodes] == ['feature_matcher', 'ego_motion',
                                                        'surround_monitor']
     assert all(n.kwargs['package'] == 'syba_ros' for n in nodes)
-    assert [n.kwargs['remappings'] for n in nodes] == [[('image', '/camera/image_raw')], [],
-                                                       [('image', '/camera/image_raw')]]
+    assert [n.kwargs['remappings'] for n in nodes] == [
+        [('image', '/camera/image_raw')], [('camera_info', '/camera/camera_info')],
+        [('image', '/camera/image_raw')]]
     assert nodes[0].kwargs['parameters'] == [
         str(REPO / 'config' / 'feature_matcher.yaml'),
         {'use_sim_time': False, 'image_transport': 'raw'}]

@@ -1,5 +1,6 @@
 """Round trips of every message <-> array conversion syba_ros publishes or decodes."""
 import math
+import re
 
 import cv2
 import numpy as np
@@ -9,16 +10,17 @@ from hypothesis import given, settings, strategies as st
 from syba_ros.core.ego_motion import EgoMotionResult
 from syba_ros.core.monitor import VehicleWarning
 from syba_ros.core.motion_field import MotionField
-from syba_ros.ros.conversions import (MOTION_FIELD_DTYPE, MessageError, array_to_cloud,
-                                      array_to_compressed, array_to_image,
-                                      cloud_to_array,
+from syba_ros.core.camera_motion import Intrinsics
+from syba_ros.ros.conversions import (EGO_MOTION_VALUES, MOTION_FIELD_DTYPE, MessageError,
+                                      array_to_cloud, array_to_compressed, array_to_image,
+                                      camera_info_to_intrinsics, cloud_to_array,
                                       cloud_to_motion_field, compressed_to_array,
                                       read_motion_field_cloud,
-                                      image_to_array,
+                                      image_to_array, intrinsics_to_camera_info,
                                       ego_motion_to_diagnostics, motion_field_to_cloud,
                                       warnings_to_diagnostics, warnings_to_markers)
-from syba_ros.ros.decoding import (DecodeError, decode_ego_motion, decode_motion_field,
-                                   decode_warnings)
+from syba_ros.ros.decoding import (TABLE1_VALUES, DecodeError, decode_ego_motion,
+                                   decode_motion_field, decode_warnings)
 
 rclpy_serialization = pytest.importorskip('rclpy.serialization')
 from std_msgs.msg import Header  # noqa: E402
@@ -208,10 +210,15 @@ def test_cloud_round_trip_property(n, width, height, seed):
 
 
 def ego_result(**changes):
-    values = dict(motion='pan_right', confidence=0.93, left_peak_deg=-91.5, right_peak_deg=-96.0,
-                  n_left=120, n_right=300, n_moving=420, n_vectors=433, median_magnitude=33.8,
-                  left_histogram=np.zeros(36), right_histogram=np.zeros(36),
-                  bin_edges_deg=np.linspace(-180, 180, 37))
+    """A calibrated right turn of the KITTI clip, as the model reports one pair."""
+    values = dict(motion='pan_right', confidence=0.93, method='model', yaw_px=33.59,
+                  pitch_px=-0.41, yaw_deg_s=26.77, pitch_deg_s=-0.33, roll_deg_s=0.12,
+                  foe=(612.5, 190.25), expansion_rate=0.0156, time_to_contact_s=6.41,
+                  noise_px=0.37, inliers=512, z_expansion=21.2, calibrated=True,
+                  baseline_frames=1, repeated_frame=False, left_peak_deg=-91.5,
+                  right_peak_deg=-96.0, n_left=120, n_right=300, n_moving=420, n_vectors=433,
+                  median_magnitude=33.8, left_histogram=np.zeros(36),
+                  right_histogram=np.zeros(36), bin_edges_deg=np.linspace(-180, 180, 37))
     values.update(changes)
     return EgoMotionResult(**values)
 
@@ -224,17 +231,126 @@ def test_ego_motion_round_trip():
     ego = decode_ego_motion(msg)
     assert (ego.motion, ego.level, ego.abrupt) == ('pan_right', 'OK', False)
     for key in ('confidence', 'left_peak_deg', 'right_peak_deg', 'n_left', 'n_right', 'n_moving',
-                'n_vectors', 'median_magnitude'):
+                'n_vectors', 'median_magnitude', 'method', 'yaw_px', 'yaw_deg_s',
+                'time_to_contact_s', 'inliers', 'calibrated', 'baseline_frames'):
         assert getattr(ego, key) == getattr(result, key)
     assert ego.stamp_ns == 1317646046_100_000_000
 
 
 def test_abrupt_ego_motion_is_warn_and_nan_peaks_survive():
     result = ego_result(motion='uncertain', left_peak_deg=math.nan, abrupt=True,
-                        abrupt_reason='class pan_right -> uncertain')
+                        abrupt_reason='yaw rate 26.8 -> -25.8 deg/s; speed x0.48 in one frame')
     ego = decode_ego_motion(over_the_wire(ego_motion_to_diagnostics(result, header())))
     assert ego.level == 'WARN' and ego.abrupt and ego.abrupt_reason == result.abrupt_reason
     assert math.isnan(ego.left_peak_deg)
+
+
+MODEL_VALUES = ('method', 'yaw_px', 'pitch_px', 'yaw_deg_s', 'pitch_deg_s', 'roll_deg_s',
+                'foe_x', 'foe_y', 'expansion_rate', 'time_to_contact_s', 'noise_px', 'inliers',
+                'z_expansion', 'calibrated', 'baseline_frames', 'repeated_frame')
+
+
+def test_every_ego_motion_value_round_trips_with_the_foe_as_two_numbers():
+    """All EGO_MOTION_VALUES, in order, decode to what the result holds: the FOE as foe_x and
+    foe_y, the flags as bools, the counts as ints."""
+    result = ego_result(calibrated=False, yaw_deg_s=math.nan, pitch_deg_s=math.nan,
+                        roll_deg_s=math.nan, baseline_frames=2, repeated_frame=True)
+    msg = over_the_wire(ego_motion_to_diagnostics(result, header()))
+    assert [kv.key for kv in msg.status[0].values] == list(EGO_MOTION_VALUES)
+    assert set(MODEL_VALUES) | set(TABLE1_VALUES) == set(EGO_MOTION_VALUES)
+    ego = decode_ego_motion(msg)
+    assert (ego.foe_x, ego.foe_y) == (612.5, 190.25)
+    for key in (k for k in MODEL_VALUES if not k.startswith('foe')):
+        got, sent = getattr(ego, key), getattr(result, key)
+        assert type(got) is type(sent), key
+        assert got == sent or (isinstance(sent, float) and math.isnan(sent)
+                               and math.isnan(got)), key
+
+
+def test_no_focus_of_expansion_is_nan_foe_x_and_foe_y():
+    """A pure turn has no FOE: both of its values are nan on the wire and decoded."""
+    msg = over_the_wire(ego_motion_to_diagnostics(ego_result(foe=None), header()))
+    values = {kv.key: kv.value for kv in msg.status[0].values}
+    assert (values['foe_x'], values['foe_y']) == ('nan', 'nan')
+    ego = decode_ego_motion(msg)
+    assert math.isnan(ego.foe_x) and math.isnan(ego.foe_y)
+
+
+def test_an_older_producer_s_ego_motion_still_decodes_without_the_model():
+    """A status with only the Table-1 values (an ego_motion node before the camera model)
+    decodes: its Table-1 values as sent, the model's nan, 0, false or 1 frame."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    msg = over_the_wire(ego_motion_to_diagnostics(ego_result(), header()))
+    status = msg.status[0]
+    status.values = [kv for kv in status.values if kv.key in TABLE1_VALUES]
+    assert len(status.values) == len(TABLE1_VALUES)
+    ego = decode_ego_motion(over_the_wire(DiagnosticArray(header=msg.header, status=[status])))
+    assert (ego.motion, ego.confidence, ego.n_moving, ego.right_peak_deg) == (
+        'pan_right', 0.93, 420, -96.0)
+    for key in ('yaw_px', 'pitch_px', 'yaw_deg_s', 'pitch_deg_s', 'roll_deg_s', 'foe_x', 'foe_y',
+                'expansion_rate', 'time_to_contact_s', 'noise_px', 'z_expansion'):
+        assert math.isnan(getattr(ego, key)), key
+    assert (ego.method, ego.inliers, ego.calibrated, ego.baseline_frames,
+            ego.repeated_frame) == ('', 0, False, 1, False)
+
+
+# --- CameraInfo -> intrinsics ---------------------------------------------------------------
+
+KITTI_K = [718.856, 0.0, 607.1928, 0.0, 718.856, 185.2157, 0.0, 0.0, 1.0]
+
+
+def camera_info(k=KITTI_K, width=1241, height=376):
+    """A duck-typed sensor_msgs/CameraInfo (as rosbags gives one), any number of k values."""
+    from types import SimpleNamespace
+    return SimpleNamespace(k=list(k), width=width, height=height)
+
+
+def test_camera_info_round_trips_through_intrinsics():
+    """intrinsics_to_camera_info gives a rectified pinhole CameraInfo (k, p, no distortion)
+    that camera_info_to_intrinsics reads back exactly, over the wire."""
+    intrinsics = Intrinsics(718.856, 712.5, 607.1928, 185.2157)
+    msg = over_the_wire(intrinsics_to_camera_info(intrinsics, (1241, 376), header()))
+    assert (msg.width, msg.height, msg.header.frame_id) == (1241, 376, 'camera')
+    assert list(msg.k) == [718.856, 0.0, 607.1928, 0.0, 712.5, 185.2157, 0.0, 0.0, 1.0]
+    assert list(msg.p) == [718.856, 0.0, 607.1928, 0.0, 0.0, 712.5, 185.2157, 0.0, 0.0, 0.0,
+                           1.0, 0.0]
+    assert list(msg.r) == [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    assert msg.distortion_model == 'plumb_bob' and not any(msg.d)
+    assert camera_info_to_intrinsics(msg) == (intrinsics, (1241, 376))
+    assert camera_info_to_intrinsics(camera_info()) == (
+        Intrinsics(718.856, 718.856, 607.1928, 185.2157), (1241, 376))
+
+
+def with_k(index, value):
+    k = list(KITTI_K)
+    k[index] = value
+    return k
+
+
+@pytest.mark.parametrize('msg, reason', [
+    (camera_info(with_k(0, 0.0)), 'focal lengths must be positive, got fx=0.0'),
+    (camera_info([0.0] * 9), 'focal lengths must be positive, got fx=0.0, fy=0.0'),
+    (camera_info(with_k(4, -718.856)), 'focal lengths must be positive, got fx=718.856, '
+                                        'fy=-718.856'),
+    (camera_info(with_k(0, math.inf)), 'camera matrix values must be finite numbers'),
+    (camera_info(KITTI_K[:8]), 'camera_info k has 8 values, not 9'),
+    (camera_info(width=0), 'camera_info is for 0x376 images: no size'),
+    (camera_info(height=0), 'camera_info is for 1241x0 images: no size'),
+], ids=['zero_fx', 'all_zero_k', 'negative_fy', 'inf_fx', 'eight_values', 'zero_width',
+        'zero_height'])
+def test_a_camera_info_that_is_no_pinhole_camera_is_refused_with_the_reason(msg, reason):
+    """An uncalibrated driver's all-zero K, a negative or infinite focal length, a short K or
+    no image size: MessageError naming what is wrong."""
+    with pytest.raises(MessageError, match=re.escape(reason)):
+        camera_info_to_intrinsics(msg)
+
+
+@pytest.mark.parametrize('index', range(9))
+def test_a_nan_anywhere_in_k_is_refused(index):
+    """K with a NaN (a corrupt calibration) is not a camera matrix, wherever the NaN is."""
+    with pytest.raises(MessageError, match='not a pinhole camera matrix'):
+        camera_info_to_intrinsics(camera_info(with_k(index, math.nan)))
 
 
 def test_ego_motion_decoding_errors():

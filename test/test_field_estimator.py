@@ -200,3 +200,94 @@ def test_a_polished_point_that_does_not_track_back_is_dropped(scene):
     assert len(tracked) > 100
     np.testing.assert_array_equal(fields[0.3].prev_points, tracked.prev_points)
     np.testing.assert_array_equal(fields[0.3].cur_points, tracked.cur_points)
+
+
+# --- repeated frames (skip_repeated, RepeatDetector) -------------------------------------------
+
+def jpeg_round_trip(image, quality=90):
+    import cv2
+    ok, data = cv2.imencode('.jpg', image, [cv2.IMWRITE_JPEG_QUALITY, quality])
+    assert ok
+    return cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
+
+
+def panning(scene, steps, step_px=3):
+    """Frames of a camera panning step_px per frame: frame k shows the scene at steps[k]."""
+    return [shifted(scene, step_px * step, 0) for step in steps]
+
+
+@pytest.mark.parametrize('encode', [False, True], ids=['identical', 'jpeg_reencoded'])
+def test_a_repeated_frame_is_skipped_and_the_next_field_spans_both_frames(scene, encode):
+    """Frame 4 stuck on frame 3's image (the same pixels, or that image JPEG-encoded once more
+    as a transcoder would): no field for it; the next field starts from frame 3, so its
+    vectors are two frames long (6 px), the others one (3 px)."""
+    images = panning(scene, [0, 1, 2, 3, 3, 5, 6])
+    if encode:
+        images = [jpeg_round_trip(image) for image in images]
+        images[4] = jpeg_round_trip(images[3])
+        assert np.abs(images[4].astype(int) - images[3]).max() > 0  # not the same pixels
+    estimator = MotionFieldEstimator()
+    fields, repeated = [], []
+    for image in images:
+        fields.append(estimator.push(image))
+        repeated.append(estimator.repeated)
+    assert repeated == [False] * 4 + [True] + [False] * 2
+    assert fields[0] is None and fields[4] is None
+    shifts = [np.median(f.displacement, axis=0) for f in fields if f is not None]
+    np.testing.assert_allclose(shifts, [(3, 0)] * 3 + [(6, 0), (3, 0)], atol=0.1)
+
+
+@pytest.mark.parametrize('noise', [2.0, 0.0])
+def test_a_still_camera_s_frames_are_not_skipped_one_after_another(scene, noise):
+    """A still scene under sensor noise (or none: a synthetic still): every frame differs from
+    the last by noise alone, so none stands out from the stream's own differences and every
+    frame gets its field."""
+    rng = np.random.default_rng(7)
+    estimator = MotionFieldEstimator()
+    outcomes = []
+    for _ in range(15):
+        noisy = np.clip(scene + rng.normal(0, noise, scene.shape), 0, 255).astype(np.uint8)
+        field = estimator.push(noisy)
+        outcomes.append((estimator.repeated, field is None))
+    assert outcomes == [(False, True)] + [(False, False)] * 14
+
+
+def test_with_skip_repeated_off_every_frame_is_paired(scene):
+    """skip_repeated=False: the repeated frame gets its own field, of no motion, and the next
+    one moves two frames' worth from it."""
+    estimator = MotionFieldEstimator(FieldConfig(skip_repeated=False))
+    fields = [estimator.push(image) for image in panning(scene, [0, 1, 2, 3, 3, 5])]
+    assert fields[0] is None and all(f is not None for f in fields[1:])
+    assert not estimator.repeated
+    shifts = [np.median(f.displacement, axis=0) for f in fields[1:]]
+    np.testing.assert_allclose(shifts, [(3, 0)] * 3 + [(0, 0), (6, 0)], atol=0.1)
+
+
+def test_no_frame_is_judged_a_repeat_before_the_stream_has_a_typical_difference(scene):
+    """The first frames have no recent differences to stand out from: a repeat of frame 1 as
+    frame 2 is paired (RepeatDetector.MIN_RECENT differences are needed); the same repeat
+    later, once three differences are known, is skipped."""
+    from syba_ros.core.field_estimator import RepeatDetector
+
+    assert RepeatDetector.MIN_RECENT == 3
+    estimator = MotionFieldEstimator()
+    repeated = []
+    for image in panning(scene, [0, 1, 1, 2, 3, 3]):
+        estimator.push(image)
+        repeated.append(estimator.repeated)
+    assert repeated == [False] * 5 + [True]
+
+
+def test_a_reset_forgets_the_stream_s_differences(scene):
+    """After reset() (a stream restart) the detector starts over: a repeat right after it is
+    paired, as at a stream's start, where without the reset it is skipped."""
+    images = panning(scene, [0, 1, 2, 3])
+    for reset, expected in ((False, True), (True, False)):
+        estimator = MotionFieldEstimator()
+        for image in images:
+            estimator.push(image)
+        if reset:
+            estimator.reset()
+            estimator.push(images[3])
+        field = estimator.push(images[3])
+        assert estimator.repeated is expected and (field is None) is expected

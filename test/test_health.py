@@ -61,6 +61,16 @@ def test_drops_warn_and_restarts_are_only_counted():
     assert restarted.level == 'OK' and dict(restarted.values)['restarts'] == 1
 
 
+def test_skipped_repeated_frames_are_neither_rejections_nor_drops():
+    """The matcher's 'repeated frames' (frame-rate conversion, a frame every 5th) are good
+    input it need not pair: a stream of them stays OK, with nothing rejected or dropped."""
+    result = status(window={'repeated frames': 2, 'fields': 8},
+                    total={'repeated frames': 40, 'fields': 160})
+    assert (result.level, result.message) == ('OK', 'ok')
+    values = dict(result.values)
+    assert values['rejected'] == values['dropped'] == values['restarts'] == 0
+
+
 def test_a_stream_that_restarts_at_most_frames_warns():
     """A 1 Hz camera against max_stamp_jump 0.5 s, or frames all stamped 0: every frame
     starts the stream over and nothing comes out, which must not read as ok."""

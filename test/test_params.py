@@ -197,3 +197,38 @@ def test_an_updated_list_is_logged_as_a_list(context, capfd):
         node.destroy_node()
     err = capfd.readouterr().err
     assert 'parameters updated: depth.thresholds_px=(3.0, 6.0, 12.0)' in err, err
+
+
+def test_skip_repeated_and_repeated_ratio_switch_at_runtime(context):
+    """A parameter update reaches the running matcher without losing its frame: with
+    skip_repeated on a repeated frame is counted and gives no field; set off, the next repeat
+    is paired; repeated_ratio out of range is refused."""
+    from types import SimpleNamespace
+
+    from std_msgs.msg import Header
+
+    from conftest import shifted, textured_scene
+
+    scene = textured_scene()
+    node = make('feature_matcher', context)
+    published = []
+    node.field_publisher.publish = published.append
+    try:
+        def send(k, step):
+            header = Header(frame_id='camera')
+            header.stamp.sec, header.stamp.nanosec = divmod(10**10 + k * 10**8, 10**9)
+            node._on_image(SimpleNamespace(header=header), shifted(scene, 3 * step, 0))
+
+        for k, step in enumerate([0, 1, 2, 3, 3]):
+            send(k, step)
+        assert (len(published), node.counts['repeated frames']) == (3, 1)
+        [off] = node.set_parameters([Parameter('skip_repeated', value=False)])
+        assert off.successful and node.estimator.config.skip_repeated is False
+        send(5, 3)  # frame 3 once more: paired now, a field of no motion
+        assert (len(published), node.counts['repeated frames']) == (4, 1)
+        assert published[-1].width > 100  # one point per vector
+        assert not any(name.startswith('restart') for name in node.counts)
+        [bad] = node.set_parameters([Parameter('repeated_ratio', value=2.0)])
+        assert not bad.successful and node.get_parameter('repeated_ratio').value == 0.1
+    finally:
+        node.destroy_node()

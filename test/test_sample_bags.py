@@ -76,3 +76,37 @@ def test_the_highway_bag_holds_the_videos_first_100_frames(regenerated):
     assert [s for s, _ in again] == [s for s, _ in shipped]
     # another OpenCV's JPEG encoder may round differently: close, not necessarily equal
     assert all(np.abs(a.astype(np.int16) - b).mean() < 1.0 for (_, a), (_, b) in zip(again, shipped))
+
+
+def camera_infos(path):
+    """(bag time, deserialised message, raw CDR bytes) of every /camera/camera_info message."""
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with Reader(path) as reader:
+        connections = [c for c in reader.connections if c.topic == '/camera/camera_info']
+        assert [c.msgtype for c in connections] == ['sensor_msgs/msg/CameraInfo']
+        return [(t, store.deserialize_cdr(raw, c.msgtype), bytes(raw))
+                for c, t, raw in reader.messages(connections=connections)]
+
+
+def test_the_kitti_bag_s_camera_info_is_the_clip_s_calibration_once_per_frame(regenerated):
+    """k and p are calib.txt's P0 (the rectified left camera), for the frames' size, no
+    distortion, one message per frame at its stamp; the script writes the same bytes again."""
+    shipped = camera_infos(BAGS / 'kitti_right_turn')
+    stamps_and_images = frames(BAGS / 'kitti_right_turn')
+    p0 = np.loadtxt(KITTI_FRAMES.parent / 'calib.txt')[0]
+    height, width = stamps_and_images[0][1].shape
+    assert len(shipped) == len(stamps_and_images) == 26
+    for (bag_time, msg, _), (stamp, _) in zip(shipped, stamps_and_images):
+        assert bag_time == stamp == msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+        assert msg.header.frame_id == 'camera'
+        assert (msg.width, msg.height) == (width, height) == (1241, 376)
+        np.testing.assert_array_equal(msg.p, p0)
+        np.testing.assert_array_equal(msg.k, p0.reshape(3, 4)[:, :3].ravel())
+        np.testing.assert_array_equal(msg.r, np.eye(3).ravel())
+        assert msg.distortion_model == 'plumb_bob' and not np.any(msg.d)
+    assert (msg.k[0], msg.k[4], msg.k[2], msg.k[5]) == (718.856, 718.856, 607.1928, 185.2157)
+    assert [raw for _, _, raw in camera_infos(regenerated / 'kitti_right_turn')] == [
+        raw for _, _, raw in shipped]

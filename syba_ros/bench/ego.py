@@ -1,20 +1,21 @@
-"""`syba_ros bench ego`: ego-motion classification on real driving footage, as issue 4 asks.
+"""`syba_ros bench ego`: ego-motion on real footage and on synthetic drives with exact truth.
 
-* KITTI clips with labels from their poses (motion_labels.csv: forward = approaching,
-  turn_right = pan_right), in four variants whose labels follow exactly from the original's:
-  original; mirrored (every image flipped left-right and the fields recomputed: pan_right <->
-  pan_left, approaching stays); reversed (the frames fed last to first, so each pair runs from
-  the later frame to the earlier and the fields are recomputed: approaching <-> receding,
-  pan_right <-> pan_left); mirrored + reversed. Accuracy, confusion matrix, abrupt warnings
-  and time per pair.
-* The stationary traffic camera: the share of pairs called `stationary`.
-* The highway dashcam (no labels; the car drives forward on a straight freeway): the class
-  distribution, per pair and with smoothing over 3 pairs.
-
-Every other stream runs through the default EgoMotionClassifier and the default depth
-estimate, as the node does. Frames are decoded before timing; one OpenCV thread.
+* KITTI clips, labels from their poses (forward = approaching, turn_right = pan_right), in four
+  variants whose labels follow exactly (mirrored, reversed, both), at full, 1/2 and 1/3 scale:
+  accuracy of the camera-motion model without and with intrinsics, and of Table 1.
+* Real videos with the class every pair should have (the folders' SOURCE.md): the US freeway
+  at three scales, the LA freeway, the India city clip (approaching or pan_right), and two
+  still traffic cameras (stationary); repeated frames are skipped by the matcher, as the node
+  does, so shares are of the clip's non-duplicate pairs.
+* The rotation against KITTI's poses (deg per frame), beside OpenCV's findEssentialMat
+  (USAC_MAGSAC) + recoverPose on the same fields.
+* Abrupt-motion warnings on steady driving, and on synthetic drives with a step in yaw rate
+  or speed (``sim.drive``): whether each step is flagged within two pairs.
+* The cost of the model per pair at KITTI's 1241x376, one OpenCV thread.
+Frames are decoded and fields computed before anything is timed.
 """
 import csv
+import math
 import time
 from collections import Counter
 from pathlib import Path
@@ -23,10 +24,12 @@ import cv2
 import numpy as np
 
 from ..cli.common import count
+from ..core.camera_motion import CameraMotionEstimator, Intrinsics
 from ..core.depth import estimate_depth
 from ..core.ego_motion import MOTIONS, EgoMotionClassifier, EgoMotionConfig
 from ..core.field_estimator import MotionFieldEstimator
 from ..io.frames import InputError, open_frames
+from ..sim.drive import DriveConfig, drive
 from ._data import add_data_option, resolve_data_dir
 
 KITTI_CLIPS = ('seqA_straight', 'seqB_right_turn')
@@ -35,51 +38,54 @@ MIRRORED = {'pan_right': 'pan_left', 'pan_left': 'pan_right'}
 REVERSED = {'approaching': 'receding', 'receding': 'approaching', 'pan_right': 'pan_left',
             'pan_left': 'pan_right'}
 VARIANTS = ('original', 'mirrored', 'reversed', 'mirrored+reversed')
-STATIONARY_VIDEO = Path('traffic_stationary') / 'bgslibrary_video03.avi'
-HIGHWAY_VIDEO = Path('highway_moving_camera') / 'solidWhiteRight.mp4'
-TARGET_ACCURACY, TARGET_STATIONARY = 0.98, 0.95
-SMOOTHED = EgoMotionConfig(smoothing_pairs=3)  # the optional smoothing, shown on the highway
-
-
-# The sensitivity table of docs/ego_motion.md: one classifier setting changed at a time.
-SENSITIVITY = ((None, None), ('weighting', 'count'), ('bin_width_deg', 5.0),
-               ('bin_width_deg', 20.0), ('peak_window_deg', 10.0), ('peak_window_deg', 90.0),
-               ('peak_tolerance_deg', 30.0), ('peak_tolerance_deg', 60.0),
-               ('min_magnitude_px', 0.5), ('min_magnitude_px', 2.0),
-               ('stationary_fraction', 0.2), ('stationary_fraction', 0.4),
-               ('min_support', 0.4), ('min_support', 0.55), ('min_support', 0.6),
-               ('split_x', 0.4), ('split_x', 0.6), ('smoothing_pairs', 3))
+SCALES = (1, 2, 3)
+KITTI_PERIOD_NS = 100_000_000  # 10 Hz
+# (name, path in the data folder, scales, classes that are right for every pair, target share)
+VIDEOS = (
+    ('US freeway (solidWhiteRight)', 'highway_moving_camera/solidWhiteRight.mp4', SCALES,
+     ('approaching',), 0.95),
+    ('LA freeway', 'dashcam_moving_camera/la_freeway_passing_cars.mp4', (1,),
+     ('approaching',), 0.95),
+    ('India city traffic', 'dashcam_moving_camera/india_city_traffic.mp4', (1,),
+     ('approaching', 'pan_right'), 0.90),
+    ('still camera (bgslibrary video03)', 'traffic_stationary/bgslibrary_video03.avi', (1,),
+     ('stationary',), 0.98),
+    ('still camera, top-down (Intel)', 'traffic_stationary_extra/intel_car_detection.mp4', (1,),
+     ('stationary',), 0.98),
+)
+STEADY = ('US freeway (solidWhiteRight)', 'LA freeway')  # steady driving for abrupt warnings
+TARGET_KITTI = 0.98
+TARGET_ABRUPT = 0.01
+TARGET_ROTATION_DEG = 0.1
+METHODS = (('model', EgoMotionConfig(), False), ('model + intrinsics', EgoMotionConfig(), True),
+           ('table1', EgoMotionConfig(method='table1'), False))
 
 
 def stream_fields(images):
-    """The motion field of every consecutive pair, and the mean field ms per pair."""
-    estimator, fields, field_ms = MotionFieldEstimator(), [], []
-    for image in images:
-        start = time.perf_counter()
+    """(fields, (start, end) frame indices of each) of a stream, repeated frames skipped."""
+    estimator = MotionFieldEstimator()
+    fields, spans, kept = [], [], None
+    for index, image in enumerate(images):
         field = estimator.push(image)
         if field is not None:
             fields.append(field)
-            field_ms.append(1e3 * (time.perf_counter() - start))
-    return fields, float(np.mean(field_ms))
+            spans.append((kept, index))
+        if estimator.kept:
+            kept = index
+    return fields, spans
 
 
-def classify_stream(fields, period_s, config=None):
+def classify_stream(fields, spans, period_ns, config=None, intrinsics=None):
     """Each field through one classifier and the depth estimate, as the node does: (results,
-    mean ego+depth ms per pair)."""
-    classifier, results, ego_ms = EgoMotionClassifier(config), [], []
-    for field in fields:
-        start = time.perf_counter()
-        results.append(classifier.update(field))
-        estimate_depth(field, period_s=period_s)
-        ego_ms.append(1e3 * (time.perf_counter() - start))
-    return results, float(np.mean(ego_ms))
-
-
-def run_stream(images, period_s, config=None):
-    """Classify every consecutive pair: (results, field ms per pair, ego+depth ms per pair)."""
-    fields, field_ms = stream_fields(images)
-    results, ego_ms = classify_stream(fields, period_s, config)
-    return results, field_ms, ego_ms
+    ms of classifier + depth per pair)."""
+    classifier, results, times = EgoMotionClassifier(config, intrinsics), [], []
+    for field, (start, end) in zip(fields, spans):
+        begin = time.perf_counter()
+        result = classifier.update(field, end * period_ns, start * period_ns)
+        estimate_depth(field, period_s=(end - start) * period_ns * 1e-9, motion=result.camera)
+        times.append(1e3 * (time.perf_counter() - begin))
+        results.append(result)
+    return results, float(np.median(times))
 
 
 def kitti_labels(clip_dir: Path) -> list:
@@ -93,6 +99,19 @@ def kitti_labels(clip_dir: Path) -> list:
                          f'{", ".join(LABELS)} ({error})') from None
 
 
+def kitti_calibration(clip_dir: Path) -> np.ndarray:
+    """The left camera's 3x3 matrix from the clip's calib.txt (first line, P0)."""
+    values = [float(v) for v in (clip_dir / 'calib.txt').read_text().split('\n')[0].split()
+              if not v.endswith(':')]
+    return np.ascontiguousarray(np.array(values).reshape(3, 4)[:, :3])
+
+
+def kitti_poses(clip_dir: Path) -> np.ndarray:
+    """(frames, 4, 4) camera-to-world poses."""
+    rows = np.loadtxt(clip_dir / 'poses.txt').reshape(-1, 3, 4)
+    return np.concatenate([rows, np.tile([[[0, 0, 0, 1.0]]], (len(rows), 1, 1))], axis=1)
+
+
 def variant_of(images, labels, variant):
     """Images and per-pair labels of a variant, derived exactly from the original clip."""
     if 'mirrored' in variant:
@@ -104,8 +123,23 @@ def variant_of(images, labels, variant):
     return images, labels
 
 
-def kitti_streams(data: Path):
-    """(clip, variant, images, per-pair labels) of every KITTI clip and variant."""
+def scaled_intrinsics(matrix, scale, width, mirrored) -> Intrinsics:
+    """The intrinsics of a clip resized by 1/scale (and mirrored: x -> width - 1 - x)."""
+    fx, fy, cx, cy = (matrix[0, 0] / scale, matrix[1, 1] / scale, (matrix[0, 2] + 0.5) / scale
+                      - 0.5, (matrix[1, 2] + 0.5) / scale - 0.5)
+    return Intrinsics(fx, fy, (width - 1 - cx) if mirrored else cx, cy)
+
+
+def resized(image, scale):
+    if scale == 1:
+        return image
+    height, width = image.shape[:2]
+    return cv2.resize(image, (width // scale, height // scale), interpolation=cv2.INTER_AREA)
+
+
+def kitti_rows(data: Path):
+    """One dict per clip, variant and scale: accuracy per method."""
+    rows = []
     for clip in KITTI_CLIPS:
         clip_dir = data / 'kitti_odometry_vo' / clip
         paths = sorted((clip_dir / 'image_l').glob('*.png'))
@@ -115,150 +149,247 @@ def kitti_streams(data: Path):
         labels = kitti_labels(clip_dir)
         if len(labels) != len(images) - 1:
             raise InputError(f'{clip_dir}: {len(labels)} labels for {len(images)} frames')
-        for variant in VARIANTS:
-            yield (clip, variant) + variant_of(images, labels, variant)
-
-
-def kitti_rows(data: Path):
-    """One dict per clip and variant: accuracy, confusion counts, timing."""
-    rows = []
-    for clip, variant, frames, truth in kitti_streams(data):
-        results, field_ms, ego_ms = run_stream(frames, period_s=0.1)
-        called = [r.motion for r in results]
-        rows.append(dict(clip=clip, variant=variant, pairs=len(called),
-                         correct=sum(c == t for c, t in zip(called, truth)),
-                         stationary=called.count('stationary'),
-                         abrupt=sum(r.abrupt for r in results),
-                         confidence=float(np.median([r.confidence for r in results])),
-                         confusion=Counter(zip(truth, called)), field_ms=field_ms,
-                         ego_ms=ego_ms))
+        matrix = kitti_calibration(clip_dir)
+        for scale in SCALES:
+            for variant in VARIANTS:
+                frames, truth = variant_of([resized(i, scale) for i in images], labels, variant)
+                fields, spans = stream_fields(frames)
+                width = frames[0].shape[1]
+                row = dict(clip=clip, variant=variant, scale=scale, pairs=len(truth))
+                for name, config, calibrated in METHODS:
+                    intrinsics = (scaled_intrinsics(matrix, scale, width, 'mirrored' in variant)
+                                  if calibrated else None)
+                    results, _ = classify_stream(fields, spans, KITTI_PERIOD_NS, config,
+                                                 intrinsics)
+                    row[name] = sum(r.motion == t for r, t in zip(results, truth))
+                rows.append(row)
     return rows
 
 
-def sensitivity_markdown(data: Path, stationary_frames: int) -> str:
-    """The classifier settings of SENSITIVITY, one at a time, on the same fields: the worst
-    KITTI clip/variant, the stationary camera's share called stationary and the highway's
-    calls. The fields are computed once; only the classifier runs per setting."""
-    kitti = [(stream_fields(frames)[0], truth) for _, _, frames, truth in kitti_streams(data)]
-    stationary = stream_fields(video_frames(data / STATIONARY_VIDEO, stationary_frames)[0])[0]
-    highway = stream_fields(video_frames(data / HIGHWAY_VIDEO, 0)[0])[0]
-    shown = ('approaching', 'uncertain', 'pan_left')
-    lines = [f'| change | worst KITTI clip/variant | traffic: stationary ({len(stationary)} '
-             f'pairs) | highway: {" / ".join(shown)} (of {len(highway)}) |', '|---|---:|---:|---|']
-    for name, value in SENSITIVITY:
-        config = EgoMotionConfig(**({} if name is None else {name: value}))
-
-        def calls(fields):
-            classifier = EgoMotionClassifier(config)
-            return [classifier.update(field).motion for field in fields]
-
-        worst = min(sum(c == t for c, t in zip(calls(fields), truth)) / len(truth)
-                    for fields, truth in kitti)
-        still = calls(stationary).count('stationary') / len(stationary)
-        counts = Counter(calls(highway))
-        others = ''.join(f', {counts[m]} {m}' for m in MOTIONS if m not in shown and counts[m])
-        lines.append(f'| `{"defaults" if name is None else f"{name}={value}"}` | '
-                     f'{100 * worst:.0f} % | {100 * still:.1f} % | '
-                     f'{" / ".join(str(counts[m]) for m in shown)}{others} |')
-    return '\n'.join(lines)
+def video_frames(path: Path):
+    source = open_frames(path)
+    return [frame.image for frame in source], source.period_ns
 
 
-def video_frames(path: Path, limit: int):
-    frames, source = [], open_frames(path)
-    for frame in source:
-        if limit and frame.index >= limit:
-            break
-        frames.append(frame.image)
-    return frames, source.period_ns * 1e-9
+def video_rows(data: Path):
+    """One dict per video and scale: the class counts per method, the right share, abrupt."""
+    rows = []
+    for name, relative, scales, right, target in VIDEOS:
+        images, period_ns = video_frames(data / relative)
+        for scale in scales:
+            fields, spans = stream_fields([resized(i, scale) for i in images])
+            row = dict(name=name, scale=scale, pairs=len(fields), right=right, target=target,
+                       frames=len(images))
+            for method, config, calibrated in METHODS:
+                if calibrated:
+                    continue  # these clips come without intrinsics
+                results, cost = classify_stream(fields, spans, period_ns, config)
+                counts = Counter(r.motion for r in results)
+                row[method] = dict(counts=counts,
+                                   share=sum(counts[c] for c in right) / len(results),
+                                   abrupt=sum(r.abrupt for r in results), ms=cost)
+            rows.append(row)
+    return rows
 
 
-def video_row(name, path: Path, limit: int, config=None):
-    images, period_s = video_frames(path, limit)
-    results, field_ms, ego_ms = run_stream(images, period_s, config)
-    return dict(name=name, pairs=len(results), counts=Counter(r.motion for r in results),
-                abrupt=sum(r.abrupt for r in results), field_ms=field_ms, ego_ms=ego_ms)
+def rotation_rows(data: Path):
+    """Per KITTI clip: the rotation error of the calibrated model and of OpenCV's essential
+    matrix, deg per frame, against the poses' relative rotations."""
+    rows = []
+    for clip in KITTI_CLIPS:
+        clip_dir = data / 'kitti_odometry_vo' / clip
+        images = [cv2.imread(str(p), cv2.IMREAD_GRAYSCALE)
+                  for p in sorted((clip_dir / 'image_l').glob('*.png'))]
+        matrix, poses = kitti_calibration(clip_dir), kitti_poses(clip_dir)
+        fields, spans = stream_fields(images)
+        estimator = CameraMotionEstimator(intrinsics=Intrinsics.from_matrix(matrix))
+        model, essential = [], []
+        for field, (start, end) in zip(fields, spans):
+            truth = cv2.Rodrigues((np.linalg.inv(poses[start]) @ poses[end])[:3, :3])[0].ravel()
+            motion = estimator.update(field)
+            model.append(np.degrees(np.linalg.norm(motion.rotation - truth)))
+            prev, cur = field.prev_points.astype(np.float64), field.cur_points.astype(np.float64)
+            e, mask = cv2.findEssentialMat(prev, cur, matrix, cv2.USAC_MAGSAC, 0.999, 1.0)
+            if e is None or e.shape != (3, 3):
+                essential.append(math.nan)
+                continue
+            _, rotation, _, _ = cv2.recoverPose(e, prev, cur, matrix, mask=mask)
+            # recoverPose maps previous-camera points into the current camera: the camera
+            # itself turned the other way
+            estimate = -cv2.Rodrigues(rotation)[0].ravel()
+            essential.append(np.degrees(np.linalg.norm(estimate - truth)))
+        rows.append(dict(clip=clip, pairs=len(fields), model=np.array(model),
+                         essential=np.array(essential)))
+    return rows
+
+
+def step_rows(seeds=10, pairs=40, step_at=20):
+    """Synthetic drives (``sim.drive``): share of steps flagged within two pairs, and of pairs
+    of steady driving that were flagged."""
+    steady_yaw, steady_speed = 0.002, 1.0
+    cases = (('steady', [steady_yaw] * pairs, [steady_speed] * pairs),
+             ('yaw step 0.1 -> 1.7 deg/frame', [steady_yaw] * step_at + [0.03] * (pairs - step_at),
+              [steady_speed] * pairs),
+             ('swerve (one frame of -0.6 deg)', [steady_yaw] * step_at + [-0.01]
+              + [steady_yaw] * (pairs - step_at - 1), [steady_speed] * pairs),
+             ('speed step x2', [steady_yaw] * pairs,
+              [steady_speed] * step_at + [2.0] * (pairs - step_at)),
+             ('hard braking x0.6', [steady_yaw] * pairs,
+              [steady_speed] * step_at + [0.6] * (pairs - step_at)))
+    rows = []
+    for name, yaw_rates, speeds in cases:
+        flagged = false = total = 0
+        for seed in range(seeds):
+            config = DriveConfig(seed=seed)
+            classifier = EgoMotionClassifier()
+            results = [classifier.update(f, (k + 1) * 33_333_333, k * 33_333_333)
+                       for k, f in enumerate(drive(yaw_rates, speeds, config))]
+            abrupt = [k for k, r in enumerate(results) if r.abrupt]
+            if name == 'steady':
+                false += len(abrupt)
+                total += len(results)
+            else:
+                flagged += any(step_at <= k < step_at + 2 for k in abrupt)
+                false += sum(not step_at <= k < step_at + 2 for k in abrupt)
+                total += len(results) - 2
+        rows.append(dict(name=name, seeds=seeds, flagged=flagged, false=false, pairs=total))
+    return rows
+
+
+def cost_row(data: Path, passes=5):
+    """Median ms per pair of the camera model alone at KITTI's size (best of passes)."""
+    clip_dir = data / 'kitti_odometry_vo' / KITTI_CLIPS[1]
+    images = [cv2.imread(str(p), cv2.IMREAD_GRAYSCALE)
+              for p in sorted((clip_dir / 'image_l').glob('*.png'))]
+    fields, _ = stream_fields(images)
+    best = math.inf
+    for _ in range(passes):
+        estimator, times = CameraMotionEstimator(), []
+        for field in fields:
+            begin = time.perf_counter()
+            estimator.update(field)
+            times.append(1e3 * (time.perf_counter() - begin))
+        best = min(best, float(np.median(times)))
+    vectors = float(np.median([len(f) for f in fields]))
+    return dict(size=fields[0].image_size, ms=best, vectors=vectors)
 
 
 def kitti_markdown(rows) -> str:
-    lines = ['| clip | variant | pairs | correct | accuracy | called stationary | abrupt | '
-             'median confidence | field ms/pair | ego+depth ms/pair |',
-             '|---|---|---:|---:|---:|---:|---:|---:|---:|---:|']
+    names = [name for name, _, _ in METHODS]
+    lines = ['| clip | variant | scale | pairs | ' + ' | '.join(names) + ' |',
+             '|---|---|---:|---:|' + '---:|' * len(names)]
     for r in rows:
-        lines.append(f'| {r["clip"]} | {r["variant"]} | {r["pairs"]} | {r["correct"]} | '
-                     f'{100 * r["correct"] / r["pairs"]:.1f} % | {r["stationary"]} | '
-                     f'{r["abrupt"]} | {r["confidence"]:.2f} | {r["field_ms"]:.1f} | '
-                     f'{r["ego_ms"]:.1f} |')
-    return '\n'.join(lines)
-
-
-def confusion_markdown(rows) -> str:
-    """All clips and variants, one line per (clip, variant, true class): calls per class."""
-    lines = ['| clip | variant | true | ' + ' | '.join(MOTIONS) + ' |',
-             '|---|---|---|' + '---:|' * len(MOTIONS)]
-    for r in rows:
-        for truth in MOTIONS:
-            calls = [r['confusion'][(truth, called)] for called in MOTIONS]
-            if sum(calls):
-                lines.append(f'| {r["clip"]} | {r["variant"]} | {truth} | '
-                             + ' | '.join(map(str, calls)) + ' |')
+        lines.append(f'| {r["clip"]} | {r["variant"]} | 1/{r["scale"]} | {r["pairs"]} | '
+                     + ' | '.join(f'{100 * r[n] / r["pairs"]:.0f} %' for n in names) + ' |')
     return '\n'.join(lines)
 
 
 def video_markdown(rows) -> str:
-    lines = ['| clip | pairs | ' + ' | '.join(MOTIONS) + ' | abrupt | field ms/pair | '
-             'ego+depth ms/pair |', '|---|---:|' + '---:|' * (len(MOTIONS) + 3)]
+    lines = ['| clip | scale | pairs | right class | model: right | model: ' + ' / '.join(MOTIONS)
+             + ' | abrupt | table1: right |', '|---|---:|---:|---|---:|---|---:|---:|']
     for r in rows:
-        shares = [f'{r["counts"][m]} ({100 * r["counts"][m] / r["pairs"]:.1f} %)'
-                  for m in MOTIONS]
-        lines.append(f'| {r["name"]} | {r["pairs"]} | ' + ' | '.join(shares)
-                     + f' | {r["abrupt"]} | {r["field_ms"]:.1f} | {r["ego_ms"]:.1f} |')
+        model = r['model']
+        counts = ' / '.join(str(model['counts'][m]) for m in MOTIONS)
+        lines.append(f'| {r["name"]} | 1/{r["scale"]} | {r["pairs"]} | '
+                     f'{" or ".join(r["right"])} | {100 * model["share"]:.1f} % | {counts} | '
+                     f'{model["abrupt"]} | {100 * r["table1"]["share"]:.1f} % |')
     return '\n'.join(lines)
 
 
-def verdict(kitti, stationary) -> str:
-    worst = min(r['correct'] / r['pairs'] for r in kitti)
-    moving_as_stationary = sum(r['stationary'] for r in kitti)
-    still = stationary['counts']['stationary'] / stationary['pairs']
-    met = (worst >= TARGET_ACCURACY and moving_as_stationary == 0
-           and still >= TARGET_STATIONARY)
-    return (f'Targets {"met" if met else "NOT met"}: worst KITTI clip/variant '
-            f'{100 * worst:.1f} % (target >= {100 * TARGET_ACCURACY:.0f} %), moving pairs called '
-            f'stationary {moving_as_stationary} (target 0), stationary camera '
-            f'{100 * still:.1f} % stationary (target >= {100 * TARGET_STATIONARY:.0f} %).')
+def rotation_markdown(rows) -> str:
+    lines = ['| clip | pairs | model: median / p95 deg | findEssentialMat + recoverPose: median '
+             '/ p95 deg |', '|---|---:|---:|---:|']
+    for r in rows:
+        lines.append(f'| {r["clip"]} | {r["pairs"]} | {np.median(r["model"]):.3f} / '
+                     f'{np.percentile(r["model"], 95):.3f} | {np.nanmedian(r["essential"]):.3f} '
+                     f'/ {np.nanpercentile(r["essential"], 95):.3f} |')
+    return '\n'.join(lines)
+
+
+def step_markdown(rows) -> str:
+    lines = ['| synthetic drive | drives | step flagged within 2 pairs | other pairs flagged |',
+             '|---|---:|---:|---:|']
+    for r in rows:
+        flagged = '-' if r['name'] == 'steady' else f'{r["flagged"]} / {r["seeds"]}'
+        lines.append(f'| {r["name"]} | {r["seeds"]} | {flagged} | {r["false"]} / {r["pairs"]} |')
+    return '\n'.join(lines)
+
+
+def verdict(kitti, videos, rotation, steps, cost, kitti_abrupt) -> list:
+    """One line per target of the issue: the reading and met / NOT met."""
+    def line(text, met):
+        return f'- {text}: {"met" if met else "NOT met"}'
+
+    worst = min(r['model'] / r['pairs'] for r in kitti)
+    lines = [line(f'KITTI, every clip, variant and scale >= {100 * TARGET_KITTI:.0f} % '
+                  f'(worst {100 * worst:.0f} %)', worst >= TARGET_KITTI)]
+    for r in videos:
+        lines.append(line(f'{r["name"]} at 1/{r["scale"]}: {" or ".join(r["right"])} >= '
+                          f'{100 * r["target"]:.0f} % ({100 * r["model"]["share"]:.1f} %)',
+                          r['model']['share'] >= r['target']))
+    steady = [r for r in videos if r['name'] in STEADY]
+    warned = sum(r['model']['abrupt'] for r in steady) + kitti_abrupt[0]
+    pairs = sum(r['pairs'] for r in steady) + kitti_abrupt[1]
+    lines.append(line(f'abrupt warnings on steady driving (US freeway at every scale, LA '
+                      f'freeway, KITTI) <= {100 * TARGET_ABRUPT:.0f} % ({warned} of {pairs} '
+                      f'pairs, {100 * warned / pairs:.2f} %)', warned <= TARGET_ABRUPT * pairs))
+    worst_rotation = max(float(np.median(r['model'])) for r in rotation)
+    lines.append(line(f'rotation against KITTI\'s poses < {TARGET_ROTATION_DEG} deg per frame '
+                      f'(median, worst clip {worst_rotation:.3f})',
+                      worst_rotation < TARGET_ROTATION_DEG))
+    missed = [r['name'] for r in steps if r['name'] != 'steady' and r['flagged'] < r['seeds']]
+    lines.append(line('every synthetic step flagged within 2 pairs'
+                      + (f' (missed: {", ".join(missed)})' if missed else ''), not missed))
+    lines.append(line(f'the model adds <= 3 ms per pair at {cost["size"][0]}x{cost["size"][1]} '
+                      f'({cost["ms"]:.2f} ms)', cost['ms'] <= 3.0))
+    return lines
 
 
 def run(args) -> int:
     cv2.setNumThreads(1)
-    if args.stationary_frames == 1:
-        raise ValueError('--stationary-frames needs at least 2 frames (0 = all)')
     data = resolve_data_dir(args.data)
     print(f'# Ego-motion benchmark (OpenCV {cv2.__version__}, 1 thread, default configs)\n')
     kitti = kitti_rows(data)
-    print('## KITTI: accuracy per clip and variant\n')
-    print(kitti_markdown(kitti) + '\n')
-    print('## KITTI: confusion (rows: true class, columns: calls)\n')
-    print(confusion_markdown(kitti) + '\n', flush=True)
-    stationary = video_row('traffic_stationary (stationary camera)', data / STATIONARY_VIDEO,
-                           args.stationary_frames)
-    highway = video_row('highway_moving_camera (forward, straight freeway)',
-                        data / HIGHWAY_VIDEO, 0)
-    smoothed = video_row(f'highway_moving_camera, smoothing_pairs={SMOOTHED.smoothing_pairs}',
-                         data / HIGHWAY_VIDEO, 0, SMOOTHED)
-    print('## Videos without labels: class distribution\n')
-    print(video_markdown([stationary, highway, smoothed]) + '\n')
-    print(verdict(kitti, stationary), flush=True)
-    if args.sensitivity:
-        print('\n## Sensitivity: one classifier setting changed at a time, the same fields\n')
-        print(sensitivity_markdown(data, args.stationary_frames))
+    print('## KITTI: share of pairs classified as labelled\n')
+    print(kitti_markdown(kitti) + '\n', flush=True)
+    videos = video_rows(data)
+    print('## Real videos: the class every pair should have\n')
+    print(video_markdown(videos) + '\n', flush=True)
+    rotation = rotation_rows(data)
+    print('## Rotation against KITTI\'s poses (calibrated), error per frame\n')
+    print(rotation_markdown(rotation) + '\n', flush=True)
+    steps = step_rows(args.seeds)
+    print('## Abrupt-motion warnings on synthetic drives (sim.drive, 40 pairs, step at 20)\n')
+    print(step_markdown(steps) + '\n', flush=True)
+    kitti_abrupt = [sum(values) for values in zip(*(_abrupt_kitti(data, clip)
+                                                    for clip in KITTI_CLIPS))]
+    print(f'KITTI clips (original, full scale): {kitti_abrupt[0]} abrupt warnings in '
+          f'{kitti_abrupt[1]} pairs\n')
+    cost = cost_row(data)
+    print(f'Cost of the camera model: {cost["ms"]:.2f} ms per pair at {cost["size"][0]}x'
+          f'{cost["size"][1]} ({cost["vectors"]:.0f} vectors), median of the best of 5 passes; '
+          f'classifier + depth as the node runs them: '
+          + ', '.join(f'{r["name"]} {r["model"]["ms"]:.1f} ms' for r in videos) + '\n')
+    print('## Targets\n')
+    print('\n'.join(verdict(kitti, videos, rotation, steps, cost, kitti_abrupt)))
     return 0
 
 
+def _abrupt_kitti(data: Path, clip: str) -> tuple:
+    """(abrupt warnings, pairs) of a KITTI clip as recorded."""
+    clip_dir = data / 'kitti_odometry_vo' / clip
+    images = [cv2.imread(str(p), cv2.IMREAD_GRAYSCALE)
+              for p in sorted((clip_dir / 'image_l').glob('*.png'))]
+    fields, spans = stream_fields(images)
+    results, _ = classify_stream(fields, spans, KITTI_PERIOD_NS)
+    return sum(r.abrupt for r in results), len(results)
+
+
 def register(subparsers):
-    parser = subparsers.add_parser('ego', help='ego-motion accuracy on KITTI (original, '
-                                               'mirrored, reversed), stationary and highway clips')
+    parser = subparsers.add_parser('ego', help='ego-motion on KITTI (variants, scales, rotation '
+                                               'against the poses), real videos, synthetic '
+                                               'steps and cost')
     add_data_option(parser)
-    parser.add_argument('--stationary-frames', type=count, default=0,
-                        help='frames of the stationary traffic video to use (0 = all 1699)')
-    parser.add_argument('--sensitivity', action='store_true',
-                        help='also the table of classifier settings changed one at a time')
+    parser.add_argument('--seeds', type=count, default=10,
+                        help='synthetic drives per step case (default 10)')
     parser.set_defaults(func=run)

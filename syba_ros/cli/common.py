@@ -187,7 +187,7 @@ def frames_and_fields(source, estimator, args):
                 note(f'{args.input}: frame {frame.index} is {size[0]}x{size[1]}, smaller than '
                      f'the {REGION_SIZE}x{REGION_SIZE} feature region: no vectors at this size')
             start = kept if field is not None else None
-            if not estimator.repeated:
+            if estimator.kept:
                 kept = frame
             yield frame, field, start
         else:

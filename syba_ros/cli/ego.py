@@ -88,16 +88,16 @@ def run(args) -> int:
                 if field is None:
                     if estimator.repeated and classifier.held() is not None:
                         result = classifier.held()  # a repeated frame: the class holds
-                        rows.writerow(csv_row(last.index, frame.stamp_ns, result, None, None))
+                        rows.writerow(csv_row(frame.index - 1, frame.stamp_ns, result, None, None))
                         counts[result.motion] += 1
                         if not args.quiet:
-                            print(summary_line(last.index, result), flush=True)
+                            print(summary_line(frame.index - 1, result), flush=True)
                     elif not estimator.repeated:
                         classifier.reset()
                     last = frame
                     continue
                 last = frame
-                pair = start.index
+                pair = frame.index - 1  # the pair ending at this frame
                 period_s = ((frame.stamp_ns - start.stamp_ns) * 1e-9
                             if frame.stamp_ns > start.stamp_ns else None)
                 classifier.intrinsics = (intrinsics if calibrated_size == field.image_size

@@ -47,7 +47,7 @@ def run(args) -> int:
             for frame, motion, start in frames_and_fields(source, estimator, args):
                 if motion is None:
                     continue
-                pair = start.index  # the pair starts there: a skipped repeat widens it
+                pair = frame.index - 1  # the pair ending at this frame: a skipped repeat widens it
                 write_field_rows(rows, pair, frame.stamp_ns, motion)
                 pairs, vectors = pairs + 1, vectors + len(motion)
                 if not args.quiet:

@@ -339,9 +339,11 @@ class Launch:
             if not self.args.bag:
                 while True:
                     self._spin(1.0)
+            topics = bag_topics(self.args.bag, self.topic)
             self._start('play', module_command(
                 'syba_ros', 'play', self.args.bag, '--rate', self.args.rate, '--topics',
-                *bag_topics(self.args.bag, self.topic), '--wait-subscribers', 2,
+                *topics, '--wait-subscribers', 2,  # the matcher and the monitor take images
+                *[f'{info}=1' for info in topics[1:]],  # ego_motion alone takes camera_info
                 '--delay', PLAY_DELAY_S, *(['--clock'] if self.args.use_sim_time else [])))
             while self.processes['play'].poll() is None:
                 self._spin(0.1)

@@ -3,7 +3,8 @@
 Writes OUT_DIR/detections.csv (one row per reported vehicle per frame; ``frame`` is the 0-based
 index of the frames read: an undecodable frame, skipped, is not counted),
 OUT_DIR/homography.csv (per pair, numbered as ``syba_ros field`` and ``ego`` number them:
-pair k = frames k and k + 1; alignment status, inlier count and ratio, the 3x3 homography
+pair k ends at frame k + 1 and starts at frame k, or earlier where a repeated frame was
+skipped; alignment status, inlier count and ratio, the 3x3 homography
 row-major) and OUT_DIR/monitor.mp4 (boxes, track ids, events, the difference mask inset).
 Files appear whole or not at all.
 """
@@ -52,7 +53,7 @@ def run(args) -> int:
                     continue
                 result = monitor.update(start.image, frame.image, field, frame.stamp_ns,
                                         start.stamp_ns)
-                pair = start.index  # frames k and k + 1, as in field's and ego's CSVs
+                pair = frame.index - 1  # the pair ending at this frame, as field and ego number it
                 matrix = (result.homography.ravel().tolist() if result.homography is not None
                           else [None] * 9)
                 homographies.writerow([pair, frame.index, result.status, len(field),

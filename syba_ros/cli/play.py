@@ -3,6 +3,7 @@
 The raw CDR bytes are published as they are, so any message type installed in the environment
 plays without conversion. With ``--clock`` the bag time goes out on /clock (for use_sim_time).
 """
+import argparse
 import time
 from collections import Counter
 from pathlib import Path
@@ -36,9 +37,11 @@ def register(subparsers):
     parser.add_argument('--delay', type=non_negative_number, default=0.0,
                         help='seconds to wait before the first message (after the subscribers '
                              'are there: they may not have matched this player yet)')
-    parser.add_argument('--wait-subscribers', type=count, default=0, metavar='N',
+    parser.add_argument('--wait-subscribers', type=subscriber_wait, nargs='+', default=[],
+                        metavar='[TOPIC=]N',
                         help='before playing, wait (up to 20 s) until every topic has N '
-                             'subscribers')
+                             'subscribers; TOPIC=N sets a topic\'s own count (as played, '
+                             'before --remap), e.g. 2 /camera/camera_info=1')
     parser.set_defaults(func=run, needs_ros=True)
 
 
@@ -103,7 +106,7 @@ def _play(args, reader, connections, messages, remaps) -> int:
           f'({reader.duration / 1e9:.2f} s at {args.rate:g}x)', flush=True)
     published = Counter()  # grows per message, so an interrupted pass is counted too
     try:
-        _wait_for_subscribers(publishers.values(), args.wait_subscribers)
+        _wait_for_subscribers(publishers, args.wait_subscribers)
         time.sleep(args.delay)
         while True:
             _play_once(reader, connections, publishers, clock, args.rate, published,
@@ -121,11 +124,26 @@ def _play(args, reader, connections, messages, remaps) -> int:
     return 0
 
 
-def _wait_for_subscribers(publishers, count, timeout_s=20.0):
+def subscriber_wait(text: str) -> tuple:
+    """argparse type of --wait-subscribers: 'N' (every topic) or 'TOPIC=N' -> (topic, N)."""
+    topic, sep, number = text.rpartition('=')
+    if sep and not topic:
+        raise argparse.ArgumentTypeError(f'expected N or TOPIC=N, got {text!r}')
+    return (topic or None), count(number)
+
+
+def _wait_for_subscribers(publishers: dict, waits, timeout_s=20.0):
+    """Until each played topic (bag name -> publisher) has its wanted subscriber count."""
+    default = dict(waits).get(None, 0)
+    wanted = {publisher: dict(waits).get(topic, default)
+              for topic, publisher in publishers.items()}
+    unknown = sorted({t for t, _ in waits if t is not None} - set(publishers))
+    if unknown:
+        print(f'--wait-subscribers names topics not played: {", ".join(unknown)}', flush=True)
     deadline = time.monotonic() + timeout_s
-    while count and any(p.get_subscription_count() < count for p in publishers):
+    while any(p.get_subscription_count() < n for p, n in wanted.items()):
         if time.monotonic() > deadline:
-            short = [p.topic_name for p in publishers if p.get_subscription_count() < count]
+            short = [p.topic_name for p, n in wanted.items() if p.get_subscription_count() < n]
             print(f'still waiting for subscribers on {", ".join(short)}; playing anyway',
                   flush=True)
             return

@@ -14,7 +14,7 @@ Without intrinsics the focal length is taken from ``assumed_hfov_deg`` and the p
 is the image centre; rates then stay in px per frame.
 """
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Optional
 
 import numpy as np
@@ -57,6 +57,8 @@ class Intrinsics:
     def from_matrix(cls, matrix):
         """From a 3x3 camera matrix K (or its 9 row-major values)."""
         k = np.asarray(matrix, np.float64).reshape(3, 3)
+        if not np.isfinite(k).all():
+            raise ValueError(f'camera matrix values must be finite numbers, got {k.ravel().tolist()}')
         return cls(float(k[0, 0]), float(k[1, 1]), float(k[0, 2]), float(k[1, 2]))
 
     @classmethod
@@ -122,6 +124,7 @@ class CameraMotion:
     expansion_rate: float  # median static point's expansion, 1/pair (> 0: approaching)
     noise_px: float  # robust sigma of the inliers' residual, at least min_noise_px
     inliers: np.ndarray  # (N,) bool over the field's vectors
+    usable: np.ndarray  # (N,) bool: finite and not in a cell ignored as overlay
     radial_px: np.ndarray  # (N,) derotated motion away from the FOE, px
     epipolar_px: np.ndarray  # (N,) derotated motion across the line through the FOE, px
     point_expansion: np.ndarray  # (N,) each inlier's expansion, 1/pair; nan where not measured
@@ -213,6 +216,7 @@ class _Problem:
         self.x = intrinsics.normalised(midpoints)
         self.d = field.displacement.astype(np.float64) / np.array([intrinsics.fx, intrinsics.fy])
         self.basis = _rotation_basis(self.x)
+        self.basis_columns = np.ascontiguousarray(np.transpose(self.basis, (0, 2, 1)))
         self.cell = cell_index(midpoints, field.image_size, config.evidence_rows,
                                config.evidence_cols)
         self.n_cells = config.evidence_rows * config.evidence_cols
@@ -229,6 +233,10 @@ class _Problem:
                              else ~ignored_cells)
         self.floor = config.min_noise_px / self.scale
         self.radial_min = RADIAL_MIN * max(field.image_size) / self.scale
+
+    def cutoff(self, sigma: float) -> float:
+        """The error beyond which a vector is no inlier: ``inlier_sigmas`` noise levels."""
+        return self.config.inlier_sigmas * sigma
 
     def cell_weights(self, mask: np.ndarray) -> np.ndarray:
         """Weights of the masked vectors: a cell's sum at most ``cell_vectors``."""
@@ -249,17 +257,12 @@ class _Problem:
         unit = offset / distance[..., None]
         return _cross(derotated, unit), np.sum(derotated * unit, -1), distance, derotated
 
-    def errors(self, rotation, foe, weights, sign=None):
-        """Per-vector error of a hypothesis: the epipolar residual, or the motion towards the
-        FOE when the scene moves away from it (and the other way round): a static scene moves
-        all one way, as all its points lie in front of the camera. The way is ``sign`` (+1:
-        away), or by default the weighted median's."""
-        epipolar, radial, _, _ = self.residuals(rotation, foe)
-        return self.errors_of(epipolar, radial, weights, sign)
-
     @staticmethod
     def errors_of(epipolar, radial, weights, sign=None):
-        """``errors`` from a hypothesis' residuals."""
+        """Per-vector error of a hypothesis from its residuals: the epipolar residual, or the
+        motion towards the FOE when the scene moves away from it (and the other way round): a
+        static scene moves all one way, as all its points lie in front of the camera. The way
+        is ``sign`` (+1: away), or by default the weighted median's."""
         if sign is None:
             sign = np.where(_weighted_median(radial, weights) >= 0, 1.0, -1.0)[..., None]
         return np.maximum(np.abs(epipolar), np.maximum(-sign * radial, 0.0))
@@ -278,7 +281,7 @@ class _Problem:
         previous = None
         for _ in range(REFINE_ROUNDS):
             inliers = self.usable & (self.errors_of(epipolar, radial, self.balance, sign)
-                                     < self.config.inlier_sigmas * sigma)
+                                     < self.cutoff(sigma))
             if inliers.sum() < self.config.min_inliers or (
                     previous is not None and np.array_equal(inliers, previous)):
                 break
@@ -286,7 +289,7 @@ class _Problem:
             weights = self.cell_weights(inliers)
             unit = (self.x - foe) / distance[:, None]
             # epipolar = d x u - (B w) x u: linear in w
-            columns = _cross(np.transpose(self.basis, (0, 2, 1)), unit[:, None, :])
+            columns = _cross(self.basis_columns, unit[:, None, :])
             weighted = columns * weights[:, None]
             normal = weighted.T @ columns
             rotation = np.linalg.solve(normal + 1e-12 * (np.trace(normal) + 1e-12) * np.eye(3),
@@ -312,7 +315,8 @@ def _no_motion(field, intrinsics, calibrated, config, overlay_cells):
     occupied = ~np.isnan(lengths)
     still = occupied & (np.nan_to_num(lengths) <= config.inlier_sigmas * config.min_noise_px)
     return CameraMotion(TOO_FEW_VECTORS, field.image_size, intrinsics, calibrated, np.zeros(3),
-                        None, 0.0, config.min_noise_px, np.zeros(n, bool), zeros, zeros,
+                        None, 0.0, config.min_noise_px, np.zeros(n, bool), np.ones(n, bool),
+                        zeros, zeros,
                         np.full(n, np.nan), 0, 0.0, 0.0, 0.0, 0.0, False, False, occupied, still,
                         overlay_cells)
 
@@ -324,10 +328,30 @@ def estimate_camera_motion(field: MotionField, config: CameraMotionConfig = None
 
     ``prior``: the previous pair's motion, a starting hypothesis and the FOE's weak prior.
     ``ignored_cells``: (evidence_rows * evidence_cols,) bool, cells whose vectors ride with the
-    camera.
+    camera. The per-vector arrays of the result follow the field's vectors; a vector that is
+    not finite is no inlier and has nan residuals.
     """
+    finite = (np.isfinite(field.prev_points).all(axis=1)
+              & np.isfinite(field.cur_points).all(axis=1)
+              & np.isfinite(field.displacement).all(axis=1))
+    if finite.all():
+        return _estimate(field, config, intrinsics, prior, ignored_cells)
+    motion = _estimate(field.select(finite), config, intrinsics, prior, ignored_cells)
+
+    def spread(values, fill):
+        full = np.full(len(field), fill, values.dtype)
+        full[finite] = values
+        return full
+
+    return replace(motion, inliers=spread(motion.inliers, False),
+                   usable=spread(motion.usable, False),
+                   radial_px=spread(motion.radial_px, np.nan),
+                   epipolar_px=spread(motion.epipolar_px, np.nan),
+                   point_expansion=spread(motion.point_expansion, np.nan))
+
+
+def _estimate(field, config, intrinsics, prior, ignored_cells) -> CameraMotion:
     config = (config or CameraMotionConfig()).validate()
-    field = field.finite()
     width, height = field.image_size
     if width <= 0 or height <= 0:
         raise ValueError('motion field has no image size: the camera model needs it')
@@ -346,10 +370,11 @@ def estimate_camera_motion(field: MotionField, config: CameraMotionConfig = None
         rotations.append(prior.rotation)
         foes.append(prior_foe)
     rotations, foes = np.array(rotations), np.array(foes)
-    errors = problem.errors(rotations, foes, problem.balance)
+    epipolar, radial, _, _ = problem.residuals(rotations, foes)
+    errors = problem.errors_of(epipolar, radial, problem.balance)
     medians = _weighted_median(errors, problem.balance)
     sigma = max(1.4826 * float(medians.min()), problem.floor)
-    cutoff = config.inlier_sigmas * sigma
+    cutoff = problem.cutoff(sigma)
     costs = np.sum(problem.balance * np.minimum(errors, cutoff) ** 2, axis=1)
     if prior is not None and prior.ok and abs(prior.z_expansion) >= PRIOR_SIGN_Z:
         # The direction of travel carries over unless the other explains the field far
@@ -357,7 +382,8 @@ def estimate_camera_motion(field: MotionField, config: CameraMotionConfig = None
         # field of noise, a sign kept would select its own evidence.
         prior_sign = 1.0 if prior.z_expansion > 0 else -1.0
         kept = np.sum(problem.balance * np.minimum(
-            problem.errors(rotations, foes, problem.balance, prior_sign), cutoff) ** 2, axis=1)
+            problem.errors_of(epipolar, radial, problem.balance, prior_sign), cutoff) ** 2,
+            axis=1)
         if kept.min() <= SIGN_MARGIN * costs.min():
             best = int(np.argmin(kept))
             motion = _summary(field, problem, intrinsics, calibrated, *problem.refine(
@@ -375,7 +401,7 @@ def _summary(field, problem, intrinsics, calibrated, rotation, foe, sigma, overl
     config = problem.config
     epipolar, radial, distance, _ = problem.residuals(rotation, foe)
     inliers = problem.usable & (problem.errors_of(epipolar, radial, problem.balance, sign)
-                                < config.inlier_sigmas * sigma)
+                                < problem.cutoff(sigma))
     if inliers.sum() < config.min_inliers:
         return _no_motion(field, intrinsics, calibrated, config, overlay_cells)
     weights = problem.cell_weights(inliers)
@@ -394,12 +420,12 @@ def _summary(field, problem, intrinsics, calibrated, rotation, foe, sigma, overl
     measured = (inliers & (distance >= problem.radial_min)
                 & (np.abs(radial) >= EXPANSION_SIGMAS * sigma))
     point_expansion = np.where(measured, radial / distance, np.nan)
-    lengths = _cell_lengths(field, config)
+    lengths = _cell_lengths(field, config, problem.cell)
     occupied = ~np.isnan(lengths)
     return CameraMotion(
         OK, field.image_size, intrinsics, calibrated, rotation,
         tuple(intrinsics.pixels(foe)) if foe_known else None, expansion, noise_px, inliers,
-        radial * problem.scale, epipolar * problem.scale, point_expansion, cells,
+        problem.usable, radial * problem.scale, epipolar * problem.scale, point_expansion, cells,
         z_expansion, float(-flow_at_centre[0] / standard_error),
         float(flow_at_centre[1] / standard_error), float(_weighted_median(
             np.abs(radial), weights)) * problem.scale, frozen,
@@ -407,10 +433,13 @@ def _summary(field, problem, intrinsics, calibrated, rotation, foe, sigma, overl
         occupied & (np.nan_to_num(lengths) <= config.inlier_sigmas * noise_px), overlay_cells)
 
 
-def _cell_lengths(field: MotionField, config: CameraMotionConfig) -> np.ndarray:
-    """(cells,) the median vector length per grid cell, px (nan for an empty cell)."""
-    midpoints = 0.5 * (field.prev_points + field.cur_points)
-    cells = cell_index(midpoints, field.image_size, config.evidence_rows, config.evidence_cols)
+def _cell_lengths(field: MotionField, config: CameraMotionConfig, cells=None) -> np.ndarray:
+    """(cells,) the median vector length per grid cell, px (nan for an empty cell); ``cells``:
+    each vector's cell when known already."""
+    if cells is None:
+        midpoints = 0.5 * (field.prev_points + field.cur_points)
+        cells = cell_index(midpoints, field.image_size, config.evidence_rows,
+                           config.evidence_cols)
     return cell_medians(np.hypot(*field.displacement.T), cells,
                         config.evidence_rows * config.evidence_cols)
 
@@ -442,10 +471,11 @@ def expansion_change(previous_ends: np.ndarray, previous_expansion: np.ndarray,
     if not known.any() or not np.any(~np.isnan(current)):
         return 0.0, math.inf, 0
     ends = np.asarray(previous_ends[known], np.float64)
-    nearest = _nearest(np.asarray(field.prev_points, np.float64), ends)
-    linked = (nearest[1] <= LINK_DISTANCE) & ~np.isnan(current)
-    before = previous_expansion[known][nearest[0][linked]]
-    now = current[linked]
+    measured = ~np.isnan(current)  # finite vectors only
+    index, distance = _nearest(np.asarray(field.prev_points[measured], np.float64), ends)
+    linked = distance <= LINK_DISTANCE
+    before = previous_expansion[known][index[linked]]
+    now = current[measured][linked]
     same_sign = np.sign(before) == np.sign(now)
     ratios = np.log(now[same_sign] / before[same_sign])
     if len(ratios) < 5:

@@ -9,7 +9,8 @@ camera-motion model): a turn adds about the same flow to every point whatever it
 would paint every cell near, while the translation's part is the parallax depth explains.
 
 Time to contact comes from the same model: a static point's expansion about the focus of
-expansion, s per pair, is its inverse time to contact, whatever the focal length or its
+expansion, s per pair, is its inverse time to contact (1 / s - 1/2 pairs from the current
+frame, s being measured about the pair's midpoint), whatever the focal length or its
 distance; a cell's is the median over its inliers at least ``ttc_min_radius_px`` from the FOE
 (radii near it are dominated by noise). Known only while the model has an FOE. Details:
 docs/ego_motion.md.
@@ -105,7 +106,9 @@ def estimate_depth(field: MotionField, config: DepthConfig = None, period_s: flo
         expansion = motion.radial_px / np.maximum(radius, 1e-9)
         counted = (usable & motion.inliers & (radius >= config.ttc_min_radius_px)
                    & (expansion > 0))
-        ttc = cell_medians(1.0 / expansion[counted], cells[counted], rows * cols,
+        # s is measured about the pair's midpoint radius, (r1 - r0) / ((r0 + r1) / 2): the time
+        # to contact from the current frame, r0 / (r1 - r0), is 1 / s - 1/2 pairs
+        ttc = cell_medians(1.0 / expansion[counted] - 0.5, cells[counted], rows * cols,
                            config.min_vectors_per_cell).reshape(rows, cols)
     min_ttc = float(np.nanmin(ttc)) if np.any(~np.isnan(ttc)) else float('nan')
     return DepthResult(np.ascontiguousarray(classes), len(config.thresholds_px) + 1, cell_classes,

@@ -56,10 +56,10 @@ class EgoMotionConfig(CameraMotionConfig, Table1Config):
                                               'without stamps', 0.1, 1000.0)
     history_pairs: int = setting(10, 'recent pairs abrupt motion is judged against', 1, 100)
     min_history: int = setting(3, 'fewest pairs of history before abrupt warnings', 1, 100)
-    abrupt_sigmas: float = setting(6.0, 'model: abrupt when the yaw, pitch or expansion rate '
-                                        'departs from its recent median by more than this many '
-                                        'robust spreads of the history and the pair\'s noise',
-                                   1.0, 1000.0)
+    abrupt_sigmas: float = setting(6.0, 'model: abrupt when the yaw or pitch rate, or the '
+                                        'speed, changes from one pair to the next by more than '
+                                        'this many robust spreads of the recent changes and '
+                                        'the pairs\' noise', 1.0, 1000.0)
     min_abrupt_rate_deg_s: float = setting(5.0, 'model: smallest change of the yaw or pitch '
                                                 'rate that is abrupt, deg/s', 0.0, 1000.0)
     min_abrupt_expansion: float = setting(0.5, 'model: smallest change of the expansion rate '
@@ -174,9 +174,9 @@ def _robust_spread(values) -> float:
 def model_abrupt_reasons(current: _Sample, history, config: EgoMotionConfig) -> list:
     """Why ``current`` breaks with ``history`` (earlier samples); [] if it doesn't:
 
-    * a yaw or pitch rate that departs from the history's median by more than
-      ``abrupt_sigmas`` robust spreads (of the history, with the pair's own noise) and by at
-      least ``min_abrupt_rate_deg_s``: a swerve, a bump;
+    * a yaw or pitch rate that changes from the previous pair's by more than
+      ``abrupt_sigmas`` robust spreads (of the history's pair-to-pair changes, with the pairs'
+      own noise) and by at least ``min_abrupt_rate_deg_s``: a swerve, a bump;
     * a change of speed: the same static points expand faster or slower than in the previous
       pair (``camera_motion.expansion_change``) by a ratio of at least
       ``min_abrupt_expansion``, departing from the recent ratios by more than
@@ -187,10 +187,10 @@ def model_abrupt_reasons(current: _Sample, history, config: EgoMotionConfig) -> 
         return []
     reasons = []
     for name, key in (('yaw rate', 'yaw_deg_s'), ('pitch rate', 'pitch_deg_s')):
-        earlier = [getattr(s, key) for s in history]
-        before, now = float(np.median(earlier)), getattr(current, key)
-        limit = config.abrupt_sigmas * math.hypot(_robust_spread(earlier),
-                                                  current.rate_noise_deg_s)
+        earlier = np.array([getattr(s, key) for s in history])
+        before, now = float(earlier[-1]), getattr(current, key)
+        limit = config.abrupt_sigmas * math.hypot(_robust_spread(np.diff(earlier)),
+                                                  math.sqrt(2.0) * current.rate_noise_deg_s)
         if abs(now - before) > max(limit, config.min_abrupt_rate_deg_s):
             reasons.append(f'{name} {before:.1f} -> {now:.1f} deg/s')
     change, standard_error, _ = current.speed_change

@@ -28,6 +28,12 @@ class FieldConfig(KeypointConfig, MatchConfig):
     camera that stopped for one frame. It is detected from the frames alone, against the
     stream's own typical difference (``RepeatDetector``), before any keypoint is described.
 
+    Slow motion (``keyframe_frames`` > 1, off by default): while a field's motion is too short
+    to resolve against the matcher's precision (``keyframe_motion_px``), the next frame is
+    matched against the same start frame, up to ``keyframe_frames`` back, so the baseline
+    grows; the field's previous stamp (on the topic) and ``stats['baseline_frames']`` say
+    which frame it started from.
+
     Beyond the paper, ``refine`` polishes each matched current point to sub-pixel accuracy with
     a Lucas-Kanade track started at the SYBA match (one pyramid level, at most 20 iterations,
     stopping below 0.01 px; fixed), then tracks it back to the previous frame.
@@ -44,6 +50,14 @@ class FieldConfig(KeypointConfig, MatchConfig):
                                                'further than this from its previous point, px',
                                           0.05, 10.0)
     refine_window: int = setting(9, 'Lucas-Kanade window side for the polish, px (odd)', 3, 31)
+    keyframe_frames: int = setting(1, 'most frames a field may span: while a field\'s motion '
+                                      'stays under keyframe_motion_px, the next frame is '
+                                      'matched against the same older frame (1 = consecutive '
+                                      'pairs only)', 1, 30)
+    keyframe_motion_px: float = setting(0.5, 'a field whose upper quartile of vector lengths '
+                                             'is under this keeps its start frame for the next '
+                                             'field (with keyframe_frames > 1), px', 0.0,
+                                        100.0)
     skip_repeated: bool = setting(True, 'skip a frame that repeats the last one (frame-rate '
                                         'conversion): the next frame pairs with the one kept')
     repeated_ratio: float = setting(0.1, 'a frame repeats the last one kept when their mean '
@@ -161,8 +175,10 @@ class RepeatDetector:
 class MotionFieldEstimator:
     """Stateful SYBA motion-field estimator over a stream of frames.
 
-    ``repeated``: whether the last frame pushed was skipped as a repeat (``push`` then
-    returned None and kept the frame before)."""
+    Each field runs from the reference frame (the keyframe) to the frame pushed. After a push,
+    ``kept`` says whether that frame became the reference of the next field, ``repeated``
+    whether it was skipped as a repeat (``push`` then returned None), and ``baseline`` how
+    many frames pushed the field spans (repeats not counted)."""
 
     def __init__(self, config: FieldConfig = None, bank: np.ndarray = None):
         self.config = (config or FieldConfig()).validate()
@@ -171,6 +187,8 @@ class MotionFieldEstimator:
         self._gray8 = Gray8()
         self._repeats = RepeatDetector(self.config.repeated_ratio)
         self.repeated = False
+        self.kept = False
+        self.baseline = self._since = 0  # frames pushed since the reference
 
     def describe_frame(self, image: np.ndarray) -> FrameFeatures:
         gray = to_gray(image)
@@ -238,16 +256,22 @@ class MotionFieldEstimator:
         gray8 = self._gray8(gray)
         self._repeats.ratio = self.config.repeated_ratio
         self.repeated = self.config.skip_repeated and self._repeats.repeats(gray8)
+        self.kept = False
         if self.repeated:
             return None
         current = self._describe(image, gray, gray8)
         previous = self._previous
         if previous is None or previous.image_size != current.image_size:
-            self._previous = current
+            self._previous, self.kept, self._since = current, True, 0
             return None
         motion = self.field_between(previous, current)
-        self._previous = current
-        motion.stats['elapsed_ms'] = 1000.0 * (time.perf_counter() - start)
+        self._since += 1
+        self.baseline = self._since
+        motion.stats.update(baseline_frames=self._since,
+                            elapsed_ms=1000.0 * (time.perf_counter() - start))
+        if self._since >= self.config.keyframe_frames or resolved(
+                motion, self.config.keyframe_motion_px):
+            self._previous, self.kept, self._since = current, True, 0
         return motion
 
     def reset(self):
@@ -255,4 +279,12 @@ class MotionFieldEstimator:
         self._previous = None
         self._gray8.reset()
         self._repeats.reset()
-        self.repeated = False
+        self.repeated = self.kept = False
+        self.baseline = self._since = 0
+
+
+def resolved(field: MotionField, least_px: float) -> bool:
+    """Whether a field's motion is long enough to keep its start as the next field's: the
+    upper quartile of its vector lengths reaches ``least_px`` (the upper quartile, as vectors
+    that ride with the camera, a bonnet or burnt-in text, stay at zero whatever the speed)."""
+    return bool(len(field)) and float(np.percentile(field.magnitude, 75)) >= least_px

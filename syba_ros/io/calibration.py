@@ -27,7 +27,7 @@ def read_calibration_yaml(path) -> tuple:
             raise ValueError(f'camera_matrix has {len(matrix)} values, not 9')
         intrinsics = Intrinsics.from_matrix([float(v) for v in matrix])
     except OSError as error:
-        raise InputError(f'{path}: {one_line(error)}') from None
+        raise InputError(one_line(error)) from None  # 'path: reason'
     except (yaml.YAMLError, KeyError, TypeError, ValueError) as error:
         raise InputError(f'{path}: not a camera_info YAML with image_width, image_height and '
                          f'a 3x3 camera_matrix ({one_line(error)})') from None

@@ -45,7 +45,7 @@ class FeatureMatcher(Node):
         self.estimator = MotionFieldEstimator(self.params[FieldConfig])
         self.field_publisher = self.create_publisher(PointCloud2, 'motion_field', qos.RESULTS)
         self.debug_publisher = self.create_publisher(Image, '~/debug/image', qos.RESULTS)
-        self.previous = (None, None)  # stamp_ns and (width, height) of the last frame pushed
+        self.previous = (None, None)  # stamp_ns and (width, height) of the reference frame
         self.counts = Counter()
         self.restart_log = KeyedThrottle()  # a line per restart reason, at most one per 5 s
         self.health = HealthReporter(self, self.counts, self.params[HealthConfig])
@@ -75,7 +75,8 @@ class FeatureMatcher(Node):
         if self.estimator.repeated:  # the next field starts from the frame kept before it
             self.counts['repeated frames'] += 1
             return
-        self.previous = (stamp, size)  # as the estimator: a frame that raised is not kept
+        if self.estimator.kept:  # the next field starts here (a frame that raised is not)
+            self.previous = (stamp, size)
         if field is None:
             return
         self.field_publisher.publish(motion_field_to_cloud(field, msg.header, previous_stamp))
