@@ -93,8 +93,8 @@ def test_border_without_source_is_masked():
 
 
 def test_config_rejects_out_of_range():
-    with pytest.raises(ValueError, match='min_vectors'):
-        AlignmentConfig(min_vectors=2).validate()
+    with pytest.raises(ValueError, match='homography_min_vectors'):
+        AlignmentConfig(homography_min_vectors=2).validate()
 
 
 def test_field_without_image_size_still_balances():
@@ -153,7 +153,7 @@ def test_an_inlier_ratio_below_min_inlier_ratio_is_degenerate(background, status
 
 @pytest.mark.parametrize('background, status', [(12, OK), (11, DEGENERATE)])
 def test_fewer_than_min_inliers_are_degenerate(background, status):
-    """A small field needs min_inliers (12) inliers whatever its ratio: 12 of 20 on the
+    """A small field needs homography_min_inliers (12) inliers whatever its ratio: 12 of 20 on the
     background is enough, 11 of 20 (55 %) is not."""
     rng = np.random.default_rng(8)
     prev = rng.uniform(0, 300, (20, 2))

@@ -24,7 +24,8 @@ def rows(path):
 
 def test_writes_detections_homography_and_video(clip, tmp_path, capsys):
     out = tmp_path / 'out'
-    assert main(['monitor', str(clip), '-o', str(out), '--fps', '25']) == 0
+    # 10 frames at 25 Hz are 0.4 s: warnings from a track's second box (no persistence wait)
+    assert main(['monitor', str(clip), '-o', str(out), '--fps', '25', '--warn-after-s', '0']) == 0
     detections = rows(out / 'detections.csv')
     assert detections, 'the passing car is reported'
     assert {'frame', 'track_id', 'x', 'y', 'width', 'height', 'event', 'level'} <= set(
@@ -109,7 +110,8 @@ def test_the_passing_car_is_reported_where_and_as_the_scene_says(clip, truth, tm
     """Against Scene's ground truth: one track, boxes at IoU > 0.5, event 'passing', vx/vy
     the signs of the true centre's motion (right, up), vy within 1 px/frame of it."""
     out = tmp_path / 'out'
-    assert main(['monitor', str(clip), '-o', str(out), '--fps', '25', '--quiet']) == 0
+    assert main(['monitor', str(clip), '-o', str(out), '--fps', '25', '--quiet',
+                 '--warn-after-s', '0']) == 0
     detections = rows(out / 'detections.csv')
     assert len(detections) >= 6  # the car is in view and moving in every frame
     assert len({r['track_id'] for r in detections}) == 1

@@ -25,7 +25,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
-from sensor_msgs.msg import Image, PointCloud2  # noqa: E402
+from sensor_msgs.msg import CameraInfo, Image, PointCloud2  # noqa: E402
 from std_msgs.msg import Header  # noqa: E402
 
 from syba_ros.core.ego_motion import MOTIONS, EgoMotionClassifier  # noqa: E402
@@ -43,6 +43,7 @@ REPO = Path(__file__).resolve().parents[1]
 BUNDLED_BAG = REPO / 'bags' / 'kitti_right_turn'
 KITTI_PNGS = REPO.parent / 'shared' / 'data' / 'kitti_odometry_vo' / 'seqB_right_turn' / 'image_l'
 TOPIC = '/camera/image_raw'
+CAMERA_INFO = '/camera/camera_info'
 SHM_PROFILE = str(REPO / 'config' / 'fastdds_shm.xml')
 # Fast DDS reads its profile once, at this process's first participant (maybe another test
 # module's): set it at import, or our bgr8 frames would go out over UDP and be lost.
@@ -51,28 +52,27 @@ os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = SHM_PROFILE
 
 @pytest.fixture(scope='module')
 def bag(tmp_path_factory):
-    """The bundled bag, or the same clip written here when it is not in the tree."""
+    """The bundled bag, or the same clip (frames and camera_info) written here by
+    tools/make_sample_bag.py's own functions when it is not in the tree."""
     if BUNDLED_BAG.exists():
         return BUNDLED_BAG
-    import cv2
-    from rosbags.rosbag2 import StoragePlugin, Writer
+    import importlib.util
+
     from rosbags.typesys import Stores, get_typestore
 
-    files = sorted(KITTI_PNGS.glob('*.png'))
-    if not files:
+    if not KITTI_PNGS.is_dir():
         pytest.skip('neither bags/kitti_right_turn nor the KITTI frames are available')
-    store = get_typestore(Stores.ROS2_JAZZY)
-    Img, Hdr, Time = (store.types[t] for t in ('sensor_msgs/msg/Image', 'std_msgs/msg/Header',
-                                               'builtin_interfaces/msg/Time'))
+    spec = importlib.util.spec_from_file_location('make_sample_bag',
+                                                  REPO / 'tools' / 'make_sample_bag.py')
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    data, store = KITTI_PNGS.parents[2], get_typestore(Stores.ROS2_JAZZY)
+    images = list(tool.kitti_messages(data, store))
+    size = (images[0][1].width, images[0][1].height)
     path = tmp_path_factory.mktemp('bag') / 'kitti_right_turn'
-    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-        connection = writer.add_connection(TOPIC, Img.__msgtype__, typestore=store)
-        for index, file in enumerate(files):
-            gray = cv2.imread(str(file), cv2.IMREAD_GRAYSCALE)
-            t = 1317646046_000_000_000 + index * 100_000_000
-            msg = Img(Hdr(Time(t // 10**9, t % 10**9), 'camera'), gray.shape[0], gray.shape[1],
-                      'mono8', 0, gray.shape[1], gray.ravel())
-            writer.write(connection, t, store.serialize_cdr(msg, Img.__msgtype__))
+    tool.write_bag(path, [(TOPIC, 'sensor_msgs/msg/Image', images),
+                          (CAMERA_INFO, 'sensor_msgs/msg/CameraInfo',
+                           tool.kitti_camera_infos(data, store, size))], store)
     return path
 
 
@@ -153,7 +153,8 @@ def graph_run(bag, ros_env):
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
         assert listener.wait_for(listener.matched, 40.0), 'nodes not discovered'
-        played = subprocess.run(syba('play', bag, '--wait-subscribers', 2, '--delay', 1),
+        played = subprocess.run(syba('play', bag, '--wait-subscribers', 2,
+                                            f'{CAMERA_INFO}=1', '--delay', 1),
                                 env=ros_env, text=True, capture_output=True, timeout=60)
         assert played.returncode == 0, played.stderr
         expected = len(list(open_frames(bag))) - 1
@@ -187,15 +188,49 @@ def test_launch_takes_a_compressed_bag_on_image_compressed(ros_env):
     assert 'camera: /camera/image_raw/compressed (compressed)' in done.stderr
 
 
-def test_launch_plays_the_bag_and_stops_at_its_end(bag, ros_env):
-    done = subprocess.run(syba('launch', bag, '--quiet'), env=ros_env, text=True,
-                          capture_output=True, timeout=90)
+def message_counts(bag):
+    """{topic: messages} of a bag."""
+    from rosbags.rosbag2 import Reader
+
+    with Reader(bag) as reader:
+        return {c.topic: c.msgcount for c in reader.connections}
+
+
+@pytest.fixture(scope='module')
+def launched(bag, ros_env):
+    """`syba_ros launch BAG`, printing every ego-motion, run to the bag's end."""
+    return subprocess.run(syba('launch', bag), env=ros_env, text=True, capture_output=True,
+                          timeout=120)
+
+
+def test_launch_plays_the_bag_and_stops_at_its_end(launched, bag):
+    """The camera and its camera_info are played (26 messages each); launch prints from the
+    very first pair, warnings come one per pair (the right turn holds one vehicle: the car
+    ahead in the curve, tracked from the second pair on, warning once seen 0.5 s), and every
+    ego line gives the yaw rate in deg/s (ego_motion got the bag's camera_info through its
+    remap): the poses' right turn within 1 deg/s."""
+    from test_cli_ego import pose_yaw_rates_deg_s
+
+    done = launched
     assert done.returncode == 0, done.stderr
-    assert 'Traceback' not in done.stderr and 'published 26 messages' in done.stdout
-    # launch prints from the very first pair; warnings messages come one per pair, and the
-    # right turn's hold no vehicle
-    assert ('received 25 ego_motion and 25 warnings messages, 0 vehicle warnings in them'
+    counts = message_counts(bag)
+    assert counts == {TOPIC: 26, CAMERA_INFO: 26}
+    assert 'Traceback' not in done.stderr and 'published 52 messages' in done.stdout
+    assert ('received 25 ego_motion and 25 warnings messages, 20 vehicle warnings in them'
             in done.stdout), done.stdout[-500:]
+    assert ('[ego_motion]: camera_info: fx 718.9 fy 718.9 cx 607.2 cy 185.2 for 1241x376 '
+            'images') in done.stderr, done.stderr
+    lines = [line for line in done.stdout.splitlines() if '  ego_motion  ' in line]
+    rates = [re.search(r'  yaw +([-+][0-9.]+) deg/s', line) for line in lines]
+    assert len(lines) == 25 and all(rates), lines
+    np.testing.assert_allclose([float(r.group(1)) for r in rates],
+                               pose_yaw_rates_deg_s('seqB_right_turn'), atol=1.0)
+
+
+def test_launch_plays_the_bag_once_the_nodes_subscribe(launched):
+    """The player starts when the nodes' subscriptions are matched, not after a timeout."""
+    assert launched.returncode == 0, launched.stderr
+    assert 'still waiting for subscribers' not in launched.stdout, launched.stdout
 
 
 def test_one_motion_field_per_consecutive_pair_stamped_with_its_image(graph_run, frames):
@@ -220,14 +255,24 @@ def test_fields_equal_the_core_result_for_the_same_frames(graph_run, frames):
         np.testing.assert_array_equal(got.distance, expected.distance)
 
 
-def test_ego_motion_is_the_core_classification_and_mostly_pan_right(graph_run, frames):
+def test_ego_motion_is_the_core_classification_and_mostly_pan_right(graph_run, frames, bag):
+    """The node's ego-motion is the core classifier's on the fields it got, with the stamps
+    and the intrinsics of the bag's camera_info (played beside the camera): the same class
+    and yaw rate per pair."""
+    from syba_ros.io.calibration import bag_calibration
+
     egos = [decode_ego_motion(m) for m in graph_run[3]['/ego_motion']]
     assert [e.stamp_ns for e in egos] == [s for s, _ in frames[1:]]
     assert all(e.motion in MOTIONS and e.level in ('OK', 'WARN') for e in egos)
     assert sum(e.motion == 'pan_right' for e in egos) >= 0.8 * len(egos)
-    estimator, classifier = MotionFieldEstimator(), EgoMotionClassifier()
-    fields = [estimator.push(image) for _, image in frames][1:]
-    assert [e.motion for e in egos] == [classifier.update(f).motion for f in fields]
+    assert all(e.calibrated for e in egos)
+    intrinsics, size = bag_calibration(bag, TOPIC)
+    classifier = EgoMotionClassifier(intrinsics=intrinsics)
+    core = [classifier.update(f.field, f.stamp_ns, f.previous_stamp_ns)
+            for f in map(decode_motion_field, graph_run[3]['/motion_field'])]
+    assert [e.motion for e in egos] == [r.motion for r in core]
+    np.testing.assert_allclose([e.yaw_deg_s for e in egos], [r.yaw_deg_s for r in core],
+                               rtol=1e-9)
 
 
 def test_depth_is_one_mono8_class_per_pixel(graph_run):
@@ -245,21 +290,25 @@ def test_time_to_contact_is_one_float_per_depth_cell(graph_run):
                                                        for d in graph_run[3]['/depth']]
 
 
-def test_ego_motion_times_contact_over_the_span_of_each_field():
-    """An expansion by 10 % about (600, 180): 10 frames to contact wherever a cell has
-    vectors. The first field spans 0.2 s (the matcher lost a frame), so 2 s; a cloud that does
-    not say where it starts is taken to span the time since the previous field (0.1 s)."""
+def expanding_field(scale=1.1, foe=(620.0, 187.5), size=(1241, 376)):
+    """A static scene at one depth approached along the line through ``foe`` (by default the
+    principal point of the camera the model assumes without camera_info): every point moves
+    away from it by ``scale``; 1.1 is contact 10 frames after the current frame."""
     from syba_ros.core.motion_field import MotionField
-    from syba_ros.nodes.ego_motion import EgoMotion
-    from syba_ros.ros.conversions import motion_field_to_cloud
 
     xs, ys = np.meshgrid(np.arange(40.0, 1200.0, 12.0), np.arange(20.0, 360.0, 12.0))
     previous = np.stack([xs.ravel(), ys.ravel()], axis=1).astype(np.float32)
-    foe = np.float32([600.0, 180.0])
+    foe = np.float32(foe)
     previous = previous[np.hypot(*(previous - foe).T) >= 30.0]
     zeros = np.zeros(len(previous), np.int32)
-    field = MotionField(previous, foe + (previous - foe) * np.float32(1.1), zeros, zeros,
-                        (1241, 376))
+    return MotionField(previous, foe + (previous - foe) * np.float32(scale), zeros, zeros, size)
+
+
+def published_ttc(field, spans):
+    """The time_to_contact images (12 x 39 cells) an in-process ego_motion node publishes for
+    the field sent at each (stamp, previous stamp or None)."""
+    from syba_ros.nodes.ego_motion import EgoMotion
+    from syba_ros.ros.conversions import motion_field_to_cloud
 
     def header(ns):
         h = Header(frame_id='camera')
@@ -272,18 +321,36 @@ def test_ego_motion_times_contact_over_the_span_of_each_field():
         node = EgoMotion(context=context)
         published = []
         node.ttc_publisher.publish = published.append
-        node._on_field(motion_field_to_cloud(field, header(10_000_000_000), 9_800_000_000))
-        node._on_field(motion_field_to_cloud(field, header(10_100_000_000)))
+        for stamp, previous in spans:
+            node._on_field(motion_field_to_cloud(field, header(stamp), previous))
         node.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)
-    assert [stamp_ns(m.header.stamp) for m in published] == [10_000_000_000, 10_100_000_000]
-    for msg, seconds in zip(published, (2.0, 1.0)):
-        assert (msg.encoding, msg.width, msg.height) == ('32FC1', 39, 12)
-        values = np.frombuffer(bytes(msg.data), np.float32).reshape(12, 39)
-        known = values[np.isfinite(values)]
-        assert len(known) > 0.8 * values.size
-        np.testing.assert_allclose(known, seconds, rtol=1e-3)
+    assert [stamp_ns(m.header.stamp) for m in published] == [stamp for stamp, _ in spans]
+    assert all((m.encoding, m.width, m.height) == ('32FC1', 39, 12) for m in published)
+    return [np.frombuffer(bytes(m.data), np.float32).reshape(12, 39) for m in published]
+
+
+def test_ego_motion_times_contact_over_the_span_of_each_field():
+    """A 10 % expansion: contact 10 frames after the pair's current frame, 11 after its
+    previous one. The first field spans 0.2 s (the matcher lost a frame); a cloud that does not
+    say where it starts is taken to span the time since the previous field (0.1 s): every cell
+    of the first is twice the second's, 10 frames (1.0 s) from the current one."""
+    first, second = published_ttc(expanding_field(), [(10_000_000_000, 9_800_000_000),
+                                                      (10_100_000_000, None)])
+    known = np.isfinite(first)
+    assert known.mean() > 0.8 and np.array_equal(np.isfinite(second), known)
+    np.testing.assert_allclose(first[known], 2.0 * second[known], rtol=1e-6)
+    np.testing.assert_allclose(second[known], 1.0, rtol=1e-3)
+
+
+def test_time_to_contact_counts_from_the_current_frame():
+    """docs/ros_interface.md: the median of r0 / (r1 - r0) times the field's span; for a 10 %
+    expansion over 0.1 s, 1.0 s in every known cell."""
+    [ttc] = published_ttc(expanding_field(), [(10_100_000_000, 10_000_000_000)])
+    known = ttc[np.isfinite(ttc)]
+    assert len(known) > 0.8 * ttc.size
+    np.testing.assert_allclose(known, 1.0, rtol=1e-3)
 
 
 def test_a_cloud_ego_motion_refuses_leaves_its_stream_clock_alone():

@@ -3,10 +3,17 @@
 * synthetic scenarios (moving and still camera, exact truth): recall and precision of the
   candidate boxes and of the tracked (reported) boxes at IoU >= 0.5, false boxes per frame, and
   the share of tracks whose (majority) event is the scenario's;
-* the stationary traffic clip against OpenCV MOG2 foreground blobs above the minimum area;
+* the stationary traffic clips (oblique and top-down) against OpenCV MOG2 foreground blobs
+  above the minimum area;
 * the highway dashcam: tracks on the left labelled ``passing``, and boxes elsewhere;
+* three real dashcams against hand labels (``labels/``: vehicle boxes every 10th frame, and
+  regions where no vehicle ever is): precision, recall of the vehicles within about 20 m, false
+  boxes in the never-a-vehicle regions, the overtaking / alongside car, warnings per minute;
+* forward-collision-warning rear-end replays (``sim.rear_end``): the true time to contact when
+  ``slowing_ahead`` first fires on the lead car;
 * time per frame (field + monitor) at the KITTI and dashcam sizes.
 """
+import csv
 import time
 from collections import Counter, defaultdict
 from pathlib import Path
@@ -18,6 +25,7 @@ from ..core.field_estimator import FieldConfig, MotionFieldEstimator
 from ..core.monitor import MonitorConfig, SurroundMonitor
 from ..core.tracking import greedy_pairs, iou_matrix
 from ..io.frames import open_frames
+from ..sim.rear_end import CASES, rear_end
 from ..sim.scene import SCENARIOS, Scene
 from ._data import add_data_option, resolve_data_dir
 
@@ -141,10 +149,14 @@ def mog2_blobs(mog2, image, min_area):
     return stats[stats[:, 4] >= min_area][:, :4].astype(float)
 
 
-def stationary_table(root: Path, frames=400, warmup=100, config=None):
-    """Agreement with MOG2 on frames warmup..frames of the traffic clip (MOG2 learns first)."""
+STATIONARY_CLIPS = (('oblique (bgslibrary video03)', 'traffic_stationary/bgslibrary_video03.avi'),
+                    ('top-down (Intel)', 'traffic_stationary_extra/intel_car_detection.mp4'))
+
+
+def stationary_clip(path: Path, frames=400, warmup=100, config=None):
+    """(pairs, camera-still pairs, Score) against MOG2 on frames warmup..frames of a still
+    camera's clip (MOG2 learns first)."""
     config = config or MonitorConfig()
-    path = root / 'traffic_stationary' / 'bgslibrary_video03.avi'
     mog2 = cv2.createBackgroundSubtractorMOG2(history=500, varThreshold=16, detectShadows=True)
     score, still, pairs = Score(), 0, 0
     source = (f for f in open_frames(path) if f.index < frames)
@@ -162,10 +174,17 @@ def stationary_table(root: Path, frames=400, warmup=100, config=None):
         pairs += 1
         still += result.camera_still
         score.add(reference, np.ones(len(reference), bool), _xywh(result.detections))
-    return ('| clip | pairs | camera still | MOG2 blobs | recall | precision |\n'
-            '|---|---|---|---|---|---|\n'
-            f'| traffic_stationary frames {warmup}-{frames - 1} | {pairs} | {still}/{pairs} | '
-            f'{score.relevant} | {_pct(score.recall)} | {_pct(score.precision)} |')
+    return pairs, still, score
+
+
+def stationary_table(root: Path, frames=400, warmup=100, config=None):
+    lines = ['| clip | frames | pairs | camera still | MOG2 blobs | recall | precision |',
+             '|---|---|---|---|---|---|---|']
+    for name, relative in STATIONARY_CLIPS:
+        pairs, still, score = stationary_clip(root / relative, frames, warmup, config)
+        lines.append(f'| {name} | {warmup}-{frames - 1} | {pairs} | {still}/{pairs} | '
+                     f'{score.relevant} | {_pct(score.recall)} | {_pct(score.precision)} |')
+    return '\n'.join(lines)
 
 
 def highway_table(root: Path, config=None):
@@ -195,6 +214,148 @@ def highway_table(root: Path, config=None):
             '|---|---|---|---|---|---|---|---|\n'
             f'| solidWhiteRight | {frames} | {boxes} | {len(left)} | {len(passing)} | '
             f'{other_boxes / max(frames, 1):.2f} | {other_passing} | {described or "-"} |')
+
+
+LABELLED_CLIPS = (('solidWhiteRight', 'highway_moving_camera/solidWhiteRight.mp4'),
+                  ('la_freeway_passing_cars', 'dashcam_moving_camera/la_freeway_passing_cars.mp4'),
+                  ('india_city_traffic', 'dashcam_moving_camera/india_city_traffic.mp4'))
+# the vehicles that overtake or keep pace beside the ego car, and the labelled frames they do it in
+ALONGSIDE = {'solidWhiteRight': (('red_suv', 0, 180), ('grey_sedan', 80, 220)),
+             'la_freeway_passing_cars': (('silver_suv_left', 150, 240),)}
+LABELS = Path(__file__).resolve().parent / 'labels'
+
+
+def read_labels(name: str):
+    """({frame: [(x, y, w, h, near, vehicle)]}, [(x0, y0, x1, y1, what)]) of a labelled clip:
+    labels/NAME.csv and the never-a-vehicle rectangles of labels/NAME.md (the fenced block
+    whose header is x0,y0,x1,y1,what)."""
+    boxes = defaultdict(list)
+    with open(LABELS / f'{name}.csv', newline='') as handle:
+        for row in csv.DictReader(handle):
+            boxes[int(row['frame'])].append((float(row['x']), float(row['y']),
+                                             float(row['width']), float(row['height']),
+                                             row['near'] == '1', row['vehicle']))
+    text = (LABELS / f'{name}.md').read_text()
+    block = text[text.index('x0,y0,x1,y1,what'):].split('```')[0].splitlines()[1:]
+    never = [tuple(float(v) for v in line.split(',')[:4]) + (line.split(',', 4)[4],)
+             for line in block if line.strip()]
+    return dict(boxes), never
+
+
+def _centre(box):
+    x, y, w, h = box[:4]
+    return x + w / 2, y + h / 2
+
+
+def _inside(point, box):
+    x, y, w, h = box[:4]
+    return x <= point[0] <= x + w and y <= point[1] <= y + h
+
+
+def same_vehicle(reported, label) -> bool:
+    """Each box holds the other's centre: tolerant of a rough size (up to about 2x), not of
+    one box spanning several vehicles."""
+    return _inside(_centre(reported), label) and _inside(_centre(label), reported)
+
+
+def labelled_clip(name: str, path: Path, config=None) -> dict:
+    """Monitor a labelled clip: against its labels (every 10th frame) and never regions."""
+    labels, never = read_labels(name)
+    alongside = ALONGSIDE.get(name, ())
+    counts = Counter()
+    onsets = Counter()  # event -> tracks that warned with it first
+    warned = set()
+    pairs, stamps = 0, []
+    for frame, result, _ in run_pairs(open_frames(path), config):
+        pairs += 1
+        stamps.append(frame.stamp_ns)
+        boxes = [(w.x, w.y, w.width, w.height) for w in result.warnings]
+        for warning in result.warnings:
+            if warning.track_id not in warned:
+                warned.add(warning.track_id)
+                onsets[warning.event] += 1
+        counts['never'] += sum(any(x0 <= c[0] <= x1 and y0 <= c[1] <= y1
+                                   for x0, y0, x1, y1, _ in never)
+                               for c in map(_centre, boxes))
+        truth = labels.get(frame.index)
+        if truth is None:
+            continue
+        counts['frames'] += 1
+        matched = [any(same_vehicle(b, t) for t in truth) for b in boxes]
+        counts['reported'] += len(boxes)
+        counts['true'] += sum(matched)
+        counts['false_frames'] += not all(matched)
+        for t in truth:
+            hit = any(same_vehicle(b, t) for b in boxes)
+            if t[4]:
+                counts['near'] += 1
+                counts['near_hit'] += hit
+            if any(t[5] == car and first <= frame.index <= last
+                   for car, first, last in alongside):
+                counts['alongside'] += 1
+                events = [w.event for w, b in zip(result.warnings, boxes) if same_vehicle(b, t)]
+                counts['alongside_hit'] += bool(events)
+                counts['alongside_labelled'] += any(e != 'moving_vehicle' for e in events)
+    seconds = (stamps[-1] - stamps[0]) * 1e-9 * pairs / max(pairs - 1, 1) if stamps else 0.0
+    return dict(counts=counts, onsets=onsets, pairs=pairs, seconds=seconds)
+
+
+def labelled_table(root: Path, config=None):
+    lines = ['| clip | pairs | labelled frames | precision | recall, near (~20 m) | '
+             'overtaking / alongside cars: tracked / with an event | never-region boxes / frame | labelled frames with a false box | '
+             'warnings / min (new tracks, by first event) |',
+             '|---|---|---|---|---|---|---|---|---|']
+    for name, relative in LABELLED_CLIPS:
+        run = labelled_clip(name, root / relative, config)
+        c = run['counts']
+        minutes = run['seconds'] / 60.0
+        per_minute = sum(run['onsets'].values()) / minutes if minutes > 0 else float('nan')
+        events = ', '.join(f'{e} {n}' for e, n in run['onsets'].most_common())
+        alongside = (f"{_pct(c['alongside_hit'] / c['alongside'])} / "
+                     f"{_pct(c['alongside_labelled'] / c['alongside'])}"
+                     if c['alongside'] else '-')
+        lines.append(
+            f'| {name} | {run["pairs"]} | {c["frames"]} | '
+            f'{_pct(c["true"] / c["reported"]) if c["reported"] else "-"} | '
+            f'{_pct(c["near_hit"] / c["near"]) if c["near"] else "-"} | {alongside} | '
+            f'{c["never"] / max(run["pairs"], 1):.3f} | '
+            f'{_pct(c["false_frames"] / max(c["frames"], 1))} | '
+            f'{per_minute:.1f} ({events or "none"}) |')
+    return '\n'.join(lines)
+
+
+FCW_SPEEDS_KMH = (50.0, 75.0, 100.0)
+
+
+def rear_end_replay(case: str, ego_kmh: float, config=None):
+    """(true TTC when slowing_ahead first warns on the lead car or nan, warnings on it with
+    slowing_ahead, frames) of one replay."""
+    replay = rear_end(case, ego_kmh)
+    scene = Scene('slowing_ahead', frames=replay.frames, fps=replay.fps,
+                  ego_speed=replay.ego_m_per_frame, trajectory=replay.trajectory)
+    first, flagged = float('nan'), 0
+    for frame, result, _ in run_pairs(scene, config):
+        truth = _xywh(frame.truth)
+        for warning in result.warnings:
+            if warning.event != 'slowing_ahead':
+                continue
+            box = np.array([[warning.x, warning.y, warning.width, warning.height]])
+            if len(truth) and len(matched_pairs(truth, box)):
+                flagged += 1
+                if first != first:
+                    first = float(replay.ttc_s[frame.index])
+    return first, flagged, replay.frames
+
+
+def fcw_table(config=None):
+    lines = ['| case | ego km/h | frames | TTC at the first slowing_ahead, s | '
+             'slowing_ahead warnings on the lead |', '|---|---|---|---|---|']
+    for case in CASES:
+        for speed in FCW_SPEEDS_KMH:
+            first, flagged, frames = rear_end_replay(case, speed, config)
+            shown = '-' if first != first else ('inf' if np.isinf(first) else f'{first:.2f}')
+            lines.append(f'| {case} | {speed:.0f} | {frames} | {shown} | {flagged} |')
+    return '\n'.join(lines)
 
 
 def timing_table(root: Path, pairs=20, config=None):
@@ -231,6 +392,8 @@ def run(args) -> int:
                 ('Stationary traffic camera vs MOG2', lambda: stationary_table(
                     root, args.stationary_frames)),
                 ('Highway dashcam', lambda: highway_table(root)),
+                ('Labelled dashcams', lambda: labelled_table(root)),
+                ('Forward-collision rear-end replays', lambda: fcw_table()),
                 ('Timing', lambda: timing_table(root)))
     for title, table in sections:
         if args.only and args.only not in title.lower():
@@ -245,6 +408,7 @@ def register(subparsers):
     add_data_option(parser)
     parser.add_argument('--stationary-frames', type=int, default=400,
                         help='frames of the traffic clip to use (default 400)')
-    parser.add_argument('--only', choices=('synthetic', 'stationary', 'highway', 'timing'),
+    parser.add_argument('--only', choices=('synthetic', 'stationary', 'highway', 'labelled',
+                                           'forward-collision', 'timing'),
                         help='run one section')
     parser.set_defaults(func=run)

@@ -6,10 +6,10 @@ is counted over the image, not over vectors: a near, textured vehicle can carry 
 than the road, so RANSAC runs on a spatially balanced sample (at most ``balance_per_cell`` of
 the best-matched vectors per cell of a ``balance_rows`` x ``balance_cols`` grid), then the
 model is refitted by least squares on all the vectors it explains. A fit is trusted only
-when its inliers number at least ``min_inliers`` and ``min_inlier_ratio`` of the vectors: any
-4 vectors fit a homography exactly, and RANSAC finds a consensus of 4 to 7 in a field of pure
-noise (measured at 12 to 200 vectors), which passes a ratio alone on a small one (4 of 13 is
-0.3). A fit that cannot be trusted is reported as a status ('too_few_vectors',
+when its inliers number at least ``homography_min_inliers`` and ``min_inlier_ratio`` of the
+vectors: any 4 vectors fit a homography exactly, and RANSAC finds a consensus of 4 to 7 in a
+field of pure noise (measured at 12 to 200 vectors), which passes a ratio alone on a small one
+(4 of 13 is 0.3). A fit that cannot be trusted is reported as a status ('too_few_vectors',
 'degenerate') instead of a matrix, so a caller does not difference two frames through a warp
 the field does not support.
 """
@@ -38,9 +38,10 @@ class AlignmentConfig:
                                 64)
     balance_per_cell: int = setting(4, 'most vectors per grid cell in the RANSAC sample', 1,
                                     10000)
-    min_vectors: int = setting(12, 'fewest field vectors to fit a homography', 4, 10000)
-    min_inliers: int = setting(12, 'fewest inliers a fit needs (any 4 vectors fit exactly)', 4,
-                               10000)
+    homography_min_vectors: int = setting(12, 'fewest field vectors to fit a homography', 4,
+                                          10000)
+    homography_min_inliers: int = setting(12, 'fewest inliers a homography needs (any 4 vectors '
+                                              'fit exactly)', 4, 10000)
     min_inlier_ratio: float = setting(0.3, 'below this inlier fraction the fit is degenerate',
                                       0.0, 1.0)
     max_scale_change: float = setting(2.0, 'largest area change per frame a plausible background '
@@ -99,12 +100,24 @@ def balanced_sample(field: MotionField, rows: int, cols: int, per_cell: int) -> 
     return np.sort(order[rank < per_cell])
 
 
-def estimate_alignment(field: MotionField, config: AlignmentConfig = None) -> Alignment:
-    """RANSAC homography of the field's dominant (background) motion."""
+def estimate_alignment(field: MotionField, config: AlignmentConfig = None,
+                       subset: np.ndarray = None) -> Alignment:
+    """RANSAC homography of the field's dominant (background) motion.
+
+    ``subset``: (N,) bool, the vectors the plane is fitted on (the static scene's below the
+    horizon: the road), when not all; inliers are counted among them, the inlier mask spans
+    the field."""
     config = (config or AlignmentConfig()).validate()
     n = len(field)
+    if subset is not None:
+        chosen = np.flatnonzero(subset)
+        fitted = estimate_alignment(field.select(chosen), config)
+        mask = np.zeros(n, bool)
+        mask[chosen[fitted.inlier_mask]] = True
+        return Alignment(fitted.status, fitted.homography, mask, fitted.inliers,
+                         fitted.inlier_ratio)
     none = np.zeros(n, bool)
-    if n < config.min_vectors:
+    if n < config.homography_min_vectors:
         return Alignment(TOO_FEW_VECTORS, None, none, 0, 0.0)
     sample = balanced_sample(field, config.balance_rows, config.balance_cols,
                              config.balance_per_cell)
@@ -125,7 +138,7 @@ def estimate_alignment(field: MotionField, config: AlignmentConfig = None) -> Al
             inlier_mask = residuals(field, homography) <= config.ransac_threshold
     inliers = int(inlier_mask.sum())
     ratio = inliers / n
-    if (inliers < max(config.min_inliers, config.min_inlier_ratio * n)
+    if (inliers < max(config.homography_min_inliers, config.min_inlier_ratio * n)
             or not _plausible(homography, prev[inlier_mask], config)):
         return Alignment(DEGENERATE, None, none, inliers, ratio)
     return Alignment(OK, homography / homography[2, 2], inlier_mask, inliers, ratio)

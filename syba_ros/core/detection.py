@@ -76,8 +76,26 @@ class DetectionConfig:
                                           'horizon: or towards it) within this angle is static '
                                           'parallax, no support, deg (0 = off; receding '
                                           'vectors use the same cone)', 0.0, 90.0)
-    still_motion: float = setting(0.5, 'median inlier displacement below which the camera is '
-                                       'still, px', 0.0, 20.0)
+    still_motion: float = setting(0.5, 'a vector shorter than this keeps still, and the camera '
+                                       'is still for the background model only while the '
+                                       'static scene\'s median vector is shorter, px', 0.0,
+                                  20.0)
+    moving_sigmas: float = setting(4.0, 'moving camera: a vector departs from the static scene '
+                                        'when its motion across the line through the focus of '
+                                        'expansion, or towards the focus, exceeds this many of '
+                                        'the camera model\'s noise levels', 1.0, 100.0)
+    strong_evidence: float = setting(3.0, 'moving camera: how many times the supporting vectors '
+                                          'a thin or elongated box, or one centred above the '
+                                          'horizon, needs (poles, rails, lane marks, the sky)',
+                                     1.0, 100.0)
+    road_share: float = setting(0.5, 'moving camera: a vector below the horizon is slower than '
+                                     'the road when it expands by less than this share of the '
+                                     'road\'s own motion at its row (the flat-road model\'s '
+                                     'error grows with the motion, the noise does not)', 0.0,
+                                0.95)
+    max_aspect: float = setting(3.0, 'moving camera: a box longer than this many times its '
+                                     'width (or wider than this many times its height) is '
+                                     'thin', 1.0, 100.0)
     expansion_k: float = setting(5.0, 'moving camera: a candidate is also a vehicle (its box '
                                       'grown to it) when the vectors standing on it expand '
                                       'this many standard errors slower than a static object '
@@ -152,10 +170,17 @@ def _cleaned(mask: np.ndarray, config: DetectionConfig) -> np.ndarray:
 
 def difference_mask(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
                     config: DetectionConfig):
-    """(uint8 mask of changed pixels with a source, threshold used) for two gray frames."""
+    """(uint8 mask of changed pixels with a source, threshold used) for two gray frames.
+
+    The frames' median difference over the pixels with a source is taken out first: a change
+    of exposure (a shadow over the road, a bridge overhead) shifts every pixel alike and is
+    no object."""
     a = _blurred(current, config.blur_size).astype(np.int16)
     b = _blurred(warped_previous, config.blur_size).astype(np.int16)
-    difference = np.abs(a - b).astype(np.uint16)
+    signed = a - b
+    inside = signed[valid > 0]
+    offset = int(np.median(inside)) if inside.size else 0
+    difference = np.abs(signed - offset).astype(np.uint16)
     threshold = float(config.threshold)
     if config.adaptive:
         inside = difference[valid > 0]
@@ -557,29 +582,122 @@ def _still_foreground(current, valid, difference, threshold, background, config)
     return mask if background.ready else None
 
 
+def static_scene_departures(camera, config: DetectionConfig) -> tuple:
+    """((N,) bool, (N,) bool) of a moving camera's field from its camera-motion model: the
+    vectors that depart from the static scene (across the line through the focus of
+    expansion, or towards it, by more than ``moving_sigmas`` noise levels), and of those the
+    ones that move towards the focus (a vehicle pulling ahead, which nothing static does).
+    Vectors in cells ignored as overlay never depart."""
+    limit = config.moving_sigmas * camera.noise_px
+    usable = camera.usable & np.isfinite(camera.radial_px)
+    towards = usable & (np.nan_to_num(camera.radial_px) < -limit)
+    across = usable & (np.abs(np.nan_to_num(camera.epipolar_px)) > limit)
+    return across | towards, towards
+
+
+def road_rate(field: MotionField, camera, focus, config: DetectionConfig) -> float:
+    """The road plane's expansion per pair and per px below the focus of expansion, c in
+    s_road(y) = c (y - y_focus), or nan when the field cannot say.
+
+    A static point at row y below the horizon is at most as far as the road seen at that row
+    (it stands on the road, in front of where the road meets that row), so its expansion s is
+    at least the road's: every static point gives c_i = s_i / (y_i - y_focus) >= c, and road
+    points give c. Taken as the lower quartile over the well-measured static points (inliers
+    whose radial motion exceeds ``moving_sigmas`` noise levels) at least a twentieth of the
+    image height below the focus: vehicles that keep pace move too little to be measured,
+    and static things above the road only raise the upper values."""
+    rows_below = field.prev_points[:, 1] - focus[1]
+    radius = np.hypot(*(0.5 * (field.prev_points + field.cur_points) - focus).T)
+    radial = np.nan_to_num(camera.radial_px)
+    measured = (camera.inliers & (rows_below > 0.05 * field.image_size[1])
+                & (radial > config.moving_sigmas * camera.noise_px))
+    if measured.sum() < config.expansion_vectors:
+        return float('nan')
+    rates = radial[measured] / np.maximum(radius[measured], 1e-9) / rows_below[measured]
+    return float(np.percentile(rates, 25))
+
+
+def slower_than_road(field: MotionField, camera, focus, rate: float,
+                     config: DetectionConfig) -> np.ndarray:
+    """(N,) bool: vectors below the horizon that expand by less than ``road_share`` of the
+    road under them (``road_rate``), less ``moving_sigmas`` noise levels, where the road itself
+    moves by more than twice that: a vehicle keeping pace (no motion where the road beside it
+    expands) or closing in at well under the ego car's speed. No static point is slower than
+    the road; the share absorbs the flat-road model's error (a sloping or banked road, a
+    horizon off the FOE's row), which grows with the motion."""
+    if not np.isfinite(rate):
+        return np.zeros(len(field), bool)
+    rows_below = field.prev_points[:, 1] - focus[1]
+    radius = np.hypot(*(0.5 * (field.prev_points + field.cur_points) - focus).T)
+    expected = rate * np.maximum(rows_below, 0.0) * radius  # the road's radial motion, px
+    limit = config.moving_sigmas * camera.noise_px
+    radial = np.nan_to_num(camera.radial_px, nan=np.inf)
+    return (camera.usable & (rows_below > 0.05 * field.image_size[1]) & (expected > 2 * limit)
+            & (radial < config.road_share * expected - limit))
+
+
+def _needs_strong_evidence(rows: np.ndarray, horizon_y: float, config: DetectionConfig):
+    """(K,) bool: boxes no vehicle on the road makes: thin or elongated ones (poles, rails,
+    lane marks), ones centred above the horizon (the sky, bridges), and ones far wider than a
+    vehicle whose bottom stands on their bottom row (a vehicle's width in the image is about
+    its width over the camera's height, 1-2, times the rows from the horizon down to it)."""
+    if not len(rows):
+        return np.zeros(0, bool)
+    w, h = rows[:, 2].astype(float), rows[:, 3].astype(float)
+    thin = (h > config.max_aspect * w) | (w > config.max_aspect * h)
+    below = rows[:, 1] + h - horizon_y
+    too_wide = w > config.max_aspect * np.maximum(below, 1.0)
+    return thin | too_wide | (rows[:, 1] + 0.5 * h < horizon_y)
+
+
 def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
            field: MotionField, alignment: Alignment, config: DetectionConfig = None,
-           focus=None, residual=None, still=None, background: BackgroundModel = None
-           ) -> Detections:
+           focus=None, residual=None, still=None, background: BackgroundModel = None,
+           camera=None, road=float('nan')) -> Detections:
     """Candidate boxes of things that move against the background (see the module notes).
 
     ``focus``: the focus of expansion (x, y) px of a forward-moving camera, or None.
     ``residual``: (N, 2) the field's residuals against the background (accumulated over
     several pairs by ``ResidualChains``); by default this pair's. ``still``: whether the camera
-    is still, if the caller already knows (``camera_is_still``). ``background``: a still
-    camera's model, used (and updated) only while the camera is still."""
+    is still, if the caller already knows. ``background``: a still camera's model, used (and
+    updated) only while the camera is still. ``camera``: the pair's ``CameraMotion``; with it
+    a moving camera's vectors are judged against the static scene's epipolar geometry
+    (``static_scene_departures``) and the road's plane (``slower_than_road``, at ``road``:
+    the ``road_rate`` of this pair, or of recent ones when this one cannot say) instead of
+    the homography, and the difference is taken only below the horizon, where the road's
+    plane models the scene."""
     config = (config or DetectionConfig()).validate()
+    model = camera is not None and camera.ok and focus is not None and not still
+    if model:
+        horizon = int(np.clip(np.floor(focus[1]), 0, valid.shape[0]))
+        valid = valid.copy()
+        valid[:horizon] = 0  # above the horizon the road's plane models nothing
     mask, threshold = difference_mask(current, warped_previous, valid, config)
     if residual is None:
         residual = residual_vectors(field, alignment.homography)
-    outlier_mask = np.hypot(*residual.T) > config.outlier_threshold
     if still is None:
         still = camera_is_still(field, alignment, config.still_motion)
-    if focus is not None and not still:
-        outlier_mask &= ~static_parallax(field.cur_points, residual, focus, config.parallax_angle)
-    if not still:
+    if model:
+        outlier_mask, receding = static_scene_departures(camera, config)
+        receding &= field.prev_points[:, 1] > focus[1]
+        slower = slower_than_road(field, camera, focus, road, config)
+        outlier_mask |= slower
+        receding |= slower  # boxed by their vectors alike: no difference shows a pace-keeper
+        if not config.receding_vectors:
+            receding = np.zeros(len(field), bool)
+    else:
+        outlier_mask = np.hypot(*residual.T) > config.outlier_threshold
+        if focus is not None and not still:
+            outlier_mask &= ~static_parallax(field.cur_points, residual, focus,
+                                             config.parallax_angle)
+        receding = (receding_mask(field, alignment.homography, focus, config)
+                    if focus is not None and not still and config.receding_vectors
+                    else np.zeros(len(field), bool))
+    if not still and not model:
         # A point that stays put while the camera moves rides with it (bonnet, mount, dirt on
-        # the glass) or keeps the ego speed: background by the paper's assumption 3.
+        # the glass) or keeps the ego speed: background by the paper's assumption 3. The
+        # camera model tells them apart instead: what rides with the camera for many pairs is
+        # learnt as overlay (not usable), a car keeping pace beside is slower than the road.
         outlier_mask &= field.magnitude >= config.still_motion
     group_size = max(int(round(config.group_fraction * mask.shape[1])), 1)
     if still and background is not None:
@@ -591,21 +709,24 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
     rows = components(mask, config.min_area, group_size)
     support = count_inside(field.cur_points[outlier_mask], rows, config.outlier_margin)
     inside = count_inside(field.cur_points, rows, config.outlier_margin)
+    needed = config.min_outlier_vectors * np.where(
+        _needs_strong_evidence(rows, focus[1], config), config.strong_evidence, 1.0) if (
+        model) else np.full(len(rows), float(config.min_outlier_vectors))
     keep = np.ones(len(rows), bool) if still else (
-        (support >= config.min_outlier_vectors)
-        & (support >= config.min_outlier_share * np.maximum(inside, 1)))
+        (support >= needed) & (support >= config.min_outlier_share * np.maximum(inside, 1)))
     if not still and focus is not None:
         expanding, rows = expansion_support(rows, field, alignment.homography, focus, config)
         keep |= expanding
         # A vehicle the homography aligned (or the difference missed) boxed by its receding
         # vectors; where it overlaps a candidate they are one object.
-        receding = (receding_mask(field, alignment.homography, focus, config)
-                    if config.receding_vectors else np.zeros(len(field), bool))
         rows = merge_overlapping(np.vstack([rows[keep], receding_boxes(
             field.cur_points[receding], config, mask)]))
         support = count_inside(field.cur_points[outlier_mask | receding], rows,
                                config.outlier_margin)
         keep = np.ones(len(rows), bool)
+        if model:  # thin, elongated or sky-high boxes need much stronger evidence
+            strong = _needs_strong_evidence(rows, focus[1], config)
+            keep = ~strong | (support >= config.strong_evidence * config.min_outlier_vectors)
     boxes = [Box(int(x), int(y), int(w), int(h), int(area), int(n))
              for (x, y, w, h, area), n in zip(rows[keep].tolist(), support[keep].tolist())]
     return Detections(boxes, mask, threshold, still, outlier_mask)

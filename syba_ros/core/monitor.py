@@ -4,7 +4,7 @@ The facade the CLI, the benchmark and the surround_monitor node share. One ``Mon
 holds every parameter flat (the node's parameters mirror it); each stage reads its own part.
 """
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Optional
 
 import cv2
@@ -14,8 +14,9 @@ from .alignment import (Alignment, AlignmentConfig, background_motion, estimate_
                         warp_previous)
 from .config import check, part_of, setting
 from .detection import (BackgroundModel, DetectionConfig, Detections, ResidualChains,
-                        camera_is_still, detect)
+                        camera_is_still, detect, road_rate)
 from .drawing import as_bgr
+from .ego_motion import EgoMotionClassifier, EgoMotionConfig
 from .events import ERROR, EventClassifier, EventConfig, time_to_contact
 from .field_estimator import Gray8, to_gray
 from .timing import FrameClock
@@ -23,8 +24,12 @@ from .motion_field import MotionField
 from .tracking import Tracker, TrackerConfig
 
 
+ROAD_MEMORY = 30  # pairs a road rate is used for after the field last measured it
+
+
 @dataclass(frozen=True)
-class MonitorConfig(AlignmentConfig, DetectionConfig, TrackerConfig, EventConfig):
+class MonitorConfig(AlignmentConfig, DetectionConfig, TrackerConfig, EventConfig,
+                    EgoMotionConfig):
     """Every knob of the monitor, flat: alignment, detection, tracking and event parameters.
 
     Longer baselines, so that a vehicle moving a pixel a frame (closing in slowly, far ahead)
@@ -40,13 +45,16 @@ class MonitorConfig(AlignmentConfig, DetectionConfig, TrackerConfig, EventConfig
                                       'differenced against (homographies chained)', 1, 10)
     moving_span: int = setting(1, 'moving camera: most pairs back a pixel is differenced '
                                   'against, and over which vector residuals are summed', 1, 10)
+    warn_after_s: float = setting(0.5, 'a confirmed track warns only once it has been seen '
+                                       'this long (its events vote all along), s', 0.0, 10.0)
     span_motion: float = setting(10.0, 'moving camera: a pixel is differenced against an '
                                        'earlier frame only while the chained background moved '
                                        'at most this far, px', 0.0, 1000.0)
 
     def validate(self):
         check(self)
-        for part in (AlignmentConfig, DetectionConfig, TrackerConfig, EventConfig):
+        for part in (AlignmentConfig, DetectionConfig, TrackerConfig, EventConfig,
+                     EgoMotionConfig):
             self.part(part).validate()
         if self.outlier_threshold < self.ransac_threshold:
             raise ValueError(f'outlier_threshold ({self.outlier_threshold}) must be >= '
@@ -96,10 +104,12 @@ class SurroundMonitor:
         self.detection_config = self.config.part(DetectionConfig)
         self.tracker = Tracker(self.config.part(TrackerConfig))
         self.events = EventClassifier(self.config.part(EventConfig))
+        self.ego = EgoMotionClassifier(self.config.part(EgoMotionConfig))
         self.reset()
 
     def reset(self):
         """Forget all tracks (after a stamp jump, a loop, a resolution change)."""
+        self.ego.reset()
         self.tracker.reset()
         self.events.reset()
         self._clock = FrameClock()
@@ -108,6 +118,7 @@ class SurroundMonitor:
         span = max(self.config.difference_span, self.config.moving_span)
         self._past = deque(maxlen=span)  # (previous gray, its homography onto the next frame)
         self._chains = ResidualChains(self.config.moving_span)
+        self._road, self._road_age = float('nan'), 0  # detection.road_rate, per frame
         self._background = (BackgroundModel(self.config.background_frames,
                                             self.config.background_warmup)
                             if self.config.background_frames else None)
@@ -139,17 +150,53 @@ class SurroundMonitor:
             warped[use], valid[use] = further[use], has_source[use]
         return warped, valid
 
-    def _detect(self, prev_gray, gray, field: MotionField, alignment: Alignment) -> Detections:
+    def _detect(self, prev_gray, gray, field: MotionField, alignment: Alignment, camera,
+                still: bool, focus, baseline: int) -> Detections:
         self._past.append((prev_gray, alignment.homography))
-        still = camera_is_still(field, alignment, self.detection_config.still_motion)
         warped, valid = self._reference(gray, still)
         residual = self._chains.update(field, alignment.homography)
         if not still and self._background is not None:
             self._background.reset()  # the model holds only while the camera stands still
-        height, width = gray.shape
-        focus = (self.config.vanishing_x * width, self.config.horizon * height)
+        road = float('nan')
+        if camera is not None and not still:
+            measured = road_rate(field, camera, focus, self.detection_config)
+            if np.isfinite(measured):  # per frame of the stream: pairs may span more
+                self._road, self._road_age = measured / baseline, 0
+            elif self._road_age < ROAD_MEMORY:
+                self._road_age += 1
+            else:
+                self._road = float('nan')
+            road = self._road * baseline
         return detect(gray, warped, valid, field, alignment, self.detection_config, focus,
-                      residual, still, self._background)
+                      residual, still, self._background, camera, road)
+
+    def _persistent(self, track) -> bool:
+        """Whether a track has been seen for ``warn_after_s``: a pole, a lane mark or a patch
+        of parallax rarely holds together that long, a vehicle does. Until the stream's
+        frame period is known only a zero wait passes."""
+        wait = self.config.warn_after_s
+        seen_s = (track.last_frame - track.first_frame) * self._clock.period_s
+        return wait <= 0 or (np.isfinite(seen_s) and seen_s >= wait - 1e-9)
+
+    def _still(self, field: MotionField, motion: str, camera) -> bool:
+        """Whether this pair's camera stands still: the ego-motion class (which weighs the
+        recent pairs) is stationary and the static scene's median vector in this pair stays
+        under ``still_motion``, the precision a pixel-wise background model needs (a jolted
+        still camera is not still for it). Without a camera model, the homography's inliers
+        decide alone."""
+        limit = self.detection_config.still_motion
+        if camera is None:
+            return camera_is_still(field, estimate_alignment(field, self.alignment_config), limit)
+        return (motion == 'stationary' and bool(camera.inliers.any())
+                and float(np.median(field.magnitude[camera.inliers])) < limit)
+
+    def _focus(self, shape, camera):
+        """The focus of expansion: the camera model's when it has one, else the configured
+        vanishing point (``vanishing_x``, ``horizon``)."""
+        if camera is not None and camera.foe is not None:
+            return camera.foe
+        height, width = shape
+        return (self.config.vanishing_x * width, self.config.horizon * height)
 
     def _break_chain(self):
         """Drop the frames and vector chains the next pair cannot be chained with."""
@@ -181,6 +228,8 @@ class SurroundMonitor:
         if not field.made_on(gray.shape):  # its vectors point into other frames
             raise ValueError(f'motion field of {field.image_size[0]}x{field.image_size[1]} '
                              f'frames for {gray.shape[1]}x{gray.shape[0]} images')
+        if field.image_size == (0, 0):  # rebuilt from a message that did not say: the frames do
+            field = replace(field, image_size=(gray.shape[1], gray.shape[0]))
         if self._frame_shape not in (None, gray.shape):
             self.reset()  # a new resolution: no track, frame or vote carries over
         self._frame_shape = gray.shape
@@ -189,9 +238,19 @@ class SurroundMonitor:
         if previous_stamp_ns is not None and previous_stamp_ns != self._clock.last_stamp_ns:
             self._break_chain()
         frames = self._clock.tick(stamp_ns)
-        alignment = estimate_alignment(field, self.alignment_config)
+        ego = self.ego.update(field, stamp_ns, previous_stamp_ns)
+        camera = ego.camera if ego.camera is not None and ego.camera.ok else None
+        still = self._still(field, ego.motion, camera)
+        focus = self._focus(gray.shape, camera)
+        road = None
+        if camera is not None and not still:  # the road's plane: static scene below the horizon
+            road = camera.inliers & (field.prev_points[:, 1] > focus[1])
+            if road.sum() < self.alignment_config.homography_min_vectors:
+                road = None
+        alignment = estimate_alignment(field, self.alignment_config, road)
         if alignment.ok:
-            found = self._detect(prev_gray, gray, field, alignment)
+            found = self._detect(prev_gray, gray, field, alignment, camera, still, focus,
+                                 ego.baseline_frames)
             boxes, mask, still = found.boxes, found.difference_mask, found.camera_still
         else:
             self._forget()  # the chain of homographies is broken
@@ -203,6 +262,8 @@ class SurroundMonitor:
         warnings = []
         for track in self.tracker.confirmed():
             event = self.events.classify(track, image_size)
+            if not self._persistent(track):
+                continue
             ttc = time_to_contact(track, self._clock.period_s)  # estimated once, in tick
             x, y, w, h = track.box
             level = self.events.level(track.track_id, event, ttc)

@@ -134,7 +134,7 @@ def backdrop(size, rng) -> np.ndarray:
     return cv2.GaussianBlur(sky, (0, 0), 2.0).astype(np.uint8)
 
 
-def trajectory(event: str, frames: int) -> Trajectory:
+def scenario_trajectory(event: str, frames: int) -> Trajectory:
     """Relative x (lane centre -3.6 left, 0 ego, 3.6 right) and rear z of one scenario's car."""
     t = np.arange(frames, dtype=np.float64)
     if event == 'passing':
@@ -195,7 +195,9 @@ class Scene:
     """One scenario seen by a moving (ego_speed > 0) or still camera; iterate for frames."""
 
     def __init__(self, event='passing', moving_camera=True, size=(640, 360), frames=40,
-                 fps=25.0, ego_speed=1.0, seed=0, min_motion=1.0):
+                 fps=25.0, ego_speed=1.0, seed=0, min_motion=1.0, trajectory=None):
+        """``trajectory``: the scenario's vehicle drives this ``Trajectory`` instead of the
+        scenario's own (at least ``frames`` long; its event is the truth label)."""
         if event not in SCENARIOS:
             raise ValueError(f'unknown scenario {event!r}; expected one of {", ".join(SCENARIOS)}')
         rng = np.random.default_rng(seed)
@@ -209,8 +211,10 @@ class Scene:
                             cv2.GaussianBlur(road, (0, 0), sigma, borderType=cv2.BORDER_WRAP)
                             for _, sigma in ROAD_LEVELS]
         self.backdrop = backdrop((size[0] * SUPERSAMPLE, size[1] * SUPERSAMPLE), rng)
-        self.vehicles = [] if event == 'empty' else [(trajectory(event, frames),
-                                                      vehicle_textures(rng))]
+        if trajectory is not None and len(trajectory.z_rear) < frames:
+            raise ValueError(f'the trajectory has {len(trajectory.z_rear)} frames, not {frames}')
+        path = trajectory or (None if event == 'empty' else scenario_trajectory(event, frames))
+        self.vehicles = [] if path is None else [(path, vehicle_textures(rng))]
 
     def _road(self, canvas, ego_z):
         """Road texture at its world position; each row blends the two detail levels nearest
