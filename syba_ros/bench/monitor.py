@@ -302,7 +302,8 @@ def labelled_clip(name: str, path: Path, config=None) -> dict:
 
 def labelled_table(root: Path, config=None):
     lines = ['| clip | pairs | labelled frames | precision | recall, near (~20 m) | '
-             'overtaking / alongside cars: tracked / with an event | never-region boxes / frame | labelled frames with a false box | '
+             'overtaking / alongside cars: tracked / with an event | '
+             'never-region boxes / frame | labelled frames with a false box | '
              'warnings / min (new tracks, by first event) |',
              '|---|---|---|---|---|---|---|---|---|']
     for name, relative in LABELLED_CLIPS:
