@@ -329,33 +329,42 @@ FCW_SPEEDS_KMH = (50.0, 75.0, 100.0)
 
 
 def rear_end_replay(case: str, ego_kmh: float, config=None):
-    """(true TTC when slowing_ahead first warns on the lead car or nan, warnings on it with
-    slowing_ahead, frames) of one replay."""
+    """(true TTC when slowing_ahead first warns on the lead car, when any warning first does
+    (nan: never), slowing_ahead warnings on it, frames) of one replay."""
     replay = rear_end(case, ego_kmh)
     scene = Scene('slowing_ahead', frames=replay.frames, fps=replay.fps,
                   ego_speed=replay.ego_m_per_frame, trajectory=replay.trajectory)
-    first, flagged = float('nan'), 0
+    first_slowing = first_any = float('nan')
+    flagged = 0
     for frame, result, _ in run_pairs(scene, config):
         truth = _xywh(frame.truth)
         for warning in result.warnings:
-            if warning.event != 'slowing_ahead':
-                continue
             box = np.array([[warning.x, warning.y, warning.width, warning.height]])
-            if len(truth) and len(matched_pairs(truth, box)):
+            if not (len(truth) and len(matched_pairs(truth, box))):
+                continue
+            ttc = float(replay.ttc_s[frame.index])
+            if first_any != first_any:
+                first_any = ttc
+            if warning.event == 'slowing_ahead':
                 flagged += 1
-                if first != first:
-                    first = float(replay.ttc_s[frame.index])
-    return first, flagged, replay.frames
+                if first_slowing != first_slowing:
+                    first_slowing = ttc
+    return first_slowing, first_any, flagged, replay.frames
+
+
+def _seconds(value: float) -> str:
+    return '-' if value != value else ('inf' if np.isinf(value) else f'{value:.2f}')
 
 
 def fcw_table(config=None):
-    lines = ['| case | ego km/h | frames | TTC at the first slowing_ahead, s | '
-             'slowing_ahead warnings on the lead |', '|---|---|---|---|---|']
+    lines = ['| case | ego km/h | frames | true TTC at the first slowing_ahead, s | '
+             'at the first warning of any event, s | slowing_ahead warnings on the lead |',
+             '|---|---|---|---|---|---|']
     for case in CASES:
         for speed in FCW_SPEEDS_KMH:
-            first, flagged, frames = rear_end_replay(case, speed, config)
-            shown = '-' if first != first else ('inf' if np.isinf(first) else f'{first:.2f}')
-            lines.append(f'| {case} | {speed:.0f} | {frames} | {shown} | {flagged} |')
+            slowing, first, flagged, frames = rear_end_replay(case, speed, config)
+            lines.append(f'| {case} | {speed:.0f} | {frames} | {_seconds(slowing)} | '
+                         f'{_seconds(first)} | {flagged} |')
     return '\n'.join(lines)
 
 

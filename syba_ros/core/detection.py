@@ -636,6 +636,25 @@ def slower_than_road(field: MotionField, camera, focus, rate: float,
             & (radial < config.road_share * expected - limit))
 
 
+def upright_in_path(field: MotionField, camera, focus, rate: float, in_path: np.ndarray,
+                    config: DetectionConfig) -> np.ndarray:
+    """(N,) bool: vectors in the ego car's path (``in_path``) below the horizon that expand
+    faster than the road seen at their row by more than 1 / ``road_share``, plus
+    ``moving_sigmas`` noise levels: the upper part of something standing on the road ahead,
+    stopped or moving, as a point at height H of an upright object at depth Z sees the road at
+    its row at depth Z h / (h - H) (h: the camera's height). What stands in the path is what a
+    forward-collision warning is about, whether it moves or not."""
+    if not np.isfinite(rate) or in_path is None:
+        return np.zeros(len(field), bool)
+    rows_below = field.prev_points[:, 1] - focus[1]
+    radius = np.hypot(*(0.5 * (field.prev_points + field.cur_points) - focus).T)
+    expected = rate * np.maximum(rows_below, 0.0) * radius
+    limit = config.moving_sigmas * camera.noise_px
+    radial = np.nan_to_num(camera.radial_px, nan=-np.inf)
+    return (camera.usable & in_path & (rows_below > 0)
+            & (radial > expected / max(config.road_share, 1e-9) + limit))
+
+
 def _needs_strong_evidence(rows: np.ndarray, horizon_y: float, config: DetectionConfig):
     """(K,) bool: boxes no vehicle on the road makes: thin or elongated ones (poles, rails,
     lane marks), ones centred above the horizon (the sky, bridges), and ones far wider than a
@@ -653,7 +672,7 @@ def _needs_strong_evidence(rows: np.ndarray, horizon_y: float, config: Detection
 def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
            field: MotionField, alignment: Alignment, config: DetectionConfig = None,
            focus=None, residual=None, still=None, background: BackgroundModel = None,
-           camera=None, road=float('nan')) -> Detections:
+           camera=None, road=float('nan'), in_path: np.ndarray = None) -> Detections:
     """Candidate boxes of things that move against the background (see the module notes).
 
     ``focus``: the focus of expansion (x, y) px of a forward-moving camera, or None.
@@ -665,7 +684,8 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
     (``static_scene_departures``) and the road's plane (``slower_than_road``, at ``road``:
     the ``road_rate`` of this pair, or of recent ones when this one cannot say) instead of
     the homography, and the difference is taken only below the horizon, where the road's
-    plane models the scene."""
+    plane models the scene. ``in_path``: (N,) bool, the vectors in the ego car's path, where
+    anything standing on the road is evidence (``upright_in_path``)."""
     config = (config or DetectionConfig()).validate()
     model = camera is not None and camera.ok and focus is not None and not still
     if model:
@@ -681,8 +701,11 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
         outlier_mask, receding = static_scene_departures(camera, config)
         receding &= field.prev_points[:, 1] > focus[1]
         slower = slower_than_road(field, camera, focus, road, config)
-        outlier_mask |= slower
-        receding |= slower  # boxed by their vectors alike: no difference shows a pace-keeper
+        upright = upright_in_path(field, camera, focus, road, in_path, config)
+        outlier_mask |= slower | upright
+        # boxed by their vectors alike: no difference shows a pace-keeper, and one ahead near
+        # the focus of expansion changes too little between two frames
+        receding |= slower | upright
         if not config.receding_vectors:
             receding = np.zeros(len(field), bool)
     else:

@@ -82,10 +82,11 @@ class EventConfig:
 
 
 def lateral_offset(x: float, y: float, image_size, config: EventConfig) -> float:
-    """Offset of road point (x, y) from the ego lane centre, in lane half-widths."""
+    """Offset of road point (x, y) from the ego lane centre, in lane half-widths (x, y may be
+    arrays of points)."""
     width, height = image_size
     horizon = config.horizon * height
-    depth = max(y - horizon, 1.0) / max(height - horizon, 1.0)
+    depth = np.maximum(y - horizon, 1.0) / max(height - horizon, 1.0)
     half_width = 0.5 * config.ego_lane_width * width * depth
     return (x - config.vanishing_x * width) / half_width
 

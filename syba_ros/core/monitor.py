@@ -17,7 +17,7 @@ from .detection import (BackgroundModel, DetectionConfig, Detections, ResidualCh
                         camera_is_still, detect, road_rate)
 from .drawing import as_bgr
 from .ego_motion import EgoMotionClassifier, EgoMotionConfig
-from .events import ERROR, EventClassifier, EventConfig, time_to_contact
+from .events import ERROR, EventClassifier, EventConfig, lateral_offset, time_to_contact
 from .field_estimator import Gray8, to_gray
 from .timing import FrameClock
 from .motion_field import MotionField
@@ -103,7 +103,8 @@ class SurroundMonitor:
         self.alignment_config = self.config.part(AlignmentConfig)
         self.detection_config = self.config.part(DetectionConfig)
         self.tracker = Tracker(self.config.part(TrackerConfig))
-        self.events = EventClassifier(self.config.part(EventConfig))
+        self.event_config = self.config.part(EventConfig)
+        self.events = EventClassifier(self.event_config)
         self.ego = EgoMotionClassifier(self.config.part(EgoMotionConfig))
         self.reset()
 
@@ -167,8 +168,14 @@ class SurroundMonitor:
             else:
                 self._road = float('nan')
             road = self._road * baseline
+        in_path = None
+        if camera is not None and not still:
+            image_size = (gray.shape[1], gray.shape[0])
+            offsets = lateral_offset(field.cur_points[:, 0], field.cur_points[:, 1], image_size,
+                                     self.event_config)
+            in_path = np.abs(offsets) <= 1.0
         return detect(gray, warped, valid, field, alignment, self.detection_config, focus,
-                      residual, still, self._background, camera, road)
+                      residual, still, self._background, camera, road, in_path)
 
     def _persistent(self, track) -> bool:
         """Whether a track has been seen for ``warn_after_s``: a pole, a lane mark or a patch
