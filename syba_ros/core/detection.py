@@ -617,6 +617,15 @@ def road_rate(field: MotionField, camera, focus, config: DetectionConfig) -> flo
     return float(np.percentile(rates, 25))
 
 
+def _road_motion(field: MotionField, camera, focus, rate: float, config: DetectionConfig):
+    """((N,) rows below the focus, (N,) the road's radial motion seen at each vector's row at
+    ``road_rate`` rate, px; the noise limit, px) of a field."""
+    rows_below = field.prev_points[:, 1] - focus[1]
+    radius = np.hypot(*(0.5 * (field.prev_points + field.cur_points) - focus).T)
+    return (rows_below, rate * np.maximum(rows_below, 0.0) * radius,
+            config.moving_sigmas * camera.noise_px)
+
+
 def slower_than_road(field: MotionField, camera, focus, rate: float,
                      config: DetectionConfig) -> np.ndarray:
     """(N,) bool: vectors below the horizon that expand by less than ``road_share`` of the
@@ -627,10 +636,7 @@ def slower_than_road(field: MotionField, camera, focus, rate: float,
     horizon off the FOE's row), which grows with the motion."""
     if not np.isfinite(rate):
         return np.zeros(len(field), bool)
-    rows_below = field.prev_points[:, 1] - focus[1]
-    radius = np.hypot(*(0.5 * (field.prev_points + field.cur_points) - focus).T)
-    expected = rate * np.maximum(rows_below, 0.0) * radius  # the road's radial motion, px
-    limit = config.moving_sigmas * camera.noise_px
+    rows_below, expected, limit = _road_motion(field, camera, focus, rate, config)
     radial = np.nan_to_num(camera.radial_px, nan=np.inf)
     return (camera.usable & (rows_below > 0.05 * field.image_size[1]) & (expected > 2 * limit)
             & (radial < config.road_share * expected - limit))
@@ -646,10 +652,7 @@ def upright_in_path(field: MotionField, camera, focus, rate: float, in_path: np.
     forward-collision warning is about, whether it moves or not."""
     if not np.isfinite(rate) or in_path is None:
         return np.zeros(len(field), bool)
-    rows_below = field.prev_points[:, 1] - focus[1]
-    radius = np.hypot(*(0.5 * (field.prev_points + field.cur_points) - focus).T)
-    expected = rate * np.maximum(rows_below, 0.0) * radius
-    limit = config.moving_sigmas * camera.noise_px
+    rows_below, expected, limit = _road_motion(field, camera, focus, rate, config)
     radial = np.nan_to_num(camera.radial_px, nan=-np.inf)
     return (camera.usable & in_path & (rows_below > 0)
             & (radial > expected / max(config.road_share, 1e-9) + limit))
