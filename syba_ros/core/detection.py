@@ -606,8 +606,7 @@ def road_rate(field: MotionField, camera, focus, config: DetectionConfig) -> flo
     whose radial motion exceeds ``moving_sigmas`` noise levels) at least a twentieth of the
     image height below the focus: vehicles that keep pace move too little to be measured,
     and static things above the road only raise the upper values."""
-    rows_below = field.prev_points[:, 1] - focus[1]
-    radius = np.hypot(*(0.5 * (field.prev_points + field.cur_points) - focus).T)
+    rows_below, radius = _about_focus(field, focus)
     radial = np.nan_to_num(camera.radial_px)
     measured = (camera.inliers & (rows_below > 0.05 * field.image_size[1])
                 & (radial > config.moving_sigmas * camera.noise_px))
@@ -617,11 +616,18 @@ def road_rate(field: MotionField, camera, focus, config: DetectionConfig) -> flo
     return float(np.percentile(rates, 25))
 
 
+def _about_focus(field: MotionField, focus) -> tuple:
+    """((N,) rows of each vector's start below the focus of expansion, (N,) distance of its
+    midpoint from the focus, px): where the road's expansion about the focus is read."""
+    rows_below = field.prev_points[:, 1] - focus[1]
+    radius = np.hypot(*(0.5 * (field.prev_points + field.cur_points) - focus).T)
+    return rows_below, radius
+
+
 def _road_motion(field: MotionField, camera, focus, rate: float, config: DetectionConfig):
     """((N,) rows below the focus, (N,) the road's radial motion seen at each vector's row at
     ``road_rate`` rate, px; the noise limit, px) of a field."""
-    rows_below = field.prev_points[:, 1] - focus[1]
-    radius = np.hypot(*(0.5 * (field.prev_points + field.cur_points) - focus).T)
+    rows_below, radius = _about_focus(field, focus)
     return (rows_below, rate * np.maximum(rows_below, 0.0) * radius,
             config.moving_sigmas * camera.noise_px)
 
@@ -672,6 +678,15 @@ def _needs_strong_evidence(rows: np.ndarray, horizon_y: float, config: Detection
     return thin | too_wide | (rows[:, 1] + 0.5 * h < horizon_y)
 
 
+def _support_needed(rows: np.ndarray, model: bool, focus, config: DetectionConfig):
+    """(K,) supporting vectors each box needs: ``min_outlier_vectors``, and under the camera
+    model ``strong_evidence`` times that for a shape no vehicle on the road makes."""
+    needed = np.full(len(rows), float(config.min_outlier_vectors))
+    if model:
+        needed[_needs_strong_evidence(rows, focus[1], config)] *= config.strong_evidence
+    return needed
+
+
 def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
            field: MotionField, alignment: Alignment, config: DetectionConfig = None,
            focus=None, residual=None, still=None, background: BackgroundModel = None,
@@ -708,9 +723,7 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
         outlier_mask |= slower | upright
         # boxed by their vectors alike: no difference shows a pace-keeper, and one ahead near
         # the focus of expansion changes too little between two frames
-        receding |= slower | upright
-        if not config.receding_vectors:
-            receding = np.zeros(len(field), bool)
+        receding |= slower | upright  # all within outlier_mask: they add boxes, not support
     else:
         outlier_mask = np.hypot(*residual.T) > config.outlier_threshold
         if focus is not None and not still:
@@ -719,12 +732,13 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
         receding = (receding_mask(field, alignment.homography, focus, config)
                     if focus is not None and not still and config.receding_vectors
                     else np.zeros(len(field), bool))
-    if not still and not model:
-        # A point that stays put while the camera moves rides with it (bonnet, mount, dirt on
-        # the glass) or keeps the ego speed: background by the paper's assumption 3. The
-        # camera model tells them apart instead: what rides with the camera for many pairs is
-        # learnt as overlay (not usable), a car keeping pace beside is slower than the road.
-        outlier_mask &= field.magnitude >= config.still_motion
+        if not still:
+            # A point that stays put while the camera moves rides with it (bonnet, mount, dirt
+            # on the glass) or keeps the ego speed: background by the paper's assumption 3.
+            # The camera model tells them apart instead: what rides with the camera for many
+            # pairs is learnt as overlay (not usable), a car keeping pace is slower than the
+            # road.
+            outlier_mask &= field.magnitude >= config.still_motion
     group_size = max(int(round(config.group_fraction * mask.shape[1])), 1)
     if still and background is not None:
         silhouettes = _still_foreground(current, valid, mask, threshold, background, config)
@@ -735,11 +749,9 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
     rows = components(mask, config.min_area, group_size)
     support = count_inside(field.cur_points[outlier_mask], rows, config.outlier_margin)
     inside = count_inside(field.cur_points, rows, config.outlier_margin)
-    needed = config.min_outlier_vectors * np.where(
-        _needs_strong_evidence(rows, focus[1], config), config.strong_evidence, 1.0) if (
-        model) else np.full(len(rows), float(config.min_outlier_vectors))
     keep = np.ones(len(rows), bool) if still else (
-        (support >= needed) & (support >= config.min_outlier_share * np.maximum(inside, 1)))
+        (support >= _support_needed(rows, model, focus, config))
+        & (support >= config.min_outlier_share * np.maximum(inside, 1)))
     if not still and focus is not None:
         expanding, rows = expansion_support(rows, field, alignment.homography, focus, config)
         keep |= expanding

@@ -158,7 +158,7 @@ class SurroundMonitor:
         residual = self._chains.update(field, alignment.homography)
         if not still and self._background is not None:
             self._background.reset()  # the model holds only while the camera stands still
-        road = float('nan')
+        road, in_path = float('nan'), None
         if camera is not None and not still:
             measured = road_rate(field, camera, focus, self.detection_config)
             if np.isfinite(measured):  # per frame of the stream: pairs may span more
@@ -168,8 +168,6 @@ class SurroundMonitor:
             else:
                 self._road = float('nan')
             road = self._road * baseline
-        in_path = None
-        if camera is not None and not still:
             image_size = (gray.shape[1], gray.shape[0])
             offsets = lateral_offset(field.cur_points[:, 0], field.cur_points[:, 1], image_size,
                                      self.event_config)
@@ -185,17 +183,27 @@ class SurroundMonitor:
         seen_s = (track.last_frame - track.first_frame) * self._clock.period_s
         return wait <= 0 or (np.isfinite(seen_s) and seen_s >= wait - 1e-9)
 
-    def _still(self, field: MotionField, motion: str, camera) -> bool:
-        """Whether this pair's camera stands still: the ego-motion class (which weighs the
+    def _align(self, field: MotionField, motion: str, camera, focus) -> tuple:
+        """(the background's Alignment, whether the camera stands still) of a pair.
+
+        With a camera model the camera is still when the ego-motion class (which weighs the
         recent pairs) is stationary and the static scene's median vector in this pair stays
         under ``still_motion``, the precision a pixel-wise background model needs (a jolted
-        still camera is not still for it). Without a camera model, the homography's inliers
-        decide alone."""
+        still camera is not still for it); a moving camera's homography is the road's, fitted
+        on the static scene below the horizon. Without a model, the homography is fitted on
+        the whole field and its inliers decide."""
         limit = self.detection_config.still_motion
         if camera is None:
-            return camera_is_still(field, estimate_alignment(field, self.alignment_config), limit)
-        return (motion == 'stationary' and bool(camera.inliers.any())
-                and float(np.median(field.magnitude[camera.inliers])) < limit)
+            alignment = estimate_alignment(field, self.alignment_config)
+            return alignment, camera_is_still(field, alignment, limit)
+        still = (motion == 'stationary' and bool(camera.inliers.any())
+                 and float(np.median(field.magnitude[camera.inliers])) < limit)
+        road = None
+        if not still:
+            road = camera.inliers & (field.prev_points[:, 1] > focus[1])
+            if road.sum() < self.alignment_config.homography_min_vectors:
+                road = None
+        return estimate_alignment(field, self.alignment_config, road), still
 
     def _focus(self, shape, camera):
         """The focus of expansion: the camera model's when it has one, else the configured
@@ -247,14 +255,8 @@ class SurroundMonitor:
         frames = self._clock.tick(stamp_ns)
         ego = self.ego.update(field, stamp_ns, previous_stamp_ns)
         camera = ego.camera if ego.camera is not None and ego.camera.ok else None
-        still = self._still(field, ego.motion, camera)
         focus = self._focus(gray.shape, camera)
-        road = None
-        if camera is not None and not still:  # the road's plane: static scene below the horizon
-            road = camera.inliers & (field.prev_points[:, 1] > focus[1])
-            if road.sum() < self.alignment_config.homography_min_vectors:
-                road = None
-        alignment = estimate_alignment(field, self.alignment_config, road)
+        alignment, still = self._align(field, ego.motion, camera, focus)
         if alignment.ok:
             found = self._detect(prev_gray, gray, field, alignment, camera, still, focus,
                                  ego.baseline_frames)
