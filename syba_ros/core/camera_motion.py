@@ -21,7 +21,7 @@ import numpy as np
 
 from .cells import cell_index, cell_medians
 from .config import check, setting
-from .motion_field import MotionField
+from .motion_field import LINK_DISTANCE, MotionField, nearest_within
 
 OK, TOO_FEW_VECTORS = 'ok', 'too_few_vectors'
 FOE_LIMIT = 10.0  # the FOE is kept within this many focal lengths of the principal point
@@ -30,8 +30,6 @@ RADIAL_MIN = 0.05  # radial components count from this share of the image's larg
 REFINE_ROUNDS = 4
 OVERLAY_FOE_DISTANCE = 0.25  # a cell this share of the larger side from the FOE can be overlay
 EXPANSION_SIGMAS = 3.0  # a point's expansion is measured when its radial motion is this many sigma
-LINK_DISTANCE = 1.0  # px: a vector starts where one of the previous pair's ended
-HASH_STRIDE = 1 << 32  # row stride of the cell keys that hash points
 CONTRADICTION_SIGMAS = 3.0  # a rotation that moves a still cell this far contradicts it
 PRIOR_SIGN_Z = 3.0  # a prior this significant carries its direction of travel over
 SIGN_MARGIN = 1.5  # ... unless the other direction's cost is less than 1 / this of its own
@@ -58,7 +56,8 @@ class Intrinsics:
         """From a 3x3 camera matrix K (or its 9 row-major values)."""
         k = np.asarray(matrix, np.float64).reshape(3, 3)
         if not np.isfinite(k).all():
-            raise ValueError(f'camera matrix values must be finite numbers, got {k.ravel().tolist()}')
+            raise ValueError(f'camera matrix values must be finite numbers, got '
+                             f'{k.ravel().tolist()}')
         return cls(float(k[0, 0]), float(k[1, 1]), float(k[0, 2]), float(k[1, 2]))
 
     @classmethod
@@ -457,6 +456,13 @@ def _rotation_contradicted(problem, rotation, lengths, noise_px) -> bool:
     return bool(contradicting.sum() >= 0.25 * occupied.sum())
 
 
+def robust_spread(values) -> float:
+    """The standard deviation a normal sample would have, from its median absolute deviation
+    (outliers do not inflate it)."""
+    values = np.asarray(values, np.float64)
+    return 1.4826 * float(np.median(np.abs(values - np.median(values))))
+
+
 def expansion_change(previous_ends: np.ndarray, previous_expansion: np.ndarray,
                      field: MotionField, motion: CameraMotion):
     """(median log ratio, its standard error, points) of the expansion of the same static
@@ -472,7 +478,7 @@ def expansion_change(previous_ends: np.ndarray, previous_expansion: np.ndarray,
         return 0.0, math.inf, 0
     ends = np.asarray(previous_ends[known], np.float64)
     measured = ~np.isnan(current)  # finite vectors only
-    index, distance = _nearest(np.asarray(field.prev_points[measured], np.float64), ends)
+    index, distance = nearest_within(np.asarray(field.prev_points[measured], np.float64), ends)
     linked = distance <= LINK_DISTANCE
     before = previous_expansion[known][index[linked]]
     now = current[measured][linked]
@@ -481,39 +487,8 @@ def expansion_change(previous_ends: np.ndarray, previous_expansion: np.ndarray,
     if len(ratios) < 5:
         return 0.0, math.inf, len(ratios)
     median = float(np.median(ratios))
-    spread = 1.4826 * float(np.median(np.abs(ratios - median)))
+    spread = robust_spread(ratios)
     return median, 1.2533 * max(spread, 1e-12) / math.sqrt(len(ratios)), len(ratios)
-
-
-def _nearest(queries: np.ndarray, points: np.ndarray, radius: float = LINK_DISTANCE):
-    """(index, distance) of each query's nearest point within radius (distance inf where
-    none): points are hashed into cells of the radius, and each query looks in its cell's
-    3 x 3 neighbourhood."""
-    index = np.zeros(len(queries), np.int64)
-    distance = np.full(len(queries), np.inf)
-    if not len(points) or not len(queries):
-        return index, distance
-    cells = np.floor(points / radius).astype(np.int64)
-    keys = cells[:, 0] * HASH_STRIDE + cells[:, 1]
-    order = np.argsort(keys)
-    keys = keys[order]
-    query_cells = np.floor(queries / radius).astype(np.int64)
-    for dx in (-1, 0, 1):
-        for dy in (-1, 0, 1):
-            wanted = (query_cells[:, 0] + dx) * HASH_STRIDE + query_cells[:, 1] + dy
-            first = np.searchsorted(keys, wanted, side='left')
-            last = np.searchsorted(keys, wanted, side='right')
-            while True:  # a cell holds few points: walk them all
-                present = first < last
-                if not present.any():
-                    break
-                candidate = order[np.minimum(first, len(order) - 1)]
-                gap = np.hypot(*(points[candidate] - queries).T)
-                better = present & (gap < distance)
-                index[better], distance[better] = candidate[better], gap[better]
-                first = first + present
-    distance[distance > radius] = np.inf
-    return index, distance
 
 
 class CameraMotionEstimator:

@@ -42,7 +42,7 @@ import numpy as np
 
 from .alignment import Alignment, residual_vectors, transform_points
 from .config import check, setting
-from .motion_field import MotionField
+from .motion_field import MotionField, nearest_within
 
 
 @dataclass(frozen=True)
@@ -537,8 +537,6 @@ class ResidualChains:
     each pair's homography, so the sum is how far the point is from where the background would
     have put it ``span`` pairs ago."""
 
-    LINK_DISTANCE = 1.0  # px: the field's refined end and the next frame's keypoint agree
-
     def __init__(self, span: int):
         self.span = span
         self.reset()
@@ -552,10 +550,10 @@ class ResidualChains:
         history = np.zeros((len(field), self.span, 2))
         history[:, -1] = residual_vectors(field, homography)
         if self.span > 1 and len(field) and len(self._ends):
-            matches = cv2.BFMatcher(cv2.NORM_L2).match(
-                np.ascontiguousarray(field.prev_points, np.float32), self._ends)
-            linked = np.array([(m.queryIdx, m.trainIdx) for m in matches
-                               if m.distance <= self.LINK_DISTANCE], int).reshape(-1, 2)
+            index, distance = nearest_within(field.prev_points.astype(np.float64),
+                                             self._ends.astype(np.float64))
+            starts = np.flatnonzero(np.isfinite(distance))
+            linked = np.column_stack([starts, index[starts]])
             start = field.prev_points[linked[:, 0]].astype(np.float64)[:, None]
             earlier = self._history[linked[:, 1], 1:]
             # Where the background would have been, moved on by this pair's homography.

@@ -17,7 +17,7 @@ from typing import Optional
 import numpy as np
 
 from .camera_motion import (CameraMotion, CameraMotionConfig, CameraMotionEstimator, Intrinsics,
-                            expansion_change)
+                            expansion_change, robust_spread)
 from .config import check, part_of, setting
 from .motion_field import MotionField
 from .table1 import (TABLE_1, HalfHistograms, Table1Config, circular_mean_deg, decide,
@@ -166,11 +166,6 @@ def _sample(camera: CameraMotion, baseline: int, period_s: float, config) -> _Sa
                    camera.foe_inside(config.foe_margin))
 
 
-def _robust_spread(values) -> float:
-    values = np.asarray(values, np.float64)
-    return 1.4826 * float(np.median(np.abs(values - np.median(values))))
-
-
 def model_abrupt_reasons(current: _Sample, history, config: EgoMotionConfig) -> list:
     """Why ``current`` breaks with ``history`` (earlier samples); [] if it doesn't:
 
@@ -189,7 +184,7 @@ def model_abrupt_reasons(current: _Sample, history, config: EgoMotionConfig) -> 
     for name, key in (('yaw rate', 'yaw_deg_s'), ('pitch rate', 'pitch_deg_s')):
         earlier = np.array([getattr(s, key) for s in history])
         before, now = float(earlier[-1]), getattr(current, key)
-        limit = config.abrupt_sigmas * math.hypot(_robust_spread(np.diff(earlier)),
+        limit = config.abrupt_sigmas * math.hypot(robust_spread(np.diff(earlier)),
                                                   math.sqrt(2.0) * current.rate_noise_deg_s)
         if abs(now - before) > max(limit, config.min_abrupt_rate_deg_s):
             reasons.append(f'{name} {before:.1f} -> {now:.1f} deg/s')
@@ -197,7 +192,7 @@ def model_abrupt_reasons(current: _Sample, history, config: EgoMotionConfig) -> 
     earlier = [s.speed_change[0] for s in history if math.isfinite(s.speed_change[1])]
     if math.isfinite(standard_error) and len(earlier) >= config.min_history:
         departure = abs(change - float(np.median(earlier)))
-        limit = config.abrupt_sigmas * math.hypot(_robust_spread(earlier), standard_error)
+        limit = config.abrupt_sigmas * math.hypot(robust_spread(earlier), standard_error)
         if abs(change) >= math.log1p(config.min_abrupt_expansion) and departure > limit:
             reasons.append(f'speed x{math.exp(change):.2f} in one frame')
     return reasons

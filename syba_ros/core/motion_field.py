@@ -9,6 +9,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+LINK_DISTANCE = 1.0  # px: a vector starts where one of the previous pair's ended (its refined end)
+HASH_STRIDE = 1 << 32  # row stride of the cell keys that hash points
+
 
 def orientation_deg(u, v) -> np.ndarray:
     """Paper-convention orientation of displacement (u, v) in degrees, in (-180, 180]; 0 for a
@@ -108,3 +111,35 @@ class MotionField:
         shift = np.array([width - 1, 0.0], np.float32)
         return MotionField(self.prev_points * flip + shift, self.cur_points * flip + shift,
                            self.distance, self.gap, self.image_size, dict(self.stats))
+
+
+def nearest_within(queries: np.ndarray, points: np.ndarray, radius: float = LINK_DISTANCE):
+    """(index, distance) of each query's nearest point within radius (distance inf where
+    none): points are hashed into cells of the radius, and each query looks in its cell's
+    3 x 3 neighbourhood. How consecutive fields chain: a vector continues the one of the
+    previous pair that ended within ``LINK_DISTANCE`` of its start."""
+    index = np.zeros(len(queries), np.int64)
+    distance = np.full(len(queries), np.inf)
+    if not len(points) or not len(queries):
+        return index, distance
+    cells = np.floor(points / radius).astype(np.int64)
+    keys = cells[:, 0] * HASH_STRIDE + cells[:, 1]
+    order = np.argsort(keys)
+    keys = keys[order]
+    query_cells = np.floor(queries / radius).astype(np.int64)
+    for dx in (-1, 0, 1):
+        for dy in (-1, 0, 1):
+            wanted = (query_cells[:, 0] + dx) * HASH_STRIDE + query_cells[:, 1] + dy
+            first = np.searchsorted(keys, wanted, side='left')
+            last = np.searchsorted(keys, wanted, side='right')
+            while True:  # a cell holds few points: walk them all
+                present = first < last
+                if not present.any():
+                    break
+                candidate = order[np.minimum(first, len(order) - 1)]
+                gap = np.hypot(*(points[candidate] - queries).T)
+                better = present & (gap < distance)
+                index[better], distance[better] = candidate[better], gap[better]
+                first = first + present
+    distance[distance > radius] = np.inf
+    return index, distance
