@@ -1,17 +1,8 @@
-"""Frame-to-frame alignment: the background's homography from the motion field, and the warp.
+"""
+Frame-to-frame alignment: the background's homography from the motion field, and the warp.
 
-The paper's first two assumptions: most vectors belong to the background, so RANSAC's consensus
-is the background's motion and the vectors it rejects are candidates for moving things. "Most"
-is counted over the image, not over vectors: a near, textured vehicle can carry more vectors
-than the road, so RANSAC runs on a spatially balanced sample (at most ``balance_per_cell`` of
-the best-matched vectors per cell of a ``balance_rows`` x ``balance_cols`` grid), then the
-model is refitted by least squares on all the vectors it explains. A fit is trusted only
-when its inliers number at least ``homography_min_inliers`` and ``min_inlier_ratio`` of the
-vectors: any 4 vectors fit a homography exactly, and RANSAC finds a consensus of 4 to 7 in a
-field of pure noise (measured at 12 to 200 vectors), which passes a ratio alone on a small one
-(4 of 13 is 0.3). A fit that cannot be trusted is reported as a status ('too_few_vectors',
-'degenerate') instead of a matrix, so a caller does not difference two frames through a warp
-the field does not support.
+A fit the field does not support is reported as a status instead of a matrix.
+See docs/monitoring.md, "Vehicle surrounding monitoring", item 1 (Alignment).
 """
 from dataclasses import dataclass
 from typing import Optional
@@ -45,9 +36,9 @@ class AlignmentConfig:
     min_inlier_ratio: float = setting(0.3, 'below this inlier fraction the fit is degenerate',
                                       0.0, 1.0)
     max_scale_change: float = setting(2.0, 'largest area change per frame a plausible background '
-                                           'warp makes at the inliers\' centre (ratio, either '
+                                           "warp makes at the inliers' centre (ratio, either "
                                            'way)', 1.01, 10.0)
-    valid_margin: int = setting(2, 'px shaved off the warped frame\'s border (interpolation '
+    valid_margin: int = setting(2, "px shaved off the warped frame's border (interpolation "
                                    'reads outside there)', 0, 50)
 
     def validate(self):
@@ -71,8 +62,12 @@ class Alignment:
 
 
 def _plausible(homography: np.ndarray, points: np.ndarray, config: AlignmentConfig) -> bool:
-    """A camera that moved between two frames cannot fold, mirror or collapse the background:
-    the warp keeps every inlier in front (same sign of w) and changes area moderately there."""
+    """
+    Return whether the homography is a plausible background warp.
+
+    A camera that moved between two frames cannot fold, mirror or collapse the background: the
+    warp keeps every inlier in front (same sign of w) and changes area moderately there.
+    """
     if not np.all(np.isfinite(homography)):
         return False
     w = points @ homography[2, :2] + homography[2, 2]
@@ -84,9 +79,11 @@ def _plausible(homography: np.ndarray, points: np.ndarray, config: AlignmentConf
 
 
 def balanced_sample(field: MotionField, rows: int, cols: int, per_cell: int) -> np.ndarray:
-    """Indices of at most per_cell best-matched (lowest distance) vectors per grid cell.
+    """
+    Return the indices of at most per_cell best-matched (lowest distance) vectors per grid cell.
 
-    The grid spans the image, or the points' extent when the field does not know its size."""
+    The grid spans the image, or the points' extent when the field does not know its size.
+    """
     points = field.prev_points
     width, height = field.image_size
     if not (width and height) and len(points):
@@ -102,11 +99,27 @@ def balanced_sample(field: MotionField, rows: int, cols: int, per_cell: int) -> 
 
 def estimate_alignment(field: MotionField, config: AlignmentConfig = None,
                        subset: np.ndarray = None) -> Alignment:
-    """RANSAC homography of the field's dominant (background) motion.
+    """
+    Fit the RANSAC homography of the field's dominant (background) motion.
+
+    The paper's first two assumptions: most vectors belong to the background, so RANSAC's
+    consensus is the background's motion and the vectors it rejects are candidates for moving
+    things. "Most" is counted over the image, not over vectors: a near, textured vehicle can
+    carry more vectors than the road, so RANSAC runs on a spatially balanced sample
+    (``balanced_sample``: at most ``balance_per_cell`` of the best-matched vectors per cell of a
+    ``balance_rows`` x ``balance_cols`` grid), then the model is refitted by least squares on
+    all the vectors it explains. A fit is trusted only when its inliers number at least
+    ``homography_min_inliers`` and ``min_inlier_ratio`` of the vectors: any 4 vectors fit a
+    homography exactly, and RANSAC finds a consensus of 4 to 7 in a field of pure noise
+    (measured at 12 to 200 vectors), which passes a ratio alone on a small one (4 of 13 is
+    0.3). A fit that cannot be trusted is reported as a status ('too_few_vectors',
+    'degenerate') instead of a matrix, so a caller does not difference two frames through a
+    warp the field does not support.
 
     ``subset``: (N,) bool, the vectors the plane is fitted on (the static scene's below the
     horizon: the road), when not all; inliers are counted among them, the inlier mask spans
-    the field."""
+    the field.
+    """
     config = (config or AlignmentConfig()).validate()
     n = len(field)
     if subset is not None:
@@ -163,8 +176,11 @@ def residuals(field: MotionField, homography: np.ndarray) -> np.ndarray:
 
 
 def background_motion(homography: np.ndarray, shape) -> np.ndarray:
-    """(H, W) float32 px each current pixel moved by since the frame the warp comes from (inf
-    where that pixel's source is at infinity)."""
+    """
+    Return how far each current pixel moved since the frame the warp comes from.
+
+    (H, W) float32 px; inf where that pixel's source is at infinity.
+    """
     height, width = shape
     inverse = np.linalg.inv(homography).astype(np.float32)
     xs = np.arange(width, dtype=np.float32)[None, :]
@@ -178,7 +194,8 @@ def background_motion(homography: np.ndarray, shape) -> np.ndarray:
 
 
 def warp_previous(previous: np.ndarray, homography: np.ndarray, margin: int = 2):
-    """The previous frame seen from the current viewpoint, and a uint8 mask (255 = has source).
+    """
+    Return the previous frame seen from the current viewpoint, and a uint8 mask (255 = has source).
 
     Pixels the warp fills from outside the previous frame have no source; the mask excludes
     them (eroded by ``margin`` so interpolated border pixels go too).

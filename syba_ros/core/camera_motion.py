@@ -1,20 +1,11 @@
-"""The camera's own motion between two frames, estimated from the whole motion field.
-
-One ``CameraMotion`` per pair: the camera's rotation (pitch, yaw, roll), the focus of expansion
-(FOE) and expansion rate of its translation, which vectors belong to the static scene
-(inliers), and the field's own noise level. Details and the choices behind them:
-docs/ego_motion.md.
-
-The model is the instantaneous motion of a pinhole camera (Longuet-Higgins and Prazdny): a
-static point at normalised image position x moves by B(x) w + s (x - e), a rotational flow
-that depends only on the rotation w, plus a translational flow radial about the FOE e whose
-rate s = Vz / Z is the point's own (its inverse time to contact, in frames). Every vector thus
-constrains only the direction of its derotated motion: it must lie along the line through e.
-Without intrinsics the focal length is taken from ``assumed_hfov_deg`` and the principal point
-is the image centre; rates then stay in px per frame.
 """
-import math
+The camera's own motion between two frames, estimated from the whole motion field.
+
+One ``CameraMotion`` per pair, fitted as the instantaneous motion of a pinhole camera.
+See docs/ego_motion.md, "The camera-motion model (one `CameraMotion` per pair)".
+"""
 from dataclasses import dataclass, replace
+import math
 from typing import Optional
 
 import numpy as np
@@ -53,7 +44,7 @@ class Intrinsics:
 
     @classmethod
     def from_matrix(cls, matrix):
-        """From a 3x3 camera matrix K (or its 9 row-major values)."""
+        """Return the intrinsics of a 3x3 camera matrix K (or its 9 row-major values)."""
         k = np.asarray(matrix, np.float64).reshape(3, 3)
         if not np.isfinite(k).all():
             raise ValueError(f'camera matrix values must be finite numbers, got '
@@ -62,7 +53,7 @@ class Intrinsics:
 
     @classmethod
     def assumed(cls, image_size, hfov_deg: float):
-        """A camera with the given horizontal field of view, its principal point centred."""
+        """Return a camera with the given horizontal field of view, its principal point centred."""
         width, height = image_size
         focal = 0.5 * width / math.tan(math.radians(0.5 * hfov_deg))
         return cls(focal, focal, 0.5 * (width - 1), 0.5 * (height - 1))
@@ -112,7 +103,19 @@ class CameraMotionConfig:
 
 @dataclass(frozen=True)
 class CameraMotion:
-    """One pair's camera motion (see the module docstring); rates are per pair of frames."""
+    """
+    One pair's camera motion; rates are per pair of frames.
+
+    The camera's rotation (pitch, yaw, roll), the focus of expansion (FOE) and expansion rate of
+    its translation, which vectors belong to the static scene (inliers), and the field's own
+    noise level. The model is the instantaneous motion of a pinhole camera (Longuet-Higgins and
+    Prazdny): a static point at normalised image position x moves by B(x) w + s (x - e), a
+    rotational flow that depends only on the rotation w, plus a translational flow radial about
+    the FOE e whose rate s = Vz / Z is the point's own (its inverse time to contact, in frames).
+    Every vector thus constrains only the direction of its derotated motion: it must lie along
+    the line through e. Without intrinsics the focal length is taken from ``assumed_hfov_deg``
+    and the principal point is the image centre; rates then stay in px per frame.
+    """
 
     status: str  # OK or TOO_FEW_VECTORS
     image_size: tuple  # (width, height) of the frames, px
@@ -187,8 +190,11 @@ def _cross(a, b):
 
 
 def _weighted_median(values: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    """Weighted median along the last axis (0 where the weights are all zero); weights
-    broadcast against values."""
+    """
+    Weighted median along the last axis (0 where the weights are all zero).
+
+    Weights broadcast against values.
+    """
     if values.ndim == 1:
         order = np.argsort(values)
         cumulative = np.cumsum(weights[order])
@@ -234,7 +240,7 @@ class _Problem:
         self.radial_min = RADIAL_MIN * max(field.image_size) / self.scale
 
     def cutoff(self, sigma: float) -> float:
-        """The error beyond which a vector is no inlier: ``inlier_sigmas`` noise levels."""
+        """Return the error beyond which a vector is no inlier: ``inlier_sigmas`` noise levels."""
         return self.config.inlier_sigmas * sigma
 
     def cell_weights(self, mask: np.ndarray) -> np.ndarray:
@@ -245,8 +251,11 @@ class _Problem:
         return weights
 
     def residuals(self, rotation, foe):
-        """(epipolar, radial, distance from the FOE, derotated motion) per vector; rotation
-        (H, 3) and foe (H, 2) give (H, N) arrays."""
+        """
+        (epipolar, radial, distance from the FOE, derotated motion) per vector.
+
+        Rotation (H, 3) and foe (H, 2) give (H, N) arrays.
+        """
         rotation = np.asarray(rotation)
         flow = (self.basis @ rotation if rotation.ndim == 1
                 else np.einsum('nij,hj->hni', self.basis, rotation))
@@ -258,24 +267,30 @@ class _Problem:
 
     @staticmethod
     def errors_of(epipolar, radial, weights, sign=None):
-        """Per-vector error of a hypothesis from its residuals: the epipolar residual, or the
-        motion towards the FOE when the scene moves away from it (and the other way round): a
-        static scene moves all one way, as all its points lie in front of the camera. The way
-        is ``sign`` (+1: away), or by default the weighted median's."""
+        """
+        Per-vector error of a hypothesis from its residuals.
+
+        The epipolar residual, or the motion towards the FOE when the scene moves away from it (and
+        the other way round): a static scene moves all one way, as all its points lie in front of
+        the camera. The way is ``sign`` (+1: away), or by default the weighted median's.
+        """
         if sign is None:
             sign = np.where(_weighted_median(radial, weights) >= 0, 1.0, -1.0)[..., None]
         return np.maximum(np.abs(epipolar), np.maximum(-sign * radial, 0.0))
 
     def rotation_only(self):
-        """The least-squares rotation of the balanced field, as if nothing translated."""
+        """Return the least-squares rotation of the balanced field, as if nothing translated."""
         weighted = self.basis * self.balance[:, None, None]
         normal = np.einsum('nij,nik->jk', weighted, self.basis)
         rhs = np.einsum('nij,ni->j', weighted, self.d)
         return np.linalg.lstsq(normal + 1e-12 * np.eye(3), rhs, rcond=None)[0]
 
     def refine(self, rotation, foe, prior_foe, sigma, sign):
-        """Alternate the rotation (lines through the FOE fixed) and the FOE (rotation fixed),
-        each a weighted least-squares step over the current inliers."""
+        """
+        Alternate the rotation (lines through the FOE fixed) and the FOE (rotation fixed).
+
+        Each is a weighted least-squares step over the current inliers.
+        """
         epipolar, radial, distance, _ = self.residuals(rotation, foe)
         previous = None
         for _ in range(REFINE_ROUNDS):
@@ -323,7 +338,8 @@ def _no_motion(field, intrinsics, calibrated, config, overlay_cells):
 def estimate_camera_motion(field: MotionField, config: CameraMotionConfig = None,
                            intrinsics: Intrinsics = None, prior: CameraMotion = None,
                            ignored_cells: np.ndarray = None) -> CameraMotion:
-    """The camera motion of one pair (see the module docstring and docs/ego_motion.md).
+    """
+    Return the camera motion of one pair (see ``CameraMotion`` and docs/ego_motion.md).
 
     ``prior``: the previous pair's motion, a starting hypothesis and the FOE's weak prior.
     ``ignored_cells``: (evidence_rows * evidence_cols,) bool, cells whose vectors ride with the
@@ -433,8 +449,11 @@ def _summary(field, problem, intrinsics, calibrated, rotation, foe, sigma, overl
 
 
 def _cell_lengths(field: MotionField, config: CameraMotionConfig, cells=None) -> np.ndarray:
-    """(cells,) the median vector length per grid cell, px (nan for an empty cell); ``cells``:
-    each vector's cell when known already."""
+    """
+    (cells,) the median vector length per grid cell, px (nan for an empty cell).
+
+    ``cells``: each vector's cell when known already.
+    """
     if cells is None:
         midpoints = 0.5 * (field.prev_points + field.cur_points)
         cells = cell_index(midpoints, field.image_size, config.evidence_rows,
@@ -444,9 +463,13 @@ def _cell_lengths(field: MotionField, config: CameraMotionConfig, cells=None) ->
 
 
 def _rotation_contradicted(problem, rotation, lengths, noise_px) -> bool:
-    """Whether at least a quarter of the occupied cells (not ignored) keep their median vector
+    """
+    Return whether the field's still cells contradict the rotation.
+
+    True when at least a quarter of the occupied cells (not ignored) keep their median vector
     within the noise where the rotation would move them (at their centres) by several noise
-    levels: then the rotation is an object's, not the camera's."""
+    levels: then the rotation is an object's, not the camera's.
+    """
     occupied = ~np.isnan(lengths) & problem.usable_cells
     if not occupied.any():
         return False
@@ -457,21 +480,28 @@ def _rotation_contradicted(problem, rotation, lengths, noise_px) -> bool:
 
 
 def robust_spread(values) -> float:
-    """The standard deviation a normal sample would have, from its median absolute deviation
-    (outliers do not inflate it)."""
+    """
+    Return the standard deviation a normal sample would have, from its median absolute deviation.
+
+    Outliers do not inflate it.
+    """
     values = np.asarray(values, np.float64)
     return 1.4826 * float(np.median(np.abs(values - np.median(values))))
 
 
 def expansion_change(previous_ends: np.ndarray, previous_expansion: np.ndarray,
                      field: MotionField, motion: CameraMotion):
-    """(median log ratio, its standard error, points) of the expansion of the same static
-    points in this pair against the previous one: the change of the camera's speed, whatever
-    the depth of the scene (a bridge overhead brings near points, not a change of speed).
+    """
+    Return the change of the camera's speed from the same static points in two pairs.
+
+    (median log ratio, its standard error, points) of the expansion of the same static points
+    in this pair against the previous one: the change of the camera's speed, whatever the depth
+    of the scene (a bridge overhead brings near points, not a change of speed).
 
     ``previous_ends`` (M, 2): the previous pair's vector ends; ``previous_expansion`` (M,) their
     expansion per frame (nan where not measured); ``motion.point_expansion`` per frame, too.
-    A vector links to the previous one that ended within ``LINK_DISTANCE`` px of its start."""
+    A vector links to the previous one that ended within ``LINK_DISTANCE`` px of its start.
+    """
     known = ~np.isnan(previous_expansion)
     current = motion.point_expansion
     if not known.any() or not np.any(~np.isnan(current)):
@@ -492,14 +522,18 @@ def expansion_change(previous_ends: np.ndarray, previous_expansion: np.ndarray,
 
 
 class CameraMotionEstimator:
-    """Camera motion over a stream: the previous pair as prior, and the cells that ride with
-    the camera (bonnet, dashboard, mirror mount, burnt-in text) learnt and ignored.
+    """
+    Camera motion over a stream.
+
+    The previous pair as prior, and the cells that ride with the camera (bonnet, dashboard, mirror
+    mount, burnt-in text) learnt and ignored.
 
     A cell counts as riding with the camera once, over at least ``overlay_pairs`` pairs in
     which the camera moved (``learn_overlay``: the classifier says which), its vectors kept
     still (median length within the noise) in ``overlay_share`` of them while it lay away from
     the FOE (far scenery near the FOE also keeps still). Evidence decays with the same time
-    constant, so a cell that starts moving is taken back."""
+    constant, so a cell that starts moving is taken back.
+    """
 
     def __init__(self, config: CameraMotionConfig = None, intrinsics: Intrinsics = None):
         self.config = (config or CameraMotionConfig()).validate()
@@ -524,7 +558,7 @@ class CameraMotionEstimator:
             self._still >= self.config.overlay_share * self._seen)
 
     def update(self, field: MotionField) -> CameraMotion:
-        """This pair's motion; the next pair takes it as its prior."""
+        """Return this pair's motion; the next pair takes it as its prior."""
         if field.image_size != self._size:
             self.reset()
             self._size = field.image_size
@@ -536,8 +570,11 @@ class CameraMotionEstimator:
         return motion
 
     def learn_overlay(self, motion: CameraMotion):
-        """Count a pair in which the camera moved (the caller decides): which cells away from
-        the FOE kept still."""
+        """
+        Count a pair in which the camera moved (the caller decides).
+
+        Records which cells away from the FOE kept still.
+        """
         config = self.config
         if config.overlay_pairs <= 0 or motion.frozen:
             return

@@ -1,10 +1,17 @@
-"""Grid cells of an image: which cell a point falls in, and per-cell medians."""
+"""
+Grid cells of an image: which cell a point falls in, and per-cell medians.
+
+See docs/architecture.md, "Files by responsibility".
+"""
 import numpy as np
 
 
 def cell_index(points: np.ndarray, image_size, rows: int, cols: int) -> np.ndarray:
-    """(N,) the cell (row-major) of each point on a rows x cols grid over an image of
-    image_size (width, height); points outside count in the nearest cell."""
+    """
+    Return the cell (row-major) of each point on a rows x cols grid over the image, as (N,).
+
+    ``image_size`` is (width, height); points outside count in the nearest cell.
+    """
     width, height = (max(side, 1) for side in image_size)
     col = np.clip((points[:, 0] * cols / width).astype(np.int64), 0, cols - 1)
     row = np.clip((points[:, 1] * rows / height).astype(np.int64), 0, rows - 1)
@@ -12,8 +19,11 @@ def cell_index(points: np.ndarray, image_size, rows: int, cols: int) -> np.ndarr
 
 
 def cell_medians(values, cells, n_cells: int, min_count: int = 1) -> np.ndarray:
-    """(n_cells,) the median of the values of each cell index, nan where a cell holds fewer
-    than min_count values."""
+    """
+    Return the median of the values of each cell index, as (n_cells,).
+
+    nan where a cell holds fewer than min_count values.
+    """
     medians = np.full(n_cells, np.nan, np.float32)
     if not len(values):
         return medians

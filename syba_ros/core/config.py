@@ -1,16 +1,23 @@
-"""Configuration fields that describe themselves: one source for defaults, ranges and help.
+"""
+Configuration fields that describe themselves: one source for defaults, ranges and help.
 
-Every tunable of the core is a dataclass field made with ``setting(...)``. Its metadata (a
-description, an inclusive range or a list of choices) serves three readers: ``check(config)``
-validates values with a one-line reason, the ROS layer turns it into parameter descriptors, and
-the docs tables are written from it. Cross-field rules stay in each config's ``validate()``.
+Every tunable of the core is a dataclass field made with ``setting(...)``, whose metadata
+``check``, the ROS parameter descriptors and the docs tables all read.
+See docs/ros_interface.md, "Parameters".
 """
 import dataclasses
 import math
 
 
 def setting(default, description, low=None, high=None, choices=None):
-    """A dataclass field with its description and valid values. Lists become tuples."""
+    """
+    Return a dataclass field with its description and valid values.
+
+    Its metadata (a description, an inclusive range or a list of choices) serves three readers:
+    ``check(config)`` validates values with a one-line reason, the ROS layer turns it into
+    parameter descriptors, and the docs tables are written from it. Cross-field rules stay in
+    each config's ``validate()``. Lists become tuples.
+    """
     if isinstance(default, list):
         default = tuple(default)
     metadata = {'description': description, 'low': low, 'high': high, 'choices': choices}
@@ -56,7 +63,10 @@ def check(config):
 
 
 def part_of(config, config_class):
-    """The ``config_class`` made of a flat config's values for that class's fields (the flat
-    configs of the pipelines inherit the configs of their stages)."""
+    """
+    Return the ``config_class`` made of a flat config's values for that class's fields.
+
+    The flat configs of the pipelines inherit the configs of their stages.
+    """
     names = [f.name for f in dataclasses.fields(config_class)]
     return config_class(**{name: getattr(config, name) for name in names})

@@ -1,30 +1,18 @@
-"""Rough depth from vector length (the paper's Figures 6(b) and 7), and time to contact.
+"""
+Rough depth from vector length (the paper's Figures 6(b) and 7), and time to contact.
 
-Points near the camera move more between frames than far ones, so the field is segmented by
-vector length, per square cell of ``cell_px``: a cell with at least ``min_vectors_per_cell``
-vectors takes the median length of its vectors, and ``thresholds_px`` turn that length into a
-class (0 = unknown or far ... len(thresholds_px) = nearest). Beyond the paper, the lengths are
-measured after the camera's rotation is taken out (``remove_rotation``, from the pair's
-camera-motion model): a turn adds about the same flow to every point whatever its depth and
-would paint every cell near, while the translation's part is the parallax depth explains.
-
-Time to contact comes from the same model: a static point's expansion about the focus of
-expansion, s per pair, is its inverse time to contact (1 / s - 1/2 pairs from the current
-frame, s being measured about the pair's midpoint), whatever the focal length or its
-distance; a cell's is the median over its inliers at least ``ttc_min_radius_px`` from the FOE
-(radii near it are dominated by noise). Known only while the model has an FOE. Details:
-docs/ego_motion.md.
+Both read the pair's camera-motion model: lengths are measured without its rotation, and the
+time to contact comes from its expansion.
+See docs/ego_motion.md, "Rough depth (Figures 6(b) and 7) and time to contact".
 """
 from dataclasses import dataclass
 from typing import Optional
 
-import cv2
 import numpy as np
 
+from .camera_motion import CameraMotion
 from .cells import cell_medians
 from .config import check, setting
-from .drawing import as_bgr
-from .camera_motion import CameraMotion
 from .motion_field import MotionField
 
 
@@ -37,8 +25,8 @@ class DepthConfig:
                                            'unknown) or a time to contact', 1, 1000)
     ttc_min_radius_px: float = setting(20.0, 'time to contact ignores vectors closer than this '
                                              'to the focus of expansion, px', 0.0, 10000.0)
-    remove_rotation: bool = setting(True, 'measure lengths after taking out the camera\'s '
-                                          'rotation (the pair\'s camera-motion model)')
+    remove_rotation: bool = setting(True, "measure lengths after taking out the camera's "
+                                          "rotation (the pair's camera-motion model)")
 
     def validate(self):
         check(self)
@@ -67,11 +55,28 @@ class DepthResult:
 
 def estimate_depth(field: MotionField, config: DepthConfig = None, period_s: float = None,
                    motion: CameraMotion = None) -> DepthResult:
-    """Depth classes per cell and pixel, and time to contact from the camera-motion model.
+    """
+    Return depth classes per cell and pixel, and time to contact from the camera-motion model.
+
+    Points near the camera move more between frames than far ones, so the field is segmented
+    by vector length, per square cell of ``cell_px``: a cell with at least
+    ``min_vectors_per_cell`` vectors takes the median length of its vectors, and
+    ``thresholds_px`` turn that length into a class (0 = unknown or far ... len(thresholds_px)
+    = nearest). Beyond the paper, the lengths are measured after the camera's rotation is
+    taken out (``remove_rotation``): a turn adds about the same flow to every point whatever
+    its depth and would paint every cell near, while the translation's part is the parallax
+    depth explains.
+
+    A static point's expansion about the focus of expansion, s per pair, is its inverse time
+    to contact (1 / s - 1/2 pairs from the current frame, s being measured about the pair's
+    midpoint), whatever the focal length or its distance; a cell's is the median over its
+    inliers at least ``ttc_min_radius_px`` from the FOE (radii near it are dominated by
+    noise). Known only while the model has an FOE.
 
     ``motion``: the pair's ``CameraMotion`` (fitted on this field); without it, or when it did
     not fit, lengths are the raw ones and every time to contact is unknown. ``period_s``, the
-    time between the pair's two frames, turns pairs into seconds (``ttc_s``)."""
+    time between the pair's two frames, turns pairs into seconds (``ttc_s``).
+    """
     config = (config or DepthConfig()).validate()
     width, height = field.image_size
     if width <= 0 or height <= 0:
@@ -114,32 +119,3 @@ def estimate_depth(field: MotionField, config: DepthConfig = None, period_s: flo
     return DepthResult(np.ascontiguousarray(classes), len(config.thresholds_px) + 1, cell_classes,
                        cell_magnitude, config.cell_px, ttc,
                        None if period_s is None else ttc * np.float32(period_s), foe, min_ttc)
-
-
-def depth_palette(n_classes: int) -> np.ndarray:
-    """(n_classes, 3) BGR uint8: class 0 dark blue, then blue -> cyan -> yellow -> red (jet)."""
-    if n_classes < 1:
-        raise ValueError(f'n_classes must be >= 1, got {n_classes}')
-    # Jet's 0 is dark blue; its pure red sits at 7/8 of the scale (beyond it turns dark red).
-    levels = np.zeros(n_classes, np.uint8)
-    if n_classes > 1:
-        levels[1:] = np.rint(np.linspace(0.875, 0.25, n_classes - 1)[::-1] * 255).astype(np.uint8)
-    return cv2.applyColorMap(levels.reshape(-1, 1), cv2.COLORMAP_JET).reshape(-1, 3)
-
-
-def colorize_depth(classes: np.ndarray, n_classes: int) -> np.ndarray:
-    """A BGR picture of a class map: dark blue for unknown/far, red for the nearest class."""
-    classes = np.asarray(classes)
-    if classes.size and int(classes.max()) >= n_classes:
-        raise ValueError(f'class {int(classes.max())} out of range for {n_classes} classes')
-    return depth_palette(n_classes)[classes]
-
-
-def overlay_depth(image: np.ndarray, result: DepthResult, alpha: float = 0.5) -> np.ndarray:
-    """The frame with its depth classes blended over it (alpha = weight of the colours)."""
-    canvas = as_bgr(image)
-    if canvas.shape[:2] != result.classes.shape:
-        raise ValueError(f'image is {canvas.shape[1]}x{canvas.shape[0]}, depth map is '
-                         f'{result.classes.shape[1]}x{result.classes.shape[0]}')
-    colours = colorize_depth(result.classes, result.n_classes)
-    return cv2.addWeighted(colours, alpha, canvas, 1.0 - alpha, 0.0)

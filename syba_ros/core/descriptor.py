@@ -1,22 +1,15 @@
-"""The SYBA descriptor: 36 cells x 9 SBI similarity measures of a binarised 30x30 region.
+"""
+The SYBA descriptor: 36 cells x 9 SBI similarity measures of a binarised 30x30 region.
 
-Exactly the paper's definition, in integer arithmetic:
-  * the feature region image (FRI) is the 30x30 block of rows y-15..y+14 and columns x-15..x+14
-    around the keypoint (x, y), taken as float32 (as the detectors give it), rounded to the
-    nearest pixel (halves round up);
-  * a pixel is 1 when it is brighter than the mean of the 900 pixels, tested exactly in
-    integers as 900 * p > sum(FRI);
-  * the binary FRI is split into 6x6 non-overlapping 5x5 cells (row-major), and each cell's SYBA
-    similarity measure (SSM) against SBI m is the number of positions that are 1 in both (0..13).
-The descriptor is the 324 SSMs, cell-major then SBI (index = 9 * cell + m), as uint8.
-Keypoints whose region does not fit inside the image are dropped and counted, never padded.
+Exactly the paper's definition, in integer arithmetic (``describe``).
+See docs/architecture.md, "Files by responsibility".
 """
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
-from .basis import SBI_SIDE, default_bank, validate_bank
+from .basis import default_bank, SBI_SIDE, validate_bank
 
 REGION_SIZE = 30
 REGION_HALF = REGION_SIZE // 2
@@ -57,7 +50,8 @@ def region_fits(points: np.ndarray, image_shape) -> np.ndarray:
 
 
 def binary_regions(gray: np.ndarray, origins: np.ndarray) -> np.ndarray:
-    """(K, 30, 30) uint8 binary FRIs: 1 where a pixel is brighter than its region's mean.
+    """
+    (K, 30, 30) uint8 binary FRIs: 1 where a pixel is brighter than its region's mean.
 
     For integers, 900 p > sum exactly when p > floor(sum / 900), so the test runs on the
     pixels' own dtype against one integer threshold per region.
@@ -74,7 +68,8 @@ def binary_regions(gray: np.ndarray, origins: np.ndarray) -> np.ndarray:
 
 
 def similarity_measures(binary: np.ndarray, bank: np.ndarray) -> np.ndarray:
-    """SSMs (K, 36, M) of binary FRIs (K, 30, 30): per cell and SBI, the ones they share.
+    """
+    Return the SSMs (K, 36, M) of binary FRIs (K, 30, 30): per cell and SBI, the ones they share.
 
     The FRIs are transposed once (pixel-major, keypoints along rows), so pixel (r, q) of every
     cell is a (6, 6, K) view whose rows run over the keypoints; an SBI's measures for all
@@ -107,7 +102,23 @@ def check_gray(gray: np.ndarray) -> np.ndarray:
 
 
 def describe(gray: np.ndarray, points: np.ndarray, bank: np.ndarray = None) -> DescribedKeypoints:
-    """SYBA descriptors of the keypoints whose region fits in the image."""
+    """
+    Return the SYBA descriptors of the keypoints whose region fits in the image.
+
+    Exactly the paper's definition, in integer arithmetic:
+
+    * the feature region image (FRI) is the 30x30 block of rows y-15..y+14 and columns
+      x-15..x+14 around the keypoint (x, y), taken as float32 (as the detectors give it),
+      rounded to the nearest pixel (halves round up);
+    * a pixel is 1 when it is brighter than the mean of the 900 pixels, tested exactly in
+      integers as 900 * p > sum(FRI);
+    * the binary FRI is split into 6x6 non-overlapping 5x5 cells (row-major), and each cell's
+      SYBA similarity measure (SSM) against SBI m is the number of positions that are 1 in both
+      (0..13).
+
+    The descriptor is the 324 SSMs, cell-major then SBI (index = 9 * cell + m), as uint8.
+    Keypoints whose region does not fit inside the image are dropped and counted, never padded.
+    """
     gray = check_gray(gray)
     points = np.asarray(points, np.float32).reshape(-1, 2)
     bank = default_bank() if bank is None else bank

@@ -1,27 +1,22 @@
-"""Ego-motion class of every frame pair, with abrupt-motion warnings.
-
-The default ``method: model`` reads the pair's camera-motion model (``camera_motion``),
-pooled over the last ``evidence_pairs`` pairs: a significant expansion whose focus of
-expansion lies in view is ``approaching`` (contraction: ``receding``), a significant turn
-whose image motion outweighs the translation's is ``pan_right``/``pan_left``, neither is
-``stationary``; ``uncertain`` only when the model is not determined. A frozen pair (a
-repeated frame) holds the previous class. Abrupt motion is a sudden change of the yaw, pitch
-or expansion rate beyond what the recent history and the pair's noise explain.
-``method: table1`` is the paper's histogram rule (``table1``). Details: docs/ego_motion.md.
 """
-import math
+Ego-motion class of every frame pair, with abrupt-motion warnings.
+
+The default ``method: model`` reads the pair's camera-motion model; ``method: table1`` is the
+paper's histogram rule. See docs/ego_motion.md, "Classes (`method: model`, the default)".
+"""
 from collections import deque
 from dataclasses import dataclass, field as dataclass_field, replace
+import math
 from typing import Optional
 
 import numpy as np
 
-from .camera_motion import (CameraMotion, CameraMotionConfig, CameraMotionEstimator, Intrinsics,
-                            expansion_change, robust_spread)
+from .camera_motion import (CameraMotion, CameraMotionConfig, CameraMotionEstimator,
+                            expansion_change, Intrinsics, robust_spread)
 from .config import check, part_of, setting
 from .motion_field import MotionField
-from .table1 import (TABLE_1, HalfHistograms, Table1Config, circular_mean_deg, decide,
-                     half_histograms, pooled, wrap_deg)
+from .table1 import (circular_mean_deg, decide, half_histograms, HalfHistograms, pooled,
+                     Table1Config, TABLE_1, wrap_deg)
 from .timing import FrameClock
 
 MOTIONS = ('pan_left', 'pan_right', 'approaching', 'receding', 'stationary', 'uncertain')
@@ -34,20 +29,20 @@ Z_CAP = 3.0  # a pair's expansion counts up to this many min_z in a window
 
 @dataclass(frozen=True)
 class EgoMotionConfig(CameraMotionConfig, Table1Config):
-    method: str = setting('model', 'classification: the camera-motion model, or the paper\'s '
-                                   'Table 1 on the halves\' histograms', choices=METHODS)
+    method: str = setting('model', "classification: the camera-motion model, or the paper's "
+                                   "Table 1 on the halves' histograms", choices=METHODS)
     evidence_pairs: int = setting(5, 'model: recent pairs whose evidence a decision pools',
                                   1, 100)
     min_z: float = setting(5.0, 'model: standard errors (pooled) an expansion or a turn needs '
                                 'to count as motion', 1.0, 100.0)
-    foe_margin: float = setting(0.1, 'model: an expansion is the camera\'s own only while its '
+    foe_margin: float = setting(0.1, "model: an expansion is the camera's own only while its "
                                      'focus lies within the image grown by this share of its '
-                                     'size (else it is an object\'s)', 0.0, 10.0)
+                                     "size (else it is an object's)", 0.0, 10.0)
     min_turn_rate_deg_s: float = setting(3.0, 'model: slowest yaw rate called a turn, deg/s '
                                               '(without intrinsics: from the assumed field of '
                                               'view)', 0.0, 360.0)
     turn_dominance: float = setting(1.0, 'model: a turn is the class when its image motion is '
-                                         'at least this multiple of the translation\'s', 0.0,
+                                         "at least this multiple of the translation's", 0.0,
                                     1000.0)
     max_held_pairs: int = setting(2, 'model: frozen pairs in a row (repeated frames) that hold '
                                      'the previous class; beyond them the camera stopped', 0,
@@ -59,7 +54,7 @@ class EgoMotionConfig(CameraMotionConfig, Table1Config):
     abrupt_sigmas: float = setting(6.0, 'model: abrupt when the yaw or pitch rate, or the '
                                         'speed, changes from one pair to the next by more than '
                                         'this many robust spreads of the recent changes and '
-                                        'the pairs\' noise', 1.0, 1000.0)
+                                        "the pairs' noise", 1.0, 1000.0)
     min_abrupt_rate_deg_s: float = setting(5.0, 'model: smallest change of the yaw or pitch '
                                                 'rate that is abrupt, deg/s', 0.0, 1000.0)
     min_abrupt_expansion: float = setting(0.5, 'model: smallest change of the expansion rate '
@@ -68,7 +63,7 @@ class EgoMotionConfig(CameraMotionConfig, Table1Config):
     magnitude_jump_ratio: float = setting(2.5, 'table1: abrupt when the median vector length '
                                                'changes by this factor against history', 1.01,
                                           1000.0)
-    orientation_jump_deg: float = setting(60.0, 'table1: abrupt when a half\'s peak turns by '
+    orientation_jump_deg: float = setting(60.0, "table1: abrupt when a half's peak turns by "
                                                 'more than this against history, deg', 1.0,
                                           180.0)
 
@@ -144,8 +139,11 @@ class _Sample:
 
 
 def check_field(field: MotionField) -> MotionField:
-    """The field, or ValueError when it cannot be classified (callers check before they
-    change any state for it)."""
+    """
+    Return the field, or raise ValueError when it cannot be classified.
+
+    Callers check before they change any state for it.
+    """
     if len(field) and field.image_size[0] <= 0:
         raise ValueError('motion field has vectors but no image size: the halves need its width')
     return field
@@ -167,7 +165,8 @@ def _sample(camera: CameraMotion, baseline: int, period_s: float, config) -> _Sa
 
 
 def model_abrupt_reasons(current: _Sample, history, config: EgoMotionConfig) -> list:
-    """Why ``current`` breaks with ``history`` (earlier samples); [] if it doesn't:
+    """
+    Why ``current`` breaks with ``history`` (earlier samples); [] if it doesn't.
 
     * a yaw or pitch rate that changes from the previous pair's by more than
       ``abrupt_sigmas`` robust spreads (of the history's pair-to-pair changes, with the pairs'
@@ -177,7 +176,8 @@ def model_abrupt_reasons(current: _Sample, history, config: EgoMotionConfig) -> 
       ``min_abrupt_expansion``, departing from the recent ratios by more than
       ``abrupt_sigmas`` robust spreads (of the history, with the pair's standard error): hard
       braking, a crash.
-    Nothing fires before ``min_history`` pairs of history."""
+    Nothing fires before ``min_history`` pairs of history.
+    """
     if len(history) < config.min_history:
         return []
     reasons = []
@@ -199,7 +199,8 @@ def model_abrupt_reasons(current: _Sample, history, config: EgoMotionConfig) -> 
 
 
 def table1_abrupt_reasons(current: EgoMotionResult, history, config: EgoMotionConfig) -> list:
-    """Why ``current`` (a raw Table-1 pair) breaks with ``history`` (earlier raw pairs):
+    """
+    Why ``current`` (a raw Table-1 pair) breaks with ``history`` (earlier raw pairs).
 
     * class flip: more than half of the history holds one class (not uncertain) and the
       current pair is another class that is not uncertain;
@@ -238,21 +239,26 @@ def table1_abrupt_reasons(current: EgoMotionResult, history, config: EgoMotionCo
 
 
 def _own(sample: _Sample) -> bool:
-    """Whether a pair's expansion can be the camera's: its FOE (when known) in view and its
-    rotation not contradicted by cells that keep still."""
+    """
+    Whether a pair's expansion can be the camera's.
+
+    Its FOE (when known) in view and its rotation not contradicted by cells that keep still.
+    """
     camera = sample.camera
     return (camera.foe is None or sample.foe_inside) and not camera.rotation_contradicted
 
 
 def _model_decision(window, config: EgoMotionConfig, direction: Optional[str]):
-    """(motion, confidence, pooled z of the expansion) from the recent samples.
+    """
+    (motion, confidence, pooled z of the expansion) from the recent samples.
 
     The expansion is the camera's own while the latest known FOE lies in view and the rotation
     is not contradicted. ``direction``: the last translation class decided (approaching or
     receding), which an ambiguous window keeps: the static scene moves significantly in most
     pairs, but the sign of its expansion flips between them (a scene mostly hidden by traffic
     that moves along), and a car does not reverse its direction of travel from one frame to
-    the next."""
+    the next.
+    """
     latest = window[-1]
     if not latest.camera.ok or latest.camera.cells < MIN_CELLS:
         return 'uncertain', 0.0, NAN
@@ -296,22 +302,22 @@ def _model_decision(window, config: EgoMotionConfig, direction: Optional[str]):
 def _result(motion, confidence, method, histograms: HalfHistograms, peaks, edges,
             sample: Optional[_Sample], z, baseline, repeated=False) -> EgoMotionResult:
     if sample is None or not sample.camera.ok:
-        model = dict(yaw_px=NAN, pitch_px=NAN, yaw_deg_s=NAN, pitch_deg_s=NAN, roll_deg_s=NAN,
-                     foe=None, expansion_rate=NAN, time_to_contact_s=NAN, noise_px=NAN,
-                     inliers=0, z_expansion=NAN, calibrated=False,
-                     camera=None if sample is None else sample.camera)
+        model = {'yaw_px': NAN, 'pitch_px': NAN, 'yaw_deg_s': NAN, 'pitch_deg_s': NAN,
+                 'roll_deg_s': NAN, 'foe': None, 'expansion_rate': NAN,
+                 'time_to_contact_s': NAN, 'noise_px': NAN, 'inliers': 0, 'z_expansion': NAN,
+                 'calibrated': False, 'camera': None if sample is None else sample.camera}
     else:
         camera = sample.camera
         calibrated = camera.calibrated
-        model = dict(yaw_px=sample.yaw_px, pitch_px=sample.pitch_px,
-                     yaw_deg_s=sample.yaw_deg_s if calibrated else NAN,
-                     pitch_deg_s=sample.pitch_deg_s if calibrated else NAN,
-                     roll_deg_s=sample.roll_deg_s if calibrated else NAN, foe=camera.foe,
-                     expansion_rate=sample.expansion_rate,
-                     time_to_contact_s=(1.0 / sample.expansion_per_s
-                                        if sample.expansion_per_s > 0 else NAN),
-                     noise_px=camera.noise_px, inliers=int(camera.inliers.sum()),
-                     z_expansion=z, calibrated=calibrated, camera=camera)
+        model = {'yaw_px': sample.yaw_px, 'pitch_px': sample.pitch_px,
+                 'yaw_deg_s': sample.yaw_deg_s if calibrated else NAN,
+                 'pitch_deg_s': sample.pitch_deg_s if calibrated else NAN,
+                 'roll_deg_s': sample.roll_deg_s if calibrated else NAN, 'foe': camera.foe,
+                 'expansion_rate': sample.expansion_rate,
+                 'time_to_contact_s': (1.0 / sample.expansion_per_s
+                                       if sample.expansion_per_s > 0 else NAN),
+                 'noise_px': camera.noise_px, 'inliers': int(camera.inliers.sum()),
+                 'z_expansion': z, 'calibrated': calibrated, 'camera': camera}
     n_moving = histograms.n_left + histograms.n_right
     return EgoMotionResult(motion, float(confidence), method, histograms.n_vectors,
                            baseline_frames=baseline, repeated_frame=repeated,
@@ -324,13 +330,24 @@ def _result(motion, confidence, method, histograms: HalfHistograms, peaks, edges
 
 
 class EgoMotionClassifier:
-    """Per-pair classification over a stream (see the module docstring).
+    """
+    Per-pair classification over a stream.
+
+    The default ``method: model`` reads the pair's camera-motion model (``camera_motion``),
+    pooled over the last ``evidence_pairs`` pairs: a significant expansion whose focus of
+    expansion lies in view is ``approaching`` (contraction: ``receding``), a significant turn
+    whose image motion outweighs the translation's is ``pan_right``/``pan_left``, neither is
+    ``stationary``; ``uncertain`` only when the model is not determined. A frozen pair (a
+    repeated frame) holds the previous class. Abrupt motion is a sudden change of the yaw,
+    pitch or expansion rate beyond what the recent history and the pair's noise explain.
+    ``method: table1`` is the paper's histogram rule (``table1``).
 
     ``update(field, stamp_ns, previous_stamp_ns)``: the stamps of the pair's two frames give
     its time span and, against the stream's frame period (``FrameClock``), its baseline in
     frames, so rates are per frame and per second whatever frames the producer skipped.
     ``intrinsics`` (``camera_motion.Intrinsics``) make the rates angles; without them the
-    rotation stays in px per frame."""
+    rotation stays in px per frame.
+    """
 
     def __init__(self, config: EgoMotionConfig = None, intrinsics: Intrinsics = None):
         self.config = (config or EgoMotionConfig()).validate()
@@ -345,7 +362,7 @@ class EgoMotionClassifier:
 
     @intrinsics.setter
     def intrinsics(self, intrinsics: Optional[Intrinsics]):
-        """New intrinsics: the model's prior and learnt cells start over."""
+        """Set new intrinsics: the model's prior and learnt cells start over."""
         if intrinsics != self.camera.intrinsics:
             self.camera.intrinsics = intrinsics
             self.camera.reset()
@@ -423,8 +440,12 @@ class EgoMotionClassifier:
         return result
 
     def held(self) -> Optional[EgoMotionResult]:
-        """The last result, held for a repeated frame (one the producer skipped, or a frozen
-        pair): marked ``repeated_frame``, never abrupt; None before the first pair."""
+        """
+        Return the last result, held for a repeated frame.
+
+        A repeated frame is one the producer skipped, or a frozen pair. Marked
+        ``repeated_frame``, never abrupt; None before the first pair.
+        """
         if self._last is None:
             return None
         return replace(self._last, repeated_frame=True, abrupt=False, abrupt_reason='')

@@ -1,41 +1,8 @@
-"""What a tracked vehicle is doing, from its image position and motion (forward camera).
+"""
+What a tracked vehicle is doing, from its image position and motion (forward camera).
 
-Regions: the ego lane is a triangle from the vanishing point (``vanishing_x``, ``horizon`` as
-fractions of the image) widening to ``ego_lane_width`` (fraction of the image width) at the
-bottom row. A box's bottom centre (where it meets the road) gets a lateral offset ``o``: 0 on
-the lane centre, +-1 on the lane edges, +-2 about the neighbouring lane centres. ``o`` does not
-change as a vehicle recedes along its lane, so lateral motion in ``o`` means a lane change.
-
-Rules, first match wins (rates per frame, over the last ``window`` boxes of the track):
-
-* ``approaching_from_behind``: on a side (``|o| > 1``), the box touches that side (or the
-  bottom) of the image within ``edge_margin`` px, its inner edge moves inwards faster than
-  ``min_speed`` and it is not receding: a vehicle entering the view from behind, faster than
-  the ego vehicle. Receding wins: one that enters with its bottom in view and that bottom
-  already rising (moving ahead) reads as ``passing`` from its first frame.
-* ``changing_lane``: clear of the image border, within ``1 + lane_margin`` of the lane centre
-  (the default covers the neighbouring lanes' centres) and ``|o|`` falls faster than
-  ``min_lateral_rate``: moving across into the ego lane ahead, until it keeps to its line; a
-  vehicle already inside the ego lane that drifts towards its centre counts too, before
-  ``slowing_ahead``.
-* ``slowing_ahead``: in the ego lane (``|o| <= 1``) and growing faster than ``min_scale_rate``:
-  closing in on the ego vehicle.
-* ``passing``: on a side and receding, i.e. moving ahead of the ego vehicle (shrinking faster
-  than ``min_scale_rate``, or its bottom centre moving towards the vanishing point faster than
-  ``min_speed`` and within ``lane_angle`` of the line to it: along its lane, at constant
-  ``o``, where a sideways slide is not; a box held by the image border has only its bottom
-  row for that, rising towards the horizon).
-* otherwise ``moving_vehicle``.
-
-A track's event is the most frequent of its last ``window`` frame events, so once a track has
-that many, one noisy box does not flip it. Severity is ``ERROR`` for a vehicle ahead in or
-moving into the ego lane (``slowing_ahead``, ``changing_lane``: the events that close in on
-the ego vehicle's path) when the time to contact from the scale change (the box's size over
-its growth rate) is below ``ttc_error_s`` and the track has a full window of events, else
-``WARN``: a young track's growth rate comes from its first few boxes, and one box's jitter
-(6 % in size) reads as well under a second to contact. A vehicle passing or in a side lane is
-never an ERROR: its box also grows as it enters the view or jitters (a 2 % growth per frame at
-25 Hz reads as 2 s to contact), and it is not on the ego vehicle's path.
+Each frame's event comes from the box's lateral offset in the ego lane and its rates; a track's
+event is the vote of its last frames. See docs/monitoring.md, "Design notes: core/events.py".
 """
 from collections import Counter, deque
 from dataclasses import dataclass
@@ -68,7 +35,7 @@ class EventConfig:
                                           'closing in or moving ahead', 0.0001, 1.0)
     min_speed: float = setting(1.0, 'image motion that counts as moving in a direction, '
                                     'px/frame', 0.0, 100.0)
-    lane_angle: float = setting(15.0, 'passing: most angle between a box\'s bottom-centre motion '
+    lane_angle: float = setting(15.0, "passing: most angle between a box's bottom-centre motion "
                                       'and the line to the vanishing point for it to recede '
                                       'along its lane, deg', 0.0, 90.0)
     edge_margin: int = setting(4, 'px from the image border that count as touching it', 0, 100)
@@ -82,8 +49,11 @@ class EventConfig:
 
 
 def lateral_offset(x: float, y: float, image_size, config: EventConfig) -> float:
-    """Offset of road point (x, y) from the ego lane centre, in lane half-widths (x, y may be
-    arrays of points)."""
+    """
+    Return the offset of road point (x, y) from the ego lane centre, in lane half-widths.
+
+    x, y may be arrays of points.
+    """
     width, height = image_size
     horizon = config.horizon * height
     depth = np.maximum(y - horizon, 1.0) / max(height - horizon, 1.0)
@@ -155,7 +125,7 @@ class EventClassifier:
         return next(e for e in reversed(votes) if counts[e] == best)
 
     def level(self, track_id: int, event: str, ttc_s: float) -> str:
-        """ERROR or WARN for a track's event (see the module docstring)."""
+        """Return ERROR or WARN for a track's event (docs/monitoring.md, item 4, Events)."""
         settled = len(self.votes.get(track_id, ())) >= self.config.window
         closing = event in IN_PATH and np.isfinite(ttc_s) and ttc_s < self.config.ttc_error_s
         return ERROR if settled and closing else WARN

@@ -1,11 +1,13 @@
-"""Frames in, motion fields out: keypoints -> SYBA descriptors -> mutual-best matches.
+"""
+Frames in, motion fields out: keypoints -> SYBA descriptors -> mutual-best matches.
 
 ``MotionFieldEstimator`` remembers the previous frame's described keypoints, so every frame is
 detected and described once, whether it arrives from a topic, a bag or a folder.
+See docs/benchmark.md, "What is measured", and docs/ego_motion.md, "Nuisances of real footage".
 """
-import time
 from collections import deque
 from dataclasses import dataclass
+import time
 from typing import Optional
 
 import cv2
@@ -13,15 +15,17 @@ import numpy as np
 
 from .basis import default_bank, validate_bank
 from .config import check, setting
-from .descriptor import REGION_HALF, DescribedKeypoints, describe, region_fits
-from .keypoints import KeypointConfig, detect
-from .matcher import MatchConfig, match_codes, thermometer_codes
+from .descriptor import describe, DescribedKeypoints, region_fits, REGION_HALF
+from .images import Gray8, to_gray
+from .keypoints import detect, KeypointConfig
+from .matcher import match_codes, MatchConfig, thermometer_codes
 from .motion_field import MotionField
 
 
 @dataclass(frozen=True)
 class FieldConfig(KeypointConfig, MatchConfig):
-    """Every knob of the motion-field pipeline, flat (the node's parameters mirror it).
+    """
+    Every knob of the motion-field pipeline, flat (the node's parameters mirror it).
 
     A frame that repeats the last one kept (``skip_repeated``: frame-rate conversion repeats
     every 5th or 6th frame of a 25 or 24 fps source) gives no field: pairing it would show a
@@ -50,7 +54,7 @@ class FieldConfig(KeypointConfig, MatchConfig):
                                                'further than this from its previous point, px',
                                           0.05, 10.0)
     refine_window: int = setting(9, 'Lucas-Kanade window side for the polish, px (odd)', 3, 31)
-    keyframe_frames: int = setting(1, 'most frames a field may span: while a field\'s motion '
+    keyframe_frames: int = setting(1, "most frames a field may span: while a field's motion "
                                       'stays under keyframe_motion_px, the next frame is '
                                       'matched against the same older frame (1 = consecutive '
                                       'pairs only)', 1, 30)
@@ -62,7 +66,7 @@ class FieldConfig(KeypointConfig, MatchConfig):
                                         'conversion): the next frame pairs with the one kept')
     repeated_ratio: float = setting(0.1, 'a frame repeats the last one kept when their mean '
                                          'absolute difference is under this share of the '
-                                         'stream\'s recent median difference', 0.001, 1.0)
+                                         "stream's recent median difference", 0.001, 1.0)
 
     def validate(self):
         check(self)
@@ -83,64 +87,22 @@ class FrameFeatures:
     # (see Gray8); None for a uint8 frame, whose gray8 is the frame on no stream's scale
 
 
-def to_gray(image: np.ndarray) -> np.ndarray:
-    """Single-channel view of an image: uint8/uint16 gray, BGR or BGRA become gray."""
-    image = np.asarray(image)
-    if image.dtype not in (np.uint8, np.uint16) or image.size == 0:  # before OpenCV sees it
-        raise ValueError(f'need a non-empty uint8/uint16 image, got {image.dtype} {image.shape}')
-    if image.ndim == 3 and image.shape[2] == 1:
-        image = image[:, :, 0]
-    if image.ndim == 3 and image.shape[2] in (3, 4):
-        code = cv2.COLOR_BGR2GRAY if image.shape[2] == 3 else cv2.COLOR_BGRA2GRAY
-        image = cv2.cvtColor(image, code)
-    if image.ndim != 2 or image.dtype not in (np.uint8, np.uint16):
-        raise ValueError(f'need a uint8/uint16 gray, BGR or BGRA image, got {image.dtype} '
-                         f'{image.shape}')
-    return image
-
-
-class Gray8:
-    """uint16 -> uint8 with one scale for a whole stream, so that frames compare.
-
-    Each frame is shifted right by the bits above 8 of the largest value seen since the last
-    reset (a 12-bit sensor: >> 4) instead of being stretched to its own range: Lucas-Kanade
-    and frame differencing compare gray levels across frames. uint8 passes through.
-    """
-
-    def __init__(self):
-        self.bits = 8
-
-    def observe(self, gray: np.ndarray):
-        """Widen the stream's scale to hold this frame's values."""
-        if gray.dtype != np.uint8 and gray.size:
-            self.bits = max(self.bits, int(gray.max()).bit_length())
-
-    def convert(self, gray: np.ndarray) -> np.ndarray:
-        """The frame on the stream's current scale (observe it first)."""
-        if gray.dtype == np.uint8:
-            return gray
-        return (gray >> (self.bits - 8)).astype(np.uint8)
-
-    def __call__(self, gray: np.ndarray) -> np.ndarray:
-        self.observe(gray)
-        return self.convert(gray)
-
-    def reset(self):
-        self.bits = 8
-
-
 def detect_describable(gray8: np.ndarray, config: KeypointConfig):
-    """The pipeline's keypoints: bucketed, and only where a SYBA region fits in the image."""
+    """Return the pipeline's keypoints: bucketed, and only where a SYBA region fits."""
     return detect(gray8, config, valid=lambda p: region_fits(p, gray8.shape), border=REGION_HALF)
 
 
 class RepeatDetector:
-    """Whether a frame repeats the last one kept: their mean absolute difference (at a quarter
-    of the resolution, which averages the sensor and compression noise) is under ``ratio``
-    times the median of the last ``RECENT`` differences between kept frames. A repeated frame
-    differs from its original by re-encoding noise alone, tens of times less than consecutive
-    frames of a moving camera; a still camera's frames all differ little, so none stands
-    out. No frame is judged before ``MIN_RECENT`` differences are known."""
+    """
+    Whether a frame repeats the last one kept.
+
+    Their mean absolute difference (at a quarter of the resolution, which averages the sensor and
+    compression noise) is under ``ratio`` times the median of the last ``RECENT`` differences
+    between kept frames. A repeated frame differs from its original by re-encoding noise alone,
+    tens of times less than consecutive frames of a moving camera; a still camera's frames all
+    differ little, so none stands out. No frame is judged before ``MIN_RECENT`` differences are
+    known.
+    """
 
     RECENT = 9
     MIN_RECENT = 3
@@ -173,12 +135,14 @@ class RepeatDetector:
 
 
 class MotionFieldEstimator:
-    """Stateful SYBA motion-field estimator over a stream of frames.
+    """
+    Stateful SYBA motion-field estimator over a stream of frames.
 
     Each field runs from the reference frame (the keyframe) to the frame pushed. After a push,
     ``kept`` says whether that frame became the reference of the next field, ``repeated``
     whether it was skipped as a repeat (``push`` then returned None), and ``baseline`` how
-    many frames pushed the field spans (repeats not counted)."""
+    many frames pushed the field spans (repeats not counted).
+    """
 
     def __init__(self, config: FieldConfig = None, bank: np.ndarray = None):
         self.config = (config or FieldConfig()).validate()
@@ -247,10 +211,12 @@ class MotionFieldEstimator:
                            motion.distance[keep], motion.gap[keep], motion.image_size)
 
     def push(self, image: np.ndarray) -> Optional[MotionField]:
-        """Field from the previous frame to this one; None for the first frame after a reset
-        and for a repeated frame (``repeated``).
+        """
+        Return the field from the previous frame to this one.
 
-        A frame that raises is not kept: the next one pairs with the frame before it."""
+        None for the first frame after a reset and for a repeated frame (``repeated``).
+        A frame that raises is not kept: the next one pairs with the frame before it.
+        """
         start = time.perf_counter()
         gray = to_gray(image)
         gray8 = self._gray8(gray)
@@ -284,7 +250,10 @@ class MotionFieldEstimator:
 
 
 def resolved(field: MotionField, least_px: float) -> bool:
-    """Whether a field's motion is long enough to keep its start as the next field's: the
-    upper quartile of its vector lengths reaches ``least_px`` (the upper quartile, as vectors
-    that ride with the camera, a bonnet or burnt-in text, stay at zero whatever the speed)."""
+    """
+    Whether a field's motion is long enough to keep its start as the next field's.
+
+    The upper quartile of its vector lengths reaches ``least_px`` (the upper quartile, as vectors
+    that ride with the camera, a bonnet or burnt-in text, stay at zero whatever the speed).
+    """
     return bool(len(field)) and float(np.percentile(field.magnitude, 75)) >= least_px

@@ -1,18 +1,8 @@
-"""Keypoint detection with grid bucketing.
+"""
+Keypoint detection with grid bucketing.
 
-Detectors (all in pip OpenCV 4.x):
-  * ``harris``: Harris corners (the paper's choice for hardware): local maxima of OpenCV's
-    Harris response (3x3 Sobel, 3x3 block, k = 0.04) over an odd square of about ``min_distance``
-    px (at least 3), above ``quality`` x the strongest of them;
-  * ``gftt``: Shi-Tomasi minimum-eigenvalue corners, same selection;
-  * ``fast``: FAST-9 with non-maximum suppression;
-  * ``akaze`` and ``sift``: scale-aware detectors. (SURF, the paper's detector, is patented and
-    only in opencv-contrib's non-free build, so it is not offered.)
-SYBA describes a fixed 30x30 region whatever the detector's scale; scale-aware detectors only
-change where the points are.
-
-Bucketing divides the image into a grid and keeps the strongest points of each cell, so the
-field covers the whole image instead of piling onto textured patches.
+Harris, Shi-Tomasi, FAST, AKAZE or SIFT points, bucketed so the field covers the whole image.
+See docs/benchmark.md, "What is measured".
 """
 from dataclasses import dataclass
 
@@ -57,8 +47,11 @@ def _response(image, harris):
 
 
 def local_maxima(gray8, harris=True, side=3, quality=0.0, wanted=None):
-    """Pixels (N, 2) whose response is positive, the largest of its side x side square and
-    above ``quality`` x the strongest such pixel, and their responses (N,).
+    """
+    Return the local maxima of the corner response, (N, 2) pixels and (N,) responses.
+
+    A pixel is a local maximum when its response is positive, the largest of its side x side
+    square and above ``quality`` x the strongest such pixel.
 
     ``wanted`` = (left, top, right, bottom) limits the pixels to [left, right) x [top, bottom)
     (the floor follows the strongest of them); the rest of the image only gives context.
@@ -99,7 +92,8 @@ def local_maxima(gray8, harris=True, side=3, quality=0.0, wanted=None):
 
 
 def _corners(gray8, config, harris, border=0):
-    """Local maxima of the corner response above the floor, with the response as strength.
+    """
+    Local maxima of the corner response above the floor, with the response as strength.
 
     The floor is ``quality`` x the strongest of these corners. With a border, only corners where
     points are wanted (border <= x <= width - border, likewise y) count, and the response is
@@ -134,7 +128,21 @@ def _opencv_keypoints(detector, gray8):
 
 
 def detect(gray8: np.ndarray, config: KeypointConfig, valid=None, border=0):
-    """Points (N, 2) float32 and responses (N,), bucketed and capped at max_keypoints.
+    """
+    Return points (N, 2) float32 and responses (N,), bucketed and capped at max_keypoints.
+
+    Detectors (all in pip OpenCV 4.x):
+
+    * ``harris``: Harris corners (the paper's choice for hardware): local maxima of OpenCV's
+      Harris response (3x3 Sobel, 3x3 block, k = 0.04) over an odd square of about
+      ``min_distance`` px (at least 3), above ``quality`` x the strongest of them;
+    * ``gftt``: Shi-Tomasi minimum-eigenvalue corners, same selection;
+    * ``fast``: FAST-9 with non-maximum suppression;
+    * ``akaze`` and ``sift``: scale-aware detectors. (SURF, the paper's detector, is patented
+      and only in opencv-contrib's non-free build, so it is not offered.)
+
+    SYBA describes a fixed 30x30 region whatever the detector's scale; scale-aware detectors
+    only change where the points are.
 
     ``valid`` is an optional predicate on points (e.g. "the descriptor region fits") applied
     before bucketing, so no cell's quota is spent on points that would be thrown away.
@@ -161,13 +169,16 @@ def detect(gray8: np.ndarray, config: KeypointConfig, valid=None, border=0):
 
 
 def bucket(points, responses, image_shape, rows, cols, max_count):
-    """Indices of the points to keep: the strongest of each grid cell, max_count in all.
+    """
+    Return the indices of the points to keep: the strongest of each grid cell, max_count in all.
 
-    Each cell may keep max_count / cells points; quota a sparse cell leaves unused goes to the
-    strongest remaining points anywhere, so textureless cells do not shrink the field. With
-    more cells than max_count, each cell offers its strongest point and the max_count strongest
-    of these are kept; when fewer cells than max_count hold points, the rest of the quota goes
-    to the strongest points left, as above.
+    Bucketing divides the image into a grid and keeps the strongest points of each cell, so the
+    field covers the whole image instead of piling onto textured patches. Each cell may keep
+    max_count / cells points; quota a sparse cell leaves unused goes to the strongest remaining
+    points anywhere, so textureless cells do not shrink the field. With more cells than max_count,
+    each cell offers its strongest point and the max_count strongest of these are kept; when fewer
+    cells than max_count hold points, the rest of the quota goes to the strongest points left, as
+    above.
     """
     n = len(points)
     if n <= max_count:

@@ -1,24 +1,8 @@
-"""Mutual-best L1 matching of SYBA descriptors, as the paper defines it.
+"""
+Mutual-best L1 matching of SYBA descriptors, as the paper defines it.
 
-Feature i of the previous frame and j of the current frame match when j is i's nearest
-descriptor (L1) and i is j's. Each match carries the gap between i's best and second-best L1
-distance in the current frame: a small gap means an ambiguous match, and thresholds on it (or on
-the best/second ratio) trade matches for precision. When i has no second candidate, the gap is
-measured against the largest possible distance (324 x 13).
-
-Beyond the paper, an optional search radius R keeps only candidate pairs whose image positions
-are at most R px apart (a point moves at most R px between consecutive frames). Candidates are
-pruned before any distance is computed (vertical strips, then OpenCV's matcher mask); "best"
-then means best within the radius, in both directions, and so does the second best the gap is
-measured to (the paper's is over the whole frame: for a match it would make too, the gap can
-only grow). With no radius the result is exactly brute force. Ties go to the lower index, as
-with numpy's argmin. The ratio test (``max_ratio``) is also beyond the paper, off by default.
-
-The L1 distance is computed exactly, as a Hamming distance: each SSM v (0..13) becomes a
-13-bit thermometer code (v of its bits set, see ``thermometer_codes``), so
-|a - b| = popcount(code(a) xor code(b)).
-OpenCV's Hamming kernel is vectorised (XOR + popcount, as hardware would do it) while its uint8
-L1 kernel is not; on 1000 x 1000 descriptors this is about 3x faster, with identical results.
+Beyond the paper, an optional search radius prunes candidates, and the L1 distance is computed
+exactly as a Hamming distance of thermometer codes. See docs/benchmark.md, "What is measured".
 """
 from dataclasses import dataclass
 
@@ -58,7 +42,8 @@ class Matches:
         return len(self.prev_idx)
 
     def select(self, keep):
-        return Matches(self.prev_idx[keep], self.cur_idx[keep], self.distance[keep], self.gap[keep])
+        return Matches(self.prev_idx[keep], self.cur_idx[keep], self.distance[keep],
+                       self.gap[keep])
 
 
 def _empty():
@@ -81,17 +66,22 @@ def radius_mask(prev_points, cur_points, radius):
 
 
 def _code_bytes(ssm_count):
-    """Bytes of one descriptor's codes: 8 + 4 + 1 bits per SSM, byte-aligned per part, then
-    zero-padded to a multiple of 16 bytes (OpenCV's Hamming kernel counts a ragged tail byte by
-    byte: 528 bytes measure faster than 527)."""
+    """
+    Bytes of one descriptor's codes.
+
+    8 + 4 + 1 bits per SSM, byte-aligned per part, then zero-padded to a multiple of 16 bytes
+    (OpenCV's Hamming kernel counts a ragged tail byte by byte: 528 bytes measure faster than 527).
+    """
     return -(-(ssm_count + ssm_count // 2 + -(-ssm_count // 8)) // 16) * 16
 
 
 def _checked_ssms(descriptors) -> np.ndarray:
-    """(K, even count <= 324) uint8 SSMs of 0..13, or ValueError; checked before any cast wraps.
+    """
+    Return (K, even count <= 324) uint8 SSMs of 0..13, or raise ValueError before a cast wraps.
 
     At most 324 (36 cells x 9 SBIs): a gap without a second candidate is measured against
-    MAX_DISTANCE = 324 x 13, which a longer descriptor could exceed."""
+    MAX_DISTANCE = 324 x 13, which a longer descriptor could exceed.
+    """
     descriptors = np.asarray(descriptors)
     if (descriptors.ndim != 2 or descriptors.shape[1] % 2
             or descriptors.shape[1] > DESCRIPTOR_LENGTH):
@@ -110,7 +100,12 @@ _MID = ((1 << np.clip(_LEVELS - 8, 0, 4)) - 1).astype(np.uint8)  # of min(max(v 
 
 
 def thermometer_codes(descriptors: np.ndarray) -> np.ndarray:
-    """(K, 324) SSMs -> (K, 528) bytes whose Hamming distances are the SSMs' L1 distances.
+    """
+    (K, 324) SSMs -> (K, 528) bytes whose Hamming distances are the SSMs' L1 distances.
+
+    The L1 distance is computed exactly, as a Hamming distance: OpenCV's Hamming kernel is
+    vectorised (XOR + popcount, as hardware would do it) while its uint8 L1 kernel is not; on
+    1000 x 1000 descriptors this is about 3x faster, with identical results.
 
     SSM v (0..13) is cut at 8 and 12 into three thermometer codes of 8, 4 and 1 bits, each with
     its low bits set up to the part of v it covers; |a - b| is the sum of the parts'
@@ -159,7 +154,8 @@ def _bound_mask(query_bound, train_bound):
 
 def _nearest(query_desc, train_desc, k, query_points=None, train_points=None, radius=0.0,
              query_bound=None, train_bound=None):
-    """Best-k train indices and distances per query row of codes, optionally within radius px.
+    """
+    Best-k train indices and distances per query row of codes, optionally within radius px.
 
     With a radius, queries are cut into vertical strips (one radius wide, at least
     ``_MIN_STRIP`` px so a small radius does not cost a Python loop of many strips); a strip
@@ -206,7 +202,8 @@ def _nearest(query_desc, train_desc, k, query_points=None, train_points=None, ra
 
 
 def _mutual(prev_codes, cur_codes, prev_points, cur_points, radius, best_idx, best_dist):
-    """(previous, current) index pairs that are each other's best, previous index ascending.
+    """
+    (previous, current) index pairs that are each other's best, previous index ascending.
 
     Only current points that some previous point chose can be mutual, each with its closest
     chooser i (lowest index among equals) at distance t. A previous point i' that did not
@@ -233,7 +230,24 @@ def _mutual(prev_codes, cur_codes, prev_points, cur_points, radius, best_idx, be
 
 def match(prev_desc, cur_desc, prev_points=None, cur_points=None,
           config: MatchConfig = MatchConfig()) -> Matches:
-    """Mutual-best L1 matches between two descriptor sets (uint8 SSMs, one row each)."""
+    """
+    Return the mutual-best L1 matches between two descriptor sets (uint8 SSMs, one row each).
+
+    Feature i of the previous frame and j of the current frame match when j is i's nearest
+    descriptor (L1) and i is j's. Each match carries the gap between i's best and second-best L1
+    distance in the current frame: a small gap means an ambiguous match, and thresholds on it
+    (or on the best/second ratio) trade matches for precision. When i has no second candidate,
+    the gap is measured against the largest possible distance (324 x 13).
+
+    Beyond the paper, an optional search radius R keeps only candidate pairs whose image
+    positions are at most R px apart (a point moves at most R px between consecutive frames).
+    Candidates are pruned before any distance is computed (vertical strips, then OpenCV's
+    matcher mask); "best" then means best within the radius, in both directions, and so does
+    the second best the gap is measured to (the paper's is over the whole frame: for a match it
+    would make too, the gap can only grow). With no radius the result is exactly brute force.
+    Ties go to the lower index, as with numpy's argmin. The ratio test (``max_ratio``) is also
+    beyond the paper, off by default.
+    """
     return match_codes(thermometer_codes(prev_desc), thermometer_codes(cur_desc),
                        prev_points, cur_points, config)
 

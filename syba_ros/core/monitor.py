@@ -1,26 +1,27 @@
-"""Vehicle surrounding monitoring: alignment -> detection -> tracking -> events, per frame pair.
+"""
+Vehicle surrounding monitoring: alignment -> detection -> tracking -> events, per frame pair.
 
-The facade the CLI, the benchmark and the surround_monitor node share. One ``MonitorConfig``
-holds every parameter flat (the node's parameters mirror it); each stage reads its own part.
+The facade the CLI, the benchmark and the surround_monitor node share; one flat ``MonitorConfig``
+holds every stage's parameters. See docs/monitoring.md, "Vehicle surrounding monitoring".
 """
 from collections import deque
 from dataclasses import dataclass, replace
 from typing import Optional
 
-import cv2
 import numpy as np
 
 from .alignment import (Alignment, AlignmentConfig, background_motion, estimate_alignment,
                         warp_previous)
+from .background import BackgroundModel, camera_is_still
 from .config import check, part_of, setting
-from .detection import (BackgroundModel, DetectionConfig, Detections, ResidualChains,
-                        camera_is_still, detect, road_rate)
-from .drawing import as_bgr
+from .detection import detect, Detections
+from .detection_config import DetectionConfig
 from .ego_motion import EgoMotionClassifier, EgoMotionConfig
-from .events import ERROR, EventClassifier, EventConfig, lateral_offset, time_to_contact
-from .field_estimator import Gray8, to_gray
-from .timing import FrameClock
+from .events import EventClassifier, EventConfig, lateral_offset, time_to_contact
+from .images import Gray8, to_gray
+from .motion_cues import ResidualChains, road_rate
 from .motion_field import MotionField
+from .timing import FrameClock
 from .tracking import Tracker, TrackerConfig
 
 
@@ -30,16 +31,18 @@ ROAD_MEMORY = 30  # pairs a road rate is used for after the field last measured 
 @dataclass(frozen=True)
 class MonitorConfig(AlignmentConfig, DetectionConfig, TrackerConfig, EventConfig,
                     EgoMotionConfig):
-    """Every knob of the monitor, flat: alignment, detection, tracking and event parameters.
+    """
+    Every knob of the monitor, flat: alignment, detection, tracking and event parameters.
 
-    Longer baselines, so that a vehicle moving a pixel a frame (closing in slowly, far ahead)
-    changes enough to show: with a still camera the current frame is differenced against the
-    frame ``difference_span`` pairs back (through the chained homographies), at the price of a
-    box spanning its last positions. With a moving camera each pixel below the horizon uses the
-    frame furthest back, up to ``moving_span`` pairs, through which the background moved at most
-    ``span_motion`` px (see ``SurroundMonitor._reference``), and the outlier vectors that
-    confirm a candidate are judged on their residuals summed over up to ``moving_span`` pairs
-    (``detection.ResidualChains``)."""
+    The node's parameters mirror it; each stage reads its own part (``part``). Longer baselines, so
+    that a vehicle moving a pixel a frame (closing in slowly, far ahead) changes enough to show:
+    with a still camera the current frame is differenced against the frame ``difference_span``
+    pairs back (through the chained homographies), at the price of a box spanning its last
+    positions. With a moving camera each pixel below the horizon uses the frame furthest back, up
+    to ``moving_span`` pairs, through which the background moved at most ``span_motion`` px (see
+    ``SurroundMonitor._reference``), and the outlier vectors that confirm a candidate are judged on
+    their residuals summed over up to ``moving_span`` pairs (``motion_cues.ResidualChains``).
+    """
 
     difference_span: int = setting(3, 'still camera: pairs back the current frame is '
                                       'differenced against (homographies chained)', 1, 10)
@@ -65,7 +68,7 @@ class MonitorConfig(AlignmentConfig, DetectionConfig, TrackerConfig, EventConfig
         return self
 
     def part(self, config_class):
-        """The stage config made of this config's values for that stage's fields."""
+        """Return the stage config made of this config's values for that stage's fields."""
         return part_of(self, config_class)
 
 
@@ -91,7 +94,7 @@ class MonitorResult:
     homography: Optional[np.ndarray]  # 3x3 previous -> current, None unless status is 'ok'
     inliers: int
     inlier_ratio: float
-    detections: list  # detection.Box, this pair's candidates after the cue combination
+    detections: list  # boxes.Box, this pair's candidates after the cue combination
     warnings: list  # VehicleWarning for the confirmed tracks seen this frame
     difference_mask: np.ndarray  # uint8 HxW, 255 = changed
     camera_still: bool = False
@@ -119,13 +122,14 @@ class SurroundMonitor:
         span = max(self.config.difference_span, self.config.moving_span)
         self._past = deque(maxlen=span)  # (previous gray, its homography onto the next frame)
         self._chains = ResidualChains(self.config.moving_span)
-        self._road, self._road_age = float('nan'), 0  # detection.road_rate, per frame
+        self._road, self._road_age = float('nan'), 0  # motion_cues.road_rate, per frame
         self._background = (BackgroundModel(self.config.background_frames,
                                             self.config.background_warmup)
                             if self.config.background_frames else None)
 
     def _reference(self, gray, still: bool):
-        """The earlier frames warped onto the current one, and where they have a source.
+        """
+        Return the earlier frames warped onto the current one, and where they have a source.
 
         A still camera differences against the frame ``difference_span`` pairs back. A moving
         camera takes, per pixel below the horizon, the frame furthest back (up to
@@ -133,7 +137,8 @@ class SurroundMonitor:
         ``span_motion`` px: far ahead, near the focus of expansion, slow relative motion adds
         up over the pairs; up close, where the road moves fast, chained warps magnify its
         texture and displace a vehicle's ghost, and above the horizon the road's homography
-        does not hold static structure (trees, hills), so consecutive frames are used there."""
+        does not hold static structure (trees, hills), so consecutive frames are used there.
+        """
         margin = self.alignment_config.valid_margin
         chained, homography = [], np.eye(3)
         for frame, step in reversed(self._past):
@@ -176,22 +181,27 @@ class SurroundMonitor:
                       residual, still, self._background, camera, road, in_path)
 
     def _persistent(self, track) -> bool:
-        """Whether a track has been seen for ``warn_after_s``: a pole, a lane mark or a patch
-        of parallax rarely holds together that long, a vehicle does. Until the stream's
-        frame period is known only a zero wait passes."""
+        """
+        Whether a track has been seen for ``warn_after_s``.
+
+        A pole, a lane mark or a patch of parallax rarely holds together that long, a vehicle does.
+        Until the stream's frame period is known only a zero wait passes.
+        """
         wait = self.config.warn_after_s
         seen_s = (track.last_frame - track.first_frame) * self._clock.period_s
         return wait <= 0 or (np.isfinite(seen_s) and seen_s >= wait - 1e-9)
 
     def _align(self, field: MotionField, motion: str, camera, focus) -> tuple:
-        """(the background's Alignment, whether the camera stands still) of a pair.
+        """
+        Return (the background's Alignment, whether the camera stands still) of a pair.
 
         With a camera model the camera is still when the ego-motion class (which weighs the
         recent pairs) is stationary and the static scene's median vector in this pair stays
         under ``still_motion``, the precision a pixel-wise background model needs (a jolted
         still camera is not still for it); a moving camera's homography is the road's, fitted
         on the static scene below the horizon. Without a model, the homography is fitted on
-        the whole field and its inliers decide."""
+        the whole field and its inliers decide.
+        """
         limit = self.detection_config.still_motion
         if camera is None:
             alignment = estimate_alignment(field, self.alignment_config)
@@ -206,8 +216,12 @@ class SurroundMonitor:
         return estimate_alignment(field, self.alignment_config, road), still
 
     def _focus(self, shape, camera):
-        """The focus of expansion: the camera model's when it has one, else the configured
-        vanishing point (``vanishing_x``, ``horizon``)."""
+        """
+        Return the focus of expansion.
+
+        The camera model's when it has one, else the configured vanishing point (``vanishing_x``,
+        ``horizon``).
+        """
         if camera is not None and camera.foe is not None:
             return camera.foe
         height, width = shape
@@ -226,11 +240,13 @@ class SurroundMonitor:
 
     def update(self, prev_image, image, field: MotionField, stamp_ns: int,
                previous_stamp_ns: int = None) -> MonitorResult:
-        """One frame pair: prev_image -> image with the field between them; stamp of image.
+        """
+        One frame pair: prev_image -> image with the field between them; stamp of image.
 
         ``previous_stamp_ns`` (prev_image's stamp) says when a pair was skipped: if it is not
         the last update's stamp, the chain of earlier frames and vectors cannot continue into
-        this pair (tracks and a still camera's background model carry on)."""
+        this pair (tracks and a still camera's background model carry on).
+        """
         bits = self._gray8.bits
         prev_gray, gray = to_gray(prev_image), to_gray(image)
         self._gray8.observe(prev_gray)
@@ -249,7 +265,7 @@ class SurroundMonitor:
             self.reset()  # a new resolution: no track, frame or vote carries over
         self._frame_shape = gray.shape
         if self._gray8.bits != bits:
-            self._forget()  # the frames kept were made on the stream's old 16-bit scale
+            self._forget()  # the frames kept were made on the stream's narrower 16-bit scale
         if previous_stamp_ns is not None and previous_stamp_ns != self._clock.last_stamp_ns:
             self._break_chain()
         frames = self._clock.tick(stamp_ns)
@@ -280,33 +296,3 @@ class SurroundMonitor:
                                            track.vy, track.scale_rate, ttc, track.age))
         return MonitorResult(alignment.status, alignment.homography, alignment.inliers,
                              alignment.inlier_ratio, boxes, warnings, mask, still)
-
-
-LEVEL_COLOURS = {'WARN': (0, 200, 255), ERROR: (0, 0, 255)}
-CANDIDATE_COLOUR = (160, 160, 160)
-
-
-def draw_monitor(image: np.ndarray, result: MonitorResult, inset_fraction: float = 0.25):
-    """The frame with candidate boxes (grey), tracked vehicles (orange WARN, red ERROR) labelled
-    with id and event, the alignment status, and the difference mask as a top-right inset."""
-    canvas = as_bgr(image)
-    height, width = canvas.shape[:2]
-    for box in result.detections:
-        cv2.rectangle(canvas, (box.x, box.y), (box.x + box.width, box.y + box.height),
-                      CANDIDATE_COLOUR, 1)
-    for warning in result.warnings:
-        colour = LEVEL_COLOURS[warning.level]
-        top_left = (int(warning.x), int(warning.y))
-        cv2.rectangle(canvas, top_left, (int(warning.x + warning.width),
-                                         int(warning.y + warning.height)), colour, 2)
-        cv2.putText(canvas, f'#{warning.track_id} {warning.event}',
-                    (top_left[0], max(top_left[1] - 4, 12)), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
-                    colour, 1, cv2.LINE_AA)
-    cv2.putText(canvas, f'{result.status} inliers {result.inliers} ({result.inlier_ratio:.0%})',
-                (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
-    inset_w, inset_h = max(int(width * inset_fraction), 1), max(int(height * inset_fraction), 1)
-    inset = cv2.resize(result.difference_mask, (inset_w, inset_h),
-                       interpolation=cv2.INTER_AREA)
-    canvas[:inset_h, width - inset_w:] = cv2.cvtColor(inset, cv2.COLOR_GRAY2BGR)
-    cv2.rectangle(canvas, (width - inset_w, 0), (width - 1, inset_h), (255, 255, 255), 1)
-    return canvas

@@ -1,9 +1,8 @@
-"""The sparse motion field between two frames: a value type.
+"""
+The sparse motion field between two frames: a value type.
 
-Orientation follows the paper: the angle between the vector and the image's vertical axis
-pointing up, 0 = straight up, positive clockwise (pointing right = +90, left = -90, down = 180),
-in (-180, 180]. Image y grows downwards, so a vector (u, v) has orientation atan2(u, -v).
-A zero-length vector has orientation 0; consumers filter by magnitude first.
+Orientation follows the paper's convention (``orientation_deg``).
+See docs/ros_interface.md, "`motion_field` (sensor_msgs/PointCloud2)", for the topic's layout.
 """
 from dataclasses import dataclass, field
 
@@ -14,8 +13,14 @@ HASH_STRIDE = 1 << 32  # row stride of the cell keys that hash points
 
 
 def orientation_deg(u, v) -> np.ndarray:
-    """Paper-convention orientation of displacement (u, v) in degrees, in (-180, 180]; 0 for a
-    vector that did not move (arctan2 of +-0 would give +-180)."""
+    """
+    Return the paper-convention orientation of displacement (u, v) in degrees, in (-180, 180].
+
+    The angle between the vector and the image's vertical axis pointing up, 0 = straight up,
+    positive clockwise (pointing right = +90, left = -90, down = 180). Image y grows downwards,
+    so a vector (u, v) has orientation atan2(u, -v). A zero-length vector has orientation 0
+    (arctan2 of +-0 would give +-180); consumers filter by magnitude first.
+    """
     u, v = np.asarray(u, np.float64), np.asarray(v, np.float64)
     angle = np.degrees(np.arctan2(u, -v))
     return np.where((u == 0) & (v == 0), 0.0, np.where(angle <= -180.0, 180.0, angle))
@@ -38,8 +43,8 @@ class MotionField:
                   np.shape(self.distance), np.shape(self.gap))
         if shapes != ((n, 2), (n, 2), (n,), (n,)):
             raise ValueError(f'inconsistent motion field arrays: {shapes}')
-        kinds = {np.asarray(a).dtype.kind for a in (self.prev_points, self.cur_points,
-                                                     self.distance, self.gap)}
+        kinds = {np.asarray(a).dtype.kind
+                 for a in (self.prev_points, self.cur_points, self.distance, self.gap)}
         if n and not kinds <= set('biuf'):  # object, complex or text arrays fail later, oddly
             raise ValueError(f'motion field arrays must be real numbers, got kinds {kinds}')
         size = self.image_size
@@ -65,8 +70,11 @@ class MotionField:
         return cls(cur - uv, cur, distance, gap, tuple(image_size))
 
     def made_on(self, image_shape) -> bool:
-        """Whether the field can belong to frames of image_shape (h, w, ...): its size is
-        theirs, or not known."""
+        """
+        Return whether the field can belong to frames of image_shape (h, w, ...).
+
+        Its size is theirs, or not known.
+        """
         return self.image_size in ((0, 0), (image_shape[1], image_shape[0]))
 
     def __len__(self):
@@ -88,24 +96,24 @@ class MotionField:
         return orientation_deg(u, v)
 
     def finite(self):
-        """The field without vectors whose ends or displacement are NaN or infinite."""
+        """Return the field without vectors whose ends or displacement are NaN or infinite."""
         keep = (np.isfinite(self.prev_points).all(axis=1)
                 & np.isfinite(self.cur_points).all(axis=1)
                 & np.isfinite(self.displacement).all(axis=1))
         return self if keep.all() else self.select(keep)
 
     def select(self, keep):
-        """A field with only the vectors picked by a boolean mask or index array."""
+        """Return a field with only the vectors picked by a boolean mask or index array."""
         return MotionField(self.prev_points[keep], self.cur_points[keep], self.distance[keep],
                            self.gap[keep], self.image_size, dict(self.stats))
 
-    def reversed(self):
-        """The same vectors from the current frame back to the previous one."""
+    def reversed(self):  # noqa: A003 (a MotionField method, not the builtin)
+        """Return the same vectors from the current frame back to the previous one."""
         return MotionField(self.cur_points, self.prev_points, self.distance, self.gap,
                            self.image_size, dict(self.stats))
 
     def mirrored(self):
-        """The field of the left-right mirrored frames (x -> width - 1 - x)."""
+        """Return the field of the left-right mirrored frames (x -> width - 1 - x)."""
         width = self.image_size[0]
         flip = np.array([-1.0, 1.0], np.float32)
         shift = np.array([width - 1, 0.0], np.float32)
@@ -114,10 +122,13 @@ class MotionField:
 
 
 def nearest_within(queries: np.ndarray, points: np.ndarray, radius: float = LINK_DISTANCE):
-    """(index, distance) of each query's nearest point within radius (distance inf where
-    none): points are hashed into cells of the radius, and each query looks in its cell's
-    3 x 3 neighbourhood. How consecutive fields chain: a vector continues the one of the
-    previous pair that ended within ``LINK_DISTANCE`` of its start."""
+    """
+    Return (index, distance) of each query's nearest point within radius (inf where none).
+
+    Points are hashed into cells of the radius, and each query looks in its cell's 3 x 3
+    neighbourhood. How consecutive fields chain: a vector continues the one of the previous pair
+    that ended within ``LINK_DISTANCE`` of its start.
+    """
     index = np.zeros(len(queries), np.int64)
     distance = np.full(len(queries), np.inf)
     if not len(points) or not len(queries):

@@ -1,15 +1,11 @@
-"""The paper's Table 1: ego-motion from the orientation histograms of the field's two halves.
-
-The field is split into a left and a right half at ``split_x`` of the width (by the midpoint of
-each vector, so a reversed field keeps every vector in its half). Vectors shorter than the
-magnitude floor do not vote. Each half gets a circular histogram of orientation (0 = up,
-clockwise positive) and its peak gives the row: pan_right (-90, -90), pan_left (+90, +90),
-approaching (-90, +90), receding (+90, -90). The rules beyond the paper (stationary,
-uncertain, support, confidence) are in docs/ego_motion.md. ``EgoMotionClassifier`` runs
-this as ``method: table1``; the camera-motion model is the default.
 """
-import math
+The paper's Table 1: ego-motion from the orientation histograms of the field's two halves.
+
+``EgoMotionClassifier`` runs this as ``method: table1``; the camera-motion model is the default.
+See docs/ego_motion.md, "Table 1 (`method: table1`)".
+"""
 from dataclasses import dataclass
+import math
 
 import numpy as np
 
@@ -42,8 +38,8 @@ class Table1Config:
                                            'direction of the densest sector this wide (one bin '
                                            'width = the plain histogram peak), deg',
                                      1.0, 180.0)
-    min_support: float = setting(0.5, 'table1: weakest share of a half\'s votes within the '
-                                      'tolerance of its row\'s direction; below it the pair is '
+    min_support: float = setting(0.5, "table1: weakest share of a half's votes within the "
+                                      "tolerance of its row's direction; below it the pair is "
                                       'uncertain', 0.0, 1.0)
     min_vectors: int = setting(10, 'fewest vectors in the field for a decision (table1: also '
                                    'fewest moving vectors per half)', 1, 100000)
@@ -64,10 +60,13 @@ class Table1Config:
 
     @property
     def bin_edges_deg(self) -> np.ndarray:
-        """Bin edges, circular and symmetric about 0 (a field and its mirror image vote alike).
-        When the width divides 180, -90 and +90 are bin centres, so a pure pan falls in the
-        middle of one bin rather than on the edge of two; otherwise 0 is. The first edge lies
-        in [-180, -180 + width); the last bin ends 360 after it, wrapping round."""
+        """
+        Bin edges, circular and symmetric about 0 (a field and its mirror image vote alike).
+
+        When the width divides 180, -90 and +90 are bin centres, so a pure pan falls in the middle
+        of one bin rather than on the edge of two; otherwise 0 is. The first edge lies in [-180,
+        -180 + width); the last bin ends 360 after it, wrapping round.
+        """
         width = self.bin_width_deg
         offset = 90.0 - 0.5 * width if (180.0 / width).is_integer() else 0.5 * width
         first = -180.0 + (offset + 180.0) % width
@@ -95,13 +94,20 @@ class Table1Decision:
 
 
 def wrap_deg(angle):
-    """Angle in (-180, 180]."""
+    """Return the angle wrapped into (-180, 180]."""
     wrapped = np.mod(np.asarray(angle, np.float64) + 180.0, 360.0) - 180.0
     return np.where(wrapped == -180.0, 180.0, wrapped)
 
 
 def half_histograms(field: MotionField, config: Table1Config) -> HalfHistograms:
-    """The two halves' orientation histograms of a field with a known width."""
+    """
+    Return the two halves' orientation histograms of a field with a known width.
+
+    The field is split into a left and a right half at ``split_x`` of the width (by the midpoint
+    of each vector, so a reversed field keeps every vector in its half). Vectors shorter than
+    the magnitude floor do not vote. Each half gets a circular histogram of orientation (0 = up,
+    clockwise positive), whose peak gives the half's direction in Table 1's row (``decide``).
+    """
     field = field.finite()  # a vector that overflowed says nothing about the camera
     magnitude = field.magnitude
     orientation = field.orientation_deg
@@ -131,7 +137,8 @@ def pooled(histograms) -> HalfHistograms:
 
 
 def _sector_overlap(edges: np.ndarray, centre_deg, half_width_deg: float) -> np.ndarray:
-    """Fraction of each bin inside the circular sector centre +- half width.
+    """
+    Fraction of each bin inside the circular sector centre +- half width.
 
     One centre gives (bins,); an array of centres gives (centres, bins).
     """
@@ -154,7 +161,8 @@ def sector_share(histogram: np.ndarray, edges: np.ndarray, centre_deg: float,
 
 
 def histogram_peak_deg(histogram: np.ndarray, edges: np.ndarray, window_deg: float) -> float:
-    """Where the votes of a circular histogram concentrate, in deg.
+    """
+    Where the votes of a circular histogram concentrate, in deg.
 
     The densest window_deg-wide sector is found by sliding it over the bin centres, and the
     peak is the circular mean of the bin centres inside it, weighted by their votes: a narrow
@@ -186,7 +194,13 @@ def _direction(peak_deg: float, tolerance_deg: float):
 
 
 def decide(histograms: HalfHistograms, config: Table1Config) -> Table1Decision:
-    """Table 1 and the rules beyond it (stationary, uncertain, support) on the histograms."""
+    """
+    Apply Table 1 and the rules beyond it (stationary, uncertain, support) to the histograms.
+
+    The halves' peaks give the row: pan_right (-90, -90), pan_left (+90, +90), approaching
+    (-90, +90), receding (+90, -90). The rules beyond the paper (stationary, uncertain,
+    support, confidence) are in docs/ego_motion.md, "Table 1 (`method: table1`)".
+    """
     edges = config.bin_edges_deg
     n_moving = histograms.n_left + histograms.n_right
     halves = ((histograms.left_histogram, histograms.n_left),

@@ -1,12 +1,18 @@
-"""The time base of a stream of frames: how long a frame lasts, from the stamps alone."""
-import math
+"""
+The time base of a stream of frames: how long a frame lasts, from the stamps alone.
+
+See docs/monitoring.md, "Vehicle surrounding monitoring", item 4 (Events), on how the tracks
+count time in frames of the stream.
+"""
 from collections import deque
+import math
 
 import numpy as np
 
 
 class FrameClock:
-    """The time between updates in frames of the stream, and how long a frame lasts.
+    """
+    The time between updates in frames of the stream, and how long a frame lasts.
 
     A frame lasts the median of the recent intervals between updates that look like one
     frame: of the last ``INTERVALS``, leaving out near-duplicates (under half their median),
@@ -19,7 +25,8 @@ class FrameClock:
     are no whole multiples (a 25 Hz camera thinned to 10 Hz: 80, 120, 80 ms). An update counts
     as at least half a frame (a near-duplicate stamp would magnify the boxes' jitter into
     rates); the first counts as one, as does one whose stamp is not after the last.
-    ``period_s`` (seconds per frame, nan before two updates) is estimated once per tick."""
+    ``period_s`` (seconds per frame, nan before two updates) is estimated once per tick.
+    """
 
     INTERVALS = 9
     MIN_FRAMES = 0.5
@@ -30,7 +37,7 @@ class FrameClock:
         self._intervals = deque(maxlen=self.INTERVALS)
 
     def tick(self, stamp_ns: int) -> float:
-        """Frames since the last update (at least ``MIN_FRAMES``)."""
+        """Return the frames since the last update (at least ``MIN_FRAMES``)."""
         frames = 1.0
         if self.last_stamp_ns is not None and stamp_ns > self.last_stamp_ns:
             interval = (stamp_ns - self.last_stamp_ns) * 1e-9

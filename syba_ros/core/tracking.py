@@ -1,14 +1,8 @@
-"""Frame-to-frame association of detection boxes into tracks.
+"""
+Frame-to-frame association of detection boxes into tracks.
 
-Greedy matching, best pairs first, against each track's box moved on by its velocity: by IoU,
-then (for small or fast boxes that no longer overlap) by centroid distance within
-``centroid_gate`` box sizes. A track keeps its id while it is missed for at most
-``max_missed`` frames (the difference cue blinks when a vehicle pauses against the background;
-frames lost in the stream count) and ends cleanly after that: one not found on the first
-update after a longer gap ends rather than be guessed far along its velocity. Velocity and
-scale change are exponentially smoothed per-frame rates; across a missed frame the change is
-spread over the frames elapsed, and an update may span several frames, or a fraction of one
-(the caller says how many: frames lost in the stream, or a stream thinned unevenly).
+Greedy matching against each track's predicted box (``Tracker``).
+See docs/monitoring.md, "Vehicle surrounding monitoring", item 3 (Tracking).
 """
 from collections import deque
 from dataclasses import dataclass, field
@@ -62,7 +56,7 @@ class Track:
 
 
 def iou_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """IoU of every (x, y, w, h) row of a with every row of b."""
+    """Return the IoU of every (x, y, w, h) row of a with every row of b."""
     if not len(a) or not len(b):
         return np.zeros((len(a), len(b)))
     ax0, ay0, aw, ah = (a[:, i:i + 1] for i in range(4))
@@ -86,6 +80,21 @@ def greedy_pairs(score: np.ndarray, allowed: np.ndarray):
 
 
 class Tracker:
+    """
+    Greedy association of each frame's boxes with the tracks, best pairs first.
+
+    Boxes are matched against each track's box moved on by its velocity: by IoU, then (for
+    small or fast boxes that do not overlap their prediction) by centroid distance within
+    ``centroid_gate`` box sizes. A track keeps its id while it is missed for at most
+    ``max_missed`` frames (the difference cue blinks when a vehicle pauses against the
+    background; frames lost in the stream count) and ends cleanly after that: one not found on
+    the first update after a longer gap ends rather than be guessed far along its velocity.
+    Velocity and scale change are exponentially smoothed per-frame rates; across a missed frame
+    the change is spread over the frames elapsed, and an update may span several frames, or a
+    fraction of one (the caller says how many: frames lost in the stream, or a stream thinned
+    unevenly).
+    """
+
     def __init__(self, config: TrackerConfig = None):
         self.config = (config or TrackerConfig()).validate()
         self.reset()
@@ -133,9 +142,12 @@ class Tracker:
         track.boxes.append((self.frame, box))
 
     def update(self, boxes, frames: float = 1.0) -> list:
-        """Advance ``frames`` frames (more than 1 when frames were lost; fractions for a stream
-        whose intervals are no whole frames) with this frame's (x, y, w, h) boxes; returns
-        the ended tracks."""
+        """
+        Advance ``frames`` frames with this frame's (x, y, w, h) boxes; return the ended tracks.
+
+        ``frames`` is more than 1 when frames were lost, and a fraction for a stream whose
+        intervals are no whole frames.
+        """
         boxes = np.asarray(boxes, float).reshape(-1, 4)
         if not (np.isfinite(boxes).all() and (boxes[:, 2:] > 0).all()):
             raise ValueError('boxes need finite coordinates and a positive width and height')

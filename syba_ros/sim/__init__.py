@@ -1,1 +1,5 @@
-"""Synthetic scenes with exact ground truth, for tests and benchmarks."""
+"""
+Synthetic scenes with exact ground truth, for tests and benchmarks.
+
+See docs/architecture.md, "Layers".
+"""

@@ -1,11 +1,8 @@
-"""Synthetic motion fields of a camera driving through a static scene, with exact ground truth.
+"""
+Synthetic motion fields of a camera driving through a static scene, with exact ground truth.
 
-A pinhole camera (x right, y down, z forward) moves through a cloud of static points by a
-given yaw rate and speed per frame; every point is projected exactly into each frame (a real
-rotation, not the instantaneous model), with its own Gaussian pixel noise per frame, so the
-end of one pair's vector is the start of the next pair's: the fields link as a real stream's
-do. Points that fall behind the camera or leave the view are respawned ahead. Used by the
-ego-motion benchmark (steps in yaw rate or speed) and the tests.
+Used by the ego-motion benchmark (steps in yaw rate or speed) and the tests.
+See docs/ego_motion.md, "Evaluation" (the abrupt-motion warnings on synthetic drives).
 """
 from dataclasses import dataclass
 
@@ -39,8 +36,18 @@ def yaw_matrix(angle: float) -> np.ndarray:
 
 
 def drive(yaw_rates, speeds, config: DriveConfig = DriveConfig()) -> list:
-    """The MotionField of every pair of a drive: pair k turns the heading by yaw_rates[k] (rad,
-    > 0 right) while moving speeds[k] m along it (half before, half after the turn)."""
+    """
+    Return the MotionField of every pair of a drive.
+
+    Pair k turns the heading by yaw_rates[k] (rad, > 0 right) while moving speeds[k] m along it
+    (half before, half after the turn).
+
+    A pinhole camera (x right, y down, z forward) moves through a cloud of static points; every
+    point is projected exactly into each frame (a real rotation, not the instantaneous model),
+    with its own Gaussian pixel noise per frame, so the end of one pair's vector is the start of
+    the next pair's: the fields link as a real stream's do. Points that fall behind the camera
+    or leave the view are respawned ahead.
+    """
     rng = np.random.default_rng(config.seed)
     low, high = np.array(SCENE).T
 

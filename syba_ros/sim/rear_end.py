@@ -1,18 +1,8 @@
-"""Rear-end replays of forward-collision-warning tests, with exact geometry.
+"""
+Rear-end replays of forward-collision-warning tests, with exact geometry.
 
-The three car-to-car rear cases of the FCW test protocols (Euro NCAP AEB car-to-car, the US
-NCAP FCW confirmation test), driven in the synthetic road scene (``sim.scene``): the ego car at
-a constant ``ego_kmh`` towards a lead car in its lane that is
-
-* ``stationary``: stopped;
-* ``slower``: driving at a constant 20 km/h;
-* ``braking``: driving at the ego's speed 40 m ahead, then braking at 4 m/s^2 to a stop;
-
-and a control, ``same_speed``: the lead car 30 m ahead at the ego's speed, which no warning
-may flag as closing in. A case starts ``start_ttc_s`` before contact (``braking``: 1 s before
-the lead brakes) and ends when the gap is ``end_gap_m`` (the ego's bonnet) or, for the
-control, after ``control_s``. The truth per frame is the gap and the time to contact at the
-current speeds, gap / closing speed (inf when not closing), as the protocols time a warning.
+The car-to-car rear cases of the FCW test protocols, driven in the synthetic road scene.
+See docs/monitoring.md, "Evaluation (`syba_ros bench monitor`)".
 """
 from dataclasses import dataclass
 
@@ -47,7 +37,24 @@ class RearEnd:
 
 def rear_end(case: str, ego_kmh: float, fps: float = 25.0, start_ttc_s: float = 5.0,
              end_gap_m: float = 4.0, control_s: float = 4.0) -> RearEnd:
-    """One replay of ``case`` (see the module notes) with the ego at ``ego_kmh``."""
+    """
+    Return one replay of ``case`` with the ego at ``ego_kmh``.
+
+    The three car-to-car rear cases of the FCW test protocols (Euro NCAP AEB car-to-car, the US
+    NCAP FCW confirmation test), driven in the synthetic road scene (``sim.scene``): the ego car
+    at a constant ``ego_kmh`` towards a lead car in its lane that is
+
+    * ``stationary``: stopped;
+    * ``slower``: driving at a constant 20 km/h;
+    * ``braking``: driving at the ego's speed 40 m ahead, then braking at 4 m/s^2 to a stop;
+
+    and a control, ``same_speed``: the lead car 30 m ahead at the ego's speed, which no warning
+    may flag as closing in. A case starts ``start_ttc_s`` before contact (``braking``: 1 s
+    before the lead brakes) and ends when the gap is ``end_gap_m`` (the ego's bonnet) or, for
+    the control, after ``control_s``. The truth per frame is the gap and the time to contact at
+    the current speeds, gap / closing speed (inf when not closing), as the protocols time a
+    warning.
+    """
     if case not in CASES:
         raise ValueError(f'unknown rear-end case {case!r}; expected one of {", ".join(CASES)}')
     ego = ego_kmh / 3.6

@@ -1,22 +1,8 @@
-"""Synthetic road scenes with exact ground truth for the surrounding monitor.
+"""
+Synthetic road scenes with exact ground truth for the surrounding monitor.
 
-A level pinhole camera 1.5 m above a textured road (lanes 3.6 m wide, the ego vehicle in the
-middle one) drives forward at ``ego_speed`` m/frame (0: a still camera). Vehicles are textured
-boxes on known trajectories relative to the camera, one scenario per event:
-
-* ``passing``: beside on the left, pulling ahead;
-* ``changing_lane``: ahead in the left lane, moving across into the ego lane;
-* ``approaching_from_behind``: coming up from behind on the right, entering the view;
-* ``slowing_ahead``: ahead in the ego lane, closing in;
-* ``empty``: no vehicle (everything that is detected is false).
-
-Every visible face is rendered exactly by warping its texture through the face plane's
-homography ``K [A B O]`` (the road tiles with a wrapping border), masked by the face polygon
-clipped to the near plane, at 2x and then area-downsampled (anti-aliasing). The road far away
-is drawn from blurred copies of its texture, as a real lens would average it. Ground truth per
-frame: each vehicle's box (bounding rectangle of its visible faces, clipped to the image), its
-event label, and whether it moves in the image (assumption 3 of the paper: a vehicle keeping
-the ego vehicle's speed is background).
+One scenario per event, a textured box vehicle on a known trajectory (``Scene``).
+See docs/monitoring.md, "Evaluation (`syba_ros bench monitor`)".
 """
 from dataclasses import dataclass
 
@@ -65,7 +51,7 @@ class Trajectory:
 
 
 def intrinsics(size) -> np.ndarray:
-    """A level forward camera with a ~65 degree horizontal field of view, centred."""
+    """Return a level forward camera with a ~65 degree horizontal field of view, centred."""
     width, height = size
     focal = 0.78 * width
     return np.array([[focal, 0, width / 2.0], [0, focal, height / 2.0], [0, 0, 1.0]])
@@ -78,15 +64,17 @@ def _speckle(rng, shape, sigma, mean, spread):
 
 
 def road_texture(rng) -> np.ndarray:
-    """Asphalt lanes with dashed markings between grass verges; x spans 60 m, z one period.
+    """
+    Asphalt lanes with dashed markings between grass verges; x spans 60 m, z one period.
 
     Fine grain, tar patches and stones give the corners a real road gives a detector, so the
-    background (not a vehicle) holds most of the field's vectors."""
+    background (not a vehicle) holds most of the field's vectors.
+    """
     width, length = int(60.0 / TEXEL), int(ROAD_PERIOD / TEXEL)
     x = (np.arange(width) + 0.5) * TEXEL - 30.0
     z = (np.arange(length) + 0.5) * TEXEL
-    texture = _speckle(rng, (length, width), 6.0, 95, 12) + _speckle(rng, (length, width), 1.0,
-                                                                       0, 10)
+    texture = (_speckle(rng, (length, width), 6.0, 95, 12)
+               + _speckle(rng, (length, width), 1.0, 0, 10))
     for _ in range(6000):  # patches and stones, 10-50 cm
         r, c = rng.integers(0, length - 20), rng.integers(0, width - 20)
         texture[r:r + rng.integers(4, 20), c:c + rng.integers(4, 20)] = rng.uniform(20, 200)
@@ -192,12 +180,36 @@ def _project(K, points):
 
 
 class Scene:
-    """One scenario seen by a moving (ego_speed > 0) or still camera; iterate for frames."""
+    """
+    One scenario seen by a moving (ego_speed > 0) or still camera; iterate for frames.
+
+    A level pinhole camera 1.5 m above a textured road (lanes 3.6 m wide, the ego vehicle in
+    the middle one) drives forward at ``ego_speed`` m/frame (0: a still camera). Vehicles are
+    textured boxes on known trajectories relative to the camera, one scenario per event:
+
+    * ``passing``: beside on the left, pulling ahead;
+    * ``changing_lane``: ahead in the left lane, moving across into the ego lane;
+    * ``approaching_from_behind``: coming up from behind on the right, entering the view;
+    * ``slowing_ahead``: ahead in the ego lane, closing in;
+    * ``empty``: no vehicle (everything that is detected is false).
+
+    Every visible face is rendered exactly by warping its texture through the face plane's
+    homography ``K [A B O]`` (the road tiles with a wrapping border), masked by the face
+    polygon clipped to the near plane, at 2x and then area-downsampled (anti-aliasing). The
+    road far away is drawn from blurred copies of its texture, as a real lens would average
+    it. Ground truth per frame: each vehicle's box (bounding rectangle of its visible faces,
+    clipped to the image), its event label, and whether it moves in the image (assumption 3 of
+    the paper: a vehicle keeping the ego vehicle's speed is background).
+    """
 
     def __init__(self, event='passing', moving_camera=True, size=(640, 360), frames=40,
                  fps=25.0, ego_speed=1.0, seed=0, min_motion=1.0, trajectory=None):
-        """``trajectory``: the scenario's vehicle drives this ``Trajectory`` instead of the
-        scenario's own (at least ``frames`` long; its event is the truth label)."""
+        """
+        Set up the scenario's road, backdrop and vehicle.
+
+        ``trajectory``: the scenario's vehicle drives this ``Trajectory`` instead of the
+        scenario's own (at least ``frames`` long; its event is the truth label).
+        """
         if event not in SCENARIOS:
             raise ValueError(f'unknown scenario {event!r}; expected one of {", ".join(SCENARIOS)}')
         rng = np.random.default_rng(seed)
@@ -217,8 +229,12 @@ class Scene:
         self.vehicles = [] if path is None else [(path, vehicle_textures(rng))]
 
     def _road(self, canvas, ego_z):
-        """Road texture at its world position; each row blends the two detail levels nearest
-        its distance, so a road point's look changes smoothly as it comes closer."""
+        """
+        Paint the road texture at its world position.
+
+        Each row blends the two detail levels nearest its distance, so a road point's look changes
+        smoothly as it comes closer.
+        """
         origin_z = ROAD_PERIOD * np.floor(ego_z / ROAD_PERIOD) - ego_z
         texture_shape = self.road_levels[0].shape
         extent = (texture_shape[1] * TEXEL, texture_shape[0] * TEXEL)

@@ -1,0 +1,110 @@
+"""
+A still camera: whether the camera is still, and its per-pixel background model.
+
+The model's silhouettes replace frame differencing while the camera is still.
+See docs/monitoring.md, "Vehicle surrounding monitoring", item 2 (Detection).
+"""
+import cv2
+import numpy as np
+
+from .alignment import Alignment
+from .detection_config import DetectionConfig
+from .difference import blur, clean_mask
+from .motion_field import MotionField
+
+
+def camera_is_still(field: MotionField, alignment: Alignment, still_motion: float) -> bool:
+    """Return whether the background barely moved: the inliers' median is below still_motion."""
+    if not alignment.inliers:
+        return False
+    return float(np.median(field.magnitude[alignment.inlier_mask])) < still_motion
+
+
+class BackgroundModel:
+    """
+    Per-pixel running mean and variance of a still camera's blurred frames.
+
+    Frame differencing marks where a car's image changed: its edges, and a uniform body only
+    where it has moved off the road, so a slow or plain car falls apart into fragments.
+    Against a background the whole silhouette differs. A pixel is foreground when it departs
+    from the mean by more than ``k`` of its standard deviations and by more than the frame
+    differencing threshold over sqrt(2) (a frame minus a mean of many has 1/sqrt(2) of the
+    noise of a frame minus a frame, so both flag noise equally rarely). The learning rate is
+    1/min(frames seen, ``frames``): a plain average at first, then exponential forgetting.
+    Only what the detector finally calls background updates the mean, so a passing car does
+    not smear into the model, while a ghost (a car that was there when the model started) or a
+    car that stopped, having no frame-difference support, is dropped and learnt away at the
+    model's rate; the variance learns only from pixels within the limit, so such a ghost does
+    not inflate it. A ghost that touches a moving car's silhouette is confirmed with it and
+    stays in the model, inside that car's box, until the two part.
+    Until ``warmup`` frames are seen the model learns but frame differencing is used (a young
+    model still carries the ghosts of what stood in its first frames).
+    """
+
+    def __init__(self, frames: int, warmup: int):
+        self.frames, self.warmup = frames, warmup
+        self.reset()
+
+    def reset(self):
+        self._mean = self._variance = None
+        self._seen = 0
+
+    def fits(self, shape) -> bool:
+        """Whether the model has started on frames of this shape."""
+        return self._mean is not None and self._mean.shape == tuple(shape)
+
+    @property
+    def ready(self) -> bool:
+        """Seen enough frames for its variances to mean something."""
+        return self._seen >= self.warmup
+
+    def foreground(self, blurred: np.ndarray, floor: float, k: float) -> np.ndarray:
+        """uint8 mask (255 = foreground) of a blurred gray frame against the model."""
+        limit = np.maximum(k * np.sqrt(self._variance), floor)
+        return np.where(np.abs(blurred - self._mean) > limit, 255, 0).astype(np.uint8)
+
+    def start(self, blurred: np.ndarray):
+        """Start over from this blurred frame (the first one, or one of a new size)."""
+        self._mean = blurred.astype(np.float32)
+        self._variance = np.zeros_like(self._mean)
+        self._seen = 1
+
+    def learn(self, blurred: np.ndarray, background, quiet):
+        """
+        Update the mean where ``background`` (bool HxW) is true.
+
+        The variance learns where also ``quiet`` (bool HxW: within the foreground limit).
+        """
+        self._seen += 1
+        rate = 1.0 / min(self._seen, self.frames)
+        deviation = blurred - self._mean
+        self._mean = np.where(background, self._mean + rate * deviation, self._mean)
+        self._variance = np.where(background & quiet,
+                                  self._variance + rate * (deviation ** 2 - self._variance),
+                                  self._variance)
+
+
+def confirmed(mask: np.ndarray, support: np.ndarray) -> np.ndarray:
+    """Return the connected components of mask (uint8) that hold at least one support pixel."""
+    count, labels = cv2.connectedComponents(mask, connectivity=8)
+    keep = np.bincount(labels[support > 0], minlength=count) > 0
+    keep[0] = False
+    return np.where(keep[labels], 255, 0).astype(np.uint8)
+
+
+def still_foreground(current: np.ndarray, valid: np.ndarray, difference: np.ndarray,
+                     threshold: float, background: BackgroundModel, config: DetectionConfig):
+    """
+    Return a still camera's background silhouettes that frame differencing confirms.
+
+    See ``BackgroundModel``; None while the model warms up (it learns all the same).
+    """
+    blurred = blur(current, config.blur_size).astype(np.float32)
+    if not background.fits(blurred.shape):
+        background.start(blurred)
+        return None
+    silhouettes = background.foreground(blurred, threshold / np.sqrt(2), config.background_k)
+    silhouettes = np.where(valid > 0, silhouettes, 0).astype(np.uint8)
+    mask = confirmed(clean_mask(silhouettes, config), difference)
+    background.learn(blurred, mask == 0, silhouettes == 0)
+    return mask if background.ready else None

@@ -1,0 +1,55 @@
+"""
+Camera frames as the core sees them.
+
+Single-channel gray (``to_gray``), and 16-bit gray on one 8-bit scale per stream (``Gray8``).
+See docs/ros_interface.md, "Camera input", for the encodings.
+"""
+import cv2
+import numpy as np
+
+
+def to_gray(image: np.ndarray) -> np.ndarray:
+    """Single-channel view of an image: uint8/uint16 gray, BGR or BGRA become gray."""
+    image = np.asarray(image)
+    if image.dtype not in (np.uint8, np.uint16) or image.size == 0:  # before OpenCV sees it
+        raise ValueError(f'need a non-empty uint8/uint16 image, got {image.dtype} {image.shape}')
+    if image.ndim == 3 and image.shape[2] == 1:
+        image = image[:, :, 0]
+    if image.ndim == 3 and image.shape[2] in (3, 4):
+        code = cv2.COLOR_BGR2GRAY if image.shape[2] == 3 else cv2.COLOR_BGRA2GRAY
+        image = cv2.cvtColor(image, code)
+    if image.ndim != 2 or image.dtype not in (np.uint8, np.uint16):
+        raise ValueError(f'need a uint8/uint16 gray, BGR or BGRA image, got {image.dtype} '
+                         f'{image.shape}')
+    return image
+
+
+class Gray8:
+    """
+    uint16 -> uint8 with one scale for a whole stream, so that frames compare.
+
+    Each frame is shifted right by the bits above 8 of the largest value seen since the last
+    reset (a 12-bit sensor: >> 4) instead of being stretched to its own range: Lucas-Kanade
+    and frame differencing compare gray levels across frames. uint8 passes through.
+    """
+
+    def __init__(self):
+        self.bits = 8
+
+    def observe(self, gray: np.ndarray):
+        """Widen the stream's scale to hold this frame's values."""
+        if gray.dtype != np.uint8 and gray.size:
+            self.bits = max(self.bits, int(gray.max()).bit_length())
+
+    def convert(self, gray: np.ndarray) -> np.ndarray:
+        """Return the frame on the stream's current scale (observe it first)."""
+        if gray.dtype == np.uint8:
+            return gray
+        return (gray >> (self.bits - 8)).astype(np.uint8)
+
+    def __call__(self, gray: np.ndarray) -> np.ndarray:
+        self.observe(gray)
+        return self.convert(gray)
+
+    def reset(self):
+        self.bits = 8

@@ -1,0 +1,372 @@
+"""
+The moving-evidence cues of a field's vectors.
+
+Against the background homography (plane plus parallax, receding vectors, time to contact,
+residual chains) and against the camera model and the road's plane.
+See docs/monitoring.md, "Vehicle surrounding monitoring", item 2 (Detection), and
+"A moving camera judged against the camera-motion model (the default)".
+"""
+import numpy as np
+
+from .alignment import residual_vectors, transform_points
+from .boxes import count_inside, points_box
+from .detection_config import DetectionConfig
+from .motion_field import MotionField, nearest_within
+
+
+def static_parallax(points: np.ndarray, residual: np.ndarray, focus, max_angle_deg: float):
+    """
+    Return (N,) bool: the residual is what a static point off the road plane would leave.
+
+    Plane plus parallax: under translation, a static point's residual against the road's
+    homography lies on the line through the focus of expansion, pointing away from it when
+    the point is nearer than the road at its pixel (anything standing on the road, below the
+    horizon) and towards it when beyond (above the horizon, where the road's plane has no
+    points in front of the camera: trees and hills far away). So residuals within
+    max_angle_deg of outward are parallax everywhere, and of inward above the horizon too.
+    """
+    if max_angle_deg <= 0 or not len(points):
+        return np.zeros(len(points), bool)
+    radial = points - np.asarray(focus, np.float64)
+    norms = np.linalg.norm(residual, axis=1) * np.linalg.norm(radial, axis=1)
+    cosine = np.einsum('ij,ij->i', residual, radial) / np.maximum(norms, 1e-9)
+    limit = np.cos(np.radians(max_angle_deg))
+    above = points[:, 1] < focus[1]
+    return (cosine > limit) | (above & (cosine < -limit))
+
+
+def _expansion_fit(offsets: np.ndarray, displacement: np.ndarray, tolerance: float):
+    """
+    Fit displacement = s offsets robustly.
+
+    How a thing moving along the camera's direction (or standing still) moves, offsets from the
+    focus of expansion, s its inverse time to contact per frame. Each vector proposes its own s,
+    the one most vectors follow within ``tolerance`` px is refitted by least squares on them.
+
+    Returns (inlier mask, s, standard error of s) or None.
+    """
+    moment = np.einsum('ij,ij->i', offsets, offsets)
+    rates = np.einsum('ij,ij->i', displacement, offsets) / np.maximum(moment, 1e-9)
+    error = np.linalg.norm(displacement[None] - rates[:, None, None] * offsets[None], axis=2)
+    inliers = error[np.argmax((error <= tolerance).sum(axis=1))] <= tolerance
+    for _ in range(2):  # refit on the inliers, then take the vectors the refit explains
+        if inliers.sum() < 2:
+            return None
+        rate = _rate(offsets[inliers], displacement[inliers])
+        inliers = np.linalg.norm(displacement - rate * offsets, axis=1) <= tolerance
+    if inliers.sum() < 2:
+        return None
+    o, d = offsets[inliers], displacement[inliers]
+    rate = _rate(o, d)
+    rss = float(np.sum((d - rate * o) ** 2))
+    se = np.sqrt(rss / max(2 * len(o) - 1, 1) / max(float(np.einsum('ij,ij->', o, o)), 1e-9))
+    return inliers, rate, se
+
+
+def _rate(offsets: np.ndarray, displacement: np.ndarray) -> float:
+    """Least-squares s of displacement = s offsets."""
+    return float(np.einsum('ij,ij->', displacement, offsets)
+                 / max(np.einsum('ij,ij->', offsets, offsets), 1e-9))
+
+
+def _stretch(homography: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """
+    Return the horizontal stretch - 1 of the homography at (N, 2) source points.
+
+    The inverse time to contact of a static upright surface whose foot stands there on the fitted
+    (road) plane.
+    """
+    ends = transform_points(np.concatenate([points - [1.0, 0], points + [1.0, 0]]), homography)
+    return (ends[len(points):, 0] - ends[:len(points), 0]) / 2.0 - 1.0
+
+
+def _rotation(homography: np.ndarray, focus: np.ndarray) -> np.ndarray:
+    """
+    Return the homography's motion at the focus of expansion.
+
+    The camera's rotation, which moves every point, however far, by about as much (the plane at
+    infinity's motion).
+    """
+    return transform_points(focus[None], homography)[0] - focus
+
+
+def receding_mask(field: MotionField, homography: np.ndarray, focus,
+                  config: DetectionConfig) -> np.ndarray:
+    """
+    Return (N,) bool: vectors below the horizon that move towards the focus of expansion.
+
+    They move towards it beyond the camera's rotation, by more than ``outlier_threshold`` px
+    (within ``parallax_angle`` of straight inwards). Under forward motion nothing static does: the
+    plane at infinity moves by the rotation alone and anything nearer expands away from the focus,
+    the nearer the faster. Such a vector is on something pulling ahead of the camera, whichever
+    plane the homography fits. This matters where the fitted plane is not the road: with few
+    vectors on a plain road (the dashcam) it is fitted to distant structure and, with nothing near
+    to contradict it, bends to a car keeping nearly the ego speed beside the camera, so that car is
+    an inlier, leaves no residual and is aligned out of the difference.
+    """
+    focus = np.asarray(focus, np.float64)
+    prev = field.prev_points.astype(np.float64)
+    motion = field.cur_points - prev - _rotation(homography, focus)
+    radial = prev - focus
+    norms = np.linalg.norm(motion, axis=1) * np.linalg.norm(radial, axis=1)
+    cosine = np.einsum('ij,ij->i', motion, radial) / np.maximum(norms, 1e-9)
+    return ((prev[:, 1] > focus[1]) & (field.magnitude >= config.still_motion)
+            & (np.linalg.norm(motion, axis=1) > config.outlier_threshold)
+            & (cosine < -np.cos(np.radians(config.parallax_angle))))
+
+
+def receding_boxes(points: np.ndarray, config: DetectionConfig, mask: np.ndarray) -> np.ndarray:
+    """
+    Return the (K, 5) boxes of the groups of receding vectors: vehicles pulling ahead.
+
+    Each box is (x, y, w, h, changed pixels of mask inside) of a group of at least
+    ``receding_vectors`` receding vectors (their (N, 2) ends: ``receding_mask``) closer than
+    ``receding_group`` of the image width: a vehicle pulling ahead, boxed by its vectors. It
+    needs no difference, which fades on a car the homography has bent to. The field is sparse
+    (a car's vectors sit on its lights, plate, wheels and edges), so it groups over a longer
+    distance than a difference's fragments do.
+    """
+    if config.receding_vectors <= 0 or len(points) < config.receding_vectors:
+        return np.zeros((0, 5), np.int64)
+    size = max(config.receding_group * mask.shape[1], 1.0)
+    # Single linkage over the few points: neighbours within size px on both axes (Chebyshev
+    # distance) are joined, labels spread as the smallest index reachable.
+    near = np.abs(points[:, None] - points[None]).max(axis=2) <= size
+    group = np.arange(len(points))
+    while True:
+        spread = np.where(near, group[None], len(points)).min(axis=1)
+        if np.array_equal(spread, group):
+            break
+        group = spread
+    rows = []
+    for label in np.unique(group):
+        members = points[group == label]
+        if len(members) < config.receding_vectors:
+            continue
+        x0, y0, x1, y1 = points_box(members)
+        x0, y0 = max(x0, 0), max(y0, 0)
+        x1, y1 = min(x1, mask.shape[1]), min(y1, mask.shape[0])
+        if x1 > x0 and y1 > y0:  # a group wholly outside the image boxes nothing
+            rows.append([x0, y0, x1 - x0, y1 - y0, np.count_nonzero(mask[y0:y1, x0:x1])])
+    return np.array(rows, np.int64).reshape(-1, 5)
+
+
+def expansion_support(rows: np.ndarray, field: MotionField, homography: np.ndarray, focus,
+                      config: DetectionConfig):
+    """
+    Return which candidate boxes hold a vehicle moving along the camera's direction.
+
+    (K,) bool: the boxes that hold a vehicle that closes in on the camera (or drives ahead of it)
+    along its direction, and (K, 5) the boxes grown to that vehicle's vectors. Such a vehicle moves
+    along the lines through the focus of expansion, as static structure does, so its residuals look
+    like parallax (``static_parallax``) and near the focus they are sub-pixel. What sets it apart
+    is its time to contact. Its image expands about the focus at s per frame (inverse time to
+    contact; the camera's rotation, the homography's motion at the focus, added to every vector).
+    Whatever stands on the road with its foot at the candidate's bottom row is as far away as the
+    road there, so if static it expands exactly as fast as the road at that row (the homography's
+    horizontal stretch; faster if its real foot is lower, for a blob covering only part of it), and
+    a surface seen in front of the road expands at least as fast as the road under it. A vehicle
+    ahead that is itself moving forward expands slower than both; no static surface does.
+
+    Tested: candidates whose bottom is below the horizon, where the fitted plane expands by at
+    least ``expansion_road_rate`` per frame (a homography fitted to distant structure rather
+    than the road expands little everywhere, and says nothing about a static thing's rate).
+    The vectors in their columns from the horizon down to the bottom (things up to the
+    camera's height standing there) that follow one such expansion (``_expansion_fit``,
+    within ``expansion_tolerance`` px) must be at least ``expansion_vectors``, include enough
+    of the candidate's own vectors (as for outlier support: ``min_outlier_vectors``,
+    ``min_outlier_share``, ``outlier_margin``), and expand ``expansion_k`` standard errors
+    slower than both rates. The box then spans them too: a slow vehicle's difference marks
+    mostly its foot, where it departs most from the road.
+    """
+    keep = np.zeros(len(rows), bool)
+    grown = rows.copy()
+    if config.expansion_k <= 0 or not len(rows) or not len(field):
+        return keep, grown
+    focus = np.asarray(focus, np.float64)
+    rotation = _rotation(homography, focus)
+    prev = field.prev_points.astype(np.float64)
+    cur = field.cur_points.astype(np.float64)
+    displacement = cur - prev - rotation
+    moving = field.magnitude >= config.still_motion
+    margin = config.outlier_margin
+    own_vectors = count_inside(cur[moving], rows, margin)
+    to_previous = np.linalg.inv(homography)
+    for k, (x, y, w, h, _) in enumerate(rows.tolist()):
+        bottom = y + h
+        if bottom <= focus[1]:
+            continue
+        inside = np.nonzero(moving & (cur[:, 0] >= x) & (cur[:, 0] < x + w)
+                            & (cur[:, 1] >= focus[1]) & (cur[:, 1] <= bottom))[0]
+        if len(inside) < config.expansion_vectors:
+            continue
+        fit = _expansion_fit(prev[inside] - focus, displacement[inside],
+                             config.expansion_tolerance)
+        if fit is None:
+            continue
+        inliers, rate, se = fit
+        members = inside[inliers]
+        points = cur[members]
+        follow = count_inside(points, rows[k:k + 1], margin)[0]
+        if (len(members) < config.expansion_vectors or follow < config.min_outlier_vectors
+                or follow < config.min_outlier_share * own_vectors[k]):
+            continue  # too few, or the candidate is not the foot of that motion
+        foot = transform_points(np.array([[x + w / 2.0, bottom]], float), to_previous)
+        road = float(_stretch(homography, foot)[0])
+        if road < config.expansion_road_rate:
+            continue  # not the road there, or too far for expansion to tell anything
+        # The same fit to the motion the homography gives those vectors: what the road under
+        # them (anything on the fitted plane) would show.
+        q = prev[members]
+        under = _rate(q - focus, transform_points(q, homography) - q - rotation)
+        if rate + config.expansion_k * se < min(road, under):
+            keep[k] = True
+            x0, y0, x1, y1 = points_box(points)
+            x0, y0, x1, y1 = min(x0, x), min(y0, y), max(x1, x + w), max(y1, bottom)
+            grown[k, :4] = [x0, y0, x1 - x0, y1 - y0]
+    return keep, grown
+
+
+class ResidualChains:
+    """
+    Each vector's residual against the background, summed along its chain over ``span`` pairs.
+
+    A vehicle closing in slowly ahead of a moving camera departs from the road's homography by
+    well under a pixel a frame, below any per-pair threshold noise allows. Followed back
+    through the previous pairs (a vector starts where one of the previous pair's vectors ended,
+    within ``LINK_DISTANCE`` px), that steady departure adds up k-fold while a point on the
+    background stays at noise level. Earlier residuals are carried into the current frame by
+    each pair's homography, so the sum is how far the point is from where the background would
+    have put it ``span`` pairs ago.
+    """
+
+    def __init__(self, span: int):
+        self.span = span
+        self.reset()
+
+    def reset(self):
+        self._ends = np.zeros((0, 2), np.float32)  # previous pair's vector ends
+        self._history = np.zeros((0, self.span, 2))  # their residuals, oldest first
+
+    def update(self, field: MotionField, homography: np.ndarray) -> np.ndarray:
+        """Return (N, 2) the field's residuals accumulated over at most ``span`` pairs."""
+        history = np.zeros((len(field), self.span, 2))
+        history[:, -1] = residual_vectors(field, homography)
+        if self.span > 1 and len(field) and len(self._ends):
+            index, distance = nearest_within(field.prev_points.astype(np.float64),
+                                             self._ends.astype(np.float64))
+            starts = np.flatnonzero(np.isfinite(distance))
+            linked = np.column_stack([starts, index[starts]])
+            start = field.prev_points[linked[:, 0]].astype(np.float64)[:, None]
+            earlier = self._history[linked[:, 1], 1:]
+            # Where the background would have been, moved on by this pair's homography.
+            moved = transform_points((start - earlier).reshape(-1, 2), homography)
+            carried = transform_points(start.reshape(-1, 2), homography).reshape(
+                start.shape)
+            history[linked[:, 0], :-1] = carried - moved.reshape(earlier.shape)
+        self._ends = np.ascontiguousarray(field.cur_points, np.float32)
+        self._history = history
+        return history.sum(axis=1)
+
+
+def static_scene_departures(camera, config: DetectionConfig) -> tuple:
+    """
+    Return ((N,) bool, (N,) bool) of a moving camera's field from its camera-motion model.
+
+    The vectors that depart from the static scene (across the line through the focus of
+    expansion, or towards it, by more than ``moving_sigmas`` noise levels), and of those the
+    ones that move towards the focus (a vehicle pulling ahead, which nothing static does).
+    Vectors in cells ignored as overlay never depart.
+    """
+    limit = config.moving_sigmas * camera.noise_px
+    usable = camera.usable & np.isfinite(camera.radial_px)
+    towards = usable & (np.nan_to_num(camera.radial_px) < -limit)
+    across = usable & (np.abs(np.nan_to_num(camera.epipolar_px)) > limit)
+    return across | towards, towards
+
+
+def road_rate(field: MotionField, camera, focus, config: DetectionConfig) -> float:
+    """
+    Return the road plane's expansion per pair and per px below the focus of expansion.
+
+    That is c in s_road(y) = c (y - y_focus), or nan when the field cannot say. A static point at
+    row y below the horizon is at most as far as the road seen at that row (it stands on the road,
+    in front of where the road meets that row), so its expansion s is at least the road's: every
+    static point gives c_i = s_i / (y_i - y_focus) >= c, and road points give c. Taken as the lower
+    quartile over the well-measured static points (inliers whose radial motion exceeds
+    ``moving_sigmas`` noise levels) at least a twentieth of the image height below the focus:
+    vehicles that keep pace move too little to be measured, and static things above the road only
+    raise the upper values.
+    """
+    rows_below, radius = _about_focus(field, focus)
+    radial = np.nan_to_num(camera.radial_px)
+    measured = (camera.inliers & (rows_below > 0.05 * field.image_size[1])
+                & (radial > config.moving_sigmas * camera.noise_px))
+    if measured.sum() < config.expansion_vectors:
+        return float('nan')
+    rates = radial[measured] / np.maximum(radius[measured], 1e-9) / rows_below[measured]
+    return float(np.percentile(rates, 25))
+
+
+def _about_focus(field: MotionField, focus) -> tuple:
+    """
+    Return where the road's expansion about the focus is read, for every vector.
+
+    ((N,) rows of each vector's start below the focus of expansion, (N,) distance of its
+    midpoint from the focus, px).
+    """
+    rows_below = field.prev_points[:, 1] - focus[1]
+    radius = np.hypot(*(0.5 * (field.prev_points + field.cur_points) - focus).T)
+    return rows_below, radius
+
+
+def _road_motion(field: MotionField, camera, focus, rate: float, config: DetectionConfig):
+    """
+    Return the road's expected motion at each vector's row, and the noise limit.
+
+    ((N,) rows below the focus, (N,) the road's radial motion seen at each vector's row at
+    ``road_rate`` rate, px; the noise limit, px) of a field.
+    """
+    rows_below, radius = _about_focus(field, focus)
+    return (rows_below, rate * np.maximum(rows_below, 0.0) * radius,
+            config.moving_sigmas * camera.noise_px)
+
+
+def slower_than_road(field: MotionField, camera, focus, rate: float,
+                     config: DetectionConfig) -> np.ndarray:
+    """
+    Return (N,) bool: vectors below the horizon that expand slower than the road under them.
+
+    Slower means by less than ``road_share`` of the road under them (``road_rate``), less
+    ``moving_sigmas`` noise levels, where the road itself moves by more than twice that: a
+    vehicle keeping pace (no motion where the road beside it
+    expands) or closing in at well under the ego car's speed. No static point is slower than
+    the road; the share absorbs the flat-road model's error (a sloping or banked road, a
+    horizon off the FOE's row), which grows with the motion.
+    """
+    if not np.isfinite(rate):
+        return np.zeros(len(field), bool)
+    rows_below, expected, limit = _road_motion(field, camera, focus, rate, config)
+    radial = np.nan_to_num(camera.radial_px, nan=np.inf)
+    return (camera.usable & (rows_below > 0.05 * field.image_size[1]) & (expected > 2 * limit)
+            & (radial < config.road_share * expected - limit))
+
+
+def upright_in_path(field: MotionField, camera, focus, rate: float, in_path: np.ndarray,
+                    config: DetectionConfig) -> np.ndarray:
+    """
+    Return (N,) bool: vectors in the ego car's path that expand much faster than the road.
+
+    The vectors in the path (``in_path``) below the horizon that expand faster than the road
+    seen at their row by more than 1 / ``road_share``, plus ``moving_sigmas`` noise levels:
+    the upper part of something standing on the road ahead,
+    stopped or moving, as a point at height H of an upright object at depth Z sees the road at
+    its row at depth Z h / (h - H) (h: the camera's height). What stands in the path is what a
+    forward-collision warning is about, whether it moves or not.
+    """
+    if not np.isfinite(rate) or in_path is None:
+        return np.zeros(len(field), bool)
+    rows_below, expected, limit = _road_motion(field, camera, focus, rate, config)
+    radial = np.nan_to_num(camera.radial_px, nan=-np.inf)
+    return (camera.usable & in_path & (rows_below > 0)
+            & (radial > expected / max(config.road_share, 1e-9) + limit))
