@@ -1,4 +1,4 @@
-# ego_motion parameters at their defaults (written by python -m syba_ros.ros.reference).
+# ego_motion parameters at their defaults (written by python tools/write_reference.py).
 # Load with: --ros-args --params-file ego_motion.yaml
 /**:
   ros__parameters:

@@ -1,4 +1,4 @@
-# feature_matcher parameters at their defaults (written by python -m syba_ros.ros.reference).
+# feature_matcher parameters at their defaults (written by python tools/write_reference.py).
 # Load with: --ros-args --params-file feature_matcher.yaml
 /**:
   ros__parameters:

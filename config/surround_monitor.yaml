@@ -1,4 +1,4 @@
-# surround_monitor parameters at their defaults (written by python -m syba_ros.ros.reference).
+# surround_monitor parameters at their defaults (written by python tools/write_reference.py).
 # Load with: --ros-args --params-file surround_monitor.yaml
 /**:
   ros__parameters:

@@ -1,30 +1,26 @@
-"""ros2 launch syba_ros syba.launch.py [bag:=PATH] [rate:=1.0] [camera:=TOPIC]
-   [transport:=raw|compressed] [params_dir:=DIR] [use_sim_time:=false] [shm:=true]
+"""
+The three nodes, and optionally `ros2 bag play` of a bag, started as `syba_ros launch` does.
 
-The three nodes with their params files from the share directory (or params_dir), and
-optionally `ros2 bag play` of a bag (with --clock when use_sim_time is true), as
-`syba_ros launch` starts them: the camera topic and transport default to the bag's image
-topic and its message type (else /camera/image_raw, raw), and the player waits
-PLAY_DELAY_S after the nodes' start so the first frames are not lost to discovery.
-shm:=true loads the package's Fast DDS shared-memory profile (whatever params_dir is) that
-keeps large raw images from being lost with best-effort QoS, unless
-FASTRTPS_DEFAULT_PROFILES_FILE is already set (see docs/ros_interface.md).
+    ros2 launch syba_ros syba.launch.py [bag:=PATH] [rate:=1.0] [camera:=TOPIC]
+        [transport:=raw|compressed] [params_dir:=DIR] [use_sim_time:=false] [shm:=true]
+
+See docs/ros_interface.md, "With a ROS 2 Jazzy install".
 """
 import os
 from types import SimpleNamespace
 
-import yaml
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import (DeclareLaunchArgument, ExecuteProcess, LogInfo, OpaqueFunction,
                             SetEnvironmentVariable)
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
-
-from syba_ros.cli.launch import PLAY_DELAY_S, bag_topics, camera_choice, node_settings, shm_profile
+from syba_ros.errors import InputError
 from syba_ros.io.calibration import camera_info_topic_of
-from syba_ros.io.frames import InputError
 from syba_ros.nodes import NODES
+from syba_ros.ros.node_setup import (bag_topics, camera_choice, node_settings, PLAY_DELAY_S,
+                                     shm_profile)
+import yaml
 
 # ros2 launch cannot wait for the nodes' readers as `syba_ros launch` does: the player also
 # waits for the nodes to start (about 0.4 s here) before the discovery delay
@@ -32,13 +28,16 @@ NODE_START_S = 1.0
 
 
 def _parameter_true(text):
-    """A boolean launch argument that becomes a ROS parameter, read as the nodes read it
-    (YAML): true, True, yes, on ..."""
+    """
+    Return a boolean launch argument that becomes a ROS parameter, read as the nodes read it.
+
+    As YAML reads it: true, True, yes, on, ...
+    """
     return yaml.safe_load(text or 'false') is True
 
 
 def _condition_true(text):
-    """A boolean launch argument read as launch's IfCondition reads it: true/false or 1/0."""
+    """Return a boolean launch argument read as launch's IfCondition reads it: true/false, 1/0."""
     value = text.strip().lower()
     if value not in ('true', 'false', '1', '0'):
         raise RuntimeError(f'syba.launch.py: expected true, false, 1 or 0, got {text!r}')
@@ -46,6 +45,18 @@ def _condition_true(text):
 
 
 def _setup(context):
+    """
+    Return the launch actions: the nodes, the shm profile and the player.
+
+    The three nodes with their params files from the share directory (or params_dir), and
+    optionally `ros2 bag play` of a bag (with --clock when use_sim_time is true), as
+    `syba_ros launch` starts them: the camera topic and transport default to the bag's image
+    topic and its message type (else /camera/image_raw, raw), and the player waits
+    PLAY_DELAY_S after the nodes' start so the first frames are not lost to discovery.
+    shm:=true loads the package's Fast DDS shared-memory profile (whatever params_dir is) that
+    keeps large raw images from being lost with best-effort QoS, unless
+    FASTRTPS_DEFAULT_PROFILES_FILE is already set.
+    """
     def value(name):
         return LaunchConfiguration(name).perform(context)
 

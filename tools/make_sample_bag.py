@@ -1,24 +1,21 @@
 #!/usr/bin/env python3
-"""Write the sample rosbag2 (mcap) bags in bags/ from the real clips in the shared data folder.
+"""
+Write the sample rosbag2 (mcap) bags in bags/ from the real clips in the shared data folder.
 
-The bags let anyone replay real camera footage into the nodes without the original datasets.
-Deterministic: fixed epochs, fixed frame lists, lossless mono8 for KITTI (with its camera_info
-from the clip's calib.txt) and a fixed JPEG quality for the highway clip, so a rerun gives the
-same messages. Nothing is downloaded.
-
-    python tools/make_sample_bag.py --data ../shared/data --out bags
+The bags let anyone replay real camera footage into the nodes without the original datasets
+(see ``main``). See docs/ros_interface.md, "Running without a ROS install (this venv)".
 """
 import argparse
+from pathlib import Path
 import shutil
 import sys
-from pathlib import Path
 
 import cv2
 import numpy as np
-from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
-                               QosReliability, QosTime)
+from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
+                                QosTime)
 from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.typesys import Stores, get_typestore
+from rosbags.typesys import get_typestore, Stores
 
 KITTI_CLIP = 'kitti_odometry_vo/seqB_right_turn'
 KITTI_FRAMES = 26
@@ -79,8 +76,11 @@ def header(ts, stamp_ns):
 
 
 def write_bag(path: Path, streams, ts):
-    """streams: (topic, msgtype, messages) with messages (stamp_ns, message) pairs; written in
-    stamp order, bag time = header stamp, so replays keep the timing."""
+    """
+    Write the streams to one bag: (topic, msgtype, messages), messages (stamp_ns, message).
+
+    Written in stamp order, bag time = header stamp, so replays keep the timing.
+    """
     if path.exists():
         shutil.rmtree(path)
     with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
@@ -105,7 +105,7 @@ def kitti_messages(data: Path, ts):
 
 
 def kitti_camera_matrix(data: Path) -> np.ndarray:
-    """The 3x4 projection matrix P0 of the clip's left camera (KITTI calib.txt, rectified)."""
+    """Return the rectified 3x4 projection matrix P0 of the clip's left camera (calib.txt)."""
     path = data / KITTI_CLIP / 'calib.txt'
     try:
         first = path.read_text().split('\n', 1)[0].split()
@@ -118,7 +118,7 @@ def kitti_camera_matrix(data: Path) -> np.ndarray:
 
 
 def kitti_camera_infos(data: Path, ts, size):
-    """One CameraInfo per frame of the rectified left camera, at the frames' stamps."""
+    """Yield one CameraInfo per frame of the rectified left camera, at the frames' stamps."""
     info_type = ts.types['sensor_msgs/msg/CameraInfo']
     roi_type = ts.types['sensor_msgs/msg/RegionOfInterest']
     projection = kitti_camera_matrix(data)
@@ -155,7 +155,16 @@ def check_inputs(data: Path):
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    """
+    Write bags/kitti_right_turn and bags/highway_passing; return the exit code.
+
+    Deterministic: fixed epochs, fixed frame lists, lossless mono8 for KITTI (with its
+    camera_info from the clip's calib.txt) and a fixed JPEG quality for the highway clip, so a
+    rerun gives the same messages. Nothing is downloaded.
+
+        python tools/make_sample_bag.py --data ../shared/data --out bags
+    """
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--data', type=Path, default=Path('../shared/data'),
                         help='shared data folder (default ../shared/data)')
     parser.add_argument('--out', type=Path, default=Path('bags'), help='bag folder (default bags)')

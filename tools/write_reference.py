@@ -1,27 +1,25 @@
-"""The parameter reference, written from the nodes' config dataclasses so it cannot drift.
+#!/usr/bin/env python3
+"""
+Write the parameter reference from the nodes' config dataclasses, so it cannot drift.
 
-    python -m syba_ros.ros.reference       # rewrites config/<node>.yaml and the docs tables
+    python tools/write_reference.py       # rewrites config/<node>.yaml and the docs tables
 
-config/<node>.yaml holds every parameter at its default under ``/**`` (so the file applies
-whatever the node is renamed or namespaced to); docs/ros_interface.md and the README get one
-table per node between ``<!-- params:<node> -->`` markers, and the stage docs one table per
-config class between ``<!-- settings:<core module>.<class> -->`` markers. The tests check all
-are current.
+What it writes is said in ``main``. See docs/ros_interface.md, "Parameters".
 """
 import importlib
+from pathlib import Path
 import re
 import sys
-from pathlib import Path
 
-from ..core.alignment import AlignmentConfig
-from ..core.config import describe_settings
-from ..core.depth import DepthConfig
-from ..core.detection import DetectionConfig
-from ..core.ego_motion import EgoMotionConfig
-from ..core.events import EventConfig
-from ..core.tracking import TrackerConfig
-from ..nodes import NODES
-from .params import constraints_text
+from syba_ros.core.alignment import AlignmentConfig
+from syba_ros.core.config import describe_settings
+from syba_ros.core.depth import DepthConfig
+from syba_ros.core.detection_config import DetectionConfig
+from syba_ros.core.ego_motion import EgoMotionConfig
+from syba_ros.core.events import EventConfig
+from syba_ros.core.tracking import TrackerConfig
+from syba_ros.nodes import NODES
+from syba_ros.ros.params import constraints_text
 
 DOCUMENTS = ('docs/ros_interface.md', 'README.md')  # files with <!-- params:<node> --> tables
 SETTINGS_DOCUMENTS = ('docs/ego_motion.md', 'docs/monitoring.md')  # <!-- settings:... --> tables
@@ -31,18 +29,18 @@ SETTINGS_CLASSES = {f'{cls.__module__.rpartition(".")[2]}.{cls.__name__}': cls
                                 EgoMotionConfig, DepthConfig)}
 _SETTINGS = re.compile(
     r'(<!-- settings:(\w+)\.(\w+) -->\n)(?:.*?\n)?(<!-- /settings:\2\.\3 -->)', re.S)
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[1]
 
 
 def settings_rows(config_class, prefix=''):
-    """(full name, default, description, valid values) of every field of a config class."""
+    """Return (full name, default, description, valid values) of every field of a config class."""
     return [(f'{prefix}.{name}' if prefix else name, default, description,
              constraints_text(low, high, choices))
             for name, default, description, low, high, choices in describe_settings(config_class)]
 
 
 def parameter_rows(node: str):
-    """(full name, default, description, valid values) of every parameter of a node."""
+    """Return (full name, default, description, valid values) of every parameter of a node."""
     groups = importlib.import_module(f'syba_ros.nodes.{node}').PARAMETER_GROUPS
     return [row for prefix, cls in groups for row in settings_rows(cls, prefix)]
 
@@ -61,7 +59,7 @@ def _yaml_value(value) -> str:
 
 def defaults_yaml(node: str) -> str:
     lines = [f'# {node} parameters at their defaults '
-             '(written by python -m syba_ros.ros.reference).',
+             '(written by python tools/write_reference.py).',
              f'# Load with: --ros-args --params-file {node}.yaml', '/**:', '  ros__parameters:']
     group = None
     for name, default, description, valid in parameter_rows(node):
@@ -77,7 +75,7 @@ def defaults_yaml(node: str) -> str:
 
 
 def rows_markdown(rows) -> str:
-    """A parameter table: name, default, valid values, description."""
+    """Return a parameter table: name, default, valid values, description."""
     lines = ['| parameter | default | valid values | description |', '|---|---|---|---|']
     for name, default, description, valid in rows:
         cell = _yaml_value(default).replace('|', '\\|')
@@ -91,8 +89,11 @@ def _settings_table(match) -> str:
 
 
 def with_tables(text: str) -> str:
-    """The docs text with every node's parameter table and every config class's settings
-    table regenerated between its markers."""
+    """
+    Return the docs text with every parameter and settings table regenerated between its markers.
+
+    Every node's parameter table and every config class's settings table.
+    """
     for node in NODES:
         pattern = re.compile(rf'(<!-- params:{node} -->\n)(?:.*?\n)?(<!-- /params:{node} -->)',
                              re.S)
@@ -102,6 +103,15 @@ def with_tables(text: str) -> str:
 
 
 def main() -> int:
+    """
+    Write config/<node>.yaml and the docs tables; return the exit code.
+
+    config/<node>.yaml holds every parameter at its default under ``/**`` (so the file applies
+    whatever the node is renamed or namespaced to); docs/ros_interface.md and the README get one
+    table per node between ``<!-- params:<node> -->`` markers, and the stage docs one table per
+    config class between ``<!-- settings:<core module>.<class> -->`` markers. The tests check
+    all are current.
+    """
     for node in NODES:
         (REPO / 'config' / f'{node}.yaml').write_text(defaults_yaml(node))
     for name in DOCUMENTS + SETTINGS_DOCUMENTS:

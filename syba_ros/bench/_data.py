@@ -1,8 +1,12 @@
-"""Where the benchmarks find ../shared/data, one rule for all of them."""
+"""
+Where the benchmarks find ../shared/data, one rule for all of them.
+
+See docs/benchmark.md, "Run".
+"""
 import os
 from pathlib import Path
 
-from ..io.frames import InputError
+from ..errors import InputError
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -13,8 +17,12 @@ def add_data_option(parser):
 
 
 def resolve_data_dir(option=None) -> Path:
-    """--data, else $SYBA_ROS_DATA, else ../shared/data next to the repository. A folder the
-    user named (option or variable) that does not exist is an error, not a silent fallback."""
+    """
+    Return --data, else $SYBA_ROS_DATA, else ../shared/data next to the repository.
+
+    A folder the user named (option or variable) that does not exist is an error, not a silent
+    fallback.
+    """
     chosen = option or os.environ.get('SYBA_ROS_DATA')
     path = Path(chosen) if chosen else REPO.parent / 'shared' / 'data'
     if path.is_dir():

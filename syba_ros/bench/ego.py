@@ -1,36 +1,26 @@
-"""`syba_ros bench ego`: ego-motion on real footage and on synthetic drives with exact truth.
-
-* KITTI clips, labels from their poses (forward = approaching, turn_right = pan_right), in four
-  variants whose labels follow exactly (mirrored, reversed, both), at full, 1/2 and 1/3 scale:
-  accuracy of the camera-motion model without and with intrinsics, and of Table 1.
-* Real videos with the class every pair should have (the folders' SOURCE.md): the US freeway
-  at three scales, the LA freeway, the India city clip (approaching or pan_right), and two
-  still traffic cameras (stationary); repeated frames are skipped by the matcher, as the node
-  does, so shares are of the clip's non-duplicate pairs.
-* The rotation against KITTI's poses (deg per frame), beside OpenCV's findEssentialMat
-  (USAC_MAGSAC) + recoverPose on the same fields.
-* Abrupt-motion warnings on steady driving, and on synthetic drives with a step in yaw rate
-  or speed (``sim.drive``): whether each step is flagged within two pairs.
-* The cost of the model per pair at KITTI's 1241x376, one OpenCV thread.
-Frames are decoded and fields computed before anything is timed.
 """
+`syba_ros bench ego`: ego-motion on real footage and on synthetic drives with exact truth.
+
+What each table measures is said in ``run``. See docs/ego_motion.md, "Evaluation".
+"""
+from collections import Counter
 import csv
 import math
-import time
-from collections import Counter
 from pathlib import Path
+import time
 
 import cv2
 import numpy as np
 
+from ._data import add_data_option, resolve_data_dir
 from ..cli.common import count
 from ..core.camera_motion import CameraMotionEstimator, Intrinsics
 from ..core.depth import estimate_depth
-from ..core.ego_motion import MOTIONS, EgoMotionClassifier, EgoMotionConfig
+from ..core.ego_motion import EgoMotionClassifier, EgoMotionConfig, MOTIONS
 from ..core.field_estimator import MotionFieldEstimator
-from ..io.frames import InputError, open_frames
-from ..sim.drive import DriveConfig, drive
-from ._data import add_data_option, resolve_data_dir
+from ..errors import InputError
+from ..io.frames import open_frames
+from ..sim.drive import drive, DriveConfig
 
 KITTI_CLIPS = ('seqA_straight', 'seqB_right_turn')
 LABELS = {'forward': 'approaching', 'turn_right': 'pan_right', 'turn_left': 'pan_left'}
@@ -62,7 +52,7 @@ METHODS = (('model', EgoMotionConfig(), False), ('model + intrinsics', EgoMotion
 
 
 def stream_fields(images):
-    """(fields, (start, end) frame indices of each) of a stream, repeated frames skipped."""
+    """Return (fields, (start, end) frame indices of each) of a stream, repeated frames skipped."""
     estimator = MotionFieldEstimator()
     fields, spans, kept = [], [], None
     for index, image in enumerate(images):
@@ -76,8 +66,11 @@ def stream_fields(images):
 
 
 def classify_stream(fields, spans, period_ns, config=None, intrinsics=None):
-    """Each field through one classifier and the depth estimate, as the node does: (results,
-    ms of classifier + depth per pair)."""
+    """
+    Run each field through one classifier and the depth estimate, as the node does.
+
+    Return (results, ms of classifier + depth per pair).
+    """
     classifier, results, times = EgoMotionClassifier(config, intrinsics), [], []
     for field, (start, end) in zip(fields, spans):
         begin = time.perf_counter()
@@ -100,20 +93,20 @@ def kitti_labels(clip_dir: Path) -> list:
 
 
 def kitti_calibration(clip_dir: Path) -> np.ndarray:
-    """The left camera's 3x3 matrix from the clip's calib.txt (first line, P0)."""
+    """Return the left camera's 3x3 matrix from the clip's calib.txt (first line, P0)."""
     values = [float(v) for v in (clip_dir / 'calib.txt').read_text().split('\n')[0].split()
               if not v.endswith(':')]
     return np.ascontiguousarray(np.array(values).reshape(3, 4)[:, :3])
 
 
 def kitti_poses(clip_dir: Path) -> np.ndarray:
-    """(frames, 4, 4) camera-to-world poses."""
+    """Return the (frames, 4, 4) camera-to-world poses."""
     rows = np.loadtxt(clip_dir / 'poses.txt').reshape(-1, 3, 4)
     return np.concatenate([rows, np.tile([[[0, 0, 0, 1.0]]], (len(rows), 1, 1))], axis=1)
 
 
 def variant_of(images, labels, variant):
-    """Images and per-pair labels of a variant, derived exactly from the original clip."""
+    """Return the images and per-pair labels of a variant, derived exactly from the original."""
     if 'mirrored' in variant:
         images = [np.ascontiguousarray(image[:, ::-1]) for image in images]
         labels = [MIRRORED.get(label, label) for label in labels]
@@ -124,7 +117,7 @@ def variant_of(images, labels, variant):
 
 
 def scaled_intrinsics(matrix, scale, width, mirrored) -> Intrinsics:
-    """The intrinsics of a clip resized by 1/scale (and mirrored: x -> width - 1 - x)."""
+    """Return the intrinsics of a clip resized by 1/scale (and mirrored: x -> width - 1 - x)."""
     fx, fy, cx, cy = (matrix[0, 0] / scale, matrix[1, 1] / scale, (matrix[0, 2] + 0.5) / scale
                       - 0.5, (matrix[1, 2] + 0.5) / scale - 0.5)
     return Intrinsics(fx, fy, (width - 1 - cx) if mirrored else cx, cy)
@@ -138,7 +131,7 @@ def resized(image, scale):
 
 
 def kitti_rows(data: Path):
-    """One dict per clip, variant and scale: accuracy per method."""
+    """Return one dict per clip, variant and scale: accuracy per method."""
     rows = []
     for clip in KITTI_CLIPS:
         clip_dir = data / 'kitti_odometry_vo' / clip
@@ -155,7 +148,7 @@ def kitti_rows(data: Path):
                 frames, truth = variant_of([resized(i, scale) for i in images], labels, variant)
                 fields, spans = stream_fields(frames)
                 width = frames[0].shape[1]
-                row = dict(clip=clip, variant=variant, scale=scale, pairs=len(truth))
+                row = {'clip': clip, 'variant': variant, 'scale': scale, 'pairs': len(truth)}
                 for name, config, calibrated in METHODS:
                     intrinsics = (scaled_intrinsics(matrix, scale, width, 'mirrored' in variant)
                                   if calibrated else None)
@@ -172,29 +165,33 @@ def video_frames(path: Path):
 
 
 def video_rows(data: Path):
-    """One dict per video and scale: the class counts per method, the right share, abrupt."""
+    """Return one dict per video and scale: the class counts per method, right share, abrupt."""
     rows = []
     for name, relative, scales, right, target in VIDEOS:
         images, period_ns = video_frames(data / relative)
         for scale in scales:
             fields, spans = stream_fields([resized(i, scale) for i in images])
-            row = dict(name=name, scale=scale, pairs=len(fields), right=right, target=target,
-                       frames=len(images))
+            row = {'name': name, 'scale': scale, 'pairs': len(fields), 'right': right,
+                   'target': target, 'frames': len(images)}
             for method, config, calibrated in METHODS:
                 if calibrated:
                     continue  # these clips come without intrinsics
                 results, cost = classify_stream(fields, spans, period_ns, config)
                 counts = Counter(r.motion for r in results)
-                row[method] = dict(counts=counts,
-                                   share=sum(counts[c] for c in right) / len(results),
-                                   abrupt=sum(r.abrupt for r in results), ms=cost)
+                row[method] = {'counts': counts,
+                               'share': sum(counts[c] for c in right) / len(results),
+                               'abrupt': sum(r.abrupt for r in results), 'ms': cost}
             rows.append(row)
     return rows
 
 
 def rotation_rows(data: Path):
-    """Per KITTI clip: the rotation error of the calibrated model and of OpenCV's essential
-    matrix, deg per frame, against the poses' relative rotations."""
+    """
+    Return per KITTI clip the rotation errors of the model and of OpenCV's essential matrix.
+
+    The calibrated model's and the essential matrix's, deg per frame, against the poses'
+    relative rotations.
+    """
     rows = []
     for clip in KITTI_CLIPS:
         clip_dir = data / 'kitti_odometry_vo' / clip
@@ -218,14 +215,17 @@ def rotation_rows(data: Path):
             # itself turned the other way
             estimate = -cv2.Rodrigues(rotation)[0].ravel()
             essential.append(np.degrees(np.linalg.norm(estimate - truth)))
-        rows.append(dict(clip=clip, pairs=len(fields), model=np.array(model),
-                         essential=np.array(essential)))
+        rows.append({'clip': clip, 'pairs': len(fields), 'model': np.array(model),
+                     'essential': np.array(essential)})
     return rows
 
 
 def step_rows(seeds=10, pairs=40, step_at=20):
-    """Synthetic drives (``sim.drive``): share of steps flagged within two pairs, and of pairs
-    of steady driving that were flagged."""
+    """
+    Return the abrupt-motion rows of synthetic drives (``sim.drive``).
+
+    Share of steps flagged within two pairs, and of pairs of steady driving that were flagged.
+    """
     steady_yaw, steady_speed = 0.002, 1.0
     cases = (('steady', [steady_yaw] * pairs, [steady_speed] * pairs),
              ('yaw step 0.1 -> 1.7 deg/frame', [steady_yaw] * step_at + [0.03] * (pairs - step_at),
@@ -252,12 +252,13 @@ def step_rows(seeds=10, pairs=40, step_at=20):
                 flagged += any(step_at <= k < step_at + 2 for k in abrupt)
                 false += sum(not step_at <= k < step_at + 2 for k in abrupt)
                 total += len(results) - 2
-        rows.append(dict(name=name, seeds=seeds, flagged=flagged, false=false, pairs=total))
+        rows.append({'name': name, 'seeds': seeds, 'flagged': flagged, 'false': false,
+                     'pairs': total})
     return rows
 
 
 def cost_row(data: Path, passes=5):
-    """Median ms per pair of the camera model alone at KITTI's size (best of passes)."""
+    """Return the median ms per pair of the camera model alone at KITTI's size (best of passes)."""
     clip_dir = data / 'kitti_odometry_vo' / KITTI_CLIPS[1]
     images = [cv2.imread(str(p), cv2.IMREAD_GRAYSCALE)
               for p in sorted((clip_dir / 'image_l').glob('*.png'))]
@@ -271,7 +272,7 @@ def cost_row(data: Path, passes=5):
             times.append(1e3 * (time.perf_counter() - begin))
         best = min(best, float(np.median(times)))
     vectors = float(np.median([len(f) for f in fields]))
-    return dict(size=fields[0].image_size, ms=best, vectors=vectors)
+    return {'size': fields[0].image_size, 'ms': best, 'vectors': vectors}
 
 
 def kitti_markdown(rows) -> str:
@@ -316,7 +317,7 @@ def step_markdown(rows) -> str:
 
 
 def verdict(kitti, videos, rotation, steps, cost, kitti_abrupt) -> list:
-    """One line per target of the issue: the reading and met / NOT met."""
+    """Return one line per target of the issue: the reading and met / NOT met."""
     def line(text, met):
         return f'- {text}: {"met" if met else "NOT met"}'
 
@@ -334,7 +335,7 @@ def verdict(kitti, videos, rotation, steps, cost, kitti_abrupt) -> list:
                       f'freeway, KITTI) <= {100 * TARGET_ABRUPT:.0f} % ({warned} of {pairs} '
                       f'pairs, {100 * warned / pairs:.2f} %)', warned <= TARGET_ABRUPT * pairs))
     worst_rotation = max(float(np.median(r['model'])) for r in rotation)
-    lines.append(line(f'rotation against KITTI\'s poses < {TARGET_ROTATION_DEG} deg per frame '
+    lines.append(line(f"rotation against KITTI's poses < {TARGET_ROTATION_DEG} deg per frame "
                       f'(median, worst clip {worst_rotation:.3f})',
                       worst_rotation < TARGET_ROTATION_DEG))
     missed = [r['name'] for r in steps if r['name'] != 'steady' and r['flagged'] < r['seeds']]
@@ -346,6 +347,24 @@ def verdict(kitti, videos, rotation, steps, cost, kitti_abrupt) -> list:
 
 
 def run(args) -> int:
+    """
+    Run the ego-motion benchmark and print its tables and the targets.
+
+    * KITTI clips, labels from their poses (forward = approaching, turn_right = pan_right), in
+      four variants whose labels follow exactly (mirrored, reversed, both), at full, 1/2 and 1/3
+      scale: accuracy of the camera-motion model without and with intrinsics, and of Table 1.
+    * Real videos with the class every pair should have (the folders' SOURCE.md): the US
+      freeway at three scales, the LA freeway, the India city clip (approaching or pan_right),
+      and two still traffic cameras (stationary); repeated frames are skipped by the matcher,
+      as the node does, so shares are of the clip's non-duplicate pairs.
+    * The rotation against KITTI's poses (deg per frame), beside OpenCV's findEssentialMat
+      (USAC_MAGSAC) + recoverPose on the same fields.
+    * Abrupt-motion warnings on steady driving, and on synthetic drives with a step in yaw rate
+      or speed (``sim.drive``): whether each step is flagged within two pairs.
+    * The cost of the model per pair at KITTI's 1241x376, one OpenCV thread.
+
+    Frames are decoded and fields computed before anything is timed.
+    """
     cv2.setNumThreads(1)
     data = resolve_data_dir(args.data)
     print(f'# Ego-motion benchmark (OpenCV {cv2.__version__}, 1 thread, default configs)\n')
@@ -356,7 +375,7 @@ def run(args) -> int:
     print('## Real videos: the class every pair should have\n')
     print(video_markdown(videos) + '\n', flush=True)
     rotation = rotation_rows(data)
-    print('## Rotation against KITTI\'s poses (calibrated), error per frame\n')
+    print("## Rotation against KITTI's poses (calibrated), error per frame\n")
     print(rotation_markdown(rotation) + '\n', flush=True)
     steps = step_rows(args.seeds)
     print('## Abrupt-motion warnings on synthetic drives (sim.drive, 40 pairs, step at 20)\n')
@@ -376,7 +395,7 @@ def run(args) -> int:
 
 
 def _abrupt_kitti(data: Path, clip: str) -> tuple:
-    """(abrupt warnings, pairs) of a KITTI clip as recorded."""
+    """Return (abrupt warnings, pairs) of a KITTI clip as recorded."""
     clip_dir = data / 'kitti_odometry_vo' / clip
     images = [cv2.imread(str(p), cv2.IMREAD_GRAYSCALE)
               for p in sorted((clip_dir / 'image_l').glob('*.png'))]

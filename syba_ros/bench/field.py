@@ -1,37 +1,24 @@
-"""`syba_ros bench field`: SYBA motion fields against ORB and Harris+LK on real footage.
+"""
+`syba_ros bench field`: SYBA motion fields against ORB and Harris+LK on real footage.
 
-Two questions, each on data with ground truth:
-  * KITTI clips (true camera poses): how many motion vectors per frame pair, what fraction of
-    them agree with the true relative pose (Sampson epipolar distance < 1 px), and how long the
-    whole streaming pipeline takes per pair;
-  * Graffiti (true homographies): how well the descriptor alone matches, SYBA against ORB's
-    descriptor computed on the very same keypoints, so only the descriptor differs.
-
-Timing is streaming for every method, as the ROS node runs: each frame is detected and described
-once and matched to the previous frame; a pair's time = detect+describe the current frame +
-match (for SYBA including its sub-pixel polish; for Harris+LK the corner detection plus the
-tracking). Frames are decoded before timing; one thread (cv2.setNumThreads(1)); all methods
-step through a clip together, so they share the machine's good and bad moments.
-
-ORB runs at several budgets, so that each row's time can also be set against ORB's at the same
-number of correct vectors per pair, and the cost of CORRECT_FLOOR correct vectors read off for
-both (SYBA from its own budget rows).
+KITTI clips with true poses for the field, Graffiti with true homographies for the descriptor
+alone. See docs/benchmark.md, "What is measured".
 """
 import argparse
-import time
 from dataclasses import dataclass, replace
 from pathlib import Path
+import time
 
 import cv2
 import numpy as np
 
+from ._data import add_data_option, resolve_data_dir
+from ..cli.common import positive_count
 from ..core.alignment import transform_points
 from ..core.descriptor import describe
-from ..core.field_estimator import FieldConfig, MotionFieldEstimator, detect_describable
-from ..core.matcher import MatchConfig, match
-from ..cli.common import positive_count
-from ..io.frames import InputError
-from ._data import add_data_option, resolve_data_dir
+from ..core.field_estimator import detect_describable, FieldConfig, MotionFieldEstimator
+from ..core.matcher import match, MatchConfig
+from ..errors import InputError
 
 KITTI_CLIPS = ('seqA_straight', 'seqB_right_turn')
 GRAFFITI_PAIRS = (2, 3)
@@ -45,13 +32,14 @@ LK_LEVELS = 3
 # ---------------------------------------------------------------- geometry
 
 def skew(t) -> np.ndarray:
-    """[t]x, so that skew(t) @ v == cross(t, v)."""
+    """Return the cross-product matrix [t]x of t: [t]x @ v == cross(t, v)."""
     x, y, z = t
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
 def fundamental_from_poses(K, pose_a, pose_b) -> np.ndarray:
-    """F with x_b^T F x_a = 0, from 4x4 camera-to-world poses of the two frames.
+    """
+    F with x_b^T F x_a = 0, from 4x4 camera-to-world poses of the two frames.
 
     T_rel = inv(T_b) @ T_a maps camera-a points into camera b: X_b = R X_a + t, so E = [t]x R.
     """
@@ -62,7 +50,11 @@ def fundamental_from_poses(K, pose_a, pose_b) -> np.ndarray:
 
 
 def sampson_distance(F, points_a, points_b) -> np.ndarray:
-    """First-order geometric distance (px) of each correspondence a -> b to the epipolar geometry."""
+    """
+    Return the Sampson distance (px) of each correspondence a -> b.
+
+    The first-order geometric distance to the epipolar geometry.
+    """
     a = np.column_stack([np.asarray(points_a, np.float64), np.ones(len(points_a))])
     b = np.column_stack([np.asarray(points_b, np.float64), np.ones(len(points_b))])
     line_b = a @ F.T  # F x_a: epipolar lines in image b
@@ -73,7 +65,7 @@ def sampson_distance(F, points_a, points_b) -> np.ndarray:
 
 
 def reprojection_error(H, points_a, points_b) -> np.ndarray:
-    """Distance (px) between H applied to a and b."""
+    """Return the distance (px) between H applied to a and b."""
     return np.hypot(*(transform_points(points_a, H) - np.asarray(points_b, np.float64)).T)
 
 
@@ -151,7 +143,8 @@ class OrbMethod:
 
 
 class HarrisLkMethod:
-    """Harris corners in every frame, tracked into the next one by pyramidal Lucas-Kanade.
+    """
+    Harris corners in every frame, tracked into the next one by pyramidal Lucas-Kanade.
 
     The corners use SYBA's detector settings (quality, spacing) without its bucketing, so the
     two start from the same kind of points. With ``max_backtrack`` each track is also tracked
@@ -204,8 +197,11 @@ CORRECT_FLOOR = 300  # correct vectors per pair the motion field is to give (iss
 
 
 def syba_variants(budgets=SYBA_BUDGETS):
-    """The defaults, SYBA at other keypoint budgets (SYBA_BUDGETS unless told), and each
-    beyond-the-paper step undone."""
+    """
+    Return the SYBA rows: the defaults, other keypoint budgets, each beyond-the-paper step undone.
+
+    The budgets are SYBA_BUDGETS unless told.
+    """
     default = FieldConfig()
     return ([SybaMethod(default, 'SYBA')]
             + [SybaMethod(replace(default, max_keypoints=budget), f'SYBA max_keypoints={budget}')
@@ -216,9 +212,12 @@ def syba_variants(budgets=SYBA_BUDGETS):
 
 
 def baseline_methods(syba_keypoints: int):
-    """ORB at the budgets of ORB_LADDER and at SYBA's keypoint count (unless a budget of the
-    ladder is within 1 % of it); Harris+LK at SYBA's, as it comes and with SYBA's
-    back-tracking veto."""
+    """
+    Return the baselines: ORB at the budgets of ORB_LADDER and Harris+LK, at SYBA's count.
+
+    ORB also runs at SYBA's keypoint count, unless a budget of the ladder is within 1 % of it;
+    Harris+LK at SYBA's, as it comes and with SYBA's back-tracking veto.
+    """
     near = any(abs(budget - syba_keypoints) <= 0.01 * syba_keypoints for budget in ORB_LADDER)
     budgets = sorted(set(ORB_LADDER) | (set() if near else {syba_keypoints}))
     backtrack = FieldConfig().refine_max_backtrack
@@ -231,7 +230,8 @@ def baseline_methods(syba_keypoints: int):
 # ---------------------------------------------------------------- KITTI
 
 def evaluate_kitti(clip, methods, pairs=None, repeat=1) -> list:
-    """Streaming run of methods over a KITTI clip (a folder or a loaded KittiClip).
+    """
+    Streaming run of methods over a KITTI clip (a folder or a loaded KittiClip).
 
     The methods run in lockstep, frame by frame (the order rotating each frame), so a slow
     spell of the machine lands on all of them alike and their time ratios stay comparable.
@@ -294,11 +294,12 @@ def kitti_table(clip, pairs=None, repeat=1, budgets=SYBA_BUDGETS) -> list:
 
 
 def at_correct(rows, key, correct):
-    """``key`` of one method's rows (its budgets) where it would give ``correct`` correct
-    vectors per pair: linear between the two budgets around it; None outside their range.
+    """
+    Return ``key`` of one method's rows (its budgets) at ``correct`` correct vectors per pair.
 
-    Comparing at equal output asks what a correct vector costs: ORB's default 500 features
-    give fewer correct vectors than SYBA's default, so their times alone compare unlike fields.
+    Read linearly between the two budgets around it; None outside their range. Comparing at equal
+    output asks what a correct vector costs: ORB's default 500 features give fewer correct vectors
+    than SYBA's default, so their times alone compare unlike fields.
     """
     points = sorted((r['correct_per_pair'], r[key]) for r in rows)
     if not points or not points[0][0] <= correct <= points[-1][0]:
@@ -307,8 +308,12 @@ def at_correct(rows, key, correct):
 
 
 def floor_costs(rows, floor=CORRECT_FLOOR) -> dict:
-    """Per family (SYBA at its budgets, ORB at its): keypoints per frame, fraction correct
-    and ms per pair at ``floor`` correct vectors per pair, each None outside the budgets."""
+    """
+    Return per family (SYBA at its budgets, ORB at its) the cost of ``floor`` correct vectors.
+
+    Keypoints per frame, fraction correct and ms per pair at ``floor`` correct vectors per pair,
+    each None outside the budgets.
+    """
     costs = {}
     for family in ('SYBA', 'ORB'):
         ladder = [r for r in rows if r['family'] == family]
@@ -329,7 +334,8 @@ def load_graffiti(folder, index):
 
 
 def shared_keypoints(gray, config: FieldConfig, orb):
-    """SYBA pipeline keypoints that both SYBA and ORB can describe, with both descriptors.
+    """
+    SYBA pipeline keypoints that both SYBA and ORB can describe, with both descriptors.
 
     ORB is given the points upright (angle 0) at its patch size: SYBA has no orientation either,
     so the two descriptors see the same points under the same conditions.
@@ -344,7 +350,7 @@ def shared_keypoints(gray, config: FieldConfig, orb):
 
 
 def evaluate_graffiti(folder, index, config: FieldConfig = None) -> list:
-    """img1 -> imgN: mutual-best brute-force matches of SYBA and of ORB on the same keypoints."""
+    """Return img1 -> imgN's mutual-best brute-force matches of SYBA and ORB, same keypoints."""
     config = config or FieldConfig()
     reference, other, H = load_graffiti(folder, index)
     orb = cv2.ORB_create()
@@ -384,7 +390,7 @@ def kitti_markdown(clip_name, rows) -> str:
 
 
 def floor_markdown(costs, floor=CORRECT_FLOOR) -> str:
-    """One line: what SYBA and ORB each need for ``floor`` correct vectors per pair."""
+    """Return one line: what SYBA and ORB each need for ``floor`` correct vectors per pair."""
     def cost(family):
         c = costs[family]
         if c['median_ms'] is None:
@@ -408,6 +414,26 @@ def graffiti_markdown(rows) -> str:
 
 
 def run(args) -> int:
+    """
+    Run the motion-field benchmark and print its tables.
+
+    Two questions, each on data with ground truth:
+
+    * KITTI clips (true camera poses): how many motion vectors per frame pair, what fraction of
+      them agree with the true relative pose (Sampson epipolar distance < 1 px), and how long
+      the whole streaming pipeline takes per pair;
+    * Graffiti (true homographies): how well the descriptor alone matches, SYBA against ORB's
+      descriptor computed on the very same keypoints, so only the descriptor differs.
+
+    Timing is streaming for every method, as the ROS node runs: each frame is detected and
+    described once and matched to the previous frame; a pair's time = detect+describe the
+    current frame + match (for SYBA including its sub-pixel polish; for Harris+LK the corner
+    detection plus the tracking). Frames are decoded before timing; one thread
+    (cv2.setNumThreads(1)); all methods step through a clip together, so they share the
+    machine's good and bad moments. ORB runs at several budgets, so that each row's time can
+    also be set against ORB's at the same number of correct vectors per pair, and the cost of
+    CORRECT_FLOOR correct vectors read off for both (SYBA from its own budget rows).
+    """
     cv2.setNumThreads(1)
     data = resolve_data_dir(args.data)
     kitti_root = data / 'kitti_odometry_vo'
@@ -420,7 +446,7 @@ def run(args) -> int:
           'the previous; ms/pair = detect+describe current frame + match (SYBA: + sub-pixel '
           'polish; Harris+LK: corners + tracking). Correct = Sampson distance to the true '
           f'relative pose < {EPIPOLAR_TOLERANCE_PX:g} px. "At equal correct": ORB\'s time '
-          'interpolated between its budgets to the row\'s correct vectors per pair.\n')
+          "interpolated between its budgets to the row's correct vectors per pair.\n")
     print('## KITTI\n')
     for clip in KITTI_CLIPS:
         rows = kitti_table(kitti_root / clip, args.pairs, args.repeat, args.budgets)

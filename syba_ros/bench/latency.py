@@ -1,19 +1,16 @@
-"""`syba_ros bench latency`: end-to-end latency and drops of the node graph over real DDS.
+"""
+`syba_ros bench latency`: end-to-end latency and drops of the node graph over real DDS.
 
-For each camera encoding (mono8, bgr8 raw images; jpeg CompressedImage) and Fast DDS profile
-(the default transports; config/fastdds_shm.xml), a worker process starts the three nodes,
-publishes the bag's frames restamped with the current time at 1x and 3x the bag rate (reliable
-publisher, the nodes' sensor-data subscriptions), and measures receive time minus image stamp
-for ego_motion and warnings. Drops per node: feature_matcher = camera pairs without a motion
-field (lost images cost fields), ego_motion / surround_monitor = fields without an output.
+What is measured is said in ``run``.
+See docs/ros_interface.md, "Transport: measured loss and latency (`syba_ros bench latency`)".
 """
 import json
 import os
+from pathlib import Path
 import subprocess
 import sys
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -47,8 +44,20 @@ def register(subparsers):
 
 
 def run(args) -> int:
-    from ..cli.launch import SHM_PROFILE, config_dir
-    from ..io.frames import InputError, open_frames
+    """
+    Run one worker per encoding and profile and print a row per rate.
+
+    For each camera encoding (mono8, bgr8 raw images; jpeg CompressedImage) and Fast DDS profile
+    (the default transports; config/fastdds_shm.xml), a worker process starts the three nodes,
+    publishes the bag's frames restamped with the current time at 1x and 3x the bag rate
+    (reliable publisher, the nodes' sensor-data subscriptions), and measures receive time minus
+    image stamp for ego_motion and warnings. Drops per node: feature_matcher = camera pairs
+    without a motion field (lost images cost fields), ego_motion / surround_monitor = fields
+    without an output.
+    """
+    from ..ros.node_setup import SHM_PROFILE, config_dir
+    from ..errors import InputError
+    from ..io.frames import open_frames
 
     if len(open_frames(args.bag)) < 2:
         raise InputError(f'{args.bag}: fewer than two frames to publish')
@@ -62,8 +71,8 @@ def run(args) -> int:
             env.pop('FASTRTPS_DEFAULT_PROFILES_FILE', None)
             if profile == 'shm':
                 env['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(params / SHM_PROFILE)
-            job = dict(bag=args.bag, rates=args.rates, encoding=encoding, repeat=args.repeat,
-                       period=args.period, params=str(params))
+            job = {'bag': args.bag, 'rates': args.rates, 'encoding': encoding,
+                   'repeat': args.repeat, 'period': args.period, 'params': str(params)}
             done = subprocess.run([sys.executable, '-m', __name__, json.dumps(job)], env=env,
                                   capture_output=True, text=True, timeout=300)
             rows = [json.loads(line) for line in done.stdout.splitlines() if line.startswith('{')]
@@ -82,10 +91,10 @@ def run(args) -> int:
 
 
 def _messages(frames, encoding, header_factory):
-    """The frames as the encoding's messages (built before timing starts)."""
+    """Return the frames as the encoding's messages (built before timing starts)."""
     import cv2
 
-    from ..ros.conversions import array_to_compressed, array_to_image
+    from ..conversions.image import array_to_compressed, array_to_image
 
     if encoding == 'jpeg':
         return [array_to_compressed(f, header_factory()) for f in frames]
@@ -108,12 +117,12 @@ def worker(job) -> int:
     from sensor_msgs.msg import CompressedImage, Image, PointCloud2
     from std_msgs.msg import Header
 
-    from ..cli.launch import node_command, nodes_ready, start_process, stop_processes
-    from ..core.field_estimator import to_gray
+    from ..ros.processes import node_command, nodes_ready, start_process, stop_processes
+    from ..core.images import to_gray
     from ..io.frames import open_frames
     from ..ros import qos
-    from ..ros.conversions import stamp_ns
-    from ..ros.runner import tool_session
+    from ..conversions.stamps import stamp_ns
+    from ..ros.lifecycle import tool_session
 
     frames = [to_gray(f.image) for f in open_frames(job['bag'])]
     compressed = job['encoding'] == 'jpeg'
@@ -178,7 +187,7 @@ def worker(job) -> int:
                 ego = [(got['ego_motion'][s] - s) / 1e6 for s in got['ego_motion']]
                 warn = [(got['warnings'][s] - s) / 1e6 for s in got['warnings']]
                 fields = set(got['motion_field'])
-                row = dict(rate=rate, frames=len(stamps))
+                row = {'rate': rate, 'frames': len(stamps)}
                 row['ego_p50'], row['ego_p95'] = _percentiles(ego)
                 row['warn_p50'], row['warn_p95'] = _percentiles(warn)
                 row['drop_matcher'] = len(stamps) - 1 - len(fields)

@@ -1,33 +1,24 @@
-"""`syba_ros bench monitor`: the surrounding monitor against ground truth and references.
-
-* synthetic scenarios (moving and still camera, exact truth): recall and precision of the
-  candidate boxes and of the tracked (reported) boxes at IoU >= 0.5, false boxes per frame, and
-  the share of tracks whose (majority) event is the scenario's;
-* the stationary traffic clips (oblique and top-down) against OpenCV MOG2 foreground blobs
-  above the minimum area;
-* the highway dashcam: tracks on the left labelled ``passing``, and boxes elsewhere;
-* three real dashcams against hand labels (``labels/``: vehicle boxes every 10th frame, and
-  regions where no vehicle ever is): precision, recall of the vehicles within about 20 m, false
-  boxes in the never-a-vehicle regions, the overtaking / alongside car, warnings per minute;
-* forward-collision-warning rear-end replays (``sim.rear_end``): the true time to contact when
-  ``slowing_ahead`` first fires on the lead car;
-* time per frame (field + monitor) at the KITTI and dashcam sizes.
 """
-import csv
-import time
+`syba_ros bench monitor`: the surrounding monitor against ground truth and references.
+
+What each section measures is said in ``run``.
+See docs/monitoring.md, "Evaluation (`syba_ros bench monitor`)".
+"""
 from collections import Counter, defaultdict
+import csv
 from pathlib import Path
+import time
 
 import cv2
 import numpy as np
 
+from ._data import add_data_option, resolve_data_dir
 from ..core.field_estimator import FieldConfig, MotionFieldEstimator
 from ..core.monitor import MonitorConfig, SurroundMonitor
 from ..core.tracking import greedy_pairs, iou_matrix
 from ..io.frames import open_frames
 from ..sim.rear_end import CASES, rear_end
 from ..sim.scene import SCENARIOS, Scene
-from ._data import add_data_option, resolve_data_dir
 
 IOU = 0.5
 
@@ -51,7 +42,7 @@ def _xywh(items):
 
 
 def matched_pairs(truth: np.ndarray, found: np.ndarray):
-    """One-to-one (truth, found) index pairs with IoU >= 0.5, best first."""
+    """Return one-to-one (truth, found) index pairs with IoU >= 0.5, best first."""
     iou = iou_matrix(truth, found)
     return greedy_pairs(iou, iou >= IOU)
 
@@ -83,7 +74,7 @@ class Score:
 
 
 def synthetic(event, moving_camera, config=None, seed=0):
-    """Scores of one scenario: candidates, tracked boxes, frames, event votes per track."""
+    """Return the scores of one scenario: candidates, tracked boxes, frames, event votes."""
     candidates, tracked, frames = Score(), Score(), 0
     votes = defaultdict(Counter)  # track id -> events
     owner = defaultdict(Counter)  # track id -> truth event it overlapped
@@ -139,7 +130,7 @@ def synthetic_table(config=None):
 
 
 def mog2_blobs(mog2, image, min_area):
-    """Reference foreground boxes: MOG2 mask without shadows, opened, components >= min_area."""
+    """Return the reference boxes: MOG2 mask without shadows, opened, components >= min_area."""
     mask = mog2.apply(image)
     mask = np.where(mask == 255, 255, 0).astype(np.uint8)  # 127 = shadow
     mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
@@ -154,8 +145,11 @@ STATIONARY_CLIPS = (('oblique (bgslibrary video03)', 'traffic_stationary/bgslibr
 
 
 def stationary_clip(path: Path, frames=400, warmup=100, config=None):
-    """(pairs, camera-still pairs, Score) against MOG2 on frames warmup..frames of a still
-    camera's clip (MOG2 learns first)."""
+    """
+    Return (pairs, camera-still pairs, Score) against MOG2 of a still camera's clip.
+
+    On frames warmup..frames (MOG2 learns first).
+    """
     config = config or MonitorConfig()
     mog2 = cv2.createBackgroundSubtractorMOG2(history=500, varThreshold=16, detectShadows=True)
     score, still, pairs = Score(), 0, 0
@@ -188,9 +182,13 @@ def stationary_table(root: Path, frames=400, warmup=100, config=None):
 
 
 def highway_table(root: Path, config=None):
-    """Tracks whose box centre is in the left third (where the overtaking cars are), with their
-    frames and events; and the reported boxes elsewhere (road, roadside, distant traffic),
-    with how many of those are labelled passing (the roadside's false flags)."""
+    """
+    Return the highway dashcam's table: tracks on the left third, and the boxes elsewhere.
+
+    Tracks whose box centre is in the left third (where the overtaking cars are), with their
+    frames and events; and the reported boxes elsewhere (road, roadside, distant traffic), with
+    how many of those are labelled passing (the roadside's false flags).
+    """
     path = root / 'highway_moving_camera' / 'solidWhiteRight.mp4'
     left = defaultdict(list)  # track id -> [(frame, event)]
     other_boxes, other_passing, boxes, frames = 0, 0, 0, 0
@@ -226,9 +224,12 @@ LABELS = Path(__file__).resolve().parent / 'labels'
 
 
 def read_labels(name: str):
-    """({frame: [(x, y, w, h, near, vehicle)]}, [(x0, y0, x1, y1, what)]) of a labelled clip:
-    labels/NAME.csv and the never-a-vehicle rectangles of labels/NAME.md (the fenced block
-    whose header is x0,y0,x1,y1,what)."""
+    """
+    Return ({frame: [(x, y, w, h, near, vehicle)]}, [(x0, y0, x1, y1, what)]) of a clip.
+
+    From labels/NAME.csv and the never-a-vehicle rectangles of labels/NAME.md (the fenced block
+    whose header is x0,y0,x1,y1,what).
+    """
     boxes = defaultdict(list)
     with open(LABELS / f'{name}.csv', newline='') as handle:
         for row in csv.DictReader(handle):
@@ -253,8 +254,11 @@ def _inside(point, box):
 
 
 def same_vehicle(reported, label) -> bool:
-    """Each box holds the other's centre: tolerant of a rough size (up to about 2x), not of
-    one box spanning several vehicles."""
+    """
+    Return whether each box holds the other's centre.
+
+    Tolerant of a rough size (up to about 2x), not of one box spanning several vehicles.
+    """
     return _inside(_centre(reported), label) and _inside(_centre(label), reported)
 
 
@@ -297,7 +301,7 @@ def labelled_clip(name: str, path: Path, config=None) -> dict:
                 counts['alongside_hit'] += bool(events)
                 counts['alongside_labelled'] += any(e != 'moving_vehicle' for e in events)
     seconds = (stamps[-1] - stamps[0]) * 1e-9 * pairs / max(pairs - 1, 1) if stamps else 0.0
-    return dict(counts=counts, onsets=onsets, pairs=pairs, seconds=seconds)
+    return {'counts': counts, 'onsets': onsets, 'pairs': pairs, 'seconds': seconds}
 
 
 def labelled_table(root: Path, config=None):
@@ -329,8 +333,12 @@ FCW_SPEEDS_KMH = (50.0, 75.0, 100.0)
 
 
 def rear_end_replay(case: str, ego_kmh: float, config=None):
-    """(true TTC when slowing_ahead first warns on the lead car, when any warning first does
-    (nan: never), slowing_ahead warnings on it, frames) of one replay."""
+    """
+    Return (TTC at the first slowing_ahead, TTC at the first warning, warnings, frames).
+
+    Of one replay: the true time to contact when slowing_ahead first warns on the lead car, and
+    when any warning first does (nan: never), the slowing_ahead warnings on it, the frames.
+    """
     replay = rear_end(case, ego_kmh)
     scene = Scene('slowing_ahead', frames=replay.frames, fps=replay.fps,
                   ego_speed=replay.ego_m_per_frame, trajectory=replay.trajectory)
@@ -396,6 +404,23 @@ def timing_table(root: Path, pairs=20, config=None):
 
 
 def run(args) -> int:
+    """
+    Run the monitor benchmark (or its ``--only`` section) and print a table per section.
+
+    * synthetic scenarios (moving and still camera, exact truth): recall and precision of the
+      candidate boxes and of the tracked (reported) boxes at IoU >= 0.5, false boxes per frame,
+      and the share of tracks whose (majority) event is the scenario's;
+    * the stationary traffic clips (oblique and top-down) against OpenCV MOG2 foreground blobs
+      above the minimum area;
+    * the highway dashcam: tracks on the left labelled ``passing``, and boxes elsewhere;
+    * three real dashcams against hand labels (``labels/``: vehicle boxes every 10th frame, and
+      regions where no vehicle ever is): precision, recall of the vehicles within about 20 m,
+      false boxes in the never-a-vehicle regions, the overtaking / alongside car, warnings per
+      minute;
+    * forward-collision-warning rear-end replays (``sim.rear_end``): the true time to contact
+      when ``slowing_ahead`` first fires on the lead car;
+    * time per frame (field + monitor) at the KITTI and dashcam sizes.
+    """
     cv2.setNumThreads(1)
     root = resolve_data_dir(args.data)
     sections = (('Synthetic scenarios', lambda: synthetic_table()),

@@ -1,28 +1,22 @@
-"""`syba_ros bench soak`: hours-in-a-car in minutes: memory, drops and exceptions of the node graph.
-
-Starts the three nodes as separate processes (the command lines of `syba_ros launch`), feeds
-them 1241x376 mono8 frames at --rate Hz (the bundled KITTI clip looped, restamped with the
-current time so the stream never restarts), and samples every node's resident memory (VmRSS
-from /proc/<pid>/status). Reports per node the RSS slope after a warm-up (MB/min, least
-squares), the node's own counts (logged when it stops), exceptions (a traceback in its output)
-and its exit code; and the drops along the graph: camera pairs without a motion field, fields
-without an ego_motion or a warnings output. Queues are bounded by QoS depth (sensor: keep last
-5; results: keep last 10), so a flat RSS is the check that nothing else grows.
 """
+`syba_ros bench soak`: hours-in-a-car in minutes: memory, drops and exceptions of the node graph.
+
+What is measured is said in ``soak``. See docs/reliability.md, "Soak (`syba_ros bench soak`)".
+"""
+from dataclasses import asdict, dataclass, field
 import json
 import os
+from pathlib import Path
 import re
 import subprocess
 import tempfile
 import threading
 import time
-from dataclasses import asdict, dataclass, field
-from pathlib import Path
 
 import numpy as np
 
 from ..cli.common import positive_number
-from ..io.frames import InputError
+from ..errors import InputError
 
 NAMESPACE = '/soak'
 TOPIC = f'{NAMESPACE}/camera/image_raw'
@@ -76,7 +70,7 @@ class SoakFigures:
 
 
 def rss_mb(pid: int) -> float:
-    """Resident set size of a process, MB (nan once it is gone)."""
+    """Return the resident set size of a process, MB (nan once it is gone)."""
     try:
         text = Path(f'/proc/{pid}/status').read_text()
     except OSError:
@@ -86,7 +80,7 @@ def rss_mb(pid: int) -> float:
 
 
 def slope_per_minute(times_s, values) -> float:
-    """Least-squares slope of values over time, per minute (nan with under 3 samples)."""
+    """Return the least-squares slope of values over time, per minute (nan under 3 samples)."""
     times, values = np.asarray(times_s, float), np.asarray(values, float)
     keep = np.isfinite(values)
     if keep.sum() < 3:
@@ -95,7 +89,7 @@ def slope_per_minute(times_s, values) -> float:
 
 
 def stop_counts(text: str) -> dict:
-    """The counts a node logs when it stops ('stopping; fields: 3, images: 4')."""
+    """Return the counts a node logs when it stops ('stopping; fields: 3, images: 4')."""
     for line in text.splitlines():
         if 'stopping;' in line:
             return {key.strip(): int(value) for key, value in
@@ -104,7 +98,7 @@ def stop_counts(text: str) -> dict:
 
 
 def camera_frames():
-    """mono8 frames of FRAME_SIZE: the bundled clip, or a panning synthetic scene without it."""
+    """Return mono8 frames of FRAME_SIZE: the bundled clip, or else a panning synthetic scene."""
     import cv2
 
     if BAG.exists():
@@ -155,7 +149,7 @@ class Feeder:
             self.executor.spin_once(timeout_sec=0.05)
 
     def ready(self) -> bool:
-        """Both camera readers and every output's publisher are in the graph."""
+        """Return whether both camera readers and every output's publisher are in the graph."""
         return (self.camera.get_subscription_count() >= 2
                 and all(s.get_publisher_count() for s in self.outputs))
 
@@ -167,11 +161,24 @@ class Feeder:
 
 
 def soak(seconds: float, rate: float, warmup_s: float = None, out=print) -> SoakFigures:
-    """Run the graph for ``seconds`` of feeding at ``rate`` Hz; the figures."""
-    from ..cli.launch import (NODES, PLAY_DELAY_S, STARTUP_TIMEOUT_S, child_environment,
-                              config_dir, node_command, stop_processes)
-    from ..ros.conversions import array_to_image
-    from ..ros.runner import tool_session
+    """
+    Run the graph for ``seconds`` of feeding at ``rate`` Hz; return the figures.
+
+    Starts the three nodes as separate processes (the command lines of `syba_ros launch`),
+    feeds them 1241x376 mono8 frames at ``rate`` Hz (the bundled KITTI clip looped, restamped
+    with the current time so the stream never restarts), and samples every node's resident
+    memory (VmRSS from /proc/<pid>/status). Reports per node the RSS slope after a warm-up
+    (MB/min, least squares), the node's own counts (logged when it stops), exceptions (a
+    traceback in its output) and its exit code; and the drops along the graph: camera pairs
+    without a motion field, fields without an ego_motion or a warnings output. Queues are
+    bounded by QoS depth (sensor: keep last 5; results: keep last 10), so a flat RSS is the
+    check that nothing else grows.
+    """
+    from ..nodes import NODES
+    from ..ros.node_setup import PLAY_DELAY_S, config_dir
+    from ..ros.processes import STARTUP_TIMEOUT_S, child_environment, node_command, stop_processes
+    from ..conversions.image import array_to_image
+    from ..ros.lifecycle import tool_session
 
     warmup_s = min(seconds / 3.0, 60.0) if warmup_s is None else warmup_s
     params = config_dir()

@@ -1,4 +1,8 @@
-"""`syba_ros bench NAME`: the benchmarks. Each lives in syba_ros/bench/NAME.py with register()."""
+"""
+`syba_ros bench NAME`: the benchmarks.
+
+Each lives in syba_ros/bench/NAME.py with register(). See docs/benchmark.md, "Run".
+"""
 import importlib
 import pkgutil
 

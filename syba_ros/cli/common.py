@@ -1,4 +1,8 @@
-"""Options and helpers shared by the frame-processing subcommands (field, ego, monitor)."""
+"""
+Options and helpers shared by the frame-processing subcommands (field, ego, monitor).
+
+See docs/reliability.md, "Command line".
+"""
 import argparse
 import dataclasses
 import sys
@@ -39,36 +43,36 @@ _SMALLEST, _LARGEST = 1e-6, 1e6
 
 
 def count(text: str) -> int:
-    """argparse type: an integer >= 0 (a frame or subscriber count: no size overflows)."""
+    """Argparse type: an integer >= 0 (a frame or subscriber count: no size overflows)."""
     return _number(int, text, lambda v: v >= 0, 'an integer >= 0')
 
 
 def positive_count(text: str) -> int:
-    """argparse type: an integer from 1 to 1e6."""
+    """Argparse type: an integer from 1 to 1e6."""
     return _number(int, text, lambda v: 1 <= v <= _LARGEST, 'an integer from 1 to 1000000')
 
 
 def positive_number(text: str) -> float:
-    """argparse type: a number from 1e-6 to 1e6."""
+    """Argparse type: a number from 1e-6 to 1e6."""
     return _number(float, text, lambda v: _SMALLEST <= v <= _LARGEST,
                    'a number from 1e-06 to 1e+06')
 
 
 def non_negative_number(text: str) -> float:
-    """argparse type: 0 or a number from 1e-6 to 1e6."""
+    """Argparse type: 0 or a number from 1e-6 to 1e6."""
     return _number(float, text, lambda v: v == 0 or _SMALLEST <= v <= _LARGEST,
                    '0 or a number from 1e-06 to 1e+06')
 
 
 def video_rate(text: str) -> float:
-    """argparse type: 0 (the input's rate) or a video frame rate mp4v plays."""
+    """Argparse type: 0 (the input's rate) or a video frame rate mp4v plays."""
     low, high = VIDEO_FPS_RANGE
     return _number(float, text, lambda v: v == 0 or low <= v <= high,
                    f'0 or a number from {low:g} to {high:g}')
 
 
 def path_text(text: str) -> str:
-    """argparse type: a path, not the empty string (which would mean the current folder)."""
+    """Argparse type: a path, not the empty string (which would mean the current folder)."""
     if not text.strip():
         raise argparse.ArgumentTypeError('expected a path, got an empty string')
     return text
@@ -101,7 +105,7 @@ def add_config_options(parser, config_class, title, prefix=''):
 
 
 def config_from_args(args, config_class, prefix=''):
-    """The validated config the options describe (ValueError on a bad value)."""
+    """Return the validated config the options describe (ValueError on a bad value)."""
     values = {f.name: getattr(args, prefix + f.name) for f in dataclasses.fields(config_class)}
     values = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
     return config_class(**values).validate()
@@ -116,16 +120,18 @@ def field_config(args) -> FieldConfig:
 
 
 def source_fps(source, fallback=10.0) -> float:
-    """The frame rate of a frame source, from its frame period (fallback when unknown)."""
+    """Return the frame rate of a frame source, from its frame period (fallback when unknown)."""
     period_ns = getattr(source, 'period_ns', 0)
     return 1e9 / period_ns if period_ns else fallback
 
 
 class Progress:
-    """A one-line progress bar on stderr, shown only on a terminal and when not quiet.
+    """
+    A one-line progress bar on stderr, shown only on a terminal and when not quiet.
 
     It is drawn while a frame is processed and erased before the caller prints its line, so
-    the per-pair lines start at the left margin, untouched by the bar."""
+    the per-pair lines start at the left margin, untouched by the bar.
+    """
 
     def __init__(self, total: int, enabled: bool, width: int = 30):
         self.total, self.width = max(total, 0), width
@@ -150,17 +156,17 @@ _NAMED_SKIPS = 3  # skipped frames named in the note; the rest are counted
 
 
 def frames_and_fields(source, estimator, args):
-    """(frame, motion field or None, the frame the field starts from or None) per input frame,
-    up to --max-frames, with the progress bar.
+    """
+    Yield (frame, motion field or None, the frame the field starts from or None) per frame.
 
-    The field is None for the first frame (nothing to match yet), for a frame whose size
-    differs from the one before (matching starts again) and for a repeated frame the estimator
-    skipped (``estimator.repeated``; the next field starts from the frame before it); the
-    caller decides what a frame without a field means for it. What the input lost is said on
-    stderr, whatever --quiet: a size change or frames too small for a feature region when they
-    start, undecodable frames and an input shorter than its header at the end. An input that
-    gives no field at all ends in ValueError, raised inside the caller's loop, so its atomic
-    outputs never appear.
+    Up to --max-frames, with the progress bar. The field is None for the first frame (nothing to
+    match yet), for a frame whose size differs from the one before (matching starts again) and for
+    a repeated frame the estimator skipped (``estimator.repeated``; the next field starts from the
+    frame before it); the caller decides what a frame without a field means for it. What the input
+    lost is said on stderr, whatever --quiet: a size change or frames too small for a feature
+    region when they start, undecodable frames and an input shorter than its header at the end. An
+    input that gives no field at all ends in ValueError, raised inside the caller's loop, so its
+    atomic outputs never appear.
     """
     total = min(len(source), args.max_frames) if args.max_frames else len(source)
     progress = Progress(total, not args.quiet)
@@ -208,5 +214,5 @@ def frames_and_fields(source, estimator, args):
 
 
 def note(text):
-    """A line on stderr about what the input lost (said whatever --quiet)."""
+    """Print a line on stderr about what the input lost (said whatever --quiet)."""
     print(f'syba_ros: note: {text}', file=sys.stderr, flush=True)

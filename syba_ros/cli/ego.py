@@ -1,32 +1,25 @@
-"""`syba_ros ego INPUT -o OUT_DIR`: ego-motion class, rates, abrupt warnings and rough depth
-per pair.
-
-Writes OUT_DIR/ego_motion.csv (one row per frame pair), OUT_DIR/depth/pair_NNNNNN.png (the
-depth classes over the frame) and, with --plots, OUT_DIR/plots/pair_NNNNNN.png: the paper's
-Figure 6 panels (field, depth, left and right orientation histograms). Intrinsics come from
---calib (a camera_info YAML) or the bag's own camera_info; without them the rotation stays in
-px per frame. A repeated frame the matcher skipped gets a row holding the previous class
-(``repeated_frame`` 1). Time to contact is written only for pairs classified `approaching`.
 """
+`syba_ros ego INPUT -o OUT_DIR`: ego-motion class, rates, abrupt warnings and rough depth per pair.
+
+Writes ego_motion.csv, the depth pictures and, with --plots, the paper's Figure 6 panels. See
+docs/ego_motion.md, "Command line".
+"""
+from collections import Counter
 import contextlib
 import math
-from collections import Counter
 from pathlib import Path
 
-import cv2
-import numpy as np
-
-from ..core.depth import DepthConfig, colorize_depth, estimate_depth, overlay_depth
-from ..core.drawing import draw_motion_field
-from ..core.ego_motion import MOTIONS, EgoMotionClassifier, EgoMotionConfig
+from .common import (add_config_options, add_field_options, add_input_options, config_from_args,
+                     field_config, frames_and_fields, note)
+from ..core.depth import DepthConfig, estimate_depth
+from ..core.drawing import depth_picture, figure6
+from ..core.ego_motion import EgoMotionClassifier, EgoMotionConfig, MOTIONS
 from ..core.field_estimator import MotionFieldEstimator
 from ..io.calibration import bag_calibration, camera_info_topic_of, read_calibration_yaml
 from ..io.frames import BagImages, open_frames
 from ..io.outputs import (atomic_csv, atomic_folder, check_apart, make_output_folder,
                           remove_stale, write_png)
 from ..io.signals import HeldSignals
-from .common import (add_config_options, add_field_options, add_input_options, config_from_args,
-                     field_config, frames_and_fields, note)
 
 COLUMNS = ('pair', 'stamp_ns', 'baseline_frames', 'motion', 'confidence', 'method', 'yaw_px',
            'pitch_px', 'yaw_deg_s', 'pitch_deg_s', 'roll_deg_s', 'expansion_rate',
@@ -34,7 +27,6 @@ COLUMNS = ('pair', 'stamp_ns', 'baseline_frames', 'motion', 'confidence', 'metho
            'foe_x', 'foe_y', 'min_ttc_frames', 'min_ttc_s', 'left_peak_deg', 'right_peak_deg',
            'n_left', 'n_right', 'n_moving', 'n_vectors', 'median_magnitude')
 DEPTH_PREFIX = 'depth_'
-WHITE, GRAY, CYAN = (255, 255, 255), (110, 110, 110), (255, 255, 0)
 OUTPUTS = ('ego_motion.csv', 'depth', 'plots')  # in OUT_DIR
 
 
@@ -46,7 +38,7 @@ def register(subparsers):
     add_config_options(parser, EgoMotionConfig, 'ego-motion')
     add_config_options(parser, DepthConfig, 'depth', DEPTH_PREFIX)
     parser.add_argument('--calib', metavar='YAML',
-                        help='camera_info YAML of the camera (default: the bag\'s camera_info '
+                        help="camera_info YAML of the camera (default: the bag's camera_info "
                              'when it has one; else uncalibrated, rates in px per frame)')
     parser.add_argument('--plots', action='store_true',
                         help='also write Figure-6 panels (field, depth, histograms) to '
@@ -55,7 +47,7 @@ def register(subparsers):
 
 
 def intrinsics_for(args, source):
-    """(Intrinsics, (width, height), where from) of the run, or (None, None, None)."""
+    """Return (Intrinsics, (width, height), where from) of the run, or (None, None, None)."""
     if args.calib:
         return (*read_calibration_yaml(args.calib), args.calib)
     if isinstance(source, BagImages):
@@ -66,6 +58,16 @@ def intrinsics_for(args, source):
 
 
 def run(args) -> int:
+    """
+    Run `syba_ros ego`: the CSV row, depth picture and optional plot of every pair.
+
+    Writes OUT_DIR/ego_motion.csv (one row per frame pair), OUT_DIR/depth/pair_NNNNNN.png (the
+    depth classes over the frame) and, with --plots, OUT_DIR/plots/pair_NNNNNN.png: the paper's
+    Figure 6 panels (field, depth, left and right orientation histograms). Intrinsics come from
+    --calib (a camera_info YAML) or the bag's own camera_info; without them the rotation stays
+    in px per frame. A repeated frame the matcher skipped gets a row holding the previous class
+    (``repeated_frame`` 1). Time to contact is written only for pairs classified `approaching`.
+    """
     estimator = MotionFieldEstimator(field_config(args))
     classifier = EgoMotionClassifier(config_from_args(args, EgoMotionConfig))
     depth_config = config_from_args(args, DepthConfig, DEPTH_PREFIX)
@@ -83,12 +85,14 @@ def run(args) -> int:
     try:
         with atomic_csv(out / 'ego_motion.csv', COLUMNS) as rows, \
                 atomic_folder(out / 'depth') as depth_folder, \
-                (atomic_folder(out / 'plots') if args.plots else contextlib.nullcontext()) as plots:
+                (atomic_folder(out / 'plots') if args.plots
+                 else contextlib.nullcontext()) as plots:
             for frame, field, start in frames_and_fields(source, estimator, args):
                 if field is None:
                     if estimator.repeated and classifier.held() is not None:
                         result = classifier.held()  # a repeated frame: the class holds
-                        rows.writerow(csv_row(frame.index - 1, frame.stamp_ns, result, None, None))
+                        rows.writerow(csv_row(frame.index - 1, frame.stamp_ns, result, None,
+                                              None))
                         counts[result.motion] += 1
                         if not args.quiet:
                             print(summary_line(frame.index - 1, result), flush=True)
@@ -137,7 +141,7 @@ def _number(value, digits):
 
 
 def csv_row(pair, stamp_ns, result, depth, period_s):
-    """One CSV row; depth None for a held (repeated) pair."""
+    """Return one CSV row; depth None for a held (repeated) pair."""
     approaching = result.motion == 'approaching' and depth is not None
     foe = result.foe if approaching else None
     ttc = depth.min_ttc_frames if approaching else math.nan
@@ -167,59 +171,3 @@ def summary_line(pair, result):
     if result.repeated_frame:
         text += ', repeated frame: held'
     return text + (f', ABRUPT: {result.abrupt_reason}' if result.abrupt else '')
-
-
-def depth_picture(image, depth, motion):
-    """The depth overlay, with the focus of expansion marked when approaching."""
-    picture = overlay_depth(image, depth)
-    if motion == 'approaching' and depth.focus_of_expansion is not None:
-        x, y = (int(round(c)) for c in depth.focus_of_expansion)
-        cv2.drawMarker(picture, (x, y), WHITE, cv2.MARKER_TILTED_CROSS, 16, 2)
-    return picture
-
-
-def draw_histogram(histogram, edges, size, title, peak_deg):
-    """A bar chart of an orientation histogram over its bins' own circle (from the first edge
-    round to it again), with ticks at -90, 0, 90 and 180 deg."""
-    width, height = size
-    canvas = np.zeros((height, width, 3), np.uint8)
-    left, right, top, bottom = 40, width - 15, 30, height - 30
-
-    def x_of(angle):  # angles wrap round into the chart's circle, as the votes did
-        return int(round(left + ((angle - edges[0]) % 360.0) / 360.0 * (right - left)))
-
-    histogram = np.nan_to_num(np.asarray(histogram, np.float64), nan=0.0, neginf=0.0,
-                              posinf=np.finfo(np.float64).max)  # an overflowed vote: the top
-    peak_value = float(histogram.max()) if len(histogram) and histogram.max() > 0 else 1.0
-    for k, value in enumerate(histogram):
-        bar_top = int(round(bottom - value / peak_value * (bottom - top)))
-        bar_left = x_of(edges[k])
-        bar_right = bar_left + int(round((edges[k + 1] - edges[k]) / 360.0 * (right - left)))
-        cv2.rectangle(canvas, (bar_left, bar_top), (bar_right - 1, bottom), WHITE, -1)
-    for tick in (-90, 0, 90, 180):
-        cv2.line(canvas, (x_of(tick), bottom), (x_of(tick), bottom + 5), GRAY, 1)
-        cv2.putText(canvas, str(tick), (x_of(tick) - 15, bottom + 20),
-                    cv2.FONT_HERSHEY_SIMPLEX, 0.4, GRAY, 1, cv2.LINE_AA)
-    if math.isfinite(peak_deg):
-        cv2.line(canvas, (x_of(peak_deg), top), (x_of(peak_deg), bottom), CYAN, 1)
-    cv2.putText(canvas, title, (left, top - 10), cv2.FONT_HERSHEY_SIMPLEX, 0.5, WHITE, 1,
-                cv2.LINE_AA)
-    return canvas
-
-
-def figure6(image, field, result, depth):
-    """The paper's Figure 6 as one PNG: (a) field, (b) depth, (c) left and (d) right histograms."""
-    field_panel = draw_motion_field(image, field)
-    height, width = field_panel.shape[:2]
-    label = f'{result.motion} ({result.confidence:.2f})' + (' ABRUPT' if result.abrupt else '')
-    (text_width, text_height), _ = cv2.getTextSize(label, cv2.FONT_HERSHEY_SIMPLEX, 0.7, 2)
-    cv2.rectangle(field_panel, (4, 4), (16 + text_width, 16 + text_height), (0, 0, 0), -1)
-    cv2.putText(field_panel, label, (10, 10 + text_height), cv2.FONT_HERSHEY_SIMPLEX, 0.7, CYAN,
-                2, cv2.LINE_AA)
-    depth_panel = colorize_depth(depth.classes, depth.n_classes)
-    histograms = [draw_histogram(h, result.bin_edges_deg, (width, height),
-                                 f'{side} half: peak {_number(peak, 0) or "-"} deg', peak)
-                  for side, h, peak in (('left', result.left_histogram, result.left_peak_deg),
-                                        ('right', result.right_histogram,
-                                         result.right_peak_deg))]
-    return np.vstack([np.hstack([field_panel, depth_panel]), np.hstack(histograms)])

@@ -1,17 +1,21 @@
-"""`syba_ros field INPUT -o OUT_DIR`: the SYBA motion field of every consecutive frame pair."""
+"""
+`syba_ros field INPUT -o OUT_DIR`: the SYBA motion field of every consecutive frame pair.
+
+See docs/reliability.md, "Command line".
+"""
 import contextlib
 from pathlib import Path
 
 import numpy as np
 
+from .common import (add_field_options, add_input_options, field_config, frames_and_fields,
+                     source_fps)
 from ..core.drawing import draw_motion_field
 from ..core.field_estimator import MotionFieldEstimator
 from ..io.frames import open_frames
-from ..io.outputs import (AtomicVideo, atomic_csv, atomic_folder, check_apart,
+from ..io.outputs import (atomic_csv, atomic_folder, AtomicVideo, check_apart,
                           make_output_folder, remove_stale, write_png)
 from ..io.signals import HeldSignals
-from .common import (add_field_options, add_input_options, field_config, frames_and_fields,
-                     source_fps)
 
 COLUMNS = ('pair', 'stamp_ns', 'x0', 'y0', 'x1', 'y1', 'distance', 'gap', 'magnitude',
            'orientation_deg')
@@ -84,7 +88,7 @@ def write_field_rows(rows, pair, stamp_ns, motion):
 
 
 def _one_decimal_angle(degrees: float) -> str:
-    """The angle to 0.1 deg, kept in (-180, 180]: -179.96 rounds to 180.0, not -180.0."""
+    """Return the angle to 0.1 deg, kept in (-180, 180]: -179.96 rounds to 180.0, not -180.0."""
     text = f'{degrees:.1f}'
     return '180.0' if text == '-180.0' else text
 
@@ -93,6 +97,7 @@ def summary_line(pair, motion):
     if not len(motion):
         return f'pair {pair}: 0 vectors'
     s = motion.stats
+    median = float(np.median(motion.magnitude))
     return (f'pair {pair}: {len(motion)} vectors from {s.get("keypoints_prev", 0)}/'
-            f'{s.get("keypoints_cur", 0)} keypoints, median |v| {float(np.median(motion.magnitude)):.1f} px, '
+            f'{s.get("keypoints_cur", 0)} keypoints, median |v| {median:.1f} px, '
             f'{s.get("elapsed_ms", 0.0):.0f} ms')

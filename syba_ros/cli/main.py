@@ -1,9 +1,8 @@
-"""`syba_ros`: one command with subcommands, the way `ros2 bag` works.
+"""
+`syba_ros`: one command with subcommands, the way `ros2 bag` works.
 
-Each subcommand lives in its own module exposing ``register(subparsers)``; it sets
-``func(args) -> int`` on its parser, and ``needs_ros=True`` when it uses rclpy. Errors the
-user can fix (``InputError``, ``ValueError`` from a bad option) end the run with exit code 2
-and one line on stderr; ``--debug`` shows the traceback instead.
+Errors the user can fix end the run with exit code 2 and one line on stderr (``--debug``: the
+traceback). See docs/reliability.md, "Command line".
 """
 import argparse
 import importlib
@@ -16,10 +15,9 @@ import sys
 os.environ.setdefault('OPENCV_FFMPEG_LOGLEVEL', '-8')
 os.environ.setdefault('OPENCV_LOG_LEVEL', 'ERROR')
 
-from ..entry_points import tool_interrupted  # noqa: E402 (after the environment above)
-from ..io.frames import InputError, one_line  # noqa: E402
+from ..errors import InputError, one_line  # noqa: E402
 from ..io.outputs import removed_if_left_empty  # noqa: E402
-from ..io.signals import HeldSignals, interrupt  # noqa: E402
+from ..io.signals import HeldSignals, interrupt, tool_interrupted  # noqa: E402
 
 SUBCOMMANDS = ('field', 'ego', 'monitor', 'play', 'record', 'launch', 'bench')
 
@@ -32,6 +30,12 @@ class OneLineParser(argparse.ArgumentParser):
 
 
 def build_parser():
+    """
+    Return the `syba_ros` parser with every subcommand's parser.
+
+    Each subcommand lives in its own module exposing ``register(subparsers)``; it sets
+    ``func(args) -> int`` on its parser, and ``needs_ros=True`` when it uses rclpy.
+    """
     parser = OneLineParser(
         prog='syba_ros', description='SYBA motion fields, ego-motion and surrounding monitoring.')
     parser.add_argument('--debug', action='store_true', help='show tracebacks on errors')
@@ -49,7 +53,7 @@ def build_parser():
 
 
 def _accept_debug(subparsers):
-    """--debug after a (sub)command works as well as before it."""
+    """Accept --debug after a (sub)command as well as before it."""
     for subparser in subparsers.choices.values():
         subparser.add_argument('--debug', action='store_true', default=argparse.SUPPRESS,
                                help='show tracebacks on errors')
@@ -59,8 +63,12 @@ def _accept_debug(subparsers):
 
 
 def _load_rclpy():
-    """Import rclpy with SIGINT and SIGTERM held: a signal inside the initialisation of its C
-    extension turns into an ImportError ("C extension isn't present"); held, it lands after."""
+    """
+    Import rclpy with SIGINT and SIGTERM held.
+
+    A signal inside the initialisation of its C extension turns into an ImportError ("C extension
+    isn't present"); held, it lands after.
+    """
     held = HeldSignals()
     held.hold()
     try:
@@ -70,7 +78,12 @@ def _load_rclpy():
 
 
 def main(argv=None, parser=None) -> int:
-    """Run one command; ``parser`` is build_parser()'s, when the caller built it already."""
+    """
+    Run one command; ``parser`` is build_parser()'s, when the caller built it already.
+
+    Errors the user can fix (``InputError``, ``ValueError`` from a bad option, ``OSError``) end
+    the run with exit code 2 and one line on stderr; ``--debug`` raises them instead.
+    """
     signal.signal(signal.SIGTERM, interrupt)  # stop like Ctrl-C: temporary files go
     try:
         args = (parser or build_parser()).parse_args(argv)  # loads the subcommands' modules

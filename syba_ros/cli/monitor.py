@@ -1,24 +1,20 @@
-"""`syba_ros monitor INPUT -o OUT_DIR`: vehicle surrounding monitoring over a recording.
+"""
+`syba_ros monitor INPUT -o OUT_DIR`: vehicle surrounding monitoring over a recording.
 
-Writes OUT_DIR/detections.csv (one row per reported vehicle per frame; ``frame`` is the 0-based
-index of the frames read: an undecodable frame, skipped, is not counted),
-OUT_DIR/homography.csv (per pair, numbered as ``syba_ros field`` and ``ego`` number them:
-pair k ends at frame k + 1 and starts at frame k, or earlier where a repeated frame was
-skipped; alignment status, inlier count and ratio, the 3x3 homography
-row-major) and OUT_DIR/monitor.mp4 (boxes, track ids, events, the difference mask inset).
-Files appear whole or not at all.
+Writes detections.csv, homography.csv and monitor.mp4, each whole or not at all. See
+docs/monitoring.md, "Outputs of `syba_ros monitor`".
 """
 import math
 from pathlib import Path
 
-from ..core.drawing import as_bgr
-from ..core.field_estimator import MotionFieldEstimator
-from ..core.monitor import MonitorConfig, SurroundMonitor, draw_monitor
-from ..io.frames import open_frames
-from ..io.outputs import AtomicVideo, atomic_csv, check_apart, make_output_folder
-from ..io.signals import HeldSignals
 from .common import (add_config_options, add_field_options, add_input_options, config_from_args,
                      field_config, frames_and_fields, source_fps, video_rate)
+from ..core.drawing import as_bgr, draw_monitor
+from ..core.field_estimator import MotionFieldEstimator
+from ..core.monitor import MonitorConfig, SurroundMonitor
+from ..io.frames import open_frames
+from ..io.outputs import atomic_csv, AtomicVideo, check_apart, make_output_folder
+from ..io.signals import HeldSignals
 
 DETECTION_COLUMNS = ('frame', 'track_id', 'x', 'y', 'width', 'height', 'event', 'level', 'vx',
                      'vy', 'scale_rate', 'ttc_s', 'age')
@@ -33,6 +29,17 @@ def _number(value, digits=2):
 
 
 def run(args) -> int:
+    """
+    Run `syba_ros monitor`: detections, homographies and the annotated video of a recording.
+
+    Writes OUT_DIR/detections.csv (one row per reported vehicle per frame; ``frame`` is the
+    0-based index of the frames read: an undecodable frame, skipped, is not counted),
+    OUT_DIR/homography.csv (per pair, numbered as ``syba_ros field`` and ``ego`` number them:
+    pair k ends at frame k + 1 and starts at frame k, or earlier where a repeated frame was
+    skipped; alignment status, inlier count and ratio, the 3x3 homography row-major) and
+    OUT_DIR/monitor.mp4 (boxes, track ids, events, the difference mask inset). Files appear
+    whole or not at all.
+    """
     config = field_config(args)
     monitor_config = config_from_args(args, MonitorConfig)
     source = open_frames(args.input, args.topic, args.fps)
@@ -93,6 +100,6 @@ def register(subparsers):
     add_config_options(parser, MonitorConfig, 'monitor')
     group = parser.add_argument_group('output')
     group.add_argument('--video-fps', type=video_rate, default=0.0,
-                       help='frame rate of monitor.mp4, 1 to 120 (default 0: the input\'s, '
+                       help="frame rate of monitor.mp4, 1 to 120 (default 0: the input's, "
                             'kept within 1 to 120)')
     parser.set_defaults(func=run)

@@ -1,15 +1,17 @@
-"""`syba_ros play BAG`: publish a rosbag2's messages at their recorded timing (ros2 bag play).
+"""
+`syba_ros play BAG`: publish a rosbag2's messages at their recorded timing (ros2 bag play).
 
 The raw CDR bytes are published as they are, so any message type installed in the environment
-plays without conversion. With ``--clock`` the bag time goes out on /clock (for use_sim_time).
+plays without conversion. See docs/ros_interface.md, "Running without a ROS install (this venv)".
 """
 import argparse
-import time
 from collections import Counter
 from pathlib import Path
+import time
 
-from ..io.frames import InputError, one_line, open_bag
 from .common import count, non_negative_number, positive_count, positive_number
+from ..errors import InputError, one_line
+from ..io.frames import open_bag
 
 CLOCK_HZ = 40.0
 # Best-effort readers send no acks to wait for; a writer destroyed right after its last message
@@ -40,7 +42,7 @@ def register(subparsers):
     parser.add_argument('--wait-subscribers', type=subscriber_wait, nargs='+', default=[],
                         metavar='[TOPIC=]N',
                         help='before playing, wait (up to 20 s) until every topic has N '
-                             'subscribers; TOPIC=N sets a topic\'s own count (as played, '
+                             "subscribers; TOPIC=N sets a topic's own count (as played, "
                              'before --remap), e.g. 2 /camera/camera_info=1')
     parser.set_defaults(func=run, needs_ros=True)
 
@@ -68,6 +70,7 @@ def _open(bag: Path, topics):
 
 
 def run(args) -> int:
+    """Play the bag; with ``--clock`` the bag time goes out on /clock (for use_sim_time)."""
     remaps = _remaps(args.remap)
     reader, connections = _open(Path(args.bag), args.topics)
     try:
@@ -76,7 +79,7 @@ def run(args) -> int:
             raise InputError(f'{args.bag}: cannot loop {messages} message(s) in a bag of '
                              f'{reader.duration / 1e9:.3f} s (it would republish as fast as it '
                              f'can)')
-        from ..ros.runner import tool_session
+        from ..ros.lifecycle import tool_session
 
         with tool_session():
             return _play(args, reader, connections, messages, remaps)
@@ -90,7 +93,7 @@ def _play(args, reader, connections, messages, remaps) -> int:
     from rosgraph_msgs.msg import Clock
 
     from ..ros import qos
-    from ..ros.runner import check_topic_names, message_class
+    from ..ros.topics import check_topic_names, message_class
 
     check_topic_names(remaps.values())
     node = Node('syba_ros_play')
@@ -125,7 +128,7 @@ def _play(args, reader, connections, messages, remaps) -> int:
 
 
 def subscriber_wait(text: str) -> tuple:
-    """argparse type of --wait-subscribers: 'N' (every topic) or 'TOPIC=N' -> (topic, N)."""
+    """Parse --wait-subscribers: 'N' (every topic) or 'TOPIC=N' -> (topic, N)."""
     topic, sep, number = text.rpartition('=')
     if sep and not topic:
         raise argparse.ArgumentTypeError(f'expected N or TOPIC=N, got {text!r}')
@@ -133,7 +136,7 @@ def subscriber_wait(text: str) -> tuple:
 
 
 def _wait_for_subscribers(publishers: dict, waits, timeout_s=20.0):
-    """Until each played topic (bag name -> publisher) has its wanted subscriber count."""
+    """Wait until each played topic (bag name -> publisher) has its wanted subscriber count."""
     default = dict(waits).get(None, 0)
     wanted = {publisher: dict(waits).get(topic, default)
               for topic, publisher in publishers.items()}
@@ -151,8 +154,11 @@ def _wait_for_subscribers(publishers: dict, waits, timeout_s=20.0):
 
 
 def _messages(reader, connections):
-    """The bag's messages; a bag damaged in the middle ends them with InputError (what was
-    played stays played), whatever rosbags raises for the damage."""
+    """
+    Yield the bag's messages; a bag damaged in the middle ends them with InputError.
+
+    What was played stays played, whatever rosbags raises for the damage.
+    """
     read = 0
     try:
         for message in reader.messages(connections=connections):
@@ -165,9 +171,12 @@ def _messages(reader, connections):
 
 def _play_once(reader, connections, publishers, clock, rate, published: Counter,
                to_the_end=False):
-    """Publish the messages at their bag times, counting them in ``published['messages']``;
-    with to_the_end, the pass lasts until the bag ends (a loop of some of its topics then
-    keeps the bag's period, not just theirs)."""
+    """
+    Publish the messages at their bag times, counting them in ``published['messages']``.
+
+    With to_the_end, the pass lasts until the bag ends (a loop of some of its topics then keeps
+    the bag's period, not just theirs).
+    """
     from builtin_interfaces.msg import Time
     from rosgraph_msgs.msg import Clock
 

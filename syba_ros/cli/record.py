@@ -1,15 +1,15 @@
-"""`syba_ros record -o OUT TOPIC...`: write topics to a rosbag2 (ros2 bag record).
-
-Subscriptions are raw (CDR bytes go to the bag untouched), made as soon as each topic appears
-in the graph, with the publishers' reliability so nothing is dropped on the way. Ctrl-C,
-SIGTERM or ``--duration`` end the recording and close the bag properly.
 """
-import time
+`syba_ros record -o OUT TOPIC...`: write topics to a rosbag2 (ros2 bag record).
+
+Ctrl-C, SIGTERM or ``--duration`` end the recording and close the bag properly. See
+docs/ros_interface.md, "Running without a ROS install (this venv)".
+"""
 from collections import Counter
 from pathlib import Path
+import time
 
-from ..io.frames import InputError
 from .common import non_negative_number
+from ..errors import InputError
 
 HISTORY_DEPTH = 100  # a burst of big messages must not overwrite the subscriber's queue
 
@@ -29,7 +29,7 @@ def register(subparsers):
 def run(args) -> int:
     from rosbags.rosbag2 import StoragePlugin, Writer
 
-    from ..ros.runner import check_topic_names
+    from ..ros.topics import check_topic_names
 
     output = Path(args.output)
     if output.exists():
@@ -40,7 +40,7 @@ def run(args) -> int:
     writer = Writer(output, version=9, storage_plugin=storage)
     writer.open()
     try:
-        from ..ros.runner import tool_session
+        from ..ros.lifecycle import tool_session
 
         with tool_session():
             counts = _record(args, topics, writer)
@@ -64,18 +64,24 @@ def _qos_like_publishers(node, topic):
 
 
 def _record(args, topics, writer) -> Counter:
+    """
+    Record the topics until Ctrl-C or --duration; return the messages written per topic.
+
+    Subscriptions are raw (CDR bytes go to the bag untouched), made as soon as each topic
+    appears in the graph, with the publishers' reliability so nothing is dropped on the way.
+    """
     import rclpy
     from rclpy.clock import Clock, ClockType
     from rclpy.node import Node
     from rclpy.parameter import Parameter
     from rosbags.typesys import Stores, get_typestore
 
-    from ..ros.runner import message_class
+    from ..ros.topics import message_class
 
     typestore = get_typestore(Stores.ROS2_JAZZY)
     node = Node('syba_ros_record',
                 parameter_overrides=[Parameter('use_sim_time', value=args.use_sim_time)])
-    counts = Counter({t: 0 for t in topics})
+    counts = Counter(dict.fromkeys(topics, 0))
     subscribed = {}
 
     def write(connection, topic):
@@ -108,4 +114,3 @@ def _record(args, topics, writer) -> Counter:
     finally:
         node.destroy_node()
     return counts
-

@@ -1,10 +1,8 @@
-"""Frame sources for the command line and benchmarks: an image folder, a video, a rosbag2.
+"""
+Frame sources for the command line and benchmarks: an image folder, a video, a rosbag2.
 
-Every source yields ``Frame(index, stamp_ns, image)`` in order, ``index`` counting the frames
-it yields. A path that cannot be used raises ``InputError`` with a one-line reason before any
-frame is produced; an image file or a bag message that does not decode is skipped and named in
-``source.skipped`` (it costs one frame, not the run), why the first was in
-``source.first_skip_reason``.
+Each yields ``Frame(index, stamp_ns, image)`` in order (see ``open_frames``). See
+docs/reliability.md, "Command line".
 """
 from dataclasses import dataclass
 from pathlib import Path
@@ -12,7 +10,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..ros.conversions import MessageError, compressed_to_array, image_to_array, stamp_ns
+from ..conversions.image import compressed_to_array, image_to_array
+from ..conversions.stamps import stamp_ns
+from ..errors import InputError, MessageError, one_line
 
 IMAGE_SUFFIXES = ('.png', '.jpg', '.jpeg', '.bmp', '.pgm', '.ppm', '.tif', '.tiff')
 VIDEO_SUFFIXES = ('.mp4', '.avi', '.mkv', '.mov', '.webm', '.m4v', '.mpg', '.mpeg')
@@ -20,13 +20,13 @@ BAG_SUFFIXES = ('.mcap', '.db3')
 IMAGE_TYPES = ('sensor_msgs/msg/Image', 'sensor_msgs/msg/CompressedImage')
 
 
-class InputError(Exception):
-    """An input that cannot be read, with a one-line reason."""
-
-
 def opencv_path(path) -> str:
-    """The path as OpenCV's video classes take it, or InputError: a name that is not valid
-    UTF-8 (its stray bytes are surrogates in Python) crashes OpenCV's string conversion."""
+    """
+    Return the path as OpenCV's video classes take it, or InputError.
+
+    A name that is not valid UTF-8 (its stray bytes are surrogates in Python) crashes OpenCV's
+    string conversion.
+    """
     text = str(path)
     try:
         text.encode('utf-8')
@@ -37,8 +37,11 @@ def opencv_path(path) -> str:
 
 
 def read_image(path) -> np.ndarray:
-    """An image file as OpenCV decodes it (any depth and channels), or None; read by Python,
-    so any file name works."""
+    """
+    Return an image file as OpenCV decodes it (any depth and channels), or None.
+
+    Read by Python, so any file name works.
+    """
     try:
         data = np.fromfile(path, np.uint8)
     except OSError:
@@ -54,8 +57,11 @@ class Frame:
 
 
 class ImageFolder:
-    """The images of a folder, sorted by name; a file's stamp is its position / fps, so a
-    skipped file leaves its gap in the timing."""
+    """
+    The images of a folder, sorted by name.
+
+    A file's stamp is its position / fps, so a skipped file leaves its gap in the timing.
+    """
 
     def __init__(self, path: Path, fps: float):
         self.files = sorted(p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
@@ -133,7 +139,8 @@ class BagImages:
             else:
                 topics = sorted({c.topic for c in images})
                 if not topics:
-                    raise InputError(f'{path}: bag has no sensor_msgs Image or CompressedImage topic')
+                    raise InputError(f'{path}: bag has no sensor_msgs Image or CompressedImage '
+                                     f'topic')
                 if len(topics) > 1:
                     raise InputError(f'{path}: several image topics ({", ".join(topics)}); '
                                      f'pick one with --topic')
@@ -161,9 +168,8 @@ class BagImages:
                         reader.messages(connections=connections)):
                     try:
                         msg = self.typestore.deserialize_cdr(raw, connection.msgtype)
-                        image = (compressed_to_array(msg) if connection.msgtype.endswith('Compressed'
-                                                                                            'Image')
-                                 else image_to_array(msg))
+                        compressed = connection.msgtype.endswith('CompressedImage')
+                        image = compressed_to_array(msg) if compressed else image_to_array(msg)
                     except (MessageError, SerdeError, ValueError, KeyError, IndexError,
                             AssertionError) as error:  # one undecodable message: skipped, named
                         self.skipped.append(f'message {position}')
@@ -179,7 +185,7 @@ class BagImages:
 
 
 def open_bag(path: Path):
-    """An open rosbags Reader of the bag at path, or InputError with a one-line reason."""
+    """Return an open rosbags Reader of the bag at path, or InputError with a one-line reason."""
     from rosbags.rosbag2 import Reader
 
     if not Path(path).exists():
@@ -193,8 +199,11 @@ def open_bag(path: Path):
 
 
 def _median_period(reader, connections, samples=50) -> int:
-    """The topic's frame period from the log times of its first messages (0 when unknown), so
-    that a video of a 25 Hz bag plays at 25 fps; no message is deserialized."""
+    """
+    Return the topic's frame period from the log times of its first messages (0 when unknown).
+
+    So that a video of a 25 Hz bag plays at 25 fps; no message is deserialized.
+    """
     stamps = []
     try:
         for _, stamp, _ in reader.messages(connections=connections):
@@ -208,23 +217,21 @@ def _median_period(reader, connections, samples=50) -> int:
     return int(np.median(steps)) if len(steps) else 0
 
 
-def one_line(error: Exception) -> str:
-    """The first line of an error's message (its type's name when it has none); an OS error
-    as ``path: reason``, without Python's ``[Errno N]``."""
-    if isinstance(error, OSError) and error.strerror:
-        paths = ' -> '.join(str(name) for name in (error.filename, error.filename2)
-                            if name is not None)
-        return f'{paths}: {error.strerror}' if paths else error.strerror
-    text = str(error).strip().splitlines()
-    return text[0] if text else type(error).__name__
-
-
 def is_bag(path: Path) -> bool:
-    return path.suffix.lower() in BAG_SUFFIXES or (path.is_dir() and (path / 'metadata.yaml').exists())
+    return (path.suffix.lower() in BAG_SUFFIXES
+            or (path.is_dir() and (path / 'metadata.yaml').exists()))
 
 
 def open_frames(path, topic: str = None, fps: float = 10.0):
-    """The right source for path: an image folder (at fps), a video file or a rosbag2."""
+    """
+    Return the right source for path: an image folder (at fps), a video file or a rosbag2.
+
+    Every source yields ``Frame(index, stamp_ns, image)`` in order, ``index`` counting the frames
+    it yields. A path that cannot be used raises ``InputError`` with a one-line reason before any
+    frame is produced; an image file or a bag message that does not decode is skipped and named
+    in ``source.skipped`` (it costs one frame, not the run), the reason for the first in
+    ``source.first_skip_reason``.
+    """
     path = Path(path)
     if not fps > 0:
         raise InputError(f'frame rate must be > 0, got {fps}')

@@ -1,33 +1,45 @@
-"""Output files that appear whole or not at all: written to a temporary name, then renamed."""
+"""
+Output files that appear whole or not at all: written to a temporary name, then renamed.
+
+See docs/reliability.md, "Command line".
+"""
 import contextlib
 import csv
 import os
-import shutil
 from pathlib import Path
+import shutil
 
 import cv2
 import numpy as np
 
-from .frames import InputError, opencv_path
+from .frames import opencv_path
+from ..errors import InputError
 
-# mp4v plays 1-120 fps wherever OpenCV's FFmpeg runs (0.001 or 30000 fps failed to open)
+# mp4v plays 1-120 fps wherever OpenCV's FFmpeg runs (0.001 or 30000 fps do not open)
 VIDEO_FPS_RANGE = (1.0, 120.0)
 
 
 def temporary_file(path: Path) -> Path:
-    """Where a file output is written before it is renamed to ``path``."""
+    """Return where a file output is written before it is renamed to ``path``."""
     return path.with_name(f'.{path.name}.partial{path.suffix}')
 
 
 def folder_leftovers(path: Path):
-    """(temporary, earlier): where a folder output is built, and where the earlier run's
-    folder waits for removal while the new one is renamed into place."""
+    """
+    Return (temporary, earlier) of a folder output.
+
+    Where the folder output is built, and where the earlier run's folder waits for removal while
+    the new one is renamed into place.
+    """
     return path.with_name(f'.{path.name}.partial'), path.with_name(f'.{path.name}.earlier')
 
 
 def _refuse_a_folder(path: Path):
-    """IsADirectoryError when a folder stands where a file output goes: said before the run,
-    not when the file is put in place at its end."""
+    """
+    Raise IsADirectoryError when a folder stands where a file output goes.
+
+    Said before the run, not when the file is put in place at its end.
+    """
     if path.is_dir():
         raise IsADirectoryError(f'{path}: is a folder, not a file this run can replace')
 
@@ -48,9 +60,13 @@ def atomic_path(path):
 
 @contextlib.contextmanager
 def atomic_folder(path):
-    """Yield a temporary folder beside ``path``; only if the block succeeds does it replace
-    ``path``, with whatever an earlier run left there (a shorter rerun leaves no stale files,
-    a failed one leaves the earlier run's folder as it was)."""
+    """
+    Yield a temporary folder beside ``path``.
+
+    Only if the block succeeds does it replace ``path``, with whatever an earlier run left there
+    (a shorter rerun leaves no stale files, a failed one leaves the earlier run's folder as it
+    was).
+    """
     path = Path(path)
     if path.is_symlink():  # replacing it would move the link, not the folder it points to
         raise InputError(f'{path}: is a link; pick another output folder')
@@ -78,11 +94,14 @@ def atomic_folder(path):
 
 
 def remove_stale(*paths):
-    """Remove outputs an earlier run wrote that this one, with other options, did not (a
-    frames/ folder after ``--frames none``): once a run succeeds, its folder holds only its
-    own outputs. Called only on success, so a failed run leaves the earlier run's files. A
+    """
+    Remove outputs an earlier run wrote that this one, with other options, did not.
+
+    Such as a frames/ folder after ``--frames none``: once a run succeeds, its folder holds only
+    its own outputs. Called only on success, so a failed run leaves the earlier run's files. A
     folder is removed only when it holds nothing but our ``pair_*.png`` images, so a folder of
-    the user's own that happens to have the name stays."""
+    the user's own that happens to have the name stays.
+    """
     for path in map(Path, paths):
         for leftover in (*folder_leftovers(path), temporary_file(path)):  # interrupted runs
             if leftover.is_dir() and not leftover.is_symlink():
@@ -103,9 +122,12 @@ FILE_MANAGER_FILES = ('.DS_Store', '.directory', 'Thumbs.db', 'desktop.ini')
 
 
 def holds_only_our_images(folder: Path) -> bool:
-    """Whether a folder holds nothing but ``pair_*.png`` files (and file managers' metadata),
-    as a run's image folders do: only such a folder is replaced or removed, so one of the
-    user's that has the name stays."""
+    """
+    Return whether a folder holds nothing but ``pair_*.png`` files (and file managers' metadata).
+
+    As a run's image folders do: only such a folder is replaced or removed, so one of the user's
+    that has the name stays.
+    """
     return all(p.is_file() and not p.is_symlink()
                and (p.match('pair_*.png') or p.name in FILE_MANAGER_FILES
                     or p.name.startswith('._'))  # macOS's resource forks
@@ -113,8 +135,11 @@ def holds_only_our_images(folder: Path) -> bool:
 
 
 def check_apart(input_path, outputs):
-    """ValueError when the input is one of the outputs or inside one (``field out/frames -o
-    out`` would replace or remove the frames it reads)."""
+    """
+    Raise ValueError when the input is one of the outputs or inside one.
+
+    ``field out/frames -o out`` would replace or remove the frames it reads.
+    """
     source = Path(input_path).resolve()
     for output in map(Path, outputs):
         if source == output.resolve() or output.resolve() in source.parents:
@@ -124,7 +149,7 @@ def check_apart(input_path, outputs):
 
 @contextlib.contextmanager
 def atomic_csv(path, columns):
-    """A csv.writer whose file appears under ``path`` only when the block completes."""
+    """Return a csv.writer whose file appears under ``path`` only when the block completes."""
     with atomic_path(path) as temporary:
         with open(temporary, 'w', newline='') as handle:
             writer = csv.writer(handle)
@@ -133,8 +158,11 @@ def atomic_csv(path, columns):
 
 
 def write_png(path, image):
-    """Write a PNG atomically; raise OSError if OpenCV cannot encode it. Encoded by OpenCV,
-    written by Python, so any folder name works."""
+    """
+    Write a PNG atomically; raise OSError if OpenCV cannot encode it.
+
+    Encoded by OpenCV, written by Python, so any folder name works.
+    """
     ok, data = cv2.imencode('.png', image)
     if not ok:
         raise OSError(f'{path}: cannot encode the image as PNG')
@@ -143,9 +171,12 @@ def write_png(path, image):
 
 
 class AtomicVideo:
-    """An mp4 video written under a temporary name and renamed on close(). It plays at
-    ``fps`` kept within VIDEO_FPS_RANGE. A path OpenCV cannot take is refused here, before
-    the run."""
+    """
+    An mp4 video written under a temporary name and renamed on close().
+
+    It plays at ``fps`` kept within VIDEO_FPS_RANGE. A path OpenCV cannot take is refused here,
+    before the run.
+    """
 
     def __init__(self, path, fps):
         self.path = Path(path)
@@ -156,8 +187,11 @@ class AtomicVideo:
         self.writer, self.size, self.frames = None, None, 0
 
     def write(self, image):
-        """Append a frame; one of another size than the first is scaled to it (a video has one
-        size, and OpenCV would drop the frame without a word)."""
+        """
+        Append a frame; one of another size than the first is scaled to it.
+
+        A video has one size, and OpenCV would drop the frame without a word.
+        """
         if self.writer is not None and image.shape[1::-1] != self.size:
             image = cv2.resize(image, self.size, interpolation=cv2.INTER_AREA)
         if self.writer is None:
@@ -174,8 +208,12 @@ class AtomicVideo:
         self.frames += 1
 
     def close(self, keep=True):
-        """Release the writer and, with keep, put the video in place, but only once it reads
-        back with every frame: OpenCV's writer says nothing when the disk fills up."""
+        """
+        Release the writer and, with keep, put the video in place.
+
+        Only once it reads back with every frame: OpenCV's writer says nothing when the disk
+        fills up.
+        """
         try:
             if self.writer is not None:
                 self.writer.release()
@@ -210,9 +248,12 @@ def make_output_folder(path: Path):
 
 @contextlib.contextmanager
 def removed_if_left_empty(path):
-    """Around a run: the output folder (and parents) it creates, it removes again when it
-    fails or is interrupted and leaves them empty, so a failed run leaves nothing behind;
-    a folder that was there before stays."""
+    """
+    Remove the output folder (and parents) a run creates when it fails and leaves them empty.
+
+    Around a run: when it fails or is interrupted, the folders it created and left empty go, so
+    a failed run leaves nothing behind; a folder that was there before stays.
+    """
     if path is None:
         yield
         return

@@ -1,18 +1,34 @@
-"""SIGINT and SIGTERM: stopping a run like Ctrl-C, and holding both back for a while.
+"""
+SIGINT and SIGTERM: stopping a run like Ctrl-C, and holding both back for a while.
 
-Imports nothing heavy: the executables use it before numpy, OpenCV and rclpy are loaded.
+Imports nothing heavy: the executables use it before numpy, OpenCV and rclpy are loaded. See
+docs/reliability.md, "Command line".
 """
 import signal
+import sys
+
+INTERRUPTED_EXIT = 130  # a `syba_ros` command stopped by Ctrl-C or SIGTERM (nodes exit 0)
+STOP_HUNG_EXIT = 124  # a node whose cleanup after a stop did not end in time (as timeout(1))
+
+
+def tool_interrupted() -> int:
+    """Return what an interrupted `syba_ros` command says, and its exit code."""
+    print('syba_ros: interrupted', file=sys.stderr)
+    return INTERRUPTED_EXIT
 
 
 def interrupt(signum, frame):
-    """Signal handler: raise KeyboardInterrupt, so SIGTERM unwinds a run like Ctrl-C and the
-    temporary files of the outputs are removed."""
+    """
+    Raise KeyboardInterrupt: the signal handler that stops a run like Ctrl-C.
+
+    So SIGTERM unwinds a run like Ctrl-C and the temporary files of the outputs are removed.
+    """
     raise KeyboardInterrupt
 
 
 class HeldSignals:
-    """SIGINT and SIGTERM held back for a while: one that comes is noted instead of raising.
+    """
+    SIGINT and SIGTERM held back for a while: one that comes is noted instead of raising.
 
     A run holds them while it puts its outputs in place (renames, and the removal of an
     earlier run's folder, which can take seconds), so an interrupt lands after the last rename
@@ -23,7 +39,8 @@ class HeldSignals:
     the handler it would have met, or ``ignore``, when the process stops anyway. A signal the
     process ignores stays ignored. The Python handlers are swapped, not the thread's signal
     mask: a signal can reach any thread (OpenCV's among them), while Python handlers always
-    run in the main one."""
+    run in the main one.
+    """
 
     SIGNALS = (signal.SIGINT, signal.SIGTERM)
 

@@ -1,2 +1,6 @@
-"""The node executables, one module each; NODES names them in graph order."""
+"""
+The node executables, one module each; NODES names them in graph order.
+
+See docs/ros_interface.md, "Topics".
+"""
 NODES = ('feature_matcher', 'ego_motion', 'surround_monitor')

@@ -1,37 +1,45 @@
-"""ego_motion: motion fields in; the camera's ego-motion class and rates, a rough depth image
-and the time to contact per depth cell out.
-
-The classifier keeps a short history (the camera model's prior and overlay cells, pooled
-evidence, abrupt-motion checks); it starts over when the field stamps go backwards or jump by
-more than ``max_stamp_jump``. Intrinsics come from ``camera_info`` when one is published for
-the fields' image size; without them the model assumes a field of view and the rates stay in
-px per frame. The image size comes with every field's points; an empty field takes that of
-the last field that went through. Topics and values: docs/ros_interface.md.
 """
-from collections import Counter
+ego_motion: motion fields in; ego-motion class and rates, rough depth, time to contact out.
 
-import numpy as np
-
+The time to contact is one value per depth cell.
+See docs/ros_interface.md, "`ego_motion` (diagnostic_msgs/DiagnosticArray)" and the two after it.
+"""
 from diagnostic_msgs.msg import DiagnosticArray
+import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 
-from ..core.depth import DepthConfig, colorize_depth, estimate_depth
-from ..core.ego_motion import EgoMotionClassifier, EgoMotionConfig, check_field
+from ..conversions.camera_info import camera_info_to_intrinsics
+from ..conversions.diagnostics import ego_motion_to_diagnostics
+from ..conversions.field_cloud import read_motion_field_cloud
+from ..conversions.image import array_to_image
+from ..conversions.stamps import stamp_ns
+from ..core.depth import DepthConfig, estimate_depth
+from ..core.drawing import colorize_depth
+from ..core.ego_motion import check_field, EgoMotionClassifier, EgoMotionConfig
 from ..ros import qos
-from ..ros.camera import ContinuityOptions, discontinuity
-from ..ros.conversions import (array_to_image, camera_info_to_intrinsics,
-                               ego_motion_to_diagnostics, read_motion_field_cloud, stamp_ns)
+from ..ros.continuity import ContinuityOptions, RestartWatch
+from ..ros.counts import NodeCounts
+from ..ros.guard import KeyedThrottle, MessageGuard
 from ..ros.health import HealthConfig, HealthReporter
+from ..ros.lifecycle import main_for
 from ..ros.params import ConfigParameters
-from ..ros.runner import KeyedThrottle, MessageGuard, main_for
 
 PARAMETER_GROUPS = [('', EgoMotionConfig), ('', ContinuityOptions), ('depth', DepthConfig),
                     ('health', HealthConfig)]
 
 
-class EgoMotion(Node):
-    """The ego_motion node: a thin wrapper of ``EgoMotionClassifier`` and ``estimate_depth``."""
+class EgoMotionNode(Node):
+    """
+    The ego_motion node: a thin wrapper of ``EgoMotionClassifier`` and ``estimate_depth``.
+
+    The classifier keeps a short history (the camera model's prior and overlay cells, pooled
+    evidence, abrupt-motion checks); it starts over when the field stamps go backwards or jump
+    by more than ``max_stamp_jump``. Intrinsics come from ``camera_info`` when one is published
+    for the fields' image size; without them the model assumes a field of view and the rates
+    stay in px per frame. The image size comes with every field's points; an empty field takes
+    that of the last field accepted.
+    """
 
     def __init__(self, **kwargs):
         super().__init__('ego_motion', **kwargs)
@@ -44,8 +52,9 @@ class EgoMotion(Node):
         self.previous_stamp = None
         self.image_size = (0, 0)
         self.camera_info = None  # (Intrinsics, (width, height)) of the last good camera_info
-        self.counts = Counter()
-        self.log = KeyedThrottle()  # a line per restart reason or note, at most one per 5 s
+        self.counts = NodeCounts()
+        self.restarts = RestartWatch(self, self.counts)
+        self.size_note = KeyedThrottle()  # the camera_info-size line, at most one per 5 s
         self.health = HealthReporter(self, self.counts, self.params[HealthConfig])
         guard = MessageGuard(self, self.counts, self.health)
         self.create_subscription(PointCloud2, 'motion_field',
@@ -66,16 +75,16 @@ class EgoMotion(Node):
                                    f'cx {intrinsics.cx:.1f} cy {intrinsics.cy:.1f} for '
                                    f'{size[0]}x{size[1]} images')
         self.camera_info = (intrinsics, size)
-        self.counts['camera_info'] += 1
+        self.counts.handled['camera_info'] += 1
 
     def _intrinsics_for(self, image_size):
-        """The camera_info's intrinsics when they are for fields of this size, else None."""
+        """Return the camera_info's intrinsics when they are for fields of this size, else None."""
         if self.camera_info is None:
             return None
         intrinsics, size = self.camera_info
         if size == tuple(image_size):
             return intrinsics
-        if self.log.ready('camera_info size'):
+        if self.size_note.ready('camera_info size'):
             self.get_logger().warning(f'camera_info is for {size[0]}x{size[1]} images, the '
                                       f'motion field for {image_size[0]}x{image_size[1]}: '
                                       f'running uncalibrated')
@@ -85,12 +94,9 @@ class EgoMotion(Node):
         field, field_start = read_motion_field_cloud(msg, default_size=self.image_size)
         check_field(field)  # a message refused here leaves the stream's clock as it was
         stamp = stamp_ns(msg.header.stamp)
-        reason = discontinuity(self.previous_stamp, stamp,
-                               self.params[ContinuityOptions].max_stamp_jump)
+        reason = self.restarts.restarted(self.previous_stamp, stamp,
+                                         self.params[ContinuityOptions].max_stamp_jump)
         if reason:
-            self.counts[f'restart {reason}'] += 1
-            if self.log.ready(reason):
-                self.get_logger().info(f'starting over: {reason}')
             self.classifier.reset()
         # rates are per frame of the field's own span (a skipped repeated frame: two
         # periods); a producer that does not say is taken to pair consecutive fields
@@ -102,7 +108,7 @@ class EgoMotion(Node):
             self.classifier.intrinsics = self._intrinsics_for(field.image_size)
         result = self.classifier.update(field, stamp, start)
         self.ego_publisher.publish(ego_motion_to_diagnostics(result, msg.header))
-        self.counts['ego_motion'] += 1
+        self.counts.handled['ego_motion'] += 1
         if min(field.image_size) > 0:  # an empty first field has no size to draw depth in
             self._publish_depth(field, msg.header, period_s, result.camera)
         self.image_size = field.image_size  # only a field that went through sizes empty ones
@@ -118,7 +124,7 @@ class EgoMotion(Node):
                 colorize_depth(result.classes, result.n_classes), header))
 
 
-main = main_for(EgoMotion)
+main = main_for(EgoMotionNode)
 
 if __name__ == '__main__':
     main()

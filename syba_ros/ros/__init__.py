@@ -1,1 +1,6 @@
-"""ROS 2 glue: message conversions, parameters, QoS and the decoding API. Nodes live in syba_ros.nodes."""
+"""
+ROS 2 runtime of the nodes and tools: rclpy lifecycle, parameters, QoS, health, camera input.
+
+Also the decoding API for consumers; message conversions live in syba_ros.conversions. See
+docs/architecture.md, "Files by responsibility".
+"""

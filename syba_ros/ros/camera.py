@@ -1,11 +1,16 @@
-"""Camera input shared by the nodes that take images: transport choice, QoS, stream restarts."""
+"""
+Camera input of the nodes that take images.
+
+The transport choice and its sensor-data subscription, decoded inside the node's MessageGuard.
+See docs/ros_interface.md, "Camera input".
+"""
 from dataclasses import dataclass
 
 from sensor_msgs.msg import CompressedImage, Image
 
-from ..core.config import check, setting
 from . import qos
-from .conversions import compressed_to_array, image_to_array
+from ..conversions.image import compressed_to_array, image_to_array
+from ..core.config import check, setting
 
 TRANSPORTS = ('raw', 'compressed')
 
@@ -22,33 +27,9 @@ class TransportOptions:
         return check(self)
 
 
-@dataclass(frozen=True)
-class ContinuityOptions:
-    """When a node forgets its history and starts over."""
-
-    max_stamp_jump: float = setting(0.5, 'start over when consecutive stamps are further apart '
-                                    'than this, s (a stamp going backwards always does)',
-                                    0.001, 3600.0)
-
-    def validate(self):
-        return check(self)
-
-
-def discontinuity(previous_stamp, stamp, max_jump_s, previous_size=None, size=None):
-    """Why a stream restarts between the previous frame and this one, or None (stamps in ns)."""
-    if previous_stamp is None:
-        return None
-    if size != previous_size:
-        return 'resolution_change'
-    if stamp <= previous_stamp:
-        return 'stamp_backwards'
-    if stamp - previous_stamp > max_jump_s * 1e9:
-        return 'stamp_jump'
-    return None
-
-
 def subscribe_camera(node, transport, callback, guard):
-    """Sensor-data subscription to `image` or `image/compressed`; callback(msg, array).
+    """
+    Sensor-data subscription to `image` or `image/compressed`; callback(msg, array).
 
     Decoding happens inside the guard, so an unsupported encoding is logged and counted.
     """

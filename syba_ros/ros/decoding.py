@@ -1,16 +1,18 @@
-"""Decoding API for ADAS nodes that consume syba_ros topics: plain dataclasses, no core needed.
-
-    from syba_ros.ros.decoding import decode_motion_field, decode_ego_motion, decode_warnings
-
-Each function takes the rclpy message (or a rosbags-deserialised one: fields are read by name)
-and raises ``DecodeError`` (a ValueError) naming what it could not parse.
 """
-import math
+Decoding API for ADAS nodes that consume syba_ros topics: plain dataclasses, no core needed.
+
+Each function raises ``DecodeError`` (a ValueError) naming what it could not parse. See
+docs/ros_interface.md, "Decoding API for other nodes".
+"""
 from dataclasses import dataclass, field
+import math
 from typing import Optional
 
-from .conversions import (EGO_MOTION_STATUS, LEVELS, WARNING_STATUS_PREFIX, WARNING_VALUES,
-                          MessageError, read_motion_field_cloud, stamp_ns)
+from ..conversions.diagnostics import (EGO_MOTION_STATUS, LEVELS, WARNING_STATUS_PREFIX,
+                                       WARNING_VALUES)
+from ..conversions.field_cloud import read_motion_field_cloud
+from ..conversions.stamps import stamp_ns
+from ..errors import MessageError
 
 _LEVEL_NAMES = {code: name for name, code in LEVELS.items()}
 # what every producer of ego_motion sends; the camera model's values are read when present
@@ -27,7 +29,7 @@ class DecodeError(ValueError):
 
 
 @dataclass(frozen=True)
-class MotionFieldMessage:
+class DecodedMotionField:
     stamp_ns: int  # the current image's stamp
     frame_id: str
     field: object  # syba_ros.core.motion_field.MotionField (x, y current; displacement; size)
@@ -38,7 +40,7 @@ NAN = float('nan')
 
 
 @dataclass(frozen=True)
-class EgoMotion:
+class DecodedEgoMotion:
     stamp_ns: int
     motion: str  # pan_left, pan_right, approaching, receding, stationary, uncertain
     level: str  # 'OK', or 'WARN' on abrupt motion
@@ -72,7 +74,7 @@ class EgoMotion:
 
 
 @dataclass(frozen=True)
-class VehicleWarning:
+class DecodedWarning:
     stamp_ns: int
     track_id: int
     event: str  # passing, changing_lane, approaching_from_behind, slowing_ahead, moving_vehicle
@@ -84,13 +86,18 @@ class VehicleWarning:
     extra: dict = field(default_factory=dict)  # the other values (vx, vy, scale_rate, ttc_s, age)
 
 
-def decode_motion_field(msg) -> MotionFieldMessage:
-    """`motion_field` PointCloud2 -> MotionFieldMessage."""
+def decode_motion_field(msg) -> DecodedMotionField:
+    """
+    Return the DecodedMotionField of a `motion_field` PointCloud2.
+
+    Like every decoder here it takes the rclpy message or a rosbags-deserialised one (fields
+    are read by name).
+    """
     try:
         motion, previous = read_motion_field_cloud(msg)
     except (MessageError, ValueError, AttributeError, TypeError) as error:
         raise DecodeError(f'not a motion_field cloud: {error}') from None
-    return MotionFieldMessage(stamp_ns(msg.header.stamp), str(msg.header.frame_id), motion,
+    return DecodedMotionField(stamp_ns(msg.header.stamp), str(msg.header.frame_id), motion,
                               previous)
 
 
@@ -117,8 +124,8 @@ def _number(values, key, kind, status):
                           f'number') from None
 
 
-def decode_ego_motion(msg) -> EgoMotion:
-    """`ego_motion` DiagnosticArray -> EgoMotion."""
+def decode_ego_motion(msg) -> DecodedEgoMotion:
+    """Return the DecodedEgoMotion of an `ego_motion` DiagnosticArray."""
     statuses = [s for s in msg.status if s.name == EGO_MOTION_STATUS]
     if len(statuses) != 1:
         raise DecodeError(f'expected one {EGO_MOTION_STATUS!r} status, got {len(statuses)} '
@@ -135,13 +142,17 @@ def decode_ego_motion(msg) -> EgoMotion:
     model.update({key: values[key] == 'true' for key in MODEL_FLAGS if key in values})
     if 'method' in values:
         model['method'] = values['method']
-    return EgoMotion(stamp_ns(msg.header.stamp), str(status.message), _level(status),
-                     abrupt=values['abrupt'] == 'true', abrupt_reason=values['abrupt_reason'],
-                     **floats, **counts, **model)
+    return DecodedEgoMotion(stamp_ns(msg.header.stamp), str(status.message), _level(status),
+                            abrupt=values['abrupt'] == 'true',
+                            abrupt_reason=values['abrupt_reason'], **floats, **counts, **model)
 
 
 def decode_warnings(msg) -> list:
-    """`warnings` DiagnosticArray -> [VehicleWarning] (empty when no vehicle is warned about)."""
+    """
+    Return the [DecodedWarning] of a `warnings` DiagnosticArray.
+
+    The list is empty when no vehicle is warned about.
+    """
     stamp = stamp_ns(msg.header.stamp)
     warnings = []
     for status in msg.status:
@@ -154,6 +165,6 @@ def decode_warnings(msg) -> list:
             raise DecodeError(f'status {status.name!r} has a non-finite box')
         extra = {key: _number(values, key, float, status) for key in WARNING_VALUES[5:]
                  if key in values}
-        warnings.append(VehicleWarning(stamp, _number(values, 'track_id', int, status),
+        warnings.append(DecodedWarning(stamp, _number(values, 'track_id', int, status),
                                        str(status.message), _level(status), extra=extra, **box))
     return warnings

@@ -1,9 +1,8 @@
-"""ROS parameters generated from the core's self-describing config dataclasses.
+"""
+ROS parameters generated from the core's self-describing config dataclasses.
 
-One declaration per ``setting(...)`` field, with its description and range (or choices) in the
-ParameterDescriptor, so `ros2 param describe` shows what the docs show. A set request builds the
-candidate config and runs its ``validate()``; a ValueError rejects the whole request with its
-text as the reason. Accepted values reach the node through ``on_change(parameters)``.
+One declaration per ``setting(...)`` field, so `ros2 param describe` shows what the docs show.
+See docs/ros_interface.md, "Parameters".
 """
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
@@ -27,7 +26,7 @@ def parameter_type(default) -> int:
 
 
 def constraints_text(low, high, choices) -> str:
-    """The valid values in words (also for docs)."""
+    """Return the valid values in words (also for docs)."""
     if choices is not None:
         return 'one of: ' + ', '.join(map(str, choices))
     if low is not None and high is not None:
@@ -40,7 +39,7 @@ def constraints_text(low, high, choices) -> str:
 
 
 def descriptor(name, default, description, low=None, high=None, choices=None):
-    """ParameterDescriptor with the range ROS checks itself when both ends are known."""
+    """Return a ParameterDescriptor with the range ROS checks itself when both ends are known."""
     kind = parameter_type(default)
     desc = ParameterDescriptor(name=name, type=kind, description=description,
                                additional_constraints=constraints_text(low, high, choices))
@@ -65,11 +64,14 @@ def _build(config_class, values):
 
 
 def _warn_unknown_overrides(node):
-    """A params file or -p value for a parameter the node does not have is ignored by rclpy
-    without a word: a misspelt name then leaves its default in force unseen. Say so once.
+    """
+    Warn once about the params file or -p values for parameters the node does not have.
+
+    rclpy ignores them without a word: a misspelt name then leaves its default in force unseen.
     (rclpy keeps the overrides only in Node._parameter_overrides.) ``qos_overrides.*`` are
     among them: no topic of these nodes takes QoS overrides (their QoS is fixed, see
-    docs/ros_interface.md)."""
+    docs/ros_interface.md).
+    """
     unknown = sorted(name for name in getattr(node, '_parameter_overrides', {})
                      if not node.has_parameter(name))
     if unknown:
@@ -81,10 +83,15 @@ def _warn_unknown_overrides(node):
 
 
 class ConfigParameters:
-    """The parameters of one node: several config dataclasses, each under an optional prefix.
+    """
+    The parameters of one node: several config dataclasses, each under an optional prefix.
 
     ``groups`` is a sequence of ``(prefix, ConfigClass)``; prefix '' puts the fields at the top
     level, 'depth' makes them 'depth.<field>'. ``self[ConfigClass]`` is the current config.
+    Each field is declared with its description and range (or choices) in the
+    ParameterDescriptor. A set request builds the candidate configs and runs their
+    ``validate()``; a ValueError rejects the whole request with its text as the reason.
+    Accepted values reach the node through ``on_change(self)``.
     """
 
     def __init__(self, node, groups, on_change=None):
@@ -135,4 +142,3 @@ class ConfigParameters:
         self.node.get_logger().info(f'parameters updated: {changed}')
         if self.on_change is not None:
             self.on_change(self)
-

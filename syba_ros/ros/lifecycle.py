@@ -1,0 +1,171 @@
+"""
+The one main() of every syba_ros node, and the rclpy session of the command-line tools.
+
+See docs/reliability.md, "Nodes" (outside the guarded callbacks).
+"""
+from contextlib import contextmanager
+import os
+import signal
+import sys
+import threading
+
+import rclpy
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+import rclpy.logging
+from rclpy.signals import SignalHandlerOptions
+
+from .guard import LOG_THROTTLE_S
+from ..errors import one_line
+from ..io.signals import HeldSignals, interrupt, STOP_HUNG_EXIT
+
+SPIN_WAKE_S = 0.5  # the spin loop looks at rclpy.ok() at least this often
+# A stop that has not ended this long after the node was asked to stop ends the process without
+# the rest of the cleanup: `ros2 launch` escalates to SIGTERM after 5 s and SIGKILL after 10
+STOP_GRACE_S = 4.0
+
+
+def run_node(node_class, args=None) -> int:
+    """
+    Create node_class(), spin until shutdown; return the exit code for the console script.
+
+    rclpy is initialised with ``args``, so ``--ros-args`` remaps, params files and use_sim_time
+    apply. The node ends on Ctrl-C, SIGTERM or an external shutdown with exit code 0, also when
+    a second Ctrl-C comes during the cleanup (a terminal and ``ros2 launch`` each send one):
+    from the stop on, both signals are ignored. A node that cannot start (an invalid parameter,
+    rcl refusing its arguments) ends with code 2 and the reason on one line; one whose cleanup
+    hangs is ended by a watchdog with STOP_HUNG_EXIT. Once running, an exception no
+    MessageGuard catches (rclpy's own /clock callback on a negative time) is logged and
+    counted, and the node carries on (see ``spin``). A node keeps its ``counts`` (a
+    NodeCounts), logged in the node's last line.
+    """
+    def cannot_start(error) -> int:
+        print(f'{node_class.__name__}: cannot start: {one_line(error)}', file=sys.stderr)
+        return 2
+
+    try:
+        rclpy.init(args=args)
+    except RuntimeError as error:  # rcl's: an unreadable params file, a malformed -p
+        return cannot_start(error)
+    node = None
+    stopping = False  # asked to stop (not failing): only then may the cleanup be cut short
+    try:
+        try:
+            node = node_class()
+        except (ValueError, ParameterException) as error:
+            return cannot_start(error)
+        spin(node)
+        stopping = True
+    except (KeyboardInterrupt, ExternalShutdownException):
+        stopping = True
+    except RuntimeError:
+        if rclpy.ok():
+            raise
+        stopping = True  # SIGINT/SIGTERM shut the context down while the node was being built
+    finally:
+        # the stop is under way: a second Ctrl-C (or launch's SIGTERM) must not cut the cleanup
+        # short, nor end the process by the signal while Python finalises
+        held = HeldSignals()
+        held.hold()
+        counts = '' if node is None else node.counts.summary()
+        watchdog = _stop_watchdog(node_class.__name__, counts) if stopping else None
+        try:
+            if node is not None:
+                name = node.get_name()
+                node.destroy_node()
+                # a plain logger: the node's would publish to /rosout of a context shut down
+                rclpy.logging.get_logger(name).info(f'stopping; {counts or "no messages"}')
+            shut_down()
+        finally:
+            if watchdog is not None:
+                watchdog.cancel()
+            held.ignore()
+    return 0
+
+
+def _stop_watchdog(name, counts):
+    """
+    Return a timer that ends the process with STOP_HUNG_EXIT unless the cleanup ends in time.
+
+    In time is within STOP_GRACE_S: a node must stop on SIGINT even when destroying its DDS
+    entities blocks, and a hang is a failure its launcher reports. Its line carries the counts
+    the "stopping" line would have logged (the ROS log file may lose its last buffered lines).
+    Cancelled once the cleanup is done; only armed for a stop, so a node that fails still
+    shows its traceback.
+    """
+    def give_up():
+        print(f'{name}: the stop took over {STOP_GRACE_S:g} s; ending without the rest of '
+              f'the cleanup (exit code {STOP_HUNG_EXIT}); {counts or "no messages"}',
+              file=sys.stderr, flush=True)
+        os._exit(STOP_HUNG_EXIT)
+
+    watchdog = threading.Timer(STOP_GRACE_S, give_up)
+    watchdog.daemon = True
+    watchdog.start()
+    return watchdog
+
+
+def spin(node):
+    """
+    Spin until shutdown.
+
+    MessageGuard keeps the nodes' own callbacks alive; an exception from any other (rclpy's /clock
+    subscription raises on a negative time) is logged and counted in ``counts.callback_errors``,
+    not fatal.
+    """
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        while rclpy.ok():
+            try:
+                executor.spin_once(timeout_sec=SPIN_WAKE_S)
+            except ExternalShutdownException:  # the stop (KeyboardInterrupt is no Exception)
+                raise
+            except Exception as error:
+                if not rclpy.ok():
+                    break
+                node.counts.callback_errors += 1
+                node.get_logger().error(f'a callback failed ({type(error).__name__}: {error}); '
+                                        f'{node.counts.callback_errors} so far',
+                                        throttle_duration_sec=LOG_THROTTLE_S)
+    finally:
+        executor.shutdown()
+
+
+def shut_down():
+    """
+    Call rclpy.try_shutdown, which can lose a race with rclpy's own signal handler.
+
+    A SIGINT between its "still running?" check and its shutdown makes rcl say "already called".
+    """
+    try:
+        rclpy.try_shutdown()
+    except RuntimeError:  # rclpy's RCLError
+        if rclpy.ok():
+            raise
+
+
+def main_for(node_class):
+    """Return the console-script entry point for a node class."""
+    def main(args=None):
+        sys.exit(run_node(node_class, args))
+    return main
+
+
+@contextmanager
+def tool_session():
+    """
+    Rclpy for a command-line tool.
+
+    SIGINT and SIGTERM raise KeyboardInterrupt in Python (the tool decides how to stop cleanly),
+    and rclpy is always shut down at the end.
+    """
+    previous = {number: signal.signal(number, interrupt)
+                for number in (signal.SIGINT, signal.SIGTERM)}
+    rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        yield
+    finally:
+        shut_down()
+        for number, handler in previous.items():
+            signal.signal(number, handler)
