@@ -28,6 +28,8 @@
   <!-- The bag reader of `syba_ros field/ego/monitor/play/record/launch` (and the launch file's
        camera detection) needs rosbags, which has no rosdep key: pip install rosbags==0.11.9 -->
 
+  <test_depend>ament_flake8</test_depend>
+  <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
 

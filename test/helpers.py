@@ -1,7 +1,9 @@
-"""Synthetic motion fields with exact ground truth, for the camera-motion tests.
+"""
+Shared test helpers: synthetic motion fields, waits on events, the ROS graph, test data.
 
-A pinhole camera (``INTRINSICS``, image ``SIZE``) moves through a static scene of random 3-D
-points. Each pair's motion is a rotation vector ``w`` (rad, camera axes: x right, y down,
+Synthetic motion fields with exact ground truth, for the camera-motion tests: a pinhole
+camera (``INTRINSICS``, image ``SIZE``) moves through a static scene of random 3-D points.
+Each pair's motion is a rotation vector ``w`` (rad, camera axes: x right, y down,
 z forward, so w[0] > 0 pitches the nose up and w[1] > 0 turns right) and a translation ``t``
 (m): the new camera's centre in the previous camera's coordinates, as in KITTI's
 ``inv(T_a) @ T_b``. Points are projected exactly (a rotation matrix, no small-motion model),
@@ -17,13 +19,17 @@ same point ended). Optional extras per pair: ``blobs``, clusters of points with 
 image motion (other road users), and ``overlay``, points that never move (a bonnet, burnt-in
 text) in a fixed region.
 """
-import math
 from dataclasses import dataclass
+import importlib.util
+import math
+from pathlib import Path
+import sys
+import threading
+import time
 from typing import Optional
 
 import cv2
 import numpy as np
-
 from syba_ros.core.camera_motion import Intrinsics
 from syba_ros.core.motion_field import MotionField
 
@@ -65,16 +71,20 @@ class Truth:
 
 
 def rotation_matrix(rotation) -> np.ndarray:
-    """The 3x3 rotation of a rotation vector (rad)."""
+    """Return the 3x3 rotation of a rotation vector (rad)."""
     return cv2.Rodrigues(np.asarray(rotation, np.float64).reshape(3, 1))[0]
 
 
 def scene_points(n=1500, seed=0, depth_m=(5.0, 80.0), spread=0.0, travel_m=0.0,
                  intrinsics=INTRINSICS, size=SIZE) -> np.ndarray:
-    """(n, 3) static points in the first camera's frame, m: each in view of a camera that has
+    """
+    Make n static points in the first camera's frame (m).
+
+    (n, 3) static points in the first camera's frame, m: each in view of a camera that has
     driven straight ahead by a uniform share of ``travel_m`` (room for a stream to drive into),
     at pixels uniform over the image grown by ``spread`` of its size on each side (room to turn
-    into), depths from that camera log-uniform in ``depth_m``."""
+    into), depths from that camera log-uniform in ``depth_m``.
+    """
     rng = np.random.default_rng(seed)
     width, height = size
     u = rng.uniform(-spread * width, (1 + spread) * width, n)
@@ -112,11 +122,15 @@ def _in_region(pixels, region, size):
 
 def stream(motions, noise_px=0.1, seed=0, points=None, blobs=(), overlay=0, overlay_region=BONNET,
            intrinsics=INTRINSICS, size=SIZE, min_depth_m=1.0):
-    """[(MotionField, Truth)] of a camera moving by ``motions`` [(rotation, translation)], one
+    """
+    Make the fields and truths of a camera moving through a static scene.
+
+    [(MotionField, Truth)] of a camera moving by ``motions`` [(rotation, translation)], one
     pair each, through ``points`` (default ``scene_points(seed=seed)``). Each field holds the
     scene points in view (depth beyond ``min_depth_m``) in both frames, then the ``blobs``
     (fresh points each pair), then ``overlay`` fixed points in ``overlay_region`` (fractions
-    x0, y0, x1, y1 of the image). Scene points inside the overlay region are hidden by it."""
+    x0, y0, x1, y1 of the image). Scene points inside the overlay region are hidden by it.
+    """
     rng = np.random.default_rng(seed + 1)
     points = scene_points(seed=seed, intrinsics=intrinsics, size=size) if points is None \
         else np.asarray(points, np.float64)
@@ -192,9 +206,13 @@ def degrees(rotation) -> np.ndarray:
 
 
 def driving(n, speed_m=1.0, yaw_deg=0.0, seed=0):
-    """n pair motions of a car driving ahead by ``speed_m`` and turning right by ``yaw_deg``
+    """
+    Make n pair motions of a car driving ahead and turning right.
+
+    n pair motions of a car driving ahead by ``speed_m`` and turning right by ``yaw_deg``
     per pair, with small random variations: 3 % of the speed, 1 cm sideways and up, 0.05 deg
-    of yaw and 0.02 deg of pitch and roll (standard deviations)."""
+    of yaw and 0.02 deg of pitch and roll (standard deviations).
+    """
     rng = np.random.default_rng(seed)
     return [(np.radians([rng.normal(0, 0.02), yaw_deg + rng.normal(0, 0.05),
                          rng.normal(0, 0.02)]),
@@ -203,20 +221,164 @@ def driving(n, speed_m=1.0, yaw_deg=0.0, seed=0):
 
 
 def route(motions, noise_px=0.2, seed=0, n_points=3000, **kwargs):
-    """``stream`` through a scene laid out along the route (points 5-80 m ahead of the camera
-    wherever it is on the way, and beside the view to turn into)."""
+    """
+    Make a ``stream`` through a scene laid out along the route.
+
+    ``stream`` through a scene laid out along the route (points 5-80 m ahead of the camera
+    wherever it is on the way, and beside the view to turn into).
+    """
     travel = sum(max(translation[2], 0.0) for _, translation in motions)
     points = scene_points(n_points, seed, spread=0.3, travel_m=travel)
     return stream(motions, noise_px, seed, points=points, **kwargs)
 
 
 def stamped(classifier, fields, first=0):
-    """The classifier's results for fields one frame (FRAME_NS) apart, frame ``first`` on."""
+    """Give the classifier's results for fields one frame (FRAME_NS) apart, from ``first`` on."""
     return [classifier.update(field, (first + k + 1) * FRAME_NS, (first + k) * FRAME_NS)
             for k, field in enumerate(fields)]
 
 
 def frozen(field) -> MotionField:
-    """The field of a repeated frame: every vector starts and ends where ``field``'s ended."""
+    """Give the field of a repeated frame: every vector stays where ``field``'s ended."""
     return MotionField(field.cur_points, field.cur_points.copy(), field.distance, field.gap,
                        field.image_size)
+
+
+def load_tool(name: str):
+    """Load a script of the repository's tools/ folder (not installed with the package)."""
+    path = Path(__file__).resolve().parents[1] / 'tools' / f'{name}.py'
+    spec = importlib.util.spec_from_file_location(f'tools_{name}', path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+# --- waiting on events ------------------------------------------------------------------------
+
+def wait_until(predicate, timeout_s, interval_s=0.01):
+    """Whether ``predicate()`` came true within ``timeout_s``, polled every ``interval_s``."""
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(interval_s)
+    return True
+
+
+class LineReader:
+    """The lines of a process's text stream, read in a thread as they come."""
+
+    def __init__(self, stream):
+        self.lines = []
+        self.thread = threading.Thread(target=self._read, args=(stream,), daemon=True)
+        self.thread.start()
+
+    def _read(self, stream):
+        for line in stream:
+            self.lines.append(line)
+
+    def seen(self, text):
+        """Whether a line holding ``text`` came already."""
+        return any(text in line for line in list(self.lines))
+
+    def wait_for(self, text, timeout_s):
+        """Whether a line holding ``text`` came within ``timeout_s``."""
+        return wait_until(lambda: self.seen(text), timeout_s)
+
+    def text(self, timeout_s=15.0):
+        """All of it, once the stream has ended (its process is gone)."""
+        self.thread.join(timeout=timeout_s)
+        return ''.join(self.lines)
+
+
+# --- the ROS graph ----------------------------------------------------------------------------
+
+def syba(*args):
+    """Return the command line of ``syba_ros ARGS`` run by this interpreter."""
+    return [sys.executable, '-m', 'syba_ros.cli.main', *map(str, args)]
+
+
+class Listener:
+    """An rclpy node spun in a thread, keeping every message of the topics it is given."""
+
+    def __init__(self, name, topics):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+
+        from syba_ros.ros import qos
+
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, args=[])
+        self.node = Node(name, context=self.context)
+        self.messages = {topic: [] for topic in topics}
+        self.subscriptions = [
+            self.node.create_subscription(kind, topic, self.messages[topic].append, qos.RESULTS)
+            for topic, kind in topics.items()]
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self):
+        while not self.stop.is_set():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def matched(self):
+        """Whether every subscription is matched with a publisher."""
+        return all(s.get_publisher_count() for s in self.subscriptions)
+
+    def wait_for(self, predicate, timeout_s):
+        """Whether ``predicate()`` came true within ``timeout_s`` (this node spins meanwhile)."""
+        return wait_until(predicate, timeout_s)
+
+    def close(self):
+        import rclpy
+
+        self.stop.set()
+        self.thread.join(timeout=5)
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+# --- test data --------------------------------------------------------------------------------
+
+def write_image_bag(path, messages, compressed=False, encoding='mono8'):
+    """Write an mcap bag of one /camera topic; messages: (log time, stamp, image or raw bytes)."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    kind = 'sensor_msgs/msg/CompressedImage' if compressed else 'sensor_msgs/msg/Image'
+    Message, Header, Time = (store.types[t] for t in (kind, 'std_msgs/msg/Header',
+                                                      'builtin_interfaces/msg/Time'))
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        connection = writer.add_connection('/camera', kind, typestore=store)
+        for log_ns, stamp, image in messages:
+            if isinstance(image, bytes):
+                writer.write(connection, log_ns, image)
+                continue
+            head = Header(Time(stamp // 10**9, stamp % 10**9), 'camera')
+            if compressed:
+                msg = Message(head, 'png', cv2.imencode('.png', image)[1].ravel())
+            else:
+                msg = Message(head, image.shape[0], image.shape[1], encoding, 0, image.shape[1],
+                              image.ravel())
+            writer.write(connection, log_ns, store.serialize_cdr(msg, kind))
+    return path
+
+
+def pose_yaw_rates_deg_s(clip, fps=10.0):
+    """Give the camera's true yaw rate (deg/s, > 0: right) per pair of a KITTI clip's poses."""
+    import pytest
+
+    from conftest import KITTI
+
+    path = KITTI / clip / 'poses.txt'
+    if not path.is_file():
+        pytest.skip(f'{path} not available')
+    rotations = np.loadtxt(path).reshape(-1, 3, 4)[:, :, :3]
+    relative = [a.T @ b for a, b in zip(rotations[:-1], rotations[1:])]
+    return [math.degrees(math.atan2(r[0, 2], r[2, 2])) * fps for r in relative]

@@ -2,9 +2,8 @@
 import cv2
 import numpy as np
 import pytest
-
-from syba_ros.core.alignment import (AlignmentConfig, DEGENERATE, OK, TOO_FEW_VECTORS,
-                                     estimate_alignment, residuals, warp_previous)
+from syba_ros.core.alignment import (AlignmentConfig, DEGENERATE, estimate_alignment, OK,
+                                     residuals, TOO_FEW_VECTORS, warp_previous)
 from syba_ros.core.field_estimator import MotionFieldEstimator
 from syba_ros.core.motion_field import MotionField
 from syba_ros.sim.scene import Scene
@@ -140,8 +139,12 @@ def test_balanced_sample_keeps_the_best_matched_vectors_of_each_cell():
 
 @pytest.mark.parametrize('background, status', [(30, OK), (29, DEGENERATE)])
 def test_an_inlier_ratio_below_min_inlier_ratio_is_degenerate(background, status):
-    """Below min_inlier_ratio (0.3) of the vectors on the background the fit is degenerate:
-    30 of 100 is enough, 29 of 100 is not."""
+    """
+    An inlier ratio below min inlier ratio is degenerate.
+
+    Below min_inlier_ratio (0.3) of the vectors on the background the fit is degenerate:
+    30 of 100 is enough, 29 of 100 is not.
+    """
     rng = np.random.default_rng(6)
     prev = rng.uniform(0, 300, (100, 2))
     cur = rng.uniform(0, 300, (100, 2))  # random matches
@@ -153,8 +156,12 @@ def test_an_inlier_ratio_below_min_inlier_ratio_is_degenerate(background, status
 
 @pytest.mark.parametrize('background, status', [(12, OK), (11, DEGENERATE)])
 def test_fewer_than_min_inliers_are_degenerate(background, status):
-    """A small field needs homography_min_inliers (12) inliers whatever its ratio: 12 of 20 on the
-    background is enough, 11 of 20 (55 %) is not."""
+    """
+    Fewer than min inliers are degenerate.
+
+    A small field needs homography_min_inliers (12) inliers whatever its ratio: 12 of 20 on the
+    background is enough, 11 of 20 (55 %) is not.
+    """
     rng = np.random.default_rng(8)
     prev = rng.uniform(0, 300, (20, 2))
     cur = rng.uniform(0, 300, (20, 2))
@@ -163,9 +170,14 @@ def test_fewer_than_min_inliers_are_degenerate(background, status):
 
 
 @pytest.mark.parametrize('n', [12, 16, 20, 30])
+@pytest.mark.slow
 def test_a_small_field_of_noise_is_never_aligned(n):
-    """Any 4 vectors fit a homography exactly: on a small field of random vectors RANSAC
-    always finds a consensus of 4 or more, which must not pass for the background's motion."""
+    """
+    A small field of noise is never aligned.
+
+    Any 4 vectors fit a homography exactly: on a small field of random vectors RANSAC
+    always finds a consensus of 4 or more, which must not pass for the background's motion.
+    """
     rng = np.random.default_rng(n)
     for _ in range(50):
         prev = rng.uniform((0, 0), (640, 480), (n, 2))
@@ -175,9 +187,13 @@ def test_a_small_field_of_noise_is_never_aligned(n):
 
 
 def test_a_textured_near_vehicle_does_not_outvote_the_road():
-    """120 vectors on a vehicle inside one cell of the balancing grid against 80 on the
+    """
+    A textured near vehicle does not outvote the road.
+
+    120 vectors on a vehicle inside one cell of the balancing grid against 80 on the
     background spread over the image: RANSAC's consensus is the background's motion, the
-    vehicle's vectors are its outliers."""
+    vehicle's vectors are its outliers.
+    """
     rng = np.random.default_rng(7)
     vehicle = rng.uniform((202, 122), (238, 158), (120, 2))  # one 40x40 cell: col 5, row 3
     background = rng.uniform((0, 0), (320, 240), (400, 2))
@@ -194,8 +210,12 @@ def test_a_textured_near_vehicle_does_not_outvote_the_road():
 
 
 def noisy_known_warp(n=2000, outliers=300, seed=11):
-    """A known homography's field: n vectors with +-0.3 px uniform noise, the last
-    ``outliers`` of them moved 5-30 px off it per axis (things moving), and the truth."""
+    """
+    Make a known homography's noisy field with outliers, and the truth.
+
+    A known homography's field: n vectors with +-0.3 px uniform noise, the last
+    ``outliers`` of them moved 5-30 px off it per axis (things moving), and the truth.
+    """
     from syba_ros.core.alignment import transform_points
 
     rng = np.random.default_rng(seed)
@@ -208,8 +228,12 @@ def noisy_known_warp(n=2000, outliers=300, seed=11):
 
 
 def test_the_fit_is_refitted_by_least_squares_on_all_its_inliers():
-    """With far more vectors than the balanced RANSAC sample holds (at most 4 x 48), the
-    homography is the least-squares fit on all the vectors it explains, not the sample's."""
+    """
+    The fit is refitted by least squares on all its inliers.
+
+    With far more vectors than the balanced RANSAC sample holds (at most 4 x 48), the
+    homography is the least-squares fit on all the vectors it explains, not the sample's.
+    """
     from syba_ros.core.alignment import transform_points
 
     field, known, inlier = noisy_known_warp()
@@ -235,9 +259,13 @@ def test_inlier_ratio_is_inliers_over_all_the_fields_vectors():
 
 
 def test_a_warp_that_folds_the_background_behind_the_camera_is_degenerate():
-    """A homography whose w changes sign among the inliers (the line at infinity crosses the
+    """
+    A warp that folds the background behind the camera is degenerate.
+
+    A homography whose w changes sign among the inliers (the line at infinity crosses the
     background) folds part of it behind the camera: degenerate, even though it fits every
-    vector exactly and keeps the area at the inliers' centre (a camera cannot do that)."""
+    vector exactly and keeps the area at the inliers' centre (a camera cannot do that).
+    """
     from syba_ros.core.alignment import transform_points
 
     rng = np.random.default_rng(12)

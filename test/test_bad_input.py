@@ -1,4 +1,5 @@
-"""The bad-input catalogue (docs/reliability.md): every case over real DDS and on the command line.
+"""
+The bad-input catalogue (docs/reliability.md): every case over real DDS and on the command line.
 
 Node level: each node runs in its own process on a private domain and namespace; this process
 publishes a bad message and then good ones, and checks per case that the node
@@ -12,35 +13,32 @@ spaced 5.3 s apart; the five node processes run their cases at the same time.
 CLI level: exit code 2, one line on stderr, no traceback, outputs already written kept intact.
 The `field` subcommand's cases live in test_cli_field.py; here the other subcommands.
 """
+from dataclasses import dataclass, field as dataclass_field
 import math
 import re
 import signal
 import subprocess
 import threading
 import time
-from dataclasses import dataclass, field as dataclass_field
 
+from conftest import bundled_bag, REPO, shifted, textured_scene
 import cv2
+from diagnostic_msgs.msg import DiagnosticArray
+from helpers import Listener, syba, wait_until
 import numpy as np
 import pytest
-
-from conftest import REPO, bundled_bag, shifted, textured_scene
-from test_ros_graph import Listener, ros_env, syba  # noqa: F401 (ros_env: private domain)
-
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from sensor_msgs.msg import (CameraInfo, CompressedImage, Image, PointCloud2,  # noqa: E402
-                             PointField)
-from std_msgs.msg import Header  # noqa: E402
-
-from syba_ros.bench.soak import stop_counts  # noqa: E402
-from syba_ros.cli.launch import child_environment, config_dir, node_command  # noqa: E402
-from syba_ros.core.field_estimator import MotionFieldEstimator  # noqa: E402
-from syba_ros.ros import qos  # noqa: E402
-from syba_ros.ros.conversions import (array_to_compressed, array_to_image,  # noqa: E402
-                                      motion_field_to_cloud)
-from syba_ros.ros.decoding import (DecodeError, decode_ego_motion, decode_motion_field,  # noqa
-                                   decode_warnings)
-from syba_ros.ros.conversions import stamp_ns  # noqa: E402
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image, PointCloud2, PointField
+from std_msgs.msg import Header
+from syba_ros.bench.soak import stop_counts
+from syba_ros.conversions.field_cloud import motion_field_to_cloud
+from syba_ros.conversions.image import array_to_compressed, array_to_image
+from syba_ros.conversions.stamps import stamp_ns
+from syba_ros.core.field_estimator import MotionFieldEstimator
+from syba_ros.ros import qos
+from syba_ros.ros.decoding import (decode_ego_motion, decode_motion_field, decode_warnings,
+                                   DecodeError)
+from syba_ros.ros.node_setup import config_dir
+from syba_ros.ros.processes import child_environment, node_command
 
 THROTTLE_GAP_S = 5.3  # the nodes' LOG_THROTTLE_S plus a margin
 OUTPUT_TIMEOUT_S = 10.0
@@ -168,7 +166,7 @@ STAMP_CASES = [
     Case('stamp_far_future', lambda t: [('image', image_msg(t + 3600 * 10**9, 5))],
          r'starting over: stamp_jump', 'restart stamp_jump', good_frames=2),
     Case('resolution_change', lambda t: [('image', array_to_image(frame(5, (200, 150)),
-                                                                 header(t)))],
+                                                                  header(t)))],
          r'starting over: resolution_change', 'restart resolution_change'),
 ]
 
@@ -267,7 +265,7 @@ class NodeUnderTest:
         return self.process.returncode
 
     def counts(self):
-        """The counts the node logged when it stopped: {'skipped image': 5, ...}."""
+        """Return the counts the node logged when it stopped: {'skipped image': 5, ...}."""
         return stop_counts('\n'.join(line for _, line in self.lines))
 
 
@@ -293,7 +291,7 @@ SCENARIOS = {
     'bad_fms': ('feature_matcher', 'raw', {'image': ('image', Image)}, 'motion_field',
                 PointCloud2, _field_stamps, STAMP_CASES),
     'bad_ego': ('ego_motion', 'raw', {'motion_field': ('motion_field', PointCloud2),
-                                       'camera_info': ('camera_info', CameraInfo)},
+                                      'camera_info': ('camera_info', CameraInfo)},
                 'ego_motion', DiagnosticArray, _ego_stamps, CLOUD_CASES + CAMERA_INFO_CASES),
     'bad_mon': ('surround_monitor', 'raw', {'image': ('image', Image),
                                             'motion_field': ('motion_field', PointCloud2)},
@@ -304,11 +302,12 @@ SCENARIOS = {
 class Scenario(threading.Thread):
     """Feeds one node its cases, each followed by good input, THROTTLE_GAP_S apart."""
 
-    def __init__(self, namespace, listener):
+    def __init__(self, namespace, listener, node):
         super().__init__(daemon=True)
         (self.node_name, transport, inputs, output, _, self.stamps_of,
          cases) = SCENARIOS[namespace]
         self.namespace, self.listener, self.transport = namespace, listener, transport
+        self.node = node  # its NodeUnderTest
         self.cases = [Case(**{k: v for k, v in vars(c).items()
                               if k in ('name', 'bad', 'reason', 'count', 'accepted',
                                        'good_frames')})
@@ -324,7 +323,7 @@ class Scenario(threading.Thread):
         return self.stamps_of(list(self.listener.messages[self.output]))
 
     def _good(self, size=(160, 120)):
-        """The next good frame (and, for the monitor, its field); its stamp."""
+        """Return the next good frame (and, for the monitor, its field); its stamp."""
         self.k, self.t = self.k + 1, self.t + PERIOD_NS
         k, t = self.k, self.t
         if 'motion_field' in self.publishers and 'image' not in self.publishers:
@@ -335,22 +334,21 @@ class Scenario(threading.Thread):
                else array_to_image(image, header(t)))
         self.publishers['image'].publish(msg)
         if 'motion_field' in self.publishers:  # the monitor: the field after its image
-            time.sleep(0.05)
+            time.sleep(0.05)  # pacing, as a camera and the matcher would: no event to wait for
             self.publishers['motion_field'].publish(good_cloud(t, k))
         return t
 
-    def _await(self, stamp):
-        deadline = time.monotonic() + OUTPUT_TIMEOUT_S
-        while stamp not in self.outputs():
-            if time.monotonic() > deadline:
-                return False
-            time.sleep(0.05)
-        return True
+    def _await(self, stamp, timeout_s=OUTPUT_TIMEOUT_S):
+        return wait_until(lambda: stamp in self.outputs(), timeout_s)
 
     def run(self):
         try:
+            # Good input until an output comes: the node's readers may match our writers after
+            # ours matched them (see syba_ros launch PLAY_DELAY_S) and miss what came first.
+            deadline = time.monotonic() + 40.0
             self._good()
-            assert self._await(self._good()), f'{self.namespace}: no output for good input'
+            while not self._await(self._good(), 0.5):
+                assert time.monotonic() < deadline, f'{self.namespace}: no output for good input'
             for case in self.cases:
                 self._run_case(case)
         except Exception as error:  # reported by the tests
@@ -365,12 +363,15 @@ class Scenario(threading.Thread):
         if case.accepted:
             case.good_stamp = self.t
         else:
-            time.sleep(0.2)
+            # the good input once the node has logged the bad message (the tests check the line)
+            wait_until(lambda: any(at >= case.sent_at and re.search(case.reason, line)
+                                   for at, line in list(self.node.lines)), OUTPUT_TIMEOUT_S)
             size = (200, 150) if case.name == 'resolution_change' else (160, 120)
             for _ in range(case.good_frames):
                 case.good_stamp = self._good(size)
-                time.sleep(0.05)
+                time.sleep(0.05)  # pacing, as above
         case.good_output = self._await(case.good_stamp)
+        # the tested behaviour: the nodes log one line per LOG_THROTTLE_S, so cases keep apart
         remaining = case.sent_at + THROTTLE_GAP_S - time.monotonic()
         time.sleep(max(remaining, 0))
         case.done_at = time.monotonic()
@@ -386,7 +387,7 @@ def catalogue_run(ros_env):
     listener = Listener('bad_input_listener', {f'/{ns}/{spec[3]}': spec[4]
                                                for ns, spec in SCENARIOS.items()}
                         | {'/diagnostics': DiagnosticArray})
-    scenarios = {ns: Scenario(ns, listener) for ns in SCENARIOS}
+    scenarios = {ns: Scenario(ns, listener, nodes[ns]) for ns in SCENARIOS}
     try:
         def matched():
             return listener.matched() and all(
@@ -394,8 +395,7 @@ def catalogue_run(ros_env):
                 for p in s.publishers.values())
         assert listener.wait_for(matched, 40.0), 'nodes not discovered: ' + '; '.join(
             f'{ns}: code {n.process.poll()} {n.lines[-3:]}' for ns, n in nodes.items())
-        time.sleep(1.0)  # the reverse match (see syba_ros launch PLAY_DELAY_S)
-        for scenario in scenarios.values():
+        for scenario in scenarios.values():  # each waits for the reverse match first (run)
             scenario.start()
         for scenario in scenarios.values():
             scenario.join(timeout=90)
@@ -409,6 +409,8 @@ ALL_CASES = [(ns, c.name) for ns, spec in SCENARIOS.items() for c in spec[6]]
 
 
 @pytest.mark.parametrize('namespace, name', ALL_CASES, ids=[n for _, n in ALL_CASES])
+@pytest.mark.graph
+@pytest.mark.slow
 def test_node_logs_counts_publishes_nothing_wrong_and_carries_on(catalogue_run, namespace, name):
     scenarios, nodes, codes = catalogue_run
     scenario, node = scenarios[namespace], nodes[namespace]
@@ -447,6 +449,8 @@ def test_node_logs_counts_publishes_nothing_wrong_and_carries_on(catalogue_run, 
 
 
 @pytest.mark.parametrize('namespace', list(SCENARIOS))
+@pytest.mark.graph
+@pytest.mark.slow
 def test_health_reports_count_the_rejections_by_cause(catalogue_run, namespace):
     """The node's last /diagnostics report names each rejected cause with the stop count."""
     scenarios, nodes, _ = catalogue_run
@@ -464,6 +468,8 @@ def test_health_reports_count_the_rejections_by_cause(catalogue_run, namespace):
     assert all(values[f'rejected {cause}'] == str(n) for cause, n in rejected.items()), values
 
 
+@pytest.mark.graph
+@pytest.mark.slow
 def test_resolution_change_field_has_the_new_size(catalogue_run):
     scenarios = catalogue_run[0]
     scenario = scenarios['bad_fms']
@@ -481,9 +487,9 @@ def _status(name, values, level=b'\x00'):
                             values=[KeyValue(key=k, value=v) for k, v in values.items()])
 
 
-EGO_VALUES = {k: '1' for k in ('confidence', 'left_peak_deg', 'right_peak_deg', 'n_left',
-                               'n_right', 'n_moving', 'n_vectors', 'median_magnitude', 'abrupt',
-                               'abrupt_reason')}
+EGO_VALUES = dict.fromkeys(('confidence', 'left_peak_deg', 'right_peak_deg', 'n_left',
+                            'n_right', 'n_moving', 'n_vectors', 'median_magnitude', 'abrupt',
+                            'abrupt_reason'), '1')
 
 
 @pytest.mark.parametrize('statuses, reason', [
@@ -498,7 +504,7 @@ def test_unparseable_ego_motion_is_a_decode_error(statuses, reason):
 
 
 @pytest.mark.parametrize('statuses, reason', [
-    ([_status('other/thing', {})], "is not a syba/vehicle/<id> warning"),
+    ([_status('other/thing', {})], 'is not a syba/vehicle/<id> warning'),
     ([_status('syba/vehicle/1', {'track_id': '1', 'x': '1', 'y': '1', 'width': 'nan',
                                  'height': '1'})], 'non-finite box'),
 ])
@@ -519,8 +525,6 @@ def one_line_error(result, reason):
     assert reason in result.stderr and 'Traceback' not in result.stderr, result.stderr
 
 
-
-
 def truncated_bag(tmp_path):
     import shutil
 
@@ -533,10 +537,14 @@ def truncated_bag(tmp_path):
 
 
 def damaged_bag(tmp_path):
-    """The bundled bag with 200 kB of its mcap overwritten across a record boundary (bytes
+    """
+    Copy the bundled bag with 200 kB of its mcap overwritten.
+
+    The bundled bag with 200 kB of its mcap overwritten across a record boundary (bytes
     6 000 000 to 6 199 999): it opens, and reading fails half way, after 11 frames (22
     messages with their camera_info). The damage lies in the chunk that starts with frame 11's
-    camera_info, at frame 11's stamp, so the reader, in stamp order, stops before frame 11."""
+    camera_info, at frame 11's stamp, so the reader, in stamp order, stops before frame 11.
+    """
     import shutil
 
     bag = tmp_path / 'damaged'
@@ -560,8 +568,14 @@ BAD_INPUTS = {
 }
 
 
+def cases(*names):
+    """Give the case names as parameters, the damaged bag's (a run half way) marked slow."""
+    return [pytest.param(name, marks=pytest.mark.slow) if name == 'damaged_bag' else name
+            for name in names]
+
+
 @pytest.mark.parametrize('command', ['ego', 'monitor'])
-@pytest.mark.parametrize('case', list(BAD_INPUTS))
+@pytest.mark.parametrize('case', cases(*BAD_INPUTS))
 def test_cli_bad_input_is_one_line_and_keeps_earlier_outputs(command, case, tmp_path):
     out = tmp_path / 'out'
     out.mkdir()
@@ -574,10 +588,14 @@ def test_cli_bad_input_is_one_line_and_keeps_earlier_outputs(command, case, tmp_
 
 
 @pytest.mark.parametrize('command', ['field', 'ego', 'monitor'])
-@pytest.mark.parametrize('case', ['empty_folder', 'damaged_bag'])
+@pytest.mark.parametrize('case', cases('empty_folder', 'damaged_bag'))
 def test_a_failed_run_leaves_no_output_folder_it_made(command, case, tmp_path):
-    """A fresh -o (here two levels deep) is made when the run starts; a run that fails, early
-    or half way (a bag damaged after 12 frames), removes what it made and left empty."""
+    """
+    A failed run leaves no output folder it made.
+
+    A fresh -o (here two levels deep) is made when the run starts; a run that fails, early
+    or half way (a bag damaged after 12 frames), removes what it made and left empty.
+    """
     make, reason = BAD_INPUTS[case]
     out = tmp_path / 'new' / 'out'
     one_line_error(run_cli(command, make(tmp_path), '-o', out, '--quiet'), reason)
@@ -602,11 +620,16 @@ def test_cli_bag_without_the_topic(tmp_path):
 
 
 @pytest.mark.parametrize('command', ['play', 'launch'])
-@pytest.mark.parametrize('case', ['corrupt_bag', 'truncated_bag', 'damaged_bag'])
+@pytest.mark.parametrize('case', cases('corrupt_bag', 'truncated_bag', 'damaged_bag'))
+@pytest.mark.graph
 def test_tools_refuse_a_bad_bag_in_one_line(command, case, tmp_path, ros_env):
-    """A bag damaged in the middle opens and plays its first frames, then fails with one line
+    """
+    Tools refuse a bad bag in one line.
+
+    A bag damaged in the middle opens and plays its first frames, then fails with one line
     (it was rosbags' traceback and exit 1); under launch the nodes have run by then, and say
-    so as they stop."""
+    so as they stop.
+    """
     bag = BAD_INPUTS[case][0](tmp_path)
     result = subprocess.run(syba(command, bag), env=ros_env, capture_output=True, text=True,
                             timeout=60)
@@ -633,8 +656,12 @@ def test_debug_shows_the_bag_readers_own_error_under_ours(tmp_path):
 
 
 def first_camera_messages(bag, count, cut=None):
-    """A bag of the bundled KITTI bag's first ``count`` camera messages, message ``cut``
-    truncated to 40 bytes."""
+    """
+    Write a bag of the bundled KITTI bag's first camera messages.
+
+    A bag of the bundled KITTI bag's first ``count`` camera messages, message ``cut``
+    truncated to 40 bytes.
+    """
     from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 
     with Reader(bundled_bag('kitti_right_turn')) as reader, Writer(
@@ -649,6 +676,7 @@ def first_camera_messages(bag, count, cut=None):
     return bag
 
 
+@pytest.mark.graph
 def test_play_refuses_to_loop_a_bag_without_duration(tmp_path, ros_env):
     """One message (or none) spans 0 s: a loop would republish it as fast as it can."""
     bag = first_camera_messages(tmp_path / 'one_message', 1)
@@ -658,9 +686,14 @@ def test_play_refuses_to_loop_a_bag_without_duration(tmp_path, ros_env):
     assert 'cannot loop 1 message(s) in a bag of 0.000 s' in result.stderr, result.stderr
 
 
+@pytest.mark.graph
 def test_a_loop_of_some_topics_keeps_the_bag_s_period(tmp_path, ros_env):
-    """Two /a messages 100 ns apart and one /b 0.5 s later: looping /a alone replays it once
-    per 0.5 s bag, not as fast as it can."""
+    """
+    A loop of some topics keeps the bag's period.
+
+    Two /a messages 100 ns apart and one /b 0.5 s later: looping /a alone replays it once
+    per 0.5 s bag, not as fast as it can.
+    """
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
 
@@ -679,7 +712,7 @@ def test_a_loop_of_some_topics_keeps_the_bag_s_period(tmp_path, ros_env):
     try:
         line = player.stdout.readline()  # 'playing ...': the loop starts now
         assert line.startswith('playing'), line
-        time.sleep(1.2)  # three passes at most
+        time.sleep(1.2)  # the tested behaviour: three passes at most in this time
     finally:
         player.send_signal(signal.SIGINT)
         out, err = player.communicate(timeout=30)
@@ -687,6 +720,7 @@ def test_a_loop_of_some_topics_keeps_the_bag_s_period(tmp_path, ros_env):
     assert 2 <= published <= 10, (out, err)  # about 6: a pass per 0.5 s, two messages each
 
 
+@pytest.mark.slow
 def test_an_undecodable_message_in_a_bag_is_skipped_and_counted(tmp_path):
     """A message whose CDR bytes do not deserialize is one bad frame, not a corrupt bag."""
     bag = first_camera_messages(tmp_path / 'one_bad_message', 6, cut=2)
@@ -704,10 +738,15 @@ def test_an_undecodable_message_in_a_bag_is_skipped_and_counted(tmp_path):
     ('/**:\n  ros__parameters:\n    bin_width_deg: [1, \n', 'Error parsing'),
     ('/**:\n  ros__parameters:\n    thresholds_px: [2, 5.0]\n', 'Sequence should be of same type'),
 ])
+@pytest.mark.graph
 def test_launch_checks_the_params_files_before_any_node_starts(content, reason, tmp_path,
                                                                ros_env):
-    """A broken ego_motion.yaml is one line and exit 2 before anything runs; rcl would find it
-    in one node while the others were stopped mid-start, with their tracebacks."""
+    """
+    Launch checks the params files before any node starts.
+
+    A broken ego_motion.yaml is one line and exit 2 before anything runs; rcl would find it
+    in one node while the others were stopped mid-start, with their tracebacks.
+    """
     params = tmp_path / 'params'
     params.mkdir()
     for path in (REPO / 'config').glob('*'):
@@ -722,7 +761,7 @@ def test_launch_checks_the_params_files_before_any_node_starts(content, reason, 
 
 def test_launch_takes_the_params_files_rcl_reads(tmp_path):
     """Nested namespaces and an empty file are params files to rcl: no refusal for them."""
-    from syba_ros.cli.launch import check_params_file
+    from syba_ros.ros.node_setup import check_params_file
 
     for name, content in (('nested', '/**:\n  ego_motion:\n    ros__parameters:\n      a: 5.0\n'),
                           ('empty', '')):

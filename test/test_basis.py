@@ -1,8 +1,7 @@
 import numpy as np
 import pytest
-
-from syba_ros.core.basis import (DEFAULT_SEED, SBI_COUNT, SBI_ONES, SBI_PIXELS, bank_to_masks,
-                                 default_bank, generate_bank, masks_to_bank, validate_bank)
+from syba_ros.core.basis import (bank_to_masks, default_bank, DEFAULT_SEED, generate_bank,
+                                 masks_to_bank, SBI_COUNT, SBI_ONES, SBI_PIXELS, validate_bank)
 
 
 def test_default_bank_shape_and_ones():

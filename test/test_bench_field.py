@@ -1,10 +1,13 @@
-"""The benchmark's ground-truth checks: the epipolar distance itself, and a floor on SYBA's KITTI accuracy."""
+"""
+The benchmark's ground-truth checks.
+
+The epipolar distance itself, and a floor on SYBA's KITTI accuracy.
+"""
+from conftest import KITTI
 import numpy as np
 import pytest
-
-from conftest import KITTI
-from syba_ros.bench.field import (SybaMethod, evaluate_kitti, fundamental_from_poses,
-                                  sampson_distance)
+from syba_ros.bench.field import (evaluate_kitti, fundamental_from_poses, sampson_distance,
+                                  SybaMethod)
 
 KITTI_SEQ_B = KITTI / 'seqB_right_turn'
 K = np.array([[718.856, 0.0, 607.19], [0.0, 718.856, 185.22], [0.0, 0.0, 1.0]])
@@ -32,7 +35,8 @@ def two_views():
     world = np.column_stack([rng.uniform(-8, 8, 200), rng.uniform(-2, 2, 200),
                              rng.uniform(5, 40, 200)])
     pose_a, pose_b = pose(0.0, [0.0, 0.0, 0.0]), pose(3.0, [0.4, 0.05, 1.2])
-    return fundamental_from_poses(K, pose_a, pose_b), project(pose_a, world), project(pose_b, world)
+    return (fundamental_from_poses(K, pose_a, pose_b), project(pose_a, world),
+            project(pose_b, world))
 
 
 def test_true_correspondences_lie_on_their_epipolar_lines(two_views):
@@ -73,8 +77,12 @@ def test_repeated_passes_pool_times_but_count_vectors_per_pair():
 
 @pytest.mark.parametrize('how', ['option', 'variable'])
 def test_a_data_folder_the_user_names_must_exist(how, tmp_path, monkeypatch, capsys):
-    """--data or $SYBA_ROS_DATA naming nothing is a one-line error, not a quiet fallback to
-    ../shared/data; neither set, ../shared/data is the default."""
+    """
+    A data folder the user names must exist.
+
+    --data or $SYBA_ROS_DATA naming nothing is a one-line error, not a quiet fallback to
+    ../shared/data; neither set, ../shared/data is the default.
+    """
     from syba_ros.bench._data import REPO, resolve_data_dir
     from syba_ros.cli.main import main
 

@@ -1,16 +1,19 @@
-"""The camera-motion model against synthetic fields with exact ground truth (helpers.py):
-rotation, focus of expansion, expansion, inliers, noise, overlay cells and speed changes."""
+"""
+The camera-motion model against synthetic fields with exact ground truth.
+
+The camera-motion model against synthetic fields with exact ground truth (helpers.py):
+rotation, focus of expansion, expansion, inliers, noise, overlay cells and speed changes.
+"""
 import dataclasses
 import math
 
+from helpers import (Blob, degrees, driving, frozen, INTRINSICS, pair, points_at, route,
+                     scene_points, SIZE, stream)
 import numpy as np
 import pytest
-
-from helpers import (INTRINSICS, SIZE, Blob, degrees, driving, frozen, pair, points_at, route,
-                     scene_points, stream)
-from syba_ros.core.camera_motion import (OK, TOO_FEW_VECTORS, CameraMotionConfig,
-                                         CameraMotionEstimator, Intrinsics,
-                                         estimate_camera_motion, expansion_change)
+from syba_ros.core.camera_motion import (CameraMotionConfig, CameraMotionEstimator,
+                                         estimate_camera_motion, expansion_change, Intrinsics, OK,
+                                         TOO_FEW_VECTORS)
 from syba_ros.core.motion_field import MotionField
 
 TURN = np.radians([0.3, 1.5, 0.2])  # pitch up, yaw right, roll: rad per pair
@@ -37,9 +40,13 @@ def fit(field, **kwargs):
 
 
 def expansion_rank(motion, truth):
-    """The share of the static points whose true expansion is below the model's median one
+    """
+    Give the share of static points whose true expansion is below the model's.
+
+    The share of the static points whose true expansion is below the model's median one
     (the scene's depths spread the expansions over a factor of 16, so a median off by a few
-    percent of its value is still within a few percent of the ranks)."""
+    percent of its value is still within a few percent of the ranks).
+    """
     return float(np.mean(truth.expansion[truth.static] < motion.expansion_rate))
 
 
@@ -297,8 +304,12 @@ def test_rotational_flow_and_the_per_pair_properties():
 
 
 def linked_speed_step(speeds, seed=11):
-    """Two pairs of the same points driving straight ahead, then (log ratio, its standard
-    error, points) of expansion_change, and the truth's median log ratio."""
+    """
+    Measure expansion_change over two linked pairs driving straight ahead.
+
+    Two pairs of the same points driving straight ahead, then (log ratio, its standard
+    error, points) of expansion_change, and the truth's median log ratio.
+    """
     points = scene_points(1500, seed, depth_m=(30.0, 80.0))
     (first, truth_a), (second, truth_b) = stream(
         [((0.0, 0.0, 0.0), (0.0, 0.0, speeds[0])), ((0.0, 0.0, 0.0), (0.0, 0.0, speeds[1]))],
@@ -407,10 +418,10 @@ def test_frozen_pairs_teach_no_overlay_and_a_new_size_resets():
 
 def test_config_validation():
     """Out-of-range camera-model settings raise ValueError; every field has a description."""
-    for bad in (dict(evidence_rows=0), dict(cell_vectors=0.5), dict(min_noise_px=0.0),
-                dict(inlier_sigmas=11.0), dict(assumed_hfov_deg=180.0), dict(min_inliers=4),
-                dict(frozen_share=1.5), dict(overlay_pairs=-1), dict(overlay_share=0.4),
-                dict(evidence_cols=2.5)):
+    for bad in ({'evidence_rows': 0}, {'cell_vectors': 0.5}, {'min_noise_px': 0.0},
+                {'inlier_sigmas': 11.0}, {'assumed_hfov_deg': 180.0}, {'min_inliers': 4},
+                {'frozen_share': 1.5}, {'overlay_pairs': -1}, {'overlay_share': 0.4},
+                {'evidence_cols': 2.5}):
         with pytest.raises(ValueError):
             dataclasses.replace(CameraMotionConfig(), **bad).validate()
         with pytest.raises(ValueError):

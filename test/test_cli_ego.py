@@ -1,13 +1,12 @@
 """`syba_ros ego` in-process on a few real KITTI frames and on bad input."""
-import math
 import re
 import shutil
 
+from conftest import bundled_bag, KITTI, read_csv_rows, shifted, textured_scene
 import cv2
+from helpers import pose_yaw_rates_deg_s
 import numpy as np
 import pytest
-
-from conftest import KITTI, bundled_bag, read_csv_rows, shifted, textured_scene
 from syba_ros.cli.main import main
 from syba_ros.core.ego_motion import EgoMotionConfig
 
@@ -91,9 +90,13 @@ def test_bench_variants_derive_labels_exactly():
 
 
 def test_a_histogram_peak_is_drawn_on_its_bar():
-    """The chart runs over the bins' own circle: votes at -178 deg (the bin 175..-175 that
-    wraps round past 180) and the peak line at -178 both land at the chart's right end."""
-    from syba_ros.cli.ego import CYAN, WHITE, draw_histogram
+    """
+    A histogram peak is drawn on its bar.
+
+    The chart runs over the bins' own circle: votes at -178 deg (the bin 175..-175 that
+    wraps round past 180) and the peak line at -178 both land at the chart's right end.
+    """
+    from syba_ros.core.drawing import CYAN, WHITE, draw_histogram
     from syba_ros.core.ego_motion import EgoMotionConfig
 
     edges = EgoMotionConfig().bin_edges_deg
@@ -109,7 +112,7 @@ def test_a_histogram_peak_is_drawn_on_its_bar():
 
 def test_a_histogram_with_non_finite_votes_still_draws():
     """An inf vote (a float32 length that overflowed) or an inf peak crashed the plot."""
-    from syba_ros.cli.ego import draw_histogram
+    from syba_ros.core.drawing import draw_histogram
     from syba_ros.core.ego_motion import EgoMotionConfig
 
     edges = EgoMotionConfig().bin_edges_deg
@@ -120,9 +123,13 @@ def test_a_histogram_with_non_finite_votes_still_draws():
 
 
 def turn_folder(tmp_path, name, order, crop_from=None):
-    """KITTI's right-turn clip played in the given frame order into tmp_path/name: forward
+    """
+    Copy KITTI's right-turn clip in the given frame order into tmp_path/name.
+
+    KITTI's right-turn clip played in the given frame order into tmp_path/name: forward
     pairs pan right, a step back pans left. Frames from position `crop_from` on are cut to
-    1000x360 (a resolution change; the motion in the image stays the same)."""
+    1000x360 (a resolution change; the motion in the image stays the same).
+    """
     source = KITTI / 'seqB_right_turn' / 'image_l'
     if not source.is_dir():
         pytest.skip(f'{source} not available')
@@ -140,8 +147,12 @@ FOE_AND_TTC = ('foe_x', 'foe_y', 'min_ttc_frames', 'min_ttc_s')
 
 
 def test_foe_and_time_to_contact_are_written_only_for_approaching_pairs(tmp_path):
-    """On a right turn (pan_right pairs) the FOE and time-to-contact columns stay empty: the
-    formula assumes a camera translating forward."""
+    """
+    FOE and time to contact are written only for approaching pairs.
+
+    On a right turn (pan_right pairs) the FOE and time-to-contact columns stay empty: the
+    formula assumes a camera translating forward.
+    """
     folder = turn_folder(tmp_path, 'turn', [12, 13, 14, 15])
     out = tmp_path / 'out'
     assert main(['ego', str(folder), '-o', str(out), '--quiet']) == 0
@@ -152,8 +163,12 @@ def test_foe_and_time_to_contact_are_written_only_for_approaching_pairs(tmp_path
 
 
 def test_approaching_pairs_do_get_foe_and_time_to_contact(kitti_folder, tmp_path):
-    """The other side of the rule: driving straight, every pair has an FOE inside the frame's
-    margin and a finite positive time to contact."""
+    """
+    Approaching pairs do get FOE and time to contact.
+
+    The other side of the rule: driving straight, every pair has an FOE inside the frame's
+    margin and a finite positive time to contact.
+    """
     out = tmp_path / 'out'
     assert main(['ego', str(kitti_folder), '-o', str(out), '--quiet']) == 0
     for row in read_csv_rows(out / 'ego_motion.csv'):
@@ -163,9 +178,13 @@ def test_approaching_pairs_do_get_foe_and_time_to_contact(kitti_folder, tmp_path
 
 
 def test_the_abrupt_column_marks_a_turn_spliced_into_the_clip(tmp_path, capsys):
-    """Three pairs panning right, then the clip steps back: that pair's own yaw turns left, a
+    """
+    The abrupt column marks a turn spliced into the clip.
+
+    Three pairs panning right, then the clip steps back: that pair's own yaw turns left, a
     sudden change of the yaw rate against the history, abrupt = 1 with its reason; the column
-    agrees with the reason and the summary count."""
+    agrees with the reason and the summary count.
+    """
     folder = turn_folder(tmp_path, 'splice', [12, 13, 14, 15, 14])
     out = tmp_path / 'out'
     assert main(['ego', str(folder), '-o', str(out), '--quiet']) == 0
@@ -182,8 +201,12 @@ def test_the_abrupt_column_marks_a_turn_spliced_into_the_clip(tmp_path, capsys):
 
 
 def test_table1_marks_the_spliced_turn_as_a_class_flip(tmp_path, capsys):
-    """The paper's rule (--method table1) on the same splice: the step back pans left, a flip
-    from the pan right of the history, abrupt with its 'class' reason."""
+    """
+    Table1 marks the spliced turn as a class flip.
+
+    The paper's rule (--method table1) on the same splice: the step back pans left, a flip
+    from the pan right of the history, abrupt with its 'class' reason.
+    """
     folder = turn_folder(tmp_path, 'splice', [12, 13, 14, 15, 14])
     out = tmp_path / 'out'
     assert main(['ego', str(folder), '-o', str(out), '--quiet', '--method', 'table1']) == 0
@@ -198,9 +221,13 @@ def test_table1_marks_the_spliced_turn_as_a_class_flip(tmp_path, capsys):
 
 
 def test_a_resolution_change_forgets_the_history(tmp_path):
-    """The same splice with the frames after the turn at another size: the frame where the size
+    """
+    A resolution change forgets the history.
+
+    The same splice with the frames after the turn at another size: the frame where the size
     changes has no field, the classifier starts again, so the pan left that follows has no
-    history to break with and is not abrupt."""
+    history to break with and is not abrupt.
+    """
     folder = turn_folder(tmp_path, 'resized', [12, 13, 14, 15, 15, 14, 13], crop_from=4)
     out = tmp_path / 'out'
     assert main(['ego', str(folder), '-o', str(out), '--quiet']) == 0
@@ -212,8 +239,12 @@ def test_a_resolution_change_forgets_the_history(tmp_path):
 
 
 def test_time_to_contact_in_seconds_uses_the_stamps_period(kitti_folder, tmp_path):
-    """At --fps 25 the frames are 40 ms apart: stamp_ns = frame index * 40 ms and
-    min_ttc_s = min_ttc_frames * 0.04 s (not the default 10 fps period)."""
+    """
+    Time to contact in seconds uses the stamps period.
+
+    At --fps 25 the frames are 40 ms apart: stamp_ns = frame index * 40 ms and
+    min_ttc_s = min_ttc_frames * 0.04 s (not the default 10 fps period).
+    """
     out = tmp_path / 'out'
     assert main(['ego', str(kitti_folder), '-o', str(out), '--quiet', '--fps', '25']) == 0
     rows = read_csv_rows(out / 'ego_motion.csv')
@@ -231,19 +262,8 @@ def test_time_to_contact_in_seconds_uses_the_stamps_period(kitti_folder, tmp_pat
 KITTI_K = (718.856, 0.0, 607.1928, 0.0, 718.856, 185.2157, 0.0, 0.0, 1.0)  # seqB's calib.txt P0
 
 
-def pose_yaw_rates_deg_s(clip, fps=10.0):
-    """Per consecutive pair of the clip, the camera's true yaw rate from its KITTI poses, deg/s
-    (> 0: turning right, the model's sign)."""
-    path = KITTI / clip / 'poses.txt'
-    if not path.is_file():
-        pytest.skip(f'{path} not available')
-    rotations = np.loadtxt(path).reshape(-1, 3, 4)[:, :, :3]
-    relative = [a.T @ b for a, b in zip(rotations[:-1], rotations[1:])]
-    return [math.degrees(math.atan2(r[0, 2], r[2, 2])) * fps for r in relative]
-
-
 def calibration_yaml(path, k=KITTI_K, width=1241, height=376, extra=''):
-    """A camera_info YAML as camera_calibration writes one."""
+    """Return a camera_info YAML as camera_calibration writes one."""
     path.write_text(f'image_width: {width}\nimage_height: {height}\ncamera_name: left\n'
                     f'camera_matrix:\n  rows: 3\n  cols: 3\n  data: [{", ".join(map(str, k))}]\n'
                     'distortion_model: plumb_bob\n'
@@ -253,8 +273,12 @@ def calibration_yaml(path, k=KITTI_K, width=1241, height=376, extra=''):
 
 
 def test_calib_yaml_gives_the_rotation_in_degrees_per_second(tmp_path, capsys):
-    """With the clip's own K (--calib) the right turn's yaw_deg_s is filled, and each pair's
-    rate is the poses' within 1 deg/s; pitch and roll rates are filled too."""
+    """
+    Calib YAML gives the rotation in degrees per second.
+
+    With the clip's own K (--calib) the right turn's yaw_deg_s is filled, and each pair's
+    rate is the poses' within 1 deg/s; pitch and roll rates are filled too.
+    """
     order = [12, 13, 14, 15]
     folder = turn_folder(tmp_path, 'turn', order)
     calib = calibration_yaml(tmp_path / 'left.yaml')
@@ -274,25 +298,29 @@ def test_calib_yaml_gives_the_rotation_in_degrees_per_second(tmp_path, capsys):
 
 
 def test_a_calibration_for_another_image_size_is_not_used(tmp_path, capsys):
-    """A 640x480 calibration on 1241x376 frames: the run is uncalibrated (rates in px per
-    frame, yaw_deg_s empty) and a note says why."""
+    """
+    A calibration for another image size is not used.
+
+    A 640x480 calibration on 1241x376 frames: the run is uncalibrated (rates in px per
+    frame, yaw_deg_s empty) and a note says why.
+    """
     folder = turn_folder(tmp_path, 'turn', [12, 13, 14])
     calib = calibration_yaml(tmp_path / 'other.yaml', width=640, height=480)
     out = tmp_path / 'out'
     assert main(['ego', str(folder), '-o', str(out), '--calib', str(calib), '--quiet']) == 0
     rows = read_csv_rows(out / 'ego_motion.csv')
     assert [r['yaw_deg_s'] for r in rows] == ['', ''] and all(float(r['yaw_px']) > 20
-                                                                 for r in rows)
+                                                              for r in rows)
     assert capsys.readouterr().err.splitlines() == [
         f'syba_ros: note: {calib} is for 640x480 images, the input 1241x376: ran uncalibrated']
 
 
 BAD_CALIBRATIONS = {
-    'zero_k': (dict(k=(0,) * 9), 'focal lengths must be positive, got fx=0.0, fy=0.0'),
-    'negative_fx': (dict(k=(-718.856,) + KITTI_K[1:]), 'focal lengths must be positive'),
-    'nan_cx': (dict(k=KITTI_K[:2] + ('.nan',) + KITTI_K[3:]), 'must be finite numbers'),
-    'eight_values': (dict(k=KITTI_K[:8]), 'camera_matrix has 8 values, not 9'),
-    'zero_width': (dict(width=0), 'image size 0x376'),
+    'zero_k': ({'k': (0,) * 9}, 'focal lengths must be positive, got fx=0.0, fy=0.0'),
+    'negative_fx': ({'k': (-718.856,) + KITTI_K[1:]}, 'focal lengths must be positive'),
+    'nan_cx': ({'k': KITTI_K[:2] + ('.nan',) + KITTI_K[3:]}, 'must be finite numbers'),
+    'eight_values': ({'k': KITTI_K[:8]}, 'camera_matrix has 8 values, not 9'),
+    'zero_width': ({'width': 0}, 'the calibration is for 0x376 images: no size'),
     'no_width': (None, "a 3x3 camera_matrix ('image_width')"),
     'not_yaml': ('image_width: [1241\n', 'not a camera_info YAML'),
 }
@@ -301,8 +329,12 @@ BAD_CALIBRATIONS = {
 @pytest.mark.parametrize('case', list(BAD_CALIBRATIONS))
 def test_a_bad_calibration_exits_2_in_one_line_before_any_output(case, kitti_folder, tmp_path,
                                                                  capsys):
-    """A YAML that is no pinhole camera's calibration: exit 2, one line naming the file and
-    the reason, and no output folder made."""
+    """
+    A bad calibration exits 2 in one line before any output.
+
+    A YAML that is no pinhole camera's calibration: exit 2, one line naming the file and
+    the reason, and no output folder made.
+    """
     content, reason = BAD_CALIBRATIONS[case]
     calib = tmp_path / 'bad.yaml'
     if isinstance(content, dict):
@@ -327,9 +359,14 @@ def test_a_missing_calibration_file_is_named_once(kitti_folder, tmp_path, capsys
                                                'directory')
 
 
+@pytest.mark.slow
 def test_the_bag_s_own_camera_info_makes_the_rates_degrees_per_second(tmp_path, capsys):
-    """bags/kitti_right_turn carries /camera/camera_info: without --calib the run uses it, and
-    every pair's yaw rate is the poses' right turn (about 25-27 deg/s) within 1 deg/s."""
+    """
+    The bag's own camera info makes the rates degrees per second.
+
+    bags/kitti_right_turn carries /camera/camera_info: without --calib the run uses it, and
+    every pair's yaw rate is the poses' right turn (about 25-27 deg/s) within 1 deg/s.
+    """
     bag = bundled_bag('kitti_right_turn')
     out = tmp_path / 'out'
     assert main(['ego', str(bag), '-o', str(out)]) == 0
@@ -348,8 +385,12 @@ def test_the_bag_s_own_camera_info_makes_the_rates_degrees_per_second(tmp_path, 
 # --- repeated frames ------------------------------------------------------------------------
 
 def panning_folder(tmp_path, name, steps):
-    """A textured scene seen by a camera turning right: frame k shows the scene moved 4 px left
-    per step ``steps[k]`` (a step repeated: a frame shown twice)."""
+    """
+    Write the frames of a camera turning right over a textured scene.
+
+    A textured scene seen by a camera turning right: frame k shows the scene moved 4 px left
+    per step ``steps[k]`` (a step repeated: a frame shown twice).
+    """
     scene = textured_scene(240, 320, seed=5)
     folder = tmp_path / name
     folder.mkdir()
@@ -359,9 +400,13 @@ def panning_folder(tmp_path, name, steps):
 
 
 def test_a_repeated_frame_gets_a_held_row_and_the_next_pair_spans_two_frames(tmp_path):
-    """Frame 5 repeats frame 4 (a frame stuck in place of the next): its row holds the class of
+    """
+    A repeated frame gets a held row and the next pair spans two frames.
+
+    Frame 5 repeats frame 4 (a frame stuck in place of the next): its row holds the class of
     the row before with repeated_frame 1; the next pair starts from frame 4, spans two frames
-    and still turns 4 px per frame, as every other pair."""
+    and still turns 4 px per frame, as every other pair.
+    """
     folder = panning_folder(tmp_path, 'stuck', [0, 1, 2, 3, 4, 4, 6, 7, 8])
     out = tmp_path / 'out'
     assert main(['ego', str(folder), '-o', str(out), '--quiet']) == 0
@@ -378,9 +423,13 @@ def test_a_repeated_frame_gets_a_held_row_and_the_next_pair_spans_two_frames(tmp
 
 
 def test_with_skip_repeated_off_the_repeat_is_a_frozen_pair_that_holds_the_class(tmp_path):
-    """--skip-repeated false: the repeated frame is paired (a field of zero motion) and the
+    """
+    With skip repeated off the repeat is a frozen pair that holds the class.
+
+    --skip-repeated false: the repeated frame is paired (a field of zero motion) and the
     classifier holds the moving class over it (a car does not stop for one frame); the pair
-    after it moves two steps in one frame."""
+    after it moves two steps in one frame.
+    """
     folder = panning_folder(tmp_path, 'stuck', [0, 1, 2, 3, 4, 4, 6, 7, 8])
     out = tmp_path / 'out'
     assert main(['ego', str(folder), '-o', str(out), '--quiet', '--skip-repeated', 'false']) == 0
@@ -393,8 +442,12 @@ def test_with_skip_repeated_off_the_repeat_is_a_frozen_pair_that_holds_the_class
 
 
 def test_every_row_has_its_own_pair_number_around_a_repeated_frame(tmp_path):
-    """One row per frame pair: the held row and the pair after it must not share a number
-    (a join with field's or monitor's CSV on pair would match both)."""
+    """
+    Every row has its own pair number around a repeated frame.
+
+    One row per frame pair: the held row and the pair after it must not share a number
+    (a join with field's or monitor's CSV on pair would match both).
+    """
     folder = panning_folder(tmp_path, 'stuck', [0, 1, 2, 3, 4, 4, 6, 7, 8])
     out = tmp_path / 'out'
     assert main(['ego', str(folder), '-o', str(out), '--quiet']) == 0
@@ -407,8 +460,12 @@ def test_every_row_has_its_own_pair_number_around_a_repeated_frame(tmp_path):
                    'frame, so its per-frame rates halve and the yaw-rate and speed checks fire '
                    'twice (going down and coming back) for one steady turn')
 def test_frame_rate_conversion_raises_no_abrupt_warning(tmp_path):
-    """A steady turn converted to a higher frame rate (source frame 4 shown twice, the clip
-    goes on from source frame 5): no abrupt motion happened."""
+    """
+    Frame rate conversion raises no abrupt warning.
+
+    A steady turn converted to a higher frame rate (source frame 4 shown twice, the clip
+    goes on from source frame 5): no abrupt motion happened.
+    """
     folder = panning_folder(tmp_path, 'converted', [0, 1, 2, 3, 4, 4, 5, 6, 7])
     out = tmp_path / 'out'
     assert main(['ego', str(folder), '-o', str(out), '--quiet']) == 0

@@ -3,11 +3,10 @@ import shutil
 import subprocess
 import sys
 
+from conftest import bundled_bag, read_csv_rows, REPO, shifted
 import cv2
 import numpy as np
 import pytest
-
-from conftest import REPO, bundled_bag, read_csv_rows, shifted
 from syba_ros.cli.main import main
 
 COLUMNS = ['pair', 'stamp_ns', 'x0', 'y0', 'x1', 'y1', 'distance', 'gap', 'magnitude',
@@ -15,7 +14,7 @@ COLUMNS = ['pair', 'stamp_ns', 'x0', 'y0', 'x1', 'y1', 'distance', 'gap', 'magni
 
 
 def run_cli(*args):
-    """The installed entry point in a fresh interpreter: what a user sees, stderr included."""
+    """Run the installed entry point in a fresh interpreter: what a user sees, stderr too."""
     return subprocess.run([sys.executable, '-m', 'syba_ros.cli.main', *map(str, args)],
                           capture_output=True, text=True, timeout=120, cwd=REPO)
 
@@ -75,8 +74,12 @@ def test_frames_too_small_for_a_region_are_said(tmp_path):
 
 
 def test_an_unreadable_image_in_a_folder_is_skipped_and_named(scene, tmp_path):
-    """One bad file costs its frame, not the run: the frames around it still pair up, and the
-    note names the file."""
+    """
+    An unreadable image in a folder is skipped and named.
+
+    One bad file costs its frame, not the run: the frames around it still pair up, and the
+    note names the file.
+    """
     folder = tmp_path / 'frames'
     folder.mkdir()
     for k in range(5):
@@ -124,10 +127,15 @@ def test_an_input_shorter_than_its_header_is_said(scene, capsys):
 def test_a_failed_run_keeps_the_earlier_folders_and_a_rerun_replaces_them(command, folders, scene,
                                                                           tmp_path, monkeypatch,
                                                                           capsys):
-    """Image folders of an output are swapped in whole: a run that fails midway leaves the
-    earlier run's files as they were, a shorter rerun leaves none of the longer run's."""
+    """
+    A failed run keeps the earlier folders and a rerun replaces them.
+
+    Image folders of an output are swapped in whole: a run that fails midway leaves the
+    earlier run's files as they were, a shorter rerun leaves none of the longer run's.
+    """
     from itertools import islice
-    from syba_ros.io.frames import ImageFolder, InputError
+    from syba_ros.errors import InputError
+    from syba_ros.io.frames import ImageFolder
 
     frames = tmp_path / 'in'
     frames.mkdir()
@@ -165,8 +173,12 @@ def test_a_failed_run_keeps_the_earlier_folders_and_a_rerun_replaces_them(comman
 
 
 def test_a_rerun_with_other_outputs_removes_the_earlier_ones(image_folder, tmp_path):
-    """After a run succeeds the folder holds its outputs only: no frames/ from an earlier
-    --frames both beside a --frames none CSV, no plots/ from an earlier --plots."""
+    """
+    A rerun with other outputs removes the earlier ones.
+
+    After a run succeeds the folder holds its outputs only: no frames/ from an earlier
+    --frames both beside a --frames none CSV, no plots/ from an earlier --plots.
+    """
     out = tmp_path / 'out'
     assert main(['field', str(image_folder), '-o', str(out), '--quiet', '--frames', 'both']) == 0
     assert (out / 'frames').is_dir() and (out / 'field.mp4').exists()
@@ -181,8 +193,12 @@ def test_a_rerun_with_other_outputs_removes_the_earlier_ones(image_folder, tmp_p
 
 
 def test_a_video_from_a_bag_plays_at_the_bag_rate(tmp_path):
-    """The bag's frame period comes from its log times: the 25 Hz highway clip gives a 25 fps
-    video (it used to be the 10 fps fallback)."""
+    """
+    A video from a bag plays at the bag rate.
+
+    The bag's frame period comes from its log times: the 25 Hz highway clip gives a 25 fps
+    video (it used to be the 10 fps fallback).
+    """
     bag = bundled_bag('highway_passing')
     out = tmp_path / 'out'
     assert main(['field', str(bag), '-o', str(out), '--quiet', '--frames', 'video',
@@ -199,7 +215,7 @@ def test_quiet_prints_nothing(image_folder, tmp_path, capsys):
 
 
 def float_images(folder):
-    """A folder of float32 TIFFs, which OpenCV reads but the pipeline does not take."""
+    """Return a folder of float32 TIFFs, which OpenCV reads but the pipeline does not take."""
     folder.mkdir()
     for k in range(2):
         cv2.imwrite(str(folder / f'{k}.tiff'), np.full((60, 80), 0.5, np.float32))
@@ -209,11 +225,15 @@ def float_images(folder):
 @pytest.mark.parametrize('make_input,reason', [
     (lambda tmp: tmp / 'missing', 'no such file'),
     (lambda tmp: (tmp / 'empty').mkdir() or tmp / 'empty', 'no images'),
-    (lambda tmp: (tmp / 'notes.txt').write_text('hello') and tmp / 'notes.txt', 'not an image folder'),
-    (lambda tmp: (tmp / 'broken.mp4').write_bytes(b'\0' * 100) and tmp / 'broken.mp4', 'not a readable video'),
-    (lambda tmp: (tmp / 'broken.mcap').write_bytes(b'garbage') and tmp / 'broken.mcap', 'not a readable rosbag2'),
+    (lambda tmp: (tmp / 'notes.txt').write_text('hello') and tmp / 'notes.txt',
+     'not an image folder'),
+    (lambda tmp: (tmp / 'broken.mp4').write_bytes(b'\0' * 100) and tmp / 'broken.mp4',
+     'not a readable video'),
+    (lambda tmp: (tmp / 'broken.mcap').write_bytes(b'garbage') and tmp / 'broken.mcap',
+     'not a readable rosbag2'),
     (lambda tmp: '', 'argument input: expected a path, got an empty string'),
-    (lambda tmp: float_images(tmp / 'float'), 'float: frame 0: need a non-empty uint8/uint16 image'),
+    (lambda tmp: float_images(tmp / 'float'),
+     'float: frame 0: need a non-empty uint8/uint16 image'),
 ])
 def test_bad_input_exits_nonzero_with_one_line(tmp_path, make_input, reason):
     result = run_cli('field', make_input(tmp_path), '-o', tmp_path / 'out')
@@ -285,7 +305,7 @@ def test_boolean_settings_switch_both_ways(tmp_path):
 def test_a_frame_rate_that_is_no_rate_is_a_one_line_error(image_folder, tmp_path, fps):
     result = run_cli('field', image_folder, '-o', tmp_path / 'out', '--fps', fps)
     assert result.returncode == 2
-    assert result.stderr.strip() == (f"syba_ros field: error: argument --fps: expected a "
+    assert result.stderr.strip() == ('syba_ros field: error: argument --fps: expected a '
                                      f"number from 1e-06 to 1e+06, got '{fps}'")
 
 
@@ -336,8 +356,12 @@ def test_a_video_that_cannot_be_written_fails_in_one_line_and_leaves_nothing(
 @pytest.mark.parametrize('fps, plays_at', [(100000.0, 120.0), (0.001, 1.0), (25.0, 25.0)])
 def test_the_video_plays_at_the_streams_rate_kept_within_what_mp4v_plays(
         image_folder, tmp_path, fps, plays_at):
-    """0.001 and 100000 fps failed to open the writer at the first frame, after OpenCV's own
-    error lines; the stamps (and so any time in seconds) keep the stream's real rate."""
+    """
+    The video plays at the streams rate kept within what mp4v plays.
+
+    0.001 and 100000 fps failed to open the writer at the first frame, after OpenCV's own
+    error lines; the stamps (and so any time in seconds) keep the stream's real rate.
+    """
     result = run_cli('field', image_folder, '-o', tmp_path / 'out', '--frames', 'video',
                      '--fps', fps, '--quiet')
     assert result.returncode == 0 and not result.stderr, result.stderr
@@ -350,15 +374,14 @@ def test_the_video_plays_at_the_streams_rate_kept_within_what_mp4v_plays(
 
 def test_sigterm_stops_a_run_like_ctrl_c_and_leaves_no_partial_file(tmp_path):
     import signal
-    import time
+
+    from helpers import wait_until
 
     bag = bundled_bag('highway_passing')
     out = tmp_path / 'out'
     run = subprocess.Popen([sys.executable, '-m', 'syba_ros.cli.main', 'field', str(bag), '-o',
                             str(out), '--quiet'], cwd=REPO, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 60
-    while not list(out.glob('.*.partial*')) and time.monotonic() < deadline:
-        time.sleep(0.05)
+    wait_until(lambda: list(out.glob('.*.partial*')), 60.0)  # the run writes its outputs
     run.send_signal(signal.SIGTERM)
     _, err = run.communicate(timeout=60)
     # 130 from our handler. Now and then CPython ends the process by SIGINT instead: when the
@@ -387,9 +410,13 @@ def test_a_video_keeps_every_frame_when_the_size_changes(tmp_path):
 
 
 def test_a_video_that_does_not_read_back_whole_is_an_error(image_folder, tmp_path,
-                                                            monkeypatch, capsys):
-    """OpenCV's writer says nothing when the disk fills up: the video must read back with
-    every frame, or the run fails and leaves no field.mp4."""
+                                                           monkeypatch, capsys):
+    """
+    A video that does not read back whole is an error.
+
+    OpenCV's writer says nothing when the disk fills up: the video must read back with
+    every frame, or the run fails and leaves no field.mp4.
+    """
     real = cv2.VideoWriter
 
     class FullDisk:  # keeps only the first frame, like a writer whose disk filled up
@@ -422,7 +449,7 @@ def test_a_video_that_does_not_read_back_whole_is_an_error(image_folder, tmp_pat
                                              ('ego', 'depth')])
 def test_an_input_that_is_one_of_the_outputs_is_refused(command, folder, image_folder, tmp_path,
                                                         capsys):
-    """field OUT/frames -o OUT would replace (or, with --frames none, remove) its own input."""
+    """`field OUT/frames -o OUT` would replace (or, with --frames none, remove) its own input."""
     out = tmp_path / 'out'
     inside = out / folder
     inside.mkdir(parents=True)
@@ -465,10 +492,14 @@ def test_an_output_folder_taken_by_a_file_fails_before_the_run(image_folder, tmp
 
 
 def test_an_interrupt_while_the_outputs_are_put_in_place_lands_after_them(image_folder, tmp_path,
-                                                                         monkeypatch):
-    """Ctrl-C while an earlier run's frames/ is being removed (seconds, for a long run) waits
+                                                                          monkeypatch):
+    """
+    An interrupt while the outputs are put in place lands after them.
+
+    Ctrl-C while an earlier run's frames/ is being removed (seconds, for a long run) waits
     until the last rename: the folder then holds the new run's outputs only, never the new
-    frames and video beside the old CSV, and no hidden leftover."""
+    frames and video beside the old CSV, and no hidden leftover.
+    """
     import os
     import signal
 
@@ -488,7 +519,7 @@ def test_an_interrupt_while_the_outputs_are_put_in_place_lands_after_them(image_
     assert main(['field', str(image_folder), '-o', str(out), '--quiet', '--frames', 'both']) == 130
     assert {row['pair'] for row in read_csv_rows(out / 'motion_field.csv')} == {'0', '1'}
     assert sorted(p.name for p in (out / 'frames').iterdir()) == ['pair_000000.png',
-                                                                 'pair_000001.png']
+                                                                  'pair_000001.png']
     video = cv2.VideoCapture(str(out / 'field.mp4'))
     assert video.get(cv2.CAP_PROP_FRAME_COUNT) == 2
     video.release()
@@ -501,8 +532,8 @@ NOT_UTF8 = os.fsdecode(b'caf\xe9')  # a Latin-1 name: its stray byte is a surrog
 
 
 def test_an_image_whose_name_is_not_utf8_is_read_like_any_other(image_folder, tmp_path,
-                                                                 capsys):
-    """OpenCV segfaulted on such a name (exit 139, partial files left)."""
+                                                                capsys):
+    """Such a name segfaulted OpenCV (exit 139, partial files left)."""
     folder = tmp_path / 'latin1'
     folder.mkdir()
     files = sorted(image_folder.iterdir())[:3]
@@ -535,8 +566,12 @@ def test_a_video_or_video_output_whose_name_is_not_utf8_is_refused_in_one_line(
 @pytest.mark.parametrize('command, folder', [('field', 'frames'), ('ego', 'depth')])
 def test_a_folder_of_the_users_where_an_output_folder_goes_is_never_replaced(
         image_folder, tmp_path, capsys, command, folder):
-    """`-o` at a project folder with its own depth/ or frames/: the run used to replace it
-    with its images and delete what was in it."""
+    """
+    A folder of the users where an output folder goes is never replaced.
+
+    `-o` at a project folder with its own depth/ or frames/: the run used to replace it
+    with its images and delete what was in it.
+    """
     out = tmp_path / 'project'
     (out / folder).mkdir(parents=True)
     (out / folder / 'calib.txt').write_text('mine')
@@ -550,8 +585,12 @@ def test_a_folder_of_the_users_where_an_output_folder_goes_is_never_replaced(
 @pytest.mark.parametrize('name, frames', [('motion_field.csv', 'both'), ('field.mp4', 'video')])
 def test_a_folder_where_an_output_file_goes_is_refused_before_the_run(image_folder, tmp_path,
                                                                       capsys, name, frames):
-    """It failed only when that file was put in place, after every frame (the CSV: after the
-    frames and video were in place)."""
+    """
+    A folder where an output file goes is refused before the run.
+
+    It failed only when that file was put in place, after every frame (the CSV: after the
+    frames and video were in place).
+    """
     (tmp_path / 'out' / name).mkdir(parents=True)
     assert main(['field', str(image_folder), '-o', str(tmp_path / 'out'), '--frames', frames,
                  '--quiet']) == 2
@@ -561,9 +600,13 @@ def test_a_folder_where_an_output_file_goes_is_refused_before_the_run(image_fold
 
 
 def test_a_bag_of_an_encoding_syba_cannot_read_says_which(scene, tmp_path, capsys):
-    """Every message of a Bayer camera is undecodable: the error said only 'fewer than two
-    frames' for a bag of four."""
-    from test_frames import write_image_bag
+    """
+    A bag of an encoding syba cannot read says which.
+
+    Every message of a Bayer camera is undecodable: the error said only 'fewer than two
+    frames' for a bag of four.
+    """
+    from helpers import write_image_bag
 
     bag = write_image_bag(tmp_path / 'bayer', [(k, k, scene) for k in range(1, 5)],
                           encoding='bayer_rggb8')
@@ -576,8 +619,12 @@ def test_a_bag_of_an_encoding_syba_cannot_read_says_which(scene, tmp_path, capsy
 @pytest.mark.parametrize('command, folder', [('field', 'frames'), ('ego', 'depth')])
 def test_a_file_managers_metadata_does_not_make_an_output_folder_the_users(
         image_folder, tmp_path, command, folder):
-    """A file manager's .DS_Store or .directory in an earlier run's image folder: the folder
-    is still the tool's to replace."""
+    """
+    A file managers metadata does not make an output folder the users.
+
+    A file manager's .DS_Store or .directory in an earlier run's image folder: the folder
+    is still the tool's to replace.
+    """
     out = tmp_path / 'out'
     assert main([command, str(image_folder), '-o', str(out), '--quiet']) == 0
     (out / folder / '.DS_Store').write_bytes(b'finder')
@@ -587,9 +634,13 @@ def test_a_file_managers_metadata_does_not_make_an_output_folder_the_users(
 
 
 def test_a_link_where_an_output_folder_goes_is_refused_before_the_run(image_folder, tmp_path,
-                                                                       capsys):
-    """Replacing a link moved the link and left one the next run could not remove: every later
-    run failed after all its frames."""
+                                                                      capsys):
+    """
+    A link where an output folder goes is refused before the run.
+
+    Replacing a link moved the link and left one the next run could not remove: every later
+    run failed after all its frames.
+    """
     out = tmp_path / 'out'
     (tmp_path / 'elsewhere').mkdir()
     out.mkdir()

@@ -4,7 +4,6 @@ import csv
 import cv2
 import numpy as np
 import pytest
-
 from syba_ros.cli.main import main
 from syba_ros.sim.scene import Scene
 
@@ -22,6 +21,7 @@ def rows(path):
         return list(csv.DictReader(handle))
 
 
+@pytest.mark.slow
 def test_writes_detections_homography_and_video(clip, tmp_path, capsys):
     out = tmp_path / 'out'
     # 10 frames at 25 Hz are 0.4 s: warnings from a track's second box (no persistence wait)
@@ -70,10 +70,15 @@ def test_a_single_frame_exits_2_and_leaves_no_csv(clip, tmp_path, capsys):
     assert not (tmp_path / 'out').exists()  # not even the folder the run made
 
 
+@pytest.mark.slow
 def test_pairs_are_numbered_as_field_numbers_them(tmp_path):
-    """Frames 0-4 at one size, 5-9 cropped: no pair 4 (a new size starts matching again), and
+    """
+    Pairs are numbered as field numbers them.
+
+    Frames 0-4 at one size, 5-9 cropped: no pair 4 (a new size starts matching again), and
     homography.csv's pairs are those of motion_field.csv (they counted the pairs processed:
-    5 where field says 5 was 4 here, and a join on `pair` mismatched rows)."""
+    5 where field says 5 was 4 here, and a join on `pair` mismatched rows).
+    """
     folder = tmp_path / 'frames'
     folder.mkdir()
     for frame in Scene('passing', moving_camera=False, frames=10):
@@ -106,9 +111,14 @@ def centre(box):
     return box.x + box.width / 2, box.y + box.height / 2
 
 
+@pytest.mark.slow
 def test_the_passing_car_is_reported_where_and_as_the_scene_says(clip, truth, tmp_path):
-    """Against Scene's ground truth: one track, boxes at IoU > 0.5, event 'passing', vx/vy
-    the signs of the true centre's motion (right, up), vy within 1 px/frame of it."""
+    """
+    The passing car is reported where and as the scene says.
+
+    Against Scene's ground truth: one track, boxes at IoU > 0.5, event 'passing', vx/vy
+    the signs of the true centre's motion (right, up), vy within 1 px/frame of it.
+    """
     out = tmp_path / 'out'
     assert main(['monitor', str(clip), '-o', str(out), '--fps', '25', '--quiet',
                  '--warn-after-s', '0']) == 0
@@ -137,9 +147,13 @@ def test_the_passing_car_is_reported_where_and_as_the_scene_says(clip, truth, tm
 
 
 def test_csv_columns_are_the_monitor_result_verbatim(clip, tmp_path, monkeypatch):
-    """Every detections.csv and homography.csv column is the monitor's own value (here a stub
+    """
+    CSV columns are the monitor result verbatim.
+
+    Every detections.csv and homography.csv column is the monitor's own value (here a stub
     whose inlier ratio is not inliers / vectors and whose vx, vy differ), not recomputed; the
-    monitor is told each pair's two stamps (frames 100 ms apart at the default --fps 10)."""
+    monitor is told each pair's two stamps (frames 100 ms apart at the default --fps 10).
+    """
     from syba_ros.cli import monitor as cli_monitor
     from syba_ros.core.monitor import MonitorResult, VehicleWarning
 
@@ -168,9 +182,10 @@ def test_csv_columns_are_the_monitor_result_verbatim(clip, tmp_path, monkeypatch
     assert stamps == [(0, 100_000_000), (100_000_000, 200_000_000)]
     detections = rows(out / 'detections.csv')
     assert [int(r['frame']) for r in detections] == [1, 2]
-    assert {k: detections[0][k] for k in cli_monitor.DETECTION_COLUMNS[1:]} == dict(
-        track_id='4', x='10.5', y='20.5', width='30.0', height='40.0', event='changing_lane',
-        level='ERROR', vx='1.50', vy='-2.50', scale_rate='0.0123', ttc_s='3.25', age='2')
+    assert {k: detections[0][k] for k in cli_monitor.DETECTION_COLUMNS[1:]} == {
+        'track_id': '4', 'x': '10.5', 'y': '20.5', 'width': '30.0', 'height': '40.0',
+        'event': 'changing_lane', 'level': 'ERROR', 'vx': '1.50', 'vy': '-2.50',
+        'scale_rate': '0.0123', 'ttc_s': '3.25', 'age': '2'}
 
 
 @pytest.mark.parametrize('options, fps', [(['--fps', '12'], 12.0),

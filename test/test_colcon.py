@@ -1,17 +1,20 @@
-"""The package builds with colcon like in a ROS workspace, the installed node starts with its
+"""
+The package built with colcon like in a ROS workspace, installed and started.
+
+The package builds with colcon like in a ROS workspace, the installed node starts with its
 installed params file (what `ros2 run syba_ros feature_matcher` executes), and the launch file
-describes the graph."""
+describes the graph.
+"""
 import os
+from pathlib import Path
 import shutil
 import signal
 import subprocess
 import sys
-import time
-from pathlib import Path
 
+from conftest import bundled_bag, REPO
+from helpers import LineReader
 import pytest
-
-from conftest import REPO, bundled_bag
 COLCON = shutil.which('colcon') or shutil.which('colcon', path=str(Path(sys.executable).parent))
 SOURCES = ('package.xml', 'setup.py', 'setup.cfg', 'resource', 'syba_ros', 'config', 'launch')
 
@@ -45,11 +48,13 @@ def installed_env(install):
     env = dict(os.environ)
     env.pop('RMW_IMPLEMENTATION', None)
     env.update(PYTHONPATH=str(site), AMENT_PREFIX_PATH=str(prefix),
-               ROS_DOMAIN_ID=str(os.getpid() % 50 + 150), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+               ROS_DOMAIN_ID=str(os.getpid() % 50 + 150),
+               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     return env
 
 
 @needs_colcon
+@pytest.mark.slow
 def test_install_layout(install):
     share = install / 'syba_ros' / 'share' / 'syba_ros'
     for name in ('feature_matcher.yaml', 'ego_motion.yaml', 'surround_monitor.yaml',
@@ -63,9 +68,10 @@ def test_install_layout(install):
 
 
 @needs_colcon
+@pytest.mark.slow
 def test_installed_config_is_found(install):
-    found = subprocess.run([sys.executable, '-c', 'from syba_ros.cli.launch import config_dir; '
-                                                  'print(config_dir())'],
+    found = subprocess.run([sys.executable, '-c',
+                            'from syba_ros.ros.node_setup import config_dir; print(config_dir())'],
                            env=installed_env(install), capture_output=True, text=True,
                            timeout=60, cwd=install)
     assert found.returncode == 0, found.stderr
@@ -73,25 +79,34 @@ def test_installed_config_is_found(install):
 
 
 @needs_colcon
+@pytest.mark.graph
+@pytest.mark.slow
 def test_installed_feature_matcher_starts_and_stops_on_sigint(install):
     share = install / 'syba_ros' / 'share' / 'syba_ros'
     executable = install / 'syba_ros' / 'lib' / 'syba_ros' / 'feature_matcher'
     node = subprocess.Popen([str(executable), '--ros-args', '--params-file',
                              str(share / 'config' / 'feature_matcher.yaml')],
                             env=installed_env(install), cwd=install, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    time.sleep(4.0)
-    assert node.poll() is None, node.communicate()[1]
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    log = LineReader(node.stdout)  # its log lines, wherever rcutils writes them
+    # up once it subscribes to its camera (it logs the topic then)
+    assert log.wait_for('camera: /image (raw)', 30.0), log.text() if node.poll() else log.lines
+    assert node.poll() is None, log.text()
     node.send_signal(signal.SIGINT)
-    out, err = node.communicate(timeout=15)
+    node.wait(timeout=15)
+    err = log.text()
     assert node.returncode == 0, err
-    assert 'camera: /image (raw)' in err + out and 'Traceback' not in err
+    assert 'Traceback' not in err
 
 
 @pytest.fixture
 def launch_file(monkeypatch, tmp_path):
-    """syba.launch.py against recording stand-ins for launch/launch_ros (not wheels here);
-    ``launch_file.setup(**arguments)`` gives the actions its OpaqueFunction returns."""
+    """
+    Load syba.launch.py against recording stand-ins for launch and launch_ros.
+
+    syba.launch.py against recording stand-ins for launch/launch_ros (not wheels here);
+    ``launch_file.setup(**arguments)`` gives the actions its OpaqueFunction returns.
+    """
     import importlib.util
     import types
 
@@ -118,7 +133,8 @@ def launch_file(monkeypatch, tmp_path):
     import ament_index_python.packages as packages
     monkeypatch.setattr(packages, 'get_package_share_directory', lambda name: str(REPO))
 
-    spec = importlib.util.spec_from_file_location('syba_launch', REPO / 'launch' / 'syba.launch.py')
+    spec = importlib.util.spec_from_file_location('syba_launch',
+                                                  REPO / 'launch' / 'syba.launch.py')
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     declared = module.generate_launch_description()
@@ -154,10 +170,14 @@ def test_launch_file_starts_the_three_nodes_on_the_default_camera(launch_file, m
 
 
 def test_launch_file_takes_the_camera_from_the_bag_and_plays_it_after_the_nodes(launch_file,
-                                                                               monkeypatch):
-    """The compressed highway bag: the nodes take image/compressed, the player waits for
+                                                                                monkeypatch):
+    """
+    Launch file takes the camera from the bag and plays it after the nodes.
+
+    The compressed highway bag: the nodes take image/compressed, the player waits for
     them, and use_sim_time:=True (YAML, as the nodes read it) adds --clock. A profile the
-    user set wins over the shared-memory one."""
+    user set wins over the shared-memory one.
+    """
     monkeypatch.setenv('FASTRTPS_DEFAULT_PROFILES_FILE', '/my/profile.xml')
     bag = str(bundled_bag('highway_passing'))
     actions = launch_file.setup(bag=bag, use_sim_time='True')
@@ -180,10 +200,14 @@ def test_launch_file_refuses_a_missing_bag_with_the_reason(launch_file, tmp_path
 
 
 def test_launch_file_compressed_without_a_bag_and_its_shm_switch(launch_file, monkeypatch,
-                                                                tmp_path):
-    """transport:=compressed alone takes the raw camera's /compressed topic (not the raw topic,
+                                                                 tmp_path):
+    """
+    Launch file compressed without a bag and its shm switch.
+
+    transport:=compressed alone takes the raw camera's /compressed topic (not the raw topic,
     whose type would not match); shm reads as launch conditions do (1/0, true/false), and the
-    profile is the package's whatever params_dir says."""
+    profile is the package's whatever params_dir says.
+    """
     monkeypatch.delenv('FASTRTPS_DEFAULT_PROFILES_FILE', raising=False)
     actions = launch_file.setup(transport='compressed', shm='1', params_dir=str(tmp_path))
     assert actions['Node'][0].kwargs['remappings'] == [('image/compressed',

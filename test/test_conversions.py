@@ -3,27 +3,27 @@ import math
 import re
 
 import cv2
+from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
-
+import rclpy.serialization as rclpy_serialization
+from std_msgs.msg import Header
+from syba_ros.conversions.camera_info import camera_info_to_intrinsics, intrinsics_to_camera_info
+from syba_ros.conversions.diagnostics import (ego_motion_to_diagnostics, EGO_MOTION_VALUES,
+                                              warnings_to_diagnostics)
+from syba_ros.conversions.field_cloud import (cloud_to_motion_field, MOTION_FIELD_DTYPE,
+                                              motion_field_to_cloud, read_motion_field_cloud)
+from syba_ros.conversions.image import (array_to_compressed, array_to_image, compressed_to_array,
+                                        image_to_array)
+from syba_ros.conversions.markers import warnings_to_markers
+from syba_ros.conversions.pointcloud import array_to_cloud, cloud_to_array
+from syba_ros.core.camera_motion import Intrinsics
 from syba_ros.core.ego_motion import EgoMotionResult
 from syba_ros.core.monitor import VehicleWarning
 from syba_ros.core.motion_field import MotionField
-from syba_ros.core.camera_motion import Intrinsics
-from syba_ros.ros.conversions import (EGO_MOTION_VALUES, MOTION_FIELD_DTYPE, MessageError,
-                                      array_to_cloud, array_to_compressed, array_to_image,
-                                      camera_info_to_intrinsics, cloud_to_array,
-                                      cloud_to_motion_field, compressed_to_array,
-                                      read_motion_field_cloud,
-                                      image_to_array, intrinsics_to_camera_info,
-                                      ego_motion_to_diagnostics, motion_field_to_cloud,
-                                      warnings_to_diagnostics, warnings_to_markers)
-from syba_ros.ros.decoding import (TABLE1_VALUES, DecodeError, decode_ego_motion,
-                                   decode_motion_field, decode_warnings)
-
-rclpy_serialization = pytest.importorskip('rclpy.serialization')
-from std_msgs.msg import Header  # noqa: E402
+from syba_ros.errors import MessageError
+from syba_ros.ros.decoding import (decode_ego_motion, decode_motion_field, decode_warnings,
+                                   DecodeError, TABLE1_VALUES)
 
 
 def header(sec=1317646046, nanosec=100_000_000, frame_id='camera'):
@@ -41,7 +41,7 @@ def random_field(n, size=(1241, 376), seed=0):
 
 
 def over_the_wire(msg):
-    """The message as a subscriber gets it (rclpy serialisation both ways)."""
+    """Return the message as a subscriber gets it (rclpy serialisation both ways)."""
     data = rclpy_serialization.serialize_message(msg)
     return rclpy_serialization.deserialize_message(data, type(msg))
 
@@ -127,8 +127,12 @@ def test_foreign_cloud_with_other_layout_and_big_endian():
 
 
 def test_a_big_endian_array_makes_a_cloud_of_its_values():
-    """The cloud says little endian, so the bytes must be: a '>f4' array's bytes were sent as
-    they were and (1.5, 2.5) came back as 6.9e-41."""
+    """
+    A big endian array makes a cloud of its values.
+
+    The cloud says little endian, so the bytes must be: a '>f4' array's bytes were sent as
+    they were and (1.5, 2.5) came back as 6.9e-41.
+    """
     points = np.array([(1.5, 2.5, -7)], dtype=[('x', '>f4'), ('y', '>f4'), ('n', '>i2')])
     msg = array_to_cloud(points)
     assert not msg.is_bigendian
@@ -139,8 +143,12 @@ def test_a_big_endian_array_makes_a_cloud_of_its_values():
 
 
 def test_fields_a_motion_field_does_not_use_are_skipped_whatever_their_type():
-    """A producer may add fields (a normal of 3 floats, flags of a type we do not know): the
-    reader takes its own fields by name and offset; the cloud used to be refused whole."""
+    """
+    Fields a motion field does not use are skipped whatever their type.
+
+    A producer may add fields (a normal of 3 floats, flags of a type we do not know): the
+    reader takes its own fields by name and offset; the cloud used to be refused whole.
+    """
     from sensor_msgs.msg import PointField
 
     field = random_field(4)
@@ -190,8 +198,12 @@ def test_non_finite_points_are_rejected():
     ('image_width', 99, 'disagree on the image size'),
 ])
 def test_bad_scores_and_sizes_are_rejected(field_name, value, reason):
-    """Scores are integer L1 distances and every point carries the same image size: a cloud
-    that breaks either is a bad message, not silently cast."""
+    """
+    Bad scores and sizes are rejected.
+
+    Scores are integer L1 distances and every point carries the same image size: a cloud
+    that breaks either is a bad message, not silently cast.
+    """
     msg = motion_field_to_cloud(random_field(5))
     points = cloud_to_array(msg).copy()
     points[field_name][2] = value
@@ -210,15 +222,15 @@ def test_cloud_round_trip_property(n, width, height, seed):
 
 
 def ego_result(**changes):
-    """A calibrated right turn of the KITTI clip, as the model reports one pair."""
-    values = dict(motion='pan_right', confidence=0.93, method='model', yaw_px=33.59,
-                  pitch_px=-0.41, yaw_deg_s=26.77, pitch_deg_s=-0.33, roll_deg_s=0.12,
-                  foe=(612.5, 190.25), expansion_rate=0.0156, time_to_contact_s=6.41,
-                  noise_px=0.37, inliers=512, z_expansion=21.2, calibrated=True,
-                  baseline_frames=1, repeated_frame=False, left_peak_deg=-91.5,
-                  right_peak_deg=-96.0, n_left=120, n_right=300, n_moving=420, n_vectors=433,
-                  median_magnitude=33.8, left_histogram=np.zeros(36),
-                  right_histogram=np.zeros(36), bin_edges_deg=np.linspace(-180, 180, 37))
+    """Return a calibrated right turn of the KITTI clip, as the model reports one pair."""
+    values = {'motion': 'pan_right', 'confidence': 0.93, 'method': 'model', 'yaw_px': 33.59,
+              'pitch_px': -0.41, 'yaw_deg_s': 26.77, 'pitch_deg_s': -0.33, 'roll_deg_s': 0.12,
+              'foe': (612.5, 190.25), 'expansion_rate': 0.0156, 'time_to_contact_s': 6.41,
+              'noise_px': 0.37, 'inliers': 512, 'z_expansion': 21.2, 'calibrated': True,
+              'baseline_frames': 1, 'repeated_frame': False, 'left_peak_deg': -91.5,
+              'right_peak_deg': -96.0, 'n_left': 120, 'n_right': 300, 'n_moving': 420,
+              'n_vectors': 433, 'median_magnitude': 33.8, 'left_histogram': np.zeros(36),
+              'right_histogram': np.zeros(36), 'bin_edges_deg': np.linspace(-180, 180, 37)}
     values.update(changes)
     return EgoMotionResult(**values)
 
@@ -251,8 +263,12 @@ MODEL_VALUES = ('method', 'yaw_px', 'pitch_px', 'yaw_deg_s', 'pitch_deg_s', 'rol
 
 
 def test_every_ego_motion_value_round_trips_with_the_foe_as_two_numbers():
-    """All EGO_MOTION_VALUES, in order, decode to what the result holds: the FOE as foe_x and
-    foe_y, the flags as bools, the counts as ints."""
+    """
+    Every ego motion value round trips with the FOE as two numbers.
+
+    All EGO_MOTION_VALUES, in order, decode to what the result holds: the FOE as foe_x and
+    foe_y, the flags as bools, the counts as ints.
+    """
     result = ego_result(calibrated=False, yaw_deg_s=math.nan, pitch_deg_s=math.nan,
                         roll_deg_s=math.nan, baseline_frames=2, repeated_frame=True)
     msg = over_the_wire(ego_motion_to_diagnostics(result, header()))
@@ -277,8 +293,12 @@ def test_no_focus_of_expansion_is_nan_foe_x_and_foe_y():
 
 
 def test_an_older_producer_s_ego_motion_still_decodes_without_the_model():
-    """A status with only the Table-1 values (an ego_motion node before the camera model)
-    decodes: its Table-1 values as sent, the model's nan, 0, false or 1 frame."""
+    """
+    An older producer's ego motion still decodes without the model.
+
+    A status with only the Table-1 values (an ego_motion node before the camera model)
+    decodes: its Table-1 values as sent, the model's nan, 0, false or 1 frame.
+    """
     from diagnostic_msgs.msg import DiagnosticArray
 
     msg = over_the_wire(ego_motion_to_diagnostics(ego_result(), header()))
@@ -301,14 +321,18 @@ KITTI_K = [718.856, 0.0, 607.1928, 0.0, 718.856, 185.2157, 0.0, 0.0, 1.0]
 
 
 def camera_info(k=KITTI_K, width=1241, height=376):
-    """A duck-typed sensor_msgs/CameraInfo (as rosbags gives one), any number of k values."""
+    """Make a duck-typed sensor_msgs/CameraInfo (as rosbags gives one), of any k values."""
     from types import SimpleNamespace
     return SimpleNamespace(k=list(k), width=width, height=height)
 
 
 def test_camera_info_round_trips_through_intrinsics():
-    """intrinsics_to_camera_info gives a rectified pinhole CameraInfo (k, p, no distortion)
-    that camera_info_to_intrinsics reads back exactly, over the wire."""
+    """
+    Camera info round trips through intrinsics.
+
+    intrinsics_to_camera_info gives a rectified pinhole CameraInfo (k, p, no distortion)
+    that camera_info_to_intrinsics reads back exactly, over the wire.
+    """
     intrinsics = Intrinsics(718.856, 712.5, 607.1928, 185.2157)
     msg = over_the_wire(intrinsics_to_camera_info(intrinsics, (1241, 376), header()))
     assert (msg.width, msg.height, msg.header.frame_id) == (1241, 376, 'camera')
@@ -332,7 +356,7 @@ def with_k(index, value):
     (camera_info(with_k(0, 0.0)), 'focal lengths must be positive, got fx=0.0'),
     (camera_info([0.0] * 9), 'focal lengths must be positive, got fx=0.0, fy=0.0'),
     (camera_info(with_k(4, -718.856)), 'focal lengths must be positive, got fx=718.856, '
-                                        'fy=-718.856'),
+                                       'fy=-718.856'),
     (camera_info(with_k(0, math.inf)), 'camera matrix values must be finite numbers'),
     (camera_info(KITTI_K[:8]), 'camera_info k has 8 values, not 9'),
     (camera_info(width=0), 'camera_info is for 0x376 images: no size'),
@@ -340,8 +364,12 @@ def with_k(index, value):
 ], ids=['zero_fx', 'all_zero_k', 'negative_fy', 'inf_fx', 'eight_values', 'zero_width',
         'zero_height'])
 def test_a_camera_info_that_is_no_pinhole_camera_is_refused_with_the_reason(msg, reason):
-    """An uncalibrated driver's all-zero K, a negative or infinite focal length, a short K or
-    no image size: MessageError naming what is wrong."""
+    """
+    A camera info that is no pinhole camera is refused with the reason.
+
+    An uncalibrated driver's all-zero K, a negative or infinite focal length, a short K or
+    no image size: MessageError naming what is wrong.
+    """
     with pytest.raises(MessageError, match=re.escape(reason)):
         camera_info_to_intrinsics(msg)
 
@@ -375,7 +403,8 @@ def test_warnings_round_trip():
     decoded = decode_warnings(msg)
     assert [(w.track_id, w.event, w.level) for w in decoded] == [
         (3, 'passing', 'WARN'), (9, 'slowing_ahead', 'ERROR')]
-    assert (decoded[0].x, decoded[0].y, decoded[0].width, decoded[0].height) == (100, 150.5, 80, 60)
+    assert (decoded[0].x, decoded[0].y, decoded[0].width, decoded[0].height) == (100, 150.5,
+                                                                                 80, 60)
     assert decoded[0].extra['vx'] == -3.0 and math.isnan(decoded[0].extra['ttc_s'])
     assert decoded[0].stamp_ns == 1317646046_100_000_000
     assert decode_warnings(warnings_to_diagnostics([], header())) == []
@@ -400,7 +429,6 @@ def test_markers_clear_then_box_and_label_per_warning():
     assert [m.id for m in boxes] == [3, 9] and len(boxes[0].points) == 5
     assert boxes[1].color.r == 1.0 and boxes[1].color.g == 0.0  # ERROR is red
     assert all(m.header.frame_id == 'camera' for m in markers.markers)
-
 
 
 def test_rosbags_diagnostics_decode_too():
@@ -428,7 +456,7 @@ def test_cloud_of_negative_size_is_rejected():
 # --- Image and CompressedImage decoding, by pixel value ------------------------------------
 
 def raw_image(encoding, rows, step, is_bigendian=0, width=30):
-    """A duck-typed sensor_msgs/Image (as rosbags gives one) of the given row bytes."""
+    """Return a duck-typed sensor_msgs/Image (as rosbags gives one) of the given row bytes."""
     from types import SimpleNamespace
     data = b''.join(row.ljust(step, b'\xee') for row in rows)  # 0xee fills any row padding
     return SimpleNamespace(encoding=encoding, height=len(rows), width=width, step=step,
@@ -436,7 +464,7 @@ def raw_image(encoding, rows, step, is_bigendian=0, width=30):
 
 
 def ramp(height=30, width=30, scale=1, offset=0):
-    """A (height, width) array in which every pixel has its own value."""
+    """Return a (height, width) array in which every pixel has its own value."""
     return np.arange(height * width, dtype=np.int64).reshape(height, width) * scale + offset
 
 
@@ -477,7 +505,7 @@ def test_colour_encodings_decode_to_bgr(encoding, pixel):
     ('mono16', ramp(40, 50, 29).astype(np.uint16)),
     ('bgr8', (ramp(40, 150) % 253).astype(np.uint8).reshape(40, 50, 3))])
 def test_array_to_image_round_trips_pixels_and_header(encoding, array):
-    """gray uint8 -> mono8, gray uint16 -> mono16, BGR -> bgr8, and back to the same pixels."""
+    """Gray uint8 -> mono8, gray uint16 -> mono16, BGR -> bgr8, and back to the same pixels."""
     msg = over_the_wire(array_to_image(array, header()))
     assert msg.encoding == encoding
     assert (msg.header.frame_id, msg.header.stamp.sec) == ('camera', 1317646046)
@@ -531,7 +559,7 @@ def test_statuses_name_the_image_frame_id():
 
 @pytest.mark.parametrize('n', [0, 1, 37])
 def test_a_published_cloud_says_its_row_is_width_points_long(n):
-    """height 1, so row_step (bytes in a row) is point_step x width, as a reader by rows needs."""
+    """Height 1, so row_step (bytes in a row) is point_step x width, as a reader by rows needs."""
     msg = over_the_wire(motion_field_to_cloud(random_field(n), header(), 5))
     assert msg.height == 1 and msg.width == n
     assert msg.row_step == msg.point_step * msg.width == len(msg.data)
@@ -541,7 +569,7 @@ def test_a_published_cloud_says_its_row_is_width_points_long(n):
 
 
 def two_row_cloud(padding):
-    """The 6 points of a field as a 2 x 3 cloud, each row followed by `padding` bytes."""
+    """Return the 6 points of a field as a 2 x 3 cloud, each row followed by `padding` bytes."""
     field = random_field(6)
     msg = motion_field_to_cloud(field, header())
     rows = np.frombuffer(bytes(msg.data), np.uint8).reshape(2, 3 * msg.point_step)
@@ -551,8 +579,12 @@ def two_row_cloud(padding):
 
 
 def test_a_cloud_of_padded_rows_is_refused_and_of_packed_rows_read():
-    """Rows of height > 1 clouds are read as packed: a row_step beyond width x point_step
-    (padding the reader would take for points) is refused; a packed 2 x 3 cloud is 6 points."""
+    """
+    A cloud of padded rows is refused and of packed rows read.
+
+    Rows of height > 1 clouds are read as packed: a row_step beyond width x point_step
+    (padding the reader would take for points) is refused; a packed 2 x 3 cloud is 6 points.
+    """
     msg, field = two_row_cloud(0)
     assert_same_field(cloud_to_motion_field(msg), field)
     msg, _ = two_row_cloud(8)
@@ -561,8 +593,12 @@ def test_a_cloud_of_padded_rows_is_refused_and_of_packed_rows_read():
 
 
 def test_a_read_point_field_of_several_values_is_refused():
-    """A field the reader uses must hold one value a point (count 1): a 'u' of count 2 is a
-    layout this reader does not understand, so the cloud is refused, not read half."""
+    """
+    A read point field of several values is refused.
+
+    A field the reader uses must hold one value a point (count 1): a 'u' of count 2 is a
+    layout this reader does not understand, so the cloud is refused, not read half.
+    """
     msg = motion_field_to_cloud(random_field(4), header())
     [u] = [f for f in msg.fields if f.name == 'u']
     u.count = 2
@@ -573,8 +609,12 @@ def test_a_read_point_field_of_several_values_is_refused():
 @pytest.mark.parametrize('field_name, value', [
     ('distance', 2.0 ** 31), ('gap', 2.0 ** 31), ('distance', -2.0 ** 32), ('gap', 1e12)])
 def test_scores_beyond_int32_are_refused_not_wrapped(field_name, value):
-    """Scores become int32: an integer value of 2**31 or more in size (1e12) is a bad
-    message, not wrapped round to another score."""
+    """
+    Scores beyond int32 are refused not wrapped.
+
+    Scores become int32: an integer value of 2**31 or more in size (1e12) is a bad
+    message, not wrapped round to another score.
+    """
     msg = motion_field_to_cloud(random_field(5))
     points = cloud_to_array(msg).copy()
     points[field_name][2] = value
@@ -594,8 +634,12 @@ def test_the_largest_int32_scores_are_kept():
 
 
 def test_points_disagreeing_on_the_image_height_are_refused():
-    """Every point carries the same image size: one point with another height is refused, as
-    one with another width is."""
+    """
+    Points disagreeing on the image height are refused.
+
+    Every point carries the same image size: one point with another height is refused, as
+    one with another width is.
+    """
     msg = motion_field_to_cloud(random_field(5))
     points = cloud_to_array(msg).copy()
     points['image_height'][2] = 99
@@ -613,8 +657,12 @@ def test_a_field_image_size_over_8k_pixels_is_refused():
 
 @pytest.mark.parametrize('width, height', [(29, 30), (30, 29), (16384, 2100)])
 def test_camera_images_narrower_than_a_region_or_over_8k_pixels_are_refused(width, height):
-    """Either side under 30 px, or more than 7680 x 4320 pixels in all, is refused for its
-    size before the data is looked at."""
+    """
+    Camera images narrower than a region or over 8k pixels are refused.
+
+    Either side under 30 px, or more than 7680 x 4320 pixels in all, is refused for its
+    size before the data is looked at.
+    """
     from types import SimpleNamespace
     msg = SimpleNamespace(encoding='mono8', height=height, width=width, step=width,
                           is_bigendian=0, data=b'')
@@ -639,8 +687,12 @@ def test_numbers_in_statuses_round_trip_exactly():
 @pytest.mark.parametrize('fmt', ['16UC1; compressedDepth png', '32FC1; compressedDepth png',
                                  'compressedDepth'])
 def test_compressed_depth_images_are_refused_even_when_their_png_decodes(fmt):
-    """compressedDepth carries depth, not a camera image: refused by its format, even with a
-    payload that is a plain 16-bit PNG."""
+    """
+    Compressed depth images are refused even when their PNG decodes.
+
+    compressedDepth carries depth, not a camera image: refused by its format, even with a
+    payload that is a plain 16-bit PNG.
+    """
     from types import SimpleNamespace
     ok, png = cv2.imencode('.png', ramp(40, 50, 29).astype(np.uint16))
     assert ok
@@ -649,9 +701,13 @@ def test_compressed_depth_images_are_refused_even_when_their_png_decodes(fmt):
 
 
 def test_marker_label_sits_above_its_box_and_the_outline_is_a_thin_line():
-    """At 1 px = 1 cm: the label starts at the box's left edge, above its top by less than
-    its own text height (so it reads as the box's); the LINE_STRIP outline is a few px wide."""
-    from syba_ros.ros.conversions import MARKER_METRES_PER_PIXEL as scale
+    """
+    Marker label sits above its box and the outline is a thin line.
+
+    At 1 px = 1 cm: the label starts at the box's left edge, above its top by less than
+    its own text height (so it reads as the box's); the LINE_STRIP outline is a few px wide.
+    """
+    from syba_ros.conversions.markers import MARKER_METRES_PER_PIXEL as scale
     from visualization_msgs.msg import Marker
 
     markers = warnings_to_markers([vehicle()]).markers
@@ -667,8 +723,12 @@ def test_marker_label_sits_above_its_box_and_the_outline_is_a_thin_line():
 @pytest.mark.parametrize('lifetime_s, sec, nanosec', [(0.5, 0, 500_000_000),
                                                       (1.25, 1, 250_000_000), (2.0, 2, 0)])
 def test_markers_live_for_their_lifetime_fractions_included(lifetime_s, sec, nanosec):
-    """Box and label last lifetime_s (0.5 s by default, as documented), not its whole seconds:
-    a lifetime of 0 would make them last forever in RViz."""
+    """
+    Markers live for their lifetime fractions included.
+
+    Box and label last lifetime_s (0.5 s by default, as documented), not its whole seconds:
+    a lifetime of 0 would make them last forever in RViz.
+    """
     markers = over_the_wire(warnings_to_markers([vehicle()], header(), lifetime_s)).markers[1:]
     assert [(m.lifetime.sec, m.lifetime.nanosec) for m in markers] == [(sec, nanosec)] * 2
     default = warnings_to_markers([vehicle()]).markers[1]

@@ -1,16 +1,18 @@
-"""Rough depth: classes ordered by vector length (after the camera model's rotation is taken
-out), unknown cells, time to contact from the model's expansion, colours."""
+"""
+Rough depth: classes by vector length, unknown cells, time to contact, colours.
+
+Rough depth: classes ordered by vector length (after the camera model's rotation is taken
+out), unknown cells, time to contact from the model's expansion, colours.
+"""
 import dataclasses
 
+from conftest import KITTI, kitti_frames
+from helpers import INTRINSICS, pair, points_at, SIZE as WIDE, stream
 import numpy as np
 import pytest
-
-from conftest import KITTI, kitti_frames
-from helpers import INTRINSICS, SIZE as WIDE, pair, points_at, stream
-from syba_ros.core.camera_motion import (CameraMotionEstimator, Intrinsics,
-                                         estimate_camera_motion)
-from syba_ros.core.depth import DepthConfig, colorize_depth, depth_palette, estimate_depth, \
-    overlay_depth
+from syba_ros.core.camera_motion import CameraMotionEstimator, estimate_camera_motion, Intrinsics
+from syba_ros.core.depth import DepthConfig, estimate_depth
+from syba_ros.core.drawing import colorize_depth, depth_palette, overlay_depth
 from syba_ros.core.field_estimator import MotionFieldEstimator
 from syba_ros.core.motion_field import MotionField
 
@@ -127,9 +129,9 @@ def test_overlay_matches_the_frame():
 
 def test_config_validation():
     """Bad thresholds, cell sizes or types raise ValueError; so do a field without a size."""
-    for bad in (dict(thresholds_px=(5.0, 2.0)), dict(thresholds_px=()), dict(cell_px=2),
-                dict(min_vectors_per_cell=0), dict(ttc_min_radius_px=-1.0),
-                dict(remove_rotation=1), dict(thresholds_px=(2.0, 2.0))):
+    for bad in ({'thresholds_px': (5.0, 2.0)}, {'thresholds_px': ()}, {'cell_px': 2},
+                {'min_vectors_per_cell': 0}, {'ttc_min_radius_px': -1.0},
+                {'remove_rotation': 1}, {'thresholds_px': (2.0, 2.0)}):
         with pytest.raises(ValueError):
             dataclasses.replace(DepthConfig(), **bad).validate()
     for f in dataclasses.fields(DepthConfig):
@@ -259,7 +261,7 @@ def test_ttc_seconds_are_ttc_frames_times_the_period():
 
 
 def radial_field(foe, ttc, size=(640, 360), step=24):
-    """An exact expansion about foe: each current point is ttc frames from contact."""
+    """Return an exact expansion about foe: each current point is ttc frames from contact."""
     xs, ys = np.meshgrid(np.arange(8, size[0], step), np.arange(8, size[1], step))
     cur = np.stack([xs.ravel(), ys.ravel()], axis=1).astype(np.float32)
     prev = np.float32(foe) + (cur - np.float32(foe)) / np.float32(1 + 1 / ttc)
@@ -271,9 +273,13 @@ CENTRE = (319.5, 179.5)  # of a 640 x 360 image
 
 
 def test_time_to_contact_of_an_exact_expansion():
-    """An exact expansion of TTC 12 frames from its current points gives 12 frames (the model
+    """
+    Time to contact of an exact expansion.
+
+    An exact expansion of TTC 12 frames from its current points gives 12 frames (the model
     measures a vector's expansion about its midpoint, d / x_mid = 2 / (2 ttc + 1), and the
-    depth stage turns that back into frames from the current one)."""
+    depth stage turns that back into frames from the current one).
+    """
     # The FOE is the principal point: a rotation's flow is a shift plus a radial flow about it,
     # so an equal-depth expansion about another point is, to the model, a rotation plus an
     # expansion about the principal point with depths that vary (an exact ambiguity).

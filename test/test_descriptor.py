@@ -1,8 +1,7 @@
 import numpy as np
 import pytest
-
 from syba_ros.core.basis import default_bank
-from syba_ros.core.descriptor import (DESCRIPTOR_LENGTH, PACKED_BYTES, describe, pack,
+from syba_ros.core.descriptor import (describe, DESCRIPTOR_LENGTH, pack, PACKED_BYTES,
                                       similarity_measures, unpack)
 
 
@@ -12,7 +11,7 @@ def textured(height=120, width=160, seed=0):
 
 
 def reference_descriptor(gray, x, y, bank):
-    """The paper's definition written as plainly as possible, one keypoint, Python loops."""
+    """Return the paper's definition written as plainly as possible, one keypoint, Python loops."""
     cx, cy = int(np.floor(x + 0.5)), int(np.floor(y + 0.5))
     region = gray[cy - 15:cy + 15, cx - 15:cx + 15].astype(np.int64)
     mean_times_900 = int(region.sum())
@@ -73,7 +72,8 @@ def test_invariant_to_intensity_gain_and_offset(gain, offset):
     gray = textured(seed=2) // 4  # 0..63 leaves room for a*I + b without saturation
     points = np.array([[30, 30], [70, 50], [110, 80], [130, 95]], np.float32)
     brighter = (gray.astype(np.int32) * gain + offset).astype(np.uint8)
-    assert np.array_equal(describe(gray, points).descriptors, describe(brighter, points).descriptors)
+    assert np.array_equal(describe(gray, points).descriptors,
+                          describe(brighter, points).descriptors)
 
 
 def test_uint16_images_are_described_like_their_8bit_values():

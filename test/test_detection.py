@@ -7,8 +7,12 @@ import pytest
 
 from syba_ros.bench.monitor import run_pairs
 from syba_ros.core.alignment import Alignment, OK
-from syba_ros.core.detection import (BackgroundModel, DetectionConfig, components, detect,
-                                     difference_mask, receding_boxes)
+from syba_ros.core.background import BackgroundModel
+from syba_ros.core.boxes import components
+from syba_ros.core.detection import detect
+from syba_ros.core.detection_config import DetectionConfig
+from syba_ros.core.difference import difference_mask
+from syba_ros.core.motion_cues import receding_boxes
 from syba_ros.core.motion_field import MotionField
 from syba_ros.core.tracking import iou_matrix
 from syba_ros.sim.scene import Scene
@@ -18,7 +22,7 @@ PATTERN = np.kron(np.random.default_rng(5).integers(120, 255, (6, 8)), np.ones((
 
 
 def gray_with_box(x, y, size=(320, 240)):
-    """A flat background with a 40x30 textured box (a vehicle's panels) at x, y."""
+    """Return a flat background with a 40x30 textured box (a vehicle's panels) at x, y."""
     image = np.full(size[::-1], 90, np.uint8)
     image[y:y + 30, x:x + 40] = PATTERN
     return image
@@ -29,8 +33,11 @@ def identity_alignment(n):
 
 
 def still_field(n=40, moving=(), size=(320, 240)):
-    """A still camera's field of a size-wide frame (points spread in proportion to it), with
-    the moving vectors (dx, dy, x, y) given."""
+    """
+    Return a still camera's field of a frame of ``size``, with the moving vectors given.
+
+    The points spread in proportion to the size; ``moving`` holds (dx, dy, x, y).
+    """
     rng = np.random.default_rng(0)
     prev = (rng.uniform(0, 300, (n, 2)) * np.divide(size, (320, 240))).astype(np.float32)
     cur = prev.copy()
@@ -69,8 +76,12 @@ def test_pixels_without_source_are_not_change():
 
 
 def test_moving_camera_needs_outlier_vectors():
-    """A difference blob without outlier vectors (parallax, noise) is dropped when the camera
-    moves; with two outliers ending inside it, it is kept."""
+    """
+    Moving camera needs outlier vectors.
+
+    A difference blob without outlier vectors (parallax, noise) is dropped when the camera
+    moves; with two outliers ending inside it, it is kept.
+    """
     previous, current = gray_with_box(100, 80), gray_with_box(106, 80)
     valid = np.full(current.shape, 255, np.uint8)
     moving_background = still_field()
@@ -106,6 +117,7 @@ def test_fragments_group_into_one_tight_box():
     assert row == [10, 10, 28, 10, 200]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('moving_camera', [True, False])
 def test_empty_synthetic_road_gives_no_detections(moving_camera):
     scene = Scene('empty', moving_camera=moving_camera, frames=12)
@@ -123,7 +135,8 @@ def test_blur_size_must_be_odd():
 
 def test_monitor_facade_reports_vehicle_warnings():
     from syba_ros.core.field_estimator import MotionFieldEstimator
-    from syba_ros.core.monitor import MonitorConfig, SurroundMonitor, draw_monitor
+    from syba_ros.core.drawing import draw_monitor
+    from syba_ros.core.monitor import MonitorConfig, SurroundMonitor
 
     frames = list(Scene('passing', moving_camera=False, frames=8))
     estimator, monitor = MotionFieldEstimator(), SurroundMonitor(MonitorConfig(warn_after_s=0.0))
@@ -148,8 +161,12 @@ def test_monitor_facade_reports_vehicle_warnings():
 
 
 def test_a_16_bit_stream_is_differenced_on_one_scale():
-    """Two 16-bit frames that differ by a hot 3x3 spot differ there only: both frames are on
-    the stream's scale (stretching each to its own range made the whole frame change)."""
+    """
+    A 16 bit stream is differenced on one scale.
+
+    Two 16-bit frames that differ by a hot 3x3 spot differ there only: both frames are on
+    the stream's scale (stretching each to its own range made the whole frame change).
+    """
     from syba_ros.core.monitor import SurroundMonitor
 
     rng = np.random.default_rng(1)
@@ -196,9 +213,12 @@ def test_a_new_resolution_starts_the_monitor_over():
 
 
 def test_a_skipped_pair_breaks_the_chain_of_earlier_frames():
-    """A still camera differences against the frame difference_span pairs back. When pair
-    3 -> 4 never reached the monitor, frame 1 is not three pairs before frame 5 any more: the
-    pair 4 -> 5 must be differenced as if it came first, not through a chain with a hole."""
+    """
+    A still camera differences against the frame difference_span pairs back.
+
+    When pair 3 -> 4 never reached the monitor, frame 1 is not three pairs before frame 5 any more:
+    the pair 4 -> 5 must be differenced as if it came first, not through a chain with a hole.
+    """
     from syba_ros.core.monitor import SurroundMonitor
 
     frames = [gray_with_box(20 + 6 * k, 100) for k in range(6)]
@@ -222,8 +242,12 @@ def test_a_skipped_pair_breaks_the_chain_of_earlier_frames():
 
 
 def test_time_to_contact_counts_the_time_between_updates_not_the_fields_span():
-    """A track's scale rate is growth per update: with every other pair lost (fields 40 ms
-    long, updates 80 ms apart) the period that turns it into seconds is 80 ms."""
+    """
+    Time to contact counts the time between updates not the fields span.
+
+    A track's scale rate is growth per update: with every other pair lost (fields 40 ms
+    long, updates 80 ms apart) the period that turns it into seconds is 80 ms.
+    """
     from syba_ros.core.monitor import SurroundMonitor
 
     frames = [gray_with_box(20 + 6 * k, 100) for k in range(9)]
@@ -235,7 +259,10 @@ def test_time_to_contact_counts_the_time_between_updates_not_the_fields_span():
 
 
 def test_the_frame_clock_counts_lost_frames_and_keeps_its_period():
-    """Updates 40 ms apart, then one 400 ms later (9 frames lost): 10 frames, and the frame
+    """
+    The frame clock counts lost frames and keeps its period.
+
+    Updates 40 ms apart, then one 400 ms later (9 frames lost): 10 frames, and the frame
     stays 40 ms; so it does when every other frame is lost (40, 80, 40, 80 ms: a median of
     the intervals flipped between 40 and 80 and doubled the time to contact on every other
     update) or two in three (three in four is beyond it: a third must come on time); under
@@ -243,7 +270,8 @@ def test_the_frame_clock_counts_lost_frames_and_keeps_its_period():
     (which made the frame 1 ms and every later update 40 frames) counts half a frame and
     changes nothing. A 25 Hz camera thinned to 10 Hz (80, 120 ms) counts 1 and 1.5 frames. A
     stream that goes to 80 ms for good is followed once two thirds of the last 9 intervals
-    are 80 ms."""
+    are 80 ms.
+    """
     from syba_ros.core.monitor import FrameClock
 
     def ticks(intervals_ms):
@@ -273,9 +301,13 @@ def test_the_frame_clock_counts_lost_frames_and_keeps_its_period():
 
 
 def test_time_to_contact_is_exact_when_intervals_are_no_whole_frames():
-    """A car closing at constant speed seen by a 25 Hz camera thinned to 10 Hz (80, 120 ms):
+    """
+    Time to contact is exact when intervals are no whole frames.
+
+    A car closing at constant speed seen by a 25 Hz camera thinned to 10 Hz (80, 120 ms):
     counted in whole frames the 120 ms updates read 19-34 % too late; in fractions of the
-    frame the time to contact is the truth within the smoothing's lag."""
+    frame the time to contact is the truth within the smoothing's lag.
+    """
     from syba_ros.core.events import time_to_contact
     from syba_ros.core.monitor import FrameClock
     from syba_ros.core.tracking import Tracker
@@ -295,11 +327,15 @@ def test_time_to_contact_is_exact_when_intervals_are_no_whole_frames():
 
 
 def test_time_to_contact_holds_across_lost_frames():
-    """A car 20 m ahead closing at 5 m/s, filmed at 25 Hz, its box size falling as 1 / distance;
+    """
+    Time to contact holds across lost frames.
+
+    A car 20 m ahead closing at 5 m/s, filmed at 25 Hz, its box size falling as 1 / distance;
     frames 40-50 never arrive. The pair across the gap measures the gap's mean growth, so its
     time to contact lies between the truth and the last one before the gap (it read half the
     truth); from two pairs on it is within 10 % of the truth again (it read 2.4-2.7 s for a true
-    1.6-1.8 s, and missed the ERROR for seven frames)."""
+    1.6-1.8 s, and missed the ERROR for seven frames).
+    """
     from syba_ros.core.events import time_to_contact
     from syba_ros.core.monitor import FrameClock
     from syba_ros.core.tracking import Tracker
@@ -330,9 +366,13 @@ def test_monitor_config_cross_field_rules():
 
 
 def test_residual_chains_add_up_a_steady_departure():
-    """A point that drifts 0.6 px a pair against a still background is an outlier only once its
-    residual is summed over the span; a point on the background stays near zero."""
-    from syba_ros.core.detection import ResidualChains
+    """
+    Residual chains add up a steady departure.
+
+    A point that drifts 0.6 px a pair against a still background is an outlier only once its
+    residual is summed over the span; a point on the background stays near zero.
+    """
+    from syba_ros.core.motion_cues import ResidualChains
 
     chains = ResidualChains(span=4)
     drifting, static = np.array([100.0, 80.0]), np.array([200.0, 150.0])
@@ -350,7 +390,7 @@ def test_residual_chains_add_up_a_steady_departure():
 
 def test_residual_chains_carry_earlier_residuals_through_the_homography():
     """Under a 2x zoom between the pairs, an earlier 1 px residual counts as 2 px now."""
-    from syba_ros.core.detection import ResidualChains
+    from syba_ros.core.motion_cues import ResidualChains
 
     chains = ResidualChains(span=2)
     first = MotionField(np.array([[50.0, 50.0]], np.float32), np.array([[51.0, 50.0]],
@@ -362,11 +402,16 @@ def test_residual_chains_carry_earlier_residuals_through_the_homography():
     np.testing.assert_allclose(chains.update(second, zoom), [[2.0, 0.0]], atol=1e-4)
 
 
+@pytest.mark.slow
 def test_moving_span_lengthens_the_baseline_for_a_car_closing_in_slowly_ahead():
-    """moving_span differences the road below the horizon against frames further back, so
+    """
+    Moving span lengthens the baseline for a car closing in slowly ahead.
+
+    moving_span differences the road below the horizon against frames further back, so
     the slow car ahead of a moving camera changes more between them: without the expansion
     test it is found in more frames than with consecutive frames (the camera model judges
-    its vectors per pair, so the expansion test, the default, is what finds it whole)."""
+    its vectors per pair, so the expansion test, the default, is what finds it whole).
+    """
     from syba_ros.bench.monitor import synthetic
     from syba_ros.core.monitor import MonitorConfig
 
@@ -377,9 +422,14 @@ def test_moving_span_lengthens_the_baseline_for_a_car_closing_in_slowly_ahead():
     assert long_baseline.recall > consecutive.recall + 0.1
 
 
+@pytest.mark.slow
 def test_expansion_test_finds_the_car_closing_in_slowly_ahead():
-    """By default (consecutive frames; no persistence wait) the slow car ahead is found with
-    its whole box and labelled slowing_ahead, through its time to contact alone."""
+    """
+    Expansion test finds the car closing in slowly ahead.
+
+    By default (consecutive frames; no persistence wait) the slow car ahead is found with
+    its whole box and labelled slowing_ahead, through its time to contact alone.
+    """
     from syba_ros.bench.monitor import synthetic
     from syba_ros.core.monitor import MonitorConfig
 
@@ -391,8 +441,12 @@ def test_expansion_test_finds_the_car_closing_in_slowly_ahead():
 
 
 def expanding_field(rate, focus=(160.0, 120.0), seed=1):
-    """Road vectors under a pure expansion by 5 % about the focus, and an upright 60x40
-    surface above the row 200 (its foot) expanding at ``rate`` about the focus."""
+    """
+    Return road vectors expanding by 5 % about the focus, and an upright surface.
+
+    The 60x40 surface stands above the row 200 (its foot) and expands at ``rate`` about the
+    focus.
+    """
     rng = np.random.default_rng(seed)
     focus = np.array(focus)
     road = np.column_stack([rng.uniform(0, 320, 60), rng.uniform(125, 240, 60)])
@@ -410,10 +464,14 @@ def expanding_field(rate, focus=(160.0, 120.0), seed=1):
 
 @pytest.mark.parametrize('rate, vehicle', [(0.02, True), (0.05, False), (0.08, False)])
 def test_expansion_support_tells_a_vehicle_ahead_from_static_structure(rate, vehicle):
-    """A candidate at the surface's foot (its lower part, as a slow car's difference is) is a
+    """
+    Expansion support tells a vehicle ahead from static structure.
+
+    A candidate at the surface's foot (its lower part, as a slow car's difference is) is a
     vehicle when the surface expands slower than the road at its foot (0.05); static
-    structure expands as fast (standing there) or faster (its real foot lower)."""
-    from syba_ros.core.detection import expansion_support
+    structure expands as fast (standing there) or faster (its real foot lower).
+    """
+    from syba_ros.core.motion_cues import expansion_support
 
     field, homography, focus = expanding_field(rate)
     rows = np.array([[130, 190, 60, 12, 500]])
@@ -425,9 +483,13 @@ def test_expansion_support_tells_a_vehicle_ahead_from_static_structure(rate, veh
 
 
 def test_static_parallax_directions():
-    """Residuals along the line through the focus are parallax: outwards anywhere, inwards
-    only above the horizon (beyond the road's plane); a sideways residual is motion."""
-    from syba_ros.core.detection import static_parallax
+    """
+    Static parallax directions.
+
+    Residuals along the line through the focus are parallax: outwards anywhere, inwards
+    only above the horizon (beyond the road's plane); a sideways residual is motion.
+    """
+    from syba_ros.core.motion_cues import static_parallax
 
     focus = (320.0, 180.0)
     points = np.array([[420.0, 280.0], [420.0, 280.0], [420.0, 80.0], [420.0, 80.0],
@@ -439,8 +501,12 @@ def test_static_parallax_directions():
 
 
 def test_points_that_stay_put_on_a_moving_camera_give_no_support():
-    """Vectors that do not move while the background does (the ego car's bonnet) are outliers
-    of the homography but no evidence of traffic."""
+    """
+    Points that stay put on a moving camera give no support.
+
+    Vectors that do not move while the background does (the ego car's bonnet) are outliers
+    of the homography but no evidence of traffic.
+    """
     previous, current = gray_with_box(100, 80), gray_with_box(106, 80)
     valid = np.full(current.shape, 255, np.uint8)
     background = still_field()
@@ -454,9 +520,12 @@ def test_points_that_stay_put_on_a_moving_camera_give_no_support():
 
 
 def forward_field(car_motion, seed=2):
-    """A camera moving forward (focus (160, 120), rotation 1 px right): distant structure
-    moving by the rotation, road expanding by 5 % a frame about the focus, and 20 vectors of a
-    car at x 30-90, y 140-180 moving by the rotation plus ``car_motion``."""
+    """
+    Return a camera moving forward (focus (160, 120), rotation 1 px right).
+
+    Distant structure moving by the rotation, road expanding by 5 % a frame about the focus, and 20
+    vectors of a car at x 30-90, y 140-180 moving by the rotation plus ``car_motion``.
+    """
     rng = np.random.default_rng(seed)
     focus, rotation = np.array([160.0, 120.0]), np.array([1.0, 0.0])
     distant = np.column_stack([rng.uniform(0, 320, 40), rng.uniform(20, 125, 40)])
@@ -478,10 +547,13 @@ def forward_field(car_motion, seed=2):
 @pytest.mark.parametrize('car_motion, receding', [((3.0, -0.6), True), ((-3.0, 0.6), False),
                                                   ((0.0, 3.0), False), ((0.5, 0.0), False)])
 def test_receding_vectors_are_what_no_static_point_does(car_motion, receding):
-    """Towards the focus beyond the rotation by more than outlier_threshold: receding. Away
-    from it (anything static and near), sideways (a lateral move, for the outlier cue) or
-    under the threshold: not; nor is any of the static vectors."""
-    from syba_ros.core.detection import receding_mask
+    """
+    Towards the focus beyond the rotation by more than outlier_threshold: receding.
+
+    Away from it (anything static and near), sideways (a lateral move, for the outlier cue) or
+    under the threshold: not; nor is any of the static vectors.
+    """
+    from syba_ros.core.motion_cues import receding_mask
 
     field, alignment, focus = forward_field(car_motion)
     mask = receding_mask(field, alignment.homography, focus, DetectionConfig())
@@ -490,8 +562,12 @@ def test_receding_vectors_are_what_no_static_point_does(car_motion, receding):
 
 
 def test_receding_vectors_box_a_car_without_a_difference():
-    """A car pulling ahead that the homography aligned out of the difference is boxed by its
-    receding vectors; without the cue (receding_vectors 0) nothing is found."""
+    """
+    Receding vectors box a car without a difference.
+
+    A car pulling ahead that the homography aligned out of the difference is boxed by its
+    receding vectors; without the cue (receding_vectors 0) nothing is found.
+    """
     field, alignment, focus = forward_field((3.0, -0.6))
     flat = np.full((240, 320), 90, np.uint8)
     valid = np.full(flat.shape, 255, np.uint8)
@@ -506,8 +582,12 @@ def test_receding_vectors_box_a_car_without_a_difference():
 
 
 def test_receding_groups_outside_the_image_give_no_box():
-    """Vectors beyond the border (a field from a larger frame, a bad message) box nothing,
-    instead of a box of negative width; a group straddling the border is clipped to it."""
+    """
+    Receding groups outside the image give no box.
+
+    Vectors beyond the border (a field from a larger frame, a bad message) box nothing,
+    instead of a box of negative width; a group straddling the border is clipped to it.
+    """
     mask = np.zeros((240, 320), np.uint8)
     outside = np.array([[330.0 + i, 200.0 + i] for i in range(8)])
     assert receding_boxes(outside, DetectionConfig(), mask).shape == (0, 5)
@@ -516,12 +596,17 @@ def test_receding_groups_outside_the_image_give_no_box():
     assert box[0] == 310 and box[0] + box[2] == 320 and box[2] > 0 and box[3] > 0
 
 
+@pytest.mark.slow
 def test_turning_camera_with_parallax_flags_only_the_car_ahead():
-    """KITTI right turn: trees far, road near, one car driving ahead of the ego car into the
+    """
+    Turning camera with parallax flags only the car ahead.
+
+    KITTI right turn: trees far, road near, one car driving ahead of the ego car into the
     curve (seen from pair 2 on, its roof at the horizon, row ~170), the others parked or far
     away. Everything static moves under the turn by up to 60 px a pair; none of it may warn:
     the warnings are one track, the car's, and its box stays on the road where the car
-    drives, its top within rows 160-190, not on the kerb, the marks or the posts nearer."""
+    drives, its top within rows 160-190, not on the kerb, the marks or the posts nearer.
+    """
     from conftest import kitti_frames
     from syba_ros.core.field_estimator import MotionFieldEstimator
     from syba_ros.core.monitor import SurroundMonitor
@@ -542,7 +627,7 @@ def test_turning_camera_with_parallax_flags_only_the_car_ahead():
 
 
 def plain_box_frames(count, step=2, size=(320, 240)):
-    """A uniform dark 60x40 box crossing a textured road slowly, one frame per step px."""
+    """Return a uniform dark 60x40 box crossing a textured road slowly, one frame per step px."""
     road = np.kron(np.random.default_rng(3).integers(150, 230, (size[1] // 4, size[0] // 4)),
                    np.ones((4, 4))).astype(np.uint8)
     frames = []
@@ -585,9 +670,13 @@ def test_background_model_finds_a_plain_slow_cars_whole_silhouette():
 
 
 def test_background_model_waits_for_its_warmup_and_never_reports_the_first_frames_ghost():
-    """The model starts on frame 3, car and all: that ghost has no frame difference of its
+    """
+    Background model waits for its warmup and never reports the first frames ghost.
+
+    The model starts on frame 3, car and all: that ghost has no frame difference of its
     own, so once the car has left it, it is never confirmed; while the two touch, the
-    car's box holds it (a limitation, see BackgroundModel)."""
+    car's box holds it (a limitation, see BackgroundModel).
+    """
     frames = plain_box_frames(80)
     config = DetectionConfig(background_warmup=20)
     found = still_camera_boxes(frames, config)
@@ -612,9 +701,12 @@ def test_background_model_restarts_on_a_new_frame_size():
 
 
 def test_receding_boxes_group_nearby_vectors_only():
-    """Two tight clusters of 10 receding vectors far apart are two vehicles; 10 scattered
-    ones (stray mismatches, as in a sharp turn) are none."""
+    """
+    Receding boxes group nearby vectors only.
 
+    Two tight clusters of 10 receding vectors far apart are two vehicles; 10 scattered
+    ones (stray mismatches, as in a sharp turn) are none.
+    """
     rng = np.random.default_rng(3)
     clusters = np.vstack([rng.uniform((20, 150), (60, 180), (10, 2)),
                           rng.uniform((220, 150), (260, 180), (10, 2))])
@@ -626,7 +718,7 @@ def test_receding_boxes_group_nearby_vectors_only():
 
 
 def reference_merge(rows, min_overlap=0.5):
-    """The merge rule as plainly as possible: the first overlapping pair merges, start over."""
+    """Merge as plainly as possible: the first overlapping pair merges, then start over."""
     rows = [list(r) for r in rows.tolist()]
     while True:
         pairs = [(i, j) for i in range(len(rows)) for j in range(i + 1, len(rows))]
@@ -645,7 +737,7 @@ def reference_merge(rows, min_overlap=0.5):
 
 
 def test_merging_follows_the_pairwise_rule_and_leaves_specks_alone():
-    from syba_ros.core.detection import merge_overlapping
+    from syba_ros.core.boxes import merge_overlapping
 
     rng = np.random.default_rng(0)
     for _ in range(300):
@@ -659,8 +751,12 @@ def test_merging_follows_the_pairwise_rule_and_leaves_specks_alone():
 
 
 def road_plane(focus=(160.0, 120.0)):
-    """A forward-moving camera's road homography: a point's expansion about the focus grows
-    with its row, 5 % a frame at row 200; and that expansion rate as a function of the row."""
+    """
+    Return a forward-moving camera's road homography.
+
+    A point's expansion about the focus grows with its row, 5 % a frame at row 200; and that
+    expansion rate as a function of the row.
+    """
     c = 0.05 / 1.05 / (200 - focus[1])
     shift = np.array([[1, 0, focus[0]], [0, 1, focus[1]], [0, 0, 1]])
     homography = shift @ np.array([[1, 0, 0], [0, 1, 0], [0, -c, 1]]) @ np.linalg.inv(shift)
@@ -668,16 +764,23 @@ def road_plane(focus=(160.0, 120.0)):
 
 
 def road_plane_field(surface_rate, focus=(160.0, 120.0), seed=1):
-    """Road vectors following ``road_plane`` left and right, and an upright 60x40 surface
-    above the row 190 expanding at ``surface_rate`` about the focus."""
+    """
+    Return road vectors following ``road_plane`` left and right, and an upright surface.
+
+    The 60x40 surface stands above the row 190 and expands at ``surface_rate`` about the focus.
+    """
     return plane_and_surface_field(road_plane(focus)[0], surface_rate, focus, seed=seed)
 
 
 def test_expansion_support_needs_slower_than_the_road_under_the_vectors_too():
-    """A static surface whose foot (row 190) is above the candidate's bottom (row 230)
+    """
+    Expansion support needs slower than the road under the vectors too.
+
+    A static surface whose foot (row 190) is above the candidate's bottom (row 230)
     expands slower than the road at the bottom, but as fast as the road at its own foot, so
-    faster than the road plane under its vectors: no vehicle. It must be slower than both."""
-    from syba_ros.core.detection import expansion_support
+    faster than the road plane under its vectors: no vehicle. It must be slower than both.
+    """
+    from syba_ros.core.motion_cues import expansion_support
 
     homography, road_rate = road_plane()
     focus, rows = (160.0, 120.0), np.array([[130, 180, 60, 50, 500]])
@@ -689,9 +792,13 @@ def test_expansion_support_needs_slower_than_the_road_under_the_vectors_too():
 
 
 def test_background_model_is_a_plain_average_then_forgets_exponentially():
-    """The learning rate is 1 / min(frames seen, frames): with frames = 4, the mean of the
+    """
+    Background model is a plain average then forgets exponentially.
+
+    The learning rate is 1 / min(frames seen, frames): with frames = 4, the mean of the
     first four frames (100, 110, 120, 130) is their average, 115, and a fifth (140) moves it
-    a quarter of the way, to 121.25 (not to the average 120)."""
+    a quarter of the way, to 121.25 (not to the average 120).
+    """
     model = BackgroundModel(4, 1)
     background, not_quiet = np.ones((4, 4), bool), np.zeros((4, 4), bool)  # variance stays 0
 
@@ -709,8 +816,12 @@ def test_background_model_is_a_plain_average_then_forgets_exponentially():
 
 
 def test_the_frame_clock_leaves_near_duplicate_stamps_out_of_the_period():
-    """Intervals under half their median are near-duplicates and do not count towards the
-    frame: stamps 0, 40, 41, 80, 120 ms give a 40 ms frame, not 1 ms."""
+    """
+    The frame clock leaves near duplicate stamps out of the period.
+
+    Intervals under half their median are near-duplicates and do not count towards the
+    frame: stamps 0, 40, 41, 80, 120 ms give a 40 ms frame, not 1 ms.
+    """
     from syba_ros.core.monitor import FrameClock
 
     clock = FrameClock()
@@ -721,8 +832,12 @@ def test_the_frame_clock_leaves_near_duplicate_stamps_out_of_the_period():
 
 
 def test_a_moving_camera_resets_the_still_cameras_background_model():
-    """The background model holds only while the camera stands still: one pair with the
-    camera moving (every vector 3 px) drops it, and it starts over when the camera stops."""
+    """
+    A moving camera resets the still cameras background model.
+
+    The background model holds only while the camera stands still: one pair with the
+    camera moving (every vector 3 px) drops it, and it starts over when the camera stops.
+    """
     from syba_ros.core.monitor import SurroundMonitor
 
     frames = [gray_with_box(20 + 6 * k, 100) for k in range(5)]
@@ -741,9 +856,13 @@ def test_a_moving_camera_resets_the_still_cameras_background_model():
 
 
 def test_a_failed_alignment_breaks_the_chain_of_earlier_frames():
-    """A pair that cannot be aligned (degenerate: random vectors) breaks the chain of
+    """
+    A failed alignment breaks the chain of earlier frames.
+
+    A pair that cannot be aligned (degenerate: random vectors) breaks the chain of
     homographies: the next still pair is differenced as if it came first, not against a frame
-    difference_span pairs back through the failed pair."""
+    difference_span pairs back through the failed pair.
+    """
     from syba_ros.core.monitor import SurroundMonitor
 
     frames = [gray_with_box(20 + 6 * k, 100) for k in range(6)]
@@ -769,10 +888,14 @@ def test_a_failed_alignment_breaks_the_chain_of_earlier_frames():
 
 @pytest.mark.parametrize('background_motion, still', [(0.0, True), (3.0, False)])
 def test_camera_is_still_judges_the_inlier_vectors_only(background_motion, still):
-    """camera_is_still is the median length of the *inlier* vectors below still_motion: a
+    """
+    Camera is still judges the inlier vectors only.
+
+    camera_is_still is the median length of the *inlier* vectors below still_motion: a
     still background under a majority of fast car vectors (outliers) is still; a moving
-    background under a majority of vectors that stay put (outliers: the bonnet) is not."""
-    from syba_ros.core.detection import camera_is_still
+    background under a majority of vectors that stay put (outliers: the bonnet) is not.
+    """
+    from syba_ros.core.background import camera_is_still
 
     rng = np.random.default_rng(3)
     prev = rng.uniform(0, 300, (50, 2)).astype(np.float32)
@@ -789,10 +912,14 @@ def test_camera_is_still_judges_the_inlier_vectors_only(background_motion, still
 
 @pytest.mark.parametrize('gap, summed', [(0.5, 2.0), (5.0, 1.0)])
 def test_residual_chains_link_only_vectors_that_start_where_one_ended(gap, summed):
-    """A vector continues a chain only when it starts within LINK_DISTANCE (1 px) of where
+    """
+    Residual chains link only vectors that start where one ended.
+
+    A vector continues a chain only when it starts within LINK_DISTANCE (1 px) of where
     one of the previous pair's vectors ended: 0.5 px away the two 1 px residuals add up, 5 px
-    away the second vector starts a chain of its own."""
-    from syba_ros.core.detection import ResidualChains
+    away the second vector starts a chain of its own.
+    """
+    from syba_ros.core.motion_cues import ResidualChains
 
     def pair(start):
         return MotionField(np.array([start], np.float32), np.array([start + [1.0, 0.0]],
@@ -805,9 +932,12 @@ def test_residual_chains_link_only_vectors_that_start_where_one_ended(gap, summe
 
 
 def expanding_plane(rate, focus=(160.0, 120.0), rotation=(2.0, 0.0)):
-    """A homography that moves every point by the camera's ``rotation`` and expands it about
-    the focus at ``rate`` per frame: the same stretch on every row, as a plane fitted to
-    distant structure (rather than the road) gives."""
+    """
+    Return a homography that shifts by ``rotation`` and expands about the focus at ``rate``.
+
+    The same stretch on every row, per frame, as a plane fitted to distant structure (rather
+    than the road) gives.
+    """
     shift = np.array([[1, 0, focus[0]], [0, 1, focus[1]], [0, 0, 1]])
     scale = np.diag([1.0 + rate, 1.0 + rate, 1.0])
     move = np.array([[1, 0, rotation[0]], [0, 1, rotation[1]], [0, 0, 1]])
@@ -816,8 +946,12 @@ def expanding_plane(rate, focus=(160.0, 120.0), rotation=(2.0, 0.0)):
 
 def plane_and_surface_field(homography, surface_rate, focus=(160.0, 120.0),
                             rotation=(0.0, 0.0), seed=1):
-    """Background vectors following ``homography`` left and right, and a 60x40 surface above
-    row 190 moving by ``rotation`` plus an expansion at ``surface_rate`` about the focus."""
+    """
+    Return background vectors following ``homography`` and a surface moving on its own.
+
+    The background lies left and right; the 60x40 surface above row 190 moves by ``rotation``
+    plus an expansion at ``surface_rate`` about the focus.
+    """
     focus = np.array(focus)
     rng = np.random.default_rng(seed)
     surface = np.column_stack([rng.uniform(130, 190, 30), rng.uniform(150, 190, 30)])
@@ -833,11 +967,15 @@ def plane_and_surface_field(homography, surface_rate, focus=(160.0, 120.0),
 
 
 def test_expansion_support_is_skipped_where_the_fitted_plane_barely_expands():
-    """The time-to-contact test needs the fitted plane to be the road: where it expands by
+    """
+    Expansion support is skipped where the fitted plane barely expands.
+
+    The time-to-contact test needs the fitted plane to be the road: where it expands by
     less than expansion_road_rate at the candidate's foot (a plane of distant structure,
     0.3 % a frame everywhere) a surface expanding slower still (contracting 1 % a frame) is
-    no vehicle by that test; on a road plane expanding faster than the gate it is one."""
-    from syba_ros.core.detection import expansion_support
+    no vehicle by that test; on a road plane expanding faster than the gate it is one.
+    """
+    from syba_ros.core.motion_cues import expansion_support
 
     focus, rows = (160.0, 120.0), np.array([[130, 180, 60, 50, 500]])
     config = DetectionConfig()
@@ -855,8 +993,12 @@ def test_expansion_support_is_skipped_where_the_fitted_plane_barely_expands():
 
 
 def still_camera_last(frames, config, last_image=None, valid=None):
-    """detect on the last pair of ``still_camera_boxes``' run (difference_span 3), its current
-    frame optionally replaced and its validity mask given: the model has learnt the rest."""
+    """
+    Run detect on the last pair of ``still_camera_boxes``' run (difference_span 3).
+
+    Its current frame is optionally replaced and its validity mask given: the model has learnt
+    the rest.
+    """
     background = BackgroundModel(config.background_frames, config.background_warmup)
     full = np.full(frames[0][0].shape, 255, np.uint8)
     field = still_field()
@@ -871,11 +1013,15 @@ def still_camera_last(frames, config, last_image=None, valid=None):
 
 @pytest.mark.parametrize('brighter, spreads', [(10, False), (18, True)])
 def test_background_foreground_needs_the_differencing_threshold_over_sqrt2(brighter, spreads):
-    """A pixel is foreground only when it departs from the background mean by more than
+    """
+    Background foreground needs the differencing threshold over sqrt2.
+
+    A pixel is foreground only when it departs from the background mean by more than
     threshold / sqrt(2) (14.1 at threshold 20), however small its variance: the road lit up
     by 10 levels (a static texture, variance 0) stays background, the car's silhouette
     alone; lit up by 18 it is foreground everywhere, joined to the car. (At 4 px a frame the
-    car has left the ghost of frame 3, where the model started.)"""
+    car has left the ghost of frame 3, where the model started.)
+    """
     frames = plain_box_frames(30, step=4)
     config = DetectionConfig(background_warmup=20)
     image, (x, y, w, h) = frames[-1]
@@ -893,9 +1039,13 @@ def test_background_foreground_needs_the_differencing_threshold_over_sqrt2(brigh
 
 
 def test_background_silhouettes_exclude_pixels_without_a_source():
-    """Pixels the warp has no source for are never change, for the background model's
+    """
+    Background silhouettes exclude pixels without a source.
+
+    Pixels the warp has no source for are never change, for the background model's
     silhouettes too: with the right part of the frame (cutting through the car) without a
-    source, the car's mask stops at the cut; with a source it reaches the car's front."""
+    source, the car's mask stops at the cut; with a source it reaches the car's front.
+    """
     frames = plain_box_frames(30, step=4)
     config = DetectionConfig(background_warmup=20)
     _, (x, y, w, h) = frames[-1]
@@ -910,11 +1060,15 @@ def test_background_silhouettes_exclude_pixels_without_a_source():
 
 
 def test_a_long_baseline_is_used_below_the_horizon_only():
-    """With moving_span 3 a moving camera differences each pixel below the horizon against the
+    """
+    A long baseline is used below the horizon only.
+
+    With moving_span 3 a moving camera differences each pixel below the horizon against the
     frame furthest back (here 3 pairs: the background moves 2 px a pair, under span_motion)
     but above it against the previous frame, as moving_span 1 does: two textured patches
     creeping 1 px a frame against the background, one above the horizon row and one below,
-    give the span-1 mask above it and a wider change than span 1's below it."""
+    give the span-1 mask above it and a wider change than span 1's below it.
+    """
     from conftest import shifted, textured_scene
     from syba_ros.core.monitor import MonitorConfig, SurroundMonitor
 

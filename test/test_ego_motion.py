@@ -1,19 +1,22 @@
-"""Ego-motion classification by the camera-motion model (the default method): classes from
+"""
+Ego-motion classification by the camera-motion model (the default method).
+
+Ego-motion classification by the camera-motion model (the default method): classes from
 synthetic scenes with exact ground truth (helpers.py), streams (held frames, baselines,
-overlays, abrupt motion), configuration, and real KITTI pairs against their poses."""
+overlays, abrupt motion), configuration, and real KITTI pairs against their poses.
+"""
 import dataclasses
 import math
 
+from conftest import KITTI, kitti_frames
 import cv2
+from helpers import (Blob, driving, FRAME_NS, frozen, INTRINSICS, pair, route, scene_points, SIZE,
+                     stamped)
 import numpy as np
 import pytest
-
-from conftest import KITTI, kitti_frames
-from helpers import (FRAME_NS, INTRINSICS, SIZE, Blob, driving, frozen, pair, route,
-                     scene_points, stamped)
 from syba_ros.core import ego_motion
 from syba_ros.core.camera_motion import Intrinsics
-from syba_ros.core.ego_motion import (MOTIONS, EgoMotionClassifier, EgoMotionConfig, classify)
+from syba_ros.core.ego_motion import classify, EgoMotionClassifier, EgoMotionConfig, MOTIONS
 from syba_ros.core.field_estimator import MotionFieldEstimator
 from syba_ros.core.motion_field import MotionField
 
@@ -72,7 +75,7 @@ def test_a_still_camera_among_moving_blobs_is_stationary(seed):
 
 
 def overlay_stream(yaw_deg, n=36, overlay=300, seed=3):
-    """A drive with static overlay points in the bottom row, and the same without them."""
+    """Return a drive with static overlay points in the bottom row, and the same without them."""
     pairs = route(driving(n, yaw_deg=yaw_deg, seed=seed), 0.2, seed, overlay=overlay)
     with_overlay = [field for field, _ in pairs]
     without = [field.select(~truth.overlay) for field, truth in pairs]
@@ -223,7 +226,7 @@ def test_a_steady_stream_raises_no_abrupt_warning(seed):
 @pytest.mark.parametrize('seed', [7, 8])
 def test_a_step_in_yaw_rate_is_flagged_within_two_pairs(seed):
     """Yaw from 0 to 1.5 deg per pair (15 deg/s at 10 Hz) is flagged as a yaw-rate change."""
-    results = steady_then(dict(yaw_deg=1.5), seed)
+    results = steady_then({'yaw_deg': 1.5}, seed)
     assert not any(r.abrupt for r in results[:12])
     flagged = [r for r in results[12:14] if r.abrupt]
     assert flagged and 'yaw rate' in flagged[0].abrupt_reason
@@ -232,7 +235,7 @@ def test_a_step_in_yaw_rate_is_flagged_within_two_pairs(seed):
 @pytest.mark.parametrize('seed', [7, 8])
 def test_a_step_in_speed_is_flagged_within_two_pairs(seed):
     """The speed doubled (the same points expand twice as fast) is flagged as a speed change."""
-    results = steady_then(dict(speed_m=2.0), seed)
+    results = steady_then({'speed_m': 2.0}, seed)
     assert not any(r.abrupt for r in results[:12])
     flagged = [r for r in results[12:14] if r.abrupt]
     assert flagged and 'speed x' in flagged[0].abrupt_reason
@@ -289,12 +292,12 @@ def test_the_result_carries_the_model_and_the_table_1_view():
 
 def test_config_validation():
     """Bad model settings raise ValueError, naming the field; every field has a description."""
-    for bad in (dict(method='histogram'), dict(evidence_pairs=0), dict(min_z=0.5),
-                dict(foe_margin=-0.1), dict(min_turn_rate_deg_s=-1.0), dict(max_held_pairs=-1),
-                dict(assumed_frame_rate=0.0), dict(min_history=6, history_pairs=5),
-                dict(abrupt_sigmas=math.nan), dict(min_abrupt_expansion=-0.1),
-                dict(evidence_rows=0), dict(min_inliers=2), dict(bin_width_deg=7.0),
-                dict(evidence_pairs=2.0), dict(turn_dominance='1')):
+    for bad in ({'method': 'histogram'}, {'evidence_pairs': 0}, {'min_z': 0.5},
+                {'foe_margin': -0.1}, {'min_turn_rate_deg_s': -1.0}, {'max_held_pairs': -1},
+                {'assumed_frame_rate': 0.0}, {'min_history': 6, 'history_pairs': 5},
+                {'abrupt_sigmas': math.nan}, {'min_abrupt_expansion': -0.1},
+                {'evidence_rows': 0}, {'min_inliers': 2}, {'bin_width_deg': 7.0},
+                {'evidence_pairs': 2.0}, {'turn_dominance': '1'}):
         with pytest.raises(ValueError):
             dataclasses.replace(EgoMotionConfig(), **bad).validate()
         with pytest.raises(ValueError):

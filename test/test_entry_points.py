@@ -4,10 +4,10 @@ import signal
 import subprocess
 import threading
 
-import pytest
-
 from conftest import REPO
+import pytest
 from syba_ros import entry_points
+from syba_ros.ros.processes import module_command
 
 
 def test_every_console_script_is_a_guarded_entry_point():
@@ -17,7 +17,7 @@ def test_every_console_script_is_a_guarded_entry_point():
 
 @pytest.fixture
 def handlers():
-    """The test process's SIGINT/SIGTERM handlers and signal mask, put back afterwards."""
+    """Return the test process's SIGINT/SIGTERM handlers and signal mask, put back afterwards."""
     saved = {signum: signal.getsignal(signum) for signum in (signal.SIGINT, signal.SIGTERM)}
     mask = signal.pthread_sigmask(signal.SIG_BLOCK, [])
     yield saved, mask
@@ -28,10 +28,14 @@ def handlers():
 @pytest.mark.parametrize('signals', [[signal.SIGTERM], [signal.SIGINT, signal.SIGTERM]])
 def test_a_signal_while_loading_is_held_until_the_load_ends_then_stops_quietly(signals,
                                                                                handlers):
-    """The load runs to its end (a signal can land in a C extension's initialisation and
+    """
+    A signal while loading is held until the load ends then stops quietly.
+
+    The load runs to its end (a signal can land in a C extension's initialisation and
     turn into an ImportError); then the run ends with the interrupted code, the command's
     main never starts, and signals that follow are ignored while it stops (two at once used
-    to raise the second inside the handling of the first)."""
+    to raise the second inside the handling of the first).
+    """
     steps = []
 
     def load():
@@ -47,8 +51,12 @@ def test_a_signal_while_loading_is_held_until_the_load_ends_then_stops_quietly(s
 
 
 def test_a_signal_the_process_was_started_to_ignore_stays_ignored(handlers):
-    """A parent that ignores SIGINT for its child (a shell's `cmd &`): the signal stays pending
-    while held, and must not stop the command when it is let through."""
+    """
+    A signal the process was started to ignore stays ignored.
+
+    A parent that ignores SIGINT for its child (a shell's `cmd &`): the signal stays pending
+    while held, and must not stop the command when it is let through.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     def load():
@@ -68,7 +76,7 @@ def test_without_a_signal_the_command_runs_with_the_handlers_and_mask_it_had(han
 
 
 def test_module_command_refuses_an_unknown_command():
-    done = subprocess.run(entry_points.module_command('nonsense'), capture_output=True,
+    done = subprocess.run(module_command('nonsense'), capture_output=True,
                           text=True, timeout=30)
     assert done.returncode == 1
     assert done.stderr.strip().splitlines() == [

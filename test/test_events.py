@@ -3,7 +3,6 @@ from collections import Counter, deque
 
 import numpy as np
 import pytest
-
 from syba_ros.bench.monitor import synthetic
 from syba_ros.core.events import EventClassifier, EventConfig, lateral_offset, time_to_contact
 from syba_ros.core.tracking import Track, Tracker
@@ -25,12 +24,14 @@ def events_on_truth(event):
 
 
 @pytest.mark.parametrize('event', VEHICLE_EVENTS)
+@pytest.mark.slow
 def test_rules_give_the_scenario_event_only(event):
     votes = events_on_truth(event)
     assert set(votes) == {event}, votes
 
 
 @pytest.mark.parametrize('event', ['passing', 'changing_lane'])
+@pytest.mark.slow
 def test_pipeline_reports_the_scenario_event(event):
     _, tracked, _, right, owned, seen = synthetic(event, moving_camera=False)
     assert owned >= 1 and right == owned
@@ -52,10 +53,15 @@ def levels_on_truth(event, period_s):
     return levels, np.nanmin(ttcs)
 
 
+@pytest.mark.slow
 def test_only_a_vehicle_closing_in_ahead_is_an_error():
-    """The car slowing ahead at 20 Hz comes within 2 s; a car entering from behind has a box
+    """
+    Only a vehicle closing in ahead is an error.
+
+    The car slowing ahead at 20 Hz comes within 2 s; a car entering from behind has a box
     that grows faster still (more of it comes into view), but it is beside the ego vehicle,
-    not in its path: WARN."""
+    not in its path: WARN.
+    """
     ahead, ahead_ttc = levels_on_truth('slowing_ahead', 0.05)
     assert ahead_ttc < 2.0 and ahead['slowing_ahead', 'ERROR'] > 0
     behind, behind_ttc = levels_on_truth('approaching_from_behind', 0.05)
@@ -72,7 +78,7 @@ def test_lateral_offset_regions():
 
 
 def settled_classifier(track_id=1):
-    """An EventClassifier that has voted on a full window of the track's frames."""
+    """Return an EventClassifier that has voted on a full window of the track's frames."""
     classifier = EventClassifier()
     track = Track(track_id, (300, 200, 40, 40), 0, 1,
                   boxes=deque([(0, (300, 200, 40, 40)), (1, (300, 200, 40, 40))]))
@@ -98,11 +104,15 @@ def test_time_to_contact_and_level():
 @pytest.mark.parametrize('rate, event', [(0.007, 'passing'), (0.0, 'moving_vehicle'),
                                          (-0.007, 'moving_vehicle')])
 def test_a_side_lane_vehicle_receding_slowly_is_passing(rate, event):
-    """A car in the lane to the left (960x540, vanishing point (480, 270)) converging on the
+    """
+    A side lane vehicle receding slowly is passing.
+
+    A car in the lane to the left (960x540, vanishing point (480, 270)) converging on the
     vanishing point by 0.7 % a frame: it shrinks and rises too slowly to tell (0.7 %, 0.8 px
     a frame) but its bottom centre moves 3 px a frame along its lane, towards the vanishing
     point. Standing still in the image, or moving away from the vanishing point, it is not
-    passing."""
+    passing.
+    """
     vanishing, size = np.array([480.0, 270.0]), (960, 540)
     foot = np.array([120.0, 384.0])
     tracker, classifier, events = Tracker(), EventClassifier(), []
@@ -116,8 +126,12 @@ def test_a_side_lane_vehicle_receding_slowly_is_passing(rate, event):
 
 
 def test_a_side_lane_vehicle_sliding_sideways_is_not_passing():
-    """Its bottom centre nears the vanishing point too, but across its lane, not along it:
-    a slow cut-in, not a vehicle pulling ahead."""
+    """
+    A side lane vehicle sliding sideways is not passing.
+
+    Its bottom centre nears the vanishing point too, but across its lane, not along it:
+    a slow cut-in, not a vehicle pulling ahead.
+    """
     size = (960, 540)
     tracker, classifier, events = Tracker(), EventClassifier(), []
     for frame in range(12):
@@ -127,13 +141,13 @@ def test_a_side_lane_vehicle_sliding_sideways_is_not_passing():
 
 
 def track_of(boxes, track_id=1):
-    """A track whose history is these (x, y, w, h) boxes on frames 0, 1, ..."""
+    """Return a track whose history is these (x, y, w, h) boxes on frames 0, 1, ..."""
     history = deque(enumerate(boxes))
     return Track(track_id, boxes[-1], 0, len(boxes) - 1, hits=len(boxes), boxes=history)
 
 
 def foot_box(foot_x, foot_y, size):
-    """A square box standing on road point (foot_x, foot_y)."""
+    """Return a square box standing on road point (foot_x, foot_y)."""
     return (foot_x - size / 2, foot_y - size, size, size)
 
 
@@ -187,10 +201,14 @@ def test_error_only_below_ttc_error_s():
 
 
 def test_a_young_tracks_jitter_is_no_error():
-    """A car standing ahead in the ego lane whose box size alternates 0 / +6 % (detection
+    """
+    A young tracks jitter is no error.
+
+    A car standing ahead in the ego lane whose box size alternates 0 / +6 % (detection
     jitter, no motion): its first scale rates read under a second to contact, which used to
     raise slowing_ahead ERRORs on the second and fourth frame. A track needs a full window of
-    events before an ERROR; a car really closing in still gets one."""
+    events before an ERROR; a car really closing in still gets one.
+    """
     def box(scale, bottom=340.0, width=60.0, height=50.0):
         return (480.0 - width * scale / 2, bottom - height * scale, width * scale,
                 height * scale)
@@ -211,16 +229,20 @@ def test_a_young_tracks_jitter_is_no_error():
 
 
 def track_on_frames(frames, boxes, track_id=1):
-    """A track whose history is these (x, y, w, h) boxes on these frames of the stream."""
+    """Return a track whose history is these (x, y, w, h) boxes on these frames of the stream."""
     frames = list(frames)
     return Track(track_id, boxes[-1], frames[0], frames[-1], hits=len(boxes),
                  boxes=deque(zip(frames, boxes)))
 
 
 def test_a_side_lane_car_touching_the_bottom_edge_approaches_from_behind():
-    """approaching_from_behind also counts a box touching the bottom of the image (not its
+    """
+    A side lane car touching the bottom edge approaches from behind.
+
+    approaching_from_behind also counts a box touching the bottom of the image (not its
     side): a car in the right lane (o 1.16 -> 1.09 on the bottom row) whose inner edge moves
-    in 4 px a frame; lifted 20 px off the bottom it is clear of every border and is not."""
+    in 4 px a frame; lifted 20 px off the bottom it is clear of every border and is not.
+    """
     def boxes(bottom):
         return [(550.0 - 4 * k, bottom - 60.0, 60.0, 60.0) for k in range(5)]
 
@@ -232,10 +254,14 @@ def test_a_side_lane_car_touching_the_bottom_edge_approaches_from_behind():
 
 @pytest.mark.parametrize('case', ['bottom', 'side'])
 def test_changing_lane_needs_a_box_clear_of_the_image_border(case):
-    """A box whose |o| falls faster than min_lateral_rate is changing_lane only when it is
+    """
+    Changing lane needs a box clear of the image border.
+
+    A box whose |o| falls faster than min_lateral_rate is changing_lane only when it is
     clear of the image border; the same motion touching the bottom (or its own side) edge is
     judged by the later rules: in the ego lane, holding its size (moving_vehicle) or growing
-    (slowing_ahead)."""
+    (slowing_ahead).
+    """
     size = (640, 360)
     if case == 'bottom':  # o 0.8 -> 0.6 at the bottom row, constant size
         def boxes(bottom):
@@ -253,18 +279,18 @@ def test_changing_lane_needs_a_box_clear_of_the_image_border(case):
 
 
 def _growing(frames, rate):
-    """A square box in the ego lane growing ``rate`` a frame."""
+    """Return a square box in the ego lane growing ``rate`` a frame."""
     return [(320 - 20 * (1 + rate) ** f, 300 - 40 * (1 + rate) ** f, 40 * (1 + rate) ** f,
              40 * (1 + rate) ** f) for f in frames]
 
 
 def _sliding_in(frames, rate):
-    """A box on row 340 (lane half-width 199.1 px) whose offset falls ``rate`` a frame from 1.5."""
+    """Give a box on row 340 (lane half-width 199.1 px), its offset falling ``rate`` a frame."""
     return [(320 + (1.5 - rate * f) * 0.35 * 640 * 160 / 180 - 20, 300, 40, 40) for f in frames]
 
 
 def _entering(frames, speed):
-    """A left-lane box held by the left border whose inner edge moves in ``speed`` px a frame."""
+    """Give a left-lane box on the left border, its inner edge moving in ``speed`` px a frame."""
     return [(0.0, 240.0, 60.0 + speed * f, 60.0) for f in frames]
 
 
@@ -273,10 +299,14 @@ def _entering(frames, speed):
     (_sliding_in, 0.02, 'moving_vehicle'), (_sliding_in, 0.04, 'changing_lane'),
     (_entering, 0.8, 'moving_vehicle'), (_entering, 1.6, 'approaching_from_behind')])
 def test_event_rates_are_per_frame_of_the_stream_across_lost_frames(make, rate, event):
-    """The rules' rates are per frame of the stream, not per box: a track seen on every other
+    """
+    Event rates are per frame of the stream across lost frames.
+
+    The rules' rates are per frame of the stream, not per box: a track seen on every other
     frame (0, 2, ..., 8) moves twice as far between its boxes and gets the same event as one
     seen on every frame, on either side of min_scale_rate (0.01), min_lateral_rate (0.03) and
-    min_speed (1 px)."""
+    min_speed (1 px).
+    """
     every = EventClassifier().classify(track_on_frames(range(5), make(range(5), rate)),
                                        (640, 360))
     other = EventClassifier().classify(

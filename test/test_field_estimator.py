@@ -1,10 +1,10 @@
 import dataclasses
 
+from conftest import KITTI, kitti_frames, shifted
 import numpy as np
 import pytest
-
-from conftest import KITTI, kitti_frames, shifted
-from syba_ros.core.field_estimator import FieldConfig, Gray8, MotionFieldEstimator
+from syba_ros.core.field_estimator import FieldConfig, MotionFieldEstimator
+from syba_ros.core.images import Gray8
 
 # Measured on seqB_right_turn pairs 0-4 with the defaults: 97-99% within 1 px (Sampson).
 # The floor leaves room for platform differences in OpenCV's corner detector.
@@ -27,9 +27,13 @@ def test_known_shift_gives_equal_vectors(scene, dx, dy, orientation):
 
 
 def test_a_caller_may_refill_one_frame_buffer(scene):
-    """The estimator keeps its own copy of the frame the next pair polishes against: a
+    """
+    A caller may refill one frame buffer.
+
+    The estimator keeps its own copy of the frame the next pair polishes against: a
     capture loop refilling one array gives the same field as fresh arrays (it once polished
-    the new frame against itself and vetoed nearly every vector)."""
+    the new frame against itself and vetoed nearly every vector).
+    """
     moved = shifted(scene, 6, -2)
     fresh = MotionFieldEstimator()
     fresh.push(scene.copy())
@@ -51,7 +55,8 @@ def test_brute_force_and_radius_agree_on_small_motion(scene):
         estimator = MotionFieldEstimator(FieldConfig(search_radius=radius, refine=False))
         estimator.push(scene)
         fields.append(estimator.push(moved))
-    correct = [np.mean(np.abs(f.displacement - np.float32([4, -3])).max(axis=1) < 1) for f in fields]
+    correct = [np.mean(np.abs(f.displacement - np.float32([4, -3])).max(axis=1) < 1)
+               for f in fields]
     assert min(correct) > 0.9
 
 
@@ -59,8 +64,8 @@ def sampson(F, p0, p1):
     x0 = np.c_[p0, np.ones(len(p0))]
     x1 = np.c_[p1, np.ones(len(p1))]
     Fx0, Ftx1 = x0 @ F.T, x1 @ F
-    return np.abs(np.sum(x1 * Fx0, 1)) / np.sqrt(Fx0[:, 0] ** 2 + Fx0[:, 1] ** 2
-                                                   + Ftx1[:, 0] ** 2 + Ftx1[:, 1] ** 2)
+    norm = np.sqrt(Fx0[:, 0] ** 2 + Fx0[:, 1] ** 2 + Ftx1[:, 0] ** 2 + Ftx1[:, 1] ** 2)
+    return np.abs(np.sum(x1 * Fx0, 1)) / norm
 
 
 def fundamental(clip, a, b):
@@ -80,7 +85,8 @@ def test_real_kitti_pairs_are_mostly_correct():
     estimator.push(frames[0])
     for k in range(1, len(frames)):
         motion = estimator.push(frames[k])
-        d = sampson(fundamental('seqB_right_turn', k - 1, k), motion.prev_points, motion.cur_points)
+        d = sampson(fundamental('seqB_right_turn', k - 1, k), motion.prev_points,
+                    motion.cur_points)
         assert len(motion) >= 300
         assert np.mean(d < 1.0) > KITTI_CORRECT_FLOOR
 
@@ -95,8 +101,12 @@ def test_reset_and_size_change_start_over(scene):
 
 
 def test_a_frame_that_fails_is_not_kept(scene, monkeypatch):
-    """After a frame that raises (unreadable, or its pair failed), the next frame pairs with
-    the one before it: the feature matcher publishes that frame's stamp as the field's start."""
+    """
+    A frame that fails is not kept.
+
+    After a frame that raises (unreadable, or its pair failed), the next frame pairs with
+    the one before it: the feature matcher publishes that frame's stamp as the field's start.
+    """
     estimator = MotionFieldEstimator()
     estimator.push(scene)
     with pytest.raises(ValueError):
@@ -125,9 +135,13 @@ def test_colour_and_16bit_frames_are_accepted(scene):
 
 
 def test_a_16_bit_stream_keeps_one_scale_across_frames(scene):
-    """12-bit data in 16-bit frames is shifted by one stream-wide amount, not stretched per
+    """
+    A 16 bit stream keeps one scale across frames.
+
+    12-bit data in 16-bit frames is shifted by one stream-wide amount, not stretched per
     frame: its field equals the 8-bit field, also when a bright pixel in the second frame
-    widens the scale (the first frame is then brought onto it for the polish)."""
+    widens the scale (the first frame is then brought onto it for the polish).
+    """
     first, second = scene // 2, shifted(scene, 3, 0) // 2
     second[0, 0] = 255
     narrow, wide = MotionFieldEstimator(), MotionFieldEstimator()
@@ -145,9 +159,13 @@ def test_a_16_bit_stream_keeps_one_scale_across_frames(scene):
 
 
 def test_an_8_bit_frame_then_a_16_bit_frame_still_pair_up(scene):
-    """A stream that switches from mono8 to mono16 (same light, 257 x the values): the 8-bit
+    """
+    An 8 bit frame then a 16 bit frame still pair up.
+
+    A stream that switches from mono8 to mono16 (same light, 257 x the values): the 8-bit
     frame is full range on any scale and must not be shifted onto the 16-bit one (it would
-    turn black and the pair would lose its field)."""
+    turn black and the pair would lose its field).
+    """
     eight = MotionFieldEstimator()
     eight.push(scene)
     expected = eight.push(shifted(scene, 3, 0))
@@ -159,8 +177,8 @@ def test_an_8_bit_frame_then_a_16_bit_frame_still_pair_up(scene):
     np.testing.assert_array_equal(found.cur_points, expected.cur_points)
 
 
-@pytest.mark.parametrize('change', [dict(detector='surf'), dict(max_keypoints=0),
-                                    dict(refine_window=8), dict(search_radius=-5.0)])
+@pytest.mark.parametrize('change', [{'detector': 'surf'}, {'max_keypoints': 0},
+                                    {'refine_window': 8}, {'search_radius': -5.0}])
 def test_invalid_config_rejected_with_reason(change):
     with pytest.raises(ValueError, match=list(change)[0]):
         dataclasses.replace(FieldConfig(), **change).validate()
@@ -179,9 +197,13 @@ def test_stats_count_each_frames_keypoints(scene):
 
 
 def test_a_polished_point_that_does_not_track_back_is_dropped(scene):
-    """A blurred current frame: many polished points track back (Lucas-Kanade, one level, 20
+    """
+    A polished point that does not track back is dropped.
+
+    A blurred current frame: many polished points track back (Lucas-Kanade, one level, 20
     iterations, 0.01 px, 9 px window, from the previous point) off their previous point;
-    exactly those missing it by more than refine_max_backtrack are dropped."""
+    exactly those missing it by more than refine_max_backtrack are dropped.
+    """
     import cv2
     moved = cv2.GaussianBlur(shifted(scene, 3, 0), (0, 0), 1.5)
     fields = {}
@@ -192,7 +214,8 @@ def test_a_polished_point_that_does_not_track_back_is_dropped(scene):
     loose = fields[10.0]
     criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 20, 0.01)
     back, ok, _ = cv2.calcOpticalFlowPyrLK(
-        moved, scene, loose.cur_points.reshape(-1, 1, 2), loose.prev_points.reshape(-1, 1, 2).copy(),
+        moved, scene, loose.cur_points.reshape(-1, 1, 2),
+        loose.prev_points.reshape(-1, 1, 2).copy(),
         winSize=(9, 9), maxLevel=0, criteria=criteria, flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
     miss = np.hypot(*(back.reshape(-1, 2) - loose.prev_points).T)
     assert ((miss > 0.3) & (miss <= 3.0)).sum() > 20  # the veto has work to do here
@@ -218,9 +241,13 @@ def panning(scene, steps, step_px=3):
 
 @pytest.mark.parametrize('encode', [False, True], ids=['identical', 'jpeg_reencoded'])
 def test_a_repeated_frame_is_skipped_and_the_next_field_spans_both_frames(scene, encode):
-    """Frame 4 stuck on frame 3's image (the same pixels, or that image JPEG-encoded once more
+    """
+    A repeated frame is skipped and the next field spans both frames.
+
+    Frame 4 stuck on frame 3's image (the same pixels, or that image JPEG-encoded once more
     as a transcoder would): no field for it; the next field starts from frame 3, so its
-    vectors are two frames long (6 px), the others one (3 px)."""
+    vectors are two frames long (6 px), the others one (3 px).
+    """
     images = panning(scene, [0, 1, 2, 3, 3, 5, 6])
     if encode:
         images = [jpeg_round_trip(image) for image in images]
@@ -239,9 +266,13 @@ def test_a_repeated_frame_is_skipped_and_the_next_field_spans_both_frames(scene,
 
 @pytest.mark.parametrize('noise', [2.0, 0.0])
 def test_a_still_camera_s_frames_are_not_skipped_one_after_another(scene, noise):
-    """A still scene under sensor noise (or none: a synthetic still): every frame differs from
+    """
+    A still camera's frames are not skipped one after another.
+
+    A still scene under sensor noise (or none: a synthetic still): every frame differs from
     the last by noise alone, so none stands out from the stream's own differences and every
-    frame gets its field."""
+    frame gets its field.
+    """
     rng = np.random.default_rng(7)
     estimator = MotionFieldEstimator()
     outcomes = []
@@ -253,8 +284,12 @@ def test_a_still_camera_s_frames_are_not_skipped_one_after_another(scene, noise)
 
 
 def test_with_skip_repeated_off_every_frame_is_paired(scene):
-    """skip_repeated=False: the repeated frame gets its own field, of no motion, and the next
-    one moves two frames' worth from it."""
+    """
+    With skip repeated off every frame is paired.
+
+    skip_repeated=False: the repeated frame gets its own field, of no motion, and the next
+    one moves two frames' worth from it.
+    """
     estimator = MotionFieldEstimator(FieldConfig(skip_repeated=False))
     fields = [estimator.push(image) for image in panning(scene, [0, 1, 2, 3, 3, 5])]
     assert fields[0] is None and all(f is not None for f in fields[1:])
@@ -264,9 +299,13 @@ def test_with_skip_repeated_off_every_frame_is_paired(scene):
 
 
 def test_no_frame_is_judged_a_repeat_before_the_stream_has_a_typical_difference(scene):
-    """The first frames have no recent differences to stand out from: a repeat of frame 1 as
+    """
+    No frame is judged a repeat before the stream has a typical difference.
+
+    The first frames have no recent differences to stand out from: a repeat of frame 1 as
     frame 2 is paired (RepeatDetector.MIN_RECENT differences are needed); the same repeat
-    later, once three differences are known, is skipped."""
+    later, once three differences are known, is skipped.
+    """
     from syba_ros.core.field_estimator import RepeatDetector
 
     assert RepeatDetector.MIN_RECENT == 3
@@ -279,8 +318,12 @@ def test_no_frame_is_judged_a_repeat_before_the_stream_has_a_typical_difference(
 
 
 def test_a_reset_forgets_the_stream_s_differences(scene):
-    """After reset() (a stream restart) the detector starts over: a repeat right after it is
-    paired, as at a stream's start, where without the reset it is skipped."""
+    """
+    A reset forgets the stream's differences.
+
+    After reset() (a stream restart) the detector starts over: a repeat right after it is
+    paired, as at a stream's start, where without the reset it is skipped.
+    """
     images = panning(scene, [0, 1, 2, 3])
     for reset, expected in ((False, True), (True, False)):
         estimator = MotionFieldEstimator()

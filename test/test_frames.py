@@ -1,9 +1,10 @@
 """Frame sources (image folder, video, rosbag2): order, stamps, pixels and skipped inputs."""
 import cv2
+from helpers import write_image_bag
 import numpy as np
 import pytest
-
-from syba_ros.io.frames import InputError, open_frames
+from syba_ros.errors import InputError
+from syba_ros.io.frames import open_frames
 
 EPOCH_NS = 1317646046_000_000_000
 
@@ -14,7 +15,7 @@ def picture(k, height=32, width=40):
 
 
 def folder_of(tmp_path, names, broken=()):
-    """A folder with picture(k) as the k-th name; names in ``broken`` hold bytes, not an image."""
+    """Write picture(k) as the k-th name into a folder; the ``broken`` names hold no image."""
     folder = tmp_path / 'frames'
     folder.mkdir()
     for k, name in enumerate(names):
@@ -72,31 +73,6 @@ def test_a_video_stamps_its_frames_index_over_its_own_fps(tmp_path):
 
 # --- rosbag2 --------------------------------------------------------------------------------
 
-def write_image_bag(path, messages, compressed=False, encoding='mono8'):
-    """An mcap bag of one /camera topic; messages: (log time, header stamp, image or raw bytes)."""
-    from rosbags.rosbag2 import StoragePlugin, Writer
-    from rosbags.typesys import Stores, get_typestore
-
-    store = get_typestore(Stores.ROS2_JAZZY)
-    kind = 'sensor_msgs/msg/CompressedImage' if compressed else 'sensor_msgs/msg/Image'
-    Message, Header, Time = (store.types[t] for t in (kind, 'std_msgs/msg/Header',
-                                                      'builtin_interfaces/msg/Time'))
-    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-        connection = writer.add_connection('/camera', kind, typestore=store)
-        for log_ns, stamp, image in messages:
-            if isinstance(image, bytes):
-                writer.write(connection, log_ns, image)
-                continue
-            head = Header(Time(stamp // 10**9, stamp % 10**9), 'camera')
-            if compressed:
-                msg = Message(head, 'png', cv2.imencode('.png', image)[1].ravel())
-            else:
-                msg = Message(head, image.shape[0], image.shape[1], encoding, 0, image.shape[1],
-                              image.ravel())
-            writer.write(connection, log_ns, store.serialize_cdr(msg, kind))
-    return path
-
-
 @pytest.mark.parametrize('compressed', [False, True], ids=['Image', 'CompressedImage'])
 def test_bag_frames_carry_their_header_stamps_and_pixels(tmp_path, compressed):
     """Stamps are the messages' header stamps, not their log times or a position x period."""
@@ -148,12 +124,12 @@ def test_a_bag_with_several_image_topics_needs_one_picked(tmp_path):
     with pytest.raises(InputError, match=r'several image topics \(/left, /right\)'):
         open_frames(bag)
     with pytest.raises(InputError, match=r"no image topic '/centre' \(image topics: /left, "
-                                         r"/right\)"):
+                                         r'/right\)'):
         open_frames(bag, topic='/centre')
     assert open_frames(bag, topic='/right').topic == '/right'
     # launch picks its camera by the same rule (it took the first, even an empty one)
     from types import SimpleNamespace
-    from syba_ros.cli.launch import camera_choice
+    from syba_ros.ros.node_setup import camera_choice
 
     with pytest.raises(InputError, match=r'several image topics \(/left, /right\); pick one'):
         camera_choice(SimpleNamespace(bag=str(bag), topic=None, transport=None))
@@ -165,7 +141,7 @@ def test_an_os_error_reads_path_and_reason_with_both_paths_of_a_rename(tmp_path)
     """Not Python's "[Errno 2] No such file or directory: 'a' -> 'b'": both paths, then why."""
     import os
 
-    from syba_ros.io.frames import one_line
+    from syba_ros.errors import one_line
 
     with pytest.raises(OSError) as failed:
         os.replace(tmp_path / 'gone', tmp_path / 'target')

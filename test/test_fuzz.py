@@ -1,4 +1,5 @@
-"""Property-based fuzzing of every message decoder and of the core entry points.
+"""
+Property-based fuzzing of every message decoder and of the core entry points.
 
 Messages are duck-typed stand-ins (SimpleNamespace) with the field types rclpy and rosbags
 deliver but arbitrary values: random shapes, dtypes, encodings, steps, lengths, field layouts,
@@ -7,28 +8,29 @@ NaN/inf, corrupt and truncated JPEG/PNG. The only allowed failure is the documen
 Anything else (IndexError, OverflowError, TypeError, a crash) is a bug: the node would count it
 and carry on, but a library user of the decoding API would not. Budgets keep the file < 90 s.
 """
-import warnings
 from types import SimpleNamespace as Msg
+import warnings
 
 import cv2
+from hypothesis import given, HealthCheck, settings, strategies as st
+from hypothesis.extra import numpy as hnp
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
-from hypothesis.extra import numpy as hnp
-
+from syba_ros.conversions.diagnostics import EGO_MOTION_STATUS, EGO_MOTION_VALUES, WARNING_VALUES
+from syba_ros.conversions.field_cloud import cloud_to_motion_field, MOTION_FIELD_DTYPE
+from syba_ros.conversions.image import (COMPRESSED_FORMATS, compressed_to_array, IMAGE_ENCODINGS,
+                                        image_to_array, MIN_IMAGE_SIDE)
+from syba_ros.conversions.pointcloud import array_to_cloud, cloud_to_array, NUMPY_TO_POINTFIELD
 from syba_ros.core.depth import DepthConfig, estimate_depth
-from syba_ros.core.descriptor import DESCRIPTOR_LENGTH, describe
-from syba_ros.core.ego_motion import EgoMotionClassifier, EgoMotionConfig, classify
+from syba_ros.core.descriptor import describe, DESCRIPTOR_LENGTH
+from syba_ros.core.ego_motion import classify, EgoMotionClassifier, EgoMotionConfig
 from syba_ros.core.field_estimator import FieldConfig, MotionFieldEstimator
-from syba_ros.core.matcher import MatchConfig, match
+from syba_ros.core.matcher import match, MatchConfig
 from syba_ros.core.monitor import SurroundMonitor
 from syba_ros.core.motion_field import MotionField
-from syba_ros.ros import conversions
-from syba_ros.ros.conversions import (COMPRESSED_FORMATS, IMAGE_ENCODINGS, MOTION_FIELD_DTYPE,
-                                      MessageError, cloud_to_array, cloud_to_motion_field,
-                                      compressed_to_array, image_to_array)
-from syba_ros.ros.decoding import (DecodeError, decode_ego_motion, decode_motion_field,
-                                   decode_warnings)
+from syba_ros.errors import MessageError
+from syba_ros.ros.decoding import (decode_ego_motion, decode_motion_field, decode_warnings,
+                                   DecodeError)
 
 FAST = settings(max_examples=1000, deadline=None, suppress_health_check=list(HealthCheck))
 SLOW = settings(max_examples=150, deadline=None, suppress_health_check=list(HealthCheck))
@@ -38,7 +40,7 @@ pytestmark = pytest.mark.filterwarnings('ignore::RuntimeWarning')  # NaN casts a
 
 
 def survives(call, *args, **kwargs):
-    """The call's result, or None when it raised a documented error."""
+    """Return the call's result, or None when it raised a documented error."""
     try:
         with warnings.catch_warnings():
             warnings.simplefilter('ignore', RuntimeWarning)
@@ -58,7 +60,7 @@ any_float = st.floats(allow_nan=True, allow_infinity=True, width=32)
 @st.composite
 def images(draw):
     encoding = draw(st.sampled_from(list(IMAGE_ENCODINGS) + ['MONO8', 'bgr16', '32FC1', 'yuv422',
-                                                            '']) | text)
+                                                             '']) | text)
     height, width = draw(st.integers(-2, 70)), draw(st.integers(-2, 70))
     channels, dtype, _ = IMAGE_ENCODINGS.get(encoding.lower(), (1, np.uint8, None))
     row = max(width, 0) * channels * np.dtype(dtype).itemsize
@@ -73,12 +75,13 @@ def images(draw):
 
 @FAST
 @given(images())
+@pytest.mark.slow
 def test_image_to_array_returns_an_image_or_a_message_error(msg):
     image = survives(image_to_array, msg)
     if image is not None:
         assert image.shape[:2] == (msg.height, msg.width)
         assert image.ndim == 2 or image.shape[2] == 3
-        assert min(image.shape[:2]) >= conversions.MIN_IMAGE_SIDE
+        assert min(image.shape[:2]) >= MIN_IMAGE_SIDE
 
 
 # --- CompressedImage -------------------------------------------------------------------------
@@ -91,8 +94,8 @@ def _encoded(kind, shape, seed):
 @st.composite
 def compressed_images(draw):
     fmt = draw(st.sampled_from(list(COMPRESSED_FORMATS) + ['bgr8; jpeg compressed bgr8',
-                                                          'png; compressedDepth', 'tiff', '']
-                               ) | text)
+                                                           'png; compressedDepth', 'tiff', ''])
+               | text)
     kind = draw(st.sampled_from(['jpeg', 'png']))
     shape = draw(st.tuples(st.integers(1, 64), st.integers(1, 64))
                  .flatmap(lambda hw: st.sampled_from([hw, hw + (3,), hw + (4,)])))
@@ -112,24 +115,26 @@ def compressed_images(draw):
 
 @FAST
 @given(compressed_images())
+@pytest.mark.slow
 def test_compressed_to_array_returns_an_image_or_a_message_error(msg):
     image = survives(compressed_to_array, msg)
     if image is not None:
         assert image.ndim == 2 or image.shape[2] == 3
-        assert min(image.shape[:2]) >= conversions.MIN_IMAGE_SIDE
+        assert min(image.shape[:2]) >= MIN_IMAGE_SIDE
 
 
 # --- PointCloud2 -----------------------------------------------------------------------------
 
 point_field = st.builds(lambda name, offset, datatype, count: Msg(name=name, offset=offset,
-                                                                    datatype=datatype, count=count),
+                                                                  datatype=datatype,
+                                                                  count=count),
                         st.sampled_from(list(MOTION_FIELD_DTYPE.names) + ['z', '']) | text,
                         st.integers(-4, 40), st.integers(0, 9), st.sampled_from([1, 1, 1, 0, 2]))
 
 
 @st.composite
 def motion_field_layout(draw):
-    """The real layout (maybe with fields dropped or retyped), filled with any values."""
+    """Return the real layout (maybe with fields dropped or retyped), filled with any values."""
     names = [n for n in MOTION_FIELD_DTYPE.names if n in 'xyuv' and draw(st.integers(0, 9))
              or draw(st.booleans())]
     sizes = ['<u2', '<i2', '<i1', '<f8', '<f4']
@@ -152,8 +157,8 @@ def clouds(draw):
     if draw(st.booleans()):
         points = draw(motion_field_layout())
         fields = [Msg(name=n, offset=points.dtype.fields[n][1], count=1,
-                      datatype=conversions._NUMPY_TO_POINTFIELD[points.dtype.fields[n][0]
-                                                                 .newbyteorder('=')])
+                      datatype=NUMPY_TO_POINTFIELD[
+                          points.dtype.fields[n][0].newbyteorder('=')])
                   for n in points.dtype.names]
         step, width, data = points.dtype.itemsize, len(points), points.tobytes()
         damage = draw(st.sampled_from(['none', 'none', 'step', 'short', 'width']))
@@ -176,6 +181,7 @@ def clouds(draw):
 
 @FAST
 @given(clouds())
+@pytest.mark.slow
 def test_cloud_decoders_return_points_or_a_message_error(msg):
     points = survives(cloud_to_array, msg)
     if points is not None:
@@ -198,10 +204,10 @@ level = st.sampled_from([b'\x00', b'\x01', b'\x02', b'\x03', b'\x07']) | st.inte
 
 @st.composite
 def diagnostic_arrays(draw):
-    keys = list(conversions.EGO_MOTION_VALUES + conversions.WARNING_VALUES)
+    keys = list(EGO_MOTION_VALUES + WARNING_VALUES)
 
     def status():
-        name = draw(st.sampled_from([conversions.EGO_MOTION_STATUS, 'syba/vehicle/3',
+        name = draw(st.sampled_from([EGO_MOTION_STATUS, 'syba/vehicle/3',
                                      'syba/vehicle/', 'other']) | text)
         chosen = [k for k in keys if draw(st.integers(0, 5))] + draw(st.lists(text, max_size=2))
         values = [Msg(key=k, value=draw(number_text)) for k in chosen]
@@ -212,6 +218,7 @@ def diagnostic_arrays(draw):
 
 @FAST
 @given(diagnostic_arrays())
+@pytest.mark.slow
 def test_diagnostic_decoders_return_values_or_a_decode_error(msg):
     for decode in (decode_ego_motion, decode_warnings):
         try:
@@ -277,6 +284,7 @@ arrays = hnp.arrays(np.float64, hnp.array_shapes(min_dims=1, max_dims=2, max_sid
 
 @FAST
 @given(arrays, arrays, arrays, arrays)
+@pytest.mark.slow
 def test_motion_field_construction_checks_its_shapes(prev, cur, distance, gap):
     survives(MotionField, prev, cur, distance, gap)
     survives(MotionField.from_displacements, cur, prev, None, None, (10, 10))
@@ -294,6 +302,7 @@ def motion_fields(draw, finite=True):
 
 @FAST
 @given(motion_fields(finite=False), st.integers(1, 5))
+@pytest.mark.slow
 def test_classifiers_take_any_field(field, smoothing):
     result = survives(classify, field)
     if result is not None:
@@ -305,6 +314,7 @@ def test_classifiers_take_any_field(field, smoothing):
 
 @FAST
 @given(motion_fields(), st.sampled_from([None, 0.1, 0.0]))
+@pytest.mark.slow
 def test_estimate_depth_gives_classes_of_the_image_size(field, period):
     result = survives(estimate_depth, field, DepthConfig(), period_s=period)
     if result is not None:
@@ -313,6 +323,7 @@ def test_estimate_depth_gives_classes_of_the_image_size(field, period):
 
 @SLOW
 @given(frames, frames, motion_fields(), st.integers(0, 2**62))
+@pytest.mark.slow
 def test_surround_monitor_update_takes_any_pair(prev, image, field, stamp):
     monitor = SurroundMonitor()
     for offset in (0, 100_000_000):
@@ -322,9 +333,9 @@ def test_surround_monitor_update_takes_any_pair(prev, image, field, stamp):
 # --- bugs the fuzzing found, kept as regression tests ---------------------------------------
 
 def _ego_status_array(**overrides):
-    values = {key: '1' for key in conversions.EGO_MOTION_VALUES} | overrides
+    values = dict.fromkeys(EGO_MOTION_VALUES, '1') | overrides
     return Msg(header=Msg(stamp=Msg(sec=1, nanosec=0), frame_id=''), status=[
-        Msg(level=b'\x00', name=conversions.EGO_MOTION_STATUS, message='pan_left',
+        Msg(level=b'\x00', name=EGO_MOTION_STATUS, message='pan_left',
             hardware_id='', values=[Msg(key=k, value=v) for k, v in values.items()])])
 
 
@@ -339,7 +350,7 @@ def test_cloud_image_size_must_be_a_plausible_size(width):
     dtype = np.dtype([(n, '<f4') for n in ('x', 'y', 'u', 'v', 'image_width', 'image_height')])
     points = np.zeros(3, dtype)
     points['image_width'], points['image_height'] = width, 100
-    msg = conversions.array_to_cloud(points)
+    msg = array_to_cloud(points)
     with pytest.raises(MessageError):
         cloud_to_motion_field(msg)
 
@@ -347,8 +358,12 @@ def test_cloud_image_size_must_be_a_plausible_size(width):
 @pytest.mark.parametrize('width, height, accepted', [(7680, 4320, True), (16384, 16384, False),
                                                      (16384, 2026, False), (16384, 2025, True)])
 def test_a_claimed_image_size_is_at_most_8k_uhd_of_pixels(width, height, accepted):
-    """One 36-byte point claiming 16384 x 16384 px made ego_motion build a 268 MB depth image
-    (over 1 GB at its peak, 5 s); a camera image that large is refused the same way."""
+    """
+    A claimed image size is at most 8k uhd of pixels.
+
+    One 36-byte point claiming 16384 x 16384 px made ego_motion build a 268 MB depth image
+    (over 1 GB at its peak, 5 s); a camera image that large is refused the same way.
+    """
     from types import SimpleNamespace
 
     dtype = np.dtype([(n, '<f4') for n in ('x', 'y', 'u', 'v', 'image_width', 'image_height')])
@@ -357,15 +372,14 @@ def test_a_claimed_image_size_is_at_most_8k_uhd_of_pixels(width, height, accepte
     image = SimpleNamespace(encoding='mono8', width=width, height=height, step=width,
                             is_bigendian=False, data=b'')
     if accepted:
-        assert cloud_to_motion_field(conversions.array_to_cloud(points)).image_size == (width,
-                                                                                        height)
+        assert cloud_to_motion_field(array_to_cloud(points)).image_size == (width, height)
         with pytest.raises(MessageError, match='bytes'):  # past the size check: the data
-            conversions.image_to_array(image)
+            image_to_array(image)
     else:
         with pytest.raises(MessageError, match='pixels'):
-            cloud_to_motion_field(conversions.array_to_cloud(points))
+            cloud_to_motion_field(array_to_cloud(points))
         with pytest.raises(MessageError, match='pixels'):
-            conversions.image_to_array(image)
+            image_to_array(image)
 
 
 @pytest.mark.parametrize('shape, dtype', [((0, 0), np.uint8), ((0, 5, 3), np.uint8),

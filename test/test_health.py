@@ -2,20 +2,43 @@
 import math
 import subprocess
 import sys
-from collections import Counter
 
+from helpers import Listener
 import pytest
-
-from syba_ros.ros.health import HealthConfig, health_status
-from test_ros_graph import Listener, ros_env  # noqa: F401 (the private-domain fixture)
+from syba_ros.ros.counts import NodeCounts
+from syba_ros.ros.health import health_status, HealthConfig
 
 CONFIG = HealthConfig()  # stale after 3 s, load 0.9, ERROR above half rejected
 
 
+def node_counts(labelled) -> NodeCounts:
+    """Make NodeCounts from the labels of its summary line: {'skipped image': 2, 'fields': 8}."""
+    counts = NodeCounts()
+    for label, n in (labelled or {}).items():
+        kind = next((kind for kind, prefix in NodeCounts.LABELS.items()
+                     if prefix and label.startswith(prefix)), 'handled')
+        getattr(counts, kind)[label[len(NodeCounts.LABELS[kind]):]] += n
+    return counts
+
+
 def status(durations=(0.01,) * 10, since=0.05, window=None, total=None, window_s=1.0):
-    window = Counter(window or {})
+    window = node_counts(window)
     return health_status(window_s, list(durations), since, window,
-                         Counter(total) if total is not None else window, CONFIG)
+                         node_counts(total) if total is not None else window, CONFIG)
+
+
+def test_node_counts_summary_and_window():
+    counts = node_counts({'skipped image': 2, 'fields': 8, 'restart stamp_jump': 1})
+    earlier = counts.copy()
+    counts.dropped['image_missing'] += 1
+    counts.handled['fields'] += 2
+    counts.callback_errors += 1
+    assert counts.summary() == ('callback errors: 1, dropped image_missing: 1, fields: 10, '
+                                'restart stamp_jump: 1, skipped image: 2')
+    window = counts.since(earlier)
+    assert window.summary() == 'callback errors: 1, dropped image_missing: 1, fields: 2'
+    assert earlier.summary() == 'fields: 8, restart stamp_jump: 1, skipped image: 2'
+    assert NodeCounts().summary() == ''
 
 
 def test_steady_input_fast_processing_is_ok_with_its_figures():
@@ -62,8 +85,12 @@ def test_drops_warn_and_restarts_are_only_counted():
 
 
 def test_skipped_repeated_frames_are_neither_rejections_nor_drops():
-    """The matcher's 'repeated frames' (frame-rate conversion, a frame every 5th) are good
-    input it need not pair: a stream of them stays OK, with nothing rejected or dropped."""
+    """
+    Skipped repeated frames are neither rejections nor drops.
+
+    The matcher's 'repeated frames' (frame-rate conversion, a frame every 5th) are good
+    input it need not pair: a stream of them stays OK, with nothing rejected or dropped.
+    """
     result = status(window={'repeated frames': 2, 'fields': 8},
                     total={'repeated frames': 40, 'fields': 160})
     assert (result.level, result.message) == ('OK', 'ok')
@@ -72,8 +99,12 @@ def test_skipped_repeated_frames_are_neither_rejections_nor_drops():
 
 
 def test_a_stream_that_restarts_at_most_frames_warns():
-    """A 1 Hz camera against max_stamp_jump 0.5 s, or frames all stamped 0: every frame
-    starts the stream over and nothing comes out, which must not read as ok."""
+    """
+    A stream that restarts at most frames warns.
+
+    A 1 Hz camera against max_stamp_jump 0.5 s, or frames all stamped 0: every frame
+    starts the stream over and nothing comes out, which must not read as ok.
+    """
     slow = status(durations=[0.01], window={'restart stamp_jump': 1})
     assert slow.level == 'WARN'
     assert slow.message == ('1 restarts in 1 messages (stamp_jump 1): the history starts over '
@@ -98,6 +129,7 @@ def test_config_ranges_are_checked():
 
 # --- a node's report over DDS ----------------------------------------------------------------
 
+@pytest.mark.graph
 def test_a_node_publishes_its_health_on_diagnostics(ros_env):
     from diagnostic_msgs.msg import DiagnosticArray
 
@@ -125,15 +157,19 @@ def test_a_node_publishes_its_health_on_diagnostics(ros_env):
 
 
 def test_a_bad_message_on_another_topic_is_logged_within_the_throttle():
-    """The skip line is throttled per input: a bad cloud a second after a bad image is
-    logged too (rclpy's throttle per call site kept it quiet); a second bad image is not."""
+    """
+    A bad message on another topic is logged within the throttle.
+
+    The skip line is throttled per input: a bad cloud a second after a bad image is
+    logged too (rclpy's throttle per call site kept it quiet); a second bad image is not.
+    """
     from types import SimpleNamespace
-    from syba_ros.ros.runner import MessageGuard
+    from syba_ros.ros.guard import MessageGuard
 
     lines = []
     node = SimpleNamespace(context=SimpleNamespace(ok=lambda: True),
                            get_logger=lambda: SimpleNamespace(warning=lines.append))
-    counts = Counter()
+    counts = NodeCounts()
     guard = MessageGuard(node, counts, SimpleNamespace(record=lambda seconds: None))
 
     def bad(msg):
@@ -141,6 +177,6 @@ def test_a_bad_message_on_another_topic_is_logged_within_the_throttle():
 
     on_image, on_field = guard.wrap(bad, 'image'), guard.wrap(bad, 'motion_field')
     on_image(1), on_image(2), on_field(3)
-    assert counts == {'skipped image': 2, 'skipped motion_field': 1}
+    assert counts.rejected == {'image': 2, 'motion_field': 1}
     assert lines == ['image: skipped a message (ValueError: bad 1); 1 skipped so far',
                      'motion_field: skipped a message (ValueError: bad 3); 1 skipped so far']

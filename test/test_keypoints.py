@@ -1,12 +1,11 @@
 import subprocess
 import sys
 
+from conftest import REPO
 import cv2
 import numpy as np
 import pytest
-
-from conftest import REPO
-from syba_ros.core.keypoints import KeypointConfig, bucket, detect, local_maxima
+from syba_ros.core.keypoints import bucket, detect, KeypointConfig, local_maxima
 
 
 def textured(height, width, seed=0):
@@ -19,8 +18,12 @@ def textured(height, width, seed=0):
 @pytest.mark.parametrize('harris', [True, False])
 @pytest.mark.parametrize('side', [3, 7])
 def test_banded_maxima_are_the_whole_image_maxima(height, harris, side):
-    """Bands of rows with context give the maxima of OpenCV's whole-image response (the
-    responses up to float rounding)."""
+    """
+    Banded maxima are the whole image maxima.
+
+    Bands of rows with context give the maxima of OpenCV's whole-image response (the
+    responses up to float rounding).
+    """
     image = textured(height, 300, seed=height)
     whole = cv2.cornerHarris(image, 3, 3, 0.04) if harris else cv2.cornerMinEigenVal(image, 3, 3)
     square_max = cv2.dilate(whole, np.ones((side, side), np.uint8))
@@ -33,9 +36,13 @@ def test_banded_maxima_are_the_whole_image_maxima(height, harris, side):
 
 @pytest.mark.parametrize('detector', ['harris', 'gftt'])
 def test_a_wanted_window_changes_no_response(detector):
-    """OpenCV's response depends in its last bit on where its band starts, so the bands keep
+    """
+    A wanted window changes no response.
+
+    OpenCV's response depends in its last bit on where its band starts, so the bands keep
     their grid whatever the window: the window's maxima are exactly the whole run's there
-    (ties included; this image has many)."""
+    (ties included; this image has many).
+    """
     rng = np.random.default_rng(72)
     image = (rng.integers(0, 2, (289, 341)) * 255).astype(np.uint8)
     harris = detector == 'harris'
@@ -51,8 +58,12 @@ def test_a_wanted_window_changes_no_response(detector):
 
 @pytest.mark.parametrize('detector', ['akaze', 'sift'])
 def test_scale_space_detectors_skip_images_no_region_fits(detector):
-    """OpenCV's AKAZE corrupts the heap on a one-row image (the process aborts), so images
-    smaller than the 30x30 region give no points; run apart, so a crash fails only this test."""
+    """
+    Scale space detectors skip images no region fits.
+
+    OpenCV's AKAZE corrupts the heap on a one-row image (the process aborts), so images
+    smaller than the 30x30 region give no points; run apart, so a crash fails only this test.
+    """
     code = ('import numpy as np\n'
             'from syba_ros.core.keypoints import KeypointConfig, detect\n'
             'for shape in [(1, 758), (1, 40), (29, 400), (400, 29)]:\n'
@@ -67,8 +78,12 @@ def test_scale_space_detectors_skip_images_no_region_fits(detector):
 
 
 def whole_image_corners(image, side=3, quality=0.001):
-    """The definition: local maxima of the whole image's Harris response over a side x side
-    square, positive and above quality x the strongest of them, in row-major order."""
+    """
+    Find the corners by the definition, over the whole image at once.
+
+    The definition: local maxima of the whole image's Harris response over a side x side
+    square, positive and above quality x the strongest of them, in row-major order.
+    """
     whole = cv2.cornerHarris(image, 3, 3, 0.04)
     maxima = np.argwhere((whole >= cv2.dilate(whole, np.ones((side, side), np.uint8)))
                          & (whole > 0))[:, ::-1]
@@ -78,8 +93,12 @@ def whole_image_corners(image, side=3, quality=0.001):
 
 
 def reference_bucket(points, responses, image_shape, rows, cols, max_count):
-    """Bucketing as its docstring says, one cell at a time: each cell keeps its strongest
-    max_count // cells (at least 1), the strongest points left anywhere fill the rest."""
+    """
+    Bucket as the docstring of bucket says, one cell at a time.
+
+    Bucketing as its docstring says, one cell at a time: each cell keeps its strongest
+    max_count // cells (at least 1), the strongest points left anywhere fill the rest.
+    """
     if len(points) <= max_count:
         return list(range(len(points)))
     height, width = image_shape[:2]
@@ -88,7 +107,10 @@ def reference_bucket(points, responses, image_shape, rows, cols, max_count):
     for i, (x, y) in enumerate(points):
         cell = (min(int(y * rows / height), rows - 1), min(int(x * cols / width), cols - 1))
         cells.setdefault(cell, []).append(i)
-    strongest_first = lambda indices: sorted(indices, key=lambda i: (-responses[i], i))
+
+    def strongest_first(indices):
+        return sorted(indices, key=lambda i: (-responses[i], i))
+
     kept = [i for members in cells.values() for i in strongest_first(members)[:quota]]
     kept = strongest_first(kept)[:max_count]  # more cells than max_count: their best winners
     rest = strongest_first(set(range(len(points))) - set(kept))
@@ -98,8 +120,12 @@ def reference_bucket(points, responses, image_shape, rows, cols, max_count):
 @pytest.mark.parametrize('rows, cols, max_count', [(4, 8, 150), (4, 8, 10), (64, 64, 1000),
                                                    (16, 16, 255)])
 def test_bucketing_keeps_the_strongest_of_each_cell_and_covers_the_image(rows, cols, max_count):
-    """Also with more cells than max_count: then the strongest cell winners, one per cell,
-    over the whole image (cutting the winners in cell order once kept only the top rows)."""
+    """
+    Bucketing keeps the strongest of each cell and covers the image.
+
+    Also with more cells than max_count: then the strongest cell winners, one per cell,
+    over the whole image (cutting the winners in cell order once kept only the top rows).
+    """
     rng = np.random.default_rng(rows * cols + max_count)
     points = rng.uniform(0, [1000, 400], (5000, 2)).astype(np.float32)
     responses = rng.uniform(0, 1, 5000).astype(np.float32)
@@ -124,9 +150,13 @@ def test_corners_are_local_maxima_above_the_floor_and_capped():
 
 
 def test_a_corner_exactly_at_the_floor_is_dropped():
-    """The floor is strict: a block of half the contrast has corners of exactly 1/16 the
+    """
+    A corner exactly at the floor is dropped.
+
+    The floor is strict: a block of half the contrast has corners of exactly 1/16 the
     Harris response (gradients halve, the response is their fourth power), so quality 1/16
-    keeps only the brighter block's corners."""
+    keeps only the brighter block's corners.
+    """
     image = np.zeros((64, 96), np.uint8)
     image[10:22, 10:22] = 64
     image[34:46, 60:72] = 128
@@ -164,8 +194,12 @@ def kept_responses(points, responses, max_count):
 
 
 def test_each_cell_keeps_its_strongest_points_up_to_its_quota():
-    """8 points on 4 cells: a quota of 2 per cell, each cell's 2 strongest, however strong
-    the other cells' points are (points near the cell edges land in their own cell)."""
+    """
+    Each cell keeps its strongest points up to its quota.
+
+    8 points on 4 cells: a quota of 2 per cell, each cell's 2 strongest, however strong
+    the other cells' points are (points near the cell edges land in their own cell).
+    """
     points, responses = hand_made(
         [(10, 10, 100), (40, 20, 99), (20, 40, 98), (90, 45, 97), (95, 5, 96),  # top left
          (105, 10, 10), (110, 40, 9), (115, 20, 8),                            # top right
@@ -175,8 +209,12 @@ def test_each_cell_keeps_its_strongest_points_up_to_its_quota():
 
 
 def test_quota_a_sparse_cell_leaves_goes_to_the_strongest_points_left():
-    """Quota 2 per cell, but one cell has a single point and one none: the 3 unused places
-    go to the strongest points beyond their cells' quotas."""
+    """
+    Quota a sparse cell leaves goes to the strongest points left.
+
+    Quota 2 per cell, but one cell has a single point and one none: the 3 unused places
+    go to the strongest points beyond their cells' quotas.
+    """
     points, responses = hand_made(
         [(10, 10, 100), (40, 20, 99), (20, 40, 98), (90, 45, 97), (95, 5, 96), (60, 30, 95),
          (105, 10, 10), (110, 40, 9), (115, 20, 8),
@@ -187,10 +225,14 @@ def test_quota_a_sparse_cell_leaves_goes_to_the_strongest_points_left():
 @pytest.mark.parametrize('detector, min_distance', [('harris', 3), ('gftt', 3), ('harris', 7)])
 @pytest.mark.parametrize('quality', [1e-6, 0.05])
 def test_a_border_skips_the_edges_but_finds_the_same_corners_inside(detector, min_distance,
-                                                                     quality):
-    """With a border the response is computed only inside (plus its context): the corners are
+                                                                    quality):
+    """
+    A border skips the edges but finds the same corners inside.
+
+    With a border the response is computed only inside (plus its context): the corners are
     the whole image's maxima there, and the floor follows the strongest corner inside, so a
-    bright corner in the border (here the top-left block) does not raise it."""
+    bright corner in the border (here the top-left block) does not raise it.
+    """
     image = textured(150, 260, seed=5)
     image[:14, :14] = 255  # its corner lies in the computed context, outside the wanted area
     config = KeypointConfig(detector=detector, min_distance=min_distance, quality=quality,

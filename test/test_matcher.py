@@ -1,7 +1,6 @@
 import numpy as np
 import pytest
-
-from syba_ros.core.matcher import MAX_DISTANCE, MatchConfig, match, radius_mask
+from syba_ros.core.matcher import match, MatchConfig, MAX_DISTANCE, radius_mask
 
 
 def reference_match(prev_desc, cur_desc, prev_points=None, cur_points=None, radius=0.0):
@@ -111,15 +110,17 @@ def test_gap_and_ratio_thresholds_trade_matches_for_precision():
 
 
 def test_empty_inputs_give_no_matches():
-    assert len(match(np.zeros((0, 324), np.uint8), random_descriptors(5, 0), config=BRUTE_FORCE)) == 0
+    assert len(match(np.zeros((0, 324), np.uint8), random_descriptors(5, 0),
+                     config=BRUTE_FORCE)) == 0
 
 
 def test_radius_needs_points():
     with pytest.raises(ValueError):
-        match(random_descriptors(3, 0), random_descriptors(3, 1), config=MatchConfig(search_radius=5))
+        match(random_descriptors(3, 0), random_descriptors(3, 1),
+              config=MatchConfig(search_radius=5))
 
 
-@pytest.mark.parametrize('bad', [dict(search_radius=-1.0), dict(min_gap=-1), dict(max_ratio=0.0)])
+@pytest.mark.parametrize('bad', [{'search_radius': -1.0}, {'min_gap': -1}, {'max_ratio': 0.0}])
 def test_config_rejects(bad):
     with pytest.raises(ValueError):
         MatchConfig(**bad).validate()
@@ -163,8 +164,12 @@ def test_points_must_match_the_descriptors():
 @pytest.mark.parametrize('bad', [np.nan, np.inf, -1e20, 2.0 ** 31, 1e39])
 @pytest.mark.filterwarnings('error')  # 1e39 overflowed in the float32 cast before the check
 def test_a_radius_search_refuses_positions_it_cannot_place(bad):
-    """Far past 1e18 px the strips' limits round onto the point itself (a point matched
-    nothing the mask admitted), and NaN warned in a cast: both are refused with a reason."""
+    """
+    A radius search refuses positions it cannot place.
+
+    Far past 1e18 px the strips' limits round onto the point itself (a point matched
+    nothing the mask admitted), and NaN warned in a cast: both are refused with a reason.
+    """
     prev, cur = random_descriptors(3, 1), random_descriptors(3, 2)
     points = np.zeros((3, 2))
     points[1, 0] = bad
@@ -176,8 +181,12 @@ def test_a_radius_search_refuses_positions_it_cannot_place(bad):
 @pytest.mark.parametrize('radius', [5.0, 30.0, 64.0, 100.0])
 @pytest.mark.parametrize('sort_by_x', [True, False])
 def test_many_ties_still_equal_the_reference(radius, sort_by_x):
-    """Descriptors drawn from a few prototypes tie often: ties, the search-back bound and the
-    slice path (points sorted by x, as the estimator keeps them) must all follow the definition."""
+    """
+    Many ties still equal the reference.
+
+    Descriptors drawn from a few prototypes tie often: ties, the search-back bound and the
+    slice path (points sorted by x, as the estimator keeps them) must all follow the definition.
+    """
     rng = np.random.default_rng(int(radius) + sort_by_x)
     prototypes = rng.integers(0, 3, (5, 324), dtype=np.uint8)
     prev, cur = prototypes[rng.integers(0, 5, 40)], prototypes[rng.integers(0, 5, 45)]
@@ -192,9 +201,13 @@ def test_many_ties_still_equal_the_reference(radius, sort_by_x):
 
 @pytest.mark.parametrize('blocker_first', [True, False])
 def test_a_point_that_chose_another_still_blocks_through_its_second_best(blocker_first):
-    """The search back skips only points whose second-best is beyond the chooser's distance:
+    """
+    A point that chose another still blocks through its second best.
+
+    The search back skips only points whose second-best is beyond the chooser's distance:
     A (all 0) chooses X (all 0) but is as close to J (all 1) as J's chooser B (all 2) is, so
-    whichever of A and B has the lower index takes J in the search back."""
+    whichever of A and B has the lower index takes J in the search back.
+    """
     a, b = np.zeros(324, np.uint8), np.full(324, 2, np.uint8)
     prev = np.vstack([a, b] if blocker_first else [b, a])
     cur = np.vstack([np.zeros(324, np.uint8), np.ones(324, np.uint8)])
@@ -207,8 +220,12 @@ def test_a_point_that_chose_another_still_blocks_through_its_second_best(blocker
 
 @pytest.mark.parametrize('radius', [100.00000001, 99.99999999, 64.0000001, 80.0])
 def test_a_radius_not_exact_in_float32_keeps_every_pair_the_mask_admits(radius):
-    """Strips are assigned in float64 and their limits carry a hair of slack, so a pair the
-    radius admits is never lost at a strip edge (it was, with a float32 division)."""
+    """
+    A radius not exact in float32 keeps every pair the mask admits.
+
+    Strips are assigned in float64 and their limits carry a hair of slack, so a pair the
+    radius admits is never lost at a strip edge (it was, with a float32 division).
+    """
     descriptor = np.zeros((1, 324), np.uint8)
     for x in (2 * radius, 2 * max(radius, 64.0), 200.0):
         prev_points, cur_points = np.float32([[x, 0.0]]), np.float32([[x - radius, 0.0]])
@@ -219,8 +236,12 @@ def test_a_radius_not_exact_in_float32_keeps_every_pair_the_mask_admits(radius):
 
 
 def test_a_pair_the_float32_mask_admits_at_a_strip_edge_is_kept():
-    """63.99999999 px is 64 in float32, so the mask admits points 64 px apart: the strips'
-    float64 limits (e.g. 128 - 63.99999999 > 64) must not cut such a pair off, either way."""
+    """
+    A pair the float32 mask admits at a strip edge is kept.
+
+    63.99999999 px is 64 in float32, so the mask admits points 64 px apart: the strips'
+    float64 limits (e.g. 128 - 63.99999999 > 64) must not cut such a pair off, either way.
+    """
     radius = 63.99999999
     descriptor = np.zeros((1, 324), np.uint8)
     for a, b in ((128.0, 64.0), (np.nextafter(np.float32(64), np.float32(0)), 128.0)):

@@ -1,5 +1,9 @@
-"""The surround monitor's moving-camera cues against the camera-motion model, and the
-persistence before a warning, on synthetic road scenes with exact geometry (sim.scene)."""
+"""
+Test the surround monitor's moving-camera cues and the persistence before a warning.
+
+The cues are judged against the camera-motion model on synthetic road scenes with exact
+geometry (sim.scene).
+"""
 import numpy as np
 import pytest
 
@@ -13,8 +17,12 @@ FRAMES = 40
 
 
 def tracked_share(x, z, config=None, frames=FRAMES):
-    """Share of the frames showing the vehicle (driving x, z relative to the moving camera) in
-    which a reported box matches it (IoU >= 0.5), and the reported boxes off it (IoU < 0.1)."""
+    """
+    Return the share of frames where a reported box matches the vehicle, and boxes off it.
+
+    The vehicle drives at x, z relative to the moving camera; a match is IoU >= 0.5 in the
+    frames that show it, a box off it IoU < 0.1.
+    """
     trajectory = Trajectory('moving_vehicle', np.asarray(x, float), np.asarray(z, float))
     scene = Scene('passing', frames=frames, trajectory=trajectory)
     shown = hit = false = 0
@@ -29,22 +37,33 @@ def tracked_share(x, z, config=None, frames=FRAMES):
     return hit / shown, false
 
 
+@pytest.mark.slow
 def test_a_car_alongside_at_the_ego_speed_is_found():
-    """A car in the left lane keeping the ego speed does not move in the image, where the road
+    """
+    A car alongside at the ego speed is found.
+
+    A car in the left lane keeping the ego speed does not move in the image, where the road
     beside it expands: slower than the road under it, so found in most frames (the paper's
-    assumption 3 would call it background)."""
+    assumption 3 would call it background).
+    """
     for z_rear in (4.0, 10.0):
         share, false = tracked_share(np.full(FRAMES, -LANE_WIDTH), np.full(FRAMES, z_rear))
         assert share >= 0.6 and false <= 2, (z_rear, share, false)
 
 
+@pytest.mark.slow
 def test_a_car_crossing_ahead_is_found_by_its_epipolar_residual():
-    """A car crossing the road 15 m ahead moves across the lines through the focus of
-    expansion: found in nearly every frame."""
+    """
+    A car crossing ahead is found by its epipolar residual.
+
+    A car crossing the road 15 m ahead moves across the lines through the focus of
+    expansion: found in nearly every frame.
+    """
     share, false = tracked_share(np.linspace(-8.0, 8.0, FRAMES), np.full(FRAMES, 15.0))
     assert share >= 0.9 and false <= 2
 
 
+@pytest.mark.slow
 def test_the_empty_road_under_forward_motion_flags_nothing():
     """The lane dashes and the road texture under forward motion: no reported box at all."""
     scene = Scene('empty', frames=FRAMES)
@@ -53,10 +72,15 @@ def test_the_empty_road_under_forward_motion_flags_nothing():
     assert reported == 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('wait_s', [0.0, 0.2, 0.6])
 def test_warn_after_s_delays_the_first_warning_by_that_time_and_no_more(wait_s):
-    """At 25 Hz, a track seen continuously warns first once it has been seen wait_s: on the
-    first frame whose age (frames since its birth) times 40 ms reaches it."""
+    """
+    Warn after's delays the first warning by that time and no more.
+
+    At 25 Hz, a track seen continuously warns first once it has been seen wait_s: on the
+    first frame whose age (frames since its birth) times 40 ms reaches it.
+    """
     period_s = 1 / 25.0
     first_age = {}
     for _, result, _ in run_pairs(Scene('passing', frames=FRAMES),
@@ -70,8 +94,12 @@ def test_warn_after_s_delays_the_first_warning_by_that_time_and_no_more(wait_s):
 
 
 def test_rear_end_replays_have_the_protocols_geometry():
-    """The lead starts start_ttc_s from contact (stationary, slower), 40 m ahead braking after
-    1 s, or 30 m ahead at the ego speed (never closing); all end at the bonnet gap."""
+    """
+    Rear end replays have the protocols geometry.
+
+    The lead starts start_ttc_s from contact (stationary, slower), 40 m ahead braking after
+    1 s, or 30 m ahead at the ego speed (never closing); all end at the bonnet gap.
+    """
     stationary = rear_end('stationary', 72.0, fps=25.0)
     assert stationary.trajectory.z_rear[0] == pytest.approx(20.0 * 5.0)
     np.testing.assert_allclose(np.diff(stationary.trajectory.z_rear), -20.0 / 25.0)
@@ -91,8 +119,12 @@ def test_rear_end_replays_have_the_protocols_geometry():
 @pytest.mark.parametrize('name', ['solidWhiteRight', 'la_freeway_passing_cars',
                                   'india_city_traffic'])
 def test_the_hand_labels_parse_with_their_never_regions(name):
-    """Every labelled frame is a multiple of 10 with whole boxes inside the picture; the
-    never-a-vehicle rectangles hold no labelled box centre."""
+    """
+    The hand labels parse with their never regions.
+
+    Every labelled frame is a multiple of 10 with whole boxes inside the picture; the
+    never-a-vehicle rectangles hold no labelled box centre.
+    """
     labels, never = read_labels(name)
     assert labels and never
     for frame, boxes in labels.items():

@@ -1,6 +1,5 @@
 import numpy as np
 import pytest
-
 from syba_ros.core.motion_field import MotionField, orientation_deg
 
 
@@ -63,22 +62,31 @@ def test_every_accepted_frame_draws_as_bgr(shape, dtype):
     assert picture.any()  # the vector was drawn
 
 
-@pytest.mark.parametrize('change', [dict(image_size=(640.5, 480)), dict(image_size=(np.nan, 480)),
-                                    dict(image_size=(640,)),
-                                    dict(distance=np.array(['a'], object)),
-                                    dict(prev_points=np.array([[1 + 2j, 0]]))])
+@pytest.mark.parametrize('change', [{'image_size': (640.5, 480)}, {'image_size': (np.nan, 480)},
+                                    {'image_size': (640,)},
+                                    {'distance': np.array(['a'], object)},
+                                    {'prev_points': np.array([[1 + 2j, 0]])}])
 def test_a_field_of_the_wrong_kind_is_refused_when_built(change):
-    """Fractional or NaN sizes and object, text or complex arrays are a ValueError here, not a
-    TypeError from OpenCV or numpy deep inside the depth map or the classifier."""
-    arrays = dict(prev_points=np.zeros((1, 2), np.float32), cur_points=np.ones((1, 2), np.float32),
-                  distance=np.zeros(1, np.int32), gap=np.zeros(1, np.int32), image_size=(640, 480))
+    """
+    A field of the wrong kind is refused when built.
+
+    Fractional or NaN sizes and object, text or complex arrays are a ValueError here, not a
+    TypeError from OpenCV or numpy deep inside the depth map or the classifier.
+    """
+    arrays = {'prev_points': np.zeros((1, 2), np.float32),
+              'cur_points': np.ones((1, 2), np.float32), 'distance': np.zeros(1, np.int32),
+              'gap': np.zeros(1, np.int32), 'image_size': (640, 480)}
     with pytest.raises(ValueError):
         MotionField(**(arrays | change))
 
 
 def test_a_whole_float_image_size_is_stored_as_ints():
-    """(640.0, 480.0) is a size in whole px: kept as ints, so the depth map's grid and image
-    can be built from it."""
+    """
+    A whole float image size is stored as ints.
+
+    (640.0, 480.0) is a size in whole px: kept as ints, so the depth map's grid and image
+    can be built from it.
+    """
     from syba_ros.core.depth import estimate_depth
 
     field = MotionField(np.float32([[10, 10], [12, 11]]), np.float32([[14, 10], [16, 11]]),

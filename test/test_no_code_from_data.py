@@ -1,4 +1,5 @@
-"""No code from data: nothing in syba_ros evaluates, unpickles or imports what input names.
+"""
+No code from data: nothing in syba_ros evaluates, unpickles or imports what input names.
 
 A static scan of the package's syntax trees for the ways Python turns data into code. Each use
 that remains is allow-listed below with the reason it is safe; a new one fails the test until
@@ -25,10 +26,8 @@ ALLOWED = {
     ('cli/bench.py', '<module>'): 'imports importlib for register',
     ('cli/bench.py', 'register'):
         'imports the modules found in the syba_ros.bench package folder itself',
-    ('ros/reference.py', '<module>'): 'imports importlib for parameter_rows',
-    ('ros/reference.py', 'parameter_rows'): 'imports syba_ros.nodes.<node> for the NODES constant',
-    ('ros/runner.py', '<module>'): 'imports importlib for message_class',
-    ('ros/runner.py', 'message_class'):
+    ('ros/topics.py', '<module>'): 'imports importlib for message_class',
+    ('ros/topics.py', 'message_class'):
         'the player and recorder need the rclpy class of a bag/graph message type '
         '(rosidl_runtime_py is not a wheel); the name must match <package>/msg/<Type>, only '
         '<package>.msg is imported and only a message class returned '
@@ -46,7 +45,7 @@ def _dotted(node):
 
 
 def findings(tree):
-    """(function, description) of every data-to-code construct in one module."""
+    """Give (function, description) of every data-to-code construct in one module."""
     found = []
 
     def visit(node, function):
@@ -107,7 +106,7 @@ def test_the_scan_sees_what_it_forbids():
 
 @pytest.mark.parametrize('name', ['sensor_msgs/msg/Image', 'diagnostic_msgs/msg/DiagnosticArray'])
 def test_message_class_finds_message_types(name):
-    from syba_ros.ros.runner import message_class
+    from syba_ros.ros.topics import message_class
 
     cls = message_class(name)
     assert cls.__name__ == name.rsplit('/', 1)[1] and cls.__module__.startswith(name.split('/')[0])
@@ -116,7 +115,7 @@ def test_message_class_finds_message_types(name):
 @pytest.mark.parametrize('name', ['os/path/join', 'json/decoder/JSONDecoder',
                                   'sensor_msgs/msg/__init__', '../msg/Image'])
 def test_message_class_refuses_other_names(name):
-    from syba_ros.ros.runner import message_class
+    from syba_ros.ros.topics import message_class
 
     with pytest.raises(ValueError):
         message_class(name)

@@ -1,5 +1,9 @@
-"""package.xml and setup.py declare what the code imports: a ROS install (rosdep) and a pip
-install each get every dependency, and a new import fails here until it is declared."""
+"""
+The package declares what its code imports, for rosdep and for pip.
+
+package.xml and setup.py declare what the code imports: a ROS install (rosdep) and a pip
+install each get every dependency, and a new import fails here until it is declared.
+"""
 import ast
 import re
 import sys

@@ -1,20 +1,23 @@
-"""Parameters: declared from the core configs with descriptors, params files equal to the
-defaults, invalid updates rejected with the config's reason, valid ones reaching the core."""
-import os
-import random
-from pathlib import Path
+"""
+The nodes' parameters: descriptors, params files, updates and their checks.
 
+Parameters: declared from the core configs with descriptors, params files equal to the
+defaults, invalid updates rejected with the config's reason, valid ones reaching the core.
+"""
+import os
+from pathlib import Path
+import random
+
+from helpers import load_tool
 import pytest
+from rcl_interfaces.msg import ParameterType
+import rclpy
+from rclpy.parameter import Parameter
+from syba_ros.core.config import describe_settings
 import yaml
 
-rclpy = pytest.importorskip('rclpy')
-from rcl_interfaces.msg import ParameterType  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-
-from syba_ros.core.config import describe_settings  # noqa: E402
-from syba_ros.ros import reference  # noqa: E402
-
 REPO = Path(__file__).resolve().parents[1]
+reference = load_tool('write_reference')
 
 
 @pytest.fixture
@@ -28,8 +31,8 @@ def context():
 
 def make(node_name, context, **kwargs):
     module = __import__(f'syba_ros.nodes.{node_name}', fromlist=['main'])
-    classes = {'feature_matcher': 'FeatureMatcher', 'ego_motion': 'EgoMotion',
-               'surround_monitor': 'SurroundMonitor'}
+    classes = {'feature_matcher': 'FeatureMatcherNode', 'ego_motion': 'EgoMotionNode',
+               'surround_monitor': 'SurroundMonitorNode'}
     return getattr(module, classes[node_name])(context=context, **kwargs)
 
 
@@ -53,7 +56,7 @@ def test_params_file_holds_every_parameter_at_its_default(node_name):
 @pytest.mark.parametrize('document', reference.DOCUMENTS)
 def test_docs_tables_are_current(document):
     text = (REPO / document).read_text()
-    assert reference.with_tables(text) == text, 'run: python -m syba_ros.ros.reference'
+    assert reference.with_tables(text) == text, 'run: python tools/write_reference.py'
     for node_name in reference.NODES:
         assert f'<!-- params:{node_name} -->' in text
 
@@ -63,10 +66,11 @@ def test_stage_docs_settings_tables_are_current(document):
     """The stage docs' per-class tables are written from the config classes too."""
     text = (REPO / document).read_text()
     assert text.count('<!-- settings:') >= 2
-    assert reference.with_tables(text) == text, 'run: python -m syba_ros.ros.reference'
+    assert reference.with_tables(text) == text, 'run: python tools/write_reference.py'
 
 
 @pytest.mark.parametrize('node_name', reference.NODES)
+@pytest.mark.graph
 def test_every_parameter_has_a_descriptor_with_its_range(node_name, context):
     node = make(node_name, context)
     try:
@@ -98,6 +102,7 @@ def test_every_parameter_has_a_descriptor_with_its_range(node_name, context):
     ('max_ratio', 'high', 'Wrong parameter type'),
     ('image_transport', 'theora', 'image_transport must be one of raw, compressed'),
 ])
+@pytest.mark.graph
 def test_feature_matcher_rejects_invalid_updates_with_a_reason(context, name, value, reason):
     node = make('feature_matcher', context)
     try:
@@ -109,6 +114,7 @@ def test_feature_matcher_rejects_invalid_updates_with_a_reason(context, name, va
         node.destroy_node()
 
 
+@pytest.mark.graph
 def test_valid_updates_reach_the_core_and_the_subscription(context):
     node = make('feature_matcher', context)
     try:
@@ -121,6 +127,7 @@ def test_valid_updates_reach_the_core_and_the_subscription(context):
         node.destroy_node()
 
 
+@pytest.mark.graph
 def test_cross_field_rules_reject_atomically(context):
     node = make('ego_motion', context)
     try:
@@ -137,6 +144,7 @@ def test_cross_field_rules_reject_atomically(context):
         node.destroy_node()
 
 
+@pytest.mark.graph
 def test_params_file_namespace_and_remap(context, tmp_path):
     params = tmp_path / 'fm.yaml'
     params.write_text('/**:\n  ros__parameters:\n    max_keypoints: 321\n    detector: fast\n')
@@ -152,15 +160,21 @@ def test_params_file_namespace_and_remap(context, tmp_path):
         node.destroy_node()
 
 
+@pytest.mark.graph
 def test_invalid_startup_value_is_refused(context):
     with pytest.raises(ValueError, match='refine_window must be odd'):
         make('feature_matcher', context,
              parameter_overrides=[Parameter('refine_window', value=8)])
 
 
+@pytest.mark.graph
 def test_a_misspelt_parameter_is_named_not_silently_ignored(context, tmp_path, capfd):
-    """rclpy ignores an override for a parameter a node does not declare: the default stays
-    in force and nothing says so. The node warns, naming it; its known parameters apply."""
+    """
+    A misspelt parameter is named not silently ignored.
+
+    rclpy ignores an override for a parameter a node does not declare: the default stays
+    in force and nothing says so. The node warns, naming it; its known parameters apply.
+    """
     params = tmp_path / 'fm.yaml'
     params.write_text('feature_matcher:\n  ros__parameters:\n    serch_radius: 50.0\n'
                       '    max_keypoints: 321\n    use_sim_time: false\n')
@@ -175,9 +189,14 @@ def test_a_misspelt_parameter_is_named_not_silently_ignored(context, tmp_path, c
     assert 'max_keypoints' not in err and 'use_sim_time' not in err
 
 
+@pytest.mark.graph
 def test_a_qos_override_is_named_as_ignored(context, capfd):
-    """No topic takes QoS overrides, so rclpy declares no qos_overrides.* parameter: setting
-    one changed nothing and said nothing."""
+    """
+    A qos override is named as ignored.
+
+    No topic takes QoS overrides, so rclpy declares no qos_overrides.* parameter: setting
+    one changed nothing and said nothing.
+    """
     node = make('feature_matcher', context, parameter_overrides=[
         Parameter('qos_overrides./image.subscription.reliability', value='reliable')])
     node.destroy_node()
@@ -187,8 +206,9 @@ def test_a_qos_override_is_named_as_ignored(context, capfd):
     assert 'the QoS of its topics is fixed' in err
 
 
+@pytest.mark.graph
 def test_an_updated_list_is_logged_as_a_list(context, capfd):
-    """rclpy hands a double array over as array('d', [...]): the log line shows the values."""
+    """A double array comes from rclpy as array('d', [...]): the log line shows the values."""
     node = make('ego_motion', context)
     try:
         result = node.set_parameters([Parameter('depth.thresholds_px', value=[3.0, 6.0, 12.0])])
@@ -199,10 +219,15 @@ def test_an_updated_list_is_logged_as_a_list(context, capfd):
     assert 'parameters updated: depth.thresholds_px=(3.0, 6.0, 12.0)' in err, err
 
 
+@pytest.mark.graph
 def test_skip_repeated_and_repeated_ratio_switch_at_runtime(context):
-    """A parameter update reaches the running matcher without losing its frame: with
+    """
+    Skip repeated and repeated ratio switch at runtime.
+
+    A parameter update reaches the running matcher without losing its frame: with
     skip_repeated on a repeated frame is counted and gives no field; set off, the next repeat
-    is paired; repeated_ratio out of range is refused."""
+    is paired; repeated_ratio out of range is refused.
+    """
     from types import SimpleNamespace
 
     from std_msgs.msg import Header
@@ -221,13 +246,13 @@ def test_skip_repeated_and_repeated_ratio_switch_at_runtime(context):
 
         for k, step in enumerate([0, 1, 2, 3, 3]):
             send(k, step)
-        assert (len(published), node.counts['repeated frames']) == (3, 1)
+        assert (len(published), node.counts.handled['repeated frames']) == (3, 1)
         [off] = node.set_parameters([Parameter('skip_repeated', value=False)])
         assert off.successful and node.estimator.config.skip_repeated is False
         send(5, 3)  # frame 3 once more: paired now, a field of no motion
-        assert (len(published), node.counts['repeated frames']) == (4, 1)
+        assert (len(published), node.counts.handled['repeated frames']) == (4, 1)
         assert published[-1].width > 100  # one point per vector
-        assert not any(name.startswith('restart') for name in node.counts)
+        assert not +node.counts.restarts, node.counts.summary()
         [bad] = node.set_parameters([Parameter('repeated_ratio', value=2.0)])
         assert not bad.successful and node.get_parameter('repeated_ratio').value == 0.1
     finally:

@@ -1,59 +1,55 @@
-"""The node graph over real DDS, every node its own process, on a private ROS domain.
+"""
+The node graph over real DDS, every node its own process, on a private ROS domain.
 
 The bundled bag is played through the three nodes by `syba_ros launch` while an independent
 subscriber (this process) records what comes out; the outputs must be what the core computes
 for the same frames. Also: runtime parameter updates over the parameter services, a bad
 message not killing a node, clean SIGINT shutdowns, and play + record keeping every message.
 """
-import os
-import random
+from pathlib import Path
 import re
 import signal
 import subprocess
 import sys
-import threading
 import time
-from pathlib import Path
 
+from conftest import bundled_bag
 import cv2
+from diagnostic_msgs.msg import DiagnosticArray
+from helpers import LineReader, Listener, pose_yaw_rates_deg_s, syba
 import numpy as np
 import pytest
-
-rclpy = pytest.importorskip('rclpy')
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
-from sensor_msgs.msg import CameraInfo, Image, PointCloud2  # noqa: E402
-from std_msgs.msg import Header  # noqa: E402
-
-from syba_ros.core.ego_motion import MOTIONS, EgoMotionClassifier  # noqa: E402
-from syba_ros.core.field_estimator import MotionFieldEstimator  # noqa: E402
-from syba_ros.entry_points import module_command  # noqa: E402
-from conftest import bundled_bag  # noqa: E402
-from syba_ros.io.frames import open_frames  # noqa: E402
-from syba_ros.ros import qos  # noqa: E402
-from syba_ros.ros.conversions import array_to_image  # noqa: E402
-from syba_ros.ros.decoding import decode_ego_motion, decode_motion_field, decode_warnings  # noqa
-from syba_ros.core.events import EVENTS  # noqa: E402
-from syba_ros.ros.conversions import stamp_ns  # noqa: E402
+import rclpy
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from sensor_msgs.msg import Image, PointCloud2
+from std_msgs.msg import Header
+from syba_ros.conversions.image import array_to_image
+from syba_ros.conversions.stamps import stamp_ns
+from syba_ros.core.ego_motion import EgoMotionClassifier, MOTIONS
+from syba_ros.core.events import EVENTS
+from syba_ros.core.field_estimator import MotionFieldEstimator
+from syba_ros.io.frames import open_frames
+from syba_ros.ros import qos
+from syba_ros.ros.decoding import decode_ego_motion, decode_motion_field, decode_warnings
+from syba_ros.ros.processes import module_command
 
 REPO = Path(__file__).resolve().parents[1]
 BUNDLED_BAG = REPO / 'bags' / 'kitti_right_turn'
 KITTI_PNGS = REPO.parent / 'shared' / 'data' / 'kitti_odometry_vo' / 'seqB_right_turn' / 'image_l'
 TOPIC = '/camera/image_raw'
 CAMERA_INFO = '/camera/camera_info'
-SHM_PROFILE = str(REPO / 'config' / 'fastdds_shm.xml')
-# Fast DDS reads its profile once, at this process's first participant (maybe another test
-# module's): set it at import, or our bgr8 frames would go out over UDP and be lost.
-os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = SHM_PROFILE
+# ros_env (conftest.py) gives this module a private ROS domain and the shared-memory profile
 
 
 @pytest.fixture(scope='module')
 def bag(tmp_path_factory):
-    """The bundled bag, or the same clip (frames and camera_info) written here by
-    tools/make_sample_bag.py's own functions when it is not in the tree."""
+    """
+    Give the bundled bag, or write the same clip when it is not in the tree.
+
+    The bundled bag, or the same clip (frames and camera_info) written here by
+    tools/make_sample_bag.py's own functions when it is not in the tree.
+    """
     if BUNDLED_BAG.exists():
         return BUNDLED_BAG
     import importlib.util
@@ -82,69 +78,14 @@ def frames(bag):
 
 
 @pytest.fixture(scope='module')
-def ros_env(tmp_path_factory):
-    """A private domain for this module's processes and for the listener in this process, with
-    the shared-memory profile `syba_ros launch` gives its nodes (for the player and us too)."""
-    env = dict(os.environ)
-    env.pop('RMW_IMPLEMENTATION', None)
-    env.update(ROS_DOMAIN_ID=str(random.randint(30, 99)), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               ROS_LOG_DIR=str(tmp_path_factory.mktemp('roslog')), PYTHONUNBUFFERED='1',
-               FASTRTPS_DEFAULT_PROFILES_FILE=SHM_PROFILE)
-    os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE',
-                                           'ROS_LOG_DIR')})
-    return env
-
-
-class Listener:
-    """An rclpy node spun in a thread, keeping every message of the topics it is given."""
-
-    def __init__(self, name, topics):
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, args=[])
-        self.node = Node(name, context=self.context)
-        self.messages = {topic: [] for topic in topics}
-        self.subscriptions = [
-            self.node.create_subscription(kind, topic, self.messages[topic].append, qos.RESULTS)
-            for topic, kind in topics.items()]
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.stop = threading.Event()
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self):
-        while not self.stop.is_set():
-            self.executor.spin_once(timeout_sec=0.05)
-
-    def matched(self):
-        """Every subscription is matched with a publisher (discovery is done both ways)."""
-        return all(s.get_publisher_count() for s in self.subscriptions)
-
-    def wait_for(self, predicate, timeout_s):
-        deadline = time.monotonic() + timeout_s
-        while not predicate():
-            if time.monotonic() > deadline:
-                return False
-            time.sleep(0.05)
-        return True
-
-    def close(self):
-        self.stop.set()
-        self.thread.join(timeout=5)
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
-
-
-def syba(*args):
-    return [sys.executable, '-m', 'syba_ros.cli.main', *map(str, args)]
-
-
-@pytest.fixture(scope='module')
 def graph_run(bag, ros_env):
-    """The nodes (`syba_ros launch`, no bag), an independent subscriber recording their
+    """
+    Run the nodes and play the bag through them; record what comes out.
+
+    The nodes (`syba_ros launch`, no bag), an independent subscriber recording their
     outputs, and the bag played once the subscriber is matched with every node's publisher
-    (volatile topics: what is published before the match is not delivered)."""
+    (volatile topics: what is published before the match is not delivered).
+    """
     listener = Listener('graph_test_listener', {'/motion_field': PointCloud2,
                                                 '/ego_motion': DiagnosticArray,
                                                 '/warnings': DiagnosticArray, '/depth': Image,
@@ -154,12 +95,13 @@ def graph_run(bag, ros_env):
     try:
         assert listener.wait_for(listener.matched, 40.0), 'nodes not discovered'
         played = subprocess.run(syba('play', bag, '--wait-subscribers', 2,
-                                            f'{CAMERA_INFO}=1', '--delay', 1),
+                                     f'{CAMERA_INFO}=1', '--delay', 1),
                                 env=ros_env, text=True, capture_output=True, timeout=60)
         assert played.returncode == 0, played.stderr
         expected = len(list(open_frames(bag))) - 1
-        listener.wait_for(lambda: len(listener.messages['/warnings']) >= expected, 20.0)
-        time.sleep(0.5)
+        # every output of every pair (the tests check the counts and stamps)
+        listener.wait_for(lambda: all(len(m) >= expected for m in listener.messages.values()),
+                          20.0)
     finally:
         listener.close()
         launch.send_signal(signal.SIGINT)
@@ -167,6 +109,8 @@ def graph_run(bag, ros_env):
     return launch.returncode, out, err, listener.messages
 
 
+@pytest.mark.graph
+@pytest.mark.slow
 def test_nodes_stop_cleanly_on_sigint(graph_run):
     code, out, err, _ = graph_run
     assert code == 0, err
@@ -175,6 +119,8 @@ def test_nodes_stop_cleanly_on_sigint(graph_run):
         assert f'[{node}]: stopping;' in err
 
 
+@pytest.mark.graph
+@pytest.mark.slow
 def test_launch_takes_a_compressed_bag_on_image_compressed(ros_env):
     bag = bundled_bag('highway_passing')
     # 25 fps JPEG decoded twice saturates a loaded 2-core machine; half rate checks the transport
@@ -203,14 +149,18 @@ def launched(bag, ros_env):
                           timeout=120)
 
 
+@pytest.mark.graph
+@pytest.mark.slow
 def test_launch_plays_the_bag_and_stops_at_its_end(launched, bag):
-    """The camera and its camera_info are played (26 messages each); launch prints from the
+    """
+    Launch plays the bag and stops at its end.
+
+    The camera and its camera_info are played (26 messages each); launch prints from the
     very first pair, warnings come one per pair (the right turn holds one vehicle: the car
     ahead in the curve, tracked from the second pair on, warning once seen 0.5 s), and every
     ego line gives the yaw rate in deg/s (ego_motion got the bag's camera_info through its
-    remap): the poses' right turn within 1 deg/s."""
-    from test_cli_ego import pose_yaw_rates_deg_s
-
+    remap): the poses' right turn within 1 deg/s.
+    """
     done = launched
     assert done.returncode == 0, done.stderr
     counts = message_counts(bag)
@@ -227,12 +177,16 @@ def test_launch_plays_the_bag_and_stops_at_its_end(launched, bag):
                                pose_yaw_rates_deg_s('seqB_right_turn'), atol=1.0)
 
 
+@pytest.mark.graph
+@pytest.mark.slow
 def test_launch_plays_the_bag_once_the_nodes_subscribe(launched):
     """The player starts when the nodes' subscriptions are matched, not after a timeout."""
     assert launched.returncode == 0, launched.stderr
     assert 'still waiting for subscribers' not in launched.stdout, launched.stdout
 
 
+@pytest.mark.graph
+@pytest.mark.slow
 def test_one_motion_field_per_consecutive_pair_stamped_with_its_image(graph_run, frames):
     fields = [decode_motion_field(m) for m in graph_run[3]['/motion_field']]
     stamps = [s for s, _ in frames]
@@ -242,6 +196,8 @@ def test_one_motion_field_per_consecutive_pair_stamped_with_its_image(graph_run,
     assert all(f.frame_id == 'camera' for f in fields)
 
 
+@pytest.mark.graph
+@pytest.mark.slow
 def test_fields_equal_the_core_result_for_the_same_frames(graph_run, frames):
     estimator = MotionFieldEstimator()
     core = [estimator.push(image) for _, image in frames][1:]
@@ -255,10 +211,16 @@ def test_fields_equal_the_core_result_for_the_same_frames(graph_run, frames):
         np.testing.assert_array_equal(got.distance, expected.distance)
 
 
+@pytest.mark.graph
+@pytest.mark.slow
 def test_ego_motion_is_the_core_classification_and_mostly_pan_right(graph_run, frames, bag):
-    """The node's ego-motion is the core classifier's on the fields it got, with the stamps
+    """
+    Ego motion is the core classification and mostly pan right.
+
+    The node's ego-motion is the core classifier's on the fields it got, with the stamps
     and the intrinsics of the bag's camera_info (played beside the camera): the same class
-    and yaw rate per pair."""
+    and yaw rate per pair.
+    """
     from syba_ros.io.calibration import bag_calibration
 
     egos = [decode_ego_motion(m) for m in graph_run[3]['/ego_motion']]
@@ -275,12 +237,16 @@ def test_ego_motion_is_the_core_classification_and_mostly_pan_right(graph_run, f
                                rtol=1e-9)
 
 
+@pytest.mark.graph
+@pytest.mark.slow
 def test_depth_is_one_mono8_class_per_pixel(graph_run):
     depth = graph_run[3]['/depth']
     assert len(depth) == 25
     assert all((d.encoding, d.width, d.height) == ('mono8', 1241, 376) for d in depth)
 
 
+@pytest.mark.graph
+@pytest.mark.slow
 def test_time_to_contact_is_one_float_per_depth_cell(graph_run):
     """The right turn has no focus of expansion, so every cell is unknown (NaN)."""
     ttc = graph_run[3]['/time_to_contact']
@@ -291,9 +257,13 @@ def test_time_to_contact_is_one_float_per_depth_cell(graph_run):
 
 
 def expanding_field(scale=1.1, foe=(620.0, 187.5), size=(1241, 376)):
-    """A static scene at one depth approached along the line through ``foe`` (by default the
+    """
+    Make the field of a static scene at one depth approached along a line.
+
+    A static scene at one depth approached along the line through ``foe`` (by default the
     principal point of the camera the model assumes without camera_info): every point moves
-    away from it by ``scale``; 1.1 is contact 10 frames after the current frame."""
+    away from it by ``scale``; 1.1 is contact 10 frames after the current frame.
+    """
     from syba_ros.core.motion_field import MotionField
 
     xs, ys = np.meshgrid(np.arange(40.0, 1200.0, 12.0), np.arange(20.0, 360.0, 12.0))
@@ -305,10 +275,14 @@ def expanding_field(scale=1.1, foe=(620.0, 187.5), size=(1241, 376)):
 
 
 def published_ttc(field, spans):
-    """The time_to_contact images (12 x 39 cells) an in-process ego_motion node publishes for
-    the field sent at each (stamp, previous stamp or None)."""
-    from syba_ros.nodes.ego_motion import EgoMotion
-    from syba_ros.ros.conversions import motion_field_to_cloud
+    """
+    Give the time_to_contact images an in-process ego_motion node publishes.
+
+    The time_to_contact images (12 x 39 cells) an in-process ego_motion node publishes for
+    the field sent at each (stamp, previous stamp or None).
+    """
+    from syba_ros.nodes.ego_motion import EgoMotionNode
+    from syba_ros.conversions.field_cloud import motion_field_to_cloud
 
     def header(ns):
         h = Header(frame_id='camera')
@@ -318,7 +292,7 @@ def published_ttc(field, spans):
     context = rclpy.Context()
     rclpy.init(context=context, args=[])
     try:
-        node = EgoMotion(context=context)
+        node = EgoMotionNode(context=context)
         published = []
         node.ttc_publisher.publish = published.append
         for stamp, previous in spans:
@@ -331,11 +305,16 @@ def published_ttc(field, spans):
     return [np.frombuffer(bytes(m.data), np.float32).reshape(12, 39) for m in published]
 
 
+@pytest.mark.graph
 def test_ego_motion_times_contact_over_the_span_of_each_field():
-    """A 10 % expansion: contact 10 frames after the pair's current frame, 11 after its
+    """
+    Ego motion times contact over the span of each field.
+
+    A 10 % expansion: contact 10 frames after the pair's current frame, 11 after its
     previous one. The first field spans 0.2 s (the matcher lost a frame); a cloud that does not
     say where it starts is taken to span the time since the previous field (0.1 s): every cell
-    of the first is twice the second's, 10 frames (1.0 s) from the current one."""
+    of the first is twice the second's, 10 frames (1.0 s) from the current one.
+    """
     first, second = published_ttc(expanding_field(), [(10_000_000_000, 9_800_000_000),
                                                       (10_100_000_000, None)])
     known = np.isfinite(first)
@@ -344,21 +323,32 @@ def test_ego_motion_times_contact_over_the_span_of_each_field():
     np.testing.assert_allclose(second[known], 1.0, rtol=1e-3)
 
 
+@pytest.mark.graph
 def test_time_to_contact_counts_from_the_current_frame():
-    """docs/ros_interface.md: the median of r0 / (r1 - r0) times the field's span; for a 10 %
-    expansion over 0.1 s, 1.0 s in every known cell."""
+    """
+    Time to contact counts from the current frame.
+
+    docs/ros_interface.md: the median of r0 / (r1 - r0) times the field's span; for a 10 %
+    expansion over 0.1 s, 1.0 s in every known cell.
+    """
     [ttc] = published_ttc(expanding_field(), [(10_100_000_000, 10_000_000_000)])
     known = ttc[np.isfinite(ttc)]
     assert len(known) > 0.8 * ttc.size
     np.testing.assert_allclose(known, 1.0, rtol=1e-3)
 
 
+@pytest.mark.graph
 def test_a_cloud_ego_motion_refuses_leaves_its_stream_clock_alone():
-    """A sizeless cloud (before any sized one) stamped an hour ahead is refused; it used to
-    set the node's last stamp first, so the next good field restarted as 'stamp_backwards'."""
+    """
+    A cloud ego motion refuses leaves its stream clock alone.
+
+    A sizeless cloud (before any sized one) stamped an hour ahead is refused; it used to
+    set the node's last stamp first, so the next good field restarted as 'stamp_backwards'.
+    """
     from syba_ros.core.motion_field import MotionField
-    from syba_ros.nodes.ego_motion import EgoMotion
-    from syba_ros.ros.conversions import array_to_cloud, motion_field_to_cloud
+    from syba_ros.nodes.ego_motion import EgoMotionNode
+    from syba_ros.conversions.field_cloud import motion_field_to_cloud
+    from syba_ros.conversions.pointcloud import array_to_cloud
 
     def header(ns):
         h = Header(frame_id='camera')
@@ -371,20 +361,22 @@ def test_a_cloud_ego_motion_refuses_leaves_its_stream_clock_alone():
     context = rclpy.Context()
     rclpy.init(context=context, args=[])
     try:
-        node = EgoMotion(context=context)
+        node = EgoMotionNode(context=context)
         t0 = 10_000_000_000
         with pytest.raises(ValueError, match='no image size'):  # no size seen yet to lend it
             node._on_field(array_to_cloud(sizeless, header(t0 + 3600 * 10**9)))
         node._on_field(motion_field_to_cloud(field, header(t0)))
         node._on_field(motion_field_to_cloud(field, header(t0 + 100_000_000)))
-        counts = dict(node.counts)
+        counts = node.counts.copy()
         node.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)
-    assert counts.get('ego_motion') == 2
-    assert not [name for name in counts if name.startswith('restart')], counts
+    assert counts.handled['ego_motion'] == 2
+    assert not +counts.restarts, counts.summary()
 
 
+@pytest.mark.graph
+@pytest.mark.slow
 def test_warnings_decode_and_follow_the_fields(graph_run):
     messages = graph_run[3]['/warnings']
     field_stamps = [stamp_ns(m.header.stamp) for m in graph_run[3]['/motion_field']]
@@ -398,10 +390,14 @@ def test_warnings_decode_and_follow_the_fields(graph_run):
     ('sys.exit(0)', 0), ('sys.exit(130)', 0), ('sys.exit(3)', 1),
     ('signal.signal(signal.SIGINT, signal.SIG_DFL); os.kill(os.getpid(), signal.SIGINT)', 0)])
 def test_launch_counts_an_interrupted_command_as_stopped(ending, launch_code, capsys):
-    """`play` stopped while still loading says 130, interrupted, and a process in Python's own
+    """
+    Launch counts an interrupted command as stopped.
+
+    `play` stopped while still loading says 130, interrupted, and a process in Python's own
     start or end dies by the signal: both are the stop launch (or a Ctrl-C to the whole group)
-    asked for, not a failure; any other code is."""
-    from syba_ros.cli.launch import stop_processes
+    asked for, not a failure; any other code is.
+    """
+    from syba_ros.ros.processes import stop_processes
 
     child = subprocess.Popen([sys.executable, '-c', f'import os, signal, sys; {ending}'])
     child.wait()
@@ -409,6 +405,8 @@ def test_launch_counts_an_interrupted_command_as_stopped(ending, launch_code, ca
     assert ('exited with code' in capsys.readouterr().err) == bool(launch_code)
 
 
+@pytest.mark.graph
+@pytest.mark.slow
 def test_launch_on_sim_time_stops_cleanly_on_sigint(bag, ros_env):
     listener = Listener('sigint_test_listener', {'/ego_motion': DiagnosticArray})
     launch = subprocess.Popen(syba('launch', bag, '--rate', 0.5, '--quiet', '--use-sim-time'),
@@ -424,12 +422,14 @@ def test_launch_on_sim_time_stops_cleanly_on_sigint(bag, ros_env):
     assert 'interrupted: stopping the nodes' in out and 'Traceback' not in err
 
 
+@pytest.mark.graph
 def test_runtime_parameters_bad_input_and_sigint(ros_env, frames):
     """A namespaced feature_matcher: parameter services, a bad image, stream restarts, Ctrl-C."""
     node = subprocess.Popen([sys.executable, '-m', 'syba_ros.nodes.feature_matcher', '--ros-args',
                              '--params-file', REPO / 'config' / 'feature_matcher.yaml',
                              '-r', '__ns:=/param_test'], env=ros_env, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    log = LineReader(node.stderr)
     listener = Listener('param_test_client', {'/param_test/motion_field': PointCloud2})
     try:
         client = AsyncParameterClient(listener.node, '/param_test/feature_matcher')
@@ -453,29 +453,37 @@ def test_runtime_parameters_bad_input_and_sigint(ros_env, frames):
         publisher = listener.node.create_publisher(Image, '/param_test/image', qos.RESULTS)
         assert listener.wait_for(lambda: publisher.get_subscription_count() > 0, 10.0)
         assert listener.wait_for(listener.matched, 10.0)
-        time.sleep(1.0)  # the node's reader may not have matched our writer yet (see launch)
+        # The node's reader may match our writer after ours matched it (see launch) and miss
+        # what comes before: the bad image again until the node logs it. Its log line is
+        # throttled to one per 5 s, so each try waits that long for it.
         bad = Image(height=40, width=40, encoding='32FC1', step=160, data=bytes(6400))
-        publisher.publish(bad)
+        for _ in range(4):
+            publisher.publish(bad)
+            if log.wait_for("unsupported encoding '32FC1'", 5.0):
+                break
         # 50.0 -> 50.1 is a pair; back to 50.0 (a bag loop) starts over; 53.1 jumps > 2 s
-        # (and arrives as bgr8, like a colour camera)
+        # (and arrives as bgr8, like a colour camera). Each pair is sent once the node's field
+        # of the previous one is here: the camera queue is best effort, 5 deep.
         sent = [(0, 50.0), (1, 50.1), (0, 50.0), (1, 50.1), (2, 53.1), (3, 53.2)]
-        for index, t in sent:
+        got = listener.messages['/param_test/motion_field']
+        for k, (index, t) in enumerate(sent):
             header = Header(frame_id='camera')
             header.stamp.sec, header.stamp.nanosec = int(t), round(t % 1 * 10) * 100_000_000
             image = frames[index][1]
             if t > 53:
                 image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
             publisher.publish(array_to_image(image, header))
-            time.sleep(0.3)
-        got = listener.messages['/param_test/motion_field']
-        assert listener.wait_for(lambda: len(got) == 3, 10.0), [m.header.stamp for m in got]
-        time.sleep(0.5)
+            if k % 2:
+                assert listener.wait_for(lambda: len(got) == k // 2 + 1, 10.0), (
+                    k, [m.header.stamp for m in got])
+        # no field more: the node's own count at its stop says 3 (below)
         assert [stamp_ns(m.header.stamp) for m in got] == [50_100_000_000, 50_100_000_000,
                                                            53_200_000_000]
     finally:
         listener.close()
         node.send_signal(signal.SIGINT)
-        out, err = node.communicate(timeout=15)
+        node.wait(timeout=15)
+        err = log.text()
     assert node.returncode == 0, err
     assert 'Traceback' not in err
     assert "unsupported encoding '32FC1'" in err  # logged, counted, and the node carried on
@@ -484,6 +492,8 @@ def test_runtime_parameters_bad_input_and_sigint(ros_env, frames):
         assert count in err, err
 
 
+@pytest.mark.graph
+@pytest.mark.slow
 def test_play_and_record_keep_every_message(bag, frames, ros_env, tmp_path):
     output = tmp_path / 'recorded'
     recorder = subprocess.Popen(syba('record', '-o', output, TOPIC, '--use-sim-time'),
@@ -494,6 +504,8 @@ def test_play_and_record_keep_every_message(bag, frames, ros_env, tmp_path):
                                      '--clock'), env=ros_env, text=True, capture_output=True,
                                 timeout=60)
         assert played.returncode == 0, played.stderr
+        # No event says the recorder has written the last message (the bag reads back only
+        # once closed): 0.5 s of grace for its delivery before the stop.
         time.sleep(0.5)
     finally:
         recorder.send_signal(signal.SIGINT)
@@ -514,7 +526,7 @@ def test_play_and_record_keep_every_message(bag, frames, ros_env, tmp_path):
 @pytest.mark.parametrize('name', ['os/path/join', 'sensor_msgs/msg/__init__', '../msg/Image',
                                   'sensor_msgs/srv/SetCameraInfo', 'rclpy/msg/Node'])
 def test_message_class_imports_only_message_types(name):
-    from syba_ros.ros.runner import message_class
+    from syba_ros.ros.topics import message_class
 
     with pytest.raises(ValueError):
         message_class(name)
@@ -525,13 +537,17 @@ def test_message_class_imports_only_message_types(name):
     (('play', 'no/such/bag'), 'no/such/bag: no such bag'),
     (('play', BUNDLED_BAG, '--topics', '/nope'), 'no topic /nope'),
     (('play', BUNDLED_BAG, '--rate', 0), 'argument --rate: expected a number from 1e-06 to 1e+06'),
-    (('play', BUNDLED_BAG, '--rate', 'nan'), 'argument --rate: expected a number from 1e-06 to 1e+06'),
-    (('play', BUNDLED_BAG, '--delay', -1), 'argument --delay: expected 0 or a number from 1e-06 to 1e+06'),
-    (('play', BUNDLED_BAG, '--qos-depth', -1), 'argument --qos-depth: expected an integer from 1 to 1000000'),
+    (('play', BUNDLED_BAG, '--rate', 'nan'),
+     'argument --rate: expected a number from 1e-06 to 1e+06'),
+    (('play', BUNDLED_BAG, '--delay', -1),
+     'argument --delay: expected 0 or a number from 1e-06 to 1e+06'),
+    (('play', BUNDLED_BAG, '--qos-depth', -1),
+     'argument --qos-depth: expected an integer from 1 to 1000000'),
     (('play', BUNDLED_BAG, '--qos-depth', 10**11), 'argument --qos-depth: expected an integer'),
     (('play', BUNDLED_BAG, '--delay', 1e300), 'argument --delay: expected 0 or a number'),
     (('record', '-o', REPO / 'nope', '/a', '--duration', 'nan'), 'argument --duration'),
-    (('launch', BUNDLED_BAG, '--rate', -2), 'argument --rate: expected a number from 1e-06 to 1e+06'),
+    (('launch', BUNDLED_BAG, '--rate', -2),
+     'argument --rate: expected a number from 1e-06 to 1e+06'),
     (('launch', BUNDLED_BAG, '--transport', 'compressed'), 'not --transport compressed'),
     (('launch', BUNDLED_BAG, '--topic', '/nope'), 'no image topic /nope'),
     (('play', BUNDLED_BAG, '--remap', '/camera/image_raw:=bad name'), 'not a valid topic name'),
@@ -539,6 +555,7 @@ def test_message_class_imports_only_message_types(name):
     (('record', '-o', REPO, '/camera/image_raw'), 'already exists'),
     (('launch', BUNDLED_BAG, '--params', REPO / 'docs'), 'no feature_matcher.yaml'),
 ])
+@pytest.mark.graph
 def test_tool_errors_are_one_line_with_exit_code_2(args, reason, ros_env):
     done = subprocess.run(syba(*args), env=ros_env, capture_output=True, text=True, timeout=30)
     assert done.returncode == 2
@@ -546,18 +563,22 @@ def test_tool_errors_are_one_line_with_exit_code_2(args, reason, ros_env):
 
 
 class Pairing:
-    """surround_monitor's pairing driven directly (no DDS): feed images and fields by stamp
-    (whole seconds); ``pairs`` holds (stamp, previous image's value, image's value)."""
+    """
+    surround_monitor's callbacks driven directly, without DDS.
+
+    surround_monitor's callbacks driven directly (no DDS): feed images and fields by stamp
+    (whole seconds); ``pairs`` holds (stamp, previous image's value, image's value).
+    """
 
     def __init__(self):
-        from syba_ros.nodes.surround_monitor import SurroundMonitor
+        from syba_ros.nodes.surround_monitor import SurroundMonitorNode
 
         self.context = rclpy.Context()
         rclpy.init(context=self.context, args=[])
-        self.node = SurroundMonitor(context=self.context)
+        self.node = SurroundMonitorNode(context=self.context)
         self.pairs = []
-        self.node._monitor = lambda header, stamp, previous_stamp, prev, image, field: (
-            self.pairs.append((stamp, int(prev[0, 0]), int(image[0, 0]))))
+        self.node._monitor = lambda pair: self.pairs.append(
+            (pair.stamp, int(pair.previous_image[0, 0]), int(pair.image[0, 0])))
 
     @staticmethod
     def header(second):
@@ -570,9 +591,9 @@ class Pairing:
                             np.full((40, 60), second, np.uint8))
 
     def field(self, second, previous=None, size=(60, 40)):
-        """An empty field (it cannot say where it starts), or one vector from ``previous``."""
+        """Send an empty field, which says no start, or one vector from ``previous``."""
         from syba_ros.core.motion_field import MotionField
-        from syba_ros.ros.conversions import motion_field_to_cloud
+        from syba_ros.conversions.field_cloud import motion_field_to_cloud
 
         if previous is None:
             field = MotionField.empty(size)
@@ -594,45 +615,14 @@ def pairing():
     pairing.close()
 
 
-def test_monitor_pairs_fields_with_their_images_by_stamp(pairing):
-    """Order, waiting, loss, loops."""
-    image, field = pairing.image, pairing.field
-    image(1), image(2), field(2)          # the usual order: image, then its field
-    field(3), image(3)                    # a field before its image waits for it
-    image(5), field(4), field(5)          # image 4 lost here: its field is dropped
-    image(1), image(2), field(2)          # the bag looped: only the new run pairs
-    assert pairing.pairs == [(2 * 10**9, 1, 2), (3 * 10**9, 2, 3), (5 * 10**9, 3, 5),
-                             (2 * 10**9, 1, 2)]
-    assert pairing.node.counts['dropped image_missing'] == 1
-
-
-def test_monitor_pairs_a_field_with_the_image_it_starts_from(pairing):
-    """The matcher lost image 2, the monitor did not: the field 1 -> 3 must not be paired with
-    image 2 (its homography would warp the wrong frame). A field whose starting image the
-    monitor never got cannot pair."""
-    image, field = pairing.image, pairing.field
-    image(1), image(2), image(3)
-    field(3, previous=1)
-    image(5), field(5, previous=4)        # image 4 reached the matcher, not the monitor
-    image(6), field(6, previous=5)
-    assert pairing.pairs == [(3 * 10**9, 1, 3), (6 * 10**9, 5, 6)]
-    assert pairing.node.counts['dropped no_previous_image'] == 1
-
-
-def test_monitor_drops_a_field_made_on_frames_of_another_size(pairing):
-    """The monitor's camera topic remapped to another (or a resized) camera than the
-    matcher's: its fields' vectors point into other frames, so they are dropped and counted,
-    not monitored as if they were these images'."""
-    image, field = pairing.image, pairing.field
-    image(1), image(2), field(2, previous=1, size=(800, 484))
-    image(3), field(3, previous=2)
-    assert pairing.pairs == [(3 * 10**9, 2, 3)]
-    assert pairing.node.counts['dropped size_mismatch'] == 1
-
-
+@pytest.mark.graph
 def test_each_drop_reason_gets_its_own_log_line(pairing, capfd):
-    """The drop line was throttled per call site: a size mismatch within 5 s of a lost image
-    was counted but never logged."""
+    """
+    Each drop reason gets its own log line.
+
+    The drop line is throttled per reason: a size mismatch within 5 s of a lost image is
+    logged too, a second lost image is only counted.
+    """
     image, field = pairing.image, pairing.field
     image(1), image(3), field(2)                            # image 2 lost
     image(4), field(4, previous=3, size=(800, 484))         # another camera's field
@@ -640,32 +630,16 @@ def test_each_drop_reason_gets_its_own_log_line(pairing, capfd):
     err = capfd.readouterr().err
     assert err.count('motion field dropped: image_missing') == 1, err
     assert err.count('motion field dropped: size_mismatch') == 1, err
-    assert pairing.node.counts['dropped image_missing'] == 2
-
-
-def test_a_bag_loop_drops_the_old_pass_field_and_pairs_every_new_one(pairing):
-    """`play --loop` starts the next pass at once, so the old pass's last field can arrive
-    after the new pass's first image. It cannot pair any more (its images are gone) and must
-    not hold up the new pass's fields behind it."""
-    image, field = pairing.image, pairing.field
-    for second in range(1, 21):
-        image(second)
-        if second < 20:
-            field(second)
-    image(1)
-    field(20)  # the old pass's last field, after the new pass's first image
-    for second in range(2, 21):
-        image(second)
-        field(second)
-    assert [stamp // 10**9 for stamp, _, _ in pairing.pairs] == (list(range(2, 20))
-                                                                 + list(range(2, 21)))
-    assert pairing.node.counts['dropped stream_restarted'] == 1
-    assert 'dropped field_waited_too_long' not in pairing.node.counts
+    assert pairing.node.counts.dropped['image_missing'] == 2
 
 
 def wait_until_mapped(process, library, timeout_s=30.0):
-    """Return once the process has mapped a shared object whose path holds ``library`` (or has
-    ended); Linux's /proc tells."""
+    """
+    Return once the process has mapped a shared object (or has ended).
+
+    Return once the process has mapped a shared object whose path holds ``library`` (or has
+    ended); Linux's /proc tells.
+    """
     maps = Path(f'/proc/{process.pid}/maps')
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline and process.poll() is None:
@@ -683,13 +657,18 @@ def wait_until_mapped(process, library, timeout_s=30.0):
     (['syba_ros', 'play', 'BAG'], 130),
 ])
 @pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.graph
 def test_a_signal_early_in_the_start_stops_without_a_traceback(command, interrupted_code,
                                                                signum, bag, ros_env):
-    """Sent while Python loads rclpy, numpy and OpenCV: no KeyboardInterrupt or ImportError
+    """
+    A signal early in the start stops without a traceback.
+
+    Sent while Python loads rclpy, numpy and OpenCV: no KeyboardInterrupt or ImportError
     traceback, no death by the signal; a node ends as a stopped node does (0), a tool as an
     interrupted run does (130). The signal goes once numpy's C extension is mapped: the
     executables hold signals from before that import (a fixed 0.1 s landed, on a loaded
-    machine, in the interpreter's own start, which no Python code can guard)."""
+    machine, in the interpreter's own start, which no Python code can guard).
+    """
     command = [str(bag) if word == 'BAG' else word for word in command]
     process = subprocess.Popen(module_command(*command), env=ros_env,
                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
@@ -703,8 +682,12 @@ def test_a_signal_early_in_the_start_stops_without_a_traceback(command, interrup
 
 
 def started_node(name, ros_env, *ros_args):
-    """A node process, once the graph has seen its output publisher (it is spinning then),
-    and the listener that saw it."""
+    """
+    Start a node process and wait until it spins.
+
+    A node process, once it answers a parameter request (it is spinning then), and the
+    listener that saw its output publisher.
+    """
     output = {'ego_motion': '/ego_motion', 'feature_matcher': '/motion_field',
               'surround_monitor': '/warnings'}[name]
     kind = PointCloud2 if name == 'feature_matcher' else DiagnosticArray
@@ -715,19 +698,29 @@ def started_node(name, ros_env, *ros_args):
         process.kill()
         listener.close()
         pytest.fail(f'{name} did not come up')
-    time.sleep(0.5)
+    client = AsyncParameterClient(listener.node, f'/{name}')
+    if not (client.wait_for_services(timeout_sec=20.0)
+            and listener.wait_for(client.get_parameters(['use_sim_time']).done, 20.0)):
+        process.kill()
+        listener.close()
+        pytest.fail(f'{name} does not spin')
     return process, listener
 
 
 @pytest.mark.parametrize('gap_s', [0.005, 0.2])
 @pytest.mark.parametrize('name', ['feature_matcher', 'ego_motion', 'surround_monitor'])
+@pytest.mark.graph
 def test_a_second_ctrl_c_during_the_stop_changes_nothing(name, gap_s, ros_env):
-    """A terminal and `ros2 launch` each send SIGINT: the second one, while the node cleans up
-    or Python finalises, must not end it by the signal (-2) or with a traceback."""
+    """
+    A second ctrl c during the stop changes nothing.
+
+    A terminal and `ros2 launch` each send SIGINT: the second one, while the node cleans up
+    or Python finalises, must not end it by the signal (-2) or with a traceback.
+    """
     process, listener = started_node(name, ros_env)
     try:
         process.send_signal(signal.SIGINT)
-        time.sleep(gap_s)
+        time.sleep(gap_s)  # the tested gap between the two signals
         if process.poll() is None:
             process.send_signal(signal.SIGINT)
         _, stderr = process.communicate(timeout=30)
@@ -737,25 +730,33 @@ def test_a_second_ctrl_c_during_the_stop_changes_nothing(name, gap_s, ros_env):
     assert 'Traceback' not in stderr and 'stopping;' in stderr, stderr
 
 
+@pytest.mark.graph
 def test_an_exception_in_rclpys_own_callback_is_counted_not_fatal(ros_env):
-    """Under use_sim_time a /clock message with a negative time makes rclpy's clock callback
-    raise: the node logs and counts it and carries on (before: exit 2, "cannot start")."""
+    """
+    An exception in rclpy's own callback is counted not fatal.
+
+    Under use_sim_time a /clock message with a negative time makes rclpy's clock callback
+    raise: the node logs and counts it and carries on (before: exit 2, "cannot start").
+    """
     from rosgraph_msgs.msg import Clock
 
     process, listener = started_node('ego_motion', ros_env, '-p', 'use_sim_time:=true')
+    log = LineReader(process.stderr)
     try:
         clock = listener.node.create_publisher(Clock, '/clock', qos.CLOCK)
         assert listener.wait_for(lambda: clock.get_subscription_count() > 0, 20.0)
         negative = Clock()
         negative.clock.sec = -5
-        # again and again for 2 s: the node's reader may match the writer after the writer
-        # has matched it (discovery is not symmetric), and a loaded machine is slow to
-        for _ in range(20):
+        # again until the node logs it (20 s at most): the node's reader may match the writer
+        # after the writer has matched it (discovery is not symmetric) and miss what came first
+        for _ in range(200):
             clock.publish(negative)
-            time.sleep(0.1)
-        assert process.poll() is None, process.communicate()[1]
+            if log.wait_for('Seconds value must not be negative', 0.1):
+                break
+        assert process.poll() is None, log.text()
         process.send_signal(signal.SIGINT)
-        _, stderr = process.communicate(timeout=30)
+        process.wait(timeout=30)
+        stderr = log.text()
     finally:
         listener.close()
     assert process.returncode == 0, stderr
@@ -765,65 +766,85 @@ def test_an_exception_in_rclpys_own_callback_is_counted_not_fatal(ros_env):
 
 @pytest.mark.parametrize('ros_args', [('--params-file', '/no/such/params.yaml'),
                                       ('-p', 'min_vectors')])
+@pytest.mark.graph
 def test_a_node_that_rcl_cannot_start_says_why_with_exit_code_2(ros_args, ros_env):
     done = subprocess.run([sys.executable, '-m', 'syba_ros.nodes.ego_motion', '--ros-args',
                            *ros_args], env=ros_env, capture_output=True, text=True, timeout=30)
     assert done.returncode == 2
-    assert 'EgoMotion: cannot start: failed to initialize rcl' in done.stderr
+    assert 'EgoMotionNode: cannot start: failed to initialize rcl' in done.stderr
     assert 'Traceback' not in done.stderr
 
 
+@pytest.mark.graph
+@pytest.mark.slow
 def test_a_node_whose_cleanup_blocks_still_stops_on_sigint(ros_env):
-    """launch once found surround_monitor still running 10 s after SIGINT (not reproduced
+    """
+    A node whose cleanup blocks still stops on SIGINT.
+
+    launch once found surround_monitor still running 10 s after SIGINT (not reproduced
     since): should destroying its DDS entities block, the node ends anyway once STOP_GRACE_S
-    has passed, with a line saying so, as a stopped node (0)."""
-    from syba_ros.ros.runner import STOP_GRACE_S
+    has passed, with a line saying so, and exit code STOP_HUNG_EXIT: a hang is a failure.
+    """
+    from syba_ros.io.signals import STOP_HUNG_EXIT
+    from syba_ros.ros.lifecycle import STOP_GRACE_S
 
     code = '\n'.join([
         'import collections, sys, time',
         'from rclpy.node import Node',
-        'from syba_ros.ros.runner import run_node',
+        'from syba_ros.ros.counts import NodeCounts',
+        'from syba_ros.ros.lifecycle import run_node',
         'class Stuck(Node):',
         '    def __init__(self):',
         '        super().__init__("stuck_cleanup")',
-        '        self.counts = collections.Counter()',
+        '        self.counts = NodeCounts()',
+        '        self.timer = self.create_timer(0.01, self.spinning)',
         '        print("up", flush=True)',
+        '    def spinning(self):',  # a timer fires only in the spin
+        '        self.timer.cancel()',
+        '        print("spinning", flush=True)',
         '    def destroy_node(self):',
-        '        time.sleep(3600)',
+        '        time.sleep(3600)',  # the tested behaviour: a cleanup that blocks
         'sys.exit(run_node(Stuck))'])
     process = subprocess.Popen([sys.executable, '-c', code], env=ros_env, text=True,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     assert process.stdout.readline().strip() == 'up'
-    time.sleep(0.5)  # spinning
+    assert process.stdout.readline().strip() == 'spinning'
     process.send_signal(signal.SIGINT)
     start = time.monotonic()
     _, stderr = process.communicate(timeout=STOP_GRACE_S + 20)
-    assert process.returncode == 0, stderr
+    assert process.returncode == STOP_HUNG_EXIT, stderr
     assert time.monotonic() - start < STOP_GRACE_S + 5
     assert f'Stuck: the stop took over {STOP_GRACE_S:g} s' in stderr, stderr
     assert 'no messages' in stderr  # the counts the stopping line would have given
 
 
+@pytest.mark.graph
+@pytest.mark.slow
 def test_a_node_that_fails_shows_its_traceback_however_long_its_cleanup(ros_env):
-    """The stop watchdog is for a stop only: a node whose spin raises (a bug) and whose
-    cleanup outlasts STOP_GRACE_S still ends with its traceback and exit 1, not a quiet 0."""
-    from syba_ros.ros.runner import STOP_GRACE_S
+    """
+    A node that fails shows its traceback however long its cleanup.
+
+    The stop watchdog is for a stop only: a node whose spin raises (a bug) and whose
+    cleanup outlasts STOP_GRACE_S still ends with its traceback and exit 1, not a quiet 0.
+    """
+    from syba_ros.ros.lifecycle import STOP_GRACE_S
 
     code = '\n'.join([
         'import collections, sys, time',
         'from rclpy.node import Node',
-        'import syba_ros.ros.runner as runner',
+        'from syba_ros.ros.counts import NodeCounts',
+        'import syba_ros.ros.lifecycle as lifecycle',
         'class Failing(Node):',
         '    def __init__(self):',
         '        super().__init__("failing_node")',
-        '        self.counts = collections.Counter()',
+        '        self.counts = NodeCounts()',
         '    def destroy_node(self):',
-        f'        time.sleep({STOP_GRACE_S + 1.0})',
+        f'        time.sleep({STOP_GRACE_S + 1.0})',  # the tested behaviour: a long cleanup
         '        super().destroy_node()',
         'def spin(node):',
         '    raise RuntimeError("a bug in spin")',
-        'runner.spin = spin',
-        'sys.exit(runner.run_node(Failing))'])
+        'lifecycle.spin = spin',
+        'sys.exit(lifecycle.run_node(Failing))'])
     done = subprocess.run([sys.executable, '-c', code], env=ros_env, text=True,
                           capture_output=True, timeout=STOP_GRACE_S + 30)
     assert done.returncode == 1, done.stderr
@@ -832,18 +853,22 @@ def test_a_node_that_fails_shows_its_traceback_however_long_its_cleanup(ros_env)
 
 
 def test_shutdown_tolerates_losing_the_race_with_the_signal_handler(monkeypatch):
-    """A SIGINT while a node starts can shut rclpy down between try_shutdown's check and its
-    call ("rcl_shutdown already called"): that is a clean stop, any other failure is not."""
+    """
+    Shutdown tolerates losing the race with the signal handler.
+
+    A SIGINT while a node starts can shut rclpy down between try_shutdown's check and its
+    call ("rcl_shutdown already called"): that is a clean stop, any other failure is not.
+    """
     import rclpy
 
-    from syba_ros.ros import runner
+    from syba_ros.ros import lifecycle
 
     def already_called():
         raise RuntimeError('rcl_shutdown already called')
 
     monkeypatch.setattr(rclpy, 'try_shutdown', already_called)
     monkeypatch.setattr(rclpy, 'ok', lambda: False)
-    runner.shut_down()
+    lifecycle.shut_down()
     monkeypatch.setattr(rclpy, 'ok', lambda: True)
     with pytest.raises(RuntimeError):
-        runner.shut_down()
+        lifecycle.shut_down()

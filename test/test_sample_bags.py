@@ -1,14 +1,17 @@
-"""The bundled bags are what bags/README.md says: unchanged since they were written, and the
-script in tools/ makes them again from the shared data."""
+"""
+The bundled bags are what bags/README.md says.
+
+The bundled bags are what bags/README.md says: unchanged since they were written, and the
+script in tools/ makes them again from the shared data.
+"""
 import hashlib
 import subprocess
 import sys
 
+from conftest import REPO, SHARED_DATA
 import cv2
 import numpy as np
 import pytest
-
-from conftest import REPO, SHARED_DATA
 from syba_ros.io.frames import open_frames
 
 BAGS = REPO / 'bags'
@@ -48,6 +51,7 @@ def regenerated(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_the_kitti_bag_holds_the_clip_losslessly_at_10_hz(regenerated):
     shipped = frames(BAGS / 'kitti_right_turn')
     pngs = sorted(KITTI_FRAMES.glob('*.png'))[:len(shipped)]
@@ -60,6 +64,7 @@ def test_the_kitti_bag_holds_the_clip_losslessly_at_10_hz(regenerated):
     assert all(np.array_equal(a, b) for (_, a), (_, b) in zip(again, shipped))
 
 
+@pytest.mark.slow
 def test_the_highway_bag_holds_the_videos_first_100_frames(regenerated):
     shipped = frames(BAGS / 'highway_passing')
     assert len(shipped) == 100
@@ -75,7 +80,8 @@ def test_the_highway_bag_holds_the_videos_first_100_frames(regenerated):
     again = frames(regenerated / 'highway_passing')
     assert [s for s, _ in again] == [s for s, _ in shipped]
     # another OpenCV's JPEG encoder may round differently: close, not necessarily equal
-    assert all(np.abs(a.astype(np.int16) - b).mean() < 1.0 for (_, a), (_, b) in zip(again, shipped))
+    assert all(np.abs(a.astype(np.int16) - b).mean() < 1.0
+               for (_, a), (_, b) in zip(again, shipped))
 
 
 def camera_infos(path):
@@ -91,9 +97,14 @@ def camera_infos(path):
                 for c, t, raw in reader.messages(connections=connections)]
 
 
+@pytest.mark.slow
 def test_the_kitti_bag_s_camera_info_is_the_clip_s_calibration_once_per_frame(regenerated):
-    """k and p are calib.txt's P0 (the rectified left camera), for the frames' size, no
-    distortion, one message per frame at its stamp; the script writes the same bytes again."""
+    """
+    The KITTI bag's camera info is the clip's calibration once per frame.
+
+    k and p are calib.txt's P0 (the rectified left camera), for the frames' size, no
+    distortion, one message per frame at its stamp; the script writes the same bytes again.
+    """
     shipped = camera_infos(BAGS / 'kitti_right_turn')
     stamps_and_images = frames(BAGS / 'kitti_right_turn')
     p0 = np.loadtxt(KITTI_FRAMES.parent / 'calib.txt')[0]

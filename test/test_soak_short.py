@@ -1,14 +1,14 @@
-"""The soak benchmark, 30 s in CI: every node alive, no exception, flat memory, outputs flowing.
+"""
+The soak benchmark, 30 s in CI: every node alive, no exception, flat memory, outputs flowing.
 
 The full run is `syba_ros bench soak` (10 minutes at 30 Hz; figures in docs/reliability.md).
 """
 import json
 import subprocess
 
+from helpers import syba
 import pytest
-
 from syba_ros.bench.soak import slope_per_minute, stop_counts
-from test_ros_graph import ros_env, syba  # noqa: F401 (ros_env: private domain)
 
 SECONDS = 30
 # Python processes still settle their allocator arenas in the first minute; a leak of a frame
@@ -31,6 +31,8 @@ def short_soak(ros_env, tmp_path_factory):
     return done, json.loads(path.read_text()) if path.exists() else None
 
 
+@pytest.mark.graph
+@pytest.mark.slow
 def test_short_soak_keeps_every_node_alive_and_flat(short_soak):
     done, figures = short_soak
     assert done.returncode == 0 and figures, done.stdout + done.stderr
@@ -40,6 +42,8 @@ def test_short_soak_keeps_every_node_alive_and_flat(short_soak):
         assert node['slope_mb_per_min'] < MAX_SLOPE_MB_PER_MIN, (node, done.stdout)
 
 
+@pytest.mark.graph
+@pytest.mark.slow
 def test_short_soak_outputs_arrive_and_drops_are_counted(short_soak):
     done, figures = short_soak
     assert figures['frames'] >= 0.9 * SECONDS * 30, done.stdout

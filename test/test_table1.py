@@ -1,17 +1,20 @@
-"""The paper's Table 1 (method table1): the halves' orientation histograms on closed-form
-fields, stationary/uncertain, its abrupt-motion rules, and real KITTI pairs."""
+"""
+The paper's Table 1 (method table1) on closed-form fields and real KITTI pairs.
+
+The paper's Table 1 (method table1): the halves' orientation histograms on closed-form
+fields, stationary/uncertain, its abrupt-motion rules, and real KITTI pairs.
+"""
 import dataclasses
 import math
 
+from conftest import kitti_frames
 import numpy as np
 import pytest
-
-from conftest import kitti_frames
-from syba_ros.core.ego_motion import MOTIONS, EgoMotionClassifier, EgoMotionConfig, classify
+from syba_ros.core.ego_motion import classify, EgoMotionClassifier, EgoMotionConfig, MOTIONS
 from syba_ros.core.field_estimator import MotionFieldEstimator
 from syba_ros.core.motion_field import MotionField, orientation_deg
-from syba_ros.core.table1 import (Table1Config, circular_mean_deg, decide, half_histograms,
-                                  histogram_peak_deg, pooled, sector_share, wrap_deg)
+from syba_ros.core.table1 import (circular_mean_deg, decide, half_histograms, histogram_peak_deg,
+                                  pooled, sector_share, Table1Config, wrap_deg)
 
 SIZE = (1240, 380)  # a driving camera's wide frame, as KITTI's
 T1 = EgoMotionConfig(method='table1')
@@ -23,7 +26,7 @@ def grid_points(step=20):
 
 
 def field_of(displacement, points=None, noise=0.3, seed=0):
-    """A field with the given (N, 2) displacements (or one for all) plus Gaussian noise."""
+    """Return a field with the given (N, 2) displacements (or one for all) plus Gaussian noise."""
     points = grid_points() if points is None else points
     rng = np.random.default_rng(seed)
     uv = np.broadcast_to(np.asarray(displacement, np.float32), points.shape)
@@ -163,8 +166,8 @@ def test_plain_histogram_peak_is_the_fullest_bin():
 
 def test_config_validation():
     """Out-of-range Table-1 settings and min_history > history_pairs raise ValueError."""
-    for bad in (dict(bin_width_deg=7.0), dict(min_history=6, history_pairs=5),
-                dict(weighting='area'), dict(split_x=0.95), dict(peak_window_deg=5.0)):
+    for bad in ({'bin_width_deg': 7.0}, {'min_history': 6, 'history_pairs': 5},
+                {'weighting': 'area'}, {'split_x': 0.95}, {'peak_window_deg': 5.0}):
         with pytest.raises(ValueError):
             dataclasses.replace(T1, **bad).validate()
     for f in dataclasses.fields(EgoMotionConfig):
@@ -265,7 +268,7 @@ def test_vectors_that_overflowed_do_not_vote_and_a_field_needs_its_size():
 
 
 def pointing(angle_deg, length=5.0):
-    """The (u, v) displacement of the given paper-convention orientation (0 = up, clockwise)."""
+    """Give the (u, v) displacement of a paper-convention orientation (0 = up, clockwise)."""
     angle = math.radians(angle_deg)
     return length * math.sin(angle), -length * math.cos(angle)
 
@@ -409,8 +412,12 @@ def test_magnitude_and_count_weighting_vote_differently():
 # --- abrupt-motion rules and the decision's edge cases, each from a closed-form field ---------
 
 def column_field(uv_per_half, per_half=60):
-    """Noise-free field: `per_half` vectors in each half (columns x=100 and x=1100), the left
-    ones moving by uv_per_half[0], the right ones by uv_per_half[1] (None = not moving)."""
+    """
+    Make a noise-free field of two columns of vectors, one in each half.
+
+    Noise-free field: `per_half` vectors in each half (columns x=100 and x=1100), the left
+    ones moving by uv_per_half[0], the right ones by uv_per_half[1] (None = not moving).
+    """
     points = np.float32([(x, 10 + 6 * k) for x in (100, 1100) for k in range(per_half)])
     uv = np.zeros_like(points)
     for half, displacement in enumerate(uv_per_half):
@@ -420,7 +427,7 @@ def column_field(uv_per_half, per_half=60):
 
 
 def stream(classifier, fields):
-    """The classifier's results for the fields in order."""
+    """Return the classifier's results for the fields in order."""
     return [classifier.update(f) for f in fields]
 
 
@@ -603,7 +610,7 @@ def test_a_sector_wraps_round_180():
 
 
 def test_pooled_sums_counts_and_takes_the_median_of_medians():
-    """pooled adds histograms and counts and takes the median of the pairs' medians."""
+    """`pooled` adds histograms and counts and takes the median of the pairs' medians."""
     config = Table1Config()
     parts = [half_histograms(field_of((-u, 0.0), noise=0.0), config) for u in (2.0, 4.0, 9.0)]
     total = pooled(parts)
@@ -642,8 +649,8 @@ def test_bin_edges_centre_the_table_1_directions(width, centres):
 
 def test_table1_config_validates_on_its_own():
     """Table1Config refuses a width that does not divide 360 and a window under one bin."""
-    for bad in (dict(bin_width_deg=7.0), dict(peak_window_deg=5.0), dict(min_support=1.5),
-                dict(weighting='area'), dict(smoothing_pairs=0)):
+    for bad in ({'bin_width_deg': 7.0}, {'peak_window_deg': 5.0}, {'min_support': 1.5},
+                {'weighting': 'area'}, {'smoothing_pairs': 0}):
         with pytest.raises(ValueError):
             Table1Config(**bad).validate()
     assert Table1Config().validate() == Table1Config()

@@ -1,8 +1,7 @@
 """Tracking: ids kept through missed frames, velocity and scale, clean ends."""
 import numpy as np
 import pytest
-
-from syba_ros.core.tracking import Tracker, TrackerConfig, iou_matrix
+from syba_ros.core.tracking import iou_matrix, Tracker, TrackerConfig
 
 
 def moving_box(frame, x0=50.0, y0=60.0, vx=4.0, vy=-1.0, grow=0.0):
@@ -149,10 +148,14 @@ def test_a_box_without_a_size_or_place_is_refused(box):
 
 
 def test_missed_frames_count_those_lost_in_the_stream():
-    """A track found again on the first update after a 10-frame gap lives on; one missed on
+    """
+    Missed frames count those lost in the stream.
+
+    A track found again on the first update after a 10-frame gap lives on; one missed on
     that update has not been seen for 10 frames, more than max_missed (2), and ends rather
     than be guessed 10 frames along its velocity (a jittering parked car's track then took a
-    car entering 66 px away)."""
+    car entering 66 px away).
+    """
     box = (100.0, 100.0, 40.0, 30.0)
     found_again, missed = Tracker(), Tracker()
     for tracker in (found_again, missed):
@@ -165,8 +168,12 @@ def test_missed_frames_count_those_lost_in_the_stream():
 
 
 def test_a_box_taken_by_iou_does_not_also_continue_a_second_track():
-    """Each detection continues at most one track: a box matched by IoU is not also taken by
-    another track's centroid fallback."""
+    """
+    A box taken by iou does not also continue a second track.
+
+    Each detection continues at most one track: a box matched by IoU is not also taken by
+    another track's centroid fallback.
+    """
     tracker = Tracker()
     first, second = (100.0, 100.0, 20.0, 20.0), (125.0, 100.0, 20.0, 20.0)  # 25 px apart
     tracker.update([first, second])
@@ -182,9 +189,13 @@ def test_a_box_taken_by_iou_does_not_also_continue_a_second_track():
 
 @pytest.mark.parametrize('frames', [1.0, 3.0])
 def test_a_missed_track_is_predicted_over_all_the_frames_elapsed(frames):
-    """A fast 12 px box moving 15 px a frame, unseen for 2 frames (missed updates, or one
+    """
+    A missed track is predicted over all the frames elapsed.
+
+    A fast 12 px box moving 15 px a frame, unseen for 2 frames (missed updates, or one
     update spanning 3 frames), is looked for 3 x 15 px on: it reappears 45 px on, 30 px from
-    its last box and beyond the 18 px centroid gate there, and keeps its id and velocity."""
+    its last box and beyond the 18 px centroid gate there, and keeps its id and velocity.
+    """
     tracker = Tracker(TrackerConfig(max_missed=2))
     for frame in range(3):
         tracker.update([(10.0 + 15 * frame, 50.0, 12.0, 12.0)])
@@ -199,8 +210,12 @@ def test_a_missed_track_is_predicted_over_all_the_frames_elapsed(frames):
 
 @pytest.mark.parametrize('size', [(20.0, 24.2), (24.2, 20.0), (22.0, 22.0)])
 def test_scale_rate_is_the_growth_of_the_square_root_of_the_area(size):
-    """scale_rate is the relative growth of sqrt(w * h): a box growing only in height, only
-    in width, or in both, from 20 x 20 to an area of 484 px (sqrt 22) grows 0.1 a frame."""
+    """
+    Scale rate is the growth of the square root of the area.
+
+    scale_rate is the relative growth of sqrt(w * h): a box growing only in height, only
+    in width, or in both, from 20 x 20 to an area of 484 px (sqrt 22) grows 0.1 a frame.
+    """
     tracker = Tracker()
     tracker.update([(100.0, 100.0, 20.0, 20.0)])
     tracker.update([(100.0, 100.0, *size)])
@@ -210,8 +225,12 @@ def test_scale_rate_is_the_growth_of_the_square_root_of_the_area(size):
 
 @pytest.mark.parametrize('size, jump', [((10.0, 40.0), (30.0, 0.0)), ((40.0, 10.0), (0.0, 30.0))])
 def test_centroid_gate_is_in_units_of_the_larger_box_side(size, jump):
-    """The centroid gate is centroid_gate x max(w, h): a thin box (10 x 40 or 40 x 10) that
-    jumps 30 px across its thin side, without overlap, is within 1.5 x 40 px and continues."""
+    """
+    Centroid gate is in units of the larger box side.
+
+    The centroid gate is centroid_gate x max(w, h): a thin box (10 x 40 or 40 x 10) that
+    jumps 30 px across its thin side, without overlap, is within 1.5 x 40 px and continues.
+    """
     tracker = Tracker()
     tracker.update([(100.0, 100.0, *size)])
     tracker.update([(100.0 + jump[0], 100.0 + jump[1], *size)])
