@@ -12,6 +12,11 @@ from ..core.field_estimator import FieldConfig
 from ..io.outputs import VIDEO_FPS_RANGE
 
 
+def csv_number(value, digits=2) -> str:
+    """Format a number for a CSV cell with ``digits`` decimals; '' for None or NaN."""
+    return '' if value is None or value != value else f'{value:.{digits}f}'  # NaN != NaN
+
+
 def add_input_options(parser):
     parser.add_argument('input', type=path_text,
                         help='image folder (sorted by name), video file, or rosbag2 (folder or '

@@ -10,7 +10,7 @@ import math
 from pathlib import Path
 
 from .common import (add_config_options, add_field_options, add_input_options, config_from_args,
-                     field_config, frames_and_fields, note)
+                     csv_number, field_config, frames_and_fields, note)
 from ..core.depth import DepthConfig, estimate_depth
 from ..core.drawing import depth_picture, figure6
 from ..core.ego_motion import EgoMotionClassifier, EgoMotionConfig, MOTIONS
@@ -136,10 +136,6 @@ def last_size(frame):
     return None if frame is None else (frame.image.shape[1], frame.image.shape[0])
 
 
-def _number(value, digits):
-    return '' if value is None or math.isnan(value) else f'{value:.{digits}f}'
-
-
 def csv_row(pair, stamp_ns, result, depth, period_s):
     """Return one CSV row; depth None for a held (repeated) pair."""
     approaching = result.motion == 'approaching' and depth is not None
@@ -147,21 +143,21 @@ def csv_row(pair, stamp_ns, result, depth, period_s):
     ttc = depth.min_ttc_frames if approaching else math.nan
     ttc_s = ttc * period_s if period_s else math.nan
     return (pair, stamp_ns, result.baseline_frames, result.motion, f'{result.confidence:.3f}',
-            result.method, _number(result.yaw_px, 3), _number(result.pitch_px, 3),
-            _number(result.yaw_deg_s, 2), _number(result.pitch_deg_s, 2),
-            _number(result.roll_deg_s, 2), _number(result.expansion_rate, 5),
-            _number(result.z_expansion, 1), _number(result.noise_px, 3), result.inliers,
+            result.method, csv_number(result.yaw_px, 3), csv_number(result.pitch_px, 3),
+            csv_number(result.yaw_deg_s, 2), csv_number(result.pitch_deg_s, 2),
+            csv_number(result.roll_deg_s, 2), csv_number(result.expansion_rate, 5),
+            csv_number(result.z_expansion, 1), csv_number(result.noise_px, 3), result.inliers,
             int(result.repeated_frame), int(result.abrupt), result.abrupt_reason,
-            _number(foe[0] if foe else None, 1), _number(foe[1] if foe else None, 1),
-            _number(ttc, 1), _number(ttc_s, 2), _number(result.left_peak_deg, 1),
-            _number(result.right_peak_deg, 1), result.n_left, result.n_right, result.n_moving,
-            result.n_vectors, _number(result.median_magnitude, 2))
+            csv_number(foe[0] if foe else None, 1), csv_number(foe[1] if foe else None, 1),
+            csv_number(ttc, 1), csv_number(ttc_s, 2), csv_number(result.left_peak_deg, 1),
+            csv_number(result.right_peak_deg, 1), result.n_left, result.n_right, result.n_moving,
+            result.n_vectors, csv_number(result.median_magnitude, 2))
 
 
 def summary_line(pair, result):
     if result.method == 'table1' or math.isnan(result.yaw_px):
-        rates = (f'peaks left {_number(result.left_peak_deg, 0) or "-"} right '
-                 f'{_number(result.right_peak_deg, 0) or "-"} deg')
+        rates = (f'peaks left {csv_number(result.left_peak_deg, 0) or "-"} right '
+                 f'{csv_number(result.right_peak_deg, 0) or "-"} deg')
     elif result.calibrated:
         rates = f'yaw {result.yaw_deg_s:+.1f} deg/s, expansion {result.expansion_rate:+.4f}/frame'
     else:

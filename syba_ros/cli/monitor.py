@@ -4,11 +4,10 @@
 Writes detections.csv, homography.csv and monitor.mp4, each whole or not at all. See
 docs/monitoring.md, "Outputs of `syba_ros monitor`".
 """
-import math
 from pathlib import Path
 
 from .common import (add_config_options, add_field_options, add_input_options, config_from_args,
-                     field_config, frames_and_fields, source_fps, video_rate)
+                     csv_number, field_config, frames_and_fields, source_fps, video_rate)
 from ..core.drawing import as_bgr, draw_monitor
 from ..core.field_estimator import MotionFieldEstimator
 from ..core.monitor import MonitorConfig, SurroundMonitor
@@ -21,11 +20,6 @@ DETECTION_COLUMNS = ('frame', 'track_id', 'x', 'y', 'width', 'height', 'event', 
 HOMOGRAPHY_COLUMNS = ('pair', 'frame', 'status', 'vectors', 'inliers', 'inlier_ratio',
                       'detections', *(f'h{i}{j}' for i in range(3) for j in range(3)))
 OUTPUTS = ('detections.csv', 'homography.csv', 'monitor.mp4')  # in OUT_DIR
-
-
-def _number(value, digits=2):
-    return '' if value is None or (isinstance(value, float) and math.isnan(value)) else (
-        f'{value:.{digits}f}')
 
 
 def run(args) -> int:
@@ -64,15 +58,15 @@ def run(args) -> int:
                 matrix = (result.homography.ravel().tolist() if result.homography is not None
                           else [None] * 9)
                 homographies.writerow([pair, frame.index, result.status, len(field),
-                                       result.inliers, _number(result.inlier_ratio, 4),
+                                       result.inliers, csv_number(result.inlier_ratio, 4),
                                        len(result.detections),
-                                       *(_number(v, 8) for v in matrix)])
+                                       *(csv_number(v, 8) for v in matrix)])
                 for w in result.warnings:
-                    detections.writerow([frame.index, w.track_id, _number(w.x, 1),
-                                         _number(w.y, 1), _number(w.width, 1),
-                                         _number(w.height, 1), w.event, w.level, _number(w.vx),
-                                         _number(w.vy), _number(w.scale_rate, 4),
-                                         _number(w.ttc_s), w.age])
+                    detections.writerow([
+                        frame.index, w.track_id, csv_number(w.x, 1), csv_number(w.y, 1),
+                        csv_number(w.width, 1), csv_number(w.height, 1), w.event, w.level,
+                        csv_number(w.vx), csv_number(w.vy), csv_number(w.scale_rate, 4),
+                        csv_number(w.ttc_s), w.age])
                 video.write(draw_monitor(frame.image, result))
                 if not args.quiet:
                     events = ', '.join(f'#{w.track_id} {w.event} {w.level}'
