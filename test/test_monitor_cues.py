@@ -73,6 +73,44 @@ def test_the_empty_road_under_forward_motion_flags_nothing():
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize('seed', [0, 1])
+def test_lamp_poles_beside_the_road_under_forward_motion_flag_nothing(seed):
+    """
+    Test that tall thin static structures are parallax, not vehicles.
+
+    Lamp poles stand on both verges every 25 m, 7 m tall, from the road to above the horizon:
+    no candidate box at all, not only no warning.
+    """
+    scene = Scene('empty', frames=FRAMES, props=('poles',), seed=seed)
+    assert sum(len(r.detections) for _, r, _ in run_pairs(scene, MonitorConfig(
+        warn_after_s=0.0))) == 0
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=(
+    'the rail repeats every 2 m along a line through the focus of expansion, so about a third '
+    'of its vectors match the neighbouring post: their error (11-55 px, always radial) reads as '
+    'slower than the road or moving towards the FOE; the correctly matched rail vectors are '
+    'never flagged. The field carries no second-best position to tell an ambiguous match'))
+def test_a_guard_rail_under_forward_motion_flags_nothing():
+    """Test that a guard rail with posts every 2 m beside the road is never a vehicle."""
+    scene = Scene('empty', frames=FRAMES, props=('rail',))
+    assert sum(len(r.warnings) for _, r, _ in run_pairs(scene, MonitorConfig(
+        warn_after_s=0.0))) == 0
+
+
+@pytest.mark.slow
+def test_a_car_passing_beside_the_poles_is_found_as_without_them():
+    """Test that the poles behind a passing car cost it no frames."""
+    def found(props):
+        scene = Scene('passing', frames=FRAMES, props=props)
+        return sum(any(t.vehicle_id == 0 for t in frame.truth) and bool(result.warnings)
+                   for frame, result, _ in run_pairs(scene, MonitorConfig(warn_after_s=0.0)))
+
+    assert found(('poles',)) >= found(()) > FRAMES // 2
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize('wait_s', [0.0, 0.2, 0.6])
 def test_warn_after_s_delays_the_first_warning_by_that_time_and_no_more(wait_s):
     """

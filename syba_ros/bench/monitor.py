@@ -18,7 +18,7 @@ from ..core.monitor import MonitorConfig, SurroundMonitor
 from ..core.tracking import greedy_pairs, iou_matrix
 from ..io.frames import open_frames
 from ..sim.rear_end import CASES, rear_end
-from ..sim.scene import SCENARIOS, Scene
+from ..sim.scene import PROPS, SCENARIOS, Scene
 
 IOU = 0.5
 
@@ -94,6 +94,22 @@ def synthetic(event, moving_camera, config=None, seed=0):
                 if votes[track_id].most_common(1)[0][0] == events.most_common(1)[0][0])
     events_seen = Counter(v.most_common(1)[0][0] for v in votes.values())
     return candidates, tracked, frames, right, len(owner), events_seen
+
+
+def props_table(config=None, seeds=3):
+    """Return the false boxes per frame on an empty road beside static structures (sim.scene)."""
+    lines = ['| roadside structure | frames | candidates/frame | warnings/frame |',
+             '|---|---|---|---|']
+    for props in ((), ('poles',), ('rail',), PROPS):
+        frames = candidates = warnings = 0
+        for seed in range(seeds):
+            for _, result, _ in run_pairs(Scene('empty', props=props, seed=seed), config):
+                frames += 1
+                candidates += len(result.detections)
+                warnings += len(result.warnings)
+        lines.append(f'| {" + ".join(props) or "none (lane dashes only)"} | {frames} | '
+                     f'{candidates / frames:.3f} | {warnings / frames:.3f} |')
+    return '\n'.join(lines)
 
 
 def _pct(value):
@@ -410,6 +426,7 @@ def run(args) -> int:
     * synthetic scenarios (moving and still camera, exact truth): recall and precision of the
       candidate boxes and of the tracked (reported) boxes at IoU >= 0.5, false boxes per frame,
       and the share of tracks whose (majority) event is the scenario's;
+    * an empty road beside lamp poles and a guard rail (forward motion): false boxes per frame;
     * the stationary traffic clips (oblique and top-down) against OpenCV MOG2 foreground blobs
       above the minimum area;
     * the highway dashcam: tracks on the left labelled ``passing``, and boxes elsewhere;
@@ -424,6 +441,7 @@ def run(args) -> int:
     cv2.setNumThreads(1)
     root = resolve_data_dir(args.data)
     sections = (('Synthetic scenarios', lambda: synthetic_table()),
+                ('Synthetic roadside structure', lambda: props_table()),
                 ('Stationary traffic camera vs MOG2', lambda: stationary_table(
                     root, args.stationary_frames)),
                 ('Highway dashcam', lambda: highway_table(root)),

@@ -20,6 +20,16 @@ SUPERSAMPLE = 2
 # rendered pixel's footprint along the road at that distance.
 ROAD_LEVELS = ((5.0, 0.0), (10.0, 3.0), (20.0, 8.0), (40.0, 20.0), (200.0, 60.0))
 SCENARIOS = ('passing', 'changing_lane', 'approaching_from_behind', 'slowing_ahead', 'empty')
+# Static roadside structure (``Scene(props=PROPS)``): lamp poles on both verges, a guard rail on
+# the right one. World-fixed, so under forward motion they are parallax, never vehicles.
+PROPS = ('poles', 'rail')
+POLE_SIZE = (0.2, 7.0)  # width, height above the road, m
+POLE_SPACING = 25.0  # m between poles along the road
+POLE_X = 1.5 * LANE_WIDTH + 1.5  # m from the lane centre, both sides
+RAIL_X = 1.5 * LANE_WIDTH + 0.8  # m to the right of the ego lane's centre
+RAIL_SPAN = (0.45, 0.8)  # m above the road: the rail's bottom and top edges
+RAIL_PERIOD = 2.0  # m between the rail's posts (its texture tiles along the road)
+PROP_RANGE = (NEAR, 150.0)  # m ahead in which props are drawn
 
 
 @dataclass(frozen=True)
@@ -110,6 +120,26 @@ def vehicle_textures(rng, size_px=(96, 80)):
             y, x = rng.integers(0, th - 6), rng.integers(0, tw - 6)
             texture[y:y + rng.integers(3, 8), x:x + rng.integers(3, 10)] = rng.uniform(0, 255)
     return rear.astype(np.uint8), side.astype(np.uint8)
+
+
+def pole_texture(rng, size_px=(8, 280)) -> np.ndarray:
+    """Return a galvanised pole: light grey with dark bands and bolts, as corners to match."""
+    width, height = size_px
+    pole = _speckle(rng, (height, width), 1.0, 170, 15)
+    for row in rng.integers(0, height - 6, 12):
+        pole[row:row + rng.integers(2, 6), :] = rng.uniform(30, 90)
+    return pole.astype(np.uint8)
+
+
+def rail_texture(rng, size_px=(80, 14)) -> np.ndarray:
+    """Return one post-to-post period of a guard rail: a bright beam, a dark post, bolts."""
+    length, height = size_px
+    rail = _speckle(rng, (height, length), 1.0, 185, 12)
+    rail[:, :6] = 45  # the post
+    rail[height // 2 - 1:height // 2 + 1, :] = 120  # the beam's fold
+    for column in rng.integers(8, length - 4, 3):
+        rail[2:5, column:column + 3] = 60  # bolts
+    return rail.astype(np.uint8)
 
 
 def backdrop(size, rng) -> np.ndarray:
@@ -203,13 +233,19 @@ class Scene:
     """
 
     def __init__(self, event='passing', moving_camera=True, size=(640, 360), frames=40,
-                 fps=25.0, ego_speed=1.0, seed=0, min_motion=1.0, trajectory=None):
+                 fps=25.0, ego_speed=1.0, seed=0, min_motion=1.0, trajectory=None,
+                 props=()):
         """
         Set up the scenario's road, backdrop and vehicle.
 
         ``trajectory``: the scenario's vehicle drives this ``Trajectory`` instead of the
-        scenario's own (at least ``frames`` long; its event is the truth label).
+        scenario's own (at least ``frames`` long; its event is the truth label). ``props``:
+        the static structures of PROPS that stand beside the road (no truth boxes; vehicles
+        are drawn over them).
         """
+        unknown = set(props) - set(PROPS)
+        if unknown:
+            raise ValueError(f'unknown props {sorted(unknown)}; expected some of {PROPS}')
         if event not in SCENARIOS:
             raise ValueError(f'unknown scenario {event!r}; expected one of {", ".join(SCENARIOS)}')
         rng = np.random.default_rng(seed)
@@ -227,6 +263,10 @@ class Scene:
             raise ValueError(f'the trajectory has {len(trajectory.z_rear)} frames, not {frames}')
         path = trajectory or (None if event == 'empty' else scenario_trajectory(event, frames))
         self.vehicles = [] if path is None else [(path, vehicle_textures(rng))]
+        # the props draw from their own stream: a scene's road and vehicle stay as without them
+        prop_rng = np.random.default_rng([seed, 1])
+        self.props = tuple(props)
+        self.pole, self.rail = pole_texture(prop_rng), rail_texture(prop_rng)
 
     def _road(self, canvas, ego_z):
         """
@@ -301,10 +341,41 @@ class Scene:
         x1, y1 = np.clip(points.max(axis=0), 0, [width, height])
         return (x0, y0, x1, y1) if x1 - x0 >= 4 and y1 - y0 >= 4 else None
 
+    def _face(self, canvas, texture, origin, u, v, extent, border=cv2.BORDER_REPLICATE):
+        """Paint a textured rectangle origin + [0, 1] u + [0, 1] v (camera frame, m)."""
+        polygon = _clip_near(np.array([origin, origin + u, origin + u + v, origin + v]))
+        if len(polygon) < 3:
+            return
+        homography = _plane_homography(self.K_render, origin, u / np.linalg.norm(u),
+                                       v / np.linalg.norm(v), texture.shape, extent)
+        _paint(canvas, texture, homography, _project(self.K_render, polygon), border)
+
+    def _props(self, canvas, ego_z):
+        """Paint the guard rail, then the poles far to near, world-fixed along the road."""
+        near, far = PROP_RANGE
+        if 'rail' in self.props:
+            bottom, top = CAMERA_HEIGHT - RAIL_SPAN[0], CAMERA_HEIGHT - RAIL_SPAN[1]
+            start = RAIL_PERIOD * np.floor((ego_z + near) / RAIL_PERIOD) - ego_z  # at a post
+            self._face(canvas, self.rail, np.array([RAIL_X, top, start]),
+                       np.array([0, 0, far - start]), np.array([0, bottom - top, 0]),
+                       (RAIL_PERIOD, bottom - top), cv2.BORDER_WRAP)
+        if 'poles' not in self.props:
+            return
+        first = POLE_SPACING * np.ceil((ego_z + near) / POLE_SPACING)
+        width, height = POLE_SIZE
+        for z_world in np.arange(first, ego_z + far, POLE_SPACING)[::-1]:
+            for side in (-1.0, 1.0):
+                origin = np.array([side * POLE_X - width / 2, CAMERA_HEIGHT - height,
+                                   z_world - ego_z])
+                self._face(canvas, self.pole, origin, np.array([width, 0, 0]),
+                           np.array([0, height, 0]), (width, height))
+
     def render(self, index):
         """(BGR image, [(vehicle_id, event, (x0, y0, x1, y1))]) of frame index."""
         canvas = self.backdrop.copy()
         self._road(canvas, self.ego_speed * index)
+        if self.props:
+            self._props(canvas, self.ego_speed * index)
         boxes = []
         order = sorted(range(len(self.vehicles)),
                        key=lambda i: -self.vehicles[i][0].z_rear[index])  # far ones first
