@@ -114,7 +114,7 @@ def test_a_car_passing_beside_the_poles_is_found_as_without_them():
 @pytest.mark.parametrize('wait_s', [0.0, 0.2, 0.6])
 def test_warn_after_s_delays_the_first_warning_by_that_time_and_no_more(wait_s):
     """
-    Warn after's delays the first warning by that time and no more.
+    The ``warn_after_s`` setting delays the first warning by that time and no more.
 
     At 25 Hz, a track seen continuously warns first once it has been seen wait_s: on the
     first frame whose age (frames since its birth) times 40 ms reaches it.
