@@ -72,6 +72,7 @@
     moving_sigmas: 4.0  # moving camera: a vector departs from the static scene when its motion across the line through the focus of expansion, or towards the focus, exceeds this many of the camera model's noise levels [1.0 .. 100.0]
     strong_evidence: 3.0  # moving camera: how many times the supporting vectors a thin or elongated box, or one centred above the horizon, needs (poles, rails, lane marks, the sky) [1.0 .. 100.0]
     road_share: 0.5  # moving camera: a vector below the horizon is slower than the road when it expands by less than this share of the road's own motion at its row (the flat-road model's error grows with the motion, the noise does not) [0.0 .. 0.95]
+    decisive_ratio: 1.0  # moving camera: a vector is evidence of motion only when its match's second-best candidate is at least this many times its own L1 distance further (a repeated texture, such as guard-rail posts, matches its neighbour about as well); 0 = every match [0.0 .. 10.0]
     max_aspect: 3.0  # moving camera: a box longer than this many times its width (or wider than this many times its height) is thin [1.0 .. 100.0]
     expansion_k: 5.0  # moving camera: a candidate is also a vehicle (its box grown to it) when the vectors standing on it expand this many standard errors slower than a static object there would (0 = off) [0.0 .. 100.0]
     expansion_vectors: 8  # moving camera: fewest vectors of one rigid expansion the expansion test needs [3 .. 1000]

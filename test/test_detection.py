@@ -1098,3 +1098,17 @@ def test_a_long_baseline_is_used_below_the_horizon_only():
     np.testing.assert_array_equal(long_baseline[:horizon], consecutive[:horizon])
     assert (np.count_nonzero(long_baseline[horizon:])
             > 2 * np.count_nonzero(consecutive[horizon:]) + 100)
+
+
+def test_only_decisive_matches_are_evidence_and_a_field_without_scores_is_not_judged():
+    """Test that a match its second-best candidate nearly equals is no evidence of motion."""
+    from syba_ros.core.motion_cues import decisive_matches
+
+    points = np.float32([[10, 10]] * 5)
+    distance, gap = np.int32([100, 100, 100, 0, 0]), np.int32([150, 100, 40, 0, 3])
+    field = MotionField(points, points + 1, distance, gap, (320, 240))
+    assert decisive_matches(field, DetectionConfig()).tolist() == [True, True, False, True, True]
+    assert decisive_matches(field, DetectionConfig(decisive_ratio=0.0)).tolist() == [
+        True, True, True, True, True]
+    assert decisive_matches(field, DetectionConfig(decisive_ratio=2.0)).tolist() == [
+        False, False, False, True, True]

@@ -87,16 +87,25 @@ def test_lamp_poles_beside_the_road_under_forward_motion_flag_nothing(seed):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
-    'the rail repeats every 2 m along a line through the focus of expansion, so about a third '
-    'of its vectors match the neighbouring post: their error (11-55 px, always radial) reads as '
-    'slower than the road or moving towards the FOE; the correctly matched rail vectors are '
-    'never flagged. The field carries no second-best position to tell an ambiguous match'))
-def test_a_guard_rail_under_forward_motion_flags_nothing():
-    """Test that a guard rail with posts every 2 m beside the road is never a vehicle."""
-    scene = Scene('empty', frames=FRAMES, props=('rail',))
-    assert sum(len(r.warnings) for _, r, _ in run_pairs(scene, MonitorConfig(
+@pytest.mark.parametrize('seed', [0, 1])
+def test_a_guard_rail_under_forward_motion_flags_nothing(seed):
+    """
+    Test that a guard rail with posts every 2 m beside the road is never a vehicle.
+
+    About a third of its vectors match the neighbouring post, off by one period along a line
+    through the FOE: only decisive matches count as evidence, and none of those is flagged.
+    """
+    scene = Scene('empty', frames=FRAMES, props=('rail',), seed=seed)
+    assert sum(len(r.detections) for _, r, _ in run_pairs(scene, MonitorConfig(
         warn_after_s=0.0))) == 0
+
+
+@pytest.mark.slow
+def test_counting_every_match_boxes_the_guard_rail():
+    """Test that the rail is boxed when ambiguous matches count (the rule above can fail)."""
+    scene = Scene('empty', frames=FRAMES, props=('rail',))
+    config = MonitorConfig(warn_after_s=0.0, decisive_ratio=0.0)
+    assert sum(len(r.detections) for _, r, _ in run_pairs(scene, config)) > FRAMES // 2
 
 
 @pytest.mark.slow

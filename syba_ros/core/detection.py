@@ -16,8 +16,9 @@ from .boxes import (Box, components, count_inside, merge_overlapping,
                     needs_strong_evidence, support_needed)
 from .detection_config import DetectionConfig
 from .difference import difference_mask
-from .motion_cues import (expansion_support, receding_boxes, receding_mask, slower_than_road,
-                          static_parallax, static_scene_departures, upright_in_path)
+from .motion_cues import (decisive_matches, expansion_support, receding_boxes, receding_mask,
+                          slower_than_road, static_parallax, static_scene_departures,
+                          upright_in_path)
 from .motion_field import MotionField
 
 
@@ -72,6 +73,9 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
         # boxed by their vectors alike: no difference shows a pace-keeper, and one ahead near
         # the focus of expansion changes too little between two frames
         receding |= slower | upright  # all within outlier_mask: they add boxes, not support
+        decisive = decisive_matches(field, config)  # a repeat's neighbour is no evidence
+        outlier_mask &= decisive
+        receding &= decisive
     else:
         outlier_mask = np.hypot(*residual.T) > config.outlier_threshold
         if focus is not None and not still:

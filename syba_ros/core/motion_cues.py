@@ -285,6 +285,20 @@ def static_scene_departures(camera, config: DetectionConfig) -> tuple:
     return across | towards, towards
 
 
+def decisive_matches(field: MotionField, config: DetectionConfig) -> np.ndarray:
+    """
+    Return (N,) bool: the vectors whose match no other candidate nearly equals.
+
+    A match is decisive when its gap to the second-best candidate is at least ``decisive_ratio``
+    times its own L1 distance: on repeated texture (guard-rail posts, fence slats, lane dashes)
+    the neighbouring repeat matches about as well, and a vector matched to it departs from the
+    static scene by one period along the structure. A field without scores (distance and gap
+    both 0: a producer that does not send them) is not judged.
+    """
+    unscored = (field.distance == 0) & (field.gap == 0)
+    return unscored | (field.gap >= config.decisive_ratio * field.distance)
+
+
 def road_rate(field: MotionField, camera, focus, config: DetectionConfig) -> float:
     """
     Return the road plane's expansion per pair and per px below the focus of expansion.
