@@ -65,17 +65,15 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
     if still is None:
         still = camera_is_still(field, alignment, config.still_motion)
     if model:
-        outlier_mask, receding = static_scene_departures(camera, config)
-        receding &= field.prev_points[:, 1] > focus[1]
-        slower = slower_than_road(field, camera, focus, road, config)
-        upright = upright_in_path(field, camera, focus, road, in_path, config)
-        outlier_mask |= slower | upright
+        across, towards = static_scene_departures(camera, config)
+        decisive = decisive_matches(field, config)  # a repeat's neighbour: radial, no evidence
+        towards &= decisive
+        slower = slower_than_road(field, camera, focus, road, config) & decisive
+        upright = upright_in_path(field, camera, focus, road, in_path, config) & decisive
+        outlier_mask = across | towards | slower | upright
         # boxed by their vectors alike: no difference shows a pace-keeper, and one ahead near
         # the focus of expansion changes too little between two frames
-        receding |= slower | upright  # all within outlier_mask: they add boxes, not support
-        decisive = decisive_matches(field, config)  # a repeat's neighbour is no evidence
-        outlier_mask &= decisive
-        receding &= decisive
+        receding = (towards & (field.prev_points[:, 1] > focus[1])) | slower | upright
     else:
         outlier_mask = np.hypot(*residual.T) > config.outlier_threshold
         if focus is not None and not still:

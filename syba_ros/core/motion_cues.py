@@ -273,16 +273,16 @@ def static_scene_departures(camera, config: DetectionConfig) -> tuple:
     """
     Return ((N,) bool, (N,) bool) of a moving camera's field from its camera-motion model.
 
-    The vectors that depart from the static scene (across the line through the focus of
-    expansion, or towards it, by more than ``moving_sigmas`` noise levels), and of those the
-    ones that move towards the focus (a vehicle pulling ahead, which nothing static does).
-    Vectors in cells ignored as overlay never depart.
+    The vectors that depart from the static scene across the line through the focus of
+    expansion, and those that move towards the focus (a vehicle pulling ahead, which nothing
+    static does), each by more than ``moving_sigmas`` noise levels. Vectors in cells ignored
+    as overlay never depart.
     """
     limit = config.moving_sigmas * camera.noise_px
     usable = camera.usable & np.isfinite(camera.radial_px)
     towards = usable & (np.nan_to_num(camera.radial_px) < -limit)
     across = usable & (np.abs(np.nan_to_num(camera.epipolar_px)) > limit)
-    return across | towards, towards
+    return across, towards
 
 
 def decisive_matches(field: MotionField, config: DetectionConfig) -> np.ndarray:
@@ -292,8 +292,10 @@ def decisive_matches(field: MotionField, config: DetectionConfig) -> np.ndarray:
     A match is decisive when its gap to the second-best candidate is at least ``decisive_ratio``
     times its own L1 distance: on repeated texture (guard-rail posts, fence slats, lane dashes)
     the neighbouring repeat matches about as well, and a vector matched to it departs from the
-    static scene by one period along the structure. A field without scores (distance and gap
-    both 0: a producer that does not send them) is not judged.
+    static scene by one period along the structure, which runs along a line through the focus
+    of expansion: radially. So the radial cues need decisive matches; a departure across the
+    lines through the focus does not come from such a repeat. A field without scores (distance
+    and gap both 0: a producer that does not send them) is not judged.
     """
     unscored = (field.distance == 0) & (field.gap == 0)
     return unscored | (field.gap >= config.decisive_ratio * field.distance)
