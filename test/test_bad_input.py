@@ -574,6 +574,7 @@ def cases(*names):
             for name in names]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('command', ['ego', 'monitor'])
 @pytest.mark.parametrize('case', cases(*BAD_INPUTS))
 def test_cli_bad_input_is_one_line_and_keeps_earlier_outputs(command, case, tmp_path):
@@ -587,6 +588,7 @@ def test_cli_bad_input_is_one_line_and_keeps_earlier_outputs(command, case, tmp_
     assert sorted(p.name for p in out.iterdir()) == ['earlier.csv'], list(out.iterdir())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('command', ['field', 'ego', 'monitor'])
 @pytest.mark.parametrize('case', cases('empty_folder', 'damaged_bag'))
 def test_a_failed_run_leaves_no_output_folder_it_made(command, case, tmp_path):
@@ -602,6 +604,7 @@ def test_a_failed_run_leaves_no_output_folder_it_made(command, case, tmp_path):
     assert not (tmp_path / 'new').exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('output, reason', [('a_file', 'a_file: cannot be the output folder '
                                                        '(File exists)'),
                                             ('a_file/out', 'cannot be the output folder')])

@@ -222,6 +222,7 @@ def float_images(folder):
     return folder
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('make_input,reason', [
     (lambda tmp: tmp / 'missing', 'no such file'),
     (lambda tmp: (tmp / 'empty').mkdir() or tmp / 'empty', 'no images'),
@@ -301,6 +302,7 @@ def test_boolean_settings_switch_both_ways(tmp_path):
     assert result.returncode == 2 and 'expected true or false' in result.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('fps', ['0', 'nan', '-3', '1e-300', '1e300'])
 def test_a_frame_rate_that_is_no_rate_is_a_one_line_error(image_folder, tmp_path, fps):
     result = run_cli('field', image_folder, '-o', tmp_path / 'out', '--fps', fps)
@@ -353,6 +355,7 @@ def test_a_video_that_cannot_be_written_fails_in_one_line_and_leaves_nothing(
     assert not (tmp_path / 'out').exists()  # the run made it, and leaves it not even empty
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('fps, plays_at', [(100000.0, 120.0), (0.001, 1.0), (25.0, 25.0)])
 def test_the_video_plays_at_the_streams_rate_kept_within_what_mp4v_plays(
         image_folder, tmp_path, fps, plays_at):

@@ -5,6 +5,7 @@ The package's layers, read from the source: no import cycle, and no import from 
 layer of a higher one (docs/architecture.md). Lazy imports inside functions count too.
 """
 import ast
+import functools
 from pathlib import Path
 import sys
 
@@ -46,6 +47,7 @@ def imports_of(path: Path):
                     yield f'{target}.{alias.name}', node.lineno
 
 
+@functools.lru_cache(maxsize=1)
 def graph():
     modules = {module_name(p): p for p in PACKAGE.rglob('*.py')}
     edges = {name: {(target, line) for target, line in imports_of(path)}
