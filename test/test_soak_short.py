@@ -49,7 +49,13 @@ def test_short_soak_outputs_arrive_and_drops_are_counted(short_soak):
     assert figures['frames'] >= 0.9 * SECONDS * 30, done.stdout
     assert figures['fields'] > 0.3 * figures['frames'], done.stdout  # 2 shared cores saturate
     assert figures['ego_motion'] >= 0.95 * figures['fields'], done.stdout
-    assert figures['warnings'] >= 0.8 * figures['fields'], done.stdout
     assert set(figures['drops']) == {'feature_matcher', 'ego_motion', 'surround_monitor'}
-    matcher = next(n for n in figures['nodes'] if n['name'] == 'feature_matcher')
-    assert matcher['counts']['fields'] == figures['fields']  # every field it sent arrived
+    nodes = {n['name']: n for n in figures['nodes']}
+    assert nodes['feature_matcher']['counts']['fields'] == figures['fields']  # all arrived
+    # the monitor keeps up as far as the shared cores let it (how far is the soak benchmark's
+    # figure, not this test's): every field it took is paired, counted as dropped, or among
+    # the image_buffer (10) still waiting for an image at the stop
+    monitor = nodes['surround_monitor']['counts']
+    dropped = sum(n for key, n in monitor.items() if key.startswith('dropped '))
+    assert 0 <= monitor['fields'] - monitor['pairs'] - dropped <= 10, monitor
+    assert monitor['pairs'] >= figures['warnings'] > 0.3 * figures['fields'], done.stdout
