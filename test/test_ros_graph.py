@@ -699,8 +699,15 @@ def started_node(name, ros_env, *ros_args):
         listener.close()
         pytest.fail(f'{name} did not come up')
     client = AsyncParameterClient(listener.node, f'/{name}')
-    if not (client.wait_for_services(timeout_sec=20.0)
-            and listener.wait_for(client.get_parameters(['use_sim_time']).done, 20.0)):
+    answered = False
+    if client.wait_for_services(timeout_sec=20.0):
+        # a request sent before the reply's reader has matched is lost (DDS discovers the
+        # request and the reply topics apart): ask again until one is answered
+        for _ in range(20):
+            if listener.wait_for(client.get_parameters(['use_sim_time']).done, 1.0):
+                answered = True
+                break
+    if not answered:
         process.kill()
         listener.close()
         pytest.fail(f'{name} does not spin')
