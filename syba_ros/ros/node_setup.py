@@ -10,10 +10,9 @@ import sys
 
 from ..errors import InputError, one_line
 from ..io.calibration import camera_info_topic_of
-from ..io.frames import open_bag
+from ..io.frames import IMAGE_TYPES, open_bag
 
-CAMERA_TRANSPORTS = {'sensor_msgs/msg/Image': 'raw',
-                     'sensor_msgs/msg/CompressedImage': 'compressed'}  # type -> transport
+CAMERA_TRANSPORTS = dict(zip(IMAGE_TYPES, ('raw', 'compressed')))  # message type -> transport
 DEFAULT_CAMERA = {'raw': '/camera/image_raw', 'compressed': '/camera/image_raw/compressed'}
 # The player sees the nodes' readers before they have matched its writer; data sent in between
 # is dropped by the reader. Give the reverse discovery this long (ros2 bag play --delay).

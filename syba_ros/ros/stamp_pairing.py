@@ -27,13 +27,11 @@ class StampPairing:
     that does not say gets the newest buffered image before it). Fields usually arrive after
     their image; one whose image has not come yet waits. One whose image or previous image was
     lost or left the buffer, whose image size is not the images' (another camera, or a
-    resize), or that waited too long is dropped: ``on_drop(reason)`` is called with one of
-    DROP_REASONS. Images and fields come in stamp order; one older than the newest starts the
-    stream over (a bag loop).
+    resize), or that waited too long is dropped: ``on_drop(reason)`` is called with
+    'stream_restarted', 'field_waited_too_long', 'image_missing', 'no_previous_image' or
+    'size_mismatch'. Images and fields come in stamp order; one older than the newest starts
+    the stream over (a bag loop).
     """
-
-    DROP_REASONS = ('stream_restarted', 'field_waited_too_long', 'image_missing',
-                    'no_previous_image', 'size_mismatch')
 
     def __init__(self, capacity: int, on_drop: Callable[[str], None]):
         self.capacity, self.on_drop = capacity, on_drop

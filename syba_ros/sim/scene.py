@@ -266,7 +266,8 @@ class Scene:
         # the props draw from their own stream: a scene's road and vehicle stay as without them
         prop_rng = np.random.default_rng([seed, 1])
         self.props = tuple(props)
-        self.pole, self.rail = pole_texture(prop_rng), rail_texture(prop_rng)
+        self.pole, self.rail = (pole_texture(prop_rng), rail_texture(prop_rng)) if props else (
+            None, None)
 
     def _road(self, canvas, ego_z):
         """
@@ -323,16 +324,10 @@ class Scene:
         corners_px = []
         for origin, u, v, which in self._vehicle_faces(trajectory.x[index],
                                                        trajectory.z_rear[index]):
-            polygon = _clip_near(np.array([origin, origin + u, origin + u + v, origin + v]))
-            if len(polygon) < 3:
-                continue
-            texture = textures[which]
-            homography = _plane_homography(self.K_render, origin, u / np.linalg.norm(u),
-                                           v / np.linalg.norm(v), texture.shape,
-                                           (np.linalg.norm(u), np.linalg.norm(v)))
-            polygon_px = _project(self.K_render, polygon)
-            _paint(canvas, texture, homography, polygon_px)
-            corners_px.append(polygon_px / SUPERSAMPLE)
+            polygon_px = self._face(canvas, textures[which], origin, u, v,
+                                    (np.linalg.norm(u), np.linalg.norm(v)))
+            if polygon_px is not None:
+                corners_px.append(polygon_px / SUPERSAMPLE)
         if not corners_px:
             return None
         points = np.vstack(corners_px)
@@ -342,13 +337,20 @@ class Scene:
         return (x0, y0, x1, y1) if x1 - x0 >= 4 and y1 - y0 >= 4 else None
 
     def _face(self, canvas, texture, origin, u, v, extent, border=cv2.BORDER_REPLICATE):
-        """Paint a textured rectangle origin + [0, 1] u + [0, 1] v (camera frame, m)."""
+        """
+        Paint a textured rectangle origin + [0, 1] u + [0, 1] v (camera frame, m).
+
+        Return its image polygon (render scale) once clipped to the near plane, or None when
+        nothing of it is in front of the camera.
+        """
         polygon = _clip_near(np.array([origin, origin + u, origin + u + v, origin + v]))
         if len(polygon) < 3:
-            return
+            return None
         homography = _plane_homography(self.K_render, origin, u / np.linalg.norm(u),
                                        v / np.linalg.norm(v), texture.shape, extent)
-        _paint(canvas, texture, homography, _project(self.K_render, polygon), border)
+        polygon_px = _project(self.K_render, polygon)
+        _paint(canvas, texture, homography, polygon_px, border)
+        return polygon_px
 
     def _props(self, canvas, ego_z):
         """Paint the guard rail, then the poles far to near, world-fixed along the road."""
