@@ -234,14 +234,16 @@ class Scene:
 
     def __init__(self, event='passing', moving_camera=True, size=(640, 360), frames=40,
                  fps=25.0, ego_speed=1.0, seed=0, min_motion=1.0, trajectory=None,
-                 props=()):
+                 props=(), yaw_rate=0.0):
         """
         Set up the scenario's road, backdrop and vehicle.
 
         ``trajectory``: the scenario's vehicle drives this ``Trajectory`` instead of the
         scenario's own (at least ``frames`` long; its event is the truth label). ``props``:
         the static structures of PROPS that stand beside the road (no truth boxes; vehicles
-        are drawn over them).
+        are drawn over them). ``yaw_rate`` (rad/frame, positive to the right): the camera
+        turns at this rate, heading straight down the road at the middle frame, so it stays
+        near its lane; vehicles' trajectories stay relative to the camera.
         """
         unknown = set(props) - set(PROPS)
         if unknown:
@@ -254,11 +256,21 @@ class Scene:
         self.min_motion = min_motion
         self.K = intrinsics(size)
         self.K_render = np.diag([SUPERSAMPLE, SUPERSAMPLE, 1.0]) @ self.K
+        self.headings = yaw_rate * (np.arange(frames) - (frames - 1) / 2.0)
+        steps = np.column_stack([np.sin(self.headings), np.cos(self.headings)])[:-1]
+        self.positions = self.ego_speed * np.vstack([[0.0, 0.0], np.cumsum(steps, axis=0)])
         road = road_texture(rng)
         self.road_levels = [road if sigma == 0 else
                             cv2.GaussianBlur(road, (0, 0), sigma, borderType=cv2.BORDER_WRAP)
                             for _, sigma in ROAD_LEVELS]
-        self.backdrop = backdrop((size[0] * SUPERSAMPLE, size[1] * SUPERSAMPLE), rng)
+        # the backdrop is at infinity: a turning camera sees it through K R K^-1, so it is
+        # drawn wider by what the largest heading brings into view
+        turn = float(np.max(np.abs(self.headings), initial=0.0))
+        focal, centre = self.K_render[0, 0], self.K_render[0, 2]
+        self.backdrop_margin = int(np.ceil(
+            focal * np.tan(np.arctan(centre / focal) + turn) - centre)) + 2 if turn else 0
+        self.backdrop = backdrop((size[0] * SUPERSAMPLE + 2 * self.backdrop_margin,
+                                  size[1] * SUPERSAMPLE), rng)
         if trajectory is not None and len(trajectory.z_rear) < frames:
             raise ValueError(f'the trajectory has {len(trajectory.z_rear)} frames, not {frames}')
         path = trajectory or (None if event == 'empty' else scenario_trajectory(event, frames))
@@ -269,19 +281,33 @@ class Scene:
         self.pole, self.rail = (pole_texture(prop_rng), rail_texture(prop_rng)) if props else (
             None, None)
 
-    def _road(self, canvas, ego_z):
+    def _world_to_camera(self, index):
+        """Return the rotation from world to frame index's camera frame (a yaw)."""
+        cos, sin = np.cos(self.headings[index]), np.sin(self.headings[index])
+        return np.array([[cos, 0, -sin], [0, 1.0, 0], [sin, 0, cos]])
+
+    def _to_camera(self, index, point, axes=()):
+        """Return a world point and world directions in frame index's camera frame."""
+        world_to_camera = self._world_to_camera(index)
+        x, z = self.positions[index]
+        return (world_to_camera @ (point - np.array([x, 0.0, z])),
+                *(world_to_camera @ axis for axis in axes))
+
+    def _road(self, canvas, index):
         """
         Paint the road texture at its world position.
 
         Each row blends the two detail levels nearest its distance, so a road point's look changes
         smoothly as it comes closer.
         """
-        origin_z = ROAD_PERIOD * np.floor(ego_z / ROAD_PERIOD) - ego_z
+        ego_z = self.positions[index, 1]
+        origin = np.array([-30.0, CAMERA_HEIGHT, ROAD_PERIOD * np.floor(ego_z / ROAD_PERIOD)])
         texture_shape = self.road_levels[0].shape
         extent = (texture_shape[1] * TEXEL, texture_shape[0] * TEXEL)
-        homography = _plane_homography(self.K_render, np.array([-30.0, CAMERA_HEIGHT, origin_z]),
-                                       np.array([1.0, 0, 0]), np.array([0, 0, 1.0]),
-                                       texture_shape, extent)
+        homography = _plane_homography(
+            self.K_render, *self._to_camera(index, origin, (np.array([1.0, 0, 0]),
+                                                            np.array([0, 0, 1.0]))),
+            texture_shape, extent)
         height, width = canvas.shape
         focal, cy = self.K_render[1, 1], self.K_render[1, 2]
         distances = [distance for distance, _ in ROAD_LEVELS]
@@ -352,32 +378,47 @@ class Scene:
         _paint(canvas, texture, homography, polygon_px, border)
         return polygon_px
 
-    def _props(self, canvas, ego_z):
+    def _props(self, canvas, index):
         """Paint the guard rail, then the poles far to near, world-fixed along the road."""
         near, far = PROP_RANGE
+        ego_z = self.positions[index, 1]
         if 'rail' in self.props:
             bottom, top = CAMERA_HEIGHT - RAIL_SPAN[0], CAMERA_HEIGHT - RAIL_SPAN[1]
-            start = RAIL_PERIOD * np.floor((ego_z + near) / RAIL_PERIOD) - ego_z  # at a post
-            self._face(canvas, self.rail, np.array([RAIL_X, top, start]),
-                       np.array([0, 0, far - start]), np.array([0, bottom - top, 0]),
-                       (RAIL_PERIOD, bottom - top), cv2.BORDER_WRAP)
+            start = RAIL_PERIOD * np.floor((ego_z + near) / RAIL_PERIOD)  # at a post
+            self._face(canvas, self.rail, *self._to_camera(
+                index, np.array([RAIL_X, top, start]),
+                (np.array([0, 0, ego_z + far - start]), np.array([0, bottom - top, 0]))),
+                (RAIL_PERIOD, bottom - top), cv2.BORDER_WRAP)
         if 'poles' not in self.props:
             return
         first = POLE_SPACING * np.ceil((ego_z + near) / POLE_SPACING)
         width, height = POLE_SIZE
         for z_world in np.arange(first, ego_z + far, POLE_SPACING)[::-1]:
             for side in (-1.0, 1.0):
-                origin = np.array([side * POLE_X - width / 2, CAMERA_HEIGHT - height,
-                                   z_world - ego_z])
-                self._face(canvas, self.pole, origin, np.array([width, 0, 0]),
-                           np.array([0, height, 0]), (width, height))
+                origin = np.array([side * POLE_X - width / 2, CAMERA_HEIGHT - height, z_world])
+                self._face(canvas, self.pole, *self._to_camera(
+                    index, origin, (np.array([width, 0, 0]), np.array([0, height, 0]))),
+                    (width, height))
+
+    def _backdrop(self, index):
+        """Return the backdrop as the camera sees it at frame index (at infinity: K R K^-1)."""
+        if not self.backdrop_margin:
+            return self.backdrop.copy()
+        K = self.K_render
+        shift = np.array([[1, 0, self.backdrop_margin], [0, 1, 0], [0, 0, 1.0]])
+        camera_to_reference = shift @ K @ self._world_to_camera(index).T @ np.linalg.inv(K)
+        height, width = self.backdrop.shape
+        return cv2.warpPerspective(self.backdrop, camera_to_reference,
+                                   (width - 2 * self.backdrop_margin, height),
+                                   flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                                   borderMode=cv2.BORDER_REPLICATE)
 
     def render(self, index):
         """(BGR image, [(vehicle_id, event, (x0, y0, x1, y1))]) of frame index."""
-        canvas = self.backdrop.copy()
-        self._road(canvas, self.ego_speed * index)
+        canvas = self._backdrop(index)
+        self._road(canvas, index)
         if self.props:
-            self._props(canvas, self.ego_speed * index)
+            self._props(canvas, index)
         boxes = []
         order = sorted(range(len(self.vehicles)),
                        key=lambda i: -self.vehicles[i][0].z_rear[index])  # far ones first
