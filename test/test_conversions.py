@@ -36,8 +36,10 @@ def random_field(n, size=(1241, 376), seed=0):
     rng = np.random.default_rng(seed)
     cur = (rng.random((n, 2)) * size).astype(np.float32)
     prev = (cur - rng.normal(0, 20, (n, 2))).astype(np.float32)
+    runner_up = rng.normal(0, 30, (n, 2)).astype(np.float32)
+    runner_up[::7] = np.nan  # no second candidate
     return MotionField(prev, cur, rng.integers(0, 4000, n).astype(np.int32),
-                       rng.integers(0, 500, n).astype(np.int32), size)
+                       rng.integers(0, 500, n).astype(np.int32), size, runner_up=runner_up)
 
 
 def over_the_wire(msg):
@@ -51,6 +53,7 @@ def assert_same_field(decoded, field):
     np.testing.assert_allclose(decoded.prev_points, field.prev_points, atol=1e-3)
     np.testing.assert_array_equal(decoded.distance, field.distance)
     np.testing.assert_array_equal(decoded.gap, field.gap)
+    np.testing.assert_array_equal(decoded.runner_up, field.runner_up)  # NaN where none
     assert decoded.image_size == field.image_size
 
 
@@ -182,6 +185,16 @@ def test_broken_clouds_are_rejected_with_a_reason(breakage, reason):
         decode_motion_field(msg)
 
 
+def test_a_cloud_without_runner_ups_says_none_is_known():
+    """Another producer's or an older recording's cloud: every runner-up is NaN (not judged)."""
+    field = random_field(5)
+    points = cloud_to_array(motion_field_to_cloud(field, header()))
+    kept = [name for name in points.dtype.names if not name.startswith('runner_up')]
+    decoded = cloud_to_motion_field(array_to_cloud(points[kept], header()))
+    assert np.isnan(decoded.runner_up).all() and decoded.runner_up.shape == (5, 2)
+    np.testing.assert_array_equal(decoded.gap, field.gap)
+
+
 def test_non_finite_points_are_rejected():
     msg = motion_field_to_cloud(random_field(5))
     points = cloud_to_array(msg).copy()
@@ -196,6 +209,7 @@ def test_non_finite_points_are_rejected():
     ('gap', np.inf, 'gap must hold integers'),
     ('distance', 1.7, 'distance must hold integers'),
     ('image_width', 99, 'disagree on the image size'),
+    ('runner_up_dx', np.inf, 'runner-up offsets must be finite or NaN'),
 ])
 def test_bad_scores_and_sizes_are_rejected(field_name, value, reason):
     """

@@ -16,9 +16,11 @@ from ..errors import MessageError
 # them; an empty field has neither.
 MOTION_FIELD_DTYPE = np.dtype([('x', '<f4'), ('y', '<f4'), ('u', '<f4'), ('v', '<f4'),
                                ('distance', '<f4'), ('gap', '<f4'),
+                               ('runner_up_dx', '<f4'), ('runner_up_dy', '<f4'),
                                ('image_width', '<u2'), ('image_height', '<u2'),
                                ('previous_sec', '<i4'), ('previous_nanosec', '<u4')])
 MOTION_FIELD_REQUIRED = ('x', 'y', 'u', 'v')
+RUNNER_UP_FIELDS = ('runner_up_dx', 'runner_up_dy')
 PREVIOUS_STAMP_FIELDS = ('previous_sec', 'previous_nanosec')
 
 
@@ -39,6 +41,7 @@ def motion_field_to_cloud(field, header=None, previous_stamp_ns=None):
     displacement = field.displacement
     points['u'], points['v'] = displacement[:, 0], displacement[:, 1]
     points['distance'], points['gap'] = field.distance, field.gap
+    points['runner_up_dx'], points['runner_up_dy'] = field.runner_up[:, 0], field.runner_up[:, 1]
     points['image_width'], points['image_height'] = field.image_size
     if previous_stamp_ns is not None:
         points['previous_sec'], points['previous_nanosec'] = divmod(int(previous_stamp_ns),
@@ -74,6 +77,20 @@ def _integer_scores(values: np.ndarray, name: str) -> np.ndarray:
             and (np.abs(values) < 2**31).all()):
         raise MessageError(f'motion field {name} must hold integers')
     return values.astype(np.int32)
+
+
+def _runner_ups(points, names):
+    """
+    Return (N, 2) float32 runner-up offsets, NaN where none, or None when the cloud has none.
+
+    NaN is the layout's "no second candidate"; an infinite offset is a bad message.
+    """
+    if not set(RUNNER_UP_FIELDS) <= set(names):
+        return None
+    offsets = np.stack([points[name] for name in RUNNER_UP_FIELDS], axis=1).astype(np.float32)
+    if np.isinf(offsets).any():
+        raise MessageError('motion field runner-up offsets must be finite or NaN')
+    return offsets
 
 
 def read_motion_field_cloud(msg, default_size=(0, 0)):
@@ -122,4 +139,5 @@ def _motion_field(points, default_size):
                                f'of 1 .. {MAX_IMAGE_SIDE} px a side and at most '
                                f'{MAX_IMAGE_PIXELS} pixels')
         image_size = (int(size[0]), int(size[1]))
-    return MotionField.from_displacements(cur, uv, scores['distance'], scores['gap'], image_size)
+    return MotionField.from_displacements(cur, uv, scores['distance'], scores['gap'], image_size,
+                                          _runner_ups(points, names))

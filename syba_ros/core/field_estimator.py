@@ -174,8 +174,12 @@ class MotionFieldEstimator:
                              f'{current.image_size}')
         p, c = previous.features, current.features
         matches = match_codes(previous.codes, current.codes, p.points, c.points, self.config)
-        motion = MotionField(p.points[matches.prev_idx], c.points[matches.cur_idx],
-                             matches.distance, matches.gap, current.image_size)
+        cur_points = c.points[matches.cur_idx]
+        runner_up = np.where((matches.runner_up >= 0)[:, None],
+                             c.points[matches.runner_up] - cur_points, np.nan)
+        motion = MotionField(p.points[matches.prev_idx], cur_points, matches.distance,
+                             matches.gap, current.image_size, runner_up=runner_up.astype(
+                                 np.float32))
         if self.config.refine:
             # a 16-bit frame that raised the stream's bits: bring the previous 16-bit one to
             # the same scale (an 8-bit frame is full range on any scale)
@@ -207,8 +211,10 @@ class MotionFieldEstimator:
                                       motion.prev_points[keep])
             backtrack = np.hypot(*(back - motion.prev_points[keep]).T)
             keep = keep[backward_ok & (backtrack <= self.config.refine_max_backtrack)]
-        return MotionField(motion.prev_points[keep], refined[keep].astype(np.float32),
-                           motion.distance[keep], motion.gap[keep], motion.image_size)
+        refined = refined[keep].astype(np.float32)
+        runner_up = motion.cur_points[keep] + motion.runner_up[keep] - refined  # from the polish
+        return MotionField(motion.prev_points[keep], refined, motion.distance[keep],
+                           motion.gap[keep], motion.image_size, runner_up=runner_up)
 
     def push(self, image: np.ndarray) -> Optional[MotionField]:
         """

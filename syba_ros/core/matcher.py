@@ -31,24 +31,29 @@ class MatchConfig:
 
 @dataclass(frozen=True)
 class Matches:
-    """Index pairs into the previous and current keypoints, with L1 distance and gap."""
+    """
+    Index pairs into the previous and current keypoints, with L1 distance and gap.
+
+    ``runner_up``: the current keypoint the gap is measured to (-1 where there is none).
+    """
 
     prev_idx: np.ndarray  # (K,) int64
     cur_idx: np.ndarray  # (K,) int64
     distance: np.ndarray  # (K,) int32
     gap: np.ndarray  # (K,) int32
+    runner_up: np.ndarray  # (K,) int64
 
     def __len__(self):
         return len(self.prev_idx)
 
     def select(self, keep):
         return Matches(self.prev_idx[keep], self.cur_idx[keep], self.distance[keep],
-                       self.gap[keep])
+                       self.gap[keep], self.runner_up[keep])
 
 
 def _empty():
     z = np.zeros(0, np.int64)
-    return Matches(z, z, z.astype(np.int32), z.astype(np.int32))
+    return Matches(z, z, z.astype(np.int32), z.astype(np.int32), z)
 
 
 def radius_mask(prev_points, cur_points, radius):
@@ -278,7 +283,7 @@ def match_codes(prev_codes, cur_codes, prev_points=None, cur_points=None,
                                 best_idx[:, 0], best_dist)
     distance = best_dist[prev_idx, 0]
     second = best_dist[prev_idx, 1]
-    result = Matches(prev_idx, cur_idx, distance, second - distance)
+    result = Matches(prev_idx, cur_idx, distance, second - distance, best_idx[prev_idx, 1])
     keep = result.gap >= config.min_gap
     if config.max_ratio < 1.0:
         keep &= distance <= config.max_ratio * second

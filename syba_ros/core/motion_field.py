@@ -28,7 +28,13 @@ def orientation_deg(u, v) -> np.ndarray:
 
 @dataclass(frozen=True)
 class MotionField:
-    """Vectors from previous-frame points to their matches in the current frame."""
+    """
+    Vectors from previous-frame points to their matches in the current frame.
+
+    ``runner_up`` is where the second-best candidate of each match lies, as an offset from the
+    match's current point (px; NaN where there is none or the producer did not say): on
+    repeated texture the vector to it can be the true one.
+    """
 
     prev_points: np.ndarray  # (N, 2) float32 x, y in the previous frame
     cur_points: np.ndarray  # (N, 2) float32 x, y in the current frame
@@ -36,15 +42,19 @@ class MotionField:
     gap: np.ndarray  # (N,) int32 second-best minus best L1 distance
     image_size: tuple = (0, 0)  # (width, height) of the frames, px; (0, 0) = not known
     stats: dict = field(default_factory=dict, compare=False)  # counts for logs and health
+    runner_up: np.ndarray = field(default=None, compare=False)  # (N, 2) float32 dx, dy
 
     def __post_init__(self):
         n = len(self.prev_points)
+        if self.runner_up is None:
+            object.__setattr__(self, 'runner_up', np.full((n, 2), np.nan, np.float32))
         shapes = (np.shape(self.prev_points), np.shape(self.cur_points),
-                  np.shape(self.distance), np.shape(self.gap))
-        if shapes != ((n, 2), (n, 2), (n,), (n,)):
+                  np.shape(self.distance), np.shape(self.gap), np.shape(self.runner_up))
+        if shapes != ((n, 2), (n, 2), (n,), (n,), (n, 2)):
             raise ValueError(f'inconsistent motion field arrays: {shapes}')
         kinds = {np.asarray(a).dtype.kind
-                 for a in (self.prev_points, self.cur_points, self.distance, self.gap)}
+                 for a in (self.prev_points, self.cur_points, self.distance, self.gap,
+                           self.runner_up)}
         if n and not kinds <= set('biuf'):  # object, complex or text arrays fail later, oddly
             raise ValueError(f'motion field arrays must be real numbers, got kinds {kinds}')
         size = self.image_size
@@ -60,14 +70,16 @@ class MotionField:
 
     @classmethod
     def from_displacements(cls, cur_points, displacements, distance=None, gap=None,
-                           image_size=(0, 0)):
+                           image_size=(0, 0), runner_up=None):
         """Build from current positions and (u, v) displacements (the topic's layout)."""
         cur = np.asarray(cur_points, np.float32).reshape(-1, 2)
         uv = np.asarray(displacements, np.float32).reshape(-1, 2)
         n = len(cur)
         distance = np.zeros(n, np.int32) if distance is None else np.asarray(distance, np.int32)
         gap = np.zeros(n, np.int32) if gap is None else np.asarray(gap, np.int32)
-        return cls(cur - uv, cur, distance, gap, tuple(image_size))
+        if runner_up is not None:
+            runner_up = np.asarray(runner_up, np.float32).reshape(-1, 2)
+        return cls(cur - uv, cur, distance, gap, tuple(image_size), runner_up=runner_up)
 
     def made_on(self, image_shape) -> bool:
         """
@@ -105,10 +117,15 @@ class MotionField:
     def select(self, keep):
         """Return a field with only the vectors picked by a boolean mask or index array."""
         return MotionField(self.prev_points[keep], self.cur_points[keep], self.distance[keep],
-                           self.gap[keep], self.image_size, dict(self.stats))
+                           self.gap[keep], self.image_size, dict(self.stats),
+                           self.runner_up[keep])
 
     def reversed(self):  # noqa: A003 (a MotionField method, not the builtin)
-        """Return the same vectors from the current frame back to the previous one."""
+        """
+        Return the same vectors from the current frame back to the previous one.
+
+        The runner-ups, candidates in the current frame, are not known for them.
+        """
         return MotionField(self.cur_points, self.prev_points, self.distance, self.gap,
                            self.image_size, dict(self.stats))
 
@@ -118,7 +135,8 @@ class MotionField:
         flip = np.array([-1.0, 1.0], np.float32)
         shift = np.array([width - 1, 0.0], np.float32)
         return MotionField(self.prev_points * flip + shift, self.cur_points * flip + shift,
-                           self.distance, self.gap, self.image_size, dict(self.stats))
+                           self.distance, self.gap, self.image_size, dict(self.stats),
+                           self.runner_up * flip)
 
 
 def nearest_within(queries: np.ndarray, points: np.ndarray, radius: float = LINK_DISTANCE):
