@@ -4,11 +4,18 @@ Test the surround monitor's moving-camera cues and the persistence before a warn
 The cues are judged against the camera-motion model on synthetic road scenes with exact
 geometry (sim.scene).
 """
+import dataclasses
+
+from helpers import INTRINSICS, pair
 import numpy as np
 import pytest
-
 from syba_ros.bench.monitor import _xywh, matched_pairs, read_labels, run_pairs, same_vehicle
-from syba_ros.core.monitor import MonitorConfig
+from syba_ros.core.camera_motion import estimate_camera_motion
+from syba_ros.core.detection_config import DetectionConfig
+from syba_ros.core.field_estimator import FieldConfig, MotionFieldEstimator
+from syba_ros.core.monitor import MonitorConfig, SurroundMonitor
+from syba_ros.core.motion_cues import model_departures, moving_evidence
+from syba_ros.core.motion_field import MotionField
 from syba_ros.core.tracking import iou_matrix
 from syba_ros.sim.rear_end import CASES, rear_end
 from syba_ros.sim.scene import LANE_WIDTH, Scene, Trajectory
@@ -101,11 +108,65 @@ def test_a_guard_rail_under_forward_motion_flags_nothing(seed):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize('speed_m, yaw_deg', [(0.4, 0.8), (0.4, -0.8), (1.0, 0.15)])
+def test_a_static_scene_in_a_turn_flags_nothing(speed_m, yaw_deg):
+    """
+    Test that poles, a guard rail and lane dashes seen from a turning car never warn.
+
+    A car turning at 20 deg/s at 36 km/h (a 29 m radius), and at 3.75 deg/s at 90 km/h (a
+    highway bend), at 25 fps: the rail's line no longer runs through the focus of expansion,
+    so its repeats' errors have a part across the lines through it. No warning at all, and
+    in the town turn no candidate box either.
+    """
+    scene = Scene('empty', frames=FRAMES, props=('poles', 'rail'), ego_speed=speed_m,
+                  yaw_rate=np.radians(yaw_deg))
+    results = [result for _, result, _ in run_pairs(scene, MonitorConfig())]
+    assert sum(len(r.warnings) for r in results) == 0
+    if speed_m < 1.0:
+        assert sum(len(r.detections) for r in results) == 0
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(reason='a camera that turns on the spot is flagged: without intrinsics the '
+                          'model takes the focal length from assumed_hfov_deg (80 deg; this '
+                          'camera has 65), and the rotational flow that error leaves reads as a '
+                          'significant expansion, whose road then looks faster than the scene '
+                          '(given the true intrinsics, about half as many frames are flagged)',
+                   strict=True)
+def test_a_camera_turning_on_the_spot_flags_nothing():
+    """Test that a static scene seen by a camera that only turns (0.8 deg a frame) never warns."""
+    scene = Scene('empty', frames=FRAMES, ego_speed=0.0, yaw_rate=np.radians(0.8))
+    assert sum(len(r.warnings) for _, r, _ in run_pairs(scene, MonitorConfig())) == 0
+
+
+def rail_candidates(config, runner_ups=True, yaw_deg=0.0):
+    """Return the candidate boxes on an empty road beside a guard rail, over FRAMES frames."""
+    scene = Scene('empty', frames=FRAMES, props=('rail',), yaw_rate=np.radians(yaw_deg))
+    estimator, monitor = MotionFieldEstimator(FieldConfig()), SurroundMonitor(config)
+    previous, count = None, 0
+    for frame in scene:
+        field = estimator.push(frame.image)
+        if field is not None:
+            if not runner_ups:  # as a producer that does not send them
+                field = dataclasses.replace(field, runner_up=None)
+            count += len(monitor.update(previous, frame.image, field, frame.stamp_ns).detections)
+        previous = frame.image
+    return count
+
+
+@pytest.mark.slow
 def test_counting_every_match_boxes_the_guard_rail():
-    """Test that the rail is boxed when ambiguous matches count (the rule above can fail)."""
-    scene = Scene('empty', frames=FRAMES, props=('rail',))
+    """Test that the rail is boxed when ambiguous matches count (the rules above can fail)."""
     config = MonitorConfig(warn_after_s=0.0, decisive_ratio=0.0)
-    assert sum(len(r.detections) for _, r, _ in run_pairs(scene, config)) > FRAMES // 2
+    assert rail_candidates(config, runner_ups=False) > FRAMES // 2
+
+
+@pytest.mark.slow
+def test_in_a_turn_the_runner_ups_keep_the_guard_rail_from_being_boxed():
+    """Test that, turning, decisive matches alone still box the rail, and runner-ups do not."""
+    config = MonitorConfig(warn_after_s=0.0)
+    without = rail_candidates(config, runner_ups=False, yaw_deg=0.8)
+    assert rail_candidates(config, yaw_deg=0.8) <= without // 3 and without >= 6
 
 
 @pytest.mark.slow
@@ -188,3 +249,48 @@ def test_same_vehicle_takes_a_rough_box_but_not_one_spanning_two_cars():
     assert same_vehicle((95, 98, 55, 40), label)  # rough, 1.8x the area
     assert not same_vehicle((60, 90, 200, 50), label)  # spans it and its neighbour
     assert not same_vehicle((150, 100, 40, 30), label)
+
+
+def repeat_field(runner_up_at):
+    """
+    Return (field, camera model, repeats) of a turning pair with ten repeat mismatches.
+
+    A static scene turning right at 1 deg per pair while driving 1 m ahead; ten of its vectors
+    end 12 px across their line through the focus of expansion, as a match to the neighbouring
+    repeat of a texture does; each of their runner-ups lies ``runner_up_at`` px from the true
+    end (None: the field has no runner-ups).
+    """
+    field, truth = pair(np.radians((0.0, 1.0, 0.0)), (0.0, 0.0, 1.0), 0.1, seed=3)
+    camera = estimate_camera_motion(field, intrinsics=INTRINSICS)
+    mid = 0.5 * (field.prev_points + field.cur_points)
+    radial = mid - np.asarray(camera.fitted_foe)
+    across = np.stack([-radial[:, 1], radial[:, 0]], axis=1) / np.hypot(*radial.T)[:, None]
+    repeats = np.arange(0, 200, 20)
+    cur = field.cur_points.copy()
+    cur[repeats] += 12.0 * across[repeats]
+    runner_up = None
+    if runner_up_at is not None:
+        runner_up = np.full((len(field), 2), np.nan, np.float32)
+        true_end = field.cur_points[repeats] + runner_up_at * across[repeats]
+        runner_up[repeats] = true_end - cur[repeats]
+    repeated = MotionField(field.prev_points, cur, np.full(len(field), 100, np.int32),
+                           np.full(len(field), 300, np.int32), field.image_size,
+                           runner_up=runner_up)
+    return repeated, estimate_camera_motion(repeated, intrinsics=INTRINSICS), repeats
+
+
+@pytest.mark.parametrize('runner_up_at, evidence', [
+    (0.0, False),  # the runner-up is the true match: a repeat, no evidence
+    (-12.0, True),  # the runner-up departs as much the other way: still evidence
+    (None, True),  # a producer that sends no runner-ups: judged as before
+])
+def test_a_departure_counts_only_when_its_runner_up_departs_too(runner_up_at, evidence):
+    """Test that a vector whose second-best candidate is static scene is no evidence."""
+    field, camera, repeats = repeat_field(runner_up_at)
+    config = DetectionConfig()
+    departs = model_departures(field, camera, camera.fitted_foe, float('nan'), None, config)
+    assert departs[0, repeats].all()  # across the lines through the FOE
+    counted = moving_evidence(field, camera, camera.fitted_foe, float('nan'), None, config)
+    assert counted[0, repeats].all() == evidence and counted[0, repeats].any() == evidence
+    others = np.setdiff1d(np.arange(len(field)), repeats)
+    assert counted[:, others].sum() <= 2  # the static scene stays static

@@ -96,19 +96,45 @@ def synthetic(event, moving_camera, config=None, seed=0):
     return candidates, tracked, frames, right, len(owner), events_seen
 
 
+# (what, m per frame, deg per frame) of the turning drives, at 25 fps
+TURNS = (('town turn left, 36 km/h, 20 deg/s', 0.4, -0.8),
+         ('town turn right, 36 km/h, 20 deg/s', 0.4, 0.8),
+         ('highway bend, 90 km/h, 3.75 deg/s', 1.0, 0.15),
+         ('junction, 18 km/h, 30 deg/s', 0.2, 1.2),
+         ('turning on the spot, 20 deg/s', 0.0, 0.8))
+
+
+def _false_rates(scenes, config):
+    """Return (frames, candidates per frame, warnings per frame) over empty-road scenes."""
+    frames = candidates = warnings = 0
+    for scene in scenes:
+        for _, result, _ in run_pairs(scene, config):
+            frames += 1
+            candidates += len(result.detections)
+            warnings += len(result.warnings)
+    return frames, candidates / frames, warnings / frames
+
+
 def props_table(config=None, seeds=3):
     """Return the false boxes per frame on an empty road beside static structures (sim.scene)."""
     lines = ['| roadside structure | frames | candidates/frame | warnings/frame |',
              '|---|---|---|---|']
     for props in ((), ('poles',), ('rail',), PROPS):
-        frames = candidates = warnings = 0
-        for seed in range(seeds):
-            for _, result, _ in run_pairs(Scene('empty', props=props, seed=seed), config):
-                frames += 1
-                candidates += len(result.detections)
-                warnings += len(result.warnings)
+        frames, candidates, warnings = _false_rates(
+            (Scene('empty', props=props, seed=seed) for seed in range(seeds)), config)
         lines.append(f'| {" + ".join(props) or "none (lane dashes only)"} | {frames} | '
-                     f'{candidates / frames:.3f} | {warnings / frames:.3f} |')
+                     f'{candidates:.3f} | {warnings:.3f} |')
+    return '\n'.join(lines)
+
+
+def turns_table(config=None, seeds=3):
+    """Return the false boxes per frame of a turning car beside poles and a guard rail."""
+    lines = ['| drive | frames | candidates/frame | warnings/frame |', '|---|---|---|---|']
+    for what, speed, yaw_deg in TURNS:
+        frames, candidates, warnings = _false_rates(
+            (Scene('empty', props=PROPS, seed=seed, ego_speed=speed,
+                   yaw_rate=np.radians(yaw_deg)) for seed in range(seeds)), config)
+        lines.append(f'| {what} | {frames} | {candidates:.3f} | {warnings:.3f} |')
     return '\n'.join(lines)
 
 
@@ -427,6 +453,7 @@ def run(args) -> int:
       candidate boxes and of the tracked (reported) boxes at IoU >= 0.5, false boxes per frame,
       and the share of tracks whose (majority) event is the scenario's;
     * an empty road beside lamp poles and a guard rail (forward motion): false boxes per frame;
+    * the same road seen from a turning car (``TURNS``): false boxes per frame;
     * the stationary traffic clips (oblique and top-down) against OpenCV MOG2 foreground blobs
       above the minimum area;
     * the highway dashcam: tracks on the left labelled ``passing``, and boxes elsewhere;
@@ -442,6 +469,7 @@ def run(args) -> int:
     root = resolve_data_dir(args.data)
     sections = (('Synthetic scenarios', lambda: synthetic_table()),
                 ('Synthetic roadside structure', lambda: props_table()),
+                ('Synthetic turns', lambda: turns_table()),
                 ('Stationary traffic camera vs MOG2', lambda: stationary_table(
                     root, args.stationary_frames)),
                 ('Highway dashcam', lambda: highway_table(root)),

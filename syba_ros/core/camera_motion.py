@@ -140,6 +140,7 @@ class CameraMotion:
     cell_occupied: np.ndarray  # (cells,) bool: the grid cells holding vectors
     cell_still: np.ndarray  # (cells,) bool: ... whose median vector stays within the noise
     overlay_cells: int = 0  # cells ignored as part of the car
+    fitted_foe: Optional[tuple] = None  # (x, y) px the residuals are about, known or not
 
     @property
     def ok(self) -> bool:
@@ -175,6 +176,25 @@ class CameraMotion:
         midpoints = 0.5 * (field.prev_points + field.cur_points)
         return field.displacement - self.rotational_flow(midpoints)
 
+    def residuals_px(self, prev_points, cur_points) -> tuple:
+        """
+        Return ((N,) epipolar, (N,) radial) px of any vectors against this model.
+
+        As ``epipolar_px`` and ``radial_px`` are for the field's own vectors: a candidate
+        match can be judged like them. NaN without a fitted model.
+        """
+        prev_points = np.asarray(prev_points, np.float64).reshape(-1, 2)
+        cur_points = np.asarray(cur_points, np.float64).reshape(-1, 2)
+        if self.fitted_foe is None:
+            return (np.full(len(prev_points), np.nan),) * 2
+        scale = np.array([self.intrinsics.fx, self.intrinsics.fy])
+        x = self.intrinsics.normalised(0.5 * (prev_points + cur_points))
+        foe = self.intrinsics.normalised(np.array([self.fitted_foe]))[0]
+        epipolar, radial, _, _ = _residuals(x, _rotation_basis(x), (cur_points - prev_points)
+                                            / scale, self.rotation, foe)
+        focal = min(self.intrinsics.fx, self.intrinsics.fy)
+        return epipolar * focal, radial * focal
+
 
 def _rotation_basis(x: np.ndarray) -> np.ndarray:
     """(N, 2, 3) the rotational flow per unit rotation about x, y, z at normalised points."""
@@ -187,6 +207,23 @@ def _rotation_basis(x: np.ndarray) -> np.ndarray:
 
 def _cross(a, b):
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def _residuals(x, basis, d, rotation, foe):
+    """
+    (epipolar, radial, distance from the FOE, derotated motion) per vector, normalised.
+
+    At normalised points x with rotation basis and motion d; rotation (H, 3) and foe (H, 2)
+    give (H, N) arrays.
+    """
+    rotation = np.asarray(rotation)
+    flow = (basis @ rotation if rotation.ndim == 1
+            else np.einsum('nij,hj->hni', basis, rotation))
+    derotated = d - flow
+    offset = x - np.asarray(foe)[..., None, :]
+    distance = np.maximum(np.hypot(offset[..., 0], offset[..., 1]), 1e-12)
+    unit = offset / distance[..., None]
+    return _cross(derotated, unit), np.sum(derotated * unit, -1), distance, derotated
 
 
 def _weighted_median(values: np.ndarray, weights: np.ndarray) -> np.ndarray:
@@ -256,14 +293,7 @@ class _Problem:
 
         Rotation (H, 3) and foe (H, 2) give (H, N) arrays.
         """
-        rotation = np.asarray(rotation)
-        flow = (self.basis @ rotation if rotation.ndim == 1
-                else np.einsum('nij,hj->hni', self.basis, rotation))
-        derotated = self.d - flow
-        offset = self.x - np.asarray(foe)[..., None, :]
-        distance = np.maximum(np.hypot(offset[..., 0], offset[..., 1]), 1e-12)
-        unit = offset / distance[..., None]
-        return _cross(derotated, unit), np.sum(derotated * unit, -1), distance, derotated
+        return _residuals(self.x, self.basis, self.d, rotation, foe)
 
     @staticmethod
     def errors_of(epipolar, radial, weights, sign=None):
@@ -445,7 +475,8 @@ def _summary(field, problem, intrinsics, calibrated, rotation, foe, sigma, overl
         float(flow_at_centre[1] / standard_error), float(_weighted_median(
             np.abs(radial), weights)) * problem.scale, frozen,
         _rotation_contradicted(problem, rotation, lengths, noise_px), occupied,
-        occupied & (np.nan_to_num(lengths) <= config.inlier_sigmas * noise_px), overlay_cells)
+        occupied & (np.nan_to_num(lengths) <= config.inlier_sigmas * noise_px), overlay_cells,
+        tuple(intrinsics.pixels(foe)))
 
 
 def _cell_lengths(field: MotionField, config: CameraMotionConfig, cells=None) -> np.ndarray:

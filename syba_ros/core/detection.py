@@ -16,9 +16,8 @@ from .boxes import (Box, components, count_inside, merge_overlapping,
                     needs_strong_evidence, support_needed)
 from .detection_config import DetectionConfig
 from .difference import difference_mask
-from .motion_cues import (decisive_matches, expansion_support, receding_boxes, receding_mask,
-                          slower_than_road, static_parallax, static_scene_departures,
-                          upright_in_path)
+from .motion_cues import (expansion_support, moving_evidence, receding_boxes, receding_mask,
+                          static_parallax)
 from .motion_field import MotionField
 
 
@@ -65,11 +64,8 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
     if still is None:
         still = camera_is_still(field, alignment, config.still_motion)
     if model:
-        across, towards = static_scene_departures(camera, config)
-        decisive = decisive_matches(field, config)  # a repeat's neighbour: radial, no evidence
-        towards &= decisive
-        slower = slower_than_road(field, camera, focus, road, config) & decisive
-        upright = upright_in_path(field, camera, focus, road, in_path, config) & decisive
+        across, towards, slower, upright = moving_evidence(field, camera, focus, road,
+                                                           in_path, config)
         outlier_mask = across | towards | slower | upright
         # boxed by their vectors alike: no difference shows a pace-keeper, and one ahead near
         # the focus of expansion changes too little between two frames

@@ -6,12 +6,17 @@ residual chains) and against the camera model and the road's plane.
 See docs/monitoring.md, "Vehicle surrounding monitoring", item 2 (Detection), and
 "A moving camera judged against the camera-motion model (the default)".
 """
+from dataclasses import replace
+
 import numpy as np
 
 from .alignment import residual_vectors, transform_points
+from .basis import SBI_SIDE
 from .boxes import count_inside, points_box
 from .detection_config import DetectionConfig
 from .motion_field import MotionField, nearest_within
+
+KEYPOINT_ROUNDING_PX = 12 ** -0.5  # sd of a coordinate rounded to the pixel grid
 
 
 def static_parallax(points: np.ndarray, residual: np.ndarray, focus, max_angle_deg: float):
@@ -299,6 +304,58 @@ def decisive_matches(field: MotionField, config: DetectionConfig) -> np.ndarray:
     """
     unscored = (field.distance == 0) & (field.gap == 0)
     return unscored | (field.gap >= config.decisive_ratio * field.distance)
+
+
+def runner_up_view(field: MotionField, camera) -> tuple:
+    """
+    Return (field, camera model) of the vectors to each match's runner-up instead.
+
+    The runner-up field's vectors end at the second-best candidates (NaN where there is none),
+    and the model's residuals are theirs, so every cue can judge them as it judges the field.
+    """
+    ends = field.cur_points + field.runner_up
+    epipolar, radial = camera.residuals_px(field.prev_points, ends)
+    known = np.isfinite(ends).all(axis=1)
+    view = MotionField(field.prev_points, np.where(known[:, None], ends, field.cur_points),
+                       field.distance, field.gap, field.image_size)
+    return view, replace(camera, epipolar_px=np.where(known, epipolar, np.nan),
+                         radial_px=np.where(known, radial, np.nan),
+                         noise_px=float(np.hypot(camera.noise_px, KEYPOINT_ROUNDING_PX)))
+
+
+def model_departures(field: MotionField, camera, focus, road: float, in_path: np.ndarray,
+                     config: DetectionConfig) -> np.ndarray:
+    """
+    Return (4, N) bool: across, towards, slower, upright, each cue's departures of a field.
+
+    ``static_scene_departures``, ``slower_than_road`` and ``upright_in_path`` against the
+    camera model, the road's rate and the ego car's path.
+    """
+    across, towards = static_scene_departures(camera, config)
+    return np.stack([across, towards, slower_than_road(field, camera, focus, road, config),
+                     upright_in_path(field, camera, focus, road, in_path, config)])
+
+
+def moving_evidence(field: MotionField, camera, focus, road: float, in_path: np.ndarray,
+                    config: DetectionConfig) -> np.ndarray:
+    """
+    Return (4, N) bool: the departures of ``model_departures`` that count as evidence.
+
+    On repeated texture a match can be a repeat's: the radial cues (towards, slower, upright)
+    take decisive matches only (``decisive_matches``), and every cue needs the vector to the
+    match's runner-up to depart too (``runner_up_view``), as a repeat's true match often is the
+    runner-up. A runner-up less than one of the descriptor's cells (``SBI_SIDE`` px) from the
+    match describes the same patch shifted, not a repeat, and a vector without a runner-up
+    keeps its departures.
+    """
+    departs = model_departures(field, camera, focus, road, in_path, config)
+    runner_up_departs = model_departures(*runner_up_view(field, camera), focus, road,
+                                         in_path, config).any(axis=0)
+    separate = np.hypot(*field.runner_up.T) >= SBI_SIDE  # NaN (none): False
+    confirmed = runner_up_departs | ~separate
+    departs &= confirmed
+    departs[1:] &= decisive_matches(field, config)
+    return departs
 
 
 def road_rate(field: MotionField, camera, focus, config: DetectionConfig) -> float:
