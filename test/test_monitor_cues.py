@@ -5,16 +5,18 @@ The cues are judged against the camera-motion model on synthetic road scenes wit
 geometry (sim.scene).
 """
 import dataclasses
+from types import SimpleNamespace
 
 from helpers import INTRINSICS, pair
 import numpy as np
 import pytest
-from syba_ros.bench.monitor import _xywh, matched_pairs, read_labels, run_pairs, same_vehicle
+from syba_ros.bench.monitor import (_xywh, matched_pairs, read_labels, rear_end_replay, run_pairs,
+                                    same_vehicle)
 from syba_ros.core.camera_motion import estimate_camera_motion
 from syba_ros.core.detection_config import DetectionConfig
 from syba_ros.core.field_estimator import FieldConfig, MotionFieldEstimator
 from syba_ros.core.monitor import MonitorConfig, SurroundMonitor
-from syba_ros.core.motion_cues import model_departures, moving_evidence
+from syba_ros.core.motion_cues import model_departures, moving_evidence, standing_in_lane
 from syba_ros.core.motion_field import MotionField
 from syba_ros.core.tracking import iou_matrix
 from syba_ros.sim.rear_end import CASES, rear_end
@@ -294,3 +296,68 @@ def test_a_departure_counts_only_when_its_runner_up_departs_too(runner_up_at, ev
     assert counted[0, repeats].all() == evidence and counted[0, repeats].any() == evidence
     others = np.setdiff1d(np.arange(len(field)), repeats)
     assert counted[:, others].sum() <= 2  # the static scene stays static
+
+
+def lane_field(car_rate=None, noise=0.1, seed=5):
+    """
+    Return (field, camera stand-in, car vectors) of a road in the ego lane and maybe a car.
+
+    Focus (320, 180) of a 640x360 frame, road rate c = 7.6e-4 (50 km/h at 25 fps, 1.5 m,
+    f 499 px): a road vector at r px from the focus, rows below it, moves radially c rows r.
+    The car stands on row 30 below the focus, 36 px wide and up to the focus, and expands at
+    ``car_rate`` per pair (None: no car; c * 30: stopped; 0: at the ego speed).
+    """
+    rng = np.random.default_rng(seed)
+    focus, rate = np.array([320.0, 180.0]), 7.6e-4
+    road = np.column_stack([rng.uniform(160, 480, 150), rng.uniform(185, 360, 150)])
+    road = road[np.abs(road[:, 0] - 320) <= 0.5 * 0.7 * 640 * (road[:, 1] - 180) / 180]
+    car = np.column_stack([rng.uniform(302, 338, 30), rng.uniform(182, 210, 30)])
+    road = road[~((np.abs(road[:, 0] - 320) <= 20) & (road[:, 1] <= 212))]  # hidden by it
+    points = road if car_rate is None else np.vstack([road, car])
+    offset = points - focus
+    radius = np.hypot(*offset.T)
+    radial = rate * (points[:, 1] - focus[1]) * radius
+    is_car = np.arange(len(points)) >= len(road)
+    if car_rate is not None:
+        radial[is_car] = car_rate * radius[is_car]
+    radial = radial + rng.normal(0, noise, len(points))
+    cur = points + offset / radius[:, None] * radial[:, None]
+    n = len(points)
+    field = MotionField(points.astype(np.float32), cur.astype(np.float32),
+                        np.zeros(n, np.int32), np.zeros(n, np.int32), (640, 360))
+    camera = SimpleNamespace(radial_px=radial, usable=np.ones(n, bool), noise_px=noise)
+    return field, camera, is_car, (tuple(focus), rate)
+
+
+@pytest.mark.parametrize('car_rate, found', [(7.6e-4 * 30, True), (None, False), (0.0, False)])
+def test_what_stands_in_the_lane_and_closes_in_is_found_pooled(car_rate, found):
+    """
+    Test the pooled test of the ego lane: a car stopped ahead, not the road alone.
+
+    A car stopped 25 m ahead, seen at 50 km/h, moves 0.1-0.4 px a pair, each vector under its
+    own limit; pooled, the upright surface closing in is found, and what it returns is the car
+    (its upper half at least: near its foot the car and the road move alike). The road alone,
+    or a car at the ego speed (closing at 0), gives nothing.
+    """
+    field, camera, is_car, (focus, rate) = lane_field(car_rate)
+    lane = (320.0, 0.5 * 0.7 * 640 / 180)
+    members = standing_in_lane(field, camera, focus, rate, lane, 0.0, DetectionConfig())
+    if not found:
+        assert not members.any()
+        return
+    assert members[is_car].mean() >= 0.5 and is_car[members].mean() >= 0.9
+
+
+@pytest.mark.slow
+def test_lane_pooling_warns_of_a_stopped_car_before_contact_and_never_of_one_keeping_pace():
+    """
+    Test the rear-end replays with the lane pooled (lane_ttc_s 4): warned, and never the control.
+
+    At 50 km/h towards a stopped car the first slowing_ahead warning comes over a second
+    before contact (without pooling: none at all); the lead at the ego speed never warns.
+    """
+    config = MonitorConfig(lane_ttc_s=4.0)
+    first, _, flagged, _ = rear_end_replay('stationary', 50.0, config)
+    assert first >= 1.0 and flagged >= 10
+    assert np.isnan(rear_end_replay('stationary', 50.0)[0])
+    assert rear_end_replay('same_speed', 50.0, config)[2] == 0

@@ -17,7 +17,7 @@ from .boxes import (Box, components, count_inside, merge_overlapping,
 from .detection_config import DetectionConfig
 from .difference import difference_mask
 from .motion_cues import (expansion_support, moving_evidence, receding_boxes, receding_mask,
-                          static_parallax)
+                          standing_in_lane, static_parallax)
 from .motion_field import MotionField
 
 
@@ -33,7 +33,8 @@ class Detections:
 def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
            field: MotionField, alignment: Alignment, config: DetectionConfig = None,
            focus=None, residual=None, still=None, background: BackgroundModel = None,
-           camera=None, road=float('nan'), in_path: np.ndarray = None) -> Detections:
+           camera=None, road=float('nan'), in_path: np.ndarray = None,
+           lane: tuple = None, pair_s: float = float('nan')) -> Detections:
     """
     Return the candidate boxes of things that move against the background.
 
@@ -50,7 +51,10 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
     the ``road_rate`` of this pair, or of recent ones when this one cannot say) instead of
     the homography, and the difference is taken only below the horizon, where the road's
     plane models the scene. ``in_path``: (N,) bool, the vectors in the ego car's path, where
-    anything standing on the road is evidence (``upright_in_path``).
+    anything standing on the road is evidence (``upright_in_path``); ``lane``: (centre column,
+    half-width per row below the focus) of the ego lane, where the vectors of a window are
+    pooled to find what stands in it (``standing_in_lane``), given the time the pair spans,
+    ``pair_s`` (nan: not known, and the lane is not pooled).
     """
     config = (config or DetectionConfig()).validate()
     model = camera is not None and camera.ok and focus is not None and not still
@@ -66,10 +70,14 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
     if model:
         across, towards, slower, upright = moving_evidence(field, camera, focus, road,
                                                            in_path, config)
-        outlier_mask = across | towards | slower | upright
+        pooled = lane is not None and config.lane_ttc_s > 0 and pair_s > 0  # False for nan
+        standing = (standing_in_lane(field, camera, focus, road, lane,
+                                     pair_s / config.lane_ttc_s, config)
+                    if pooled else np.zeros(len(field), bool))
+        outlier_mask = across | towards | slower | upright | standing
         # boxed by their vectors alike: no difference shows a pace-keeper, and one ahead near
         # the focus of expansion changes too little between two frames
-        receding = (towards & (field.prev_points[:, 1] > focus[1])) | slower | upright
+        receding = (towards & (field.prev_points[:, 1] > focus[1])) | slower | upright | standing
     else:
         outlier_mask = np.hypot(*residual.T) > config.outlier_threshold
         if focus is not None and not still:

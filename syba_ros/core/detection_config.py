@@ -56,12 +56,13 @@ class DetectionConfig:
                                      "road's own motion at its row (the flat-road model's "
                                      'error grows with the motion, the noise does not)', 0.0,
                                 0.95)
-    decisive_ratio: float = setting(1.0, 'moving camera: a vector is evidence of motion only '
-                                         "when its match's second-best candidate is at least "
-                                         'this many times its own L1 distance further (a '
-                                         'repeated texture, such as guard-rail posts, matches '
-                                         'its neighbour about as well); 0 = every match', 0.0,
-                                    10.0)
+    decisive_ratio: float = setting(1.0, 'moving camera: a vector is radial evidence '
+                                         '(towards the FOE, slower than the road, standing in '
+                                         "the path) only when its match's second-best "
+                                         'candidate is at least this many times its own L1 '
+                                         'distance further (a repeated texture, such as '
+                                         'guard-rail posts, matches its neighbour about as '
+                                         'well); 0 = every match', 0.0, 10.0)
     max_aspect: float = setting(3.0, 'moving camera: a box longer than this many times its '
                                      'width (or wider than this many times its height) is '
                                      'thin', 1.0, 100.0)
@@ -86,6 +87,11 @@ class DetectionConfig:
     receding_group: float = setting(0.05, 'moving camera: receding vectors closer than this '
                                           'fraction of the image width are one vehicle', 0.0,
                                     0.5)
+    lane_ttc_s: float = setting(0.0, 'moving camera, experimental: pool the vectors of the '
+                                     'ego lane and box what stands in it when it would be '
+                                     'reached within this time, s (0 = off, the default: on '
+                                     'real dashcams the flat-road model near the focus of '
+                                     'expansion is not good enough for it yet)', 0.0, 60.0)
     background_frames: int = setting(500, 'still camera: frames the background model averages '
                                           'over (0 = off: frame differencing only)', 0, 100000)
     background_warmup: int = setting(50, 'still camera: frames the background model learns '

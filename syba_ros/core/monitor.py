@@ -163,7 +163,7 @@ class SurroundMonitor:
         residual = self._chains.update(field, alignment.homography)
         if not still and self._background is not None:
             self._background.reset()  # the model holds only while the camera stands still
-        road, in_path = float('nan'), None
+        road, in_path, lane = float('nan'), None, None
         if camera is not None and not still:
             measured = road_rate(field, camera, focus, self.detection_config)
             if np.isfinite(measured):  # per frame of the stream: pairs may span more
@@ -177,8 +177,13 @@ class SurroundMonitor:
             offsets = lateral_offset(field.cur_points[:, 0], field.cur_points[:, 1], image_size,
                                      self.event_config)
             in_path = np.abs(offsets) <= 1.0
+            horizon = self.event_config.horizon * gray.shape[0]
+            lane = (self.event_config.vanishing_x * gray.shape[1],
+                    0.5 * self.event_config.ego_lane_width * gray.shape[1]
+                    / max(gray.shape[0] - horizon, 1.0))
         return detect(gray, warped, valid, field, alignment, self.detection_config, focus,
-                      residual, still, self._background, camera, road, in_path)
+                      residual, still, self._background, camera, road, in_path, lane,
+                      baseline * self._clock.period_s)
 
     def _persistent(self, track) -> bool:
         """

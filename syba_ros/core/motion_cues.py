@@ -443,3 +443,59 @@ def upright_in_path(field: MotionField, camera, focus, rate: float, in_path: np.
     radial = np.nan_to_num(camera.radial_px, nan=-np.inf)
     return (camera.usable & in_path & (rows_below > 0)
             & (radial > expected / max(config.road_share, 1e-9) + limit))
+
+
+FOOT_STEP = 1.1  # ratio between the foot rows tried by ``standing_in_lane``
+
+
+def standing_in_lane(field: MotionField, camera, focus, rate: float, lane: tuple,
+                     least_closing: float, config: DetectionConfig) -> np.ndarray:
+    """
+    Return (N,) bool: the vectors of something standing in the ego lane and closing in.
+
+    A lead car sits at the focus of expansion, where each of its vectors moves well under the
+    per-vector limit until it is close; pooled, its vectors tell. For each foot row F below
+    the focus (a ladder of ``FOOT_STEP``) the window is what a car standing there covers: from
+    the focus down to F, half the lane's width about its centre (``lane``: the centre column
+    and the lane's half-width per row below the focus, px). Its vectors are fitted two ways: as
+    road (each within the flat-road band of ``road_share`` about the road's motion at its own
+    row, ``road_rate``) and as one upright surface closing in (radial motion s r about the
+    focus, one s for all: constant time to contact). The window stands when the upright fit
+    explains its vectors better by ``moving_sigmas`` noise levels (a likelihood ratio), and s
+    is ``moving_sigmas`` standard errors above ``least_closing`` (per pair: what is reached
+    within ``lane_ttc_s``; far static structure closes in more slowly). The vectors returned
+    are those of the window the upright fit explains best: the car from its roof down to
+    about where it stands. On real dashcams this test still fires on the road near the focus
+    (docs/monitoring.md, "Pooling the ego lane"), so it is off unless ``lane_ttc_s`` is set.
+    """
+    members = np.zeros(len(field), bool)
+    if not np.isfinite(rate) or rate <= 0:
+        return members
+    rows_below, radius = _about_focus(field, focus)
+    radial = camera.radial_px
+    usable = camera.usable & np.isfinite(radial)
+    road = rate * np.maximum(rows_below, 0.0) * radius
+    share = max(config.road_share, 1e-9)
+    off_road = np.maximum.reduce([np.zeros(len(field)), np.nan_to_num(radial) - road / share,
+                                  share * road - np.nan_to_num(radial)])
+    centre, slope = lane
+    column = np.abs(field.prev_points[:, 0] - centre)
+    variance = camera.noise_px ** 2
+    height = field.image_size[1]
+    standing, foot = [], max(0.02 * height, 2.0)
+    while foot <= height - focus[1]:
+        window = usable & (rows_below > 0) & (rows_below <= foot) & (column <= 0.5 * slope * foot)
+        foot *= FOOT_STEP
+        if window.sum() < config.expansion_vectors:
+            continue
+        r, v = radius[window], radial[window]
+        weight = float(r @ r)
+        s = float(r @ v) / weight
+        upright = v - s * r
+        ratio = float(off_road[window] @ off_road[window] - upright @ upright) / variance
+        if ratio >= config.moving_sigmas ** 2 and (s - least_closing) * np.sqrt(
+                weight / variance) >= config.moving_sigmas:
+            standing.append((ratio, window))
+    if standing:
+        members = max(standing, key=lambda found: found[0])[1]
+    return members
