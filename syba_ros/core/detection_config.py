@@ -89,9 +89,9 @@ class DetectionConfig:
                                     0.5)
     lane_ttc_s: float = setting(0.0, 'moving camera, experimental: pool the vectors of the '
                                      'ego lane and box what stands in it when it would be '
-                                     'reached within this time, s (0 = off, the default: on '
-                                     'real dashcams the flat-road model near the focus of '
-                                     'expansion is not good enough for it yet)', 0.0, 60.0)
+                                     'reached within this time, s (0 = off, the default: '
+                                     'near the focus of expansion it still boxes far static '
+                                     'structure now and then)', 0.0, 60.0)
     background_frames: int = setting(500, 'still camera: frames the background model averages '
                                           'over (0 = off: frame differencing only)', 0, 100000)
     background_warmup: int = setting(50, 'still camera: frames the background model learns '

@@ -461,19 +461,21 @@ def standing_in_lane(field: MotionField, camera, focus, rate: float, lane: tuple
     road (each within the flat-road band of ``road_share`` about the road's motion at its own
     row, ``road_rate``) and as one upright surface closing in (radial motion s r about the
     focus, one s for all: constant time to contact). The window stands when the upright fit
-    explains its vectors better by ``moving_sigmas`` noise levels (a likelihood ratio), and s
+    explains its vectors better by ``moving_sigmas`` noise levels (a likelihood ratio, each
+    vector's part truncated at ``moving_sigmas`` noise levels, s fitted on the vectors within
+    that of the window's median rate), and s
     is ``moving_sigmas`` standard errors above ``least_closing`` (per pair: what is reached
     within ``lane_ttc_s``; far static structure closes in more slowly). The vectors returned
     are those of the window the upright fit explains best: the car from its roof down to
-    about where it stands. On real dashcams this test still fires on the road near the focus
-    (docs/monitoring.md, "Pooling the ego lane"), so it is off unless ``lane_ttc_s`` is set.
+    about where it stands. Near the focus a window cannot tell a close car's roof from a far
+    pole's base (docs/monitoring.md, "Pooling the ego lane"): off unless ``lane_ttc_s`` is set.
     """
     members = np.zeros(len(field), bool)
     if not np.isfinite(rate) or rate <= 0:
         return members
     rows_below, radius = _about_focus(field, focus)
     radial = camera.radial_px
-    usable = camera.usable & np.isfinite(radial)
+    usable = camera.usable & np.isfinite(radial) & decisive_matches(field, config)
     road = rate * np.maximum(rows_below, 0.0) * radius
     share = max(config.road_share, 1e-9)
     off_road = np.maximum.reduce([np.zeros(len(field)), np.nan_to_num(radial) - road / share,
@@ -481,6 +483,7 @@ def standing_in_lane(field: MotionField, camera, focus, rate: float, lane: tuple
     centre, slope = lane
     column = np.abs(field.prev_points[:, 0] - centre)
     variance = camera.noise_px ** 2
+    cutoff = config.moving_sigmas * camera.noise_px
     height = field.image_size[1]
     standing, foot = [], max(0.02 * height, 2.0)
     while foot <= height - focus[1]:
@@ -489,10 +492,18 @@ def standing_in_lane(field: MotionField, camera, focus, rate: float, lane: tuple
         if window.sum() < config.expansion_vectors:
             continue
         r, v = radius[window], radial[window]
-        weight = float(r @ r)
-        s = float(r @ v) / weight
-        upright = v - s * r
-        ratio = float(off_road[window] @ off_road[window] - upright @ upright) / variance
+        # one s for the window, fitted on the vectors near the median's (a vector that keeps
+        # still where the road races, an overlay or a car alongside, must not pull it)
+        s = float(np.median(v / np.maximum(r, 1e-9)))
+        near = np.abs(v - s * r) <= cutoff
+        if near.sum() < config.expansion_vectors:
+            continue
+        weight = float(r[near] @ r[near])
+        s = float(r[near] @ v[near]) / weight
+        # truncated costs: no vector weighs in by more than moving_sigmas noise levels
+        road_cost = np.minimum(off_road[window] ** 2, cutoff ** 2).sum()
+        upright_cost = np.minimum((v - s * r) ** 2, cutoff ** 2).sum()
+        ratio = float(road_cost - upright_cost) / variance
         if ratio >= config.moving_sigmas ** 2 and (s - least_closing) * np.sqrt(
                 weight / variance) >= config.moving_sigmas:
             standing.append((ratio, window))
