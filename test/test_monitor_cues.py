@@ -118,14 +118,14 @@ def test_a_static_scene_in_a_turn_flags_nothing(speed_m, yaw_deg):
     A car turning at 20 deg/s at 36 km/h (a 29 m radius), and at 3.75 deg/s at 90 km/h (a
     highway bend), at 25 fps: the rail's line no longer runs through the focus of expansion,
     so its repeats' errors have a part across the lines through it. No warning at all, and
-    in the town turn no candidate box either.
+    candidate boxes in under a tenth of the pairs (the road is straight while the car turns:
+    late in the turn it heads for the rail and the poles).
     """
     scene = Scene('empty', frames=FRAMES, props=('poles', 'rail'), ego_speed=speed_m,
                   yaw_rate=np.radians(yaw_deg))
     results = [result for _, result, _ in run_pairs(scene, MonitorConfig())]
     assert sum(len(r.warnings) for r in results) == 0
-    if speed_m < 1.0:
-        assert sum(len(r.detections) for r in results) == 0
+    assert sum(len(r.detections) for r in results) <= 0.1 * len(results)
 
 
 @pytest.mark.slow
@@ -351,13 +351,46 @@ def test_what_stands_in_the_lane_and_closes_in_is_found_pooled(car_rate, found):
 @pytest.mark.slow
 def test_lane_pooling_warns_of_a_stopped_car_before_contact_and_never_of_one_keeping_pace():
     """
-    Test the rear-end replays with the lane pooled (lane_ttc_s 4): warned, and never the control.
+    Test the rear-end replays with the lane pooled: warned, and never the control.
 
     At 50 km/h towards a stopped car the first slowing_ahead warning comes over a second
-    before contact (without pooling: none at all); the lead at the ego speed never warns.
+    before contact (without pooling, lane_ttc_s 0: none at all); the lead at the ego speed
+    never warns.
     """
-    config = MonitorConfig(lane_ttc_s=4.0)
-    first, _, flagged, _ = rear_end_replay('stationary', 50.0, config)
+    first, _, flagged, _ = rear_end_replay('stationary', 50.0)
     assert first >= 1.0 and flagged >= 10
-    assert np.isnan(rear_end_replay('stationary', 50.0)[0])
-    assert rear_end_replay('same_speed', 50.0, config)[2] == 0
+    assert np.isnan(rear_end_replay('stationary', 50.0, MonitorConfig(lane_ttc_s=0.0))[0])
+    assert rear_end_replay('same_speed', 50.0)[2] == 0
+
+
+def test_far_structure_beside_the_road_is_not_standing_in_the_lane():
+    """
+    Test that the bases of far poles beside the road, near the focus, are not in the lane.
+
+    Poles 6.9 m beside the lane centre, 60-80 m ahead, stand on rows 9-12 below the focus,
+    at 4.6 times that from the lane centre; their points from the base up expand as the road
+    at the base does (static, upright). A window reaching down to the road 30 rows below
+    holds them within a quarter lane of its centre (the far road being plain), but at the
+    row where they stand they are beyond the lane.
+    """
+    field, camera, _, (focus, rate) = lane_field(None)
+    near = field.prev_points[:, 1] > focus[1] + 90  # the far road is plain: no vectors
+    field = field.select(near)
+    camera = SimpleNamespace(radial_px=camera.radial_px[near])
+    rng = np.random.default_rng(9)
+    base = np.repeat(rng.uniform(9, 12, 12), 4)  # 12 poles, 4 points each from the base up
+    rows = base * np.tile([1.0, 0.6, 0.35, 0.2], 12)
+    side = np.repeat(np.where(np.arange(12) % 2, 1.0, -1.0), 4)
+    poles = np.column_stack([focus[0] + side * 4.6 * base, focus[1] + rows])
+    offset = poles - np.asarray(focus)
+    radius = np.hypot(*offset.T)
+    radial = rate * base * radius + rng.normal(0, 0.1, 48)  # static: the road's rate at the base
+    prev = np.vstack([field.prev_points, poles]).astype(np.float32)
+    cur = np.vstack([field.cur_points, poles + offset / radius[:, None] * radial[:, None]])
+    n = len(prev)
+    both = MotionField(prev, cur.astype(np.float32), np.zeros(n, np.int32),
+                       np.zeros(n, np.int32), (640, 360))
+    camera = SimpleNamespace(radial_px=np.concatenate([camera.radial_px, radial]),
+                             usable=np.ones(n, bool), noise_px=0.1)
+    lane = (320.0, 0.5 * 0.7 * 640 / 180)
+    assert not standing_in_lane(both, camera, focus, rate, lane, 0.0, DetectionConfig()).any()

@@ -475,8 +475,8 @@ def run(args) -> int:
                 ('Highway dashcam', lambda: highway_table(root)),
                 ('Labelled dashcams', lambda: labelled_table(root)),
                 ('Forward-collision rear-end replays', lambda: fcw_table()),
-                ('Forward-collision rear-end replays, lane pooling on (lane_ttc_s 4)',
-                 lambda: fcw_table(MonitorConfig(lane_ttc_s=4.0))),
+                ('Forward-collision rear-end replays, lane pooling off (lane_ttc_s 0)',
+                 lambda: fcw_table(MonitorConfig(lane_ttc_s=0.0))),
                 ('Timing', lambda: timing_table(root)))
     for title, table in sections:
         if args.only and args.only not in title.lower():

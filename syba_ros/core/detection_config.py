@@ -87,11 +87,10 @@ class DetectionConfig:
     receding_group: float = setting(0.05, 'moving camera: receding vectors closer than this '
                                           'fraction of the image width are one vehicle', 0.0,
                                     0.5)
-    lane_ttc_s: float = setting(0.0, 'moving camera, experimental: pool the vectors of the '
-                                     'ego lane and box what stands in it when it would be '
-                                     'reached within this time, s (0 = off, the default: '
-                                     'near the focus of expansion it still boxes far static '
-                                     'structure now and then)', 0.0, 60.0)
+    lane_ttc_s: float = setting(4.0, 'moving camera: pool the vectors of the ego lane and box '
+                                     'what stands in it when it would be reached within this '
+                                     'time, s (a lead car near the focus of expansion moves '
+                                     'too little per vector; 0 = off)', 0.0, 60.0)
     background_frames: int = setting(500, 'still camera: frames the background model averages '
                                           'over (0 = off: frame differencing only)', 0, 100000)
     background_warmup: int = setting(50, 'still camera: frames the background model learns '

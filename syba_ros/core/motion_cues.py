@@ -467,8 +467,9 @@ def standing_in_lane(field: MotionField, camera, focus, rate: float, lane: tuple
     is ``moving_sigmas`` standard errors above ``least_closing`` (per pair: what is reached
     within ``lane_ttc_s``; far static structure closes in more slowly). The vectors returned
     are those of the window the upright fit explains best: the car from its roof down to
-    about where it stands. Near the focus a window cannot tell a close car's roof from a far
-    pole's base (docs/monitoring.md, "Pooling the ego lane"): off unless ``lane_ttc_s`` is set.
+    about where it stands. A window whose evidence would not fit in the lane at the row where
+    a static thing closing at s stands (s / ``rate``) is far structure beside the road, not
+    something in the lane: near the focus a close car's roof and a far pole's base share rows.
     """
     members = np.zeros(len(field), bool)
     if not np.isfinite(rate) or rate <= 0:
@@ -504,7 +505,12 @@ def standing_in_lane(field: MotionField, camera, focus, rate: float, lane: tuple
         road_cost = np.minimum(off_road[window] ** 2, cutoff ** 2).sum()
         upright_cost = np.minimum((v - s * r) ** 2, cutoff ** 2).sum()
         ratio = float(road_cost - upright_cost) / variance
-        if ratio >= config.moving_sigmas ** 2 and (s - least_closing) * np.sqrt(
+        # A static thing closing at s stands on row s / rate: the evidence must fit in the lane
+        # there. Far structure beside the road (a pole's base near the focus) does not; a car
+        # closing at a quarter of the ego speed or more does.
+        evidence = off_road[window] ** 2 > (v - s * r) ** 2
+        beside = evidence.any() and column[window][evidence].max() > slope * s / rate
+        if not beside and ratio >= config.moving_sigmas ** 2 and (s - least_closing) * np.sqrt(
                 weight / variance) >= config.moving_sigmas:
             standing.append((ratio, window))
     if standing:
