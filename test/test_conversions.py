@@ -193,6 +193,9 @@ def test_a_cloud_without_runner_ups_says_none_is_known():
     decoded = cloud_to_motion_field(array_to_cloud(points[kept], header()))
     assert np.isnan(decoded.runner_up).all() and decoded.runner_up.shape == (5, 2)
     np.testing.assert_array_equal(decoded.gap, field.gap)
+    half = [name for name in points.dtype.names if name != 'runner_up_dy']
+    with pytest.raises(MessageError, match='runner_up_dx without its pair'):
+        cloud_to_motion_field(array_to_cloud(points[half], header()))
 
 
 def test_non_finite_points_are_rejected():

@@ -334,3 +334,18 @@ def test_a_reset_forgets_the_stream_s_differences(scene):
             estimator.push(images[3])
         field = estimator.push(images[3])
         assert estimator.repeated is expected and (field is None) is expected
+
+
+def test_each_runner_up_lies_on_a_keypoint_of_the_current_frame(scene):
+    """Test that runner-ups point at detected keypoints, from the polished ends."""
+    estimator = MotionFieldEstimator()
+    previous = estimator.describe_frame(scene)
+    current = estimator.describe_frame(shifted(scene, 3, 2))
+    motion = estimator.field_between(previous, current)
+    known = np.isfinite(motion.runner_up).all(axis=1)
+    assert known.mean() > 0.5
+    ends = (motion.cur_points + motion.runner_up)[known]
+    keypoints = current.features.points
+    nearest = np.abs(ends[:, None, :] - keypoints[None]).max(axis=2).min(axis=1)
+    assert nearest.max() < 1e-3
+    assert not (np.abs(motion.runner_up[known]) < 1e-6).all(axis=1).any()  # never the match

@@ -251,3 +251,19 @@ def test_a_pair_the_float32_mask_admits_at_a_strip_edge_is_kept():
             found = match(descriptor, descriptor, prev_points, cur_points,
                           MatchConfig(search_radius=radius))
             assert as_tuples(found) == [(0, 0, 0, 4212)]
+
+
+def test_each_match_names_its_runner_up_or_minus_one():
+    """Test that runner_up is the second-best current index, -1 without a second candidate."""
+    prev = np.zeros((1, 324), np.uint8)
+    cur = np.vstack([np.full(324, 3, np.uint8), np.full(324, 1, np.uint8),
+                     np.full(324, 2, np.uint8)])
+    result = match(prev, cur, config=BRUTE_FORCE)
+    assert result.cur_idx.tolist() == [1] and result.runner_up.tolist() == [2]
+    alone = match(prev, cur[:1], config=BRUTE_FORCE)
+    assert alone.runner_up.tolist() == [-1] and alone.gap.tolist() == [MAX_DISTANCE - 3 * 324]
+    far = match(prev, cur, np.float32([[0, 0]]), np.float32([[0, 0], [5, 0], [500, 0]]),
+                MatchConfig(search_radius=80.0))  # the second best is beyond the radius
+    assert far.cur_idx.tolist() == [1] and far.runner_up.tolist() == [0]
+    kept = result.select(np.array([True]))
+    assert kept.runner_up.tolist() == [2]

@@ -93,3 +93,16 @@ def test_a_whole_float_image_size_is_stored_as_ints():
                         np.zeros(2, np.int32), np.zeros(2, np.int32), (640.0, 480.0))
     assert field.image_size == (640, 480) and all(type(v) is int for v in field.image_size)
     assert estimate_depth(field).classes.shape == (480, 640)
+
+
+def test_runner_ups_follow_their_vectors():
+    """Test that select reorders runner-ups, mirrored flips dx, reversed knows none."""
+    f = MotionField(np.float32([[10, 10], [30, 10]]), np.float32([[12, 10], [31, 11]]),
+                    np.zeros(2, np.int32), np.zeros(2, np.int32), (100, 50),
+                    runner_up=np.float32([[5, -1], [np.nan, np.nan]]))
+    assert MotionField.empty().runner_up.shape == (0, 2)
+    np.testing.assert_array_equal(f.select(np.array([1, 0])).runner_up,
+                                  [[np.nan, np.nan], [5, -1]])
+    np.testing.assert_array_equal(f.mirrored().runner_up, [[-5, -1], [np.nan, np.nan]])
+    assert np.isnan(f.reversed().runner_up).all()
+    assert np.isnan(MotionField.from_displacements([[1, 1]], [[0, 0]]).runner_up).all()

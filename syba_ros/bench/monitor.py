@@ -112,7 +112,7 @@ def _false_rates(scenes, config):
             frames += 1
             candidates += len(result.detections)
             warnings += len(result.warnings)
-    return frames, candidates / frames, warnings / frames
+    return frames, candidates / max(frames, 1), warnings / max(frames, 1)
 
 
 def props_table(config=None, seeds=3):

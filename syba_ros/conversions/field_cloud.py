@@ -85,8 +85,11 @@ def _runner_ups(points, names):
 
     NaN is the layout's "no second candidate"; an infinite offset is a bad message.
     """
-    if not set(RUNNER_UP_FIELDS) <= set(names):
+    present = set(RUNNER_UP_FIELDS) & set(names)
+    if not present:
         return None
+    if len(present) < len(RUNNER_UP_FIELDS):
+        raise MessageError(f'motion field cloud has {present.pop()} without its pair')
     offsets = np.stack([points[name] for name in RUNNER_UP_FIELDS], axis=1).astype(np.float32)
     if np.isinf(offsets).any():
         raise MessageError('motion field runner-up offsets must be finite or NaN')

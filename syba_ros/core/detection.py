@@ -47,7 +47,8 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
     is still, if the caller already knows. ``background``: a still camera's model, used (and
     updated) only while the camera is still. ``camera``: the pair's ``CameraMotion``; with it
     a moving camera's vectors are judged against the static scene's epipolar geometry
-    (``static_scene_departures``) and the road's plane (``slower_than_road``, at ``road``:
+    (``static_scene_departures``; ``moving_evidence`` keeps what is unambiguous) and the road's
+    plane (``slower_than_road``, at ``road``:
     the ``road_rate`` of this pair, or of recent ones when this one cannot say) instead of
     the homography, and the difference is taken only below the horizon, where the road's
     plane models the scene. ``in_path``: (N,) bool, the vectors in the ego car's path, where

@@ -58,11 +58,11 @@ class DetectionConfig:
                                 0.95)
     decisive_ratio: float = setting(1.0, 'moving camera: a vector is radial evidence '
                                          '(towards the FOE, slower than the road, standing in '
-                                         "the path) only when its match's second-best "
-                                         'candidate is at least this many times its own L1 '
-                                         'distance further (a repeated texture, such as '
-                                         'guard-rail posts, matches its neighbour about as '
-                                         'well); 0 = every match', 0.0, 10.0)
+                                         "the path or the lane) only when its match's "
+                                         'second-best candidate is at least this many times '
+                                         'its own L1 distance further (a repeated texture, '
+                                         'such as guard-rail posts, matches its neighbour '
+                                         'about as well); 0 = every match', 0.0, 10.0)
     max_aspect: float = setting(3.0, 'moving camera: a box longer than this many times its '
                                      'width (or wider than this many times its height) is '
                                      'thin', 1.0, 100.0)

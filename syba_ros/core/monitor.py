@@ -177,10 +177,10 @@ class SurroundMonitor:
             offsets = lateral_offset(field.cur_points[:, 0], field.cur_points[:, 1], image_size,
                                      self.event_config)
             in_path = np.abs(offsets) <= 1.0
-            horizon = self.event_config.horizon * gray.shape[0]
+            # the lane at the bottom row (ego_lane_width) narrows to nothing at the focus
             lane = (self.event_config.vanishing_x * gray.shape[1],
                     0.5 * self.event_config.ego_lane_width * gray.shape[1]
-                    / max(gray.shape[0] - horizon, 1.0))
+                    / max(gray.shape[0] - focus[1], 1.0))
         return detect(gray, warped, valid, field, alignment, self.detection_config, focus,
                       residual, still, self._background, camera, road, in_path, lane,
                       baseline * self._clock.period_s)

@@ -297,10 +297,11 @@ def decisive_matches(field: MotionField, config: DetectionConfig) -> np.ndarray:
     A match is decisive when its gap to the second-best candidate is at least ``decisive_ratio``
     times its own L1 distance: on repeated texture (guard-rail posts, fence slats, lane dashes)
     the neighbouring repeat matches about as well, and a vector matched to it departs from the
-    static scene by one period along the structure, which runs along a line through the focus
-    of expansion: radially. So the radial cues need decisive matches; a departure across the
-    lines through the focus does not come from such a repeat. A field without scores (distance
-    and gap both 0: a producer that does not send them) is not judged.
+    static scene by one period along the structure, which going straight runs along a line
+    through the focus of expansion: radially. So the radial cues need decisive matches; across
+    those lines (in a turn, where the structure no longer runs through the focus) the
+    runner-up decides (``moving_evidence``). A field without scores (distance and gap both 0:
+    a producer that does not send them) is not judged.
     """
     unscored = (field.distance == 0) & (field.gap == 0)
     return unscored | (field.gap >= config.decisive_ratio * field.distance)
@@ -314,12 +315,11 @@ def runner_up_view(field: MotionField, camera) -> tuple:
     and the model's residuals are theirs, so every cue can judge them as it judges the field.
     """
     ends = field.cur_points + field.runner_up
-    epipolar, radial = camera.residuals_px(field.prev_points, ends)
+    epipolar, radial = camera.residuals_px(field.prev_points, ends)  # NaN where no runner-up
     known = np.isfinite(ends).all(axis=1)
     view = MotionField(field.prev_points, np.where(known[:, None], ends, field.cur_points),
                        field.distance, field.gap, field.image_size)
-    return view, replace(camera, epipolar_px=np.where(known, epipolar, np.nan),
-                         radial_px=np.where(known, radial, np.nan),
+    return view, replace(camera, epipolar_px=epipolar, radial_px=radial,
                          noise_px=float(np.hypot(camera.noise_px, KEYPOINT_ROUNDING_PX)))
 
 
@@ -345,13 +345,15 @@ def moving_evidence(field: MotionField, camera, focus, road: float, in_path: np.
     take decisive matches only (``decisive_matches``), and every cue needs the vector to the
     match's runner-up to depart too (``runner_up_view``), as a repeat's true match often is the
     runner-up. A runner-up less than one of the descriptor's cells (``SBI_SIDE`` px) from the
-    match describes the same patch shifted, not a repeat, and a vector without a runner-up
-    keeps its departures.
+    match describes the same patch shifted, not a repeat, and a vector without a (finite)
+    runner-up keeps its departures. The lane pooling (``standing_in_lane``) judges no vector on
+    its own, and takes decisive matches only.
     """
     departs = model_departures(field, camera, focus, road, in_path, config)
     runner_up_departs = model_departures(*runner_up_view(field, camera), focus, road,
                                          in_path, config).any(axis=0)
-    separate = np.hypot(*field.runner_up.T) >= SBI_SIDE  # NaN (none): False
+    separate = np.isfinite(field.runner_up).all(axis=1) & (
+        np.hypot(*field.runner_up.T) >= SBI_SIDE)
     confirmed = runner_up_departs | ~separate
     departs &= confirmed
     departs[1:] &= decisive_matches(field, config)

@@ -42,7 +42,7 @@ class MotionField:
     gap: np.ndarray  # (N,) int32 second-best minus best L1 distance
     image_size: tuple = (0, 0)  # (width, height) of the frames, px; (0, 0) = not known
     stats: dict = field(default_factory=dict, compare=False)  # counts for logs and health
-    runner_up: np.ndarray = field(default=None, compare=False)  # (N, 2) float32 dx, dy
+    runner_up: np.ndarray = field(default=None, compare=False, kw_only=True)  # (N, 2) dx, dy
 
     def __post_init__(self):
         n = len(self.prev_points)
@@ -118,7 +118,7 @@ class MotionField:
         """Return a field with only the vectors picked by a boolean mask or index array."""
         return MotionField(self.prev_points[keep], self.cur_points[keep], self.distance[keep],
                            self.gap[keep], self.image_size, dict(self.stats),
-                           self.runner_up[keep])
+                           runner_up=self.runner_up[keep])
 
     def reversed(self):  # noqa: A003 (a MotionField method, not the builtin)
         """
@@ -136,7 +136,7 @@ class MotionField:
         shift = np.array([width - 1, 0.0], np.float32)
         return MotionField(self.prev_points * flip + shift, self.cur_points * flip + shift,
                            self.distance, self.gap, self.image_size, dict(self.stats),
-                           self.runner_up * flip)
+                           runner_up=self.runner_up * flip)
 
 
 def nearest_within(queries: np.ndarray, points: np.ndarray, radius: float = LINK_DISTANCE):

@@ -267,6 +267,10 @@ class Scene:
         # drawn wider by what the largest heading brings into view
         turn = float(np.max(np.abs(self.headings), initial=0.0))
         focal, centre = self.K_render[0, 0], self.K_render[0, 2]
+        if np.degrees(turn + np.arctan(centre / focal)) >= 80.0:
+            raise ValueError(f'a turn of {np.degrees(turn):.0f} deg either way looks along the '
+                             f'backdrop: keep yaw_rate * frames / 2 plus half the field of view '
+                             f'under 80 deg')
         self.backdrop_margin = int(np.ceil(
             focal * np.tan(np.arctan(centre / focal) + turn) - centre)) + 2 if turn else 0
         self.backdrop = backdrop((size[0] * SUPERSAMPLE + 2 * self.backdrop_margin,
