@@ -77,6 +77,27 @@ def merge_overlapping(rows: np.ndarray, min_overlap: float = 0.5) -> np.ndarray:
     return boxes
 
 
+def absorb(rows: np.ndarray, box) -> np.ndarray:
+    """
+    Return rows (x, y, w, h, area) with every row that overlaps box (x0, y0, x1, y1) joined to it.
+
+    For one object whose extent is known (what stands in the lane): its fragments are one
+    box, however little each overlaps it. Rows that do not touch it stay as they are.
+    """
+    rows = np.asarray(rows, np.int64).reshape(-1, 5)
+    x0, y0, x1, y1 = box
+    touching = ((rows[:, 0] < x1) & (rows[:, 0] + rows[:, 2] > x0)
+                & (rows[:, 1] < y1) & (rows[:, 1] + rows[:, 3] > y0))
+    if not touching.any():
+        return rows
+    parts = rows[touching]
+    left, top = min(x0, parts[:, 0].min()), min(y0, parts[:, 1].min())
+    right = max(x1, (parts[:, 0] + parts[:, 2]).max())
+    bottom = max(y1, (parts[:, 1] + parts[:, 3]).max())
+    joined = [left, top, right - left, bottom - top, parts[:, 4].sum()]
+    return np.vstack([rows[~touching], joined])
+
+
 def count_inside(points: np.ndarray, rows: np.ndarray, margin: int) -> np.ndarray:
     """Return the number of points inside each box row (x, y, w, h, ...) grown by margin."""
     if not len(rows) or not len(points):

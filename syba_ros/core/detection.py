@@ -12,8 +12,8 @@ import numpy as np
 
 from .alignment import Alignment, residual_vectors
 from .background import BackgroundModel, camera_is_still, still_foreground
-from .boxes import (Box, components, count_inside, merge_overlapping,
-                    needs_strong_evidence, support_needed)
+from .boxes import (absorb, Box, components, count_inside, merge_overlapping,
+                    needs_strong_evidence, points_box, support_needed)
 from .detection_config import DetectionConfig
 from .difference import difference_mask
 from .motion_cues import (expansion_support, moving_evidence, receding_boxes, receding_mask,
@@ -114,6 +114,8 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
         # vectors; where it overlaps a candidate they are one object.
         rows = merge_overlapping(np.vstack([rows[keep], receding_boxes(
             field.cur_points[receding], config, mask)]))
+        if model and standing.any():  # what stands in the lane is one object, in fragments
+            rows = absorb(rows, points_box(field.cur_points[standing]))
         support = count_inside(field.cur_points[outlier_mask | receding], rows,
                                config.outlier_margin)
         keep = np.ones(len(rows), bool)
