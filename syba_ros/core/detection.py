@@ -68,13 +68,13 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
         residual = residual_vectors(field, alignment.homography)
     if still is None:
         still = camera_is_still(field, alignment, config.still_motion)
+    standing = np.zeros(len(field), bool)  # what stands in the ego lane (pooled)
     if model:
         across, towards, slower, upright = moving_evidence(field, camera, focus, road,
                                                            in_path, config)
-        pooled = lane is not None and config.lane_ttc_s > 0 and pair_s > 0  # False for nan
-        standing = (standing_in_lane(field, camera, focus, road, lane,
-                                     pair_s / config.lane_ttc_s, config)
-                    if pooled else np.zeros(len(field), bool))
+        if lane is not None and config.lane_ttc_s > 0 and pair_s > 0:  # False for nan
+            standing = standing_in_lane(field, camera, focus, road, lane,
+                                        pair_s / config.lane_ttc_s, config)
         outlier_mask = across | towards | slower | upright | standing
         # boxed by their vectors alike: no difference shows a pace-keeper, and one ahead near
         # the focus of expansion changes too little between two frames
@@ -114,7 +114,7 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
         # vectors; where it overlaps a candidate they are one object.
         rows = merge_overlapping(np.vstack([rows[keep], receding_boxes(
             field.cur_points[receding], config, mask)]))
-        if model and standing.any():  # what stands in the lane is one object, in fragments
+        if standing.any():  # what stands in the lane is one object, in fragments
             rows = absorb(rows, points_box(field.cur_points[standing]))
         support = count_inside(field.cur_points[outlier_mask | receding], rows,
                                config.outlier_margin)

@@ -399,11 +399,11 @@ def _road_motion(field: MotionField, camera, focus, rate: float, config: Detecti
     """
     Return the road's expected motion at each vector's row, and the noise limit.
 
-    ((N,) rows below the focus, (N,) the road's radial motion seen at each vector's row at
-    ``road_rate`` rate, px; the noise limit, px) of a field.
+    ((N,) rows below the focus, (N,) distance from the focus, (N,) the road's radial motion
+    seen at each vector's row at ``road_rate`` rate, px; the noise limit, px) of a field.
     """
     rows_below, radius = _about_focus(field, focus)
-    return (rows_below, rate * np.maximum(rows_below, 0.0) * radius,
+    return (rows_below, radius, rate * np.maximum(rows_below, 0.0) * radius,
             config.moving_sigmas * camera.noise_px)
 
 
@@ -421,7 +421,7 @@ def slower_than_road(field: MotionField, camera, focus, rate: float,
     """
     if not np.isfinite(rate):
         return np.zeros(len(field), bool)
-    rows_below, expected, limit = _road_motion(field, camera, focus, rate, config)
+    rows_below, _, expected, limit = _road_motion(field, camera, focus, rate, config)
     radial = np.nan_to_num(camera.radial_px, nan=np.inf)
     return (camera.usable & (rows_below > 0.05 * field.image_size[1]) & (expected > 2 * limit)
             & (radial < config.road_share * expected - limit))
@@ -441,7 +441,7 @@ def upright_in_path(field: MotionField, camera, focus, rate: float, in_path: np.
     """
     if not np.isfinite(rate) or in_path is None:
         return np.zeros(len(field), bool)
-    rows_below, expected, limit = _road_motion(field, camera, focus, rate, config)
+    rows_below, _, expected, limit = _road_motion(field, camera, focus, rate, config)
     radial = np.nan_to_num(camera.radial_px, nan=-np.inf)
     return (camera.usable & in_path & (rows_below > 0)
             & (radial > expected / max(config.road_share, 1e-9) + limit))
@@ -476,19 +476,17 @@ def standing_in_lane(field: MotionField, camera, focus, rate: float, lane: tuple
     members = np.zeros(len(field), bool)
     if not np.isfinite(rate) or rate <= 0:
         return members
-    rows_below, radius = _about_focus(field, focus)
+    rows_below, radius, road, cutoff = _road_motion(field, camera, focus, rate, config)
     radial = camera.radial_px
     usable = camera.usable & np.isfinite(radial) & decisive_matches(field, config)
-    road = rate * np.maximum(rows_below, 0.0) * radius
     share = max(config.road_share, 1e-9)
     off_road = np.maximum.reduce([np.zeros(len(field)), np.nan_to_num(radial) - road / share,
                                   share * road - np.nan_to_num(radial)])
     centre, slope = lane
     column = np.abs(field.prev_points[:, 0] - centre)
     variance = camera.noise_px ** 2
-    cutoff = config.moving_sigmas * camera.noise_px
     height = field.image_size[1]
-    standing, foot = [], max(0.02 * height, 2.0)
+    best, foot = -np.inf, max(0.02 * height, 2.0)
     while foot <= height - focus[1]:
         window = usable & (rows_below > 0) & (rows_below <= foot) & (column <= 0.5 * slope * foot)
         foot *= FOOT_STEP
@@ -503,18 +501,16 @@ def standing_in_lane(field: MotionField, camera, focus, rate: float, lane: tuple
             continue
         weight = float(r[near] @ r[near])
         s = float(r[near] @ v[near]) / weight
+        road_error, upright_error = off_road[window] ** 2, (v - s * r) ** 2
         # truncated costs: no vector weighs in by more than moving_sigmas noise levels
-        road_cost = np.minimum(off_road[window] ** 2, cutoff ** 2).sum()
-        upright_cost = np.minimum((v - s * r) ** 2, cutoff ** 2).sum()
-        ratio = float(road_cost - upright_cost) / variance
+        ratio = float(np.minimum(road_error, cutoff ** 2).sum()
+                      - np.minimum(upright_error, cutoff ** 2).sum()) / variance
         # A static thing closing at s stands on row s / rate: the evidence must fit in the lane
         # there. Far structure beside the road (a pole's base near the focus) does not; a car
         # closing at a quarter of the ego speed or more does.
-        evidence = off_road[window] ** 2 > (v - s * r) ** 2
+        evidence = road_error > upright_error
         beside = evidence.any() and column[window][evidence].max() > slope * s / rate
-        if not beside and ratio >= config.moving_sigmas ** 2 and (s - least_closing) * np.sqrt(
-                weight / variance) >= config.moving_sigmas:
-            standing.append((ratio, window))
-    if standing:
-        members = max(standing, key=lambda found: found[0])[1]
+        if (not beside and ratio >= config.moving_sigmas ** 2 and ratio > best
+                and (s - least_closing) * np.sqrt(weight / variance) >= config.moving_sigmas):
+            best, members = ratio, window
     return members
