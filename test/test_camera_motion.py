@@ -303,6 +303,29 @@ def test_rotational_flow_and_the_per_pair_properties():
     assert not dataclasses.replace(motion, foe=None).foe_inside(10.0)
 
 
+@pytest.mark.parametrize('focal_error', [0.1, -0.1])
+def test_a_wrong_focal_length_misplaces_the_focal_flow_by_twice_its_error(focal_error):
+    """
+    Test ``focal_flow_px``: what a focal length off by a share e leaves of a turn, about 2 e.
+
+    Fitted with a focal length 1 + e times too short, an exact turn on the spot leaves each
+    vector a residual of 1 - (1 + e)^-2 times its focal flow (the fit holds the flow at the
+    principal point).
+    """
+    field, _ = pair(np.radians([0.5, 1.5, 0.1]), noise_px=0.0, seed=5)
+    shrink = 1.0 + focal_error
+    model = Intrinsics(INTRINSICS.fx / shrink, INTRINSICS.fy / shrink, INTRINSICS.cx,
+                       INTRINSICS.cy)
+    motion = estimate_camera_motion(field, intrinsics=model)
+    flow = motion.focal_flow_px(0.5 * (field.prev_points + field.cur_points))
+    residual = np.hypot(motion.epipolar_px, motion.radial_px)
+    measured = flow > 1.0
+    assert measured.mean() > 0.5
+    np.testing.assert_allclose(residual[measured] / flow[measured], abs(1.0 - shrink ** -2.0),
+                               rtol=0.05)
+    assert 1.5 * abs(focal_error) < abs(1.0 - shrink ** -2.0) < 2.5 * abs(focal_error)
+
+
 def linked_speed_step(speeds, seed=11):
     """
     Measure expansion_change over two linked pairs driving straight ahead.

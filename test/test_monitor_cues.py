@@ -129,16 +129,19 @@ def test_a_static_scene_in_a_turn_flags_nothing(speed_m, yaw_deg):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason='a camera that turns on the spot is flagged: without intrinsics the '
-                          'model takes the focal length from assumed_hfov_deg (80 deg; this '
-                          'camera has 65), and the rotational flow that error leaves reads as a '
-                          'significant expansion, whose road then looks faster than the scene '
-                          '(given the true intrinsics, about half as many frames are flagged)',
-                   strict=True)
 def test_a_camera_turning_on_the_spot_flags_nothing():
-    """Test that a static scene seen by a camera that only turns (0.8 deg a frame) never warns."""
+    """
+    Test that a static scene seen by a camera that only turns (0.8 deg a frame) flags nothing.
+
+    The monitor assumes an 80 deg field of view, this camera has 65: the rotational flow the
+    model misplaces towards the edges would read as an expansion (and the road under it as
+    moving) if the cues did not allow for it (``focal_uncertainty`` 0 flags it).
+    """
     scene = Scene('empty', frames=FRAMES, ego_speed=0.0, yaw_rate=np.radians(0.8))
-    assert sum(len(r.warnings) for _, r, _ in run_pairs(scene, MonitorConfig())) == 0
+    results = [r for _, r, _ in run_pairs(scene, MonitorConfig())]
+    assert sum(len(r.detections) for r in results) == 0
+    unguarded = run_pairs(scene, MonitorConfig(focal_uncertainty=0.0))
+    assert sum(len(r.warnings) for _, r, _ in unguarded) > 0
 
 
 def rail_candidates(config, runner_ups=True, yaw_deg=0.0):
@@ -165,8 +168,12 @@ def test_counting_every_match_boxes_the_guard_rail():
 
 @pytest.mark.slow
 def test_in_a_turn_the_runner_ups_keep_the_guard_rail_from_being_boxed():
-    """Test that, turning, decisive matches alone still box the rail, and runner-ups do not."""
-    config = MonitorConfig(warn_after_s=0.0)
+    """
+    Test that, turning, decisive matches alone still box the rail, and runner-ups do not.
+
+    Without the focal allowance (``focal_uncertainty`` 0), which also hides some of them.
+    """
+    config = MonitorConfig(warn_after_s=0.0, focal_uncertainty=0.0)
     without = rail_candidates(config, runner_ups=False, yaw_deg=0.8)
     assert rail_candidates(config, yaw_deg=0.8) <= without // 3 and without >= 6
 
@@ -325,8 +332,13 @@ def lane_field(car_rate=None, noise=0.1, seed=5):
     n = len(points)
     field = MotionField(points.astype(np.float32), cur.astype(np.float32),
                         np.zeros(n, np.int32), np.zeros(n, np.int32), (640, 360))
-    camera = SimpleNamespace(radial_px=radial, usable=np.ones(n, bool), noise_px=noise)
-    return field, camera, is_car, (tuple(focus), rate)
+    return field, camera_stand_in(radial, noise), is_car, (tuple(focus), rate)
+
+
+def camera_stand_in(radial, noise):
+    """Return a camera model of a straight drive: its vectors' radial motion, no rotation."""
+    return SimpleNamespace(radial_px=radial, usable=np.ones(len(radial), bool), noise_px=noise,
+                           focal_flow_px=lambda points: np.zeros(len(points)))
 
 
 @pytest.mark.parametrize('car_rate, found', [(7.6e-4 * 30, True), (None, False), (0.0, False)])
@@ -390,7 +402,6 @@ def test_far_structure_beside_the_road_is_not_standing_in_the_lane():
     n = len(prev)
     both = MotionField(prev, cur.astype(np.float32), np.zeros(n, np.int32),
                        np.zeros(n, np.int32), (640, 360))
-    camera = SimpleNamespace(radial_px=np.concatenate([camera.radial_px, radial]),
-                             usable=np.ones(n, bool), noise_px=0.1)
+    camera = camera_stand_in(np.concatenate([camera.radial_px, radial]), 0.1)
     lane = (320.0, 0.5 * 0.7 * 640 / 180)
     assert not standing_in_lane(both, camera, focus, rate, lane, 0.0, DetectionConfig()).any()

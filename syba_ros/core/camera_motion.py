@@ -171,6 +171,22 @@ class CameraMotion:
         flow = _rotation_basis(x) @ self.rotation
         return flow * np.array([self.intrinsics.fx, self.intrinsics.fy])
 
+    def focal_flow_px(self, points) -> np.ndarray:
+        """
+        (N,) px: how far the rotation's flow at points would move if the focal length were off.
+
+        The part of the rotational flow that scales with the focal length's inverse (the
+        quadratic terms of yaw and pitch; the flow at the principal point and the roll's do not
+        depend on it). The fit holds the flow at the principal point, so a model whose focal
+        length is off by a small share e misplaces the flow by about 2 e times this. Without
+        intrinsics the focal length is a guess; a lens's distortion grows towards the edges
+        alike.
+        """
+        u, v = self.intrinsics.normalised(np.asarray(points, np.float64).reshape(-1, 2)).T
+        pitch, yaw = self.rotation[0], self.rotation[1]
+        return np.hypot((u * v * pitch - u * u * yaw) * self.intrinsics.fx,
+                        (v * v * pitch - u * v * yaw) * self.intrinsics.fy)
+
     def derotated(self, field: MotionField) -> np.ndarray:
         """(N, 2) px: each vector's motion without the rotation (the translation's part)."""
         midpoints = 0.5 * (field.prev_points + field.cur_points)

@@ -47,6 +47,12 @@ class DetectionConfig:
                                         'when its motion across the line through the focus of '
                                         'expansion, or towards the focus, exceeds this many of '
                                         "the camera model's noise levels", 1.0, 100.0)
+    focal_uncertainty: float = setting(0.15, 'moving camera: standard uncertainty of the '
+                                             "camera model's focal length, as a share (the "
+                                             'monitor assumes a field of view); in a turn '
+                                             'each vector is judged with the rotational flow '
+                                             'that error misplaces added to its noise', 0.0,
+                                       1.0)
     strong_evidence: float = setting(3.0, 'moving camera: how many times the supporting vectors '
                                           'a thin or elongated box, or one centred above the '
                                           'horizon, needs (poles, rails, lane marks, the sky)',

@@ -274,16 +274,30 @@ class ResidualChains:
         return history.sum(axis=1)
 
 
-def static_scene_departures(camera, config: DetectionConfig) -> tuple:
+def cue_noise_px(field: MotionField, camera, config: DetectionConfig) -> np.ndarray:
+    """
+    Return (N,) the noise each vector is judged with against the camera model, px.
+
+    The model's noise, and the rotational flow at the vector that a focal length off by
+    ``focal_uncertainty`` (a standard uncertainty) would misplace: 2 ``focal_uncertainty``
+    times ``CameraMotion.focal_flow_px``. In a turn, with an assumed field of view, the model
+    leaves residuals that grow towards the image's edges.
+    """
+    midpoints = 0.5 * (field.prev_points + field.cur_points)
+    return np.hypot(camera.noise_px,
+                    2.0 * config.focal_uncertainty * camera.focal_flow_px(midpoints))
+
+
+def static_scene_departures(field: MotionField, camera, config: DetectionConfig) -> tuple:
     """
     Return ((N,) bool, (N,) bool) of a moving camera's field from its camera-motion model.
 
     The vectors that depart from the static scene across the line through the focus of
     expansion, and those that move towards the focus (a vehicle pulling ahead, which nothing
-    static does), each by more than ``moving_sigmas`` noise levels. Vectors in cells ignored
-    as overlay never depart.
+    static does), each by more than ``moving_sigmas`` noise levels (``cue_noise_px``).
+    Vectors in cells ignored as overlay never depart.
     """
-    limit = config.moving_sigmas * camera.noise_px
+    limit = config.moving_sigmas * cue_noise_px(field, camera, config)
     usable = camera.usable & np.isfinite(camera.radial_px)
     towards = usable & (np.nan_to_num(camera.radial_px) < -limit)
     across = usable & (np.abs(np.nan_to_num(camera.epipolar_px)) > limit)
@@ -331,7 +345,7 @@ def model_departures(field: MotionField, camera, focus, road: float, in_path: np
     ``static_scene_departures``, ``slower_than_road`` and ``upright_in_path`` against the
     camera model, the road's rate and the ego car's path.
     """
-    across, towards = static_scene_departures(camera, config)
+    across, towards = static_scene_departures(field, camera, config)
     return np.stack([across, towards, slower_than_road(field, camera, focus, road, config),
                      upright_in_path(field, camera, focus, road, in_path, config)])
 
@@ -369,10 +383,13 @@ def road_rate(field: MotionField, camera, focus, config: DetectionConfig) -> flo
     in front of where the road meets that row), so its expansion s is at least the road's: every
     static point gives c_i = s_i / (y_i - y_focus) >= c, and road points give c. Taken as the lower
     quartile over the well-measured static points (inliers whose radial motion exceeds
-    ``moving_sigmas`` noise levels) at least a twentieth of the image height below the focus:
-    vehicles that keep pace move too little to be measured, and static things above the road only
-    raise the upper values.
+    ``moving_sigmas`` of the model's noise levels) at least a twentieth of the image height
+    below the focus: vehicles that keep pace move too little to be measured, and static things
+    above the road only raise the upper values. A camera whose expansion is not significant by
+    ``moving_sigmas`` standard errors (one that only turns) has no road rate.
     """
+    if camera.z_expansion < config.moving_sigmas:
+        return float('nan')
     rows_below, radius = _about_focus(field, focus)
     radial = np.nan_to_num(camera.radial_px)
     measured = (camera.inliers & (rows_below > 0.05 * field.image_size[1])
@@ -397,14 +414,15 @@ def _about_focus(field: MotionField, focus) -> tuple:
 
 def _road_motion(field: MotionField, camera, focus, rate: float, config: DetectionConfig):
     """
-    Return the road's expected motion at each vector's row, and the noise limit.
+    Return the road's expected motion at each vector's row, and the noise limits.
 
     ((N,) rows below the focus, (N,) distance from the focus, (N,) the road's radial motion
-    seen at each vector's row at ``road_rate`` rate, px; the noise limit, px) of a field.
+    seen at each vector's row at ``road_rate`` rate, px; (N,) ``moving_sigmas`` times each
+    vector's ``cue_noise_px``) of a field.
     """
     rows_below, radius = _about_focus(field, focus)
     return (rows_below, radius, rate * np.maximum(rows_below, 0.0) * radius,
-            config.moving_sigmas * camera.noise_px)
+            config.moving_sigmas * cue_noise_px(field, camera, config))
 
 
 def slower_than_road(field: MotionField, camera, focus, rate: float,
@@ -476,7 +494,8 @@ def standing_in_lane(field: MotionField, camera, focus, rate: float, lane: tuple
     members = np.zeros(len(field), bool)
     if not np.isfinite(rate) or rate <= 0:
         return members
-    rows_below, radius, road, cutoff = _road_motion(field, camera, focus, rate, config)
+    rows_below, radius, road, limits = _road_motion(field, camera, focus, rate, config)
+    noise = limits / config.moving_sigmas
     radial = camera.radial_px
     usable = camera.usable & np.isfinite(radial) & decisive_matches(field, config)
     share = max(config.road_share, 1e-9)
@@ -484,7 +503,6 @@ def standing_in_lane(field: MotionField, camera, focus, rate: float, lane: tuple
                                   share * road - np.nan_to_num(radial)])
     centre, slope = lane
     column = np.abs(field.prev_points[:, 0] - centre)
-    variance = camera.noise_px ** 2
     height = field.image_size[1]
     best, foot = -np.inf, max(0.02 * height, 2.0)
     while foot <= height - focus[1]:
@@ -492,25 +510,26 @@ def standing_in_lane(field: MotionField, camera, focus, rate: float, lane: tuple
         foot *= FOOT_STEP
         if window.sum() < config.expansion_vectors:
             continue
-        r, v = radius[window], radial[window]
+        r, v, n = radius[window], radial[window], noise[window]
         # one s for the window, fitted on the vectors near the median's (a vector that keeps
         # still where the road races, an overlay or a car alongside, must not pull it)
         s = float(np.median(v / np.maximum(r, 1e-9)))
-        near = np.abs(v - s * r) <= cutoff
+        near = np.abs(v - s * r) <= limits[window]
         if near.sum() < config.expansion_vectors:
             continue
-        weight = float(r[near] @ r[near])
-        s = float(r[near] @ v[near]) / weight
-        road_error, upright_error = off_road[window] ** 2, (v - s * r) ** 2
-        # truncated costs: no vector weighs in by more than moving_sigmas noise levels
-        ratio = float(np.minimum(road_error, cutoff ** 2).sum()
-                      - np.minimum(upright_error, cutoff ** 2).sum()) / variance
+        precision = n[near] ** -2.0
+        weight = float(np.sum(r[near] ** 2 * precision))  # s's information
+        s = float(np.sum(r[near] * v[near] * precision)) / weight
+        # errors in noise levels, truncated: no vector weighs in by more than moving_sigmas
+        road_error, upright_error = (off_road[window] / n) ** 2, ((v - s * r) / n) ** 2
+        ratio = float(np.minimum(road_error, config.moving_sigmas ** 2).sum()
+                      - np.minimum(upright_error, config.moving_sigmas ** 2).sum())
         # A static thing closing at s stands on row s / rate: the evidence must fit in the lane
         # there. Far structure beside the road (a pole's base near the focus) does not; a car
         # closing at a quarter of the ego speed or more does.
         evidence = road_error > upright_error
         beside = evidence.any() and column[window][evidence].max() > slope * s / rate
         if (not beside and ratio >= config.moving_sigmas ** 2 and ratio > best
-                and (s - least_closing) * np.sqrt(weight / variance) >= config.moving_sigmas):
+                and (s - least_closing) * np.sqrt(weight) >= config.moving_sigmas):
             best, members = ratio, window
     return members
