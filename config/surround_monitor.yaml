@@ -82,6 +82,7 @@
     receding_vectors: 8  # moving camera: fewest receding vectors (moving towards the focus of expansion beyond the camera's rotation, within parallax_angle of straight at it, as nothing static does) that make a vehicle box on their own (0 = off) [0 .. 1000]
     receding_group: 0.05  # moving camera: receding vectors closer than this fraction of the image width are one vehicle [0.0 .. 0.5]
     lane_ttc_s: 4.0  # moving camera: pool the vectors of the ego lane and box what stands in it when it would be reached within this time, s (a lead car near the focus of expansion moves too little per vector; 0 = off) [0.0 .. 60.0]
+    lane_pool_s: 0.2  # moving camera: the ego lane is pooled over the pairs of this long, s (0 = the pair alone) [0.0 .. 5.0]
     background_frames: 500  # still camera: frames the background model averages over (0 = off: frame differencing only) [0 .. 100000]
     background_warmup: 50  # still camera: frames the background model learns from before its silhouettes replace frame differencing [1 .. 100000]
     background_k: 4.0  # still camera: a pixel departing from the background mean by more than this many of its standard deviations is foreground [1.0 .. 50.0]

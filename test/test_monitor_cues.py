@@ -16,7 +16,8 @@ from syba_ros.core.camera_motion import estimate_camera_motion
 from syba_ros.core.detection_config import DetectionConfig
 from syba_ros.core.field_estimator import FieldConfig, MotionFieldEstimator
 from syba_ros.core.monitor import MonitorConfig, SurroundMonitor
-from syba_ros.core.motion_cues import model_departures, moving_evidence, standing_in_lane
+from syba_ros.core.motion_cues import (lane_vectors, model_departures, moving_evidence,
+                                       standing_in_lane)
 from syba_ros.core.motion_field import MotionField
 from syba_ros.core.tracking import iou_matrix
 from syba_ros.sim.rear_end import CASES, rear_end
@@ -341,6 +342,15 @@ def camera_stand_in(radial, noise):
                            focal_flow_px=lambda points: np.zeros(len(points)))
 
 
+LANE_SLOPE = 0.5 * 0.7 * 640 / 180  # the lane of lane_field: 0.7 of the width at the bottom
+
+
+def pooled_lane(pairs, config, pair_s=0.04):
+    """Return standing_in_lane over (field, camera, focus, rate) pairs, the latest last."""
+    return standing_in_lane([lane_vectors(field, camera, focus, rate, 320.0, pair_s, config)
+                             for field, camera, focus, rate in pairs], LANE_SLOPE, config)
+
+
 @pytest.mark.parametrize('car_rate, found', [(7.6e-4 * 30, True), (None, False), (0.0, False)])
 def test_what_stands_in_the_lane_and_closes_in_is_found_pooled(car_rate, found):
     """
@@ -352,12 +362,47 @@ def test_what_stands_in_the_lane_and_closes_in_is_found_pooled(car_rate, found):
     or a car at the ego speed (closing at 0), gives nothing.
     """
     field, camera, is_car, (focus, rate) = lane_field(car_rate)
-    lane = (320.0, 0.5 * 0.7 * 640 / 180)
-    members = standing_in_lane(field, camera, focus, rate, lane, 0.0, DetectionConfig())
+    members = pooled_lane([(field, camera, focus, rate)], DetectionConfig(lane_ttc_s=60.0))
     if not found:
         assert not members.any()
         return
     assert members[is_car].mean() >= 0.5 and is_car[members].mean() >= 0.9
+
+
+@pytest.mark.parametrize('car_rate', [7.6e-4 * 30, None, 0.0])
+def test_pooling_pairs_finds_what_one_pair_alone_misses_and_nothing_else(car_rate):
+    """
+    Test that five pairs pooled find the stopped car where the latest pair alone rarely does.
+
+    Ten drives of five pairs each (independent noise): the latest pair alone finds the car in
+    4 of them, the five pooled in 8; the road alone, or a car at the ego speed, in none.
+    """
+    config = DetectionConfig()
+    alone = pooled = 0
+    for drive in range(10):
+        pairs = [lane_field(car_rate, seed=100 * drive + k) for k in range(5)]
+        is_car = pairs[-1][2]
+        pairs = [(field, camera, focus, rate) for field, camera, _, (focus, rate) in pairs]
+        latest, together = pooled_lane(pairs[-1:], config), pooled_lane(pairs, config)
+        if car_rate is None or car_rate == 0.0:
+            assert not latest.any() and not together.any()
+            continue
+        assert not together.any() or is_car[together].mean() >= 0.9
+        alone += latest[is_car].mean() >= 0.5
+        pooled += together[is_car].mean() >= 0.5
+    if car_rate:
+        assert alone <= 5 and pooled >= 8
+
+
+def test_the_lane_pool_holds_the_pairs_of_lane_pool_s_and_restarts_without_a_road():
+    """Test the monitor's pool: the pairs that ended within lane_pool_s, none after a gap."""
+    monitor = SurroundMonitor(MonitorConfig(lane_pool_s=0.1))
+    pooled = [monitor._pool_lane(k, k * 40_000_000) for k in range(4)]
+    assert pooled == [[0], [0, 1], [0, 1, 2], [1, 2, 3]]
+    assert monitor._pool_lane(None, 160_000_000) is None
+    assert monitor._pool_lane(5, 200_000_000) == [5]
+    alone = SurroundMonitor(MonitorConfig(lane_pool_s=0.0))
+    assert [alone._pool_lane(k, k * 40_000_000) for k in range(2)] == [[0], [1]]
 
 
 @pytest.mark.slow
@@ -366,11 +411,12 @@ def test_lane_pooling_warns_of_a_stopped_car_before_contact_and_never_of_one_kee
     Test the rear-end replays with the lane pooled: warned, and never the control.
 
     At 50 km/h towards a stopped car the first slowing_ahead warning comes over a second
-    before contact (without pooling, lane_ttc_s 0: none at all); the lead at the ego speed
-    never warns.
+    before contact, earlier than with the pair alone (lane_pool_s 0; without pooling,
+    lane_ttc_s 0: none at all); the lead at the ego speed never warns.
     """
     first, _, flagged, _ = rear_end_replay('stationary', 50.0)
     assert first >= 1.0 and flagged >= 10
+    assert first > rear_end_replay('stationary', 50.0, MonitorConfig(lane_pool_s=0.0))[0]
     assert np.isnan(rear_end_replay('stationary', 50.0, MonitorConfig(lane_ttc_s=0.0))[0])
     assert rear_end_replay('same_speed', 50.0)[2] == 0
 
@@ -403,5 +449,4 @@ def test_far_structure_beside_the_road_is_not_standing_in_the_lane():
     both = MotionField(prev, cur.astype(np.float32), np.zeros(n, np.int32),
                        np.zeros(n, np.int32), (640, 360))
     camera = camera_stand_in(np.concatenate([camera.radial_px, radial]), 0.1)
-    lane = (320.0, 0.5 * 0.7 * 640 / 180)
-    assert not standing_in_lane(both, camera, focus, rate, lane, 0.0, DetectionConfig()).any()
+    assert not pooled_lane([(both, camera, focus, rate)], DetectionConfig(lane_ttc_s=60.0)).any()

@@ -34,7 +34,7 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
            field: MotionField, alignment: Alignment, config: DetectionConfig = None,
            focus=None, residual=None, still=None, background: BackgroundModel = None,
            camera=None, road=float('nan'), in_path: np.ndarray = None,
-           lane: tuple = None, pair_s: float = float('nan')) -> Detections:
+           lane: tuple = None) -> Detections:
     """
     Return the candidate boxes of things that move against the background.
 
@@ -52,10 +52,10 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
     the ``road_rate`` of this pair, or of recent ones when this one cannot say) instead of
     the homography, and the difference is taken only below the horizon, where the road's
     plane models the scene. ``in_path``: (N,) bool, the vectors in the ego car's path, where
-    anything standing on the road is evidence (``upright_in_path``); ``lane``: (centre column,
-    half-width per row below the focus) of the ego lane, where the vectors of a window are
-    pooled to find what stands in it (``standing_in_lane``), given the time the pair spans,
-    ``pair_s`` (nan: not known, and the lane is not pooled).
+    anything standing on the road is evidence (``upright_in_path``); ``lane``: (the
+    ``LaneVectors`` of the pairs pooled, this one's last; the ego lane's half-width per row
+    below the focus), where the vectors of a window are pooled to find what stands in it
+    (``standing_in_lane``).
     """
     config = (config or DetectionConfig()).validate()
     model = camera is not None and camera.ok and focus is not None and not still
@@ -72,9 +72,8 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
     if model:
         across, towards, slower, upright = moving_evidence(field, camera, focus, road,
                                                            in_path, config)
-        if lane is not None and config.lane_ttc_s > 0 and pair_s > 0:  # False for nan
-            standing = standing_in_lane(field, camera, focus, road, lane,
-                                        pair_s / config.lane_ttc_s, config)
+        if lane is not None and config.lane_ttc_s > 0:
+            standing = standing_in_lane(*lane, config)
         outlier_mask = across | towards | slower | upright | standing
         # boxed by their vectors alike: no difference shows a pace-keeper, and one ahead near
         # the focus of expansion changes too little between two frames

@@ -97,6 +97,8 @@ class DetectionConfig:
                                      'what stands in it when it would be reached within this '
                                      'time, s (a lead car near the focus of expansion moves '
                                      'too little per vector; 0 = off)', 0.0, 60.0)
+    lane_pool_s: float = setting(0.2, 'moving camera: the ego lane is pooled over the pairs '
+                                      'of this long, s (0 = the pair alone)', 0.0, 5.0)
     background_frames: int = setting(500, 'still camera: frames the background model averages '
                                           'over (0 = off: frame differencing only)', 0, 100000)
     background_warmup: int = setting(50, 'still camera: frames the background model learns '

@@ -19,7 +19,7 @@ from .detection_config import DetectionConfig
 from .ego_motion import EgoMotionClassifier, EgoMotionConfig
 from .events import EventClassifier, EventConfig, lateral_offset, time_to_contact
 from .images import Gray8, to_gray
-from .motion_cues import ResidualChains, road_rate
+from .motion_cues import lane_vectors, ResidualChains, road_rate
 from .motion_field import MotionField
 from .timing import FrameClock
 from .tracking import Tracker, TrackerConfig
@@ -122,6 +122,7 @@ class SurroundMonitor:
         span = max(self.config.difference_span, self.config.moving_span)
         self._past = deque(maxlen=span)  # (previous gray, its homography onto the next frame)
         self._chains = ResidualChains(self.config.moving_span)
+        self._lane_pool = deque()  # (stamp ns, motion_cues.LaneVectors) of the recent pairs
         self._road, self._road_age = float('nan'), 0  # motion_cues.road_rate, per frame
         self._background = (BackgroundModel(self.config.background_frames,
                                             self.config.background_warmup)
@@ -156,8 +157,23 @@ class SurroundMonitor:
             warped[use], valid[use] = further[use], has_source[use]
         return warped, valid
 
+    def _pool_lane(self, now, stamp_ns: int):
+        """
+        Return the ``LaneVectors`` of the pairs of the last ``lane_pool_s``, this one's last.
+
+        None when this pair has none (no road rate, no known frame period): the pool restarts.
+        """
+        if now is None:
+            self._lane_pool.clear()
+            return None
+        self._lane_pool.append((stamp_ns, now))
+        horizon_ns = self.config.lane_pool_s * 1e9
+        while stamp_ns - self._lane_pool[0][0] >= max(horizon_ns, 1):
+            self._lane_pool.popleft()
+        return [vectors for _, vectors in self._lane_pool]
+
     def _detect(self, prev_gray, gray, field: MotionField, alignment: Alignment, camera,
-                still: bool, focus, baseline: int) -> Detections:
+                still: bool, focus, baseline: int, stamp_ns: int) -> Detections:
         self._past.append((prev_gray, alignment.homography))
         warped, valid = self._reference(gray, still)
         residual = self._chains.update(field, alignment.homography)
@@ -178,12 +194,16 @@ class SurroundMonitor:
                                      self.event_config)
             in_path = np.abs(offsets) <= 1.0
             # the lane at the bottom row (ego_lane_width) narrows to nothing at the focus
-            lane = (self.event_config.vanishing_x * gray.shape[1],
-                    0.5 * self.event_config.ego_lane_width * gray.shape[1]
-                    / max(gray.shape[0] - focus[1], 1.0))
+            slope = (0.5 * self.event_config.ego_lane_width * gray.shape[1]
+                     / max(gray.shape[0] - focus[1], 1.0))
+            recent = self._pool_lane(lane_vectors(
+                field, camera, focus, road, self.event_config.vanishing_x * gray.shape[1],
+                baseline * self._clock.period_s, self.detection_config), stamp_ns)
+            lane = (recent, slope) if recent else None
+        else:
+            self._lane_pool.clear()
         return detect(gray, warped, valid, field, alignment, self.detection_config, focus,
-                      residual, still, self._background, camera, road, in_path, lane,
-                      baseline * self._clock.period_s)
+                      residual, still, self._background, camera, road, in_path, lane)
 
     def _persistent(self, track) -> bool:
         """
@@ -236,6 +256,7 @@ class SurroundMonitor:
         """Drop the frames and vector chains the next pair cannot be chained with."""
         self._past.clear()
         self._chains.reset()
+        self._lane_pool.clear()
 
     def _forget(self):
         """Drop the chains and the background model: the next pair cannot be aligned with them."""
@@ -280,7 +301,7 @@ class SurroundMonitor:
         alignment, still = self._align(field, ego.motion, camera, focus)
         if alignment.ok:
             found = self._detect(prev_gray, gray, field, alignment, camera, still, focus,
-                                 ego.baseline_frames)
+                                 ego.baseline_frames, stamp_ns)
             boxes, mask, still = found.boxes, found.difference_mask, found.camera_still
         else:
             self._forget()  # the chain of homographies is broken

@@ -6,7 +6,8 @@ residual chains) and against the camera model and the road's plane.
 See docs/monitoring.md, "Vehicle surrounding monitoring", item 2 (Detection), and
 "A moving camera judged against the camera-motion model (the default)".
 """
-from dataclasses import replace
+from dataclasses import dataclass, replace
+from typing import Optional
 
 import numpy as np
 
@@ -468,45 +469,88 @@ def upright_in_path(field: MotionField, camera, focus, rate: float, in_path: np.
 FOOT_STEP = 1.1  # ratio between the foot rows tried by ``standing_in_lane``
 
 
-def standing_in_lane(field: MotionField, camera, focus, rate: float, lane: tuple,
-                     least_closing: float, config: DetectionConfig) -> np.ndarray:
+@dataclass(frozen=True)
+class LaneVectors:
     """
-    Return (N,) bool: the vectors of something standing in the ego lane and closing in.
+    One pair's vectors as the lane pooling reads them (``lane_vectors``).
 
-    A lead car sits at the focus of expansion, where each of its vectors moves well under the
-    per-vector limit until it is close; pooled, its vectors tell. For each foot row F below
-    the focus (a ladder of ``FOOT_STEP``) the window is what a car standing there covers: from
-    the focus down to F, half the lane's width about its centre (``lane``: the centre column
-    and the lane's half-width per row below the focus, px). Its vectors are fitted two ways: as
-    road (each within the flat-road band of ``road_share`` about the road's motion at its own
-    row, ``road_rate``) and as one upright surface closing in (radial motion s r about the
-    focus, one s for all: constant time to contact). The window stands when the upright fit
-    explains its vectors better by ``moving_sigmas`` noise levels (a likelihood ratio, each
-    vector's part truncated at ``moving_sigmas`` noise levels, s fitted on the vectors within
-    that of the window's median rate), and s
-    is ``moving_sigmas`` standard errors above ``least_closing`` (per pair: what is reached
-    within ``lane_ttc_s``; far static structure closes in more slowly). The vectors returned
-    are those of the window the upright fit explains best: the car from its roof down to
-    about where it stands. A window whose evidence would not fit in the lane at the row where
-    a static thing closing at s stands (s / ``rate``) is far structure beside the road, not
-    something in the lane: near the focus a close car's roof and a far pole's base share rows.
+    The decisive, usable vectors below the focus of expansion; motion as rates per second, so
+    that pairs of any span pool.
     """
-    members = np.zeros(len(field), bool)
-    if not np.isfinite(rate) or rate <= 0:
-        return members
+
+    size: int  # vectors in the pair's field
+    index: np.ndarray  # (M,) their indices in it
+    rows_below: np.ndarray  # (M,) px below the focus
+    column: np.ndarray  # (M,) px from the lane's centre
+    radius: np.ndarray  # (M,) px from the focus
+    radial: np.ndarray  # (M,) motion away from the focus, px/s
+    road: np.ndarray  # (M,) the road's radial motion at their rows, px/s
+    noise: np.ndarray  # (M,) their noise (``cue_noise_px``), px/s
+    road_rate: float  # the road's expansion per second and per px below the focus
+    ladder: tuple  # (first, last) foot rows below the focus the windows reach down to, px
+
+
+def lane_vectors(field: MotionField, camera, focus, rate: float, centre: float, pair_s: float,
+                 config: DetectionConfig) -> Optional[LaneVectors]:
+    """
+    Return a pair's ``LaneVectors`` (None without a road rate or a known pair span).
+
+    ``rate``: the pair's ``road_rate``; ``centre``: the lane's centre column, px; ``pair_s``: the
+    time the pair spans.
+    """
+    if not np.isfinite(rate) or rate <= 0 or not pair_s > 0:
+        return None
     rows_below, radius, road, limits = _road_motion(field, camera, focus, rate, config)
-    noise = limits / config.moving_sigmas
     radial = camera.radial_px
-    usable = camera.usable & np.isfinite(radial) & decisive_matches(field, config)
-    share = max(config.road_share, 1e-9)
-    off_road = np.maximum.reduce([np.zeros(len(field)), np.nan_to_num(radial) - road / share,
-                                  share * road - np.nan_to_num(radial)])
-    centre, slope = lane
-    column = np.abs(field.prev_points[:, 0] - centre)
+    index = np.flatnonzero(camera.usable & np.isfinite(radial) & (rows_below > 0)
+                           & decisive_matches(field, config))
+    per_s = 1.0 / pair_s
     height = field.image_size[1]
-    best, foot = -np.inf, max(0.02 * height, 2.0)
-    while foot <= height - focus[1]:
-        window = usable & (rows_below > 0) & (rows_below <= foot) & (column <= 0.5 * slope * foot)
+    return LaneVectors(len(field), index, rows_below[index],
+                       np.abs(field.prev_points[index, 0] - centre), radius[index],
+                       radial[index] * per_s, road[index] * per_s,
+                       limits[index] / config.moving_sigmas * per_s, rate * per_s,
+                       (max(0.02 * height, 2.0), height - focus[1]))
+
+
+def standing_in_lane(recent, slope: float, config: DetectionConfig) -> np.ndarray:
+    """
+    Return (N,) bool: the latest pair's vectors of something standing in the ego lane, closing in.
+
+    ``recent``: the ``LaneVectors`` of the pairs pooled, the latest last; ``slope``: the lane's
+    half-width per row below the focus, px. A lead car sits at the focus of expansion, where each
+    of its vectors moves well under the per-vector limit until it is close; pooled, its vectors
+    tell. For each foot row F below the focus (a ladder of ``FOOT_STEP``) the window is what a
+    car standing there covers: from the focus down to F, half the lane's width about its centre.
+    Its vectors, over the pairs pooled, are fitted two ways: as road (each within the flat-road
+    band of ``road_share`` about the road's motion at its own row, ``road_rate``) and as one
+    upright surface closing in (radial motion s r about the focus, one s for all: constant time
+    to contact over the pool). The window stands when the upright fit explains its vectors
+    better by ``moving_sigmas`` noise levels (a likelihood ratio, each vector's part truncated
+    at ``moving_sigmas`` noise levels, s fitted on the vectors within that of the window's median
+    rate), and s is ``moving_sigmas`` standard errors above 1 / ``lane_ttc_s`` (what is reached
+    within that; far static structure closes in more slowly). The vectors returned are the
+    latest pair's in the window the upright fit explains best: the car from its roof down to
+    about where it stands. A window whose evidence would not fit in the lane at the row where a
+    static thing closing at s stands (s / the latest road rate) is far structure beside the
+    road, not something in the lane: near the focus a close car's roof and a far pole's base
+    share rows.
+    """
+    latest = recent[-1]
+    members = np.zeros(latest.size, bool)
+    pooled = {name: np.concatenate([getattr(pair, name) for pair in recent])
+              for name in ('rows_below', 'column', 'radius', 'radial', 'road', 'noise')}
+    is_latest = np.arange(len(pooled['radial'])) >= len(pooled['radial']) - len(latest.radial)
+    rows_below, column, radius = pooled['rows_below'], pooled['column'], pooled['radius']
+    radial, road, noise = pooled['radial'], pooled['road'], pooled['noise']
+    share = max(config.road_share, 1e-9)
+    off_road = np.maximum.reduce([np.zeros(len(radial)), radial - road / share,
+                                  share * road - radial])
+    least_closing = 1.0 / config.lane_ttc_s
+    sigmas = config.moving_sigmas
+    best, (foot, last) = -np.inf, latest.ladder
+    while foot <= last:
+        window = (rows_below <= foot) & (column <= 0.5 * slope * foot)
         foot *= FOOT_STEP
         if window.sum() < config.expansion_vectors:
             continue
@@ -514,7 +558,7 @@ def standing_in_lane(field: MotionField, camera, focus, rate: float, lane: tuple
         # one s for the window, fitted on the vectors near the median's (a vector that keeps
         # still where the road races, an overlay or a car alongside, must not pull it)
         s = float(np.median(v / np.maximum(r, 1e-9)))
-        near = np.abs(v - s * r) <= limits[window]
+        near = np.abs(v - s * r) <= sigmas * n
         if near.sum() < config.expansion_vectors:
             continue
         precision = n[near] ** -2.0
@@ -522,14 +566,17 @@ def standing_in_lane(field: MotionField, camera, focus, rate: float, lane: tuple
         s = float(np.sum(r[near] * v[near] * precision)) / weight
         # errors in noise levels, truncated: no vector weighs in by more than moving_sigmas
         road_error, upright_error = (off_road[window] / n) ** 2, ((v - s * r) / n) ** 2
-        ratio = float(np.minimum(road_error, config.moving_sigmas ** 2).sum()
-                      - np.minimum(upright_error, config.moving_sigmas ** 2).sum())
+        ratio = float(np.minimum(road_error, sigmas ** 2).sum()
+                      - np.minimum(upright_error, sigmas ** 2).sum())
         # A static thing closing at s stands on row s / rate: the evidence must fit in the lane
         # there. Far structure beside the road (a pole's base near the focus) does not; a car
         # closing at a quarter of the ego speed or more does.
         evidence = road_error > upright_error
-        beside = evidence.any() and column[window][evidence].max() > slope * s / rate
-        if (not beside and ratio >= config.moving_sigmas ** 2 and ratio > best
-                and (s - least_closing) * np.sqrt(weight) >= config.moving_sigmas):
-            best, members = ratio, window
+        beside = evidence.any() and (column[window][evidence].max()
+                                     > slope * s / latest.road_rate)
+        if (not beside and ratio >= sigmas ** 2 and ratio > best
+                and (s - least_closing) * np.sqrt(weight) >= sigmas):
+            best = ratio
+            members[:] = False
+            members[latest.index[window[is_latest]]] = True
     return members
