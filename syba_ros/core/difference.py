@@ -3,6 +3,8 @@ The difference cue: |current - warped previous| above a threshold, opened and cl
 
 See docs/monitoring.md, "Vehicle surrounding monitoring", item 2 (Detection).
 """
+from typing import Optional
+
 import cv2
 import numpy as np
 
@@ -24,6 +26,21 @@ def clean_mask(mask: np.ndarray, config: DetectionConfig) -> np.ndarray:
     return mask
 
 
+def _masked_median(values: np.ndarray, where: np.ndarray, bins: int) -> Optional[float]:
+    """
+    Return the median of integer values in [0, bins) where ``where`` (uint8) is set, or None.
+
+    As ``np.median`` gives it (the mean of the two middle values), from a histogram: a
+    frame's worth of pixels is counted, not sorted.
+    """
+    counts = np.cumsum(cv2.calcHist([values], [0], where, [bins], [0, bins]).ravel())
+    total = int(round(counts[-1]))
+    if total == 0:
+        return None
+    low, high = np.searchsorted(counts, [(total - 1) // 2 + 1, total // 2 + 1])
+    return 0.5 * (int(low) + int(high))
+
+
 def difference_mask(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
                     config: DetectionConfig):
     """
@@ -33,16 +50,16 @@ def difference_mask(current: np.ndarray, warped_previous: np.ndarray, valid: np.
     of exposure (a shadow over the road, a bridge overhead) shifts every pixel alike and is
     no object.
     """
-    a = blur(current, config.blur_size).astype(np.int16)
-    b = blur(warped_previous, config.blur_size).astype(np.int16)
-    signed = a - b
-    inside = signed[valid > 0]
-    offset = int(np.median(inside)) if inside.size else 0
+    signed = cv2.subtract(blur(current, config.blur_size), blur(warped_previous, config.blur_size),
+                          dtype=cv2.CV_16S)
+    source = (valid > 0).astype(np.uint8)
+    median = _masked_median((signed + 255).astype(np.uint16), source, 511)
+    offset = int(median - 255) if median is not None else 0
     difference = np.abs(signed - offset).astype(np.uint16)
     threshold = float(config.threshold)
     if config.adaptive:
-        inside = difference[valid > 0]
-        sigma = 1.4826 * float(np.median(inside)) if inside.size else 0.0
+        median = _masked_median(difference, source, 511)
+        sigma = 1.4826 * median if median is not None else 0.0
         threshold = max(float(config.adaptive_floor), config.adaptive_k * sigma)
-    mask = np.where((difference > threshold) & (valid > 0), 255, 0).astype(np.uint8)
+    mask = (difference > threshold).view(np.uint8) * source * np.uint8(255)
     return clean_mask(mask, config), threshold

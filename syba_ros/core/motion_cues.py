@@ -540,21 +540,27 @@ def standing_in_lane(recent, slope: float, config: DetectionConfig) -> np.ndarra
     members = np.zeros(latest.size, bool)
     pooled = {name: np.concatenate([getattr(pair, name) for pair in recent])
               for name in ('rows_below', 'column', 'radius', 'radial', 'road', 'noise')}
-    is_latest = np.arange(len(pooled['radial'])) >= len(pooled['radial']) - len(latest.radial)
-    rows_below, column, radius = pooled['rows_below'], pooled['column'], pooled['radius']
-    radial, road, noise = pooled['radial'], pooled['road'], pooled['noise']
+    # A vector is in every window whose foot row is at least its entry row: the windows
+    # nest, each the vectors up to its foot in this order.
+    entry = np.maximum(pooled['rows_below'], pooled['column'] / max(0.5 * slope, 1e-12))
+    order = np.argsort(entry, kind='stable')
+    entry = entry[order]
+    column, radius, radial, road, noise = (pooled[name][order] for name in (
+        'column', 'radius', 'radial', 'road', 'noise'))
+    latest_at = order - (len(order) - len(latest.radial))  # index into latest, < 0: earlier
     share = max(config.road_share, 1e-9)
     off_road = np.maximum.reduce([np.zeros(len(radial)), radial - road / share,
                                   share * road - radial])
     least_closing = 1.0 / config.lane_ttc_s
     sigmas = config.moving_sigmas
-    best, (foot, last) = -np.inf, latest.ladder
+    best, (foot, last), tried = -np.inf, latest.ladder, 0
     while foot <= last:
-        window = (rows_below <= foot) & (column <= 0.5 * slope * foot)
+        count = int(np.searchsorted(entry, foot, side='right'))
         foot *= FOOT_STEP
-        if window.sum() < config.expansion_vectors:
+        if count < config.expansion_vectors or count == tried:
             continue
-        r, v, n = radius[window], radial[window], noise[window]
+        tried = count
+        r, v, n = radius[:count], radial[:count], noise[:count]
         # one s for the window, fitted on the vectors near the median's (a vector that keeps
         # still where the road races, an overlay or a car alongside, must not pull it)
         s = float(np.median(v / np.maximum(r, 1e-9)))
@@ -565,18 +571,19 @@ def standing_in_lane(recent, slope: float, config: DetectionConfig) -> np.ndarra
         weight = float(np.sum(r[near] ** 2 * precision))  # s's information
         s = float(np.sum(r[near] * v[near] * precision)) / weight
         # errors in noise levels, truncated: no vector weighs in by more than moving_sigmas
-        road_error, upright_error = (off_road[window] / n) ** 2, ((v - s * r) / n) ** 2
+        road_error, upright_error = (off_road[:count] / n) ** 2, ((v - s * r) / n) ** 2
         ratio = float(np.minimum(road_error, sigmas ** 2).sum()
                       - np.minimum(upright_error, sigmas ** 2).sum())
         # A static thing closing at s stands on row s / rate: the evidence must fit in the lane
         # there. Far structure beside the road (a pole's base near the focus) does not; a car
         # closing at a quarter of the ego speed or more does.
         evidence = road_error > upright_error
-        beside = evidence.any() and (column[window][evidence].max()
+        beside = evidence.any() and (column[:count][evidence].max()
                                      > slope * s / latest.road_rate)
         if (not beside and ratio >= sigmas ** 2 and ratio > best
                 and (s - least_closing) * np.sqrt(weight) >= sigmas):
             best = ratio
+            window_latest = latest_at[:count]
             members[:] = False
-            members[latest.index[window[is_latest]]] = True
+            members[latest.index[window_latest[window_latest >= 0]]] = True
     return members
