@@ -1127,3 +1127,24 @@ def test_absorb_joins_every_fragment_that_touches_the_object():
     joined = absorb(rows, (15, 12, 40, 30))
     assert sorted(map(tuple, joined.tolist())) == [(10, 10, 32, 28, 10), (200, 200, 5, 5, 1)]
     np.testing.assert_array_equal(absorb(rows, (100, 100, 110, 110)), rows)
+
+
+def test_a_box_at_the_horizon_grows_up_over_its_vehicles_vectors_and_no_further():
+    """
+    Test grow_upwards: a box reaching the horizon climbs the evidence chained above it.
+
+    Horizon at row 100, reach 20 px. The van's box (rows 95-140, columns 50-90) climbs the
+    points at rows 85, 70 and 52 in its columns, not the one 30 px above the last (a gap), nor
+    one beside its columns; a box whose top is well below the horizon, where the difference saw
+    all of it, stays; and no box climbs above where the tallest vehicle standing on its bottom
+    row reaches (VEHICLE_HEIGHTS: 100 - 2 * 40 = 20 for a bottom at row 140).
+    """
+    from syba_ros.core.boxes import grow_upwards
+
+    rows = np.array([[50, 95, 40, 45, 300], [200, 130, 30, 20, 100]])
+    points = np.array([[60.0, 85.0], [70.0, 70.0], [80.0, 52.0], [75.0, 22.0], [120.0, 80.0],
+                       [210.0, 115.0]])
+    grown = grow_upwards(rows, points, 100.0, 20.0)
+    assert grown.tolist() == [[50, 52, 40, 88, 300], [200, 130, 30, 20, 100]]
+    chain = np.array([[60.0, y] for y in range(94, 0, -10)])  # every 10 px up to the top
+    assert grow_upwards(rows[:1], chain, 100.0, 20.0)[0, 1] == 24

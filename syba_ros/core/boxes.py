@@ -98,6 +98,38 @@ def absorb(rows: np.ndarray, box) -> np.ndarray:
     return np.vstack([rows[~touching], joined])
 
 
+VEHICLE_HEIGHTS = 3.0  # the tallest vehicle (a truck, about 4 m) in camera heights (about 1.3 m)
+
+
+def grow_upwards(rows: np.ndarray, points: np.ndarray, horizon_y: float, reach: float):
+    """
+    Return rows (x, y, w, h, area) lifted over the points above them in their columns.
+
+    A vehicle taller than the camera rises above the horizon, where no difference is taken,
+    so a box that reaches up to within ``reach`` px of the horizon may be only its lower part.
+    Its top climbs to each point (the moving evidence, (N, 2)) in its columns that lies above
+    it by at most ``reach`` px, and on from there: the vehicle's vectors chain up its body. No
+    higher than the tallest vehicle standing on the box's bottom row reaches
+    (``VEHICLE_HEIGHTS``): above the horizon by that less one times the rows below it.
+    """
+    rows = np.asarray(rows, np.int64).reshape(-1, 5).copy()
+    for row in rows:
+        x, y, w, h, _ = row.tolist()
+        if y > horizon_y + reach:
+            continue
+        highest = horizon_y - (VEHICLE_HEIGHTS - 1.0) * max(y + h - horizon_y, 0.0)
+        heights = points[(points[:, 0] >= x) & (points[:, 0] < x + w) & (points[:, 1] < y)
+                         & (points[:, 1] >= highest), 1]
+        top = float(y)
+        for height in np.sort(heights)[::-1]:  # upwards from the box
+            if top - height > reach:
+                break
+            top = height
+        row[1] = int(np.floor(top))
+        row[3] = y + h - row[1]
+    return rows
+
+
 def count_inside(points: np.ndarray, rows: np.ndarray, margin: int) -> np.ndarray:
     """Return the number of points inside each box row (x, y, w, h, ...) grown by margin."""
     if not len(rows) or not len(points):

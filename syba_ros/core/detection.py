@@ -12,7 +12,7 @@ import numpy as np
 
 from .alignment import Alignment, residual_vectors
 from .background import BackgroundModel, camera_is_still, still_foreground
-from .boxes import (absorb, Box, components, count_inside, merge_overlapping,
+from .boxes import (absorb, Box, components, count_inside, grow_upwards, merge_overlapping,
                     needs_strong_evidence, points_box, support_needed)
 from .detection_config import DetectionConfig
 from .difference import difference_mask
@@ -115,6 +115,9 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
             field.cur_points[receding], config, mask)]))
         if standing.any():  # what stands in the lane is one object, in fragments
             rows = absorb(rows, points_box(field.cur_points[standing]))
+        if model:  # the vehicle above the horizon, where no difference is taken
+            rows = grow_upwards(rows, field.cur_points[outlier_mask], focus[1],
+                                config.receding_group * mask.shape[1])
         support = count_inside(field.cur_points[outlier_mask | receding], rows,
                                config.outlier_margin)
         keep = np.ones(len(rows), bool)
