@@ -22,6 +22,7 @@
     frozen_share: 0.03  # camera model: a field in which fewer than this share of the vectors move beyond the noise is frozen (a repeated frame, or nothing moves at all) [0.0 .. 1.0]
     overlay_pairs: 30  # camera model: moving pairs of evidence before a grid cell whose vectors keep still while the camera moves is taken as part of the car (bonnet, mount, burnt-in text) and ignored (0 = off) [0 .. 10000]
     overlay_share: 0.9  # camera model: share of those pairs in which the cell kept still [0.5 .. 1.0]
+    misplaced_quantile: 0.75  # camera model: how much of the rotational flow that depends on the focal length a pair misplaces (an assumed focal length, a distorting lens) is this quantile of its vectors' errors over that flow: robust to one less this share of them moving (0 = not read) [0.0 .. 1.0]
     method: 'model'  # classification: the camera-motion model, or the paper's Table 1 on the halves' histograms [one of: model, table1]
     evidence_pairs: 5  # model: recent pairs whose evidence a decision pools [1 .. 100]
     min_z: 5.0  # model: standard errors (pooled) an expansion or a turn needs to count as motion [1.0 .. 100.0]

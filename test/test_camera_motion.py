@@ -306,13 +306,15 @@ def test_rotational_flow_and_the_per_pair_properties():
 @pytest.mark.parametrize('focal_error', [0.1, -0.1])
 def test_a_wrong_focal_length_misplaces_the_focal_flow_by_twice_its_error(focal_error):
     """
-    Test ``focal_flow_px``: what a focal length off by a share e leaves of a turn, about 2 e.
+    Test ``focal_flow_px`` and ``misplaced_share``: what a wrong focal length leaves of a turn.
 
     Fitted with a focal length 1 + e times too short, an exact turn on the spot leaves each
-    vector a residual of 1 - (1 + e)^-2 times its focal flow (the fit holds the flow at the
-    principal point).
+    vector a residual of 1 - (1 + e)^-2 (about 2 e) times its focal flow (the fit holds the
+    flow at the principal point), and the pair reads that share; with the right focal length,
+    or driving (each static point's depth takes the misplacement up), it reads next to none.
     """
-    field, _ = pair(np.radians([0.5, 1.5, 0.1]), noise_px=0.0, seed=5)
+    turn = np.radians([0.5, 1.5, 0.1])
+    field, _ = pair(turn, noise_px=0.0, seed=5)
     shrink = 1.0 + focal_error
     model = Intrinsics(INTRINSICS.fx / shrink, INTRINSICS.fy / shrink, INTRINSICS.cx,
                        INTRINSICS.cy)
@@ -321,9 +323,14 @@ def test_a_wrong_focal_length_misplaces_the_focal_flow_by_twice_its_error(focal_
     residual = np.hypot(motion.epipolar_px, motion.radial_px)
     measured = flow > 1.0
     assert measured.mean() > 0.5
-    np.testing.assert_allclose(residual[measured] / flow[measured], abs(1.0 - shrink ** -2.0),
-                               rtol=0.05)
-    assert 1.5 * abs(focal_error) < abs(1.0 - shrink ** -2.0) < 2.5 * abs(focal_error)
+    share = abs(1.0 - shrink ** -2.0)
+    np.testing.assert_allclose(residual[measured] / flow[measured], share, rtol=0.05)
+    noisy = pair(turn, noise_px=0.1, seed=5)[0]
+    assert estimate_camera_motion(noisy, intrinsics=model).misplaced_share == pytest.approx(
+        share, rel=0.05)
+    assert fit(noisy).misplaced_share < 0.1 * share
+    driving = pair(turn, AHEAD, noise_px=0.1, seed=5)[0]
+    assert estimate_camera_motion(driving, intrinsics=model).misplaced_share < 0.1 * share
 
 
 def linked_speed_step(speeds, seed=11):

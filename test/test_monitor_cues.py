@@ -136,12 +136,13 @@ def test_a_camera_turning_on_the_spot_flags_nothing():
 
     The monitor assumes an 80 deg field of view, this camera has 65: the rotational flow the
     model misplaces towards the edges would read as an expansion (and the road under it as
-    moving) if the cues did not allow for it (``focal_uncertainty`` 0 flags it).
+    moving) if the cues did not allow for what the pair shows of it (``misplaced_quantile`` 0
+    warns).
     """
     scene = Scene('empty', frames=FRAMES, ego_speed=0.0, yaw_rate=np.radians(0.8))
     results = [r for _, r, _ in run_pairs(scene, MonitorConfig())]
     assert sum(len(r.detections) for r in results) == 0
-    unguarded = run_pairs(scene, MonitorConfig(focal_uncertainty=0.0))
+    unguarded = run_pairs(scene, MonitorConfig(misplaced_quantile=0.0))
     assert sum(len(r.warnings) for _, r, _ in unguarded) > 0
 
 
@@ -172,11 +173,14 @@ def test_in_a_turn_the_runner_ups_keep_the_guard_rail_from_being_boxed():
     """
     Test that, turning, decisive matches alone still box the rail, and runner-ups do not.
 
-    Without the focal allowance (``focal_uncertainty`` 0), which also hides some of them.
+    Without the allowance for the rotational flow the model misplaces (``misplaced_quantile``
+    0), which also hides some of them.
     """
-    config = MonitorConfig(warn_after_s=0.0, focal_uncertainty=0.0)
+    config = MonitorConfig(warn_after_s=0.0, misplaced_quantile=0.0)
     without = rail_candidates(config, runner_ups=False, yaw_deg=0.8)
-    assert rail_candidates(config, yaw_deg=0.8) <= without // 3 and without >= 6
+    with_runner_ups = rail_candidates(config, yaw_deg=0.8)
+    assert with_runner_ups <= without // 3 and without >= 6
+    assert rail_candidates(MonitorConfig(warn_after_s=0.0), yaw_deg=0.8) <= with_runner_ups
 
 
 @pytest.mark.slow
@@ -339,7 +343,7 @@ def lane_field(car_rate=None, noise=0.1, seed=5):
 def camera_stand_in(radial, noise):
     """Return a camera model of a straight drive: its vectors' radial motion, no rotation."""
     return SimpleNamespace(radial_px=radial, usable=np.ones(len(radial), bool), noise_px=noise,
-                           focal_flow_px=lambda points: np.zeros(len(points)))
+                           misplaced_share=0.0, focal_flow_px=lambda points: np.zeros(len(points)))
 
 
 LANE_SLOPE = 0.5 * 0.7 * 640 / 180  # the lane of lane_field: 0.7 of the width at the bottom

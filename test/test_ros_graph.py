@@ -157,16 +157,17 @@ def test_launch_plays_the_bag_and_stops_at_its_end(launched, bag):
 
     The camera and its camera_info are played (26 messages each); launch prints from the
     very first pair, warnings come one per pair (the right turn holds one vehicle: the car
-    ahead in the curve, tracked from the second pair on, warning once seen 0.5 s), and every
-    ego line gives the yaw rate in deg/s (ego_motion got the bag's camera_info through its
-    remap): the poses' right turn within 1 deg/s.
+    ahead in the curve, tracked from the second pair on, warning once seen 0.5 s, in all the
+    pairs after but one: see test_turning_camera_with_parallax_flags_only_the_car_ahead), and
+    every ego line gives the yaw rate in deg/s (ego_motion got the bag's camera_info through
+    its remap): the poses' right turn within 1 deg/s.
     """
     done = launched
     assert done.returncode == 0, done.stderr
     counts = message_counts(bag)
     assert counts == {TOPIC: 26, CAMERA_INFO: 26}
     assert 'Traceback' not in done.stderr and 'published 52 messages' in done.stdout
-    assert ('received 25 ego_motion and 25 warnings messages, 20 vehicle warnings in them'
+    assert ('received 25 ego_motion and 25 warnings messages, 19 vehicle warnings in them'
             in done.stdout), done.stdout[-500:]
     assert ('[ego_motion]: camera_info: fx 718.9 fy 718.9 cx 607.2 cy 185.2 for 1241x376 '
             'images') in done.stderr, done.stderr

@@ -109,8 +109,8 @@ def grow_upwards(rows: np.ndarray, points: np.ndarray, horizon_y: float, reach: 
     so a box that reaches up to within ``reach`` px of the horizon may be only its lower part.
     Its top climbs to each point (the moving evidence, (N, 2)) in its columns that lies above
     it by at most ``reach`` px, and on from there: the vehicle's vectors chain up its body. No
-    higher than the tallest vehicle standing on the box's bottom row reaches
-    (``VEHICLE_HEIGHTS``): above the horizon by that less one times the rows below it.
+    higher than the tallest vehicle standing on the box's bottom row reaches: at most
+    (``VEHICLE_HEIGHTS`` - 1) times (bottom - horizon) px above the horizon.
     """
     rows = np.asarray(rows, np.int64).reshape(-1, 5).copy()
     for row in rows:

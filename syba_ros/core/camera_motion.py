@@ -96,6 +96,12 @@ class CameraMotionConfig:
                                      'and ignored (0 = off)', 0, 10000)
     overlay_share: float = setting(0.9, 'camera model: share of those pairs in which the cell '
                                         'kept still', 0.5, 1.0)
+    misplaced_quantile: float = setting(0.75, 'camera model: how much of the rotational flow '
+                                              'that depends on the focal length a pair misplaces '
+                                              '(an assumed focal length, a distorting lens) is '
+                                              "this quantile of its vectors' errors over that "
+                                              'flow: robust to one less this share of them '
+                                              'moving (0 = not read)', 0.0, 1.0)
 
     def validate(self):
         return check(self)
@@ -141,6 +147,7 @@ class CameraMotion:
     cell_still: np.ndarray  # (cells,) bool: ... whose median vector stays within the noise
     overlay_cells: int = 0  # cells ignored as part of the car
     fitted_foe: Optional[tuple] = None  # (x, y) px the residuals are about, known or not
+    misplaced_share: float = 0.0  # of the focal flow, that the model misplaces (see focal_flow_px)
 
     @property
     def ok(self) -> bool:
@@ -173,19 +180,16 @@ class CameraMotion:
 
     def focal_flow_px(self, points) -> np.ndarray:
         """
-        (N,) px: how far the rotation's flow at points would move if the focal length were off.
+        (N,) px: the part of the rotational flow at points that scales with 1 / focal length.
 
-        The part of the rotational flow that scales with the focal length's inverse (the
-        quadratic terms of yaw and pitch; the flow at the principal point and the roll's do not
-        depend on it). The fit holds the flow at the principal point, so a model whose focal
-        length is off by a small share e misplaces the flow by about 2 e times this. Without
-        intrinsics the focal length is a guess; a lens's distortion grows towards the edges
-        alike.
+        The quadratic terms of yaw and pitch; the flow at the principal point and the roll's do
+        not depend on the focal length. The fit holds the flow at the principal point, so a
+        model whose focal length is off by a small share e misplaces the flow by about 2 e times
+        this (``misplaced_share`` reads what a pair shows). Without intrinsics the focal length
+        is a guess; a lens's distortion grows towards the edges alike.
         """
-        u, v = self.intrinsics.normalised(np.asarray(points, np.float64).reshape(-1, 2)).T
-        pitch, yaw = self.rotation[0], self.rotation[1]
-        return np.hypot((u * v * pitch - u * u * yaw) * self.intrinsics.fx,
-                        (v * v * pitch - u * v * yaw) * self.intrinsics.fy)
+        x = self.intrinsics.normalised(np.asarray(points, np.float64).reshape(-1, 2))
+        return _focal_flow(x, self.rotation, self.intrinsics)
 
     def derotated(self, field: MotionField) -> np.ndarray:
         """(N, 2) px: each vector's motion without the rotation (the translation's part)."""
@@ -210,6 +214,36 @@ class CameraMotion:
                                             / scale, self.rotation, foe)
         focal = min(self.intrinsics.fx, self.intrinsics.fy)
         return epipolar * focal, radial * focal
+
+
+def _focal_flow(x: np.ndarray, rotation: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
+    """(N,) px: ``CameraMotion.focal_flow_px`` at normalised points x."""
+    u, v = x[:, 0], x[:, 1]
+    pitch, yaw = rotation[0], rotation[1]
+    return np.hypot((u * v * pitch - u * u * yaw) * intrinsics.fx,
+                    (v * v * pitch - u * v * yaw) * intrinsics.fy)
+
+
+def _misplaced_share(problem, errors_px: np.ndarray, rotation, noise_px: float) -> float:
+    """
+    Return the share of its focal flow the model misplaces in a pair (``misplaced_quantile``).
+
+    The quantile of the usable vectors' errors (less the noise) over their focal flow, among
+    those whose focal flow is beyond ``inlier_sigmas`` noise levels, at most 1 (a focal length
+    off by half); 0 unless those are most of the usable vectors and at least ``min_inliers``:
+    a turn slight enough to move only the image's edges that far says nothing, and there the
+    vehicles alongside would be read as the model's error. Under translation each static
+    point's depth is free and takes up most of a wrong focal length's misplacement; turning on
+    the spot nothing does.
+    """
+    quantile = problem.config.misplaced_quantile
+    flow = _focal_flow(problem.x, rotation, problem.intrinsics)
+    measured = problem.usable & (flow > problem.config.inlier_sigmas * noise_px)
+    count = int(measured.sum())
+    if quantile <= 0 or count < max(problem.config.min_inliers, 0.5 * problem.usable.sum()):
+        return 0.0
+    excess = np.sqrt(np.maximum(errors_px[measured] ** 2 - noise_px ** 2, 0.0))
+    return min(float(np.quantile(excess / flow[measured], quantile)), 1.0)
 
 
 def _rotation_basis(x: np.ndarray) -> np.ndarray:
@@ -461,8 +495,8 @@ def _estimate(field, config, intrinsics, prior, ignored_cells) -> CameraMotion:
 def _summary(field, problem, intrinsics, calibrated, rotation, foe, sigma, overlay_cells, sign):
     config = problem.config
     epipolar, radial, distance, _ = problem.residuals(rotation, foe)
-    inliers = problem.usable & (problem.errors_of(epipolar, radial, problem.balance, sign)
-                                < problem.cutoff(sigma))
+    errors = problem.errors_of(epipolar, radial, problem.balance, sign)
+    inliers = problem.usable & (errors < problem.cutoff(sigma))
     if inliers.sum() < config.min_inliers:
         return _no_motion(field, intrinsics, calibrated, config, overlay_cells)
     weights = problem.cell_weights(inliers)
@@ -492,7 +526,8 @@ def _summary(field, problem, intrinsics, calibrated, rotation, foe, sigma, overl
             np.abs(radial), weights)) * problem.scale, frozen,
         _rotation_contradicted(problem, rotation, lengths, noise_px), occupied,
         occupied & (np.nan_to_num(lengths) <= config.inlier_sigmas * noise_px), overlay_cells,
-        tuple(intrinsics.pixels(foe)))
+        tuple(intrinsics.pixels(foe)),
+        _misplaced_share(problem, errors * problem.scale, rotation, noise_px))
 
 
 def _cell_lengths(field: MotionField, config: CameraMotionConfig, cells=None) -> np.ndarray:

@@ -115,14 +115,18 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
             field.cur_points[receding], config, mask)]))
         if standing.any():  # what stands in the lane is one object, in fragments
             rows = absorb(rows, points_box(field.cur_points[standing]))
-        if model:  # the vehicle above the horizon, where no difference is taken
+        keep = np.ones(len(rows), bool)
+        if model:
+            # thin, elongated or sky-high boxes need much stronger evidence, judged on what
+            # the difference and the vectors below the horizon found; then the vehicle is
+            # followed up above the horizon, where no difference is taken (climbing as far
+            # as receding vectors group)
+            strong = needs_strong_evidence(rows, focus[1], config)
             rows = grow_upwards(rows, field.cur_points[outlier_mask], focus[1],
                                 config.receding_group * mask.shape[1])
         support = count_inside(field.cur_points[outlier_mask | receding], rows,
                                config.outlier_margin)
-        keep = np.ones(len(rows), bool)
-        if model:  # thin, elongated or sky-high boxes need much stronger evidence
-            strong = needs_strong_evidence(rows, focus[1], config)
+        if model:
             keep = ~strong | (support >= config.strong_evidence * config.min_outlier_vectors)
     boxes = [Box(int(x), int(y), int(w), int(h), int(area), int(n))
              for (x, y, w, h, area), n in zip(rows[keep].tolist(), support[keep].tolist())]

@@ -47,12 +47,6 @@ class DetectionConfig:
                                         'when its motion across the line through the focus of '
                                         'expansion, or towards the focus, exceeds this many of '
                                         "the camera model's noise levels", 1.0, 100.0)
-    focal_uncertainty: float = setting(0.15, 'moving camera: standard uncertainty of the '
-                                             "camera model's focal length, as a share (the "
-                                             'monitor assumes a field of view); in a turn '
-                                             'each vector is judged with the rotational flow '
-                                             'that error misplaces added to its noise', 0.0,
-                                       1.0)
     strong_evidence: float = setting(3.0, 'moving camera: how many times the supporting vectors '
                                           'a thin or elongated box, or one centred above the '
                                           'horizon, needs (poles, rails, lane marks, the sky)',
@@ -98,7 +92,8 @@ class DetectionConfig:
                                      'time, s (a lead car near the focus of expansion moves '
                                      'too little per vector; 0 = off)', 0.0, 60.0)
     lane_pool_s: float = setting(0.2, 'moving camera: the ego lane is pooled over the pairs '
-                                      'of this long, s (0 = the pair alone)', 0.0, 5.0)
+                                      'of the last this many seconds (0 = the pair alone)',
+                                 0.0, 5.0)
     background_frames: int = setting(500, 'still camera: frames the background model averages '
                                           'over (0 = off: frame differencing only)', 0, 100000)
     background_warmup: int = setting(50, 'still camera: frames the background model learns '

@@ -33,8 +33,9 @@ def _masked_median(values: np.ndarray, where: np.ndarray, bins: int) -> Optional
     As ``np.median`` gives it (the mean of the two middle values), from a histogram: a
     frame's worth of pixels is counted, not sorted.
     """
-    counts = np.cumsum(cv2.calcHist([values], [0], where, [bins], [0, bins]).ravel())
-    total = int(round(counts[-1]))
+    counts = np.cumsum(cv2.calcHist([values], [0], where, [bins], [0, bins]).ravel()
+                       .astype(np.int64))  # float32 counts are exact, their sums need not be
+    total = int(counts[-1])
     if total == 0:
         return None
     low, high = np.searchsorted(counts, [(total - 1) // 2 + 1, total // 2 + 1])

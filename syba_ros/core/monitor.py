@@ -157,18 +157,18 @@ class SurroundMonitor:
             warped[use], valid[use] = further[use], has_source[use]
         return warped, valid
 
-    def _pool_lane(self, now, stamp_ns: int):
+    def _pool_lane(self, vectors, stamp_ns: int):
         """
         Return the ``LaneVectors`` of the pairs of the last ``lane_pool_s``, this one's last.
 
         None when this pair has none (no road rate, no known frame period): the pool restarts.
         """
-        if now is None:
+        if vectors is None:
             self._lane_pool.clear()
             return None
-        self._lane_pool.append((stamp_ns, now))
-        horizon_ns = self.config.lane_pool_s * 1e9
-        while stamp_ns - self._lane_pool[0][0] >= max(horizon_ns, 1):
+        self._lane_pool.append((stamp_ns, vectors))
+        window_ns = self.config.lane_pool_s * 1e9
+        while stamp_ns - self._lane_pool[0][0] >= max(window_ns, 1):
             self._lane_pool.popleft()
         return [vectors for _, vectors in self._lane_pool]
 
@@ -198,7 +198,8 @@ class SurroundMonitor:
                      / max(gray.shape[0] - focus[1], 1.0))
             recent = self._pool_lane(lane_vectors(
                 field, camera, focus, road, self.event_config.vanishing_x * gray.shape[1],
-                baseline * self._clock.period_s, self.detection_config), stamp_ns)
+                baseline * self._clock.period_s, self.detection_config)
+                if self.config.lane_ttc_s > 0 else None, stamp_ns)
             lane = (recent, slope) if recent else None
         else:
             self._lane_pool.clear()

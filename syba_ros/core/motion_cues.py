@@ -275,18 +275,17 @@ class ResidualChains:
         return history.sum(axis=1)
 
 
-def cue_noise_px(field: MotionField, camera, config: DetectionConfig) -> np.ndarray:
+def cue_noise_px(field: MotionField, camera) -> np.ndarray:
     """
     Return (N,) the noise each vector is judged with against the camera model, px.
 
-    The model's noise, and the rotational flow at the vector that a focal length off by
-    ``focal_uncertainty`` (a standard uncertainty) would misplace: 2 ``focal_uncertainty``
-    times ``CameraMotion.focal_flow_px``. In a turn, with an assumed field of view, the model
-    leaves residuals that grow towards the image's edges.
+    The model's noise, and the rotational flow the pair's model misplaces at the vector
+    (``CameraMotion.misplaced_share`` of ``focal_flow_px``): in a turn, with an assumed
+    field of view or a distorting lens, the model leaves residuals that grow towards the
+    image's edges.
     """
     midpoints = 0.5 * (field.prev_points + field.cur_points)
-    return np.hypot(camera.noise_px,
-                    2.0 * config.focal_uncertainty * camera.focal_flow_px(midpoints))
+    return np.hypot(camera.noise_px, camera.misplaced_share * camera.focal_flow_px(midpoints))
 
 
 def static_scene_departures(field: MotionField, camera, config: DetectionConfig) -> tuple:
@@ -298,7 +297,7 @@ def static_scene_departures(field: MotionField, camera, config: DetectionConfig)
     static does), each by more than ``moving_sigmas`` noise levels (``cue_noise_px``).
     Vectors in cells ignored as overlay never depart.
     """
-    limit = config.moving_sigmas * cue_noise_px(field, camera, config)
+    limit = config.moving_sigmas * cue_noise_px(field, camera)
     usable = camera.usable & np.isfinite(camera.radial_px)
     towards = usable & (np.nan_to_num(camera.radial_px) < -limit)
     across = usable & (np.abs(np.nan_to_num(camera.epipolar_px)) > limit)
@@ -415,15 +414,14 @@ def _about_focus(field: MotionField, focus) -> tuple:
 
 def _road_motion(field: MotionField, camera, focus, rate: float, config: DetectionConfig):
     """
-    Return the road's expected motion at each vector's row, and the noise limits.
+    Return the road's expected motion at each vector's row, and the vectors' noise.
 
     ((N,) rows below the focus, (N,) distance from the focus, (N,) the road's radial motion
-    seen at each vector's row at ``road_rate`` rate, px; (N,) ``moving_sigmas`` times each
-    vector's ``cue_noise_px``) of a field.
+    seen at each vector's row at ``road_rate`` rate, px; (N,) ``cue_noise_px``) of a field.
     """
     rows_below, radius = _about_focus(field, focus)
     return (rows_below, radius, rate * np.maximum(rows_below, 0.0) * radius,
-            config.moving_sigmas * cue_noise_px(field, camera, config))
+            cue_noise_px(field, camera))
 
 
 def slower_than_road(field: MotionField, camera, focus, rate: float,
@@ -440,7 +438,8 @@ def slower_than_road(field: MotionField, camera, focus, rate: float,
     """
     if not np.isfinite(rate):
         return np.zeros(len(field), bool)
-    rows_below, _, expected, limit = _road_motion(field, camera, focus, rate, config)
+    rows_below, _, expected, noise = _road_motion(field, camera, focus, rate, config)
+    limit = config.moving_sigmas * noise
     radial = np.nan_to_num(camera.radial_px, nan=np.inf)
     return (camera.usable & (rows_below > 0.05 * field.image_size[1]) & (expected > 2 * limit)
             & (radial < config.road_share * expected - limit))
@@ -460,7 +459,8 @@ def upright_in_path(field: MotionField, camera, focus, rate: float, in_path: np.
     """
     if not np.isfinite(rate) or in_path is None:
         return np.zeros(len(field), bool)
-    rows_below, _, expected, limit = _road_motion(field, camera, focus, rate, config)
+    rows_below, _, expected, noise = _road_motion(field, camera, focus, rate, config)
+    limit = config.moving_sigmas * noise
     radial = np.nan_to_num(camera.radial_px, nan=-np.inf)
     return (camera.usable & in_path & (rows_below > 0)
             & (radial > expected / max(config.road_share, 1e-9) + limit))
@@ -475,13 +475,14 @@ class LaneVectors:
     One pair's vectors as the lane pooling reads them (``lane_vectors``).
 
     The decisive, usable vectors below the focus of expansion; motion as rates per second, so
-    that pairs of any span pool.
+    that pairs of any span pool. Of a pooled pair only its vectors are read, the latest pair's
+    ``size``, ``index``, ``road_rate`` and ``ladder`` too.
     """
 
     size: int  # vectors in the pair's field
     index: np.ndarray  # (M,) their indices in it
     rows_below: np.ndarray  # (M,) px below the focus
-    column: np.ndarray  # (M,) px from the lane's centre
+    offset: np.ndarray  # (M,) px right of the lane's centre
     radius: np.ndarray  # (M,) px from the focus
     radial: np.ndarray  # (M,) motion away from the focus, px/s
     road: np.ndarray  # (M,) the road's radial motion at their rows, px/s
@@ -500,16 +501,16 @@ def lane_vectors(field: MotionField, camera, focus, rate: float, centre: float, 
     """
     if not np.isfinite(rate) or rate <= 0 or not pair_s > 0:
         return None
-    rows_below, radius, road, limits = _road_motion(field, camera, focus, rate, config)
+    rows_below, radius, road, noise = _road_motion(field, camera, focus, rate, config)
     radial = camera.radial_px
     index = np.flatnonzero(camera.usable & np.isfinite(radial) & (rows_below > 0)
                            & decisive_matches(field, config))
     per_s = 1.0 / pair_s
     height = field.image_size[1]
     return LaneVectors(len(field), index, rows_below[index],
-                       np.abs(field.prev_points[index, 0] - centre), radius[index],
+                       field.prev_points[index, 0] - centre, radius[index],
                        radial[index] * per_s, road[index] * per_s,
-                       limits[index] / config.moving_sigmas * per_s, rate * per_s,
+                       noise[index] * per_s, rate * per_s,
                        (max(0.02 * height, 2.0), height - focus[1]))
 
 
@@ -530,23 +531,28 @@ def standing_in_lane(recent, slope: float, config: DetectionConfig) -> np.ndarra
     at ``moving_sigmas`` noise levels, s fitted on the vectors within that of the window's median
     rate), and s is ``moving_sigmas`` standard errors above 1 / ``lane_ttc_s`` (what is reached
     within that; far static structure closes in more slowly). The vectors returned are the
-    latest pair's in the window the upright fit explains best: the car from its roof down to
-    about where it stands. A window whose evidence would not fit in the lane at the row where a
-    static thing closing at s stands (s / the latest road rate) is far structure beside the
-    road, not something in the lane: near the focus a close car's roof and a far pole's base
-    share rows.
+    latest pair's in the window the upright fit explains best, from the top of its evidence
+    down and between the evidence's outermost columns: the car from its roof down to about
+    where it stands, not the road beside it. A window whose evidence would not fit in the lane
+    at the row where a static thing closing at s stands (s / the latest road rate) is far
+    structure beside the road, not something in the lane: near the focus a close car's roof
+    and a far pole's base share rows. The pooled vectors' errors are taken as independent:
+    each pair's vectors start at keypoints detected afresh in its first frame and are polished
+    on their own, so two pairs' vectors do not share an end.
     """
     latest = recent[-1]
     members = np.zeros(latest.size, bool)
     pooled = {name: np.concatenate([getattr(pair, name) for pair in recent])
-              for name in ('rows_below', 'column', 'radius', 'radial', 'road', 'noise')}
+              for name in ('rows_below', 'offset', 'radius', 'radial', 'road', 'noise')}
     # A vector is in every window whose foot row is at least its entry row: the windows
     # nest, each the vectors up to its foot in this order.
-    entry = np.maximum(pooled['rows_below'], pooled['column'] / max(0.5 * slope, 1e-12))
+    entry = np.maximum(pooled['rows_below'],
+                       np.abs(pooled['offset']) / max(0.5 * slope, 1e-12))
     order = np.argsort(entry, kind='stable')
     entry = entry[order]
-    column, radius, radial, road, noise = (pooled[name][order] for name in (
-        'column', 'radius', 'radial', 'road', 'noise'))
+    rows, offset, radius, radial, road, noise = (pooled[name][order] for name in (
+        'rows_below', 'offset', 'radius', 'radial', 'road', 'noise'))
+    column = np.abs(offset)
     latest_at = order - (len(order) - len(latest.radial))  # index into latest, < 0: earlier
     share = max(config.road_share, 1e-9)
     off_road = np.maximum.reduce([np.zeros(len(radial)), radial - road / share,
@@ -583,7 +589,12 @@ def standing_in_lane(recent, slope: float, config: DetectionConfig) -> np.ndarra
         if (not beside and ratio >= sigmas ** 2 and ratio > best
                 and (s - least_closing) * np.sqrt(weight) >= sigmas):
             best = ratio
-            window_latest = latest_at[:count]
+            # the latest pair's vectors where the evidence is: from its top row down to the
+            # foot, between its outermost columns (the car, not the road beside it)
+            side = offset[:count][evidence]
+            inside = ((offset[:count] >= side.min()) & (offset[:count] <= side.max())
+                      & (rows[:count] >= rows[:count][evidence].min()))
+            window_latest = latest_at[:count][inside]
             members[:] = False
             members[latest.index[window_latest[window_latest >= 0]]] = True
     return members
