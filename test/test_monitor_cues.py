@@ -410,6 +410,35 @@ def test_the_lane_pool_holds_the_pairs_of_lane_pool_s_and_restarts_without_a_roa
 
 
 @pytest.mark.slow
+def test_the_monitor_pools_a_moving_cameras_lane_and_not_a_still_ones_or_across_a_gap():
+    """
+    Test the pool in the monitor: the last 0.2 s of a drive, nothing for a still camera.
+
+    At 25 fps the pool holds the pairs of the last 0.2 s (5); a pair whose previous frame is
+    not the last one seen (a skipped pair) restarts it; a still camera pools nothing.
+    """
+    for moving_camera, held in ((True, 5), (False, 0)):
+        scene = Scene('empty', moving_camera=moving_camera, frames=16)
+        estimator, monitor = MotionFieldEstimator(FieldConfig()), SurroundMonitor()
+        previous = None
+        for frame in scene:
+            field = estimator.push(frame.image)
+            if field is not None:
+                monitor.update(previous.image, frame.image, field, frame.stamp_ns,
+                               previous.stamp_ns)
+            previous = frame
+        assert len(monitor._lane_pool) == held
+    frames = list(Scene('empty', frames=16))
+    estimator, monitor = MotionFieldEstimator(FieldConfig()), SurroundMonitor()
+    estimator.push(frames[0].image)
+    for k in range(1, 12):
+        field = estimator.push(frames[k].image)
+        skipped = frames[k - 1].stamp_ns - (1 if k == 10 else 0)  # pair 10 follows a gap
+        monitor.update(frames[k - 1].image, frames[k].image, field, frames[k].stamp_ns, skipped)
+    assert len(monitor._lane_pool) == 2
+
+
+@pytest.mark.slow
 def test_lane_pooling_warns_of_a_stopped_car_before_contact_and_never_of_one_keeping_pace():
     """
     Test the rear-end replays with the lane pooled: warned, and never the control.
