@@ -288,16 +288,16 @@ def cue_noise_px(field: MotionField, camera) -> np.ndarray:
     return np.hypot(camera.noise_px, camera.misplaced_share * camera.focal_flow_px(midpoints))
 
 
-def static_scene_departures(field: MotionField, camera, config: DetectionConfig) -> tuple:
+def static_scene_departures(camera, noise: np.ndarray, config: DetectionConfig) -> tuple:
     """
     Return ((N,) bool, (N,) bool) of a moving camera's field from its camera-motion model.
 
     The vectors that depart from the static scene across the line through the focus of
     expansion, and those that move towards the focus (a vehicle pulling ahead, which nothing
-    static does), each by more than ``moving_sigmas`` noise levels (``cue_noise_px``).
-    Vectors in cells ignored as overlay never depart.
+    static does), each by more than ``moving_sigmas`` noise levels (``noise``: the vectors'
+    ``cue_noise_px``). Vectors in cells ignored as overlay never depart.
     """
-    limit = config.moving_sigmas * cue_noise_px(field, camera)
+    limit = config.moving_sigmas * noise
     usable = camera.usable & np.isfinite(camera.radial_px)
     towards = usable & (np.nan_to_num(camera.radial_px) < -limit)
     across = usable & (np.abs(np.nan_to_num(camera.epipolar_px)) > limit)
@@ -343,11 +343,14 @@ def model_departures(field: MotionField, camera, focus, road: float, in_path: np
     Return (4, N) bool: across, towards, slower, upright, each cue's departures of a field.
 
     ``static_scene_departures``, ``slower_than_road`` and ``upright_in_path`` against the
-    camera model, the road's rate and the ego car's path.
+    camera model, the road's rate and the ego car's path, each vector judged with its
+    ``cue_noise_px``.
     """
-    across, towards = static_scene_departures(field, camera, config)
-    return np.stack([across, towards, slower_than_road(field, camera, focus, road, config),
-                     upright_in_path(field, camera, focus, road, in_path, config)])
+    noise = cue_noise_px(field, camera)
+    across, towards = static_scene_departures(camera, noise, config)
+    return np.stack([across, towards,
+                     slower_than_road(field, camera, focus, road, noise, config),
+                     upright_in_path(field, camera, focus, road, in_path, noise, config)])
 
 
 def moving_evidence(field: MotionField, camera, focus, road: float, in_path: np.ndarray,
@@ -412,25 +415,25 @@ def _about_focus(field: MotionField, focus) -> tuple:
     return rows_below, radius
 
 
-def _road_motion(field: MotionField, camera, focus, rate: float, config: DetectionConfig):
+def _road_motion(field: MotionField, focus, rate: float):
     """
-    Return the road's expected motion at each vector's row, and the vectors' noise.
+    Return the road's expected motion at each vector's row.
 
     ((N,) rows below the focus, (N,) distance from the focus, (N,) the road's radial motion
-    seen at each vector's row at ``road_rate`` rate, px; (N,) ``cue_noise_px``) of a field.
+    seen at each vector's row at ``road_rate`` rate, px) of a field.
     """
     rows_below, radius = _about_focus(field, focus)
-    return (rows_below, radius, rate * np.maximum(rows_below, 0.0) * radius,
-            cue_noise_px(field, camera))
+    return rows_below, radius, rate * np.maximum(rows_below, 0.0) * radius
 
 
-def slower_than_road(field: MotionField, camera, focus, rate: float,
+def slower_than_road(field: MotionField, camera, focus, rate: float, noise: np.ndarray,
                      config: DetectionConfig) -> np.ndarray:
     """
     Return (N,) bool: vectors below the horizon that expand slower than the road under them.
 
     Slower means by less than ``road_share`` of the road under them (``road_rate``), less
-    ``moving_sigmas`` noise levels, where the road itself moves by more than twice that: a
+    ``moving_sigmas`` noise levels (``noise``: the vectors' ``cue_noise_px``), where the road
+    itself moves by more than twice that: a
     vehicle keeping pace (no motion where the road beside it
     expands) or closing in at well under the ego car's speed. No static point is slower than
     the road; the share absorbs the flat-road model's error (a sloping or banked road, a
@@ -438,7 +441,7 @@ def slower_than_road(field: MotionField, camera, focus, rate: float,
     """
     if not np.isfinite(rate):
         return np.zeros(len(field), bool)
-    rows_below, _, expected, noise = _road_motion(field, camera, focus, rate, config)
+    rows_below, _, expected = _road_motion(field, focus, rate)
     limit = config.moving_sigmas * noise
     radial = np.nan_to_num(camera.radial_px, nan=np.inf)
     return (camera.usable & (rows_below > 0.05 * field.image_size[1]) & (expected > 2 * limit)
@@ -446,12 +449,13 @@ def slower_than_road(field: MotionField, camera, focus, rate: float,
 
 
 def upright_in_path(field: MotionField, camera, focus, rate: float, in_path: np.ndarray,
-                    config: DetectionConfig) -> np.ndarray:
+                    noise: np.ndarray, config: DetectionConfig) -> np.ndarray:
     """
     Return (N,) bool: vectors in the ego car's path that expand much faster than the road.
 
     The vectors in the path (``in_path``) below the horizon that expand faster than the road
-    seen at their row by more than 1 / ``road_share``, plus ``moving_sigmas`` noise levels:
+    seen at their row by more than 1 / ``road_share``, plus ``moving_sigmas`` noise levels
+    (``noise``: the vectors' ``cue_noise_px``):
     the upper part of something standing on the road ahead,
     stopped or moving, as a point at height H of an upright object at depth Z sees the road at
     its row at depth Z h / (h - H) (h: the camera's height). What stands in the path is what a
@@ -459,7 +463,7 @@ def upright_in_path(field: MotionField, camera, focus, rate: float, in_path: np.
     """
     if not np.isfinite(rate) or in_path is None:
         return np.zeros(len(field), bool)
-    rows_below, _, expected, noise = _road_motion(field, camera, focus, rate, config)
+    rows_below, _, expected = _road_motion(field, focus, rate)
     limit = config.moving_sigmas * noise
     radial = np.nan_to_num(camera.radial_px, nan=-np.inf)
     return (camera.usable & in_path & (rows_below > 0)
@@ -501,7 +505,8 @@ def lane_vectors(field: MotionField, camera, focus, rate: float, centre: float, 
     """
     if not np.isfinite(rate) or rate <= 0 or not pair_s > 0:
         return None
-    rows_below, radius, road, noise = _road_motion(field, camera, focus, rate, config)
+    rows_below, radius, road = _road_motion(field, focus, rate)
+    noise = cue_noise_px(field, camera)
     radial = camera.radial_px
     index = np.flatnonzero(camera.usable & np.isfinite(radial) & (rows_below > 0)
                            & decisive_matches(field, config))
