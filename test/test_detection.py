@@ -1151,3 +1151,107 @@ def test_a_box_at_the_horizon_grows_up_over_its_vehicles_vectors_and_no_further(
     assert grown.tolist() == [[50, 52, 40, 88, 300], [200, 130, 30, 20, 100]]
     chain = np.array([[60.0, y] for y in range(94, 0, -10)])  # every 10 px up to the top
     assert grow_upwards(rows[:1], chain, 100.0, 20.0)[0, 1] == 24
+
+
+def crossing_vehicle_field(x, dx=6.0, vehicle_vectors=120, seed=3):
+    """
+    Return a still camera's field with many vectors on one vehicle.
+
+    48 background vectors keep still; more ride on the box of ``gray_with_box`` at x, 100,
+    moving dx px to the right.
+    """
+    rng = np.random.default_rng(seed + x)
+    background = still_field(48)
+    on_vehicle = np.float32(np.c_[rng.uniform(x - dx, x - dx + 40, vehicle_vectors),
+                                  rng.uniform(100, 130, vehicle_vectors)])
+    prev = np.vstack([background.prev_points, on_vehicle])
+    cur = np.vstack([background.cur_points, on_vehicle + np.float32([dx, 0])])
+    return MotionField(prev, cur, np.zeros(len(prev), np.int32), np.zeros(len(prev), np.int32),
+                       (320, 240))
+
+
+def test_a_still_camera_stays_still_while_a_vehicles_vectors_outnumber_the_background():
+    """
+    A still camera stays still while a vehicle's vectors outnumber the background's.
+
+    120 of the field's 168 vectors ride on one textured vehicle: a homography fitted on the
+    whole field fits nothing (or the vehicle), and the camera model's inliers are the
+    vehicle's. The background's grid cells keep still, so the camera is still, its alignment
+    the identity, and the vehicle is boxed on every pair.
+    """
+    from syba_ros.core.monitor import SurroundMonitor
+
+    monitor = SurroundMonitor()
+    for k in range(1, 21):
+        x = 20 + 6 * k
+        result = monitor.update(gray_with_box(x - 6, 100), gray_with_box(x, 100),
+                                crossing_vehicle_field(x), k * 40_000_000)
+        assert result.status == 'ok' and result.camera_still
+        np.testing.assert_allclose(result.homography, np.eye(3), atol=1e-6)
+        assert len(result.detections) == 1
+        box = result.detections[0]
+        assert box.x <= x and box.x + box.width >= x + 40 and box.y <= 100
+
+
+def test_scene_keeps_still_counts_grid_cells_not_vectors():
+    """
+    Scene keeps still counts grid cells, not vectors.
+
+    A vehicle's 120 vectors in a few cells leave the background's cells still; a jolt (every
+    vector 1 px) moves every cell; vectors marked unusable (a bonnet riding with the camera)
+    do not count, so still ones there do not make a jolted camera still.
+    """
+    from syba_ros.core.background import scene_keeps_still, still_alignment
+
+    crossing = crossing_vehicle_field(100)
+    usable = np.ones(len(crossing), bool)
+    assert scene_keeps_still(crossing, usable, (6, 8), 0.5, 0.25)
+    assert not scene_keeps_still(crossing, usable, (6, 8), 0.5, 0.95)
+    jolted = MotionField(crossing.prev_points, crossing.prev_points + np.float32([1.0, 0.0]),
+                         crossing.distance, crossing.gap, crossing.image_size)
+    assert not scene_keeps_still(jolted, usable, (6, 8), 0.5, 0.25)
+    bonnet = np.vstack([jolted.prev_points, np.float32(np.c_[np.linspace(0, 319, 40),
+                                                             np.full(40, 235.0)])])
+    with_bonnet = MotionField(bonnet, np.vstack([jolted.cur_points, bonnet[len(jolted):]]),
+                              np.zeros(len(bonnet), np.int32), np.zeros(len(bonnet), np.int32),
+                              (320, 240))
+    riding = np.arange(len(bonnet)) >= len(jolted)
+    assert scene_keeps_still(with_bonnet, np.ones(len(bonnet), bool), (6, 8), 0.5, 0.1)
+    assert not scene_keeps_still(with_bonnet, ~riding, (6, 8), 0.5, 0.1)
+    alignment = still_alignment(crossing, 0.5)
+    assert alignment.ok and alignment.inliers == 48
+    np.testing.assert_array_equal(alignment.inlier_mask, np.arange(len(crossing)) < 48)
+
+
+@pytest.mark.parametrize('hold_s, still_pairs', [(0.0, 0), (0.5, 12)])
+def test_a_class_misled_by_a_vehicle_holds_the_still_camera_for_still_hold_s(hold_s, still_pairs):
+    """
+    A class misled by a vehicle holds the still camera for still_hold_s.
+
+    A vehicle expanding in the middle of a still view (200 vectors, 4 % a pair) makes the
+    ego-motion class say approaching while the background's cells keep still: the camera stays
+    still for still_hold_s (12 pairs of 40 ms in 0.5 s) and no longer, and at 0 not at all.
+    """
+    from syba_ros.core.monitor import MonitorConfig, SurroundMonitor
+
+    rng = np.random.default_rng(3)
+    monitor = SurroundMonitor(MonitorConfig(still_hold_s=hold_s))
+    frame = gray_with_box(140, 100)
+    held = None
+    for k in range(1, 40):
+        background = still_field(48)
+        if k < 10:
+            prev = cur = np.float32(np.c_[rng.uniform(140, 180, 40), rng.uniform(100, 130, 40)])
+        else:
+            prev = np.float32(np.c_[rng.uniform(110, 210, 200), rng.uniform(70, 170, 200)])
+            cur = np.float32((prev - [160, 120]) * 1.04 + [160, 120])
+        n = len(background) + len(prev)
+        field = MotionField(np.vstack([background.prev_points, prev]),
+                            np.vstack([background.cur_points, cur]), np.zeros(n, np.int32),
+                            np.zeros(n, np.int32), (320, 240))
+        result = monitor.update(frame, frame, field, k * 40_000_000)
+        if monitor.ego.held() is not None and monitor.ego.held().motion == 'approaching':
+            held = (held or []) + [result.camera_still]
+        else:
+            assert result.camera_still and held is None
+    assert held is not None and held == [True] * still_pairs + [False] * (len(held) - still_pairs)

@@ -7,7 +7,8 @@ See docs/monitoring.md, "Vehicle surrounding monitoring", item 2 (Detection).
 import cv2
 import numpy as np
 
-from .alignment import Alignment
+from .alignment import Alignment, OK
+from .cells import cell_index, cell_medians
 from .detection_config import DetectionConfig
 from .difference import blur, clean_mask
 from .motion_field import MotionField
@@ -18,6 +19,41 @@ def camera_is_still(field: MotionField, alignment: Alignment, still_motion: floa
     if not alignment.inliers:
         return False
     return float(np.median(field.magnitude[alignment.inlier_mask])) < still_motion
+
+
+def still_alignment(field: MotionField, still_motion: float) -> Alignment:
+    """
+    Return a still camera's alignment: the identity.
+
+    Its inliers are the vectors shorter than still_motion. A homography fitted on the whole
+    field fits a vehicle whose features outnumber the background's, or no motion at all when
+    two vehicles split the field.
+    """
+    inliers = field.magnitude < still_motion
+    count = int(inliers.sum())
+    return Alignment(OK, np.eye(3), inliers, count, count / max(len(field), 1))
+
+
+def scene_keeps_still(field: MotionField, usable: np.ndarray, grid: tuple, still_motion: float,
+                      share: float) -> bool:
+    """
+    Return whether the static scene keeps still.
+
+    It does when at least ``share`` of the grid cells holding usable vectors have a median
+    vector shorter than still_motion. A vehicle crossing a still camera's view moves the cells
+    it covers and no others, and its features may outnumber the background's (a camera model
+    then fits its motion); a jolt moves every cell. ``grid`` is (rows, cols); ``usable``
+    leaves out vectors riding with the camera (a bonnet, burnt-in text), which keep still
+    whatever it does.
+    """
+    if not usable.any():
+        return False
+    rows, cols = grid
+    midpoints = 0.5 * (field.prev_points[usable] + field.cur_points[usable])
+    lengths = cell_medians(field.magnitude[usable],
+                           cell_index(midpoints, field.image_size, rows, cols), rows * cols)
+    occupied = ~np.isnan(lengths)
+    return bool(np.sum(lengths[occupied] < still_motion) >= share * occupied.sum())
 
 
 class BackgroundModel:

@@ -41,8 +41,16 @@ class DetectionConfig:
                                           'vectors use the same cone)', 0.0, 90.0)
     still_motion: float = setting(0.5, 'a vector shorter than this keeps still, and the camera '
                                        'is still for the background model only while the '
-                                       "static scene's median vector is shorter, px", 0.0,
-                                  20.0)
+                                       'median vector of enough of the scene is shorter '
+                                       '(still_cell_share), px', 0.0, 20.0)
+    still_cell_share: float = setting(0.25, 'still camera: least share of the grid cells '
+                                            '(evidence_rows x evidence_cols) holding vectors '
+                                            'whose median vector is shorter than still_motion, '
+                                            'for the camera to be still', 0.0, 1.0)
+    still_hold_s: float = setting(0.5, 'still camera: longest it stays still while the '
+                                       'ego-motion class says it moves but the scene keeps '
+                                       'still (still_cell_share), as when a vehicle misleads '
+                                       'the class, s', 0.0, 10.0)
     moving_sigmas: float = setting(4.0, 'moving camera: a vector departs from the static scene '
                                         'when its motion across the line through the focus of '
                                         'expansion, or towards the focus, exceeds this many of '

@@ -6,13 +6,15 @@ holds every stage's parameters. See docs/monitoring.md, "Vehicle surrounding mon
 """
 from collections import deque
 from dataclasses import dataclass, replace
+import math
 from typing import Optional
 
 import numpy as np
 
 from .alignment import (Alignment, AlignmentConfig, background_motion, estimate_alignment,
                         warp_previous)
-from .background import BackgroundModel, camera_is_still
+from .background import (BackgroundModel, camera_is_still, scene_keeps_still,
+                         still_alignment)
 from .config import check, part_of, setting
 from .detection import detect, Detections
 from .detection_config import DetectionConfig
@@ -124,6 +126,7 @@ class SurroundMonitor:
         self._chains = ResidualChains(self.config.moving_span)
         self._lane_pool = deque()  # (stamp ns, motion_cues.LaneVectors) of the recent pairs
         self._road, self._road_age = float('nan'), 0  # motion_cues.road_rate, per frame
+        self._held_s = math.inf  # s the camera has been still with a moving class (_align)
         self._background = (BackgroundModel(self.config.background_frames,
                                             self.config.background_warmup)
                             if self.config.background_frames else None)
@@ -217,29 +220,41 @@ class SurroundMonitor:
         seen_s = (track.last_frame - track.first_frame) * self._clock.period_s
         return wait <= 0 or (np.isfinite(seen_s) and seen_s >= wait - 1e-9)
 
-    def _align(self, field: MotionField, motion: str, camera, focus) -> tuple:
+    def _align(self, field: MotionField, motion: str, camera, focus, pair_s: float) -> tuple:
         """
         Return (the background's Alignment, whether the camera stands still) of a pair.
 
-        With a camera model the camera is still when the ego-motion class (which weighs the
-        recent pairs) is stationary and the static scene's median vector in this pair stays
-        under ``still_motion``, the precision a pixel-wise background model needs (a jolted
-        still camera is not still for it); a moving camera's homography is the road's, fitted
-        on the static scene below the horizon. Without a model, the homography is fitted on
-        the whole field and its inliers decide.
+        With a camera model the camera is still while, in this pair, the median vector of at
+        least ``still_cell_share`` of the occupied grid cells stays under ``still_motion``, the
+        precision a pixel-wise background model needs (a jolted still camera is not still for
+        it; a car filling much of the view is, though the camera model may fit its motion),
+        and the ego-motion class (which weighs the recent pairs) is stationary or was so at
+        most ``still_hold_s`` ago (a class misled by a vehicle's motion does not cost the
+        background model). A still camera's homography is fitted on the vectors that keep
+        still (the identity when they fit none, ``still_alignment``); a moving camera's is the
+        road's, fitted on the static scene below the horizon. Without a model, the homography
+        is fitted on the whole field and its inliers decide. ``pair_s``: the pair's span, s
+        (nan while the frame period is unknown).
         """
         limit = self.detection_config.still_motion
         if camera is None:
             alignment = estimate_alignment(field, self.alignment_config)
             return alignment, camera_is_still(field, alignment, limit)
-        still = (motion == 'stationary' and bool(camera.inliers.any())
-                 and float(np.median(field.magnitude[camera.inliers])) < limit)
-        road = None
-        if not still:
+        keeps_still = scene_keeps_still(
+            field, camera.usable, (self.config.evidence_rows, self.config.evidence_cols), limit,
+            self.detection_config.still_cell_share)
+        if keeps_still and motion == 'stationary':
+            self._held_s = 0.0
+        elif keeps_still and self._held_s + pair_s <= self.config.still_hold_s + 1e-9:
+            self._held_s += pair_s
+        else:
+            self._held_s = math.inf  # held no longer: only a stationary class starts again
             road = camera.inliers & (field.prev_points[:, 1] > focus[1])
             if road.sum() < self.alignment_config.homography_min_vectors:
                 road = None
-        return estimate_alignment(field, self.alignment_config, road), still
+            return estimate_alignment(field, self.alignment_config, road), False
+        fitted = estimate_alignment(field, self.alignment_config, field.magnitude < limit)
+        return (fitted if fitted.ok else still_alignment(field, limit)), True
 
     def _focus(self, shape, camera):
         """
@@ -299,7 +314,8 @@ class SurroundMonitor:
         ego = self.ego.update(field, stamp_ns, previous_stamp_ns)
         camera = ego.camera if ego.camera is not None and ego.camera.ok else None
         focus = self._focus(gray.shape, camera)
-        alignment, still = self._align(field, ego.motion, camera, focus)
+        alignment, still = self._align(field, ego.motion, camera, focus,
+                                       ego.baseline_frames * self._clock.period_s)
         if alignment.ok:
             found = self._detect(prev_gray, gray, field, alignment, camera, still, focus,
                                  ego.baseline_frames, stamp_ns)
