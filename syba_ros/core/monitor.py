@@ -230,11 +230,10 @@ class SurroundMonitor:
         it; a car filling much of the view is, though the camera model may fit its motion),
         and the ego-motion class (which weighs the recent pairs) is stationary or was so at
         most ``still_hold_s`` ago (a class misled by a vehicle's motion does not cost the
-        background model). A still camera's homography is fitted on the vectors that keep
-        still (the identity when they fit none, ``still_alignment``); a moving camera's is the
-        road's, fitted on the static scene below the horizon. Without a model, the homography
-        is fitted on the whole field and its inliers decide. ``pair_s``: the pair's span, s
-        (nan while the frame period is unknown).
+        background model). A still camera's homography is the identity (``still_alignment``);
+        a moving camera's is the road's, fitted on the static scene below the horizon. Without
+        a model, the homography is fitted on the whole field and its inliers decide.
+        ``pair_s``: the pair's span, s (nan while the frame period is unknown).
         """
         limit = self.detection_config.still_motion
         if camera is None:
@@ -253,8 +252,7 @@ class SurroundMonitor:
             if road.sum() < self.alignment_config.homography_min_vectors:
                 road = None
             return estimate_alignment(field, self.alignment_config, road), False
-        fitted = estimate_alignment(field, self.alignment_config, field.magnitude < limit)
-        return (fitted if fitted.ok else still_alignment(field, limit)), True
+        return still_alignment(field, limit), True
 
     def _focus(self, shape, camera):
         """
