@@ -677,6 +677,25 @@ def test_background_model_finds_a_plain_slow_cars_whole_silhouette():
     assert not len(boxes) or iou_matrix(boxes, truth).max() < iou_matrix(box, truth)[0, 0]
 
 
+def test_background_model_takes_out_a_change_of_exposure():
+    """
+    Background model takes out a change of exposure.
+
+    From frame 60 every pixel is 30 grey levels darker (the camera's exposure): against the
+    model's mean the whole frame departs alike, which is no object, so the car alone is
+    boxed, its silhouette as before the step.
+    """
+    frames = [(np.clip(image.astype(np.int16) - (30 if index >= 60 else 0), 0, 255)
+               .astype(np.uint8), box) for index, (image, box) in enumerate(plain_box_frames(80))]
+    found = still_camera_boxes(frames, DetectionConfig(background_warmup=20))
+    for index in range(60, 80):
+        boxes = found[index - 3]
+        truth = np.array([frames[index][1]], float)
+        assert len(boxes) == 1
+        box = np.array([[boxes[0].x, boxes[0].y, boxes[0].width, boxes[0].height]], float)
+        assert iou_matrix(box, truth)[0, 0] > 0.85
+
+
 def test_background_model_waits_for_its_warmup_and_never_reports_the_first_frames_ghost():
     """
     Background model waits for its warmup and never reports the first frames ghost.
@@ -810,8 +829,9 @@ def test_background_model_is_a_plain_average_then_forgets_exponentially():
     model = BackgroundModel(4, 1)
     background, not_quiet = np.ones((4, 4), bool), np.zeros((4, 4), bool)  # variance stays 0
 
-    def mean_is(value):
-        return not model.foreground(np.full((4, 4), value, np.float32), 0.01, 4.0).any()
+    def mean_is(value):  # no valid pixel, so no exposure taken out
+        return not model.foreground(np.full((4, 4), value, np.float32), 0.01, 4.0,
+                                    np.zeros((4, 4), np.uint8)).any()
 
     model.start(np.full((4, 4), 100.0, np.float32))
     model.learn(np.full((4, 4), 110.0, np.float32), background, not_quiet)
@@ -1025,23 +1045,27 @@ def test_background_foreground_needs_the_differencing_threshold_over_sqrt2(brigh
     Background foreground needs the differencing threshold over sqrt2.
 
     A pixel is foreground only when it departs from the background mean by more than
-    threshold / sqrt(2) (14.1 at threshold 20), however small its variance: the road lit up
-    by 10 levels (a static texture, variance 0) stays background, the car's silhouette
-    alone; lit up by 18 it is foreground everywhere, joined to the car. (At 4 px a frame the
-    car has left the ghost of frame 3, where the model started.)
+    threshold / sqrt(2) (14.1 at threshold 20), however small its variance: the road's right
+    part (x >= 190, two fifths of the frame, the car's front in it) lit up by 10 levels (a
+    static texture, variance 0) stays background, the car's silhouette alone; lit up by 18
+    it is foreground, joined to the car. (At 4 px a frame the car has left the ghost of
+    frame 3, where the model started.)
     """
     frames = plain_box_frames(30, step=4)
     config = DetectionConfig(background_warmup=20)
     image, (x, y, w, h) = frames[-1]
-    lit = np.clip(image.astype(int) + brighter, 0, 255).astype(np.uint8)
+    lit = image.astype(int)
+    lit[:, 190:] += brighter
+    lit = np.clip(lit, 0, 255).astype(np.uint8)
     result = still_camera_last(frames, config, lit)
     assert frames[-1][0].min() >= 40 and lit.max() < 255  # no level clipped
+    assert x < 190 < x + w
     car = np.zeros(image.shape, bool)
     car[y - 4:y + h + 4, x - 10:x + w + 4] = True  # the car and its last steps' trail
     mask = result.difference_mask > 0
     assert mask[y:y + h, x:x + w].mean() > 0.9
     if spreads:
-        assert mask[~car].mean() > 0.9
+        assert mask[:, 190:][~car[:, 190:]].mean() > 0.9
     else:
         assert not mask[~car].any()
 

@@ -10,7 +10,7 @@ import numpy as np
 from .alignment import Alignment, OK
 from .cells import cell_index, cell_medians
 from .detection_config import DetectionConfig
-from .difference import blur, clean_mask
+from .difference import blur, clean_mask, masked_median
 from .motion_field import MotionField
 
 
@@ -61,18 +61,19 @@ class BackgroundModel:
     Per-pixel running mean and variance of a still camera's blurred frames.
 
     Frame differencing marks where a car's image changed: its edges, and a uniform body only
-    where it has moved off the road, so a slow or plain car falls apart into fragments.
-    Against a background the whole silhouette differs. A pixel is foreground when it departs
-    from the mean by more than ``k`` of its standard deviations and by more than the frame
-    differencing threshold over sqrt(2) (a frame minus a mean of many has 1/sqrt(2) of the
-    noise of a frame minus a frame, so both flag noise equally rarely). The learning rate is
-    1/min(frames seen, ``frames``): a plain average at first, then exponential forgetting.
-    Only what the detector finally calls background updates the mean, so a passing car does
-    not smear into the model, while a ghost (a car that was there when the model started) or a
-    car that stopped, having no frame-difference support, is dropped and learnt away at the
-    model's rate; the variance learns only from pixels within the limit, so such a ghost does
-    not inflate it. A ghost that touches a moving car's silhouette is confirmed with it and
-    stays in the model, inside that car's box, until the two part.
+    where it has moved off the road, so a slow or plain car falls apart into fragments. Against
+    a background the whole silhouette differs. A pixel is foreground when it departs from the
+    mean by more than ``k`` of its standard deviations and by more than the frame differencing
+    threshold over sqrt(2) (a frame minus a mean of many has 1/sqrt(2) of the noise of a frame
+    minus a frame, so both flag noise equally rarely), once the frame's median departure is
+    taken out (a change of exposure moves every pixel alike; frame differencing takes it out
+    too). The learning rate is 1/min(frames seen, ``frames``): a plain average at first, then
+    exponential forgetting. Only what the detector finally calls background updates the mean,
+    so a passing car does not smear into the model, while a ghost (a car that was there when
+    the model started) or a car that stopped, having no frame-difference support, is dropped
+    and learnt away at the model's rate; the variance learns only from pixels within the limit,
+    so such a ghost does not inflate it. A ghost that touches a moving car's silhouette is
+    confirmed with it and stays in the model, inside that car's box, until the two part.
     Until ``warmup`` frames are seen the model learns but frame differencing is used (a young
     model still carries the ghosts of what stood in its first frames).
     """
@@ -84,6 +85,7 @@ class BackgroundModel:
     def reset(self):
         self._mean = self._variance = None
         self._seen = 0
+        self._exposure = np.float32(0.0)  # the last frame's median departure (foreground)
 
     def fits(self, shape) -> bool:
         """Whether the model has started on frames of this shape."""
@@ -94,10 +96,21 @@ class BackgroundModel:
         """Seen enough frames for its variances to mean something."""
         return self._seen >= self.warmup
 
-    def foreground(self, blurred: np.ndarray, floor: float, k: float) -> np.ndarray:
-        """uint8 mask (255 = foreground) of a blurred gray frame against the model."""
+    def foreground(self, blurred: np.ndarray, floor: float, k: float,
+                   valid: np.ndarray) -> np.ndarray:
+        """
+        uint8 mask (255 = foreground) of a blurred gray frame against the model.
+
+        The median departure from the mean over the ``valid`` pixels (uint8 mask) is taken out
+        first, as frame differencing does: a change of exposure moves every pixel alike and
+        is no object. ``learn`` then learns the variance net of it.
+        """
+        departure = blurred - self._mean
+        median = masked_median(np.clip(np.rint(departure) + 255, 0, 510).astype(np.uint16),
+                               (valid > 0).view(np.uint8), 511)
+        self._exposure = np.float32(median - 255 if median is not None else 0.0)
         limit = np.maximum(k * np.sqrt(self._variance), floor)
-        return np.where(np.abs(blurred - self._mean) > limit, 255, 0).astype(np.uint8)
+        return np.where(np.abs(departure - self._exposure) > limit, 255, 0).astype(np.uint8)
 
     def start(self, blurred: np.ndarray):
         """Start over from this blurred frame (the first one, or one of a new size)."""
@@ -115,8 +128,9 @@ class BackgroundModel:
         rate = 1.0 / min(self._seen, self.frames)
         deviation = blurred - self._mean
         self._mean = np.where(background, self._mean + rate * deviation, self._mean)
+        noise = deviation - self._exposure
         self._variance = np.where(background & quiet,
-                                  self._variance + rate * (deviation ** 2 - self._variance),
+                                  self._variance + rate * (noise ** 2 - self._variance),
                                   self._variance)
 
 
@@ -139,7 +153,8 @@ def still_foreground(current: np.ndarray, valid: np.ndarray, difference: np.ndar
     if not background.fits(blurred.shape):
         background.start(blurred)
         return None
-    silhouettes = background.foreground(blurred, threshold / np.sqrt(2), config.background_k)
+    silhouettes = background.foreground(blurred, threshold / np.sqrt(2), config.background_k,
+                                        valid)
     silhouettes = np.where(valid > 0, silhouettes, 0).astype(np.uint8)
     mask = confirmed(clean_mask(silhouettes, config), difference)
     background.learn(blurred, mask == 0, silhouettes == 0)
