@@ -70,7 +70,7 @@
     outlier_margin: 8  # px a candidate box grows when counting its outlier vectors [0 .. 200]
     parallax_angle: 40.0  # moving camera: an outlier whose residual points away from the focus of expansion (above the horizon: or towards it) within this angle is static parallax, no support, deg (0 = off; receding vectors use the same cone) [0.0 .. 90.0]
     still_motion: 0.5  # a vector shorter than this keeps still, and the camera is still for the background model only while the median vector of enough of the scene is shorter (still_cell_share), px [0.0 .. 20.0]
-    still_cell_share: 0.25  # still camera: least share of the grid cells (evidence_rows x evidence_cols) holding vectors whose median vector is shorter than still_motion, for the camera to be still [0.0 .. 1.0]
+    still_cell_share: 0.1  # still camera: least share of the grid cells (evidence_rows x evidence_cols) holding vectors whose median vector is shorter than still_motion, for the camera to be still [0.0 .. 1.0]
     still_hold_s: 0.5  # still camera: longest it stays still while the ego-motion class says it moves but the scene keeps still (still_cell_share), as when a vehicle misleads the class, s [0.0 .. 10.0]
     moving_sigmas: 4.0  # moving camera: a vector departs from the static scene when its motion across the line through the focus of expansion, or towards the focus, exceeds this many of the camera model's noise levels [1.0 .. 100.0]
     strong_evidence: 3.0  # moving camera: how many times the supporting vectors a thin or elongated box, or one centred above the horizon, needs (poles, rails, lane marks, the sky) [1.0 .. 100.0]

@@ -43,7 +43,7 @@ class DetectionConfig:
                                        'is still for the background model only while the '
                                        'median vector of enough of the scene is shorter '
                                        '(still_cell_share), px', 0.0, 20.0)
-    still_cell_share: float = setting(0.25, 'still camera: least share of the grid cells '
+    still_cell_share: float = setting(0.1, 'still camera: least share of the grid cells '
                                             '(evidence_rows x evidence_cols) holding vectors '
                                             'whose median vector is shorter than still_motion, '
                                             'for the camera to be still', 0.0, 1.0)
