@@ -44,9 +44,9 @@ class DetectionConfig:
                                        'median vector of enough of the scene is shorter '
                                        '(still_cell_share), px', 0.0, 20.0)
     still_cell_share: float = setting(0.1, 'still camera: least share of the grid cells '
-                                            '(evidence_rows x evidence_cols) holding vectors '
-                                            'whose median vector is shorter than still_motion, '
-                                            'for the camera to be still', 0.0, 1.0)
+                                           '(evidence_rows x evidence_cols) holding vectors '
+                                           'whose median vector is shorter than still_motion, '
+                                           'for the camera to be still', 0.0, 1.0)
     still_hold_s: float = setting(0.5, 'still camera: longest it stays still while the '
                                        'ego-motion class says it moves but the scene keeps '
                                        'still (still_cell_share), as when a vehicle misleads '
