@@ -331,6 +331,9 @@ def labelled_clip(name: str, path: Path, config=None) -> dict:
         counts['reported'] += len(boxes)
         counts['true'] += sum(matched)
         counts['false_frames'] += not all(matched)
+        # a false box whose centre is on no labelled vehicle (not a part of one, too small)
+        counts['nowhere_frames'] += any(not any(_inside(_centre(b), t) for t in truth)
+                                        for b in boxes)
         for t in truth:
             hit = any(same_vehicle(b, t) for b in boxes)
             if t[4]:
@@ -349,7 +352,8 @@ def labelled_clip(name: str, path: Path, config=None) -> dict:
 def labelled_table(root: Path, config=None):
     lines = ['| clip | pairs | labelled frames | precision | recall, near (~20 m) | '
              'overtaking / alongside cars: tracked / with an event | '
-             'never-region boxes / frame | labelled frames with a false box | '
+             'never-region boxes / frame | labelled frames with a false box '
+             '(one centred on no vehicle) | '
              'warnings / min (new tracks, by first event) |',
              '|---|---|---|---|---|---|---|---|---|']
     for name, relative in LABELLED_CLIPS:
@@ -366,7 +370,8 @@ def labelled_table(root: Path, config=None):
             f'{_pct(c["true"] / c["reported"]) if c["reported"] else "-"} | '
             f'{_pct(c["near_hit"] / c["near"]) if c["near"] else "-"} | {alongside} | '
             f'{c["never"] / max(run["pairs"], 1):.3f} | '
-            f'{_pct(c["false_frames"] / max(c["frames"], 1))} | '
+            f'{_pct(c["false_frames"] / max(c["frames"], 1))} '
+            f'({_pct(c["nowhere_frames"] / max(c["frames"], 1))}) | '
             f'{per_minute:.1f} ({events or "none"}) |')
     return '\n'.join(lines)
 
