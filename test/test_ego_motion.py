@@ -133,6 +133,27 @@ def test_more_frozen_pairs_than_max_held_pairs_become_stationary(yaw_deg):
         assert result.motion == 'stationary' and not result.repeated_frame
 
 
+def same_fields(a, b) -> bool:
+    """
+    Return whether two dataclasses hold the same values, arrays compared by value.
+
+    Python 3.13's generated ``__eq__`` compares field by field, where an array's ``==`` is an
+    array (and nan is not nan), so it cannot compare these results.
+    """
+    for field in dataclasses.fields(a):
+        x, y = getattr(a, field.name), getattr(b, field.name)
+        if x is y:
+            continue
+        if dataclasses.is_dataclass(x):
+            same = dataclasses.is_dataclass(y) and same_fields(x, y)
+        else:
+            same = np.array_equal(np.asarray(x), np.asarray(y), equal_nan=np.issubdtype(
+                np.asarray(x).dtype, np.floating))
+        if not same:
+            return False
+    return True
+
+
 def test_held_returns_the_last_result_marked_repeated():
     """held() is None before any pair, then the last result marked repeated, never abrupt."""
     classifier = EgoMotionClassifier(intrinsics=INTRINSICS)
@@ -140,7 +161,9 @@ def test_held_returns_the_last_result_marked_repeated():
     fields = [field for field, _ in route(driving(4), 0.2)]
     last = stamped(classifier, fields)[-1]
     held = classifier.held()
-    assert held == dataclasses.replace(last, repeated_frame=True, abrupt=False, abrupt_reason='')
+    assert same_fields(held, dataclasses.replace(last, repeated_frame=True, abrupt=False,
+                                                 abrupt_reason=''))
+    assert not same_fields(held, last)  # it is marked repeated
     assert held.motion == 'approaching' and held.repeated_frame
     classifier.reset()
     assert classifier.held() is None
