@@ -849,7 +849,7 @@ def test_a_node_that_fails_shows_its_traceback_however_long_its_cleanup(ros_env)
         '    def destroy_node(self):',
         f'        time.sleep({STOP_GRACE_S + 1.0})',  # the tested behaviour: a long cleanup
         '        super().destroy_node()',
-        'def spin(node):',
+        'def spin(node, executor):',
         '    raise RuntimeError("a bug in spin")',
         'lifecycle.spin = spin',
         'sys.exit(lifecycle.run_node(Failing))'])

@@ -47,6 +47,14 @@ def run_node(node_class, args=None) -> int:
         rclpy.init(args=args)
     except RuntimeError as error:  # rcl's: an unreadable params file, a malformed -p
         return cannot_start(error)
+    try:
+        # made before the node: on a context a stop has already shut down, its guard condition
+        # fails half-way, and rclpy prints the half-made executor's traceback when it goes
+        executor = SingleThreadedExecutor()
+    except RuntimeError:
+        if rclpy.ok():
+            raise
+        return 0  # stopped before anything started
     node = None
     stopping = False  # asked to stop (not failing): only then may the cleanup be cut short
     try:
@@ -54,7 +62,7 @@ def run_node(node_class, args=None) -> int:
             node = node_class()
         except (ValueError, ParameterException) as error:
             return cannot_start(error)
-        spin(node)
+        spin(node, executor)
         stopping = True
     except (KeyboardInterrupt, ExternalShutdownException):
         stopping = True
@@ -105,15 +113,14 @@ def _stop_watchdog(name, counts):
     return watchdog
 
 
-def spin(node):
+def spin(node, executor):
     """
-    Spin until shutdown.
+    Spin node on executor until shutdown, then shut the executor down.
 
     MessageGuard keeps the nodes' own callbacks alive; an exception from any other (rclpy's /clock
     subscription raises on a negative time) is logged and counted in ``counts.callback_errors``,
     not fatal.
     """
-    executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
         while rclpy.ok():
