@@ -8,9 +8,9 @@ import cv2
 import numpy as np
 
 from .alignment import Alignment, OK
-from .cells import cell_index, cell_medians
+from .cells import cell_lengths
 from .detection_config import DetectionConfig
-from .difference import blur, clean_mask, masked_median
+from .difference import blur, clean_mask, median_departure
 from .motion_field import MotionField
 
 
@@ -48,10 +48,7 @@ def scene_keeps_still(field: MotionField, usable: np.ndarray, grid: tuple, still
     """
     if not usable.any():
         return False
-    rows, cols = grid
-    midpoints = 0.5 * (field.prev_points[usable] + field.cur_points[usable])
-    lengths = cell_medians(field.magnitude[usable],
-                           cell_index(midpoints, field.image_size, rows, cols), rows * cols)
+    lengths = cell_lengths(field.select(usable), *grid)
     occupied = ~np.isnan(lengths)
     return bool(np.sum(lengths[occupied] < still_motion) >= share * occupied.sum())
 
@@ -105,10 +102,9 @@ class BackgroundModel:
         first, as frame differencing does: a change of exposure moves every pixel alike and
         is no object. ``learn`` then learns the variance net of it.
         """
-        departure = blurred - self._mean
-        median = masked_median(np.clip(np.rint(departure) + 255, 0, 510).astype(np.uint16),
-                               (valid > 0).view(np.uint8), 511)
-        self._exposure = np.float32(median - 255 if median is not None else 0.0)
+        departure = blurred - self._mean  # within [-255, 255]: both are blurred 8-bit levels
+        self._exposure = np.float32(median_departure(np.rint(departure).astype(np.int16),
+                                                     (valid > 0).view(np.uint8)))
         limit = np.maximum(k * np.sqrt(self._variance), floor)
         return np.where(np.abs(departure - self._exposure) > limit, 255, 0).astype(np.uint8)
 

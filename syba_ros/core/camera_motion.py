@@ -10,7 +10,7 @@ from typing import Optional
 
 import numpy as np
 
-from .cells import cell_index, cell_medians
+from .cells import cell_index, cell_lengths
 from .config import check, setting
 from .motion_field import LINK_DISTANCE, MotionField, nearest_within
 
@@ -405,7 +405,7 @@ class _Problem:
 def _no_motion(field, intrinsics, calibrated, config, overlay_cells):
     n = len(field)
     zeros = np.zeros(n)
-    lengths = _cell_lengths(field, config)
+    lengths = cell_lengths(field, config.evidence_rows, config.evidence_cols)
     occupied = ~np.isnan(lengths)
     still = occupied & (np.nan_to_num(lengths) <= config.inlier_sigmas * config.min_noise_px)
     return CameraMotion(TOO_FEW_VECTORS, field.image_size, intrinsics, calibrated, np.zeros(3),
@@ -515,7 +515,7 @@ def _summary(field, problem, intrinsics, calibrated, rotation, foe, sigma, overl
     measured = (inliers & (distance >= problem.radial_min)
                 & (np.abs(radial) >= EXPANSION_SIGMAS * sigma))
     point_expansion = np.where(measured, radial / distance, np.nan)
-    lengths = _cell_lengths(field, config, problem.cell)
+    lengths = cell_lengths(field, config.evidence_rows, config.evidence_cols, problem.cell)
     occupied = ~np.isnan(lengths)
     return CameraMotion(
         OK, field.image_size, intrinsics, calibrated, rotation,
@@ -528,20 +528,6 @@ def _summary(field, problem, intrinsics, calibrated, rotation, foe, sigma, overl
         occupied & (np.nan_to_num(lengths) <= config.inlier_sigmas * noise_px), overlay_cells,
         tuple(intrinsics.pixels(foe)),
         _misplaced_share(problem, errors * problem.scale, rotation, noise_px))
-
-
-def _cell_lengths(field: MotionField, config: CameraMotionConfig, cells=None) -> np.ndarray:
-    """
-    (cells,) the median vector length per grid cell, px (nan for an empty cell).
-
-    ``cells``: each vector's cell when known already.
-    """
-    if cells is None:
-        midpoints = 0.5 * (field.prev_points + field.cur_points)
-        cells = cell_index(midpoints, field.image_size, config.evidence_rows,
-                           config.evidence_cols)
-    return cell_medians(np.hypot(*field.displacement.T), cells,
-                        config.evidence_rows * config.evidence_cols)
 
 
 def _rotation_contradicted(problem, rotation, lengths, noise_px) -> bool:

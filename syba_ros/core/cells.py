@@ -34,3 +34,16 @@ def cell_medians(values, cells, n_cells: int, min_count: int = 1) -> np.ndarray:
     enough = count >= min_count
     medians[unique[enough]] = median[enough]
     return medians
+
+
+def cell_lengths(field, rows: int, cols: int, cells=None) -> np.ndarray:
+    """
+    Return (rows * cols,) the median vector length of a MotionField per grid cell, px.
+
+    nan for an empty cell; a vector counts in the cell of its midpoint (``cells``: each
+    vector's cell when known already).
+    """
+    if cells is None:
+        midpoints = 0.5 * (field.prev_points + field.cur_points)
+        cells = cell_index(midpoints, field.image_size, rows, cols)
+    return cell_medians(field.magnitude, cells, rows * cols)

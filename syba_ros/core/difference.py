@@ -26,7 +26,7 @@ def clean_mask(mask: np.ndarray, config: DetectionConfig) -> np.ndarray:
     return mask
 
 
-def masked_median(values: np.ndarray, where: np.ndarray, bins: int) -> Optional[float]:
+def _masked_median(values: np.ndarray, where: np.ndarray, bins: int) -> Optional[float]:
     """
     Return the median of integer values in [0, bins) where ``where`` (uint8) is set, or None.
 
@@ -42,6 +42,16 @@ def masked_median(values: np.ndarray, where: np.ndarray, bins: int) -> Optional[
     return 0.5 * (int(low) + int(high))
 
 
+def median_departure(signed: np.ndarray, where: np.ndarray) -> int:
+    """
+    Return the median of integer departures in [-255, 255] where ``where`` (uint8) is set.
+
+    0 where nothing is set. What a change of exposure adds to every pixel of a frame alike.
+    """
+    median = _masked_median((signed + 255).astype(np.uint16), where, 511)
+    return int(median - 255) if median is not None else 0
+
+
 def difference_mask(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
                     config: DetectionConfig):
     """
@@ -54,12 +64,11 @@ def difference_mask(current: np.ndarray, warped_previous: np.ndarray, valid: np.
     signed = cv2.subtract(blur(current, config.blur_size), blur(warped_previous, config.blur_size),
                           dtype=cv2.CV_16S)
     source = (valid > 0).astype(np.uint8)
-    median = masked_median((signed + 255).astype(np.uint16), source, 511)
-    offset = int(median - 255) if median is not None else 0
+    offset = median_departure(signed, source)
     difference = np.abs(signed - offset).astype(np.uint16)
     threshold = float(config.threshold)
     if config.adaptive:
-        median = masked_median(difference, source, 511)
+        median = _masked_median(difference, source, 511)
         sigma = 1.4826 * median if median is not None else 0.0
         threshold = max(float(config.adaptive_floor), config.adaptive_k * sigma)
     mask = (difference > threshold).view(np.uint8) * source * np.uint8(255)
