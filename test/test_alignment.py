@@ -3,7 +3,8 @@ import cv2
 import numpy as np
 import pytest
 from syba_ros.core.alignment import (AlignmentConfig, DEGENERATE, estimate_alignment, OK,
-                                     residuals, TOO_FEW_VECTORS, warp_previous)
+                                     residuals, source_mask, TOO_FEW_VECTORS,
+                                     warp_previous)
 from syba_ros.core.field_estimator import MotionFieldEstimator
 from syba_ros.core.motion_field import MotionField
 from syba_ros.sim.scene import Scene
@@ -89,6 +90,49 @@ def test_border_without_source_is_masked():
     assert not valid[:, :12].any() and not valid[-8:, :].any()
     assert valid[20:200, 20:300].all()
     np.testing.assert_array_equal(warped[50:100, 50:100], image[56:106, 40:90])
+
+
+def test_warp_below_a_first_row_is_the_whole_warp_there():
+    """Rows from first_row down are the whole frame's warp; the rows above have no source."""
+    image = textured()
+    homography = np.array([[1.02, 0.01, -4.0], [0.005, 1.01, 3.0], [1e-5, 2e-5, 1]])
+    whole, whole_valid = warp_previous(image, homography, margin=2)
+    warped, valid = warp_previous(image, homography, margin=2, first_row=100)
+    assert not valid[:102].any() and not warped[:100].any()
+    np.testing.assert_array_equal(valid[102:], whole_valid[102:])
+    # linear interpolation's fixed-point weights may round a level apart
+    assert np.abs(warped[100:].astype(int) - whole[100:]).max() <= 1
+
+
+def warped_ones(shape, homography):
+    return cv2.warpPerspective(np.full(shape, 255, np.uint8), homography, shape[::-1],
+                               flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT,
+                               borderValue=0)
+
+
+@pytest.mark.parametrize('seed', range(6))
+def test_source_mask_is_the_warped_frame_to_a_pixel_along_its_edges(seed):
+    """The filled quadrilateral and a warped frame of 255s differ only in a few edge pixels."""
+    shape = (540, 960)
+    rng = np.random.default_rng(seed)
+    spread = np.array([[0.03, 0.01, 20], [0.01, 0.03, 15], [2e-5, 3e-5, 0]])
+    homography = np.eye(3) + rng.normal(size=(3, 3)) * spread
+    expected, found = warped_ones(shape, homography), source_mask(shape, homography)
+    # the edges of the warped frame, and the image's own: a pixel on either may differ
+    edge = cv2.morphologyEx(expected, cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8),
+                            borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    differing = expected != found
+    assert (expected == 0).sum() > 1000  # the warp does leave pixels without a source
+    assert not (differing & (edge == 0)).any()
+    assert differing.sum() < 0.05 * (edge > 0).sum()
+
+
+def test_source_mask_of_a_frame_sent_beyond_the_horizon_is_warped():
+    """A corner mapped behind the camera leaves no quadrilateral: the frame of 255s is warped."""
+    shape = (240, 320)
+    homography = np.array([[1.0, 0, 0], [0, 1.0, 0], [0, -0.006, 1.0]])  # rows > 166 flip over
+    np.testing.assert_array_equal(source_mask(shape, homography),
+                                  warped_ones(shape, homography))
 
 
 def test_config_rejects_out_of_range():

@@ -117,6 +117,46 @@ def test_fragments_group_into_one_tight_box():
     assert row == [10, 10, 28, 10, 200]
 
 
+def test_difference_below_the_first_row_with_a_source_is_that_of_whole_frames():
+    """Rows above the first with a source are skipped, and the mask is the same as without."""
+    rng = np.random.default_rng(5)
+    previous = cv2.GaussianBlur(rng.integers(0, 255, (240, 320)).astype(np.uint8), (0, 0), 2)
+    current = np.roll(previous, 2, axis=1)
+    current[150:170, 40:90] = 250  # a change below the sky
+    previous[:100] = rng.integers(0, 255, (100, 320))  # the sky changes too
+    # and a change up to the first row with a source, which the blur carries into that row
+    current[120:140, 200:260], previous[120:140, 200:260] = 255, 0
+    valid = np.full(current.shape, 255, np.uint8)
+    valid[:140] = 0
+    config = DetectionConfig(blur_size=9, open_size=1)  # a band, however thin, stays
+    mask, _ = difference_mask(current, previous, valid, config)
+    assert mask[150:170, 40:90].all() and not mask[:140].any() and mask[140, 200:260].all()
+    # Whole frames are differenced when the top row has a source too: two pixels that depart
+    # as far up as down, so that the median departure stays.
+    current[:20, :20], previous[:20, :20] = 255, 0
+    current[:20, -20:], previous[:20, -20:] = 0, 255
+    valid[10, 10] = valid[10, -10] = 255
+    whole, _ = difference_mask(current, previous, valid, config)
+    np.testing.assert_array_equal(mask[100:], whole[100:])
+
+
+def test_components_are_listed_top_to_bottom_in_image_rows():
+    """
+    Boxes are in image rows (below an empty sky too) and listed top to bottom, then left.
+
+    OpenCV labels 2x2 blocks of rows at a time: it may meet the left object, one row lower,
+    first.
+    """
+    mask = np.zeros((300, 200), np.uint8)
+    mask[250:270, 150:180] = 255
+    mask[200:230, 100:120] = 255
+    mask[201:215, 10:30] = 255
+    rows = components(mask, 50, group_size=2).tolist()
+    assert rows == [[100, 200, 20, 30, 600], [10, 201, 20, 14, 280], [150, 250, 30, 20, 600]]
+    assert components(mask, 50, group_size=1).tolist() == rows
+    assert components(mask, 50, group_size=5).tolist() == rows
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize('moving_camera', [True, False])
 def test_empty_synthetic_road_gives_no_detections(moving_camera):

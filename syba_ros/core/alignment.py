@@ -16,6 +16,7 @@ from .motion_field import MotionField
 OK, TOO_FEW_VECTORS, DEGENERATE = 'ok', 'too_few_vectors', 'degenerate'
 
 
+SUBPIXEL_BITS = 4  # fixed-point fraction of the polygon a source mask is filled from
 RANSAC_CONFIDENCE = 0.995  # findHomography's own default, fixed: ransac_iterations caps the work
 
 
@@ -193,19 +194,48 @@ def background_motion(homography: np.ndarray, shape) -> np.ndarray:
     return np.where(np.isfinite(motion), motion, np.float32(np.inf))
 
 
-def warp_previous(previous: np.ndarray, homography: np.ndarray, margin: int = 2):
+def source_mask(shape, homography: np.ndarray) -> np.ndarray:
+    """
+    Return a uint8 mask (255 = has a source) of where a warp of a frame of ``shape`` lands.
+
+    The image of the quadrilateral through the frame's outermost pixel centres, filled: as
+    warping a frame of 255s would give it (to a pixel along the edges), a tenth of the cost.
+    A homography that sends part of the frame beyond the horizon has no such quadrilateral;
+    that frame of 255s is warped then.
+    """
+    height, width = shape
+    corners = np.array([[0, 0, 1], [width - 1, 0, 1], [width - 1, height - 1, 1],
+                        [0, height - 1, 1]], np.float64) @ np.asarray(homography).T
+    if (corners[:, 2] <= 1e-9).any():
+        return cv2.warpPerspective(np.full(shape, 255, np.uint8), homography, (width, height),
+                                   flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT,
+                                   borderValue=0)
+    mask = np.zeros(shape, np.uint8)
+    fixed = np.round(corners[:, :2] / corners[:, 2:] * (1 << SUBPIXEL_BITS))
+    cv2.fillConvexPoly(mask, np.clip(fixed, -2 ** 30, 2 ** 30).astype(np.int32), 255,
+                       cv2.LINE_8, SUBPIXEL_BITS)
+    return mask
+
+
+def warp_previous(previous: np.ndarray, homography: np.ndarray, margin: int = 2,
+                  first_row: int = 0):
     """
     Return the previous frame seen from the current viewpoint, and a uint8 mask (255 = has source).
 
     Pixels the warp fills from outside the previous frame have no source; the mask excludes
-    them (eroded by ``margin`` so interpolated border pixels go too).
+    them (eroded by ``margin`` so interpolated border pixels go too). Only the rows from
+    ``first_row`` down are warped (the rest: 0, no source), when no more is wanted.
     """
     height, width = previous.shape[:2]
-    warped = cv2.warpPerspective(previous, homography, (width, height), flags=cv2.INTER_LINEAR,
-                                 borderMode=cv2.BORDER_REPLICATE)
-    valid = cv2.warpPerspective(np.full((height, width), 255, np.uint8), homography,
-                                (width, height), flags=cv2.INTER_NEAREST,
-                                borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    first_row = int(np.clip(first_row, 0, height))
+    below = np.array([[1, 0, 0], [0, 1, -first_row], [0, 0, 1]], np.float64) @ homography
+    warped = np.zeros_like(previous)
+    valid = np.zeros((height, width), np.uint8)
+    if first_row < height:
+        size = (width, height - first_row)
+        warped[first_row:] = cv2.warpPerspective(previous, below, size, flags=cv2.INTER_LINEAR,
+                                                 borderMode=cv2.BORDER_REPLICATE)
+        valid[first_row:] = source_mask((height, width), homography)[first_row:]
     if margin:
         valid = cv2.erode(valid, np.ones((2 * margin + 1, 2 * margin + 1), np.uint8),
                           borderType=cv2.BORDER_CONSTANT, borderValue=0)

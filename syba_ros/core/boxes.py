@@ -29,11 +29,16 @@ def components(mask: np.ndarray, min_area: int, group_size: int = 1) -> np.ndarr
     Return (K, 5) int rows x, y, width, height, area of the objects with area >= min_area.
 
     Fragments closer than group_size px (a dilation) form one object; its box is tight around
-    its changed pixels, so grouping does not inflate it.
+    its changed pixels, so grouping does not inflate it. Only the rows from the first changed
+    one (less the grouping's reach) are labelled: a moving camera's mask is empty above the
+    horizon. The objects are listed top to bottom, then left to right.
     """
-    grouped = mask if group_size <= 1 else cv2.dilate(mask, np.ones((group_size,) * 2, np.uint8))
+    top = max(int(np.argmax(mask.max(axis=1) > 0)) - group_size, 0)
+    changed = mask[top:]
+    grouped = (changed if group_size <= 1
+               else cv2.dilate(changed, np.ones((group_size,) * 2, np.uint8)))
     count, labels = cv2.connectedComponents(grouped, connectivity=8)
-    ys, xs = np.nonzero(mask)
+    ys, xs = np.nonzero(changed)
     label = labels[ys, xs]
     area = np.bincount(label, minlength=count)
     x0, y0 = np.full(count, mask.shape[1]), np.full(count, mask.shape[0])
@@ -42,7 +47,10 @@ def components(mask: np.ndarray, min_area: int, group_size: int = 1) -> np.ndarr
     np.minimum.at(y0, label, ys)
     np.maximum.at(x1, label, xs)
     np.maximum.at(y1, label, ys)
-    rows = merge_overlapping(np.stack([x0, y0, x1 - x0 + 1, y1 - y0 + 1, area], axis=1)[1:])
+    rows = np.stack([x0, y0 + top, x1 - x0 + 1, y1 - y0 + 1, area], axis=1)[1:]
+    # the labels' order depends on the labelling's algorithm, its threads and the first row;
+    # the merging's on the order
+    rows = merge_overlapping(rows[np.lexsort((rows[:, 0], rows[:, 1]))])
     return rows[rows[:, 4] >= min_area]
 
 

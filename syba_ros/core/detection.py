@@ -21,6 +21,11 @@ from .motion_cues import (expansion_support, moving_evidence, receding_boxes, re
 from .motion_field import MotionField
 
 
+def horizon_row(focus, height: int) -> int:
+    """Return the first row a moving camera's difference is taken on: the focus of expansion's."""
+    return int(np.clip(np.floor(focus[1]), 0, height))
+
+
 @dataclass(frozen=True)
 class Detections:
     boxes: list  # boxes.Box
@@ -60,7 +65,7 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
     config = (config or DetectionConfig()).validate()
     model = camera is not None and camera.ok and focus is not None and not still
     if model:
-        horizon = int(np.clip(np.floor(focus[1]), 0, valid.shape[0]))
+        horizon = horizon_row(focus, valid.shape[0])
         valid = valid.copy()
         valid[:horizon] = 0  # above the horizon the road's plane models nothing
     mask, threshold = difference_mask(current, warped_previous, valid, config)

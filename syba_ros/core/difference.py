@@ -59,8 +59,13 @@ def difference_mask(current: np.ndarray, warped_previous: np.ndarray, valid: np.
 
     The frames' median difference over the pixels with a source is taken out first: a change
     of exposure (a shadow over the road, a bridge overhead) shifts every pixel alike and is
-    no object.
+    no object. Rows above the first with a source (a moving camera's sky) are not looked at,
+    beyond what the blur and the morphology reach: the mask is the same as from whole frames.
     """
+    has_source = valid.max(axis=1) > 0
+    reach = config.blur_size // 2 + config.open_size + config.close_size
+    top = max(int(np.argmax(has_source)) - reach, 0)  # 0 if nothing has a source
+    current, warped_previous, valid = current[top:], warped_previous[top:], valid[top:]
     signed = cv2.subtract(blur(current, config.blur_size), blur(warped_previous, config.blur_size),
                           dtype=cv2.CV_16S)
     source = (valid > 0).astype(np.uint8)
@@ -71,5 +76,7 @@ def difference_mask(current: np.ndarray, warped_previous: np.ndarray, valid: np.
         median = _masked_median(difference, source, 511)
         sigma = 1.4826 * median if median is not None else 0.0
         threshold = max(float(config.adaptive_floor), config.adaptive_k * sigma)
-    mask = (difference > threshold).view(np.uint8) * source * np.uint8(255)
-    return clean_mask(mask, config), threshold
+    mask = np.zeros((top + len(source), source.shape[1]), np.uint8)
+    mask[top:] = clean_mask((difference > threshold).view(np.uint8) * source * np.uint8(255),
+                            config)
+    return mask, threshold

@@ -16,7 +16,7 @@ from .alignment import (Alignment, AlignmentConfig, background_motion, estimate_
 from .background import (BackgroundModel, camera_is_still, scene_keeps_still,
                          still_alignment)
 from .config import check, part_of, setting
-from .detection import detect, Detections
+from .detection import detect, Detections, horizon_row
 from .detection_config import DetectionConfig
 from .ego_motion import EgoMotionClassifier, EgoMotionConfig
 from .events import EventClassifier, EventConfig, lateral_offset, time_to_contact
@@ -131,7 +131,7 @@ class SurroundMonitor:
                                             self.config.background_warmup)
                             if self.config.background_frames else None)
 
-    def _reference(self, gray, still: bool):
+    def _reference(self, gray, still: bool, first_row: int = 0):
         """
         Return the earlier frames warped onto the current one, and where they have a source.
 
@@ -151,10 +151,10 @@ class SurroundMonitor:
         if still:
             return warp_previous(*chained[min(self.config.difference_span, len(chained)) - 1],
                                  margin)
-        warped, valid = warp_previous(*chained[0], margin)
+        warped, valid = warp_previous(*chained[0], margin, first_row)
         below = np.arange(gray.shape[0])[:, None] >= self.config.horizon * gray.shape[0]
         for frame, homography in chained[1:self.config.moving_span]:
-            further, has_source = warp_previous(frame, homography, margin)
+            further, has_source = warp_previous(frame, homography, margin, first_row)
             use = below & (has_source > 0) & (
                 background_motion(homography, gray.shape) <= self.config.span_motion)
             warped[use], valid[use] = further[use], has_source[use]
@@ -178,7 +178,11 @@ class SurroundMonitor:
     def _detect(self, prev_gray, gray, field: MotionField, alignment: Alignment, camera,
                 still: bool, focus, baseline: int, stamp_ns: int) -> Detections:
         self._past.append((prev_gray, alignment.homography))
-        warped, valid = self._reference(gray, still)
+        first_row = 0
+        if camera is not None and not still:  # the difference is taken below the horizon only
+            first_row = (horizon_row(focus, gray.shape[0]) - self.detection_config.blur_size // 2
+                         - self.alignment_config.valid_margin)
+        warped, valid = self._reference(gray, still, first_row)
         residual = self._chains.update(field, alignment.homography)
         if not still and self._background is not None:
             self._background.reset()  # the model holds only while the camera stands still
