@@ -104,8 +104,9 @@ def run(args) -> int:
                 pair = frame.index - 1  # the pair ending at this frame
                 period_s = ((frame.stamp_ns - start.stamp_ns) * 1e-9
                             if frame.stamp_ns > start.stamp_ns else None)
-                classifier.intrinsics = (intrinsics if calibrated_size == field.image_size
-                                         else None)
+                classifier.intrinsics = (intrinsics.for_frames(calibrated_size,
+                                                               field.image_size)
+                                         if intrinsics is not None else None)
                 result = classifier.update(field, frame.stamp_ns, start.stamp_ns)
                 depth = estimate_depth(field, depth_config, period_s, result.camera)
                 rows.writerow(csv_row(pair, frame.stamp_ns, result, depth, period_s))

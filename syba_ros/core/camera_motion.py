@@ -12,6 +12,7 @@ import numpy as np
 
 from .cells import cell_index, cell_lengths
 from .config import check, setting
+from .images import shrink_factors
 from .motion_field import LINK_DISTANCE, MotionField, nearest_within
 
 OK, TOO_FEW_VECTORS = 'ok', 'too_few_vectors'
@@ -57,6 +58,24 @@ class Intrinsics:
         width, height = image_size
         focal = 0.5 * width / math.tan(math.radians(0.5 * hfov_deg))
         return cls(focal, focal, 0.5 * (width - 1), 0.5 * (height - 1))
+
+    def for_frames(self, calibrated_size, image_size) -> Optional['Intrinsics']:
+        """
+        Return these intrinsics (of frames of ``calibrated_size``) for frames of ``image_size``.
+
+        The same for the same size, scaled for those frames shrunk (``images.shrink_factors``:
+        a field of the estimator's ``max_width``), None for any other size.
+        """
+        width, height = calibrated_size
+        factors = shrink_factors((height, width), image_size)
+        if factors is None:
+            return None
+        sx, sy = factors
+        if (sx, sy) == (1.0, 1.0):
+            return self
+        # pixel centres as OpenCV's resize places them
+        return Intrinsics(self.fx * sx, self.fy * sy, (self.cx + 0.5) * sx - 0.5,
+                          (self.cy + 0.5) * sy - 0.5)
 
     def normalised(self, points: np.ndarray) -> np.ndarray:
         points = np.asarray(points, np.float64)

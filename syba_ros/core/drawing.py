@@ -9,6 +9,7 @@ import math
 import cv2
 import numpy as np
 
+from .images import shrink, shrink_factors
 from .motion_field import MotionField
 
 GREEN, RED, YELLOW = (0, 255, 0), (0, 0, 255), (0, 255, 255)
@@ -28,14 +29,26 @@ def as_bgr(image: np.ndarray) -> np.ndarray:
     return image.copy()
 
 
+def fitted(image: np.ndarray, size) -> np.ndarray:
+    """
+    Return the frame at the size (width, height) of what is drawn on it.
+
+    A field or depth map made on the frame shrunk (the estimator's ``max_width``) is drawn on
+    the frame shrunk alike; any other size is drawn on the frame as it is.
+    """
+    if tuple(size) != (0, 0) and shrink_factors(image.shape, size) is not None:
+        return shrink(image, size)
+    return image
+
+
 def draw_motion_field(image: np.ndarray, motion: MotionField, marker_size: int = 6) -> np.ndarray:
     """
     Return the current frame with the field drawn on it, as the paper shows it.
 
     Previous points as green crosses, current ones as red circles, yellow lines between: the
-    paper's Figures 5, 8 and 9.
+    paper's Figures 5, 8 and 9. A field of the frame shrunk is drawn on it shrunk.
     """
-    canvas = as_bgr(image)
+    canvas = as_bgr(fitted(image, motion.image_size))
     prev = np.rint(motion.prev_points).astype(np.int32)
     cur = np.rint(motion.cur_points).astype(np.int32)
     if len(prev):
@@ -68,7 +81,7 @@ def colorize_depth(classes: np.ndarray, n_classes: int) -> np.ndarray:
 
 def overlay_depth(image: np.ndarray, result, alpha: float = 0.5) -> np.ndarray:
     """Return the frame with a DepthResult's classes blended over it (alpha: colours' weight)."""
-    canvas = as_bgr(image)
+    canvas = as_bgr(fitted(image, result.classes.shape[::-1]))
     if canvas.shape[:2] != result.classes.shape:
         raise ValueError(f'image is {canvas.shape[1]}x{canvas.shape[0]}, depth map is '
                          f'{result.classes.shape[1]}x{result.classes.shape[0]}')

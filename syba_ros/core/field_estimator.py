@@ -16,7 +16,7 @@ import numpy as np
 from .basis import default_bank, validate_bank
 from .config import check, setting
 from .descriptor import describe, DescribedKeypoints, region_fits, REGION_HALF
-from .images import Gray8, to_gray
+from .images import Gray8, shrink, shrunk_size, to_gray
 from .keypoints import detect, KeypointConfig
 from .matcher import match_codes, MatchConfig, thermometer_codes
 from .motion_field import MotionField
@@ -31,6 +31,11 @@ class FieldConfig(KeypointConfig, MatchConfig):
     every 5th or 6th frame of a 25 or 24 fps source) gives no field: pairing it would show a
     camera that stopped for one frame. It is detected from the frames alone, against the
     stream's own typical difference (``RepeatDetector``), before any keypoint is described.
+
+    Frames wider than ``max_width`` are shrunk to it (area averaging, aspect kept) before any
+    keypoint is detected, and the field is in the shrunk frame's pixels (its ``image_size``
+    says which): every threshold in pixels, here and downstream, was chosen on frames at
+    most 1241 px wide, and a 1920x1080 frame costs 2.25 times a 1280x720 one.
 
     Slow motion (``keyframe_frames`` > 1, off by default): while a field's motion is too short
     to resolve against the matcher's precision (``keyframe_motion_px``), the next frame is
@@ -47,6 +52,9 @@ class FieldConfig(KeypointConfig, MatchConfig):
     within the search radius; LK only fixes the last pixel and vetoes the doubtful.
     """
 
+    max_width: int = setting(1280, 'frames wider than this are shrunk to it before matching; '
+                                   "the field is in the shrunk frame's px (0 = never)", 0,
+                             100000)
     refine: bool = setting(True, 'polish matched points to sub-pixel with a Lucas-Kanade track')
     refine_max_shift: float = setting(1.0, 'drop a match the polish moves further than this, px',
                                       0.1, 10.0)
@@ -154,8 +162,13 @@ class MotionFieldEstimator:
         self.kept = False
         self.baseline = self._since = 0  # frames pushed since the reference
 
-    def describe_frame(self, image: np.ndarray) -> FrameFeatures:
+    def _gray(self, image: np.ndarray) -> np.ndarray:
+        """Return the frame's gray, shrunk to ``max_width``."""
         gray = to_gray(image)
+        return shrink(gray, shrunk_size(gray.shape[1], gray.shape[0], self.config.max_width))
+
+    def describe_frame(self, image: np.ndarray) -> FrameFeatures:
+        gray = self._gray(image)
         return self._describe(image, gray, self._gray8(gray))
 
     def _describe(self, image, gray, gray8) -> FrameFeatures:
@@ -224,7 +237,7 @@ class MotionFieldEstimator:
         A frame that raises is not kept: the next one pairs with the frame before it.
         """
         start = time.perf_counter()
-        gray = to_gray(image)
+        gray = self._gray(image)
         gray8 = self._gray8(gray)
         self._repeats.ratio = self.config.repeated_ratio
         self.repeated = self.config.skip_repeated and self._repeats.repeats(gray8)

@@ -1,7 +1,8 @@
 """
 Camera frames as the core sees them.
 
-Single-channel gray (``to_gray``), and 16-bit gray on one 8-bit scale per stream (``Gray8``).
+Single-channel gray (``to_gray``), 16-bit gray on one 8-bit scale per stream (``Gray8``), and
+frames wider than the pipeline works on shrunk to its width (``shrunk_size``, ``shrink``).
 See docs/ros_interface.md, "Camera input", for the encodings.
 """
 import cv2
@@ -22,6 +23,37 @@ def to_gray(image: np.ndarray) -> np.ndarray:
         raise ValueError(f'need a uint8/uint16 gray, BGR or BGRA image, got {image.dtype} '
                          f'{image.shape}')
     return image
+
+
+def shrunk_size(width: int, height: int, max_width: int) -> tuple:
+    """
+    Return the (width, height) a frame is worked on: narrowed to ``max_width``, aspect kept.
+
+    A frame no wider (or ``max_width`` 0) keeps its size.
+    """
+    if max_width <= 0 or width <= max_width:
+        return int(width), int(height)
+    return int(max_width), max(int(round(height * max_width / width)), 1)
+
+
+def shrink(image: np.ndarray, size) -> np.ndarray:
+    """Return the image resized to ``size`` (width, height) by area averaging, or as it is."""
+    if (image.shape[1], image.shape[0]) == tuple(size):
+        return image
+    return cv2.resize(image, tuple(int(v) for v in size), interpolation=cv2.INTER_AREA)
+
+
+def shrink_factors(image_shape, size) -> tuple:
+    """
+    Return (sx, sy), px of ``size`` per px of frames of ``image_shape`` (h, w, ...), or None.
+
+    None unless ``size`` is what ``shrunk_size`` makes of such frames for some width (their
+    own size included): a field or map of that size was made on them, shrunk.
+    """
+    height, width = image_shape[:2]
+    if tuple(size) != shrunk_size(width, height, size[0]):
+        return None
+    return size[0] / width, size[1] / height
 
 
 class Gray8:

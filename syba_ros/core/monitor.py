@@ -20,7 +20,7 @@ from .detection import detect, Detections, horizon_row
 from .detection_config import DetectionConfig
 from .ego_motion import EgoMotionClassifier, EgoMotionConfig
 from .events import EventClassifier, EventConfig, lateral_offset, time_to_contact
-from .images import Gray8, to_gray
+from .images import Gray8, shrink, shrink_factors, to_gray
 from .motion_cues import lane_vectors, ResidualChains, road_rate
 from .motion_field import MotionField
 from .timing import FrameClock
@@ -98,8 +98,39 @@ class MonitorResult:
     inlier_ratio: float
     detections: list  # boxes.Box, this pair's candidates after the cue combination
     warnings: list  # VehicleWarning for the confirmed tracks seen this frame
-    difference_mask: np.ndarray  # uint8 HxW, 255 = changed
+    difference_mask: np.ndarray  # uint8, 255 = changed; at the size worked on (the field's)
     camera_still: bool = False
+
+
+def unshrunk(result: MonitorResult, factors) -> MonitorResult:
+    """
+    Return a result worked out on shrunk frames in the px of the frames themselves.
+
+    ``factors``: (sx, sy), shrunk px per px (``images.shrink_factors``). Boxes and velocities
+    scale; the homography is conjugated (pixel centres as OpenCV's resize places them); the
+    difference mask, and a box's changed area in it, stay at the size worked on.
+    """
+    sx, sy = factors
+    if (sx, sy) == (1.0, 1.0):
+        return result
+
+    def box(b):
+        return replace(b, x=int(round(b.x / sx)), y=int(round(b.y / sy)),
+                       width=max(int(round(b.width / sx)), 1),
+                       height=max(int(round(b.height / sy)), 1))
+
+    def warning(w):
+        return replace(w, x=w.x / sx, y=w.y / sy, width=w.width / sx, height=w.height / sy,
+                       vx=w.vx / sx, vy=w.vy / sy)
+
+    homography = result.homography
+    if homography is not None:
+        to_shrunk = np.array([[sx, 0, 0.5 * sx - 0.5], [0, sy, 0.5 * sy - 0.5], [0, 0, 1]])
+        homography = np.linalg.inv(to_shrunk) @ homography @ to_shrunk
+        homography = homography / homography[2, 2]
+    return replace(result, homography=homography,
+                   detections=[box(b) for b in result.detections],
+                   warnings=[warning(w) for w in result.warnings])
 
 
 class SurroundMonitor:
@@ -293,9 +324,6 @@ class SurroundMonitor:
         """
         bits = self._gray8.bits
         prev_gray, gray = to_gray(prev_image), to_gray(image)
-        self._gray8.observe(prev_gray)
-        self._gray8.observe(gray)
-        prev_gray, gray = self._gray8.convert(prev_gray), self._gray8.convert(gray)
         if gray.shape != prev_gray.shape:
             self.reset()
             raise ValueError(f'frame size changed from {prev_gray.shape[::-1]} to '
@@ -305,6 +333,13 @@ class SurroundMonitor:
                              f'frames for {gray.shape[1]}x{gray.shape[0]} images')
         if field.image_size == (0, 0):  # rebuilt from a message that did not say: the frames do
             field = replace(field, image_size=(gray.shape[1], gray.shape[0]))
+        # the frames are worked on at the field's size (the estimator's max_width), the results
+        # reported in the frames' own px
+        factors = shrink_factors(gray.shape, field.image_size)
+        prev_gray, gray = shrink(prev_gray, field.image_size), shrink(gray, field.image_size)
+        self._gray8.observe(prev_gray)
+        self._gray8.observe(gray)
+        prev_gray, gray = self._gray8.convert(prev_gray), self._gray8.convert(gray)
         if self._frame_shape not in (None, gray.shape):
             self.reset()  # a new resolution: no track, frame or vote carries over
         self._frame_shape = gray.shape
@@ -339,5 +374,6 @@ class SurroundMonitor:
             level = self.events.level(track.track_id, event, ttc)
             warnings.append(VehicleWarning(track.track_id, event, level, x, y, w, h, track.vx,
                                            track.vy, track.scale_rate, ttc, track.age))
-        return MonitorResult(alignment.status, alignment.homography, alignment.inliers,
-                             alignment.inlier_ratio, boxes, warnings, mask, still)
+        return unshrunk(MonitorResult(alignment.status, alignment.homography, alignment.inliers,
+                                      alignment.inlier_ratio, boxes, warnings, mask, still),
+                        factors)

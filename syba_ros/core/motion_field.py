@@ -8,6 +8,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .images import shrink_factors
+
 LINK_DISTANCE = 1.0  # px: a vector starts where one of the previous pair's ended (its refined end)
 HASH_STRIDE = 1 << 32  # row stride of the cell keys that hash points
 
@@ -85,9 +87,11 @@ class MotionField:
         """
         Return whether the field can belong to frames of image_shape (h, w, ...).
 
-        Its size is theirs, or not known.
+        Its size is theirs, theirs shrunk to a narrower width (``images.shrunk_size``: the
+        estimator's ``max_width``), or not known.
         """
-        return self.image_size in ((0, 0), (image_shape[1], image_shape[0]))
+        return self.image_size == (0, 0) or shrink_factors(image_shape,
+                                                           self.image_size) is not None
 
     def __len__(self):
         return len(self.prev_points)

@@ -78,12 +78,18 @@ class EgoMotionNode(Node):
         self.counts.handled['camera_info'] += 1
 
     def _intrinsics_for(self, image_size):
-        """Return the camera_info's intrinsics when they are for fields of this size, else None."""
+        """
+        Return the camera_info's intrinsics for fields of this size, else None.
+
+        Fields of the camera's frames shrunk (the feature matcher's ``max_width``) get them
+        scaled.
+        """
         if self.camera_info is None:
             return None
         intrinsics, size = self.camera_info
-        if size == tuple(image_size):
-            return intrinsics
+        scaled = intrinsics.for_frames(size, image_size)
+        if scaled is not None:
+            return scaled
         if self.size_note.ready('camera_info size'):
             self.get_logger().warning(f'camera_info is for {size[0]}x{size[1]} images, the '
                                       f'motion field for {image_size[0]}x{image_size[1]}: '
