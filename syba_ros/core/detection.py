@@ -21,6 +21,16 @@ from .motion_cues import (expansion_support, moving_evidence, receding_boxes, re
 from .motion_field import MotionField
 
 
+def uses_camera_model(camera, focus, still: bool) -> bool:
+    """
+    Whether a pair is judged against its camera model (a moving camera with a valid one).
+
+    Its vectors are judged against the static scene's geometry and its difference is taken
+    below the horizon only (``horizon_row``).
+    """
+    return camera is not None and camera.ok and focus is not None and not still
+
+
 def horizon_row(focus, height: int) -> int:
     """Return the first row a moving camera's difference is taken on: the focus of expansion's."""
     return int(np.clip(np.floor(focus[1]), 0, height))
@@ -63,7 +73,7 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
     (``standing_in_lane``).
     """
     config = (config or DetectionConfig()).validate()
-    model = camera is not None and camera.ok and focus is not None and not still
+    model = uses_camera_model(camera, focus, still)
     if model:
         horizon = horizon_row(focus, valid.shape[0])
         valid = valid.copy()

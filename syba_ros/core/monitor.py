@@ -16,7 +16,7 @@ from .alignment import (Alignment, AlignmentConfig, background_motion, estimate_
 from .background import (BackgroundModel, camera_is_still, scene_keeps_still,
                          still_alignment)
 from .config import check, part_of, setting
-from .detection import detect, Detections, horizon_row
+from .detection import detect, Detections, horizon_row, uses_camera_model
 from .detection_config import DetectionConfig
 from .ego_motion import EgoMotionClassifier, EgoMotionConfig
 from .events import EventClassifier, EventConfig, lateral_offset, time_to_contact
@@ -210,7 +210,7 @@ class SurroundMonitor:
                 still: bool, focus, baseline: int, stamp_ns: int) -> Detections:
         self._past.append((prev_gray, alignment.homography))
         first_row = 0
-        if camera is not None and not still:  # the difference is taken below the horizon only
+        if uses_camera_model(camera, focus, still):  # the difference is taken below the horizon
             first_row = (horizon_row(focus, gray.shape[0]) - self.detection_config.blur_size // 2
                          - self.alignment_config.valid_margin)
         warped, valid = self._reference(gray, still, first_row)
