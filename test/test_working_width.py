@@ -59,7 +59,8 @@ def test_calibration_follows_the_frames_shrunk():
     assert camera.for_frames((1920, 1080), (1920, 1080)) is camera
     shrunk = camera.for_frames((1920, 1080), (1280, 720))
     # the image centre stays the centre, the focal length scales
-    assert shrunk == pytest.approx(Intrinsics(1000 * 2 / 3, 1000 * 2 / 3, 639.5, 359.5))
+    assert (shrunk.fx, shrunk.fy, shrunk.cx, shrunk.cy) == pytest.approx(
+        (1000 * 2 / 3, 1000 * 2 / 3, 639.5, 359.5))
     assert camera.for_frames((1920, 1080), (640, 480)) is None
 
 

@@ -5,6 +5,7 @@ What each table measures is said in ``run``. See docs/ego_motion.md, "Evaluation
 """
 from collections import Counter
 import csv
+from dataclasses import replace
 import math
 from pathlib import Path
 import time
@@ -116,11 +117,10 @@ def variant_of(images, labels, variant):
     return images, labels
 
 
-def scaled_intrinsics(matrix, scale, width, mirrored) -> Intrinsics:
-    """Return the intrinsics of a clip resized by 1/scale (and mirrored: x -> width - 1 - x)."""
-    fx, fy, cx, cy = (matrix[0, 0] / scale, matrix[1, 1] / scale, (matrix[0, 2] + 0.5) / scale
-                      - 0.5, (matrix[1, 2] + 0.5) / scale - 0.5)
-    return Intrinsics(fx, fy, (width - 1 - cx) if mirrored else cx, cy)
+def scaled_intrinsics(matrix, factors, width, mirrored) -> Intrinsics:
+    """Return the intrinsics of a clip resized by ``factors`` (mirrored: x -> width - 1 - x)."""
+    camera = Intrinsics.from_matrix(matrix).resized(factors)
+    return replace(camera, cx=width - 1 - camera.cx) if mirrored else camera
 
 
 def resized(image, scale):
@@ -147,10 +147,11 @@ def kitti_rows(data: Path):
             for variant in VARIANTS:
                 frames, truth = variant_of([resized(i, scale) for i in images], labels, variant)
                 fields, spans = stream_fields(frames)
-                width = frames[0].shape[1]
+                height, width = frames[0].shape[:2]
+                factors = (width / images[0].shape[1], height / images[0].shape[0])
                 row = {'clip': clip, 'variant': variant, 'scale': scale, 'pairs': len(truth)}
                 for name, config, calibrated in METHODS:
-                    intrinsics = (scaled_intrinsics(matrix, scale, width, 'mirrored' in variant)
+                    intrinsics = (scaled_intrinsics(matrix, factors, width, 'mirrored' in variant)
                                   if calibrated else None)
                     results, _ = classify_stream(fields, spans, KITTI_PERIOD_NS, config,
                                                  intrinsics)

@@ -10,6 +10,7 @@ import cv2
 import numpy as np
 
 from .detection_config import DetectionConfig
+from .images import first_set_row
 
 
 @dataclass(frozen=True)
@@ -33,7 +34,7 @@ def components(mask: np.ndarray, min_area: int, group_size: int = 1) -> np.ndarr
     one (less the grouping's reach) are labelled: a moving camera's mask is empty above the
     horizon. The objects are listed top to bottom, then left to right.
     """
-    top = max(int(np.argmax(mask.max(axis=1) > 0)) - group_size, 0)
+    top = first_set_row(mask, group_size)
     changed = mask[top:]
     grouped = (changed if group_size <= 1
                else cv2.dilate(changed, np.ones((group_size,) * 2, np.uint8)))

@@ -12,7 +12,7 @@ import numpy as np
 
 from .cells import cell_index, cell_lengths
 from .config import check, setting
-from .images import shrink_factors
+from .images import resize_matrix, shrink_factors
 from .motion_field import LINK_DISTANCE, MotionField, nearest_within
 
 OK, TOO_FEW_VECTORS = 'ok', 'too_few_vectors'
@@ -59,6 +59,15 @@ class Intrinsics:
         focal = 0.5 * width / math.tan(math.radians(0.5 * hfov_deg))
         return cls(focal, focal, 0.5 * (width - 1), 0.5 * (height - 1))
 
+    @property
+    def matrix(self) -> np.ndarray:
+        """Return the 3x3 camera matrix K."""
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+    def resized(self, factors) -> 'Intrinsics':
+        """Return these intrinsics for the frames resized by ``factors`` (sx, sy)."""
+        return Intrinsics.from_matrix(resize_matrix(factors) @ self.matrix)
+
     def for_frames(self, calibrated_size, image_size) -> Optional['Intrinsics']:
         """
         Return these intrinsics (of frames of ``calibrated_size``) for frames of ``image_size``.
@@ -70,12 +79,7 @@ class Intrinsics:
         factors = shrink_factors((height, width), image_size)
         if factors is None:
             return None
-        sx, sy = factors
-        if (sx, sy) == (1.0, 1.0):
-            return self
-        # pixel centres as OpenCV's resize places them
-        return Intrinsics(self.fx * sx, self.fy * sy, (self.cx + 0.5) * sx - 0.5,
-                          (self.cy + 0.5) * sy - 0.5)
+        return self if factors == (1.0, 1.0) else self.resized(factors)
 
     def normalised(self, points: np.ndarray) -> np.ndarray:
         points = np.asarray(points, np.float64)

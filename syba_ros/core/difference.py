@@ -9,6 +9,7 @@ import cv2
 import numpy as np
 
 from .detection_config import DetectionConfig
+from .images import first_set_row
 
 
 def blur(image: np.ndarray, size: int) -> np.ndarray:
@@ -62,9 +63,7 @@ def difference_mask(current: np.ndarray, warped_previous: np.ndarray, valid: np.
     no object. Rows above the first with a source (a moving camera's sky) are not looked at,
     beyond what the blur and the morphology reach: the mask is the same as from whole frames.
     """
-    has_source = valid.max(axis=1) > 0
-    reach = config.blur_size // 2 + config.open_size + config.close_size
-    top = max(int(np.argmax(has_source)) - reach, 0)  # 0 if nothing has a source
+    top = first_set_row(valid, config.blur_size // 2 + config.open_size + config.close_size)
     current, warped_previous, valid = current[top:], warped_previous[top:], valid[top:]
     signed = cv2.subtract(blur(current, config.blur_size), blur(warped_previous, config.blur_size),
                           dtype=cv2.CV_16S)

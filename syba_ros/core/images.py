@@ -56,6 +56,26 @@ def shrink_factors(image_shape, size) -> tuple:
     return size[0] / width, size[1] / height
 
 
+def first_set_row(mask: np.ndarray, reach: int = 0) -> int:
+    """
+    Return the first row of ``mask`` with a set pixel, less ``reach`` (0 if none is set).
+
+    Where work on a mask that is empty above some row (a moving camera's sky) may start, when
+    a filter reaching ``reach`` rows is to give what it gives on the whole mask.
+    """
+    return max(int(np.argmax(mask.max(axis=1) > 0)) - int(reach), 0)
+
+
+def resize_matrix(factors) -> np.ndarray:
+    """
+    Return the 3x3 map from a frame's px to its px resized by ``factors`` (sx, sy).
+
+    Pixel centres as ``cv2.resize`` places them: the centre of px 0 lands on (0.5 sx - 0.5).
+    """
+    sx, sy = factors
+    return np.array([[sx, 0.0, 0.5 * sx - 0.5], [0.0, sy, 0.5 * sy - 0.5], [0.0, 0.0, 1.0]])
+
+
 class Gray8:
     """
     uint16 -> uint8 with one scale for a whole stream, so that frames compare.

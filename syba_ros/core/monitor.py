@@ -20,7 +20,7 @@ from .detection import detect, Detections, horizon_row, uses_camera_model
 from .detection_config import DetectionConfig
 from .ego_motion import EgoMotionClassifier, EgoMotionConfig
 from .events import EventClassifier, EventConfig, lateral_offset, time_to_contact
-from .images import Gray8, shrink, shrink_factors, to_gray
+from .images import Gray8, resize_matrix, shrink, shrink_factors, to_gray
 from .motion_cues import lane_vectors, ResidualChains, road_rate
 from .motion_field import MotionField
 from .timing import FrameClock
@@ -125,7 +125,7 @@ def unshrunk(result: MonitorResult, factors) -> MonitorResult:
 
     homography = result.homography
     if homography is not None:
-        to_shrunk = np.array([[sx, 0, 0.5 * sx - 0.5], [0, sy, 0.5 * sy - 0.5], [0, 0, 1]])
+        to_shrunk = resize_matrix(factors)
         homography = np.linalg.inv(to_shrunk) @ homography @ to_shrunk
         homography = homography / homography[2, 2]
     return replace(result, homography=homography,
