@@ -24,17 +24,25 @@ IOU = 0.5
 
 
 def run_pairs(frames, monitor_config=None, field_config=None):
-    """Yield (frame, MonitorResult, seconds) for every frame after the first."""
+    """
+    Yield (frame, MonitorResult, seconds) for every frame that ends a motion field.
+
+    Each field is paired with the frame it starts on, and that frame's stamp (the estimator's
+    kept frame: the one before, or an earlier one where a repeated frame was skipped), as
+    `syba_ros monitor` and the surround_monitor node pair them.
+    """
     estimator = MotionFieldEstimator(field_config or FieldConfig())
     monitor = SurroundMonitor(monitor_config)
-    previous = None
+    first = None  # the frame the next field starts on
     for frame in frames:
         start = time.perf_counter()
         field = estimator.push(frame.image)
         if field is not None:
-            result = monitor.update(previous, frame.image, field, frame.stamp_ns)
+            result = monitor.update(first.image, frame.image, field, frame.stamp_ns,
+                                    first.stamp_ns)
             yield frame, result, time.perf_counter() - start
-        previous = frame.image
+        if estimator.kept:
+            first = frame
 
 
 def _xywh(items):
@@ -304,15 +312,21 @@ def same_vehicle(reported, label) -> bool:
     return _inside(_centre(reported), label) and _inside(_centre(label), reported)
 
 
-def labelled_clip(name: str, path: Path, config=None) -> dict:
-    """Monitor a labelled clip: against its labels (every 10th frame) and never regions."""
+def labelled_clip(name: str, path: Path, config=None, frame_step: int = 1) -> dict:
+    """
+    Monitor a labelled clip: against its labels (every 10th frame) and never regions.
+
+    ``frame_step`` 2 keeps every 2nd frame (the labelled ones among them): the same drive
+    seen by a camera at half the frame rate, twice the motion per pair.
+    """
     labels, never = read_labels(name)
     alongside = ALONGSIDE.get(name, ())
     counts = Counter()
     onsets = Counter()  # event -> tracks that warned with it first
     warned = set()
     pairs, stamps = 0, []
-    for frame, result, _ in run_pairs(open_frames(path), config):
+    frames = (frame for frame in open_frames(path) if frame.index % frame_step == 0)
+    for frame, result, _ in run_pairs(frames, config):
         pairs += 1
         stamps.append(frame.stamp_ns)
         boxes = [(w.x, w.y, w.width, w.height) for w in result.warnings]
@@ -349,7 +363,7 @@ def labelled_clip(name: str, path: Path, config=None) -> dict:
     return {'counts': counts, 'onsets': onsets, 'pairs': pairs, 'seconds': seconds}
 
 
-def labelled_table(root: Path, config=None):
+def labelled_table(root: Path, config=None, frame_step: int = 1):
     lines = ['| clip | pairs | labelled frames | precision | recall, near (~20 m) | '
              'overtaking / alongside cars: tracked / with an event | '
              'never-region boxes / frame | labelled frames with a false box '
@@ -357,7 +371,7 @@ def labelled_table(root: Path, config=None):
              'warnings / min (new tracks, by first event) |',
              '|---|---|---|---|---|---|---|---|---|']
     for name, relative in LABELLED_CLIPS:
-        run = labelled_clip(name, root / relative, config)
+        run = labelled_clip(name, root / relative, config, frame_step)
         c = run['counts']
         minutes = run['seconds'] / 60.0
         per_minute = sum(run['onsets'].values()) / minutes if minutes > 0 else float('nan')
@@ -465,7 +479,7 @@ def run(args) -> int:
     * three real dashcams against hand labels (``labels/``: vehicle boxes every 10th frame, and
       regions where no vehicle ever is): precision, recall of the vehicles within about 20 m,
       false boxes in the never-a-vehicle regions, the overtaking / alongside car, warnings per
-      minute;
+      minute; and the same at half the frame rate (every 2nd frame);
     * forward-collision-warning rear-end replays (``sim.rear_end``): the true time to contact
       when ``slowing_ahead`` first fires on the lead car;
     * time per frame (field + monitor) at the KITTI and dashcam sizes.
@@ -479,6 +493,8 @@ def run(args) -> int:
                     root, args.stationary_frames)),
                 ('Highway dashcam', lambda: highway_table(root)),
                 ('Labelled dashcams', lambda: labelled_table(root)),
+                ('Labelled dashcams at half the frame rate (every 2nd frame)',
+                 lambda: labelled_table(root, frame_step=2)),
                 ('Forward-collision rear-end replays', lambda: fcw_table()),
                 ('Forward-collision rear-end replays, lane pooling off (lane_ttc_s 0)',
                  lambda: fcw_table(MonitorConfig(lane_ttc_s=0.0))),

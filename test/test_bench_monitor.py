@@ -1,0 +1,25 @@
+"""Test how the monitor's benchmark feeds the monitor: as the CLI and the node do."""
+from syba_ros.bench.monitor import run_pairs
+from syba_ros.core.field_estimator import FieldConfig
+from syba_ros.core.monitor import SurroundMonitor
+from syba_ros.sim.scene import Scene
+
+
+def test_each_field_is_monitored_with_the_frame_it_starts_on(monkeypatch):
+    """A field that starts frames back (a keyframe, a skipped repeat) is not given the last one."""
+    seen = []
+    update = SurroundMonitor.update
+
+    def spy(self, prev_image, image, field, stamp_ns, previous_stamp_ns=None):
+        seen.append((prev_image, previous_stamp_ns))
+        return update(self, prev_image, image, field, stamp_ns, previous_stamp_ns)
+
+    monkeypatch.setattr(SurroundMonitor, 'update', spy)
+    frames = list(Scene('empty', frames=7))
+    # every field spans from the last kept frame, kept every 3rd frame at most
+    config = FieldConfig(keyframe_frames=3, keyframe_motion_px=100.0)
+    ended = [frame.index for frame, _, _ in run_pairs(frames, field_config=config)]
+    assert ended == [1, 2, 3, 4, 5, 6]
+    starts = [0, 0, 0, 3, 3, 3]
+    assert [stamp for _, stamp in seen] == [frames[i].stamp_ns for i in starts]
+    assert all(image is frames[i].image for (image, _), i in zip(seen, starts))
