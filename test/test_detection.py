@@ -1,12 +1,13 @@
 """Detection: difference cue, outlier-vector cue, their combination."""
 import math
+import warnings
 
 import cv2
 import numpy as np
 import pytest
 
 from syba_ros.bench.monitor import run_pairs
-from syba_ros.core.alignment import Alignment, OK
+from syba_ros.core.alignment import Alignment, DEGENERATE, OK
 from syba_ros.core.background import BackgroundModel
 from syba_ros.core.boxes import components
 from syba_ros.core.detection import detect
@@ -976,6 +977,19 @@ def test_camera_is_still_judges_the_inlier_vectors_only(background_motion, still
     homography = np.array([[1, 0, background_motion], [0, 1, 0], [0, 0, 1]])
     alignment = Alignment(OK, homography, mask, 20, 0.4)
     assert camera_is_still(field, alignment, 0.5) == still
+
+
+def test_a_degenerate_fit_says_nothing_of_a_still_camera():
+    """A fit that kept no inlier (degenerate: it reports a count, not a mask) is not still."""
+    from syba_ros.core.background import camera_is_still
+
+    points = np.random.default_rng(4).uniform(0, 300, (30, 2)).astype(np.float32)
+    field = MotionField(points, points, np.zeros(30, np.int32), np.zeros(30, np.int32),
+                        (320, 240))
+    degenerate = Alignment(DEGENERATE, None, np.zeros(30, bool), 7, 7 / 30)
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')  # no median of nothing
+        assert camera_is_still(field, degenerate, 0.5) is False
 
 
 @pytest.mark.parametrize('gap, summed', [(0.5, 2.0), (5.0, 1.0)])

@@ -16,9 +16,8 @@ from .motion_field import MotionField
 
 def camera_is_still(field: MotionField, alignment: Alignment, still_motion: float) -> bool:
     """Return whether the background barely moved: the inliers' median is below still_motion."""
-    if not alignment.inliers:
-        return False
-    return float(np.median(field.magnitude[alignment.inlier_mask])) < still_motion
+    inliers = field.magnitude[alignment.inlier_mask]  # none kept by a degenerate fit
+    return bool(inliers.size) and float(np.median(inliers)) < still_motion
 
 
 def still_alignment(field: MotionField, still_motion: float) -> Alignment:
