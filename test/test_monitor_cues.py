@@ -483,3 +483,36 @@ def test_far_structure_beside_the_road_is_not_standing_in_the_lane():
                        np.zeros(n, np.int32), (640, 360))
     camera = camera_stand_in(np.concatenate([camera.radial_px, radial]), 0.1)
     assert not pooled_lane([(both, camera, focus, rate)], DetectionConfig(lane_ttc_s=60.0)).any()
+
+
+def test_what_moves_towards_the_focus_above_the_horizon_is_boxed_by_its_vectors():
+    """
+    What moves towards the focus above the horizon is boxed by its vectors.
+
+    The upper body of a lorry passing close rises above the horizon, where no difference is
+    taken; its vectors move towards the focus of expansion, which nothing static does there
+    either. They are boxed whole, and the static scene around them is not.
+    """
+    from helpers import Blob, pair
+    from syba_ros.core.alignment import Alignment, OK
+    from syba_ros.core.detection import detect
+
+    foe = np.array([INTRINSICS.cx, INTRINSICS.cy])  # driving straight ahead
+    centre = np.array([250.0, 110.0])  # left of the focus, above the horizon
+    towards = 2.0 * (foe - centre) / np.hypot(*(foe - centre))
+    field, truth = pair(translation=(0.0, 0.0, 1.0), noise_px=0.1, seed=3,
+                        blobs=(Blob(tuple(centre), 30.0, 40, tuple(towards)),))
+    camera = estimate_camera_motion(field, intrinsics=INTRINSICS)
+    height, width = field.image_size[1], field.image_size[0]
+    nothing = np.zeros((height, width), np.uint8)  # no difference anywhere
+    # the scene is not a plane: any homography serves, as the difference shows nothing
+    alignment = Alignment(OK, np.eye(3), np.ones(len(field), bool), len(field), 1.0)
+    found = detect(nothing, nothing, np.full_like(nothing, 255), field, alignment,
+                   DetectionConfig(), focus=camera.foe, still=False, camera=camera)
+    assert len(found.boxes) == 1
+    box = found.boxes[0]
+    lorry = field.cur_points[truth.blob]
+    inside = ((lorry[:, 0] >= box.x) & (lorry[:, 0] <= box.x + box.width)
+              & (lorry[:, 1] >= box.y) & (lorry[:, 1] <= box.y + box.height))
+    assert inside.mean() >= 0.9
+    assert box.width <= 80 and box.height <= 80  # the lorry's vectors, not the scene's

@@ -90,9 +90,11 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
         if lane is not None and config.lane_ttc_s > 0:
             standing = standing_in_lane(*lane, config)
         outlier_mask = across | towards | slower | upright | standing
-        # boxed by their vectors alike: no difference shows a pace-keeper, and one ahead near
-        # the focus of expansion changes too little between two frames
-        receding = (towards & (field.prev_points[:, 1] > focus[1])) | slower | upright | standing
+        # boxed by their vectors alike: no difference shows a pace-keeper, one ahead near the
+        # focus of expansion changes too little between two frames, and above the horizon no
+        # difference is taken (nothing static moves towards the focus there either: the upper
+        # body of a lorry or a bus passing close)
+        receding = towards | slower | upright | standing
     else:
         outlier_mask = np.hypot(*residual.T) > config.outlier_threshold
         if focus is not None and not still:
