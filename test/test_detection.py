@@ -402,8 +402,6 @@ def test_monitor_config_cross_field_rules():
 
     with pytest.raises(ValueError, match='outlier_threshold'):
         MonitorConfig(outlier_threshold=0.5, ransac_threshold=1.0).validate()
-    with pytest.raises(ValueError, match='history'):
-        MonitorConfig(history=3, window=5).validate()
 
 
 def test_residual_chains_add_up_a_steady_departure():

@@ -4,11 +4,13 @@ from collections import Counter, deque
 import numpy as np
 import pytest
 from syba_ros.bench.monitor import synthetic
-from syba_ros.core.events import EventClassifier, EventConfig, lateral_offset, time_to_contact
+from syba_ros.core.events import (EventClassifier, EventConfig, lateral_offset, time_to_contact,
+                                  window_frames)
 from syba_ros.core.tracking import Track, Tracker
 from syba_ros.sim.scene import SCENARIOS, Scene
 
 VEHICLE_EVENTS = [e for e in SCENARIOS if e != 'empty']
+PERIOD_S = 0.04  # 25 fps, as the synthetic scenes
 
 
 def events_on_truth(event):
@@ -19,7 +21,7 @@ def events_on_truth(event):
         _, boxes = scene.render(index)
         tracker.update([(x0, y0, x1 - x0, y1 - y0) for _, _, (x0, y0, x1, y1) in boxes])
         for track in tracker.confirmed():
-            votes[classifier.classify(track, scene.size)] += 1
+            votes[classifier.classify(track, scene.size, 1.0 / scene.fps)] += 1
     return votes
 
 
@@ -46,10 +48,10 @@ def levels_on_truth(event, period_s):
         _, boxes = scene.render(index)
         tracker.update([(x0, y0, x1 - x0, y1 - y0) for _, _, (x0, y0, x1, y1) in boxes])
         for track in tracker.confirmed():
-            found = classifier.classify(track, scene.size)
+            found = classifier.classify(track, scene.size, period_s)
             ttc = time_to_contact(track, period_s)
             ttcs.append(ttc)
-            levels[found, classifier.level(track.track_id, found, ttc)] += 1
+            levels[found, classifier.level(track.track_id, found, ttc, period_s)] += 1
     return levels, np.nanmin(ttcs)
 
 
@@ -82,8 +84,8 @@ def settled_classifier(track_id=1):
     classifier = EventClassifier()
     track = Track(track_id, (300, 200, 40, 40), 0, 1,
                   boxes=deque([(0, (300, 200, 40, 40)), (1, (300, 200, 40, 40))]))
-    for _ in range(classifier.config.window):
-        classifier.classify(track, (640, 360))
+    for _ in range(window_frames(classifier.config, PERIOD_S)):
+        classifier.classify(track, (640, 360), PERIOD_S)
     return classifier
 
 
@@ -92,11 +94,11 @@ def test_time_to_contact_and_level():
     assert time_to_contact(track, 0.04) == pytest.approx(1.0)
     classifier = settled_classifier(track_id=1)
     for event in ('slowing_ahead', 'changing_lane'):  # closing in on the ego vehicle's path
-        assert classifier.level(1, event, 1.0) == 'ERROR'
-        assert classifier.level(1, event, 5.0) == 'WARN'
-        assert classifier.level(1, event, float('nan')) == 'WARN'
+        assert classifier.level(1, event, 1.0, PERIOD_S) == 'ERROR'
+        assert classifier.level(1, event, 5.0, PERIOD_S) == 'WARN'
+        assert classifier.level(1, event, float('nan'), PERIOD_S) == 'WARN'
     for event in ('passing', 'approaching_from_behind', 'moving_vehicle'):  # beside, or away
-        assert classifier.level(1, event, 1.0) == 'WARN'
+        assert classifier.level(1, event, 1.0, PERIOD_S) == 'WARN'
     receding = Track(2, (0, 0, 10, 10), 0, 5, scale_rate=-0.02)
     assert np.isnan(time_to_contact(receding, 0.04))
 
@@ -121,7 +123,7 @@ def test_a_side_lane_vehicle_receding_slowly_is_passing(rate, event):
         x, y = vanishing + (foot - vanishing) * scale
         w, h = 140 * scale, 80 * scale
         tracker.update([(x - w / 2, y - h, w, h)])
-        events += [classifier.classify(t, size) for t in tracker.confirmed()]
+        events += [classifier.classify(t, size, PERIOD_S) for t in tracker.confirmed()]
     assert events[-1] == event
 
 
@@ -136,7 +138,7 @@ def test_a_side_lane_vehicle_sliding_sideways_is_not_passing():
     tracker, classifier, events = Tracker(), EventClassifier(), []
     for frame in range(12):
         tracker.update([(50.0 + 2.0 * frame, 300.0, 140.0, 80.0)])
-        events += [classifier.classify(t, size) for t in tracker.confirmed()]
+        events += [classifier.classify(t, size, PERIOD_S) for t in tracker.confirmed()]
     assert events and 'passing' not in events
 
 
@@ -164,7 +166,7 @@ LANE = EventConfig(ego_lane_width=0.5)
 def test_slowing_ahead_is_growing_in_the_ego_lane(foot_x, growth, event):
     """slowing_ahead needs |o| <= 1 and growth faster than min_scale_rate; a steady car is not."""
     boxes = [foot_box(foot_x, 270.0, 40.0 + growth * frame) for frame in range(5)]
-    assert EventClassifier(LANE).classify(track_of(boxes), (640, 360)) == event
+    assert EventClassifier(LANE).classify(track_of(boxes), (640, 360), PERIOD_S) == event
 
 
 @pytest.mark.parametrize('side', ['left', 'right'])
@@ -172,7 +174,8 @@ def test_approaching_from_behind_at_a_side_edge(side):
     """A side-lane car held by its own side of the image, its inner edge moving in 4 px a frame."""
     widths = [60.0 + 4 * frame for frame in range(5)]
     boxes = [(0.0 if side == 'left' else 640.0 - w, 240.0, w, 60.0) for w in widths]
-    assert EventClassifier().classify(track_of(boxes), (640, 360)) == 'approaching_from_behind'
+    assert (EventClassifier().classify(track_of(boxes), (640, 360), PERIOD_S)
+            == 'approaching_from_behind')
 
 
 def test_vote_ties_go_to_the_newest_event():
@@ -180,7 +183,7 @@ def test_vote_ties_go_to_the_newest_event():
     steady = [foot_box(320.0, 270.0, 40.0)] * 5
     closing = [foot_box(320.0, 270.0, 40.0 + 2 * frame) for frame in range(5)]
     classifier = EventClassifier(LANE)
-    found = [classifier.classify(track_of(boxes), (640, 360))
+    found = [classifier.classify(track_of(boxes), (640, 360), PERIOD_S)
              for boxes in (steady, closing, steady, closing, closing, steady)]
     assert found == ['moving_vehicle', 'slowing_ahead', 'moving_vehicle', 'slowing_ahead',
                      'slowing_ahead', 'slowing_ahead']
@@ -196,8 +199,8 @@ def test_time_to_contact_is_nan_unless_closing_in():
 def test_error_only_below_ttc_error_s():
     """ERROR needs a time to contact below ttc_error_s (2 s); exactly 2 s is a WARN."""
     classifier = settled_classifier(track_id=1)
-    assert classifier.level(1, 'slowing_ahead', 2.0) == 'WARN'
-    assert classifier.level(1, 'slowing_ahead', 1.99) == 'ERROR'
+    assert classifier.level(1, 'slowing_ahead', 2.0, PERIOD_S) == 'WARN'
+    assert classifier.level(1, 'slowing_ahead', 1.99, PERIOD_S) == 'ERROR'
 
 
 def test_a_young_tracks_jitter_is_no_error():
@@ -218,9 +221,9 @@ def test_a_young_tracks_jitter_is_no_error():
         for frame_boxes in boxes:
             tracker.update([frame_boxes])
             for track in tracker.confirmed():
-                event = classifier.classify(track, (960, 540))
+                event = classifier.classify(track, (960, 540), period_s)
                 seen.append(classifier.level(track.track_id, event,
-                                             time_to_contact(track, period_s)))
+                                             time_to_contact(track, period_s), period_s))
         return seen
 
     assert set(levels([box(1.06 if k % 2 else 1.0) for k in range(8)])) == {'WARN'}
@@ -246,9 +249,9 @@ def test_a_side_lane_car_touching_the_bottom_edge_approaches_from_behind():
     def boxes(bottom):
         return [(550.0 - 4 * k, bottom - 60.0, 60.0, 60.0) for k in range(5)]
 
-    assert EventClassifier().classify(track_of(boxes(360.0)), (640, 360)) \
+    assert EventClassifier().classify(track_of(boxes(360.0)), (640, 360), PERIOD_S) \
         == 'approaching_from_behind'
-    assert EventClassifier().classify(track_of(boxes(340.0)), (640, 360)) \
+    assert EventClassifier().classify(track_of(boxes(340.0)), (640, 360), PERIOD_S) \
         != 'approaching_from_behind'
 
 
@@ -273,9 +276,10 @@ def test_changing_lane_needs_a_box_clear_of_the_image_border(case):
             return [(420.0 - 15 * k, 280.0, right - 420.0 + 15 * k, 60.0) for k in range(5)]
         touching, clear, held = boxes(640.0), boxes(620.0), 'slowing_ahead'
     o = [lateral_offset(x + w / 2, y + h, size, EventConfig()) for x, y, w, h in touching]
-    assert abs(o[-1]) <= 1 and (abs(o[0]) - abs(o[-1])) / 4 > EventConfig().min_lateral_rate
-    assert EventClassifier().classify(track_of(clear), size) == 'changing_lane'
-    assert EventClassifier().classify(track_of(touching), size) == held
+    assert (abs(o[-1]) <= 1
+            and (abs(o[0]) - abs(o[-1])) / (4 * PERIOD_S) > EventConfig().min_lateral_rate)
+    assert EventClassifier().classify(track_of(clear), size, PERIOD_S) == 'changing_lane'
+    assert EventClassifier().classify(track_of(touching), size, PERIOD_S) == held
 
 
 def _growing(frames, rate):
@@ -298,17 +302,20 @@ def _entering(frames, speed):
     (_growing, 0.007, 'moving_vehicle'), (_growing, 0.015, 'slowing_ahead'),
     (_sliding_in, 0.02, 'moving_vehicle'), (_sliding_in, 0.04, 'changing_lane'),
     (_entering, 0.8, 'moving_vehicle'), (_entering, 1.6, 'approaching_from_behind')])
-def test_event_rates_are_per_frame_of_the_stream_across_lost_frames(make, rate, event):
+def test_event_rates_are_per_second_across_lost_frames_and_frame_rates(make, rate, event):
     """
-    Event rates are per frame of the stream across lost frames.
+    Event rates are per second across lost frames and frame rates.
 
-    The rules' rates are per frame of the stream, not per box: a track seen on every other
-    frame (0, 2, ..., 8) moves twice as far between its boxes and gets the same event as one
-    seen on every frame, on either side of min_scale_rate (0.01), min_lateral_rate (0.03) and
-    min_speed (1 px).
+    The rules' rates are per second of the stream, not per box nor per frame: a track seen on
+    every other frame (0, 2, ..., 8) moves twice as far between its boxes, and a camera at
+    half the frame rate (12.5 fps) sees twice the motion a frame; each gets the same event as
+    the track seen on every frame at 25 fps, on either side of min_scale_rate (0.25 /s),
+    min_lateral_rate (0.75 /s) and min_speed (25 px/s).
     """
     every = EventClassifier().classify(track_on_frames(range(5), make(range(5), rate)),
-                                       (640, 360))
+                                       (640, 360), PERIOD_S)
     other = EventClassifier().classify(
-        track_on_frames(range(0, 10, 2), make(range(0, 10, 2), rate)), (640, 360))
-    assert every == other == event
+        track_on_frames(range(0, 10, 2), make(range(0, 10, 2), rate)), (640, 360), PERIOD_S)
+    half_rate = EventClassifier().classify(
+        track_on_frames(range(5), make(range(0, 10, 2), rate)), (640, 360), 2 * PERIOD_S)
+    assert every == other == half_rate == event

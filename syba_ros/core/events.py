@@ -29,17 +29,19 @@ class EventConfig:
     lane_margin: float = setting(1.2, 'changing_lane: how far outside the lane edge (in lane '
                                       'half-widths) lateral motion inwards already counts',
                                  0.0, 3.0)
-    min_lateral_rate: float = setting(0.03, 'changing_lane: lateral offset change, lane '
-                                            'half-widths per frame', 0.001, 1.0)
-    min_scale_rate: float = setting(0.01, 'relative size change per frame that counts as '
-                                          'closing in or moving ahead', 0.0001, 1.0)
-    min_speed: float = setting(1.0, 'image motion that counts as moving in a direction, '
-                                    'px/frame', 0.0, 100.0)
+    min_lateral_rate: float = setting(0.75, 'changing_lane: lateral offset change, lane '
+                                            'half-widths per s', 0.01, 25.0)
+    min_scale_rate: float = setting(0.25, 'relative size change per s that counts as closing '
+                                          'in or moving ahead (log rate: 0.25 = contact in 4 s)',
+                                    0.0025, 25.0)
+    min_speed: float = setting(25.0, 'image motion that counts as moving in a direction, px/s',
+                               0.0, 2500.0)
     lane_angle: float = setting(15.0, "passing: most angle between a box's bottom-centre motion "
                                       'and the line to the vanishing point for it to recede '
                                       'along its lane, deg', 0.0, 90.0)
     edge_margin: int = setting(4, 'px from the image border that count as touching it', 0, 100)
-    window: int = setting(5, 'frames of a track the rates and the vote use', 2, 100)
+    window_s: float = setting(0.2, 'time of a track the rates and the vote use, s (in frames '
+                                   'of the stream, at least 2)', 0.01, 10.0)
     ttc_error_s: float = setting(2.0, 'time to contact below which a vehicle ahead in or moving '
                                       'into the ego lane is an ERROR, s', 0.0, 60.0)
 
@@ -68,20 +70,33 @@ def time_to_contact(track: Track, period_s: float) -> float:
     return period_s / track.scale_rate
 
 
-def _frame_event(track: Track, image_size, config: EventConfig) -> str:
-    recent = list(track.boxes)[-config.window:]
+def window_frames(config: EventConfig, period_s: float) -> int:
+    """Return the frames ``window_s`` spans at the stream's frame period (2 while unknown)."""
+    if not np.isfinite(period_s) or period_s <= 0:
+        return 2
+    return max(int(round(config.window_s / period_s)), 2)
+
+
+def _frame_event(track: Track, image_size, period_s: float, config: EventConfig) -> str:
+    """
+    Return one frame's event of a track from its last ``window_s`` of boxes.
+
+    Rates are per second (``period_s``: the stream's frame period), so the thresholds mean
+    the same motion at any frame rate; while the period is unknown nothing is fast enough.
+    """
+    recent = list(track.boxes)[-window_frames(config, period_s):]
     if len(recent) < 2:
         return 'moving_vehicle'
     width, height = image_size
     (f0, (x0, y0, w0, h0)), (f1, (x1, y1, w1, h1)) = recent[0], recent[-1]
-    frames = max(f1 - f0, 1)
+    seconds = max(f1 - f0, 1) * period_s
     o0 = lateral_offset(x0 + w0 / 2, y0 + h0, image_size, config)
     o1 = lateral_offset(x1 + w1 / 2, y1 + h1, image_size, config)
-    lateral_rate = (abs(o0) - abs(o1)) / frames  # > 0: towards the lane centre
-    scale_rate = (np.sqrt(w1 * h1) / max(np.sqrt(w0 * h0), 1e-9)) ** (1.0 / frames) - 1.0
-    rise = ((y0 + h0) - (y1 + h1)) / frames  # > 0: bottom moves up, towards the horizon
+    lateral_rate = (abs(o0) - abs(o1)) / seconds  # > 0: towards the lane centre
+    scale_rate = np.log(np.sqrt(w1 * h1) / max(np.sqrt(w0 * h0), 1e-9)) / seconds
+    rise = ((y0 + h0) - (y1 + h1)) / seconds  # > 0: bottom moves up, towards the horizon
     # Inward motion of the box's inner edge (the outer one may be held by the image border).
-    inward = ((x1 + w1) - (x0 + w0)) / frames if o1 < 0 else (x0 - x1) / frames
+    inward = ((x1 + w1) - (x0 + w0)) / seconds if o1 < 0 else (x0 - x1) / seconds
     m = config.edge_margin
     at_side = (x1 <= m) if o1 < 0 else (x1 + w1 >= width - m)
     at_edge = at_side or (y1 + h1 >= height - m)
@@ -92,9 +107,9 @@ def _frame_event(track: Track, image_size, config: EventConfig) -> str:
     foot0, foot1 = np.array([x0 + w0 / 2, y0 + h0]), np.array([x1 + w1 / 2, y1 + h1])
     to_vanishing = vanishing - foot0
     distance0 = np.hypot(*to_vanishing)
-    converge = (distance0 - np.hypot(*(vanishing - foot1))) / frames
+    converge = (distance0 - np.hypot(*(vanishing - foot1))) / seconds
     direction = to_vanishing / max(distance0, 1e-9)
-    motion = (foot1 - foot0) / frames
+    motion = (foot1 - foot0) / seconds
     off_line = abs(direction[0] * motion[1] - direction[1] * motion[0])
     along_lane = off_line <= np.tan(np.radians(config.lane_angle)) * converge
     receding = (scale_rate < -config.min_scale_rate or rise > config.min_speed
@@ -116,17 +131,25 @@ class EventClassifier:
         self.config = (config or EventConfig()).validate()
         self.votes = {}
 
-    def classify(self, track: Track, image_size) -> str:
-        votes = self.votes.setdefault(track.track_id, deque(maxlen=self.config.window))
-        votes.append(_frame_event(track, image_size, self.config))
+    def classify(self, track: Track, image_size, period_s: float) -> str:
+        """Return a track's event: the vote of its frames' events over ``window_s``."""
+        window = window_frames(self.config, period_s)
+        votes = self.votes.setdefault(track.track_id, deque())
+        votes.append(_frame_event(track, image_size, period_s, self.config))
+        while len(votes) > window:
+            votes.popleft()
         counts = Counter(votes)
         # Ties go to the newest of the tied events.
         best = max(counts.values())
         return next(e for e in reversed(votes) if counts[e] == best)
 
-    def level(self, track_id: int, event: str, ttc_s: float) -> str:
-        """Return ERROR or WARN for a track's event (docs/monitoring.md, item 4, Events)."""
-        settled = len(self.votes.get(track_id, ())) >= self.config.window
+    def level(self, track_id: int, event: str, ttc_s: float, period_s: float) -> str:
+        """
+        Return ERROR or WARN for a track's event (docs/monitoring.md, item 4, Events).
+
+        An ERROR needs a full ``window_s`` of votes (``period_s``: the stream's frame period).
+        """
+        settled = len(self.votes.get(track_id, ())) >= window_frames(self.config, period_s)
         closing = event in IN_PATH and np.isfinite(ttc_s) and ttc_s < self.config.ttc_error_s
         return ERROR if settled and closing else WARN
 

@@ -65,8 +65,6 @@ class MonitorConfig(AlignmentConfig, DetectionConfig, TrackerConfig, EventConfig
             raise ValueError(f'outlier_threshold ({self.outlier_threshold}) must be >= '
                              f'ransac_threshold ({self.ransac_threshold}): a background inlier '
                              f'cannot also be an outlier')
-        if self.history < self.window:
-            raise ValueError(f'history ({self.history}) must be >= window ({self.window})')
         return self
 
     def part(self, config_class):
@@ -366,12 +364,12 @@ class SurroundMonitor:
         image_size = (gray.shape[1], gray.shape[0])
         warnings = []
         for track in self.tracker.confirmed():
-            event = self.events.classify(track, image_size)
+            event = self.events.classify(track, image_size, self._clock.period_s)
             if not self._persistent(track):
                 continue
             ttc = time_to_contact(track, self._clock.period_s)  # estimated once, in tick
             x, y, w, h = track.box
-            level = self.events.level(track.track_id, event, ttc)
+            level = self.events.level(track.track_id, event, ttc, self._clock.period_s)
             warnings.append(VehicleWarning(track.track_id, event, level, x, y, w, h, track.vx,
                                            track.vy, track.scale_rate, ttc, track.age))
         return unshrunk(MonitorResult(alignment.status, alignment.homography, alignment.inliers,

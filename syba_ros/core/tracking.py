@@ -22,7 +22,8 @@ class TrackerConfig:
     min_hits: int = setting(2, 'detections before a track is confirmed (reported)', 1, 30)
     smoothing: float = setting(0.5, 'weight of the newest frame in velocity and scale rate',
                                0.05, 1.0)
-    history: int = setting(10, 'boxes remembered per track for the event rules', 2, 200)
+    history: int = setting(30, 'boxes remembered per track for the event rules (they use '
+                               'the last window_s: 30 cover it up to 150 fps)', 2, 1000)
 
     def validate(self):
         check(self)
