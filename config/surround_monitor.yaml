@@ -102,6 +102,8 @@
     moving_span: 1  # moving camera: most pairs back a pixel is differenced against, and over which vector residuals are summed [1 .. 10]
     warn_after_s: 0.5  # a confirmed track warns only once it has been seen this long (its events vote all along), s [0.0 .. 10.0]
     span_motion: 10.0  # moving camera: a pixel is differenced against an earlier frame only while the chained background moved at most this far, px [0.0 .. 1000.0]
+    max_range_m: 40.0  # moving camera with a camera model: a vehicle whose box bottom is farther than this on the road is tracked but not reported (slowing_ahead at any range), m (0 = any range) [0.0 .. 1000.0]
+    camera_height_m: 1.3  # the camera's height above the road, for max_range_m, m [0.2 .. 10.0]
     image_transport: 'raw'  # camera input: 'raw' subscribes `image` (sensor_msgs/Image), 'compressed' `image/compressed` [one of: raw, compressed]
     max_stamp_jump: 0.5  # start over when consecutive stamps are further apart than this, s (a stamp going backwards always does) [0.001 .. 3600.0]
     image_buffer: 10  # recent images kept to pair with motion fields by stamp [2 .. 200]

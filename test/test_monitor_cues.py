@@ -516,3 +516,30 @@ def test_what_moves_towards_the_focus_above_the_horizon_is_boxed_by_its_vectors(
               & (lorry[:, 1] >= box.y) & (lorry[:, 1] <= box.y + box.height))
     assert inside.mean() >= 0.9
     assert box.width <= 80 and box.height <= 80  # the lorry's vectors, not the scene's
+
+
+@pytest.mark.parametrize('scenario, max_range_m, warned', [
+    ('passing', 40.0, True),  # 6-16 m away: reported
+    ('passing', 3.0, False),  # tracked, but farther than 3 m: not reported
+    ('slowing_ahead', 3.0, True),  # the forward-collision event: at any range
+])
+def test_vehicles_beyond_max_range_are_not_reported_but_one_closing_in_ahead_is(
+        scenario, max_range_m, warned):
+    """
+    Vehicles beyond max_range_m are not reported, but one closing in ahead is.
+
+    The range is read from the row of the box's bottom below the horizon, the camera model's
+    focal length and camera_height_m.
+    """
+    results = [r for _, r, _ in run_pairs(Scene(scenario, frames=FRAMES), MonitorConfig(
+        warn_after_s=0.0, max_range_m=max_range_m))]
+    assert any(r.detections for r in results)  # the vehicle is found either way
+    assert any(r.warnings for r in results) == warned
+
+
+def test_distance_on_road_is_the_cameras_height_over_the_rows_below_the_horizon():
+    from syba_ros.core.events import distance_on_road
+
+    assert distance_on_road(250.0, 200.0, 500.0, 1.5) == pytest.approx(15.0)
+    assert distance_on_road(200.0, 200.0, 500.0, 1.5) == float('inf')
+    assert distance_on_road(150.0, 200.0, 500.0, 1.5) == float('inf')

@@ -63,6 +63,19 @@ def lateral_offset(x: float, y: float, image_size, config: EventConfig) -> float
     return (x - config.vanishing_x * width) / half_width
 
 
+def distance_on_road(foot_y: float, horizon_y: float, focal_px: float,
+                     camera_height_m: float) -> float:
+    """
+    Return how far ahead the road seen at row ``foot_y`` is, m (inf at or above the horizon).
+
+    A level camera ``camera_height_m`` above a flat road sees the road at depth Z on the row
+    focal_px * camera_height_m / Z below the horizon (``horizon_y``: the focus of expansion's
+    row, px).
+    """
+    below = foot_y - horizon_y
+    return focal_px * camera_height_m / below if below > 0 else float('inf')
+
+
 def time_to_contact(track: Track, period_s: float) -> float:
     """Seconds until contact at the current growth rate; nan when not closing in or unknown."""
     if track.scale_rate <= 0 or not np.isfinite(period_s) or period_s <= 0:

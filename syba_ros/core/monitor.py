@@ -19,7 +19,8 @@ from .config import check, part_of, setting
 from .detection import detect, Detections, horizon_row, uses_camera_model
 from .detection_config import DetectionConfig
 from .ego_motion import EgoMotionClassifier, EgoMotionConfig
-from .events import EventClassifier, EventConfig, lateral_offset, time_to_contact
+from .events import (distance_on_road, EventClassifier, EventConfig, lateral_offset,
+                     time_to_contact)
 from .images import Gray8, resize_matrix, shrink, shrink_factors, to_gray
 from .motion_cues import lane_vectors, ResidualChains, road_rate
 from .motion_field import MotionField
@@ -55,6 +56,12 @@ class MonitorConfig(AlignmentConfig, DetectionConfig, TrackerConfig, EventConfig
     span_motion: float = setting(10.0, 'moving camera: a pixel is differenced against an '
                                        'earlier frame only while the chained background moved '
                                        'at most this far, px', 0.0, 1000.0)
+    max_range_m: float = setting(40.0, 'moving camera with a camera model: a vehicle whose box '
+                                       'bottom is farther than this on the road is tracked but '
+                                       'not reported (slowing_ahead at any range), m (0 = any '
+                                       'range)', 0.0, 1000.0)
+    camera_height_m: float = setting(1.3, "the camera's height above the road, for max_range_m, "
+                                          'm', 0.2, 10.0)
 
     def validate(self):
         check(self)
@@ -253,6 +260,22 @@ class SurroundMonitor:
         seen_s = (track.last_frame - track.first_frame) * self._clock.period_s
         return wait <= 0 or (np.isfinite(seen_s) and seen_s >= wait - 1e-9)
 
+    def _in_range(self, track, event: str, camera, focus) -> bool:
+        """
+        Whether a track stands within ``max_range_m`` on the road, as its box's bottom row says.
+
+        Judged only with a camera model (``camera``, None otherwise: a still camera looks at no
+        road ahead of it), on its focal length and focus of expansion; a surround monitor
+        warns of the vehicles around the car, and a box of distant traffic near the horizon is
+        several cars joined more often than one. ``slowing_ahead`` is reported at any range: a
+        forward-collision warning at highway speed needs more than 40 m.
+        """
+        if self.config.max_range_m <= 0 or camera is None or event == 'slowing_ahead':
+            return True
+        x, y, w, h = track.box
+        return distance_on_road(y + h, focus[1], camera.intrinsics.fy,
+                                self.config.camera_height_m) <= self.config.max_range_m
+
     def _align(self, field: MotionField, motion: str, camera, focus, pair_s: float) -> tuple:
         """
         Return (the background's Alignment, whether the camera stands still) of a pair.
@@ -363,9 +386,10 @@ class SurroundMonitor:
             self.events.drop(ended.track_id)
         image_size = (gray.shape[1], gray.shape[0])
         warnings = []
+        ranged = camera if uses_camera_model(camera, focus, still) else None
         for track in self.tracker.confirmed():
             event = self.events.classify(track, image_size, self._clock.period_s)
-            if not self._persistent(track):
+            if not self._persistent(track) or not self._in_range(track, event, ranged, focus):
                 continue
             ttc = time_to_contact(track, self._clock.period_s)  # estimated once, in tick
             x, y, w, h = track.box
