@@ -25,7 +25,7 @@ IOU = 0.5
 
 def run_pairs(frames, monitor_config=None, field_config=None):
     """
-    Yield (frame, MonitorResult, seconds) for every frame that ends a motion field.
+    Yield (frame, MonitorResult, (field s, monitor s)) for every frame that ends a field.
 
     Each field is paired with the frame it starts on, and that frame's stamp (the estimator's
     kept frame: the one before, or an earlier one where a repeated frame was skipped), as
@@ -37,10 +37,11 @@ def run_pairs(frames, monitor_config=None, field_config=None):
     for frame in frames:
         start = time.perf_counter()
         field = estimator.push(frame.image)
+        middle = time.perf_counter()
         if field is not None:
             result = monitor.update(first.image, frame.image, field, frame.stamp_ns,
                                     first.stamp_ns)
-            yield frame, result, time.perf_counter() - start
+            yield frame, result, (middle - start, time.perf_counter() - middle)
         if estimator.kept:
             first = frame
 
@@ -444,20 +445,8 @@ def timing_table(root: Path, pairs=20, config=None):
              ('highway dashcam', root / 'highway_moving_camera' / 'solidWhiteRight.mp4'))
     for name, path in clips:
         frames = [f for f in open_frames(path) if f.index <= pairs]
-        totals, monitor_times = [], []
-        estimator = MotionFieldEstimator(FieldConfig())
-        monitor = SurroundMonitor(config)
-        previous = None
-        for frame in frames:
-            start = time.perf_counter()
-            field = estimator.push(frame.image)
-            middle = time.perf_counter()
-            if field is not None:
-                monitor.update(previous, frame.image, field, frame.stamp_ns)
-                end = time.perf_counter()
-                totals.append(end - start)
-                monitor_times.append(end - middle)
-            previous = frame.image
+        times = np.array([spent for _, _, spent in run_pairs(frames, config)])
+        totals, monitor_times = times.sum(axis=1), times[:, 1]
         height, width = frames[0].image.shape[:2]
         rows.append(f'| {name} | {width}x{height} | {len(totals)} | '
                     f'{1000 * np.median(totals):.1f} | {1000 * np.median(monitor_times):.1f} |')
