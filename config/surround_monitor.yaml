@@ -47,7 +47,7 @@
     min_speed: 25.0  # image motion that counts as moving in a direction, px/s [0.0 .. 2500.0]
     lane_angle: 15.0  # passing: most angle between a box's bottom-centre motion and the line to the vanishing point for it to recede along its lane, deg [0.0 .. 90.0]
     edge_margin: 4  # px from the image border that count as touching it [0 .. 100]
-    window_s: 0.2  # time of a track the rates and the vote use, s (in frames of the stream, at least 2) [0.01 .. 10.0]
+    window_s: 0.2  # time of a track the rates and the vote use, s (rounded to frames of the stream, at least 2) [0.01 .. 10.0]
     ttc_error_s: 2.0  # time to contact below which a vehicle ahead in or moving into the ego lane is an ERROR, s [0.0 .. 60.0]
     min_iou: 0.1  # least IoU for a detection to continue a track [0.0 .. 1.0]
     centroid_gate: 1.5  # without overlap: farthest centroid jump from the predicted position, in box sizes [0.0 .. 10.0]

@@ -40,8 +40,8 @@ class EventConfig:
                                       'and the line to the vanishing point for it to recede '
                                       'along its lane, deg', 0.0, 90.0)
     edge_margin: int = setting(4, 'px from the image border that count as touching it', 0, 100)
-    window_s: float = setting(0.2, 'time of a track the rates and the vote use, s (in frames '
-                                   'of the stream, at least 2)', 0.01, 10.0)
+    window_s: float = setting(0.2, 'time of a track the rates and the vote use, s (rounded to '
+                                   'frames of the stream, at least 2)', 0.01, 10.0)
     ttc_error_s: float = setting(2.0, 'time to contact below which a vehicle ahead in or moving '
                                       'into the ego lane is an ERROR, s', 0.0, 60.0)
 

@@ -272,7 +272,7 @@ class SurroundMonitor:
         """
         if self.config.max_range_m <= 0 or camera is None or event == 'slowing_ahead':
             return True
-        x, y, w, h = track.box
+        _, y, _, h = track.box
         return distance_on_road(y + h, focus[1], camera.intrinsics.fy,
                                 self.config.camera_height_m) <= self.config.max_range_m
 
