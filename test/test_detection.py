@@ -341,6 +341,22 @@ def test_the_frame_clock_counts_lost_frames_and_keeps_its_period():
     assert math.isnan(FrameClock().period_s)
 
 
+def test_the_recent_median_holds_the_last_span_and_outvotes_one_wild_value():
+    """
+    The recent median holds the last span and outvotes one wild value.
+
+    The range gate's horizon: one pair's focus row 40 rows off moves the median of the last
+    0.5 s not at all; after 0.5 s without it the median is the new rows'.
+    """
+    from syba_ros.core.timing import RecentMedian
+
+    median = RecentMedian(0.5)
+    rows = [median.update(k * 40_000_000, 170.0 + (40.0 if k == 5 else 0.0)) for k in range(12)]
+    assert rows == [170.0] * 12
+    later = [median.update(k * 40_000_000, 150.0) for k in range(12, 26)]
+    assert later[0] == 170.0 and later[-1] == 150.0  # 0.5 s later only the new rows count
+
+
 def test_time_to_contact_is_exact_when_intervals_are_no_whole_frames():
     """
     Time to contact is exact when intervals are no whole frames.

@@ -24,11 +24,12 @@ from .events import (distance_on_road, EventClassifier, EventConfig, lateral_off
 from .images import Gray8, resize_matrix, shrink, shrink_factors, to_gray
 from .motion_cues import lane_vectors, ResidualChains, road_rate
 from .motion_field import MotionField
-from .timing import FrameClock
+from .timing import FrameClock, RecentMedian
 from .tracking import Tracker, TrackerConfig
 
 
 ROAD_MEMORY = 30  # pairs a road rate is used for after the field last measured it
+HORIZON_S = 0.5  # the range gate's horizon: the median focus row over this long, s
 
 
 @dataclass(frozen=True)
@@ -161,6 +162,7 @@ class SurroundMonitor:
         self._past = deque(maxlen=span)  # (previous gray, its homography onto the next frame)
         self._chains = ResidualChains(self.config.moving_span)
         self._lane_pool = deque()  # (stamp ns, motion_cues.LaneVectors) of the recent pairs
+        self._horizon = RecentMedian(HORIZON_S)  # the focus rows of the recent camera models
         self._road, self._road_age = float('nan'), 0  # motion_cues.road_rate, per frame
         self._held_s = math.inf  # s the camera has been still with a moving class (_align)
         self._background = (BackgroundModel(self.config.background_frames,
@@ -260,20 +262,21 @@ class SurroundMonitor:
         seen_s = (track.last_frame - track.first_frame) * self._clock.period_s
         return wait <= 0 or (np.isfinite(seen_s) and seen_s >= wait - 1e-9)
 
-    def _in_range(self, track, event: str, camera, focus) -> bool:
+    def _in_range(self, track, event: str, camera, horizon) -> bool:
         """
         Whether a track stands within ``max_range_m`` on the road, as its box's bottom row says.
 
-        Judged only with a camera model (``camera``, None otherwise: a still camera looks at no
-        road ahead of it), on its focal length and focus of expansion; a surround monitor
-        warns of the vehicles around the car, and a box of distant traffic near the horizon is
-        several cars joined more often than one. ``slowing_ahead`` is reported at any range: a
-        forward-collision warning at highway speed needs more than 40 m.
+        Judged only with a camera model (``horizon``: the median focus row of the last
+        ``HORIZON_S``, None without one: a still camera looks at no road ahead of it), on its
+        focal length; a surround monitor warns of the vehicles around the car, and a box of
+        distant traffic near the horizon is several cars joined more often than one.
+        ``slowing_ahead`` is reported at any range: a forward-collision warning at highway
+        speed needs more than 40 m.
         """
-        if self.config.max_range_m <= 0 or camera is None or event == 'slowing_ahead':
+        if self.config.max_range_m <= 0 or horizon is None or event == 'slowing_ahead':
             return True
         _, y, _, h = track.box
-        return distance_on_road(y + h, focus[1], camera.intrinsics.fy,
+        return distance_on_road(y + h, horizon, camera.intrinsics.fy,
                                 self.config.camera_height_m) <= self.config.max_range_m
 
     def _align(self, field: MotionField, motion: str, camera, focus, pair_s: float) -> tuple:
@@ -386,10 +389,13 @@ class SurroundMonitor:
             self.events.drop(ended.track_id)
         image_size = (gray.shape[1], gray.shape[0])
         warnings = []
-        ranged = camera if uses_camera_model(camera, focus, still) else None
+        # one pair's focus can be tens of rows off (a jolt, a translation the field hardly
+        # shows), and near the horizon a row is many metres; a car's horizon moves slowly
+        horizon = (self._horizon.update(stamp_ns, focus[1])
+                   if uses_camera_model(camera, focus, still) else None)
         for track in self.tracker.confirmed():
             event = self.events.classify(track, image_size, self._clock.period_s)
-            if not self._persistent(track) or not self._in_range(track, event, ranged, focus):
+            if not self._persistent(track) or not self._in_range(track, event, camera, horizon):
                 continue
             ttc = time_to_contact(track, self._clock.period_s)  # estimated once, in tick
             x, y, w, h = track.box

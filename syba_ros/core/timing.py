@@ -1,6 +1,8 @@
 """
 The time base of a stream of frames: how long a frame lasts, from the stamps alone.
 
+And ``RecentMedian``, the median of a value over the last seconds of the stream.
+
 See docs/monitoring.md, "Vehicle surrounding monitoring", item 4 (Events), on how the tracks
 count time in frames of the stream.
 """
@@ -49,3 +51,23 @@ class FrameClock:
             frames = max(self.MIN_FRAMES, interval / self.period_s)
         self.last_stamp_ns = stamp_ns
         return frames
+
+
+class RecentMedian:
+    """
+    The median of a value over the updates of the last ``span_s`` of the stream (stamps, ns).
+
+    For what moves slowly but is estimated noisily pair by pair (a car camera's horizon). The
+    update that ends a span is the first one left out of it.
+    """
+
+    def __init__(self, span_s: float):
+        self.span_ns = max(span_s * 1e9, 1.0)
+        self._values = deque()  # (stamp ns, value)
+
+    def update(self, stamp_ns: int, value: float) -> float:
+        """Add this update's value and return the median over the span up to it."""
+        self._values.append((stamp_ns, float(value)))
+        while stamp_ns - self._values[0][0] >= self.span_ns:
+            self._values.popleft()
+        return float(np.median([v for _, v in self._values]))
