@@ -23,3 +23,19 @@ def test_each_field_is_monitored_with_the_frame_it_starts_on(monkeypatch):
     starts = [0, 0, 0, 3, 3, 3]
     assert [stamp for _, stamp in seen] == [frames[i].stamp_ns for i in starts]
     assert all(image is frames[i].image for (image, _), i in zip(seen, starts))
+
+
+def test_a_scenario_filmed_at_another_rate_is_the_same_drive_in_time():
+    """At 50 fps the car and the camera are where they were at 25 fps, at the same time."""
+    import numpy as np
+    from syba_ros.bench.monitor import filmed_at
+
+    own, fast, slow = (filmed_at('changing_lane', fps) for fps in (25.0, 50.0, 12.5))
+    assert (len(own), len(fast), len(slow)) == (40, 80, 20)
+    assert fast.ego_speed * 50.0 == own.ego_speed * 25.0 == slow.ego_speed * 12.5
+    (trajectory, _), = own.vehicles
+    (twice, _), = fast.vehicles
+    (half, _), = slow.vehicles
+    np.testing.assert_allclose(twice.x[::2], trajectory.x)
+    np.testing.assert_allclose(twice.z_rear[::2], trajectory.z_rear)
+    np.testing.assert_allclose(half.x, trajectory.x[::2])

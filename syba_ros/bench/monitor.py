@@ -18,7 +18,7 @@ from ..core.monitor import MonitorConfig, SurroundMonitor
 from ..core.tracking import greedy_pairs, iou_matrix
 from ..io.frames import open_frames
 from ..sim.rear_end import CASES, rear_end
-from ..sim.scene import PROPS, SCENARIOS, Scene
+from ..sim.scene import PROPS, scenario_trajectory, SCENARIOS, Scene, Trajectory
 
 IOU = 0.5
 
@@ -177,6 +177,44 @@ def synthetic_table(config=None):
                  f'{_pct(t["t_hit"] / t["t_relevant"])} | '
                  f'{_pct(t["t_true"] / max(t["t_found"], 1))} | '
                  f'{int(t["right"])}/{int(t["owned"])} | |')
+    return '\n'.join(lines)
+
+
+FRAME_RATES = (12.5, 25.0, 50.0)  # fps the synthetic drives are filmed at (25: as they are)
+
+
+def filmed_at(event: str, fps: float, seconds: float = 1.6) -> Scene:
+    """
+    Return a moving camera's synthetic scenario filmed at ``fps``: the same drive, in time.
+
+    The scenario's 25 fps trajectory and the ego car's 1 m a frame (90 km/h), resampled:
+    at 50 fps half the motion a pair, at 12.5 fps twice.
+    """
+    base_frames = int(round(seconds * 25.0))
+    frames = int(round(seconds * fps))
+    base = scenario_trajectory(event, base_frames)
+    t = np.arange(frames) * 25.0 / fps
+    steps = np.arange(base_frames)
+    trajectory = Trajectory(event, np.interp(t, steps, base.x), np.interp(t, steps, base.z_rear))
+    return Scene(event, frames=frames, fps=fps, ego_speed=25.0 / fps, trajectory=trajectory)
+
+
+def frame_rate_table(config=None):
+    """Return, per scenario and frame rate, the frames tracked with the right event and false."""
+    lines = ['| scenario | fps | frames shown | tracked with its event | '
+             'reported boxes / frame off the vehicle |', '|---|---|---|---|---|']
+    for event in [e for e in SCENARIOS if e != 'empty']:
+        for fps in FRAME_RATES:
+            shown = right = false = pairs = 0
+            for frame, result, _ in run_pairs(filmed_at(event, fps), config):
+                truth, reported = _xywh(frame.truth), _xywh(result.warnings)
+                pairs += 1
+                shown += len(truth) > 0
+                matched = matched_pairs(truth, reported)
+                right += any(result.warnings[f].event == event for _, f in matched)
+                false += len(reported) - len(matched)
+            lines.append(f'| {event} | {fps:g} | {shown} | {right} | '
+                         f'{false / max(pairs, 1):.2f} |')
     return '\n'.join(lines)
 
 
@@ -469,6 +507,8 @@ def run(args) -> int:
       regions where no vehicle ever is): precision, recall of the vehicles within about 20 m,
       false boxes in the never-a-vehicle regions, the overtaking / alongside car, warnings per
       minute; and the same at half the frame rate (every 2nd frame);
+    * the moving camera's synthetic scenarios filmed at 12.5, 25 and 50 fps: frames tracked
+      with the scenario's event, and reported boxes off the vehicle;
     * forward-collision-warning rear-end replays (``sim.rear_end``): the true time to contact
       when ``slowing_ahead`` first fires on the lead car;
     * time per frame (field + monitor) at the KITTI and dashcam sizes.
@@ -484,6 +524,7 @@ def run(args) -> int:
                 ('Labelled dashcams', lambda: labelled_table(root)),
                 ('Labelled dashcams at half the frame rate (every 2nd frame)',
                  lambda: labelled_table(root, frame_step=2)),
+                ('Synthetic scenarios filmed at other frame rates', lambda: frame_rate_table()),
                 ('Forward-collision rear-end replays', lambda: fcw_table()),
                 ('Forward-collision rear-end replays, lane pooling off (lane_ttc_s 0)',
                  lambda: fcw_table(MonitorConfig(lane_ttc_s=0.0))),
