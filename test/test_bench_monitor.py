@@ -39,3 +39,13 @@ def test_a_scenario_filmed_at_another_rate_is_the_same_drive_in_time():
     np.testing.assert_allclose(twice.x[::2], trajectory.x)
     np.testing.assert_allclose(twice.z_rear[::2], trajectory.z_rear)
     np.testing.assert_allclose(half.x, trajectory.x[::2])
+
+
+def test_a_scenario_without_a_vehicle_has_no_trajectory_to_film():
+    """`empty` is a scene without a car: asking for its car's drive names the ones that have one."""
+    import pytest
+    from syba_ros.bench.monitor import filmed_at
+
+    with pytest.raises(ValueError, match="no vehicle trajectory for 'empty'") as raised:
+        filmed_at('empty', 50.0)
+    assert 'passing' in str(raised.value) and 'empty' not in str(raised.value).split(';')[1]

@@ -164,7 +164,9 @@ def scenario_trajectory(event: str, frames: int) -> Trajectory:
         return Trajectory(event, np.full(frames, LANE_WIDTH), -0.6 + 4.7 * t / frames)
     if event == 'slowing_ahead':
         return Trajectory(event, np.zeros(frames), 24.0 - 0.38 * t)
-    raise ValueError(f'unknown vehicle event {event!r}; expected one of {", ".join(SCENARIOS)}')
+    with_vehicle = [name for name in SCENARIOS if name != 'empty']
+    raise ValueError(f'no vehicle trajectory for {event!r}; expected one of '
+                     f'{", ".join(with_vehicle)}')
 
 
 def _clip_near(points: np.ndarray) -> np.ndarray:
