@@ -42,7 +42,7 @@ def test_a_scenario_filmed_at_another_rate_is_the_same_drive_in_time():
 
 
 def test_a_scenario_without_a_vehicle_has_no_trajectory_to_film():
-    """`empty` is a scene without a car: asking for its car's drive names the ones that have one."""
+    """`empty` has no car: asking for its car's drive names the scenarios that have one."""
     import pytest
     from syba_ros.bench.monitor import filmed_at
 
