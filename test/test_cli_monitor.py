@@ -117,7 +117,7 @@ def test_the_passing_car_is_reported_where_and_as_the_scene_says(clip, truth, tm
     The passing car is reported where and as the scene says.
 
     Against Scene's ground truth: one track, boxes at IoU > 0.5, event 'passing', vx/vy
-    the signs of the true centre's motion (right, up), vy within 1 px/frame of it.
+    the signs of the true centre's motion (right, up), vy within 1 px/frame (25 px/s) of it.
     """
     out = tmp_path / 'out'
     assert main(['monitor', str(clip), '-o', str(out), '--fps', '25', '--quiet',
@@ -139,8 +139,8 @@ def test_the_passing_car_is_reported_where_and_as_the_scene_says(clip, truth, tm
     late = [r for r in detections if int(r['frame']) >= 5]  # clear of the box's first frames
     for r in late:
         frame = int(r['frame'])
-        true_vy = centre(truth[frame][0])[1] - centre(truth[frame - 1][0])[1]
-        assert float(r['vy']) == pytest.approx(true_vy, abs=1.0), r
+        true_vy = (centre(truth[frame][0])[1] - centre(truth[frame - 1][0])[1]) * 25.0  # px/s
+        assert float(r['vy']) == pytest.approx(true_vy, abs=25.0), r
     for r in rows(out / 'homography.csv'):  # the ratio is inliers over the field's vectors
         assert float(r['inlier_ratio']) == pytest.approx(
             int(r['inliers']) / int(r['vectors']), abs=5e-5)

@@ -201,6 +201,24 @@ def test_monitor_facade_reports_vehicle_warnings():
     assert result.difference_mask.shape == small[0].shape[:2]
 
 
+
+def test_warnings_report_motion_per_second_at_any_frame_rate():
+    """The same drive at 25 and 50 fps: the passing car's velocity and growth, per second, agree."""
+    from syba_ros.bench.monitor import filmed_at, run_pairs
+    from syba_ros.core.monitor import MonitorConfig
+
+    def rates(fps):
+        warnings = [w for _, result, _ in run_pairs(filmed_at('passing', fps),
+                                                    MonitorConfig(warn_after_s=0.0))
+                    for w in result.warnings if w.event == 'passing']
+        assert len(warnings) >= fps  # reported most of the drive's 1.6 s
+        return np.median([[w.vx, w.vy, w.scale_rate] for w in warnings], axis=0)
+
+    own, twice = rates(25.0), rates(50.0)
+    # it moves right and up in the image, shrinking, as it pulls ahead on the left
+    assert own[0] > 20 and own[1] < -5 and own[2] < -0.2
+    np.testing.assert_allclose(twice, own, rtol=0.15)  # per frame they would differ by 2
+
 def test_a_16_bit_stream_is_differenced_on_one_scale():
     """
     A 16 bit stream is differenced on one scale.

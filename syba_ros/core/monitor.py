@@ -89,9 +89,9 @@ class VehicleWarning:
     y: float
     width: float
     height: float
-    vx: float  # px/frame, box centre
+    vx: float  # px/s, box centre (per second, as the event rates: any frame rate alike)
     vy: float
-    scale_rate: float  # relative size growth per frame (> 0: closing in)
+    scale_rate: float  # relative size growth per s (> 0: closing in)
     ttc_s: float  # time to contact from the scale change, nan if unknown
     age: int  # frames since the track was born, rounded
 
@@ -397,11 +397,13 @@ class SurroundMonitor:
             event = self.events.classify(track, image_size, self._clock.period_s)
             if not self._persistent(track) or not self._in_range(track, event, camera, horizon):
                 continue
-            ttc = time_to_contact(track, self._clock.period_s)  # estimated once, in tick
+            period_s = self._clock.period_s  # estimated once, in tick; nan before two frames
+            ttc = time_to_contact(track, period_s)
             x, y, w, h = track.box
-            level = self.events.level(track.track_id, event, ttc, self._clock.period_s)
-            warnings.append(VehicleWarning(track.track_id, event, level, x, y, w, h, track.vx,
-                                           track.vy, track.scale_rate, ttc, track.age))
+            level = self.events.level(track.track_id, event, ttc, period_s)
+            warnings.append(VehicleWarning(track.track_id, event, level, x, y, w, h,
+                                           track.vx / period_s, track.vy / period_s,
+                                           track.scale_rate / period_s, ttc, track.age))
         return unshrunk(MonitorResult(alignment.status, alignment.homography, alignment.inliers,
                                       alignment.inlier_ratio, boxes, warnings, mask, still),
                         factors)
