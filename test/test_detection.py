@@ -201,9 +201,8 @@ def test_monitor_facade_reports_vehicle_warnings():
     assert result.difference_mask.shape == small[0].shape[:2]
 
 
-
 def test_warnings_report_motion_per_second_at_any_frame_rate():
-    """The same drive at 25 and 50 fps: the passing car's velocity and growth, per second, agree."""
+    """The same drive at 25 and 50 fps: the passing car's velocity and growth per second agree."""
     from syba_ros.bench.monitor import filmed_at, run_pairs
     from syba_ros.core.monitor import MonitorConfig
 
@@ -218,6 +217,7 @@ def test_warnings_report_motion_per_second_at_any_frame_rate():
     # it moves right and up in the image, shrinking, as it pulls ahead on the left
     assert own[0] > 20 and own[1] < -5 and own[2] < -0.2
     np.testing.assert_allclose(twice, own, rtol=0.15)  # per frame they would differ by 2
+
 
 def test_a_16_bit_stream_is_differenced_on_one_scale():
     """
