@@ -784,6 +784,42 @@ def test_a_node_that_rcl_cannot_start_says_why_with_exit_code_2(ros_args, ros_en
 
 
 @pytest.mark.graph
+def test_sigint_lets_the_callback_under_way_finish(ros_env):
+    """
+    SIGINT lets the callback under way finish, and the node stops at the next wait.
+
+    As SIGTERM does: rclpy's handler shuts the context down. A KeyboardInterrupt raised at
+    whatever line runs would cut the callback short, or land half-way through building one of
+    rclpy's objects (whose ``__del__`` then prints "Exception ignored ... AttributeError").
+    """
+    code = '\n'.join([
+        'import sys, time',
+        'from rclpy.node import Node',
+        'from syba_ros.ros.counts import NodeCounts',
+        'from syba_ros.ros.lifecycle import run_node',
+        'class Busy(Node):',
+        '    def __init__(self):',
+        '        super().__init__("busy_callback")',
+        '        self.counts = NodeCounts()',
+        '        self.timer = self.create_timer(0.01, self.work)',
+        '    def work(self):',
+        '        self.timer.cancel()',
+        '        print("working", flush=True)',
+        '        time.sleep(1.5)',  # the SIGINT comes meanwhile
+        '        print("done", flush=True)',
+        'sys.exit(run_node(Busy))'])
+    process = subprocess.Popen([sys.executable, '-c', code], env=ros_env, text=True,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert process.stdout.readline().strip() == 'working'
+    process.send_signal(signal.SIGINT)
+    stdout, stderr = process.communicate(timeout=30)
+    assert process.returncode == 0, stderr
+    assert stdout.strip() == 'done', stderr
+    assert 'Traceback' not in stderr and 'Exception ignored' not in stderr, stderr
+    assert 'stopping; no messages' in stderr
+
+
+@pytest.mark.graph
 @pytest.mark.slow
 def test_a_node_whose_cleanup_blocks_still_stops_on_sigint(ros_env):
     """

@@ -43,10 +43,14 @@ def run_node(node_class, args=None) -> int:
         print(f'{node_class.__name__}: cannot start: {one_line(error)}', file=sys.stderr)
         return 2
 
+    early = StopWithoutRaising()
     try:
         rclpy.init(args=args)
     except RuntimeError as error:  # rcl's: an unreadable params file, a malformed -p
         return cannot_start(error)
+    if early.asked:  # before rclpy's handler was there to shut the context down
+        shut_down()
+        return 0
     try:
         # made before the node: on a context a stop has already shut down, its guard condition
         # fails half-way, and rclpy prints the half-made executor's traceback when it goes
@@ -89,6 +93,28 @@ def run_node(node_class, args=None) -> int:
                 watchdog.cancel()
             held.ignore()
     return 0
+
+
+class StopWithoutRaising:
+    """
+    Python's SIGINT handler for a node: notes the stop, raises nothing.
+
+    rclpy's own handler, installed on top by ``rclpy.init``, shuts the context down and wakes
+    the executor, then calls this one, so SIGINT stops a node as SIGTERM does: the callback
+    under way finishes, the next wait raises ExternalShutdownException. Python's default
+    handler would raise KeyboardInterrupt at whatever line runs, half-way through building one
+    of rclpy's objects too (its Task's ``__del__`` then prints a traceback). ``asked`` says a
+    SIGINT came before rclpy's handler was installed, when nothing else would stop the node.
+    A SIGINT the process ignores (a background job's) stays ignored by Python.
+    """
+
+    def __init__(self):
+        self.asked = False
+        if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
+            signal.signal(signal.SIGINT, self._note)
+
+    def _note(self, signum, frame):
+        self.asked = True
 
 
 def _stop_watchdog(name, counts):
