@@ -99,7 +99,7 @@
     max_scale_change: 2.0  # largest area change per frame a plausible background warp makes at the inliers' centre (ratio, either way) [1.01 .. 10.0]
     valid_margin: 2  # px shaved off the warped frame's border (interpolation reads outside there) [0 .. 50]
     difference_span: 3  # still camera: pairs back the current frame is differenced against (homographies chained) [1 .. 10]
-    moving_span: 1  # moving camera: most pairs back a pixel is differenced against, and over which vector residuals are summed [1 .. 10]
+    moving_span_s: 0.04  # moving camera: how far back a pixel is differenced against and vector residuals are summed, s, in whole pairs (at least one, at most 10: 0.04 = one pair at 25 fps, two at 50) [0.0 .. 2.0]
     warn_after_s: 0.5  # a confirmed track warns only once it has been seen this long (its events vote all along), s [0.0 .. 10.0]
     span_motion: 10.0  # moving camera: a pixel is differenced against an earlier frame only while the chained background moved at most this far, px [0.0 .. 1000.0]
     max_range_m: 40.0  # moving camera with a camera model: a vehicle whose box bottom is farther than this on the road is tracked but not reported (slowing_ahead at any range), m (0 = any range) [0.0 .. 1000.0]

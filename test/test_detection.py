@@ -443,19 +443,21 @@ def test_residual_chains_add_up_a_steady_departure():
     Residual chains add up a steady departure.
 
     A point that drifts 0.6 px a pair against a still background is an outlier only once its
-    residual is summed over the span; a point on the background stays near zero.
+    residual is summed over the span; a point on the background stays near zero. Asked for
+    fewer pairs than the span (a span set in time, at a lower frame rate), it sums those.
     """
     from syba_ros.core.motion_cues import ResidualChains
 
-    chains = ResidualChains(span=4)
+    chains, fewer = ResidualChains(span=4), ResidualChains(span=4)
     drifting, static = np.array([100.0, 80.0]), np.array([200.0, 150.0])
     for _ in range(6):
         prev = np.array([drifting, static], np.float32)
         drifting = drifting + [0.6, 0.0]
         field = MotionField(prev, np.array([drifting, static], np.float32),
                             np.zeros(2, np.int32), np.zeros(2, np.int32), (320, 240))
-        summed = chains.update(field, np.eye(3))
+        summed, two = chains.update(field, np.eye(3)), fewer.update(field, np.eye(3), pairs=2)
     np.testing.assert_allclose(summed, [[2.4, 0.0], [0.0, 0.0]], atol=1e-4)
+    np.testing.assert_allclose(two, [[1.2, 0.0], [0.0, 0.0]], atol=1e-4)
     chains.reset()
     np.testing.assert_allclose(chains.update(field, np.eye(3)), [[0.6, 0.0], [0.0, 0.0]],
                                atol=1e-4)
@@ -480,7 +482,8 @@ def test_moving_span_lengthens_the_baseline_for_a_car_closing_in_slowly_ahead():
     """
     Moving span lengthens the baseline for a car closing in slowly ahead.
 
-    moving_span differences the road below the horizon against frames further back, so
+    moving_span_s 0.2 (5 pairs at the scene's 25 fps) differences the road below the horizon
+    against frames further back, so
     the slow car ahead of a moving camera changes more between them: without the expansion
     test (and without the lane pooling) it is found in more frames than with consecutive
     frames (the camera model judges its vectors per pair, so the expansion test, the default,
@@ -490,9 +493,9 @@ def test_moving_span_lengthens_the_baseline_for_a_car_closing_in_slowly_ahead():
     from syba_ros.core.monitor import MonitorConfig
 
     long_baseline, *_ = synthetic('slowing_ahead', True, MonitorConfig(
-        moving_span=5, expansion_k=0, road_share=0.95, lane_ttc_s=0.0))
+        moving_span_s=0.2, expansion_k=0, road_share=0.95, lane_ttc_s=0.0))
     consecutive, *_ = synthetic('slowing_ahead', True, MonitorConfig(
-        moving_span=1, expansion_k=0, road_share=0.95, lane_ttc_s=0.0))
+        moving_span_s=0.04, expansion_k=0, road_share=0.95, lane_ttc_s=0.0))
     assert long_baseline.recall > consecutive.recall + 0.1
 
 
@@ -1181,11 +1184,12 @@ def test_a_long_baseline_is_used_below_the_horizon_only():
     """
     A long baseline is used below the horizon only.
 
-    With moving_span 3 a moving camera differences each pixel below the horizon against the
-    frame furthest back (here 3 pairs: the background moves 2 px a pair, under span_motion)
-    but above it against the previous frame, as moving_span 1 does: two textured patches
-    creeping 1 px a frame against the background, one above the horizon row and one below,
-    give the span-1 mask above it and a wider change than span 1's below it.
+    With a span of 3 pairs (moving_span_s 0.12 at 25 fps) a moving camera differences each
+    pixel below the horizon against the frame furthest back (the background moves 2 px a pair,
+    under span_motion) but above it against the previous frame, as one pair does: two textured
+    patches creeping 1 px a frame against the background, one above the horizon row and one
+    below, give the one pair's mask above it and a wider change than one pair's below it.
+    The span is set in time: 0.04 s spans those 3 pairs from a camera at 75 fps.
     """
     from conftest import shifted, textured_scene
     from syba_ros.core.monitor import MonitorConfig, SurroundMonitor
@@ -1203,15 +1207,16 @@ def test_a_long_baseline_is_used_below_the_horizon_only():
             image[top:top + 30, left:left + 40] = PATTERN
         return image
 
-    def last_mask(span):
-        monitor = SurroundMonitor(MonitorConfig(moving_span=span))
+    def last_mask(span_s, period_ns=40_000_000):
+        monitor = SurroundMonitor(MonitorConfig(moving_span_s=span_s))
         for k in (1, 2, 3):
-            result = monitor.update(frame(k - 1), frame(k), field, k * 40_000_000,
-                                    (k - 1) * 40_000_000)
+            result = monitor.update(frame(k - 1), frame(k), field, k * period_ns,
+                                    (k - 1) * period_ns)
             assert result.status == 'ok' and not result.camera_still
         return result.difference_mask
 
-    consecutive, long_baseline = last_mask(1), last_mask(3)
+    consecutive, long_baseline = last_mask(0.04), last_mask(0.12)
+    np.testing.assert_array_equal(last_mask(0.04, period_ns=13_333_333), long_baseline)
     horizon = 120
     np.testing.assert_array_equal(long_baseline[:horizon], consecutive[:horizon])
     assert (np.count_nonzero(long_baseline[horizon:])

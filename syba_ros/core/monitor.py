@@ -30,6 +30,7 @@ from .tracking import Tracker, TrackerConfig
 
 ROAD_MEMORY = 30  # pairs a road rate is used for after the field last measured it
 HORIZON_S = 0.5  # the range gate's horizon: the median focus row over this long, s
+MAX_SPAN_PAIRS = 10  # most pairs a moving camera's span (moving_span_s) reaches back
 
 
 @dataclass(frozen=True)
@@ -43,15 +44,19 @@ class MonitorConfig(AlignmentConfig, DetectionConfig, TrackerConfig, EventConfig
     with a still camera the current frame is differenced against the frame ``difference_span``
     pairs back (through the chained homographies), at the price of a box spanning its last
     positions. With a moving camera each pixel below the horizon uses the frame furthest back, up
-    to ``moving_span`` pairs, through which the background moved at most ``span_motion`` px (see
+    to ``moving_span_s`` back, through which the background moved at most ``span_motion`` px (see
     ``SurroundMonitor._reference``), and the outlier vectors that confirm a candidate are judged on
-    their residuals summed over up to ``moving_span`` pairs (``motion_cues.ResidualChains``).
+    their residuals summed over the same pairs (``motion_cues.ResidualChains``). That span is
+    set in time, so a camera at 50 fps sees as much motion over it as one at 25 fps: in whole
+    pairs of the stream's frame period, at least one and at most ``MAX_SPAN_PAIRS``.
     """
 
     difference_span: int = setting(3, 'still camera: pairs back the current frame is '
                                       'differenced against (homographies chained)', 1, 10)
-    moving_span: int = setting(1, 'moving camera: most pairs back a pixel is differenced '
-                                  'against, and over which vector residuals are summed', 1, 10)
+    moving_span_s: float = setting(0.04, 'moving camera: how far back a pixel is differenced '
+                                         'against and vector residuals are summed, s, in whole '
+                                         'pairs (at least one, at most 10: 0.04 = one pair at '
+                                         '25 fps, two at 50)', 0.0, 2.0)
     warn_after_s: float = setting(0.5, 'a confirmed track warns only once it has been seen '
                                        'this long (its events vote all along), s', 0.0, 10.0)
     span_motion: float = setting(10.0, 'moving camera: a pixel is differenced against an '
@@ -158,9 +163,9 @@ class SurroundMonitor:
         self._clock = FrameClock()
         self._frame_shape = None
         self._gray8 = Gray8()
-        span = max(self.config.difference_span, self.config.moving_span)
+        span = max(self.config.difference_span, MAX_SPAN_PAIRS)
         self._past = deque(maxlen=span)  # (previous gray, its homography onto the next frame)
-        self._chains = ResidualChains(self.config.moving_span)
+        self._chains = ResidualChains(MAX_SPAN_PAIRS)
         self._lane_pool = deque()  # (stamp ns, motion_cues.LaneVectors) of the recent pairs
         self._horizon = RecentMedian(HORIZON_S)  # the focus rows of the recent camera models
         self._road, self._road_age = float('nan'), 0  # motion_cues.road_rate, per frame
@@ -169,13 +174,19 @@ class SurroundMonitor:
                                             self.config.background_warmup)
                             if self.config.background_frames else None)
 
-    def _reference(self, gray, still: bool, first_row: int = 0):
+    def _moving_pairs(self, pair_s: float) -> int:
+        """Return the pairs ``moving_span_s`` spans at ``pair_s`` s a pair (1 while unknown)."""
+        if not pair_s > 0:  # nan before the frame period is known
+            return 1
+        return int(min(MAX_SPAN_PAIRS, max(1, round(self.config.moving_span_s / pair_s))))
+
+    def _reference(self, gray, still: bool, first_row: int = 0, pairs: int = 1):
         """
         Return the earlier frames warped onto the current one, and where they have a source.
 
         A still camera differences against the frame ``difference_span`` pairs back. A moving
-        camera takes, per pixel below the horizon, the frame furthest back (up to
-        ``moving_span`` pairs) through which the chained background moved at most
+        camera takes, per pixel below the horizon, the frame furthest back (up to ``pairs``)
+        through which the chained background moved at most
         ``span_motion`` px: far ahead, near the focus of expansion, slow relative motion adds
         up over the pairs; up close, where the road moves fast, chained warps magnify its
         texture and displace a vehicle's ghost, and above the horizon the road's homography
@@ -191,7 +202,7 @@ class SurroundMonitor:
                                  margin)
         warped, valid = warp_previous(*chained[0], margin, first_row)
         below = np.arange(gray.shape[0])[:, None] >= self.config.horizon * gray.shape[0]
-        for frame, homography in chained[1:self.config.moving_span]:
+        for frame, homography in chained[1:pairs]:
             further, has_source = warp_previous(frame, homography, margin, first_row)
             use = below & (has_source > 0) & (
                 background_motion(homography, gray.shape) <= self.config.span_motion)
@@ -220,8 +231,9 @@ class SurroundMonitor:
         if uses_camera_model(camera, focus, still):  # the difference is taken below the horizon
             first_row = (horizon_row(focus, gray.shape[0]) - self.detection_config.blur_size // 2
                          - self.alignment_config.valid_margin)
-        warped, valid = self._reference(gray, still, first_row)
-        residual = self._chains.update(field, alignment.homography)
+        pairs = self._moving_pairs(baseline * self._clock.period_s)
+        warped, valid = self._reference(gray, still, first_row, pairs)
+        residual = self._chains.update(field, alignment.homography, pairs)
         if not still and self._background is not None:
             self._background.reset()  # the model holds only while the camera stands still
         road, in_path, lane = float('nan'), None, None

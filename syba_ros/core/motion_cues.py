@@ -243,7 +243,8 @@ class ResidualChains:
     within ``LINK_DISTANCE`` px), that steady departure adds up k-fold while a point on the
     background stays at noise level. Earlier residuals are carried into the current frame by
     each pair's homography, so the sum is how far the point is from where the background would
-    have put it ``span`` pairs ago.
+    have put it ``span`` pairs ago; ``update`` may sum fewer (a baseline set in time, at the
+    stream's frame period).
     """
 
     def __init__(self, span: int):
@@ -254,22 +255,28 @@ class ResidualChains:
         self._ends = np.zeros((0, 2), np.float32)  # previous pair's vector ends
         self._history = np.zeros((0, self.span, 2))  # their residuals, oldest first
 
-    def update(self, field: MotionField, homography: np.ndarray) -> np.ndarray:
-        """Return (N, 2) the field's residuals accumulated over at most ``span`` pairs."""
-        history = np.zeros((len(field), self.span, 2))
+    def update(self, field: MotionField, homography: np.ndarray, pairs: int = None) -> np.ndarray:
+        """
+        Return (N, 2) the field's residuals accumulated over at most ``pairs`` (<= span).
+
+        Only ``pairs`` are kept for the next update, so one pair links no chains at all.
+        """
+        pairs = min(pairs or self.span, self.span)
+        history = np.zeros((len(field), pairs, 2))
         history[:, -1] = residual_vectors(field, homography)
-        if self.span > 1 and len(field) and len(self._ends):
+        if pairs > 1 and len(field) and len(self._ends):
             index, distance = nearest_within(field.prev_points.astype(np.float64),
                                              self._ends.astype(np.float64))
             starts = np.flatnonzero(np.isfinite(distance))
             linked = np.column_stack([starts, index[starts]])
             start = field.prev_points[linked[:, 0]].astype(np.float64)[:, None]
-            earlier = self._history[linked[:, 1], 1:]
+            earlier = self._history[linked[:, 1], -(pairs - 1):]  # as many as were kept
             # Where the background would have been, moved on by this pair's homography.
             moved = transform_points((start - earlier).reshape(-1, 2), homography)
             carried = transform_points(start.reshape(-1, 2), homography).reshape(
                 start.shape)
-            history[linked[:, 0], :-1] = carried - moved.reshape(earlier.shape)
+            history[linked[:, 0], pairs - 1 - earlier.shape[1]:-1] = (
+                carried - moved.reshape(earlier.shape))
         self._ends = np.ascontiguousarray(field.cur_points, np.float32)
         self._history = history
         return history.sum(axis=1)
