@@ -820,6 +820,75 @@ def test_sigint_lets_the_callback_under_way_finish(ros_env):
 
 
 @pytest.mark.graph
+def test_sigint_while_the_node_is_built_is_a_clean_stop(ros_env):
+    """
+    SIGINT while the node is built is a clean stop.
+
+    rclpy's handler shuts the context down before the node's rclpy part exists: rclpy then
+    refuses to make it (NotInitializedException, no RuntimeError), and the node ends as a
+    stopped node does (0, no traceback).
+    """
+    code = '\n'.join([
+        'import sys, time',
+        'from rclpy.node import Node',
+        'from syba_ros.ros.counts import NodeCounts',
+        'from syba_ros.ros.lifecycle import run_node',
+        'class Slow(Node):',
+        '    def __init__(self):',
+        '        print("building", flush=True)',
+        '        time.sleep(1.5)',  # the SIGINT comes meanwhile
+        '        super().__init__("slow_to_build")',
+        '        self.counts = NodeCounts()',
+        'sys.exit(run_node(Slow))'])
+    process = subprocess.Popen([sys.executable, '-c', code], env=ros_env, text=True,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert process.stdout.readline().strip() == 'building'
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=30)
+    assert process.returncode == 0, stderr
+    assert 'Traceback' not in stderr, stderr
+
+
+@pytest.mark.graph
+@pytest.mark.slow
+def test_a_node_whose_callback_never_returns_still_stops_on_sigint(ros_env):
+    """
+    A node whose callback never returns still stops on SIGINT.
+
+    SIGINT raises nothing in a node (the callback under way may finish), so a callback stuck
+    in a loop would keep it running for good: the stop watchdog is armed as soon as the
+    context goes down, and ends the node STOP_GRACE_S later with STOP_HUNG_EXIT and its line.
+    """
+    from syba_ros.io.signals import STOP_HUNG_EXIT
+    from syba_ros.ros.lifecycle import STOP_GRACE_S
+
+    code = '\n'.join([
+        'import sys',
+        'from rclpy.node import Node',
+        'from syba_ros.ros.counts import NodeCounts',
+        'from syba_ros.ros.lifecycle import run_node',
+        'class Looping(Node):',
+        '    def __init__(self):',
+        '        super().__init__("looping_callback")',
+        '        self.counts = NodeCounts()',
+        '        self.timer = self.create_timer(0.01, self.work)',
+        '    def work(self):',
+        '        print("looping", flush=True)',
+        '        while True:',  # the tested behaviour: a callback that does not return
+        '            sum(range(1000))',
+        'sys.exit(run_node(Looping))'])
+    process = subprocess.Popen([sys.executable, '-c', code], env=ros_env, text=True,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert process.stdout.readline().strip() == 'looping'
+    process.send_signal(signal.SIGINT)
+    start = time.monotonic()
+    _, stderr = process.communicate(timeout=STOP_GRACE_S + 20)
+    assert process.returncode == STOP_HUNG_EXIT, stderr
+    assert time.monotonic() - start < STOP_GRACE_S + 5
+    assert f'Looping: the stop took over {STOP_GRACE_S:g} s' in stderr, stderr
+
+
+@pytest.mark.graph
 @pytest.mark.slow
 def test_a_node_whose_cleanup_blocks_still_stops_on_sigint(ros_env):
     """

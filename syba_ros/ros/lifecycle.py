@@ -33,8 +33,9 @@ def run_node(node_class, args=None) -> int:
     apply. The node ends on Ctrl-C, SIGTERM or an external shutdown with exit code 0, also when
     a second Ctrl-C comes during the cleanup (a terminal and ``ros2 launch`` each send one):
     from the stop on, both signals are ignored. A node that cannot start (an invalid parameter,
-    rcl refusing its arguments) ends with code 2 and the reason on one line; one whose cleanup
-    hangs is ended by a watchdog with STOP_HUNG_EXIT. Once running, an exception no
+    rcl refusing its arguments) ends with code 2 and the reason on one line; one that has not
+    stopped STOP_GRACE_S after it was asked to (a callback that does not return, a cleanup that
+    hangs) is ended by ``StopWatchdog`` with STOP_HUNG_EXIT. Once running, an exception no
     MessageGuard catches (rclpy's own /clock callback on a negative time) is logged and
     counted, and the node carries on (see ``spin``). A node keeps its ``counts`` (a
     NodeCounts), logged in the node's last line.
@@ -51,17 +52,14 @@ def run_node(node_class, args=None) -> int:
     if early.asked:  # before rclpy's handler was there to shut the context down
         shut_down()
         return 0
+    node = None
+    watchdog = StopWatchdog(node_class.__name__,
+                            lambda: '' if node is None else node.counts.summary())
+    stopping = False  # asked to stop (not failing): only then may the cleanup be cut short
     try:
         # made before the node: on a context a stop has already shut down, its guard condition
         # fails half-way, and rclpy prints the half-made executor's traceback when it goes
         executor = SingleThreadedExecutor()
-    except RuntimeError:
-        if rclpy.ok():
-            raise
-        return 0  # stopped before anything started
-    node = None
-    stopping = False  # asked to stop (not failing): only then may the cleanup be cut short
-    try:
         try:
             node = node_class()
         except (ValueError, ParameterException) as error:
@@ -70,7 +68,7 @@ def run_node(node_class, args=None) -> int:
         stopping = True
     except (KeyboardInterrupt, ExternalShutdownException):
         stopping = True
-    except RuntimeError:
+    except Exception:  # rclpy's RuntimeError, NotInitializedException, ...
         if rclpy.ok():
             raise
         stopping = True  # SIGINT/SIGTERM shut the context down while the node was being built
@@ -79,8 +77,10 @@ def run_node(node_class, args=None) -> int:
         # short, nor end the process by the signal while Python finalises
         held = HeldSignals()
         held.hold()
+        watchdog.stop_watching()  # a failing node's own shutdown below is no stop
+        if stopping:
+            watchdog.arm()
         counts = '' if node is None else node.counts.summary()
-        watchdog = _stop_watchdog(node_class.__name__, counts) if stopping else None
         try:
             if node is not None:
                 name = node.get_name()
@@ -89,8 +89,7 @@ def run_node(node_class, args=None) -> int:
                 rclpy.logging.get_logger(name).info(f'stopping; {counts or "no messages"}')
             shut_down()
         finally:
-            if watchdog is not None:
-                watchdog.cancel()
+            watchdog.cancel()
             held.ignore()
     return 0
 
@@ -105,7 +104,8 @@ class StopWithoutRaising:
     handler would raise KeyboardInterrupt at whatever line runs, half-way through building one
     of rclpy's objects too (its Task's ``__del__`` then prints a traceback). ``asked`` says a
     SIGINT came before rclpy's handler was installed, when nothing else would stop the node.
-    A SIGINT the process ignores (a background job's) stays ignored by Python.
+    A process that ignores SIGINT (a background job) keeps Python's SIG_IGN; rclpy's handler
+    still stops the node.
     """
 
     def __init__(self):
@@ -117,26 +117,62 @@ class StopWithoutRaising:
         self.asked = True
 
 
-def _stop_watchdog(name, counts):
+class StopWatchdog:
     """
-    Return a timer that ends the process with STOP_HUNG_EXIT unless the cleanup ends in time.
+    Ends the process with STOP_HUNG_EXIT unless a stop is done within STOP_GRACE_S of its ask.
 
-    In time is within STOP_GRACE_S: a node must stop on SIGINT even when destroying its DDS
-    entities blocks, and a hang is a failure its launcher reports. Its line carries the counts
-    the "stopping" line would have logged (the ROS log file may lose its last buffered lines).
-    Cancelled once the cleanup is done; only armed for a stop, so a node that fails still
-    shows its traceback.
+    A node must stop on SIGINT even when a callback does not return or destroying its DDS
+    entities blocks, and a hang is a failure its launcher reports. Armed as soon as the
+    context goes down, which rclpy's signal handler does from its own thread while the main
+    one may be stuck (a thread looks every ``WATCH_S``), or by ``run_node`` when the spin ended
+    in a stop. Its line carries the counts the "stopping" line would have logged (the ROS log
+    file may lose its last buffered lines). Once the cleanup has begun the thread arms nothing:
+    a node that fails shuts the context down itself and keeps its traceback.
     """
-    def give_up():
-        print(f'{name}: the stop took over {STOP_GRACE_S:g} s; ending without the rest of '
+
+    WATCH_S = 0.1
+
+    def __init__(self, name: str, counts):
+        self.name, self.counts = name, counts  # counts: () -> the node's summary so far
+        self._lock = threading.Lock()
+        self._timer = None
+        self._done = False  # cancelled: nothing arms it any more
+        self._watching = threading.Event()  # set once the thread is to stop looking
+        threading.Thread(target=self._watch, daemon=True).start()
+
+    def _watch(self):
+        while not self._watching.wait(self.WATCH_S):
+            if not rclpy.ok():
+                self.arm(from_watch=True)
+                return
+
+    def stop_watching(self):
+        self._watching.set()
+
+    def arm(self, from_watch: bool = False):
+        with self._lock:
+            if self._timer is not None or self._done or (from_watch and self._watching.is_set()):
+                return
+            self._timer = threading.Timer(STOP_GRACE_S, self._give_up)
+            self._timer.daemon = True
+            self._timer.start()
+
+    def cancel(self):
+        with self._lock:
+            self._done = True
+            self._watching.set()
+            if self._timer is not None:
+                self._timer.cancel()
+
+    def _give_up(self):
+        try:
+            counts = self.counts()
+        except RuntimeError:  # a stuck callback changed them while they were read
+            counts = 'counts unreadable'
+        print(f'{self.name}: the stop took over {STOP_GRACE_S:g} s; ending without the rest of '
               f'the cleanup (exit code {STOP_HUNG_EXIT}); {counts or "no messages"}',
               file=sys.stderr, flush=True)
         os._exit(STOP_HUNG_EXIT)
-
-    watchdog = threading.Timer(STOP_GRACE_S, give_up)
-    watchdog.daemon = True
-    watchdog.start()
-    return watchdog
 
 
 def spin(node, executor):
