@@ -59,6 +59,15 @@ def test_bad_option_exits_2(clip, tmp_path):
     assert main(['monitor', str(clip), '-o', str(tmp_path / 'out'), '--min-area', '0']) == 2
 
 
+def test_a_prefix_of_an_option_is_no_option(clip, tmp_path, capsys):
+    """`--moving-span` (pairs, renamed `--moving-span-s`, seconds) is refused, not taken for it."""
+    with pytest.raises(SystemExit) as usage_error:  # argparse's way out: exit code 2
+        main(['monitor', str(clip), '-o', str(tmp_path / 'out'), '--moving-span', '1'])
+    assert usage_error.value.code == 2
+    assert 'unrecognized arguments: --moving-span 1' in capsys.readouterr().err
+    assert not (tmp_path / 'out' / 'detections.csv').exists()
+
+
 def test_a_single_frame_exits_2_and_leaves_no_csv(clip, tmp_path, capsys):
     import shutil
 

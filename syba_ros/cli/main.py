@@ -23,7 +23,17 @@ SUBCOMMANDS = ('field', 'ego', 'monitor', 'play', 'record', 'launch', 'bench')
 
 
 class OneLineParser(argparse.ArgumentParser):
-    """A usage error is one line too (the usage is what -h prints), exit code 2."""
+    """
+    A usage error is one line too (the usage is what -h prints), exit code 2.
+
+    Options are spelled out: a prefix of one is an error, not that option (an option renamed
+    to a longer name, ``--moving-span`` to ``--moving-span-s``, would otherwise be taken
+    silently, in other units).
+    """
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault('allow_abbrev', False)
+        super().__init__(*args, **kwargs)
 
     def error(self, message):
         self.exit(2, f'{self.prog}: error: {message}\n')
