@@ -261,7 +261,9 @@ class ResidualChains:
 
         Only ``pairs`` are kept for the next update, so one pair links no chains at all.
         """
-        pairs = min(pairs or self.span, self.span)
+        pairs = self.span if pairs is None else min(pairs, self.span)
+        if pairs < 1:
+            raise ValueError(f'residuals are summed over at least one pair, not {pairs}')
         history = np.zeros((len(field), pairs, 2))
         history[:, -1] = residual_vectors(field, homography)
         if pairs > 1 and len(field) and len(self._ends):
