@@ -783,6 +783,26 @@ def test_a_node_that_rcl_cannot_start_says_why_with_exit_code_2(ros_args, ros_en
     assert 'Traceback' not in done.stderr
 
 
+def interrupted_node(ros_env, node_class: str, class_lines, *said):
+    """
+    Start ``node_class`` (its ``class_lines``) under run_node; SIGINT it once it said ``said``.
+
+    Each of ``said`` is a line the node prints on stdout before the signal is to come.
+    """
+    code = '\n'.join(['import sys, time',
+                      'from rclpy.node import Node',
+                      'from syba_ros.ros.counts import NodeCounts',
+                      'from syba_ros.ros.lifecycle import run_node',
+                      *class_lines,
+                      f'sys.exit(run_node({node_class}))'])
+    process = subprocess.Popen([sys.executable, '-c', code], env=ros_env, text=True,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    for line in said:
+        assert process.stdout.readline().strip() == line
+    process.send_signal(signal.SIGINT)
+    return process
+
+
 @pytest.mark.graph
 def test_sigint_lets_the_callback_under_way_finish(ros_env):
     """
@@ -792,11 +812,7 @@ def test_sigint_lets_the_callback_under_way_finish(ros_env):
     whatever line runs would cut the callback short, or land half-way through building one of
     rclpy's objects (whose ``__del__`` then prints "Exception ignored ... AttributeError").
     """
-    code = '\n'.join([
-        'import sys, time',
-        'from rclpy.node import Node',
-        'from syba_ros.ros.counts import NodeCounts',
-        'from syba_ros.ros.lifecycle import run_node',
+    process = interrupted_node(ros_env, 'Busy', [
         'class Busy(Node):',
         '    def __init__(self):',
         '        super().__init__("busy_callback")',
@@ -806,12 +822,7 @@ def test_sigint_lets_the_callback_under_way_finish(ros_env):
         '        self.timer.cancel()',
         '        print("working", flush=True)',
         '        time.sleep(1.5)',  # the SIGINT comes meanwhile
-        '        print("done", flush=True)',
-        'sys.exit(run_node(Busy))'])
-    process = subprocess.Popen([sys.executable, '-c', code], env=ros_env, text=True,
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    assert process.stdout.readline().strip() == 'working'
-    process.send_signal(signal.SIGINT)
+        '        print("done", flush=True)'], 'working')
     stdout, stderr = process.communicate(timeout=30)
     assert process.returncode == 0, stderr
     assert stdout.strip() == 'done', stderr
@@ -828,22 +839,13 @@ def test_sigint_while_the_node_is_built_is_a_clean_stop(ros_env):
     refuses to make it (NotInitializedException, no RuntimeError), and the node ends as a
     stopped node does (0, no traceback).
     """
-    code = '\n'.join([
-        'import sys, time',
-        'from rclpy.node import Node',
-        'from syba_ros.ros.counts import NodeCounts',
-        'from syba_ros.ros.lifecycle import run_node',
+    process = interrupted_node(ros_env, 'Slow', [
         'class Slow(Node):',
         '    def __init__(self):',
         '        print("building", flush=True)',
         '        time.sleep(1.5)',  # the SIGINT comes meanwhile
         '        super().__init__("slow_to_build")',
-        '        self.counts = NodeCounts()',
-        'sys.exit(run_node(Slow))'])
-    process = subprocess.Popen([sys.executable, '-c', code], env=ros_env, text=True,
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    assert process.stdout.readline().strip() == 'building'
-    process.send_signal(signal.SIGINT)
+        '        self.counts = NodeCounts()'], 'building')
     _, stderr = process.communicate(timeout=30)
     assert process.returncode == 0, stderr
     assert 'Traceback' not in stderr, stderr
@@ -862,11 +864,7 @@ def test_a_node_whose_callback_never_returns_still_stops_on_sigint(ros_env):
     from syba_ros.io.signals import STOP_HUNG_EXIT
     from syba_ros.ros.lifecycle import STOP_GRACE_S
 
-    code = '\n'.join([
-        'import sys',
-        'from rclpy.node import Node',
-        'from syba_ros.ros.counts import NodeCounts',
-        'from syba_ros.ros.lifecycle import run_node',
+    process = interrupted_node(ros_env, 'Looping', [
         'class Looping(Node):',
         '    def __init__(self):',
         '        super().__init__("looping_callback")',
@@ -875,12 +873,7 @@ def test_a_node_whose_callback_never_returns_still_stops_on_sigint(ros_env):
         '    def work(self):',
         '        print("looping", flush=True)',
         '        while True:',  # the tested behaviour: a callback that does not return
-        '            sum(range(1000))',
-        'sys.exit(run_node(Looping))'])
-    process = subprocess.Popen([sys.executable, '-c', code], env=ros_env, text=True,
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    assert process.stdout.readline().strip() == 'looping'
-    process.send_signal(signal.SIGINT)
+        '            sum(range(1000))'], 'looping')
     start = time.monotonic()
     _, stderr = process.communicate(timeout=STOP_GRACE_S + 20)
     assert process.returncode == STOP_HUNG_EXIT, stderr
@@ -901,11 +894,7 @@ def test_a_node_whose_cleanup_blocks_still_stops_on_sigint(ros_env):
     from syba_ros.io.signals import STOP_HUNG_EXIT
     from syba_ros.ros.lifecycle import STOP_GRACE_S
 
-    code = '\n'.join([
-        'import collections, sys, time',
-        'from rclpy.node import Node',
-        'from syba_ros.ros.counts import NodeCounts',
-        'from syba_ros.ros.lifecycle import run_node',
+    process = interrupted_node(ros_env, 'Stuck', [
         'class Stuck(Node):',
         '    def __init__(self):',
         '        super().__init__("stuck_cleanup")',
@@ -917,12 +906,7 @@ def test_a_node_whose_cleanup_blocks_still_stops_on_sigint(ros_env):
         '        print("spinning", flush=True)',
         '    def destroy_node(self):',
         '        time.sleep(3600)',  # the tested behaviour: a cleanup that blocks
-        'sys.exit(run_node(Stuck))'])
-    process = subprocess.Popen([sys.executable, '-c', code], env=ros_env, text=True,
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    assert process.stdout.readline().strip() == 'up'
-    assert process.stdout.readline().strip() == 'spinning'
-    process.send_signal(signal.SIGINT)
+    ], 'up', 'spinning')
     start = time.monotonic()
     _, stderr = process.communicate(timeout=STOP_GRACE_S + 20)
     assert process.returncode == STOP_HUNG_EXIT, stderr
