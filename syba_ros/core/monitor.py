@@ -405,11 +405,11 @@ class SurroundMonitor:
         # shows), and near the horizon a row is many metres; a car's horizon moves slowly
         horizon = (self._horizon.update(stamp_ns, focus[1])
                    if uses_camera_model(camera, focus, still) else None)
+        period_s = self._clock.period_s  # estimated once, in tick; nan before two frames
         for track in self.tracker.confirmed():
-            event = self.events.classify(track, image_size, self._clock.period_s)
+            event = self.events.classify(track, image_size, period_s)
             if not self._persistent(track) or not self._in_range(track, event, camera, horizon):
                 continue
-            period_s = self._clock.period_s  # estimated once, in tick; nan before two frames
             ttc = time_to_contact(track, period_s)
             x, y, w, h = track.box
             level = self.events.level(track.track_id, event, ttc, period_s)

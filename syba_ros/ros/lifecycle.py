@@ -53,8 +53,11 @@ def run_node(node_class, args=None) -> int:
         shut_down()
         return 0
     node = None
-    watchdog = StopWatchdog(node_class.__name__,
-                            lambda: '' if node is None else node.counts.summary())
+
+    def counts() -> str:
+        return '' if node is None else node.counts.summary()
+
+    watchdog = StopWatchdog(node_class.__name__, counts)
     stopping = False  # asked to stop (not failing): only then may the cleanup be cut short
     try:
         # made before the node: on a context a stop has already shut down, its guard condition
@@ -80,13 +83,12 @@ def run_node(node_class, args=None) -> int:
         watchdog.stop_watching()  # a failing node's own shutdown below is no stop
         if stopping:
             watchdog.arm()
-        counts = '' if node is None else node.counts.summary()
         try:
             if node is not None:
-                name = node.get_name()
+                name, summary = node.get_name(), counts()
                 node.destroy_node()
                 # a plain logger: the node's would publish to /rosout of a context shut down
-                rclpy.logging.get_logger(name).info(f'stopping; {counts or "no messages"}')
+                rclpy.logging.get_logger(name).info(f'stopping; {summary or "no messages"}')
             shut_down()
         finally:
             watchdog.cancel()
