@@ -103,6 +103,21 @@ def test_time_to_contact_and_level():
     assert np.isnan(time_to_contact(receding, 0.04))
 
 
+def test_vectors_that_keep_contact_further_off_overrule_an_error():
+    """
+    Vectors that keep contact further off overrule an error.
+
+    A box that grew by joining (a car alongside and the bonnet's edge) reads contact in a
+    fraction of a second; the vectors in it allow no contact within ``ttc_error_s``: WARN.
+    Where they allow it, or cannot say, the box's time to contact decides.
+    """
+    classifier = settled_classifier(track_id=1)
+    assert classifier.level(1, 'slowing_ahead', 0.1, PERIOD_S, float('inf')) == 'WARN'
+    assert classifier.level(1, 'slowing_ahead', 0.1, PERIOD_S, 2.5) == 'WARN'
+    assert classifier.level(1, 'slowing_ahead', 0.1, PERIOD_S, 1.5) == 'ERROR'
+    assert classifier.level(1, 'slowing_ahead', 0.1, PERIOD_S, float('nan')) == 'ERROR'
+
+
 @pytest.mark.parametrize('rate, event', [(0.007, 'passing'), (0.0, 'moving_vehicle'),
                                          (-0.007, 'moving_vehicle')])
 def test_a_side_lane_vehicle_receding_slowly_is_passing(rate, event):

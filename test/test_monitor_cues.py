@@ -16,8 +16,8 @@ from syba_ros.core.camera_motion import estimate_camera_motion
 from syba_ros.core.detection_config import DetectionConfig
 from syba_ros.core.field_estimator import FieldConfig, MotionFieldEstimator
 from syba_ros.core.monitor import MonitorConfig, SurroundMonitor
-from syba_ros.core.motion_cues import (lane_vectors, model_departures, moving_evidence,
-                                       standing_in_lane)
+from syba_ros.core.motion_cues import (lane_vectors, least_time_to_contact, model_departures,
+                                       moving_evidence, standing_in_lane)
 from syba_ros.core.motion_field import MotionField
 from syba_ros.core.tracking import iou_matrix
 from syba_ros.sim.rear_end import CASES, rear_end
@@ -344,6 +344,28 @@ def camera_stand_in(radial, noise):
     """Return a camera model of a straight drive: its vectors' radial motion, no rotation."""
     return SimpleNamespace(radial_px=radial, usable=np.ones(len(radial), bool), noise_px=noise,
                            misplaced_share=0.0, focal_flow_px=lambda points: np.zeros(len(points)))
+
+
+@pytest.mark.parametrize('car_rate', [7.6e-4 * 30, 0.0])
+def test_the_vectors_in_a_box_bound_its_time_to_contact(car_rate):
+    """
+    The vectors in a box bound its time to contact.
+
+    The car of ``lane_field`` stopped ahead (expanding 2.3 % a pair at 25 fps: contact in
+    1.75 s) allows contact a little sooner than that (its rate plus ``expansion_k`` standard
+    errors); keeping the ego speed, not within any time. A box with fewer vectors than
+    ``expansion_vectors`` cannot say.
+    """
+    field, camera, _, (focus, _) = lane_field(car_rate)
+    camera.rotational_flow = lambda points: np.zeros_like(points)
+    config, pair_s = DetectionConfig(), 0.04
+    least = least_time_to_contact(field, camera, focus, (302, 182, 36, 28), pair_s, config)
+    if car_rate:
+        assert 0.8 * pair_s / car_rate < least < pair_s / car_rate
+    else:
+        assert least > 10.0
+    assert np.isnan(least_time_to_contact(field, camera, focus, (302, 182, 2, 2), pair_s,
+                                          config))
 
 
 LANE_SLOPE = 0.5 * 0.7 * 640 / 180  # the lane of lane_field: 0.7 of the width at the bottom

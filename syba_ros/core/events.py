@@ -156,15 +156,19 @@ class EventClassifier:
         best = max(counts.values())
         return next(e for e in reversed(votes) if counts[e] == best)
 
-    def level(self, track_id: int, event: str, ttc_s: float, period_s: float) -> str:
+    def level(self, track_id: int, event: str, ttc_s: float, period_s: float,
+              least_ttc_s: float = float('nan')) -> str:
         """
         Return ERROR or WARN for a track's event (docs/monitoring.md, item 4, Events).
 
-        An ERROR needs a full ``window_s`` of votes (``period_s``: the stream's frame period).
+        An ERROR needs a full ``window_s`` of votes (``period_s``: the stream's frame period)
+        and no evidence that contact is further off than ``ttc_error_s``: ``least_ttc_s``, the
+        shortest time to contact the vectors in the box allow (nan: they cannot say).
         """
         settled = len(self.votes.get(track_id, ())) >= window_frames(self.config, period_s)
         closing = event in IN_PATH and np.isfinite(ttc_s) and ttc_s < self.config.ttc_error_s
-        return ERROR if settled and closing else WARN
+        contradicted = least_ttc_s >= self.config.ttc_error_s  # False for nan
+        return ERROR if settled and closing and not contradicted else WARN
 
     def drop(self, track_id: int):
         self.votes.pop(track_id, None)

@@ -22,7 +22,7 @@ from .ego_motion import EgoMotionClassifier, EgoMotionConfig
 from .events import (distance_on_road, EventClassifier, EventConfig, lateral_offset,
                      time_to_contact)
 from .images import Gray8, resize_matrix, shrink, shrink_factors, to_gray
-from .motion_cues import lane_vectors, ResidualChains, road_rate
+from .motion_cues import lane_vectors, least_time_to_contact, ResidualChains, road_rate
 from .motion_field import MotionField
 from .timing import FrameClock, RecentMedian
 from .tracking import Tracker, TrackerConfig
@@ -412,7 +412,11 @@ class SurroundMonitor:
                 continue
             ttc = time_to_contact(track, period_s)
             x, y, w, h = track.box
-            level = self.events.level(track.track_id, event, ttc, period_s)
+            least_ttc = (least_time_to_contact(field, camera, focus, track.box,
+                                               ego.baseline_frames * period_s,
+                                               self.detection_config)
+                         if uses_camera_model(camera, focus, still) else float('nan'))
+            level = self.events.level(track.track_id, event, ttc, period_s, least_ttc)
             warnings.append(VehicleWarning(track.track_id, event, level, x, y, w, h,
                                            track.vx / period_s, track.vy / period_s,
                                            track.scale_rate / period_s, ttc, track.age))

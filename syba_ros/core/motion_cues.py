@@ -233,6 +233,35 @@ def expansion_support(rows: np.ndarray, field: MotionField, homography: np.ndarr
     return keep, grown
 
 
+def least_time_to_contact(field: MotionField, camera, focus, box, pair_s: float,
+                          config: DetectionConfig) -> float:
+    """
+    Return the shortest time to contact the vectors in a box allow, s (nan when they cannot say).
+
+    A vehicle closing in along the camera's direction expands about the focus of expansion at
+    its inverse time to contact per pair, as its box should grow; a box grows by joining too (a
+    car alongside and the bonnet's edge below it), and its vectors then do not expand. Those
+    that end in the box (x, y, width, height px), less the camera's rotation, fitted as one
+    expansion (``_expansion_fit``, within ``expansion_tolerance`` px, at least
+    ``expansion_vectors`` following it); the bound is ``expansion_k`` standard errors above
+    its rate (inf when even that does not close in). ``pair_s``: the pair's span, s.
+    """
+    x, y, w, h = box
+    cur, prev = field.cur_points.astype(np.float64), field.prev_points.astype(np.float64)
+    inside = np.nonzero((cur[:, 0] >= x) & (cur[:, 0] <= x + w) & (cur[:, 1] >= y)
+                        & (cur[:, 1] <= y + h) & np.isfinite(prev).all(axis=1))[0]
+    if len(inside) < config.expansion_vectors or not pair_s > 0:
+        return float('nan')
+    displacement = cur[inside] - prev[inside] - camera.rotational_flow(prev[inside])
+    fit = _expansion_fit(prev[inside] - np.asarray(focus, np.float64), displacement,
+                         config.expansion_tolerance)
+    if fit is None or fit[0].sum() < config.expansion_vectors:
+        return float('nan')
+    _, rate, se = fit
+    highest = rate + config.expansion_k * se
+    return pair_s / highest if highest > 0 else float('inf')
+
+
 class ResidualChains:
     """
     Each vector's residual against the background, summed along its chain over ``span`` pairs.
