@@ -366,6 +366,8 @@ def test_the_vectors_in_a_box_bound_its_time_to_contact(car_rate):
         assert least > 10.0
     assert np.isnan(least_time_to_contact(field, camera, focus, (302, 182, 2, 2), pair_s,
                                           config))
+    assert np.isnan(least_time_to_contact(field, camera, focus, (302, 182, 36, 28), pair_s,
+                                          DetectionConfig(expansion_k=0.0)))
 
 
 LANE_SLOPE = 0.5 * 0.7 * 640 / 180  # the lane of lane_field: 0.7 of the width at the bottom

@@ -77,9 +77,12 @@ class DetectionConfig:
     expansion_k: float = setting(5.0, 'moving camera: a candidate is also a vehicle (its box '
                                       'grown to it) when the vectors standing on it expand '
                                       'this many standard errors slower than a static object '
-                                      'there would (0 = off)', 0.0, 100.0)
+                                      'there would, and an ERROR is a WARN when the vectors '
+                                      'in its box, this many standard errors faster, still '
+                                      'keep contact beyond ttc_error_s (0 = off)', 0.0, 100.0)
     expansion_vectors: int = setting(8, 'moving camera: fewest vectors of one rigid expansion '
-                                        'the expansion test needs', 3, 1000)
+                                        'the expansion test (and the ERROR check) needs', 3,
+                                     1000)
     expansion_road_rate: float = setting(0.02, 'moving camera: least expansion per frame of '
                                                "the road at a candidate's foot for the "
                                                'expansion test (1 / its time to contact in '

@@ -244,8 +244,11 @@ def least_time_to_contact(field: MotionField, camera, focus, box, pair_s: float,
     that end in the box (x, y, width, height px), less the camera's rotation, fitted as one
     expansion (``_expansion_fit``, within ``expansion_tolerance`` px, at least
     ``expansion_vectors`` following it); the bound is ``expansion_k`` standard errors above
-    its rate (inf when even that does not close in). ``pair_s``: the pair's span, s.
+    its rate (inf when even that does not close in; nan with ``expansion_k`` 0: off).
+    ``pair_s``: the pair's span, s.
     """
+    if config.expansion_k <= 0:
+        return float('nan')
     x, y, w, h = box
     cur, prev = field.cur_points.astype(np.float64), field.prev_points.astype(np.float64)
     inside = np.nonzero((cur[:, 0] >= x) & (cur[:, 0] <= x + w) & (cur[:, 1] >= y)
