@@ -373,6 +373,7 @@ def labelled_clip(name: str, path: Path, config=None, frame_step: int = 1) -> di
             if warning.track_id not in warned:
                 warned.add(warning.track_id)
                 onsets[warning.event] += 1
+        counts['error_frames'] += any(w.level == 'ERROR' for w in result.warnings)
         counts['never'] += sum(any(x0 <= c[0] <= x1 and y0 <= c[1] <= y1
                                    for x0, y0, x1, y1, _ in never)
                                for c in map(_centre, boxes))
@@ -407,8 +408,8 @@ def labelled_table(root: Path, config=None, frame_step: int = 1):
              'overtaking / alongside cars: tracked / with an event | '
              'never-region boxes / frame | labelled frames with a false box '
              '(one centred on no vehicle) | '
-             'warnings / min (new tracks, by first event) |',
-             '|---|---|---|---|---|---|---|---|---|']
+             'warnings / min (new tracks, by first event) | pairs with an ERROR |',
+             '|---|---|---|---|---|---|---|---|---|---|']
     for name, relative in LABELLED_CLIPS:
         run = labelled_clip(name, root / relative, config, frame_step)
         c = run['counts']
@@ -425,7 +426,7 @@ def labelled_table(root: Path, config=None, frame_step: int = 1):
             f'{c["never"] / max(run["pairs"], 1):.3f} | '
             f'{_pct(c["false_frames"] / max(c["frames"], 1))} '
             f'({_pct(c["nowhere_frames"] / max(c["frames"], 1))}) | '
-            f'{per_minute:.1f} ({events or "none"}) |')
+            f'{per_minute:.1f} ({events or "none"}) | {c["error_frames"]} |')
     return '\n'.join(lines)
 
 
