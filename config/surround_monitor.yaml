@@ -101,6 +101,7 @@
     difference_span: 3  # still camera: pairs back the current frame is differenced against (homographies chained) [1 .. 10]
     moving_span_s: 0.04  # moving camera: how far back a pixel is differenced against and vector residuals are summed, s, in whole pairs (at least one, at most 10: 0.04 = one pair at 25 fps, two at 50) [0.0 .. 2.0]
     warn_after_s: 0.5  # a confirmed track warns only once it has been seen this long (its events vote all along), s [0.0 .. 10.0]
+    slowing_warn_after_s: 0.2  # a confirmed track whose event is slowing_ahead (its box ahead grows and the vectors in it allow contact that soon) warns once seen this long instead, s [0.0 .. 10.0]
     span_motion: 10.0  # moving camera: a pixel is differenced against an earlier frame only while the chained background moved at most this far, px [0.0 .. 1000.0]
     max_range_m: 40.0  # moving camera with a camera model: a vehicle whose box bottom is farther than this on the road is tracked but not reported (slowing_ahead at any range), m (0 = any range) [0.0 .. 1000.0]
     camera_height_m: 1.3  # the camera's height above the road, for max_range_m, m [0.2 .. 10.0]

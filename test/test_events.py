@@ -103,6 +103,26 @@ def test_time_to_contact_and_level():
     assert np.isnan(time_to_contact(receding, 0.04))
 
 
+def test_a_box_ahead_that_grows_without_its_vectors_is_not_slowing_ahead():
+    """
+    A box ahead that grows without its vectors is not slowing ahead.
+
+    A box in the ego lane growing 3 % a frame (contact in 1.3 s at 25 fps) slows down in front,
+    unless the vectors in it keep contact further off than ``min_scale_rate`` means (4 s):
+    then it grew by joining something, and is a moving vehicle. Vectors that allow contact
+    within that, or cannot say, leave the box's growth to decide.
+    """
+    boxes = deque((frame, (300 - 3 * frame, 230 - 2 * frame, 40 * 1.03 ** frame,
+                           30 * 1.03 ** frame)) for frame in range(6))
+    track = Track(1, boxes[-1][1], 0, 5, boxes=boxes)
+    events = {}
+    for least_ttc_s in (float('nan'), 3.0, 4.0, float('inf')):
+        classifier = EventClassifier()
+        events[least_ttc_s] = classifier.classify(track, (640, 360), PERIOD_S, least_ttc_s)
+    assert list(events.values()) == ['slowing_ahead', 'slowing_ahead', 'moving_vehicle',
+                                     'moving_vehicle']
+
+
 def test_vectors_that_keep_contact_further_off_overrule_an_error():
     """
     Vectors that keep contact further off overrule an error.

@@ -478,6 +478,28 @@ def test_lane_pooling_warns_of_a_stopped_car_before_contact_and_never_of_one_kee
     assert rear_end_replay('same_speed', 50.0)[2] == 0
 
 
+@pytest.mark.slow
+def test_slowing_warn_after_s_holds_a_forward_collision_warning_that_long_and_no_more():
+    """
+    The ``slowing_warn_after_s`` setting holds a slowing_ahead warning that long and no more.
+
+    Towards a stopped car at 50 km/h (25 fps) every slowing_ahead warning comes from a track
+    seen at least that long, and the first comes as much earlier before contact as the wait
+    is shorter (the warnings of other events keep ``warn_after_s``).
+    """
+    period_s, first = 1 / 25.0, {}
+    for wait_s in (0.2, 0.5):
+        config = MonitorConfig(slowing_warn_after_s=wait_s, warn_after_s=0.5)
+        ages = {True: [], False: []}  # slowing_ahead or not: the ages they warn at, frames
+        for _, result, _ in run_pairs(rear_end('stationary', 50.0).scene(), config):
+            for warning in result.warnings:
+                ages[warning.event == 'slowing_ahead'].append(warning.age)
+        assert ages[True] and min(ages[True]) * period_s >= wait_s - 1e-9
+        assert min(ages[False], default=np.inf) * period_s >= 0.5 - 1e-9
+        first[wait_s] = rear_end_replay('stationary', 50.0, config)[0]
+    assert first[0.2] - first[0.5] == pytest.approx(0.3, abs=0.05)
+
+
 def test_far_structure_beside_the_road_is_not_standing_in_the_lane():
     """
     Test that the bases of far poles beside the road, near the focus, are not in the lane.

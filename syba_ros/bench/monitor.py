@@ -441,8 +441,7 @@ def rear_end_replay(case: str, ego_kmh: float, config=None):
     when any warning first does (nan: never), the slowing_ahead warnings on it, the frames.
     """
     replay = rear_end(case, ego_kmh)
-    scene = Scene('slowing_ahead', frames=replay.frames, fps=replay.fps,
-                  ego_speed=replay.ego_m_per_frame, trajectory=replay.trajectory)
+    scene = replay.scene()
     first_slowing = first_any = float('nan')
     flagged = 0
     for frame, result, _ in run_pairs(scene, config):

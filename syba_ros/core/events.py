@@ -90,12 +90,15 @@ def window_frames(config: EventConfig, period_s: float) -> int:
     return max(int(round(config.window_s / period_s)), 2)
 
 
-def _frame_event(track: Track, image_size, period_s: float, config: EventConfig) -> str:
+def _frame_event(track: Track, image_size, period_s: float, config: EventConfig,
+                 least_ttc_s: float = float('nan')) -> str:
     """
     Return one frame's event of a track from its last ``window_s`` of boxes.
 
     Rates are per second (``period_s``: the stream's frame period), so the thresholds mean
     the same motion at any frame rate; while the period is unknown nothing is fast enough.
+    A box ahead that grows is not slowing down in front when the vectors in it keep contact
+    further off than ``min_scale_rate`` means (``least_ttc_s``, nan: they cannot say).
     """
     recent = list(track.boxes)[-window_frames(config, period_s):]
     if len(recent) < 2:
@@ -133,7 +136,9 @@ def _frame_event(track: Track, image_size, period_s: float, config: EventConfig)
             and lateral_rate > config.min_lateral_rate):
         return 'changing_lane'
     if abs(o1) <= 1:
-        return 'slowing_ahead' if scale_rate > config.min_scale_rate else 'moving_vehicle'
+        closing = scale_rate > config.min_scale_rate and not (
+            least_ttc_s * config.min_scale_rate >= 1.0)
+        return 'slowing_ahead' if closing else 'moving_vehicle'
     return 'passing' if receding else 'moving_vehicle'
 
 
@@ -144,11 +149,16 @@ class EventClassifier:
         self.config = (config or EventConfig()).validate()
         self.votes = {}
 
-    def classify(self, track: Track, image_size, period_s: float) -> str:
-        """Return a track's event: the vote of its frames' events over ``window_s``."""
+    def classify(self, track: Track, image_size, period_s: float,
+                 least_ttc_s: float = float('nan')) -> str:
+        """
+        Return a track's event: the vote of its frames' events over ``window_s``.
+
+        ``least_ttc_s``: the shortest time to contact the vectors in its box allow this frame.
+        """
         window = window_frames(self.config, period_s)
         votes = self.votes.setdefault(track.track_id, deque())
-        votes.append(_frame_event(track, image_size, period_s, self.config))
+        votes.append(_frame_event(track, image_size, period_s, self.config, least_ttc_s))
         while len(votes) > window:
             votes.popleft()
         counts = Counter(votes)

@@ -59,6 +59,10 @@ class MonitorConfig(AlignmentConfig, DetectionConfig, TrackerConfig, EventConfig
                                          '25 fps, two at 50)', 0.0, 2.0)
     warn_after_s: float = setting(0.5, 'a confirmed track warns only once it has been seen '
                                        'this long (its events vote all along), s', 0.0, 10.0)
+    slowing_warn_after_s: float = setting(0.2, 'a confirmed track whose event is '
+                                               'slowing_ahead (its box ahead grows and the '
+                                               'vectors in it allow contact that soon) warns '
+                                               'once seen this long instead, s', 0.0, 10.0)
     span_motion: float = setting(10.0, 'moving camera: a pixel is differenced against an '
                                        'earlier frame only while the chained background moved '
                                        'at most this far, px', 0.0, 1000.0)
@@ -263,14 +267,18 @@ class SurroundMonitor:
         return detect(gray, warped, valid, field, alignment, self.detection_config, focus,
                       residual, still, self._background, camera, road, in_path, lane)
 
-    def _persistent(self, track) -> bool:
+    def _persistent(self, track, event: str) -> bool:
         """
-        Whether a track has been seen for ``warn_after_s``.
+        Whether a track has been seen for ``warn_after_s`` (``slowing_warn_after_s``).
 
         A pole, a lane mark or a patch of parallax rarely holds together that long, a vehicle does.
-        Until the stream's frame period is known only a zero wait passes.
+        A forward-collision warning cannot wait as long: at 100 km/h half a second is 14 m, and a
+        slowing_ahead event has its own evidence (a box ahead growing for ``window_s``, the
+        vectors in it allowing contact within ``1 / min_scale_rate``). Until the stream's frame
+        period is known only a zero wait passes.
         """
-        wait = self.config.warn_after_s
+        wait = (self.config.slowing_warn_after_s if event == 'slowing_ahead'
+                else self.config.warn_after_s)
         seen_s = (track.last_frame - track.first_frame) * self._clock.period_s
         return wait <= 0 or (np.isfinite(seen_s) and seen_s >= wait - 1e-9)
 
@@ -407,15 +415,16 @@ class SurroundMonitor:
                    if uses_camera_model(camera, focus, still) else None)
         period_s = self._clock.period_s  # estimated once, in tick; nan before two frames
         for track in self.tracker.confirmed():
-            event = self.events.classify(track, image_size, period_s)
-            if not self._persistent(track) or not self._in_range(track, event, camera, horizon):
-                continue
-            ttc = time_to_contact(track, period_s)
-            x, y, w, h = track.box
             least_ttc = (least_time_to_contact(field, camera, focus, track.box,
                                                ego.baseline_frames * period_s,
                                                self.detection_config)
                          if uses_camera_model(camera, focus, still) else float('nan'))
+            event = self.events.classify(track, image_size, period_s, least_ttc)
+            if (not self._persistent(track, event)
+                    or not self._in_range(track, event, camera, horizon)):
+                continue
+            ttc = time_to_contact(track, period_s)
+            x, y, w, h = track.box
             level = self.events.level(track.track_id, event, ttc, period_s, least_ttc)
             warnings.append(VehicleWarning(track.track_id, event, level, x, y, w, h,
                                            track.vx / period_s, track.vy / period_s,

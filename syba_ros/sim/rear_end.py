@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .scene import Trajectory
+from .scene import Scene, Trajectory
 
 CASES = ('stationary', 'slower', 'braking', 'same_speed')
 SLOWER_KMH = 20.0
@@ -33,6 +33,11 @@ class RearEnd:
     @property
     def ego_m_per_frame(self) -> float:
         return self.ego_kmh / 3.6 / self.fps
+
+    def scene(self) -> Scene:
+        """Return the synthetic road scene that films this replay (the lead car's scenario)."""
+        return Scene('slowing_ahead', frames=self.frames, fps=self.fps,
+                     ego_speed=self.ego_m_per_frame, trajectory=self.trajectory)
 
 
 def rear_end(case: str, ego_kmh: float, fps: float = 25.0, start_ttc_s: float = 5.0,
