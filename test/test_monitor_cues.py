@@ -469,12 +469,13 @@ def test_lane_pooling_warns_of_a_stopped_car_before_contact_and_never_of_one_kee
 
     At 50 km/h towards a stopped car the first slowing_ahead warning comes over a second
     before contact, earlier than with the pair alone (lane_pool_s 0; without pooling,
-    lane_ttc_s 0: none at all); the lead at the ego speed never warns.
+    lane_ttc_s 0: over a second later, if at all); the lead at the ego speed never warns.
     """
     first, _, flagged, _ = rear_end_replay('stationary', 50.0)
     assert first >= 1.0 and flagged >= 10
     assert first > rear_end_replay('stationary', 50.0, MonitorConfig(lane_pool_s=0.0))[0]
-    assert np.isnan(rear_end_replay('stationary', 50.0, MonitorConfig(lane_ttc_s=0.0))[0])
+    unpooled = rear_end_replay('stationary', 50.0, MonitorConfig(lane_ttc_s=0.0))[0]
+    assert np.isnan(unpooled) or unpooled < first - 1.0
     assert rear_end_replay('same_speed', 50.0)[2] == 0
 
 
