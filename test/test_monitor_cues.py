@@ -486,19 +486,28 @@ def test_slowing_warn_after_s_holds_a_forward_collision_warning_that_long_and_no
 
     Towards a stopped car at 50 km/h (25 fps) every slowing_ahead warning comes from a track
     seen at least that long, and the first comes as much earlier before contact as the wait
-    is shorter (the warnings of other events keep ``warn_after_s``).
+    is shorter; a car passing keeps ``warn_after_s``, and a longer slowing wait than
+    ``warn_after_s`` delays nothing. Where no vectors can confirm the closing in (a still
+    camera has no camera model to judge them by) a car slowing ahead waits ``warn_after_s``.
     """
     period_s, first = 1 / 25.0, {}
-    for wait_s in (0.2, 0.5):
+    for wait_s in (0.2, 0.5, 0.8):
         config = MonitorConfig(slowing_warn_after_s=wait_s, warn_after_s=0.5)
-        ages = {True: [], False: []}  # slowing_ahead or not: the ages they warn at, frames
-        for _, result, _ in run_pairs(rear_end('stationary', 50.0).scene(), config):
-            for warning in result.warnings:
-                ages[warning.event == 'slowing_ahead'].append(warning.age)
-        assert ages[True] and min(ages[True]) * period_s >= wait_s - 1e-9
-        assert min(ages[False], default=np.inf) * period_s >= 0.5 - 1e-9
+        ages = [w.age for _, result, _ in run_pairs(rear_end('stationary', 50.0).scene(), config)
+                for w in result.warnings if w.event == 'slowing_ahead']
+        assert ages and min(ages) * period_s >= min(wait_s, 0.5) - 1e-9
         first[wait_s] = rear_end_replay('stationary', 50.0, config)[0]
     assert first[0.2] - first[0.5] == pytest.approx(0.3, abs=0.05)
+    assert first[0.8] == first[0.5]
+    passing = [w.age for _, result, _ in run_pairs(Scene('passing', frames=FRAMES),
+                                                   MonitorConfig(slowing_warn_after_s=0.0))
+               for w in result.warnings]
+    assert passing and min(passing) * period_s >= 0.5 - 1e-9
+    unconfirmed = [w.age for _, result, _ in run_pairs(
+        Scene('slowing_ahead', moving_camera=False, frames=FRAMES),
+        MonitorConfig(slowing_warn_after_s=0.0)) for w in result.warnings
+        if w.event == 'slowing_ahead']
+    assert unconfirmed and min(unconfirmed) * period_s >= 0.5 - 1e-9
 
 
 def test_far_structure_beside_the_road_is_not_standing_in_the_lane():

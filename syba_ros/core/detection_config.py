@@ -77,12 +77,14 @@ class DetectionConfig:
     expansion_k: float = setting(5.0, 'moving camera: a candidate is also a vehicle (its box '
                                       'grown to it) when the vectors standing on it expand '
                                       'this many standard errors slower than a static object '
-                                      'there would, and an ERROR is a WARN when the vectors '
-                                      'in its box, this many standard errors faster, still '
-                                      'keep contact beyond ttc_error_s (0 = off)', 0.0, 100.0)
+                                      'there would; a tracked box ahead is no slowing_ahead '
+                                      '(no ERROR) when the vectors in it, this many standard '
+                                      'errors faster, still keep contact beyond 1 / '
+                                      'min_scale_rate (ttc_error_s) (0 = off, for both)', 0.0,
+                                 100.0)
     expansion_vectors: int = setting(8, 'moving camera: fewest vectors of one rigid expansion '
-                                        'the expansion test (and the ERROR check) needs', 3,
-                                     1000)
+                                        'the expansion test (and the check of a tracked box '
+                                        'ahead) needs', 3, 1000)
     expansion_road_rate: float = setting(0.02, 'moving camera: least expansion per frame of '
                                                "the road at a candidate's foot for the "
                                                'expansion test (1 / its time to contact in '

@@ -32,8 +32,9 @@ class EventConfig:
     min_lateral_rate: float = setting(0.75, 'changing_lane: lateral offset change, lane '
                                             'half-widths per s', 0.01, 25.0)
     min_scale_rate: float = setting(0.25, 'relative size change per s that counts as closing '
-                                          'in or moving ahead (log rate: 0.25 = contact in 4 s)',
-                                    0.0025, 25.0)
+                                          'in or moving ahead (log rate: 0.25 = contact in 4 s; '
+                                          'a box ahead whose vectors keep contact further off '
+                                          'than that is not slowing_ahead)', 0.0025, 25.0)
     min_speed: float = setting(25.0, 'image motion that counts as moving in a direction, px/s',
                                0.0, 2500.0)
     lane_angle: float = setting(15.0, "passing: most angle between a box's bottom-centre motion "
@@ -43,7 +44,8 @@ class EventConfig:
     window_s: float = setting(0.2, 'time of a track the rates and the vote use, s (rounded to '
                                    'frames of the stream, at least 2)', 0.01, 10.0)
     ttc_error_s: float = setting(2.0, 'time to contact below which a vehicle ahead in or moving '
-                                      'into the ego lane is an ERROR, s', 0.0, 60.0)
+                                      'into the ego lane is an ERROR, unless the vectors in its '
+                                      'box keep contact further off, s', 0.0, 60.0)
 
     def validate(self):
         check(self)

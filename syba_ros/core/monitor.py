@@ -60,9 +60,10 @@ class MonitorConfig(AlignmentConfig, DetectionConfig, TrackerConfig, EventConfig
     warn_after_s: float = setting(0.5, 'a confirmed track warns only once it has been seen '
                                        'this long (its events vote all along), s', 0.0, 10.0)
     slowing_warn_after_s: float = setting(0.2, 'a confirmed track whose event is '
-                                               'slowing_ahead (its box ahead grows and the '
-                                               'vectors in it allow contact that soon) warns '
-                                               'once seen this long instead, s', 0.0, 10.0)
+                                               'slowing_ahead and whose vectors allow contact '
+                                               'within 1 / min_scale_rate warns once seen this '
+                                               'long, if that is shorter than warn_after_s, s',
+                                          0.0, 10.0)
     span_motion: float = setting(10.0, 'moving camera: a pixel is differenced against an '
                                        'earlier frame only while the chained background moved '
                                        'at most this far, px', 0.0, 1000.0)
@@ -267,18 +268,22 @@ class SurroundMonitor:
         return detect(gray, warped, valid, field, alignment, self.detection_config, focus,
                       residual, still, self._background, camera, road, in_path, lane)
 
-    def _persistent(self, track, event: str) -> bool:
+    def _persistent(self, track, event: str, least_ttc_s: float) -> bool:
         """
-        Whether a track has been seen for ``warn_after_s`` (``slowing_warn_after_s``).
+        Whether a track has been seen for ``warn_after_s`` (or ``slowing_warn_after_s``).
 
         A pole, a lane mark or a patch of parallax rarely holds together that long, a vehicle does.
-        A forward-collision warning cannot wait as long: at 100 km/h half a second is 14 m, and a
-        slowing_ahead event has its own evidence (a box ahead growing for ``window_s``, the
-        vectors in it allowing contact within ``1 / min_scale_rate``). Until the stream's frame
-        period is known only a zero wait passes.
+        A forward-collision warning cannot wait as long: at 100 km/h half a second is 14 m. A
+        slowing_ahead event whose box's vectors allow contact within ``1 / min_scale_rate``
+        (``least_ttc_s``, nan when they cannot say) has evidence of its own besides the box's
+        growth, and waits the shorter of the two. Until the stream's frame period is known only
+        a zero wait passes.
         """
-        wait = (self.config.slowing_warn_after_s if event == 'slowing_ahead'
-                else self.config.warn_after_s)
+        confirmed = (event == 'slowing_ahead'
+                     and least_ttc_s * self.config.min_scale_rate < 1.0)  # False for nan
+        wait = self.config.warn_after_s
+        if confirmed:
+            wait = min(wait, self.config.slowing_warn_after_s)
         seen_s = (track.last_frame - track.first_frame) * self._clock.period_s
         return wait <= 0 or (np.isfinite(seen_s) and seen_s >= wait - 1e-9)
 
@@ -420,7 +425,7 @@ class SurroundMonitor:
                                                self.detection_config)
                          if uses_camera_model(camera, focus, still) else float('nan'))
             event = self.events.classify(track, image_size, period_s, least_ttc)
-            if (not self._persistent(track, event)
+            if (not self._persistent(track, event, least_ttc)
                     or not self._in_range(track, event, camera, horizon)):
                 continue
             ttc = time_to_contact(track, period_s)

@@ -255,7 +255,8 @@ def least_time_to_contact(field: MotionField, camera, focus, box, pair_s: float,
                         & (cur[:, 1] <= y + h) & np.isfinite(prev).all(axis=1))[0]
     if len(inside) < config.expansion_vectors or not pair_s > 0:
         return float('nan')
-    displacement = cur[inside] - prev[inside] - camera.rotational_flow(prev[inside])
+    displacement = (cur[inside] - prev[inside]
+                    - camera.rotational_flow(0.5 * (prev[inside] + cur[inside])))
     fit = _expansion_fit(prev[inside] - np.asarray(focus, np.float64), displacement,
                          config.expansion_tolerance)
     if fit is None or fit[0].sum() < config.expansion_vectors:
