@@ -420,16 +420,20 @@ class SurroundMonitor:
                    if uses_camera_model(camera, focus, still) else None)
         period_s = self._clock.period_s  # estimated once, in tick; nan before two frames
         for track in self.tracker.confirmed():
+            x, y, w, h = track.box
+            # only a box in or near the ego lane can be slowing_ahead or an ERROR
+            in_reach = abs(lateral_offset(x + w / 2, y + h, image_size, self.event_config)) <= (
+                1 + self.event_config.lane_margin)
             least_ttc = (least_time_to_contact(field, camera, focus, track.box,
                                                ego.baseline_frames * period_s,
                                                self.detection_config)
-                         if uses_camera_model(camera, focus, still) else float('nan'))
+                         if in_reach and uses_camera_model(camera, focus, still)
+                         else float('nan'))
             event = self.events.classify(track, image_size, period_s, least_ttc)
             if (not self._persistent(track, event, least_ttc)
                     or not self._in_range(track, event, camera, horizon)):
                 continue
             ttc = time_to_contact(track, period_s)
-            x, y, w, h = track.box
             level = self.events.level(track.track_id, event, ttc, period_s, least_ttc)
             warnings.append(VehicleWarning(track.track_id, event, level, x, y, w, h,
                                            track.vx / period_s, track.vy / period_s,
