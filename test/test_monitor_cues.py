@@ -354,9 +354,10 @@ def test_the_vectors_in_a_box_bound_its_time_to_contact(car_rate):
     The car of ``lane_field`` stopped ahead (expanding 2.3 % a pair at 25 fps: contact in
     1.75 s) allows contact a little sooner than that (its rate plus ``expansion_k`` standard
     errors); keeping the ego speed, not within any time. A box with fewer vectors than
-    ``expansion_vectors`` cannot say.
+    ``expansion_vectors`` cannot say, nor one whose vectors have no finite start, nor a pair
+    whose span is not known yet.
     """
-    field, camera, _, (focus, _) = lane_field(car_rate)
+    field, camera, is_car, (focus, _) = lane_field(car_rate)
     camera.rotational_flow = lambda points: np.zeros_like(points)
     config, pair_s = DetectionConfig(), 0.04
     least = least_time_to_contact(field, camera, focus, (302, 182, 36, 28), pair_s, config)
@@ -368,6 +369,12 @@ def test_the_vectors_in_a_box_bound_its_time_to_contact(car_rate):
                                           config))
     assert np.isnan(least_time_to_contact(field, camera, focus, (302, 182, 36, 28), pair_s,
                                           DetectionConfig(expansion_k=0.0)))
+    assert np.isnan(least_time_to_contact(field, camera, focus, (302, 182, 36, 28),
+                                          float('nan'), config))  # the period not yet known
+    lost = MotionField(np.where(is_car[:, None], np.nan, field.prev_points).astype(np.float32),
+                       field.cur_points, field.distance, field.gap, field.image_size)
+    assert np.isnan(least_time_to_contact(lost, camera, focus, (302, 182, 36, 28), pair_s,
+                                          config))  # no finite vector in the box
 
 
 LANE_SLOPE = 0.5 * 0.7 * 640 / 180  # the lane of lane_field: 0.7 of the width at the bottom
