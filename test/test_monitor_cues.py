@@ -61,6 +61,57 @@ def test_a_car_alongside_at_the_ego_speed_is_found():
         assert share >= 0.6 and false <= 2, (z_rear, share, false)
 
 
+def test_the_scene_bonnet_rides_with_the_camera_and_hides_what_is_below_its_edge():
+    """
+    The scene's bonnet rides with the camera and hides what is below its edge.
+
+    Its pixels are the same in every frame while the road above moves, a vehicle's truth box
+    ends at the bonnet's edge, and a bonnet of half the image or more is refused.
+    """
+    trajectory = Trajectory('moving_vehicle', np.full(4, -LANE_WIDTH), np.full(4, 4.0))
+    plain, _ = Scene('passing', frames=4, trajectory=trajectory).render(2)
+    frames = [Scene('passing', frames=4, trajectory=trajectory, bonnet=0.12).render(k)
+              for k in (1, 2)]
+    (first, _), (second, boxes) = frames
+    assert np.array_equal(first[-40:], second[-40:]) and not np.array_equal(first[-60:-50],
+                                                                            second[-60:-50])
+    assert not np.array_equal(plain[-40:], second[-40:])
+    _, plain_boxes = Scene('passing', frames=4, trajectory=trajectory).render(2)
+    assert boxes[0][2][3] < plain_boxes[0][2][3] and boxes[0][2][3] <= 360 * (1 - 0.12) + 1
+    with pytest.raises(ValueError, match='bonnet'):
+        Scene('empty', bonnet=0.5)
+
+
+@pytest.mark.slow
+def test_a_bonnet_riding_with_the_camera_raises_nothing_on_the_empty_road():
+    """
+    A bonnet riding with the camera raises nothing on the empty road.
+
+    A light bonnet fixed in the image's bottom 8-16 % (its edge bowed up in the middle): under
+    the road's homography its edge lands off its place, and the road's corners along it keep
+    still where the road races, yet the moving camera is never taken as still and nothing is
+    reported.
+    """
+    for bonnet in (0.08, 0.16):
+        results = [result for _, result, _ in run_pairs(Scene('empty', frames=FRAMES,
+                                                              bonnet=bonnet))]
+        assert not any(result.camera_still for result in results), bonnet
+        assert sum(len(result.warnings) for result in results) == 0, bonnet
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason='known limit: the bonnet and a car keeping pace beside '
+                   'it keep still together, with the far backdrop most of the cells: the camera '
+                   "model's expansion, a median over the cells, is under min_z in some pairs, "
+                   'the ego class says stationary, and the monitor takes the camera as still '
+                   'until the bonnet is learnt as overlay (about 50 pairs)')
+def test_a_bonnet_and_a_car_keeping_pace_beside_it_leave_the_camera_moving():
+    """A bonnet and a car keeping pace 4 m ahead in the left lane leave the camera moving."""
+    trajectory = Trajectory('moving_vehicle', np.full(FRAMES, -LANE_WIDTH), np.full(FRAMES, 4.0))
+    scene = Scene('passing', frames=FRAMES, trajectory=trajectory, bonnet=0.12)
+    assert not any(result.camera_still for _, result, _ in run_pairs(scene))
+
+
 @pytest.mark.slow
 def test_a_car_crossing_ahead_is_found_by_its_epipolar_residual():
     """

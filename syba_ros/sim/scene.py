@@ -16,6 +16,7 @@ NEAR = 0.3  # m, near clipping plane
 TEXEL = 0.025  # m per road-texture pixel
 ROAD_PERIOD = 12.0  # m, lane-marking dash period (the texture tiles along the road)
 SUPERSAMPLE = 2
+BONNET_GRAY = 215  # a light bonnet: its edge against the road is the strongest one there
 # (distance m, blur sigma in texels) of the road's detail levels, near to far: about one
 # rendered pixel's footprint along the road at that distance.
 ROAD_LEVELS = ((5.0, 0.0), (10.0, 3.0), (20.0, 8.0), (40.0, 20.0), (200.0, 60.0))
@@ -236,7 +237,7 @@ class Scene:
 
     def __init__(self, event='passing', moving_camera=True, size=(640, 360), frames=40,
                  fps=25.0, ego_speed=1.0, seed=0, min_motion=1.0, trajectory=None,
-                 props=(), yaw_rate=0.0):
+                 props=(), yaw_rate=0.0, bonnet=0.0):
         """
         Set up the scenario's road, backdrop and vehicle.
 
@@ -245,7 +246,10 @@ class Scene:
         the static structures of PROPS that stand beside the road (no truth boxes; vehicles
         are drawn over them). ``yaw_rate`` (rad/frame, positive to the right): the camera
         turns at this rate, heading straight down the road at the middle frame, so it stays
-        near its lane; vehicles' trajectories stay relative to the camera.
+        near its lane; vehicles' trajectories stay relative to the camera. ``bonnet``: the share
+        of the image height, from the bottom, that the ego car's bonnet covers at the image's
+        sides (its edge bows up to 0.3 more of that in the middle): a plain surface fixed in the
+        image, riding with the camera, drawn over everything (0: none).
         """
         unknown = set(props) - set(PROPS)
         if unknown:
@@ -256,6 +260,12 @@ class Scene:
         self.event, self.size, self.frames, self.fps = event, tuple(size), frames, fps
         self.ego_speed = ego_speed if moving_camera else 0.0
         self.min_motion = min_motion
+        if not 0.0 <= bonnet < 0.5:
+            raise ValueError(f'the bonnet covers a share of the image height in [0, 0.5), not '
+                             f'{bonnet}')
+        columns = (np.arange(size[0]) + 0.5) / (size[0] / 2.0) - 1.0
+        self.bonnet_edge = size[1] * (1.0 - bonnet * (1.3 - 0.3 * columns ** 2))  # per column
+        self.bonnet = np.arange(size[1])[:, None] >= self.bonnet_edge[None, :]
         self.K = intrinsics(size)
         self.K_render = np.diag([SUPERSAMPLE, SUPERSAMPLE, 1.0]) @ self.K
         self.headings = yaw_rate * (np.arange(frames) - (frames - 1) / 2.0)
@@ -435,7 +445,21 @@ class Scene:
                 boxes.append((i, trajectory.event, box))
         width, height = self.size
         image = cv2.resize(canvas, (width, height), interpolation=cv2.INTER_AREA)
+        if self.bonnet.any():
+            image[self.bonnet] = BONNET_GRAY
+            seen = []
+            for i, event, (x0, y0, x1, y1) in boxes:
+                bottom = min(y1, self._bonnet_top(x0, x1))
+                if bottom > y0:  # not wholly behind the bonnet
+                    seen.append((i, event, (x0, y0, x1, bottom)))
+            boxes = seen
         return cv2.cvtColor(image, cv2.COLOR_GRAY2BGR), boxes
+
+    def _bonnet_top(self, x0, x1) -> int:
+        """Return the lowest row the bonnet leaves in view between columns x0 and x1."""
+        first = int(np.clip(np.floor(x0), 0, self.size[0] - 1))
+        last = int(np.clip(np.ceil(x1), first + 1, self.size[0]))
+        return int(np.ceil(self.bonnet_edge[first:last].max()))
 
     def __len__(self):
         return self.frames
