@@ -21,7 +21,7 @@ from syba_ros.core.motion_cues import (lane_vectors, least_time_to_contact, mode
 from syba_ros.core.motion_field import MotionField
 from syba_ros.core.tracking import iou_matrix
 from syba_ros.sim.rear_end import CASES, rear_end
-from syba_ros.sim.scene import LANE_WIDTH, Scene, Trajectory
+from syba_ros.sim.scene import BONNET_GRAY, LANE_WIDTH, Scene, Trajectory
 
 FRAMES = 40
 
@@ -65,19 +65,25 @@ def test_the_scene_bonnet_rides_with_the_camera_and_hides_what_is_below_its_edge
     """
     The scene's bonnet rides with the camera and hides what is below its edge.
 
-    Its pixels are the same in every frame while the road above moves, a vehicle's truth box
-    ends at the bonnet's edge, and a bonnet of half the image or more is refused.
+    Its pixels are the same in every frame while the road above moves; it covers 12 % of the
+    height at the sides and 15.6 % in the middle (43 and 56 of 360 rows); a car's truth box
+    beside it on the left ends where the bonnet's edge is lowest over the box's columns, row
+    317 (exclusive); a car wholly behind it has none; a bonnet of half the image or more is
+    refused.
     """
     trajectory = Trajectory('moving_vehicle', np.full(4, -LANE_WIDTH), np.full(4, 4.0))
-    plain, _ = Scene('passing', frames=4, trajectory=trajectory).render(2)
-    frames = [Scene('passing', frames=4, trajectory=trajectory, bonnet=0.12).render(k)
-              for k in (1, 2)]
-    (first, _), (second, boxes) = frames
+    scene = Scene('passing', frames=4, trajectory=trajectory, bonnet=0.12)
+    (first, _), (second, boxes) = scene.render(1), scene.render(2)
     assert np.array_equal(first[-40:], second[-40:]) and not np.array_equal(first[-60:-50],
                                                                             second[-60:-50])
-    assert not np.array_equal(plain[-40:], second[-40:])
+    gray = second[:, :, 0]
+    assert gray[360 - 56, 320] == BONNET_GRAY and gray[360 - 57, 320] != BONNET_GRAY
+    assert gray[360 - 43, 0] == BONNET_GRAY and gray[360 - 44, 0] != BONNET_GRAY
     _, plain_boxes = Scene('passing', frames=4, trajectory=trajectory).render(2)
-    assert boxes[0][2][3] < plain_boxes[0][2][3] and boxes[0][2][3] <= 360 * (1 - 0.12) + 1
+    assert plain_boxes[0][2][3] > 317 and boxes[0][2][3] == 317
+    hidden = Trajectory('moving_vehicle', np.zeros(4), np.full(4, 1.0))  # under the bonnet
+    assert Scene('passing', frames=4, trajectory=hidden).render(2)[1]
+    assert Scene('passing', frames=4, trajectory=hidden, bonnet=0.45).render(2)[1] == []
     with pytest.raises(ValueError, match='bonnet'):
         Scene('empty', bonnet=0.5)
 

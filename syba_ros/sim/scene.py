@@ -16,6 +16,7 @@ NEAR = 0.3  # m, near clipping plane
 TEXEL = 0.025  # m per road-texture pixel
 ROAD_PERIOD = 12.0  # m, lane-marking dash period (the texture tiles along the road)
 SUPERSAMPLE = 2
+MIN_BOX_SIDE = 4  # px: a vehicle seen narrower or lower than this gets no truth box
 BONNET_GRAY = 215  # a light bonnet: its edge against the road is the strongest one there
 # (distance m, blur sigma in texels) of the road's detail levels, near to far: about one
 # rendered pixel's footprint along the road at that distance.
@@ -231,7 +232,8 @@ class Scene:
     polygon clipped to the near plane, at 2x and then area-downsampled (anti-aliasing). The
     road far away is drawn from blurred copies of its texture, as a real lens would average
     it. Ground truth per frame: each vehicle's box (bounding rectangle of its visible faces,
-    clipped to the image), its event label, and whether it moves in the image (assumption 3 of
+    clipped to the image and, with a bonnet, at the bonnet's lowest edge over the box's
+    columns), its event label, and whether it moves in the image (assumption 3 of
     the paper: a vehicle keeping the ego vehicle's speed is background).
     """
 
@@ -376,7 +378,7 @@ class Scene:
         width, height = self.size
         x0, y0 = np.clip(points.min(axis=0), 0, [width, height])
         x1, y1 = np.clip(points.max(axis=0), 0, [width, height])
-        return (x0, y0, x1, y1) if x1 - x0 >= 4 and y1 - y0 >= 4 else None
+        return (x0, y0, x1, y1) if min(x1 - x0, y1 - y0) >= MIN_BOX_SIDE else None
 
     def _face(self, canvas, texture, origin, u, v, extent, border=cv2.BORDER_REPLICATE):
         """
@@ -449,14 +451,14 @@ class Scene:
             image[self.bonnet] = BONNET_GRAY
             seen = []
             for i, event, (x0, y0, x1, y1) in boxes:
-                bottom = min(y1, self._bonnet_top(x0, x1))
-                if bottom > y0:  # not wholly behind the bonnet
+                bottom = float(min(y1, self._bonnet_top(x0, x1)))
+                if bottom - y0 >= MIN_BOX_SIDE:  # not (nearly) wholly behind the bonnet
                     seen.append((i, event, (x0, y0, x1, bottom)))
             boxes = seen
         return cv2.cvtColor(image, cv2.COLOR_GRAY2BGR), boxes
 
     def _bonnet_top(self, x0, x1) -> int:
-        """Return the lowest row the bonnet leaves in view between columns x0 and x1."""
+        """Return the end (exclusive) of the rows the bonnet leaves in view in columns x0..x1."""
         first = int(np.clip(np.floor(x0), 0, self.size[0] - 1))
         last = int(np.clip(np.ceil(x1), first + 1, self.size[0]))
         return int(np.ceil(self.bonnet_edge[first:last].max()))
