@@ -139,16 +139,26 @@ def grow_upwards(rows: np.ndarray, points: np.ndarray, horizon_y: float, reach: 
     return rows
 
 
-def count_inside(points: np.ndarray, rows: np.ndarray, margin: int) -> np.ndarray:
-    """Return the number of points inside each box row (x, y, w, h, ...) grown by margin."""
-    if not len(rows) or not len(points):
-        return np.zeros(len(rows), int)
+def inside_boxes(points: np.ndarray, rows: np.ndarray, margin: float = 0) -> np.ndarray:
+    """
+    Return (K, N) bool: which points lie inside each box row (x, y, w, h, ...) grown by margin.
+
+    A box holds its left and top edges, not its right and bottom ones; a NaN point is in none.
+    """
+    rows = np.asarray(rows, np.float64).reshape(len(rows), -1)
     x0 = rows[:, 0:1] - margin
     y0 = rows[:, 1:2] - margin
     x1 = rows[:, 0:1] + rows[:, 2:3] + margin
     y1 = rows[:, 1:2] + rows[:, 3:4] + margin
     px, py = points[:, 0][None, :], points[:, 1][None, :]
-    return ((px >= x0) & (px < x1) & (py >= y0) & (py < y1)).sum(axis=1)
+    return (px >= x0) & (px < x1) & (py >= y0) & (py < y1)
+
+
+def count_inside(points: np.ndarray, rows: np.ndarray, margin: int) -> np.ndarray:
+    """Return the number of points inside each box row (x, y, w, h, ...) grown by margin."""
+    if not len(rows) or not len(points):
+        return np.zeros(len(rows), int)
+    return inside_boxes(points, rows, margin).sum(axis=1)
 
 
 def points_box(points: np.ndarray):

@@ -236,7 +236,8 @@ class SurroundMonitor:
         if uses_camera_model(camera, focus, still):  # the difference is taken below the horizon
             first_row = (horizon_row(focus, gray.shape[0]) - self.detection_config.blur_size // 2
                          - self.alignment_config.valid_margin)
-        pairs = self._moving_pairs(baseline * self._clock.period_s)
+        pair_s = baseline * self._clock.period_s  # the span of this pair (nan while unknown)
+        pairs = self._moving_pairs(pair_s)
         warped, valid = self._reference(gray, still, first_row, pairs)
         residual = self._chains.update(field, alignment.homography, pairs)
         if not still and self._background is not None:
@@ -260,7 +261,7 @@ class SurroundMonitor:
                      / max(gray.shape[0] - focus[1], 1.0))
             recent = self._pool_lane(lane_vectors(
                 field, camera, focus, road, self.event_config.vanishing_x * gray.shape[1],
-                baseline * self._clock.period_s, self.detection_config)
+                pair_s, self.detection_config)
                 if self.config.lane_ttc_s > 0 else None, stamp_ns)
             lane = (recent, slope) if recent else None
         else:
@@ -397,11 +398,12 @@ class SurroundMonitor:
         if previous_stamp_ns is not None and previous_stamp_ns != self._clock.last_stamp_ns:
             self._break_chain()
         frames = self._clock.tick(stamp_ns)
+        period_s = self._clock.period_s  # estimated once, in tick; nan before two frames
         ego = self.ego.update(field, stamp_ns, previous_stamp_ns)
+        pair_s = ego.baseline_frames * period_s  # the span of this pair
         camera = ego.camera if ego.camera is not None and ego.camera.ok else None
         focus = self._focus(gray.shape, camera)
-        alignment, still = self._align(field, ego.motion, camera, focus,
-                                       ego.baseline_frames * self._clock.period_s)
+        alignment, still = self._align(field, ego.motion, camera, focus, pair_s)
         if alignment.ok:
             found = self._detect(prev_gray, gray, field, alignment, camera, still, focus,
                                  ego.baseline_frames, stamp_ns)
@@ -416,19 +418,16 @@ class SurroundMonitor:
         warnings = []
         # one pair's focus can be tens of rows off (a jolt, a translation the field hardly
         # shows), and near the horizon a row is many metres; a car's horizon moves slowly
-        horizon = (self._horizon.update(stamp_ns, focus[1])
-                   if uses_camera_model(camera, focus, still) else None)
-        period_s = self._clock.period_s  # estimated once, in tick; nan before two frames
+        model = uses_camera_model(camera, focus, still)
+        horizon = self._horizon.update(stamp_ns, focus[1]) if model else None
         for track in self.tracker.confirmed():
             x, y, w, h = track.box
             # only a box in or near the ego lane can be slowing_ahead or an ERROR
             in_reach = abs(lateral_offset(x + w / 2, y + h, image_size, self.event_config)) <= (
                 1 + self.event_config.lane_margin)
-            least_ttc = (least_time_to_contact(field, camera, focus, track.box,
-                                               ego.baseline_frames * period_s,
+            least_ttc = (least_time_to_contact(field, camera, focus, track.box, pair_s,
                                                self.detection_config)
-                         if in_reach and uses_camera_model(camera, focus, still)
-                         else float('nan'))
+                         if in_reach and model else float('nan'))
             event = self.events.classify(track, image_size, period_s, least_ttc)
             if (not self._persistent(track, event, least_ttc)
                     or not self._in_range(track, event, camera, horizon)):

@@ -13,7 +13,7 @@ import numpy as np
 
 from .alignment import residual_vectors, transform_points
 from .basis import SBI_SIDE
-from .boxes import count_inside, points_box
+from .boxes import count_inside, inside_boxes, points_box
 from .detection_config import DetectionConfig
 from .motion_field import MotionField, nearest_within
 
@@ -249,10 +249,8 @@ def least_time_to_contact(field: MotionField, camera, focus, box, pair_s: float,
     """
     if config.expansion_k <= 0:
         return float('nan')
-    x, y, w, h = box
     cur, prev = field.cur_points.astype(np.float64), field.prev_points.astype(np.float64)
-    inside = np.nonzero((cur[:, 0] >= x) & (cur[:, 0] <= x + w) & (cur[:, 1] >= y)
-                        & (cur[:, 1] <= y + h) & np.isfinite(prev).all(axis=1))[0]
+    inside = np.flatnonzero(inside_boxes(cur, [box])[0] & np.isfinite(prev).all(axis=1))
     if len(inside) < config.expansion_vectors or not pair_s > 0:
         return float('nan')
     displacement = (cur[inside] - prev[inside]
