@@ -152,6 +152,7 @@ def kitti_rows(data: Path):
                 row = {'clip': clip, 'variant': variant, 'scale': scale, 'pairs': len(truth)}
                 for name, config, calibrated in METHODS:
                     intrinsics = (scaled_intrinsics(matrix, factors, width, 'mirrored' in variant)
+                                  .for_frames((width, height), fields[0].image_size)
                                   if calibrated else None)
                     results, _ = classify_stream(fields, spans, KITTI_PERIOD_NS, config,
                                                  intrinsics)
@@ -200,18 +201,22 @@ def rotation_rows(data: Path):
                   for p in sorted((clip_dir / 'image_l').glob('*.png'))]
         matrix, poses = kitti_calibration(clip_dir), kitti_poses(clip_dir)
         fields, spans = stream_fields(images)
-        estimator = CameraMotionEstimator(intrinsics=Intrinsics.from_matrix(matrix))
+        height, width = images[0].shape[:2]  # the field's frames are shrunk to max_width
+        intrinsics = Intrinsics.from_matrix(matrix).for_frames((width, height),
+                                                               fields[0].image_size)
+        estimator = CameraMotionEstimator(intrinsics=intrinsics)
         model, essential = [], []
         for field, (start, end) in zip(fields, spans):
             truth = cv2.Rodrigues((np.linalg.inv(poses[start]) @ poses[end])[:3, :3])[0].ravel()
             motion = estimator.update(field)
             model.append(np.degrees(np.linalg.norm(motion.rotation - truth)))
             prev, cur = field.prev_points.astype(np.float64), field.cur_points.astype(np.float64)
-            e, mask = cv2.findEssentialMat(prev, cur, matrix, cv2.USAC_MAGSAC, 0.999, 1.0)
+            e, mask = cv2.findEssentialMat(prev, cur, intrinsics.matrix, cv2.USAC_MAGSAC, 0.999,
+                                           1.0)
             if e is None or e.shape != (3, 3):
                 essential.append(math.nan)
                 continue
-            _, rotation, _, _ = cv2.recoverPose(e, prev, cur, matrix, mask=mask)
+            _, rotation, _, _ = cv2.recoverPose(e, prev, cur, intrinsics.matrix, mask=mask)
             # recoverPose maps previous-camera points into the current camera: the camera
             # itself turned the other way
             estimate = -cv2.Rodrigues(rotation)[0].ravel()

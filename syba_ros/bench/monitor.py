@@ -6,6 +6,7 @@ See docs/monitoring.md, "Evaluation (`syba_ros bench monitor`)".
 """
 from collections import Counter, defaultdict
 import csv
+from dataclasses import replace
 from pathlib import Path
 import time
 
@@ -479,10 +480,15 @@ def fcw_table(config=None):
 def timing_table(root: Path, pairs=20, config=None):
     rows = ['| input | size | pairs | field + monitor ms/frame (median) | monitor only ms |',
             '|---|---|---|---|---|']
-    clips = (('kitti seqB_right_turn', root / 'kitti_odometry_vo' / 'seqB_right_turn' / 'image_l'),
-             ('highway dashcam', root / 'highway_moving_camera' / 'solidWhiteRight.mp4'))
-    for name, path in clips:
-        frames = [f for f in open_frames(path) if f.index <= pairs]
+    dashcam = root / 'highway_moving_camera' / 'solidWhiteRight.mp4'
+    clips = (('kitti seqB_right_turn', root / 'kitti_odometry_vo' / 'seqB_right_turn' / 'image_l',
+              1.0),
+             ('highway dashcam', dashcam, 1.0),
+             ('highway dashcam, resized (cubic) as a 1080p camera', dashcam, 2.0))
+    for name, path, scale in clips:
+        frames = [f if scale == 1.0 else replace(f, image=cv2.resize(
+                      f.image, None, fx=scale, fy=scale, interpolation=cv2.INTER_CUBIC))
+                  for f in open_frames(path) if f.index <= pairs]
         times = np.array([spent for _, _, spent in run_pairs(frames, config)])
         totals, monitor_times = times.sum(axis=1), times[:, 1]
         height, width = frames[0].image.shape[:2]
