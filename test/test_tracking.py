@@ -17,11 +17,11 @@ def test_iou_matrix():
 
 
 def test_keeps_id_through_missed_frames():
-    tracker = Tracker(TrackerConfig(max_missed=2))
+    tracker = Tracker(TrackerConfig(max_missed_s=0.08))
     ids = []
     for frame in range(10):
         boxes = [] if frame in (4, 5) else [moving_box(frame)]
-        tracker.update(boxes)
+        tracker.update(boxes, period_s=0.04)
         ids.extend(t.track_id for t in tracker.confirmed())
     assert set(ids) == {1}
     (track,) = tracker.tracks
@@ -29,13 +29,38 @@ def test_keeps_id_through_missed_frames():
     assert track.vx == pytest.approx(4.0, abs=0.05) and track.vy == pytest.approx(-1.0, abs=0.05)
 
 
-def test_track_ends_after_max_missed():
-    tracker = Tracker(TrackerConfig(max_missed=1))
-    tracker.update([moving_box(0)])
-    tracker.update([moving_box(1)])
-    assert tracker.update([]) == []
-    ended = tracker.update([])
+def test_track_ends_after_max_missed_s():
+    tracker = Tracker(TrackerConfig(max_missed_s=0.04))
+    tracker.update([moving_box(0)], period_s=0.04)
+    tracker.update([moving_box(1)], period_s=0.04)
+    assert tracker.update([], period_s=0.04) == []
+    ended = tracker.update([], period_s=0.04)
     assert [t.track_id for t in ended] == [1] and tracker.tracks == []
+
+
+@pytest.mark.parametrize('fps, survives', [(12.5, 1), (25.0, 2), (30.0, 2), (50.0, 4)])
+def test_a_track_coasts_as_long_in_seconds_at_any_frame_rate(fps, survives):
+    """
+    A track coasts as long in seconds at any frame rate.
+
+    With max_missed_s 0.08 a track survives the missed frames that fit in 0.08 s (1 at
+    12.5 fps, 2 at 25 and 30, 4 at 50) and ends on the next.
+    """
+    tracker = Tracker(TrackerConfig(max_missed_s=0.08))
+    for frame in range(3):
+        tracker.update([moving_box(frame)], period_s=1.0 / fps)
+    for _ in range(survives):
+        assert tracker.update([], period_s=1.0 / fps) == []
+    assert [t.track_id for t in tracker.update([], period_s=1.0 / fps)] == [1]
+
+
+@pytest.mark.parametrize('period_s', [None, float('nan')])
+def test_a_missed_track_ends_at_once_while_the_frame_period_is_unknown(period_s):
+    """A missed track ends at once while the frame period is unknown (no time to coast)."""
+    tracker = Tracker()
+    tracker.update([moving_box(0)], period_s=period_s)
+    tracker.update([moving_box(1)], period_s=period_s)
+    assert [t.track_id for t in tracker.update([], period_s=period_s)] == [1]
 
 
 def test_scale_rate_of_a_growing_box():
@@ -111,10 +136,10 @@ def test_centroid_fallback_takes_the_nearest_box():
 def test_a_track_missed_this_frame_is_not_reported():
     """confirmed() reports only tracks detected this frame, even while they survive a miss."""
     tracker = Tracker()
-    tracker.update([moving_box(0)])
-    tracker.update([moving_box(1)])
+    tracker.update([moving_box(0)], period_s=0.04)
+    tracker.update([moving_box(1)], period_s=0.04)
     assert [t.track_id for t in tracker.confirmed()] == [1]
-    tracker.update([])
+    tracker.update([], period_s=0.04)
     assert tracker.confirmed() == [] and [t.track_id for t in tracker.tracks] == [1]
 
 
@@ -122,7 +147,8 @@ def test_scale_rate_is_spread_over_missed_frames():
     """A box growing 10 % a frame keeps a scale rate of 0.1 per frame across a missed frame."""
     tracker = Tracker()
     for frame in (0, 1, None, 3):
-        tracker.update([] if frame is None else [moving_box(frame, vx=0, vy=0, grow=0.1)])
+        tracker.update([] if frame is None else [moving_box(frame, vx=0, vy=0, grow=0.1)],
+                       period_s=0.04)
     (track,) = tracker.tracks
     assert track.hits == 3 and track.scale_rate == pytest.approx(0.1)
 
@@ -152,7 +178,8 @@ def test_missed_frames_count_those_lost_in_the_stream():
     Missed frames count those lost in the stream.
 
     A track found again on the first update after a 10-frame gap lives on; one missed on
-    that update has not been seen for 10 frames, more than max_missed (2), and ends rather
+    that update has not been seen for 10 frames, more than max_missed_s (0.08 s, 2 frames at
+    25 fps), and ends rather
     than be guessed 10 frames along its velocity (a jittering parked car's track then took a
     car entering 66 px away).
     """
@@ -160,11 +187,12 @@ def test_missed_frames_count_those_lost_in_the_stream():
     found_again, missed = Tracker(), Tracker()
     for tracker in (found_again, missed):
         for _ in range(3):
-            tracker.update([box])
+            tracker.update([box], period_s=0.04)
     (track,) = found_again.tracks
-    assert not found_again.update([box], frames=10) and found_again.tracks == [track]
+    assert not found_again.update([box], frames=10, period_s=0.04)
+    assert found_again.tracks == [track]
     (track,) = missed.tracks
-    assert missed.update([], frames=10) == [track] and not missed.tracks
+    assert missed.update([], frames=10, period_s=0.04) == [track] and not missed.tracks
 
 
 def test_a_box_taken_by_iou_does_not_also_continue_a_second_track():
@@ -180,7 +208,7 @@ def test_a_box_taken_by_iou_does_not_also_continue_a_second_track():
     tracker.update([first, second])  # both tracks stand still
     # Overlaps the first track (IoU 17/23); 22 px from the second's centre, inside its
     # 1.5 x 20 px centroid gate, but already taken.
-    tracker.update([(103.0, 100.0, 20.0, 20.0)])
+    tracker.update([(103.0, 100.0, 20.0, 20.0)], period_s=0.04)
     by_id = {t.track_id: t for t in tracker.tracks}
     assert sorted(by_id) == [1, 2]
     assert by_id[1].box == (103.0, 100.0, 20.0, 20.0) and by_id[1].missed == 0
@@ -196,13 +224,13 @@ def test_a_missed_track_is_predicted_over_all_the_frames_elapsed(frames):
     update spanning 3 frames), is looked for 3 x 15 px on: it reappears 45 px on, 30 px from
     its last box and beyond the 18 px centroid gate there, and keeps its id and velocity.
     """
-    tracker = Tracker(TrackerConfig(max_missed=2))
+    tracker = Tracker(TrackerConfig(max_missed_s=0.08))
     for frame in range(3):
-        tracker.update([(10.0 + 15 * frame, 50.0, 12.0, 12.0)])
+        tracker.update([(10.0 + 15 * frame, 50.0, 12.0, 12.0)], period_s=0.04)
     if frames == 1.0:
-        tracker.update([])
-        tracker.update([])
-    tracker.update([(10.0 + 15 * 5, 50.0, 12.0, 12.0)], frames=frames)
+        tracker.update([], period_s=0.04)
+        tracker.update([], period_s=0.04)
+    tracker.update([(10.0 + 15 * 5, 50.0, 12.0, 12.0)], frames=frames, period_s=0.04)
     (track,) = tracker.tracks
     assert track.track_id == 1 and track.hits == 4 and track.missed == 0
     assert track.vx == pytest.approx(15.0) and track.vy == pytest.approx(0.0)
@@ -241,6 +269,6 @@ def test_centroid_gate_is_in_units_of_the_larger_box_side(size, jump):
 def test_centroid_gate_bounds_the_jump():
     """Beyond centroid_gate x max(w, h) (1.5 x 40 = 60 px) a thin box starts a new track."""
     tracker = Tracker()
-    tracker.update([(100.0, 100.0, 10.0, 40.0)])
-    tracker.update([(161.0, 100.0, 10.0, 40.0)])
+    tracker.update([(100.0, 100.0, 10.0, 40.0)], period_s=0.04)
+    tracker.update([(161.0, 100.0, 10.0, 40.0)], period_s=0.04)  # the first coasts on
     assert sorted(t.track_id for t in tracker.tracks) == [1, 2]

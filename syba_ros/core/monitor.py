@@ -412,7 +412,7 @@ class SurroundMonitor:
             self._forget()  # the chain of homographies is broken
             boxes, mask, still = [], np.zeros(gray.shape, np.uint8), False
         for ended in self.tracker.update([(b.x, b.y, b.width, b.height) for b in boxes],
-                                         frames):
+                                         frames, period_s):
             self.events.drop(ended.track_id)
         image_size = (gray.shape[1], gray.shape[0])
         warnings = []

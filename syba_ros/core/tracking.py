@@ -12,13 +12,18 @@ import numpy as np
 from .config import check, setting
 
 
+MISSED_TOLERANCE = 1e-6  # frames: max_missed_s over a period that makes it whole frames
+
+
 @dataclass(frozen=True)
 class TrackerConfig:
     min_iou: float = setting(0.1, 'least IoU for a detection to continue a track', 0.0, 1.0)
     centroid_gate: float = setting(1.5, 'without overlap: farthest centroid jump from the '
                                         'predicted position, in box sizes',
                                    0.0, 10.0)
-    max_missed: int = setting(2, 'frames a track survives without a detection', 0, 30)
+    max_missed_s: float = setting(0.08, 'longest a track survives without a detection, s '
+                                        '(frames lost in the stream count; 0.08: two frames '
+                                        'at 25 fps)', 0.0, 2.0)
     min_hits: int = setting(2, 'detections before a track is confirmed (reported)', 1, 30)
     smoothing: float = setting(0.5, 'weight of the newest frame in velocity and scale rate',
                                0.05, 1.0)
@@ -87,9 +92,10 @@ class Tracker:
     Boxes are matched against each track's box moved on by its velocity: by IoU, then (for
     small or fast boxes that do not overlap their prediction) by centroid distance within
     ``centroid_gate`` box sizes. A track keeps its id while it is missed for at most
-    ``max_missed`` frames (the difference cue blinks when a vehicle pauses against the
-    background; frames lost in the stream count) and ends cleanly after that: one not found on
-    the first update after a longer gap ends rather than be guessed far along its velocity.
+    ``max_missed_s`` (the difference cue blinks when a vehicle pauses against the background;
+    frames lost in the stream count; in seconds, so a camera at another frame rate coasts as
+    long) and ends cleanly after that: one not found on the first update after a longer gap
+    ends rather than be guessed far along its velocity.
     Velocity and scale change are exponentially smoothed per-frame rates; across a missed frame
     the change is spread over the frames elapsed, and an update may span several frames, or a
     fraction of one (the caller says how many: frames lost in the stream, or a stream thinned
@@ -142,12 +148,13 @@ class Tracker:
         track.hits += 1
         track.boxes.append((self.frame, box))
 
-    def update(self, boxes, frames: float = 1.0) -> list:
+    def update(self, boxes, frames: float = 1.0, period_s: float = None) -> list:
         """
         Advance ``frames`` frames with this frame's (x, y, w, h) boxes; return the ended tracks.
 
         ``frames`` is more than 1 when frames were lost, and a fraction for a stream whose
-        intervals are no whole frames.
+        intervals are no whole frames. ``period_s``: the stream's seconds per frame, which
+        ``max_missed_s`` is counted in; unknown (None, nan), a missed track ends at once.
         """
         boxes = np.asarray(boxes, float).reshape(-1, 4)
         if not (np.isfinite(boxes).all() and (boxes[:, 2:] > 0).all()):
@@ -161,10 +168,12 @@ class Tracker:
         for r, c in pairs:
             self._continue(self.tracks[r], tuple(boxes[c].tolist()))
         ended = []
+        max_missed = (self.config.max_missed_s / period_s
+                      if period_s is not None and period_s > 0 else 0.0)  # frames; nan: 0
         for index, track in enumerate(self.tracks):
             if index not in matched_t:
                 track.missed = self.frame - track.last_frame  # frames, a gap's included
-                if track.missed > self.config.max_missed:
+                if track.missed > max_missed + MISSED_TOLERANCE:
                     ended.append(track)
         ended_ids = {t.track_id for t in ended}
         self.tracks = [t for t in self.tracks if t.track_id not in ended_ids]
