@@ -384,24 +384,27 @@ def overlay_drive(n, overlay, seed=13):
 
 
 def test_the_estimator_learns_an_overlay_and_then_ignores_it():
-    """A still bottom row while driving is learnt after overlay_pairs pairs, then ignored."""
+    """A still bottom row while driving is learnt after overlay_s of pairs, then ignored."""
     # learn_overlay is called for every pair, as the classifier does for moving pairs. Still
     # vectors pass as scenery at infinity, so most are inliers until the row's cells away from
     # the FOE (a quarter of the larger side from it: all but the middle four) are learnt: once
-    # the decayed count of pairs, overlay_pairs (1 - (1 - 1 / overlay_pairs)^n), reaches
-    # overlay_pairs (1 - 1 / e), i.e. after n = ceil(-1 / log(1 - 1 / overlay_pairs)) pairs.
-    # Then none of their vectors is an inlier.
+    # the decayed time of n pairs of span p, p (1 - d^n) / (1 - d) with d = exp(-p / overlay_s),
+    # reaches overlay_s (1 - 1 / e). Then none of their vectors is an inlier.
     config = CameraMotionConfig()
     estimator = CameraMotionEstimator(config, INTRINSICS)
-    fields = overlay_drive(config.overlay_pairs + 5, overlay=300)
+    pair_s = 0.04
+    decay = math.exp(-pair_s / config.overlay_s)
+    pairs = math.ceil(math.log(1.0 - config.overlay_s * (1.0 - math.exp(-1.0)) * (1.0 - decay)
+                               / pair_s) / math.log(decay))
+    assert pairs == 30  # overlay_s 1.2 s at 25 fps
+    fields = overlay_drive(pairs + 5, overlay=300)
     motions = []
     for field in fields:
         motions.append(estimator.update(field))
-        estimator.learn_overlay(motions[-1])
+        estimator.learn_overlay(motions[-1], pair_s)
     learnt = estimator.overlay.reshape(config.evidence_rows, config.evidence_cols)
     assert not learnt[:-1].any()
     assert learnt[-1].tolist() == [True, True, False, False, False, False, True, True]
-    pairs = math.ceil(-1.0 / math.log(1.0 - 1.0 / config.overlay_pairs))
     assert [m.overlay_cells for m in motions] == [0] * pairs + [4] * (len(fields) - pairs)
 
     def ignored(field):
@@ -420,25 +423,42 @@ def test_a_learnt_overlay_cell_that_starts_moving_is_taken_back():
     """Once the overlay goes and the scene moves in its cells, a few pairs take them back."""
     estimator = CameraMotionEstimator(intrinsics=INTRINSICS)
     for field in overlay_drive(40, overlay=300):
-        estimator.learn_overlay(estimator.update(field))
+        estimator.learn_overlay(estimator.update(field), 0.04)
     assert estimator.overlay.any()
     for field in overlay_drive(5, overlay=0, seed=14):
-        estimator.learn_overlay(estimator.update(field))
+        estimator.learn_overlay(estimator.update(field), 0.04)
     assert not estimator.overlay.any()
+
+
+@pytest.mark.parametrize('fps', [12.5, 50.0])
+def test_an_overlay_is_learnt_after_as_long_at_any_frame_rate(fps):
+    """
+    An overlay is learnt after as long at any frame rate.
+
+    The same still bottom row is learnt after 30 pairs at 25 fps: at 50 fps after 60 (not yet
+    after 54), at 12.5 fps after 15 (not yet after 14).
+    """
+    pairs = int(round(30 * fps / 25.0))
+    estimator = CameraMotionEstimator(intrinsics=INTRINSICS)
+    for index, field in enumerate(overlay_drive(pairs, overlay=300)):
+        estimator.learn_overlay(estimator.update(field), 1.0 / fps)
+        if index == pairs - 1 - pairs // 10:
+            assert not estimator.overlay.any()
+    assert estimator.overlay.any()
 
 
 def test_frozen_pairs_teach_no_overlay_and_a_new_size_resets():
     """Frozen pairs teach no overlay; a field of another image size forgets the learnt cells."""
-    estimator = CameraMotionEstimator(CameraMotionConfig(overlay_pairs=5), INTRINSICS)
+    estimator = CameraMotionEstimator(CameraMotionConfig(overlay_s=0.2), INTRINSICS)
     fields = overlay_drive(3, overlay=300)
     still = frozen(fields[-1])
     for _ in range(20):
         motion = estimator.update(still)
         assert motion.frozen
-        estimator.learn_overlay(motion)
+        estimator.learn_overlay(motion, 0.04)
     assert not estimator.overlay.any()
     for field in overlay_drive(12, overlay=300):
-        estimator.learn_overlay(estimator.update(field))
+        estimator.learn_overlay(estimator.update(field), 0.04)
     assert estimator.overlay.any()
     small = MotionField.from_displacements(np.float32([[10, 10]] * 20), np.zeros((20, 2)),
                                            image_size=(640, 480))
@@ -450,7 +470,7 @@ def test_config_validation():
     """Out-of-range camera-model settings raise ValueError; every field has a description."""
     for bad in ({'evidence_rows': 0}, {'cell_vectors': 0.5}, {'min_noise_px': 0.0},
                 {'inlier_sigmas': 11.0}, {'assumed_hfov_deg': 180.0}, {'min_inliers': 4},
-                {'frozen_share': 1.5}, {'overlay_pairs': -1}, {'overlay_share': 0.4},
+                {'frozen_share': 1.5}, {'overlay_s': -1.0}, {'overlay_share': 0.4},
                 {'evidence_cols': 2.5}):
         with pytest.raises(ValueError):
             dataclasses.replace(CameraMotionConfig(), **bad).validate()

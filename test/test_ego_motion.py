@@ -90,7 +90,7 @@ def test_a_static_overlay_does_not_change_the_class_over_a_stream(yaw_deg, motio
     classes = [r.motion for r in stamped(classifier, with_overlay)]
     reference = [r.motion for r in stamped(EgoMotionClassifier(intrinsics=INTRINSICS), without)]
     assert classes == reference == [motion] * len(with_overlay)
-    assert classifier.camera.overlay.any()  # learnt on the way (after overlay_pairs pairs)
+    assert classifier.camera.overlay.any()  # learnt on the way (after overlay_s of pairs)
 
 
 def moving_then(fields_before, repeats, first=0):
@@ -217,7 +217,7 @@ def test_intrinsics_give_rates_in_degrees_per_second():
 
 def test_the_intrinsics_setter_starts_the_model_over():
     """New intrinsics forget the learnt overlay and calibrate the rates; the same keep it."""
-    config = EgoMotionConfig(overlay_pairs=5)
+    config = EgoMotionConfig(overlay_s=0.5)  # 5 pairs at 10 Hz
     classifier = EgoMotionClassifier(config)
     fields = [field for field, _ in route(driving(8), 0.2, overlay=300)]
     stamped(classifier, fields)
@@ -227,6 +227,23 @@ def test_the_intrinsics_setter_starts_the_model_over():
     classifier.intrinsics = INTRINSICS
     assert classifier.intrinsics == INTRINSICS and not classifier.camera.overlay.any()
     assert classifier.update(fields[-1]).calibrated
+
+
+@pytest.mark.parametrize('frame_ns, learnt_after', [(FRAME_NS, 5), (FRAME_NS // 2, 10)])
+def test_the_classifier_learns_an_overlay_after_as_long_at_any_frame_rate(frame_ns, learnt_after):
+    """
+    The classifier learns an overlay after as long at any frame rate.
+
+    With overlay_s 0.5 a bonnet of still vectors is learnt after 5 moving pairs stamped at
+    10 Hz, and after 10 (not 5) at 20 Hz: the pairs' spans come from their stamps.
+    """
+    classifier = EgoMotionClassifier(EgoMotionConfig(overlay_s=0.5))
+    fields = [field for field, _ in route(driving(learnt_after), 0.2, overlay=300)]
+    learnt = []
+    for k, field in enumerate(fields):
+        assert classifier.update(field, (k + 1) * frame_ns, k * frame_ns).motion == 'approaching'
+        learnt.append(bool(classifier.camera.overlay.any()))
+    assert learnt == [False] * (learnt_after - 1) + [True]
 
 
 def steady_then(step, seed=7, n=12):

@@ -21,6 +21,7 @@ FOE_PRIOR_WEIGHT = 1e-3  # the FOE's pull towards its prior, as a share of the f
 RADIAL_MIN = 0.05  # radial components count from this share of the image's larger side
 REFINE_ROUNDS = 4
 OVERLAY_FOE_DISTANCE = 0.25  # a cell this share of the larger side from the FOE can be overlay
+OVERLAY_TOLERANCE_S = 1e-9  # s: evidence summed from pair spans in floating point
 EXPANSION_SIGMAS = 3.0  # a point's expansion is measured when its radial motion is this many sigma
 CONTRADICTION_SIGMAS = 3.0  # a rotation that moves a still cell this far contradicts it
 PRIOR_SIGN_Z = 3.0  # a prior this significant carries its direction of travel over
@@ -113,11 +114,13 @@ class CameraMotionConfig:
     frozen_share: float = setting(0.03, 'camera model: a field in which fewer than this share '
                                         'of the vectors move beyond the noise is frozen (a '
                                         'repeated frame, or nothing moves at all)', 0.0, 1.0)
-    overlay_pairs: int = setting(30, 'camera model: moving pairs of evidence before a grid '
-                                     'cell whose vectors keep still while the camera moves is '
-                                     'taken as part of the car (bonnet, mount, burnt-in text) '
-                                     'and ignored (0 = off)', 0, 10000)
-    overlay_share: float = setting(0.9, 'camera model: share of those pairs in which the cell '
+    overlay_s: float = setting(1.2, 'camera model: time of moving pairs of evidence before a '
+                                    'grid cell whose vectors keep still while the camera '
+                                    'moves is taken as part of the car (bonnet, mount, '
+                                    'burnt-in text) and ignored, and the time constant its '
+                                    'evidence decays with, s (1.2: 30 pairs at 25 fps; 0 = '
+                                    'off)', 0.0, 600.0)
+    overlay_share: float = setting(0.9, 'camera model: share of that time in which the cell '
                                         'kept still', 0.5, 1.0)
     misplaced_quantile: float = setting(0.75, 'camera model: how much of the rotational flow '
                                               'that depends on the focal length a pair misplaces '
@@ -619,11 +622,12 @@ class CameraMotionEstimator:
     The previous pair as prior, and the cells that ride with the camera (bonnet, dashboard, mirror
     mount, burnt-in text) learnt and ignored.
 
-    A cell counts as riding with the camera once, over at least ``overlay_pairs`` pairs in
+    A cell counts as riding with the camera once, over at least ``overlay_s`` of pairs in
     which the camera moved (``learn_overlay``: the classifier says which), its vectors kept
-    still (median length within the noise) in ``overlay_share`` of them while it lay away from
-    the FOE (far scenery near the FOE also keeps still). Evidence decays with the same time
-    constant, so a cell that starts moving is taken back.
+    still (median length within the noise) in ``overlay_share`` of that time while it lay away
+    from the FOE (far scenery near the FOE also keeps still). Evidence decays with the same
+    time constant, so a cell that starts moving is taken back. Counted in seconds, so a camera
+    at 50 fps learns a bonnet, and a car keeping exactly its pace, no sooner than one at 25.
     """
 
     def __init__(self, config: CameraMotionConfig = None, intrinsics: Intrinsics = None):
@@ -636,17 +640,17 @@ class CameraMotionEstimator:
         self._prior = None
         self._size = None
         n_cells = self.config.evidence_rows * self.config.evidence_cols
-        self._seen = np.zeros(n_cells)
-        self._still = np.zeros(n_cells)
+        self._seen_s = np.zeros(n_cells)
+        self._still_s = np.zeros(n_cells)
 
     @property
     def overlay(self) -> np.ndarray:
         """(cells,) bool: the cells taken as riding with the camera."""
-        pairs = self.config.overlay_pairs
-        if pairs <= 0:
-            return np.zeros_like(self._seen, bool)
-        return (self._seen >= pairs * (1.0 - math.exp(-1.0))) & (
-            self._still >= self.config.overlay_share * self._seen)
+        seconds = self.config.overlay_s
+        if seconds <= 0:
+            return np.zeros_like(self._seen_s, bool)
+        return (self._seen_s >= seconds * (1.0 - math.exp(-1.0)) - OVERLAY_TOLERANCE_S) & (
+            self._still_s >= self.config.overlay_share * self._seen_s)
 
     def update(self, field: MotionField) -> CameraMotion:
         """Return this pair's motion; the next pair takes it as its prior."""
@@ -660,24 +664,24 @@ class CameraMotionEstimator:
             self._prior = motion
         return motion
 
-    def learn_overlay(self, motion: CameraMotion):
+    def learn_overlay(self, motion: CameraMotion, pair_s: float):
         """
-        Count a pair in which the camera moved (the caller decides).
+        Count a pair in which the camera moved (the caller decides), spanning ``pair_s`` s.
 
-        Records which cells away from the FOE kept still.
+        Records which cells away from the FOE kept still, for the pair's time.
         """
         config = self.config
-        if config.overlay_pairs <= 0 or motion.frozen:
+        if config.overlay_s <= 0 or motion.frozen or not pair_s > 0:
             return
-        n_cells = len(self._seen)
+        n_cells = len(self._seen_s)
         rows, cols = np.divmod(np.arange(n_cells), config.evidence_cols)
         width, height = motion.image_size
         centres = np.stack([(cols + 0.5) * width / config.evidence_cols,
                             (rows + 0.5) * height / config.evidence_rows], axis=1)
         far = np.hypot(*(centres - np.asarray(motion.foe or (width / 2, height / 2))).T) >= (
             OVERLAY_FOE_DISTANCE * max(width, height))
-        decay = 1.0 - 1.0 / config.overlay_pairs
-        self._seen *= decay
-        self._still *= decay
-        self._seen[motion.cell_occupied & far] += 1.0
-        self._still[motion.cell_still & far] += 1.0
+        decay = math.exp(-pair_s / config.overlay_s)
+        self._seen_s *= decay
+        self._still_s *= decay
+        self._seen_s[motion.cell_occupied & far] += pair_s
+        self._still_s[motion.cell_still & far] += pair_s

@@ -435,7 +435,7 @@ class EgoMotionClassifier:
                 reasons = model_abrupt_reasons(sample, self._history, self.config)
                 result = replace(result, abrupt=bool(reasons), abrupt_reason='; '.join(reasons))
                 self._history.append(sample)
-                self.camera.learn_overlay(camera)
+                self.camera.learn_overlay(camera, baseline * period_s)
         self._last = result
         return result
 
