@@ -19,7 +19,7 @@ from ..core.monitor import MonitorConfig, SurroundMonitor
 from ..core.tracking import greedy_pairs, iou_matrix
 from ..io.frames import open_frames
 from ..sim.rear_end import CASES, rear_end
-from ..sim.scene import PROPS, scenario_trajectory, SCENARIOS, Scene, Trajectory
+from ..sim.scene import PROPS, scenario_trajectory, SCENARIOS, Scene, SIZE, Trajectory
 
 IOU = 0.5
 
@@ -432,17 +432,19 @@ def labelled_table(root: Path, config=None, frame_step: int = 1):
 
 
 FCW_SPEEDS_KMH = (50.0, 75.0, 100.0)
+HD_SIZE = (1280, 720)  # px: the replays again, as a 720p dashcam films them
 
 
-def rear_end_replay(case: str, ego_kmh: float, config=None):
+def rear_end_replay(case: str, ego_kmh: float, config=None, size=SIZE):
     """
     Return (TTC at the first slowing_ahead, TTC at the first warning, warnings, frames).
 
-    Of one replay: the true time to contact when slowing_ahead first warns on the lead car, and
-    when any warning first does (nan: never), the slowing_ahead warnings on it, the frames.
+    Of one replay filmed at ``size``: the true time to contact when slowing_ahead first warns on
+    the lead car, and when any warning first does (nan: never), the slowing_ahead warnings on
+    it, the frames.
     """
     replay = rear_end(case, ego_kmh)
-    scene = replay.scene()
+    scene = replay.scene(size)
     first_slowing = first_any = float('nan')
     flagged = 0
     for frame, result, _ in run_pairs(scene, config):
@@ -465,13 +467,13 @@ def _seconds(value: float) -> str:
     return '-' if value != value else ('inf' if np.isinf(value) else f'{value:.2f}')
 
 
-def fcw_table(config=None):
+def fcw_table(config=None, size=SIZE):
     lines = ['| case | ego km/h | frames | true TTC at the first slowing_ahead, s | '
              'at the first warning of any event, s | slowing_ahead warnings on the lead |',
              '|---|---|---|---|---|---|']
     for case in CASES:
         for speed in FCW_SPEEDS_KMH:
-            slowing, first, flagged, frames = rear_end_replay(case, speed, config)
+            slowing, first, flagged, frames = rear_end_replay(case, speed, config, size)
             lines.append(f'| {case} | {speed:.0f} | {frames} | {_seconds(slowing)} | '
                          f'{_seconds(first)} | {flagged} |')
     return '\n'.join(lines)
@@ -516,7 +518,7 @@ def run(args) -> int:
     * the moving camera's synthetic scenarios filmed at 12.5, 25 and 50 fps: frames tracked
       with the scenario's event, and reported boxes off the vehicle;
     * forward-collision-warning rear-end replays (``sim.rear_end``): the true time to contact
-      when ``slowing_ahead`` first fires on the lead car;
+      when ``slowing_ahead`` first fires on the lead car, at 640x360 and again at 1280x720;
     * time per frame (field + monitor) at the KITTI and dashcam sizes.
     """
     cv2.setNumThreads(1)
@@ -532,6 +534,8 @@ def run(args) -> int:
                  lambda: labelled_table(root, frame_step=2)),
                 ('Synthetic scenarios filmed at other frame rates', lambda: frame_rate_table()),
                 ('Forward-collision rear-end replays', lambda: fcw_table()),
+                ('Forward-collision rear-end replays filmed at 1280x720 (a 720p dashcam)',
+                 lambda: fcw_table(size=HD_SIZE)),
                 ('Forward-collision rear-end replays, lane pooling off (lane_ttc_s 0)',
                  lambda: fcw_table(MonitorConfig(lane_ttc_s=0.0))),
                 ('Timing', lambda: timing_table(root)))

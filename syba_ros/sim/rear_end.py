@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .scene import Scene, Trajectory
+from .scene import Scene, SIZE, Trajectory
 
 CASES = ('stationary', 'slower', 'braking', 'same_speed')
 SLOWER_KMH = 20.0
@@ -34,9 +34,13 @@ class RearEnd:
     def ego_m_per_frame(self) -> float:
         return self.ego_kmh / 3.6 / self.fps
 
-    def scene(self) -> Scene:
-        """Return the synthetic road scene that films this replay (the lead car's scenario)."""
-        return Scene('slowing_ahead', frames=self.frames, fps=self.fps,
+    def scene(self, size=SIZE) -> Scene:
+        """
+        Return the synthetic road scene that films this replay (the lead car's scenario).
+
+        ``size``: (width, height) of its frames, px; the field of view is the same at any size.
+        """
+        return Scene('slowing_ahead', size=size, frames=self.frames, fps=self.fps,
                      ego_speed=self.ego_m_per_frame, trajectory=self.trajectory)
 
 

@@ -11,6 +11,7 @@ import numpy as np
 
 CAMERA_HEIGHT = 1.5  # m above the road
 LANE_WIDTH = 3.6  # m
+SIZE = (640, 360)  # px, the scenes' default frames
 VEHICLE_SIZE = (1.8, 1.4, 4.5)  # width, height, length, m
 NEAR = 0.3  # m, near clipping plane
 TEXEL = 0.025  # m per road-texture pixel
@@ -237,7 +238,7 @@ class Scene:
     the paper: a vehicle keeping the ego vehicle's speed is background).
     """
 
-    def __init__(self, event='passing', moving_camera=True, size=(640, 360), frames=40,
+    def __init__(self, event='passing', moving_camera=True, size=SIZE, frames=40,
                  fps=25.0, ego_speed=1.0, seed=0, min_motion=1.0, trajectory=None,
                  props=(), yaw_rate=0.0, bonnet=0.0):
         """
