@@ -51,7 +51,7 @@
     ttc_error_s: 2.0  # time to contact below which a vehicle ahead in or moving into the ego lane is an ERROR, unless the vectors in its box keep contact further off, s [0.0 .. 60.0]
     min_iou: 0.1  # least IoU for a detection to continue a track [0.0 .. 1.0]
     centroid_gate: 1.5  # without overlap: farthest centroid jump from the predicted position, in box sizes [0.0 .. 10.0]
-    max_missed_s: 0.08  # longest a track survives without a detection, s (frames lost in the stream count; 0.08: two frames at 25 fps) [0.0 .. 2.0]
+    max_missed_s: 0.08  # longest a track survives without a detection, s, and at least one frame (frames lost in the stream count; 0.08: two frames at 25 fps; 0 = none) [0.0 .. 2.0]
     min_hits: 2  # detections before a track is confirmed (reported) [1 .. 30]
     smoothing: 0.5  # weight of the newest frame in velocity and scale rate [0.05 .. 1.0]
     history: 30  # boxes remembered per track for the event rules (they use the last window_s: 30 cover it up to 150 fps) [2 .. 1000]

@@ -11,6 +11,7 @@ from helpers import (Blob, degrees, driving, frozen, INTRINSICS, pair, points_at
                      scene_points, SIZE, stream)
 import numpy as np
 import pytest
+from syba_ros.core import camera_motion
 from syba_ros.core.camera_motion import (CameraMotionConfig, CameraMotionEstimator,
                                          estimate_camera_motion, expansion_change, Intrinsics, OK,
                                          TOO_FEW_VECTORS)
@@ -435,16 +436,26 @@ def test_an_overlay_is_learnt_after_as_long_at_any_frame_rate(fps):
     """
     An overlay is learnt after as long at any frame rate.
 
-    The same still bottom row is learnt after 30 pairs at 25 fps: at 50 fps after 60 (not yet
-    after 54), at 12.5 fps after 15 (not yet after 14).
+    The same still bottom row is learnt after 30 pairs at 25 fps: at 50 fps after 60 pairs and
+    not one sooner, at 12.5 fps after 15.
     """
     pairs = int(round(30 * fps / 25.0))
     estimator = CameraMotionEstimator(intrinsics=INTRINSICS)
-    for index, field in enumerate(overlay_drive(pairs, overlay=300)):
+    learnt = []
+    for field in overlay_drive(pairs, overlay=300):
         estimator.learn_overlay(estimator.update(field), 1.0 / fps)
-        if index == pairs - 1 - pairs // 10:
-            assert not estimator.overlay.any()
-    assert estimator.overlay.any()
+        learnt.append(bool(estimator.overlay.any()))
+    assert learnt == [False] * (pairs - 1) + [True]
+
+
+def test_a_pair_of_no_known_span_teaches_no_overlay():
+    """A pair whose span is unknown (None, nan) or not positive teaches nothing."""
+    estimator = CameraMotionEstimator(CameraMotionConfig(overlay_s=0.2), INTRINSICS)
+    for field in overlay_drive(12, overlay=300):
+        motion = estimator.update(field)
+        for pair_s in (None, float('nan'), 0.0, -0.04):
+            estimator.learn_overlay(motion, pair_s)
+    assert not estimator.overlay.any()
 
 
 def test_frozen_pairs_teach_no_overlay_and_a_new_size_resets():
@@ -487,3 +498,32 @@ def test_points_at_back_projects_exactly():
     projected = points[:, :2] / points[:, 2:] * [INTRINSICS.fx, INTRINSICS.fy] + [
         INTRINSICS.cx, INTRINSICS.cy]
     np.testing.assert_allclose(projected, pixels, atol=1e-9)
+
+
+@pytest.mark.parametrize('hfov_deg', [60.0, 110.0])
+def test_a_turn_on_the_spot_with_an_assumed_focal_length_is_no_translation(hfov_deg):
+    """
+    A turn on the spot with an assumed focal length is no translation.
+
+    A camera of a 60 or 110 deg field of view yawing 1 deg a pair without moving, estimated
+    with the assumed 80 deg: the assumed focal length misplaces the turn's rotational flow,
+    which the free depths take up as an expansion (z well over 5 in the fit); a rotation alone
+    explains the field at the camera's own focal length, so the pair is fitted again there and
+    has no translation (no FOE, z 0), and its yaw at the principal point is the camera's. The
+    same camera driving 1 m a pair as it turns keeps its translation.
+    """
+    focal = 0.5 * SIZE[0] / math.tan(math.radians(0.5 * hfov_deg))
+    camera = Intrinsics(focal, focal, INTRINSICS.cx, INTRINSICS.cy)
+    yaw = math.radians(1.0)
+    (field, _), = stream([((0.0, yaw, 0.0), (0.0, 0.0, 0.0))], intrinsics=camera)
+    assumed = Intrinsics.assumed(SIZE, CameraMotionConfig().assumed_hfov_deg)
+    fitted = camera_motion._fit(field, CameraMotionConfig().validate(), assumed, False, None,
+                                None)
+    assert fitted.z_expansion > 5.0  # what the rotation's explanation undoes
+    motion = estimate_camera_motion(field)
+    assert motion.foe is None and motion.z_expansion == 0.0
+    assert motion.intrinsics.fx == pytest.approx(focal, rel=0.03)  # fitted again at its own
+    assert motion.yaw_px == pytest.approx(yaw * focal, rel=0.03)
+    (driving_field, _), = stream([((0.0, yaw, 0.0), (0.0, 0.0, 1.0))], intrinsics=camera)
+    driving = estimate_camera_motion(driving_field)
+    assert driving.foe is not None and driving.z_expansion > 5.0

@@ -394,7 +394,7 @@ def test_time_to_contact_is_exact_when_intervals_are_no_whole_frames():
         distance = 20.0 - 5.0 * stamp / 1000.0
         side = 2000.0 / distance
         tracker.update([(300.0 - side / 2, 200.0 - side / 2, side, side)],
-                       clock.tick(stamp * 1_000_000))
+                       clock.tick(stamp * 1_000_000), period_s=clock.period_s)
         if k >= 10:
             (track,) = tracker.confirmed()
             errors.append(time_to_contact(track, clock.period_s) / (distance / 5.0) - 1.0)
@@ -421,7 +421,7 @@ def test_time_to_contact_holds_across_lost_frames():
         distance = 20.0 - 5.0 * frame / 25.0
         side = 2000.0 / distance
         ended = tracker.update([(300.0 - side / 2, 200.0 - side / 2, side, side)],
-                               clock.tick(frame * 40_000_000))
+                               clock.tick(frame * 40_000_000), period_s=clock.period_s)
         assert not ended
         if frame:  # confirmed from its second box on
             (track,) = tracker.confirmed()

@@ -19,7 +19,8 @@ def events_on_truth(event):
     tracker, classifier, votes = Tracker(), EventClassifier(), Counter()
     for index in range(scene.frames):
         _, boxes = scene.render(index)
-        tracker.update([(x0, y0, x1 - x0, y1 - y0) for _, _, (x0, y0, x1, y1) in boxes])
+        tracker.update([(x0, y0, x1 - x0, y1 - y0) for _, _, (x0, y0, x1, y1) in boxes],
+                       period_s=0.04)
         for track in tracker.confirmed():
             votes[classifier.classify(track, scene.size, 1.0 / scene.fps)] += 1
     return votes
@@ -46,7 +47,8 @@ def levels_on_truth(event, period_s):
     tracker, classifier, levels, ttcs = Tracker(), EventClassifier(), Counter(), []
     for index in range(scene.frames):
         _, boxes = scene.render(index)
-        tracker.update([(x0, y0, x1 - x0, y1 - y0) for _, _, (x0, y0, x1, y1) in boxes])
+        tracker.update([(x0, y0, x1 - x0, y1 - y0) for _, _, (x0, y0, x1, y1) in boxes],
+                       period_s=0.04)
         for track in tracker.confirmed():
             found = classifier.classify(track, scene.size, period_s)
             ttc = time_to_contact(track, period_s)
@@ -157,7 +159,7 @@ def test_a_side_lane_vehicle_receding_slowly_is_passing(rate, event):
         scale = (1 - rate) ** frame
         x, y = vanishing + (foot - vanishing) * scale
         w, h = 140 * scale, 80 * scale
-        tracker.update([(x - w / 2, y - h, w, h)])
+        tracker.update([(x - w / 2, y - h, w, h)], period_s=0.04)
         events += [classifier.classify(t, size, PERIOD_S) for t in tracker.confirmed()]
     assert events[-1] == event
 
@@ -172,7 +174,7 @@ def test_a_side_lane_vehicle_sliding_sideways_is_not_passing():
     size = (960, 540)
     tracker, classifier, events = Tracker(), EventClassifier(), []
     for frame in range(12):
-        tracker.update([(50.0 + 2.0 * frame, 300.0, 140.0, 80.0)])
+        tracker.update([(50.0 + 2.0 * frame, 300.0, 140.0, 80.0)], period_s=0.04)
         events += [classifier.classify(t, size, PERIOD_S) for t in tracker.confirmed()]
     assert events and 'passing' not in events
 
@@ -254,7 +256,7 @@ def test_a_young_tracks_jitter_is_no_error():
     def levels(boxes, period_s=0.04):
         tracker, classifier, seen = Tracker(), EventClassifier(), []
         for frame_boxes in boxes:
-            tracker.update([frame_boxes])
+            tracker.update([frame_boxes], period_s=0.04)
             for track in tracker.confirmed():
                 event = classifier.classify(track, (960, 540), period_s)
                 seen.append(classifier.level(track.track_id, event,

@@ -673,9 +673,14 @@ def test_a_signal_early_in_the_start_stops_without_a_traceback(command, interrup
     command = [str(bag) if word == 'BAG' else word for word in command]
     process = subprocess.Popen(module_command(*command), env=ros_env,
                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    wait_until_mapped(process, '_multiarray_umath')
-    process.send_signal(signum)
-    _, stderr = process.communicate(timeout=30)
+    try:
+        wait_until_mapped(process, '_multiarray_umath')
+        process.send_signal(signum)
+        _, stderr = process.communicate(timeout=30)
+    finally:  # a failed wait must not leave the node running into the next tests
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
     assert process.returncode == interrupted_code, stderr
     # rclpy's own "Exception ignored in ... Executor.__del__" is the one traceback allowed
     assert 'Traceback' not in stderr or 'Executor.__del__' in stderr, stderr

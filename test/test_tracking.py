@@ -38,13 +38,14 @@ def test_track_ends_after_max_missed_s():
     assert [t.track_id for t in ended] == [1] and tracker.tracks == []
 
 
-@pytest.mark.parametrize('fps, survives', [(12.5, 1), (25.0, 2), (30.0, 2), (50.0, 4)])
+@pytest.mark.parametrize('fps, survives', [(10.0, 1), (12.5, 1), (25.0, 2), (30.0, 2),
+                                           (50.0, 4)])
 def test_a_track_coasts_as_long_in_seconds_at_any_frame_rate(fps, survives):
     """
-    A track coasts as long in seconds at any frame rate.
+    A track coasts as long in seconds at any frame rate, and at least one frame.
 
     With max_missed_s 0.08 a track survives the missed frames that fit in 0.08 s (1 at
-    12.5 fps, 2 at 25 and 30, 4 at 50) and ends on the next.
+    12.5 fps, 2 at 25 and 30, 4 at 50), and one at 10 fps, and ends on the next.
     """
     tracker = Tracker(TrackerConfig(max_missed_s=0.08))
     for frame in range(3):
@@ -54,26 +55,56 @@ def test_a_track_coasts_as_long_in_seconds_at_any_frame_rate(fps, survives):
     assert [t.track_id for t in tracker.update([], period_s=1.0 / fps)] == [1]
 
 
+def test_a_track_coasts_whole_frames_of_max_missed_s_whatever_the_rounding():
+    """
+    A track coasts whole frames of max_missed_s, whatever the rounding.
+
+    0.3 s at 10 fps is 2.9999999999999996 frames in floating point: the track survives three
+    missed frames and ends on the fourth.
+    """
+    tracker = Tracker(TrackerConfig(max_missed_s=0.3))
+    for frame in range(3):
+        tracker.update([moving_box(frame)], period_s=0.1)
+    for _ in range(3):
+        assert tracker.update([], period_s=0.1) == []
+    assert [t.track_id for t in tracker.update([], period_s=0.1)] == [1]
+
+
+def test_an_update_needs_the_frame_period():
+    """An update must say the stream's frame period (None when unknown)."""
+    with pytest.raises(TypeError, match='period_s'):
+        Tracker().update([moving_box(0)])
+
+
 @pytest.mark.parametrize('period_s', [None, float('nan')])
-def test_a_missed_track_ends_at_once_while_the_frame_period_is_unknown(period_s):
-    """A missed track ends at once while the frame period is unknown (no time to coast)."""
+def test_a_track_survives_one_missed_frame_while_the_frame_period_is_unknown(period_s):
+    """A track survives one missed frame while the frame period is unknown, not two."""
     tracker = Tracker()
     tracker.update([moving_box(0)], period_s=period_s)
     tracker.update([moving_box(1)], period_s=period_s)
+    assert tracker.update([], period_s=period_s) == []
     assert [t.track_id for t in tracker.update([], period_s=period_s)] == [1]
+
+
+def test_max_missed_s_0_ends_a_missed_track_at_once():
+    """With max_missed_s 0 a track ends on its first missed frame, at any frame rate."""
+    tracker = Tracker(TrackerConfig(max_missed_s=0.0))
+    tracker.update([moving_box(0)], period_s=0.1)
+    assert [t.track_id for t in tracker.update([], period_s=0.1)] == [1]
 
 
 def test_scale_rate_of_a_growing_box():
     tracker = Tracker()
     for frame in range(6):
-        tracker.update([moving_box(frame, vx=0, vy=0, grow=0.05)])
+        tracker.update([moving_box(frame, vx=0, vy=0, grow=0.05)], period_s=0.04)
     assert tracker.tracks[0].scale_rate == pytest.approx(0.05, abs=1e-3)
 
 
 def test_two_vehicles_keep_their_own_ids():
     tracker = Tracker()
     for frame in range(8):
-        tracker.update([moving_box(frame, x0=20, vx=3), moving_box(frame, x0=200, vx=-3)])
+        tracker.update([moving_box(frame, x0=20, vx=3), moving_box(frame, x0=200, vx=-3)],
+                       period_s=0.04)
     by_x = sorted(tracker.tracks, key=lambda t: t.box[0])
     assert [t.track_id for t in by_x] == [1, 2] and all(t.hits == 8 for t in by_x)
 
@@ -81,16 +112,16 @@ def test_two_vehicles_keep_their_own_ids():
 def test_fast_small_box_continues_by_centroid():
     tracker = Tracker()
     for frame in range(5):
-        tracker.update([(10.0 + 15 * frame, 50.0, 12.0, 12.0)])
+        tracker.update([(10.0 + 15 * frame, 50.0, 12.0, 12.0)], period_s=0.04)
     assert [t.track_id for t in tracker.tracks] == [1]
 
 
 def test_unconfirmed_tracks_are_not_reported():
     tracker = Tracker(TrackerConfig(min_hits=3))
-    tracker.update([moving_box(0)])
-    tracker.update([moving_box(1)])
+    tracker.update([moving_box(0)], period_s=0.04)
+    tracker.update([moving_box(1)], period_s=0.04)
     assert tracker.confirmed() == []
-    tracker.update([moving_box(2)])
+    tracker.update([moving_box(2)], period_s=0.04)
     assert len(tracker.confirmed()) == 1
 
 
@@ -98,7 +129,8 @@ def test_crossing_vehicles_keep_their_own_ids():
     """Two cars crossing in one row: each box goes to the track whose predicted box it is."""
     tracker = Tracker()
     for frame in range(6):
-        tracker.update([(15.0 * frame, 0.0, 40.0, 40.0), (70.0 - 15.0 * frame, 0.0, 40.0, 40.0)])
+        tracker.update([(15.0 * frame, 0.0, 40.0, 40.0), (70.0 - 15.0 * frame, 0.0, 40.0, 40.0)],
+                       period_s=0.04)
     by_id = {t.track_id: t for t in tracker.tracks}
     assert sorted(by_id) == [1, 2] and all(t.hits == 6 for t in by_id.values())
     assert by_id[1].box[0] == 75.0 and by_id[1].vx == pytest.approx(15.0)
@@ -108,9 +140,9 @@ def test_crossing_vehicles_keep_their_own_ids():
 def test_a_box_at_the_predicted_position_wins_over_one_at_the_old_position():
     """A moving track continues with the box where its velocity puts it, not where it was."""
     tracker = Tracker()
-    tracker.update([(0.0, 0.0, 40.0, 40.0)])
-    tracker.update([(20.0, 0.0, 40.0, 40.0)])
-    tracker.update([(20.0, 0.0, 40.0, 40.0), (40.0, 0.0, 40.0, 40.0)])
+    tracker.update([(0.0, 0.0, 40.0, 40.0)], period_s=0.04)
+    tracker.update([(20.0, 0.0, 40.0, 40.0)], period_s=0.04)
+    tracker.update([(20.0, 0.0, 40.0, 40.0), (40.0, 0.0, 40.0, 40.0)], period_s=0.04)
     by_id = {t.track_id: t.box for t in tracker.tracks}
     assert by_id == {1: (40.0, 0.0, 40.0, 40.0), 2: (20.0, 0.0, 40.0, 40.0)}
 
@@ -119,16 +151,17 @@ def test_a_box_at_the_predicted_position_wins_over_one_at_the_old_position():
 def test_iou_gate_is_min_iou(shift, ids):
     """Without the centroid fallback a box continues a track iff its IoU is >= min_iou (0.1)."""
     tracker = Tracker(TrackerConfig(centroid_gate=0.0))
-    tracker.update([(0.0, 0.0, 40.0, 40.0)])
-    tracker.update([(shift, 0.0, 40.0, 40.0)])  # IoU 10/70 = 0.14, 6/74 = 0.08
+    tracker.update([(0.0, 0.0, 40.0, 40.0)], period_s=0.04)
+    tracker.update([(shift, 0.0, 40.0, 40.0)], period_s=0.04)  # IoU 10/70 = 0.14, 6/74 = 0.08
     assert [t.track_id for t in tracker.tracks if t.missed == 0] == ids
 
 
 def test_centroid_fallback_takes_the_nearest_box():
     """Of two boxes without overlap, both within the centroid gate, the nearer one continues."""
     tracker = Tracker()
-    tracker.update([(0.0, 0.0, 10.0, 10.0)])
-    tracker.update([(0.0, 14.0, 10.0, 10.0), (12.0, 0.0, 10.0, 10.0)])  # 14 px, 12 px away
+    tracker.update([(0.0, 0.0, 10.0, 10.0)], period_s=0.04)
+    tracker.update([(0.0, 14.0, 10.0, 10.0), (12.0, 0.0, 10.0, 10.0)],  # 14 px, 12 px away
+                   period_s=0.04)
     by_id = {t.track_id: t.box for t in tracker.tracks}
     assert by_id == {1: (12.0, 0.0, 10.0, 10.0), 2: (0.0, 14.0, 10.0, 10.0)}
 
@@ -157,7 +190,7 @@ def test_smoothing_weighs_the_newest_frame():
     """With smoothing 0.2 the newest frame's velocity and growth weigh 0.2, the old rate 0.8."""
     tracker = Tracker(TrackerConfig(smoothing=0.2))
     for cx, size in ((20.0, 40.0), (30.0, 44.0), (50.0, 52.8)):  # +10 px, +10 %; +20 px, +20 %
-        tracker.update([(cx - size / 2, 50.0 - size / 2, size, size)])
+        tracker.update([(cx - size / 2, 50.0 - size / 2, size, size)], period_s=0.04)
     (track,) = tracker.tracks
     assert track.vx == pytest.approx(0.2 * 20 + 0.8 * 10) and track.vy == pytest.approx(0.0)
     assert track.scale_rate == pytest.approx(0.2 * 0.2 + 0.8 * 0.1)
@@ -169,7 +202,7 @@ def test_a_box_without_a_size_or_place_is_refused(box):
     """A zero-width box made the next scale rate about 1e10, an instant ERROR."""
     tracker = Tracker()
     with pytest.raises(ValueError, match='positive width'):
-        tracker.update([box])
+        tracker.update([box], period_s=0.04)
     assert tracker.frame == -1 and not tracker.tracks
 
 
@@ -204,8 +237,8 @@ def test_a_box_taken_by_iou_does_not_also_continue_a_second_track():
     """
     tracker = Tracker()
     first, second = (100.0, 100.0, 20.0, 20.0), (125.0, 100.0, 20.0, 20.0)  # 25 px apart
-    tracker.update([first, second])
-    tracker.update([first, second])  # both tracks stand still
+    tracker.update([first, second], period_s=0.04)
+    tracker.update([first, second], period_s=0.04)  # both tracks stand still
     # Overlaps the first track (IoU 17/23); 22 px from the second's centre, inside its
     # 1.5 x 20 px centroid gate, but already taken.
     tracker.update([(103.0, 100.0, 20.0, 20.0)], period_s=0.04)
@@ -245,8 +278,8 @@ def test_scale_rate_is_the_growth_of_the_square_root_of_the_area(size):
     in width, or in both, from 20 x 20 to an area of 484 px (sqrt 22) grows 0.1 a frame.
     """
     tracker = Tracker()
-    tracker.update([(100.0, 100.0, 20.0, 20.0)])
-    tracker.update([(100.0, 100.0, *size)])
+    tracker.update([(100.0, 100.0, 20.0, 20.0)], period_s=0.04)
+    tracker.update([(100.0, 100.0, *size)], period_s=0.04)
     (track,) = tracker.tracks
     assert track.scale_rate == pytest.approx(0.1)
 
@@ -260,8 +293,8 @@ def test_centroid_gate_is_in_units_of_the_larger_box_side(size, jump):
     jumps 30 px across its thin side, without overlap, is within 1.5 x 40 px and continues.
     """
     tracker = Tracker()
-    tracker.update([(100.0, 100.0, *size)])
-    tracker.update([(100.0 + jump[0], 100.0 + jump[1], *size)])
+    tracker.update([(100.0, 100.0, *size)], period_s=0.04)
+    tracker.update([(100.0 + jump[0], 100.0 + jump[1], *size)], period_s=0.04)
     (track,) = tracker.tracks
     assert track.track_id == 1 and track.hits == 2
 

@@ -26,6 +26,13 @@ EXPANSION_SIGMAS = 3.0  # a point's expansion is measured when its radial motion
 CONTRADICTION_SIGMAS = 3.0  # a rotation that moves a still cell this far contradicts it
 PRIOR_SIGN_Z = 3.0  # a prior this significant carries its direction of travel over
 SIGN_MARGIN = 1.5  # ... unless the other direction's cost is less than 1 / this of its own
+ROTATION_Z = 5.0  # an expansion this significant may be an assumed focal length's error
+FOCAL_MISPLACEMENT = 3.0  # of the focal flow, the most a focal length in range misplaces
+FOCAL_FACTORS = np.geomspace(0.5, 2.0, 6)  # focal lengths a pure rotation is tried at, over
+# the assumed one (at 80 deg: fields of view of about 120 to 45 deg), then refined
+FOCAL_ROUNDS = 10  # golden-section steps of that refinement (to about 1.5 % of the focal)
+FOCAL_VECTORS = 256  # most vectors the focal length is searched with
+GRID_MISPLACEMENT = 0.35  # of the focal flow, the most half a step of FOCAL_FACTORS misplaces
 
 
 @dataclass(frozen=True)
@@ -64,6 +71,10 @@ class Intrinsics:
     def matrix(self) -> np.ndarray:
         """Return the 3x3 camera matrix K."""
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+    def focal_scaled(self, factor: float) -> 'Intrinsics':
+        """Return these intrinsics with both focal lengths times ``factor``."""
+        return replace(self, fx=self.fx * factor, fy=self.fy * factor)
 
     def resized(self, factors) -> 'Intrinsics':
         """Return these intrinsics for the frames resized by ``factors`` (sx, sy)."""
@@ -472,12 +483,100 @@ def estimate_camera_motion(field: MotionField, config: CameraMotionConfig = None
 
 
 def _estimate(field, config, intrinsics, prior, ignored_cells) -> CameraMotion:
+    """
+    Fit one pair; without intrinsics, refit at the focal length a pure rotation shows.
+
+    An assumed focal length misplaces a turn's rotational flow, and the model's free depths take
+    the misplacement up as an expansion: turning on the spot reads as driving. When the rotation
+    is significant (``ROTATION_Z``) and a rotation alone explains the field to within
+    ``inlier_sigmas`` of its noise at some focal length (``_rotation_focal``), the camera did
+    not translate measurably: the pair is fitted again with that focal length, and its
+    translation is none.
+    """
     config = (config or CameraMotionConfig()).validate()
     width, height = field.image_size
     if width <= 0 or height <= 0:
         raise ValueError('motion field has no image size: the camera model needs it')
     calibrated = intrinsics is not None
     intrinsics = intrinsics or Intrinsics.assumed(field.image_size, config.assumed_hfov_deg)
+    motion = _fit(field, config, intrinsics, calibrated, prior, ignored_cells)
+    if calibrated or not motion.ok or abs(motion.z_expansion) < ROTATION_Z:
+        return motion
+    problem = _Problem(field, intrinsics, config, ignored_cells)
+    focal_flow = _weighted_median(_focal_flow(problem.x, motion.rotation, intrinsics),
+                                  problem.balance)
+    if motion.translational_px > FOCAL_MISPLACEMENT * focal_flow:
+        return motion  # more translation than any focal length in range could misplace
+    explained_px = config.inlier_sigmas * motion.noise_px
+    factor, residual_px = _rotation_focal(problem, explained_px, focal_flow)
+    if residual_px > explained_px:
+        return motion  # a translation no rotation explains, whatever the focal length
+    refit = _fit(field, config, intrinsics.focal_scaled(factor), False, prior, ignored_cells)
+    # the field holds no translation beyond what the rotation explains
+    return replace(refit, foe=None, expansion_rate=0.0, z_expansion=0.0,
+                   point_expansion=np.full(len(field), np.nan)) if refit.ok else refit
+
+
+def _rotation_focal(problem, scale_px: float, focal_flow_px: float) -> tuple:
+    """
+    Return (focal factor, px) of the rotation alone that best explains the field.
+
+    For focal lengths ``factor`` times the problem's, the least-squares rotation of the
+    balanced field with no translation, scored by a robust (Cauchy) cost of the vectors' whole
+    residuals whose scale is ``scale_px`` or what half a grid step misplaces, whichever is
+    larger: ``FOCAL_FACTORS``, then golden-section steps about the best.
+    The px are the weighted median residual at the factor found. Up to ``FOCAL_VECTORS`` of
+    the usable vectors, evenly spread over the field's order, take part. When the best of the
+    grid leaves more than ``scale_px`` plus the focal flow (``focal_flow_px``, its median) a
+    focal length between two of the grid's misplaces (``GRID_MISPLACEMENT``), no refinement
+    can explain the field, and the grid's best is returned.
+    """
+    used = np.flatnonzero(problem.balance > 0)
+    if not len(used):
+        return 1.0, math.inf
+    used = used[np.linspace(0, len(used) - 1, min(len(used), FOCAL_VECTORS)).astype(int)]
+    weights, focal = problem.balance[used], problem.scale
+    x0, d0 = problem.x[used], problem.d[used]
+
+    def residuals(factor):
+        x, d = x0 / factor, d0 / factor
+        basis = _rotation_basis(x)
+        weighted = basis * weights[:, None, None]
+        normal = np.einsum('nij,nik->jk', weighted, basis)
+        rotation = np.linalg.solve(normal + 1e-12 * (np.trace(normal) + 1e-12) * np.eye(3),
+                                   np.einsum('nij,ni->j', weighted, d))
+        return np.linalg.norm(d - basis @ rotation, axis=1) * factor * focal
+
+    spread_px = max(scale_px, GRID_MISPLACEMENT * focal_flow_px)  # smooth over the grid's steps
+
+    def cost(factor):
+        return float(np.sum(weights * np.log1p((residuals(factor) / spread_px) ** 2)))
+
+    costs = [cost(f) for f in FOCAL_FACTORS]
+    best = int(np.argmin(costs))
+    nearest_px = float(_weighted_median(residuals(FOCAL_FACTORS[best]), weights))
+    if nearest_px > scale_px + GRID_MISPLACEMENT * focal_flow_px:
+        return float(FOCAL_FACTORS[best]), nearest_px  # beyond what a finer focal could remove
+    low = math.log(FOCAL_FACTORS[max(best - 1, 0)])
+    high = math.log(FOCAL_FACTORS[min(best + 1, len(FOCAL_FACTORS) - 1)])
+    ratio = (math.sqrt(5.0) - 1.0) / 2.0
+    a, b = high - ratio * (high - low), low + ratio * (high - low)
+    cost_a, cost_b = cost(math.exp(a)), cost(math.exp(b))
+    for _ in range(FOCAL_ROUNDS):
+        if cost_a < cost_b:
+            high, b, cost_b = b, a, cost_a
+            a = high - ratio * (high - low)
+            cost_a = cost(math.exp(a))
+        else:
+            low, a, cost_a = a, b, cost_b
+            b = low + ratio * (high - low)
+            cost_b = cost(math.exp(b))
+    factor = math.exp(0.5 * (low + high))
+    return factor, float(_weighted_median(residuals(factor), weights))
+
+
+def _fit(field, config, intrinsics, calibrated, prior, ignored_cells) -> CameraMotion:
+    """Fit one pair's camera motion at these intrinsics (``estimate_camera_motion``)."""
     overlay_cells = int(ignored_cells.sum()) if ignored_cells is not None else 0
     problem = _Problem(field, intrinsics, config, ignored_cells)
     if problem.usable.sum() < config.min_inliers:
@@ -664,14 +763,15 @@ class CameraMotionEstimator:
             self._prior = motion
         return motion
 
-    def learn_overlay(self, motion: CameraMotion, pair_s: float):
+    def learn_overlay(self, motion: CameraMotion, pair_s: Optional[float]):
         """
         Count a pair in which the camera moved (the caller decides), spanning ``pair_s`` s.
 
-        Records which cells away from the FOE kept still, for the pair's time.
+        Records which cells away from the FOE kept still, for the pair's time; a pair whose
+        span is unknown (None, nan) or not positive teaches nothing.
         """
         config = self.config
-        if config.overlay_s <= 0 or motion.frozen or not pair_s > 0:
+        if config.overlay_s <= 0 or motion.frozen or pair_s is None or not pair_s > 0:
             return
         n_cells = len(self._seen_s)
         rows, cols = np.divmod(np.arange(n_cells), config.evidence_cols)

@@ -150,16 +150,24 @@ def check_field(field: MotionField) -> MotionField:
 
 
 def _sample(camera: CameraMotion, baseline: int, period_s: float, config) -> _Sample:
+    """
+    Return one pair's sample, its rates per frame and per second.
+
+    Without intrinsics the yaw and pitch rates are the image motion at the principal point
+    over the assumed focal length, whatever focal length the pair was fitted at (a turn's
+    own, ``camera_motion._estimate``), so they compare from pair to pair.
+    """
     per_frame = 1.0 / baseline
     to_deg_s = math.degrees(1.0) * per_frame / period_s
-    rotation = camera.rotation
-    intrinsics = camera.intrinsics
+    intrinsics = (camera.intrinsics if camera.calibrated
+                  else Intrinsics.assumed(camera.image_size, config.assumed_hfov_deg))
     focal = min(intrinsics.fx, intrinsics.fy)
     standard_error = camera.noise_px / focal / math.sqrt(max(camera.cells, 1))
     expansion = camera.expansion_rate * per_frame
     return _Sample(camera, camera.yaw_px * per_frame, camera.pitch_px * per_frame,
-                   float(rotation[1]) * to_deg_s, float(rotation[0]) * to_deg_s,
-                   float(rotation[2]) * to_deg_s, expansion, expansion / period_s,
+                   camera.yaw_px / intrinsics.fx * to_deg_s,
+                   camera.pitch_px / intrinsics.fy * to_deg_s,
+                   float(camera.rotation[2]) * to_deg_s, expansion, expansion / period_s,
                    camera.translational_px * per_frame, standard_error * to_deg_s,
                    camera.foe_inside(config.foe_margin))
 

@@ -22,7 +22,8 @@ from .ego_motion import EgoMotionClassifier, EgoMotionConfig
 from .events import (distance_on_road, EventClassifier, EventConfig, lateral_offset,
                      time_to_contact)
 from .images import Gray8, resize_matrix, shrink, shrink_factors, to_gray
-from .motion_cues import lane_vectors, least_time_to_contact, ResidualChains, road_rate
+from .motion_cues import (lane_vectors, least_time_to_contact, ResidualChains, road_rate,
+                          translates)
 from .motion_field import MotionField
 from .timing import FrameClock, RecentMedian
 from .tracking import Tracker, TrackerConfig
@@ -247,10 +248,11 @@ class SurroundMonitor:
             measured = road_rate(field, camera, focus, self.detection_config)
             if np.isfinite(measured):  # per frame of the stream: pairs may span more
                 self._road, self._road_age = measured / baseline, 0
-            elif self._road_age < ROAD_MEMORY:
-                self._road_age += 1
+            elif (self._road_age < ROAD_MEMORY
+                  and translates(camera, self.detection_config)):
+                self._road_age += 1  # too few road vectors this pair: the last rate holds
             else:
-                self._road = float('nan')
+                self._road = float('nan')  # none for that long, or the camera only turns
             road = self._road * baseline
             image_size = (gray.shape[1], gray.shape[0])
             offsets = lateral_offset(field.cur_points[:, 0], field.cur_points[:, 1], image_size,
@@ -412,7 +414,7 @@ class SurroundMonitor:
             self._forget()  # the chain of homographies is broken
             boxes, mask, still = [], np.zeros(gray.shape, np.uint8), False
         for ended in self.tracker.update([(b.x, b.y, b.width, b.height) for b in boxes],
-                                         frames, period_s):
+                                         frames, period_s=period_s):
             self.events.drop(ended.track_id)
         image_size = (gray.shape[1], gray.shape[0])
         warnings = []

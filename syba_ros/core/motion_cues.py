@@ -417,6 +417,11 @@ def moving_evidence(field: MotionField, camera, focus, road: float, in_path: np.
     return departs
 
 
+def translates(camera, config: DetectionConfig) -> bool:
+    """Whether the camera's expansion is significant by ``moving_sigmas`` standard errors."""
+    return camera.z_expansion >= config.moving_sigmas
+
+
 def road_rate(field: MotionField, camera, focus, config: DetectionConfig) -> float:
     """
     Return the road plane's expansion per pair and per px below the focus of expansion.
@@ -429,9 +434,9 @@ def road_rate(field: MotionField, camera, focus, config: DetectionConfig) -> flo
     ``moving_sigmas`` of the model's noise levels) at least a twentieth of the image height
     below the focus: vehicles that keep pace move too little to be measured, and static things
     above the road only raise the upper values. A camera whose expansion is not significant by
-    ``moving_sigmas`` standard errors (one that only turns) has no road rate.
+    ``moving_sigmas`` standard errors (one that only turns, ``translates``) has no road rate.
     """
-    if camera.z_expansion < config.moving_sigmas:
+    if not translates(camera, config):
         return float('nan')
     rows_below, radius = _about_focus(field, focus)
     radial = np.nan_to_num(camera.radial_px)

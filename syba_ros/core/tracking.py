@@ -6,6 +6,7 @@ See docs/monitoring.md, "Vehicle surrounding monitoring", item 3 (Tracking).
 """
 from collections import deque
 from dataclasses import dataclass, field
+from typing import Optional
 
 import numpy as np
 
@@ -21,9 +22,10 @@ class TrackerConfig:
     centroid_gate: float = setting(1.5, 'without overlap: farthest centroid jump from the '
                                         'predicted position, in box sizes',
                                    0.0, 10.0)
-    max_missed_s: float = setting(0.08, 'longest a track survives without a detection, s '
-                                        '(frames lost in the stream count; 0.08: two frames '
-                                        'at 25 fps)', 0.0, 2.0)
+    max_missed_s: float = setting(0.08, 'longest a track survives without a detection, s, '
+                                        'and at least one frame (frames lost in the stream '
+                                        'count; 0.08: two frames at 25 fps; 0 = none)',
+                                  0.0, 2.0)
     min_hits: int = setting(2, 'detections before a track is confirmed (reported)', 1, 30)
     smoothing: float = setting(0.5, 'weight of the newest frame in velocity and scale rate',
                                0.05, 1.0)
@@ -92,9 +94,10 @@ class Tracker:
     Boxes are matched against each track's box moved on by its velocity: by IoU, then (for
     small or fast boxes that do not overlap their prediction) by centroid distance within
     ``centroid_gate`` box sizes. A track keeps its id while it is missed for at most
-    ``max_missed_s`` (the difference cue blinks when a vehicle pauses against the background;
-    frames lost in the stream count; in seconds, so a camera at another frame rate coasts as
-    long) and ends cleanly after that: one not found on the first update after a longer gap
+    ``max_missed_s`` and at least one frame (the difference cue blinks when a vehicle pauses
+    against the background; frames lost in the stream count; in seconds, so a camera at
+    another frame rate coasts as long, and one at 10 fps still bridges a frame) and ends
+    cleanly after that: one not found on the first update after a longer gap
     ends rather than be guessed far along its velocity.
     Velocity and scale change are exponentially smoothed per-frame rates; across a missed frame
     the change is spread over the frames elapsed, and an update may span several frames, or a
@@ -148,13 +151,14 @@ class Tracker:
         track.hits += 1
         track.boxes.append((self.frame, box))
 
-    def update(self, boxes, frames: float = 1.0, period_s: float = None) -> list:
+    def update(self, boxes, frames: float = 1.0, *, period_s: Optional[float]) -> list:
         """
         Advance ``frames`` frames with this frame's (x, y, w, h) boxes; return the ended tracks.
 
         ``frames`` is more than 1 when frames were lost, and a fraction for a stream whose
         intervals are no whole frames. ``period_s``: the stream's seconds per frame, which
-        ``max_missed_s`` is counted in; unknown (None, nan), a missed track ends at once.
+        ``max_missed_s`` is counted in (None or nan while unknown); a track survives at least
+        one missed frame unless ``max_missed_s`` is 0.
         """
         boxes = np.asarray(boxes, float).reshape(-1, 4)
         if not (np.isfinite(boxes).all() and (boxes[:, 2:] > 0).all()):
@@ -168,8 +172,10 @@ class Tracker:
         for r, c in pairs:
             self._continue(self.tracks[r], tuple(boxes[c].tolist()))
         ended = []
-        max_missed = (self.config.max_missed_s / period_s
-                      if period_s is not None and period_s > 0 else 0.0)  # frames; nan: 0
+        max_missed = 0.0  # frames
+        if self.config.max_missed_s > 0:  # at least the one frame a cue blinks for
+            known = period_s is not None and period_s > 0  # False for nan
+            max_missed = max(self.config.max_missed_s / period_s if known else 0.0, 1.0)
         for index, track in enumerate(self.tracks):
             if index not in matched_t:
                 track.missed = self.frame - track.last_frame  # frames, a gap's included
