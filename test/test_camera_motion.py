@@ -517,12 +517,13 @@ def test_a_turn_on_the_spot_with_an_assumed_focal_length_is_no_translation(hfov_
     yaw = math.radians(1.0)
     (field, _), = stream([((0.0, yaw, 0.0), (0.0, 0.0, 0.0))], intrinsics=camera)
     assumed = Intrinsics.assumed(SIZE, CameraMotionConfig().assumed_hfov_deg)
-    fitted = camera_motion._fit(field, CameraMotionConfig().validate(), assumed, False, None,
-                                None)
+    problem = camera_motion._Problem(field, assumed, CameraMotionConfig().validate(), None)
+    fitted = camera_motion._fit(field, problem, False, None)
     assert fitted.z_expansion > 5.0  # what the rotation's explanation undoes
     motion = estimate_camera_motion(field)
-    assert motion.foe is None and motion.z_expansion == 0.0
+    assert motion.foe is None and motion.z_expansion == 0.0 and motion.translational_px == 0.0
     assert motion.intrinsics.fx == pytest.approx(focal, rel=0.03)  # fitted again at its own
+    assert motion.nominal_intrinsics == assumed
     assert motion.yaw_px == pytest.approx(yaw * focal, rel=0.03)
     (driving_field, _), = stream([((0.0, yaw, 0.0), (0.0, 0.0, 1.0))], intrinsics=camera)
     driving = estimate_camera_motion(driving_field)

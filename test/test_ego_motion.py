@@ -11,7 +11,7 @@ import math
 from conftest import KITTI, kitti_frames
 import cv2
 from helpers import (Blob, driving, FRAME_NS, frozen, INTRINSICS, pair, route, scene_points, SIZE,
-                     stamped)
+                     stamped, stream)
 import numpy as np
 import pytest
 from syba_ros.core import ego_motion
@@ -244,6 +244,33 @@ def test_the_classifier_learns_an_overlay_after_as_long_at_any_frame_rate(frame_
         assert classifier.update(field, (k + 1) * frame_ns, k * frame_ns).motion == 'approaching'
         learnt.append(bool(classifier.camera.overlay.any()))
     assert learnt == [False] * (learnt_after - 1) + [True]
+
+
+def test_a_turn_on_the_spot_with_an_assumed_focal_length_keeps_one_class_and_rate():
+    """
+    A turn on the spot with an assumed focal length keeps one class and one rate.
+
+    A 60 deg camera yawing 1 deg a pair on the spot, classified with the assumed 80 deg: its
+    pairs are fitted at its own focal length where a rotation alone explains them
+    (``camera_motion``), yet every pair is ``pan_right`` with no abrupt warning, its yaw at the
+    principal point the same from pair to pair (the rates are read over the assumed focal
+    length, which does not change).
+    """
+    focal = 0.5 * SIZE[0] / math.tan(math.radians(30.0))
+    camera = Intrinsics(focal, focal, INTRINSICS.cx, INTRINSICS.cy)
+    fields = [field for field, _ in stream([((0.0, math.radians(1.0), 0.0), (0.0, 0.0, 0.0))]
+                                           * 12, intrinsics=camera)]
+    results = stamped(EgoMotionClassifier(), fields)
+    assert any(r.camera.nominal_intrinsics != r.camera.intrinsics for r in results)
+    assert [r.motion for r in results] == ['pan_right'] * len(results)
+    assert not any(r.abrupt for r in results)
+    assert max(r.yaw_px for r in results) - min(r.yaw_px for r in results) < 0.02 * focal * (
+        math.radians(1.0))
+    refit = results[-1].camera
+    assumed = Intrinsics.assumed(SIZE, EgoMotionConfig().assumed_hfov_deg)
+    sample = ego_motion._sample(refit, 1, FRAME_NS * 1e-9, EgoMotionConfig())
+    assert sample.yaw_deg_s == pytest.approx(
+        math.degrees(refit.yaw_px / assumed.fx) / (FRAME_NS * 1e-9))  # not the pair's own fx
 
 
 def steady_then(step, seed=7, n=12):

@@ -26,11 +26,11 @@ EXPANSION_SIGMAS = 3.0  # a point's expansion is measured when its radial motion
 CONTRADICTION_SIGMAS = 3.0  # a rotation that moves a still cell this far contradicts it
 PRIOR_SIGN_Z = 3.0  # a prior this significant carries its direction of travel over
 SIGN_MARGIN = 1.5  # ... unless the other direction's cost is less than 1 / this of its own
-ROTATION_Z = 5.0  # an expansion this significant may be an assumed focal length's error
+EXPANSION_Z = 5.0  # an expansion this significant may be an assumed focal length's error
 FOCAL_MISPLACEMENT = 3.0  # of the focal flow, the most a focal length in range misplaces
 FOCAL_FACTORS = np.geomspace(0.5, 2.0, 6)  # focal lengths a pure rotation is tried at, over
 # the assumed one (at 80 deg: fields of view of about 120 to 45 deg), then refined
-FOCAL_ROUNDS = 10  # golden-section steps of that refinement (to about 1.5 % of the focal)
+FOCAL_ROUNDS = 10  # golden-section steps of that refinement (to about 0.5 % of the focal)
 FOCAL_VECTORS = 256  # most vectors the focal length is searched with
 GRID_MISPLACEMENT = 0.35  # of the focal flow, the most half a step of FOCAL_FACTORS misplaces
 
@@ -157,7 +157,10 @@ class CameraMotion:
     the FOE e whose rate s = Vz / Z is the point's own (its inverse time to contact, in frames).
     Every vector thus constrains only the direction of its derotated motion: it must lie along
     the line through e. Without intrinsics the focal length is taken from ``assumed_hfov_deg``
-    and the principal point is the image centre; rates then stay in px per frame.
+    and the principal point is the image centre; rates then stay in px per frame. A turn that
+    a rotation alone explains at another focal length is fitted at that one (``_estimate``):
+    ``intrinsics`` are then the pair's own and ``nominal`` the assumed ones, so only
+    ``yaw_px`` and ``pitch_px``, not ``rotation`` in rad, compare with other pairs.
     """
 
     status: str  # OK or TOO_FEW_VECTORS
@@ -185,6 +188,12 @@ class CameraMotion:
     overlay_cells: int = 0  # cells ignored as part of the car
     fitted_foe: Optional[tuple] = None  # (x, y) px the residuals are about, known or not
     misplaced_share: float = 0.0  # of the focal flow, that the model misplaces (see focal_flow_px)
+    nominal: Optional[Intrinsics] = None  # the given or assumed intrinsics (None: intrinsics)
+
+    @property
+    def nominal_intrinsics(self) -> Intrinsics:
+        """Return the intrinsics given, or assumed from ``assumed_hfov_deg``, not a turn's own."""
+        return self.nominal or self.intrinsics
 
     @property
     def ok(self) -> bool:
@@ -358,6 +367,7 @@ class _Problem:
         self.cell_centres = intrinsics.normalised(np.stack(
             [(cols + 0.5) * width / config.evidence_cols,
              (rows + 0.5) * height / config.evidence_rows], axis=1))
+        self.overlay_cells = int(ignored_cells.sum()) if ignored_cells is not None else 0
         self.usable_cells = (np.ones(self.n_cells, bool) if ignored_cells is None
                              else ~ignored_cells)
         self.floor = config.min_noise_px / self.scale
@@ -487,8 +497,10 @@ def _estimate(field, config, intrinsics, prior, ignored_cells) -> CameraMotion:
     Fit one pair; without intrinsics, refit at the focal length a pure rotation shows.
 
     An assumed focal length misplaces a turn's rotational flow, and the model's free depths take
-    the misplacement up as an expansion: turning on the spot reads as driving. When the rotation
-    is significant (``ROTATION_Z``) and a rotation alone explains the field to within
+    the misplacement up as an expansion: turning on the spot reads as driving. When the
+    expansion is significant (``EXPANSION_Z``) but the translation's image motion is within what
+    a focal length in range could misplace (``FOCAL_MISPLACEMENT`` of the median focal flow),
+    and a rotation alone explains the field to within
     ``inlier_sigmas`` of its noise at some focal length (``_rotation_focal``), the camera did
     not translate measurably: the pair is fitted again with that focal length, and its
     translation is none.
@@ -499,10 +511,10 @@ def _estimate(field, config, intrinsics, prior, ignored_cells) -> CameraMotion:
         raise ValueError('motion field has no image size: the camera model needs it')
     calibrated = intrinsics is not None
     intrinsics = intrinsics or Intrinsics.assumed(field.image_size, config.assumed_hfov_deg)
-    motion = _fit(field, config, intrinsics, calibrated, prior, ignored_cells)
-    if calibrated or not motion.ok or abs(motion.z_expansion) < ROTATION_Z:
-        return motion
     problem = _Problem(field, intrinsics, config, ignored_cells)
+    motion = _fit(field, problem, calibrated, prior)
+    if calibrated or not motion.ok or abs(motion.z_expansion) < EXPANSION_Z:
+        return motion
     focal_flow = _weighted_median(_focal_flow(problem.x, motion.rotation, intrinsics),
                                   problem.balance)
     if motion.translational_px > FOCAL_MISPLACEMENT * focal_flow:
@@ -511,10 +523,14 @@ def _estimate(field, config, intrinsics, prior, ignored_cells) -> CameraMotion:
     factor, residual_px = _rotation_focal(problem, explained_px, focal_flow)
     if residual_px > explained_px:
         return motion  # a translation no rotation explains, whatever the focal length
-    refit = _fit(field, config, intrinsics.focal_scaled(factor), False, prior, ignored_cells)
-    # the field holds no translation beyond what the rotation explains
-    return replace(refit, foe=None, expansion_rate=0.0, z_expansion=0.0,
-                   point_expansion=np.full(len(field), np.nan)) if refit.ok else refit
+    refit = _fit(field, _Problem(field, intrinsics.focal_scaled(factor), config, ignored_cells),
+                 False, prior)
+    if not refit.ok:
+        return motion
+    # the field holds no translation beyond what the rotation explains (its residuals about
+    # the fitted FOE are within the noise there)
+    return replace(refit, foe=None, expansion_rate=0.0, z_expansion=0.0, translational_px=0.0,
+                   point_expansion=np.full(len(field), np.nan), nominal=intrinsics)
 
 
 def _rotation_focal(problem, scale_px: float, focal_flow_px: float) -> tuple:
@@ -572,13 +588,16 @@ def _rotation_focal(problem, scale_px: float, focal_flow_px: float) -> tuple:
             b = low + ratio * (high - low)
             cost_b = cost(math.exp(b))
     factor = math.exp(0.5 * (low + high))
-    return factor, float(_weighted_median(residuals(factor), weights))
+    refined_px = float(_weighted_median(residuals(factor), weights))
+    if refined_px > nearest_px:  # the robust cost's minimum is not the median's
+        return float(FOCAL_FACTORS[best]), nearest_px
+    return factor, refined_px
 
 
-def _fit(field, config, intrinsics, calibrated, prior, ignored_cells) -> CameraMotion:
-    """Fit one pair's camera motion at these intrinsics (``estimate_camera_motion``)."""
-    overlay_cells = int(ignored_cells.sum()) if ignored_cells is not None else 0
-    problem = _Problem(field, intrinsics, config, ignored_cells)
+def _fit(field, problem, calibrated, prior) -> CameraMotion:
+    """Fit one pair's camera motion at the problem's intrinsics (``estimate_camera_motion``)."""
+    config, intrinsics = problem.config, problem.intrinsics
+    overlay_cells = problem.overlay_cells
     if problem.usable.sum() < config.min_inliers:
         return _no_motion(field, intrinsics, calibrated, config, overlay_cells)
     centre = np.zeros(2)

@@ -127,7 +127,7 @@ class _Sample:
     camera: CameraMotion
     yaw_px: float
     pitch_px: float
-    yaw_deg_s: float  # from the model's intrinsics, assumed or not
+    yaw_deg_s: float  # yaw_px over the nominal (given or assumed) focal length
     pitch_deg_s: float
     roll_deg_s: float
     expansion_rate: float  # 1/frame
@@ -159,8 +159,7 @@ def _sample(camera: CameraMotion, baseline: int, period_s: float, config) -> _Sa
     """
     per_frame = 1.0 / baseline
     to_deg_s = math.degrees(1.0) * per_frame / period_s
-    intrinsics = (camera.intrinsics if camera.calibrated
-                  else Intrinsics.assumed(camera.image_size, config.assumed_hfov_deg))
+    intrinsics = camera.nominal_intrinsics
     focal = min(intrinsics.fx, intrinsics.fy)
     standard_error = camera.noise_px / focal / math.sqrt(max(camera.cells, 1))
     expansion = camera.expansion_rate * per_frame

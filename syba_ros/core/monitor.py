@@ -296,7 +296,8 @@ class SurroundMonitor:
 
         Judged only with a camera model (``horizon``: the median focus row of the last
         ``HORIZON_S``, None without one: a still camera looks at no road ahead of it), on its
-        focal length; a surround monitor warns of the vehicles around the car, and a box of
+        nominal focal length (given or assumed, not a turn's own, which moves between pairs);
+        a surround monitor warns of the vehicles around the car, and a box of
         distant traffic near the horizon is several cars joined more often than one.
         ``slowing_ahead`` is reported at any range: a forward-collision warning at highway
         speed needs more than 40 m.
@@ -304,7 +305,7 @@ class SurroundMonitor:
         if self.config.max_range_m <= 0 or horizon is None or event == 'slowing_ahead':
             return True
         _, y, _, h = track.box
-        return distance_on_road(y + h, horizon, camera.intrinsics.fy,
+        return distance_on_road(y + h, horizon, camera.nominal_intrinsics.fy,
                                 self.config.camera_height_m) <= self.config.max_range_m
 
     def _align(self, field: MotionField, motion: str, camera, focus, pair_s: float) -> tuple:
