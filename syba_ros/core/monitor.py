@@ -29,7 +29,8 @@ from .timing import FrameClock, RecentMedian
 from .tracking import Tracker, TrackerConfig
 
 
-ROAD_MEMORY = 30  # pairs a road rate is used for after the field last measured it
+ROAD_MEMORY_S = 1.2  # s a road rate is used for after the field last measured it (30 pairs at
+# 25 fps)
 HORIZON_S = 0.5  # the range gate's horizon: the median focus row over this long, s
 MAX_SPAN_PAIRS = 10  # most pairs a moving camera's span (moving_span_s) reaches back
 
@@ -174,7 +175,7 @@ class SurroundMonitor:
         self._chains = ResidualChains(MAX_SPAN_PAIRS)
         self._lane_pool = deque()  # (stamp ns, motion_cues.LaneVectors) of the recent pairs
         self._horizon = RecentMedian(HORIZON_S)  # the focus rows of the recent camera models
-        self._road, self._road_age = float('nan'), 0  # motion_cues.road_rate, per frame
+        self._road, self._road_age_s = float('nan'), 0.0  # motion_cues.road_rate, per frame
         self._held_s = math.inf  # s the camera has been still with a moving class (_align)
         self._background = (BackgroundModel(self.config.background_frames,
                                             self.config.background_warmup)
@@ -247,10 +248,10 @@ class SurroundMonitor:
         if camera is not None and not still:
             measured = road_rate(field, camera, focus, self.detection_config)
             if np.isfinite(measured):  # per frame of the stream: pairs may span more
-                self._road, self._road_age = measured / baseline, 0
-            elif (self._road_age < ROAD_MEMORY
+                self._road, self._road_age_s = measured / baseline, 0.0
+            elif (self._road_age_s + pair_s <= ROAD_MEMORY_S + 1e-9  # False for nan
                   and translates(camera, self.detection_config)):
-                self._road_age += 1  # too few road vectors this pair: the last rate holds
+                self._road_age_s += pair_s  # too few road vectors this pair: the last rate holds
             else:
                 self._road = float('nan')  # none for that long, or the camera only turns
             road = self._road * baseline
