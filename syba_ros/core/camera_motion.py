@@ -301,6 +301,14 @@ def _rotation_basis(x: np.ndarray) -> np.ndarray:
     return basis
 
 
+def _weighted_rotation(basis: np.ndarray, d: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Return (3,) the weighted least-squares rotation whose flow (``basis`` @ w) is ``d``."""
+    weighted = basis * weights[:, None, None]
+    normal = np.einsum('nij,nik->jk', weighted, basis)
+    return np.linalg.solve(normal + 1e-12 * (np.trace(normal) + 1e-12) * np.eye(3),
+                           np.einsum('nij,ni->j', weighted, d))
+
+
 def _cross(a, b):
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
@@ -407,10 +415,7 @@ class _Problem:
 
     def rotation_only(self):
         """Return the least-squares rotation of the balanced field, as if nothing translated."""
-        weighted = self.basis * self.balance[:, None, None]
-        normal = np.einsum('nij,nik->jk', weighted, self.basis)
-        rhs = np.einsum('nij,ni->j', weighted, self.d)
-        return np.linalg.lstsq(normal + 1e-12 * np.eye(3), rhs, rcond=None)[0]
+        return _weighted_rotation(self.basis, self.d, self.balance)
 
     def refine(self, rotation, foe, prior_foe, sigma, sign):
         """
@@ -557,20 +562,20 @@ def _rotation_focal(problem, scale_px: float, focal_flow_px: float) -> tuple:
     def residuals(factor):
         x, d = x0 / factor, d0 / factor
         basis = _rotation_basis(x)
-        weighted = basis * weights[:, None, None]
-        normal = np.einsum('nij,nik->jk', weighted, basis)
-        rotation = np.linalg.solve(normal + 1e-12 * (np.trace(normal) + 1e-12) * np.eye(3),
-                                   np.einsum('nij,ni->j', weighted, d))
+        rotation = _weighted_rotation(basis, d, weights)
         return np.linalg.norm(d - basis @ rotation, axis=1) * factor * focal
 
     spread_px = max(scale_px, GRID_MISPLACEMENT * focal_flow_px)  # smooth over the grid's steps
 
-    def cost(factor):
-        return float(np.sum(weights * np.log1p((residuals(factor) / spread_px) ** 2)))
+    def robust_cost(residual_px):
+        return float(np.sum(weights * np.log1p((residual_px / spread_px) ** 2)))
 
-    costs = [cost(f) for f in FOCAL_FACTORS]
-    best = int(np.argmin(costs))
-    nearest_px = float(_weighted_median(residuals(FOCAL_FACTORS[best]), weights))
+    def cost(factor):
+        return robust_cost(residuals(factor))
+
+    grid = [residuals(f) for f in FOCAL_FACTORS]
+    best = int(np.argmin([robust_cost(r) for r in grid]))
+    nearest_px = float(_weighted_median(grid[best], weights))
     if nearest_px > scale_px + GRID_MISPLACEMENT * focal_flow_px:
         return float(FOCAL_FACTORS[best]), nearest_px  # beyond what a finer focal could remove
     low = math.log(FOCAL_FACTORS[max(best - 1, 0)])

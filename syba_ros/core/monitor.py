@@ -232,13 +232,13 @@ class SurroundMonitor:
         return [vectors for _, vectors in self._lane_pool]
 
     def _detect(self, prev_gray, gray, field: MotionField, alignment: Alignment, camera,
-                still: bool, focus, baseline: int, stamp_ns: int) -> Detections:
+                still: bool, focus, baseline: int, pair_s: float, stamp_ns: int) -> Detections:
+        """Detect this pair's candidates; ``pair_s`` is its span, s (nan while unknown)."""
         self._past.append((prev_gray, alignment.homography))
         first_row = 0
         if uses_camera_model(camera, focus, still):  # the difference is taken below the horizon
             first_row = (horizon_row(focus, gray.shape[0]) - self.detection_config.blur_size // 2
                          - self.alignment_config.valid_margin)
-        pair_s = baseline * self._clock.period_s  # the span of this pair (nan while unknown)
         pairs = self._moving_pairs(pair_s)
         warped, valid = self._reference(gray, still, first_row, pairs)
         residual = self._chains.update(field, alignment.homography, pairs)
@@ -410,7 +410,7 @@ class SurroundMonitor:
         alignment, still = self._align(field, ego.motion, camera, focus, pair_s)
         if alignment.ok:
             found = self._detect(prev_gray, gray, field, alignment, camera, still, focus,
-                                 ego.baseline_frames, stamp_ns)
+                                 ego.baseline_frames, pair_s, stamp_ns)
             boxes, mask, still = found.boxes, found.difference_mask, found.camera_still
         else:
             self._forget()  # the chain of homographies is broken
