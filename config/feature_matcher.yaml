@@ -13,7 +13,7 @@
     min_distance: 3  # harris/gftt: side of the non-maximum suppression square, px (odd and at least 3: 1-3 are the same, an even side rounds up) [1 .. 99]
     fast_threshold: 12  # fast: intensity threshold [1 .. 255]
     subpixel: false  # harris/gftt: refine corners with cornerSubPix
-    max_width: 1280  # frames wider than this are shrunk to it before matching; the field is in the shrunk frame's px (0 = never) [0 .. 100000]
+    max_pixels: 518400  # frames of more pixels than this are shrunk to at most that many before matching, aspect kept (518400 = 960x540); the field is in the shrunk frame's px (0 = never) [0 .. 100000000]
     refine: true  # polish matched points to sub-pixel with a Lucas-Kanade track
     refine_max_shift: 1.0  # drop a match the polish moves further than this, px [0.1 .. 10.0]
     refine_max_backtrack: 0.3  # drop a match whose polished point tracks back further than this from its previous point, px [0.05 .. 10.0]

@@ -1,4 +1,4 @@
-"""Frames wider than the field estimator's max_width: worked on shrunk, reported in their px."""
+"""Frames of more px than the field estimator's max_pixels: worked on shrunk, reported unshrunk."""
 from dataclasses import replace
 
 import cv2
@@ -9,7 +9,7 @@ from syba_ros.core.camera_motion import Intrinsics
 from syba_ros.core.depth import estimate_depth
 from syba_ros.core.drawing import draw_motion_field, overlay_depth
 from syba_ros.core.field_estimator import FieldConfig, MotionFieldEstimator
-from syba_ros.core.images import shrink, shrink_factors, shrunk_size
+from syba_ros.core.images import narrowed, shrink, shrink_factors, shrunk_size
 from syba_ros.core.monitor import SurroundMonitor
 from syba_ros.core.motion_field import MotionField
 from syba_ros.sim.scene import Scene
@@ -21,14 +21,29 @@ def textured(size=(1920, 1080), seed=0):
     return cv2.resize(small, size, interpolation=cv2.INTER_CUBIC)
 
 
-def test_shrunk_size_keeps_the_aspect_and_leaves_narrower_frames():
-    assert shrunk_size(1920, 1080, 1280) == (1280, 720)
-    assert shrunk_size(1241, 376, 1280) == (1241, 376)
+def test_shrunk_size_keeps_the_aspect_and_leaves_smaller_frames():
+    assert shrunk_size(1920, 1080, 1280 * 720) == (1280, 720)
+    assert shrunk_size(1280, 720, 960 * 540) == (960, 540)
+    assert shrunk_size(1241, 376, 960 * 540) == (1241, 376)  # wider, but fewer pixels
+    assert shrunk_size(960, 540, 960 * 540) == (960, 540)
     assert shrunk_size(1920, 1080, 0) == (1920, 1080)
     assert shrink_factors((1080, 1920), (1280, 720)) == (1280 / 1920, 720 / 1080)
     assert shrink_factors((1080, 1920), (1920, 1080)) == (1.0, 1.0)
     assert shrink_factors((1080, 1920), (1280, 700)) is None  # not these frames, shrunk
     assert shrink_factors((1080, 1920), (2560, 1440)) is None  # nor grown
+
+
+@pytest.mark.parametrize('size', [(1280, 960), (1600, 900), (1920, 1200), (2048, 1024),
+                                  (1000, 999), (4000, 300)])
+@pytest.mark.parametrize('max_pixels', [230400, 518400, 1000003])
+def test_shrunk_size_is_the_widest_narrowing_within_the_pixel_count(size, max_pixels):
+    width, height = shrunk_size(*size, max_pixels)
+    assert width * height <= max_pixels
+    assert shrink_factors((size[1], size[0]), (width, height)) is not None  # aspect kept
+    # one px wider would need more than max_pixels, at the frame's exact aspect or rounded
+    wider = narrowed(*size, width + 1)
+    assert ((width + 1) ** 2 * size[1] / size[0] > max_pixels
+            or wider[0] * wider[1] > max_pixels)
 
 
 def test_a_field_is_made_on_its_frames_and_on_them_shrunk_only():
@@ -39,17 +54,17 @@ def test_a_field_is_made_on_its_frames_and_on_them_shrunk_only():
 
 
 def test_wide_frames_give_a_field_in_the_shrunk_frames_px():
-    """A 1920x1080 frame pair shifted 6 px right: a 1280x720 field moving 4 px."""
+    """A 1920x1080 frame pair shifted 6 px right: a 960x540 field moving 3 px."""
     first = textured()
     second = np.roll(first, 6, axis=1)
     estimator = MotionFieldEstimator(FieldConfig())
     assert estimator.push(first) is None
     field = estimator.push(second)
-    assert field.image_size == (1280, 720) and len(field) > 50
-    inner = (field.cur_points[:, 0] > 20) & (field.cur_points[:, 0] < 1260)
+    assert field.image_size == (960, 540) and len(field) > 50
+    inner = (field.cur_points[:, 0] > 20) & (field.cur_points[:, 0] < 940)
     np.testing.assert_allclose(np.median(field.cur_points[inner] - field.prev_points[inner],
-                                         axis=0), [4.0, 0.0], atol=0.05)
-    whole = MotionFieldEstimator(FieldConfig(max_width=0))
+                                         axis=0), [3.0, 0.0], atol=0.05)
+    whole = MotionFieldEstimator(FieldConfig(max_pixels=0))
     whole.push(first)
     assert whole.push(second).image_size == (1920, 1080)
 
@@ -64,9 +79,9 @@ def test_calibration_follows_the_frames_shrunk():
     assert camera.for_frames((1920, 1080), (640, 480)) is None
 
 
-def monitored(frames, field_size, max_width):
-    """Warnings per pair of a monitor fed the frames, with fields of max_width."""
-    estimator = MotionFieldEstimator(FieldConfig(max_width=max_width))
+def monitored(frames, field_size, max_pixels):
+    """Warnings per pair of a monitor fed the frames, with fields of max_pixels."""
+    estimator = MotionFieldEstimator(FieldConfig(max_pixels=max_pixels))
     monitor = SurroundMonitor()
     results, previous = [], None
     for frame in frames:
@@ -79,7 +94,7 @@ def monitored(frames, field_size, max_width):
     return results
 
 
-def test_a_scene_twice_as_wide_as_max_width_is_monitored_as_at_its_own_size():
+def test_a_scene_of_four_times_max_pixels_is_monitored_as_at_its_own_size():
     """
     The passing scene at 1280x720, shrunk to 640x360: the results of the 640x360 scene, in px.
 
@@ -88,8 +103,8 @@ def test_a_scene_twice_as_wide_as_max_width_is_monitored_as_at_its_own_size():
     frames = list(Scene('passing', frames=20))
     wide = [replace(f, image=cv2.resize(f.image, (1280, 720), interpolation=cv2.INTER_LINEAR))
             for f in frames]
-    native = monitored(frames, (640, 360), 640)
-    shrunk = monitored(wide, (640, 360), 640)
+    native = monitored(frames, (640, 360), 640 * 360)
+    shrunk = monitored(wide, (640, 360), 640 * 360)
     assert sum(len(r.warnings) for _, r in native) > 5
     for (frame, own), (_, big) in zip(native, shrunk):
         # the frames shrunk back are close to, not exactly, the scene's own
@@ -114,7 +129,7 @@ def test_monitor_results_are_those_of_the_frames_shrunk_in_their_px():
     """Fed wide frames and a shrunk field, the monitor reports what it finds shrunk, scaled."""
     frames = list(Scene('passing', frames=20))
     wide = [cv2.resize(f.image, (1280, 720), interpolation=cv2.INTER_LINEAR) for f in frames]
-    estimator = MotionFieldEstimator(FieldConfig(max_width=640))
+    estimator = MotionFieldEstimator(FieldConfig(max_pixels=640 * 360))
     on_wide, on_shrunk = SurroundMonitor(), SurroundMonitor()
     previous, compared = None, 0
     for frame, image in zip(frames, wide):
@@ -139,6 +154,6 @@ def test_pictures_of_a_shrunk_field_are_drawn_on_the_frame_shrunk():
     estimator = MotionFieldEstimator(FieldConfig())
     estimator.push(first)
     field = estimator.push(np.roll(first, 6, axis=1))
-    assert draw_motion_field(first, field).shape == (720, 1280, 3)
+    assert draw_motion_field(first, field).shape == (540, 960, 3)
     depth = estimate_depth(field)
-    assert overlay_depth(first, depth).shape == (720, 1280, 3)
+    assert overlay_depth(first, depth).shape == (540, 960, 3)

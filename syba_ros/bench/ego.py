@@ -201,7 +201,7 @@ def rotation_rows(data: Path):
                   for p in sorted((clip_dir / 'image_l').glob('*.png'))]
         matrix, poses = kitti_calibration(clip_dir), kitti_poses(clip_dir)
         fields, spans = stream_fields(images)
-        height, width = images[0].shape[:2]  # the field's frames are shrunk to max_width
+        height, width = images[0].shape[:2]  # the field's frames are shrunk to max_pixels
         intrinsics = Intrinsics.from_matrix(matrix).for_frames((width, height),
                                                                fields[0].image_size)
         estimator = CameraMotionEstimator(intrinsics=intrinsics)

@@ -435,7 +435,7 @@ FCW_SPEEDS_KMH = (50.0, 75.0, 100.0)
 HD_SIZE = (1280, 720)  # px: the replays again, as a 720p dashcam films them
 
 
-def rear_end_replay(case: str, ego_kmh: float, config=None, size=SIZE):
+def rear_end_replay(case: str, ego_kmh: float, config=None, size=SIZE, field_config=None):
     """
     Return (TTC at the first slowing_ahead, TTC at the first warning, warnings, frames).
 
@@ -447,7 +447,7 @@ def rear_end_replay(case: str, ego_kmh: float, config=None, size=SIZE):
     scene = replay.scene(size)
     first_slowing = first_any = float('nan')
     flagged = 0
-    for frame, result, _ in run_pairs(scene, config):
+    for frame, result, _ in run_pairs(scene, config, field_config):
         truth = _xywh(frame.truth)
         for warning in result.warnings:
             box = np.array([[warning.x, warning.y, warning.width, warning.height]])
@@ -467,13 +467,14 @@ def _seconds(value: float) -> str:
     return '-' if value != value else ('inf' if np.isinf(value) else f'{value:.2f}')
 
 
-def fcw_table(config=None, size=SIZE):
+def fcw_table(config=None, size=SIZE, field_config=None):
     lines = ['| case | ego km/h | frames | true TTC at the first slowing_ahead, s | '
              'at the first warning of any event, s | slowing_ahead warnings on the lead |',
              '|---|---|---|---|---|---|']
     for case in CASES:
         for speed in FCW_SPEEDS_KMH:
-            slowing, first, flagged, frames = rear_end_replay(case, speed, config, size)
+            slowing, first, flagged, frames = rear_end_replay(case, speed, config, size,
+                                                              field_config)
             lines.append(f'| {case} | {speed:.0f} | {frames} | {_seconds(slowing)} | '
                          f'{_seconds(first)} | {flagged} |')
     return '\n'.join(lines)
@@ -518,7 +519,8 @@ def run(args) -> int:
     * the moving camera's synthetic scenarios filmed at 12.5, 25 and 50 fps: frames tracked
       with the scenario's event, and reported boxes off the vehicle;
     * forward-collision-warning rear-end replays (``sim.rear_end``): the true time to contact
-      when ``slowing_ahead`` first fires on the lead car, at 640x360 and again at 1280x720;
+      when ``slowing_ahead`` first fires on the lead car, at 640x360 and again at 1280x720,
+      worked on shrunk (the default) and at that size;
     * time per frame (field + monitor) at the KITTI and dashcam sizes.
     """
     cv2.setNumThreads(1)
@@ -534,8 +536,12 @@ def run(args) -> int:
                  lambda: labelled_table(root, frame_step=2)),
                 ('Synthetic scenarios filmed at other frame rates', lambda: frame_rate_table()),
                 ('Forward-collision rear-end replays', lambda: fcw_table()),
-                ('Forward-collision rear-end replays filmed at 1280x720 (a 720p dashcam)',
+                ('Forward-collision rear-end replays filmed at 1280x720 (a 720p dashcam), '
+                 'worked on shrunk to 960x540 (the default max_pixels)',
                  lambda: fcw_table(size=HD_SIZE)),
+                ('Forward-collision rear-end replays filmed at 1280x720, worked on at that '
+                 'size (max_pixels 0)',
+                 lambda: fcw_table(size=HD_SIZE, field_config=FieldConfig(max_pixels=0))),
                 ('Forward-collision rear-end replays, lane pooling off (lane_ttc_s 0)',
                  lambda: fcw_table(MonitorConfig(lane_ttc_s=0.0))),
                 ('Timing', lambda: timing_table(root)))

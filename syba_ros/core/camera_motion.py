@@ -85,7 +85,7 @@ class Intrinsics:
         Return these intrinsics (of frames of ``calibrated_size``) for frames of ``image_size``.
 
         The same for the same size, scaled for those frames shrunk (``images.shrink_factors``:
-        a field of the estimator's ``max_width``), None for any other size.
+        a field of the estimator's ``max_pixels``), None for any other size.
         """
         width, height = calibrated_size
         factors = shrink_factors((height, width), image_size)

@@ -33,7 +33,7 @@ def fitted(image: np.ndarray, size) -> np.ndarray:
     """
     Return the frame at the size (width, height) of what is drawn on it.
 
-    A field or depth map made on the frame shrunk (the estimator's ``max_width``) is drawn on
+    A field or depth map made on the frame shrunk (the estimator's ``max_pixels``) is drawn on
     the frame shrunk alike; any other size is drawn on the frame as it is.
     """
     if tuple(size) != (0, 0) and shrink_factors(image.shape, size) is not None:

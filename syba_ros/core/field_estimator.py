@@ -32,10 +32,12 @@ class FieldConfig(KeypointConfig, MatchConfig):
     camera that stopped for one frame. It is detected from the frames alone, against the
     stream's own typical difference (``RepeatDetector``), before any keypoint is described.
 
-    Frames wider than ``max_width`` are shrunk to it (area averaging, aspect kept) before any
-    keypoint is detected, and the field is in the shrunk frame's pixels (its ``image_size``
-    says which): every threshold in pixels, here and downstream, was chosen on frames at
-    most 1241 px wide, and a 1920x1080 frame costs 2.25 times a 1280x720 one.
+    Frames of more than ``max_pixels`` pixels are shrunk to at most that many (area averaging,
+    aspect kept) before any keypoint is detected, and the field is in the shrunk frame's
+    pixels (its ``image_size`` says which): every threshold in pixels, here and downstream,
+    was chosen on frames of at most 960x540 px (KITTI's 1241x376 has fewer), cost grows with
+    the pixels, and 1280x720 and 1920x1080 dashcams worked on at 960x540 give fewer false
+    boxes than at their own size (docs/monitoring.md, "Other resolutions").
 
     Slow motion (``keyframe_frames`` > 1, off by default): while a field's motion is too short
     to resolve against the matcher's precision (``keyframe_motion_px``), the next frame is
@@ -52,9 +54,10 @@ class FieldConfig(KeypointConfig, MatchConfig):
     within the search radius; LK only fixes the last pixel and vetoes the doubtful.
     """
 
-    max_width: int = setting(1280, 'frames wider than this are shrunk to it before matching; '
-                                   "the field is in the shrunk frame's px (0 = never)", 0,
-                             100000)
+    max_pixels: int = setting(518400, 'frames of more pixels than this are shrunk to at most '
+                                      'that many before matching, aspect kept (518400 = '
+                                      "960x540); the field is in the shrunk frame's px (0 = "
+                                      'never)', 0, 100000000)
     refine: bool = setting(True, 'polish matched points to sub-pixel with a Lucas-Kanade track')
     refine_max_shift: float = setting(1.0, 'drop a match the polish moves further than this, px',
                                       0.1, 10.0)
@@ -163,9 +166,9 @@ class MotionFieldEstimator:
         self.baseline = self._since = 0  # frames pushed since the reference
 
     def _gray(self, image: np.ndarray) -> np.ndarray:
-        """Return the frame's gray, shrunk to ``max_width``."""
+        """Return the frame's gray, shrunk to ``max_pixels``."""
         gray = to_gray(image)
-        return shrink(gray, shrunk_size(gray.shape[1], gray.shape[0], self.config.max_width))
+        return shrink(gray, shrunk_size(gray.shape[1], gray.shape[0], self.config.max_pixels))
 
     def describe_frame(self, image: np.ndarray) -> FrameFeatures:
         gray = self._gray(image)

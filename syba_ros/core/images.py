@@ -2,9 +2,12 @@
 Camera frames as the core sees them.
 
 Single-channel gray (``to_gray``), 16-bit gray on one 8-bit scale per stream (``Gray8``), and
-frames wider than the pipeline works on shrunk to its width (``shrunk_size``, ``shrink``).
+frames of more pixels than the pipeline works on shrunk to that many (``shrunk_size``,
+``shrink``).
 See docs/ros_interface.md, "Camera input", for the encodings.
 """
+import math
+
 import cv2
 import numpy as np
 
@@ -25,15 +28,26 @@ def to_gray(image: np.ndarray) -> np.ndarray:
     return image
 
 
-def shrunk_size(width: int, height: int, max_width: int) -> tuple:
-    """
-    Return the (width, height) a frame is worked on: narrowed to ``max_width``, aspect kept.
+def narrowed(width: int, height: int, to_width: int) -> tuple:
+    """Return the (width, height) of a frame narrowed to ``to_width``, aspect kept."""
+    return int(to_width), max(int(round(height * to_width / width)), 1)
 
-    A frame no wider (or ``max_width`` 0) keeps its size.
+
+def shrunk_size(width: int, height: int, max_pixels: int) -> tuple:
     """
-    if max_width <= 0 or width <= max_width:
+    Return the (width, height) a frame is worked on: at most ``max_pixels``, aspect kept.
+
+    A frame of no more pixels (or ``max_pixels`` 0) keeps its size; a larger one is narrowed
+    to the widest width at which its exact aspect fits ``max_pixels``, and by a pixel more
+    while the rounded height takes it over.
+    """
+    if max_pixels <= 0 or width * height <= max_pixels:
         return int(width), int(height)
-    return int(max_width), max(int(round(height * max_width / width)), 1)
+    to_width = max(int(math.sqrt(max_pixels * width / height)), 1)
+    # the height is rounded: one narrower when that took the frame over the count
+    while to_width > 1 and math.prod(narrowed(width, height, to_width)) > max_pixels:
+        to_width -= 1
+    return narrowed(width, height, to_width)
 
 
 def shrink(image: np.ndarray, size) -> np.ndarray:
@@ -47,11 +61,12 @@ def shrink_factors(image_shape, size) -> tuple:
     """
     Return (sx, sy), px of ``size`` per px of frames of ``image_shape`` (h, w, ...), or None.
 
-    None unless ``size`` is what ``shrunk_size`` makes of such frames for some width (their
-    own size included): a field or map of that size was made on them, shrunk.
+    None unless ``size`` is such frames narrowed (``narrowed``, as ``shrunk_size`` makes them
+    for some pixel count; their own size included): a field or map of that size was made on
+    them, shrunk.
     """
     height, width = image_shape[:2]
-    if tuple(size) != shrunk_size(width, height, size[0]):
+    if size[0] > width or tuple(size) != narrowed(width, height, size[0]):
         return None
     return size[0] / width, size[1] / height
 

@@ -387,7 +387,7 @@ class SurroundMonitor:
                              f'frames for {gray.shape[1]}x{gray.shape[0]} images')
         if field.image_size == (0, 0):  # rebuilt from a message that did not say: the frames do
             field = replace(field, image_size=(gray.shape[1], gray.shape[0]))
-        # the frames are worked on at the field's size (the estimator's max_width), the results
+        # the frames are worked on at the field's size (the estimator's max_pixels), the results
         # reported in the frames' own px
         factors = shrink_factors(gray.shape, field.image_size)
         prev_gray, gray = shrink(prev_gray, field.image_size), shrink(gray, field.image_size)

@@ -87,8 +87,8 @@ class MotionField:
         """
         Return whether the field can belong to frames of image_shape (h, w, ...).
 
-        Its size is theirs, theirs shrunk to a narrower width (``images.shrunk_size``: the
-        estimator's ``max_width``), or not known.
+        Its size is theirs, theirs shrunk (``images.shrunk_size``: the estimator's
+        ``max_pixels``), or not known.
         """
         return self.image_size == (0, 0) or shrink_factors(image_shape,
                                                            self.image_size) is not None

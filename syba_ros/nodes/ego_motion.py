@@ -81,7 +81,7 @@ class EgoMotionNode(Node):
         """
         Return the camera_info's intrinsics for fields of this size, else None.
 
-        Fields of the camera's frames shrunk (the feature matcher's ``max_width``) get them
+        Fields of the camera's frames shrunk (the feature matcher's ``max_pixels``) get them
         scaled.
         """
         if self.camera_info is None:
