@@ -204,21 +204,23 @@ def test_a_camera_turning_on_the_spot_flags_nothing():
 
 
 @pytest.mark.slow
-def test_a_camera_turning_on_the_spot_filmed_at_720p_flags_nothing():
+@pytest.mark.parametrize('max_pixels, worked_on', [(0, (720, 1280)), (518400, (540, 960))])
+def test_a_camera_turning_on_the_spot_filmed_at_720p_flags_nothing(max_pixels, worked_on):
     """
     Test that the same turn on the spot filmed at 1280x720 beside poles and a rail flags nothing.
 
-    Worked on at that size (``max_pixels`` 0), twice the px a degree: the flow the assumed
-    focal length misplaces is twice as many px against the same noise, and the model read it
-    as an expansion significant enough to give the road a rate (0.4 warnings a frame over the
-    road just ahead). A rotation alone explains
-    the field at the camera's own focal length, so the pair is refitted there and has no
+    Worked on at that size (``max_pixels`` 0) or shrunk (the default). At its own size, twice
+    the px a degree: the flow the assumed focal length misplaces is twice as many px against
+    the same noise, and the model read it as an expansion significant enough to give the road
+    a rate (0.4 warnings a frame over the road just ahead). A rotation alone explains the
+    field at the camera's own focal length, so the pair is refitted there and has no
     translation, and no road rate is kept for a camera that does not translate.
     """
     scene = Scene('empty', size=(1280, 720), frames=FRAMES, props=('poles', 'rail'),
                   ego_speed=0.0, yaw_rate=np.radians(0.8))
-    results = [r for _, r, _ in run_pairs(scene, MonitorConfig(), FieldConfig(max_pixels=0))]
-    assert results[0].difference_mask.shape == (720, 1280)
+    results = [r for _, r, _ in run_pairs(scene, MonitorConfig(),
+                                          FieldConfig(max_pixels=max_pixels))]
+    assert results[0].difference_mask.shape == worked_on
     assert sum(len(r.warnings) for r in results) == 0
     assert sum(len(r.detections) for r in results) <= 0.1 * len(results)
 

@@ -40,10 +40,17 @@ def test_shrunk_size_is_the_widest_narrowing_within_the_pixel_count(size, max_pi
     width, height = shrunk_size(*size, max_pixels)
     assert width * height <= max_pixels
     assert shrink_factors((size[1], size[0]), (width, height)) is not None  # aspect kept
-    # one px wider would need more than max_pixels, at the frame's exact aspect or rounded
     wider = narrowed(*size, width + 1)
-    assert ((width + 1) ** 2 * size[1] / size[0] > max_pixels
-            or wider[0] * wider[1] > max_pixels)
+    assert wider[0] * wider[1] > max_pixels
+
+
+def test_narrowed_rounds_the_height_and_odd_sizes_shrink_to_the_widest_fit():
+    assert narrowed(1241, 376, 960) == (960, 291)  # 290.9
+    assert shrunk_size(1281, 721, 960 * 540) == (960, 540)  # exactly the count
+    assert shrunk_size(720, 1280, 960 * 540) == (540, 960)  # portrait
+    assert shrunk_size(1, 10000, 100) == (1, 10000)  # not even 1 px wide fits: kept
+    assert shrink_factors((720, 1280), (0, 1)) is None
+    assert shrink_factors((720, 1280), (-3, 1)) is None
 
 
 def test_a_field_is_made_on_its_frames_and_on_them_shrunk_only():

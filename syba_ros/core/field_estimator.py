@@ -36,8 +36,8 @@ class FieldConfig(KeypointConfig, MatchConfig):
     aspect kept) before any keypoint is detected, and the field is in the shrunk frame's
     pixels (its ``image_size`` says which): every threshold in pixels, here and downstream,
     was chosen on frames of at most 960x540 px (KITTI's 1241x376 has fewer), cost grows with
-    the pixels, and 1280x720 and 1920x1080 dashcams worked on at 960x540 give fewer false
-    boxes than at their own size (docs/monitoring.md, "Other resolutions").
+    the pixels, and 1280x720 and 1920x1080 dashcams worked on at 960x540 give as few false
+    boxes as at their own size or fewer (docs/monitoring.md, "Other resolutions").
 
     Slow motion (``keyframe_frames`` > 1, off by default): while a field's motion is too short
     to resolve against the matcher's precision (``keyframe_motion_px``), the next frame is

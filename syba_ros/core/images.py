@@ -38,16 +38,19 @@ def shrunk_size(width: int, height: int, max_pixels: int) -> tuple:
     Return the (width, height) a frame is worked on: at most ``max_pixels``, aspect kept.
 
     A frame of no more pixels (or ``max_pixels`` 0) keeps its size; a larger one is narrowed
-    to the widest width at which its exact aspect fits ``max_pixels``, and by a pixel more
-    while the rounded height takes it over.
+    to the widest width whose frame (its height rounded to the aspect) fits ``max_pixels``, or
+    to 1 px when not even that does (a frame taller than ``max_pixels`` px).
     """
     if max_pixels <= 0 or width * height <= max_pixels:
         return int(width), int(height)
-    to_width = max(int(math.sqrt(max_pixels * width / height)), 1)
-    # the height is rounded: one narrower when that took the frame over the count
-    while to_width > 1 and math.prod(narrowed(width, height, to_width)) > max_pixels:
-        to_width -= 1
-    return narrowed(width, height, to_width)
+    fits, over = 1, int(width)  # the frame's pixels grow with its width
+    while over - fits > 1:
+        middle = (fits + over) // 2
+        if math.prod(narrowed(width, height, middle)) <= max_pixels:
+            fits = middle
+        else:
+            over = middle
+    return narrowed(width, height, fits)
 
 
 def shrink(image: np.ndarray, size) -> np.ndarray:
@@ -66,7 +69,7 @@ def shrink_factors(image_shape, size) -> tuple:
     them, shrunk.
     """
     height, width = image_shape[:2]
-    if size[0] > width or tuple(size) != narrowed(width, height, size[0]):
+    if not 0 < size[0] <= width or tuple(size) != narrowed(width, height, size[0]):
         return None
     return size[0] / width, size[1] / height
 

@@ -63,7 +63,8 @@ class FeatureMatcherNode(Node):
         self.camera.use(self.params[TransportOptions].image_transport)
 
     def _reconfigure(self, params):
-        # Same estimator, new knobs: the previous frame is kept, so no field is lost.
+        # Same estimator, new knobs: the previous frame is kept, so no field is lost (but
+        # for a new max_pixels that resizes the frames: the next frame starts over).
         self.estimator.config = params[FieldConfig]
         self.camera.use(params[TransportOptions].image_transport)
         self.health.configure(params[HealthConfig])
