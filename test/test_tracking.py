@@ -70,6 +70,22 @@ def test_a_track_coasts_whole_frames_of_max_missed_s_whatever_the_rounding():
     assert [t.track_id for t in tracker.update([], period_s=0.1)] == [1]
 
 
+@pytest.mark.parametrize('jitter', [0.0, 0.03, -0.03])
+def test_stamp_jitter_ends_no_track_sooner(jitter):
+    """
+    Two missed frames of a 25 fps stream whose stamps jitter by 3 % are two missed frames.
+
+    Read from the stamps, they span 2.06 (or 1.94) frames: the track survives them as it does
+    steady ones (``max_missed_s`` 0.08 s: two frames), and ends on the third.
+    """
+    tracker = Tracker(TrackerConfig(max_missed_s=0.08))
+    for frame in range(3):
+        tracker.update([moving_box(frame)], period_s=0.04)
+    for _ in range(2):
+        assert tracker.update([], frames=1.0 + jitter, period_s=0.04) == []
+    assert [t.track_id for t in tracker.update([], frames=1.0 + jitter, period_s=0.04)] == [1]
+
+
 def test_an_update_needs_the_frame_period():
     """An update must say the stream's frame period (None when unknown)."""
     with pytest.raises(TypeError, match='period_s'):

@@ -158,7 +158,9 @@ class Tracker:
         ``frames`` is more than 1 when frames were lost, and a fraction for a stream whose
         intervals are no whole frames. ``period_s``: the stream's seconds per frame, which
         ``max_missed_s`` is counted in (None or nan while unknown); a track survives at least
-        one missed frame unless ``max_missed_s`` is 0.
+        one missed frame unless ``max_missed_s`` is 0. The frames a track has been missed are
+        rounded to whole frames before they are compared, so jittering stamps end no track
+        sooner than steady ones.
         """
         boxes = np.asarray(boxes, float).reshape(-1, 4)
         if not (np.isfinite(boxes).all() and (boxes[:, 2:] > 0).all()):
@@ -179,7 +181,8 @@ class Tracker:
         for index, track in enumerate(self.tracks):
             if index not in matched_t:
                 track.missed = self.frame - track.last_frame  # frames, a gap's included
-                if track.missed > max_missed + MISSED_TOLERANCE:
+                # in whole frames: stamp jitter (two frames read as 2.04) ends no track early
+                if round(track.missed) > max_missed + MISSED_TOLERANCE:
                     ended.append(track)
         ended_ids = {t.track_id for t in ended}
         self.tracks = [t for t in self.tracks if t.track_id not in ended_ids]
