@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from syba_ros.bench.monitor import synthetic
 from syba_ros.core.events import (EventClassifier, EventConfig, lateral_offset, time_to_contact,
-                                  window_frames)
+                                  vectors_allow_closing, window_frames)
 from syba_ros.core.tracking import Track, Tracker
 from syba_ros.sim.scene import SCENARIOS, Scene
 
@@ -356,3 +356,10 @@ def test_event_rates_are_per_second_across_lost_frames_and_frame_rates(make, rat
     half_rate = EventClassifier().classify(
         track_on_frames(range(5), make(range(0, 10, 2), rate)), (640, 360), 2 * PERIOD_S)
     assert every == other == half_rate == event
+
+
+@pytest.mark.parametrize('least_ttc_s, verdict', [(float('nan'), None), (float('inf'), False),
+                                                  (4.0, False), (3.9, True), (0.5, True)])
+def test_vectors_allow_closing_within_one_over_min_scale_rate(least_ttc_s, verdict):
+    """min_scale_rate 0.25: the vectors allow closing within 4 s; nan says nothing."""
+    assert vectors_allow_closing(least_ttc_s, EventConfig(min_scale_rate=0.25)) is verdict

@@ -6,6 +6,7 @@ event is the vote of its last frames. See docs/monitoring.md, "Design notes: cor
 """
 from collections import Counter, deque
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 
@@ -78,6 +79,19 @@ def distance_on_road(foot_y: float, horizon_y: float, focal_px: float,
     return focal_px * camera_height_m / below if below > 0 else float('inf')
 
 
+def vectors_allow_closing(least_ttc_s: float, config: EventConfig) -> Optional[bool]:
+    """
+    Return whether a box's vectors allow contact within 1 / ``min_scale_rate`` (None: unknown).
+
+    ``least_ttc_s``: the shortest time to contact the vectors in the box allow (nan when they
+    cannot say, inf when they do not close in). False is evidence that the box is not closing
+    in that fast, True evidence besides the box's growth that it is.
+    """
+    if np.isnan(least_ttc_s):
+        return None
+    return bool(least_ttc_s * config.min_scale_rate < 1.0)
+
+
 def time_to_contact(track: Track, period_s: float) -> float:
     """Seconds until contact at the current growth rate; nan when not closing in or unknown."""
     if track.scale_rate <= 0 or not np.isfinite(period_s) or period_s <= 0:
@@ -138,8 +152,8 @@ def _frame_event(track: Track, image_size, period_s: float, config: EventConfig,
             and lateral_rate > config.min_lateral_rate):
         return 'changing_lane'
     if abs(o1) <= 1:
-        closing = scale_rate > config.min_scale_rate and not (
-            least_ttc_s * config.min_scale_rate >= 1.0)
+        closing = (scale_rate > config.min_scale_rate
+                   and vectors_allow_closing(least_ttc_s, config) is not False)
         return 'slowing_ahead' if closing else 'moving_vehicle'
     return 'passing' if receding else 'moving_vehicle'
 

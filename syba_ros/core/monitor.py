@@ -20,7 +20,7 @@ from .detection import detect, Detections, horizon_row, uses_camera_model
 from .detection_config import DetectionConfig
 from .ego_motion import EgoMotionClassifier, EgoMotionConfig
 from .events import (distance_on_road, EventClassifier, EventConfig, lateral_offset,
-                     time_to_contact)
+                     time_to_contact, vectors_allow_closing)
 from .images import Gray8, resize_matrix, shrink, shrink_factors, to_gray
 from .motion_cues import (lane_vectors, least_time_to_contact, ResidualChains, road_rate,
                           translates)
@@ -284,7 +284,7 @@ class SurroundMonitor:
         a zero wait passes.
         """
         confirmed = (event == 'slowing_ahead'
-                     and least_ttc_s * self.config.min_scale_rate < 1.0)  # False for nan
+                     and vectors_allow_closing(least_ttc_s, self.event_config) is True)
         wait = self.config.warn_after_s
         if confirmed:
             wait = min(wait, self.config.slowing_warn_after_s)
