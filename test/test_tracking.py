@@ -86,6 +86,22 @@ def test_stamp_jitter_ends_no_track_sooner(jitter):
     assert [t.track_id for t in tracker.update([], frames=1.0 + jitter, period_s=0.04)] == [1]
 
 
+@pytest.mark.parametrize('max_missed_s, period_s, gap, survives', [
+    (0.08, 0.04, 2.5, False),  # 0.1 s against 0.08 s: beyond the jitter, at any parity
+    (0.12, 0.04, 3.5, False),
+    (0.15, 0.08, 1.5, True),  # 0.12 s within 0.15 s (1.875 frames)
+    (0.08, 1 / 30, 2.45, True),  # within 2.4 frames and the jitter
+    (0.08, 1 / 30, 3.0, False),
+    (0.0, 0.04, 0.5, False),  # 0: any missed update ends a track
+])
+def test_a_gap_ends_a_track_only_beyond_max_missed_s_and_the_stamp_jitter(
+        max_missed_s, period_s, gap, survives):
+    tracker = Tracker(TrackerConfig(max_missed_s=max_missed_s))
+    for frame in range(3):
+        tracker.update([moving_box(frame)], period_s=period_s)
+    assert (tracker.update([], frames=gap, period_s=period_s) == []) == survives
+
+
 def test_an_update_needs_the_frame_period():
     """An update must say the stream's frame period (None when unknown)."""
     with pytest.raises(TypeError, match='period_s'):

@@ -13,7 +13,9 @@ import numpy as np
 from .config import check, setting
 
 
-MISSED_TOLERANCE = 1e-6  # frames: max_missed_s over a period that makes it whole frames
+# frames a gap read from the stamps may exceed max_missed_s by: a driver's stamp jitter (two
+# frames read as 2.06) and the rounding of max_missed_s over a period (2.9999999999999996)
+STAMP_JITTER_FRAMES = 0.25
 
 
 @dataclass(frozen=True)
@@ -158,9 +160,9 @@ class Tracker:
         ``frames`` is more than 1 when frames were lost, and a fraction for a stream whose
         intervals are no whole frames. ``period_s``: the stream's seconds per frame, which
         ``max_missed_s`` is counted in (None or nan while unknown); a track survives at least
-        one missed frame unless ``max_missed_s`` is 0. The frames a track has been missed are
-        rounded to whole frames before they are compared, so jittering stamps end no track
-        sooner than steady ones.
+        one missed frame unless ``max_missed_s`` is 0. The frames a track has been missed, read
+        from the stamps, may exceed it by ``STAMP_JITTER_FRAMES``, so stamps that jitter by
+        less than that end no track sooner than steady ones.
         """
         boxes = np.asarray(boxes, float).reshape(-1, 4)
         if not (np.isfinite(boxes).all() and (boxes[:, 2:] > 0).all()):
@@ -174,15 +176,15 @@ class Tracker:
         for r, c in pairs:
             self._continue(self.tracks[r], tuple(boxes[c].tolist()))
         ended = []
-        max_missed = 0.0  # frames
+        limit = 0.0  # frames: with max_missed_s 0 any missed update ends a track
         if self.config.max_missed_s > 0:  # at least the one frame a cue blinks for
             known = period_s is not None and period_s > 0  # False for nan
-            max_missed = max(self.config.max_missed_s / period_s if known else 0.0, 1.0)
+            limit = max(self.config.max_missed_s / period_s if known else 0.0,
+                        1.0) + STAMP_JITTER_FRAMES
         for index, track in enumerate(self.tracks):
             if index not in matched_t:
                 track.missed = self.frame - track.last_frame  # frames, a gap's included
-                # in whole frames: stamp jitter (two frames read as 2.04) ends no track early
-                if round(track.missed) > max_missed + MISSED_TOLERANCE:
+                if track.missed > limit:
                     ended.append(track)
         ended_ids = {t.track_id for t in ended}
         self.tracks = [t for t in self.tracks if t.track_id not in ended_ids]
