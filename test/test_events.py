@@ -53,7 +53,8 @@ def levels_on_truth(event, period_s):
             found = classifier.classify(track, scene.size, period_s)
             ttc = time_to_contact(track, period_s)
             ttcs.append(ttc)
-            levels[found, classifier.level(track.track_id, found, ttc, period_s)] += 1
+            # vectors that expand as the exact box grows allow the box's own time to contact
+            levels[found, classifier.level(track.track_id, found, ttc, period_s, ttc)] += 1
     return levels, np.nanmin(ttcs)
 
 
@@ -96,11 +97,11 @@ def test_time_to_contact_and_level():
     assert time_to_contact(track, 0.04) == pytest.approx(1.0)
     classifier = settled_classifier(track_id=1)
     for event in ('slowing_ahead', 'changing_lane'):  # closing in on the ego vehicle's path
-        assert classifier.level(1, event, 1.0, PERIOD_S) == 'ERROR'
-        assert classifier.level(1, event, 5.0, PERIOD_S) == 'WARN'
-        assert classifier.level(1, event, float('nan'), PERIOD_S) == 'WARN'
+        assert classifier.level(1, event, 1.0, PERIOD_S, 1.0) == 'ERROR'
+        assert classifier.level(1, event, 5.0, PERIOD_S, 1.0) == 'WARN'
+        assert classifier.level(1, event, float('nan'), PERIOD_S, 1.0) == 'WARN'
     for event in ('passing', 'approaching_from_behind', 'moving_vehicle'):  # beside, or away
-        assert classifier.level(1, event, 1.0, PERIOD_S) == 'WARN'
+        assert classifier.level(1, event, 1.0, PERIOD_S, 1.0) == 'WARN'
     receding = Track(2, (0, 0, 10, 10), 0, 5, scale_rate=-0.02)
     assert np.isnan(time_to_contact(receding, 0.04))
 
@@ -127,17 +128,19 @@ def test_a_box_ahead_that_grows_without_its_vectors_is_not_slowing_ahead():
 
 def test_vectors_that_keep_contact_further_off_overrule_an_error():
     """
-    Vectors that keep contact further off overrule an error.
+    Vectors that keep contact further off overrule an error, and an error needs them.
 
     A box that grew by joining (a car alongside and the bonnet's edge) reads contact in a
     fraction of a second; the vectors in it allow no contact within ``ttc_error_s``: WARN.
-    Where they allow it, or cannot say, the box's time to contact decides.
+    Where they allow it the box's time to contact decides; where they cannot say (too few, no
+    camera model) the box's growth alone is a WARN.
     """
     classifier = settled_classifier(track_id=1)
     assert classifier.level(1, 'slowing_ahead', 0.1, PERIOD_S, float('inf')) == 'WARN'
     assert classifier.level(1, 'slowing_ahead', 0.1, PERIOD_S, 2.5) == 'WARN'
     assert classifier.level(1, 'slowing_ahead', 0.1, PERIOD_S, 1.5) == 'ERROR'
-    assert classifier.level(1, 'slowing_ahead', 0.1, PERIOD_S, float('nan')) == 'ERROR'
+    assert classifier.level(1, 'slowing_ahead', 3.0, PERIOD_S, 1.5) == 'WARN'
+    assert classifier.level(1, 'slowing_ahead', 0.1, PERIOD_S, float('nan')) == 'WARN'
 
 
 @pytest.mark.parametrize('rate, event', [(0.007, 'passing'), (0.0, 'moving_vehicle'),
@@ -236,8 +239,8 @@ def test_time_to_contact_is_nan_unless_closing_in():
 def test_error_only_below_ttc_error_s():
     """ERROR needs a time to contact below ttc_error_s (2 s); exactly 2 s is a WARN."""
     classifier = settled_classifier(track_id=1)
-    assert classifier.level(1, 'slowing_ahead', 2.0, PERIOD_S) == 'WARN'
-    assert classifier.level(1, 'slowing_ahead', 1.99, PERIOD_S) == 'ERROR'
+    assert classifier.level(1, 'slowing_ahead', 2.0, PERIOD_S, 1.0) == 'WARN'
+    assert classifier.level(1, 'slowing_ahead', 1.99, PERIOD_S, 1.0) == 'ERROR'
 
 
 def test_a_young_tracks_jitter_is_no_error():
@@ -259,8 +262,8 @@ def test_a_young_tracks_jitter_is_no_error():
             tracker.update([frame_boxes], period_s=0.04)
             for track in tracker.confirmed():
                 event = classifier.classify(track, (960, 540), period_s)
-                seen.append(classifier.level(track.track_id, event,
-                                             time_to_contact(track, period_s), period_s))
+                ttc = time_to_contact(track, period_s)  # the vectors agree with the box
+                seen.append(classifier.level(track.track_id, event, ttc, period_s, ttc))
         return seen
 
     assert set(levels([box(1.06 if k % 2 else 1.0) for k in range(8)])) == {'WARN'}

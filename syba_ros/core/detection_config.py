@@ -80,7 +80,8 @@ class DetectionConfig:
                                       'there would; a tracked box ahead is no slowing_ahead '
                                       '(no ERROR) when the vectors in it, this many standard '
                                       'errors faster, still keep contact beyond 1 / '
-                                      'min_scale_rate (ttc_error_s) (0 = off, for both)', 0.0,
+                                      'min_scale_rate (no ERROR unless they allow it within '
+                                      'ttc_error_s) (0 = off, for both: then no ERROR)', 0.0,
                                  100.0)
     expansion_vectors: int = setting(8, 'moving camera: fewest vectors of one rigid expansion '
                                         'the expansion test (and the check of a tracked box '

@@ -45,8 +45,8 @@ class EventConfig:
     window_s: float = setting(0.2, 'time of a track the rates and the vote use, s (rounded to '
                                    'frames of the stream, at least 2)', 0.01, 10.0)
     ttc_error_s: float = setting(2.0, 'time to contact below which a vehicle ahead in or moving '
-                                      'into the ego lane is an ERROR, unless the vectors in its '
-                                      'box keep contact further off, s', 0.0, 60.0)
+                                      'into the ego lane is an ERROR, when the vectors in its '
+                                      'box allow contact within it too, s', 0.0, 60.0)
 
     def validate(self):
         check(self)
@@ -187,14 +187,16 @@ class EventClassifier:
         """
         Return ERROR or WARN for a track's event (docs/monitoring.md, item 4, Events).
 
-        An ERROR needs a full ``window_s`` of votes (``period_s``: the stream's frame period)
-        and no evidence that contact is further off than ``ttc_error_s``: ``least_ttc_s``, the
-        shortest time to contact the vectors in the box allow (nan: they cannot say).
+        An ERROR needs a full ``window_s`` of votes (``period_s``: the stream's frame period),
+        a box closing in within ``ttc_error_s`` (``ttc_s``), and the vectors in the box to
+        allow contact within it too: ``least_ttc_s``, the shortest time to contact they allow
+        (nan when they cannot say: a WARN). A box also grows by joining and by jitter, so the
+        strongest alarm takes two cues that agree.
         """
         settled = len(self.votes.get(track_id, ())) >= window_frames(self.config, period_s)
         closing = event in IN_PATH and np.isfinite(ttc_s) and ttc_s < self.config.ttc_error_s
-        contradicted = least_ttc_s >= self.config.ttc_error_s  # False for nan
-        return ERROR if settled and closing and not contradicted else WARN
+        confirmed = least_ttc_s < self.config.ttc_error_s  # False for nan
+        return ERROR if settled and closing and confirmed else WARN
 
     def drop(self, track_id: int):
         self.votes.pop(track_id, None)
