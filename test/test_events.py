@@ -140,6 +140,7 @@ def test_vectors_that_keep_contact_further_off_overrule_an_error():
     assert classifier.level(1, 'slowing_ahead', 0.1, PERIOD_S, 2.5) == 'WARN'
     assert classifier.level(1, 'slowing_ahead', 0.1, PERIOD_S, 1.5) == 'ERROR'
     assert classifier.level(1, 'slowing_ahead', 3.0, PERIOD_S, 1.5) == 'WARN'
+    assert classifier.level(1, 'slowing_ahead', 0.1, PERIOD_S, 2.0) == 'WARN'  # not within 2 s
     assert classifier.level(1, 'slowing_ahead', 0.1, PERIOD_S, float('nan')) == 'WARN'
 
 

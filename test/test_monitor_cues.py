@@ -566,6 +566,27 @@ def test_lane_pooling_warns_of_a_stopped_car_before_contact_and_never_of_one_kee
 
 
 @pytest.mark.slow
+def test_a_stopped_car_ahead_becomes_an_error_its_vectors_confirm_before_contact():
+    """
+    Test that the monitor raises an ERROR on a stopped lead car, and only once it is close.
+
+    At 50 km/h towards a stopped car, the box's growth and the vectors in it agree on contact
+    within ``ttc_error_s`` (2 s) before the true time to contact is 1.5 s; no ERROR comes
+    while contact is further off than 2.5 s (the box's growth is noisy, not that noisy). With
+    the vectors not read (``expansion_k`` 0) the box alone makes none.
+    """
+    def errors(config):
+        replay = rear_end('stationary', 50.0)
+        return [float(replay.ttc_s[frame.index]) for frame, result, _ in
+                run_pairs(replay.scene(), config)
+                for warning in result.warnings if warning.level == 'ERROR']
+
+    confirmed = errors(MonitorConfig())
+    assert confirmed and max(confirmed) > 1.5 and max(confirmed) <= 2.5
+    assert errors(MonitorConfig(expansion_k=0.0)) == []
+
+
+@pytest.mark.slow
 def test_slowing_warn_after_s_holds_a_forward_collision_warning_that_long_and_no_more():
     """
     The ``slowing_warn_after_s`` setting holds a slowing_ahead warning that long and no more.

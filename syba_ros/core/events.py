@@ -183,7 +183,7 @@ class EventClassifier:
         return next(e for e in reversed(votes) if counts[e] == best)
 
     def level(self, track_id: int, event: str, ttc_s: float, period_s: float,
-              least_ttc_s: float = float('nan')) -> str:
+              least_ttc_s: float) -> str:
         """
         Return ERROR or WARN for a track's event (docs/monitoring.md, item 4, Events).
 
