@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from syba_ros.bench.monitor import synthetic
 from syba_ros.core.events import (EventClassifier, EventConfig, lateral_offset, time_to_contact,
-                                  vectors_allow_closing, window_frames)
+                                  vectors_allow_contact, window_frames)
 from syba_ros.core.tracking import Track, Tracker
 from syba_ros.sim.scene import SCENARIOS, Scene
 
@@ -54,7 +54,8 @@ def levels_on_truth(event, period_s):
             ttc = time_to_contact(track, period_s)
             ttcs.append(ttc)
             # vectors that expand as the exact box grows allow the box's own time to contact
-            levels[found, classifier.level(track.track_id, found, ttc, period_s, ttc)] += 1
+            levels[found, classifier.level(track.track_id, found, ttc, period_s, ttc,
+                                           True)] += 1
     return levels, np.nanmin(ttcs)
 
 
@@ -97,11 +98,11 @@ def test_time_to_contact_and_level():
     assert time_to_contact(track, 0.04) == pytest.approx(1.0)
     classifier = settled_classifier(track_id=1)
     for event in ('slowing_ahead', 'changing_lane'):  # closing in on the ego vehicle's path
-        assert classifier.level(1, event, 1.0, PERIOD_S, 1.0) == 'ERROR'
-        assert classifier.level(1, event, 5.0, PERIOD_S, 1.0) == 'WARN'
-        assert classifier.level(1, event, float('nan'), PERIOD_S, 1.0) == 'WARN'
+        assert classifier.level(1, event, 1.0, PERIOD_S, 1.0, True) == 'ERROR'
+        assert classifier.level(1, event, 5.0, PERIOD_S, 1.0, True) == 'WARN'
+        assert classifier.level(1, event, float('nan'), PERIOD_S, 1.0, True) == 'WARN'
     for event in ('passing', 'approaching_from_behind', 'moving_vehicle'):  # beside, or away
-        assert classifier.level(1, event, 1.0, PERIOD_S, 1.0) == 'WARN'
+        assert classifier.level(1, event, 1.0, PERIOD_S, 1.0, True) == 'WARN'
     receding = Track(2, (0, 0, 10, 10), 0, 5, scale_rate=-0.02)
     assert np.isnan(time_to_contact(receding, 0.04))
 
@@ -136,12 +137,13 @@ def test_vectors_that_keep_contact_further_off_overrule_an_error():
     camera model) the box's growth alone is a WARN.
     """
     classifier = settled_classifier(track_id=1)
-    assert classifier.level(1, 'slowing_ahead', 0.1, PERIOD_S, float('inf')) == 'WARN'
-    assert classifier.level(1, 'slowing_ahead', 0.1, PERIOD_S, 2.5) == 'WARN'
-    assert classifier.level(1, 'slowing_ahead', 0.1, PERIOD_S, 1.5) == 'ERROR'
-    assert classifier.level(1, 'slowing_ahead', 3.0, PERIOD_S, 1.5) == 'WARN'
-    assert classifier.level(1, 'slowing_ahead', 0.1, PERIOD_S, 2.0) == 'WARN'  # not within 2 s
-    assert classifier.level(1, 'slowing_ahead', 0.1, PERIOD_S, float('nan')) == 'WARN'
+    assert classifier.level(1, 'slowing_ahead', 0.1, PERIOD_S, float('inf'), True) == 'WARN'
+    assert classifier.level(1, 'slowing_ahead', 0.1, PERIOD_S, 2.5, True) == 'WARN'
+    assert classifier.level(1, 'slowing_ahead', 0.1, PERIOD_S, 1.5, True) == 'ERROR'
+    assert classifier.level(1, 'slowing_ahead', 3.0, PERIOD_S, 1.5, True) == 'WARN'
+    # vectors at exactly ttc_error_s do not allow contact within it
+    assert classifier.level(1, 'slowing_ahead', 0.1, PERIOD_S, 2.0, True) == 'WARN'
+    assert classifier.level(1, 'slowing_ahead', 0.1, PERIOD_S, float('nan'), True) == 'WARN'
 
 
 @pytest.mark.parametrize('rate, event', [(0.007, 'passing'), (0.0, 'moving_vehicle'),
@@ -240,8 +242,8 @@ def test_time_to_contact_is_nan_unless_closing_in():
 def test_error_only_below_ttc_error_s():
     """ERROR needs a time to contact below ttc_error_s (2 s); exactly 2 s is a WARN."""
     classifier = settled_classifier(track_id=1)
-    assert classifier.level(1, 'slowing_ahead', 2.0, PERIOD_S, 1.0) == 'WARN'
-    assert classifier.level(1, 'slowing_ahead', 1.99, PERIOD_S, 1.0) == 'ERROR'
+    assert classifier.level(1, 'slowing_ahead', 2.0, PERIOD_S, 1.0, True) == 'WARN'
+    assert classifier.level(1, 'slowing_ahead', 1.99, PERIOD_S, 1.0, True) == 'ERROR'
 
 
 def test_a_young_tracks_jitter_is_no_error():
@@ -264,7 +266,7 @@ def test_a_young_tracks_jitter_is_no_error():
             for track in tracker.confirmed():
                 event = classifier.classify(track, (960, 540), period_s)
                 ttc = time_to_contact(track, period_s)  # the vectors agree with the box
-                seen.append(classifier.level(track.track_id, event, ttc, period_s, ttc))
+                seen.append(classifier.level(track.track_id, event, ttc, period_s, ttc, True))
         return seen
 
     assert set(levels([box(1.06 if k % 2 else 1.0) for k in range(8)])) == {'WARN'}
@@ -364,6 +366,14 @@ def test_event_rates_are_per_second_across_lost_frames_and_frame_rates(make, rat
 
 @pytest.mark.parametrize('least_ttc_s, verdict', [(float('nan'), None), (float('inf'), False),
                                                   (4.0, False), (3.9, True), (0.5, True)])
-def test_vectors_allow_closing_within_one_over_min_scale_rate(least_ttc_s, verdict):
-    """min_scale_rate 0.25: the vectors allow closing within 4 s; nan says nothing."""
-    assert vectors_allow_closing(least_ttc_s, EventConfig(min_scale_rate=0.25)) is verdict
+def test_vectors_allow_contact_within_the_time_given(least_ttc_s, verdict):
+    """Within 4 s (1 / min_scale_rate 0.25): nan says nothing."""
+    assert vectors_allow_contact(least_ttc_s, 4.0) is verdict
+
+
+def test_a_box_the_vectors_are_not_read_for_decides_its_error_alone():
+    """A still camera's box (no camera model: its vectors are not read) is an ERROR by itself."""
+    classifier = settled_classifier(track_id=1)
+    assert classifier.level(1, 'slowing_ahead', 1.0, PERIOD_S, float('nan'), False) == 'ERROR'
+    assert classifier.level(1, 'slowing_ahead', 1.0, PERIOD_S, float('nan'), True) == 'WARN'
+    assert classifier.level(1, 'slowing_ahead', 3.0, PERIOD_S, float('nan'), False) == 'WARN'

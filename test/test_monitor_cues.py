@@ -573,7 +573,7 @@ def test_a_stopped_car_ahead_becomes_an_error_its_vectors_confirm_before_contact
     At 50 km/h towards a stopped car, the box's growth and the vectors in it agree on contact
     within ``ttc_error_s`` (2 s) before the true time to contact is 1.5 s; no ERROR comes
     while contact is further off than 2.5 s (the box's growth is noisy, not that noisy). With
-    the vectors not read (``expansion_k`` 0) the box alone makes none.
+    the vectors not read (``expansion_k`` 0) the box alone decides, and still warns in time.
     """
     def errors(config):
         replay = rear_end('stationary', 50.0)
@@ -581,9 +581,9 @@ def test_a_stopped_car_ahead_becomes_an_error_its_vectors_confirm_before_contact
                 run_pairs(replay.scene(), config)
                 for warning in result.warnings if warning.level == 'ERROR']
 
-    confirmed = errors(MonitorConfig())
-    assert confirmed and max(confirmed) > 1.5 and max(confirmed) <= 2.5
-    assert errors(MonitorConfig(expansion_k=0.0)) == []
+    for config in (MonitorConfig(), MonitorConfig(expansion_k=0.0)):
+        found = errors(config)
+        assert found and 1.5 < max(found) <= 2.5
 
 
 @pytest.mark.slow

@@ -38,14 +38,14 @@ def test_track_ends_after_max_missed_s():
     assert [t.track_id for t in ended] == [1] and tracker.tracks == []
 
 
-@pytest.mark.parametrize('fps, survives', [(10.0, 1), (12.5, 1), (25.0, 2), (30.0, 2),
-                                           (50.0, 4)])
+@pytest.mark.parametrize('fps, survives', [(10.0, 1), (12.5, 1), (24.0, 1), (25.0, 2),
+                                           (30.0, 2), (50.0, 4), (60.0, 4)])
 def test_a_track_coasts_as_long_in_seconds_at_any_frame_rate(fps, survives):
     """
     A track coasts as long in seconds at any frame rate, and at least one frame.
 
     With max_missed_s 0.08 a track survives the missed frames that fit in 0.08 s (1 at
-    12.5 fps, 2 at 25 and 30, 4 at 50), and one at 10 fps, and ends on the next.
+    12.5 and 24 fps, 2 at 25 and 30, 4 at 50 and 60), and one at 10 fps, and ends on the next.
     """
     tracker = Tracker(TrackerConfig(max_missed_s=0.08))
     for frame in range(3):
@@ -87,15 +87,19 @@ def test_stamp_jitter_ends_no_track_sooner(jitter):
 
 
 @pytest.mark.parametrize('max_missed_s, period_s, gap, survives', [
-    (0.08, 0.04, 2.5, False),  # 0.1 s against 0.08 s: beyond the jitter, at any parity
+    (0.08, 0.04, 2.5, False),  # 0.1 s against 0.08 s: not two frames jittered
     (0.12, 0.04, 3.5, False),
     (0.15, 0.08, 1.5, True),  # 0.12 s within 0.15 s (1.875 frames)
-    (0.08, 1 / 30, 2.45, True),  # within 2.4 frames and the jitter
-    (0.08, 1 / 30, 3.0, False),
+    (0.08, 1 / 30, 2.45, False),  # beyond 2.4 frames, and not two frames jittered
+    (0.08, 1 / 30, 2.2, True),  # two frames jittered
+    (0.08, 1 / 24, 2.0, False),  # 83 ms against 80 ms
+    (0.08, 1 / 24, 1.1, True),
     (0.0, 0.04, 0.5, False),  # 0: any missed update ends a track
+    (0.0, 0.04, 0.1, False),
 ])
-def test_a_gap_ends_a_track_only_beyond_max_missed_s_and_the_stamp_jitter(
+def test_a_gap_ends_a_track_only_beyond_max_missed_s_or_its_jittered_whole_frames(
         max_missed_s, period_s, gap, survives):
+    """A gap within a quarter frame of whole frames is them; any other is as long as it reads."""
     tracker = Tracker(TrackerConfig(max_missed_s=max_missed_s))
     for frame in range(3):
         tracker.update([moving_box(frame)], period_s=period_s)

@@ -77,12 +77,11 @@ class DetectionConfig:
     expansion_k: float = setting(5.0, 'moving camera: a candidate is also a vehicle (its box '
                                       'grown to it) when the vectors standing on it expand '
                                       'this many standard errors slower than a static object '
-                                      'there would; a tracked box ahead is no slowing_ahead '
-                                      '(no ERROR) when the vectors in it, this many standard '
-                                      'errors faster, still keep contact beyond 1 / '
-                                      'min_scale_rate (no ERROR unless they allow it within '
-                                      'ttc_error_s) (0 = off, for both: then no ERROR)', 0.0,
-                                 100.0)
+                                      'there would. The vectors in a tracked box ahead, this '
+                                      'many standard errors faster, must allow contact within '
+                                      '1 / min_scale_rate for slowing_ahead and within '
+                                      'ttc_error_s for an ERROR. 0 = off: the boxes alone '
+                                      'decide', 0.0, 100.0)
     expansion_vectors: int = setting(8, 'moving camera: fewest vectors of one rigid expansion '
                                         'the expansion test (and the check of a tracked box '
                                         'ahead) needs', 3, 1000)

@@ -45,8 +45,9 @@ class EventConfig:
     window_s: float = setting(0.2, 'time of a track the rates and the vote use, s (rounded to '
                                    'frames of the stream, at least 2)', 0.01, 10.0)
     ttc_error_s: float = setting(2.0, 'time to contact below which a vehicle ahead in or moving '
-                                      'into the ego lane is an ERROR, when the vectors in its '
-                                      'box allow contact within it too, s', 0.0, 60.0)
+                                      'into the ego lane is an ERROR; with a moving camera the '
+                                      'vectors in its box must allow contact within it too, s',
+                                 0.0, 60.0)
 
     def validate(self):
         check(self)
@@ -79,17 +80,17 @@ def distance_on_road(foot_y: float, horizon_y: float, focal_px: float,
     return focal_px * camera_height_m / below if below > 0 else float('inf')
 
 
-def vectors_allow_closing(least_ttc_s: float, config: EventConfig) -> Optional[bool]:
+def vectors_allow_contact(least_ttc_s: float, within_s: float) -> Optional[bool]:
     """
-    Return whether a box's vectors allow contact within 1 / ``min_scale_rate`` (None: unknown).
+    Return whether a box's vectors allow contact within ``within_s`` (None: they cannot say).
 
     ``least_ttc_s``: the shortest time to contact the vectors in the box allow (nan when they
     cannot say, inf when they do not close in). False is evidence that the box is not closing
-    in that fast, True evidence besides the box's growth that it is.
+    in that fast, True evidence besides the box's growth that it may be.
     """
     if np.isnan(least_ttc_s):
         return None
-    return bool(least_ttc_s * config.min_scale_rate < 1.0)
+    return bool(least_ttc_s < within_s)
 
 
 def time_to_contact(track: Track, period_s: float) -> float:
@@ -153,7 +154,8 @@ def _frame_event(track: Track, image_size, period_s: float, config: EventConfig,
         return 'changing_lane'
     if abs(o1) <= 1:
         closing = (scale_rate > config.min_scale_rate
-                   and vectors_allow_closing(least_ttc_s, config) is not False)
+                   and vectors_allow_contact(least_ttc_s, 1.0 / config.min_scale_rate)
+                   is not False)
         return 'slowing_ahead' if closing else 'moving_vehicle'
     return 'passing' if receding else 'moving_vehicle'
 
@@ -183,19 +185,21 @@ class EventClassifier:
         return next(e for e in reversed(votes) if counts[e] == best)
 
     def level(self, track_id: int, event: str, ttc_s: float, period_s: float,
-              least_ttc_s: float) -> str:
+              least_ttc_s: float, vectors_read: bool) -> str:
         """
         Return ERROR or WARN for a track's event (docs/monitoring.md, item 4, Events).
 
-        An ERROR needs a full ``window_s`` of votes (``period_s``: the stream's frame period),
-        a box closing in within ``ttc_error_s`` (``ttc_s``), and the vectors in the box to
-        allow contact within it too: ``least_ttc_s``, the shortest time to contact they allow
-        (nan when they cannot say: a WARN). A box also grows by joining and by jitter, so the
-        strongest alarm takes two cues that agree.
+        An ERROR needs a full ``window_s`` of votes (``period_s``: the stream's frame period)
+        and a box closing in within ``ttc_error_s`` (``ttc_s``). Where the vectors in the box
+        are read (``vectors_read``: a moving camera's model) they must allow contact within it
+        too: ``least_ttc_s``, the shortest time to contact they allow, nan when too few can
+        say (a WARN). A moving camera's box also grows by joining what rides with it and by
+        jitter, so its strongest alarm takes two cues that agree.
         """
         settled = len(self.votes.get(track_id, ())) >= window_frames(self.config, period_s)
         closing = event in IN_PATH and np.isfinite(ttc_s) and ttc_s < self.config.ttc_error_s
-        confirmed = least_ttc_s < self.config.ttc_error_s  # False for nan
+        confirmed = (vectors_allow_contact(least_ttc_s, self.config.ttc_error_s) is True
+                     if vectors_read else True)
         return ERROR if settled and closing and confirmed else WARN
 
     def drop(self, track_id: int):

@@ -39,7 +39,8 @@ def shrunk_size(width: int, height: int, max_pixels: int) -> tuple:
 
     A frame of no more pixels (or ``max_pixels`` 0) keeps its size; a larger one is narrowed
     to the widest width whose frame (its height rounded to the aspect) fits ``max_pixels``, or
-    to 1 px when not even that does (a frame taller than ``max_pixels`` px).
+    to 1 px wide, over the count, when not even that does (a frame more than ``max_pixels``
+    times as tall as it is wide).
     """
     if max_pixels <= 0 or width * height <= max_pixels:
         return int(width), int(height)

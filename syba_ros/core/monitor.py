@@ -20,7 +20,7 @@ from .detection import detect, Detections, horizon_row, uses_camera_model
 from .detection_config import DetectionConfig
 from .ego_motion import EgoMotionClassifier, EgoMotionConfig
 from .events import (distance_on_road, EventClassifier, EventConfig, lateral_offset,
-                     time_to_contact, vectors_allow_closing)
+                     time_to_contact, vectors_allow_contact)
 from .images import Gray8, resize_matrix, shrink, shrink_factors, to_gray
 from .motion_cues import (lane_vectors, least_time_to_contact, ResidualChains, road_rate,
                           translates)
@@ -283,8 +283,8 @@ class SurroundMonitor:
         growth, and waits the shorter of the two. Until the stream's frame period is known only
         a zero wait passes.
         """
-        confirmed = (event == 'slowing_ahead'
-                     and vectors_allow_closing(least_ttc_s, self.event_config) is True)
+        confirmed = (event == 'slowing_ahead' and vectors_allow_contact(
+            least_ttc_s, 1.0 / self.config.min_scale_rate) is True)
         wait = self.config.warn_after_s
         if confirmed:
             wait = min(wait, self.config.slowing_warn_after_s)
@@ -423,6 +423,7 @@ class SurroundMonitor:
         # one pair's focus can be tens of rows off (a jolt, a translation the field hardly
         # shows), and near the horizon a row is many metres; a car's horizon moves slowly
         model = uses_camera_model(camera, focus, still)
+        vectors_read = model and self.detection_config.expansion_k > 0  # least_time_to_contact
         horizon = self._horizon.update(stamp_ns, focus[1]) if model else None
         for track in self.tracker.confirmed():
             x, y, w, h = track.box
@@ -437,7 +438,8 @@ class SurroundMonitor:
                     or not self._in_range(track, event, camera, horizon)):
                 continue
             ttc = time_to_contact(track, period_s)
-            level = self.events.level(track.track_id, event, ttc, period_s, least_ttc)
+            level = self.events.level(track.track_id, event, ttc, period_s, least_ttc,
+                                      vectors_read)
             warnings.append(VehicleWarning(track.track_id, event, level, x, y, w, h,
                                            track.vx / period_s, track.vy / period_s,
                                            track.scale_rate / period_s, ttc, track.age))

@@ -13,9 +13,8 @@ import numpy as np
 from .config import check, setting
 
 
-# frames a gap read from the stamps may exceed max_missed_s by: a driver's stamp jitter (two
-# frames read as 2.06) and the rounding of max_missed_s over a period (2.9999999999999996)
-STAMP_JITTER_FRAMES = 0.25
+STAMP_JITTER_FRAMES = 0.25  # a gap this close to whole frames is them (2.06: two frames)
+MISSED_TOLERANCE = 1e-6  # frames: max_missed_s over a period that makes it whole frames
 
 
 @dataclass(frozen=True)
@@ -63,6 +62,12 @@ class Track:
     def centre(self):
         x, y, w, h = self.box
         return x + w / 2.0, y + h / 2.0
+
+
+def whole_frames(frames: float) -> float:
+    """Return a frame count read from stamps as whole frames when it is within the jitter."""
+    nearest = round(frames)
+    return float(nearest) if abs(frames - nearest) <= STAMP_JITTER_FRAMES else frames
 
 
 def iou_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -160,9 +165,10 @@ class Tracker:
         ``frames`` is more than 1 when frames were lost, and a fraction for a stream whose
         intervals are no whole frames. ``period_s``: the stream's seconds per frame, which
         ``max_missed_s`` is counted in (None or nan while unknown); a track survives at least
-        one missed frame unless ``max_missed_s`` is 0. The frames a track has been missed, read
-        from the stamps, may exceed it by ``STAMP_JITTER_FRAMES``, so stamps that jitter by
-        less than that end no track sooner than steady ones.
+        one missed frame unless ``max_missed_s`` is 0. The frames a track has been missed are
+        read from the stamps, and a count within ``STAMP_JITTER_FRAMES`` of whole frames is
+        taken as them (``whole_frames``), so stamps that jitter by less than that end a track
+        neither sooner nor later than steady ones.
         """
         boxes = np.asarray(boxes, float).reshape(-1, 4)
         if not (np.isfinite(boxes).all() and (boxes[:, 2:] > 0).all()):
@@ -176,15 +182,15 @@ class Tracker:
         for r, c in pairs:
             self._continue(self.tracks[r], tuple(boxes[c].tolist()))
         ended = []
-        limit = 0.0  # frames: with max_missed_s 0 any missed update ends a track
+        max_missed = 0.0  # frames
         if self.config.max_missed_s > 0:  # at least the one frame a cue blinks for
             known = period_s is not None and period_s > 0  # False for nan
-            limit = max(self.config.max_missed_s / period_s if known else 0.0,
-                        1.0) + STAMP_JITTER_FRAMES
+            max_missed = max(self.config.max_missed_s / period_s if known else 0.0, 1.0)
         for index, track in enumerate(self.tracks):
             if index not in matched_t:
                 track.missed = self.frame - track.last_frame  # frames, a gap's included
-                if track.missed > limit:
+                if (self.config.max_missed_s <= 0
+                        or whole_frames(track.missed) > max_missed + MISSED_TOLERANCE):
                     ended.append(track)
         ended_ids = {t.track_id for t in ended}
         self.tracks = [t for t in self.tracks if t.track_id not in ended_ids]
