@@ -6,6 +6,7 @@ See docs/monitoring.md, "Vehicle surrounding monitoring", item 3 (Tracking).
 """
 from collections import deque
 from dataclasses import dataclass, field
+import math
 from typing import Optional
 
 import numpy as np
@@ -182,15 +183,14 @@ class Tracker:
         for r, c in pairs:
             self._continue(self.tracks[r], tuple(boxes[c].tolist()))
         ended = []
-        max_missed = 0.0  # frames
+        max_missed = -math.inf  # frames: with max_missed_s 0 any missed update ends a track
         if self.config.max_missed_s > 0:  # at least the one frame a cue blinks for
             known = period_s is not None and period_s > 0  # False for nan
             max_missed = max(self.config.max_missed_s / period_s if known else 0.0, 1.0)
         for index, track in enumerate(self.tracks):
             if index not in matched_t:
                 track.missed = self.frame - track.last_frame  # frames, a gap's included
-                if (self.config.max_missed_s <= 0
-                        or whole_frames(track.missed) > max_missed + MISSED_TOLERANCE):
+                if whole_frames(track.missed) > max_missed + MISSED_TOLERANCE:
                     ended.append(track)
         ended_ids = {t.track_id for t in ended}
         self.tracks = [t for t in self.tracks if t.track_id not in ended_ids]
