@@ -410,7 +410,9 @@ def test_launch_counts_an_interrupted_command_as_stopped(ending, launch_code, ca
 @pytest.mark.slow
 def test_launch_on_sim_time_stops_cleanly_on_sigint(bag, ros_env):
     listener = Listener('sigint_test_listener', {'/ego_motion': DiagnosticArray})
-    launch = subprocess.Popen(syba('launch', bag, '--rate', 0.5, '--quiet', '--use-sim-time'),
+    # at a tenth of its rate the bag (2.5 s) plays for 25 s, so the SIGINT comes while it plays
+    # even when the nodes and this listener take seconds to find each other
+    launch = subprocess.Popen(syba('launch', bag, '--rate', 0.1, '--quiet', '--use-sim-time'),
                               env=ros_env,
                               text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
