@@ -100,6 +100,7 @@
     valid_margin: 2  # px shaved off the warped frame's border (interpolation reads outside there) [0 .. 50]
     difference_span: 3  # still camera: pairs back the current frame is differenced against (homographies chained) [1 .. 10]
     moving_span_s: 0.04  # moving camera: how far back a pixel is differenced against and vector residuals are summed, s, in whole pairs (at least one, at most 10: 0.04 = one pair at 25 fps, two at 50) [0.0 .. 2.0]
+    radial_span_s: 0.0  # moving camera with a camera model: the radial cues (towards the focus, slower than the road, standing in the path) judge each vector on its motion summed along its chain over this long, s, in whole pairs (at least one, at most 10; 0 = the pair alone) [0.0 .. 2.0]
     warn_after_s: 0.5  # a confirmed track warns only once it has been seen this long (its events vote all along), s [0.0 .. 10.0]
     slowing_warn_after_s: 0.2  # a confirmed track whose event is slowing_ahead and whose vectors allow contact within 1 / min_scale_rate warns once seen this long, if that is shorter than warn_after_s, s [0.0 .. 10.0]
     span_motion: 10.0  # moving camera: a pixel is differenced against an earlier frame only while the chained background moved at most this far, px [0.0 .. 1000.0]

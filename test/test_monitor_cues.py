@@ -17,7 +17,8 @@ from syba_ros.core.detection_config import DetectionConfig
 from syba_ros.core.field_estimator import FieldConfig, MotionFieldEstimator
 from syba_ros.core.monitor import MonitorConfig, SurroundMonitor
 from syba_ros.core.motion_cues import (lane_vectors, least_time_to_contact, model_departures,
-                                       moving_evidence, standing_in_lane)
+                                       moving_evidence, radial_terms, RadialChains,
+                                       standing_in_lane)
 from syba_ros.core.motion_field import MotionField
 from syba_ros.core.tracking import iou_matrix
 from syba_ros.sim.rear_end import CASES, rear_end
@@ -26,15 +27,15 @@ from syba_ros.sim.scene import BONNET_GRAY, LANE_WIDTH, Scene, Trajectory
 FRAMES = 40
 
 
-def tracked_share(x, z, config=None, frames=FRAMES):
+def tracked_share(x, z, config=None, frames=FRAMES, ego_speed=1.0):
     """
     Return the share of frames where a reported box matches the vehicle, and boxes off it.
 
-    The vehicle drives at x, z relative to the moving camera; a match is IoU >= 0.5 in the
-    frames that show it, a box off it IoU < 0.1.
+    The vehicle drives at x, z relative to the camera, which moves ``ego_speed`` m a frame; a
+    match is IoU >= 0.5 in the frames that show it, a box off it IoU < 0.1.
     """
     trajectory = Trajectory('moving_vehicle', np.asarray(x, float), np.asarray(z, float))
-    scene = Scene('passing', frames=frames, trajectory=trajectory)
+    scene = Scene('passing', frames=frames, trajectory=trajectory, ego_speed=ego_speed)
     shown = hit = false = 0
     for frame, result, _ in run_pairs(scene, config or MonitorConfig(warn_after_s=0.0)):
         truth, reported = _xywh(frame.truth), _xywh(result.warnings)
@@ -86,6 +87,28 @@ def test_the_scene_bonnet_rides_with_the_camera_and_hides_what_is_below_its_edge
     assert Scene('passing', frames=4, trajectory=hidden, bonnet=0.45).render(2)[1] == []
     with pytest.raises(ValueError, match='bonnet'):
         Scene('empty', bonnet=0.5)
+
+
+@pytest.mark.slow
+def test_chained_radial_motion_finds_a_car_keeping_pace_in_slow_traffic():
+    """
+    Radial motion summed along chains finds a car keeping pace in slow traffic.
+
+    At 9 km/h (0.1 m a frame at 25 fps) the road beside a car keeping pace 10 m ahead in the
+    left lane moves about a pixel a pair: too little for the pair alone to find the car in
+    most frames. Summed over 0.2 s (``radial_span_s``, five pairs) it is found in nearly all,
+    with no box off it; the empty road with poles and a rail at that speed stays empty.
+    """
+    def share(span):
+        return tracked_share(np.full(FRAMES, -LANE_WIDTH), np.full(FRAMES, 10.0),
+                             MonitorConfig(warn_after_s=0.0, radial_span_s=span),
+                             ego_speed=0.1)
+
+    (alone, alone_false), (chained, chained_false) = share(0.0), share(0.2)
+    assert alone <= 0.5 and chained >= 0.9 and alone_false == chained_false == 0
+    empty = Scene('empty', frames=FRAMES, props=('poles', 'rail'), ego_speed=0.1)
+    assert not any(result.detections for _, result, _ in
+                   run_pairs(empty, MonitorConfig(radial_span_s=0.2)))
 
 
 @pytest.mark.slow
@@ -423,6 +446,60 @@ def camera_stand_in(radial, noise):
     """Return a camera model of a straight drive: its vectors' radial motion, no rotation."""
     return SimpleNamespace(radial_px=radial, usable=np.ones(len(radial), bool), noise_px=noise,
                            misplaced_share=0.0, focal_flow_px=lambda points: np.zeros(len(points)))
+
+
+def chain_field(starts, ends):
+    """Return a 640x360 field of the vectors from ``starts`` to ``ends``."""
+    n = len(starts)
+    return MotionField(np.asarray(starts, np.float32), np.asarray(ends, np.float32),
+                       np.zeros(n, np.int32), np.zeros(n, np.int32), (640, 360))
+
+
+def test_radial_chains_sum_the_earlier_pairs_of_a_chain_and_restart_at_an_ambiguous_match():
+    """
+    Radial chains sum the earlier pairs of each vector's chain, no further back than asked.
+
+    A vector continues the one that ended within a pixel of its start; one that continues none
+    has zero sums, and so does the next pair's continuation of an ambiguous match.
+    """
+    chains = RadialChains(span=4)
+    first = chain_field([[100, 100], [300, 200]], [[101, 100], [300, 201]])
+    terms = np.arange(14, dtype=float).reshape(2, 7)
+    reliable = np.ones(2, bool)
+    assert not chains.update(first, terms, 3, reliable).any()
+    second = chain_field([[101.4, 100], [500, 300]], [[102, 100], [501, 300]])
+    earlier = chains.update(second, terms + 100, 3, np.array([True, False]))
+    np.testing.assert_array_equal(earlier, [terms[0], np.zeros(7)])
+    third = chain_field([[102, 100], [501, 300]], [[103, 100], [502, 300]])
+    np.testing.assert_array_equal(chains.update(third, terms, 3, reliable),
+                                  [2 * terms[0] + 100, np.zeros(7)])
+    fourth = chain_field([[103, 100]], [[104, 100]])
+    np.testing.assert_array_equal(chains.update(fourth, terms[:1], 2, reliable[:1]),
+                                  terms[:1])
+    with pytest.raises(ValueError, match='at least one pair'):
+        chains.update(fourth, terms[:1], 0, reliable[:1])
+
+
+@pytest.mark.parametrize('misplaced_share, departs', [(0.0, True), (0.05, False)])
+def test_a_steady_pull_under_one_pairs_noise_departs_along_its_chain(misplaced_share, departs):
+    """
+    A steady pull towards the focus under one pair's noise departs along its chain.
+
+    -0.3 px a pair at 0.1 px of noise is under 4 noise levels (moving_sigmas) in one pair; over
+    four, -1.2 px against 4 x 0.2 px of noise independent from pair to pair, it departs. The
+    flow the model misplaces (here 0.1 px a pair) is alike from pair to pair: it adds up in
+    full, and four pairs of it (0.4 px) keep the same pull within the static scene.
+    """
+    field = chain_field([[420.0, 180.0]], [[419.7, 180.0]])
+    camera = SimpleNamespace(radial_px=np.array([-0.3]), epipolar_px=np.zeros(1),
+                             usable=np.ones(1, bool), noise_px=0.1,
+                             misplaced_share=misplaced_share,
+                             focal_flow_px=lambda points: np.full(len(points), 2.0))
+    focus, config = (320.0, 180.0), DetectionConfig()
+    one_pair = radial_terms(field, camera, focus, float('nan'))
+    alone = model_departures(field, camera, focus, float('nan'), None, config)
+    chained = model_departures(field, camera, focus, float('nan'), None, config, 3 * one_pair)
+    assert not alone[1, 0] and chained[1, 0] == departs
 
 
 @pytest.mark.parametrize('car_rate', [7.6e-4 * 30, 0.0])

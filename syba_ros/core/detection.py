@@ -49,7 +49,7 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
            field: MotionField, alignment: Alignment, config: DetectionConfig = None,
            focus=None, residual=None, still=None, background: BackgroundModel = None,
            camera=None, road=float('nan'), in_path: np.ndarray = None,
-           lane: tuple = None) -> Detections:
+           lane: tuple = None, radial_history: np.ndarray = None) -> Detections:
     """
     Return the candidate boxes of things that move against the background.
 
@@ -70,7 +70,9 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
     anything standing on the road is evidence (``upright_in_path``); ``lane``: (the
     ``LaneVectors`` of the pairs pooled, this one's last; the ego lane's half-width per row
     below the focus), where the vectors of a window are pooled to find what stands in it
-    (``standing_in_lane``).
+    (``standing_in_lane``). ``radial_history``: (N, 7) the ``motion_cues.RadialChains`` sums
+    of the earlier pairs of each vector's chain, which the radial cues add to this pair's
+    (None: this pair alone).
     """
     config = (config or DetectionConfig()).validate()
     model = uses_camera_model(camera, focus, still)
@@ -86,7 +88,7 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
     standing = np.zeros(len(field), bool)  # what stands in the ego lane (pooled)
     if model:
         across, towards, slower, upright = moving_evidence(field, camera, focus, road,
-                                                           in_path, config)
+                                                           in_path, config, radial_history)
         if lane is not None and config.lane_ttc_s > 0:
             standing = standing_in_lane(*lane, config)
         outlier_mask = across | towards | slower | upright | standing

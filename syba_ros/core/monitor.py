@@ -22,8 +22,8 @@ from .ego_motion import EgoMotionClassifier, EgoMotionConfig
 from .events import (distance_on_road, EventClassifier, EventConfig, lateral_offset,
                      time_to_contact, vectors_allow_contact)
 from .images import Gray8, resize_matrix, shrink, shrink_factors, to_gray
-from .motion_cues import (lane_vectors, least_time_to_contact, ResidualChains, road_rate,
-                          translates)
+from .motion_cues import (decisive_matches, lane_vectors, least_time_to_contact, radial_terms,
+                          RadialChains, ResidualChains, road_rate, translates)
 from .motion_field import MotionField
 from .timing import FrameClock, RecentMedian
 from .tracking import Tracker, TrackerConfig
@@ -50,7 +50,9 @@ class MonitorConfig(AlignmentConfig, DetectionConfig, TrackerConfig, EventConfig
     ``SurroundMonitor._reference``), and the outlier vectors that confirm a candidate are judged on
     their residuals summed over the same pairs (``motion_cues.ResidualChains``). That span is
     set in time, so a camera at 50 fps sees as much motion over it as one at 25 fps: in whole
-    pairs of the stream's frame period, at least one and at most ``MAX_SPAN_PAIRS``.
+    pairs of the stream's frame period, at least one and at most ``MAX_SPAN_PAIRS``. So is
+    ``radial_span_s``, over which the radial cues sum each vector's motion along its chain
+    (``motion_cues.RadialChains``; 0, the default: the pair alone).
     """
 
     difference_span: int = setting(3, 'still camera: pairs back the current frame is '
@@ -59,6 +61,12 @@ class MonitorConfig(AlignmentConfig, DetectionConfig, TrackerConfig, EventConfig
                                          'against and vector residuals are summed, s, in whole '
                                          'pairs (at least one, at most 10: 0.04 = one pair at '
                                          '25 fps, two at 50)', 0.0, 2.0)
+    radial_span_s: float = setting(0.0, 'moving camera with a camera model: the radial cues '
+                                        '(towards the focus, slower than the road, standing '
+                                        'in the path) judge each vector on its motion summed '
+                                        'along its chain over this long, s, in whole pairs '
+                                        '(at least one, at most 10; 0 = the pair alone)',
+                                   0.0, 2.0)
     warn_after_s: float = setting(0.5, 'a confirmed track warns only once it has been seen '
                                        'this long (its events vote all along), s', 0.0, 10.0)
     slowing_warn_after_s: float = setting(0.2, 'a confirmed track whose event is '
@@ -173,6 +181,7 @@ class SurroundMonitor:
         span = max(self.config.difference_span, MAX_SPAN_PAIRS)
         self._past = deque(maxlen=span)  # (previous gray, its homography onto the next frame)
         self._chains = ResidualChains(MAX_SPAN_PAIRS)
+        self._radial_chains = RadialChains(MAX_SPAN_PAIRS)
         self._lane_pool = deque()  # (stamp ns, motion_cues.LaneVectors) of the recent pairs
         self._horizon = RecentMedian(HORIZON_S)  # the focus rows of the recent camera models
         self._road, self._road_age_s = float('nan'), 0.0  # motion_cues.road_rate, per frame
@@ -181,11 +190,12 @@ class SurroundMonitor:
                                             self.config.background_warmup)
                             if self.config.background_frames else None)
 
-    def _moving_pairs(self, pair_s: float) -> int:
-        """Return the pairs ``moving_span_s`` spans at ``pair_s`` s a pair (1 while unknown)."""
+    @staticmethod
+    def _span_pairs(span_s: float, pair_s: float) -> int:
+        """Return the pairs ``span_s`` spans at ``pair_s`` s a pair (1 while unknown)."""
         if not pair_s > 0:  # nan before the frame period is known
             return 1
-        return int(min(MAX_SPAN_PAIRS, max(1, round(self.config.moving_span_s / pair_s))))
+        return int(min(MAX_SPAN_PAIRS, max(1, round(span_s / pair_s))))
 
     def _reference(self, gray, still: bool, first_row: int = 0, pairs: int = 1):
         """
@@ -239,7 +249,7 @@ class SurroundMonitor:
         if uses_camera_model(camera, focus, still):  # the difference is taken below the horizon
             first_row = (horizon_row(focus, gray.shape[0]) - self.detection_config.blur_size // 2
                          - self.alignment_config.valid_margin)
-        pairs = self._moving_pairs(pair_s)
+        pairs = self._span_pairs(self.config.moving_span_s, pair_s)
         warped, valid = self._reference(gray, still, first_row, pairs)
         residual = self._chains.update(field, alignment.homography, pairs)
         if not still and self._background is not None:
@@ -267,10 +277,21 @@ class SurroundMonitor:
                 pair_s, self.detection_config)
                 if self.config.lane_ttc_s > 0 else None, stamp_ns)
             lane = (recent, slope) if recent else None
+            # a camera that only turns has no focus to chain radial motion on
+            radial_pairs = self._span_pairs(self.config.radial_span_s, pair_s)
+            earlier = None
+            if radial_pairs > 1 and translates(camera, self.detection_config):
+                earlier = self._radial_chains.update(
+                    field, radial_terms(field, camera, focus, road), radial_pairs,
+                    decisive_matches(field, self.detection_config))
+            else:
+                self._radial_chains.reset()
         else:
             self._lane_pool.clear()
+            self._radial_chains.reset()
+            earlier = None
         return detect(gray, warped, valid, field, alignment, self.detection_config, focus,
-                      residual, still, self._background, camera, road, in_path, lane)
+                      residual, still, self._background, camera, road, in_path, lane, earlier)
 
     def _persistent(self, track, event: str, least_ttc_s: float) -> bool:
         """
@@ -359,6 +380,7 @@ class SurroundMonitor:
         """Drop the frames and vector chains the next pair cannot be chained with."""
         self._past.clear()
         self._chains.reset()
+        self._radial_chains.reset()
         self._lane_pool.clear()
 
     def _forget(self):

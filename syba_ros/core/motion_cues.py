@@ -15,7 +15,7 @@ from .alignment import residual_vectors, transform_points
 from .basis import SBI_SIDE
 from .boxes import count_inside, inside_boxes, points_box
 from .detection_config import DetectionConfig
-from .motion_field import MotionField, nearest_within
+from .motion_field import chain_links, MotionField
 
 KEYPOINT_ROUNDING_PX = 12 ** -0.5  # sd of a coordinate rounded to the pixel grid
 
@@ -298,10 +298,7 @@ class ResidualChains:
         history = np.zeros((len(field), pairs, 2))
         history[:, -1] = residual_vectors(field, homography)
         if pairs > 1 and len(field) and len(self._ends):
-            index, distance = nearest_within(field.prev_points.astype(np.float64),
-                                             self._ends.astype(np.float64))
-            starts = np.flatnonzero(np.isfinite(distance))
-            linked = np.column_stack([starts, index[starts]])
+            linked = chain_links(field.prev_points, self._ends)
             start = field.prev_points[linked[:, 0]].astype(np.float64)[:, None]
             earlier = self._history[linked[:, 1], -(pairs - 1):]  # as many as were kept
             # Where the background would have been, moved on by this pair's homography.
@@ -315,32 +312,128 @@ class ResidualChains:
         return history.sum(axis=1)
 
 
+def misplaced_px(field: MotionField, camera) -> np.ndarray:
+    """
+    Return (N,) the rotational flow the pair's model misplaces at each vector, px.
+
+    ``CameraMotion.misplaced_share`` of ``focal_flow_px``: in a turn, with an assumed field of
+    view or a distorting lens, the model leaves residuals that grow towards the image's edges,
+    alike from pair to pair while the turn lasts.
+    """
+    midpoints = 0.5 * (field.prev_points + field.cur_points)
+    return camera.misplaced_share * camera.focal_flow_px(midpoints)
+
+
 def cue_noise_px(field: MotionField, camera) -> np.ndarray:
     """
     Return (N,) the noise each vector is judged with against the camera model, px.
 
-    The model's noise, and the rotational flow the pair's model misplaces at the vector
-    (``CameraMotion.misplaced_share`` of ``focal_flow_px``): in a turn, with an assumed
-    field of view or a distorting lens, the model leaves residuals that grow towards the
-    image's edges.
+    The model's noise and the rotational flow it misplaces at the vector (``misplaced_px``).
     """
-    midpoints = 0.5 * (field.prev_points + field.cur_points)
-    return np.hypot(camera.noise_px, camera.misplaced_share * camera.focal_flow_px(midpoints))
+    return np.hypot(camera.noise_px, misplaced_px(field, camera))
 
 
-def static_scene_departures(camera, noise: np.ndarray, config: DetectionConfig) -> tuple:
+RADIAL, VARIANCE, BIAS, ROAD_RADIAL, ROAD_VARIANCE, ROAD_BIAS, ROAD = range(7)  # radial_terms
+TERMS = 7
+
+
+def radial_terms(field: MotionField, camera, focus, road: float) -> np.ndarray:
+    """
+    Return (N, 7) what one pair adds to each vector's chain for the radial cues, px and px^2.
+
+    Columns ``RADIAL``, ``VARIANCE``, ``BIAS``: the vector's derotated motion away from the
+    focus of expansion, the model's noise squared (independent from pair to pair: it adds up
+    in quadrature) and the flow the model misplaces at it (``misplaced_px``, alike from pair
+    to pair: it adds up in full), 0 where the model has no radial motion for it;
+    ``ROAD_RADIAL``, ``ROAD_VARIANCE``, ``ROAD_BIAS``, ``ROAD``: the same, and the road's own
+    motion at the vector's row (``_road_motion`` at ``road``, the pair's ``road_rate``), where
+    the pair has a road rate too (0 elsewhere), so that the road cues compare sums over the
+    same pairs.
+    """
+    known = np.isfinite(camera.radial_px)
+    terms = np.zeros((len(field), TERMS))
+    terms[known, RADIAL] = camera.radial_px[known]
+    terms[known, VARIANCE] = camera.noise_px ** 2
+    terms[known, BIAS] = misplaced_px(field, camera)[known]
+    if np.isfinite(road):
+        terms[:, ROAD_RADIAL:ROAD] = terms[:, RADIAL:ROAD_RADIAL]
+        terms[known, ROAD] = _road_motion(field, focus, road)[2][known]
+    return terms
+
+
+def chained_limit(chained: np.ndarray, config: DetectionConfig, road: bool = False):
+    """
+    Return (N,) ``moving_sigmas`` of the noise of each vector's chained sums, px.
+
+    Over the pairs with a road rate when ``road``. For one pair, ``moving_sigmas`` of its
+    ``cue_noise_px``.
+    """
+    variance, bias = (ROAD_VARIANCE, ROAD_BIAS) if road else (VARIANCE, BIAS)
+    return config.moving_sigmas * np.hypot(np.sqrt(chained[:, variance]), chained[:, bias])
+
+
+class RadialChains:
+    """
+    Each vector's ``radial_terms`` summed along its chain over the recent pairs.
+
+    A vehicle that keeps pace, or pulls away, in slow traffic departs from the static scene by
+    a fraction of a pixel a pair: under ``moving_sigmas`` of the camera model's noise in any
+    one pair. Followed back through the previous pairs (a vector starts where one of the
+    previous pair's vectors ended, within ``LINK_DISTANCE`` px), that departure adds up k-fold
+    while noise independent from pair to pair adds up sqrt(k)-fold, so the radial cues judge
+    the sums: the motion, the road's motion under it, and the noise (``chained_limit``).
+    """
+
+    def __init__(self, span: int):
+        self.span = span
+        self.reset()
+
+    def reset(self):
+        self._ends = np.zeros((0, 2), np.float32)  # previous pair's vector ends
+        self._history = np.zeros((0, self.span, TERMS))  # their radial_terms, oldest first
+
+    def update(self, field: MotionField, terms: np.ndarray, pairs: int,
+               reliable: np.ndarray) -> np.ndarray:
+        """
+        Return (N, 7) the sums of each vector's chain over at most ``pairs`` - 1 earlier pairs.
+
+        ``terms``: this pair's ``radial_terms``, kept (with as many earlier pairs as the span
+        holds) for the next update. ``reliable``: (N,) bool, the vectors a chain runs through
+        (``decisive_matches``: on repeated texture a match can end on the next repeat, and
+        the chain would go on from there); any other vector, and one that continues no chain,
+        has zero sums, and the next pair's vector that continues it starts a chain.
+        """
+        pairs = min(pairs, self.span)
+        if pairs < 1:
+            raise ValueError(f'radial motion is summed over at least one pair, not {pairs}')
+        history = np.zeros((len(field), pairs, TERMS))
+        history[:, -1] = terms
+        if pairs > 1 and len(field) and len(self._ends):
+            linked = chain_links(field.prev_points, self._ends)
+            earlier = self._history[linked[:, 1], -(pairs - 1):]
+            history[linked[:, 0], pairs - 1 - earlier.shape[1]:-1] = earlier
+        history[~reliable] = 0.0
+        self._ends = np.ascontiguousarray(field.cur_points, np.float32)
+        self._history = history
+        return history[:, :-1].sum(axis=1)
+
+
+def static_scene_departures(camera, noise: np.ndarray, chained: np.ndarray,
+                            config: DetectionConfig) -> tuple:
     """
     Return ((N,) bool, (N,) bool) of a moving camera's field from its camera-motion model.
 
     The vectors that depart from the static scene across the line through the focus of
-    expansion, and those that move towards the focus (a vehicle pulling ahead, which nothing
-    static does), each by more than ``moving_sigmas`` noise levels (``noise``: the vectors'
-    ``cue_noise_px``). Vectors in cells ignored as overlay never depart.
+    expansion in this pair, by more than ``moving_sigmas`` noise levels (``noise``: the
+    vectors' ``cue_noise_px``), and those that move towards the focus along their chains (a
+    vehicle pulling ahead, which nothing static does), by more than ``moving_sigmas`` of the
+    chained noise (``chained``: ``RadialChains`` sums, this pair's last). Vectors in cells
+    ignored as overlay never depart.
     """
-    limit = config.moving_sigmas * noise
     usable = camera.usable & np.isfinite(camera.radial_px)
-    towards = usable & (np.nan_to_num(camera.radial_px) < -limit)
-    across = usable & (np.abs(np.nan_to_num(camera.epipolar_px)) > limit)
+    towards = usable & (chained[:, RADIAL] < -chained_limit(chained, config))
+    across = usable & (np.abs(np.nan_to_num(camera.epipolar_px))
+                       > config.moving_sigmas * noise)
     return across, towards
 
 
@@ -378,37 +471,42 @@ def runner_up_view(field: MotionField, camera) -> tuple:
 
 
 def model_departures(field: MotionField, camera, focus, road: float, in_path: np.ndarray,
-                     config: DetectionConfig) -> np.ndarray:
+                     config: DetectionConfig, earlier: np.ndarray = None) -> np.ndarray:
     """
     Return (4, N) bool: across, towards, slower, upright, each cue's departures of a field.
 
     ``static_scene_departures``, ``slower_than_road`` and ``upright_in_path`` against the
     camera model, the road's rate and the ego car's path, each vector judged with its
-    ``cue_noise_px``.
+    ``cue_noise_px``. ``earlier``: (N, 7) the ``RadialChains`` sums of the earlier pairs of
+    each vector's chain (None: this pair alone), which the radial cues add to this pair's.
     """
     noise = cue_noise_px(field, camera)
-    across, towards = static_scene_departures(camera, noise, config)
+    chained = radial_terms(field, camera, focus, road)
+    if earlier is not None:
+        chained = chained + earlier
+    across, towards = static_scene_departures(camera, noise, chained, config)
     return np.stack([across, towards,
-                     slower_than_road(field, camera, focus, road, noise, config),
-                     upright_in_path(field, camera, focus, road, in_path, noise, config)])
+                     slower_than_road(field, camera, focus, road, chained, config),
+                     upright_in_path(field, camera, focus, road, in_path, chained, config)])
 
 
 def moving_evidence(field: MotionField, camera, focus, road: float, in_path: np.ndarray,
-                    config: DetectionConfig) -> np.ndarray:
+                    config: DetectionConfig, earlier: np.ndarray = None) -> np.ndarray:
     """
     Return (4, N) bool: the departures of ``model_departures`` that count as evidence.
 
     On repeated texture a match can be a repeat's: the radial cues (towards, slower, upright)
     take decisive matches only (``decisive_matches``), and every cue needs the vector to the
-    match's runner-up to depart too (``runner_up_view``), as a repeat's true match often is the
-    runner-up. A runner-up less than one of the descriptor's cells (``SBI_SIDE`` px) from the
+    match's runner-up to depart too (``runner_up_view``, on the same chains: ``earlier``), as
+    a repeat's true match often is the runner-up. A runner-up less than one of the
+    descriptor's cells (``SBI_SIDE`` px) from the
     match describes the same patch shifted, not a repeat, and a vector without a (finite)
     runner-up keeps its departures. The lane pooling (``standing_in_lane``) judges no vector on
     its own, and takes decisive matches only.
     """
-    departs = model_departures(field, camera, focus, road, in_path, config)
+    departs = model_departures(field, camera, focus, road, in_path, config, earlier)
     runner_up_departs = model_departures(*runner_up_view(field, camera), focus, road,
-                                         in_path, config).any(axis=0)
+                                         in_path, config, earlier).any(axis=0)
     separate = np.isfinite(field.runner_up).all(axis=1) & (
         np.hypot(*field.runner_up.T) >= SBI_SIDE)
     confirmed = runner_up_departs | ~separate
@@ -471,47 +569,48 @@ def _road_motion(field: MotionField, focus, rate: float):
     return rows_below, radius, rate * np.maximum(rows_below, 0.0) * radius
 
 
-def slower_than_road(field: MotionField, camera, focus, rate: float, noise: np.ndarray,
+def slower_than_road(field: MotionField, camera, focus, rate: float, chained: np.ndarray,
                      config: DetectionConfig) -> np.ndarray:
     """
     Return (N,) bool: vectors below the horizon that expand slower than the road under them.
 
     Slower means by less than ``road_share`` of the road under them (``road_rate``), less
-    ``moving_sigmas`` noise levels (``noise``: the vectors' ``cue_noise_px``), where the road
-    itself moves by more than twice that: a
-    vehicle keeping pace (no motion where the road beside it
-    expands) or closing in at well under the ego car's speed. No static point is slower than
-    the road; the share absorbs the flat-road model's error (a sloping or banked road, a
-    horizon off the FOE's row), which grows with the motion.
+    ``moving_sigmas`` noise levels, where the road itself moves by more than twice that, each
+    summed along the vector's chain (``chained``: ``RadialChains`` sums, this pair's last): a
+    vehicle keeping pace (no motion where the road beside it expands) or closing in at well
+    under the ego car's speed. No static point is slower than the road; the share absorbs the
+    flat-road model's error (a sloping or banked road, a horizon off the FOE's row), which
+    grows with the motion. Judged only while this pair has a road rate.
     """
     if not np.isfinite(rate):
         return np.zeros(len(field), bool)
-    rows_below, _, expected = _road_motion(field, focus, rate)
-    limit = config.moving_sigmas * noise
-    radial = np.nan_to_num(camera.radial_px, nan=np.inf)
-    return (camera.usable & (rows_below > 0.05 * field.image_size[1]) & (expected > 2 * limit)
+    rows_below, _ = _about_focus(field, focus)
+    radial, expected = chained[:, ROAD_RADIAL], chained[:, ROAD]
+    limit = chained_limit(chained, config, road=True)
+    return (camera.usable & np.isfinite(camera.radial_px)
+            & (rows_below > 0.05 * field.image_size[1]) & (expected > 2 * limit)
             & (radial < config.road_share * expected - limit))
 
 
 def upright_in_path(field: MotionField, camera, focus, rate: float, in_path: np.ndarray,
-                    noise: np.ndarray, config: DetectionConfig) -> np.ndarray:
+                    chained: np.ndarray, config: DetectionConfig) -> np.ndarray:
     """
     Return (N,) bool: vectors in the ego car's path that expand much faster than the road.
 
     The vectors in the path (``in_path``) below the horizon that expand faster than the road
-    seen at their row by more than 1 / ``road_share``, plus ``moving_sigmas`` noise levels
-    (``noise``: the vectors' ``cue_noise_px``):
-    the upper part of something standing on the road ahead,
+    seen at their row by more than 1 / ``road_share``, plus ``moving_sigmas`` noise levels,
+    each summed along the vector's chain (``chained``: ``RadialChains`` sums, this pair's
+    last): the upper part of something standing on the road ahead,
     stopped or moving, as a point at height H of an upright object at depth Z sees the road at
     its row at depth Z h / (h - H) (h: the camera's height). What stands in the path is what a
     forward-collision warning is about, whether it moves or not.
     """
     if not np.isfinite(rate) or in_path is None:
         return np.zeros(len(field), bool)
-    rows_below, _, expected = _road_motion(field, focus, rate)
-    limit = config.moving_sigmas * noise
-    radial = np.nan_to_num(camera.radial_px, nan=-np.inf)
-    return (camera.usable & in_path & (rows_below > 0)
+    rows_below, _ = _about_focus(field, focus)
+    radial, expected = chained[:, ROAD_RADIAL], chained[:, ROAD]
+    limit = chained_limit(chained, config, road=True)
+    return (camera.usable & np.isfinite(camera.radial_px) & in_path & (rows_below > 0)
             & (radial > expected / max(config.road_share, 1e-9) + limit))
 
 

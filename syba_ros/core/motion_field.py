@@ -176,3 +176,16 @@ def nearest_within(queries: np.ndarray, points: np.ndarray, radius: float = LINK
                 first = first + present
     distance[distance > radius] = np.inf
     return index, distance
+
+
+def chain_links(prev_points: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """
+    Return (K, 2) int index pairs (vector, earlier vector) of the vectors that continue a chain.
+
+    A vector continues the one of the previous pair (``ends``: that pair's vector ends) that
+    ended within ``LINK_DISTANCE`` px of its start (``prev_points``).
+    """
+    index, distance = nearest_within(np.asarray(prev_points, np.float64),
+                                     np.asarray(ends, np.float64))
+    starts = np.flatnonzero(np.isfinite(distance))
+    return np.column_stack([starts, index[starts]])
