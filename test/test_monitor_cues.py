@@ -460,22 +460,23 @@ def test_radial_chains_sum_the_earlier_pairs_of_a_chain_and_restart_at_an_ambigu
     Radial chains sum the earlier pairs of each vector's chain, no further back than asked.
 
     A vector continues the one that ended within a pixel of its start; one that continues none
-    has zero sums, and so does the next pair's continuation of an ambiguous match.
+    has zero sums, and so does the next pair's continuation of an ambiguous match. Asked for
+    more pairs than before, a chain gives what it kept; asked for fewer, its newest.
     """
     chains = RadialChains(span=4)
-    first = chain_field([[100, 100], [300, 200]], [[101, 100], [300, 201]])
     terms = np.arange(14, dtype=float).reshape(2, 7)
     reliable = np.ones(2, bool)
-    assert not chains.update(first, terms, 3, reliable).any()
+    first = chain_field([[100, 100], [300, 200]], [[101, 100], [300, 201]])
+    assert not chains.update(first, terms, 2, reliable).any()
     second = chain_field([[101.4, 100], [500, 300]], [[102, 100], [501, 300]])
-    earlier = chains.update(second, terms + 100, 3, np.array([True, False]))
+    earlier = chains.update(second, terms + 100, 4, np.array([True, False]))
     np.testing.assert_array_equal(earlier, [terms[0], np.zeros(7)])
     third = chain_field([[102, 100], [501, 300]], [[103, 100], [502, 300]])
-    np.testing.assert_array_equal(chains.update(third, terms, 3, reliable),
+    np.testing.assert_array_equal(chains.update(third, terms + 1000, 4, reliable),
                                   [2 * terms[0] + 100, np.zeros(7)])
     fourth = chain_field([[103, 100]], [[104, 100]])
     np.testing.assert_array_equal(chains.update(fourth, terms[:1], 2, reliable[:1]),
-                                  terms[:1])
+                                  terms[:1] + 1000)
     with pytest.raises(ValueError, match='at least one pair'):
         chains.update(fourth, terms[:1], 0, reliable[:1])
 

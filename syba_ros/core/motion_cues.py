@@ -333,8 +333,8 @@ def cue_noise_px(field: MotionField, camera) -> np.ndarray:
     return np.hypot(camera.noise_px, misplaced_px(field, camera))
 
 
-RADIAL, VARIANCE, BIAS, ROAD_RADIAL, ROAD_VARIANCE, ROAD_BIAS, ROAD = range(7)  # radial_terms
-TERMS = 7
+TERMS = 7  # columns of radial_terms
+RADIAL, VARIANCE, BIAS, ROAD_RADIAL, ROAD_VARIANCE, ROAD_BIAS, ROAD = range(TERMS)
 
 
 def radial_terms(field: MotionField, camera, focus, road: float) -> np.ndarray:
@@ -347,17 +347,20 @@ def radial_terms(field: MotionField, camera, focus, road: float) -> np.ndarray:
     to pair: it adds up in full), 0 where the model has no radial motion for it;
     ``ROAD_RADIAL``, ``ROAD_VARIANCE``, ``ROAD_BIAS``, ``ROAD``: the same, and the road's own
     motion at the vector's row (``_road_motion`` at ``road``, the pair's ``road_rate``), where
-    the pair has a road rate too (0 elsewhere), so that the road cues compare sums over the
-    same pairs.
+    the pair has a road rate and the vector starts below the focus too (0 elsewhere), so that
+    the road cues compare sums over the same pairs. Vectors in cells ignored as overlay add
+    nothing.
     """
-    known = np.isfinite(camera.radial_px)
+    known = np.isfinite(camera.radial_px) & camera.usable
     terms = np.zeros((len(field), TERMS))
     terms[known, RADIAL] = camera.radial_px[known]
     terms[known, VARIANCE] = camera.noise_px ** 2
     terms[known, BIAS] = misplaced_px(field, camera)[known]
     if np.isfinite(road):
-        terms[:, ROAD_RADIAL:ROAD] = terms[:, RADIAL:ROAD_RADIAL]
-        terms[known, ROAD] = _road_motion(field, focus, road)[2][known]
+        rows_below, _, expected = _road_motion(field, focus, road)
+        on_road = known & (rows_below > 0)
+        terms[on_road, ROAD_RADIAL:ROAD] = terms[on_road, RADIAL:ROAD_RADIAL]
+        terms[on_road, ROAD] = expected[on_road]
     return terms
 
 
@@ -476,9 +479,10 @@ def model_departures(field: MotionField, camera, focus, road: float, in_path: np
     Return (4, N) bool: across, towards, slower, upright, each cue's departures of a field.
 
     ``static_scene_departures``, ``slower_than_road`` and ``upright_in_path`` against the
-    camera model, the road's rate and the ego car's path, each vector judged with its
-    ``cue_noise_px``. ``earlier``: (N, 7) the ``RadialChains`` sums of the earlier pairs of
-    each vector's chain (None: this pair alone), which the radial cues add to this pair's.
+    camera model, the road's rate and the ego car's path: across the lines through the focus
+    each vector is judged with its ``cue_noise_px``, along them with its ``chained_limit``.
+    ``earlier``: (N, 7) the ``RadialChains`` sums of the earlier pairs of each vector's chain
+    (None: this pair alone), which the radial cues add to this pair's.
     """
     noise = cue_noise_px(field, camera)
     chained = radial_terms(field, camera, focus, road)
@@ -499,10 +503,9 @@ def moving_evidence(field: MotionField, camera, focus, road: float, in_path: np.
     take decisive matches only (``decisive_matches``), and every cue needs the vector to the
     match's runner-up to depart too (``runner_up_view``, on the same chains: ``earlier``), as
     a repeat's true match often is the runner-up. A runner-up less than one of the
-    descriptor's cells (``SBI_SIDE`` px) from the
-    match describes the same patch shifted, not a repeat, and a vector without a (finite)
-    runner-up keeps its departures. The lane pooling (``standing_in_lane``) judges no vector on
-    its own, and takes decisive matches only.
+    descriptor's cells (``SBI_SIDE`` px) from the match describes the same patch shifted, not
+    a repeat, and a vector without a (finite) runner-up keeps its departures. The lane pooling
+    (``standing_in_lane``) judges no vector on its own, and takes decisive matches only.
     """
     departs = model_departures(field, camera, focus, road, in_path, config, earlier)
     runner_up_departs = model_departures(*runner_up_view(field, camera), focus, road,
@@ -580,7 +583,8 @@ def slower_than_road(field: MotionField, camera, focus, rate: float, chained: np
     vehicle keeping pace (no motion where the road beside it expands) or closing in at well
     under the ego car's speed. No static point is slower than the road; the share absorbs the
     flat-road model's error (a sloping or banked road, a horizon off the FOE's row), which
-    grows with the motion. Judged only while this pair has a road rate.
+    grows with the motion. Judged only while this pair has a road rate (``rate``); the road's
+    motion compared is the one summed in ``chained``.
     """
     if not np.isfinite(rate):
         return np.zeros(len(field), bool)
@@ -603,7 +607,8 @@ def upright_in_path(field: MotionField, camera, focus, rate: float, in_path: np.
     last): the upper part of something standing on the road ahead,
     stopped or moving, as a point at height H of an upright object at depth Z sees the road at
     its row at depth Z h / (h - H) (h: the camera's height). What stands in the path is what a
-    forward-collision warning is about, whether it moves or not.
+    forward-collision warning is about, whether it moves or not. Judged only while this pair
+    has a road rate (``rate``); the road's motion compared is the one summed in ``chained``.
     """
     if not np.isfinite(rate) or in_path is None:
         return np.zeros(len(field), bool)
