@@ -264,19 +264,18 @@ def least_time_to_contact(field: MotionField, camera, focus, box, pair_s: float,
     return pair_s / highest if highest > 0 else float('inf')
 
 
-class ResidualChains:
+class VectorChains:
     """
-    Each vector's residual against the background, summed along its chain over ``span`` pairs.
+    Per-vector values kept along chains of linked vectors over the last ``span`` pairs.
 
-    A vehicle closing in slowly ahead of a moving camera departs from the road's homography by
-    well under a pixel a frame, below any per-pair threshold noise allows. Followed back
-    through the previous pairs (a vector starts where one of the previous pair's vectors ended,
-    within ``LINK_DISTANCE`` px), that steady departure adds up k-fold while a point on the
-    background stays at noise level. Earlier residuals are carried into the current frame by
-    each pair's homography, so the sum is how far the point is from where the background would
-    have put it ``span`` pairs ago; ``update`` may sum fewer (a baseline set in time, at the
-    stream's frame period).
+    A vector continues the one of the previous pair that ended within ``LINK_DISTANCE`` px of
+    its start (``chain_links``). Each update keeps, for every vector, its own value and the
+    values of its chain's earlier pairs (as many as asked for and kept), oldest first;
+    ``ResidualChains`` and ``RadialChains`` sum them.
     """
+
+    columns = 1  # values per vector and pair
+    summed = 'values'  # what the chains sum, for the error of an empty span
 
     def __init__(self, span: int):
         self.span = span
@@ -284,32 +283,64 @@ class ResidualChains:
 
     def reset(self):
         self._ends = np.zeros((0, 2), np.float32)  # previous pair's vector ends
-        self._history = np.zeros((0, self.span, 2))  # their residuals, oldest first
+        self._history = np.zeros((0, self.span, self.columns))  # their values, oldest first
 
-    def update(self, field: MotionField, homography: np.ndarray, pairs: int = None) -> np.ndarray:
+    def _chain(self, field: MotionField, values: np.ndarray, pairs: int,
+               reliable: np.ndarray = None, carry=None) -> np.ndarray:
         """
-        Return (N, 2) the field's residuals accumulated over at most ``pairs`` (<= span).
+        Return (N, pairs, columns): each vector's chain over at most ``pairs``, its own last.
 
         Only ``pairs`` are kept for the next update, so one pair links no chains at all.
+        ``reliable``: (N,) bool, the vectors a chain runs through (None: all); any other one
+        has an empty chain, and the next pair's vector that continues it starts one.
+        ``carry(starts, earlier)``: the earlier values of the vectors ``starts`` as this pair
+        reads them (None: as they were).
         """
-        pairs = self.span if pairs is None else min(pairs, self.span)
+        pairs = min(pairs, self.span)
         if pairs < 1:
-            raise ValueError(f'residuals are summed over at least one pair, not {pairs}')
-        history = np.zeros((len(field), pairs, 2))
-        history[:, -1] = residual_vectors(field, homography)
+            raise ValueError(f'{self.summed} are summed over at least one pair, not {pairs}')
+        history = np.zeros((len(field), pairs, self.columns))
+        history[:, -1] = values
         if pairs > 1 and len(field) and len(self._ends):
             linked = chain_links(field.prev_points, self._ends)
-            start = field.prev_points[linked[:, 0]].astype(np.float64)[:, None]
             earlier = self._history[linked[:, 1], -(pairs - 1):]  # as many as were kept
-            # Where the background would have been, moved on by this pair's homography.
-            moved = transform_points((start - earlier).reshape(-1, 2), homography)
-            carried = transform_points(start.reshape(-1, 2), homography).reshape(
-                start.shape)
-            history[linked[:, 0], pairs - 1 - earlier.shape[1]:-1] = (
-                carried - moved.reshape(earlier.shape))
+            if carry is not None:
+                earlier = carry(linked[:, 0], earlier)
+            history[linked[:, 0], pairs - 1 - earlier.shape[1]:-1] = earlier
+        if reliable is not None:
+            history[~reliable] = 0.0
         self._ends = np.ascontiguousarray(field.cur_points, np.float32)
         self._history = history
-        return history.sum(axis=1)
+        return history
+
+
+class ResidualChains(VectorChains):
+    """
+    Each vector's residual against the background, summed along its chain over ``span`` pairs.
+
+    A vehicle closing in slowly ahead of a moving camera departs from the road's homography by
+    well under a pixel a frame, below any per-pair threshold noise allows. Followed back
+    through the previous pairs, that steady departure adds up k-fold while a point on the
+    background stays at noise level. Earlier residuals are carried into the current frame by
+    each pair's homography, so the sum is how far the point is from where the background would
+    have put it ``span`` pairs ago; ``update`` may sum fewer (a baseline set in time, at the
+    stream's frame period).
+    """
+
+    columns = 2
+    summed = 'residuals'
+
+    def update(self, field: MotionField, homography: np.ndarray, pairs: int = None) -> np.ndarray:
+        """Return (N, 2) the field's residuals accumulated over at most ``pairs`` (<= span)."""
+        def carried(starts, earlier):
+            # where the background would have been, moved on by this pair's homography
+            start = field.prev_points[starts].astype(np.float64)[:, None]
+            moved = transform_points((start - earlier).reshape(-1, 2), homography)
+            return (transform_points(start.reshape(-1, 2), homography).reshape(start.shape)
+                    - moved.reshape(earlier.shape))
+
+        return self._chain(field, residual_vectors(field, homography),
+                           self.span if pairs is None else pairs, carry=carried).sum(axis=1)
 
 
 def misplaced_px(field: MotionField, camera) -> np.ndarray:
@@ -375,25 +406,19 @@ def chained_limit(chained: np.ndarray, config: DetectionConfig, road: bool = Fal
     return config.moving_sigmas * np.hypot(np.sqrt(chained[:, variance]), chained[:, bias])
 
 
-class RadialChains:
+class RadialChains(VectorChains):
     """
     Each vector's ``radial_terms`` summed along its chain over the recent pairs.
 
     A vehicle that keeps pace, or pulls away, in slow traffic departs from the static scene by
     a fraction of a pixel a pair: under ``moving_sigmas`` of the camera model's noise in any
-    one pair. Followed back through the previous pairs (a vector starts where one of the
-    previous pair's vectors ended, within ``LINK_DISTANCE`` px), that departure adds up k-fold
-    while noise independent from pair to pair adds up sqrt(k)-fold, so the radial cues judge
-    the sums: the motion, the road's motion under it, and the noise (``chained_limit``).
+    one pair. Followed back through the previous pairs, that departure adds up k-fold while
+    noise independent from pair to pair adds up sqrt(k)-fold, so the radial cues judge the
+    sums: the motion, the road's motion under it, and the noise (``chained_limit``).
     """
 
-    def __init__(self, span: int):
-        self.span = span
-        self.reset()
-
-    def reset(self):
-        self._ends = np.zeros((0, 2), np.float32)  # previous pair's vector ends
-        self._history = np.zeros((0, self.span, TERMS))  # their radial_terms, oldest first
+    columns = TERMS
+    summed = 'radial terms'
 
     def update(self, field: MotionField, terms: np.ndarray, pairs: int,
                reliable: np.ndarray) -> np.ndarray:
@@ -404,21 +429,9 @@ class RadialChains:
         holds) for the next update. ``reliable``: (N,) bool, the vectors a chain runs through
         (``decisive_matches``: on repeated texture a match can end on the next repeat, and
         the chain would go on from there); any other vector, and one that continues no chain,
-        has zero sums, and the next pair's vector that continues it starts a chain.
+        has zero sums.
         """
-        pairs = min(pairs, self.span)
-        if pairs < 1:
-            raise ValueError(f'radial motion is summed over at least one pair, not {pairs}')
-        history = np.zeros((len(field), pairs, TERMS))
-        history[:, -1] = terms
-        if pairs > 1 and len(field) and len(self._ends):
-            linked = chain_links(field.prev_points, self._ends)
-            earlier = self._history[linked[:, 1], -(pairs - 1):]
-            history[linked[:, 0], pairs - 1 - earlier.shape[1]:-1] = earlier
-        history[~reliable] = 0.0
-        self._ends = np.ascontiguousarray(field.cur_points, np.float32)
-        self._history = history
-        return history[:, :-1].sum(axis=1)
+        return self._chain(field, terms, pairs, reliable)[:, :-1].sum(axis=1)
 
 
 def static_scene_departures(camera, noise: np.ndarray, chained: np.ndarray,
