@@ -1370,3 +1370,36 @@ def test_a_class_misled_by_a_vehicle_holds_the_still_camera_for_still_hold_s(hol
         else:
             assert result.camera_still and held is None
     assert held is not None and held == [True] * still_pairs + [False] * (len(held) - still_pairs)
+
+
+def test_a_pair_that_continues_the_last_reuses_its_frame_as_worked_on():
+    """
+    A pair whose previous stamp is the last update's reuses that frame's gray, as worked on.
+
+    Filmed at 1280x720 and worked on at 960x540: the previous image is not read again, so a
+    blank one in its place changes no mask or box; a pair that does not say which frame it
+    starts on reads it.
+    """
+    from syba_ros.core.field_estimator import FieldConfig, MotionFieldEstimator
+    from syba_ros.core.monitor import SurroundMonitor
+    from syba_ros.sim.scene import Scene
+
+    frames = list(Scene('passing', size=(1280, 720), frames=6))
+    estimator = MotionFieldEstimator(FieldConfig())
+    fields = [estimator.push(frame.image) for frame in frames][1:]
+
+    def masks(blank_previous, say_previous):
+        monitor, out = SurroundMonitor(), []
+        for k, field in enumerate(fields, start=1):
+            previous = frames[k - 1].image
+            if blank_previous and k > 1:
+                previous = np.zeros_like(previous)
+            result = monitor.update(previous, frames[k].image, field, frames[k].stamp_ns,
+                                    frames[k - 1].stamp_ns if say_previous else None)
+            out.append((result.difference_mask, [tuple(vars(b).values())
+                                                 for b in result.detections]))
+        return out
+
+    read, reused, unsaid = masks(False, True), masks(True, True), masks(True, False)
+    assert all(np.array_equal(a[0], b[0]) and a[1] == b[1] for a, b in zip(read, reused))
+    assert not all(np.array_equal(a[0], b[0]) for a, b in zip(read, unsaid))

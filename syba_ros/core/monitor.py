@@ -177,6 +177,9 @@ class SurroundMonitor:
         self.events.reset()
         self._clock = FrameClock()
         self._frame_shape = None
+        # (stamp ns, (h, w) of the frame, the size worked on, its gray at that size) of the
+        # last update's frame: the previous frame of a pair that continues it
+        self._last_gray = None
         self._gray8 = Gray8()
         span = max(self.config.difference_span, MAX_SPAN_PAIRS)
         self._past = deque(maxlen=span)  # (previous gray, its homography onto the next frame)
@@ -396,23 +399,33 @@ class SurroundMonitor:
 
         ``previous_stamp_ns`` (prev_image's stamp) says when a pair was skipped: if it is not
         the last update's stamp, the chain of earlier frames and vectors cannot continue into
-        this pair (tracks and a still camera's background model carry on).
+        this pair (tracks and a still camera's background model carry on). If it is, prev_image
+        is the last update's image, and its gray, as worked on then, is used again.
         """
         bits = self._gray8.bits
-        prev_gray, gray = to_gray(prev_image), to_gray(image)
-        if gray.shape != prev_gray.shape:
-            self.reset()
-            raise ValueError(f'frame size changed from {prev_gray.shape[::-1]} to '
-                             f'{gray.shape[::-1]}')
+        gray = to_gray(image)
+        if field.image_size == (0, 0):  # rebuilt from a message that did not say: the frames do
+            field = replace(field, image_size=(gray.shape[1], gray.shape[0]))
+        kept = self._last_gray
+        if (kept is not None and previous_stamp_ns is not None and previous_stamp_ns == kept[0]
+                and kept[1:3] == (gray.shape, field.image_size)
+                and np.shape(prev_image)[:2] == gray.shape):
+            prev_gray = kept[3]  # the last update's frame, as it was worked on
+        else:
+            prev_gray = to_gray(prev_image)
+            if gray.shape != prev_gray.shape:
+                self.reset()
+                raise ValueError(f'frame size changed from {prev_gray.shape[::-1]} to '
+                                 f'{gray.shape[::-1]}')
         if not field.made_on(gray.shape):  # its vectors point into other frames
             raise ValueError(f'motion field of {field.image_size[0]}x{field.image_size[1]} '
                              f'frames for {gray.shape[1]}x{gray.shape[0]} images')
-        if field.image_size == (0, 0):  # rebuilt from a message that did not say: the frames do
-            field = replace(field, image_size=(gray.shape[1], gray.shape[0]))
         # the frames are worked on at the field's size (the estimator's max_pixels), the results
         # reported in the frames' own px
         factors = shrink_factors(gray.shape, field.image_size)
+        raw_shape = gray.shape
         prev_gray, gray = shrink(prev_gray, field.image_size), shrink(gray, field.image_size)
+        self._last_gray = (stamp_ns, raw_shape, field.image_size, gray)
         self._gray8.observe(prev_gray)
         self._gray8.observe(gray)
         prev_gray, gray = self._gray8.convert(prev_gray), self._gray8.convert(gray)
