@@ -186,7 +186,20 @@ def test_a_misspelt_parameter_is_named_not_silently_ignored(context, tmp_path, c
         node.destroy_node()
     err = capfd.readouterr().err
     assert 'ignoring parameters feature_matcher does not have: serch_radius' in err, err
-    assert 'max_keypoints' not in err and 'use_sim_time' not in err
+    assert 'max_keypoints' not in err and 'use_sim_time' not in err and ' is now ' not in err
+
+
+@pytest.mark.graph
+def test_a_renamed_parameter_is_named_with_its_successor(context, capfd):
+    """An older params file's max_width is ignored, and the warning names max_pixels."""
+    node = make('feature_matcher', context,
+                parameter_overrides=[Parameter('max_width', value=1280)])
+    try:
+        assert node.estimator.config.max_pixels == 518400
+    finally:
+        node.destroy_node()
+    err = capfd.readouterr().err
+    assert 'does not have: max_width' in err and 'max_width is now max_pixels' in err, err
 
 
 @pytest.mark.graph
