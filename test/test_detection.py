@@ -1403,3 +1403,29 @@ def test_a_pair_that_continues_the_last_reuses_its_frame_as_worked_on():
     read, reused, unsaid = masks(False, True), masks(True, True), masks(True, False)
     assert all(np.array_equal(a[0], b[0]) and a[1] == b[1] for a, b in zip(read, reused))
     assert not all(np.array_equal(a[0], b[0]) for a, b in zip(read, unsaid))
+
+
+def test_the_kept_frame_is_not_the_callers_buffer():
+    """
+    A caller that refills the last frame's buffer leaves the kept frame as it was.
+
+    The next pair's previous frame is the kept one (differenced one pair back,
+    ``difference_span`` 1), not what the buffer holds by then.
+    """
+    from syba_ros.core.monitor import MonitorConfig, SurroundMonitor
+
+    rng = np.random.default_rng(2)
+    frames = [cv2.GaussianBlur(rng.integers(0, 255, (240, 320)).astype(np.uint8), (0, 0), 2)
+              for _ in range(3)]
+    frames[2][100:140, 100:140] = 255  # a bright square appears in the last frame
+
+    def second_mask(refill):
+        monitor = SurroundMonitor(MonitorConfig(difference_span=1))
+        buffer = frames[1].copy()
+        monitor.update(frames[0], buffer, still_field(), 40_000_000, 0)
+        if refill:
+            buffer[...] = 0  # the caller's buffer, filled again before the next pair
+        return monitor.update(buffer, frames[2], still_field(), 80_000_000,
+                              40_000_000).difference_mask
+
+    assert np.array_equal(second_mask(False), second_mask(True))
