@@ -1405,27 +1405,33 @@ def test_a_pair_that_continues_the_last_reuses_its_frame_as_worked_on():
     assert not all(np.array_equal(a[0], b[0]) for a, b in zip(read, unsaid))
 
 
-def test_the_kept_frame_is_not_the_callers_buffer():
+@pytest.mark.parametrize('say_previous', [True, False])
+def test_the_kept_frames_are_not_the_callers_buffers(say_previous):
     """
-    A caller that refills the last frame's buffer leaves the kept frame as it was.
+    A caller that refills its frames' buffers leaves the frames the monitor keeps as they were.
 
-    The next pair's previous frame is the kept one (differenced one pair back,
-    ``difference_span`` 1), not what the buffer holds by then.
+    Saying which frame a pair starts on, the next pair's previous frame is the kept one
+    (differenced one pair back, ``difference_span`` 1); not saying, the previous frames a
+    still camera differences against three pairs back (``difference_span`` 3).
     """
     from syba_ros.core.monitor import MonitorConfig, SurroundMonitor
 
     rng = np.random.default_rng(2)
     frames = [cv2.GaussianBlur(rng.integers(0, 255, (240, 320)).astype(np.uint8), (0, 0), 2)
-              for _ in range(3)]
-    frames[2][100:140, 100:140] = 255  # a bright square appears in the last frame
+              for _ in range(5)]
+    frames[-1][100:140, 100:140] = 255  # a bright square appears in the last frame
+    span = 1 if say_previous else 3
 
-    def second_mask(refill):
-        monitor = SurroundMonitor(MonitorConfig(difference_span=1))
-        buffer = frames[1].copy()
-        monitor.update(frames[0], buffer, still_field(), 40_000_000, 0)
-        if refill:
-            buffer[...] = 0  # the caller's buffer, filled again before the next pair
-        return monitor.update(buffer, frames[2], still_field(), 80_000_000,
-                              40_000_000).difference_mask
+    def last_mask(refill):
+        monitor = SurroundMonitor(MonitorConfig(difference_span=span))
+        buffers = [frame.copy() for frame in frames]
+        for k in range(1, len(frames)):
+            result = monitor.update(buffers[k - 1], buffers[k], still_field(), k * 40_000_000,
+                                    (k - 1) * 40_000_000 if say_previous else None)
+            if refill:
+                buffers[k - 1][...] = 0  # filled again, for a frame to come
+                if say_previous:
+                    buffers[k][...] = 0
+        return result.difference_mask
 
-    assert np.array_equal(second_mask(False), second_mask(True))
+    assert np.array_equal(last_mask(False), last_mask(True))

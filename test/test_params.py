@@ -199,7 +199,8 @@ def test_a_renamed_parameter_is_named_with_its_successor(context, capfd):
     finally:
         node.destroy_node()
     err = capfd.readouterr().err
-    assert 'does not have: max_width' in err and 'max_width is now max_pixels' in err, err
+    assert 'does not have: max_width' in err, err
+    assert "max_width is now feature_matcher's max_pixels" in err, err
 
 
 @pytest.mark.graph

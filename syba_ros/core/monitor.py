@@ -425,9 +425,14 @@ class SurroundMonitor:
         factors = shrink_factors(gray.shape, field.image_size)
         raw_shape = gray.shape
         prev_gray, gray = shrink(prev_gray, field.image_size), shrink(gray, field.image_size)
-        # a caller that refills one buffer must not change the kept frame under us
-        self._last_gray = (stamp_ns, raw_shape, field.image_size,
-                           gray.copy() if np.may_share_memory(gray, image) else gray)
+        # the frames are kept (this one for the next pair, the previous one among those a
+        # still camera differences against): a caller that refills one buffer must not change
+        # them under us
+        if np.may_share_memory(prev_gray, prev_image):
+            prev_gray = prev_gray.copy()
+        if np.may_share_memory(gray, image):
+            gray = gray.copy()
+        self._last_gray = (stamp_ns, raw_shape, field.image_size, gray)
         self._gray8.observe(prev_gray)
         self._gray8.observe(gray)
         prev_gray, gray = self._gray8.convert(prev_gray), self._gray8.convert(gray)

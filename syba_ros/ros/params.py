@@ -64,8 +64,8 @@ def _build(config_class, values):
 
 
 # parameters a node once had, and what took their place
-RENAMED = {'max_width': 'max_pixels, a pixel count (518400 = 960x540; 0 = the size of the '
-                        'frames)'}
+RENAMED = {'max_width': "feature_matcher's max_pixels, a pixel count (518400 = 960x540; 0 = "
+                        'the size of the frames)'}
 
 
 def _warn_unknown_overrides(node):
