@@ -395,6 +395,40 @@ def repeat_field(runner_up_at):
     return repeated, estimate_camera_motion(repeated, intrinsics=INTRINSICS), repeats
 
 
+def test_a_runner_up_is_judged_on_the_same_chain():
+    """
+    A runner-up is judged on the same chain as its match.
+
+    Ten vectors of a straight drive move 3 px towards the focus instead of away from it,
+    their runner-ups at the static ends: from this pair alone the runner-ups are static
+    scene, so the departures do not count. Where each chain ran 2 px towards the focus
+    beyond its runner-up's motion over three earlier pairs, the runner-ups' chains depart as
+    well, and the departures count.
+    """
+    field, _ = pair((0.0, 0.0, 0.0), (0.0, 0.0, 0.2), 0.1, seed=3)
+    camera = estimate_camera_motion(field, intrinsics=INTRINSICS)
+    towards = np.asarray(camera.fitted_foe) - field.prev_points
+    towards /= np.hypot(*towards.T)[:, None]
+    static = np.nan_to_num(camera.radial_px)
+    chosen = np.flatnonzero(static > 3.0)[:10]
+    cur = field.cur_points.copy()
+    cur[chosen] = field.prev_points[chosen] + 3.0 * towards[chosen]
+    runner_up = np.full((len(field), 2), np.nan, np.float32)
+    runner_up[chosen] = field.cur_points[chosen] - cur[chosen]
+    moved = MotionField(field.prev_points, cur, np.full(len(field), 100, np.int32),
+                        np.full(len(field), 300, np.int32), field.image_size,
+                        runner_up=runner_up)
+    camera = estimate_camera_motion(moved, intrinsics=INTRINSICS)
+    config = DetectionConfig()
+    alone = moving_evidence(moved, camera, camera.fitted_foe, float('nan'), None, config)
+    earlier = np.zeros((len(moved), 7))
+    earlier[chosen, 0] = -static[chosen] - 2.0
+    earlier[chosen, 1] = 3 * camera.noise_px ** 2
+    chained = moving_evidence(moved, camera, camera.fitted_foe, float('nan'), None, config,
+                              earlier)
+    assert len(chosen) == 10 and not alone[1, chosen].any() and chained[1, chosen].all()
+
+
 @pytest.mark.parametrize('runner_up_at, evidence', [
     (0.0, False),  # the runner-up is the true match: a repeat, no evidence
     (-12.0, True),  # the runner-up departs as much the other way: still evidence
