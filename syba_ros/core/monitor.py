@@ -23,7 +23,7 @@ from .events import (distance_on_road, EventClassifier, EventConfig, lateral_off
                      time_to_contact, vectors_allow_contact)
 from .images import Gray8, resize_matrix, shrink, shrink_factors, to_gray
 from .motion_cues import (decisive_matches, lane_vectors, least_time_to_contact, radial_terms,
-                          RadialChains, ResidualChains, road_rate, translates)
+                          RadialChains, reads_contact, ResidualChains, road_rate, translates)
 from .motion_field import MotionField
 from .timing import FrameClock, RecentMedian
 from .tracking import Tracker, TrackerConfig
@@ -465,7 +465,7 @@ class SurroundMonitor:
         # one pair's focus can be tens of rows off (a jolt, a translation the field hardly
         # shows), and near the horizon a row is many metres; a car's horizon moves slowly
         model = uses_camera_model(camera, focus, still)
-        vectors_read = model and self.detection_config.expansion_k > 0  # least_time_to_contact
+        vectors_read = model and reads_contact(self.detection_config)
         horizon = self._horizon.update(stamp_ns, focus[1]) if model else None
         for track in self.tracker.confirmed():
             x, y, w, h = track.box

@@ -233,6 +233,11 @@ def expansion_support(rows: np.ndarray, field: MotionField, homography: np.ndarr
     return keep, grown
 
 
+def reads_contact(config: DetectionConfig) -> bool:
+    """Whether the vectors in a box are read for its time to contact (``expansion_k`` > 0)."""
+    return config.expansion_k > 0
+
+
 def least_time_to_contact(field: MotionField, camera, focus, box, pair_s: float,
                           config: DetectionConfig) -> float:
     """
@@ -247,7 +252,7 @@ def least_time_to_contact(field: MotionField, camera, focus, box, pair_s: float,
     its rate (inf when even that does not close in; nan with ``expansion_k`` 0: off).
     ``pair_s``: the pair's span, s.
     """
-    if config.expansion_k <= 0:
+    if not reads_contact(config):
         return float('nan')
     cur, prev = field.cur_points.astype(np.float64), field.prev_points.astype(np.float64)
     inside = np.flatnonzero(inside_boxes(cur, [box])[0] & np.isfinite(prev).all(axis=1))
