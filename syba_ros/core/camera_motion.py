@@ -13,7 +13,7 @@ import numpy as np
 from .cells import cell_index, cell_lengths
 from .config import check, setting
 from .images import resize_matrix, shrink_factors
-from .motion_field import LINK_DISTANCE, MotionField, nearest_within
+from .motion_field import chain_links, MotionField
 
 OK, TOO_FEW_VECTORS = 'ok', 'too_few_vectors'
 FOE_LIMIT = 10.0  # the FOE is kept within this many focal lengths of the principal point
@@ -717,18 +717,17 @@ def expansion_change(previous_ends: np.ndarray, previous_expansion: np.ndarray,
 
     ``previous_ends`` (M, 2): the previous pair's vector ends; ``previous_expansion`` (M,) their
     expansion per frame (nan where not measured); ``motion.point_expansion`` per frame, too.
-    A vector links to the previous one that ended within ``LINK_DISTANCE`` px of its start.
+    A vector links to the previous one that ended within ``LINK_DISTANCE`` px of its start
+    (``chain_links``).
     """
     known = ~np.isnan(previous_expansion)
     current = motion.point_expansion
     if not known.any() or not np.any(~np.isnan(current)):
         return 0.0, math.inf, 0
-    ends = np.asarray(previous_ends[known], np.float64)
     measured = ~np.isnan(current)  # finite vectors only
-    index, distance = nearest_within(np.asarray(field.prev_points[measured], np.float64), ends)
-    linked = distance <= LINK_DISTANCE
-    before = previous_expansion[known][index[linked]]
-    now = current[measured][linked]
+    links = chain_links(field.prev_points[measured], previous_ends[known])
+    before = previous_expansion[known][links[:, 1]]
+    now = current[measured][links[:, 0]]
     same_sign = np.sign(before) == np.sign(now)
     ratios = np.log(now[same_sign] / before[same_sign])
     if len(ratios) < 5:

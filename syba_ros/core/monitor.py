@@ -432,13 +432,14 @@ class SurroundMonitor:
             prev_gray = prev_gray.copy()
         if np.may_share_memory(gray, image):
             gray = gray.copy()
-        self._last_gray = (stamp_ns, raw_shape, field.image_size, gray)
         self._gray8.observe(prev_gray)
         self._gray8.observe(gray)
+        shrunk = gray  # the next pair converts it again, on the stream's scale then
         prev_gray, gray = self._gray8.convert(prev_gray), self._gray8.convert(gray)
         if self._frame_shape not in (None, gray.shape):
             self.reset()  # a new resolution: no track, frame or vote carries over
         self._frame_shape = gray.shape
+        self._last_gray = (stamp_ns, raw_shape, field.image_size, shrunk)
         if self._gray8.bits != bits:
             self._forget()  # the frames kept were made on the stream's narrower 16-bit scale
         if previous_stamp_ns is not None and previous_stamp_ns != self._clock.last_stamp_ns:
