@@ -1245,6 +1245,14 @@ def test_absorb_joins_every_fragment_that_touches_the_object():
     joined = absorb(rows, (15, 12, 40, 30))
     assert sorted(map(tuple, joined.tolist())) == [(10, 10, 32, 28, 10), (200, 200, 5, 5, 1)]
     np.testing.assert_array_equal(absorb(rows, (100, 100, 110, 110)), rows)
+    # with the changed pixels, a box that touches no row is a row of its own
+    mask = np.zeros((240, 320), np.uint8)
+    mask[102:104, 100:103] = 255
+    alone = absorb(rows, (100, 100, 110, 110), mask)
+    assert sorted(map(tuple, alone.tolist())) == sorted(
+        list(map(tuple, rows.tolist())) + [(100, 100, 10, 10, 6)])
+    assert sorted(map(tuple, absorb(rows, (15, 12, 40, 30), mask).tolist())) == [
+        (10, 10, 32, 28, 10), (200, 200, 5, 5, 1)]  # touching, it joins them as before
 
 
 def test_a_box_at_the_horizon_grows_up_over_its_vehicles_vectors_and_no_further():

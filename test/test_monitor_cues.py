@@ -17,8 +17,8 @@ from syba_ros.core.detection_config import DetectionConfig
 from syba_ros.core.field_estimator import FieldConfig, MotionFieldEstimator
 from syba_ros.core.monitor import MonitorConfig, SurroundMonitor
 from syba_ros.core.motion_cues import (lane_vectors, least_time_to_contact, model_departures,
-                                       moving_evidence, radial_terms, RadialChains,
-                                       standing_in_lane)
+                                       moving_evidence, path_centre, path_yaw_px, radial_terms,
+                                       RadialChains, standing_in_lane)
 from syba_ros.core.motion_field import MotionField
 from syba_ros.core.tracking import iou_matrix
 from syba_ros.sim.rear_end import CASES, rear_end
@@ -479,6 +479,7 @@ def lane_field(car_rate=None, noise=0.1, seed=5):
 def camera_stand_in(radial, noise):
     """Return a camera model of a straight drive: its vectors' radial motion, no rotation."""
     return SimpleNamespace(radial_px=radial, usable=np.ones(len(radial), bool), noise_px=noise,
+                           yaw_px=0.0, z_yaw=0.0,
                            misplaced_share=0.0, focal_flow_px=lambda points: np.zeros(len(points)))
 
 
@@ -571,10 +572,16 @@ def test_the_vectors_in_a_box_bound_its_time_to_contact(car_rate):
 LANE_SLOPE = 0.5 * 0.7 * 640 / 180  # the lane of lane_field: 0.7 of the width at the bottom
 
 
-def pooled_lane(pairs, config, pair_s=0.04):
-    """Return standing_in_lane over (field, camera, focus, rate) pairs, the latest last."""
-    return standing_in_lane([lane_vectors(field, camera, focus, rate, 320.0, pair_s, config)
-                             for field, camera, focus, rate in pairs], LANE_SLOPE, config)
+def pooled_lane(pairs, config, pair_s=0.04, extent=False):
+    """
+    Return standing_in_lane's vectors over (field, camera, focus, rate) pairs, the latest last.
+
+    With ``extent``: (those vectors, the extent of the evidence).
+    """
+    members, box = standing_in_lane([lane_vectors(field, camera, focus, rate, 320.0, pair_s,
+                                                  config)
+                                     for field, camera, focus, rate in pairs], LANE_SLOPE, config)
+    return (members, box) if extent else members
 
 
 @pytest.mark.parametrize('car_rate, found', [(7.6e-4 * 30, True), (None, False), (0.0, False)])
@@ -588,11 +595,57 @@ def test_what_stands_in_the_lane_and_closes_in_is_found_pooled(car_rate, found):
     or a car at the ego speed (closing at 0), gives nothing.
     """
     field, camera, is_car, (focus, rate) = lane_field(car_rate)
-    members = pooled_lane([(field, camera, focus, rate)], DetectionConfig(lane_ttc_s=60.0))
+    members, extent = pooled_lane([(field, camera, focus, rate)],
+                                  DetectionConfig(lane_ttc_s=60.0), extent=True)
     if not found:
-        assert not members.any()
+        assert not members.any() and extent is None
         return
     assert members[is_car].mean() >= 0.5 and is_car[members].mean() >= 0.9
+    # the evidence's extent: within the car's columns (302-338 about 320), below the focus,
+    # down to a foot of the ladder at about the row it stands on (30 below the focus)
+    left, top, right, foot = extent
+    assert -18 - 1e-6 <= left < right <= 18 + 1e-6 and 0 < top < 15 and 25 <= foot <= 36
+
+
+def test_the_path_of_a_turning_car_is_where_its_circle_runs():
+    """
+    Test ``path_centre`` against the circle a car at a constant yaw rate drives.
+
+    At 50 km/h and 25 fps (0.556 m a frame), 1.5 m up, f 500 px, turning 0.01 rad a frame: the
+    circle's radius is 55.6 m; 10-30 m ahead it runs 0.9-8.8 m to the side of the heading. The
+    image of that, on the rows the flat road has at those depths, is within a tenth (the
+    parabola Z^2 / 2R of the circle, 15 % short at 40 m, 180 px off the lane's centre by
+    then); no yaw, or no road rate, is the straight lane.
+    """
+    f, height, speed, yaw = 500.0, 1.5, 50 / 3.6 / 25, 0.01
+    radius = speed / yaw
+    depth = np.array([10.0, 20.0, 30.0])
+    side = radius - np.sqrt(radius ** 2 - depth ** 2)
+    rows = f * height / depth
+    bent = path_centre(rows, 320.0, f * yaw, speed / (f * height)) - 320.0
+    np.testing.assert_allclose(bent, f * side / depth, rtol=0.1)
+    assert (path_centre(rows, 320.0, 0.0, 7.6e-4) == 320.0).all()
+    assert (path_centre(rows, 320.0, 5.0, float('nan')) == 320.0).all()
+
+
+@pytest.mark.parametrize('z_yaw, found', [(100.0, False), (2.0, True)])
+def test_the_lane_bends_with_a_significant_turn_only(z_yaw, found):
+    """
+    Test that the pooled lane follows the path of a turning camera, and not a straight one's noise.
+
+    The stopped car ahead of ``lane_field`` stands where the straight lane is; turning at 2 px a
+    pair (100 standard errors) the path passes 40 px and more beside it, so nothing stands in
+    it. The same yaw at 2 standard errors is a straight drive's noise (``path_yaw_px`` 0): the
+    car is found.
+    """
+    field, camera, is_car, (focus, rate) = lane_field(7.6e-4 * 30)
+    config = DetectionConfig(lane_ttc_s=60.0)
+    camera = SimpleNamespace(**{**vars(camera), 'yaw_px': 2.0, 'z_yaw': z_yaw})
+    yaw = path_yaw_px(camera, config)
+    assert yaw == (0.0 if found else 2.0)
+    members, _ = standing_in_lane([lane_vectors(field, camera, focus, rate, 320.0, 0.04, config,
+                                                yaw)], LANE_SLOPE, config)
+    assert members[is_car].mean() >= 0.5 if found else not members.any()
 
 
 @pytest.mark.parametrize('car_rate', [7.6e-4 * 30, None, 0.0])

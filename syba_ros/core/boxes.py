@@ -86,19 +86,24 @@ def merge_overlapping(rows: np.ndarray, min_overlap: float = 0.5) -> np.ndarray:
     return boxes
 
 
-def absorb(rows: np.ndarray, box) -> np.ndarray:
+def absorb(rows: np.ndarray, box, mask: np.ndarray = None) -> np.ndarray:
     """
     Return rows (x, y, w, h, area) with every row that overlaps box (x0, y0, x1, y1) joined to it.
 
     For one object whose extent is known (what stands in the lane): its fragments are one
-    box, however little each overlaps it. Rows that do not touch it stay as they are.
+    box, however little each overlaps it. Rows that do not touch it stay as they are. With
+    ``mask`` (255 = changed), a box that touches no row is a row of its own, its area the
+    changed pixels inside.
     """
     rows = np.asarray(rows, np.int64).reshape(-1, 5)
     x0, y0, x1, y1 = box
     touching = ((rows[:, 0] < x1) & (rows[:, 0] + rows[:, 2] > x0)
                 & (rows[:, 1] < y1) & (rows[:, 1] + rows[:, 3] > y0))
     if not touching.any():
-        return rows
+        if mask is None:
+            return rows
+        changed = int(np.count_nonzero(mask[max(y0, 0):max(y1, 0), max(x0, 0):max(x1, 0)]))
+        return np.vstack([rows, [x0, y0, x1 - x0, y1 - y0, changed]])
     parts = rows[touching]
     left, top = min(x0, parts[:, 0].min()), min(y0, parts[:, 1].min())
     right = max(x1, (parts[:, 0] + parts[:, 2]).max())

@@ -16,8 +16,8 @@ from .boxes import (absorb, Box, components, count_inside, grow_upwards, merge_o
                     needs_strong_evidence, points_box, support_needed)
 from .detection_config import DetectionConfig
 from .difference import difference_mask
-from .motion_cues import (expansion_support, moving_evidence, receding_boxes, receding_mask,
-                          standing_in_lane, static_parallax)
+from .motion_cues import (expansion_support, lane_box, moving_evidence, receding_boxes,
+                          receding_mask, standing_in_lane, static_parallax)
 from .motion_field import MotionField
 
 
@@ -86,11 +86,17 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
     if still is None:
         still = camera_is_still(field, alignment, config.still_motion)
     standing = np.zeros(len(field), bool)  # what stands in the ego lane (pooled)
+    stands = None  # its box (x0, y0, x1, y1)
     if model:
         across, towards, slower, upright = moving_evidence(field, camera, focus, road,
                                                            in_path, config, radial_history)
         if lane is not None and config.lane_ttc_s > 0:
-            standing = standing_in_lane(*lane, config)
+            recent, slope, centre = lane
+            standing, extent = standing_in_lane(recent, slope, config)
+            if config.lane_corners and extent is not None:  # the evidence's own extent
+                stands = lane_box(extent, centre, focus, field.cur_points[standing])
+            elif standing.any():
+                stands = points_box(field.cur_points[standing])
         outlier_mask = across | towards | slower | upright | standing
         # boxed by their vectors alike: no difference shows a pace-keeper, one ahead near the
         # focus of expansion changes too little between two frames, and above the horizon no
@@ -132,8 +138,9 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
         # vectors; where it overlaps a candidate they are one object.
         rows = merge_overlapping(np.vstack([rows[keep], receding_boxes(
             field.cur_points[receding], config, mask)]))
-        if standing.any():  # what stands in the lane is one object, in fragments
-            rows = absorb(rows, points_box(field.cur_points[standing]))
+        if stands is not None:  # what stands in the lane is one object, in fragments
+            # tracked across the pool, its evidence is a box of its own
+            rows = absorb(rows, stands, mask if config.lane_corners else None)
         keep = np.ones(len(rows), bool)
         if model:
             # thin, elongated or sky-high boxes need much stronger evidence, judged on what

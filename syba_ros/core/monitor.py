@@ -22,8 +22,10 @@ from .ego_motion import EgoMotionClassifier, EgoMotionConfig
 from .events import (distance_on_road, EventClassifier, EventConfig, lateral_offset,
                      time_to_contact, vectors_allow_contact)
 from .images import Gray8, resize_matrix, shrink, shrink_factors, to_gray
-from .motion_cues import (decisive_matches, lane_vectors, least_time_to_contact, radial_terms,
-                          RadialChains, reads_contact, ResidualChains, road_rate, translates)
+from .lane_tracks import tracked_lane_vectors
+from .motion_cues import (decisive_matches, lane_vectors, least_time_to_contact, path_yaw_px,
+                          radial_terms, RadialChains, reads_contact, ResidualChains, road_rate,
+                          translates)
 from .motion_field import MotionField
 from .timing import FrameClock, RecentMedian
 from .tracking import Tracker, TrackerConfig
@@ -32,6 +34,9 @@ from .tracking import Tracker, TrackerConfig
 ROAD_MEMORY_S = 1.2  # s a road rate is used for after the field last measured it (30 pairs at
 # 25 fps)
 HORIZON_S = 0.5  # the range gate's horizon: the median focus row over this long, s
+# the ego path's yaw: the median over this long of each pair's significant yaw, s (a car's
+# yaw rate changes over seconds, a loose mount's jitter within a fraction of one)
+PATH_S = 0.5
 MAX_SPAN_PAIRS = 10  # most pairs a moving camera's span (moving_span_s) reaches back
 
 
@@ -182,11 +187,13 @@ class SurroundMonitor:
         self._last_gray = None
         self._gray8 = Gray8()
         span = max(self.config.difference_span, MAX_SPAN_PAIRS)
-        self._past = deque(maxlen=span)  # (previous gray, its homography onto the next frame)
+        # (previous gray, its homography onto the next frame, the pair's camera model, frames)
+        self._past = deque(maxlen=span)
         self._chains = ResidualChains(MAX_SPAN_PAIRS)
         self._radial_chains = RadialChains(MAX_SPAN_PAIRS)
         self._lane_pool = deque()  # (stamp ns, motion_cues.LaneVectors) of the recent pairs
         self._horizon = RecentMedian(HORIZON_S)  # the focus rows of the recent camera models
+        self._path_yaw = RecentMedian(PATH_S)  # px a frame (path_yaw_px)
         self._road, self._road_age_s = float('nan'), 0.0  # motion_cues.road_rate, per frame
         self._held_s = math.inf  # s the camera has been still with a moving class (_align)
         self._background = (BackgroundModel(self.config.background_frames,
@@ -214,7 +221,7 @@ class SurroundMonitor:
         """
         margin = self.alignment_config.valid_margin
         chained, homography = [], np.eye(3)
-        for frame, step in reversed(self._past):
+        for frame, step, _, _ in reversed(self._past):
             homography = homography @ step
             chained.append((frame, homography / homography[2, 2]))
         if still:
@@ -247,7 +254,7 @@ class SurroundMonitor:
     def _detect(self, prev_gray, gray, field: MotionField, alignment: Alignment, camera,
                 still: bool, focus, baseline: int, pair_s: float, stamp_ns: int) -> Detections:
         """Detect this pair's candidates; ``pair_s`` is its span, s (nan while unknown)."""
-        self._past.append((prev_gray, alignment.homography))
+        self._past.append((prev_gray, alignment.homography, camera, baseline))
         first_row = 0
         if uses_camera_model(camera, focus, still):  # the difference is taken below the horizon
             first_row = (horizon_row(focus, gray.shape[0]) - self.detection_config.blur_size // 2
@@ -275,11 +282,15 @@ class SurroundMonitor:
             # the lane at the bottom row (ego_lane_width) narrows to nothing at the focus
             slope = (0.5 * self.event_config.ego_lane_width * gray.shape[1]
                      / max(gray.shape[0] - focus[1], 1.0))
+            yaw = self._path_yaw.update(
+                stamp_ns, path_yaw_px(camera, self.detection_config) / baseline)
             recent = self._pool_lane(lane_vectors(
                 field, camera, focus, road, self.event_config.vanishing_x * gray.shape[1],
-                pair_s, self.detection_config)
+                pair_s, self.detection_config, yaw * baseline)
                 if self.config.lane_ttc_s > 0 else None, stamp_ns)
-            lane = (recent, slope) if recent else None
+            if recent and len(recent) > 1:
+                recent = self._track_lane(recent, gray, focus, slope, yaw)
+            lane = (recent, slope, self.event_config.vanishing_x * gray.shape[1]) if recent else None
             # a camera that only turns has no focus to chain radial motion on
             radial_pairs = self._span_pairs(self.config.radial_span_s, pair_s)
             earlier = None
@@ -366,6 +377,21 @@ class SurroundMonitor:
                 road = None
             return estimate_alignment(field, self.alignment_config, road), False
         return still_alignment(field, limit), True
+
+    def _track_lane(self, recent: list, gray, focus, slope: float, yaw_px: float) -> list:
+        """
+        Return the lane pool with its corners tracked across the pool's span, before its last.
+
+        The span is the pool's pairs: the frame the first of them starts on to this one;
+        ``yaw_px``: the path's yaw a frame.
+        """
+        span = list(self._past)[-min(len(recent), len(self._past)):]
+        frames = sum(pair_frames for _, _, _, pair_frames in span)
+        tracked = tracked_lane_vectors(
+            span[0][0], gray, [camera for _, _, camera, _ in span], focus, self._road,
+            self.event_config.vanishing_x * gray.shape[1], slope,
+            frames * self._clock.period_s, frames, self.detection_config, yaw_px)
+        return recent if tracked is None else recent[:-1] + [tracked, recent[-1]]
 
     def _focus(self, shape, camera):
         """

@@ -653,7 +653,7 @@ class LaneVectors:
     size: int  # vectors in the pair's field
     index: np.ndarray  # (M,) their indices in it
     rows_below: np.ndarray  # (M,) px below the focus
-    offset: np.ndarray  # (M,) px right of the lane's centre
+    offset: np.ndarray  # (M,) px right of the lane's centre (on the ego car's path)
     radius: np.ndarray  # (M,) px from the focus
     radial: np.ndarray  # (M,) motion away from the focus, px/s
     road: np.ndarray  # (M,) the road's radial motion at their rows, px/s
@@ -662,13 +662,39 @@ class LaneVectors:
     ladder: tuple  # (first, last) foot rows below the focus the windows reach down to, px
 
 
+def path_centre(rows_below: np.ndarray, centre: float, yaw_px: float, rate: float) -> np.ndarray:
+    """
+    Return the column of the ego car's path, px, at rows below the focus of expansion.
+
+    A car turning at a constant yaw rate w drives a circle of radius V / w; at depth Z its path
+    lies Z^2 w / (2 V) to the side of its heading, seen f Z w / (2 V) px from the focus's
+    column. On a flat road Z = f h / b at b rows below the focus, and V / (f h) is the road's
+    ``rate``, so the path is ``yaw_px`` / (2 ``rate`` b) px off ``centre`` (``yaw_px``: f w, px;
+    both per frame, or both per pair): beside the straight view's lane near the focus, a turn
+    heads for what its path passes by.
+    """
+    if not (np.isfinite(rate) and rate > 0 and np.isfinite(yaw_px)):
+        return np.full(np.shape(rows_below), float(centre))
+    return centre + yaw_px / (2.0 * rate * np.maximum(rows_below, 1.0))
+
+
+def path_yaw_px(camera, config: DetectionConfig) -> float:
+    """
+    Return a pair's evidence of the car's yaw, px: the camera's, where it is ``moving_sigmas``
+    standard errors from none (a straight drive's noise would swing the path's far end).
+    """
+    return camera.yaw_px if abs(camera.z_yaw) >= config.moving_sigmas else 0.0
+
+
 def lane_vectors(field: MotionField, camera, focus, rate: float, centre: float, pair_s: float,
-                 config: DetectionConfig) -> Optional[LaneVectors]:
+                 config: DetectionConfig, yaw_px: float = 0.0) -> Optional[LaneVectors]:
     """
     Return a pair's ``LaneVectors`` (None without a road rate or a known pair span).
 
-    ``rate``: the pair's ``road_rate``; ``centre``: the lane's centre column, px; ``pair_s``: the
-    time the pair spans.
+    ``rate``: the pair's ``road_rate``; ``centre``: the lane's centre column ahead of a straight
+    drive, px; ``pair_s``: the time the pair spans; ``yaw_px``: the car's yaw over the pair (as
+    ``rate``, per pair), which bends the lane along its path (``path_centre``): the offsets are
+    from that.
     """
     if not np.isfinite(rate) or rate <= 0 or not pair_s > 0:
         return None
@@ -679,16 +705,20 @@ def lane_vectors(field: MotionField, camera, focus, rate: float, centre: float, 
                            & decisive_matches(field, config))
     per_s = 1.0 / pair_s
     height = field.image_size[1]
+    path = path_centre(rows_below[index], centre, yaw_px, rate)
     return LaneVectors(len(field), index, rows_below[index],
-                       field.prev_points[index, 0] - centre, radius[index],
+                       field.prev_points[index, 0] - path, radius[index],
                        radial[index] * per_s, road[index] * per_s,
                        noise[index] * per_s, rate * per_s,
                        (max(0.02 * height, 2.0), height - focus[1]))
 
 
-def standing_in_lane(recent, slope: float, config: DetectionConfig) -> np.ndarray:
+def standing_in_lane(recent, slope: float, config: DetectionConfig) -> tuple:
     """
-    Return (N,) bool: the latest pair's vectors of something standing in the ego lane, closing in.
+    Return what stands in the ego lane, closing in: the latest pair's vectors of it, its extent.
+
+    ((N,) bool over the latest pair's vectors; (left, top, right, foot) of the evidence, px right
+    of the lane's centre and below the focus, or None when nothing stands).
 
     ``recent``: the ``LaneVectors`` of the pairs pooled, the latest last; ``slope``: the lane's
     half-width per row below the focus, px. A lead car sits at the focus of expansion, where each
@@ -713,7 +743,7 @@ def standing_in_lane(recent, slope: float, config: DetectionConfig) -> np.ndarra
     on their own, so two pairs' vectors do not share an end.
     """
     latest = recent[-1]
-    members = np.zeros(latest.size, bool)
+    members, extent = np.zeros(latest.size, bool), None
     pooled = {name: np.concatenate([getattr(pair, name) for pair in recent])
               for name in ('rows_below', 'offset', 'radius', 'radial', 'road', 'noise')}
     # A vector is in every window whose foot row is at least its entry row: the windows
@@ -761,6 +791,8 @@ def standing_in_lane(recent, slope: float, config: DetectionConfig) -> np.ndarra
         if (not beside and ratio >= sigmas ** 2 and ratio > best
                 and (s - least_closing) * np.sqrt(weight) >= sigmas):
             best = ratio
+            extent = (float(offset[:count][evidence].min()), float(rows[:count][evidence].min()),
+                      float(offset[:count][evidence].max()), foot / FOOT_STEP)
             # the latest pair's vectors where the evidence is: from its top row down to the
             # foot, between its outermost columns (the car, not the road beside it)
             side = offset[:count][evidence]
@@ -769,4 +801,17 @@ def standing_in_lane(recent, slope: float, config: DetectionConfig) -> np.ndarra
             window_latest = latest_at[:count][inside]
             members[:] = False
             members[latest.index[window_latest[window_latest >= 0]]] = True
-    return members
+    return members, extent
+
+
+def lane_box(extent, centre: float, focus, points: np.ndarray):
+    """
+    Return the box (x0, y0, x1, y1) of what stands in the lane, px.
+
+    ``extent``: ``standing_in_lane``'s (left, top, right, foot) about the lane's centre column
+    ``centre`` and the focus; ``points``: (M, 2) the latest pair's vectors of it (their ends),
+    which it holds too.
+    """
+    left, top, right, foot = extent
+    corners = np.array([[centre + left, focus[1] + top], [centre + right, focus[1] + foot]])
+    return points_box(np.vstack([corners, np.asarray(points, np.float64).reshape(-1, 2)]))
