@@ -5,10 +5,11 @@ import cv2
 import numpy as np
 import pytest
 
-from syba_ros.core.detection_config import DetectionConfig
-from syba_ros.core.lane_tracks import tracked_lane_vectors
-from syba_ros.core.monitor import MonitorConfig
 from syba_ros.bench.monitor import rear_end_replay
+from syba_ros.core.detection_config import DetectionConfig
+from syba_ros.core.lane_tracks import lane_region, span_lane_vectors, tracked_lane_vectors
+from syba_ros.core.monitor import MonitorConfig
+from syba_ros.core.motion_cues import lane_box, lane_feet, lane_ladder
 
 FOCUS = (320.0, 180.0)
 SLOPE = 0.5 * 0.7 * 640 / 180  # the lane's half-width per row below the focus, 640x360
@@ -38,22 +39,88 @@ def camera(shift=(0.0, 0.0), noise=0.1):
 
 def tracks(matrix, rate, cameras=None, config=DetectionConfig(lane_corners=200)):
     earlier = texture()
-    current = cv2.warpPerspective(earlier, np.asarray(matrix, np.float64), (640, 360), flags=cv2.INTER_CUBIC,
-                                  borderMode=cv2.BORDER_REFLECT)
-    return tracked_lane_vectors(earlier, current, cameras or [camera()] * FRAMES, FOCUS, rate,
-                                FOCUS[0], SLOPE, SPAN_S, FRAMES, config)
+    current = cv2.warpPerspective(earlier, np.asarray(matrix, np.float64), (640, 360),
+                                  flags=cv2.INTER_CUBIC, borderMode=cv2.BORDER_REFLECT)
+    tracked = tracked_lane_vectors(earlier, current, cameras or [camera()] * FRAMES, FOCUS, rate,
+                                   FOCUS[0], SLOPE, SPAN_S, FRAMES, config)
+    return None if tracked is None else tracked.vectors
+
+
+def test_a_span_is_read_exactly_as_the_road_and_an_upright_surface_move_across_it():
+    """
+    Test ``span_lane_vectors`` on exact points: the road, an upright surface, a turn.
+
+    Five frames at rate c = 7.6e-4: a road point b0 rows below the focus reaches
+    b1 = b0 / (1 - 5 c b0), every coordinate about the focus scaled alike; its reported motion
+    is the road's to the last digit (a first-order model would be off by up to a half at the
+    bottom). An upright surface approached from 1.1 times the distance scales by 1.1: each point
+    reads s r1, s = (1 - 1 / 1.1) / 5 a frame, and bounds the time to contact at 2 s. The pairs'
+    rotation, added to every end, is taken out; rows and columns are the current point's.
+    """
+    rate = 7.6e-4
+    rng = np.random.default_rng(1)
+    start = np.column_stack([rng.uniform(200, 440, 50), rng.uniform(185, 280, 50)])
+    about = start - FOCUS
+    grown = 1.0 / (1.0 - FRAMES * rate * about[:, 1])
+    road_end = FOCUS + about * grown[:, None]
+    shift = (0.8, -0.3)
+    turned_end = road_end + np.multiply(shift, FRAMES)  # where the points are seen
+    road = span_lane_vectors(start, turned_end, [camera(shift)] * FRAMES, np.array(FOCUS), rate,
+                             FOCUS[0], SPAN_S, FRAMES, 0.1, 360).vectors
+    np.testing.assert_allclose(road.radial, road.road, rtol=1e-9)
+    assert (grown > 1.3).any()  # the near road: first order would be far off there
+    np.testing.assert_allclose(road.rows_below, turned_end[:, 1] - FOCUS[1])
+    np.testing.assert_allclose(road.offset, turned_end[:, 0] - FOCUS[0])
+    np.testing.assert_allclose(road.noise, 0.1 / SPAN_S)
+    upright_end = FOCUS + 1.1 * about
+    upright_tracks = span_lane_vectors(start, upright_end, [camera()] * FRAMES, np.array(FOCUS),
+                                       rate, FOCUS[0], SPAN_S, FRAMES, 0.1, 360)
+    upright = upright_tracks.vectors
+    s = (1 - 1 / 1.1) / FRAMES
+    np.testing.assert_allclose(upright.radial / upright.radius * SPAN_S / FRAMES, s, rtol=1e-9)
+    assert upright.road_rate == pytest.approx(rate * FRAMES / SPAN_S)
+    # 1.1 times nearer over 0.2 s at a constant speed: contact 2 s after the span's end, which
+    # the tracks in a box bound exactly; a box holding too few of them cannot say
+    config = DetectionConfig()
+    assert upright_tracks.least_time_to_contact((0, 0, 640, 360), config) == pytest.approx(2.0)
+    assert np.isnan(upright_tracks.least_time_to_contact((0, 0, 5, 5), config))
+
+
+def test_the_lane_region_covers_every_window_read():
+    """
+    Test that corners are sought wherever a window of the lane pool is read.
+
+    Each foot F of the ladder: the window from the focus down to F, half the lane's half-width
+    either side of its centre, lies inside the region, which holds nothing above the focus. A
+    turn whose path leaves the straight lane at every foot leaves nothing to read.
+    """
+    top, bottom, left, right = lane_region((360, 640), FOCUS, FOCUS[0], SLOPE, 0.0)
+    feet = lane_feet(lane_ladder(360, FOCUS))
+    assert top == int(FOCUS[1]) + 1 and bottom == int(FOCUS[1] + feet[-1]) + 1
+    for foot in lane_feet(lane_ladder(360, FOCUS)):
+        half = 0.5 * SLOPE * foot
+        assert left <= np.ceil(FOCUS[0] - half) and np.floor(FOCUS[0] + half) < right
+        assert FOCUS[1] + foot < bottom
+    assert lane_region((360, 640), FOCUS, FOCUS[0], SLOPE, 1e6) is None
+
+
+def test_a_lane_box_holds_the_evidence_and_its_vectors_within_the_frame():
+    """Test ``lane_box``: the extent about the lane's centre and focus, the vectors, clipped."""
+    box = lane_box((-10.0, 2.0, 12.0, 30.0), 320.0, FOCUS, np.array([[305.0, 200.0]]), (360, 640))
+    assert box == (305, 182, 333, 211)
+    assert lane_box((-400.0, 2.0, 12.0, 300.0), 320.0, FOCUS, np.zeros((0, 2)),
+                    (360, 640)) == (0, 182, 333, 360)
 
 
 def test_tracks_read_the_road_and_an_upright_surface_at_their_per_frame_rates():
     """
-    Test the rates a span's tracks report, against exact warps of one frame.
+    Test tracking on exact warps of one textured frame: the road and an upright surface.
 
-    The road: a flat road 1.5 m below a camera at 50 km/h (rate 7.6e-4 a frame and px below
-    the focus) takes a row b below the focus to b / (1 - 5 rate b) over five frames; each
-    track's motion is then exactly the road's at its earlier row, which 30 rows below the
-    focus and further is an eighth and more above five times one pair's. An upright surface approached from 1.1 times the
-    distance: every point 1.1 times as far from the focus, the surface's s = (1 - 1 / 1.1) / 5
-    a frame; a track reads s r.
+    The flat road of 50 km/h (rate 7.6e-4) warped over five frames, and the frame scaled by 1.1
+    about the focus (an upright surface approached from 1.1 times the distance): Lucas-Kanade
+    across the span finds corners down to 30 rows below the focus and more, and the tracks
+    read the road's motion and the surface's s = (1 - 1 / 1.1) / 5 a frame, each to within a
+    twentieth in the median.
     """
     rate = 7.6e-4
     road = tracks(about_focus([[1, 0, 0], [0, 1, 0], [0, -FRAMES * rate, 1]]), rate)
@@ -62,8 +129,6 @@ def test_tracks_read_the_road_and_an_upright_surface_at_their_per_frame_rates():
     assert near.sum() >= 10
     error = road.radial - road.road
     assert np.median(np.abs(error)) <= 0.05 * np.median(road.road[near])
-    first_order = rate * road.rows_below * (road.radius - road.radial * SPAN_S) * FRAMES / SPAN_S
-    assert np.median(road.road[near] / first_order[near]) >= 1.1  # the span's own, not 5 pairs'
     upright = tracks(about_focus(np.diag([1.1, 1.1, 1.0])), rate)
     s = (1 - 1 / 1.1) / FRAMES
     rates = upright.radial / upright.radius * SPAN_S / FRAMES
@@ -107,11 +172,10 @@ def test_tracking_the_lane_warns_of_a_stopped_car_earlier_and_never_of_one_keepi
     """
     Test the rear-end replays at 100 km/h with the lane tracked across the pool.
 
-    The stopped lead is 16 px wide 2 s before contact: pooled pairs find it about a second
-    before contact; tracked across the pool, its corners find it a third of a second or more
-    earlier. The lead at the ego speed never warns.
+    The stopped lead is 16 px wide 2 s before contact: the pooled pairs alone (``lane_corners``
+    0) find it about a second before contact; tracked across the pool, its corners find it a
+    third of a second or more earlier. The lead at the ego speed never warns.
     """
-    tracked = MonitorConfig(lane_corners=100)
-    first = rear_end_replay('stationary', 100.0, tracked)[0]
-    assert first >= rear_end_replay('stationary', 100.0)[0] + 0.3
-    assert rear_end_replay('same_speed', 100.0, tracked)[2] == 0
+    first = rear_end_replay('stationary', 100.0)[0]
+    assert first >= rear_end_replay('stationary', 100.0, MonitorConfig(lane_corners=0))[0] + 0.3
+    assert rear_end_replay('same_speed', 100.0)[2] == 0

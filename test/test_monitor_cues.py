@@ -17,8 +17,8 @@ from syba_ros.core.detection_config import DetectionConfig
 from syba_ros.core.field_estimator import FieldConfig, MotionFieldEstimator
 from syba_ros.core.monitor import MonitorConfig, SurroundMonitor
 from syba_ros.core.motion_cues import (lane_vectors, least_time_to_contact, model_departures,
-                                       moving_evidence, path_centre, path_yaw_px, radial_terms,
-                                       RadialChains, standing_in_lane)
+                                       moving_evidence, path_bend, path_yaw_px, radial_terms,
+                                       RadialChains, standing_in_lane, straight_from)
 from syba_ros.core.motion_field import MotionField
 from syba_ros.core.tracking import iou_matrix
 from syba_ros.sim.rear_end import CASES, rear_end
@@ -602,50 +602,55 @@ def test_what_stands_in_the_lane_and_closes_in_is_found_pooled(car_rate, found):
         return
     assert members[is_car].mean() >= 0.5 and is_car[members].mean() >= 0.9
     # the evidence's extent: within the car's columns (302-338 about 320), below the focus,
-    # down to a foot of the ladder at about the row it stands on (30 below the focus)
+    # down to the lowest row of its evidence, above the row it stands on (30 below the focus)
     left, top, right, foot = extent
-    assert -18 - 1e-6 <= left < right <= 18 + 1e-6 and 0 < top < 15 and 25 <= foot <= 36
+    assert -18 - 1e-6 <= left < right <= 18 + 1e-6 and 0 < top < 15 and top < foot <= 30
 
 
 def test_the_path_of_a_turning_car_is_where_its_circle_runs():
     """
-    Test ``path_centre`` against the circle a car at a constant yaw rate drives.
+    Test ``path_bend`` against the circle a car at a constant yaw rate drives.
 
     At 50 km/h and 25 fps (0.556 m a frame), 1.5 m up, f 500 px, turning 0.01 rad a frame: the
     circle's radius is 55.6 m; 10-30 m ahead it runs 0.9-8.8 m to the side of the heading. The
-    image of that, on the rows the flat road has at those depths, is within a tenth (the
-    parabola Z^2 / 2R of the circle, 15 % short at 40 m, 180 px off the lane's centre by
-    then); no yaw, or no road rate, is the straight lane.
+    image of that at those depths, bend / b px at the rows b the flat road has there, is within
+    a tenth (the parabola Z^2 / 2R of the circle, 15 % short at 40 m, 180 px off the lane's
+    centre by then); no yaw, or no road rate, is the straight lane.
     """
     f, height, speed, yaw = 500.0, 1.5, 50 / 3.6 / 25, 0.01
     radius = speed / yaw
     depth = np.array([10.0, 20.0, 30.0])
     side = radius - np.sqrt(radius ** 2 - depth ** 2)
     rows = f * height / depth
-    bent = path_centre(rows, 320.0, f * yaw, speed / (f * height)) - 320.0
-    np.testing.assert_allclose(bent, f * side / depth, rtol=0.1)
-    assert (path_centre(rows, 320.0, 0.0, 7.6e-4) == 320.0).all()
-    assert (path_centre(rows, 320.0, 5.0, float('nan')) == 320.0).all()
+    np.testing.assert_allclose(path_bend(f * yaw, speed / (f * height)) / rows,
+                               f * side / depth, rtol=0.1)
+    assert path_bend(0.0, 7.6e-4) == 0.0 and path_bend(5.0, float('nan')) == 0.0
 
 
-@pytest.mark.parametrize('z_yaw, found', [(100.0, False), (2.0, True)])
-def test_the_lane_bends_with_a_significant_turn_only(z_yaw, found):
+@pytest.mark.parametrize('yaw, z_yaw, found', [(4.0, 100.0, False), (0.5, 100.0, True),
+                                               (4.0, 2.0, True)])
+def test_the_lane_is_read_where_it_holds_a_turning_cars_path(yaw, z_yaw, found):
     """
-    Test that the pooled lane follows the path of a turning camera, and not a straight one's noise.
+    Test that a turn leaves the lane unread where its path has left it, and only a real turn.
 
-    The stopped car ahead of ``lane_field`` stands where the straight lane is; turning at 2 px a
-    pair (100 standard errors) the path passes 40 px and more beside it, so nothing stands in
-    it. The same yaw at 2 standard errors is a straight drive's noise (``path_yaw_px`` 0): the
-    car is found.
+    At the road rate of ``lane_field`` the stopped car stands 30 rows below the focus. Turning
+    at 4 px a pair (100 standard errors) the path is 88 px right of the straight lane at that
+    depth, and the straight lane holds it only from 65 rows down: nothing there stands. At
+    0.5 px a pair it is 11 px off (held from 23 rows down): the car is found. 4 px at 2 standard
+    errors is a straight drive's noise (``path_yaw_px`` 0): found.
     """
     field, camera, is_car, (focus, rate) = lane_field(7.6e-4 * 30)
     config = DetectionConfig(lane_ttc_s=60.0)
-    camera = SimpleNamespace(**{**vars(camera), 'yaw_px': 2.0, 'z_yaw': z_yaw})
-    yaw = path_yaw_px(camera, config)
-    assert yaw == (0.0 if found else 2.0)
-    members, _ = standing_in_lane([lane_vectors(field, camera, focus, rate, 320.0, 0.04, config,
-                                                yaw)], LANE_SLOPE, config)
-    assert members[is_car].mean() >= 0.5 if found else not members.any()
+    camera = SimpleNamespace(**{**vars(camera), 'yaw_px': yaw, 'z_yaw': z_yaw})
+    bend = path_bend(path_yaw_px(camera, config), rate)
+    assert straight_from(bend, LANE_SLOPE) == pytest.approx(
+        {4.0: 65.0, 0.5: 23.0}[yaw] if z_yaw > 4 else 0.0, abs=0.5)
+    members, extent = standing_in_lane([lane_vectors(field, camera, focus, rate, 320.0, 0.04,
+                                                     config)], LANE_SLOPE, config, bend)
+    if not found:
+        assert not members.any() and extent is None
+        return
+    assert members[is_car].mean() >= 0.5 and is_car[members].mean() >= 0.9
 
 
 @pytest.mark.parametrize('car_rate', [7.6e-4 * 30, None, 0.0])
@@ -761,10 +766,13 @@ def test_slowing_warn_after_s_holds_a_forward_collision_warning_that_long_and_no
     is shorter; a car passing keeps ``warn_after_s``, and a longer slowing wait than
     ``warn_after_s`` delays nothing. Where no vectors can confirm the closing in (a still
     camera has no camera model to judge them by) a car slowing ahead waits ``warn_after_s``.
+    The lane's corners are not tracked here (``lane_corners`` 0): tracked, the lead is found
+    from 3 s before contact, 20 px wide, with gaps of a few frames that end its first tracks,
+    so a longer wait restarts on a later track (0.76 s later for 0.3 s more wait).
     """
     period_s, first = 1 / 25.0, {}
     for wait_s in (0.2, 0.5, 0.8):
-        config = MonitorConfig(slowing_warn_after_s=wait_s, warn_after_s=0.5)
+        config = MonitorConfig(slowing_warn_after_s=wait_s, warn_after_s=0.5, lane_corners=0)
         ages = [w.age for _, result, _ in run_pairs(rear_end('stationary', 50.0).scene(), config)
                 for w in result.warnings if w.event == 'slowing_ahead']
         assert ages and min(ages) * period_s >= min(wait_s, 0.5) - 1e-9

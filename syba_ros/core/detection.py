@@ -69,10 +69,11 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
     plane models the scene. ``in_path``: (N,) bool, the vectors in the ego car's path, where
     anything standing on the road is evidence (``upright_in_path``); ``lane``: (the
     ``LaneVectors`` of the pairs pooled, this one's last; the ego lane's half-width per row
-    below the focus), where the vectors of a window are pooled to find what stands in it
-    (``standing_in_lane``). ``radial_history``: (N, 7) the ``motion_cues.RadialChains`` sums
-    of the earlier pairs of each vector's chain, which the radial cues add to this pair's
-    (None: this pair alone).
+    below the focus; the straight lane's centre column; the ego path's ``path_bend``), where
+    the vectors of a window are pooled to find what stands in it (``standing_in_lane``), boxed
+    by their evidence's extent when the lane's corners are tracked (``lane_corners``).
+    ``radial_history``: (N, 7) the ``motion_cues.RadialChains`` sums of the earlier pairs of
+    each vector's chain, which the radial cues add to this pair's (None: this pair alone).
     """
     config = (config or DetectionConfig()).validate()
     model = uses_camera_model(camera, focus, still)
@@ -91,10 +92,11 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
         across, towards, slower, upright = moving_evidence(field, camera, focus, road,
                                                            in_path, config, radial_history)
         if lane is not None and config.lane_ttc_s > 0:
-            recent, slope, centre = lane
-            standing, extent = standing_in_lane(recent, slope, config)
+            recent, slope, centre, bend = lane
+            standing, extent = standing_in_lane(recent, slope, config, bend)
             if config.lane_corners and extent is not None:  # the evidence's own extent
-                stands = lane_box(extent, centre, focus, field.cur_points[standing])
+                stands = lane_box(extent, centre, focus, field.cur_points[standing],
+                                  mask.shape)
             elif standing.any():
                 stands = points_box(field.cur_points[standing])
         outlier_mask = across | towards | slower | upright | standing

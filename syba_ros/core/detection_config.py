@@ -107,12 +107,12 @@ class DetectionConfig:
     lane_pool_s: float = setting(0.2, 'moving camera: the ego lane is pooled over the pairs '
                                       'of the last this many seconds (0 = the pair alone)',
                                  0.0, 5.0)
-    lane_corners: int = setting(0, 'moving camera: most corners of the ego lane tracked from '
-                                   'the first frame of the lane pool to the current one and '
-                                   'pooled with its pairs, what stands in the lane then boxed '
-                                   'by their evidence (one match over the span moves a far '
-                                   'lead car by all of it: earlier forward-collision '
-                                   'warnings; 0 = off)', 0, 10000)
+    lane_corners: int = setting(100, 'moving camera: most corners of the ego lane tracked '
+                                     'from the first frame of the lane pool to the current '
+                                     'one and pooled with its pairs, what stands in the lane '
+                                     'then boxed by their evidence (one match over the span '
+                                     'moves a far lead car by all of it: earlier '
+                                     'forward-collision warnings; 0 = off)', 0, 10000)
     background_frames: int = setting(500, 'still camera: frames the background model averages '
                                           'over (0 = off: frame differencing only)', 0, 100000)
     background_warmup: int = setting(50, 'still camera: frames the background model learns '

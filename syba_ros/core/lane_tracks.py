@@ -7,91 +7,164 @@ the evidence grows with the square root of the pairs; one match across the whole
 each point by all of it for one match's noise, so it grows with the pairs themselves. See
 docs/monitoring.md, "Tracking the lane across the pool".
 """
+from dataclasses import dataclass
 from typing import Optional
 
 import cv2
 import numpy as np
 
+from .boxes import inside_boxes
 from .detection_config import DetectionConfig
-from .motion_cues import LaneVectors, path_centre
+from .motion_cues import contact_bound, lane_feet, lane_ladder, LaneVectors, straight_from
 
 LK_WINDOW = (7, 7)  # px: a car 15 px wide far ahead holds a few such windows
 LK_LEVELS = 2  # pyramid levels above the frame: the near road moves tens of px over a span
+LK_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 30, 0.01)
 QUALITY = 0.01  # of the strongest corner's response: the weakest corner taken
 MIN_DISTANCE_PX = 3.0
+CROP_MARGIN = 8  # px about the lane's box: beyond the corner response's reach
+LK_REACH = 32  # px about it: further than Lucas-Kanade follows with these windows and levels
+
+
+def lane_region(shape, focus, centre: float, slope: float, bend: float):
+    """
+    Return (top, bottom, left, right) px of the box the lane's windows cover, or None.
+
+    The union of the windows ``standing_in_lane`` reads: each window of foot F reaches from the
+    focus down to F, half the lane's half-width at F either side of ``centre``, so the widest,
+    the last foot's, holds them all; none when the straight lane holds a turning car's path
+    from no foot of the ladder on (``straight_from``).
+    """
+    height, width = shape
+    feet = lane_feet(lane_ladder(height, focus))
+    if not len(feet) or feet[-1] < straight_from(bend, slope):
+        return None
+    reach = 0.5 * slope * feet[-1]
+    top = int(np.floor(focus[1])) + 1
+    bottom = int(min(np.floor(focus[1] + feet[-1]) + 1, height))
+    left = int(max(np.ceil(centre - reach), 0))
+    right = int(min(np.floor(centre + reach) + 1, width))
+    if top >= bottom or left >= right or top < 0:
+        return None
+    return top, bottom, left, right
+
+
+@dataclass(frozen=True)
+class LaneTracks:
+    """The lane's corners tracked across a span: as the pool reads them, and as points."""
+
+    vectors: LaneVectors
+    start: np.ndarray  # (M, 2) px in the span's first frame
+    end: np.ndarray  # (M, 2) px in the current frame
+    moved: np.ndarray  # (M, 2) px, the motion over the span less the rotation
+    focus: tuple  # (x, y) px of the current pair's focus of expansion
+    span_s: float
+
+    def least_time_to_contact(self, box, config: DetectionConfig) -> float:
+        """
+        Return the shortest time to contact the tracks now in ``box`` (x, y, w, h) allow, s.
+
+        ``contact_bound`` over the span: one match over it moves a far car by all of it, where
+        a pair's vectors say little (nan when too few are in the box).
+        """
+        inside = inside_boxes(self.end, [box])[0]
+        return contact_bound(self.start[inside], self.moved[inside], self.focus, self.span_s,
+                             config)
+
+
+def span_lane_vectors(start: np.ndarray, end: np.ndarray, cameras, focus, rate: float,
+                      centre: float, span_s: float, frames: float, noise_px: float,
+                      height: int) -> LaneTracks:
+    """
+    Return the tracks from ``start`` to ``end`` (M, 2) px across a span as ``LaneTracks``.
+
+    ``cameras``: the ``CameraMotion`` of every pair of the span; their rotational flow is taken
+    out, and the flow each misplaces adds in full to the track's noise, with ``noise_px``.
+    ``rate``: the road's expansion per frame and per px below the focus. Each track is reported
+    as a per-frame rate about its current point (the rotation taken out), with the road's motion
+    read at its earlier row: radius r1, radial motion (r1 - r0) / ``frames``, the road's ``rate``
+    b0 r1 a frame. A
+    flat road takes b0 to b1 = b0 / (1 - frames rate b0), so that is exactly its motion, and an
+    upright surface approached at a constant speed moves by s r1, s = V / Z at the earlier frame:
+    the pooling's two models hold across the span without a first-order error (over 0.2 s at
+    100 km/h the road 10 m ahead grows by a half). Rows and columns are the current point's.
+    """
+    midpoints = 0.5 * (start + end)
+    rotation = sum(camera.rotational_flow(midpoints) for camera in cameras)
+    misplaced = sum(camera.misplaced_share * camera.focal_flow_px(midpoints)
+                    for camera in cameras)
+    derotated = end - rotation  # where the translation alone took each point
+    radius = np.hypot(*(derotated - focus).T)
+    outward = (derotated - focus) / np.maximum(radius, 1e-9)[:, None]
+    radial = np.einsum('ij,ij->i', derotated - start, outward)
+    per_s = 1.0 / span_s  # the span's motion as a rate per second
+    vectors = LaneVectors(0, np.zeros(0, int), end[:, 1] - focus[1], end[:, 0] - centre, radius,
+                          radial * per_s,
+                          rate * (start[:, 1] - focus[1]) * radius * frames * per_s,
+                          np.hypot(noise_px, misplaced) * per_s, rate * frames * per_s,
+                          lane_ladder(height, focus), current=True)
+    return LaneTracks(vectors, start, end, derotated - start, tuple(focus), span_s)
 
 
 def tracked_lane_vectors(earlier: np.ndarray, current: np.ndarray, cameras, focus,
                          rate: float, centre: float, slope: float, span_s: float,
                          frames: float, config: DetectionConfig,
-                         yaw_px: float = 0.0) -> Optional[LaneVectors]:
+                         bend: float = 0.0) -> Optional[LaneTracks]:
     """
-    Return the ego lane's corners of ``earlier`` tracked into ``current`` as ``LaneVectors``.
+    Return the ego lane's corners of ``earlier`` tracked into ``current`` (``LaneTracks``).
 
-    ``cameras``: the ``CameraMotion`` of every pair between the two frames; their rotational
-    flow is taken out, and the flow each misplaces adds in full to a track's noise. ``rate``:
-    the road's expansion per frame and per px below the focus (``road_rate``); ``centre`` and
-    ``slope``: the lane's centre column and half-width per row below the focus, px; ``span_s``
-    and ``frames``: the time and the frames between the two frames; ``yaw_px``: the car's yaw a
-    frame, which bends the lane along its path. Corners are taken where a
-    window of the lane pooling can reach (below the focus, within the widest window's
-    half-width of the path ``path_centre`` bends the lane to), tracked by pyramidal
-    Lucas-Kanade and back; a track that does not come back to within ``moving_sigmas`` of the
-    field's noise levels of its start is lost, and the median round trip of the others over
-    sqrt 2 (at least the field's noise) is the noise of each. Each track's motion is reported
-    as a per-frame rate about its current point, read at its earlier row: radius r1, radial
-    motion (r1 - r0) / frames. A flat road then moves by exactly ``rate`` times its earlier row
-    times r1 a frame, and an upright surface approached at a constant speed by s r1, s = V / Z
-    at the earlier frame: the pooling's two models hold across the span without a first-order
-    error (over 0.2 s at 100 km/h the road 10 m ahead grows by a half). None without a corner
-    tracked, a road rate or a span.
+    ``cameras``: the ``CameraMotion`` of every pair between the two frames; ``rate``: the road's
+    expansion per frame and per px below the focus (``road_rate``); ``centre`` and ``slope``:
+    the straight lane's centre column and half-width per row below the focus, px; ``span_s``
+    and ``frames``: the time and the frames between the two frames; ``bend``: the ego path's
+    ``path_bend``. Corners are taken where a window of the lane pooling is read
+    (``lane_region``), tracked by pyramidal Lucas-Kanade and back; a track that does not come
+    back to within ``moving_sigmas`` of the field's noise levels of its start is lost, and the
+    median round trip of the others over sqrt 2 (at least the field's noise, which holds the
+    camera model's error) is the noise of each (``span_lane_vectors``). None without a
+    camera model for every pair, a road rate, a span or a corner tracked.
     """
-    if not (np.isfinite(rate) and rate > 0 and span_s > 0 and frames > 0
-            and config.lane_corners > 0):
+    if not (cameras and all(camera is not None for camera in cameras)
+            and np.isfinite(rate) and rate > 0 and span_s > 0 and frames > 0
+            and np.isfinite(focus).all() and config.lane_corners > 0):
         return None
+    region = lane_region(current.shape[:2], focus, centre, slope, bend)
+    if region is None:
+        return None
+    top, bottom, left, right = region
+    # the corners of the windows' box only (a frame's whole response costs ten times more), the
+    # box grown so that its border does not reach the corners inside
     height, width = current.shape[:2]
-    rows = np.arange(height, dtype=np.float64)[:, None] - focus[1]
-    columns = np.abs(np.arange(width, dtype=np.float64)[None, :]
-                     - path_centre(rows, centre, yaw_px, rate))
-    where = ((rows > 0) & (columns <= 0.5 * slope * (height - focus[1]))).astype(np.uint8) * 255
-    corners = cv2.goodFeaturesToTrack(earlier, config.lane_corners, QUALITY, MIN_DISTANCE_PX,
-                                      mask=where, blockSize=3)
+    cy, cx = max(top - CROP_MARGIN, 0), max(left - CROP_MARGIN, 0)
+    mask = np.zeros((min(bottom + CROP_MARGIN, height) - cy,
+                     min(right + CROP_MARGIN, width) - cx), np.uint8)
+    mask[top - cy:bottom - cy, left - cx:right - cx] = 255
+    corners = cv2.goodFeaturesToTrack(
+        np.ascontiguousarray(earlier[cy:cy + mask.shape[0], cx:cx + mask.shape[1]]),
+        config.lane_corners, QUALITY, MIN_DISTANCE_PX, mask=mask, blockSize=3)
     if corners is None:
         return None
-    criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 30, 0.01)
+    # tracked within the box grown by what Lucas-Kanade can follow: its pyramids cost less
+    y0, x0 = max(top - LK_REACH, 0), max(left - LK_REACH, 0)
+    x1 = min(right + LK_REACH, width)
+    corners = corners + np.array([cx - x0, cy - y0], np.float32)
+    earlier, current = (np.ascontiguousarray(image[y0:, x0:x1]) for image in (earlier, current))
     ahead, found, _ = cv2.calcOpticalFlowPyrLK(earlier, current, corners, None,
                                                winSize=LK_WINDOW, maxLevel=LK_LEVELS,
-                                               criteria=criteria)
+                                               criteria=LK_CRITERIA)
     back, returned, _ = cv2.calcOpticalFlowPyrLK(current, earlier, ahead, None,
                                                  winSize=LK_WINDOW, maxLevel=LK_LEVELS,
-                                                 criteria=criteria)
-    start, end = corners.reshape(-1, 2).astype(np.float64), ahead.reshape(-1, 2).astype(np.float64)
-    midpoints = 0.5 * (start + end)
-    rotation = sum(camera.rotational_flow(midpoints) for camera in cameras)
-    misplaced = sum(camera.misplaced_share * camera.focal_flow_px(midpoints)
-                    for camera in cameras)
-    round_trip = np.hypot(*(back.reshape(-1, 2) - start).T)
-    # a track lost: it does not come back to within the field's own noise limit
+                                                 criteria=LK_CRITERIA)
+    offset = np.array([x0, y0], np.float64)
+    start = corners.reshape(-1, 2).astype(np.float64) + offset
+    ahead = ahead.reshape(-1, 2).astype(np.float64) + offset
+    round_trip = np.hypot(*(back.reshape(-1, 2) + offset - start).T)
     field_noise = max(camera.noise_px for camera in cameras)
     kept = ((found.ravel() == 1) & (returned.ravel() == 1)
             & (round_trip <= config.moving_sigmas * field_noise))
     if not kept.any():
         return None
-    # one way's error: the round trip's over sqrt 2, its median over the tracks kept; at
-    # least the field's own noise against the camera model, which holds the model's error
+    # one way's error: the round trip's over sqrt 2, its median over the tracks kept
     level = max(float(np.median(round_trip[kept])) / np.sqrt(2.0), field_noise)
-    noise = np.hypot(level, misplaced)
-    if not kept.any():
-        return None
-    start, end, rotation, noise = start[kept], end[kept], rotation[kept], noise[kept]
-    outward = midpoints[kept] - focus
-    outward /= np.maximum(np.hypot(*outward.T), 1e-9)[:, None]
-    radial = np.einsum('ij,ij->i', end - start - rotation, outward)
-    radius = np.hypot(*(end - focus).T)
-    rows_below = start[:, 1] - focus[1]
-    path = path_centre(end[:, 1] - focus[1], centre, yaw_px, rate)
-    per_s = 1.0 / span_s  # the span's motion as a rate per second
-    return LaneVectors(0, np.zeros(0, int), rows_below, end[:, 0] - path, radius,
-                       radial * per_s, rate * rows_below * radius * frames * per_s,
-                       noise * per_s, rate * frames * per_s,
-                       (max(0.02 * height, 2.0), height - focus[1]))
+    return span_lane_vectors(start[kept], ahead[kept], cameras, np.asarray(focus, np.float64),
+                             rate, centre, span_s, frames, level, height)

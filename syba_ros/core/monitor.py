@@ -23,9 +23,9 @@ from .events import (distance_on_road, EventClassifier, EventConfig, lateral_off
                      time_to_contact, vectors_allow_contact)
 from .images import Gray8, resize_matrix, shrink, shrink_factors, to_gray
 from .lane_tracks import tracked_lane_vectors
-from .motion_cues import (decisive_matches, lane_vectors, least_time_to_contact, path_yaw_px,
-                          radial_terms, RadialChains, reads_contact, ResidualChains, road_rate,
-                          translates)
+from .motion_cues import (decisive_matches, lane_vectors, least_time_to_contact, path_bend,
+                          path_yaw_px, radial_terms, RadialChains, reads_contact, ResidualChains,
+                          road_rate, translates)
 from .motion_field import MotionField
 from .timing import FrameClock, RecentMedian
 from .tracking import Tracker, TrackerConfig
@@ -192,6 +192,7 @@ class SurroundMonitor:
         self._chains = ResidualChains(MAX_SPAN_PAIRS)
         self._radial_chains = RadialChains(MAX_SPAN_PAIRS)
         self._lane_pool = deque()  # (stamp ns, motion_cues.LaneVectors) of the recent pairs
+        self._lane_tracks = None  # lane_tracks.LaneTracks of this pair, when its pool is tracked
         self._horizon = RecentMedian(HORIZON_S)  # the focus rows of the recent camera models
         self._path_yaw = RecentMedian(PATH_S)  # px a frame (path_yaw_px)
         self._road, self._road_age_s = float('nan'), 0.0  # motion_cues.road_rate, per frame
@@ -282,15 +283,16 @@ class SurroundMonitor:
             # the lane at the bottom row (ego_lane_width) narrows to nothing at the focus
             slope = (0.5 * self.event_config.ego_lane_width * gray.shape[1]
                      / max(gray.shape[0] - focus[1], 1.0))
-            yaw = self._path_yaw.update(
-                stamp_ns, path_yaw_px(camera, self.detection_config) / baseline)
-            recent = self._pool_lane(lane_vectors(
-                field, camera, focus, road, self.event_config.vanishing_x * gray.shape[1],
-                pair_s, self.detection_config, yaw * baseline)
-                if self.config.lane_ttc_s > 0 else None, stamp_ns)
-            if recent and len(recent) > 1:
-                recent = self._track_lane(recent, gray, focus, slope, yaw)
-            lane = (recent, slope, self.event_config.vanishing_x * gray.shape[1]) if recent else None
+            centre = self.event_config.vanishing_x * gray.shape[1]
+            # the ego path bends with the car's yaw (per frame, as the road's rate)
+            bend = path_bend(self._path_yaw.update(
+                stamp_ns, path_yaw_px(camera, self.detection_config) / baseline), self._road)
+            recent = self._pool_lane(lane_vectors(field, camera, focus, road, centre, pair_s,
+                                                  self.detection_config)
+                                     if self.config.lane_ttc_s > 0 else None, stamp_ns)
+            if recent and len(recent) > 1 and self.config.lane_corners > 0:
+                recent = self._track_lane(recent, gray, focus, centre, slope, bend)
+            lane = (recent, slope, centre, bend) if recent else None
             # a camera that only turns has no focus to chain radial motion on
             radial_pairs = self._span_pairs(self.config.radial_span_s, pair_s)
             earlier = None
@@ -378,20 +380,38 @@ class SurroundMonitor:
             return estimate_alignment(field, self.alignment_config, road), False
         return still_alignment(field, limit), True
 
-    def _track_lane(self, recent: list, gray, focus, slope: float, yaw_px: float) -> list:
+    def _track_lane(self, recent: list, gray, focus, centre: float, slope: float,
+                    bend: float) -> list:
         """
         Return the lane pool with its corners tracked across the pool's span, before its last.
 
-        The span is the pool's pairs: the frame the first of them starts on to this one;
-        ``yaw_px``: the path's yaw a frame.
+        The span is the pool's pairs, the frame the first of them starts on to this one: at most
+        the frames kept (``MAX_SPAN_PAIRS`` pairs, or ``difference_span``) when the pool holds
+        more. ``centre``, ``slope``, ``bend``: the straight lane's centre column, its half-width
+        per row below the focus, the ego path's ``path_bend``.
         """
         span = list(self._past)[-min(len(recent), len(self._past)):]
         frames = sum(pair_frames for _, _, _, pair_frames in span)
-        tracked = tracked_lane_vectors(
-            span[0][0], gray, [camera for _, _, camera, _ in span], focus, self._road,
-            self.event_config.vanishing_x * gray.shape[1], slope,
-            frames * self._clock.period_s, frames, self.detection_config, yaw_px)
-        return recent if tracked is None else recent[:-1] + [tracked, recent[-1]]
+        self._lane_tracks = tracked_lane_vectors(
+            span[0][0], gray, [camera for _, _, camera, _ in span], focus, self._road, centre,
+            slope, frames * self._clock.period_s, frames, self.detection_config, bend)
+        if self._lane_tracks is None:
+            return recent
+        return recent[:-1] + [self._lane_tracks.vectors, recent[-1]]
+
+    def _least_time_to_contact(self, field, camera, focus, box, pair_s: float) -> float:
+        """
+        Return the shortest time to contact the motion in a box allows, s (nan: it cannot say).
+
+        The lane's corners tracked across the pool where enough are in the box (``LaneTracks``:
+        a far lead car's corners move by the whole span, a pair's vectors on it by a tenth of
+        a pixel, which bounds nothing), else this pair's vectors (``least_time_to_contact``).
+        """
+        if self._lane_tracks is not None and reads_contact(self.detection_config):
+            tracked = self._lane_tracks.least_time_to_contact(box, self.detection_config)
+            if not np.isnan(tracked):
+                return tracked
+        return least_time_to_contact(field, camera, focus, box, pair_s, self.detection_config)
 
     def _focus(self, shape, camera):
         """
@@ -411,6 +431,7 @@ class SurroundMonitor:
         self._chains.reset()
         self._radial_chains.reset()
         self._lane_pool.clear()
+        self._lane_tracks = None
 
     def _forget(self):
         """Drop the chains and the background model: the next pair cannot be aligned with them."""
@@ -477,6 +498,7 @@ class SurroundMonitor:
         camera = ego.camera if ego.camera is not None and ego.camera.ok else None
         focus = self._focus(gray.shape, camera)
         alignment, still = self._align(field, ego.motion, camera, focus, pair_s)
+        self._lane_tracks = None  # this pair's, when its lane pool is tracked
         if alignment.ok:
             found = self._detect(prev_gray, gray, field, alignment, camera, still, focus,
                                  ego.baseline_frames, pair_s, stamp_ns)
@@ -499,8 +521,7 @@ class SurroundMonitor:
             # only a box in or near the ego lane can be slowing_ahead or an ERROR
             in_reach = abs(lateral_offset(x + w / 2, y + h, image_size, self.event_config)) <= (
                 1 + self.event_config.lane_margin)
-            least_ttc = (least_time_to_contact(field, camera, focus, track.box, pair_s,
-                                               self.detection_config)
+            least_ttc = (self._least_time_to_contact(field, camera, focus, track.box, pair_s)
                          if in_reach and model else float('nan'))
             event = self.events.classify(track, image_size, period_s, least_ttc)
             if (not self._persistent(track, event, least_ttc)

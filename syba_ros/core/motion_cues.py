@@ -260,13 +260,30 @@ def least_time_to_contact(field: MotionField, camera, focus, box, pair_s: float,
         return float('nan')
     displacement = (cur[inside] - prev[inside]
                     - camera.rotational_flow(0.5 * (prev[inside] + cur[inside])))
-    fit = _expansion_fit(prev[inside] - np.asarray(focus, np.float64), displacement,
-                         config.expansion_tolerance)
+    return contact_bound(prev[inside], displacement, focus, pair_s, config)
+
+
+def contact_bound(start: np.ndarray, displacement: np.ndarray, focus, span_s: float,
+                  config: DetectionConfig) -> float:
+    """
+    Return the shortest time to contact the motion of points over a span allows, s (nan: none).
+
+    ``start``: (M, 2) px where they were; ``displacement``: (M, 2) px, the rotation taken out.
+    One expansion about the focus (``_expansion_fit``, within ``expansion_tolerance`` px, at
+    least ``expansion_vectors`` following it) scales the points by 1 + rate over the span,
+    rate = the span over the time to contact at its end for a surface approached at a constant
+    speed; the bound is ``expansion_k`` standard errors above that rate (inf when even that
+    does not close in).
+    """
+    if len(start) < config.expansion_vectors or not span_s > 0:
+        return float('nan')
+    fit = _expansion_fit(np.asarray(start, np.float64) - np.asarray(focus, np.float64),
+                         displacement, config.expansion_tolerance)
     if fit is None or fit[0].sum() < config.expansion_vectors:
         return float('nan')
     _, rate, se = fit
     highest = rate + config.expansion_k * se
-    return pair_s / highest if highest > 0 else float('inf')
+    return span_s / highest if highest > 0 else float('inf')
 
 
 class VectorChains:
@@ -643,58 +660,61 @@ FOOT_STEP = 1.1  # ratio between the foot rows tried by ``standing_in_lane``
 @dataclass(frozen=True)
 class LaneVectors:
     """
-    One pair's vectors as the lane pooling reads them (``lane_vectors``).
+    One pair's vectors as the lane pooling reads them, or the lane's corners tracked across it.
 
-    The decisive, usable vectors below the focus of expansion; motion as rates per second, so
-    that pairs of any span pool. Of a pooled pair only its vectors are read, the latest pair's
-    ``size``, ``index``, ``road_rate`` and ``ladder`` too.
+    A pair's: ``lane_vectors``; the tracked corners: ``lane_tracks``, no index into a field and
+    size 0. The decisive, usable vectors below the focus of expansion; motion as rates per
+    second, so that pairs of any span pool. Of a pooled pair only its vectors are read, the
+    latest pair's ``size``, ``index``, ``road_rate`` and ``ladder`` too.
     """
 
     size: int  # vectors in the pair's field
     index: np.ndarray  # (M,) their indices in it
     rows_below: np.ndarray  # (M,) px below the focus
-    offset: np.ndarray  # (M,) px right of the lane's centre (on the ego car's path)
+    offset: np.ndarray  # (M,) px right of the straight lane's centre
     radius: np.ndarray  # (M,) px from the focus
     radial: np.ndarray  # (M,) motion away from the focus, px/s
     road: np.ndarray  # (M,) the road's radial motion at their rows, px/s
     noise: np.ndarray  # (M,) their noise (``cue_noise_px``), px/s
     road_rate: float  # the road's expansion per second and per px below the focus
     ladder: tuple  # (first, last) foot rows below the focus the windows reach down to, px
+    current: bool = False  # seen where they are now (tracked into the current frame)
 
 
-def path_centre(rows_below: np.ndarray, centre: float, yaw_px: float, rate: float) -> np.ndarray:
+def path_bend(yaw_px: float, rate: float) -> float:
     """
-    Return the column of the ego car's path, px, at rows below the focus of expansion.
+    Return how the ego car's path bends: its offset from the straight lane times rows, px rows.
 
     A car turning at a constant yaw rate w drives a circle of radius V / w; at depth Z its path
     lies Z^2 w / (2 V) to the side of its heading, seen f Z w / (2 V) px from the focus's
     column. On a flat road Z = f h / b at b rows below the focus, and V / (f h) is the road's
-    ``rate``, so the path is ``yaw_px`` / (2 ``rate`` b) px off ``centre`` (``yaw_px``: f w, px;
-    both per frame, or both per pair): beside the straight view's lane near the focus, a turn
-    heads for what its path passes by.
+    ``rate``, so at the depth of row b the path is ``yaw_px`` / (2 ``rate``) / b px right of the
+    straight lane's centre (``yaw_px``: f w, px; both per frame, or both per pair). Anything
+    standing at that depth, its roof as much as its foot, is that far off too. 0 without a yaw
+    or a road rate.
     """
     if not (np.isfinite(rate) and rate > 0 and np.isfinite(yaw_px)):
-        return np.full(np.shape(rows_below), float(centre))
-    return centre + yaw_px / (2.0 * rate * np.maximum(rows_below, 1.0))
+        return 0.0
+    return float(yaw_px) / (2.0 * rate)
 
 
 def path_yaw_px(camera, config: DetectionConfig) -> float:
     """
-    Return a pair's evidence of the car's yaw, px: the camera's, where it is ``moving_sigmas``
-    standard errors from none (a straight drive's noise would swing the path's far end).
+    Return a pair's evidence of the car's yaw, px.
+
+    The camera's, where it is ``moving_sigmas`` standard errors from none (a straight drive's
+    noise would swing the path's far end).
     """
     return camera.yaw_px if abs(camera.z_yaw) >= config.moving_sigmas else 0.0
 
 
 def lane_vectors(field: MotionField, camera, focus, rate: float, centre: float, pair_s: float,
-                 config: DetectionConfig, yaw_px: float = 0.0) -> Optional[LaneVectors]:
+                 config: DetectionConfig) -> Optional[LaneVectors]:
     """
     Return a pair's ``LaneVectors`` (None without a road rate or a known pair span).
 
     ``rate``: the pair's ``road_rate``; ``centre``: the lane's centre column ahead of a straight
-    drive, px; ``pair_s``: the time the pair spans; ``yaw_px``: the car's yaw over the pair (as
-    ``rate``, per pair), which bends the lane along its path (``path_centre``): the offsets are
-    from that.
+    drive, px; ``pair_s``: the time the pair spans.
     """
     if not np.isfinite(rate) or rate <= 0 or not pair_s > 0:
         return None
@@ -705,26 +725,53 @@ def lane_vectors(field: MotionField, camera, focus, rate: float, centre: float, 
                            & decisive_matches(field, config))
     per_s = 1.0 / pair_s
     height = field.image_size[1]
-    path = path_centre(rows_below[index], centre, yaw_px, rate)
     return LaneVectors(len(field), index, rows_below[index],
-                       field.prev_points[index, 0] - path, radius[index],
+                       field.prev_points[index, 0] - centre, radius[index],
                        radial[index] * per_s, road[index] * per_s,
-                       noise[index] * per_s, rate * per_s,
-                       (max(0.02 * height, 2.0), height - focus[1]))
+                       noise[index] * per_s, rate * per_s, lane_ladder(height, focus))
 
 
-def standing_in_lane(recent, slope: float, config: DetectionConfig) -> tuple:
+def lane_ladder(height: int, focus) -> tuple:
+    """Return the (first, last) foot rows below the focus the lane's windows reach down to, px."""
+    return max(0.02 * height, 2.0), height - focus[1]
+
+
+def straight_from(bend: float, slope: float) -> float:
+    """
+    Return the row below the focus from which the straight lane holds a turning car's path, px.
+
+    The path lies ``bend`` / F off the straight lane's centre at the depth of row F
+    (``path_bend``): within half the lane's half-width (``slope`` F / 2) from F = sqrt(2 |bend| /
+    slope) down. 0 going straight.
+    """
+    return float(np.sqrt(2.0 * abs(bend) / max(slope, 1e-12)))
+
+
+def lane_feet(ladder) -> np.ndarray:
+    """Return the foot rows below the focus ``standing_in_lane`` tries, in ``FOOT_STEP`` steps."""
+    first, last = ladder
+    feet = [first]
+    while feet[-1] * FOOT_STEP <= last:
+        feet.append(feet[-1] * FOOT_STEP)
+    return np.array(feet if first <= last else [], np.float64)
+
+
+def standing_in_lane(recent, slope: float, config: DetectionConfig, bend: float = 0.0) -> tuple:
     """
     Return what stands in the ego lane, closing in: the latest pair's vectors of it, its extent.
 
     ((N,) bool over the latest pair's vectors; (left, top, right, foot) of the evidence, px right
-    of the lane's centre and below the focus, or None when nothing stands).
+    of the straight lane's centre and below the focus, or None when nothing stands).
 
     ``recent``: the ``LaneVectors`` of the pairs pooled, the latest last; ``slope``: the lane's
-    half-width per row below the focus, px. A lead car sits at the focus of expansion, where each
+    half-width per row below the focus, px; ``bend``: the ego path's ``path_bend``, px rows (0:
+    straight ahead). A lead car sits at the focus of expansion, where each
     of its vectors moves well under the per-vector limit until it is close; pooled, its vectors
     tell. For each foot row F below the focus (a ladder of ``FOOT_STEP``) the window is what a
     car standing there covers: from the focus down to F, half the lane's width about its centre.
+    A turning car's path leaves the straight lane near the focus (``bend`` / F off its centre at
+    the depth of row F): windows, and evidence standing (at s / rate), above the row where it
+    leaves half the lane's half-width are not read (a turn heads for what its path passes by).
     Its vectors, over the pairs pooled, are fitted two ways: as road (each within the flat-road
     band of ``road_share`` about the road's motion at its own row, ``road_rate``) and as one
     upright surface closing in (radial motion s r about the focus, one s for all: constant time
@@ -738,22 +785,28 @@ def standing_in_lane(recent, slope: float, config: DetectionConfig) -> tuple:
     where it stands, not the road beside it. A window whose evidence would not fit in the lane
     at the row where a static thing closing at s stands (s / the latest road rate) is far
     structure beside the road, not something in the lane: near the focus a close car's roof
-    and a far pole's base share rows. The pooled vectors' errors are taken as independent:
-    each pair's vectors start at keypoints detected afresh in its first frame and are polished
-    on their own, so two pairs' vectors do not share an end.
+    and a far pole's base share rows. The pooled pairs' errors are taken as independent: each
+    pair's vectors start at keypoints detected afresh in its first frame and are polished on
+    their own, so two pairs' vectors do not share an end (the lane's corners tracked across the
+    pool, ``lane_tracks``, share the pool's first and last frames with its pairs, but not their
+    keypoints or their matching).
     """
     latest = recent[-1]
     members, extent = np.zeros(latest.size, bool), None
     pooled = {name: np.concatenate([getattr(pair, name) for pair in recent])
               for name in ('rows_below', 'offset', 'radius', 'radial', 'road', 'noise')}
+    # where the evidence is now: the latest pair's and the tracked corners' places, not the
+    # earlier pairs' (the car has grown since)
+    pooled['now'] = np.concatenate([np.full(len(pair.radial), pair.current or pair is latest)
+                                    for pair in recent])
     # A vector is in every window whose foot row is at least its entry row: the windows
     # nest, each the vectors up to its foot in this order.
     entry = np.maximum(pooled['rows_below'],
                        np.abs(pooled['offset']) / max(0.5 * slope, 1e-12))
     order = np.argsort(entry, kind='stable')
     entry = entry[order]
-    rows, offset, radius, radial, road, noise = (pooled[name][order] for name in (
-        'rows_below', 'offset', 'radius', 'radial', 'road', 'noise'))
+    rows, offset, radius, radial, road, noise, now = (pooled[name][order] for name in (
+        'rows_below', 'offset', 'radius', 'radial', 'road', 'noise', 'now'))
     column = np.abs(offset)
     latest_at = order - (len(order) - len(latest.radial))  # index into latest, < 0: earlier
     share = max(config.road_share, 1e-9)
@@ -761,11 +814,11 @@ def standing_in_lane(recent, slope: float, config: DetectionConfig) -> tuple:
                                   share * road - radial])
     least_closing = 1.0 / config.lane_ttc_s
     sigmas = config.moving_sigmas
-    best, (foot, last), tried = -np.inf, latest.ladder, 0
-    while foot <= last:
+    nearest = straight_from(bend, slope)  # nearer the focus a turn heads for what it passes by
+    best, tried = -np.inf, 0
+    for foot in lane_feet(latest.ladder):
         count = int(np.searchsorted(entry, foot, side='right'))
-        foot *= FOOT_STEP
-        if count < config.expansion_vectors or count == tried:
+        if foot < nearest or count < config.expansion_vectors or count == tried:
             continue
         tried = count
         r, v, n = radius[:count], radial[:count], noise[:count]
@@ -783,35 +836,43 @@ def standing_in_lane(recent, slope: float, config: DetectionConfig) -> tuple:
         ratio = float(np.minimum(road_error, sigmas ** 2).sum()
                       - np.minimum(upright_error, sigmas ** 2).sum())
         # A static thing closing at s stands on row s / rate: the evidence must fit in the lane
-        # there. Far structure beside the road (a pole's base near the focus) does not; a car
-        # closing at a quarter of the ego speed or more does.
+        # there, and the lane must hold the path there. Far structure beside the road (a pole's
+        # base near the focus) does not; a car closing at a quarter of the ego speed or more
+        # does.
         evidence = road_error > upright_error
-        beside = evidence.any() and (column[:count][evidence].max()
-                                     > slope * s / latest.road_rate)
+        stands_at = s / latest.road_rate
+        beside = evidence.any() and (stands_at < nearest
+                                     or column[:count][evidence].max() > slope * stands_at)
         if (not beside and ratio >= sigmas ** 2 and ratio > best
                 and (s - least_closing) * np.sqrt(weight) >= sigmas):
             best = ratio
-            extent = (float(offset[:count][evidence].min()), float(rows[:count][evidence].min()),
-                      float(offset[:count][evidence].max()), foot / FOOT_STEP)
+            side, top = offset[:count][evidence], rows[:count][evidence]
+            placed = now[:count][evidence]
+            extent = None if not placed.any() else (
+                float(side[placed].min()), float(top[placed].min()),
+                float(side[placed].max()), float(top[placed].max()))
             # the latest pair's vectors where the evidence is: from its top row down to the
             # foot, between its outermost columns (the car, not the road beside it)
-            side = offset[:count][evidence]
             inside = ((offset[:count] >= side.min()) & (offset[:count] <= side.max())
-                      & (rows[:count] >= rows[:count][evidence].min()))
+                      & (rows[:count] >= top.min()))
             window_latest = latest_at[:count][inside]
             members[:] = False
             members[latest.index[window_latest[window_latest >= 0]]] = True
     return members, extent
 
 
-def lane_box(extent, centre: float, focus, points: np.ndarray):
+def lane_box(extent, centre: float, focus, points: np.ndarray, shape):
     """
-    Return the box (x0, y0, x1, y1) of what stands in the lane, px.
+    Return the box (x0, y0, x1, y1) of what stands in the lane, px, within a frame of ``shape``.
 
-    ``extent``: ``standing_in_lane``'s (left, top, right, foot) about the lane's centre column
-    ``centre`` and the focus; ``points``: (M, 2) the latest pair's vectors of it (their ends),
-    which it holds too.
+    ``extent``: ``standing_in_lane``'s (left, top, right, foot) about the straight lane's centre
+    column ``centre`` and the focus; ``points``: (M, 2) the latest pair's vectors of it (their
+    ends), which it holds too.
     """
     left, top, right, foot = extent
     corners = np.array([[centre + left, focus[1] + top], [centre + right, focus[1] + foot]])
-    return points_box(np.vstack([corners, np.asarray(points, np.float64).reshape(-1, 2)]))
+    x0, y0, x1, y1 = points_box(np.vstack([corners,
+                                           np.asarray(points, np.float64).reshape(-1, 2)]))
+    height, width = shape
+    return (int(np.clip(x0, 0, width - 1)), int(np.clip(y0, 0, height - 1)),
+            int(np.clip(x1, 1, width)), int(np.clip(y1, 1, height)))
