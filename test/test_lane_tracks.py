@@ -54,8 +54,10 @@ def test_a_span_is_read_exactly_as_the_road_and_an_upright_surface_move_across_i
     b1 = b0 / (1 - 5 c b0), every coordinate about the focus scaled alike; its reported motion
     is the road's to the last digit (a first-order model would be off by up to a half at the
     bottom). An upright surface approached from 1.1 times the distance scales by 1.1: each point
-    reads s r1, s = (1 - 1 / 1.1) / 5 a frame, and bounds the time to contact at 2 s. The pairs'
-    rotation, added to every end, is taken out; rows and columns are the current point's.
+    reads s r1, s = (1 - 1 / 1.1) / 5 a frame, and bounds the time to contact at 2 s. The pairs
+    turn the view, the points and the focus alike: the rotation is taken out and the motion read
+    about where the focus was (about the current one, the turn would pass for expansion); rows
+    and columns are the current point's.
     """
     rate = 7.6e-4
     rng = np.random.default_rng(1)
@@ -63,18 +65,23 @@ def test_a_span_is_read_exactly_as_the_road_and_an_upright_surface_move_across_i
     about = start - FOCUS
     grown = 1.0 / (1.0 - FRAMES * rate * about[:, 1])
     road_end = FOCUS + about * grown[:, None]
-    shift = (0.8, -0.3)
-    turned_end = road_end + np.multiply(shift, FRAMES)  # where the points are seen
-    road = span_lane_vectors(start, turned_end, [camera(shift)] * FRAMES, np.array(FOCUS), rate,
+    # the pairs turn the view by `shift` each: the points and the focus of expansion with them
+    shift = np.array([0.8, -0.3])
+    turned_end, turned_focus = road_end + FRAMES * shift, np.add(FOCUS, FRAMES * shift)
+    road = span_lane_vectors(start, turned_end, [camera(shift)] * FRAMES, turned_focus, rate,
                              FOCUS[0], SPAN_S, FRAMES, 0.1, 360).vectors
     np.testing.assert_allclose(road.radial, road.road, rtol=1e-9)
     assert (grown > 1.3).any()  # the near road: first order would be far off there
-    np.testing.assert_allclose(road.rows_below, turned_end[:, 1] - FOCUS[1])
+    np.testing.assert_allclose(road.rows_below, turned_end[:, 1] - turned_focus[1])
     np.testing.assert_allclose(road.offset, turned_end[:, 0] - FOCUS[0])
+    # read about the current focus, the turn's 4 px would pass for expansion
+    unturned = span_lane_vectors(start, turned_end, [camera(shift)] * FRAMES, np.array(FOCUS),
+                                 rate, FOCUS[0], SPAN_S, FRAMES, 0.1, 360)
+    assert np.abs(unturned.vectors.radial - unturned.vectors.road).max() > 1.0 / SPAN_S
     np.testing.assert_allclose(road.noise, 0.1 / SPAN_S)
-    upright_end = FOCUS + 1.1 * about
-    upright_tracks = span_lane_vectors(start, upright_end, [camera()] * FRAMES, np.array(FOCUS),
-                                       rate, FOCUS[0], SPAN_S, FRAMES, 0.1, 360)
+    upright_end = FOCUS + 1.1 * about + FRAMES * shift
+    upright_tracks = span_lane_vectors(start, upright_end, [camera(shift)] * FRAMES,
+                                       turned_focus, rate, FOCUS[0], SPAN_S, FRAMES, 0.1, 360)
     upright = upright_tracks.vectors
     s = (1 - 1 / 1.1) / FRAMES
     np.testing.assert_allclose(upright.radial / upright.radius * SPAN_S / FRAMES, s, rtol=1e-9)

@@ -766,19 +766,24 @@ def test_slowing_warn_after_s_holds_a_forward_collision_warning_that_long_and_no
     is shorter; a car passing keeps ``warn_after_s``, and a longer slowing wait than
     ``warn_after_s`` delays nothing. Where no vectors can confirm the closing in (a still
     camera has no camera model to judge them by) a car slowing ahead waits ``warn_after_s``.
-    The lane's corners are not tracked here (``lane_corners`` 0): tracked, the lead is found
-    from 3 s before contact, 20 px wide, with gaps of a few frames that end its first tracks,
-    so a longer wait restarts on a later track (0.76 s later for 0.3 s more wait).
+    How much earlier is measured with the lane's corners not tracked (``lane_corners`` 0):
+    tracked, the lead is found from 3 s before contact, 20 px wide, with gaps of a few frames
+    that end its first tracks, so a longer wait restarts on a later track (0.76 s later for
+    0.3 s more wait).
     """
-    period_s, first = 1 / 25.0, {}
-    for wait_s in (0.2, 0.5, 0.8):
-        config = MonitorConfig(slowing_warn_after_s=wait_s, warn_after_s=0.5, lane_corners=0)
-        ages = [w.age for _, result, _ in run_pairs(rear_end('stationary', 50.0).scene(), config)
-                for w in result.warnings if w.event == 'slowing_ahead']
-        assert ages and min(ages) * period_s >= min(wait_s, 0.5) - 1e-9
-        first[wait_s] = rear_end_replay('stationary', 50.0, config)[0]
+    period_s = 1 / 25.0
+    for corners in (100, 0):
+        first = {}
+        for wait_s in (0.2, 0.5, 0.8):
+            config = MonitorConfig(slowing_warn_after_s=wait_s, warn_after_s=0.5,
+                                   lane_corners=corners)
+            ages = [w.age for _, result, _ in run_pairs(rear_end('stationary', 50.0).scene(),
+                                                        config)
+                    for w in result.warnings if w.event == 'slowing_ahead']
+            assert ages and min(ages) * period_s >= min(wait_s, 0.5) - 1e-9
+            first[wait_s] = rear_end_replay('stationary', 50.0, config)[0]
+        assert first[0.8] == first[0.5] and first[0.2] > first[0.5]
     assert first[0.2] - first[0.5] == pytest.approx(0.3, abs=0.05)
-    assert first[0.8] == first[0.5]
     passing = [w.age for _, result, _ in run_pairs(Scene('passing', frames=FRAMES),
                                                    MonitorConfig(slowing_warn_after_s=0.0))
                for w in result.warnings]

@@ -87,14 +87,15 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
     if still is None:
         still = camera_is_still(field, alignment, config.still_motion)
     standing = np.zeros(len(field), bool)  # what stands in the ego lane (pooled)
-    stands = None  # its box (x0, y0, x1, y1)
+    stands, tracked = None, False  # its box (x0, y0, x1, y1); boxed by tracked corners
     if model:
         across, towards, slower, upright = moving_evidence(field, camera, focus, road,
                                                            in_path, config, radial_history)
         if lane is not None and config.lane_ttc_s > 0:
             recent, slope, centre, bend = lane
             standing, extent = standing_in_lane(recent, slope, config, bend)
-            if config.lane_corners and extent is not None:  # the evidence's own extent
+            tracked = any(pair.current for pair in recent)  # the lane's corners, this pair
+            if tracked and extent is not None:  # the evidence's own extent
                 stands = lane_box(extent, centre, focus, field.cur_points[standing],
                                   mask.shape)
             elif standing.any():
@@ -142,7 +143,7 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
             field.cur_points[receding], config, mask)]))
         if stands is not None:  # what stands in the lane is one object, in fragments
             # tracked across the pool, its evidence is a box of its own
-            rows = absorb(rows, stands, mask if config.lane_corners else None)
+            rows = absorb(rows, stands, mask if tracked else None)
         keep = np.ones(len(rows), bool)
         if model:
             # thin, elongated or sky-high boxes need much stronger evidence, judged on what

@@ -112,7 +112,7 @@ class DetectionConfig:
                                      'one and pooled with its pairs, what stands in the lane '
                                      'then boxed by their evidence (one match over the span '
                                      'moves a far lead car by all of it: earlier '
-                                     'forward-collision warnings; 0 = off)', 0, 10000)
+                                     'forward-collision warnings; 0 = off)', 0, 1000)
     background_frames: int = setting(500, 'still camera: frames the background model averages '
                                           'over (0 = off: frame differencing only)', 0, 100000)
     background_warmup: int = setting(50, 'still camera: frames the background model learns '

@@ -40,11 +40,11 @@ def lane_region(shape, focus, centre: float, slope: float, bend: float):
     if not len(feet) or feet[-1] < straight_from(bend, slope):
         return None
     reach = 0.5 * slope * feet[-1]
-    top = int(np.floor(focus[1])) + 1
+    top = max(int(np.floor(focus[1])) + 1, 0)
     bottom = int(min(np.floor(focus[1] + feet[-1]) + 1, height))
     left = int(max(np.ceil(centre - reach), 0))
     right = int(min(np.floor(centre + reach) + 1, width))
-    if top >= bottom or left >= right or top < 0:
+    if top >= bottom or left >= right:
         return None
     return top, bottom, left, right
 
@@ -57,7 +57,7 @@ class LaneTracks:
     start: np.ndarray  # (M, 2) px in the span's first frame
     end: np.ndarray  # (M, 2) px in the current frame
     moved: np.ndarray  # (M, 2) px, the motion over the span less the rotation
-    focus: tuple  # (x, y) px of the current pair's focus of expansion
+    focus: tuple  # (x, y) px: the focus of expansion in the span's first frame
     span_s: float
 
     def least_time_to_contact(self, box, config: DetectionConfig) -> float:
@@ -80,30 +80,35 @@ def span_lane_vectors(start: np.ndarray, end: np.ndarray, cameras, focus, rate: 
 
     ``cameras``: the ``CameraMotion`` of every pair of the span; their rotational flow is taken
     out, and the flow each misplaces adds in full to the track's noise, with ``noise_px``.
-    ``rate``: the road's expansion per frame and per px below the focus. Each track is reported
-    as a per-frame rate about its current point (the rotation taken out), with the road's motion
-    read at its earlier row: radius r1, radial motion (r1 - r0) / ``frames``, the road's ``rate``
-    b0 r1 a frame. A
+    ``focus``: the current pair's focus of expansion; the span's motion without the rotation is
+    read about where the rotation had it in the span's first frame (a pitch moves the focus
+    with the scene). ``rate``: the road's expansion per frame and per px below the focus. The
+    motion is reported as rates per second over ``span_s``, the road's read at each track's
+    earlier row: radius r1, radial motion r1 - r0, the road's ``rate`` b0 r1 ``frames``. A
     flat road takes b0 to b1 = b0 / (1 - frames rate b0), so that is exactly its motion, and an
-    upright surface approached at a constant speed moves by s r1, s = V / Z at the earlier frame:
-    the pooling's two models hold across the span without a first-order error (over 0.2 s at
-    100 km/h the road 10 m ahead grows by a half). Rows and columns are the current point's.
+    upright surface approached at a constant speed moves by s r1 a frame, s = V / Z at the
+    earlier frame: the pooling's two models hold across the span without a first-order error
+    (over 0.2 s at 100 km/h the road 10 m ahead grows by a half). Rows and columns are the
+    current point's about the current focus.
     """
+    focus = np.asarray(focus, np.float64)
     midpoints = 0.5 * (start + end)
     rotation = sum(camera.rotational_flow(midpoints) for camera in cameras)
     misplaced = sum(camera.misplaced_share * camera.focal_flow_px(midpoints)
                     for camera in cameras)
+    first_focus = focus - sum(camera.rotational_flow(focus[None]) for camera in cameras)[0]
     derotated = end - rotation  # where the translation alone took each point
-    radius = np.hypot(*(derotated - focus).T)
-    outward = (derotated - focus) / np.maximum(radius, 1e-9)[:, None]
+    radius = np.hypot(*(derotated - first_focus).T)
+    outward = (derotated - first_focus) / np.maximum(radius, 1e-9)[:, None]
     radial = np.einsum('ij,ij->i', derotated - start, outward)
     per_s = 1.0 / span_s  # the span's motion as a rate per second
-    vectors = LaneVectors(0, np.zeros(0, int), end[:, 1] - focus[1], end[:, 0] - centre, radius,
-                          radial * per_s,
-                          rate * (start[:, 1] - focus[1]) * radius * frames * per_s,
-                          np.hypot(noise_px, misplaced) * per_s, rate * frames * per_s,
-                          lane_ladder(height, focus), current=True)
-    return LaneTracks(vectors, start, end, derotated - start, tuple(focus), span_s)
+    vectors = LaneVectors(
+        size=0, index=np.zeros(0, int), rows_below=end[:, 1] - focus[1],
+        offset=end[:, 0] - centre, radius=radius, radial=radial * per_s,
+        road=rate * (start[:, 1] - first_focus[1]) * radius * frames * per_s,
+        noise=np.hypot(noise_px, misplaced) * per_s, road_rate=rate * frames * per_s,
+        ladder=lane_ladder(height, focus), current=True)
+    return LaneTracks(vectors, start, end, derotated - start, tuple(first_focus), span_s)
 
 
 def tracked_lane_vectors(earlier: np.ndarray, current: np.ndarray, cameras, focus,
@@ -122,7 +127,8 @@ def tracked_lane_vectors(earlier: np.ndarray, current: np.ndarray, cameras, focu
     back to within ``moving_sigmas`` of the field's noise levels of its start is lost, and the
     median round trip of the others over sqrt 2 (at least the field's noise, which holds the
     camera model's error) is the noise of each (``span_lane_vectors``). None without a
-    camera model for every pair, a road rate, a span or a corner tracked.
+    camera model for every pair, a road rate, a span, a finite focus, ``lane_corners`` or a
+    window to read (a turn), or a corner tracked.
     """
     if not (cameras and all(camera is not None for camera in cameras)
             and np.isfinite(rate) and rate > 0 and span_s > 0 and frames > 0
@@ -161,7 +167,8 @@ def tracked_lane_vectors(earlier: np.ndarray, current: np.ndarray, cameras, focu
     round_trip = np.hypot(*(back.reshape(-1, 2) + offset - start).T)
     field_noise = max(camera.noise_px for camera in cameras)
     kept = ((found.ravel() == 1) & (returned.ravel() == 1)
-            & (round_trip <= config.moving_sigmas * field_noise))
+            & (round_trip <= config.moving_sigmas * field_noise)
+            & (ahead[:, 1] > focus[1]))  # below the focus, as the pairs' lane vectors
     if not kept.any():
         return None
     # one way's error: the round trip's over sqrt 2, its median over the tracks kept

@@ -760,8 +760,9 @@ def standing_in_lane(recent, slope: float, config: DetectionConfig, bend: float 
     """
     Return what stands in the ego lane, closing in: the latest pair's vectors of it, its extent.
 
-    ((N,) bool over the latest pair's vectors; (left, top, right, foot) of the evidence, px right
-    of the straight lane's centre and below the focus, or None when nothing stands).
+    ((N,) bool over the latest pair's vectors; (left, top, right, foot) of the evidence where it
+    is now, px right of the straight lane's centre and below the focus, or None when nothing
+    stands or fewer than ``expansion_vectors`` of its vectors are where they are now).
 
     ``recent``: the ``LaneVectors`` of the pairs pooled, the latest last; ``slope``: the lane's
     half-width per row below the focus, px; ``bend``: the ego path's ``path_bend``, px rows (0:
@@ -848,7 +849,7 @@ def standing_in_lane(recent, slope: float, config: DetectionConfig, bend: float 
             best = ratio
             side, top = offset[:count][evidence], rows[:count][evidence]
             placed = now[:count][evidence]
-            extent = None if not placed.any() else (
+            extent = None if placed.sum() < config.expansion_vectors else (
                 float(side[placed].min()), float(top[placed].min()),
                 float(side[placed].max()), float(top[placed].max()))
             # the latest pair's vectors where the evidence is: from its top row down to the
