@@ -91,6 +91,8 @@ def test_a_span_is_read_exactly_as_the_road_and_an_upright_surface_move_across_i
     config = DetectionConfig()
     assert upright_tracks.least_time_to_contact((0, 0, 640, 360), config) == pytest.approx(2.0)
     assert np.isnan(upright_tracks.least_time_to_contact((0, 0, 5, 5), config))
+    assert np.isnan(upright_tracks.least_time_to_contact((0, 0, 640, 360),
+                                                         DetectionConfig(expansion_k=0.0)))
 
 
 def test_the_lane_region_covers_every_window_read():

@@ -15,7 +15,8 @@ import numpy as np
 
 from .boxes import inside_boxes
 from .detection_config import DetectionConfig
-from .motion_cues import contact_bound, lane_feet, lane_ladder, LaneVectors, straight_from
+from .motion_cues import (contact_bound, lane_feet, lane_ladder, LaneVectors, reads_contact,
+                          straight_from)
 
 LK_WINDOW = (7, 7)  # px: a car 15 px wide far ahead holds a few such windows
 LK_LEVELS = 2  # pyramid levels above the frame: the near road moves tens of px over a span
@@ -65,8 +66,11 @@ class LaneTracks:
         Return the shortest time to contact the tracks now in ``box`` (x, y, w, h) allow, s.
 
         ``contact_bound`` over the span: one match over it moves a far car by all of it, where
-        a pair's vectors say little (nan when too few are in the box).
+        a pair's vectors say little (nan when too few are in the box, or with ``expansion_k``
+        0: off, as ``least_time_to_contact``).
         """
+        if not reads_contact(config):
+            return float('nan')
         inside = inside_boxes(self.end, [box])[0]
         return contact_bound(self.start[inside], self.moved[inside], self.focus, self.span_s,
                              config)
@@ -93,10 +97,11 @@ def span_lane_vectors(start: np.ndarray, end: np.ndarray, cameras, focus, rate: 
     """
     focus = np.asarray(focus, np.float64)
     midpoints = 0.5 * (start + end)
-    rotation = sum(camera.rotational_flow(midpoints) for camera in cameras)
+    # the span's rotational flow at the tracks and at the focus, in one pass over its pairs
+    flow = sum(camera.rotational_flow(np.vstack([midpoints, focus])) for camera in cameras)
+    rotation, first_focus = flow[:-1], focus - flow[-1]
     misplaced = sum(camera.misplaced_share * camera.focal_flow_px(midpoints)
                     for camera in cameras)
-    first_focus = focus - sum(camera.rotational_flow(focus[None]) for camera in cameras)[0]
     derotated = end - rotation  # where the translation alone took each point
     radius = np.hypot(*(derotated - first_focus).T)
     outward = (derotated - first_focus) / np.maximum(radius, 1e-9)[:, None]
@@ -173,5 +178,5 @@ def tracked_lane_vectors(earlier: np.ndarray, current: np.ndarray, cameras, focu
         return None
     # one way's error: the round trip's over sqrt 2, its median over the tracks kept
     level = max(float(np.median(round_trip[kept])) / np.sqrt(2.0), field_noise)
-    return span_lane_vectors(start[kept], ahead[kept], cameras, np.asarray(focus, np.float64),
-                             rate, centre, span_s, frames, level, height)
+    return span_lane_vectors(start[kept], ahead[kept], cameras, focus, rate, centre, span_s,
+                             frames, level, height)

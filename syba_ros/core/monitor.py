@@ -407,7 +407,7 @@ class SurroundMonitor:
         a far lead car's corners move by the whole span, a pair's vectors on it by a tenth of
         a pixel, which bounds nothing), else this pair's vectors (``least_time_to_contact``).
         """
-        if self._lane_tracks is not None and reads_contact(self.detection_config):
+        if self._lane_tracks is not None:
             tracked = self._lane_tracks.least_time_to_contact(box, self.detection_config)
             if not np.isnan(tracked):
                 return tracked
