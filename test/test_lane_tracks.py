@@ -79,6 +79,14 @@ def test_a_span_is_read_exactly_as_the_road_and_an_upright_surface_move_across_i
                                  rate, FOCUS[0], SPAN_S, FRAMES, 0.1, 360)
     assert np.abs(unturned.vectors.radial - unturned.vectors.road).max() > 1.0 / SPAN_S
     np.testing.assert_allclose(road.noise, 0.1 / SPAN_S)
+    # what each pair's model misplaces (a share of the flow that depends on the focal length)
+    # is alike from pair to pair: five pairs misplacing 0.2 px each add 1 px to the noise
+    misplacing = SimpleNamespace(**{**vars(camera(shift)), 'misplaced_share': 0.5,
+                                    'focal_flow_px': lambda points: np.full(len(points), 0.4)})
+    loose = span_lane_vectors(start, turned_end, [misplacing] * FRAMES, turned_focus, rate,
+                              FOCUS[0], SPAN_S, FRAMES, 0.1, 360).vectors
+    np.testing.assert_allclose(loose.noise, np.hypot(0.1, 1.0) / SPAN_S)
+    np.testing.assert_allclose(loose.radial, road.radial)
     upright_end = FOCUS + 1.1 * about + FRAMES * shift
     upright_tracks = span_lane_vectors(start, upright_end, [camera(shift)] * FRAMES,
                                        turned_focus, rate, FOCUS[0], SPAN_S, FRAMES, 0.1, 360)

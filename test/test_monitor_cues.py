@@ -13,6 +13,7 @@ import pytest
 from syba_ros.bench.monitor import (_xywh, matched_pairs, read_labels, rear_end_replay, run_pairs,
                                     same_vehicle)
 from syba_ros.core.camera_motion import estimate_camera_motion
+from syba_ros.core.detection import lane_candidate
 from syba_ros.core.detection_config import DetectionConfig
 from syba_ros.core.field_estimator import FieldConfig, MotionFieldEstimator
 from syba_ros.core.monitor import MonitorConfig, SurroundMonitor
@@ -191,22 +192,26 @@ def test_a_guard_rail_under_forward_motion_flags_nothing(seed):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize('speed_m, yaw_deg', [(0.4, 0.8), (0.4, -0.8), (1.0, 0.15)])
-def test_a_static_scene_in_a_turn_flags_nothing(speed_m, yaw_deg):
+@pytest.mark.parametrize('speed_m, yaw_deg, boxed', [(0.4, 0.8, 0.0), (0.4, -0.8, 0.0),
+                                                     (1.0, 0.15, 0.1)])
+def test_a_static_scene_in_a_turn_flags_nothing(speed_m, yaw_deg, boxed):
     """
     Test that poles, a guard rail and lane dashes seen from a turning car never warn.
 
     A car turning at 20 deg/s at 36 km/h (a 29 m radius), and at 3.75 deg/s at 90 km/h (a
     highway bend), at 25 fps: the rail's line no longer runs through the focus of expansion,
-    so its repeats' errors have a part across the lines through it. No warning at all, and
-    candidate boxes in under a tenth of the pairs (the road is straight while the car turns:
-    late in the turn it heads for the rail and the poles).
+    so its repeats' errors have a part across the lines through it. No warning at all. The
+    road is straight while the car turns, so late in the turn it heads for the rail and the
+    poles: the lane pool reads the straight lane only where it holds the car's path
+    (``path_bend``), and the town turns box nothing (4 and 6 candidates with the straight
+    lane); the highway bend's path leaves the lane too far ahead for that, and boxes in under
+    a tenth of the pairs.
     """
     scene = Scene('empty', frames=FRAMES, props=('poles', 'rail'), ego_speed=speed_m,
                   yaw_rate=np.radians(yaw_deg))
     results = [result for _, result, _ in run_pairs(scene, MonitorConfig())]
     assert sum(len(r.warnings) for r in results) == 0
-    assert sum(len(r.detections) for r in results) <= 0.1 * len(results)
+    assert sum(len(r.detections) for r in results) <= boxed * len(results)
 
 
 @pytest.mark.slow
@@ -607,6 +612,41 @@ def test_what_stands_in_the_lane_and_closes_in_is_found_pooled(car_rate, found):
     assert -18 - 1e-6 <= left < right <= 18 + 1e-6 and 0 < top < 15 and top < foot <= 30
 
 
+def test_what_stands_in_the_lane_is_boxed_where_its_evidence_is_now():
+    """
+    Test the box of what stands in the lane: the evidence where it is now, tracked or not.
+
+    The stopped car of ``lane_field`` spans columns 302-338. This pair matched vectors on its
+    left half only; the lane's corners tracked across the pool hold all of it. Boxed, it
+    reaches from the left half's vectors well into the right half (as far as the window that
+    explains it best reaches: 332); without the tracked corners (an earlier pair of the pool
+    instead), this pair's vectors alone: its left half. This pair alone is too little evidence.
+    """
+    config = DetectionConfig(lane_ttc_s=60.0)
+
+    def pair_vectors(seed, keep=None, current=False):
+        field, camera, is_car, (focus, rate) = lane_field(7.6e-4 * 30, seed=seed)
+        if keep is not None:
+            kept = ~is_car | keep(field.prev_points)
+            field, camera = field.select(kept), camera_stand_in(camera.radial_px[kept], 0.1)
+        vectors = lane_vectors(field, camera, focus, rate, 320.0, 0.04, config)
+        return field, focus, dataclasses.replace(vectors, current=current)
+
+    _, _, earlier = pair_vectors(7)
+    _, _, tracked = pair_vectors(8, current=True)
+    field, focus, latest = pair_vectors(5, keep=lambda points: points[:, 0] < 320)
+    for pool, right in (([earlier, tracked, latest], (328, 338)),
+                        ([tracked, latest], (328, 338)), ([earlier, latest], (310, 321))):
+        standing, box, was_tracked = lane_candidate(field, (pool, LANE_SLOPE, 320.0, 0.0),
+                                                    focus, (360, 640), config)
+        assert standing.any() and was_tracked == (tracked in pool)
+        x0, y0, x1, y1 = box
+        assert 302 <= x0 < 320 and right[0] <= x1 <= right[1] and 180 < y0 < y1 <= 212
+    assert lane_candidate(field, ([latest], LANE_SLOPE, 320.0, 0.0), focus, (360, 640),
+                          config)[1] is None
+    assert lane_candidate(field, None, focus, (360, 640), config)[1] is None
+
+
 def test_the_path_of_a_turning_car_is_where_its_circle_runs():
     """
     Test ``path_bend`` against the circle a car at a constant yaw rate drives.
@@ -627,8 +667,8 @@ def test_the_path_of_a_turning_car_is_where_its_circle_runs():
     assert path_bend(0.0, 7.6e-4) == 0.0 and path_bend(5.0, float('nan')) == 0.0
 
 
-@pytest.mark.parametrize('yaw, z_yaw, found', [(4.0, 100.0, False), (0.5, 100.0, True),
-                                               (4.0, 2.0, True)])
+@pytest.mark.parametrize('yaw, z_yaw, found', [(4.0, 100.0, False), (1.2, 100.0, False),
+                                               (0.5, 100.0, True), (4.0, 2.0, True)])
 def test_the_lane_is_read_where_it_holds_a_turning_cars_path(yaw, z_yaw, found):
     """
     Test that a turn leaves the lane unread where its path has left it, and only a real turn.
@@ -644,7 +684,7 @@ def test_the_lane_is_read_where_it_holds_a_turning_cars_path(yaw, z_yaw, found):
     camera = SimpleNamespace(**{**vars(camera), 'yaw_px': yaw, 'z_yaw': z_yaw})
     bend = path_bend(path_yaw_px(camera, config), rate)
     assert straight_from(bend, LANE_SLOPE) == pytest.approx(
-        {4.0: 65.0, 0.5: 23.0}[yaw] if z_yaw > 4 else 0.0, abs=0.5)
+        {4.0: 65.0, 1.2: 35.6, 0.5: 23.0}[yaw] if z_yaw > 4 else 0.0, abs=0.5)
     members, extent = standing_in_lane([lane_vectors(field, camera, focus, rate, 320.0, 0.04,
                                                      config)], LANE_SLOPE, config, bend)
     if not found:
@@ -694,8 +734,10 @@ def test_the_monitor_pools_a_moving_cameras_lane_and_not_a_still_ones_or_across_
     """
     Test the pool in the monitor: the last 0.2 s of a drive, nothing for a still camera.
 
-    At 25 fps the pool holds the pairs of the last 0.2 s (5); a pair whose previous frame is
-    not the last one seen (a skipped pair) restarts it; a still camera pools nothing.
+    At 25 fps the pool holds the pairs of the last 0.2 s (5), and the lane's corners are
+    tracked across all of them: from the frame the first starts on, 0.2 s back; a pair whose
+    previous frame is not the last one seen (a skipped pair) restarts both; a still camera
+    pools and tracks nothing.
     """
     for moving_camera, held in ((True, 5), (False, 0)):
         scene = Scene('empty', moving_camera=moving_camera, frames=16)
@@ -708,6 +750,8 @@ def test_the_monitor_pools_a_moving_cameras_lane_and_not_a_still_ones_or_across_
                                previous.stamp_ns)
             previous = frame
         assert len(monitor._lane_pool) == held
+        tracks = monitor._lane_tracks
+        assert (tracks.span_s == pytest.approx(0.2)) if moving_camera else tracks is None
     frames = list(Scene('empty', frames=16))
     estimator, monitor = MotionFieldEstimator(FieldConfig()), SurroundMonitor()
     estimator.push(frames[0].image)
@@ -716,6 +760,7 @@ def test_the_monitor_pools_a_moving_cameras_lane_and_not_a_still_ones_or_across_
         skipped = frames[k - 1].stamp_ns - (1 if k == 10 else 0)  # pair 10 follows a gap
         monitor.update(frames[k - 1].image, frames[k].image, field, frames[k].stamp_ns, skipped)
     assert len(monitor._lane_pool) == 2
+    assert monitor._lane_tracks.span_s == pytest.approx(0.08)
 
 
 @pytest.mark.slow

@@ -45,6 +45,26 @@ class Detections:
     outlier_mask: np.ndarray  # (N,) bool over the field's vectors
 
 
+def lane_candidate(field: MotionField, lane, focus, shape, config: DetectionConfig) -> tuple:
+    """
+    Return what stands in the ego lane: (N,) bool of this pair's vectors, its box, tracked.
+
+    ``lane``: as ``detect`` takes it (None: not pooled). The box (x0, y0, x1, y1) px, None when
+    nothing stands. With the lane's corners tracked into this frame (``tracked``) it is the
+    evidence's extent where it is now (``lane_box``): a far car's tracked corners hold its
+    parts that this pair matched no vector on. Without, the box of this pair's vectors of it.
+    """
+    standing = np.zeros(len(field), bool)
+    if lane is None or config.lane_ttc_s <= 0:
+        return standing, None, False
+    recent, slope, centre, bend = lane
+    standing, extent = standing_in_lane(recent, slope, config, bend)
+    tracked = any(pair.current for pair in recent)
+    if tracked and extent is not None:
+        return standing, lane_box(extent, centre, focus, field.cur_points[standing], shape), True
+    return standing, points_box(field.cur_points[standing]) if standing.any() else None, tracked
+
+
 def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
            field: MotionField, alignment: Alignment, config: DetectionConfig = None,
            focus=None, residual=None, still=None, background: BackgroundModel = None,
@@ -86,20 +106,11 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
         residual = residual_vectors(field, alignment.homography)
     if still is None:
         still = camera_is_still(field, alignment, config.still_motion)
-    standing = np.zeros(len(field), bool)  # what stands in the ego lane (pooled)
-    stands, tracked = None, False  # its box (x0, y0, x1, y1); boxed by tracked corners
+    stands, tracked = None, False  # what stands in the ego lane: its box, tracked corners
     if model:
         across, towards, slower, upright = moving_evidence(field, camera, focus, road,
                                                            in_path, config, radial_history)
-        if lane is not None and config.lane_ttc_s > 0:
-            recent, slope, centre, bend = lane
-            standing, extent = standing_in_lane(recent, slope, config, bend)
-            tracked = any(pair.current for pair in recent)  # the lane's corners, this pair
-            if tracked and extent is not None:  # the evidence's own extent
-                stands = lane_box(extent, centre, focus, field.cur_points[standing],
-                                  mask.shape)
-            elif standing.any():
-                stands = points_box(field.cur_points[standing])
+        standing, stands, tracked = lane_candidate(field, lane, focus, mask.shape, config)
         outlier_mask = across | towards | slower | upright | standing
         # boxed by their vectors alike: no difference shows a pace-keeper, one ahead near the
         # focus of expansion changes too little between two frames, and above the horizon no
