@@ -16,7 +16,7 @@ import numpy as np
 from .boxes import inside_boxes
 from .detection_config import DetectionConfig
 from .motion_cues import (contact_bound, lane_feet, lane_ladder, LaneVectors, reads_contact,
-                          straight_from)
+                          straight_from, WINDOW_SHARE)
 
 LK_WINDOW = (7, 7)  # px: a car 15 px wide far ahead holds a few such windows
 LK_LEVELS = 2  # pyramid levels above the frame: the near road moves tens of px over a span
@@ -40,7 +40,7 @@ def lane_region(shape, focus, centre: float, slope: float, bend: float):
     feet = lane_feet(lane_ladder(height, focus))
     if not len(feet) or feet[-1] < straight_from(bend, slope):
         return None
-    reach = 0.5 * slope * feet[-1]
+    reach = WINDOW_SHARE * slope * feet[-1]
     top = max(int(np.floor(focus[1])) + 1, 0)
     bottom = int(min(np.floor(focus[1] + feet[-1]) + 1, height))
     left = int(max(np.ceil(centre - reach), 0))

@@ -655,6 +655,7 @@ def upright_in_path(field: MotionField, camera, focus, rate: float, in_path: np.
 
 
 FOOT_STEP = 1.1  # ratio between the foot rows tried by ``standing_in_lane``
+WINDOW_SHARE = 0.5  # of the lane's half-width a window reaches either side of its centre
 
 
 @dataclass(frozen=True)
@@ -741,10 +742,10 @@ def straight_from(bend: float, slope: float) -> float:
     Return the row below the focus from which the straight lane holds a turning car's path, px.
 
     The path lies ``bend`` / F off the straight lane's centre at the depth of row F
-    (``path_bend``): within half the lane's half-width (``slope`` F / 2) from F = sqrt(2 |bend| /
-    slope) down. 0 going straight.
+    (``path_bend``): within the windows' reach (``WINDOW_SHARE`` ``slope`` F: half the lane's
+    half-width) from F = sqrt(|bend| / (``WINDOW_SHARE`` ``slope``)) down. 0 going straight.
     """
-    return float(np.sqrt(2.0 * abs(bend) / max(slope, 1e-12)))
+    return float(np.sqrt(abs(bend) / max(WINDOW_SHARE * slope, 1e-12)))
 
 
 def lane_feet(ladder) -> np.ndarray:
@@ -803,7 +804,7 @@ def standing_in_lane(recent, slope: float, config: DetectionConfig, bend: float 
     # A vector is in every window whose foot row is at least its entry row: the windows
     # nest, each the vectors up to its foot in this order.
     entry = np.maximum(pooled['rows_below'],
-                       np.abs(pooled['offset']) / max(0.5 * slope, 1e-12))
+                       np.abs(pooled['offset']) / max(WINDOW_SHARE * slope, 1e-12))
     order = np.argsort(entry, kind='stable')
     entry = entry[order]
     rows, offset, radius, radial, road, noise, now = (pooled[name][order] for name in (
