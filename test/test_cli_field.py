@@ -651,3 +651,14 @@ def test_a_link_where_an_output_folder_goes_is_refused_before_the_run(image_fold
     assert main(['field', str(image_folder), '-o', str(out), '--quiet']) == 2
     assert 'is a link; pick another output folder' in capsys.readouterr().err
     assert (out / 'frames').is_symlink() and not list((tmp_path / 'elsewhere').iterdir())
+
+
+@pytest.mark.parametrize('command, flag', [('field', ['--max-width', '640']),
+                                           ('monitor', ['--max-width=640'])])
+def test_a_renamed_option_is_refused_with_its_successor_named(tmp_path, capsys, command, flag):
+    """The old ``--max-width`` is refused in one line naming ``--max-pixels``; nothing written."""
+    out = tmp_path / 'out'
+    assert main([command, str(tmp_path / 'clip.mp4'), *flag, '-o', str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and '--max-width is now --max-pixels' in err[0], err
+    assert not out.exists()

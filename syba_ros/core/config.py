@@ -9,6 +9,18 @@ import dataclasses
 import math
 
 
+# settings that were renamed: (the node that has the successor, its name, what it is), so an
+# older params file or command line says what to change
+RENAMED = {'max_width': ('feature_matcher', 'max_pixels',
+                         'a pixel count (518400 = 960x540; 0 = the size of the frames)')}
+
+
+def renamed_to(name: str) -> str:
+    """Return what took the place of a renamed setting ``name``, in words."""
+    node, successor, what = RENAMED[name]
+    return f"{node}'s {successor}, {what}"
+
+
 def setting(default, description, low=None, high=None, choices=None):
     """
     Return a dataclass field with its description and valid values.

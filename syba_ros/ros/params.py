@@ -7,7 +7,7 @@ See docs/ros_interface.md, "Parameters".
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
 
-from ..core.config import check, describe_settings
+from ..core.config import check, describe_settings, RENAMED, renamed_to
 
 _SCALAR_TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
                  float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
@@ -63,11 +63,6 @@ def _build(config_class, values):
     return validate() or config if validate else check(config)
 
 
-# parameters a node once had, and what took their place
-RENAMED = {'max_width': "feature_matcher's max_pixels, a pixel count (518400 = 960x540; 0 = "
-                        'the size of the frames)'}
-
-
 def _warn_unknown_overrides(node):
     """
     Warn once about the params file or -p values for parameters the node does not have.
@@ -75,15 +70,15 @@ def _warn_unknown_overrides(node):
     rclpy ignores them without a word: a misspelt name then leaves its default in force unseen.
     (rclpy keeps the overrides only in Node._parameter_overrides.) ``qos_overrides.*`` are
     among them: no topic of these nodes takes QoS overrides (their QoS is fixed, see
-    docs/ros_interface.md). A parameter that was renamed (``RENAMED``) is named with its
-    successor, so an older params file says what to change.
+    docs/ros_interface.md). A parameter that was renamed (``core.config.RENAMED``) is named
+    with its successor, so an older params file says what to change.
     """
     unknown = sorted(name for name in getattr(node, '_parameter_overrides', {})
                      if not node.has_parameter(name))
     if unknown:
         qos = ' (the QoS of its topics is fixed)' if any(
             name.startswith('qos_overrides.') for name in unknown) else ''
-        renamed = ''.join(f'; {name} is now {RENAMED[name]}' for name in unknown
+        renamed = ''.join(f'; {name} is now {renamed_to(name)}' for name in unknown
                           if name in RENAMED)
         node.get_logger().warning(f'ignoring parameters {node.get_name()} does not have: '
                                   f'{", ".join(unknown)} (misspelt? its parameters are in '
