@@ -431,7 +431,6 @@ class SurroundMonitor:
         self._chains.reset()
         self._radial_chains.reset()
         self._lane_pool.clear()
-        self._lane_tracks = None
 
     def _forget(self):
         """Drop the chains and the background model: the next pair cannot be aligned with them."""
