@@ -56,8 +56,9 @@ def test_a_span_is_read_exactly_as_the_road_and_an_upright_surface_move_across_i
     bottom). An upright surface approached from 1.1 times the distance scales by 1.1: each point
     reads s r1, s = (1 - 1 / 1.1) / 5 a frame, and bounds the time to contact at 2 s. The pairs
     turn the view, the points and the focus alike: the rotation is taken out and the motion read
-    about where the focus was (about the current one, the turn would pass for expansion); rows
-    and columns are the current point's.
+    about where the focus was (about the current one, the turn would pass for expansion). The
+    last pair's camera model gives its focus at its vectors' midpoints, half its turn before
+    the current frame; rows and columns are the current point's about that focus.
     """
     rate = 7.6e-4
     rng = np.random.default_rng(1)
@@ -67,7 +68,7 @@ def test_a_span_is_read_exactly_as_the_road_and_an_upright_surface_move_across_i
     road_end = FOCUS + about * grown[:, None]
     # the pairs turn the view by `shift` each: the points and the focus of expansion with them
     shift = np.array([0.8, -0.3])
-    turned_end, turned_focus = road_end + FRAMES * shift, np.add(FOCUS, FRAMES * shift)
+    turned_end, turned_focus = road_end + FRAMES * shift, np.add(FOCUS, (FRAMES - 0.5) * shift)
     road = span_lane_vectors(start, turned_end, [camera(shift)] * FRAMES, turned_focus, rate,
                              FOCUS[0], SPAN_S, FRAMES, 0.1, 360).vectors
     np.testing.assert_allclose(road.radial, road.road, rtol=1e-9)
@@ -169,6 +170,33 @@ def test_tracks_take_the_rotation_out_and_keep_to_the_lane():
     assert np.percentile(np.abs(unturned.radial * SPAN_S), 90) >= 3.0
     assert (turned.rows_below > 0).all()
     assert (np.abs(turned.offset) <= 0.5 * SLOPE * (360 - FOCUS[1]) + 8).all()
+
+
+def test_a_pitching_view_keeps_the_corners_just_below_the_focus():
+    """
+    Test that corners are sought where the lane was in the span's first frame.
+
+    An upright surface 1.1 times nearer at the span's end, the view pitched down by 8 px over
+    the five pairs: corners taken about the current focus would miss the rows just below the
+    focus in the first frame, where a far lead car is (12 tracks there instead of 44); about
+    where the pitch had the focus then, as many are tracked as without the pitch, at the
+    surface's rate.
+    """
+    rate, grow = 7.6e-4, about_focus(np.diag([1.1, 1.1, 1.0]))
+    near = {}
+    for pitch in (0.0, 8.0):
+        current = cv2.warpPerspective(texture(), np.array([[1, 0, 0], [0, 1, pitch], [0, 0, 1]])
+                                      @ grow, (640, 360), flags=cv2.INTER_CUBIC,
+                                      borderMode=cv2.BORDER_REFLECT)
+        step = (0.0, pitch / FRAMES)
+        focus = (FOCUS[0], FOCUS[1] + (FRAMES - 0.5) * step[1])  # the last pair's, mid-pair
+        tracked = tracked_lane_vectors(texture(), current, [camera(step)] * FRAMES, focus, rate,
+                                       FOCUS[0], SLOPE, SPAN_S, FRAMES,
+                                       DetectionConfig(lane_corners=1000)).vectors
+        near[pitch] = int((tracked.rows_below <= 12).sum())
+        rates = tracked.radial / tracked.radius * SPAN_S / FRAMES
+        assert np.median(np.abs(rates - (1 - 1 / 1.1) / FRAMES)) <= 0.05 * (1 - 1 / 1.1) / FRAMES
+    assert near[0.0] >= 30 and near[8.0] >= 0.9 * near[0.0]
 
 
 def test_no_tracks_without_a_road_rate_a_span_or_corners_to_track():

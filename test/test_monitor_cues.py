@@ -619,8 +619,11 @@ def test_what_stands_in_the_lane_is_boxed_where_its_evidence_is_now():
     The stopped car of ``lane_field`` spans columns 302-338. This pair matched vectors on its
     left half only; the lane's corners tracked across the pool hold all of it. Boxed, it
     reaches from the left half's vectors well into the right half (as far as the window that
-    explains it best reaches: 332); without the tracked corners (an earlier pair of the pool
-    instead), this pair's vectors alone: its left half. This pair alone is too little evidence.
+    explains it best reaches: 332), a candidate of its own; without the tracked corners (an
+    earlier pair of the pool instead), this pair's vectors alone: its left half, which only
+    joins the candidates it touches. So does a pool whose tracked corners are off the car,
+    leaving too little of the evidence where it is now (two of this pair's vectors): no box of
+    a vector or two stands alone. This pair alone is too little evidence.
     """
     config = DetectionConfig(lane_ttc_s=60.0)
 
@@ -637,14 +640,22 @@ def test_what_stands_in_the_lane_is_boxed_where_its_evidence_is_now():
     field, focus, latest = pair_vectors(5, keep=lambda points: points[:, 0] < 320)
     for pool, right in (([earlier, tracked, latest], (328, 338)),
                         ([tracked, latest], (328, 338)), ([earlier, latest], (310, 321))):
-        standing, box, was_tracked = lane_candidate(field, (pool, LANE_SLOPE, 320.0, 0.0),
-                                                    focus, (360, 640), config)
-        assert standing.any() and was_tracked == (tracked in pool)
+        standing, box, own = lane_candidate(field, (pool, LANE_SLOPE, 320.0, 0.0), focus,
+                                            (360, 640), config)
+        assert standing.any() and own == (tracked in pool)
         x0, y0, x1, y1 = box
         assert 302 <= x0 < 320 and right[0] <= x1 <= right[1] and 180 < y0 < y1 <= 212
     assert lane_candidate(field, ([latest], LANE_SLOPE, 320.0, 0.0), focus, (360, 640),
                           config)[1] is None
     assert lane_candidate(field, None, focus, (360, 640), config)[1] is None
+    off_car = dataclasses.replace(tracked, offset=tracked.offset[:2] + 200.0, **{
+        name: getattr(tracked, name)[:2] for name in ('rows_below', 'radius', 'radial', 'road',
+                                                      'noise')})
+    field, focus, few = pair_vectors(5, keep=lambda points: points[:, 0] < 306)
+    standing, box, own = lane_candidate(field, ([earlier, pair_vectors(9)[2], off_car, few],
+                                                LANE_SLOPE, 320.0, 0.0), focus, (360, 640),
+                                        config)
+    assert 0 < standing.sum() < config.expansion_vectors and box is not None and not own
 
 
 def test_the_path_of_a_turning_car_is_where_its_circle_runs():
@@ -727,6 +738,13 @@ def test_the_lane_pool_holds_the_pairs_of_lane_pool_s_and_restarts_without_a_roa
     assert monitor._pool_lane(5, 200_000_000) == [5]
     alone = SurroundMonitor(MonitorConfig(lane_pool_s=0.0))
     assert [alone._pool_lane(k, k * 40_000_000) for k in range(2)] == [[0], [1]]
+    # at 25 fps 0.2 s is 5 pairs, however the stamps jitter by half a millisecond
+    jittery, held = SurroundMonitor(), []
+    stamps = 40_000_000 * np.arange(40) + np.random.default_rng(1).integers(-500_000, 500_000, 40)
+    for stamp in stamps.tolist():
+        jittery._clock.tick(stamp)
+        held.append(len(jittery._pool_lane(0, stamp)))
+    assert set(held[10:]) == {5}
 
 
 @pytest.mark.slow

@@ -47,22 +47,23 @@ class Detections:
 
 def lane_candidate(field: MotionField, lane, focus, shape, config: DetectionConfig) -> tuple:
     """
-    Return what stands in the ego lane: (N,) bool of this pair's vectors, its box, tracked.
+    Return what stands in the ego lane: (N,) bool of this pair's vectors, its box, its own.
 
     ``lane``: as ``detect`` takes it (None: not pooled). The box (x0, y0, x1, y1) px, None when
-    nothing stands. With the lane's corners tracked into this frame (``tracked``) it is the
-    evidence's extent where it is now (``lane_box``): a far car's tracked corners hold its
-    parts that this pair matched no vector on. Without, the box of this pair's vectors of it.
+    nothing stands. With the lane's corners tracked into this frame and at least
+    ``expansion_vectors`` of the evidence where it is now, it is that evidence's extent
+    (``lane_box``): a far car's tracked corners hold its parts that this pair matched no vector
+    on, and the box is a candidate of its own (``own``) where no difference touches it. Else
+    the box of this pair's vectors of it, which only joins the candidates it touches.
     """
     standing = np.zeros(len(field), bool)
     if lane is None or config.lane_ttc_s <= 0:
         return standing, None, False
     recent, slope, centre, bend = lane
     standing, extent = standing_in_lane(recent, slope, config, bend)
-    tracked = any(pair.current for pair in recent)
-    if tracked and extent is not None:
+    if extent is not None and any(pair.current for pair in recent):
         return standing, lane_box(extent, centre, focus, field.cur_points[standing], shape), True
-    return standing, points_box(field.cur_points[standing]) if standing.any() else None, tracked
+    return standing, points_box(field.cur_points[standing]) if standing.any() else None, False
 
 
 def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
@@ -106,11 +107,11 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
         residual = residual_vectors(field, alignment.homography)
     if still is None:
         still = camera_is_still(field, alignment, config.still_motion)
-    stands, tracked = None, False  # what stands in the ego lane: its box, tracked corners
+    stands, own = None, False  # what stands in the ego lane: its box, a candidate of its own
     if model:
         across, towards, slower, upright = moving_evidence(field, camera, focus, road,
                                                            in_path, config, radial_history)
-        standing, stands, tracked = lane_candidate(field, lane, focus, mask.shape, config)
+        standing, stands, own = lane_candidate(field, lane, focus, mask.shape, config)
         outlier_mask = across | towards | slower | upright | standing
         # boxed by their vectors alike: no difference shows a pace-keeper, one ahead near the
         # focus of expansion changes too little between two frames, and above the horizon no
@@ -154,7 +155,7 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
             field.cur_points[receding], config, mask)]))
         if stands is not None:  # what stands in the lane is one object, in fragments
             # tracked across the pool, its evidence is a box of its own
-            rows = absorb(rows, stands, mask if tracked else None)
+            rows = absorb(rows, stands, mask if own else None)
         keep = np.ones(len(rows), bool)
         if model:
             # thin, elongated or sky-high boxes need much stronger evidence, judged on what

@@ -76,6 +76,18 @@ class LaneTracks:
                              config)
 
 
+def span_turn(cameras, focus) -> np.ndarray:
+    """
+    Return how far the span's rotation moved the focus of expansion since its first frame, px.
+
+    ``focus``: the last pair's, which its camera model fits about its vectors' midpoints: half
+    that pair's rotation on from its first frame, and every earlier pair's in full.
+    """
+    focus = np.asarray(focus, np.float64).reshape(1, 2)
+    flows = [camera.rotational_flow(focus)[0] for camera in cameras]
+    return sum(flows[:-1], np.zeros(2)) + 0.5 * flows[-1]
+
+
 def span_lane_vectors(start: np.ndarray, end: np.ndarray, cameras, focus, rate: float,
                       centre: float, span_s: float, frames: float, noise_px: float,
                       height: int) -> LaneTracks:
@@ -85,8 +97,8 @@ def span_lane_vectors(start: np.ndarray, end: np.ndarray, cameras, focus, rate: 
     ``cameras``: the ``CameraMotion`` of every pair of the span; their rotational flow is taken
     out, and the flow each misplaces adds in full to the track's noise, with ``noise_px``.
     ``focus``: the current pair's focus of expansion; the span's motion without the rotation is
-    read about where the rotation had it in the span's first frame (a pitch moves the focus
-    with the scene). ``rate``: the road's expansion per frame and per px below the focus. The
+    read about where the rotation had it in the span's first frame (``span_turn``: a pitch
+    moves the focus with the scene). ``rate``: the road's expansion per frame and per px below the focus. The
     motion is reported as rates per second over ``span_s``, the road's read at each track's
     earlier row: radius r1, radial motion r1 - r0, the road's ``rate`` b0 r1 ``frames``. A
     flat road takes b0 to b1 = b0 / (1 - frames rate b0), so that is exactly its motion, and an
@@ -97,9 +109,8 @@ def span_lane_vectors(start: np.ndarray, end: np.ndarray, cameras, focus, rate: 
     """
     focus = np.asarray(focus, np.float64)
     midpoints = 0.5 * (start + end)
-    # the span's rotational flow at the tracks and at the focus, in one pass over its pairs
-    flow = sum(camera.rotational_flow(np.vstack([midpoints, focus])) for camera in cameras)
-    rotation, first_focus = flow[:-1], focus - flow[-1]
+    rotation = sum(camera.rotational_flow(midpoints) for camera in cameras)
+    first_focus = focus - span_turn(cameras, focus)
     misplaced = sum(camera.misplaced_share * camera.focal_flow_px(midpoints)
                     for camera in cameras)
     derotated = end - rotation  # where the translation alone took each point
@@ -128,7 +139,8 @@ def tracked_lane_vectors(earlier: np.ndarray, current: np.ndarray, cameras, focu
     the straight lane's centre column and half-width per row below the focus, px; ``span_s``
     and ``frames``: the time and the frames between the two frames; ``bend``: the ego path's
     ``path_bend``. Corners are taken where a window of the lane pooling is read
-    (``lane_region``), tracked by pyramidal Lucas-Kanade and back; a track that does not come
+    (``lane_region``, where the span's rotation had it in ``earlier``: ``span_turn``), tracked
+    by pyramidal Lucas-Kanade and back; a track that does not come
     back to within ``moving_sigmas`` of the field's noise levels of its start is lost, and the
     median round trip of the others over sqrt 2 (at least the field's noise, which holds the
     camera model's error) is the noise of each (``span_lane_vectors``). None without a
@@ -139,7 +151,9 @@ def tracked_lane_vectors(earlier: np.ndarray, current: np.ndarray, cameras, focu
             and np.isfinite(rate) and rate > 0 and span_s > 0 and frames > 0
             and np.isfinite(focus).all() and config.lane_corners > 0):
         return None
-    region = lane_region(current.shape[:2], focus, centre, slope, bend)
+    turn = span_turn(cameras, focus)
+    region = lane_region(earlier.shape[:2], np.asarray(focus, np.float64) - turn,
+                         centre - turn[0], slope, bend)
     if region is None:
         return None
     top, bottom, left, right = region
@@ -155,9 +169,11 @@ def tracked_lane_vectors(earlier: np.ndarray, current: np.ndarray, cameras, focu
         config.lane_corners, QUALITY, MIN_DISTANCE_PX, mask=mask, blockSize=3)
     if corners is None:
         return None
-    # tracked within the box grown by what Lucas-Kanade can follow: its pyramids cost less
-    y0, x0 = max(top - LK_REACH, 0), max(left - LK_REACH, 0)
-    x1 = min(right + LK_REACH, width)
+    # tracked within the box grown by what Lucas-Kanade can follow and the rotation moved it:
+    # its pyramids cost less
+    reach = LK_REACH + int(np.ceil(np.abs(turn).max()))
+    y0, x0 = max(top - reach, 0), max(left - reach, 0)
+    x1 = min(right + reach, width)
     corners = corners + np.array([cx - x0, cy - y0], np.float32)
     earlier, current = (np.ascontiguousarray(image[y0:, x0:x1]) for image in (earlier, current))
     ahead, found, _ = cv2.calcOpticalFlowPyrLK(earlier, current, corners, None,

@@ -28,7 +28,7 @@ from .motion_cues import (decisive_matches, lane_vectors, least_time_to_contact,
                           road_rate, translates)
 from .motion_field import MotionField
 from .timing import FrameClock, RecentMedian
-from .tracking import Tracker, TrackerConfig
+from .tracking import STAMP_JITTER_FRAMES, Tracker, TrackerConfig
 
 
 ROAD_MEMORY_S = 1.2  # s a road rate is used for after the field last measured it (30 pairs at
@@ -242,12 +242,15 @@ class SurroundMonitor:
         Return the ``LaneVectors`` of the pairs of the last ``lane_pool_s``, this one's last.
 
         None when this pair has none (no road rate, no known frame period): the pool restarts.
+        A pair that ended ``lane_pool_s`` ago, to within ``STAMP_JITTER_FRAMES`` of a frame, is
+        out (jittering stamps would swap 5 and 6 pairs at 25 fps).
         """
         if vectors is None:
             self._lane_pool.clear()
             return None
         self._lane_pool.append((stamp_ns, vectors))
-        window_ns = self.config.lane_pool_s * 1e9
+        jitter_s = STAMP_JITTER_FRAMES * self._clock.period_s
+        window_ns = (self.config.lane_pool_s - (jitter_s if np.isfinite(jitter_s) else 0.0)) * 1e9
         while stamp_ns - self._lane_pool[0][0] >= max(window_ns, 1):
             self._lane_pool.popleft()
         return [vectors for _, vectors in self._lane_pool]
