@@ -101,9 +101,9 @@ def span_lane_vectors(start: np.ndarray, end: np.ndarray, cameras, focus, rate: 
     moves the focus with the scene). ``rate``: the road's expansion per frame and per px below
     the focus. The motion is reported as rates per second over ``span_s``, the road's read at
     each track's earlier row: radius r1, radial motion r1 - r0, the road's ``rate`` b0 r1
-    ``frames``. A flat road takes b0 to b1 = b0 / (1 - frames rate b0), so that is exactly its motion, and an
-    upright surface approached at a constant speed moves by s r1 a frame, s = V / Z at the
-    earlier frame: the pooling's two models hold across the span without a first-order error
+    ``frames``. A flat road takes b0 to b1 = b0 / (1 - frames rate b0), so that is exactly its
+    motion, and an upright surface approached at a constant speed moves by s r1 a frame,
+    s = V / Z at the earlier frame: the pooling's two models hold across the span without a first-order error
     (over 0.2 s at 100 km/h the road 10 m ahead grows by a half). Rows and columns are the
     current point's about the current focus.
     """
