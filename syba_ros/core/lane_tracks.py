@@ -103,9 +103,9 @@ def span_lane_vectors(start: np.ndarray, end: np.ndarray, cameras, focus, rate: 
     each track's earlier row: radius r1, radial motion r1 - r0, the road's ``rate`` b0 r1
     ``frames``. A flat road takes b0 to b1 = b0 / (1 - frames rate b0), so that is exactly its
     motion, and an upright surface approached at a constant speed moves by s r1 a frame,
-    s = V / Z at the earlier frame: the pooling's two models hold across the span without a first-order error
-    (over 0.2 s at 100 km/h the road 10 m ahead grows by a half). Rows and columns are the
-    current point's about the current focus.
+    s = V / Z at the earlier frame: the pooling's two models hold across the span without a
+    first-order error (over 0.2 s at 100 km/h the road 10 m ahead grows by a half). Rows and
+    columns are the current point's about ``focus``.
     """
     focus = np.asarray(focus, np.float64)
     midpoints = 0.5 * (start + end)
