@@ -748,14 +748,16 @@ def test_the_lane_pool_holds_the_pairs_of_lane_pool_s_and_restarts_without_a_roa
 
 
 @pytest.mark.slow
-def test_the_monitor_pools_a_moving_cameras_lane_and_not_a_still_ones_or_across_a_gap():
+def test_the_monitor_pools_a_moving_cameras_lane_and_not_a_still_ones_or_across_a_gap(
+        monkeypatch):
     """
     Test the pool in the monitor: the last 0.2 s of a drive, nothing for a still camera.
 
     At 25 fps the pool holds the pairs of the last 0.2 s (5), and the lane's corners are
     tracked across all of them: from the frame the first starts on, 0.2 s back; a pair whose
     previous frame is not the last one seen (a skipped pair) restarts both; a still camera
-    pools and tracks nothing.
+    pools and tracks nothing. A pair with no lane to pool (no road rate) restarts the pool and
+    reads no tracks: the last pair's are not this one's.
     """
     for moving_camera, held in ((True, 5), (False, 0)):
         scene = Scene('empty', moving_camera=moving_camera, frames=16)
@@ -779,6 +781,11 @@ def test_the_monitor_pools_a_moving_cameras_lane_and_not_a_still_ones_or_across_
         monitor.update(frames[k - 1].image, frames[k].image, field, frames[k].stamp_ns, skipped)
     assert len(monitor._lane_pool) == 2
     assert monitor._lane_tracks.span_s == pytest.approx(0.08)
+    monkeypatch.setattr('syba_ros.core.monitor.lane_vectors', lambda *args: None)
+    field = estimator.push(frames[12].image)
+    monitor.update(frames[11].image, frames[12].image, field, frames[12].stamp_ns,
+                   frames[11].stamp_ns)
+    assert not monitor._lane_pool and monitor._lane_tracks is None
 
 
 @pytest.mark.slow
