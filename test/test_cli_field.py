@@ -662,3 +662,10 @@ def test_a_renamed_option_is_refused_with_its_successor_named(tmp_path, capsys, 
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and '--max-width is now --max-pixels' in err[0], err
     assert not out.exists()
+
+
+def test_a_file_named_like_the_renamed_option_is_read_as_a_file(tmp_path, capsys):
+    """After ``--`` an argument named ``--max-width`` is the input's path, not the old option."""
+    assert main(['field', '-o', str(tmp_path / 'out'), '--', '--max-width']) == 2
+    err = capsys.readouterr().err
+    assert 'is now' not in err and '--max-width' in err, err

@@ -7,6 +7,7 @@ import argparse
 import dataclasses
 import sys
 
+from ..core.config import RENAMED
 from ..core.descriptor import REGION_SIZE
 from ..core.field_estimator import FieldConfig
 from ..io.outputs import VIDEO_FPS_RANGE
@@ -93,9 +94,31 @@ def parse_bool(text: str) -> bool:
     raise argparse.ArgumentTypeError(f'expected true or false, got {text!r}')
 
 
+class RenamedOption(Exception):
+    """An option that was renamed was given: the message names its successor, in one line."""
+
+
+class _Renamed(argparse.Action):
+    """Refuse a renamed option (hidden from --help), naming what took its place (``const``)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        raise RenamedOption(self.const)
+
+
 def add_config_options(parser, config_class, title, prefix=''):
-    """One option per setting of a config dataclass: --{prefix}{name}, typed by its default."""
+    """
+    One option per setting of a config dataclass: --{prefix}{name}, typed by its default.
+
+    A setting of it that was renamed (``core.config.RENAMED``) keeps its old option, which is
+    refused with its successor named (``RenamedOption``).
+    """
     group = parser.add_argument_group(title)
+    names = {f.name for f in dataclasses.fields(config_class)}
+    for old, (_, successor, what) in RENAMED.items():
+        if successor in names:
+            flag, new = (f'--{(prefix + name).replace("_", "-")}' for name in (old, successor))
+            group.add_argument(flag, nargs='?', action=_Renamed, const=f'{flag} is now {new}, '
+                               f'{what}', default=argparse.SUPPRESS, help=argparse.SUPPRESS)
     for f in dataclasses.fields(config_class):
         help_text = f'{f.metadata["description"]} (default %(default)s)'
         flag = f'--{(prefix + f.name).replace("_", "-")}'

@@ -15,7 +15,7 @@ import sys
 os.environ.setdefault('OPENCV_FFMPEG_LOGLEVEL', '-8')
 os.environ.setdefault('OPENCV_LOG_LEVEL', 'ERROR')
 
-from ..core.config import RENAMED, renamed_to  # noqa: E402
+from .common import RenamedOption  # noqa: E402
 from ..errors import InputError, one_line  # noqa: E402
 from ..io.outputs import removed_if_left_empty  # noqa: E402
 from ..io.signals import HeldSignals, interrupt, tool_interrupted  # noqa: E402
@@ -88,17 +88,6 @@ def _load_rclpy():
         held.release()
 
 
-def renamed_flag(argv) -> str:
-    """Return the one-line reason an option of ``argv`` that was renamed is refused, or ''."""
-    for arg in argv:
-        flag = arg.split('=', 1)[0]
-        name = flag[2:].replace('-', '_')
-        if flag.startswith('--') and name in RENAMED:
-            successor = RENAMED[name][1].replace('_', '-')
-            return f'{flag} is now --{successor}: {name} is now {renamed_to(name)}'
-    return ''
-
-
 def main(argv=None, parser=None) -> int:
     """
     Run one command; ``parser`` is build_parser()'s, when the caller built it already.
@@ -107,16 +96,15 @@ def main(argv=None, parser=None) -> int:
     the run with exit code 2 and one line on stderr; ``--debug`` raises them instead.
     """
     signal.signal(signal.SIGTERM, interrupt)  # stop like Ctrl-C: temporary files go
-    renamed = renamed_flag(sys.argv[1:] if argv is None else argv)
-    if renamed:  # argparse would only call it unrecognised
-        print(f'syba_ros: error: {renamed}', file=sys.stderr)
-        return 2
     try:
         args = (parser or build_parser()).parse_args(argv)  # loads the subcommands' modules
         if getattr(args, 'needs_ros', False):
             _load_rclpy()
     except KeyboardInterrupt:
         return tool_interrupted()
+    except RenamedOption as renamed:  # argparse would only call it unrecognised
+        print(f'syba_ros: error: {renamed}', file=sys.stderr)
+        return 2
     try:
         with removed_if_left_empty(getattr(args, 'output', None)):
             return int(args.func(args) or 0)
