@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from syba_ros.bench.monitor import (_xywh, matched_pairs, read_labels, rear_end_replay, run_pairs,
                                     same_vehicle)
+from syba_ros.core.boxes import points_box
 from syba_ros.core.camera_motion import estimate_camera_motion
 from syba_ros.core.detection import lane_candidate
 from syba_ros.core.detection_config import DetectionConfig
@@ -623,7 +624,9 @@ def test_what_stands_in_the_lane_is_boxed_where_its_evidence_is_now():
     earlier pair of the pool instead), this pair's vectors alone: its left half, which only
     joins the candidates it touches. So does a pool whose tracked corners are off the car,
     leaving too little of the evidence where it is now (two of this pair's vectors): no box of
-    a vector or two stands alone. This pair alone is too little evidence.
+    a vector or two stands alone. Nor does a pool without tracked corners whose latest pair
+    has all the evidence an extent needs: its box is that pair's vectors'. This pair alone
+    (the left half) is too little evidence.
     """
     config = DetectionConfig(lane_ttc_s=60.0)
 
@@ -656,6 +659,13 @@ def test_what_stands_in_the_lane_is_boxed_where_its_evidence_is_now():
                                                 LANE_SLOPE, 320.0, 0.0), focus, (360, 640),
                                         config)
     assert 0 < standing.sum() < config.expansion_vectors and box is not None and not own
+    # untracked, with all the evidence the extent needs in this pair: still this pair's vectors
+    field, focus, whole = pair_vectors(5)
+    pool = [earlier, whole]
+    assert standing_in_lane(pool, LANE_SLOPE, config)[1] is not None
+    standing, box, own = lane_candidate(field, (pool, LANE_SLOPE, 320.0, 0.0), focus,
+                                        (360, 640), config)
+    assert not own and box == points_box(field.cur_points[standing])
 
 
 def test_the_path_of_a_turning_car_is_where_its_circle_runs():
