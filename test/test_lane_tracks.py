@@ -7,7 +7,8 @@ import pytest
 
 from syba_ros.bench.monitor import rear_end_replay
 from syba_ros.core.detection_config import DetectionConfig
-from syba_ros.core.lane_tracks import lane_region, span_lane_vectors, tracked_lane_vectors
+from syba_ros.core.lane_tracks import (first_focus, lane_region, span_lane_vectors,
+                                       tracked_lane_vectors)
 from syba_ros.core.monitor import MonitorConfig
 from syba_ros.core.motion_cues import lane_box, lane_feet, lane_ladder
 
@@ -55,10 +56,12 @@ def test_a_span_is_read_exactly_as_the_road_and_an_upright_surface_move_across_i
     is the road's to the last digit (a first-order model would be off by up to a half at the
     bottom). An upright surface approached from 1.1 times the distance scales by 1.1: each point
     reads s r1, s = (1 - 1 / 1.1) / 5 a frame, and bounds the time to contact at 2 s. The pairs
-    turn the view, the points and the focus alike: the rotation is taken out and the motion read
-    about where the focus was (about the current one, the turn would pass for expansion). The
-    last pair's camera model gives its focus at its vectors' midpoints, half its turn before
-    the current frame; rows and columns are the current point's about that focus.
+    turn the view: the rotation is taken out and the motion read about the focus of the span's
+    motion in its first frame (about the current one, the turn would pass for expansion). A
+    pitch moves the focus with the points: the last pair's camera model gives it at its
+    vectors' midpoints, 4.5 pairs' pitch on. A yaw turns the car's heading, where each pair's
+    focus stays: the span's chord lies half the turn from it, 2.5 pairs' yaw. Rows are the
+    current point's below the last pair's focus, columns right of the lane's centre.
     """
     rate = 7.6e-4
     rng = np.random.default_rng(1)
@@ -66,9 +69,10 @@ def test_a_span_is_read_exactly_as_the_road_and_an_upright_surface_move_across_i
     about = start - FOCUS
     grown = 1.0 / (1.0 - FRAMES * rate * about[:, 1])
     road_end = FOCUS + about * grown[:, None]
-    # the pairs turn the view by `shift` each: the points and the focus of expansion with them
+    # the pairs turn the view by `shift` each, the points with them; the last pair's focus
     shift = np.array([0.8, -0.3])
-    turned_end, turned_focus = road_end + FRAMES * shift, np.add(FOCUS, (FRAMES - 0.5) * shift)
+    turned_end = road_end + FRAMES * shift
+    turned_focus = np.add(FOCUS, [0.5 * FRAMES * shift[0], (FRAMES - 0.5) * shift[1]])
     road = span_lane_vectors(start, turned_end, [camera(shift)] * FRAMES, turned_focus, rate,
                              FOCUS[0], SPAN_S, FRAMES, 0.1, 360).vectors
     np.testing.assert_allclose(road.radial, road.road, rtol=1e-9)
@@ -102,6 +106,64 @@ def test_a_span_is_read_exactly_as_the_road_and_an_upright_surface_move_across_i
     assert np.isnan(upright_tracks.least_time_to_contact((0, 0, 5, 5), config))
     assert np.isnan(upright_tracks.least_time_to_contact((0, 0, 640, 360),
                                                          DetectionConfig(expansion_k=0.0)))
+
+
+def _yaw_camera(yaw: float, f: float = 500.0):
+    """Return a pair's camera model stand-in whose rotation is an exact yaw (rad, to the right)."""
+    def rotational_flow(points):
+        points = np.asarray(points, np.float64).reshape(-1, 2)
+        rays = np.column_stack([(points - FOCUS) / f, np.ones(len(points))])
+        return _project(rays @ _yawed(yaw), f) - points
+
+    return SimpleNamespace(noise_px=0.1, misplaced_share=0.0, yaw_px=0.0, z_yaw=0.0,
+                           focal_flow_px=lambda points: np.zeros(len(points)),
+                           rotational_flow=rotational_flow)
+
+
+def _yawed(angle: float) -> np.ndarray:
+    """Return the rotation of a camera yawed by ``angle`` to the right (camera to world)."""
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def _project(points: np.ndarray, f: float) -> np.ndarray:
+    return FOCUS + f * points[:, :2] / points[:, 2:]
+
+
+@pytest.mark.parametrize('speed, yaw', [(0.4, 0.014), (1.0, 0.0026)])
+def test_a_turning_car_reads_the_road_about_its_span_chord(speed, yaw):
+    """
+    Test the focus of a turning car's span: half the turn from its heading, not with the scene.
+
+    A car 1.5 m up (f 500 px) drives a circle, 0.4 m and 0.8 deg a frame (a town turn), or 1 m
+    and 0.15 deg (a highway bend), five frames; the road's points are projected exactly. Each
+    pair's focus stays at the heading's column (the principal point); the span's chord lies half
+    the turn from it, where ``first_focus`` puts it (to 0.05 px), and the road read about it
+    matches the flat-road model (median 0.03 px over the span; the pairs' flows are summed at
+    the tracks' midpoints). Moved with the scene, as a pitch moves it, the focus is 14 px off
+    at the town turn and the road 0.9 px (median).
+    """
+    f, height, frames = 500.0, 1.5, FRAMES
+    turn = frames * yaw
+    radius = speed / yaw
+    centre = np.array([radius * (1 - np.cos(turn)), 0.0, radius * np.sin(turn)])
+    rng = np.random.default_rng(2)
+    world = np.column_stack([rng.uniform(-4, 4, 400), np.full(400, height),
+                             rng.uniform(8, 40, 400)])
+    start, end = _project(world, f), _project((world - centre) @ _yawed(turn), f)
+    seen = (start[:, 1] > FOCUS[1] + 3) & (np.abs(end[:, 0] - FOCUS[0]) < 320) & (end[:, 1] < 360)
+    start, end = start[seen], end[seen]
+    rate = centre[2] / (f * height * frames)  # the chord's depth component: the road's rate
+    cameras = [_yaw_camera(yaw, f)] * frames
+    assert first_focus(cameras, FOCUS)[0] == pytest.approx(FOCUS[0] + f * np.tan(turn / 2),
+                                                           abs=0.05)
+    errors = {}
+    for name, focus in (('heading', FOCUS), ('with the scene', (
+            FOCUS[0] + 2.0 * cameras[0].rotational_flow(np.array([FOCUS]))[0, 0], FOCUS[1]))):
+        road = span_lane_vectors(start, end, cameras, focus, rate, FOCUS[0], SPAN_S, frames,
+                                 0.1, 360).vectors
+        errors[name] = np.median(np.abs(road.radial - road.road)) * SPAN_S
+    assert errors['heading'] <= 0.05 and errors['with the scene'] >= 5 * errors['heading']
 
 
 def test_the_lane_region_covers_every_window_read():
@@ -178,7 +240,7 @@ def test_a_pitching_view_keeps_the_corners_just_below_the_focus():
 
     An upright surface 1.1 times nearer at the span's end, the view pitched down by 8 px over
     the five pairs: corners taken about the current focus would miss the rows just below the
-    focus in the first frame, where a far lead car is (12 tracks there instead of 44); about
+    focus in the first frame, where a far lead car is (13 tracks there instead of 44); about
     where the pitch had the focus then, as many are tracked as without the pitch, at the
     surface's rate.
     """
@@ -197,6 +259,36 @@ def test_a_pitching_view_keeps_the_corners_just_below_the_focus():
         rates = tracked.radial / tracked.radius * SPAN_S / FRAMES
         assert np.median(np.abs(rates - (1 - 1 / 1.1) / FRAMES)) <= 0.05 * (1 - 1 / 1.1) / FRAMES
     assert near[0.0] >= 30 and near[8.0] >= 0.9 * near[0.0]
+
+
+def test_a_turning_view_keeps_its_tracks_and_the_lane_they_follow():
+    """
+    Test that a turn's rotation is where corners are sought, and sought from.
+
+    An upright surface 1.1 times nearer at the span's end, the view turned by 60 px over the
+    five pairs (12 px a pair, a sharp town turn): Lucas-Kanade follows about 12 px, so each
+    corner is sought where the rotation took it (without: a few dozen tracks of 454), within a
+    crop grown by the turn (without: an eighth of them lost), and from where the lane was in
+    the first frame (without: tracks up to 60 px beyond the lane's reach now); the surface's
+    rate is read as without the turn.
+    """
+    grow = about_focus(np.diag([1.1, 1.1, 1.0]))
+    reach = 0.5 * SLOPE * lane_feet(lane_ladder(360, FOCUS))[-1]  # the widest window's
+    tracked = {}
+    for turn in (0.0, 60.0):
+        current = cv2.warpPerspective(texture(), np.array([[1, 0, -turn], [0, 1, 0], [0, 0, 1]])
+                                      @ grow, (640, 360), flags=cv2.INTER_CUBIC,
+                                      borderMode=cv2.BORDER_REFLECT)
+        # the last pair's focus at the car's heading: the chord half the turn from it
+        focus = (FOCUS[0] - 0.5 * turn, FOCUS[1])
+        tracked[turn] = tracked_lane_vectors(
+            texture(), current, [camera((-turn / FRAMES, 0.0))] * FRAMES, focus, 7.6e-4,
+            FOCUS[0], SLOPE, SPAN_S, FRAMES, DetectionConfig(lane_corners=1000)).vectors
+        rates = tracked[turn].radial / tracked[turn].radius * SPAN_S / FRAMES
+        assert np.median(np.abs(rates - (1 - 1 / 1.1) / FRAMES)) <= 0.05 * (1 - 1 / 1.1) / FRAMES
+    assert len(tracked[60.0].radial) >= 0.9 * len(tracked[0.0].radial)
+    widest = np.abs(tracked[0.0].offset).max()  # the lane's reach, grown by the surface's tenth
+    assert widest > reach and np.abs(tracked[60.0].offset).max() <= widest + 10.0
 
 
 def test_no_tracks_without_a_road_rate_a_span_or_corners_to_track():

@@ -76,16 +76,26 @@ class LaneTracks:
                              config)
 
 
-def span_turn(cameras, focus) -> np.ndarray:
-    """
-    Return how far the span's rotation moved the focus of expansion since its first frame, px.
+def span_flows(cameras, point) -> list:
+    """Return each pair's rotational flow at ``point`` (x, y) px, the span's first pair first."""
+    point = np.asarray(point, np.float64).reshape(1, 2)
+    return [camera.rotational_flow(point)[0] for camera in cameras]
 
-    ``focus``: the last pair's, which its camera model fits about its vectors' midpoints: half
-    that pair's rotation on from its first frame, and every earlier pair's in full.
+
+def first_focus(cameras, focus) -> np.ndarray:
     """
-    focus = np.asarray(focus, np.float64).reshape(1, 2)
-    flows = [camera.rotational_flow(focus)[0] for camera in cameras]
-    return sum(flows[:-1], np.zeros(2)) + 0.5 * flows[-1]
+    Return the focus of expansion of the span's whole motion, in its first frame, px.
+
+    ``focus``: the last pair's, which its camera model fits about its vectors' midpoints. A
+    pitch is the camera's own (the car keeps to the road): it moves the focus with the scene,
+    by every earlier pair's rotation and half the last one's. A yaw is the car's (it drives
+    where it heads): each pair's focus stays at the heading's column, and the span's chord
+    through a turn lies half the turn from the first heading. Read along rows and columns.
+    """
+    flows = span_flows(cameras, focus)
+    total = sum(flows, np.zeros(2))
+    return np.asarray(focus, np.float64) - np.array([0.5 * total[0],
+                                                     total[1] - 0.5 * flows[-1][1]])
 
 
 def span_lane_vectors(start: np.ndarray, end: np.ndarray, cameras, focus, rate: float,
@@ -97,34 +107,34 @@ def span_lane_vectors(start: np.ndarray, end: np.ndarray, cameras, focus, rate: 
     ``cameras``: the ``CameraMotion`` of every pair of the span; their rotational flow is taken
     out, and the flow each misplaces adds in full to the track's noise, with ``noise_px``.
     ``focus``: the current pair's focus of expansion; the span's motion without the rotation is
-    read about where the rotation had it in the span's first frame (``span_turn``: a pitch
-    moves the focus with the scene). ``rate``: the road's expansion per frame and per px below
+    read about the focus of the span's whole motion in its first frame (``first_focus``).
+    ``rate``: the road's expansion per frame and per px below
     the focus. The motion is reported as rates per second over ``span_s``, the road's read at
     each track's earlier row: radius r1, radial motion r1 - r0, the road's ``rate`` b0 r1
     ``frames``. A flat road takes b0 to b1 = b0 / (1 - frames rate b0), so that is exactly its
     motion, and an upright surface approached at a constant speed moves by s r1 a frame,
     s = V / Z at the earlier frame: the pooling's two models hold across the span without a
-    first-order error (over 0.2 s at 100 km/h the road 10 m ahead grows by a half). Rows and
-    columns are the current point's about ``focus``.
+    first-order error (over 0.2 s at 100 km/h the road 10 m ahead grows by a half). Rows are
+    the current point's below ``focus``, columns right of ``centre``.
     """
     focus = np.asarray(focus, np.float64)
     midpoints = 0.5 * (start + end)
     rotation = sum(camera.rotational_flow(midpoints) for camera in cameras)
-    first_focus = focus - span_turn(cameras, focus)
+    span_focus = first_focus(cameras, focus)
     misplaced = sum(camera.misplaced_share * camera.focal_flow_px(midpoints)
                     for camera in cameras)
     derotated = end - rotation  # where the translation alone took each point
-    radius = np.hypot(*(derotated - first_focus).T)
-    outward = (derotated - first_focus) / np.maximum(radius, 1e-9)[:, None]
+    radius = np.hypot(*(derotated - span_focus).T)
+    outward = (derotated - span_focus) / np.maximum(radius, 1e-9)[:, None]
     radial = np.einsum('ij,ij->i', derotated - start, outward)
     per_s = 1.0 / span_s  # the span's motion as a rate per second
     vectors = LaneVectors(
         size=0, index=np.zeros(0, int), rows_below=end[:, 1] - focus[1],
         offset=end[:, 0] - centre, radius=radius, radial=radial * per_s,
-        road=rate * (start[:, 1] - first_focus[1]) * radius * frames * per_s,
+        road=rate * (start[:, 1] - span_focus[1]) * radius * frames * per_s,
         noise=np.hypot(noise_px, misplaced) * per_s, road_rate=rate * frames * per_s,
         ladder=lane_ladder(height, focus), current=True)
-    return LaneTracks(vectors, start, end, derotated - start, tuple(first_focus), span_s)
+    return LaneTracks(vectors, start, end, derotated - start, tuple(span_focus), span_s)
 
 
 def tracked_lane_vectors(earlier: np.ndarray, current: np.ndarray, cameras, focus,
@@ -139,11 +149,11 @@ def tracked_lane_vectors(earlier: np.ndarray, current: np.ndarray, cameras, focu
     the straight lane's centre column and half-width per row below the focus, px; ``span_s``
     and ``frames``: the time and the frames between the two frames; ``bend``: the ego path's
     ``path_bend``. Corners are taken where a window of the lane pooling is read
-    (``lane_region``, where the span's rotation had it in ``earlier``: ``span_turn``), tracked
-    by pyramidal Lucas-Kanade and back; a track that does not come
-    back to within ``moving_sigmas`` of the field's noise levels of its start is lost, and the
-    median round trip of the others over sqrt 2 (at least the field's noise, which holds the
-    camera model's error) is the noise of each (``span_lane_vectors``). None without a
+    (``lane_region``, where the span's rotation had that lane in ``earlier``), tracked by
+    pyramidal Lucas-Kanade from where the rotation took them, and back; a track that does not
+    come back to within ``moving_sigmas`` of the field's noise levels of its start is lost, and
+    the median round trip of the others over sqrt 2 (at least the field's noise, which holds
+    the camera model's error) is the noise of each (``span_lane_vectors``). None without a
     camera model for every pair, a road rate, a span, a finite focus, ``lane_corners`` or a
     window to read (a turn), or a corner tracked.
     """
@@ -151,7 +161,8 @@ def tracked_lane_vectors(earlier: np.ndarray, current: np.ndarray, cameras, focu
             and np.isfinite(rate) and rate > 0 and span_s > 0 and frames > 0
             and np.isfinite(focus).all() and config.lane_corners > 0):
         return None
-    turn = span_turn(cameras, focus)
+    # the scene moved by every pair's whole rotation since the first frame
+    turn = sum(span_flows(cameras, focus), np.zeros(2))
     region = lane_region(earlier.shape[:2], np.asarray(focus, np.float64) - turn,
                          centre - turn[0], slope, bend)
     if region is None:
@@ -174,15 +185,23 @@ def tracked_lane_vectors(earlier: np.ndarray, current: np.ndarray, cameras, focu
     reach = LK_REACH + int(np.ceil(np.abs(turn).max()))
     y0, x0 = max(top - reach, 0), max(left - reach, 0)
     x1 = min(right + reach, width)
-    corners = corners + np.array([cx - x0, cy - y0], np.float32)
-    earlier, current = (np.ascontiguousarray(image[y0:, x0:x1]) for image in (earlier, current))
-    ahead, found, _ = cv2.calcOpticalFlowPyrLK(earlier, current, corners, None,
-                                               winSize=LK_WINDOW, maxLevel=LK_LEVELS,
-                                               criteria=LK_CRITERIA)
-    back, returned, _ = cv2.calcOpticalFlowPyrLK(current, earlier, ahead, None,
-                                                 winSize=LK_WINDOW, maxLevel=LK_LEVELS,
-                                                 criteria=LK_CRITERIA)
     offset = np.array([x0, y0], np.float64)
+    corners = corners + np.array([cx - x0, cy - y0], np.float32)
+    # each corner sought where the span's rotation took it (and back): Lucas-Kanade follows
+    # the rest, which a turn of more than about 12 px over the span would otherwise exceed
+    rotated = sum(camera.rotational_flow(corners.reshape(-1, 2) + offset) for camera in cameras)
+    guess = (corners + rotated.reshape(-1, 1, 2)).astype(np.float32)
+    earlier, current = (np.ascontiguousarray(image[y0:, x0:x1]) for image in (earlier, current))
+    ahead, found, _ = cv2.calcOpticalFlowPyrLK(earlier, current, corners, guess,
+                                               winSize=LK_WINDOW, maxLevel=LK_LEVELS,
+                                               criteria=LK_CRITERIA,
+                                               flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
+    back, returned, _ = cv2.calcOpticalFlowPyrLK(current, earlier, ahead,
+                                                 (ahead - rotated.reshape(-1, 1, 2)).astype(
+                                                     np.float32),
+                                                 winSize=LK_WINDOW, maxLevel=LK_LEVELS,
+                                                 criteria=LK_CRITERIA,
+                                                 flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
     start = corners.reshape(-1, 2).astype(np.float64) + offset
     ahead = ahead.reshape(-1, 2).astype(np.float64) + offset
     round_trip = np.hypot(*(back.reshape(-1, 2) + offset - start).T)
