@@ -107,7 +107,7 @@ class DetectionConfig:
     lane_pool_s: float = setting(0.2, 'moving camera: the ego lane is pooled over the pairs '
                                       'of the last this many seconds (0 = the pair alone)',
                                  0.0, 5.0)
-    lane_corners: int = setting(100, 'moving camera: most corners of the ego lane tracked '
+    lane_corners: int = setting(250, 'moving camera: most corners of the ego lane tracked '
                                      'from the first frame of the lane pool to the current '
                                      'one and pooled with its pairs, what stands in the lane '
                                      'then boxed by their evidence (one match over the span '
