@@ -105,6 +105,11 @@ class _Renamed(argparse.Action):
         raise RenamedOption(self.const)
 
 
+def _option_flag(prefix: str, name: str) -> str:
+    """Return the command-line option of a setting: --{prefix}{name}, dashed."""
+    return f'--{(prefix + name).replace("_", "-")}'
+
+
 def add_config_options(parser, config_class, title, prefix=''):
     """
     One option per setting of a config dataclass: --{prefix}{name}, typed by its default.
@@ -116,12 +121,12 @@ def add_config_options(parser, config_class, title, prefix=''):
     names = {f.name for f in dataclasses.fields(config_class)}
     for old, (_, successor, what) in RENAMED.items():
         if successor in names:
-            flag, new = (f'--{(prefix + name).replace("_", "-")}' for name in (old, successor))
+            flag, new = _option_flag(prefix, old), _option_flag(prefix, successor)
             group.add_argument(flag, nargs='?', action=_Renamed, const=f'{flag} is now {new}, '
                                f'{what}', default=argparse.SUPPRESS, help=argparse.SUPPRESS)
     for f in dataclasses.fields(config_class):
         help_text = f'{f.metadata["description"]} (default %(default)s)'
-        flag = f'--{(prefix + f.name).replace("_", "-")}'
+        flag = _option_flag(prefix, f.name)
         dest = prefix + f.name
         if isinstance(f.default, tuple):
             group.add_argument(flag, dest=dest, type=float, nargs='+', default=f.default,
