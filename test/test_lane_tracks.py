@@ -38,13 +38,23 @@ def camera(shift=(0.0, 0.0), noise=0.1):
                            rotational_flow=lambda points: np.tile(shift, (len(points), 1)))
 
 
-def tracks(matrix, rate, cameras=None, config=DetectionConfig(lane_corners=200)):
+def tracks(matrix, rate, cameras=None, config=DetectionConfig(lane_corners=200), focus=FOCUS):
     earlier = texture()
     current = cv2.warpPerspective(earlier, np.asarray(matrix, np.float64), (640, 360),
                                   flags=cv2.INTER_CUBIC, borderMode=cv2.BORDER_REFLECT)
-    tracked = tracked_lane_vectors(earlier, current, cameras or [camera()] * FRAMES, FOCUS, rate,
+    tracked = tracked_lane_vectors(earlier, current, cameras or [camera()] * FRAMES, focus, rate,
                                    FOCUS[0], SLOPE, SPAN_S, FRAMES, config)
     return None if tracked is None else tracked.vectors
+
+
+NEARER = about_focus(np.diag([1.1, 1.1, 1.0]))  # an upright surface 1.1 times nearer
+
+
+def assert_reads_the_nearer_surface(vectors):
+    """Assert that tracks of ``NEARER`` read its rate, s = (1 - 1 / 1.1) / 5 a frame, to 5 %."""
+    s = (1 - 1 / 1.1) / FRAMES
+    rates = vectors.radial / vectors.radius * SPAN_S / FRAMES
+    assert np.median(np.abs(rates - s)) <= 0.05 * s
 
 
 def test_a_span_is_read_exactly_as_the_road_and_an_upright_surface_move_across_it():
@@ -209,10 +219,8 @@ def test_tracks_read_the_road_and_an_upright_surface_at_their_per_frame_rates():
     assert near.sum() >= 10
     error = road.radial - road.road
     assert np.median(np.abs(error)) <= 0.05 * np.median(road.road[near])
-    upright = tracks(about_focus(np.diag([1.1, 1.1, 1.0])), rate)
-    s = (1 - 1 / 1.1) / FRAMES
-    rates = upright.radial / upright.radius * SPAN_S / FRAMES
-    assert np.median(np.abs(rates - s)) <= 0.05 * s
+    upright = tracks(NEARER, rate)
+    assert_reads_the_nearer_surface(upright)
     # the noise a track is judged with: at least the field's own, per second of the span
     assert (upright.noise >= 0.1 / SPAN_S - 1e-9).all()
     assert upright.road_rate == pytest.approx(rate * FRAMES / SPAN_S)
@@ -244,20 +252,14 @@ def test_a_pitching_view_keeps_the_corners_just_below_the_focus():
     where the pitch had the focus then, as many are tracked as without the pitch, at the
     surface's rate.
     """
-    rate, grow = 7.6e-4, about_focus(np.diag([1.1, 1.1, 1.0]))
     near = {}
     for pitch in (0.0, 8.0):
-        current = cv2.warpPerspective(texture(), np.array([[1, 0, 0], [0, 1, pitch], [0, 0, 1]])
-                                      @ grow, (640, 360), flags=cv2.INTER_CUBIC,
-                                      borderMode=cv2.BORDER_REFLECT)
         step = (0.0, pitch / FRAMES)
-        focus = (FOCUS[0], FOCUS[1] + (FRAMES - 0.5) * step[1])  # the last pair's, mid-pair
-        tracked = tracked_lane_vectors(texture(), current, [camera(step)] * FRAMES, focus, rate,
-                                       FOCUS[0], SLOPE, SPAN_S, FRAMES,
-                                       DetectionConfig(lane_corners=1000)).vectors
+        tracked = tracks(np.array([[1, 0, 0], [0, 1, pitch], [0, 0, 1]]) @ NEARER, 7.6e-4,
+                         [camera(step)] * FRAMES, DetectionConfig(lane_corners=1000),
+                         (FOCUS[0], FOCUS[1] + (FRAMES - 0.5) * step[1]))  # the last pair's
         near[pitch] = int((tracked.rows_below <= 12).sum())
-        rates = tracked.radial / tracked.radius * SPAN_S / FRAMES
-        assert np.median(np.abs(rates - (1 - 1 / 1.1) / FRAMES)) <= 0.05 * (1 - 1 / 1.1) / FRAMES
+        assert_reads_the_nearer_surface(tracked)
     assert near[0.0] >= 30 and near[8.0] >= 0.9 * near[0.0]
 
 
@@ -272,20 +274,15 @@ def test_a_turning_view_keeps_its_tracks_and_the_lane_they_follow():
     the first frame (without: tracks up to 60 px beyond the lane's reach now); the surface's
     rate is read as without the turn.
     """
-    grow = about_focus(np.diag([1.1, 1.1, 1.0]))
     reach = 0.5 * SLOPE * lane_feet(lane_ladder(360, FOCUS))[-1]  # the widest window's
     tracked = {}
     for turn in (0.0, 60.0):
-        current = cv2.warpPerspective(texture(), np.array([[1, 0, -turn], [0, 1, 0], [0, 0, 1]])
-                                      @ grow, (640, 360), flags=cv2.INTER_CUBIC,
-                                      borderMode=cv2.BORDER_REFLECT)
         # the last pair's focus at the car's heading: the chord half the turn from it
-        focus = (FOCUS[0] - 0.5 * turn, FOCUS[1])
-        tracked[turn] = tracked_lane_vectors(
-            texture(), current, [camera((-turn / FRAMES, 0.0))] * FRAMES, focus, 7.6e-4,
-            FOCUS[0], SLOPE, SPAN_S, FRAMES, DetectionConfig(lane_corners=1000)).vectors
-        rates = tracked[turn].radial / tracked[turn].radius * SPAN_S / FRAMES
-        assert np.median(np.abs(rates - (1 - 1 / 1.1) / FRAMES)) <= 0.05 * (1 - 1 / 1.1) / FRAMES
+        tracked[turn] = tracks(np.array([[1, 0, -turn], [0, 1, 0], [0, 0, 1]]) @ NEARER, 7.6e-4,
+                               [camera((-turn / FRAMES, 0.0))] * FRAMES,
+                               DetectionConfig(lane_corners=1000), (FOCUS[0] - 0.5 * turn,
+                                                                    FOCUS[1]))
+        assert_reads_the_nearer_surface(tracked[turn])
     assert len(tracked[60.0].radial) >= 0.9 * len(tracked[0.0].radial)
     widest = np.abs(tracked[0.0].offset).max()  # the lane's reach, grown by the surface's tenth
     assert widest > reach and np.abs(tracked[60.0].offset).max() <= widest + 10.0
