@@ -16,10 +16,12 @@ import numpy as np
 from .basis import default_bank, validate_bank
 from .config import check, setting
 from .descriptor import describe, DescribedKeypoints, region_fits, REGION_HALF
-from .images import Gray8, shrink, shrunk_size, to_gray
+from .images import Gray8, lucas_kanade, shrink, shrunk_size, to_gray
 from .keypoints import detect, KeypointConfig
 from .matcher import match_codes, MatchConfig, thermometer_codes
 from .motion_field import MotionField
+
+REFINE_ITERATIONS = 20  # the polish's Lucas-Kanade steps: it starts within a px or two
 
 
 @dataclass(frozen=True)
@@ -210,14 +212,9 @@ class MotionFieldEstimator:
     def _refined(self, motion: MotionField, prev_gray8, cur_gray8) -> MotionField:
         if not len(motion):
             return motion
-        window = (self.config.refine_window, self.config.refine_window)
-        criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 20, 0.01)
-
         def track(source, target, start, guess):
-            moved, status, _ = cv2.calcOpticalFlowPyrLK(
-                source, target, start.reshape(-1, 1, 2), guess.reshape(-1, 1, 2).copy(),
-                winSize=window, maxLevel=0, criteria=criteria, flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
-            return moved.reshape(-1, 2), status.ravel() == 1
+            return lucas_kanade(source, target, start, guess, self.config.refine_window, 0,
+                                REFINE_ITERATIONS)
 
         refined, forward_ok = track(prev_gray8, cur_gray8, motion.prev_points, motion.cur_points)
         shift = np.hypot(*(refined - motion.cur_points).T)

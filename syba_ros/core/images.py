@@ -3,7 +3,7 @@ Camera frames as the core sees them.
 
 Single-channel gray (``to_gray``), 16-bit gray on one 8-bit scale per stream (``Gray8``), and
 frames of more pixels than the pipeline works on shrunk to that many (``shrunk_size``,
-``shrink``).
+``shrink``), and points followed from one frame to another (``lucas_kanade``).
 See docs/ros_interface.md, "Camera input", for the encodings.
 """
 import math
@@ -83,6 +83,25 @@ def first_set_row(mask: np.ndarray, reach: int = 0) -> int:
     a filter reaching ``reach`` rows is to give what it gives on the whole mask.
     """
     return max(int(np.argmax(mask.max(axis=1) > 0)) - int(reach), 0)
+
+
+def lucas_kanade(source: np.ndarray, target: np.ndarray, points: np.ndarray, guess: np.ndarray,
+                 window: int, levels: int, iterations: int) -> tuple:
+    """
+    Return ((N, 2) float32 px, (N,) bool): ``points`` of ``source`` followed into ``target``.
+
+    Pyramidal Lucas-Kanade (``levels`` above the frame, a ``window`` px square, at most
+    ``iterations`` or a 0.01 px step) from each point's ``guess`` (N, 2) px in ``target``:
+    the motion a matcher or a camera model already gives, which leaves it the rest to follow.
+    False where it lost the point. Each point is followed on its own.
+    """
+    moved, found, _ = cv2.calcOpticalFlowPyrLK(
+        source, target, np.asarray(points, np.float32).reshape(-1, 1, 2),
+        np.asarray(guess, np.float32).reshape(-1, 1, 2).copy(), winSize=(window, window),
+        maxLevel=levels, criteria=(cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS,
+                                   iterations, 0.01),
+        flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
+    return moved.reshape(-1, 2), found.ravel() == 1
 
 
 def resize_matrix(factors) -> np.ndarray:

@@ -15,12 +15,13 @@ import numpy as np
 
 from .boxes import inside_boxes
 from .detection_config import DetectionConfig
+from .images import lucas_kanade
 from .motion_cues import (contact_bound, lane_feet, lane_ladder, LaneVectors, reads_contact,
                           straight_from, WINDOW_SHARE)
 
-LK_WINDOW = (7, 7)  # px: a car 15 px wide far ahead holds a few such windows
+LK_WINDOW = 7  # px square: a car 15 px wide far ahead holds a few such windows
 LK_LEVELS = 2  # pyramid levels above the frame: the near road moves tens of px over a span
-LK_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 30, 0.01)
+LK_ITERATIONS = 30
 QUALITY = 0.01  # of the strongest corner's response: the weakest corner taken
 MIN_DISTANCE_PX = 3.0
 CROP_MARGIN = 8  # px about the lane's box: beyond the corner response's reach
@@ -190,23 +191,17 @@ def tracked_lane_vectors(earlier: np.ndarray, current: np.ndarray, cameras, focu
     # each corner sought where the span's rotation took it (and back): Lucas-Kanade follows
     # the rest, which a turn of more than about 12 px over the span would otherwise exceed
     rotated = sum(camera.rotational_flow(corners.reshape(-1, 2) + offset) for camera in cameras)
-    guess = (corners + rotated.reshape(-1, 1, 2)).astype(np.float32)
     earlier, current = (np.ascontiguousarray(image[y0:, x0:x1]) for image in (earlier, current))
-    ahead, found, _ = cv2.calcOpticalFlowPyrLK(earlier, current, corners, guess,
-                                               winSize=LK_WINDOW, maxLevel=LK_LEVELS,
-                                               criteria=LK_CRITERIA,
-                                               flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
-    back, returned, _ = cv2.calcOpticalFlowPyrLK(current, earlier, ahead,
-                                                 (ahead - rotated.reshape(-1, 1, 2)).astype(
-                                                     np.float32),
-                                                 winSize=LK_WINDOW, maxLevel=LK_LEVELS,
-                                                 criteria=LK_CRITERIA,
-                                                 flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
-    start = corners.reshape(-1, 2).astype(np.float64) + offset
-    ahead = ahead.reshape(-1, 2).astype(np.float64) + offset
-    round_trip = np.hypot(*(back.reshape(-1, 2) + offset - start).T)
+    corners = corners.reshape(-1, 2)
+    ahead, found = lucas_kanade(earlier, current, corners, corners + rotated, LK_WINDOW,
+                                LK_LEVELS, LK_ITERATIONS)
+    back, returned = lucas_kanade(current, earlier, ahead, ahead - rotated, LK_WINDOW,
+                                  LK_LEVELS, LK_ITERATIONS)
+    start = corners.astype(np.float64) + offset
+    ahead = ahead.astype(np.float64) + offset
+    round_trip = np.hypot(*(back + offset - start).T)
     field_noise = max(camera.noise_px for camera in cameras)
-    kept = ((found.ravel() == 1) & (returned.ravel() == 1)
+    kept = (found & returned
             & (round_trip <= config.moving_sigmas * field_noise)
             & (ahead[:, 1] > focus[1]))  # below the focus, as the pairs' lane vectors
     if not kept.any():
