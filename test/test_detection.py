@@ -375,6 +375,31 @@ def test_the_recent_median_holds_the_last_span_and_outvotes_one_wild_value():
     assert later[0] == 170.0 and later[-1] == 150.0  # 0.5 s later only the new rows count
 
 
+def test_a_span_of_whole_frames_holds_as_many_updates_however_the_stamps_jitter():
+    """
+    A span of whole frames holds as many updates however the stamps jitter.
+
+    0.5 s at 30 fps is 15 frames: with stamps jittering by half a millisecond, the updates of
+    the last 0.5 s are 15 every time (the update 15 frames back ended the span), and their
+    median (the recent horizon, the ego path's yaw) is the middle one's value. Before the
+    frame's period is known, the span is ``span_s`` exactly.
+    """
+    from syba_ros.core.timing import RecentMedian, RecentValues
+
+    recent, median = RecentValues(0.5), RecentMedian(0.5)
+    counts, medians = [], []
+    for k in range(60):
+        stamp = round(k * 1e9 / 30) + (500_000, -500_000, 0, 250_000)[k % 4]
+        counts.append(len(recent.update(stamp, k, 1 / 30)))
+        medians.append(median.update(stamp, k, 1 / 30))
+    assert counts[15:] == [15] * 45
+    assert medians[15:] == [k - 7.0 for k in range(15, 60)]
+    exact = RecentValues(0.5)
+    assert [len(exact.update(k * 100_000_000, k)) for k in range(8)] == [1, 2, 3, 4, 5, 5, 5, 5]
+    exact.clear()
+    assert exact.update(900_000_000, 9) == [9]
+
+
 def test_time_to_contact_is_exact_when_intervals_are_no_whole_frames():
     """
     Time to contact is exact when intervals are no whole frames.

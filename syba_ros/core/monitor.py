@@ -27,8 +27,8 @@ from .motion_cues import (decisive_matches, lane_vectors, least_time_to_contact,
                           path_yaw_px, radial_terms, RadialChains, reads_contact, ResidualChains,
                           road_rate, translates)
 from .motion_field import MotionField
-from .timing import FrameClock, RecentMedian
-from .tracking import STAMP_JITTER_FRAMES, Tracker, TrackerConfig
+from .timing import FrameClock, RecentMedian, RecentValues
+from .tracking import Tracker, TrackerConfig
 
 
 ROAD_MEMORY_S = 1.2  # s a road rate is used for after the field last measured it (30 pairs at
@@ -191,7 +191,7 @@ class SurroundMonitor:
         self._past = deque(maxlen=span)
         self._chains = ResidualChains(MAX_SPAN_PAIRS)
         self._radial_chains = RadialChains(MAX_SPAN_PAIRS)
-        self._lane_pool = deque()  # (stamp ns, motion_cues.LaneVectors) of the recent pairs
+        self._lane_pool = RecentValues(self.config.lane_pool_s)  # motion_cues.LaneVectors
         self._lane_tracks = None  # lane_tracks.LaneTracks of this pair, when its pool is tracked
         self._horizon = RecentMedian(HORIZON_S)  # the focus rows of the recent camera models
         self._path_yaw = RecentMedian(PATH_S)  # px a frame (path_yaw_px)
@@ -242,18 +242,11 @@ class SurroundMonitor:
         Return the ``LaneVectors`` of the pairs of the last ``lane_pool_s``, this one's last.
 
         None when this pair has none (no road rate, no known frame period): the pool restarts.
-        A pair that ended ``lane_pool_s`` ago, to within ``STAMP_JITTER_FRAMES`` of a frame, is
-        out (jittering stamps would swap 5 and 6 pairs at 25 fps).
         """
         if vectors is None:
             self._lane_pool.clear()
             return None
-        self._lane_pool.append((stamp_ns, vectors))
-        jitter_s = STAMP_JITTER_FRAMES * self._clock.period_s
-        window_ns = (self.config.lane_pool_s - (jitter_s if np.isfinite(jitter_s) else 0.0)) * 1e9
-        while stamp_ns - self._lane_pool[0][0] >= max(window_ns, 1):
-            self._lane_pool.popleft()
-        return [vectors for _, vectors in self._lane_pool]
+        return self._lane_pool.update(stamp_ns, vectors, self._clock.period_s)
 
     def _detect(self, prev_gray, gray, field: MotionField, alignment: Alignment, camera,
                 still: bool, focus, baseline: int, pair_s: float, stamp_ns: int) -> Detections:
@@ -289,7 +282,8 @@ class SurroundMonitor:
             centre = self.event_config.vanishing_x * gray.shape[1]
             # the ego path bends with the car's yaw (per frame, as the road's rate)
             bend = path_bend(self._path_yaw.update(
-                stamp_ns, path_yaw_px(camera, self.detection_config) / baseline), self._road)
+                stamp_ns, path_yaw_px(camera, self.detection_config) / baseline,
+                self._clock.period_s), self._road)
             recent = self._pool_lane(lane_vectors(field, camera, focus, road, centre, pair_s,
                                                   self.detection_config)
                                      if self.config.lane_ttc_s > 0 else None, stamp_ns)
@@ -517,7 +511,8 @@ class SurroundMonitor:
         # shows), and near the horizon a row is many metres; a car's horizon moves slowly
         model = uses_camera_model(camera, focus, still)
         vectors_read = model and reads_contact(self.detection_config)
-        horizon = self._horizon.update(stamp_ns, focus[1]) if model else None
+        horizon = (self._horizon.update(stamp_ns, focus[1], self._clock.period_s) if model
+                   else None)
         for track in self.tracker.confirmed():
             x, y, w, h = track.box
             # only a box in or near the ego lane can be slowing_ahead or an ERROR

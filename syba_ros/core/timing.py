@@ -1,7 +1,8 @@
 """
 The time base of a stream of frames: how long a frame lasts, from the stamps alone.
 
-And ``RecentMedian``, the median of a value over the last seconds of the stream.
+And ``RecentValues`` and ``RecentMedian``: a value's updates over the last seconds of the
+stream, and their median.
 
 See docs/monitoring.md, "Vehicle surrounding monitoring", item 4 (Events), on how the tracks
 count time in frames of the stream.
@@ -10,6 +11,8 @@ from collections import deque
 import math
 
 import numpy as np
+
+STAMP_JITTER_FRAMES = 0.25  # a gap this close to whole frames is them (2.06: two frames)
 
 
 class FrameClock:
@@ -53,21 +56,46 @@ class FrameClock:
         return frames
 
 
-class RecentMedian:
+class RecentValues:
     """
-    The median of a value over the updates of the last ``span_s`` of the stream (stamps, ns).
+    The values of the updates of the last ``span_s`` of a stream (stamps, ns), oldest first.
 
-    For what moves slowly but is estimated noisily pair by pair (a car camera's horizon). The
-    update that ends a span is the first one left out of it.
+    The update that ends a span is the first one left out of it, and so is one that ended it
+    to within ``STAMP_JITTER_FRAMES`` of the stream's frame, when that is known: a span of
+    whole frames holds as many updates whatever the stamps' jitter (0.2 s at 25 fps would
+    swap 5 and 6, 0.5 s at 30 fps 15 and 16).
     """
 
     def __init__(self, span_s: float):
-        self.span_ns = max(span_s * 1e9, 1.0)
+        self.span_s = span_s
         self._values = deque()  # (stamp ns, value)
 
-    def update(self, stamp_ns: int, value: float) -> float:
-        """Add this update's value and return the median over the span up to it."""
-        self._values.append((stamp_ns, float(value)))
-        while stamp_ns - self._values[0][0] >= self.span_ns:
+    def update(self, stamp_ns: int, value, period_s: float = math.nan) -> list:
+        """Add this update's value and return the values over the span up to it."""
+        self._values.append((stamp_ns, value))
+        jitter_s = STAMP_JITTER_FRAMES * period_s
+        span_ns = (self.span_s - (jitter_s if np.isfinite(jitter_s) else 0.0)) * 1e9
+        while stamp_ns - self._values[0][0] >= max(span_ns, 1.0):
             self._values.popleft()
-        return float(np.median([v for _, v in self._values]))
+        return [v for _, v in self._values]
+
+    def clear(self):
+        self._values.clear()
+
+    def __len__(self) -> int:
+        return len(self._values)
+
+
+class RecentMedian:
+    """
+    The median of a value over the updates of the last ``span_s`` of the stream (``RecentValues``).
+
+    For what moves slowly but is estimated noisily pair by pair (a car camera's horizon).
+    """
+
+    def __init__(self, span_s: float):
+        self._recent = RecentValues(span_s)
+
+    def update(self, stamp_ns: int, value: float, period_s: float = math.nan) -> float:
+        """Add this update's value and return the median over the span up to it."""
+        return float(np.median(self._recent.update(stamp_ns, float(value), period_s)))

@@ -12,9 +12,9 @@ from typing import Optional
 import numpy as np
 
 from .config import check, setting
+from .timing import STAMP_JITTER_FRAMES
 
 
-STAMP_JITTER_FRAMES = 0.25  # a gap this close to whole frames is them (2.06: two frames)
 MISSED_TOLERANCE = 1e-6  # frames: max_missed_s over a period that makes it whole frames
 
 
