@@ -212,6 +212,7 @@ class MotionFieldEstimator:
     def _refined(self, motion: MotionField, prev_gray8, cur_gray8) -> MotionField:
         if not len(motion):
             return motion
+
         def track(source, target, start, guess):
             return lucas_kanade(source, target, start, guess, self.config.refine_window, 0,
                                 REFINE_ITERATIONS)
