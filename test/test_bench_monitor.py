@@ -1,4 +1,6 @@
 """Test how the monitor's benchmark feeds the monitor: as the CLI and the node do."""
+import pytest
+
 from syba_ros.bench.monitor import run_pairs
 from syba_ros.core.field_estimator import FieldConfig
 from syba_ros.core.monitor import SurroundMonitor
@@ -49,3 +51,22 @@ def test_a_scenario_without_a_vehicle_has_no_trajectory_to_film():
     with pytest.raises(ValueError, match="no vehicle trajectory for 'empty'") as raised:
         filmed_at('empty', 50.0)
     assert 'passing' in str(raised.value) and 'empty' not in str(raised.value).split(';')[1]
+
+
+def test_the_labelled_shares_carry_their_95_percent_wilson_interval():
+    """
+    Test the labelled tables' interval of a share of a few boxes.
+
+    7 true boxes of 8 are 87.5 %, 53-98 % (so the 90 % target is within reach of chance);
+    0 of 10 is 0-28 %, 10 of 10 72-100 %, never outside [0, 1]; each interval holds its share
+    and narrows as the boxes grow (70 of 80: 78-93 %). None of none.
+    """
+    from syba_ros.bench.monitor import _share, wilson_interval
+
+    for hits, total, low, high in ((7, 8, 0.529, 0.978), (0, 10, 0.0, 0.278),
+                                   (10, 10, 0.722, 1.0), (70, 80, 0.785, 0.931)):
+        interval = wilson_interval(hits, total)
+        assert interval == pytest.approx((low, high), abs=1e-3)
+        assert interval[0] <= hits / total <= interval[1]
+    assert _share(7, 8) == '87.5% (7/8, 53-98)'
+    assert _share(0, 0) == '-' and all(v != v for v in wilson_interval(0, 0))

@@ -152,6 +152,35 @@ def _pct(value):
     return '-' if value != value else f'{100 * value:.1f}%'
 
 
+WILSON_Z = 1.96  # standard errors of the 95 % interval
+
+
+def wilson_interval(hits: int, total: int) -> tuple:
+    """
+    Return the 95 % Wilson score interval (low, high) of a share of ``hits`` in ``total``.
+
+    For the labelled tables' shares of a few dozen boxes, where the normal approximation's
+    interval leaves [0, 1] (7 of 8 true boxes: 53-98 %). Its trials are taken as independent;
+    a vehicle's boxes on consecutive labelled frames are not quite, so it is a lower bound
+    on the uncertainty. (nan, nan) of none.
+    """
+    if total <= 0:
+        return float('nan'), float('nan')
+    share, z2 = hits / total, WILSON_Z ** 2
+    centre = (share + z2 / (2 * total)) / (1 + z2 / total)
+    half = (WILSON_Z * np.sqrt(share * (1 - share) / total + z2 / (4 * total ** 2))
+            / (1 + z2 / total))
+    return max(centre - half, 0.0), min(centre + half, 1.0)
+
+
+def _share(hits: int, total: int) -> str:
+    """Return a share as the labelled tables print it: percent (hits/total, 95 % interval)."""
+    if total <= 0:
+        return '-'
+    low, high = wilson_interval(hits, total)
+    return f'{100 * hits / total:.1f}% ({hits}/{total}, {100 * low:.0f}-{100 * high:.0f})'
+
+
 def synthetic_table(config=None):
     lines = ['| camera | scenario | frames | recall (cand.) | precision (cand.) | false/frame '
              '(cand.) | recall (tracked) | precision (tracked) | events right | track events |',
@@ -405,10 +434,11 @@ def labelled_clip(name: str, path: Path, config=None, frame_step: int = 1) -> di
 
 
 def labelled_table(root: Path, config=None, frame_step: int = 1):
-    lines = ['| clip | pairs | labelled frames | precision | recall, near (~20 m) | '
-             'overtaking / alongside cars: tracked / with an event | '
-             'never-region boxes / frame | labelled frames with a false box '
-             '(one centred on no vehicle) | '
+    lines = ['| clip | pairs | labelled frames | precision (true boxes/boxes, 95 % interval) | '
+             'recall, near (~20 m) (found/labelled, 95 %) | '
+             'overtaking / alongside cars: tracked (frames, 95 %) / with an event | '
+             'never-region boxes / frame | labelled frames with a false box (frames, 95 %); '
+             'with one centred on no vehicle | '
              'warnings / min (new tracks, by first event) | pairs with an ERROR |',
              '|---|---|---|---|---|---|---|---|---|---|']
     for name, relative in LABELLED_CLIPS:
@@ -417,16 +447,16 @@ def labelled_table(root: Path, config=None, frame_step: int = 1):
         minutes = run['seconds'] / 60.0
         per_minute = sum(run['onsets'].values()) / minutes if minutes > 0 else float('nan')
         events = ', '.join(f'{e} {n}' for e, n in run['onsets'].most_common())
-        alongside = (f"{_pct(c['alongside_hit'] / c['alongside'])} / "
+        alongside = (f"{_share(c['alongside_hit'], c['alongside'])} / "
                      f"{_pct(c['alongside_labelled'] / c['alongside'])}"
                      if c['alongside'] else '-')
         lines.append(
             f'| {name} | {run["pairs"]} | {c["frames"]} | '
-            f'{_pct(c["true"] / c["reported"]) if c["reported"] else "-"} | '
-            f'{_pct(c["near_hit"] / c["near"]) if c["near"] else "-"} | {alongside} | '
+            f'{_share(c["true"], c["reported"])} | {_share(c["near_hit"], c["near"])} | '
+            f'{alongside} | '
             f'{c["never"] / max(run["pairs"], 1):.3f} | '
-            f'{_pct(c["false_frames"] / max(c["frames"], 1))} '
-            f'({_pct(c["nowhere_frames"] / max(c["frames"], 1))}) | '
+            f'{_share(c["false_frames"], c["frames"])}; '
+            f'{_pct(c["nowhere_frames"] / max(c["frames"], 1))} | '
             f'{per_minute:.1f} ({events or "none"}) | {c["error_frames"]} |')
     return '\n'.join(lines)
 
