@@ -50,9 +50,12 @@ def tracks(matrix, rate, cameras=None, config=DetectionConfig(lane_corners=200),
 NEARER = about_focus(np.diag([1.1, 1.1, 1.0]))  # an upright surface 1.1 times nearer
 
 
+NEARER_RATE = 2 * (1.1 - 1) / (FRAMES * (1.1 + 1))  # V / Z a frame at the span's middle
+
+
 def assert_reads_the_nearer_surface(vectors):
-    """Assert that tracks of ``NEARER`` read its rate, s = (1 - 1 / 1.1) / 5 a frame, to 5 %."""
-    s = (1 - 1 / 1.1) / FRAMES
+    """Assert that tracks of ``NEARER`` read its rate at the span's middle to 5 %."""
+    s = NEARER_RATE
     rates = vectors.radial / vectors.radius * SPAN_S / FRAMES
     assert np.median(np.abs(rates - s)) <= 0.05 * s
 
@@ -65,7 +68,9 @@ def test_a_span_is_read_exactly_as_the_road_and_an_upright_surface_move_across_i
     b1 = b0 / (1 - 5 c b0), every coordinate about the focus scaled alike; its reported motion
     is the road's to the last digit (a first-order model would be off by up to a half at the
     bottom). An upright surface approached from 1.1 times the distance scales by 1.1: each point
-    reads s r1, s = (1 - 1 / 1.1) / 5 a frame, and bounds the time to contact at 2 s. The pairs
+    reads s about its mean radius, s = V / Z at the span's middle (the pairs read theirs
+    there), 2 (1.1 - 1) / (5 (1.1 + 1)) a frame, not V / Z at its start, (1 - 1 / 1.1) / 5; and
+    bounds the time to contact at 2 s. The pairs
     turn the view: the rotation is taken out and the motion read about the focus of the span's
     motion in its first frame (about the current one, the turn would pass for expansion). A
     pitch moves the focus with the points: the last pair's camera model gives it at its
@@ -106,8 +111,8 @@ def test_a_span_is_read_exactly_as_the_road_and_an_upright_surface_move_across_i
     upright_tracks = span_lane_vectors(start, upright_end, [camera(shift)] * FRAMES,
                                        turned_focus, rate, FOCUS[0], SPAN_S, FRAMES, 0.1, 360)
     upright = upright_tracks.vectors
-    s = (1 - 1 / 1.1) / FRAMES
-    np.testing.assert_allclose(upright.radial / upright.radius * SPAN_S / FRAMES, s, rtol=1e-9)
+    np.testing.assert_allclose(upright.radial / upright.radius * SPAN_S / FRAMES, NEARER_RATE,
+                               rtol=1e-9)
     assert upright.road_rate == pytest.approx(rate * FRAMES / SPAN_S)
     # 1.1 times nearer over 0.2 s at a constant speed: contact 2 s after the span's end, which
     # the tracks in a box bound exactly; a box holding too few of them cannot say
@@ -209,8 +214,8 @@ def test_tracks_read_the_road_and_an_upright_surface_at_their_per_frame_rates():
     The flat road of 50 km/h (rate 7.6e-4) warped over five frames, and the frame scaled by 1.1
     about the focus (an upright surface approached from 1.1 times the distance): Lucas-Kanade
     across the span finds corners down to 30 rows below the focus and more, and the tracks
-    read the road's motion and the surface's s = (1 - 1 / 1.1) / 5 a frame, each to within a
-    twentieth in the median.
+    read the road's motion and the surface's s at the span's middle, 2 (1.1 - 1) / (5 (1.1 +
+    1)) a frame, each to within a twentieth in the median.
     """
     rate = 7.6e-4
     road = tracks(about_focus([[1, 0, 0], [0, 1, 0], [0, -FRAMES * rate, 1]]), rate)

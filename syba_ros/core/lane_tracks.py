@@ -110,11 +110,13 @@ def span_lane_vectors(start: np.ndarray, end: np.ndarray, cameras, focus, rate: 
     ``focus``: the current pair's focus of expansion; the span's motion without the rotation is
     read about the focus of the span's whole motion in its first frame (``first_focus``).
     ``rate``: the road's expansion per frame and per px below
-    the focus. The motion is reported as rates per second over ``span_s``, the road's read at
-    each track's earlier row: radius r1, radial motion r1 - r0, the road's ``rate`` b0 r1
-    ``frames``. A flat road takes b0 to b1 = b0 / (1 - frames rate b0), so that is exactly its
-    motion, and an upright surface approached at a constant speed moves by s r1 a frame,
-    s = V / Z at the earlier frame: the pooling's two models hold across the span without a
+    the focus. The motion is reported as rates per second over ``span_s``: radial motion
+    r1 - r0, the road's read at each track's earlier row, ``rate`` b0 r1 ``frames``, and the
+    radius the mean of r0 and r1. A flat road takes b0 to b1 = b0 / (1 - frames rate b0), so
+    that is exactly its motion, and an upright surface approached at a constant speed moves by
+    s (r0 + r1) / 2 over the span, s = V / Z at the span's middle (1 / r runs linearly in
+    time): as a pair's vectors read it at theirs, about their midpoints, so that the pool's
+    pairs and tracks share one s. The pooling's two models hold across the span without a
     first-order error (over 0.2 s at 100 km/h the road 10 m ahead grows by a half). Rows are
     the current point's below ``focus``, columns right of ``centre``.
     """
@@ -131,7 +133,8 @@ def span_lane_vectors(start: np.ndarray, end: np.ndarray, cameras, focus, rate: 
     per_s = 1.0 / span_s  # the span's motion as a rate per second
     vectors = LaneVectors(
         size=0, index=np.zeros(0, int), rows_below=end[:, 1] - focus[1],
-        offset=end[:, 0] - centre, radius=radius, radial=radial * per_s,
+        offset=end[:, 0] - centre,
+        radius=0.5 * (radius + np.hypot(*(start - span_focus).T)), radial=radial * per_s,
         road=rate * (start[:, 1] - span_focus[1]) * radius * frames * per_s,
         noise=np.hypot(noise_px, misplaced) * per_s, road_rate=rate * frames * per_s,
         ladder=lane_ladder(height, focus), current=True)
