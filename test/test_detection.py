@@ -381,19 +381,26 @@ def test_a_span_of_whole_frames_holds_as_many_updates_however_the_stamps_jitter(
 
     0.5 s at 30 fps is 15 frames: with stamps jittering by half a millisecond, the updates of
     the last 0.5 s are 15 every time (the update 15 frames back ended the span), and their
-    median (the recent horizon, the ego path's yaw) is the middle one's value. Before the
-    frame's period is known, the span is ``span_s`` exactly.
+    median (the recent horizon, the ego path's yaw) is the middle one's value. At 12.5 fps
+    0.5 s is 6.25 frames: 7 updates (0 to 6 frames old) every time, as with exact stamps.
+    Before the frame's period is known, the span is ``span_s`` exactly.
     """
     from syba_ros.core.timing import RecentMedian, RecentValues
 
+    jitter_ns = (500_000, -500_000, 0, 250_000)
     recent, median = RecentValues(0.5), RecentMedian(0.5)
     counts, medians = [], []
     for k in range(60):
-        stamp = round(k * 1e9 / 30) + (500_000, -500_000, 0, 250_000)[k % 4]
+        stamp = round(k * 1e9 / 30) + jitter_ns[k % 4]
         counts.append(len(recent.update(stamp, k, 1 / 30)))
         medians.append(median.update(stamp, k, 1 / 30))
     assert counts[15:] == [15] * 45
     assert medians[15:] == [k - 7.0 for k in range(15, 60)]
+    for jitter in (True, False):
+        slow = RecentValues(0.5)
+        held = [len(slow.update(k * 80_000_000 + (jitter_ns[k % 4] if jitter else 0), k, 0.08))
+                for k in range(30)]
+        assert held[7:] == [7] * 23, jitter
     exact = RecentValues(0.5)
     assert [len(exact.update(k * 100_000_000, k)) for k in range(8)] == [1, 2, 3, 4, 5, 5, 5, 5]
     exact.clear()

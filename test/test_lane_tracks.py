@@ -54,10 +54,10 @@ NEARER_RATE = 2 * (1.1 - 1) / (FRAMES * (1.1 + 1))  # V / Z a frame at the span'
 
 
 def assert_reads_the_nearer_surface(vectors):
-    """Assert that tracks of ``NEARER`` read its rate at the span's middle to 5 %."""
-    s = NEARER_RATE
+    """Assert that tracks of ``NEARER`` read its rate at the span's middle to 2.5 %."""
+    s = NEARER_RATE  # at the span's first frame it is 4.5 % less
     rates = vectors.radial / vectors.radius * SPAN_S / FRAMES
-    assert np.median(np.abs(rates - s)) <= 0.05 * s
+    assert np.median(np.abs(rates - s)) <= 0.025 * s
 
 
 def test_a_span_is_read_exactly_as_the_road_and_an_upright_surface_move_across_it():
@@ -214,8 +214,8 @@ def test_tracks_read_the_road_and_an_upright_surface_at_their_per_frame_rates():
     The flat road of 50 km/h (rate 7.6e-4) warped over five frames, and the frame scaled by 1.1
     about the focus (an upright surface approached from 1.1 times the distance): Lucas-Kanade
     across the span finds corners down to 30 rows below the focus and more, and the tracks
-    read the road's motion and the surface's s at the span's middle, 2 (1.1 - 1) / (5 (1.1 +
-    1)) a frame, each to within a twentieth in the median.
+    read the road's motion to within a twentieth and the surface's s at the span's middle,
+    2 (1.1 - 1) / (5 (1.1 + 1)) a frame, to within a fortieth, in the median.
     """
     rate = 7.6e-4
     road = tracks(about_focus([[1, 0, 0], [0, 1, 0], [0, -FRAMES * rate, 1]]), rate)

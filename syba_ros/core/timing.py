@@ -13,6 +13,13 @@ import math
 import numpy as np
 
 STAMP_JITTER_FRAMES = 0.25  # a gap this close to whole frames is them (2.06: two frames)
+WHOLE_TOLERANCE = 1e-6  # frames: a time over a period that makes it whole frames
+
+
+def whole_frames(frames: float) -> float:
+    """Return a frame count read from stamps as whole frames when it is within the jitter."""
+    nearest = round(frames)
+    return float(nearest) if abs(frames - nearest) <= STAMP_JITTER_FRAMES else frames
 
 
 class FrameClock:
@@ -60,10 +67,12 @@ class RecentValues:
     """
     The values of the updates of the last ``span_s`` of a stream (stamps, ns), oldest first.
 
-    The update that ends a span is the first one left out of it, and so is one that ended it
-    to within ``STAMP_JITTER_FRAMES`` of the stream's frame, when that is known: a span of
-    whole frames holds as many updates whatever the stamps' jitter (0.2 s at 25 fps would
-    swap 5 and 6, 0.5 s at 30 fps 15 and 16).
+    The update that ends a span is the first one left out of it. Once the stream's frame is
+    known, an update's age is read in frames and taken as whole frames within
+    ``STAMP_JITTER_FRAMES`` (``whole_frames``): a span holds as many updates whatever the
+    stamps' jitter (0.2 s at 25 fps would swap 5 and 6, 0.5 s at 30 fps 15 and 16), and a
+    span that is no whole number of frames (0.5 s at 12.5 fps, 6.25) holds the updates up to
+    the last whole frame within it (7).
     """
 
     def __init__(self, span_s: float):
@@ -73,11 +82,16 @@ class RecentValues:
     def update(self, stamp_ns: int, value, period_s: float = math.nan) -> list:
         """Add this update's value and return the values over the span up to it."""
         self._values.append((stamp_ns, value))
-        jitter_s = STAMP_JITTER_FRAMES * period_s
-        span_ns = (self.span_s - (jitter_s if np.isfinite(jitter_s) else 0.0)) * 1e9
-        while stamp_ns - self._values[0][0] >= max(span_ns, 1.0):
+        while self._ended(stamp_ns - self._values[0][0], period_s):
             self._values.popleft()
         return [v for _, v in self._values]
+
+    def _ended(self, age_ns: int, period_s: float) -> bool:
+        """Whether an update ``age_ns`` old is out of the span (``period_s``: nan if unknown)."""
+        if not period_s > 0:  # the frame not yet known: the span in time
+            return age_ns >= max(self.span_s * 1e9, 1.0)
+        return age_ns > 0 and (whole_frames(age_ns * 1e-9 / period_s)
+                               >= self.span_s / period_s - WHOLE_TOLERANCE)
 
     def clear(self):
         self._values.clear()

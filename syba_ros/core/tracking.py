@@ -12,10 +12,7 @@ from typing import Optional
 import numpy as np
 
 from .config import check, setting
-from .timing import STAMP_JITTER_FRAMES
-
-
-MISSED_TOLERANCE = 1e-6  # frames: max_missed_s over a period that makes it whole frames
+from .timing import WHOLE_TOLERANCE, whole_frames
 
 
 @dataclass(frozen=True)
@@ -63,12 +60,6 @@ class Track:
     def centre(self):
         x, y, w, h = self.box
         return x + w / 2.0, y + h / 2.0
-
-
-def whole_frames(frames: float) -> float:
-    """Return a frame count read from stamps as whole frames when it is within the jitter."""
-    nearest = round(frames)
-    return float(nearest) if abs(frames - nearest) <= STAMP_JITTER_FRAMES else frames
 
 
 def iou_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -168,7 +159,7 @@ class Tracker:
         ``max_missed_s`` is counted in (None or nan while unknown); a track survives at least
         one missed frame unless ``max_missed_s`` is 0. The frames a track has been missed are
         read from the stamps, and a count within ``STAMP_JITTER_FRAMES`` of whole frames is
-        taken as them (``whole_frames``), so stamps that jitter by less than that end a track
+        taken as them (``timing.whole_frames``), so stamps that jitter by less than that end a track
         neither sooner nor later than steady ones.
         """
         boxes = np.asarray(boxes, float).reshape(-1, 4)
@@ -190,7 +181,7 @@ class Tracker:
         for index, track in enumerate(self.tracks):
             if index not in matched_t:
                 track.missed = self.frame - track.last_frame  # frames, a gap's included
-                if whole_frames(track.missed) > max_missed + MISSED_TOLERANCE:
+                if whole_frames(track.missed) > max_missed + WHOLE_TOLERANCE:
                     ended.append(track)
         ended_ids = {t.track_id for t in ended}
         self.tracks = [t for t in self.tracks if t.track_id not in ended_ids]
