@@ -12,7 +12,7 @@ from typing import Optional
 import numpy as np
 
 from .config import check, setting
-from .timing import WHOLE_TOLERANCE, whole_frames
+from .timing import whole_frames, WHOLE_TOLERANCE
 
 
 @dataclass(frozen=True)
@@ -159,8 +159,8 @@ class Tracker:
         ``max_missed_s`` is counted in (None or nan while unknown); a track survives at least
         one missed frame unless ``max_missed_s`` is 0. The frames a track has been missed are
         read from the stamps, and a count within ``STAMP_JITTER_FRAMES`` of whole frames is
-        taken as them (``timing.whole_frames``), so stamps that jitter by less than that end a track
-        neither sooner nor later than steady ones.
+        taken as them (``timing.whole_frames``), so stamps that jitter by less than that end a
+        track neither sooner nor later than steady ones.
         """
         boxes = np.asarray(boxes, float).reshape(-1, 4)
         if not (np.isfinite(boxes).all() and (boxes[:, 2:] > 0).all()):
