@@ -382,7 +382,8 @@ def test_a_span_of_whole_frames_holds_as_many_updates_however_the_stamps_jitter(
     0.5 s at 30 fps is 15 frames: with stamps jittering by half a millisecond, the updates of
     the last 0.5 s are 15 every time (the update 15 frames back ended the span), and their
     median (the recent horizon, the ego path's yaw) is the middle one's value. At 12.5 fps
-    0.5 s is 6.25 frames: 7 updates (0 to 6 frames old) every time, as with exact stamps.
+    0.5 s is 6.25 frames: 7 updates (0 to 6 frames old) every time, as with exact stamps. A
+    frame period estimated a little short (0.2 s reads 5.01 frames) still holds 5 at 25 fps.
     Before the frame's period is known, the span is ``span_s`` exactly.
     """
     from syba_ros.core.timing import RecentMedian, RecentValues
@@ -401,6 +402,11 @@ def test_a_span_of_whole_frames_holds_as_many_updates_however_the_stamps_jitter(
         held = [len(slow.update(k * 80_000_000 + (jitter_ns[k % 4] if jitter else 0), k, 0.08))
                 for k in range(30)]
         assert held[7:] == [7] * 23, jitter
+    # a period estimated from jittered intervals, 0.25 % short: 0.2 s at 25 fps is 5 frames
+    estimated = RecentValues(0.2)
+    held = [len(estimated.update(k * 40_000_000 + jitter_ns[k % 4], k, 0.0399))
+            for k in range(20)]
+    assert held[5:] == [5] * 15
     exact = RecentValues(0.5)
     assert [len(exact.update(k * 100_000_000, k)) for k in range(8)] == [1, 2, 3, 4, 5, 5, 5, 5]
     exact.clear()

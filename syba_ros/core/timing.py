@@ -14,6 +14,9 @@ import numpy as np
 
 STAMP_JITTER_FRAMES = 0.25  # a gap this close to whole frames is them (2.06: two frames)
 WHOLE_TOLERANCE = 1e-6  # frames: a time over a period that makes it whole frames
+# a span this close to whole frames is them: over an estimated period (a median of jittered
+# intervals, a fraction of a percent off) 0.2 s at 25 fps reads 5.01 frames
+SPAN_SNAP_FRAMES = 0.125
 
 
 def whole_frames(frames: float) -> float:
@@ -69,10 +72,10 @@ class RecentValues:
 
     The update that ends a span is the first one left out of it. Once the stream's frame is
     known, an update's age is read in frames and taken as whole frames within
-    ``STAMP_JITTER_FRAMES`` (``whole_frames``): a span holds as many updates whatever the
-    stamps' jitter (0.2 s at 25 fps would swap 5 and 6, 0.5 s at 30 fps 15 and 16), and a
-    span that is no whole number of frames (0.5 s at 12.5 fps, 6.25) holds the updates up to
-    the last whole frame within it (7).
+    ``STAMP_JITTER_FRAMES`` (``whole_frames``), and the span too, within ``SPAN_SNAP_FRAMES``:
+    a span holds as many updates whatever the stamps' jitter (0.2 s at 25 fps would swap 5 and
+    6, 0.5 s at 30 fps 15 and 16), and a span that is no whole number of frames (0.5 s at
+    12.5 fps, 6.25) holds the updates up to the last whole frame within it (7).
     """
 
     def __init__(self, span_s: float):
@@ -90,8 +93,10 @@ class RecentValues:
         """Whether an update ``age_ns`` old is out of the span (``period_s``: nan if unknown)."""
         if not period_s > 0:  # the frame not yet known: the span in time
             return age_ns >= max(self.span_s * 1e9, 1.0)
-        return age_ns > 0 and (whole_frames(age_ns * 1e-9 / period_s)
-                               >= self.span_s / period_s - WHOLE_TOLERANCE)
+        span = self.span_s / period_s
+        if abs(span - round(span)) <= SPAN_SNAP_FRAMES:
+            span = round(span)
+        return age_ns > 0 and whole_frames(age_ns * 1e-9 / period_s) >= span
 
     def clear(self):
         self._values.clear()
