@@ -86,6 +86,7 @@
     lane_ttc_s: 4.0  # moving camera: pool the vectors of the ego lane and box what stands in it when it would be reached within this time, s (a lead car near the focus of expansion moves too little per vector; 0 = off) [0.0 .. 60.0]
     lane_pool_s: 0.2  # moving camera: the ego lane is pooled over the pairs of the last this many seconds (0 = the pair alone) [0.0 .. 5.0]
     lane_corners: 250  # moving camera: most corners of the ego lane tracked from the first frame of the lane pool to the current one and pooled with its pairs, what stands in the lane then boxed by their evidence (one match over the span moves a far lead car by all of it: earlier forward-collision warnings; 0 = off) [0 .. 1000]
+    lane_track_s: 0.32  # moving camera: the span the lane's corners are tracked across, s, at least the lane pool's and at most the frames a moving camera keeps (10 pairs): a track reads a lead car closing at a constant speed exactly across it, where the pool's pairs each read it at their own time (0.32: 8 pairs at 25 fps) [0.0 .. 5.0]
     background_frames: 500  # still camera: frames the background model averages over (0 = off: frame differencing only) [0 .. 100000]
     background_warmup: 50  # still camera: frames the background model learns from before its silhouettes replace frame differencing [1 .. 100000]
     background_k: 4.0  # still camera: a pixel departing from the background mean by more than this many of its standard deviations is foreground [1.0 .. 50.0]

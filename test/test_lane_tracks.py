@@ -69,13 +69,13 @@ def test_a_span_is_read_exactly_as_the_road_and_an_upright_surface_move_across_i
     is the road's to the last digit (a first-order model would be off by up to a half at the
     bottom). An upright surface approached from 1.1 times the distance scales by 1.1: each point
     reads s about its mean radius, s = V / Z at the span's middle (the pairs read theirs
-    there), 2 (1.1 - 1) / (5 (1.1 + 1)) a frame, not V / Z at its start, (1 - 1 / 1.1) / 5; and
-    bounds the time to contact at 2 s. The pairs
-    turn the view: the rotation is taken out and the motion read about the focus of the span's
-    motion in its first frame (about the current one, the turn would pass for expansion). A
-    pitch moves the focus with the points: the last pair's camera model gives it at its
-    vectors' midpoints, 4.5 pairs' pitch on. A yaw turns the car's heading, where each pair's
-    focus stays: the span's chord lies half the turn from it, 2.5 pairs' yaw. Rows are the
+    there), 2 (1.1 - 1) / (5 (1.1 + 1)) a frame, not V / Z at its start, (1 - 1 / 1.1) / 5,
+    and read three quarters into the span, V / Z there; and bounds the time to contact at 2 s.
+    The pairs turn the view: the rotation is taken out and the motion read about the focus of
+    the span's motion in its first frame (about the current one, the turn would pass for
+    expansion). A pitch moves the focus with the points: the last pair's camera model gives it
+    at its vectors' midpoints, 4.5 pairs' pitch on. A yaw turns the car's heading, where each
+    pair's focus stays: the span's chord lies half the turn from it, 2.5 pairs' yaw. Rows are the
     current point's below the last pair's focus, columns right of the lane's centre.
     """
     rate = 7.6e-4
@@ -113,6 +113,12 @@ def test_a_span_is_read_exactly_as_the_road_and_an_upright_surface_move_across_i
     upright = upright_tracks.vectors
     np.testing.assert_allclose(upright.radial / upright.radius * SPAN_S / FRAMES, NEARER_RATE,
                                rtol=1e-9)
+    # read three quarters into the span (a pool's centre in a longer span): V / Z there
+    later = span_lane_vectors(start, upright_end, [camera(shift)] * FRAMES, turned_focus, rate,
+                              FOCUS[0], SPAN_S, FRAMES, 0.1, 360, read_at=0.75).vectors
+    np.testing.assert_allclose(later.radial / later.radius * SPAN_S / FRAMES,
+                               0.1 / FRAMES / (1.1 - 0.75 * 0.1), rtol=1e-9)
+    np.testing.assert_allclose(later.road, upright.road)
     assert upright.road_rate == pytest.approx(rate * FRAMES / SPAN_S)
     # 1.1 times nearer over 0.2 s at a constant speed: contact 2 s after the span's end, which
     # the tracks in a box bound exactly; a box holding too few of them cannot say

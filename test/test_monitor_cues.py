@@ -764,24 +764,44 @@ def test_the_monitor_pools_a_moving_cameras_lane_and_not_a_still_ones_or_across_
     Test the pool in the monitor: the last 0.2 s of a drive, nothing for a still camera.
 
     At 25 fps the pool holds the pairs of the last 0.2 s (5), and the lane's corners are
-    tracked across all of them: from the frame the first starts on, 0.2 s back; a pair whose
-    previous frame is not the last one seen (a skipped pair) restarts both; a still camera
-    pools and tracks nothing. A pair with no lane to pool (no road rate) restarts the pool and
-    reads no tracks: the last pair's are not this one's.
+    tracked across ``lane_track_s``, 0.32 s back (8 pairs), read at the pool's centre, 5/16 of
+    the span before its end; with ``lane_track_s`` 0, across the pool's pairs, read at their
+    middle. A pair without a camera model among the frames kept starts the span after it. A
+    pair whose previous frame is not the last one seen (a skipped pair) restarts both; a still
+    camera pools and tracks nothing. A pair with no lane to pool (no road rate) restarts the
+    pool and reads no tracks: the last pair's are not this one's.
     """
-    for moving_camera, held in ((True, 5), (False, 0)):
-        scene = Scene('empty', moving_camera=moving_camera, frames=16)
-        estimator, monitor = MotionFieldEstimator(FieldConfig()), SurroundMonitor()
-        previous = None
-        for frame in scene:
-            field = estimator.push(frame.image)
-            if field is not None:
-                monitor.update(previous.image, frame.image, field, frame.stamp_ns,
-                               previous.stamp_ns)
-            previous = frame
+    import syba_ros.core.monitor as monitor_module
+    read_at, track = [], monitor_module.tracked_lane_vectors
+
+    def tracked(*args):
+        read_at.append(args[-1])
+        return track(*args)
+
+    monkeypatch.setattr(monitor_module, 'tracked_lane_vectors', tracked)
+    for moving_camera, track_s, held, span_s, middle in (
+            (True, 0.32, 5, 0.32, 1 - 5 / 16), (True, 0.0, 5, 0.2, 0.5),
+            (False, 0.32, 0, None, None)):
+        frames = list(Scene('empty', moving_camera=moving_camera, frames=17))
+        estimator = MotionFieldEstimator(FieldConfig())
+        monitor = SurroundMonitor(MonitorConfig(lane_track_s=track_s))
+        estimator.push(frames[0].image)
+        for k in range(1, 17):
+            if k == 16 and moving_camera and track_s:
+                assert monitor._lane_tracks.span_s == pytest.approx(span_s)
+                assert read_at[-1] == pytest.approx(middle)
+                # a pair without a camera model 7 back, 8 after this one: 7 pairs tracked
+                *kept, _, frames_of = monitor._past[-7]
+                monitor._past[-7] = (*kept, None, frames_of)
+                span_s, middle = 0.28, 1 - 5 / 14
+            monitor.update(frames[k - 1].image, frames[k].image,
+                           estimator.push(frames[k].image), frames[k].stamp_ns,
+                           frames[k - 1].stamp_ns)
         assert len(monitor._lane_pool) == held
         tracks = monitor._lane_tracks
-        assert (tracks.span_s == pytest.approx(0.2)) if moving_camera else tracks is None
+        assert (tracks.span_s == pytest.approx(span_s)) if moving_camera else tracks is None
+        if moving_camera:
+            assert read_at[-1] == pytest.approx(middle)
     frames = list(Scene('empty', frames=16))
     estimator, monitor = MotionFieldEstimator(FieldConfig()), SurroundMonitor()
     estimator.push(frames[0].image)
@@ -822,8 +842,10 @@ def test_a_stopped_car_ahead_becomes_an_error_its_vectors_confirm_before_contact
 
     At 50 km/h towards a stopped car, the box's growth and the vectors in it agree on contact
     within ``ttc_error_s`` (2 s) before the true time to contact is 1.5 s; no ERROR comes
-    while contact is further off than 2.5 s (the box's growth is noisy, not that noisy). With
-    the vectors not read (``expansion_k`` 0) the box alone decides, and still warns in time.
+    while contact is further off than 2.5 s. With the vectors not read (``expansion_k`` 0) the
+    box alone decides: it still warns in time, but the lane's tracks box the lead from about
+    3 s before contact, 24 px wide, and that box's growth alone raises an ERROR that early,
+    which the vectors' check holds back.
     """
     def errors(config):
         replay = rear_end('stationary', 50.0)
@@ -831,9 +853,9 @@ def test_a_stopped_car_ahead_becomes_an_error_its_vectors_confirm_before_contact
                 run_pairs(replay.scene(), config)
                 for warning in result.warnings if warning.level == 'ERROR']
 
-    for config in (MonitorConfig(), MonitorConfig(expansion_k=0.0)):
-        found = errors(config)
-        assert found and 1.5 < max(found) <= 2.5
+    checked, unchecked = errors(MonitorConfig()), errors(MonitorConfig(expansion_k=0.0))
+    assert checked and 1.5 < max(checked) <= 2.5
+    assert unchecked and max(unchecked) >= max(checked)  # the check only holds back
 
 
 @pytest.mark.slow

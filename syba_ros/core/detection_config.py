@@ -113,6 +113,13 @@ class DetectionConfig:
                                      'then boxed by their evidence (one match over the span '
                                      'moves a far lead car by all of it: earlier '
                                      'forward-collision warnings; 0 = off)', 0, 1000)
+    lane_track_s: float = setting(0.32, "moving camera: the span the lane's corners are "
+                                        "tracked across, s, at least the lane pool's and at "
+                                        'most the frames a moving camera keeps (10 pairs): a '
+                                        'track reads a lead car closing at a constant speed '
+                                        "exactly across it, where the pool's pairs each read "
+                                        'it at their own time (0.32: 8 pairs at 25 fps)',
+                                  0.0, 5.0)
     background_frames: int = setting(500, 'still camera: frames the background model averages '
                                           'over (0 = off: frame differencing only)', 0, 100000)
     background_warmup: int = setting(50, 'still camera: frames the background model learns '

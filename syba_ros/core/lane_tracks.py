@@ -101,7 +101,7 @@ def first_focus(cameras, focus) -> np.ndarray:
 
 def span_lane_vectors(start: np.ndarray, end: np.ndarray, cameras, focus, rate: float,
                       centre: float, span_s: float, frames: float, noise_px: float,
-                      height: int) -> LaneTracks:
+                      height: int, read_at: float = 0.5) -> LaneTracks:
     """
     Return the tracks from ``start`` to ``end`` (M, 2) px across a span as ``LaneTracks``.
 
@@ -112,13 +112,14 @@ def span_lane_vectors(start: np.ndarray, end: np.ndarray, cameras, focus, rate: 
     ``rate``: the road's expansion per frame and per px below
     the focus. The motion is reported as rates per second over ``span_s``: radial motion
     r1 - r0, the road's read at each track's earlier row, ``rate`` b0 r1 ``frames``, and the
-    radius the mean of r0 and r1. A flat road takes b0 to b1 = b0 / (1 - frames rate b0), so
-    that is exactly its motion, and an upright surface approached at a constant speed moves by
-    s (r0 + r1) / 2 over the span, s = V / Z at the span's middle (1 / r runs linearly in
-    time): as a pair's vectors read it at theirs, about their midpoints, so that the pool's
-    pairs and tracks share one s. The pooling's two models hold across the span without a
-    first-order error (over 0.2 s at 100 km/h the road 10 m ahead grows by a half). Rows are
-    the current point's below ``focus``, columns right of ``centre``.
+    radius (1 - u) r1 + u r0, u = ``read_at``. A flat road takes b0 to b1 = b0 / (1 - frames
+    rate b0), so that is exactly its motion, and an upright surface approached at a constant
+    speed moves by s ((1 - u) r1 + u r0) over the span, s = V / Z at the fraction u of it
+    (1 / r runs linearly in time): the pool's centre, where its pairs, each read about its
+    midpoints at its own middle, read it on the whole; a span as long as the pool's has it at
+    its middle, 0.5. The pooling's two models hold across the span without a first-order
+    error (over 0.2 s at 100 km/h the road 10 m ahead grows by a half). Rows are the current
+    point's below ``focus``, columns right of ``centre``.
     """
     focus = np.asarray(focus, np.float64)
     midpoints = 0.5 * (start + end)
@@ -134,7 +135,8 @@ def span_lane_vectors(start: np.ndarray, end: np.ndarray, cameras, focus, rate: 
     vectors = LaneVectors(
         size=0, index=np.zeros(0, int), rows_below=end[:, 1] - focus[1],
         offset=end[:, 0] - centre,
-        radius=0.5 * (radius + np.hypot(*(start - span_focus).T)), radial=radial * per_s,
+        radius=(1.0 - read_at) * radius + read_at * np.hypot(*(start - span_focus).T),
+        radial=radial * per_s,
         road=rate * (start[:, 1] - span_focus[1]) * radius * frames * per_s,
         noise=np.hypot(noise_px, misplaced) * per_s, road_rate=rate * frames * per_s,
         ladder=lane_ladder(height, focus), current=True)
@@ -143,8 +145,8 @@ def span_lane_vectors(start: np.ndarray, end: np.ndarray, cameras, focus, rate: 
 
 def tracked_lane_vectors(earlier: np.ndarray, current: np.ndarray, cameras, focus,
                          rate: float, centre: float, slope: float, span_s: float,
-                         frames: float, config: DetectionConfig,
-                         bend: float = 0.0) -> Optional[LaneTracks]:
+                         frames: float, config: DetectionConfig, bend: float = 0.0,
+                         read_at: float = 0.5) -> Optional[LaneTracks]:
     """
     Return the ego lane's corners of ``earlier`` tracked into ``current`` (``LaneTracks``).
 
@@ -152,7 +154,8 @@ def tracked_lane_vectors(earlier: np.ndarray, current: np.ndarray, cameras, focu
     expansion per frame and per px below the focus (``road_rate``); ``centre`` and ``slope``:
     the straight lane's centre column and half-width per row below the focus, px; ``span_s``
     and ``frames``: the time and the frames between the two frames; ``bend``: the ego path's
-    ``path_bend``. Corners are taken where a window of the lane pooling is read
+    ``path_bend``; ``read_at``: the fraction of the span where the lane pool's centre lies
+    (``span_lane_vectors``). Corners are taken where a window of the lane pooling is read
     (``lane_region``, where the span's rotation had that lane in ``earlier``), tracked by
     pyramidal Lucas-Kanade from where the rotation took them, and back; a track that does not
     come back to within ``moving_sigmas`` of the field's noise levels of its start is lost, and
@@ -212,4 +215,4 @@ def tracked_lane_vectors(earlier: np.ndarray, current: np.ndarray, cameras, focu
     # one way's error: the round trip's over sqrt 2, its median over the tracks kept
     level = max(float(np.median(round_trip[kept])) / np.sqrt(2.0), field_noise)
     return span_lane_vectors(start[kept], ahead[kept], cameras, focus, rate, centre, span_s,
-                             frames, level, height)
+                             frames, level, height, read_at)

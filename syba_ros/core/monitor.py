@@ -288,7 +288,7 @@ class SurroundMonitor:
                                                   self.detection_config)
                                      if self.config.lane_ttc_s > 0 else None, stamp_ns)
             if recent and len(recent) > 1 and self.config.lane_corners > 0:
-                recent = self._track_lane(recent, gray, focus, centre, slope, bend)
+                recent = self._track_lane(recent, gray, focus, centre, slope, bend, pair_s)
             lane = (recent, slope, centre, bend) if recent else None
             # a camera that only turns has no focus to chain radial motion on
             radial_pairs = self._span_pairs(self.config.radial_span_s, pair_s)
@@ -378,20 +378,28 @@ class SurroundMonitor:
         return still_alignment(field, limit), True
 
     def _track_lane(self, recent: list, gray, focus, centre: float, slope: float,
-                    bend: float) -> list:
+                    bend: float, pair_s: float) -> list:
         """
-        Return the lane pool with its corners tracked across the pool's span, before its last.
+        Return the lane pool with its corners tracked across ``lane_track_s``, before its last.
 
-        The span is the pool's pairs, the frame the first of them starts on to this one: at most
-        the frames kept (``MAX_SPAN_PAIRS`` pairs, or ``difference_span``) when the pool holds
-        more. ``centre``, ``slope``, ``bend``: the straight lane's centre column, its half-width
-        per row below the focus, the ego path's ``path_bend``.
+        The span ends on this frame and reaches back over the pool's pairs at least, over
+        ``lane_track_s`` when more of the frames kept (``MAX_SPAN_PAIRS`` pairs, or
+        ``difference_span``) have a camera model; its tracks are read where the pool's centre
+        lies in it (``tracked_lane_vectors``). ``centre``, ``slope``, ``bend``: the straight
+        lane's centre column, its half-width per row below the focus, the ego path's
+        ``path_bend``; ``pair_s``: this pair's span, s.
         """
-        span = list(self._past)[-min(len(recent), len(self._past)):]
+        pairs = max(len(recent), self._span_pairs(self.config.lane_track_s, pair_s))
+        span = list(self._past)[-min(pairs, len(self._past)):]
+        modelled = [camera is not None for _, _, camera, _ in span]
+        if not all(modelled):  # the pool's pairs all have one: the span starts after the last
+            span = span[len(span) - modelled[::-1].index(False):]
         frames = sum(pair_frames for _, _, _, pair_frames in span)
+        pooled = sum(pair_frames for _, _, _, pair_frames in span[-len(recent):])
         self._lane_tracks = tracked_lane_vectors(
             span[0][0], gray, [camera for _, _, camera, _ in span], focus, self._road, centre,
-            slope, frames * self._clock.period_s, frames, self.detection_config, bend)
+            slope, frames * self._clock.period_s, frames, self.detection_config, bend,
+            1.0 - 0.5 * pooled / frames)
         if self._lane_tracks is None:
             return recent
         return recent[:-1] + [self._lane_tracks.vectors, recent[-1]]
