@@ -757,6 +757,22 @@ def test_the_lane_pool_holds_the_pairs_of_lane_pool_s_and_restarts_without_a_roa
     assert set(held[10:]) == {5}
 
 
+def test_the_frames_kept_hold_the_tracks_span_up_to_60_fps():
+    """
+    Test that a moving camera keeps the frames ``lane_track_s`` reaches back over, to 60 fps.
+
+    0.32 s is 8 pairs at 25 fps, 10 at 30, 16 at 50 and 19 at 60 fps: all kept, though the
+    difference's and the radial cues' spans stop at ``MAX_SPAN_PAIRS`` (10).
+    """
+    from syba_ros.core.monitor import MAX_SPAN_PAIRS, MAX_TRACK_PAIRS
+
+    monitor = SurroundMonitor()
+    wanted = [monitor._span_pairs(monitor.config.lane_track_s, 1 / fps, MAX_TRACK_PAIRS)
+              for fps in (25, 30, 50, 60)]
+    assert wanted == [8, 10, 16, 19] and monitor._past.maxlen >= max(wanted)
+    assert monitor._span_pairs(1.0, 1 / 60) == MAX_SPAN_PAIRS
+
+
 @pytest.mark.slow
 def test_the_monitor_pools_a_moving_cameras_lane_and_not_a_still_ones_or_across_a_gap(
         monkeypatch):

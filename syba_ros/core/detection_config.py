@@ -115,7 +115,7 @@ class DetectionConfig:
                                      'forward-collision warnings; 0 = off)', 0, 1000)
     lane_track_s: float = setting(0.32, "moving camera: the span the lane's corners are "
                                         "tracked across, s, at least the lane pool's and at "
-                                        'most the frames a moving camera keeps (10 pairs): a '
+                                        'most the frames a moving camera keeps (20 pairs): a '
                                         'track reads a lead car closing at a constant speed '
                                         "exactly across it, where the pool's pairs each read "
                                         'it at their own time (0.32: 8 pairs at 25 fps)',

@@ -38,6 +38,8 @@ HORIZON_S = 0.5  # the range gate's horizon: the median focus row over this long
 # yaw rate changes over seconds, a loose mount's jitter within a fraction of one)
 PATH_S = 0.5
 MAX_SPAN_PAIRS = 10  # most pairs a moving camera's span (moving_span_s) reaches back
+# most pairs the lane's corners are tracked across: lane_track_s (0.32 s) at 60 fps
+MAX_TRACK_PAIRS = 20
 
 
 @dataclass(frozen=True)
@@ -186,7 +188,7 @@ class SurroundMonitor:
         # last update's frame: the previous frame of a pair that continues it
         self._last_gray = None
         self._gray8 = Gray8()
-        span = max(self.config.difference_span, MAX_SPAN_PAIRS)
+        span = max(self.config.difference_span, MAX_SPAN_PAIRS, MAX_TRACK_PAIRS)
         # (previous gray, its homography onto the next frame, the pair's camera model, frames)
         self._past = deque(maxlen=span)
         self._chains = ResidualChains(MAX_SPAN_PAIRS)
@@ -202,11 +204,15 @@ class SurroundMonitor:
                             if self.config.background_frames else None)
 
     @staticmethod
-    def _span_pairs(span_s: float, pair_s: float) -> int:
-        """Return the pairs ``span_s`` spans at ``pair_s`` s a pair (1 while unknown)."""
+    def _span_pairs(span_s: float, pair_s: float, most: int = MAX_SPAN_PAIRS) -> int:
+        """
+        Return the pairs ``span_s`` spans at ``pair_s`` s a pair, from 1 to ``most``.
+
+        1 while the frame period is unknown.
+        """
         if not pair_s > 0:  # nan before the frame period is known
             return 1
-        return int(min(MAX_SPAN_PAIRS, max(1, round(span_s / pair_s))))
+        return int(min(most, max(1, round(span_s / pair_s))))
 
     def _reference(self, gray, still: bool, first_row: int = 0, pairs: int = 1):
         """
@@ -383,13 +389,14 @@ class SurroundMonitor:
         Return the lane pool with its corners tracked across ``lane_track_s``, before its last.
 
         The span ends on this frame and reaches back over the pool's pairs at least, over
-        ``lane_track_s`` when more of the frames kept (``MAX_SPAN_PAIRS`` pairs, or
+        ``lane_track_s`` when more of the frames kept (``MAX_TRACK_PAIRS`` pairs, or
         ``difference_span``) have a camera model; its tracks are read where the pool's centre
         lies in it (``tracked_lane_vectors``). ``centre``, ``slope``, ``bend``: the straight
         lane's centre column, its half-width per row below the focus, the ego path's
         ``path_bend``; ``pair_s``: this pair's span, s.
         """
-        pairs = max(len(recent), self._span_pairs(self.config.lane_track_s, pair_s))
+        pairs = max(len(recent), self._span_pairs(self.config.lane_track_s, pair_s,
+                                                  MAX_TRACK_PAIRS))
         span = list(self._past)[-min(pairs, len(self._past)):]
         modelled = [camera is not None for _, _, camera, _ in span]
         if not all(modelled):  # the pool's pairs all have one: the span starts after the last
