@@ -161,9 +161,8 @@ def wilson_interval(hits: int, total: int) -> tuple:
 
     For the labelled tables' shares of a few dozen boxes, where the normal approximation's
     interval leaves [0, 1] (7 of 8 true boxes: 65-110 %; this one 53-98 %). Its trials are
-    taken as independent;
-    a vehicle's boxes on consecutive labelled frames are not quite, so it is a lower bound
-    on the uncertainty. (nan, nan) of none.
+    taken as independent; a vehicle's boxes on consecutive labelled frames are not quite, so
+    it is a lower bound on the uncertainty. (nan, nan) of none.
     """
     if total <= 0:
         return float('nan'), float('nan')

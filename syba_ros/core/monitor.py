@@ -6,6 +6,7 @@ holds every stage's parameters. See docs/monitoring.md, "Vehicle surrounding mon
 """
 from collections import deque
 from dataclasses import dataclass, replace
+from itertools import islice
 import math
 from typing import Optional
 
@@ -188,7 +189,8 @@ class SurroundMonitor:
         # last update's frame: the previous frame of a pair that continues it
         self._last_gray = None
         self._gray8 = Gray8()
-        span = max(self.config.difference_span, MAX_SPAN_PAIRS, MAX_TRACK_PAIRS)
+        span = max(self.config.difference_span, MAX_SPAN_PAIRS,
+                   MAX_TRACK_PAIRS if self.config.lane_corners else 0)
         # (previous gray, its homography onto the next frame, the pair's camera model, frames)
         self._past = deque(maxlen=span)
         self._chains = ResidualChains(MAX_SPAN_PAIRS)
@@ -228,7 +230,9 @@ class SurroundMonitor:
         """
         margin = self.alignment_config.valid_margin
         chained, homography = [], np.eye(3)
-        for frame, step, _, _ in reversed(self._past):
+        # the frames the lane's tracks keep beyond the difference's are not chained
+        needed = self.config.difference_span if still else pairs
+        for frame, step, _, _ in islice(reversed(self._past), needed):
             homography = homography @ step
             chained.append((frame, homography / homography[2, 2]))
         if still:

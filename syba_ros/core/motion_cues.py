@@ -673,7 +673,7 @@ class LaneVectors:
     index: np.ndarray  # (M,) their indices in it
     rows_below: np.ndarray  # (M,) px below the focus
     offset: np.ndarray  # (M,) px right of the straight lane's centre
-    radius: np.ndarray  # (M,) px from the focus (a track's: the mean of its ends')
+    radius: np.ndarray  # (M,) px from the focus (a track's: between its ends', at read_at)
     radial: np.ndarray  # (M,) motion away from the focus, px/s
     road: np.ndarray  # (M,) the road's radial motion at their rows, px/s
     noise: np.ndarray  # (M,) their noise (``cue_noise_px``), px/s

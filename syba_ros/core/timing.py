@@ -19,10 +19,10 @@ WHOLE_TOLERANCE = 1e-6  # frames: a time over a period that makes it whole frame
 SPAN_SNAP_FRAMES = 0.125
 
 
-def whole_frames(frames: float) -> float:
-    """Return a frame count read from stamps as whole frames when it is within the jitter."""
+def whole_frames(frames: float, tolerance: float = STAMP_JITTER_FRAMES) -> float:
+    """Return a frame count as whole frames when within ``tolerance`` (the jitter) of them."""
     nearest = round(frames)
-    return float(nearest) if abs(frames - nearest) <= STAMP_JITTER_FRAMES else frames
+    return float(nearest) if abs(frames - nearest) <= tolerance else frames
 
 
 class FrameClock:
@@ -93,9 +93,7 @@ class RecentValues:
         """Whether an update ``age_ns`` old is out of the span (``period_s``: nan if unknown)."""
         if not period_s > 0:  # the frame not yet known: the span in time
             return age_ns >= max(self.span_s * 1e9, 1.0)
-        span = self.span_s / period_s
-        if abs(span - round(span)) <= SPAN_SNAP_FRAMES:
-            span = round(span)
+        span = whole_frames(self.span_s / period_s, SPAN_SNAP_FRAMES)
         return age_ns > 0 and whole_frames(age_ns * 1e-9 / period_s) >= span
 
     def clear(self):
