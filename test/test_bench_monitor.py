@@ -53,6 +53,25 @@ def test_a_scenario_without_a_vehicle_has_no_trajectory_to_film():
     assert 'passing' in str(raised.value) and 'empty' not in str(raised.value).split(';')[1]
 
 
+def test_a_rear_end_replay_is_filmed_at_the_rate_asked_for(monkeypatch):
+    """The same approach at 50 fps: twice the frames, its truth per frame of that rate."""
+    import syba_ros.bench.monitor as bench
+    from syba_ros.sim.rear_end import rear_end
+
+    filmed = []
+
+    def no_pairs(scene, config=None, field_config=None):
+        filmed.append((scene.fps, scene.frames))
+        return iter(())
+
+    monkeypatch.setattr(bench, 'run_pairs', no_pairs)
+    frames = [bench.rear_end_replay('stationary', 75.0, fps=fps)[3] for fps in (25.0, 50.0)]
+    assert frames == [rear_end('stationary', 75.0).frames,
+                      rear_end('stationary', 75.0, fps=50.0).frames]
+    assert filmed == [(25.0, frames[0]), (50.0, frames[1])]
+    assert abs(frames[1] - 2 * frames[0]) <= 2
+
+
 def test_the_labelled_shares_carry_their_95_percent_wilson_interval():
     """
     Test the labelled tables' interval of a share of a few boxes.

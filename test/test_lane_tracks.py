@@ -7,8 +7,8 @@ import pytest
 
 from syba_ros.bench.monitor import rear_end_replay
 from syba_ros.core.detection_config import DetectionConfig
-from syba_ros.core.lane_tracks import (first_focus, lane_region, span_lane_vectors,
-                                       tracked_lane_vectors)
+from syba_ros.core.lane_tracks import (across_level, first_focus, lane_region,
+                                       span_lane_vectors, tracked_lane_vectors)
 from syba_ros.core.monitor import MonitorConfig
 from syba_ros.core.motion_cues import lane_box, lane_feet, lane_ladder
 
@@ -237,6 +237,39 @@ def test_tracks_read_the_road_and_an_upright_surface_at_their_per_frame_rates():
     assert upright.road_rate == pytest.approx(rate * FRAMES / SPAN_S)
 
 
+def test_the_tracks_level_is_what_the_slower_half_moves_across_the_lines_through_the_focus():
+    """
+    Test ``across_level`` on tracks that move along the lines through the focus, and across.
+
+    400 tracks 5-60 px from the focus, each moving 0.5-20 px outwards plus a normal error of
+    0.25 px across the line through the focus and its start: the level is that error (to
+    10 %); the faster half erring by 5 px across (the near road's texture over a span) leaves
+    it so; without an error it is 0. Read by ``span_lane_vectors`` as the
+    tracks' noise where it is more than the floor given, and not below that floor.
+    """
+    rng = np.random.default_rng(5)
+    angle = rng.uniform(0, 2 * np.pi, 400)
+    outward = np.column_stack([np.cos(angle), np.sin(angle)])
+    across = np.column_stack([-outward[:, 1], outward[:, 0]])
+    speed = np.sort(rng.uniform(0.5, 20.0, 400))
+    error = rng.normal(0.0, 0.25, 400)
+    moved = outward * speed[:, None] + across * error[:, None]
+    start = np.array(FOCUS) + outward * rng.uniform(5.0, 60.0, 400)[:, None]
+    assert across_level(start, moved, FOCUS) == pytest.approx(0.25, rel=0.1)
+    wild = np.where(speed > np.median(speed), rng.normal(0.0, 5.0, 400), error)
+    assert across_level(start, outward * speed[:, None] + across * wild[:, None],
+                        FOCUS) == pytest.approx(0.25, rel=0.1)
+    assert across_level(start, outward * speed[:, None], FOCUS) == pytest.approx(0.0, abs=1e-12)
+    # as the tracks' noise: no rotation, over SPAN_S
+    end = start + moved
+    read = span_lane_vectors(start, end, [camera()] * FRAMES, FOCUS, 7.6e-4, FOCUS[0], SPAN_S,
+                             FRAMES, 0.1, 360).vectors
+    assert np.median(read.noise) * SPAN_S == pytest.approx(0.25, rel=0.1)
+    floor = span_lane_vectors(start, end, [camera()] * FRAMES, FOCUS, 7.6e-4, FOCUS[0],
+                              SPAN_S, FRAMES, 0.5, 360).vectors
+    assert np.median(floor.noise) * SPAN_S == pytest.approx(0.5)
+
+
 def test_tracks_take_the_rotation_out_and_keep_to_the_lane():
     """
     Test that the pairs' rotation is taken out and only the lane below the focus is tracked.
@@ -324,3 +357,50 @@ def test_tracking_the_lane_warns_of_a_stopped_car_earlier_and_never_of_one_keepi
     first = rear_end_replay('stationary', 100.0)[0]
     assert first >= rear_end_replay('stationary', 100.0, MonitorConfig(lane_corners=0))[0] + 0.3
     assert rear_end_replay('same_speed', 100.0)[2] == 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('fps', [25.0, 50.0])
+def test_the_tracks_noise_holds_their_error_on_a_lead_car_at_any_frame_rate(monkeypatch, fps):
+    """
+    Test the tracks' noise against their error on a lead car, in the rear-end replay.
+
+    The slower lead at 75 km/h, 3.5-2 s before contact, filmed at 25 and 50 fps: the tracks on
+    it span 0.32 s either way (8 or 16 pairs) and err alike, while a pair's noise halves at 50
+    fps; their radial motion less the lead's own (s r, s = 1 / its time to contact then) spreads
+    by at most 1.5 of the noise each is judged with, in the median over the frames (0.6 and 0.9
+    here; 1.7 at 50 fps with a pair's noise as theirs).
+    """
+    import syba_ros.core.monitor as monitor_module
+    from syba_ros.bench.monitor import run_pairs
+    from syba_ros.core.camera_motion import robust_spread
+    from syba_ros.sim.rear_end import rear_end
+
+    tracked = []
+
+    def spy(*args, **kwargs):
+        tracked.append(tracked_lane_vectors(*args, **kwargs))
+        return tracked[-1]
+
+    monkeypatch.setattr(monitor_module, 'tracked_lane_vectors', spy)
+    replay = rear_end('slower', 75.0, fps=fps)
+    spreads = []
+    for frame, _, _ in run_pairs(replay.scene()):
+        ttc = replay.ttc_s[frame.index]
+        if ttc < 2.0:
+            break
+        lane = tracked[-1] if tracked else None
+        tracked.clear()
+        if ttc > 3.5 or lane is None or not frame.truth:
+            continue
+        x, y, w, h = (frame.truth[0].x, frame.truth[0].y, frame.truth[0].width,
+                      frame.truth[0].height)
+        end = lane.end
+        on = ((end[:, 0] > x + 1) & (end[:, 0] < x + w - 1)
+              & (end[:, 1] > y + 1) & (end[:, 1] < y + h - 1))
+        if on.sum() >= 5:
+            vectors = lane.vectors
+            own = vectors.radius[on] / ttc  # the spread is about the median: no bias counts
+            spreads.append(robust_spread((vectors.radial[on] - own) / vectors.noise[on]))
+    assert len(spreads) >= 20 * fps / 25.0
+    assert np.median(spreads) <= 1.5

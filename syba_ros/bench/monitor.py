@@ -465,15 +465,16 @@ FCW_SPEEDS_KMH = (50.0, 75.0, 100.0)
 HD_SIZE = (1280, 720)  # px: the replays again, as a 720p dashcam films them
 
 
-def rear_end_replay(case: str, ego_kmh: float, config=None, size=SIZE, field_config=None):
+def rear_end_replay(case: str, ego_kmh: float, config=None, size=SIZE, field_config=None,
+                    fps: float = 25.0):
     """
     Return (TTC at the first slowing_ahead, TTC at the first warning, warnings, frames).
 
-    Of one replay filmed at ``size``: the true time to contact when slowing_ahead first warns on
-    the lead car, and when any warning first does (nan: never), the slowing_ahead warnings on
-    it, the frames.
+    Of one replay filmed at ``size`` and ``fps``: the true time to contact when slowing_ahead
+    first warns on the lead car, and when any warning first does (nan: never), the
+    slowing_ahead warnings on it, the frames.
     """
-    replay = rear_end(case, ego_kmh)
+    replay = rear_end(case, ego_kmh, fps=fps)
     scene = replay.scene(size)
     first_slowing = first_any = float('nan')
     flagged = 0
@@ -497,14 +498,14 @@ def _seconds(value: float) -> str:
     return '-' if value != value else ('inf' if np.isinf(value) else f'{value:.2f}')
 
 
-def fcw_table(config=None, size=SIZE, field_config=None):
+def fcw_table(config=None, size=SIZE, field_config=None, fps: float = 25.0):
     lines = ['| case | ego km/h | frames | true TTC at the first slowing_ahead, s | '
              'at the first warning of any event, s | slowing_ahead warnings on the lead |',
              '|---|---|---|---|---|---|']
     for case in CASES:
         for speed in FCW_SPEEDS_KMH:
             slowing, first, flagged, frames = rear_end_replay(case, speed, config, size,
-                                                              field_config)
+                                                              field_config, fps)
             lines.append(f'| {case} | {speed:.0f} | {frames} | {_seconds(slowing)} | '
                          f'{_seconds(first)} | {flagged} |')
     return '\n'.join(lines)
@@ -550,7 +551,7 @@ def run(args) -> int:
       with the scenario's event, and reported boxes off the vehicle;
     * forward-collision-warning rear-end replays (``sim.rear_end``): the true time to contact
       when ``slowing_ahead`` first fires on the lead car, at 640x360 and again at 1280x720,
-      worked on shrunk (the default) and at that size;
+      worked on shrunk (the default) and at that size, and at 640x360 filmed at 30 and 50 fps;
     * time per frame (field + monitor) at the KITTI and dashcam sizes.
     """
     cv2.setNumThreads(1)
@@ -572,6 +573,10 @@ def run(args) -> int:
                 ('Forward-collision rear-end replays filmed at 1280x720, worked on at that '
                  'size (max_pixels 0)',
                  lambda: fcw_table(size=HD_SIZE, field_config=FieldConfig(max_pixels=0))),
+                ('Forward-collision rear-end replays filmed at 30 fps',
+                 lambda: fcw_table(fps=30.0)),
+                ('Forward-collision rear-end replays filmed at 50 fps',
+                 lambda: fcw_table(fps=50.0)),
                 ('Forward-collision rear-end replays, lane pooling off (lane_ttc_s 0)',
                  lambda: fcw_table(MonitorConfig(lane_ttc_s=0.0))),
                 ('Timing', lambda: timing_table(root)))

@@ -696,14 +696,16 @@ def _rotation_contradicted(problem, rotation, lengths, noise_px) -> bool:
     return bool(contradicting.sum() >= 0.25 * occupied.sum())
 
 
-def robust_spread(values) -> float:
+def robust_spread(values, centre: float = None) -> float:
     """
     Return the standard deviation a normal sample would have, from its median absolute deviation.
 
-    Outliers do not inflate it.
+    Outliers do not inflate it. The deviations are about ``centre`` when given (a residual whose
+    mean is known), else about the sample's median.
     """
     values = np.asarray(values, np.float64)
-    return 1.4826 * float(np.median(np.abs(values - np.median(values))))
+    middle = np.median(values) if centre is None else centre
+    return 1.4826 * float(np.median(np.abs(values - middle)))
 
 
 def expansion_change(previous_ends: np.ndarray, previous_expansion: np.ndarray,

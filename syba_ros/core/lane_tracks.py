@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 
 from .boxes import inside_boxes
+from .camera_motion import robust_spread
 from .detection_config import DetectionConfig
 from .images import lucas_kanade
 from .motion_cues import (contact_bound, lane_feet, lane_ladder, LaneVectors, reads_contact,
@@ -99,6 +100,27 @@ def first_focus(cameras, focus) -> np.ndarray:
                                                      total[1] - 0.5 * flows[-1][1]])
 
 
+def across_level(start: np.ndarray, moved: np.ndarray, focus) -> float:
+    """
+    Return the tracks' noise as their motion across the lines through the focus shows it, px.
+
+    ``start``: (M, 2) px where each track starts; ``moved``: (M, 2) its motion over the span
+    without the rotation; ``focus``: the span's focus of expansion in its first frame. The
+    static scene and a lead car closing in move along the line through the focus and their
+    start, so off it a track moves by its error alone (and the error of the focus): the robust
+    spread of that about 0, of the slower half of the tracks, near the focus, where a lead car
+    is (the near road's texture changes more over a span, and the road's band absorbs its
+    errors). It grows with the span, not with the frame rate: over 0.32 s a track on a lead car
+    errs by about 0.18 px whether the span holds 8 pairs or 16, while a pair's noise halves from
+    25 to 50 fps.
+    """
+    line = start - np.asarray(focus, np.float64)
+    line /= np.maximum(np.hypot(*line.T), 1e-9)[:, None]
+    across = np.abs(line[:, 0] * moved[:, 1] - line[:, 1] * moved[:, 0])
+    speed = np.hypot(*moved.T)
+    return robust_spread(across[speed <= np.median(speed)], centre=0.0)
+
+
 def span_lane_vectors(start: np.ndarray, end: np.ndarray, cameras, focus, rate: float,
                       centre: float, span_s: float, frames: float, noise_px: float,
                       height: int, read_at: float = 0.5) -> LaneTracks:
@@ -106,7 +128,9 @@ def span_lane_vectors(start: np.ndarray, end: np.ndarray, cameras, focus, rate: 
     Return the tracks from ``start`` to ``end`` (M, 2) px across a span as ``LaneTracks``.
 
     ``cameras``: the ``CameraMotion`` of every pair of the span; their rotational flow is taken
-    out, and the flow each misplaces adds in full to the track's noise, with ``noise_px``.
+    out, and the flow each misplaces adds in full to the track's noise, with the tracks' level:
+    ``noise_px`` or, when more, what the slower half of the tracks moves across the lines through
+    the focus (``across_level``).
     ``focus``: the current pair's focus of expansion; the span's motion without the rotation is
     read about the focus of the span's whole motion in its first frame (``first_focus``).
     ``rate``: the road's expansion per frame and per px below
@@ -131,6 +155,7 @@ def span_lane_vectors(start: np.ndarray, end: np.ndarray, cameras, focus, rate: 
     radius = np.hypot(*(derotated - span_focus).T)
     outward = (derotated - span_focus) / np.maximum(radius, 1e-9)[:, None]
     radial = np.einsum('ij,ij->i', derotated - start, outward)
+    level = max(noise_px, across_level(start, derotated - start, span_focus))
     per_s = 1.0 / span_s  # the span's motion as a rate per second
     vectors = LaneVectors(
         size=0, index=np.zeros(0, int), rows_below=end[:, 1] - focus[1],
@@ -138,7 +163,7 @@ def span_lane_vectors(start: np.ndarray, end: np.ndarray, cameras, focus, rate: 
         radius=(1.0 - read_at) * radius + read_at * np.hypot(*(start - span_focus).T),
         radial=radial * per_s,
         road=rate * (start[:, 1] - span_focus[1]) * radius * frames * per_s,
-        noise=np.hypot(noise_px, misplaced) * per_s, road_rate=rate * frames * per_s,
+        noise=np.hypot(level, misplaced) * per_s, road_rate=rate * frames * per_s,
         ladder=lane_ladder(height, focus), current=True)
     return LaneTracks(vectors, start, end, derotated - start, tuple(span_focus), span_s)
 
@@ -160,7 +185,7 @@ def tracked_lane_vectors(earlier: np.ndarray, current: np.ndarray, cameras, focu
     pyramidal Lucas-Kanade from where the rotation took them, and back; a track that does not
     come back to within ``moving_sigmas`` of the field's noise levels of its start is lost, and
     the median round trip of the others over sqrt 2 (at least the field's noise, which holds
-    the camera model's error) is the noise of each (``span_lane_vectors``). None without a
+    the camera model's error) is the least noise of each (``span_lane_vectors``). None without a
     camera model for every pair, a road rate, a span, a finite focus, ``lane_corners`` or a
     window to read (a turn), or a corner tracked.
     """
