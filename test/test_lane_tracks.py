@@ -237,37 +237,49 @@ def test_tracks_read_the_road_and_an_upright_surface_at_their_per_frame_rates():
     assert upright.road_rate == pytest.approx(rate * FRAMES / SPAN_S)
 
 
-def test_the_tracks_level_is_what_the_slower_half_moves_across_the_lines_through_the_focus():
+def test_the_tracks_level_is_what_those_near_the_focus_move_across_its_lines():
     """
     Test ``across_level`` on tracks that move along the lines through the focus, and across.
 
-    400 tracks 5-60 px from the focus, each moving 0.5-20 px outwards plus a normal error of
-    0.25 px across the line through the focus and its start: the level is that error (to
-    10 %); the faster half erring by 5 px across (the near road's texture over a span) leaves
-    it so; without an error it is 0. Read by ``span_lane_vectors`` as the
-    tracks' noise where it is more than the floor given, and not below that floor.
+    400 tracks starting 5-60 px from the focus, each moving 0.5-20 px outwards plus a normal
+    error of 0.25 px across the line through the focus and its start: the level is that error
+    (to 10 %); the half starting furthest out erring by 5 px across (the near road's texture
+    over a span) leaves it so; without an error it is 0, and so with too few tracks to read
+    (a non-finite track is not read). ``span_lane_vectors`` takes it as the tracks' noise where
+    it is more than the floor given, not below that floor, and after the pairs' rotation is
+    taken out (each pair turning the view by (0.3, -0.2) px, the span by five times that).
     """
     rng = np.random.default_rng(5)
     angle = rng.uniform(0, 2 * np.pi, 400)
     outward = np.column_stack([np.cos(angle), np.sin(angle)])
     across = np.column_stack([-outward[:, 1], outward[:, 0]])
-    speed = np.sort(rng.uniform(0.5, 20.0, 400))
+    speed = rng.uniform(0.5, 20.0, 400)
     error = rng.normal(0.0, 0.25, 400)
     moved = outward * speed[:, None] + across * error[:, None]
-    start = np.array(FOCUS) + outward * rng.uniform(5.0, 60.0, 400)[:, None]
+    distance = rng.uniform(5.0, 60.0, 400)
+    start = np.array(FOCUS) + outward * distance[:, None]
     assert across_level(start, moved, FOCUS) == pytest.approx(0.25, rel=0.1)
-    wild = np.where(speed > np.median(speed), rng.normal(0.0, 5.0, 400), error)
+    wild = np.where(distance > np.median(distance), rng.normal(0.0, 5.0, 400), error)
     assert across_level(start, outward * speed[:, None] + across * wild[:, None],
                         FOCUS) == pytest.approx(0.25, rel=0.1)
     assert across_level(start, outward * speed[:, None], FOCUS) == pytest.approx(0.0, abs=1e-12)
-    # as the tracks' noise: no rotation, over SPAN_S
-    end = start + moved
-    read = span_lane_vectors(start, end, [camera()] * FRAMES, FOCUS, 7.6e-4, FOCUS[0], SPAN_S,
-                             FRAMES, 0.1, 360).vectors
+    assert across_level(start[:8], moved[:8], FOCUS) == 0.0  # 4 nearest the focus: too few
+    broken = moved.copy()
+    broken[0] = np.nan
+    assert across_level(start, broken, FOCUS) == pytest.approx(0.25, rel=0.1)
+    # as the tracks' noise, over SPAN_S, without a rotation and with one
+    read = span_lane_vectors(start, start + moved, [camera()] * FRAMES, FOCUS, 7.6e-4,
+                             FOCUS[0], SPAN_S, FRAMES, 0.1, 360).vectors
     assert np.median(read.noise) * SPAN_S == pytest.approx(0.25, rel=0.1)
-    floor = span_lane_vectors(start, end, [camera()] * FRAMES, FOCUS, 7.6e-4, FOCUS[0],
-                              SPAN_S, FRAMES, 0.5, 360).vectors
+    floor = span_lane_vectors(start, start + moved, [camera()] * FRAMES, FOCUS, 7.6e-4,
+                              FOCUS[0], SPAN_S, FRAMES, 0.5, 360).vectors
     assert np.median(floor.noise) * SPAN_S == pytest.approx(0.5)
+    turning = [camera((0.3, -0.2))] * FRAMES
+    first = first_focus(turning, FOCUS)
+    turned = first + outward * distance[:, None]
+    read = span_lane_vectors(turned, turned + moved + FRAMES * np.array([0.3, -0.2]), turning,
+                             FOCUS, 7.6e-4, FOCUS[0], SPAN_S, FRAMES, 0.1, 360).vectors
+    assert np.median(read.noise) * SPAN_S == pytest.approx(0.25, rel=0.1)
 
 
 def test_tracks_take_the_rotation_out_and_keep_to_the_lane():
@@ -368,8 +380,8 @@ def test_the_tracks_noise_holds_their_error_on_a_lead_car_at_any_frame_rate(monk
     The slower lead at 75 km/h, 3.5-2 s before contact, filmed at 25 and 50 fps: the tracks on
     it span 0.32 s either way (8 or 16 pairs) and err alike, while a pair's noise halves at 50
     fps; their radial motion less the lead's own (s r, s = 1 / its time to contact then) spreads
-    by at most 1.5 of the noise each is judged with, in the median over the frames (0.6 and 0.9
-    here; 1.7 at 50 fps with a pair's noise as theirs).
+    by 0.4-1.5 of the noise each is judged with, in the median over the frames (1.7 at 50 fps
+    with a pair's noise as theirs; under 0.4, they would be judged with far more than they err).
     """
     import syba_ros.core.monitor as monitor_module
     from syba_ros.bench.monitor import run_pairs
@@ -403,4 +415,4 @@ def test_the_tracks_noise_holds_their_error_on_a_lead_car_at_any_frame_rate(monk
             own = vectors.radius[on] / ttc  # the spread is about the median: no bias counts
             spreads.append(robust_spread((vectors.radial[on] - own) / vectors.noise[on]))
     assert len(spreads) >= 20 * fps / 25.0
-    assert np.median(spreads) <= 1.5
+    assert 0.4 <= np.median(spreads) <= 1.5

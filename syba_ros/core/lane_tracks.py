@@ -27,6 +27,7 @@ QUALITY = 0.01  # of the strongest corner's response: the weakest corner taken
 MIN_DISTANCE_PX = 3.0
 CROP_MARGIN = 8  # px about the lane's box: beyond the corner response's reach
 LK_REACH = 32  # px about it: further than Lucas-Kanade follows with these windows and levels
+ACROSS_TRACKS = 5  # fewest tracks near the focus whose spread across its lines is read
 
 
 def lane_region(shape, focus, centre: float, slope: float, bend: float):
@@ -108,17 +109,22 @@ def across_level(start: np.ndarray, moved: np.ndarray, focus) -> float:
     without the rotation; ``focus``: the span's focus of expansion in its first frame. The
     static scene and a lead car closing in move along the line through the focus and their
     start, so off it a track moves by its error alone (and the error of the focus): the robust
-    spread of that about 0, of the slower half of the tracks, near the focus, where a lead car
-    is (the near road's texture changes more over a span, and the road's band absorbs its
-    errors). It grows with the span, not with the frame rate: over 0.32 s a track on a lead car
-    errs by about 0.18 px whether the span holds 8 pairs or 16, while a pair's noise halves from
-    25 to 50 fps.
+    spread of that about 0, of the half of the tracks that start nearest the focus, where a lead
+    car is (the near road's texture changes more over a span, and the road's band absorbs its
+    errors there); chosen by where they start, not by how far they move, which holds the error
+    measured. 0 (nothing measured) with fewer than ``ACROSS_TRACKS`` of them. It grows with the
+    span, not with the frame rate: over 0.32 s a track on a lead car errs by about 0.18 px
+    whether the span holds 8 pairs or 16, while a pair's noise halves from 25 to 50 fps.
     """
     line = start - np.asarray(focus, np.float64)
-    line /= np.maximum(np.hypot(*line.T), 1e-9)[:, None]
-    across = np.abs(line[:, 0] * moved[:, 1] - line[:, 1] * moved[:, 0])
-    speed = np.hypot(*moved.T)
-    return robust_spread(across[speed <= np.median(speed)], centre=0.0)
+    radius = np.hypot(*line.T)
+    line /= np.maximum(radius, 1e-9)[:, None]
+    across = line[:, 0] * moved[:, 1] - line[:, 1] * moved[:, 0]
+    measured = np.isfinite(across)
+    nearest = measured & (radius <= np.median(radius[measured])) if measured.any() else measured
+    if nearest.sum() < ACROSS_TRACKS:
+        return 0.0
+    return robust_spread(across[nearest], centre=0.0)
 
 
 def span_lane_vectors(start: np.ndarray, end: np.ndarray, cameras, focus, rate: float,
@@ -129,7 +135,7 @@ def span_lane_vectors(start: np.ndarray, end: np.ndarray, cameras, focus, rate: 
 
     ``cameras``: the ``CameraMotion`` of every pair of the span; their rotational flow is taken
     out, and the flow each misplaces adds in full to the track's noise, with the tracks' level:
-    ``noise_px`` or, when more, what the slower half of the tracks moves across the lines through
+    ``noise_px`` or, when more, what the tracks nearest the focus move across the lines through
     the focus (``across_level``).
     ``focus``: the current pair's focus of expansion; the span's motion without the rotation is
     read about the focus of the span's whole motion in its first frame (``first_focus``).
