@@ -131,6 +131,24 @@ def test_a_bonnet_riding_with_the_camera_raises_nothing_on_the_empty_road():
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize('rise', [0.06, -0.06])
+def test_a_sag_or_a_crest_ahead_raises_no_warning(rise):
+    """
+    The empty road rising or falling at 6 % from 45 m ahead (90 km/h) raises no warning.
+
+    A highway's design grades stay within 6 %. Beyond a sag the road moves faster than the flat
+    road would at its rows (a point g (Z - J) m higher at depth Z), and up to twice as fast
+    (``road_share``) within about 12 m of the join; further on it is evidence against the road,
+    but the lane pooling's one upright surface must also close in faster than 1 / ``lane_ttc_s``
+    by ``moving_sigmas`` standard errors on the vectors that fit it.
+    """
+    results = [result for _, result, _ in run_pairs(Scene('empty', frames=FRAMES,
+                                                          grade=(45.0, rise)))]
+    assert len(results) == FRAMES - 1
+    assert sum(len(result.warnings) for result in results) == 0
+
+
+@pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason='known limit: the bonnet and a car keeping pace beside '
                    'it keep still together, with the far backdrop most of the cells: the camera '
                    "model's expansion, a median over the cells, is under min_z in some pairs, "

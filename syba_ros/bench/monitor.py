@@ -114,6 +114,14 @@ TURNS = (('town turn left, 36 km/h, 20 deg/s', 0.4, -0.8),
          ('turning on the spot, 20 deg/s', 0.0, 0.8))
 
 
+# (what, at m, rise per m) of the empty road's grade changes ahead, at 25 fps and 90 km/h: a
+# highway's design grades stay within 6 %, so a sag or crest changes them by up to 12 %
+GRADES = (('sag +3 % at 45 m', 45.0, 0.03), ('sag +6 % at 45 m', 45.0, 0.06),
+          ('sag +6 % at 80 m', 80.0, 0.06), ('sag +10 % at 45 m', 45.0, 0.10),
+          ('sag +15 % at 45 m', 45.0, 0.15), ('crest -3 % at 45 m', 45.0, -0.03),
+          ('crest -6 % at 45 m', 45.0, -0.06))
+
+
 def _false_rates(scenes, config):
     """Return (frames, candidates per frame, warnings per frame) over empty-road scenes."""
     frames = candidates = warnings = 0
@@ -144,6 +152,16 @@ def turns_table(config=None, seeds=3):
         frames, candidates, warnings = _false_rates(
             (Scene('empty', props=PROPS, seed=seed, ego_speed=speed,
                    yaw_rate=np.radians(yaw_deg)) for seed in range(seeds)), config)
+        lines.append(f'| {what} | {frames} | {candidates:.3f} | {warnings:.3f} |')
+    return '\n'.join(lines)
+
+
+def grades_table(config=None, seeds=2):
+    """Return the false boxes per frame of an empty road that rises or falls ahead (sim.scene)."""
+    lines = ['| road ahead | frames | candidates/frame | warnings/frame |', '|---|---|---|---|']
+    for what, at, rise in GRADES:
+        frames, candidates, warnings = _false_rates(
+            (Scene('empty', seed=seed, grade=(at, rise)) for seed in range(seeds)), config)
         lines.append(f'| {what} | {frames} | {candidates:.3f} | {warnings:.3f} |')
     return '\n'.join(lines)
 
@@ -540,6 +558,7 @@ def run(args) -> int:
       and the share of tracks whose (majority) event is the scenario's;
     * an empty road beside lamp poles and a guard rail (forward motion): false boxes per frame;
     * the same road seen from a turning car (``TURNS``): false boxes per frame;
+    * the empty road rising or falling ahead (``GRADES``): false boxes per frame;
     * the stationary traffic clips (oblique and top-down) against OpenCV MOG2 foreground blobs
       above the minimum area;
     * the highway dashcam: tracks on the left labelled ``passing``, and boxes elsewhere;
@@ -551,7 +570,8 @@ def run(args) -> int:
       with the scenario's event, and reported boxes off the vehicle;
     * forward-collision-warning rear-end replays (``sim.rear_end``): the true time to contact
       when ``slowing_ahead`` first fires on the lead car, at 640x360 and again at 1280x720,
-      worked on shrunk (the default) and at that size, and at 640x360 filmed at 30 and 50 fps;
+      worked on shrunk (the default) and at that size, and filmed at 30 and 50 fps at either
+      size;
     * time per frame (field + monitor) at the KITTI and dashcam sizes.
     """
     cv2.setNumThreads(1)
@@ -559,6 +579,7 @@ def run(args) -> int:
     sections = (('Synthetic scenarios', lambda: synthetic_table()),
                 ('Synthetic roadside structure', lambda: props_table()),
                 ('Synthetic turns', lambda: turns_table()),
+                ('Synthetic grade changes', lambda: grades_table()),
                 ('Stationary traffic camera vs MOG2', lambda: stationary_table(
                     root, args.stationary_frames)),
                 ('Highway dashcam', lambda: highway_table(root)),
@@ -577,6 +598,10 @@ def run(args) -> int:
                  lambda: fcw_table(fps=30.0)),
                 ('Forward-collision rear-end replays filmed at 50 fps',
                  lambda: fcw_table(fps=50.0)),
+                ('Forward-collision rear-end replays filmed at 1280x720 and 30 fps, worked on '
+                 'at 960x540', lambda: fcw_table(size=HD_SIZE, fps=30.0)),
+                ('Forward-collision rear-end replays filmed at 1280x720 and 50 fps, worked on '
+                 'at 960x540', lambda: fcw_table(size=HD_SIZE, fps=50.0)),
                 ('Forward-collision rear-end replays, lane pooling off (lane_ttc_s 0)',
                  lambda: fcw_table(MonitorConfig(lane_ttc_s=0.0))),
                 ('Timing', lambda: timing_table(root)))

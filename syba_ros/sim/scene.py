@@ -240,7 +240,7 @@ class Scene:
 
     def __init__(self, event='passing', moving_camera=True, size=SIZE, frames=40,
                  fps=25.0, ego_speed=1.0, seed=0, min_motion=1.0, trajectory=None,
-                 props=(), yaw_rate=0.0, bonnet=0.0):
+                 props=(), yaw_rate=0.0, bonnet=0.0, grade=None):
         """
         Set up the scenario's road, backdrop and vehicle.
 
@@ -252,8 +252,16 @@ class Scene:
         near its lane; vehicles' trajectories stay relative to the camera. ``bonnet``: the share
         of the image height, from the bottom, that the ego car's bonnet covers at the image's
         sides (its edge bows up to 0.3 more of that in the middle): a plain surface fixed in the
-        image, riding with the camera, drawn over everything (0: none).
+        image, riding with the camera, drawn over everything (0: none). ``grade``: (at m, rise
+        per m): the road is flat up to ``at`` m ahead of the first frame's camera and rises (a
+        sag; falls where negative, a crest) at that grade beyond it, as a vertical curve
+        does within a few tens of metres (None: flat throughout; only with a straight drive,
+        and a join ahead of the camera in every frame).
         """
+        if grade is not None and (yaw_rate or grade[0] <= ego_speed * (frames - 1) + NEAR):
+            raise ValueError(f'a grade change needs a straight drive that stays before it: at '
+                             f'{grade[0]} m, {ego_speed * (frames - 1):.1f} m driven')
+        self.grade = grade
         unknown = set(props) - set(PROPS)
         if unknown:
             raise ValueError(f'unknown props {sorted(unknown)}; expected some of {PROPS}')
@@ -314,26 +322,55 @@ class Scene:
 
     def _road(self, canvas, index):
         """
-        Paint the road texture at its world position.
+        Paint the road texture at its world position, and beyond a grade change its graded part.
 
-        Each row blends the two detail levels nearest its distance, so a road point's look changes
-        smoothly as it comes closer.
+        Each row blends the two detail levels nearest its footprint along the road, so a road
+        point's look changes smoothly as it comes closer. Along the road's direction (0, -g, 1)
+        (rows grow downwards) the plane through the join, ``at`` m ahead and J = ``at`` - z from
+        the camera, holds row v at depth Z = L / (v - cy + f g), L = f (h + g J), and a row spans
+        Z^2 / L m of it: as much as the flat road (g = 0, L = f h) spans at Z sqrt(f h / L), the
+        depth whose detail level it takes.
         """
         ego_z = self.positions[index, 1]
-        origin = np.array([-30.0, CAMERA_HEIGHT, ROAD_PERIOD * np.floor(ego_z / ROAD_PERIOD)])
+        height = canvas.shape[0]
+        focal, cy = self.K_render[1, 1], self.K_render[1, 2]
         texture_shape = self.road_levels[0].shape
         extent = (texture_shape[1] * TEXEL, texture_shape[0] * TEXEL)
-        homography = _plane_homography(
-            self.K_render, *self._to_camera(index, origin, (np.array([1.0, 0, 0]),
-                                                            np.array([0, 0, 1.0]))),
+        across = np.array([1.0, 0, 0])
+        origin = np.array([-30.0, CAMERA_HEIGHT, ROAD_PERIOD * np.floor(ego_z / ROAD_PERIOD)])
+        flat = _plane_homography(self.K_render, *self._to_camera(
+            index, origin, (across, np.array([0, 0, 1.0]))), texture_shape, extent)
+        farthest = ROAD_LEVELS[-1][0]
+        if self.grade is None:
+            self._road_rows(canvas, flat, int(np.ceil(cy + focal * CAMERA_HEIGHT / farthest)),
+                            height, lambda v: focal * CAMERA_HEIGHT / (v - cy))
+            return
+        at, rise = self.grade
+        join = at - ego_z  # m from the camera
+        lift = focal * (CAMERA_HEIGHT + rise * join)
+        join_row = int(np.ceil(cy + focal * CAMERA_HEIGHT / join))
+        self._road_rows(canvas, flat, join_row, height, lambda v: focal * CAMERA_HEIGHT / (v - cy))
+        graded = _plane_homography(self.K_render, *self._to_camera(
+            index, np.array([-30.0, CAMERA_HEIGHT, at]), (across, np.array([0, -rise, 1.0]))),
             texture_shape, extent)
-        height, width = canvas.shape
-        focal, cy = self.K_render[1, 1], self.K_render[1, 2]
+        top = int(np.ceil(cy + lift / farthest - focal * rise))
+        footprint = np.sqrt(focal * CAMERA_HEIGHT / max(lift, 1e-9))
+        self._road_rows(canvas, graded, max(top, 0), join_row,
+                        lambda v: footprint * lift / (v - cy + focal * rise))
+
+    def _road_rows(self, canvas, homography, top: int, bottom: int, depth_of):
+        """
+        Paint rows top..bottom of a road plane (texture -> canvas ``homography``).
+
+        ``depth_of``: the depth of the flat road whose footprint a row has, m (its detail level).
+        """
+        if bottom <= top:
+            return
+        width = canvas.shape[1]
         distances = [distance for distance, _ in ROAD_LEVELS]
-        top = int(np.ceil(cy + focal * CAMERA_HEIGHT / distances[-1]))
-        depth = focal * CAMERA_HEIGHT / (np.arange(top, height) + 0.5 - cy)
+        depth = depth_of(np.arange(top, bottom) + 0.5)
         position = np.interp(depth, distances, np.arange(len(distances)))
-        road = np.zeros((height - top, width), np.float32)
+        road = np.zeros((bottom - top, width), np.float32)
         for level, texture in enumerate(self.road_levels):
             weight = np.clip(1 - np.abs(position - level), 0, None)
             used = np.nonzero(weight > 0)[0]
@@ -344,7 +381,7 @@ class Scene:
             patch = cv2.warpPerspective(texture, shift @ homography, (width, r1 - r0),
                                         flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
             road[r0:r1] += weight[r0:r1, None] * patch
-        canvas[top:] = np.clip(road, 0, 255).astype(np.uint8)
+        canvas[top:bottom] = np.clip(road, 0, 255).astype(np.uint8)
 
     def _vehicle_faces(self, x_centre, z_rear):
         """Visible (corners, origin, u axis, v axis, which texture) faces, camera frame."""
