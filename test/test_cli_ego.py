@@ -455,20 +455,21 @@ def test_every_row_has_its_own_pair_number_around_a_repeated_frame(tmp_path):
     assert len(set(pairs)) == len(pairs), pairs
 
 
-@pytest.mark.xfail(strict=True, reason='package bug: after a skipped repeat of frame-rate '
-                   'conversion the next pair spans 2 frames but the content moved one source '
-                   'frame, so its per-frame rates halve and the yaw-rate and speed checks fire '
-                   'twice (going down and coming back) for one steady turn')
 def test_frame_rate_conversion_raises_no_abrupt_warning(tmp_path):
     """
     Frame rate conversion raises no abrupt warning.
 
     A steady turn converted to a higher frame rate (source frame 4 shown twice, the clip
-    goes on from source frame 5): no abrupt motion happened.
+    goes on from source frame 5): no abrupt motion happened. The pair after the skipped repeat
+    spans two frames of stamps but one step of the scene's motion, and turns 4 px per frame as
+    every other pair (where a frame stuck in place of the next, the scene moved on: two).
     """
     folder = panning_folder(tmp_path, 'converted', [0, 1, 2, 3, 4, 4, 5, 6, 7])
     out = tmp_path / 'out'
     assert main(['ego', str(folder), '-o', str(out), '--quiet']) == 0
     rows = read_csv_rows(out / 'ego_motion.csv')
     assert rows[4]['repeated_frame'] == '1'
+    after = rows[5]
+    assert (int(after['stamp_ns']), after['baseline_frames']) == (600_000_000, '1')
+    assert all(float(r['yaw_px']) == pytest.approx(4.0, abs=0.2) for r in rows), rows
     assert [r['abrupt_reason'] for r in rows] == [''] * len(rows)

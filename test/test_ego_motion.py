@@ -197,6 +197,29 @@ def test_a_pair_spanning_two_frames_has_baseline_two_and_halved_rates():
     assert result.time_to_contact_s == pytest.approx(0.1 / result.expansion_rate, rel=1e-9)
 
 
+def test_a_pair_two_frames_apart_that_moved_one_frame_spans_one_frame_of_motion():
+    """
+    A pair after a skipped repeat (frame-rate conversion) keeps the per-frame rates.
+
+    Its stamps are two frame periods apart, but it moved as far as the pairs before it: the
+    scene moved one step in the two frames (the repeat showed no motion), so baseline_frames is
+    1 and its rates are the pair's own. After still pairs nothing tells: the stamps' span holds.
+    """
+    steady = driving(9, yaw_deg=0.5, seed=5)
+    pairs = route(steady, 0.2, seed=5)
+    classifier = EgoMotionClassifier(intrinsics=INTRINSICS)
+    stamped(classifier, [field for field, _ in pairs[:-1]])
+    result = classifier.update(pairs[-1][0], 10 * FRAME_NS, 8 * FRAME_NS)  # frame 9 a repeat
+    assert result.baseline_frames == 1
+    assert result.yaw_px == pytest.approx(result.camera.yaw_px, rel=1e-12)
+    assert result.yaw_deg_s == pytest.approx(5.0, abs=0.5)  # 0.5 deg in one 0.1 s frame
+    assert not result.abrupt
+    after_still = EgoMotionClassifier(intrinsics=INTRINSICS)
+    still = stamped(after_still, [frozen(field) for field, _ in pairs[:4]])
+    assert [r.motion for r in still] == ['stationary'] * 4
+    assert after_still.update(pairs[4][0], 6 * FRAME_NS, 4 * FRAME_NS).baseline_frames == 2
+
+
 def test_intrinsics_give_rates_in_degrees_per_second():
     """With intrinsics, stamps at 10 Hz give yaw_deg_s of the true rate; without, it is nan."""
     rotation_deg = (0.2, 1.0, 0.1)

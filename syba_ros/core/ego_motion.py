@@ -103,7 +103,7 @@ class EgoMotionResult:
     inliers: int
     z_expansion: float  # the expansion's pooled significance, standard errors
     calibrated: bool
-    baseline_frames: int  # frames between the pair's two images
+    baseline_frames: int  # frames of the scene's motion between the pair's two images
     repeated_frame: bool  # a frozen pair: the previous class held
     # the paper's Table-1 view of the same pair
     left_peak_deg: float  # nan when the half has too few moving vectors
@@ -136,6 +136,12 @@ class _Sample:
     rate_noise_deg_s: float  # the pair's own standard error of a rotation rate
     foe_inside: bool
     speed_change: tuple = (0.0, math.inf, 0)  # camera_motion.expansion_change, per frame
+
+
+def step_px(field: MotionField, camera: CameraMotion) -> float:
+    """Return the median length of the static scene's vectors (the model's inliers), px."""
+    inliers = camera.inliers
+    return float(np.median(np.hypot(*field.displacement[inliers].T))) if inliers.any() else 0.0
 
 
 def check_field(field: MotionField) -> MotionField:
@@ -384,6 +390,7 @@ class EgoMotionClassifier:
         self._last = None
         self._held = 0
         self._ends = self._ends_expansion = None  # the last pair's vector ends, their expansion
+        self._steps = deque(maxlen=self.config.history_pairs)  # moving pairs' step_px per frame
         self._direction = None  # the last translation class decided
 
     def _timing(self, stamp_ns, previous_stamp_ns):
@@ -399,6 +406,25 @@ class EgoMotionClassifier:
         baseline = 1 if math.isnan(span) else max(1, int(round(span / period)))
         return baseline, period
 
+    def _content_frames(self, field: MotionField, camera: CameraMotion, baseline: int) -> int:
+        """
+        Return the frames of the scene's motion a pair spans: its baseline, or fewer.
+
+        A pair whose stamps span several frames follows frames the producer left out: dropped
+        (the scene moved on through them) or repeated (a frame-rate conversion shows a frame
+        twice, and the scene moves one step in the two frames). The pair's motion tells them
+        apart: the whole field of a drive scales with the time it spans, so its median static
+        vector against the recent moving pairs' per frame counts the steps (rounded, 1 to the
+        baseline). The stamps' baseline holds without such pairs, or while their motion is
+        within ``inlier_sigmas`` noise levels of none.
+        """
+        if baseline <= 1 or not self._steps:
+            return baseline
+        step = float(np.median(self._steps))
+        if not step > self.config.inlier_sigmas * camera.noise_px:
+            return baseline
+        return int(np.clip(np.rint(step_px(field, camera) / step), 1, baseline))
+
     def update(self, field: MotionField, stamp_ns: int = None,
                previous_stamp_ns: int = None) -> EgoMotionResult:
         check_field(field)
@@ -408,6 +434,8 @@ class EgoMotionClassifier:
         if self.config.method == 'table1':
             return self._table1(histograms, edges, baseline)
         camera = self.camera.update(field) if field.image_size[0] > 0 else None
+        if camera is not None and camera.ok and not camera.frozen:
+            baseline = self._content_frames(field, camera, baseline)
         sample = (_sample(camera, baseline, period_s, self.config)
                   if camera is not None and camera.ok else None)
         table1 = decide(histograms, self.table1)
@@ -436,12 +464,14 @@ class EgoMotionClassifier:
                 self._direction = motion
             elif motion == 'stationary':
                 self._direction = None
+                self._steps.clear()
             result = _result(motion, confidence, 'model', histograms, peaks, edges, sample, z,
                              baseline)
             if motion in MOVING:  # the camera's own motion: its history and learnt overlay
                 reasons = model_abrupt_reasons(sample, self._history, self.config)
                 result = replace(result, abrupt=bool(reasons), abrupt_reason='; '.join(reasons))
                 self._history.append(sample)
+                self._steps.append(step_px(field, camera) / baseline)
                 self.camera.learn_overlay(camera, baseline * period_s)
         self._last = result
         return result
