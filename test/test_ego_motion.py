@@ -116,21 +116,21 @@ def test_a_repeated_frame_holds_the_previous_class(yaw_deg, motion):
         assert result.camera.frozen and result.n_vectors == len(fields[-1])
 
 
-@pytest.mark.xfail(reason='a frozen pair beyond max_held_pairs is decided on the pooled window '
-                          'of evidence_pairs, which still holds the moving pairs: it stays '
-                          'approaching (after a pan it becomes approaching with a yaw-rate '
-                          'warning), and as _held restarts at 0 the next two frozen pairs are '
-                          'held again; stationary only comes after 9 frozen pairs',
-                   strict=True)
 @pytest.mark.parametrize('yaw_deg', [0.0, 1.5])
 def test_more_frozen_pairs_than_max_held_pairs_become_stationary(yaw_deg):
-    """The frozen pair after max_held_pairs held ones is stationary (the camera stopped)."""
+    """
+    The frozen pair after max_held_pairs held ones is stationary (the camera stopped).
+
+    It is decided on its own, not pooled with the moving pairs before it (which would keep
+    the class moving, hold the next frozen pairs again and, after a pan, warn of a yaw rate).
+    """
     fields = [field for field, _ in route(driving(6, yaw_deg=yaw_deg), 0.2)]
     held_pairs = EgoMotionConfig().max_held_pairs
     _, _, after = moving_then(fields, held_pairs + 3)
     assert all(r.repeated_frame for r in after[:held_pairs])
     for result in after[held_pairs:]:
         assert result.motion == 'stationary' and not result.repeated_frame
+        assert not result.abrupt
 
 
 def same_fields(a, b) -> bool:

@@ -446,6 +446,8 @@ class EgoMotionClassifier:
             return replace(self.held(), n_vectors=histograms.n_vectors,
                            baseline_frames=baseline, camera=camera)
         self._held = 0
+        if camera is not None and camera.frozen:
+            self._window.clear()  # held no longer: the camera stopped, the pairs before moved
         if sample is None:
             result = replace(_result('uncertain', 0.0, 'model', histograms, peaks, edges, None,
                                      NAN, baseline), camera=camera)
