@@ -201,12 +201,11 @@ def test_a_pair_two_frames_apart_that_moved_one_frame_spans_one_frame_of_motion(
     """
     A pair after a skipped repeat (frame-rate conversion) keeps the per-frame rates.
 
-    Its stamps are two frame periods apart, but it moved as far as the pairs before it: the
+    Its stamps are two frame periods apart, but it moved as far as the pair before it: the
     scene moved one step in the two frames (the repeat showed no motion), so baseline_frames is
-    1 and its rates are the pair's own. After still pairs nothing tells: the stamps' span holds.
+    1 and its rates are the pair's own.
     """
-    steady = driving(9, yaw_deg=0.5, seed=5)
-    pairs = route(steady, 0.2, seed=5)
+    pairs = route(driving(9, yaw_deg=0.5, seed=5), 0.2, seed=5)
     classifier = EgoMotionClassifier(intrinsics=INTRINSICS)
     stamped(classifier, [field for field, _ in pairs[:-1]])
     result = classifier.update(pairs[-1][0], 10 * FRAME_NS, 8 * FRAME_NS)  # frame 9 a repeat
@@ -214,10 +213,56 @@ def test_a_pair_two_frames_apart_that_moved_one_frame_spans_one_frame_of_motion(
     assert result.yaw_px == pytest.approx(result.camera.yaw_px, rel=1e-12)
     assert result.yaw_deg_s == pytest.approx(5.0, abs=0.5)  # 0.5 deg in one 0.1 s frame
     assert not result.abrupt
-    after_still = EgoMotionClassifier(intrinsics=INTRINSICS)
-    still = stamped(after_still, [frozen(field) for field, _ in pairs[:4]])
-    assert [r.motion for r in still] == ['stationary'] * 4
-    assert after_still.update(pairs[4][0], 6 * FRAME_NS, 4 * FRAME_NS).baseline_frames == 2
+
+
+def test_a_frame_dropped_while_braking_spans_two_frames_of_motion():
+    """
+    A pair two frames apart that moved two of the last pair's steps spans two frames.
+
+    The car slowed from 1 to 0.6 m a frame before the drop: against the recent pairs' motion
+    the pair moved about one step, against the last pair's (what the scene does now) two.
+    """
+    motions = driving(6, seed=6) + driving(3, speed_m=0.6, seed=7)
+    motions.append((np.zeros(3), (0.0, 0.0, 1.2)))  # two frames of 0.6 m, one dropped
+    pairs = route(motions, 0.2, seed=6)
+    classifier = EgoMotionClassifier(intrinsics=INTRINSICS)
+    stamped(classifier, [field for field, _ in pairs[:-1]])
+    result = classifier.update(pairs[-1][0], 11 * FRAME_NS, 9 * FRAME_NS)
+    assert result.baseline_frames == 2 and not result.abrupt
+
+
+def test_keyframe_pairs_span_the_frames_of_motion_their_stamps_say():
+    """
+    Fields that all start from one kept frame (slow motion, keyframe_frames) span 1, 2, 3 frames.
+
+    Each moves one more step than the one before it, from the same frame: the last pair's step
+    per frame counts them as the stamps do, though the car slowed to half its speed just before
+    (the keyframes begin when the motion falls).
+    """
+    def steps(k, speed_m):
+        return np.radians([0.0, 0.05 * k * speed_m, 0.0]), (0.0, 0.0, k * speed_m)
+
+    motions = [steps(1, 0.4)] * 4 + [steps(1, 0.2)] * 2 + [steps(2, 0.2), steps(3, 0.2)]
+    pairs = route(motions, 0.05, seed=8)
+    classifier = EgoMotionClassifier(intrinsics=INTRINSICS)
+    stamped(classifier, [field for field, _ in pairs[:6]])
+    results = [classifier.update(pairs[5 + k][0], (7 + k) * FRAME_NS, 6 * FRAME_NS)
+               for k in (1, 2)]
+    assert [r.baseline_frames for r in results] == [2, 3]
+    sigmas = EgoMotionConfig().inlier_sigmas  # the motion is well above the guard's
+    assert all(sigmas * r.camera.noise_px < 0.5 * ego_motion.step_px(field, r.camera) / frames
+               for r, (field, _), frames in zip(results, pairs[6:], (2, 3)))
+
+
+def test_after_still_pairs_a_gap_spans_its_stamps():
+    """After the camera stopped, nothing tells a repeat from a drop: the stamps' span holds."""
+    pairs = route(driving(6, seed=5), 0.2, seed=5)
+    held_pairs = EgoMotionConfig().max_held_pairs
+    classifier, _, after = moving_then([field for field, _ in pairs[:5]], held_pairs + 2)
+    assert after[-1].motion == 'stationary'
+    stamps = 5 + held_pairs + 2
+    result = classifier.update(pairs[5][0], (stamps + 2) * FRAME_NS, stamps * FRAME_NS)
+    assert result.baseline_frames == 2
 
 
 def test_intrinsics_give_rates_in_degrees_per_second():

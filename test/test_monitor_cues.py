@@ -149,6 +149,17 @@ def test_a_sag_or_a_crest_ahead_raises_no_warning(rise):
 
 
 @pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason='known limit: a road rising at 15 % beyond 45 m is nearly '
+                   'a wall to the camera (its s varies by about a half over its rows), and the '
+                   "lane pooling's one upright fit reads it as something closing in the lane")
+def test_a_steep_sag_ahead_raises_no_warning():
+    """The empty road rising at 15 % from 45 m ahead (90 km/h) raises no warning."""
+    results = [result for _, result, _ in run_pairs(Scene('empty', frames=FRAMES,
+                                                          grade=(45.0, 0.15)))]
+    assert sum(len(result.warnings) for result in results) == 0
+
+
+@pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason='known limit: the bonnet and a car keeping pace beside '
                    'it keep still together, with the far backdrop most of the cells: the camera '
                    "model's expansion, a median over the cells, is under min_z in some pairs, "

@@ -34,7 +34,7 @@ def test_a_sag_shows_the_road_above_the_flat_horizon_and_a_crest_hides_what_fall
     """
     A rising road is seen up to its own horizon, above the flat one; a falling one is hidden.
 
-    At 6 % from 45 m, the road beyond rises to about 30 px above the flat horizon at 200 m (the
+    At 6 % from 45 m, the road beyond rises to about 23 px above the flat horizon at 200 m (the
     farthest road drawn); falling at 6 %, it drops away faster than the line of sight over the
     join (h / 45 m, 3.3 %), so the backdrop shows from the join's row up.
     """

@@ -115,7 +115,8 @@ TURNS = (('town turn left, 36 km/h, 20 deg/s', 0.4, -0.8),
 
 
 # (what, at m, rise per m) of the empty road's grade changes ahead, at 25 fps and 90 km/h: a
-# highway's design grades stay within 6 %, so a sag or crest changes them by up to 12 %
+# highway's design grades stay within about 6 %; the scene changes the grade at once, where a
+# vertical curve takes a hundred metres or more
 GRADES = (('sag +3 % at 45 m', 45.0, 0.03), ('sag +6 % at 45 m', 45.0, 0.06),
           ('sag +6 % at 80 m', 80.0, 0.06), ('sag +10 % at 45 m', 45.0, 0.10),
           ('sag +15 % at 45 m', 45.0, 0.15), ('crest -3 % at 45 m', 45.0, -0.03),

@@ -390,7 +390,7 @@ class EgoMotionClassifier:
         self._last = None
         self._held = 0
         self._ends = self._ends_expansion = None  # the last pair's vector ends, their expansion
-        self._steps = deque(maxlen=self.config.history_pairs)  # moving pairs' step_px per frame
+        self._last_step = None  # the last moving pair's step_px per frame
         self._direction = None  # the last translation class decided
 
     def _timing(self, stamp_ns, previous_stamp_ns):
@@ -406,24 +406,23 @@ class EgoMotionClassifier:
         baseline = 1 if math.isnan(span) else max(1, int(round(span / period)))
         return baseline, period
 
-    def _content_frames(self, field: MotionField, camera: CameraMotion, baseline: int) -> int:
+    def _content_frames(self, step: float, noise_px: float, baseline: int) -> int:
         """
         Return the frames of the scene's motion a pair spans: its baseline, or fewer.
 
         A pair whose stamps span several frames follows frames the producer left out: dropped
         (the scene moved on through them) or repeated (a frame-rate conversion shows a frame
         twice, and the scene moves one step in the two frames). The pair's motion tells them
-        apart: the whole field of a drive scales with the time it spans, so its median static
-        vector against the recent moving pairs' per frame counts the steps (rounded, 1 to the
-        baseline). The stamps' baseline holds without such pairs, or while their motion is
-        within ``inlier_sigmas`` noise levels of none.
+        apart: the whole field scales with the time it spans, so its median static vector
+        (``step``, px) against the last moving pair's per frame counts the steps (rounded, 1 to
+        the baseline; the last pair's, not the recent ones', as a car braking or coming out of
+        a turn moves less than they did). The stamps' baseline holds without a last moving
+        pair, or while its motion is within ``inlier_sigmas`` noise levels of none.
         """
-        if baseline <= 1 or not self._steps:
+        last = self._last_step
+        if baseline <= 1 or last is None or not last > self.config.inlier_sigmas * noise_px:
             return baseline
-        step = float(np.median(self._steps))
-        if not step > self.config.inlier_sigmas * camera.noise_px:
-            return baseline
-        return int(np.clip(np.rint(step_px(field, camera) / step), 1, baseline))
+        return int(np.clip(np.rint(step / last), 1, baseline))
 
     def update(self, field: MotionField, stamp_ns: int = None,
                previous_stamp_ns: int = None) -> EgoMotionResult:
@@ -434,8 +433,9 @@ class EgoMotionClassifier:
         if self.config.method == 'table1':
             return self._table1(histograms, edges, baseline)
         camera = self.camera.update(field) if field.image_size[0] > 0 else None
+        step = step_px(field, camera) if camera is not None and camera.ok else 0.0
         if camera is not None and camera.ok and not camera.frozen:
-            baseline = self._content_frames(field, camera, baseline)
+            baseline = self._content_frames(step, camera.noise_px, baseline)
         sample = (_sample(camera, baseline, period_s, self.config)
                   if camera is not None and camera.ok else None)
         table1 = decide(histograms, self.table1)
@@ -446,8 +446,10 @@ class EgoMotionClassifier:
             return replace(self.held(), n_vectors=histograms.n_vectors,
                            baseline_frames=baseline, camera=camera)
         self._held = 0
-        if camera is not None and camera.frozen:
+        if (camera is not None and camera.frozen and self._last is not None
+                and self._last.motion in MOVING):
             self._window.clear()  # held no longer: the camera stopped, the pairs before moved
+        self._last_step = None  # until this pair is a moving one
         if sample is None:
             result = replace(_result('uncertain', 0.0, 'model', histograms, peaks, edges, None,
                                      NAN, baseline), camera=camera)
@@ -466,14 +468,13 @@ class EgoMotionClassifier:
                 self._direction = motion
             elif motion == 'stationary':
                 self._direction = None
-                self._steps.clear()
             result = _result(motion, confidence, 'model', histograms, peaks, edges, sample, z,
                              baseline)
             if motion in MOVING:  # the camera's own motion: its history and learnt overlay
                 reasons = model_abrupt_reasons(sample, self._history, self.config)
                 result = replace(result, abrupt=bool(reasons), abrupt_reason='; '.join(reasons))
                 self._history.append(sample)
-                self._steps.append(step_px(field, camera) / baseline)
+                self._last_step = step / baseline
                 self.camera.learn_overlay(camera, baseline * period_s)
         self._last = result
         return result

@@ -33,6 +33,7 @@ RAIL_X = 1.5 * LANE_WIDTH + 0.8  # m to the right of the ego lane's centre
 RAIL_SPAN = (0.45, 0.8)  # m above the road: the rail's bottom and top edges
 RAIL_PERIOD = 2.0  # m between the rail's posts (its texture tiles along the road)
 PROP_RANGE = (NEAR, 150.0)  # m ahead in which props are drawn
+JOIN_CLEARANCE = 5.0  # m a grade change stays ahead of the camera (its row within a 16:9 frame)
 
 
 @dataclass(frozen=True)
@@ -255,12 +256,14 @@ class Scene:
         image, riding with the camera, drawn over everything (0: none). ``grade``: (at m, rise
         per m): the road is flat up to ``at`` m ahead of the first frame's camera and rises (a
         sag; falls where negative, a crest) at that grade beyond it, as a vertical curve
-        does within a few tens of metres (None: flat throughout; only with a straight drive,
-        and a join ahead of the camera in every frame).
+        does within a few tens of metres (None: flat throughout; only with a straight drive
+        that stays ``JOIN_CLEARANCE`` before the join).
         """
-        if grade is not None and (yaw_rate or grade[0] <= ego_speed * (frames - 1) + NEAR):
-            raise ValueError(f'a grade change needs a straight drive that stays before it: at '
-                             f'{grade[0]} m, {ego_speed * (frames - 1):.1f} m driven')
+        driven = (ego_speed if moving_camera else 0.0) * (frames - 1)
+        if grade is not None and (yaw_rate or grade[0] <= driven + JOIN_CLEARANCE):
+            raise ValueError(f'a grade change needs a straight drive that stays at least '
+                             f'{JOIN_CLEARANCE} m before it: at {grade[0]} m, {driven:.1f} m '
+                             f'driven')
         self.grade = grade
         unknown = set(props) - set(PROPS)
         if unknown:
@@ -329,34 +332,39 @@ class Scene:
         (rows grow downwards) the plane through the join, ``at`` m ahead and J = ``at`` - z from
         the camera, holds row v at depth Z = L / (v - cy + f g), L = f (h + g J), and a row spans
         Z^2 / L m of it: as much as the flat road (g = 0, L = f h) spans at Z sqrt(f h / L), the
-        depth whose detail level it takes.
+        depth whose detail level it takes. A plane falling away faster than the line of sight
+        over the join (L <= 0) is hidden by it.
         """
-        ego_z = self.positions[index, 1]
         height = canvas.shape[0]
         focal, cy = self.K_render[1, 1], self.K_render[1, 2]
         texture_shape = self.road_levels[0].shape
         extent = (texture_shape[1] * TEXEL, texture_shape[0] * TEXEL)
-        across = np.array([1.0, 0, 0])
-        origin = np.array([-30.0, CAMERA_HEIGHT, ROAD_PERIOD * np.floor(ego_z / ROAD_PERIOD)])
-        flat = _plane_homography(self.K_render, *self._to_camera(
-            index, origin, (across, np.array([0, 0, 1.0]))), texture_shape, extent)
-        farthest = ROAD_LEVELS[-1][0]
-        if self.grade is None:
-            self._road_rows(canvas, flat, int(np.ceil(cy + focal * CAMERA_HEIGHT / farthest)),
-                            height, lambda v: focal * CAMERA_HEIGHT / (v - cy))
+        across, farthest = np.array([1.0, 0, 0]), ROAD_LEVELS[-1][0]
+        flat_l = focal * CAMERA_HEIGHT
+
+        def row_of(plane_l, rise, depth):
+            return int(np.ceil(cy + plane_l / depth - focal * rise))
+
+        def paint(origin, rise, plane_l, top, bottom):
+            homography = _plane_homography(self.K_render, *self._to_camera(
+                index, origin, (across, np.array([0, -rise, 1.0]))), texture_shape, extent)
+            flat_equivalent = np.sqrt(flat_l / plane_l)
+            self._road_rows(canvas, homography, max(top, 0), min(bottom, height),
+                            lambda v: flat_equivalent * plane_l / (v - cy + focal * rise))
+
+        ego_z = self.positions[index, 1]
+        flat_origin = np.array([-30.0, CAMERA_HEIGHT, ROAD_PERIOD * np.floor(ego_z / ROAD_PERIOD)])
+        join = farthest if self.grade is None else self.grade[0] - ego_z  # m from the camera
+        join_row = row_of(flat_l, 0.0, min(join, farthest))
+        paint(flat_origin, 0.0, flat_l, join_row, height)
+        if self.grade is None or join >= farthest:
             return
         at, rise = self.grade
-        join = at - ego_z  # m from the camera
-        lift = focal * (CAMERA_HEIGHT + rise * join)
-        join_row = int(np.ceil(cy + focal * CAMERA_HEIGHT / join))
-        self._road_rows(canvas, flat, join_row, height, lambda v: focal * CAMERA_HEIGHT / (v - cy))
-        graded = _plane_homography(self.K_render, *self._to_camera(
-            index, np.array([-30.0, CAMERA_HEIGHT, at]), (across, np.array([0, -rise, 1.0]))),
-            texture_shape, extent)
-        top = int(np.ceil(cy + lift / farthest - focal * rise))
-        footprint = np.sqrt(focal * CAMERA_HEIGHT / max(lift, 1e-9))
-        self._road_rows(canvas, graded, max(top, 0), join_row,
-                        lambda v: footprint * lift / (v - cy + focal * rise))
+        plane_l = focal * (CAMERA_HEIGHT + rise * join)
+        if plane_l > 0:
+            back = at % ROAD_PERIOD  # the texture's phase at the join is the flat road's
+            paint(np.array([-30.0, CAMERA_HEIGHT + rise * back, at - back]), rise, plane_l,
+                  row_of(plane_l, rise, farthest), join_row)
 
     def _road_rows(self, canvas, homography, top: int, bottom: int, depth_of):
         """
