@@ -254,6 +254,24 @@ def test_keyframe_pairs_span_the_frames_of_motion_their_stamps_say():
                for r, (field, _), frames in zip(results, pairs[6:], (2, 3)))
 
 
+def test_a_gap_after_motion_within_the_noise_spans_its_stamps():
+    """
+    While the last pair's motion is within inlier_sigmas noise levels of none, stamps decide.
+
+    Far scenery ahead (every vector under 0.5 px) is approaching, but a step of a few tenths of
+    a pixel cannot count a pair's frames: the same motion over a gap of two is read as two.
+    """
+    points = scene_points(800, 0, depth_m=(1500.0, 5000.0))
+    pairs = stream([(STILL, AHEAD)] * 4, 0.05, 0, points=points)
+    classifier = EgoMotionClassifier()
+    results = stamped(classifier, [field for field, _ in pairs[:3]])
+    assert results[-1].motion == 'approaching'
+    noise = results[-1].noise_px
+    assert ego_motion.step_px(pairs[2][0], results[-1].camera) < (
+        EgoMotionConfig().inlier_sigmas * noise)
+    assert classifier.update(pairs[3][0], 5 * FRAME_NS, 3 * FRAME_NS).baseline_frames == 2
+
+
 def test_after_still_pairs_a_gap_spans_its_stamps():
     """After the camera stopped, nothing tells a repeat from a drop: the stamps' span holds."""
     pairs = route(driving(6, seed=5), 0.2, seed=5)
