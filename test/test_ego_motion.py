@@ -220,7 +220,8 @@ def test_a_frame_dropped_while_braking_spans_two_frames_of_motion():
     A pair two frames apart that moved two of the last pair's steps spans two frames.
 
     The car slowed from 1 to 0.6 m a frame before the drop: against the recent pairs' motion
-    the pair moved about one step, against the last pair's (what the scene does now) two.
+    the pair moved about one step, against the last pair's two; as they disagree, the stamps
+    say (a repeat would be one step against both).
     """
     motions = driving(6, seed=6) + driving(3, speed_m=0.6, seed=7)
     motions.append((np.zeros(3), (0.0, 0.0, 1.2)))  # two frames of 0.6 m, one dropped
@@ -231,13 +232,24 @@ def test_a_frame_dropped_while_braking_spans_two_frames_of_motion():
     assert result.baseline_frames == 2 and not result.abrupt
 
 
+def test_a_frame_dropped_after_a_jolt_spans_two_frames_of_motion():
+    """One pair that moved 1.3 times as far does not make the drop after it read as a repeat."""
+    motions = driving(6, seed=6) + [(np.zeros(3), (0.0, 0.0, 1.3))]
+    motions.append((np.zeros(3), (0.0, 0.0, 2.0)))  # two frames of 1 m, one dropped
+    pairs = route(motions, 0.2, seed=6)
+    classifier = EgoMotionClassifier(intrinsics=INTRINSICS)
+    stamped(classifier, [field for field, _ in pairs[:-1]])
+    result = classifier.update(pairs[-1][0], 9 * FRAME_NS, 7 * FRAME_NS)
+    assert result.baseline_frames == 2
+
+
 def test_keyframe_pairs_span_the_frames_of_motion_their_stamps_say():
     """
     Fields that all start from one kept frame (slow motion, keyframe_frames) span 1, 2, 3 frames.
 
-    Each moves one more step than the one before it, from the same frame: the last pair's step
-    per frame counts them as the stamps do, though the car slowed to half its speed just before
-    (the keyframes begin when the motion falls).
+    Each moves one more step than the one before it, from the same frame, after the car slowed
+    to half its speed (the keyframes begin when the motion falls): the last pair's step counts
+    them as the stamps do, the recent pairs' would count fewer, and the stamps say.
     """
     def steps(k, speed_m):
         return np.radians([0.0, 0.05 * k * speed_m, 0.0]), (0.0, 0.0, k * speed_m)

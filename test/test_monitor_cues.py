@@ -138,7 +138,7 @@ def test_a_sag_or_a_crest_ahead_raises_no_warning(rise):
 
     A highway's design grades stay within 6 %. Beyond a sag the road moves faster than the flat
     road would at its rows (a point g (Z - J) m higher at depth Z), and up to twice as fast
-    (``road_share``) within about 12 m of the join; further on it is evidence against the road,
+    (``road_share``) within 12.5 m of the join; further on it is evidence against the road,
     but the lane pooling's one upright surface must also close in faster than 1 / ``lane_ttc_s``
     by ``moving_sigmas`` standard errors on the vectors that fit it.
     """

@@ -51,8 +51,19 @@ def test_a_sag_shows_the_road_above_the_flat_horizon_and_a_crest_hides_what_fall
     assert np.array_equal(crest[rows], backdrop[rows])
 
 
+def test_a_level_grade_change_is_the_flat_road():
+    """No rise beyond the join, near or past the farthest road drawn (200 m): the flat road."""
+    flat = _gray(Scene('empty', frames=2))
+    for at in (47.0, 201.0):  # the texture's phase at 47 m is not the dash period's
+        assert np.array_equal(_gray(Scene('empty', frames=2, grade=(at, 0.0))), flat), at
+
+
 def test_a_grade_change_needs_a_straight_drive_that_stays_before_it():
-    with pytest.raises(ValueError, match='grade change'):
-        Scene('empty', frames=40, grade=(30.0, 0.05))  # 39 m driven at 1 m a frame
-    with pytest.raises(ValueError, match='grade change'):
+    """The join stays JOIN_CLEARANCE ahead of the camera (its row in the frame), straight on."""
+    with pytest.raises(ValueError, match='at least 5.0 m ahead'):
+        Scene('empty', frames=40, grade=(44.0, 0.05))  # 39 m driven at 1 m a frame
+    last = Scene('empty', frames=40, grade=(44.5, 0.05)).render(39)[0]
+    assert last.shape == (SIZE[1], SIZE[0], 3)
+    Scene('empty', frames=40, moving_camera=False, grade=(5.5, 0.05)).render(0)  # 0 m driven
+    with pytest.raises(ValueError, match='straight drive'):
         Scene('empty', frames=40, grade=(AT_M, 0.05), yaw_rate=0.01)

@@ -390,7 +390,7 @@ class EgoMotionClassifier:
         self._last = None
         self._held = 0
         self._ends = self._ends_expansion = None  # the last pair's vector ends, their expansion
-        self._last_step = None  # the last moving pair's step_px per frame
+        self._steps = deque(maxlen=self.config.history_pairs)  # moving pairs' step_px per frame
         self._direction = None  # the last translation class decided
 
     def _timing(self, stamp_ns, previous_stamp_ns):
@@ -414,15 +414,20 @@ class EgoMotionClassifier:
         (the scene moved on through them) or repeated (a frame-rate conversion shows a frame
         twice, and the scene moves one step in the two frames). The pair's motion tells them
         apart: the whole field scales with the time it spans, so its median static vector
-        (``step``, px) against the last moving pair's per frame counts the steps (rounded, 1 to
-        the baseline; the last pair's, not the recent ones', as a car braking or coming out of
-        a turn moves less than they did). The stamps' baseline holds without a last moving
-        pair, or while its motion is within ``inlier_sigmas`` noise levels of none.
+        (``step``, px) against a moving pair's per frame counts the steps (rounded, 1 to the
+        baseline). Fewer than the baseline only when the last moving pair and the recent ones
+        (their median) agree: a car braking, or coming out of a turn, moves less than the
+        recent pairs did, and one jolt moves more than the last pair's. The stamps' baseline
+        holds without recent moving pairs, or while their motion is within ``inlier_sigmas``
+        noise levels of none.
         """
-        last = self._last_step
-        if baseline <= 1 or last is None or not last > self.config.inlier_sigmas * noise_px:
+        if baseline <= 1 or not self._steps:
             return baseline
-        return int(np.clip(np.rint(step / last), 1, baseline))
+        references = (self._steps[-1], float(np.median(self._steps)))
+        if not min(references) > self.config.inlier_sigmas * noise_px:
+            return baseline
+        counts = {int(np.clip(np.rint(step / reference), 1, baseline)) for reference in references}
+        return counts.pop() if len(counts) == 1 else baseline
 
     def update(self, field: MotionField, stamp_ns: int = None,
                previous_stamp_ns: int = None) -> EgoMotionResult:
@@ -449,7 +454,6 @@ class EgoMotionClassifier:
         if (camera is not None and camera.frozen and self._last is not None
                 and self._last.motion in MOVING):
             self._window.clear()  # held no longer: the camera stopped, the pairs before moved
-        self._last_step = None  # until this pair is a moving one
         if sample is None:
             result = replace(_result('uncertain', 0.0, 'model', histograms, peaks, edges, None,
                                      NAN, baseline), camera=camera)
@@ -474,8 +478,10 @@ class EgoMotionClassifier:
                 reasons = model_abrupt_reasons(sample, self._history, self.config)
                 result = replace(result, abrupt=bool(reasons), abrupt_reason='; '.join(reasons))
                 self._history.append(sample)
-                self._last_step = step / baseline
+                self._steps.append(step / baseline)
                 self.camera.learn_overlay(camera, baseline * period_s)
+        if result.motion not in MOVING:
+            self._steps.clear()  # after a stop or an undecided pair they tell nothing
         self._last = result
         return result
 

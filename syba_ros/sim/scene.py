@@ -255,15 +255,16 @@ class Scene:
         sides (its edge bows up to 0.3 more of that in the middle): a plain surface fixed in the
         image, riding with the camera, drawn over everything (0: none). ``grade``: (at m, rise
         per m): the road is flat up to ``at`` m ahead of the first frame's camera and rises (a
-        sag; falls where negative, a crest) at that grade beyond it, as a vertical curve
-        does within a few tens of metres (None: flat throughout; only with a straight drive
-        that stays ``JOIN_CLEARANCE`` before the join).
+        sag; falls where negative, a crest) at that grade beyond it: at once, the worst case
+        of a vertical curve, which takes a hundred metres or more (None: flat throughout; only
+        with a straight drive that stays ``JOIN_CLEARANCE`` before the join).
         """
         driven = (ego_speed if moving_camera else 0.0) * (frames - 1)
-        if grade is not None and (yaw_rate or grade[0] <= driven + JOIN_CLEARANCE):
-            raise ValueError(f'a grade change needs a straight drive that stays at least '
-                             f'{JOIN_CLEARANCE} m before it: at {grade[0]} m, {driven:.1f} m '
-                             f'driven')
+        if grade is not None and yaw_rate:
+            raise ValueError('a grade change needs a straight drive: yaw_rate 0')
+        if grade is not None and grade[0] <= driven + JOIN_CLEARANCE:
+            raise ValueError(f'a grade change must stay at least {JOIN_CLEARANCE} m ahead: at '
+                             f'{grade[0]} m, {driven:.1f} m driven')
         self.grade = grade
         unknown = set(props) - set(PROPS)
         if unknown:
