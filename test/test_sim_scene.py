@@ -51,6 +51,23 @@ def test_a_sag_shows_the_road_above_the_flat_horizon_and_a_crest_hides_what_fall
     assert np.array_equal(crest[rows], backdrop[rows])
 
 
+def test_a_rising_road_is_drawn_with_the_detail_of_its_footprint():
+    """
+    Beyond a sag the road faces the camera more: its rows at 55-90 m are drawn sharper.
+
+    A row of the road rising at 6 % from 45 m spans as much of it as the flat road's does at
+    0.6 times its depth, whose detail level it takes; at the flat road's own level for its
+    depth its detail across a row would be the flat road's there (about 1.05 times).
+    """
+    def detail(image, rise):
+        rows = slice(int(np.ceil(_row(90.0, rise))), int(np.floor(_row(55.0, rise))) + 1)
+        return np.abs(np.diff(image[rows], axis=1)).mean()  # across each row
+
+    flat = detail(_gray(Scene('empty', frames=2)), 0.0)
+    sag = detail(_gray(Scene('empty', frames=2, grade=(AT_M, 0.06))), 0.06)
+    assert sag > 1.25 * flat
+
+
 def test_a_level_grade_change_is_the_flat_road():
     """No rise beyond the join, near or past the farthest road drawn (200 m): the flat road."""
     flat = _gray(Scene('empty', frames=2))
