@@ -141,7 +141,7 @@ class _Sample:
 def step_px(field: MotionField, camera: CameraMotion) -> float:
     """Return the median length of the static scene's vectors (the model's inliers), px."""
     inliers = camera.inliers
-    return float(np.median(np.hypot(*field.displacement[inliers].T))) if inliers.any() else 0.0
+    return float(np.median(field.magnitude[inliers])) if inliers.any() else 0.0
 
 
 def check_field(field: MotionField) -> MotionField:
