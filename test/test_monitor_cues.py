@@ -149,6 +149,28 @@ def test_a_sag_or_a_crest_ahead_raises_no_warning(rise):
 
 
 @pytest.mark.slow
+def test_a_car_slowing_ahead_is_boxed_whole_from_the_first_pairs():
+    """
+    The synthetic car slowing ahead (24 m, closing at 0.38 m a frame) is boxed whole early.
+
+    It closes more slowly than static structure where it stands, so a static thing closing at
+    its s would stand 14 rows below the focus, where the lane is narrower than the car: the
+    windows that hold all of it stand only as low as their evidence reaches (its foot about 33
+    rows below). A candidate at IoU >= 0.5 with it from the 4th pair on, in every pair from the
+    10th, and none that overlaps it less (before: from the 12th pair, partial boxes of its
+    upper middle in pairs 7-11 and 13).
+    """
+    boxed = []
+    for frame, result, _ in run_pairs(Scene('slowing_ahead', moving_camera=True, seed=0)):
+        truth, found = _xywh(frame.truth), _xywh(result.detections)
+        overlap = iou_matrix(truth, found)[0] if len(truth) and len(found) else np.zeros(0)
+        assert not ((overlap > 0) & (overlap < 0.5)).any(), frame.index
+        boxed.append((frame.index, bool((overlap >= 0.5).any())))
+    assert min(index for index, hit in boxed if hit) <= 4
+    assert all(hit for index, hit in boxed if index >= 10)
+
+
+@pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason='known limit: a road rising at 15 % beyond 45 m is nearly '
                    'a wall to the camera (its s varies by about a half over its rows), and the '
                    "lane pooling's one upright fit reads it as something closing in the lane")

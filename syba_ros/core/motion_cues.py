@@ -656,6 +656,8 @@ def upright_in_path(field: MotionField, camera, focus, rate: float, in_path: np.
 
 FOOT_STEP = 1.1  # ratio between the foot rows tried by ``standing_in_lane``
 WINDOW_SHARE = 0.5  # of the lane's half-width a window reaches either side of its centre
+STANDING_QUANTILE = 0.75  # a thing in the lane stands at least this quantile of its evidence's
+# rows below the focus (its upper quartile: a stray vector or two does not move it)
 
 
 @dataclass(frozen=True)
@@ -785,13 +787,16 @@ def standing_in_lane(recent, slope: float, config: DetectionConfig, bend: float 
     latest pair's in the window the upright fit explains best, from the top of its evidence
     down and between the evidence's outermost columns: the car from its roof down to about
     where it stands, not the road beside it. A window whose evidence would not fit in the lane
-    at the row where a static thing closing at s stands (s / the latest road rate) is far
-    structure beside the road, not something in the lane: near the focus a close car's roof
-    and a far pole's base share rows. The pooled pairs' errors are taken as independent: each
-    pair's vectors start at keypoints detected afresh in its first frame and are polished on
-    their own, so two pairs' vectors do not share an end (the lane's corners tracked across the
-    pool, ``lane_tracks``, share the pool's first and last frames with its pairs, but not their
-    keypoints or their matching).
+    at the row where it stands is far structure beside the road, not something in the lane:
+    near the focus a close car's roof and a far pole's base share rows. A static thing closing
+    at s stands on row s / the latest road rate; a lead car closing more slowly than static
+    structure there stands lower, and its evidence reaches down towards its foot: it stands
+    on the lower of that row and the ``STANDING_QUANTILE`` of its evidence's rows (robust to a
+    stray vector; for static structure the two agree). The pooled pairs' errors are taken as
+    independent: each pair's vectors start at keypoints detected afresh in its first frame and
+    are polished on their own, so two pairs' vectors do not share an end (the lane's corners
+    tracked across the pool, ``lane_tracks``, share the pool's first and last frames with its
+    pairs, but not their keypoints or their matching).
     """
     latest = recent[-1]
     members, extent = np.zeros(latest.size, bool), None
@@ -837,14 +842,17 @@ def standing_in_lane(recent, slope: float, config: DetectionConfig, bend: float 
         road_error, upright_error = (off_road[:count] / n) ** 2, ((v - s * r) / n) ** 2
         ratio = float(np.minimum(road_error, sigmas ** 2).sum()
                       - np.minimum(upright_error, sigmas ** 2).sum())
-        # A static thing closing at s stands on row s / rate: the evidence must fit in the lane
-        # there, and the lane must hold the path there. Far structure beside the road (a pole's
-        # base near the focus) does not; a car closing at a quarter of the ego speed or more
-        # does.
+        # A static thing closing at s stands on row s / rate, a car closing more slowly lower,
+        # as low as most of its evidence: the evidence must fit in the lane there, and the lane
+        # must hold the path there. Far structure beside the road (a pole's base near the
+        # focus) does not; a car in the lane does.
         evidence = road_error > upright_error
-        stands_at = s / latest.road_rate
-        beside = evidence.any() and (stands_at < nearest
-                                     or column[:count][evidence].max() > slope * stands_at)
+        beside = False
+        if evidence.any():
+            stands_at = max(s / latest.road_rate,
+                            float(np.quantile(rows[:count][evidence], STANDING_QUANTILE)))
+            beside = (stands_at < nearest
+                      or column[:count][evidence].max() > slope * stands_at)
         if (not beside and ratio >= sigmas ** 2 and ratio > best
                 and (s - least_closing) * np.sqrt(weight) >= sigmas):
             best = ratio
