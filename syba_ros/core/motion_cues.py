@@ -656,8 +656,8 @@ def upright_in_path(field: MotionField, camera, focus, rate: float, in_path: np.
 
 FOOT_STEP = 1.1  # ratio between the foot rows tried by ``standing_in_lane``
 WINDOW_SHARE = 0.5  # of the lane's half-width a window reaches either side of its centre
-STANDING_QUANTILE = 0.75  # a thing in the lane stands at least this quantile of its evidence's
-# rows below the focus (its upper quartile: a stray vector or two does not move it)
+STANDING_QUANTILE = 0.75  # a thing in the lane stands at least as low as this percentile of its
+# own evidence's rows below the focus (a stray vector or two does not move it)
 
 
 @dataclass(frozen=True)
@@ -774,7 +774,7 @@ def standing_in_lane(recent, slope: float, config: DetectionConfig, bend: float 
     tell. For each foot row F below the focus (a ladder of ``FOOT_STEP``) the window is what a
     car standing there covers: from the focus down to F, half the lane's width about its centre.
     A turning car's path leaves the straight lane near the focus (``bend`` / F off its centre at
-    the depth of row F): windows, and evidence standing (at s / rate), above the row where it
+    the depth of row F): windows, and evidence standing (see below), above the row where it
     leaves half the lane's half-width are not read (a turn heads for what its path passes by).
     Its vectors, over the pairs pooled, are fitted two ways: as road (each within the flat-road
     band of ``road_share`` about the road's motion at its own row, ``road_rate``) and as one
@@ -791,8 +791,10 @@ def standing_in_lane(recent, slope: float, config: DetectionConfig, bend: float 
     near the focus a close car's roof and a far pole's base share rows. A static thing closing
     at s stands on row s / the latest road rate; a lead car closing more slowly than static
     structure there stands lower, and its evidence reaches down towards its foot: it stands
-    on the lower of that row and the ``STANDING_QUANTILE`` of its evidence's rows (robust to a
-    stray vector; for static structure the two agree). The pooled pairs' errors are taken as
+    on the lower of that row and the ``STANDING_QUANTILE`` (the 75th percentile) of the rows
+    of its own evidence, the vectors the upright fit explains (a stray vector or two, or the
+    near road's, which fits neither, do not move it; static structure's own evidence lies
+    above s / rate, where it stands). The pooled pairs' errors are taken as
     independent: each pair's vectors start at keypoints detected afresh in its first frame and
     are polished on their own, so two pairs' vectors do not share an end (the lane's corners
     tracked across the pool, ``lane_tracks``, share the pool's first and last frames with its
@@ -843,14 +845,19 @@ def standing_in_lane(recent, slope: float, config: DetectionConfig, bend: float 
         ratio = float(np.minimum(road_error, sigmas ** 2).sum()
                       - np.minimum(upright_error, sigmas ** 2).sum())
         # A static thing closing at s stands on row s / rate, a car closing more slowly lower,
-        # as low as most of its evidence: the evidence must fit in the lane there, and the lane
-        # must hold the path there. Far structure beside the road (a pole's base near the
-        # focus) does not; a car in the lane does.
+        # as low as most of its own evidence (what the one upright surface explains, not a
+        # vector of the near road that fits neither): the evidence must fit in the lane there,
+        # and the lane must hold the path there. Far structure beside the road (a pole's base
+        # near the focus) does not; a car in the lane whose evidence reaches towards its foot
+        # does.
         evidence = road_error > upright_error
         beside = False
         if evidence.any():
-            stands_at = max(s / latest.road_rate,
-                            float(np.quantile(rows[:count][evidence], STANDING_QUANTILE)))
+            stands_at = s / latest.road_rate
+            own = evidence & near
+            if own.any():
+                stands_at = max(stands_at, float(np.quantile(rows[:count][own],
+                                                             STANDING_QUANTILE)))
             beside = (stands_at < nearest
                       or column[:count][evidence].max() > slope * stands_at)
         if (not beside and ratio >= sigmas ** 2 and ratio > best
