@@ -438,21 +438,22 @@ class EgoMotionClassifier:
         if self.config.method == 'table1':
             return self._table1(histograms, edges, baseline)
         camera = self.camera.update(field) if field.image_size[0] > 0 else None
-        step = step_px(field, camera) if camera is not None and camera.ok else 0.0
-        if camera is not None and camera.ok and not camera.frozen:
+        fitted = camera is not None and camera.ok
+        step = step_px(field, camera) if fitted else 0.0
+        if fitted and not camera.frozen:
             baseline = self._content_frames(step, camera.noise_px, baseline)
-        sample = (_sample(camera, baseline, period_s, self.config)
-                  if camera is not None and camera.ok else None)
+        sample = _sample(camera, baseline, period_s, self.config) if fitted else None
         table1 = decide(histograms, self.table1)
         peaks = (table1.left_peak_deg, table1.right_peak_deg)
-        if (sample is not None and camera.frozen and self._last is not None
-                and self._last.motion in MOVING and self._held < self.config.max_held_pairs):
+        frozen_after_motion = (camera is not None and camera.frozen and self._last is not None
+                               and self._last.motion in MOVING)
+        if (sample is not None and frozen_after_motion
+                and self._held < self.config.max_held_pairs):
             self._held += 1  # a repeated frame: the camera did not stop between two frames
             return replace(self.held(), n_vectors=histograms.n_vectors,
                            baseline_frames=baseline, camera=camera)
         self._held = 0
-        if (camera is not None and camera.frozen and self._last is not None
-                and self._last.motion in MOVING):
+        if frozen_after_motion:
             self._window.clear()  # held no longer: the camera stopped, the pairs before moved
         if sample is None:
             result = replace(_result('uncertain', 0.0, 'model', histograms, peaks, edges, None,
