@@ -18,9 +18,10 @@ from syba_ros.core.detection import lane_candidate
 from syba_ros.core.detection_config import DetectionConfig
 from syba_ros.core.field_estimator import FieldConfig, MotionFieldEstimator
 from syba_ros.core.monitor import MonitorConfig, SurroundMonitor
-from syba_ros.core.motion_cues import (lane_vectors, least_time_to_contact, model_departures,
-                                       moving_evidence, path_bend, path_yaw_px, radial_terms,
-                                       RadialChains, standing_in_lane, straight_from)
+from syba_ros.core.motion_cues import (lane_vectors, LaneVectors, least_time_to_contact,
+                                       model_departures, moving_evidence, path_bend, path_yaw_px,
+                                       radial_terms, RadialChains, standing_in_lane,
+                                       straight_from)
 from syba_ros.core.motion_field import MotionField
 from syba_ros.core.tracking import iou_matrix
 from syba_ros.sim.rear_end import CASES, rear_end
@@ -904,6 +905,22 @@ def test_lane_pooling_warns_of_a_stopped_car_before_contact_and_never_of_one_kee
 
 
 @pytest.mark.slow
+def test_a_lead_braking_ahead_is_warned_of_as_slowing_from_its_first_warning():
+    """
+    Test the rear-end replay of a lead braking at 4 m/s^2 40 m ahead of the ego car at 75 km/h.
+
+    Where its texture is mostly at its roof, and some at its bumper, the windows that hold all
+    of it are in the lane (``test_a_lead_stands_as_low_as_a_few_of_its_vectors_reach``): it is
+    boxed whole, and its first warning is ``slowing_ahead``, 2.5 s or more before contact. When
+    it was taken to stand as low as the 75th percentile of its evidence's rows, its first boxes
+    were its roof's middle: they voted ``moving_vehicle`` (at 2.01 s) and ``slowing_ahead``
+    came at 1.81 s.
+    """
+    first_slowing, first_any, flagged, _ = rear_end_replay('braking', 75.0)
+    assert first_slowing >= 2.5 and first_any == first_slowing and flagged >= 10
+
+
+@pytest.mark.slow
 def test_a_stopped_car_ahead_becomes_an_error_its_vectors_confirm_before_contact():
     """
     Test that the monitor raises an ERROR on a stopped lead car, and only once it is close.
@@ -994,6 +1011,54 @@ def test_far_structure_beside_the_road_is_not_standing_in_the_lane():
                        np.zeros(n, np.int32), (640, 360))
     camera = camera_stand_in(np.concatenate([camera.radial_px, radial]), 0.1)
     assert not pooled_lane([(both, camera, focus, rate)], DetectionConfig(lane_ttc_s=60.0)).any()
+
+
+def lead_in_lane(roof, bumper, seed=3):
+    """
+    Return a pool of one pair: a lead in the lane closing in more slowly than static things.
+
+    The road's rate c is 0.0185 per s and px below the focus (50 km/h, f 500 px, 1.5 m up). The
+    lead stands 30 rows below the focus and closes at 12 c, as static structure standing on row
+    12 would (it drives away at 60 % of the ego speed). Its texture is ``roof`` vectors 2-5 rows
+    below the focus and ``bumper`` vectors 27-30 rows below, spread over 16 px either side of the
+    lane's centre; its plain middle matches none. The road beyond it is the road's alone.
+    """
+    rng = np.random.default_rng(seed)
+    rate, car = 0.0185, roof + bumper
+    rows = np.concatenate([rng.uniform(2, 5, roof), rng.uniform(27, 30, bumper),
+                           rng.uniform(32, 100, 80)])
+    offset = np.concatenate([rng.permutation(np.linspace(-16, 16, car)),
+                             rng.uniform(-0.2, 0.2, 80) * LANE_SLOPE * rows[car:]])
+    radius = np.hypot(rows, offset)
+    road = rate * rows * radius
+    radial = np.where(np.arange(len(rows)) < car, 12 * rate * radius, road)
+    return [LaneVectors(len(rows), np.arange(len(rows)), rows, offset, radius, radial, road,
+                        np.full(len(rows), 0.05), rate, (5.0, 150.0))]
+
+
+@pytest.mark.parametrize('roof, bumper, whole', [(40, 6, True), (12, 12, True), (40, 2, False),
+                                                 (40, 0, False)])
+def test_a_lead_stands_as_low_as_a_few_of_its_vectors_reach(roof, bumper, whole):
+    """
+    Test where a lead in the lane stands: as low as the third lowest row of its own evidence.
+
+    A lead closing at 12 c (c: the road's rate) stands on row 30, lower than static structure
+    closing as fast (row 12), where the lane (1.24 px a row either side) is narrower than the
+    lead (16 px either side). Its texture is at its roof and its bumper. With 6 vectors at its
+    bumper and 40 at its roof its evidence reaches its foot, and all of it stands in the lane:
+    how much more of it is at its roof does not matter (the 75th percentile of its rows did
+    not reach its bumper: only the roof's middle stood). Two vectors at its bumper do not
+    decide where it stands, and with none only its roof's middle, which fits in the lane at
+    row 12, stands.
+    """
+    members, extent = standing_in_lane(lead_in_lane(roof, bumper), LANE_SLOPE,
+                                       DetectionConfig(lane_ttc_s=60.0))
+    left, top, right, foot = extent
+    assert top < 3
+    if whole:
+        assert left < -15 and right > 15 and 27 < foot <= 30 and members.sum() == roof + bumper
+    else:
+        assert -15 < left < right < 15 and foot < 5 and members.sum() < roof
 
 
 def test_what_moves_towards_the_focus_above_the_horizon_is_boxed_by_its_vectors():

@@ -656,8 +656,8 @@ def upright_in_path(field: MotionField, camera, focus, rate: float, in_path: np.
 
 FOOT_STEP = 1.1  # ratio between the foot rows tried by ``standing_in_lane``
 WINDOW_SHARE = 0.5  # of the lane's half-width a window reaches either side of its centre
-STANDING_QUANTILE = 0.75  # a thing in the lane stands at least as low as this percentile of its
-# own evidence's rows below the focus (a stray vector or two does not move it)
+STANDING_VECTORS = 3  # a thing in the lane stands at least as low as this many of its own
+# evidence's vectors reach (a stray vector or two does not move it)
 
 
 @dataclass(frozen=True)
@@ -791,10 +791,11 @@ def standing_in_lane(recent, slope: float, config: DetectionConfig, bend: float 
     near the focus a close car's roof and a far pole's base share rows. A static thing closing
     at s stands on row s / the latest road rate; a lead car closing more slowly than static
     structure there stands lower, and its evidence reaches down towards its foot: it stands
-    on the lower of that row and the ``STANDING_QUANTILE`` (the 75th percentile) of the rows
-    of its own evidence, the vectors the upright fit explains (a stray vector or two, or the
-    near road's, which fits neither, do not move it; static structure's own evidence lies
-    above s / rate, where it stands). The pooled pairs' errors are taken as
+    on the lower of that row and the row ``STANDING_VECTORS`` (3) of its own evidence reach
+    down to, the vectors the upright fit explains (a stray vector or two, or the near road's,
+    which fits neither, do not move it; nor does how much more of a car's texture is at its
+    roof than at its bumper; static structure's own evidence lies above s / rate, where it
+    stands). The pooled pairs' errors are taken as
     independent: each pair's vectors start at keypoints detected afresh in its first frame and
     are polished on their own, so two pairs' vectors do not share an end (the lane's corners
     tracked across the pool, ``lane_tracks``, share the pool's first and last frames with its
@@ -845,19 +846,19 @@ def standing_in_lane(recent, slope: float, config: DetectionConfig, bend: float 
         ratio = float(np.minimum(road_error, sigmas ** 2).sum()
                       - np.minimum(upright_error, sigmas ** 2).sum())
         # A static thing closing at s stands on row s / rate, a car closing more slowly lower,
-        # as low as most of its own evidence (what the one upright surface explains, not a
-        # vector of the near road that fits neither): the evidence must fit in the lane there,
-        # and the lane must hold the path there. Far structure beside the road (a pole's base
-        # near the focus) does not; a car in the lane whose evidence reaches towards its foot
-        # does.
+        # as low as a few of its own evidence's vectors reach (what the one upright surface
+        # explains, not a vector of the near road that fits neither): the evidence must fit in
+        # the lane there, and the lane must hold the path there. Far structure beside the road
+        # (a pole's base near the focus) does not; a car in the lane whose evidence reaches
+        # towards its foot does.
         evidence = road_error > upright_error
         beside = False
         if evidence.any():
             stands_at = s / latest.road_rate
             own = evidence & near
-            if own.any():
-                stands_at = max(stands_at, float(np.quantile(rows[:count][own],
-                                                             STANDING_QUANTILE)))
+            if own.any():  # the STANDING_VECTORS-th lowest row of its own evidence
+                lowest = np.sort(rows[:count][own])[::-1][:STANDING_VECTORS]
+                stands_at = max(stands_at, float(lowest[-1]))
             beside = (stands_at < nearest
                       or column[:count][evidence].max() > slope * stands_at)
         if (not beside and ratio >= sigmas ** 2 and ratio > best
