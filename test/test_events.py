@@ -5,12 +5,18 @@ import numpy as np
 import pytest
 from syba_ros.bench.monitor import synthetic
 from syba_ros.core.events import (EventClassifier, EventConfig, lateral_offset, time_to_contact,
-                                  vectors_allow_contact, window_frames)
+                                  vectors_allow_contact, vectors_reach_contact, window_frames)
+from syba_ros.core.motion_cues import ContactTimes
 from syba_ros.core.tracking import Track, Tracker
 from syba_ros.sim.scene import SCENARIOS, Scene
 
 VEHICLE_EVENTS = [e for e in SCENARIOS if e != 'empty']
 PERIOD_S = 0.04  # 25 fps, as the synthetic scenes
+
+
+def level_of(classifier, event, ttc_s, soonest_s, vectors_read=True):
+    """Return track 1's level with vectors that allow contact at the soonest in soonest_s."""
+    return classifier.level(1, event, ttc_s, PERIOD_S, ContactTimes(soonest_s), vectors_read)
 
 
 def events_on_truth(event):
@@ -54,8 +60,8 @@ def levels_on_truth(event, period_s):
             ttc = time_to_contact(track, period_s)
             ttcs.append(ttc)
             # vectors that expand as the exact box grows allow the box's own time to contact
-            levels[found, classifier.level(track.track_id, found, ttc, period_s, ttc,
-                                           True)] += 1
+            levels[found, classifier.level(track.track_id, found, ttc, period_s,
+                                           ContactTimes(ttc), True)] += 1
     return levels, np.nanmin(ttcs)
 
 
@@ -98,11 +104,11 @@ def test_time_to_contact_and_level():
     assert time_to_contact(track, 0.04) == pytest.approx(1.0)
     classifier = settled_classifier(track_id=1)
     for event in ('slowing_ahead', 'changing_lane'):  # closing in on the ego vehicle's path
-        assert classifier.level(1, event, 1.0, PERIOD_S, 1.0, True) == 'ERROR'
-        assert classifier.level(1, event, 5.0, PERIOD_S, 1.0, True) == 'WARN'
-        assert classifier.level(1, event, float('nan'), PERIOD_S, 1.0, True) == 'WARN'
+        assert level_of(classifier, event, 1.0, 1.0) == 'ERROR'
+        assert level_of(classifier, event, 5.0, 1.0) == 'WARN'
+        assert level_of(classifier, event, float('nan'), 1.0) == 'WARN'
     for event in ('passing', 'approaching_from_behind', 'moving_vehicle'):  # beside, or away
-        assert classifier.level(1, event, 1.0, PERIOD_S, 1.0, True) == 'WARN'
+        assert level_of(classifier, event, 1.0, 1.0) == 'WARN'
     receding = Track(2, (0, 0, 10, 10), 0, 5, scale_rate=-0.02)
     assert np.isnan(time_to_contact(receding, 0.04))
 
@@ -120,11 +126,46 @@ def test_a_box_ahead_that_grows_without_its_vectors_is_not_slowing_ahead():
                            30 * 1.03 ** frame)) for frame in range(6))
     track = Track(1, boxes[-1][1], 0, 5, boxes=boxes)
     events = {}
-    for least_ttc_s in (float('nan'), 3.0, 4.0, float('inf')):
+    for soonest_s in (float('nan'), 3.0, 4.0, float('inf')):
         classifier = EventClassifier()
-        events[least_ttc_s] = classifier.classify(track, (640, 360), PERIOD_S, least_ttc_s)
+        events[soonest_s] = classifier.classify(track, (640, 360), PERIOD_S,
+                                                ContactTimes(soonest_s))
     assert list(events.values()) == ['slowing_ahead', 'slowing_ahead', 'moving_vehicle',
                                      'moving_vehicle']
+
+
+@pytest.mark.parametrize('contact, event', [
+    (ContactTimes(2.0, 3.5), 'slowing_ahead'), (ContactTimes(2.0, 4.0), 'moving_vehicle'),
+    (ContactTimes(2.0, float('inf')), 'moving_vehicle'), (ContactTimes(), 'moving_vehicle')])
+def test_a_box_ahead_whose_vectors_close_in_is_slowing_ahead_however_it_grows(contact, event):
+    """
+    A box ahead whose vectors close in is slowing ahead, whether or not the box grows.
+
+    A lead car's box is all of it in one frame and a part of it in the next (its roof's
+    middle, where the rest of its evidence stood too little): the box shrinks, but the vectors
+    in it still expand as the car does. Where they reach contact within what
+    ``min_scale_rate`` means (4 s) even at their slowest (``expansion_k`` standard errors
+    below their rate), it closes in; where they may not, or cannot say, the box's shrinking
+    says it does not. Beside the ego lane the same box and vectors are not slowing ahead.
+    """
+    frames = [(0, (300, 200, 40, 30)), (1, (302, 201, 37, 28)), (2, (301, 200, 40, 31)),
+              (3, (303, 201, 37, 28)), (4, (310, 202, 24, 13))]
+    track = Track(1, frames[-1][1], 0, 4, boxes=deque(frames))
+    assert EventClassifier().classify(track, (640, 360), PERIOD_S, contact) == event
+    beside = Track(2, (560, 300, 24, 13), 0, 4, boxes=deque(
+        (frame, (x + 250, y + 100, w, h)) for frame, (x, y, w, h) in frames))
+    assert EventClassifier().classify(beside, (640, 360), PERIOD_S, contact) != 'slowing_ahead'
+
+
+@pytest.mark.parametrize('contact, allow, reach', [
+    (ContactTimes(), None, False), (ContactTimes(float('inf'), float('inf')), False, False),
+    (ContactTimes(3.0, 5.0), True, False), (ContactTimes(1.0, 3.9), True, True),
+    (ContactTimes(4.0, 4.0), False, False)])
+def test_the_vectors_bounds_allow_and_reach_contact_within_the_time_given(contact, allow,
+                                                                          reach):
+    """Within 4 s (1 / min_scale_rate 0.25): allowed at the soonest, reached at the latest."""
+    assert vectors_allow_contact(contact, 4.0) is allow
+    assert vectors_reach_contact(contact, 4.0) is reach
 
 
 def test_vectors_that_keep_contact_further_off_overrule_an_error():
@@ -137,13 +178,13 @@ def test_vectors_that_keep_contact_further_off_overrule_an_error():
     camera model) the box's growth alone is a WARN.
     """
     classifier = settled_classifier(track_id=1)
-    assert classifier.level(1, 'slowing_ahead', 0.1, PERIOD_S, float('inf'), True) == 'WARN'
-    assert classifier.level(1, 'slowing_ahead', 0.1, PERIOD_S, 2.5, True) == 'WARN'
-    assert classifier.level(1, 'slowing_ahead', 0.1, PERIOD_S, 1.5, True) == 'ERROR'
-    assert classifier.level(1, 'slowing_ahead', 3.0, PERIOD_S, 1.5, True) == 'WARN'
+    assert level_of(classifier, 'slowing_ahead', 0.1, float('inf')) == 'WARN'
+    assert level_of(classifier, 'slowing_ahead', 0.1, 2.5) == 'WARN'
+    assert level_of(classifier, 'slowing_ahead', 0.1, 1.5) == 'ERROR'
+    assert level_of(classifier, 'slowing_ahead', 3.0, 1.5) == 'WARN'
     # vectors at exactly ttc_error_s do not allow contact within it
-    assert classifier.level(1, 'slowing_ahead', 0.1, PERIOD_S, 2.0, True) == 'WARN'
-    assert classifier.level(1, 'slowing_ahead', 0.1, PERIOD_S, float('nan'), True) == 'WARN'
+    assert level_of(classifier, 'slowing_ahead', 0.1, 2.0) == 'WARN'
+    assert level_of(classifier, 'slowing_ahead', 0.1, float('nan')) == 'WARN'
 
 
 @pytest.mark.parametrize('rate, event', [(0.007, 'passing'), (0.0, 'moving_vehicle'),
@@ -242,8 +283,8 @@ def test_time_to_contact_is_nan_unless_closing_in():
 def test_error_only_below_ttc_error_s():
     """ERROR needs a time to contact below ttc_error_s (2 s); exactly 2 s is a WARN."""
     classifier = settled_classifier(track_id=1)
-    assert classifier.level(1, 'slowing_ahead', 2.0, PERIOD_S, 1.0, True) == 'WARN'
-    assert classifier.level(1, 'slowing_ahead', 1.99, PERIOD_S, 1.0, True) == 'ERROR'
+    assert level_of(classifier, 'slowing_ahead', 2.0, 1.0) == 'WARN'
+    assert level_of(classifier, 'slowing_ahead', 1.99, 1.0) == 'ERROR'
 
 
 def test_a_young_tracks_jitter_is_no_error():
@@ -266,7 +307,8 @@ def test_a_young_tracks_jitter_is_no_error():
             for track in tracker.confirmed():
                 event = classifier.classify(track, (960, 540), period_s)
                 ttc = time_to_contact(track, period_s)  # the vectors agree with the box
-                seen.append(classifier.level(track.track_id, event, ttc, period_s, ttc, True))
+                seen.append(classifier.level(track.track_id, event, ttc, period_s,
+                                             ContactTimes(ttc), True))
         return seen
 
     assert set(levels([box(1.06 if k % 2 else 1.0) for k in range(8)])) == {'WARN'}
@@ -364,16 +406,9 @@ def test_event_rates_are_per_second_across_lost_frames_and_frame_rates(make, rat
     assert every == other == half_rate == event
 
 
-@pytest.mark.parametrize('least_ttc_s, verdict', [(float('nan'), None), (float('inf'), False),
-                                                  (4.0, False), (3.9, True), (0.5, True)])
-def test_vectors_allow_contact_within_the_time_given(least_ttc_s, verdict):
-    """Within 4 s (1 / min_scale_rate 0.25): nan says nothing."""
-    assert vectors_allow_contact(least_ttc_s, 4.0) is verdict
-
-
 def test_a_box_the_vectors_are_not_read_for_decides_its_error_alone():
     """A still camera's box (no camera model: its vectors are not read) is an ERROR by itself."""
     classifier = settled_classifier(track_id=1)
-    assert classifier.level(1, 'slowing_ahead', 1.0, PERIOD_S, float('nan'), False) == 'ERROR'
-    assert classifier.level(1, 'slowing_ahead', 1.0, PERIOD_S, float('nan'), True) == 'WARN'
-    assert classifier.level(1, 'slowing_ahead', 3.0, PERIOD_S, float('nan'), False) == 'WARN'
+    assert level_of(classifier, 'slowing_ahead', 1.0, float('nan'), False) == 'ERROR'
+    assert level_of(classifier, 'slowing_ahead', 1.0, float('nan')) == 'WARN'
+    assert level_of(classifier, 'slowing_ahead', 3.0, float('nan'), False) == 'WARN'

@@ -123,10 +123,11 @@ def test_a_span_is_read_exactly_as_the_road_and_an_upright_surface_move_across_i
     # 1.1 times nearer over 0.2 s at a constant speed: contact 2 s after the span's end, which
     # the tracks in a box bound exactly; a box holding too few of them cannot say
     config = DetectionConfig()
-    assert upright_tracks.least_time_to_contact((0, 0, 640, 360), config) == pytest.approx(2.0)
-    assert np.isnan(upright_tracks.least_time_to_contact((0, 0, 5, 5), config))
-    assert np.isnan(upright_tracks.least_time_to_contact((0, 0, 640, 360),
-                                                         DetectionConfig(expansion_k=0.0)))
+    bounds = upright_tracks.contact_times((0, 0, 640, 360), config)
+    assert bounds.soonest == pytest.approx(2.0) and bounds.latest == pytest.approx(2.0)
+    assert np.isnan(upright_tracks.contact_times((0, 0, 5, 5), config).soonest)
+    assert np.isnan(upright_tracks.contact_times((0, 0, 640, 360),
+                                                 DetectionConfig(expansion_k=0.0)).soonest)
 
 
 def _yaw_camera(yaw: float, f: float = 500.0):

@@ -18,7 +18,7 @@ from syba_ros.core.detection import lane_candidate
 from syba_ros.core.detection_config import DetectionConfig
 from syba_ros.core.field_estimator import FieldConfig, MotionFieldEstimator
 from syba_ros.core.monitor import MonitorConfig, SurroundMonitor
-from syba_ros.core.motion_cues import (lane_vectors, LaneVectors, least_time_to_contact,
+from syba_ros.core.motion_cues import (box_contact_times, lane_vectors, LaneVectors,
                                        model_departures, moving_evidence, path_bend, path_yaw_px,
                                        radial_terms, RadialChains, standing_in_lane,
                                        straight_from)
@@ -604,28 +604,30 @@ def test_the_vectors_in_a_box_bound_its_time_to_contact(car_rate):
 
     The car of ``lane_field`` stopped ahead (expanding 2.3 % a pair at 25 fps: contact in
     1.75 s) allows contact a little sooner than that (its rate plus ``expansion_k`` standard
-    errors); keeping the ego speed, not within any time. A box with fewer vectors than
-    ``expansion_vectors`` cannot say, nor one whose vectors have no finite start, nor a pair
-    whose span is not known yet.
+    errors) and reaches it a little later (its rate less as many); keeping the ego speed, it
+    allows no contact within any time. A box with fewer vectors than ``expansion_vectors``
+    cannot say, nor one whose vectors have no finite start, nor a pair whose span is not known
+    yet.
     """
     field, camera, is_car, (focus, _) = lane_field(car_rate)
     camera.rotational_flow = lambda points: np.zeros_like(points)
     config, pair_s = DetectionConfig(), 0.04
-    least = least_time_to_contact(field, camera, focus, (302, 182, 36, 28), pair_s, config)
+
+    def bounds(field=field, box=(302, 182, 36, 28), pair_s=pair_s, config=config):
+        return box_contact_times(field, camera, focus, box, pair_s, config)
+
+    contact = bounds()
     if car_rate:
-        assert 0.8 * pair_s / car_rate < least < pair_s / car_rate
+        assert 0.8 * pair_s / car_rate < contact.soonest < pair_s / car_rate < contact.latest
+        assert contact.latest < 1.25 * pair_s / car_rate
     else:
-        assert least > 10.0
-    assert np.isnan(least_time_to_contact(field, camera, focus, (302, 182, 2, 2), pair_s,
-                                          config))
-    assert np.isnan(least_time_to_contact(field, camera, focus, (302, 182, 36, 28), pair_s,
-                                          DetectionConfig(expansion_k=0.0)))
-    assert np.isnan(least_time_to_contact(field, camera, focus, (302, 182, 36, 28),
-                                          float('nan'), config))  # the period not yet known
+        assert contact.soonest > 10.0 and contact.latest == float('inf')
+    assert np.isnan(bounds(box=(302, 182, 2, 2)).soonest)
+    assert np.isnan(bounds(config=DetectionConfig(expansion_k=0.0)).soonest)
+    assert np.isnan(bounds(pair_s=float('nan')).soonest)  # the period not yet known
     lost = MotionField(np.where(is_car[:, None], np.nan, field.prev_points).astype(np.float32),
                        field.cur_points, field.distance, field.gap, field.image_size)
-    assert np.isnan(least_time_to_contact(lost, camera, focus, (302, 182, 36, 28), pair_s,
-                                          config))  # no finite vector in the box
+    assert np.isnan(bounds(field=lost).latest)  # no finite vector in the box
 
 
 LANE_SLOPE = 0.5 * 0.7 * 640 / 180  # the lane of lane_field: 0.7 of the width at the bottom

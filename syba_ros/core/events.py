@@ -11,6 +11,7 @@ from typing import Optional
 import numpy as np
 
 from .config import check, setting
+from .motion_cues import ContactTimes, UNKNOWN_CONTACT
 from .tracking import Track
 
 EVENTS = ('passing', 'changing_lane', 'approaching_from_behind', 'slowing_ahead',
@@ -35,7 +36,9 @@ class EventConfig:
     min_scale_rate: float = setting(0.25, 'relative size change per s that counts as closing '
                                           'in or moving ahead (log rate: 0.25 = contact in 4 s; '
                                           'a box ahead whose vectors keep contact further off '
-                                          'than that is not slowing_ahead)', 0.0025, 25.0)
+                                          'than that is not slowing_ahead, one whose vectors '
+                                          'reach contact within it is, however its box '
+                                          'grows)', 0.0025, 25.0)
     min_speed: float = setting(25.0, 'image motion that counts as moving in a direction, px/s',
                                0.0, 2500.0)
     lane_angle: float = setting(15.0, "passing: most angle between a box's bottom-centre motion "
@@ -80,17 +83,27 @@ def distance_on_road(foot_y: float, horizon_y: float, focal_px: float,
     return focal_px * camera_height_m / below if below > 0 else float('inf')
 
 
-def vectors_allow_contact(least_ttc_s: float, within_s: float) -> Optional[bool]:
+def vectors_allow_contact(contact: ContactTimes, within_s: float) -> Optional[bool]:
     """
     Return whether a box's vectors allow contact within ``within_s`` (None: they cannot say).
 
-    ``least_ttc_s``: the shortest time to contact the vectors in the box allow (nan when they
-    cannot say, inf when they do not close in). False is evidence that the box is not closing
-    in that fast, True evidence besides the box's growth that it may be.
+    ``contact``: the times to contact the vectors in the box allow. False is evidence that the
+    box is not closing in that fast, True evidence besides the box's growth that it may be.
     """
-    if np.isnan(least_ttc_s):
+    if np.isnan(contact.soonest):
         return None
-    return bool(least_ttc_s < within_s)
+    return bool(contact.soonest < within_s)
+
+
+def vectors_reach_contact(contact: ContactTimes, within_s: float) -> bool:
+    """
+    Return whether a box's vectors reach contact within ``within_s`` even at their slowest.
+
+    Evidence that the box closes in that fast that needs no growth of the box: a box that
+    shrinks to a part of its vehicle, or grows by a part, from one frame to the next, still
+    holds the vehicle's vectors.
+    """
+    return bool(contact.latest < within_s)  # False for nan
 
 
 def time_to_contact(track: Track, period_s: float) -> float:
@@ -108,14 +121,15 @@ def window_frames(config: EventConfig, period_s: float) -> int:
 
 
 def _frame_event(track: Track, image_size, period_s: float, config: EventConfig,
-                 least_ttc_s: float = float('nan')) -> str:
+                 contact: ContactTimes = UNKNOWN_CONTACT) -> str:
     """
     Return one frame's event of a track from its last ``window_s`` of boxes.
 
     Rates are per second (``period_s``: the stream's frame period), so the thresholds mean
     the same motion at any frame rate; while the period is unknown nothing is fast enough.
-    A box ahead that grows is not slowing down in front when the vectors in it keep contact
-    further off than ``min_scale_rate`` means (``least_ttc_s``, nan: they cannot say).
+    A box ahead closes in when it grows faster than ``min_scale_rate``, or when the vectors in
+    it reach contact within what that means at their slowest (``contact``: the times to
+    contact they allow); not when they keep contact further off at their soonest.
     """
     recent = list(track.boxes)[-window_frames(config, period_s):]
     if len(recent) < 2:
@@ -153,9 +167,10 @@ def _frame_event(track: Track, image_size, period_s: float, config: EventConfig,
             and lateral_rate > config.min_lateral_rate):
         return 'changing_lane'
     if abs(o1) <= 1:
-        closing = (scale_rate > config.min_scale_rate
-                   and vectors_allow_contact(least_ttc_s, 1.0 / config.min_scale_rate)
-                   is not False)
+        within_s = 1.0 / config.min_scale_rate
+        closing = ((scale_rate > config.min_scale_rate
+                    or vectors_reach_contact(contact, within_s))
+                   and vectors_allow_contact(contact, within_s) is not False)
         return 'slowing_ahead' if closing else 'moving_vehicle'
     return 'passing' if receding else 'moving_vehicle'
 
@@ -168,15 +183,15 @@ class EventClassifier:
         self.votes = {}
 
     def classify(self, track: Track, image_size, period_s: float,
-                 least_ttc_s: float = float('nan')) -> str:
+                 contact: ContactTimes = UNKNOWN_CONTACT) -> str:
         """
         Return a track's event: the vote of its frames' events over ``window_s``.
 
-        ``least_ttc_s``: the shortest time to contact the vectors in its box allow this frame.
+        ``contact``: the times to contact the vectors in its box allow this frame.
         """
         window = window_frames(self.config, period_s)
         votes = self.votes.setdefault(track.track_id, deque())
-        votes.append(_frame_event(track, image_size, period_s, self.config, least_ttc_s))
+        votes.append(_frame_event(track, image_size, period_s, self.config, contact))
         while len(votes) > window:
             votes.popleft()
         counts = Counter(votes)
@@ -185,20 +200,20 @@ class EventClassifier:
         return next(e for e in reversed(votes) if counts[e] == best)
 
     def level(self, track_id: int, event: str, ttc_s: float, period_s: float,
-              least_ttc_s: float, vectors_read: bool) -> str:
+              contact: ContactTimes, vectors_read: bool) -> str:
         """
         Return ERROR or WARN for a track's event (docs/monitoring.md, item 4, Events).
 
         An ERROR needs a full ``window_s`` of votes (``period_s``: the stream's frame period)
         and a box closing in within ``ttc_error_s`` (``ttc_s``). Where the vectors in the box
         are read (``vectors_read``: a moving camera's model) they must allow contact within it
-        too: ``least_ttc_s``, the shortest time to contact they allow, nan when too few can
-        say (a WARN). A moving camera's box also grows by joining what rides with it and by
-        jitter, so its strongest alarm takes two cues that agree.
+        too: ``contact``, the times to contact they allow, unknown when too few can say (a
+        WARN). A moving camera's box also grows by joining what rides with it and by jitter,
+        so its strongest alarm takes two cues that agree.
         """
         settled = len(self.votes.get(track_id, ())) >= window_frames(self.config, period_s)
         closing = event in IN_PATH and np.isfinite(ttc_s) and ttc_s < self.config.ttc_error_s
-        confirmed = (vectors_allow_contact(least_ttc_s, self.config.ttc_error_s) is True
+        confirmed = (vectors_allow_contact(contact, self.config.ttc_error_s) is True
                      if vectors_read else True)
         return ERROR if settled and closing and confirmed else WARN
 

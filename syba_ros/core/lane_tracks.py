@@ -17,8 +17,8 @@ from .boxes import inside_boxes
 from .camera_motion import robust_spread
 from .detection_config import DetectionConfig
 from .images import lucas_kanade
-from .motion_cues import (contact_bound, lane_feet, lane_ladder, LaneVectors, reads_contact,
-                          straight_from, WINDOW_SHARE)
+from .motion_cues import (contact_times, ContactTimes, lane_feet, lane_ladder, LaneVectors,
+                          reads_contact, straight_from, UNKNOWN_CONTACT, WINDOW_SHARE)
 
 LK_WINDOW = 7  # px square: a car 15 px wide far ahead holds a few such windows
 LK_LEVELS = 2  # pyramid levels above the frame: the near road moves tens of px over a span
@@ -64,18 +64,18 @@ class LaneTracks:
     focus: tuple  # (x, y) px: the focus of expansion in the span's first frame
     span_s: float
 
-    def least_time_to_contact(self, box, config: DetectionConfig) -> float:
+    def contact_times(self, box, config: DetectionConfig) -> ContactTimes:
         """
-        Return the shortest time to contact the tracks now in ``box`` (x, y, w, h) allow, s.
+        Return the times to contact the tracks now in ``box`` (x, y, w, h) allow.
 
-        ``contact_bound`` over the span: one match over it moves a far car by all of it, where
-        a pair's vectors say little (nan when too few are in the box, or with ``expansion_k``
-        0: off, as ``least_time_to_contact``).
+        ``contact_times`` over the span: one match over it moves a far car by all of it, where
+        a pair's vectors say little (unknown when too few are in the box, or with
+        ``expansion_k`` 0: off, as ``box_contact_times``).
         """
         if not reads_contact(config):
-            return float('nan')
+            return UNKNOWN_CONTACT
         inside = inside_boxes(self.end, [box])[0]
-        return contact_bound(self.start[inside], self.moved[inside], self.focus, self.span_s,
+        return contact_times(self.start[inside], self.moved[inside], self.focus, self.span_s,
                              config)
 
 

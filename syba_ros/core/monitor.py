@@ -24,9 +24,9 @@ from .events import (distance_on_road, EventClassifier, EventConfig, lateral_off
                      time_to_contact, vectors_allow_contact)
 from .images import Gray8, resize_matrix, shrink, shrink_factors, to_gray
 from .lane_tracks import tracked_lane_vectors
-from .motion_cues import (decisive_matches, lane_vectors, least_time_to_contact, path_bend,
-                          path_yaw_px, radial_terms, RadialChains, reads_contact, ResidualChains,
-                          road_rate, translates)
+from .motion_cues import (box_contact_times, ContactTimes, decisive_matches, lane_vectors,
+                          path_bend, path_yaw_px, radial_terms, RadialChains, reads_contact,
+                          ResidualChains, road_rate, translates, UNKNOWN_CONTACT)
 from .motion_field import MotionField
 from .timing import FrameClock, RecentMedian, RecentValues
 from .tracking import Tracker, TrackerConfig
@@ -316,19 +316,19 @@ class SurroundMonitor:
         return detect(gray, warped, valid, field, alignment, self.detection_config, focus,
                       residual, still, self._background, camera, road, in_path, lane, earlier)
 
-    def _persistent(self, track, event: str, least_ttc_s: float) -> bool:
+    def _persistent(self, track, event: str, contact: ContactTimes) -> bool:
         """
         Whether a track has been seen for ``warn_after_s`` (or ``slowing_warn_after_s``).
 
         A pole, a lane mark or a patch of parallax rarely holds together that long, a vehicle does.
         A forward-collision warning cannot wait as long: at 100 km/h half a second is 14 m. A
         slowing_ahead event whose box's vectors allow contact within ``1 / min_scale_rate``
-        (``least_ttc_s``, nan when they cannot say) has evidence of its own besides the box's
-        growth, and waits the shorter of the two. Until the stream's frame period is known only
-        a zero wait passes.
+        (``contact``: the times to contact they allow) has evidence of its own besides the
+        box's growth, and waits the shorter of the two. Until the stream's frame period is
+        known only a zero wait passes.
         """
         confirmed = (event == 'slowing_ahead' and vectors_allow_contact(
-            least_ttc_s, 1.0 / self.config.min_scale_rate) is True)
+            contact, 1.0 / self.config.min_scale_rate) is True)
         wait = self.config.warn_after_s
         if confirmed:
             wait = min(wait, self.config.slowing_warn_after_s)
@@ -415,19 +415,19 @@ class SurroundMonitor:
             return recent
         return recent[:-1] + [self._lane_tracks.vectors, recent[-1]]
 
-    def _least_time_to_contact(self, field, camera, focus, box, pair_s: float) -> float:
+    def _contact_times(self, field, camera, focus, box, pair_s: float) -> ContactTimes:
         """
-        Return the shortest time to contact the motion in a box allows, s (nan: it cannot say).
+        Return the times to contact the motion in a box allows (``ContactTimes``).
 
         The lane's corners tracked across the pool where enough are in the box (``LaneTracks``:
         a far lead car's corners move by the whole span, a pair's vectors on it by a tenth of
-        a pixel, which bounds nothing), else this pair's vectors (``least_time_to_contact``).
+        a pixel, which bounds nothing), else this pair's vectors (``box_contact_times``).
         """
         if self._lane_tracks is not None:
-            tracked = self._lane_tracks.least_time_to_contact(box, self.detection_config)
-            if not np.isnan(tracked):
+            tracked = self._lane_tracks.contact_times(box, self.detection_config)
+            if not np.isnan(tracked.soonest):
                 return tracked
-        return least_time_to_contact(field, camera, focus, box, pair_s, self.detection_config)
+        return box_contact_times(field, camera, focus, box, pair_s, self.detection_config)
 
     def _focus(self, shape, camera):
         """
@@ -537,14 +537,14 @@ class SurroundMonitor:
             # only a box in or near the ego lane can be slowing_ahead or an ERROR
             in_reach = abs(lateral_offset(x + w / 2, y + h, image_size, self.event_config)) <= (
                 1 + self.event_config.lane_margin)
-            least_ttc = (self._least_time_to_contact(field, camera, focus, track.box, pair_s)
-                         if in_reach and model else float('nan'))
-            event = self.events.classify(track, image_size, period_s, least_ttc)
-            if (not self._persistent(track, event, least_ttc)
+            contact = (self._contact_times(field, camera, focus, track.box, pair_s)
+                       if in_reach and model else UNKNOWN_CONTACT)
+            event = self.events.classify(track, image_size, period_s, contact)
+            if (not self._persistent(track, event, contact)
                     or not self._in_range(track, event, camera, horizon)):
                 continue
             ttc = time_to_contact(track, period_s)
-            level = self.events.level(track.track_id, event, ttc, period_s, least_ttc,
+            level = self.events.level(track.track_id, event, ttc, period_s, contact,
                                       vectors_read)
             warnings.append(VehicleWarning(track.track_id, event, level, x, y, w, h,
                                            track.vx / period_s, track.vy / period_s,

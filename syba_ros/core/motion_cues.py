@@ -238,52 +238,66 @@ def reads_contact(config: DetectionConfig) -> bool:
     return config.expansion_k > 0
 
 
-def least_time_to_contact(field: MotionField, camera, focus, box, pair_s: float,
-                          config: DetectionConfig) -> float:
+@dataclass(frozen=True)
+class ContactTimes:
     """
-    Return the shortest time to contact the vectors in a box allow, s (nan when they cannot say).
+    The times to contact the motion in a box allows, s, one fitted expansion's bounds.
+
+    ``soonest``: ``expansion_k`` standard errors above its rate, ``latest``: as many below
+    (inf: not closing in even so); both nan when the motion cannot say.
+    """
+
+    soonest: float = float('nan')
+    latest: float = float('nan')
+
+
+UNKNOWN_CONTACT = ContactTimes()
+
+
+def box_contact_times(field: MotionField, camera, focus, box, pair_s: float,
+                      config: DetectionConfig) -> ContactTimes:
+    """
+    Return the times to contact the vectors in a box allow (``ContactTimes``).
 
     A vehicle closing in along the camera's direction expands about the focus of expansion at
     its inverse time to contact per pair, as its box should grow; a box grows by joining too (a
-    car alongside and the bonnet's edge below it), and its vectors then do not expand. Those
-    that end in the box (x, y, width, height px), less the camera's rotation, fitted as one
-    expansion (``_expansion_fit``, within ``expansion_tolerance`` px, at least
-    ``expansion_vectors`` following it); the bound is ``expansion_k`` standard errors above
-    its rate (inf when even that does not close in; nan with ``expansion_k`` 0: off).
-    ``pair_s``: the pair's span, s.
+    car alongside and the bonnet's edge below it), and its vectors then do not expand, and it
+    shrinks to a part of its vehicle, whose vectors still do. Those that end in the box (x, y,
+    width, height px), less the camera's rotation, fitted as one expansion (``contact_times``);
+    unknown with ``expansion_k`` 0 (off). ``pair_s``: the pair's span, s.
     """
     if not reads_contact(config):
-        return float('nan')
+        return UNKNOWN_CONTACT
     cur, prev = field.cur_points.astype(np.float64), field.prev_points.astype(np.float64)
     inside = np.flatnonzero(inside_boxes(cur, [box])[0] & np.isfinite(prev).all(axis=1))
     if len(inside) < config.expansion_vectors or not pair_s > 0:
-        return float('nan')
+        return UNKNOWN_CONTACT
     displacement = (cur[inside] - prev[inside]
                     - camera.rotational_flow(0.5 * (prev[inside] + cur[inside])))
-    return contact_bound(prev[inside], displacement, focus, pair_s, config)
+    return contact_times(prev[inside], displacement, focus, pair_s, config)
 
 
-def contact_bound(start: np.ndarray, displacement: np.ndarray, focus, span_s: float,
-                  config: DetectionConfig) -> float:
+def contact_times(start: np.ndarray, displacement: np.ndarray, focus, span_s: float,
+                  config: DetectionConfig) -> ContactTimes:
     """
-    Return the shortest time to contact the motion of points over a span allows, s (nan: none).
+    Return the times to contact the motion of points over a span allows (``ContactTimes``).
 
     ``start``: (M, 2) px where they were; ``displacement``: (M, 2) px, the rotation taken out.
     One expansion about the focus (``_expansion_fit``, within ``expansion_tolerance`` px, at
     least ``expansion_vectors`` following it) scales the points by 1 + rate over the span,
     rate = the span over the time to contact at its end for a surface approached at a constant
-    speed; the bound is ``expansion_k`` standard errors above that rate (inf when even that
-    does not close in).
+    speed; the bounds are ``expansion_k`` standard errors either side of that rate.
     """
     if len(start) < config.expansion_vectors or not span_s > 0:
-        return float('nan')
+        return UNKNOWN_CONTACT
     fit = _expansion_fit(np.asarray(start, np.float64) - np.asarray(focus, np.float64),
                          displacement, config.expansion_tolerance)
     if fit is None or fit[0].sum() < config.expansion_vectors:
-        return float('nan')
+        return UNKNOWN_CONTACT
     _, rate, se = fit
-    highest = rate + config.expansion_k * se
-    return span_s / highest if highest > 0 else float('inf')
+    highest, lowest = rate + config.expansion_k * se, rate - config.expansion_k * se
+    return ContactTimes(span_s / highest if highest > 0 else float('inf'),
+                        span_s / lowest if lowest > 0 else float('inf'))
 
 
 class VectorChains:
