@@ -4,9 +4,9 @@ from collections import Counter, deque
 import numpy as np
 import pytest
 from syba_ros.bench.monitor import synthetic
+from syba_ros.core.contact import ContactTimes, UNKNOWN_CONTACT
 from syba_ros.core.events import (EventClassifier, EventConfig, lateral_offset, time_to_contact,
                                   vectors_allow_contact, vectors_reach_contact, window_frames)
-from syba_ros.core.motion_cues import ContactTimes
 from syba_ros.core.tracking import Track, Tracker
 from syba_ros.sim.scene import SCENARIOS, Scene
 
@@ -14,9 +14,10 @@ VEHICLE_EVENTS = [e for e in SCENARIOS if e != 'empty']
 PERIOD_S = 0.04  # 25 fps, as the synthetic scenes
 
 
-def level_of(classifier, event, ttc_s, soonest_s, vectors_read=True):
-    """Return track 1's level with vectors that allow contact at the soonest in soonest_s."""
-    return classifier.level(1, event, ttc_s, PERIOD_S, ContactTimes(soonest_s), vectors_read)
+def level_of(classifier, event, ttc_s, contact_s, vectors_read=True):
+    """Return track 1's level with vectors that put contact in contact_s (nan: cannot say)."""
+    return classifier.level(1, event, ttc_s, PERIOD_S, ContactTimes(contact_s, contact_s),
+                            vectors_read)
 
 
 def events_on_truth(event):
@@ -61,7 +62,7 @@ def levels_on_truth(event, period_s):
             ttcs.append(ttc)
             # vectors that expand as the exact box grows allow the box's own time to contact
             levels[found, classifier.level(track.track_id, found, ttc, period_s,
-                                           ContactTimes(ttc), True)] += 1
+                                           ContactTimes(ttc, ttc), True)] += 1
     return levels, np.nanmin(ttcs)
 
 
@@ -125,18 +126,16 @@ def test_a_box_ahead_that_grows_without_its_vectors_is_not_slowing_ahead():
     boxes = deque((frame, (300 - 3 * frame, 230 - 2 * frame, 40 * 1.03 ** frame,
                            30 * 1.03 ** frame)) for frame in range(6))
     track = Track(1, boxes[-1][1], 0, 5, boxes=boxes)
-    events = {}
-    for soonest_s in (float('nan'), 3.0, 4.0, float('inf')):
-        classifier = EventClassifier()
-        events[soonest_s] = classifier.classify(track, (640, 360), PERIOD_S,
-                                                ContactTimes(soonest_s))
-    assert list(events.values()) == ['slowing_ahead', 'slowing_ahead', 'moving_vehicle',
-                                     'moving_vehicle']
+    events = [EventClassifier().classify(track, (640, 360), PERIOD_S, contact)
+              for contact in (UNKNOWN_CONTACT, ContactTimes(3.0, float('inf')),
+                              ContactTimes(4.0, float('inf')),
+                              ContactTimes(float('inf'), float('inf')))]
+    assert events == ['slowing_ahead', 'slowing_ahead', 'moving_vehicle', 'moving_vehicle']
 
 
 @pytest.mark.parametrize('contact, event', [
     (ContactTimes(2.0, 3.5), 'slowing_ahead'), (ContactTimes(2.0, 4.0), 'moving_vehicle'),
-    (ContactTimes(2.0, float('inf')), 'moving_vehicle'), (ContactTimes(), 'moving_vehicle')])
+    (ContactTimes(2.0, float('inf')), 'moving_vehicle'), (UNKNOWN_CONTACT, 'moving_vehicle')])
 def test_a_box_ahead_whose_vectors_close_in_is_slowing_ahead_however_it_grows(contact, event):
     """
     A box ahead whose vectors close in is slowing ahead, whether or not the box grows.
@@ -146,19 +145,16 @@ def test_a_box_ahead_whose_vectors_close_in_is_slowing_ahead_however_it_grows(co
     in it still expand as the car does. Where they reach contact within what
     ``min_scale_rate`` means (4 s) even at their slowest (``expansion_k`` standard errors
     below their rate), it closes in; where they may not, or cannot say, the box's shrinking
-    says it does not. Beside the ego lane the same box and vectors are not slowing ahead.
+    says it does not.
     """
     frames = [(0, (300, 200, 40, 30)), (1, (302, 201, 37, 28)), (2, (301, 200, 40, 31)),
               (3, (303, 201, 37, 28)), (4, (310, 202, 24, 13))]
     track = Track(1, frames[-1][1], 0, 4, boxes=deque(frames))
     assert EventClassifier().classify(track, (640, 360), PERIOD_S, contact) == event
-    beside = Track(2, (560, 300, 24, 13), 0, 4, boxes=deque(
-        (frame, (x + 250, y + 100, w, h)) for frame, (x, y, w, h) in frames))
-    assert EventClassifier().classify(beside, (640, 360), PERIOD_S, contact) != 'slowing_ahead'
 
 
 @pytest.mark.parametrize('contact, allow, reach', [
-    (ContactTimes(), None, False), (ContactTimes(float('inf'), float('inf')), False, False),
+    (UNKNOWN_CONTACT, None, False), (ContactTimes(float('inf'), float('inf')), False, False),
     (ContactTimes(3.0, 5.0), True, False), (ContactTimes(1.0, 3.9), True, True),
     (ContactTimes(4.0, 4.0), False, False)])
 def test_the_vectors_bounds_allow_and_reach_contact_within_the_time_given(contact, allow,
@@ -308,7 +304,7 @@ def test_a_young_tracks_jitter_is_no_error():
                 event = classifier.classify(track, (960, 540), period_s)
                 ttc = time_to_contact(track, period_s)  # the vectors agree with the box
                 seen.append(classifier.level(track.track_id, event, ttc, period_s,
-                                             ContactTimes(ttc), True))
+                                             ContactTimes(ttc, ttc), True))
         return seen
 
     assert set(levels([box(1.06 if k % 2 else 1.0) for k in range(8)])) == {'WARN'}

@@ -622,12 +622,12 @@ def test_the_vectors_in_a_box_bound_its_time_to_contact(car_rate):
         assert contact.latest < 1.25 * pair_s / car_rate
     else:
         assert contact.soonest > 10.0 and contact.latest == float('inf')
-    assert np.isnan(bounds(box=(302, 182, 2, 2)).soonest)
-    assert np.isnan(bounds(config=DetectionConfig(expansion_k=0.0)).soonest)
-    assert np.isnan(bounds(pair_s=float('nan')).soonest)  # the period not yet known
     lost = MotionField(np.where(is_car[:, None], np.nan, field.prev_points).astype(np.float32),
                        field.cur_points, field.distance, field.gap, field.image_size)
-    assert np.isnan(bounds(field=lost).latest)  # no finite vector in the box
+    for unknown in (bounds(box=(302, 182, 2, 2)), bounds(config=DetectionConfig(expansion_k=0.0)),
+                    bounds(pair_s=float('nan')),  # the period not yet known
+                    bounds(field=lost)):  # no finite vector in the box
+        assert np.isnan(unknown.soonest) and np.isnan(unknown.latest)
 
 
 LANE_SLOPE = 0.5 * 0.7 * 640 / 180  # the lane of lane_field: 0.7 of the width at the bottom
@@ -913,13 +913,11 @@ def test_a_lead_braking_ahead_is_warned_of_as_slowing_from_its_first_warning():
 
     Where its texture is mostly at its roof, and some at its bumper, the windows that hold all
     of it are in the lane (``test_a_lead_stands_as_low_as_a_few_of_its_vectors_reach``): it is
-    boxed whole, and its first warning is ``slowing_ahead``, 2.5 s or more before contact. When
-    it was taken to stand as low as the 75th percentile of its evidence's rows, its first boxes
-    were its roof's middle: they voted ``moving_vehicle`` (at 2.01 s) and ``slowing_ahead``
-    came at 1.81 s.
+    boxed whole from its first pairs, and its first warning is ``slowing_ahead``, 2.6 s or more
+    before contact (docs/monitoring.md, "Pooling the ego lane").
     """
     first_slowing, first_any, flagged, _ = rear_end_replay('braking', 75.0)
-    assert first_slowing >= 2.5 and first_any == first_slowing and flagged >= 10
+    assert first_slowing >= 2.6 and first_any == first_slowing and flagged >= 10
 
 
 @pytest.mark.slow
@@ -1048,10 +1046,9 @@ def test_a_lead_stands_as_low_as_a_few_of_its_vectors_reach(roof, bumper, whole)
     closing as fast (row 12), where the lane (1.24 px a row either side) is narrower than the
     lead (16 px either side). Its texture is at its roof and its bumper. With 6 vectors at its
     bumper and 40 at its roof its evidence reaches its foot, and all of it stands in the lane:
-    how much more of it is at its roof does not matter (the 75th percentile of its rows did
-    not reach its bumper: only the roof's middle stood). Two vectors at its bumper do not
-    decide where it stands, and with none only its roof's middle, which fits in the lane at
-    row 12, stands.
+    how much more of it is at its roof does not matter. Two vectors at its bumper do not decide
+    where it stands, and with none only its roof's middle, which fits in the lane at row 12,
+    stands.
     """
     members, extent = standing_in_lane(lead_in_lane(roof, bumper), LANE_SLOPE,
                                        DetectionConfig(lane_ttc_s=60.0))

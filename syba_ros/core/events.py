@@ -11,7 +11,7 @@ from typing import Optional
 import numpy as np
 
 from .config import check, setting
-from .motion_cues import ContactTimes, UNKNOWN_CONTACT
+from .contact import ContactTimes, UNKNOWN_CONTACT
 from .tracking import Track
 
 EVENTS = ('passing', 'changing_lane', 'approaching_from_behind', 'slowing_ahead',

@@ -15,10 +15,11 @@ import numpy as np
 
 from .boxes import inside_boxes
 from .camera_motion import robust_spread
+from .contact import ContactTimes, UNKNOWN_CONTACT
 from .detection_config import DetectionConfig
 from .images import lucas_kanade
-from .motion_cues import (contact_times, ContactTimes, lane_feet, lane_ladder, LaneVectors,
-                          reads_contact, straight_from, UNKNOWN_CONTACT, WINDOW_SHARE)
+from .motion_cues import (expansion_contact_times, lane_feet, lane_ladder, LaneVectors,
+                          reads_contact, straight_from, WINDOW_SHARE)
 
 LK_WINDOW = 7  # px square: a car 15 px wide far ahead holds a few such windows
 LK_LEVELS = 2  # pyramid levels above the frame: the near road moves tens of px over a span
@@ -68,15 +69,15 @@ class LaneTracks:
         """
         Return the times to contact the tracks now in ``box`` (x, y, w, h) allow.
 
-        ``contact_times`` over the span: one match over it moves a far car by all of it, where
-        a pair's vectors say little (unknown when too few are in the box, or with
+        ``expansion_contact_times`` over the span: one match over it moves a far car by all of
+        it, where a pair's vectors say little (unknown when too few are in the box, or with
         ``expansion_k`` 0: off, as ``box_contact_times``).
         """
         if not reads_contact(config):
             return UNKNOWN_CONTACT
         inside = inside_boxes(self.end, [box])[0]
-        return contact_times(self.start[inside], self.moved[inside], self.focus, self.span_s,
-                             config)
+        return expansion_contact_times(self.start[inside], self.moved[inside], self.focus,
+                                       self.span_s, config)
 
 
 def span_flows(cameras, point) -> list:

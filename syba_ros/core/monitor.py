@@ -17,6 +17,7 @@ from .alignment import (Alignment, AlignmentConfig, background_motion, estimate_
 from .background import (BackgroundModel, camera_is_still, scene_keeps_still,
                          still_alignment)
 from .config import check, part_of, setting
+from .contact import ContactTimes, UNKNOWN_CONTACT
 from .detection import detect, Detections, horizon_row, uses_camera_model
 from .detection_config import DetectionConfig
 from .ego_motion import EgoMotionClassifier, EgoMotionConfig
@@ -24,9 +25,9 @@ from .events import (distance_on_road, EventClassifier, EventConfig, lateral_off
                      time_to_contact, vectors_allow_contact)
 from .images import Gray8, resize_matrix, shrink, shrink_factors, to_gray
 from .lane_tracks import tracked_lane_vectors
-from .motion_cues import (box_contact_times, ContactTimes, decisive_matches, lane_vectors,
-                          path_bend, path_yaw_px, radial_terms, RadialChains, reads_contact,
-                          ResidualChains, road_rate, translates, UNKNOWN_CONTACT)
+from .motion_cues import (box_contact_times, decisive_matches, lane_vectors, path_bend,
+                          path_yaw_px, radial_terms, RadialChains, reads_contact, ResidualChains,
+                          road_rate, translates)
 from .motion_field import MotionField
 from .timing import FrameClock, RecentMedian, RecentValues
 from .tracking import Tracker, TrackerConfig

@@ -14,6 +14,7 @@ import numpy as np
 from .alignment import residual_vectors, transform_points
 from .basis import SBI_SIDE
 from .boxes import count_inside, inside_boxes, points_box
+from .contact import ContactTimes, UNKNOWN_CONTACT
 from .detection_config import DetectionConfig
 from .motion_field import chain_links, MotionField
 
@@ -238,22 +239,6 @@ def reads_contact(config: DetectionConfig) -> bool:
     return config.expansion_k > 0
 
 
-@dataclass(frozen=True)
-class ContactTimes:
-    """
-    The times to contact the motion in a box allows, s, one fitted expansion's bounds.
-
-    ``soonest``: ``expansion_k`` standard errors above its rate, ``latest``: as many below
-    (inf: not closing in even so); both nan when the motion cannot say.
-    """
-
-    soonest: float = float('nan')
-    latest: float = float('nan')
-
-
-UNKNOWN_CONTACT = ContactTimes()
-
-
 def box_contact_times(field: MotionField, camera, focus, box, pair_s: float,
                       config: DetectionConfig) -> ContactTimes:
     """
@@ -263,7 +248,8 @@ def box_contact_times(field: MotionField, camera, focus, box, pair_s: float,
     its inverse time to contact per pair, as its box should grow; a box grows by joining too (a
     car alongside and the bonnet's edge below it), and its vectors then do not expand, and it
     shrinks to a part of its vehicle, whose vectors still do. Those that end in the box (x, y,
-    width, height px), less the camera's rotation, fitted as one expansion (``contact_times``);
+    width, height px), less the camera's rotation, fitted as one expansion
+    (``expansion_contact_times``);
     unknown with ``expansion_k`` 0 (off). ``pair_s``: the pair's span, s.
     """
     if not reads_contact(config):
@@ -274,11 +260,11 @@ def box_contact_times(field: MotionField, camera, focus, box, pair_s: float,
         return UNKNOWN_CONTACT
     displacement = (cur[inside] - prev[inside]
                     - camera.rotational_flow(0.5 * (prev[inside] + cur[inside])))
-    return contact_times(prev[inside], displacement, focus, pair_s, config)
+    return expansion_contact_times(prev[inside], displacement, focus, pair_s, config)
 
 
-def contact_times(start: np.ndarray, displacement: np.ndarray, focus, span_s: float,
-                  config: DetectionConfig) -> ContactTimes:
+def expansion_contact_times(start: np.ndarray, displacement: np.ndarray, focus, span_s: float,
+                            config: DetectionConfig) -> ContactTimes:
     """
     Return the times to contact the motion of points over a span allows (``ContactTimes``).
 
@@ -870,9 +856,8 @@ def standing_in_lane(recent, slope: float, config: DetectionConfig, bend: float 
         if evidence.any():
             stands_at = s / latest.road_rate
             own = evidence & near
-            if own.any():  # the STANDING_VECTORS-th lowest row of its own evidence
-                lowest = np.sort(rows[:count][own])[::-1][:STANDING_VECTORS]
-                stands_at = max(stands_at, float(lowest[-1]))
+            if own.sum() >= STANDING_VECTORS:  # rows grow downwards: the 3rd largest
+                stands_at = max(stands_at, float(np.sort(rows[:count][own])[-STANDING_VECTORS]))
             beside = (stands_at < nearest
                       or column[:count][evidence].max() > slope * stands_at)
         if (not beside and ratio >= sigmas ** 2 and ratio > best

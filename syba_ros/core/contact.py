@@ -1,0 +1,18 @@
+"""The times to contact the motion in a box allows: what the cues measure, the events read."""
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class ContactTimes:
+    """
+    The times to contact the motion in a box allows, s: one fitted expansion's bounds.
+
+    ``soonest``: ``expansion_k`` standard errors above its rate, ``latest``: as many below
+    (inf: not closing in even so); both nan when the motion cannot say (``UNKNOWN_CONTACT``).
+    """
+
+    soonest: float
+    latest: float
+
+
+UNKNOWN_CONTACT = ContactTimes(float('nan'), float('nan'))
