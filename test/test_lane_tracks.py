@@ -121,10 +121,15 @@ def test_a_span_is_read_exactly_as_the_road_and_an_upright_surface_move_across_i
     np.testing.assert_allclose(later.road, upright.road)
     assert upright.road_rate == pytest.approx(rate * FRAMES / SPAN_S)
     # 1.1 times nearer over 0.2 s at a constant speed: contact 2 s after the span's end, which
-    # the tracks in a box bound exactly; a box holding too few of them cannot say
+    # the tracks in their box bound exactly; in a box of the whole frame, of which they span
+    # less than half, they allow it but do not confirm it; a box holding too few of them
+    # cannot say
     config = DetectionConfig()
-    bounds = upright_tracks.contact_times((0, 0, 640, 360), config)
+    (x0, y0), (x1, y1) = upright_tracks.end.min(axis=0) - 1, upright_tracks.end.max(axis=0) + 1
+    bounds = upright_tracks.contact_times((x0, y0, x1 - x0, y1 - y0), config)
     assert bounds.soonest == pytest.approx(2.0) and bounds.latest == pytest.approx(2.0)
+    frame = upright_tracks.contact_times((0, 0, 640, 360), config)
+    assert frame.soonest == pytest.approx(2.0) and frame.latest == float('inf')
     assert np.isnan(upright_tracks.contact_times((0, 0, 5, 5), config).soonest)
     assert np.isnan(upright_tracks.contact_times((0, 0, 640, 360),
                                                  DetectionConfig(expansion_k=0.0)).soonest)

@@ -605,7 +605,8 @@ def test_the_vectors_in_a_box_bound_its_time_to_contact(car_rate):
     The car of ``lane_field`` stopped ahead (expanding 2.3 % a pair at 25 fps: contact in
     1.75 s) allows contact a little sooner than that (its rate plus ``expansion_k`` standard
     errors) and reaches it a little later (its rate less as many); keeping the ego speed, it
-    allows no contact within any time. A box with fewer vectors than ``expansion_vectors``
+    allows no contact within any time. A box much wider than the vectors that follow the
+    expansion does not close in by them. A box with fewer vectors than ``expansion_vectors``
     cannot say, nor one whose vectors have no finite start, nor a pair whose span is not known
     yet.
     """
@@ -620,6 +621,10 @@ def test_the_vectors_in_a_box_bound_its_time_to_contact(car_rate):
     if car_rate:
         assert 0.8 * pair_s / car_rate < contact.soonest < pair_s / car_rate < contact.latest
         assert contact.latest < 1.25 * pair_s / car_rate
+        # a box five times as wide, of which the car's vectors span a fifth: they allow the
+        # contact but do not confirm that the box closes in
+        wide = bounds(box=(230, 182, 180, 28))
+        assert wide.soonest < pair_s / car_rate and wide.latest == float('inf')
     else:
         assert contact.soonest > 10.0 and contact.latest == float('inf')
     lost = MotionField(np.where(is_car[:, None], np.nan, field.prev_points).astype(np.float32),

@@ -77,7 +77,7 @@ class LaneTracks:
             return UNKNOWN_CONTACT
         inside = inside_boxes(self.end, [box])[0]
         return expansion_contact_times(self.start[inside], self.moved[inside], self.focus,
-                                       self.span_s, config)
+                                       self.span_s, config, box)
 
 
 def span_flows(cameras, point) -> list:

@@ -19,6 +19,7 @@ from .detection_config import DetectionConfig
 from .motion_field import chain_links, MotionField
 
 KEYPOINT_ROUNDING_PX = 12 ** -0.5  # sd of a coordinate rounded to the pixel grid
+CONFIRMING_SPAN = 0.5  # of a box's width and height the vectors confirming its closing in span
 
 
 def static_parallax(points: np.ndarray, residual: np.ndarray, focus, max_angle_deg: float):
@@ -260,11 +261,11 @@ def box_contact_times(field: MotionField, camera, focus, box, pair_s: float,
         return UNKNOWN_CONTACT
     displacement = (cur[inside] - prev[inside]
                     - camera.rotational_flow(0.5 * (prev[inside] + cur[inside])))
-    return expansion_contact_times(prev[inside], displacement, focus, pair_s, config)
+    return expansion_contact_times(prev[inside], displacement, focus, pair_s, config, box)
 
 
 def expansion_contact_times(start: np.ndarray, displacement: np.ndarray, focus, span_s: float,
-                            config: DetectionConfig) -> ContactTimes:
+                            config: DetectionConfig, box) -> ContactTimes:
     """
     Return the times to contact the motion of points over a span allows (``ContactTimes``).
 
@@ -272,7 +273,10 @@ def expansion_contact_times(start: np.ndarray, displacement: np.ndarray, focus, 
     One expansion about the focus (``_expansion_fit``, within ``expansion_tolerance`` px, at
     least ``expansion_vectors`` following it) scales the points by 1 + rate over the span,
     rate = the span over the time to contact at its end for a surface approached at a constant
-    speed; the bounds are ``expansion_k`` standard errors either side of that rate.
+    speed; the bounds are ``expansion_k`` standard errors either side of that rate. The latest
+    confirms that the box (x, y, w, h px) closes in only where the points that follow the
+    expansion span ``CONFIRMING_SPAN`` of its width and of its height, as a vehicle's own do:
+    else they are a part of what the box holds (inf).
     """
     if len(start) < config.expansion_vectors or not span_s > 0:
         return UNKNOWN_CONTACT
@@ -280,10 +284,12 @@ def expansion_contact_times(start: np.ndarray, displacement: np.ndarray, focus, 
                          displacement, config.expansion_tolerance)
     if fit is None or fit[0].sum() < config.expansion_vectors:
         return UNKNOWN_CONTACT
-    _, rate, se = fit
+    following, rate, se = fit
     highest, lowest = rate + config.expansion_k * se, rate - config.expansion_k * se
+    ends = (np.asarray(start, np.float64) + displacement)[following]
+    spans_box = bool(np.all(np.ptp(ends, axis=0) >= CONFIRMING_SPAN * np.asarray(box[2:], float)))
     return ContactTimes(span_s / highest if highest > 0 else float('inf'),
-                        span_s / lowest if lowest > 0 else float('inf'))
+                        span_s / lowest if lowest > 0 and spans_box else float('inf'))
 
 
 class VectorChains:
