@@ -130,6 +130,12 @@ def test_a_span_is_read_exactly_as_the_road_and_an_upright_surface_move_across_i
     assert bounds.soonest == pytest.approx(2.0) and bounds.latest == pytest.approx(2.0)
     frame = upright_tracks.contact_times((0, 0, 640, 360), config)
     assert frame.soonest == pytest.approx(2.0) and frame.latest == float('inf')
+    # a box rising twice as far above the focus row as the tracks reach below it (a bus's):
+    # the tracks, taken below that row, span its part there
+    row = upright_tracks.focus_row
+    tall = upright_tracks.contact_times((x0, row - 2 * (y1 - row), x1 - x0, 3 * (y1 - row)),
+                                        config)
+    assert tall.latest == pytest.approx(2.0)
     assert np.isnan(upright_tracks.contact_times((0, 0, 5, 5), config).soonest)
     assert np.isnan(upright_tracks.contact_times((0, 0, 640, 360),
                                                  DetectionConfig(expansion_k=0.0)).soonest)

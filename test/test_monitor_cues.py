@@ -18,9 +18,9 @@ from syba_ros.core.detection import lane_candidate
 from syba_ros.core.detection_config import DetectionConfig
 from syba_ros.core.field_estimator import FieldConfig, MotionFieldEstimator
 from syba_ros.core.monitor import MonitorConfig, SurroundMonitor
-from syba_ros.core.motion_cues import (box_contact_times, lane_vectors, LaneVectors,
-                                       model_departures, moving_evidence, path_bend, path_yaw_px,
-                                       radial_terms, RadialChains, standing_in_lane,
+from syba_ros.core.motion_cues import (box_contact_times, expansion_contact_times, lane_vectors,
+                                       LaneVectors, model_departures, moving_evidence, path_bend,
+                                       path_yaw_px, radial_terms, RadialChains, standing_in_lane,
                                        straight_from)
 from syba_ros.core.motion_field import MotionField
 from syba_ros.core.tracking import iou_matrix
@@ -633,6 +633,35 @@ def test_the_vectors_in_a_box_bound_its_time_to_contact(car_rate):
                     bounds(pair_s=float('nan')),  # the period not yet known
                     bounds(field=lost)):  # no finite vector in the box
         assert np.isnan(unknown.soonest) and np.isnan(unknown.latest)
+
+
+def test_the_points_that_confirm_a_box_closes_in_span_half_of_it():
+    """
+    Test that an expansion confirms a box closes in only where the points following it span it.
+
+    40 points over a box 100 x 60 px expand by 2 % about the focus over a span of 0.04 s
+    (contact 2 s after it); 20 more move at random. Over the box they span, the expansion
+    allows and confirms contact in 2 s; in a box twice as tall (they span under half its
+    height) it allows it but does not confirm it; nor where the points that follow it are a
+    cluster 30 px wide and the random ones span the box.
+    """
+    rng = np.random.default_rng(4)
+    focus, config, span_s = np.array([320.0, 180.0]), DetectionConfig(), 0.04
+    grid = np.column_stack([rng.uniform(270, 370, 40), rng.uniform(200, 260, 40)])
+    noise = np.column_stack([rng.uniform(270, 370, 20), rng.uniform(200, 260, 20)])
+
+    def times(points, box):
+        moved = np.vstack([0.02 * (points - focus), rng.normal(0, 3.0, (20, 2))])
+        return expansion_contact_times(np.vstack([points, noise]), moved, focus, span_s, config,
+                                       box)
+
+    own = times(grid, (270, 200, 100, 60))
+    assert own.soonest == pytest.approx(2.0) and own.latest == pytest.approx(2.0)
+    tall = times(grid, (270, 140, 100, 121))
+    assert tall.soonest == pytest.approx(2.0) and tall.latest == float('inf')
+    cluster = np.column_stack([rng.uniform(305, 335, 40), rng.uniform(200, 260, 40)])
+    narrow = times(cluster, (270, 200, 100, 60))
+    assert narrow.soonest == pytest.approx(2.0) and narrow.latest == float('inf')
 
 
 LANE_SLOPE = 0.5 * 0.7 * 640 / 180  # the lane of lane_field: 0.7 of the width at the bottom

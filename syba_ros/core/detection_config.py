@@ -81,9 +81,9 @@ class DetectionConfig:
                                       'many standard errors faster, must allow contact within '
                                       '1 / min_scale_rate for slowing_ahead and within '
                                       'ttc_error_s for an ERROR; this many slower, reaching '
-                                      'contact within 1 / min_scale_rate, they make it '
-                                      'slowing_ahead however the box grows. 0 = off: the '
-                                      'boxes alone decide', 0.0, 100.0)
+                                      'contact within 1 / min_scale_rate and spanning half '
+                                      'the box, they make it slowing_ahead however the box '
+                                      'grows. 0 = off: the boxes alone decide', 0.0, 100.0)
     expansion_vectors: int = setting(8, 'moving camera: fewest vectors of one rigid expansion '
                                         'the expansion test (and the check of a tracked box '
                                         'ahead) needs', 3, 1000)

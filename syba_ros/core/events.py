@@ -37,8 +37,8 @@ class EventConfig:
                                           'in or moving ahead (log rate: 0.25 = contact in 4 s; '
                                           'a box ahead whose vectors keep contact further off '
                                           'than that is not slowing_ahead, one whose vectors '
-                                          'reach contact within it is, however its box '
-                                          'grows)', 0.0025, 25.0)
+                                          'span it and reach contact within it is, however '
+                                          'its box grows)', 0.0025, 25.0)
     min_speed: float = setting(25.0, 'image motion that counts as moving in a direction, px/s',
                                0.0, 2500.0)
     lane_angle: float = setting(15.0, "passing: most angle between a box's bottom-centre motion "
@@ -128,8 +128,8 @@ def _frame_event(track: Track, image_size, period_s: float, config: EventConfig,
     Rates are per second (``period_s``: the stream's frame period), so the thresholds mean
     the same motion at any frame rate; while the period is unknown nothing is fast enough.
     A box ahead closes in when it grows faster than ``min_scale_rate``, or when the vectors in
-    it reach contact within what that means at their slowest (``contact``: the times to
-    contact they allow); not when they keep contact further off at their soonest.
+    it, spanning it, reach contact within what that means at their slowest (``contact``: the
+    times to contact they allow); not when they keep contact further off at their soonest.
     """
     recent = list(track.boxes)[-window_frames(config, period_s):]
     if len(recent) < 2:

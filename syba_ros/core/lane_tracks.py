@@ -64,6 +64,7 @@ class LaneTracks:
     moved: np.ndarray  # (M, 2) px, the motion over the span less the rotation
     focus: tuple  # (x, y) px: the focus of expansion in the span's first frame
     span_s: float
+    focus_row: float  # px, the current frame's focus row: the corners are taken below it
 
     def contact_times(self, box, config: DetectionConfig) -> ContactTimes:
         """
@@ -71,13 +72,18 @@ class LaneTracks:
 
         ``expansion_contact_times`` over the span: one match over it moves a far car by all of
         it, where a pair's vectors say little (unknown when too few are in the box, or with
-        ``expansion_k`` 0: off, as ``box_contact_times``).
+        ``expansion_k`` 0: off, as ``box_contact_times``). They span what they can of the box:
+        its part below the focus row, where they are taken (a van's or a bus's box rises
+        above it).
         """
         if not reads_contact(config):
             return UNKNOWN_CONTACT
         inside = inside_boxes(self.end, [box])[0]
+        x, y, width, height = box[:4]
+        top = max(y, self.focus_row)
         return expansion_contact_times(self.start[inside], self.moved[inside], self.focus,
-                                       self.span_s, config, box)
+                                       self.span_s, config,
+                                       (x, top, width, max(y + height - top, 0.0)))
 
 
 def span_flows(cameras, point) -> list:
@@ -172,7 +178,8 @@ def span_lane_vectors(start: np.ndarray, end: np.ndarray, cameras, focus, rate: 
         road=rate * (start[:, 1] - span_focus[1]) * radius * frames * per_s,
         noise=np.hypot(level, misplaced) * per_s, road_rate=rate * frames * per_s,
         ladder=lane_ladder(height, focus), current=True)
-    return LaneTracks(vectors, start, end, derotated - start, tuple(span_focus), span_s)
+    return LaneTracks(vectors, start, end, derotated - start, tuple(span_focus), span_s,
+                      float(focus[1]))
 
 
 def tracked_lane_vectors(earlier: np.ndarray, current: np.ndarray, cameras, focus,

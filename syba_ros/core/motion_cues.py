@@ -287,7 +287,7 @@ def expansion_contact_times(start: np.ndarray, displacement: np.ndarray, focus, 
     following, rate, se = fit
     highest, lowest = rate + config.expansion_k * se, rate - config.expansion_k * se
     ends = (np.asarray(start, np.float64) + displacement)[following]
-    spans_box = bool(np.all(np.ptp(ends, axis=0) >= CONFIRMING_SPAN * np.asarray(box[2:], float)))
+    spans_box = bool(np.all(np.ptp(ends, axis=0) >= CONFIRMING_SPAN * np.asarray(box[2:4], float)))
     return ContactTimes(span_s / highest if highest > 0 else float('inf'),
                         span_s / lowest if lowest > 0 and spans_box else float('inf'))
 
