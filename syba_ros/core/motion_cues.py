@@ -250,8 +250,8 @@ def box_contact_times(field: MotionField, camera, focus, box, pair_s: float,
     car alongside and the bonnet's edge below it), and its vectors then do not expand, and it
     shrinks to a part of its vehicle, whose vectors still do. Those that end in the box (x, y,
     width, height px), less the camera's rotation, fitted as one expansion
-    (``expansion_contact_times``);
-    unknown with ``expansion_k`` 0 (off). ``pair_s``: the pair's span, s.
+    (``expansion_contact_times``); unknown with ``expansion_k`` 0 (off). ``pair_s``: the pair's
+    span, s.
     """
     if not reads_contact(config):
         return UNKNOWN_CONTACT
@@ -801,11 +801,11 @@ def standing_in_lane(recent, slope: float, config: DetectionConfig, bend: float 
     down to, the vectors the upright fit explains (a stray vector or two, or the near road's,
     which fits neither, do not move it; nor does how much more of a car's texture is at its
     roof than at its bumper; static structure's own evidence lies above s / rate, where it
-    stands). The pooled pairs' errors are taken as
-    independent: each pair's vectors start at keypoints detected afresh in its first frame and
-    are polished on their own, so two pairs' vectors do not share an end (the lane's corners
-    tracked across the pool, ``lane_tracks``, share the pool's first and last frames with its
-    pairs, but not their keypoints or their matching).
+    stands). The pooled pairs' errors are taken as independent: each pair's vectors start at
+    keypoints detected afresh in its first frame and are polished on their own, so two pairs'
+    vectors do not share an end (the lane's corners tracked across the pool, ``lane_tracks``,
+    share the pool's first and last frames with its pairs, but not their keypoints or their
+    matching).
     """
     latest = recent[-1]
     members, extent = np.zeros(latest.size, bool), None
