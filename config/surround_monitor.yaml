@@ -89,6 +89,7 @@
     lane_track_s: 0.32  # moving camera: the span the lane's corners are tracked across, s, at least the lane pool's and at most the frames a moving camera keeps (20 pairs): a track reads a lead car closing at a constant speed exactly across it, where the pool's pairs each read it at their own time (0.32: 8 pairs at 25 fps) [0.0 .. 5.0]
     background_frames: 500  # still camera: frames the background model averages over (0 = off: frame differencing only) [0 .. 100000]
     background_warmup: 50  # still camera: frames the background model learns from before its silhouettes replace frame differencing [1 .. 100000]
+    background_ghost_s: 0.1  # still camera: a silhouette no frame difference confirms (a ghost of a car that was there when the model started or has left, a car that stopped) is learnt into the background with this time constant, s (0 = at the rate of background_frames) [0.0 .. 60.0]
     background_k: 4.0  # still camera: a pixel departing from the background mean by more than this many of its standard deviations is foreground [1.0 .. 50.0]
     ransac_threshold: 1.0  # RANSAC reprojection error for a background inlier, px [0.1 .. 50.0]
     ransac_iterations: 2000  # most RANSAC iterations [10 .. 100000]

@@ -761,9 +761,14 @@ def plain_box_frames(count, step=2, size=(320, 240)):
     return frames
 
 
-def still_camera_boxes(frames, config):
-    """Candidate boxes of each pair, differencing against the frame difference_span back."""
-    background = (BackgroundModel(config.background_frames, config.background_warmup)
+def still_camera_boxes(frames, config, pair_s=float('nan')):
+    """
+    Candidate boxes of each pair, differencing against the frame difference_span back.
+
+    ``pair_s``: the frames' period, s (nan: unknown, so ghosts learn at the model's rate).
+    """
+    background = (BackgroundModel(config.background_frames, config.background_warmup,
+                                  config.background_ghost_s)
                   if config.background_frames else None)
     valid = np.full(frames[0][0].shape, 255, np.uint8)
     field = still_field()
@@ -771,7 +776,7 @@ def still_camera_boxes(frames, config):
     for index in range(3, len(frames)):
         result = detect(frames[index][0], frames[index - 3][0], valid, field,
                         identity_alignment(len(field)), config, still=True,
-                        background=background)
+                        background=background, pair_s=pair_s)
         found.append(result.boxes)
     return found
 
@@ -828,6 +833,69 @@ def test_background_model_waits_for_its_warmup_and_never_reports_the_first_frame
     # During the warmup the boxes are those of frame differencing alone; after it, not.
     alone = still_camera_boxes(frames, DetectionConfig(background_frames=0))
     assert found[:16] == alone[:16] and found[19:] != alone[19:]
+
+
+def test_a_ghost_is_learnt_away_before_the_next_car_passes_through_it():
+    """
+    A ghost is learnt away before the next car passes through it.
+
+    A car stands where the model starts (frames 0-40) and then is gone: its ghost has no
+    frame difference once the change has passed, so ``background_ghost_s`` (0.1 s at 25 fps)
+    learns it away within a few frames, and the next car, reaching that place 20 frames later,
+    is boxed alone. Learnt at the model's rate only, the ghost stands there and joins it.
+    """
+    ghost = (200, 100, 60, 40)
+    frames = []
+    for index, (image, box) in enumerate(plain_box_frames(80)):
+        if index <= 40:
+            image = image.copy()
+            image[100:140, 200:260] = 40
+        frames.append((image, box))
+
+    def fit(ghost_s):
+        found = still_camera_boxes(frames, DetectionConfig(background_warmup=20,
+                                                           background_ghost_s=ghost_s), 0.04)
+        scores = []
+        for index in range(65, 80):  # the moving car overlaps the ghost's place
+            boxes = np.array([[b.x, b.y, b.width, b.height] for b in found[index - 3]],
+                             float).reshape(-1, 4)
+            truth = np.array([frames[index][1]], float)
+            scores.append(iou_matrix(boxes, truth).max(initial=0.0))
+        return min(scores)
+
+    assert fit(0.1) > 0.85
+    assert fit(0.0) < 0.7  # the ghost joins the car's box
+    assert iou_matrix(np.array([ghost], float), np.array([frames[70][1]], float))[0, 0] > 0
+
+
+def test_background_model_learns_ghosts_with_their_time_constant():
+    """
+    Background model learns ghosts with their time constant.
+
+    Where a pixel is a ghost, the mean moves 1 - exp(-pair_s / ghost_s) of the way to the
+    frame (0.5 with pair_s = ghost_s ln 2), unless the model's own rate is faster; with the
+    frame period unknown it moves at the model's rate.
+    """
+    model = BackgroundModel(100, 1, ghost_s=0.1)
+    background, not_quiet = np.ones((4, 4), bool), np.zeros((4, 4), bool)
+    ghosts = np.zeros((4, 4), bool)
+    ghosts[:2] = True
+
+    def mean_is(value, rows):
+        departs = model.foreground(np.full((4, 4), value, np.float32), 0.01, 4.0,
+                                   np.zeros((4, 4), np.uint8))
+        return not departs[rows].any()
+
+    model.start(np.full((4, 4), 100.0, np.float32))
+    model.learn(np.full((4, 4), 200.0, np.float32), background, not_quiet)  # rate 1/2
+    model.learn(np.full((4, 4), 150.0, np.float32), background, not_quiet)  # rate 1/3
+    assert mean_is(150.0, slice(None))
+    model.learn(np.full((4, 4), 250.0, np.float32), background, not_quiet, ghosts,
+                0.1 * np.log(2))  # ghosts at 1/2, the rest at the model's 1/4
+    assert mean_is(200.0, slice(0, 2)) and mean_is(175.0, slice(2, 4))
+    model.learn(np.full((4, 4), 0.0, np.float32), background, not_quiet, ghosts,
+                float('nan'))  # rate 1/5 everywhere
+    assert mean_is(160.0, slice(0, 2)) and mean_is(140.0, slice(2, 4))
 
 
 def test_background_model_restarts_on_a_new_frame_size():

@@ -66,16 +66,18 @@ class BackgroundModel:
     too). The learning rate is 1/min(frames seen, ``frames``): a plain average at first, then
     exponential forgetting. Only what the detector finally calls background updates the mean,
     so a passing car does not smear into the model, while a ghost (a car that was there when
-    the model started) or a car that stopped, having no frame-difference support, is dropped
-    and learnt away at the model's rate; the variance learns only from pixels within the limit,
-    so such a ghost does not inflate it. A ghost that touches a moving car's silhouette is
-    confirmed with it and stays in the model, inside that car's box, until the two part.
+    the model started, or one that left after it was learnt) or a car that stopped, having no
+    frame-difference support, is dropped and learnt away with the time constant ``ghost_s``
+    (at the model's rate alone it would stand, and join every car that passes it, for hundreds
+    of frames); the variance learns only from pixels within the limit, so such a ghost does
+    not inflate it. A ghost that touches a moving car's silhouette is confirmed with it and
+    stays in the model, inside that car's box, until the two part.
     Until ``warmup`` frames are seen the model learns but frame differencing is used (a young
     model still carries the ghosts of what stood in its first frames).
     """
 
-    def __init__(self, frames: int, warmup: int):
-        self.frames, self.warmup = frames, warmup
+    def __init__(self, frames: int, warmup: int, ghost_s: float = 0.0):
+        self.frames, self.warmup, self.ghost_s = frames, warmup, ghost_s
         self.reset()
 
     def reset(self):
@@ -113,14 +115,20 @@ class BackgroundModel:
         self._variance = np.zeros_like(self._mean)
         self._seen = 1
 
-    def learn(self, blurred: np.ndarray, background, quiet):
+    def learn(self, blurred: np.ndarray, background, quiet, ghosts=None,
+              pair_s: float = float('nan')):
         """
         Update the mean where ``background`` (bool HxW) is true.
 
         The variance learns where also ``quiet`` (bool HxW: within the foreground limit).
+        Where ``ghosts`` (bool HxW: silhouettes nothing moved in), the mean learns at least
+        as fast as ``ghost_s`` asks over the ``pair_s`` s since the last frame (nan: unknown,
+        the model's rate).
         """
         self._seen += 1
         rate = 1.0 / min(self._seen, self.frames)
+        if ghosts is not None and self.ghost_s > 0 and pair_s > 0:
+            rate = np.where(ghosts, max(rate, -np.expm1(-pair_s / self.ghost_s)), rate)
         deviation = blurred - self._mean
         self._mean = np.where(background, self._mean + rate * deviation, self._mean)
         noise = deviation - self._exposure
@@ -138,11 +146,13 @@ def confirmed(mask: np.ndarray, support: np.ndarray) -> np.ndarray:
 
 
 def still_foreground(current: np.ndarray, valid: np.ndarray, difference: np.ndarray,
-                     threshold: float, background: BackgroundModel, config: DetectionConfig):
+                     threshold: float, background: BackgroundModel, config: DetectionConfig,
+                     pair_s: float = float('nan')):
     """
     Return a still camera's background silhouettes that frame differencing confirms.
 
     See ``BackgroundModel``; None while the model warms up (it learns all the same).
+    ``pair_s``: s since the previous frame (nan: unknown).
     """
     blurred = blur(current, config.blur_size).astype(np.float32)
     if not background.fits(blurred.shape):
@@ -151,6 +161,7 @@ def still_foreground(current: np.ndarray, valid: np.ndarray, difference: np.ndar
     silhouettes = background.foreground(blurred, threshold / np.sqrt(2), config.background_k,
                                         valid)
     silhouettes = np.where(valid > 0, silhouettes, 0).astype(np.uint8)
-    mask = confirmed(clean_mask(silhouettes, config), difference)
-    background.learn(blurred, mask == 0, silhouettes == 0)
+    cleaned = clean_mask(silhouettes, config)
+    mask = confirmed(cleaned, difference)
+    background.learn(blurred, mask == 0, silhouettes == 0, (cleaned > 0) & (mask == 0), pair_s)
     return mask if background.ready else None

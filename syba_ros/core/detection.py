@@ -70,7 +70,8 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
            field: MotionField, alignment: Alignment, config: DetectionConfig = None,
            focus=None, residual=None, still=None, background: BackgroundModel = None,
            camera=None, road=float('nan'), in_path: np.ndarray = None,
-           lane: tuple = None, radial_history: np.ndarray = None) -> Detections:
+           lane: tuple = None, radial_history: np.ndarray = None,
+           pair_s: float = float('nan')) -> Detections:
     """
     Return the candidate boxes of things that move against the background.
 
@@ -95,6 +96,8 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
     by their evidence's extent when the lane's corners are tracked (``lane_corners``).
     ``radial_history``: (N, 7) the ``motion_cues.RadialChains`` sums of the earlier pairs of
     each vector's chain, which the radial cues add to this pair's (None: this pair alone).
+    ``pair_s``: the pair's span, s (nan: unknown), at which a still camera's model learns
+    its ghosts away.
     """
     config = (config or DetectionConfig()).validate()
     model = uses_camera_model(camera, focus, still)
@@ -135,7 +138,8 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
             outlier_mask &= field.magnitude >= config.still_motion
     group_size = max(int(round(config.group_fraction * mask.shape[1])), 1)
     if still and background is not None:
-        silhouettes = still_foreground(current, valid, mask, threshold, background, config)
+        silhouettes = still_foreground(current, valid, mask, threshold, background, config,
+                                       pair_s)
         if silhouettes is not None:
             # Whole silhouettes need no grouping: that joins a difference's fragments, and
             # would join neighbouring cars too.

@@ -127,6 +127,12 @@ class DetectionConfig:
     background_warmup: int = setting(50, 'still camera: frames the background model learns '
                                          'from before its silhouettes replace frame '
                                          'differencing', 1, 100000)
+    background_ghost_s: float = setting(0.1, 'still camera: a silhouette no frame difference '
+                                             'confirms (a ghost of a car that was there when '
+                                             'the model started or has left, a car that '
+                                             'stopped) is learnt into the background with '
+                                             'this time constant, s (0 = at the rate of '
+                                             'background_frames)', 0.0, 60.0)
     background_k: float = setting(4.0, 'still camera: a pixel departing from the background '
                                        'mean by more than this many of its standard deviations '
                                        'is foreground', 1.0, 50.0)

@@ -203,7 +203,8 @@ class SurroundMonitor:
         self._road, self._road_age_s = float('nan'), 0.0  # motion_cues.road_rate, per frame
         self._held_s = math.inf  # s the camera has been still with a moving class (_align)
         self._background = (BackgroundModel(self.config.background_frames,
-                                            self.config.background_warmup)
+                                            self.config.background_warmup,
+                                            self.config.background_ghost_s)
                             if self.config.background_frames else None)
 
     @staticmethod
@@ -315,7 +316,8 @@ class SurroundMonitor:
             self._radial_chains.reset()
             earlier = None
         return detect(gray, warped, valid, field, alignment, self.detection_config, focus,
-                      residual, still, self._background, camera, road, in_path, lane, earlier)
+                      residual, still, self._background, camera, road, in_path, lane, earlier,
+                      pair_s)
 
     def _persistent(self, track, event: str, contact: ContactTimes) -> bool:
         """
