@@ -90,6 +90,7 @@
     background_frames: 500  # still camera: frames the background model averages over (0 = off: frame differencing only) [0 .. 100000]
     background_warmup: 50  # still camera: frames the background model learns from before its silhouettes replace frame differencing [1 .. 100000]
     background_ghost_s: 0.1  # still camera: a silhouette no frame difference confirms (a ghost of a car that was there when the model started or has left, a car that stopped) is learnt into the background with this time constant, s (0 = at the rate of background_frames) [0.0 .. 60.0]
+    shadow_darkest: 0.7  # still camera with colour frames: a silhouette pixel whose colour is the background's dimmed to no less than this share of its brightness (to within background_k of its noise) is a shadow, not part of the vehicle (1 = no shadow test) [0.0 .. 1.0]
     background_k: 4.0  # still camera: a pixel departing from the background mean by more than this many of its standard deviations is foreground [1.0 .. 50.0]
     ransac_threshold: 1.0  # RANSAC reprojection error for a background inlier, px [0.1 .. 50.0]
     ransac_iterations: 2000  # most RANSAC iterations [10 .. 100000]

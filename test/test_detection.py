@@ -761,11 +761,12 @@ def plain_box_frames(count, step=2, size=(320, 240)):
     return frames
 
 
-def still_camera_boxes(frames, config, pair_s=float('nan')):
+def still_camera_boxes(frames, config, pair_s=float('nan'), colours=None):
     """
     Candidate boxes of each pair, differencing against the frame difference_span back.
 
     ``pair_s``: the frames' period, s (nan: unknown, so ghosts learn at the model's rate).
+    ``colours``: the frames in colour, for the shadow test (None: gray only).
     """
     background = (BackgroundModel(config.background_frames, config.background_warmup,
                                   config.background_ghost_s)
@@ -776,7 +777,8 @@ def still_camera_boxes(frames, config, pair_s=float('nan')):
     for index in range(3, len(frames)):
         result = detect(frames[index][0], frames[index - 3][0], valid, field,
                         identity_alignment(len(field)), config, still=True,
-                        background=background, pair_s=pair_s)
+                        background=background, pair_s=pair_s,
+                        colour=None if colours is None else colours[index])
         found.append(result.boxes)
     return found
 
@@ -896,6 +898,112 @@ def test_background_model_learns_ghosts_with_their_time_constant():
     model.learn(np.full((4, 4), 0.0, np.float32), background, not_quiet, ghosts,
                 float('nan'))  # rate 1/5 everywhere
     assert mean_is(160.0, slice(0, 2)) and mean_is(140.0, slice(2, 4))
+
+
+def test_background_model_tells_a_shadow_from_a_vehicle_by_its_colour():
+    """
+    Background model tells a shadow from a vehicle by its colour.
+
+    On a brownish road (noise 2 levels), the road dimmed to 75 % is a shadow; dimmed to 40 %
+    (darker than ``darkest`` 0.7), brightened, or a grey car as dark as the shadow is not.
+    """
+    rng = np.random.default_rng(5)
+    road = np.array([120.0, 100.0, 80.0], np.float32)
+    model = BackgroundModel(100, 1)
+    everywhere, shape = np.ones((8, 40), bool), (8, 40, 3)
+    model.start(np.full(shape[:2], 100.0, np.float32), np.full(shape, road, np.float32))
+    for _ in range(60):
+        noisy = road + rng.normal(0.0, 2.0, shape).astype(np.float32)
+        model.learn(noisy.mean(axis=2), everywhere, everywhere, colour=noisy)
+    frame = np.tile(road, (8, 40, 1))
+    frame[:, :10] *= 0.75  # a shadow
+    frame[:, 10:20] *= 0.4  # too dark for one
+    frame[:, 20:30] *= 1.2  # brighter
+    frame[:, 30:] = 75.0  # a grey car, as dark as the shadow but of another colour
+    frame += rng.normal(0.0, 2.0, shape).astype(np.float32)
+    shadows = model.shadows(frame, np.full(shape[:2], 255, np.uint8), 0.7, 4.0)
+    assert shadows[:, :10].mean() > 0.9
+    assert not shadows[:, 10:].any()
+    assert not model.shadows(frame, np.zeros(shape[:2], np.uint8), 0.7, 4.0).any()
+    assert not model.shadows(frame, np.full(shape[:2], 255, np.uint8), 1.0, 4.0).any()
+
+
+def shadowed_car_frames(count=60):
+    """
+    Return (BGR frame, the car's box) of a red car with its shadow crossing a still view.
+
+    The road is textured and brownish with 2 levels of noise; the shadow is the road dimmed
+    to 75 %, 20 px deep below the car's 60x40 px.
+    """
+    rng = np.random.default_rng(7)
+    levels = rng.integers(130, 200, (60, 80)).astype(np.float32)
+    road = np.kron(levels, np.ones((4, 4)))[..., None] * np.array([1.0, 0.85, 0.7])
+    frames = []
+    for index in range(count):
+        x = 20 + 2 * index
+        image = road.copy()
+        image[140:160, x:x + 60] *= 0.75  # the shadow, below the car
+        image[100:140, x:x + 60] = (40.0, 40.0, 200.0)  # BGR: red
+        image = np.clip(image + rng.normal(0.0, 2.0, image.shape), 0, 255).astype(np.uint8)
+        frames.append((image, (x, 100, 60, 40)))
+    return frames
+
+
+def test_a_still_cameras_boxes_leave_out_the_vehicles_shadow_in_colour_frames():
+    """
+    A still camera's boxes leave out the vehicle's shadow in colour frames.
+
+    In colour the red car's box fits it; in gray its shadow is foreground as much as the car,
+    and the box holds both.
+    """
+    colour_frames = shadowed_car_frames()
+    colours = [image for image, _ in colour_frames]
+    frames = [(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY), box) for image, box in colour_frames]
+    config = DetectionConfig(background_warmup=20)
+
+    def worst_fit(colour_frames):
+        found = still_camera_boxes(frames, config, 0.04, colour_frames)
+        scores = []
+        for index in range(40, 60):
+            boxes = np.array([[b.x, b.y, b.width, b.height] for b in found[index - 3]],
+                             float).reshape(-1, 4)
+            scores.append(iou_matrix(boxes, np.array([frames[index][1]], float)).max(initial=0))
+        return min(scores)
+
+    assert worst_fit(colours) > 0.85
+    assert worst_fit(None) < 0.75  # 60x60 of car and shadow against the car's 60x40
+
+
+def test_the_monitor_gives_a_still_cameras_model_its_colour_frames():
+    """
+    The monitor gives a still camera's model its colour frames.
+
+    The shadowed car's candidates, fed to SurroundMonitor as BGR frames, fit the car, and
+    with ``shadow_darkest`` 1 (no shadow test) or as gray frames they hold its shadow too.
+    """
+    from syba_ros.core.monitor import MonitorConfig
+    from syba_ros.io.frames import Frame
+
+    colour_frames = shadowed_car_frames()
+
+    def worst_fit(config, gray):
+        frames = (Frame(index, index * 40_000_000,
+                        cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if gray else image)
+                  for index, (image, _) in enumerate(colour_frames))
+        scores = []
+        for frame, result, _ in run_pairs(frames, config):
+            if frame.index >= 40:
+                assert result.camera_still
+                truth = np.array([colour_frames[frame.index][1]], float)
+                boxes = np.array([[d.x, d.y, d.width, d.height] for d in result.detections],
+                                 float).reshape(-1, 4)
+                scores.append(iou_matrix(boxes, truth).max(initial=0.0))
+        return min(scores)
+
+    config = MonitorConfig(background_warmup=20)
+    assert worst_fit(config, gray=False) > 0.85
+    assert worst_fit(config, gray=True) < 0.75
+    assert worst_fit(MonitorConfig(background_warmup=20, shadow_darkest=1.0), gray=False) < 0.75
 
 
 def test_background_model_restarts_on_a_new_frame_size():

@@ -73,7 +73,8 @@ class BackgroundModel:
     not inflate it. A ghost that touches a moving car's silhouette is confirmed with it and
     stays in the model, inside that car's box, until the two part.
     Until ``warmup`` frames are seen the model learns but frame differencing is used (a young
-    model still carries the ghosts of what stood in its first frames).
+    model still carries the ghosts of what stood in its first frames). Given colour frames it
+    keeps a colour mean too, for ``shadows``.
     """
 
     def __init__(self, frames: int, warmup: int, ghost_s: float = 0.0):
@@ -81,7 +82,7 @@ class BackgroundModel:
         self.reset()
 
     def reset(self):
-        self._mean = self._variance = None
+        self._mean = self._variance = self._colour = None
         self._seen = 0
         self._exposure = np.float32(0.0)  # the last frame's median departure (foreground)
 
@@ -109,26 +110,68 @@ class BackgroundModel:
         limit = np.maximum(k * np.sqrt(self._variance), floor)
         return np.where(np.abs(departure - self._exposure) > limit, 255, 0).astype(np.uint8)
 
-    def start(self, blurred: np.ndarray):
+    def shadows(self, colour: np.ndarray, foreground: np.ndarray, darkest: float,
+                k: float) -> np.ndarray:
+        """
+        Bool mask of the foreground pixels that are a shadow on the background.
+
+        A shadow dims what it falls on without changing its colour: the blurred colour frame
+        (HxWx3 float32) is the colour mean scaled by a brightness ratio from ``darkest`` up to
+        1, to within ``k`` of the pixel's standard deviations (per channel, root mean square:
+        its noise, with no floor), a vehicle's body is not (its paint's colour differs, or it
+        is brighter). False everywhere while the model has no colour mean, or for
+        ``darkest`` >= 1.
+        """
+        found = np.zeros(foreground.shape, bool)
+        if self._colour is None or self._colour.shape != colour.shape or darkest >= 1.0:
+            return found
+        x, y, width, height = cv2.boundingRect(foreground)  # judged there alone
+        if not width:
+            return found
+        rows, cols = slice(y, y + height), slice(x, x + width)
+        seen, mean = colour[rows, cols], self._colour[rows, cols]
+        ones = np.ones((1, 3), np.float32)
+        along = cv2.transform(cv2.multiply(seen, mean), ones)  # seen . mean
+        mean_sq = np.maximum(cv2.transform(cv2.multiply(mean, mean), ones), 1.0)
+        ratio = along / mean_sq
+        # |seen - ratio mean|^2 per channel, without forming it
+        distortion_sq = (cv2.transform(cv2.multiply(seen, seen), ones) - along * ratio) / 3.0
+        found[rows, cols] = ((foreground[rows, cols] > 0) & (ratio >= darkest) & (ratio < 1.0)
+                             & (distortion_sq <= k * k * self._variance[rows, cols]))
+        return found
+
+    def start(self, blurred: np.ndarray, colour: np.ndarray = None):
         """Start over from this blurred frame (the first one, or one of a new size)."""
         self._mean = blurred.astype(np.float32)
         self._variance = np.zeros_like(self._mean)
+        self._colour = None if colour is None else colour.astype(np.float32)
         self._seen = 1
 
     def learn(self, blurred: np.ndarray, background, quiet, ghosts=None,
-              pair_s: float = float('nan')):
+              pair_s: float = float('nan'), colour: np.ndarray = None):
         """
         Update the mean where ``background`` (bool HxW) is true.
 
         The variance learns where also ``quiet`` (bool HxW: within the foreground limit).
         Where ``ghosts`` (bool HxW: silhouettes nothing moved in), the mean learns at least
         as fast as ``ghost_s`` asks over the ``pair_s`` s since the last frame (nan: unknown,
-        the model's rate).
+        the model's rate). The colour mean learns alike from ``colour`` (the blurred colour
+        frame; without one, or of another shape, the model has no colour mean from now on).
         """
         self._seen += 1
         rate = 1.0 / min(self._seen, self.frames)
-        if ghosts is not None and self.ghost_s > 0 and pair_s > 0:
-            rate = np.where(ghosts, max(rate, -np.expm1(-pair_s / self.ghost_s)), rate)
+        faster = ghosts is not None and self.ghost_s > 0 and pair_s > 0
+        ghost_rate = max(rate, -np.expm1(-pair_s / self.ghost_s)) if faster else rate
+        if colour is None or self._colour is None or self._colour.shape != colour.shape:
+            self._colour = None
+        else:
+            plain = background & ~ghosts if faster else background
+            cv2.accumulateWeighted(colour, self._colour, rate, plain.view(np.uint8))
+            if faster:
+                cv2.accumulateWeighted(colour, self._colour, ghost_rate,
+                                       (background & ghosts).view(np.uint8))
+        if faster:
+            rate = np.where(ghosts, ghost_rate, rate)
         deviation = blurred - self._mean
         self._mean = np.where(background, self._mean + rate * deviation, self._mean)
         noise = deviation - self._exposure
@@ -147,21 +190,30 @@ def confirmed(mask: np.ndarray, support: np.ndarray) -> np.ndarray:
 
 def still_foreground(current: np.ndarray, valid: np.ndarray, difference: np.ndarray,
                      threshold: float, background: BackgroundModel, config: DetectionConfig,
-                     pair_s: float = float('nan')):
+                     pair_s: float = float('nan'), colour: np.ndarray = None):
     """
     Return a still camera's background silhouettes that frame differencing confirms.
 
     See ``BackgroundModel``; None while the model warms up (it learns all the same).
-    ``pair_s``: s since the previous frame (nan: unknown).
+    ``pair_s``: s since the previous frame (nan: unknown). ``colour``: the current frame in
+    colour (uint8 HxWx3, any channel order), whose shadows (``shadow_darkest``) are no part of
+    the silhouettes; None for a gray camera.
     """
     blurred = blur(current, config.blur_size).astype(np.float32)
+    blurred_colour = None if colour is None else blur(colour, config.blur_size).astype(np.float32)
     if not background.fits(blurred.shape):
-        background.start(blurred)
+        background.start(blurred, blurred_colour)
         return None
-    silhouettes = background.foreground(blurred, threshold / np.sqrt(2), config.background_k,
-                                        valid)
+    floor = threshold / np.sqrt(2)
+    silhouettes = background.foreground(blurred, floor, config.background_k, valid)
     silhouettes = np.where(valid > 0, silhouettes, 0).astype(np.uint8)
-    cleaned = clean_mask(silhouettes, config)
+    shadows = (background.shadows(blurred_colour, silhouettes, config.shadow_darkest,
+                                  config.background_k)
+               if blurred_colour is not None else np.zeros(silhouettes.shape, bool))
+    objects = np.where(shadows, 0, silhouettes).astype(np.uint8)
+    cleaned = clean_mask(objects, config)
     mask = confirmed(cleaned, difference)
-    background.learn(blurred, mask == 0, silhouettes == 0, (cleaned > 0) & (mask == 0), pair_s)
+    # a shadow moves with its vehicle: neither is learnt
+    background.learn(blurred, (mask == 0) & ~shadows, silhouettes == 0,
+                     (cleaned > 0) & (mask == 0), pair_s, blurred_colour)
     return mask if background.ready else None

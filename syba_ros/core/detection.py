@@ -71,7 +71,7 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
            focus=None, residual=None, still=None, background: BackgroundModel = None,
            camera=None, road=float('nan'), in_path: np.ndarray = None,
            lane: tuple = None, radial_history: np.ndarray = None,
-           pair_s: float = float('nan')) -> Detections:
+           pair_s: float = float('nan'), colour: np.ndarray = None) -> Detections:
     """
     Return the candidate boxes of things that move against the background.
 
@@ -97,7 +97,8 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
     ``radial_history``: (N, 7) the ``motion_cues.RadialChains`` sums of the earlier pairs of
     each vector's chain, which the radial cues add to this pair's (None: this pair alone).
     ``pair_s``: the pair's span, s (nan: unknown), at which a still camera's model learns
-    its ghosts away.
+    its ghosts away. ``colour``: the current frame in colour (uint8 HxWx3) of a still camera,
+    whose model then takes the vehicles' shadows out of their silhouettes; None: gray only.
     """
     config = (config or DetectionConfig()).validate()
     model = uses_camera_model(camera, focus, still)
@@ -139,7 +140,7 @@ def detect(current: np.ndarray, warped_previous: np.ndarray, valid: np.ndarray,
     group_size = max(int(round(config.group_fraction * mask.shape[1])), 1)
     if still and background is not None:
         silhouettes = still_foreground(current, valid, mask, threshold, background, config,
-                                       pair_s)
+                                       pair_s, colour)
         if silhouettes is not None:
             # Whole silhouettes need no grouping: that joins a difference's fragments, and
             # would join neighbouring cars too.

@@ -133,6 +133,11 @@ class DetectionConfig:
                                              'stopped) is learnt into the background with '
                                              'this time constant, s (0 = at the rate of '
                                              'background_frames)', 0.0, 60.0)
+    shadow_darkest: float = setting(0.7, 'still camera with colour frames: a silhouette '
+                                         "pixel whose colour is the background's dimmed to "
+                                         'no less than this share of its brightness (to '
+                                         'within background_k of its noise) is a shadow, not '
+                                         'part of the vehicle (1 = no shadow test)', 0.0, 1.0)
     background_k: float = setting(4.0, 'still camera: a pixel departing from the background '
                                        'mean by more than this many of its standard deviations '
                                        'is foreground', 1.0, 50.0)

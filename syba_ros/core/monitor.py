@@ -261,8 +261,13 @@ class SurroundMonitor:
         return self._lane_pool.update(stamp_ns, vectors, self._clock.period_s)
 
     def _detect(self, prev_gray, gray, field: MotionField, alignment: Alignment, camera,
-                still: bool, focus, baseline: int, pair_s: float, stamp_ns: int) -> Detections:
-        """Detect this pair's candidates; ``pair_s`` is its span, s (nan while unknown)."""
+                still: bool, focus, baseline: int, pair_s: float, stamp_ns: int,
+                colour=None) -> Detections:
+        """
+        Detect this pair's candidates; ``pair_s`` is its span, s (nan while unknown).
+
+        ``colour``: the current frame in colour at the gray's size, or None.
+        """
         self._past.append((prev_gray, alignment.homography, camera, baseline))
         first_row = 0
         if uses_camera_model(camera, focus, still):  # the difference is taken below the horizon
@@ -317,7 +322,7 @@ class SurroundMonitor:
             earlier = None
         return detect(gray, warped, valid, field, alignment, self.detection_config, focus,
                       residual, still, self._background, camera, road, in_path, lane, earlier,
-                      pair_s)
+                      pair_s, colour)
 
     def _persistent(self, track, event: str, contact: ContactTimes) -> bool:
         """
@@ -444,6 +449,18 @@ class SurroundMonitor:
         height, width = shape
         return (self.config.vanishing_x * width, self.config.horizon * height)
 
+    def _colour(self, image, size):
+        """
+        The frame in colour at ``size`` for a still camera's shadow test, or None.
+
+        None for gray or 16-bit frames, or with no background model or shadow test.
+        """
+        image = np.asarray(image)
+        if (self._background is None or self.detection_config.shadow_darkest >= 1.0
+                or image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] not in (3, 4)):
+            return None
+        return shrink(np.ascontiguousarray(image[:, :, :3]), size)
+
     def _break_chain(self):
         """Drop the frames and vector chains the next pair cannot be chained with."""
         self._past.clear()
@@ -519,7 +536,8 @@ class SurroundMonitor:
         self._lane_tracks = None  # this pair's, when its lane pool is tracked
         if alignment.ok:
             found = self._detect(prev_gray, gray, field, alignment, camera, still, focus,
-                                 ego.baseline_frames, pair_s, stamp_ns)
+                                 ego.baseline_frames, pair_s, stamp_ns,
+                                 self._colour(image, field.image_size) if still else None)
             boxes, mask, still = found.boxes, found.difference_mask, found.camera_still
         else:
             self._forget()  # the chain of homographies is broken
