@@ -1594,6 +1594,35 @@ def test_a_class_misled_by_a_vehicle_holds_the_still_camera_for_still_hold_s(hol
     assert held is not None and held == [True] * still_pairs + [False] * (len(held) - still_pairs)
 
 
+@pytest.mark.parametrize('hold_s, still_pairs', [(0.0, 0), (0.5, 12)])
+def test_pairs_without_a_camera_model_hold_the_still_camera_for_still_hold_s(hold_s,
+                                                                            still_pairs):
+    """
+    Pairs without a camera model hold the still camera for still_hold_s.
+
+    After 19 pairs of a still view, 20 pairs of 6 vectors (too few for a camera model or a
+    homography, as when a car entering a still view takes the features) that keep still: the
+    camera stays still for still_hold_s (12 pairs of 40 ms in 0.5 s), its background model
+    going on, and no longer; at 0 not at all. The model then starts over.
+    """
+    from syba_ros.core.monitor import MonitorConfig, SurroundMonitor
+
+    monitor = SurroundMonitor(MonitorConfig(still_hold_s=hold_s))
+    frame = gray_with_box(140, 100)
+    sparse, seen = [], []
+    for k in range(1, 40):
+        field = still_field(48) if k < 20 else still_field(6)
+        result = monitor.update(frame, frame, field, k * 40_000_000)
+        seen.append(monitor._background._seen)
+        if k < 20:
+            assert result.camera_still
+        else:
+            sparse.append(result.camera_still)
+    assert sparse == [True] * still_pairs + [False] * (20 - still_pairs)
+    assert seen[18 + still_pairs] == 19 + still_pairs  # learnt on every still pair so far
+    assert seen[19 + still_pairs] == 0  # then dropped
+
+
 def test_a_pair_that_continues_the_last_reuses_its_frame_as_worked_on():
     """
     A pair whose previous stamp is the last update's reuses that frame's gray, as worked on.

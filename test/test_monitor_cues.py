@@ -10,8 +10,8 @@ from types import SimpleNamespace
 from helpers import INTRINSICS, pair
 import numpy as np
 import pytest
-from syba_ros.bench.monitor import (_xywh, matched_pairs, read_labels, rear_end_replay, run_pairs,
-                                    same_vehicle)
+from syba_ros.bench.monitor import (_xywh, LabelScore, matched_pairs, read_labels, rear_end_replay,
+                                    run_pairs, same_vehicle, STILL_LABEL_STEP)
 from syba_ros.core.boxes import points_box
 from syba_ros.core.camera_motion import estimate_camera_motion
 from syba_ros.core.detection import lane_candidate
@@ -399,24 +399,43 @@ def test_rear_end_replays_have_the_protocols_geometry():
         rear_end('overtaking', 50.0)
 
 
-@pytest.mark.parametrize('name', ['solidWhiteRight', 'la_freeway_passing_cars',
-                                  'india_city_traffic'])
-def test_the_hand_labels_parse_with_their_never_regions(name):
+@pytest.mark.parametrize('name, step', [('solidWhiteRight', 10), ('la_freeway_passing_cars', 10),
+                                        ('india_city_traffic', 10),
+                                        ('intel_car_detection', STILL_LABEL_STEP)])
+def test_the_hand_labels_parse_with_their_never_regions(name, step):
     """
     The hand labels parse with their never regions.
 
-    Every labelled frame is a multiple of 10 with whole boxes inside the picture; the
-    never-a-vehicle rectangles hold no labelled box centre.
+    Every labelled frame is a multiple of the clip's step (10; a still clip's 5) with whole
+    boxes inside the picture; the never-a-vehicle rectangles hold no labelled box centre.
     """
     labels, never = read_labels(name)
     assert labels and never
     for frame, boxes in labels.items():
-        assert frame % 10 == 0
+        assert frame % step == 0
         for x, y, w, h, _, _ in boxes:
             assert w > 0 and h > 0 and x >= 0 and y >= 0
             centre = (x + w / 2, y + h / 2)
             assert not any(x0 <= centre[0] <= x1 and y0 <= centre[1] <= y1
                            for x0, y0, x1, y1, _ in never), (name, frame, centre)
+
+
+def test_a_still_clips_label_score_counts_whole_vehicles_and_passes_over_partial_ones():
+    """
+    A still clip's label score counts whole vehicles and passes over partial ones.
+
+    Two whole cars and a partial one at the top edge: a box on the first car (IoU 0.8) is a
+    hit, one over the partial car's centre counts for nothing, one on the road is false, and
+    the second car is missed: recall 1/2, precision 1/2.
+    """
+    labels = [(100, 100, 50, 80, True, 'a'), (300, 100, 50, 80, True, 'b'),
+              (500, 0, 60, 6, False, 'c')]
+    found = np.array([[100, 100, 50, 64], [490, 0, 80, 30], [200, 300, 40, 40]], float)
+    score = LabelScore()
+    score.add(labels, found)
+    assert (score.hit, score.relevant, score.true, score.counted) == (1, 2, 1, 2)
+    score.add([], np.zeros((0, 4)))
+    assert score.recall == 0.5 and score.precision == 0.5
 
 
 def test_same_vehicle_takes_a_rough_box_but_not_one_spanning_two_cars():

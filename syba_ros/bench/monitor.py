@@ -280,17 +280,52 @@ def mog2_blobs(mog2, image, min_area):
 
 STATIONARY_CLIPS = (('oblique (bgslibrary video03)', 'traffic_stationary/bgslibrary_video03.avi'),
                     ('top-down (Intel)', 'traffic_stationary_extra/intel_car_detection.mp4'))
+STILL_LABEL_STEP = 5  # a still clip's hand labels cover every 5th frame (labels/<stem>.md)
+
+
+class LabelScore:
+    """
+    Counts against a still clip's hand labels, one-to-one at IoU >= 0.5.
+
+    Recall counts the ``near`` labels (a vehicle in view); a box matched to none of them that
+    holds the centre of a partial one (a car at the frame's edge, ``near`` 0) is not counted.
+    """
+
+    def __init__(self):
+        self.relevant = self.hit = self.counted = self.true = 0
+
+    def add(self, labels: list, found: np.ndarray):
+        whole = np.array([t[:4] for t in labels if t[4]], float).reshape(-1, 4)
+        partial = [t for t in labels if not t[4]]
+        matched = {f for _, f in matched_pairs(whole, found)}
+        ignored = {f for f in range(len(found)) if f not in matched
+                   and any(_inside(_centre(p), found[f]) for p in partial)}
+        self.relevant += len(whole)
+        self.hit += len(matched)
+        self.true += len(matched)
+        self.counted += len(found) - len(ignored)
+
+    @property
+    def recall(self):
+        return self.hit / self.relevant if self.relevant else float('nan')
+
+    @property
+    def precision(self):
+        return self.true / self.counted if self.counted else float('nan')
 
 
 def stationary_clip(path: Path, frames=400, warmup=100, config=None):
     """
-    Return (pairs, camera-still pairs, Score) against MOG2 of a still camera's clip.
+    Return (pairs, camera-still pairs, Score against MOG2, labels) of a still camera's clip.
 
-    On frames warmup..frames (MOG2 learns first).
+    On frames warmup..frames (MOG2 learns first). ``labels``: None, or, where the clip has hand
+    labels (``labels/<stem>.csv``), the (monitor, MOG2) ``LabelScore`` on its labelled frames.
     """
     config = config or MonitorConfig()
     mog2 = cv2.createBackgroundSubtractorMOG2(history=500, varThreshold=16, detectShadows=True)
     score, still, pairs = Score(), 0, 0
+    truth = read_labels(path.stem)[0] if (LABELS / f'{path.stem}.csv').exists() else None
+    by_labels = (LabelScore(), LabelScore()) if truth is not None else None
     source = (f for f in open_frames(path) if f.index < frames)
     cache = {}
 
@@ -305,17 +340,33 @@ def stationary_clip(path: Path, frames=400, warmup=100, config=None):
             continue
         pairs += 1
         still += result.camera_still
-        score.add(reference, np.ones(len(reference), bool), _xywh(result.detections))
-    return pairs, still, score
+        found = _xywh(result.detections)
+        score.add(reference, np.ones(len(reference), bool), found)
+        if by_labels is not None and frame.index % STILL_LABEL_STEP == 0:
+            by_labels[0].add(truth.get(frame.index, []), found)
+            by_labels[1].add(truth.get(frame.index, []), reference)
+    return pairs, still, score, by_labels
 
 
 def stationary_table(root: Path, frames=400, warmup=100, config=None):
-    lines = ['| clip | frames | pairs | camera still | MOG2 blobs | recall | precision |',
-             '|---|---|---|---|---|---|---|']
+    lines = ['| clip | frames | pairs | camera still | MOG2 blobs | recall | precision | '
+             'hand labels: vehicles | recall | precision | MOG2 against them: recall | '
+             'precision |',
+             '|---|---|---|---|---|---|---|---|---|---|---|---|']
     for name, relative in STATIONARY_CLIPS:
-        pairs, still, score = stationary_clip(root / relative, frames, warmup, config)
+        pairs, still, score, by_labels = stationary_clip(root / relative, frames, warmup,
+                                                         config)
+        if by_labels is None:
+            labelled = '- | - | - | - | -'
+        else:
+            ours, reference = by_labels
+            labelled = (f'{ours.relevant} | {_share(ours.hit, ours.relevant)} | '
+                        f'{_share(ours.true, ours.counted)} | '
+                        f'{_share(reference.hit, reference.relevant)} | '
+                        f'{_share(reference.true, reference.counted)}')
         lines.append(f'| {name} | {warmup}-{frames - 1} | {pairs} | {still}/{pairs} | '
-                     f'{score.relevant} | {_pct(score.recall)} | {_pct(score.precision)} |')
+                     f'{score.relevant} | {_pct(score.recall)} | {_pct(score.precision)} | '
+                     f'{labelled} |')
     return '\n'.join(lines)
 
 

@@ -129,7 +129,8 @@ class BackgroundModel:
         if not width:
             return found
         rows, cols = slice(y, y + height), slice(x, x + width)
-        seen, mean = colour[rows, cols], self._colour[rows, cols]
+        # the frame's change of exposure (foreground's median departure) dims or lights all
+        seen, mean = colour[rows, cols], self._colour[rows, cols] + self._exposure
         ones = np.ones((1, 3), np.float32)
         along = cv2.transform(cv2.multiply(seen, mean), ones)  # seen . mean
         mean_sq = np.maximum(cv2.transform(cv2.multiply(mean, mean), ones), 1.0)

@@ -373,27 +373,45 @@ class SurroundMonitor:
         most ``still_hold_s`` ago (a class misled by a vehicle's motion does not cost the
         background model). A still camera's homography is the identity (``still_alignment``);
         a moving camera's is the road's, fitted on the static scene below the horizon. Without
-        a model, the homography is fitted on the whole field and its inliers decide.
+        a model, the homography is fitted on the whole field and its inliers decide, but a
+        camera still at most ``still_hold_s`` ago stays still while the scene's cells keep
+        still (a car entering the view can leave a pair with no model, and a model started
+        over warms up for ``background_warmup`` frames).
         ``pair_s``: the pair's span, s (nan while the frame period is unknown).
         """
         limit = self.detection_config.still_motion
+        grid = (self.config.evidence_rows, self.config.evidence_cols)
+        share = self.detection_config.still_cell_share
         if camera is None:
             alignment = estimate_alignment(field, self.alignment_config)
-            return alignment, camera_is_still(field, alignment, limit)
-        keeps_still = scene_keeps_still(
-            field, camera.usable, (self.config.evidence_rows, self.config.evidence_cols), limit,
-            self.detection_config.still_cell_share)
+            if camera_is_still(field, alignment, limit):
+                return alignment, True
+            if self._hold_still(scene_keeps_still(field, np.ones(len(field), bool), grid,
+                                                  limit, share), pair_s):
+                return still_alignment(field, limit), True
+            return alignment, False
+        keeps_still = scene_keeps_still(field, camera.usable, grid, limit, share)
         if keeps_still and motion == 'stationary':
             self._held_s = 0.0
-        elif keeps_still and self._held_s + pair_s <= self.config.still_hold_s + 1e-9:
-            self._held_s += pair_s
-        else:
-            self._held_s = math.inf  # held no longer: only a stationary class starts again
+        elif not self._hold_still(keeps_still, pair_s):
             road = camera.inliers & (field.prev_points[:, 1] > focus[1])
             if road.sum() < self.alignment_config.homography_min_vectors:
                 road = None
             return estimate_alignment(field, self.alignment_config, road), False
         return still_alignment(field, limit), True
+
+    def _hold_still(self, keeps_still: bool, pair_s: float) -> bool:
+        """
+        Whether the camera stays still without a stationary class (``still_hold_s``).
+
+        It does while the scene keeps still and the class was stationary at most that long
+        ago; once not, only a stationary class starts the hold again.
+        """
+        if keeps_still and self._held_s + pair_s <= self.config.still_hold_s + 1e-9:
+            self._held_s += pair_s  # False for nan: no hold before the period is known
+            return True
+        self._held_s = math.inf
+        return False
 
     def _track_lane(self, recent: list, gray, focus, centre: float, slope: float,
                     bend: float, pair_s: float) -> list:
