@@ -1595,8 +1595,8 @@ def test_a_class_misled_by_a_vehicle_holds_the_still_camera_for_still_hold_s(hol
 
 
 @pytest.mark.parametrize('hold_s, still_pairs', [(0.0, 0), (0.5, 12)])
-def test_pairs_without_a_camera_model_hold_the_still_camera_for_still_hold_s(hold_s,
-                                                                            still_pairs):
+def test_pairs_without_a_camera_model_hold_the_still_camera_for_still_hold_s(
+        hold_s, still_pairs):
     """
     Pairs without a camera model hold the still camera for still_hold_s.
 

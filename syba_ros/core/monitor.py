@@ -469,7 +469,7 @@ class SurroundMonitor:
 
     def _colour(self, image, size):
         """
-        The frame in colour at ``size`` for a still camera's shadow test, or None.
+        Return the frame in colour at ``size`` for a still camera's shadow test, or None.
 
         None for gray or 16-bit frames, or with no background model or shadow test.
         """
