@@ -8,7 +8,7 @@ import pytest
 
 from syba_ros.bench.monitor import run_pairs
 from syba_ros.core.alignment import Alignment, DEGENERATE, OK
-from syba_ros.core.background import BackgroundModel
+from syba_ros.core.background import BackgroundModel, still_foreground
 from syba_ros.core.boxes import components
 from syba_ros.core.detection import detect
 from syba_ros.core.detection_config import DetectionConfig
@@ -972,6 +972,71 @@ def test_a_still_cameras_boxes_leave_out_the_vehicles_shadow_in_colour_frames():
 
     assert worst_fit(colours) > 0.85
     assert worst_fit(None) < 0.75  # 60x60 of car and shadow against the car's 60x40
+
+
+def test_a_light_grey_cars_ghost_is_learnt_away_though_the_road_it_left_reads_as_its_shadow():
+    """
+    A light grey car's ghost is learnt away though the road it left reads as its shadow.
+
+    A light grey car stands on a grey road where the model starts (frames 0-20) and is then
+    gone: against the car-coloured mean the road it left reads as that car dimmed, a shadow
+    with nothing moving in it, so it is a ghost as any other silhouette, learnt away within
+    ``background_ghost_s`` in both means (gray and colour): a second later no silhouette is
+    left there, and the road dimmed there to 75 % (a later car's shadow) reads as a shadow of
+    the road, not as the car dimmed to 57 %.
+    """
+    rng = np.random.default_rng(9)
+    shape = (120, 160, 3)
+    frames, colours = [], []
+    for index in range(60):
+        image = np.full(shape, (120.0, 122.0, 118.0))
+        if index <= 20:
+            image[40:80, 50:110] = (175.0, 178.0, 172.0)
+        image = np.clip(image + rng.normal(0.0, 2.0, shape), 0, 255).astype(np.uint8)
+        colours.append(image)
+        frames.append((cv2.cvtColor(image, cv2.COLOR_BGR2GRAY), (50, 40, 60, 40)))
+    background = BackgroundModel(500, 5, ghost_s=0.1)
+    config = DetectionConfig(background_warmup=5)
+    valid = np.full(shape[:2], 255, np.uint8)
+    for index in range(3, len(frames)):
+        difference = difference_mask(frames[index][0], frames[index - 3][0], valid, config)[0]
+        silhouettes = still_foreground(frames[index][0], valid, difference, 20.0, background,
+                                       config, 0.04, colours[index])
+    assert silhouettes is not None and not silhouettes.any()
+    shaded = colours[-1].astype(np.float32)
+    shaded[40:80, 50:110] *= 0.75
+    shaded = cv2.GaussianBlur(shaded, (config.blur_size,) * 2, 0)
+    departs = background.foreground(cv2.cvtColor(shaded, cv2.COLOR_BGR2GRAY), 8.0,
+                                    config.background_k, valid)
+    shadows = background.shadows(shaded, departs, config.shadow_darkest, config.background_k)
+    assert shadows[45:75, 55:105].mean() > 0.9
+
+
+def test_a_shadow_is_told_under_a_change_of_exposure():
+    """
+    A shadow is told under a change of exposure.
+
+    The whole frame darkened by 20 levels (the model takes that out as the frame's median
+    departure) with a patch of it dimmed to 75 % of the road: against the mean under the
+    exposure the patch is a shadow; against the mean as learnt it would read as 64 %, beyond
+    ``darkest`` 0.7.
+    """
+    rng = np.random.default_rng(5)
+    road = np.array([120.0, 100.0, 80.0], np.float32)
+    model = BackgroundModel(100, 1)
+    everywhere, shape = np.ones((8, 40), bool), (8, 40, 3)
+    model.start(np.full(shape[:2], 100.0, np.float32), np.full(shape, road, np.float32))
+    for _ in range(60):
+        noisy = road + rng.normal(0.0, 2.0, shape).astype(np.float32)
+        model.learn(noisy.mean(axis=2), everywhere, everywhere, colour=noisy)
+    frame = np.tile(road - 20.0, (8, 40, 1))
+    frame[:, :10] *= 0.75
+    frame += rng.normal(0.0, 2.0, shape).astype(np.float32)
+    gray = frame.mean(axis=2)
+    silhouettes = model.foreground(gray, 8.0, 4.0, np.full(shape[:2], 255, np.uint8))
+    assert silhouettes[:, :10].all() and not silhouettes[:, 12:].any()
+    shadows = model.shadows(frame, silhouettes, 0.7, 4.0)
+    assert shadows[:, :10].mean() > 0.9
 
 
 def test_the_monitor_gives_a_still_cameras_model_its_colour_frames():

@@ -5,13 +5,14 @@ The cues are judged against the camera-motion model on synthetic road scenes wit
 geometry (sim.scene).
 """
 import dataclasses
+from pathlib import Path
 from types import SimpleNamespace
 
 from helpers import INTRINSICS, pair
 import numpy as np
 import pytest
 from syba_ros.bench.monitor import (_xywh, LabelScore, matched_pairs, read_labels, rear_end_replay,
-                                    run_pairs, same_vehicle, STILL_LABEL_STEP)
+                                    run_pairs, same_vehicle, STATIONARY_CLIPS)
 from syba_ros.core.boxes import points_box
 from syba_ros.core.camera_motion import estimate_camera_motion
 from syba_ros.core.detection import lane_candidate
@@ -400,8 +401,9 @@ def test_rear_end_replays_have_the_protocols_geometry():
 
 
 @pytest.mark.parametrize('name, step', [('solidWhiteRight', 10), ('la_freeway_passing_cars', 10),
-                                        ('india_city_traffic', 10),
-                                        ('intel_car_detection', STILL_LABEL_STEP)])
+                                        ('india_city_traffic', 10)]
+                         + [(Path(path).stem, step) for _, path, step in STATIONARY_CLIPS
+                            if step])
 def test_the_hand_labels_parse_with_their_never_regions(name, step):
     """
     The hand labels parse with their never regions.
@@ -433,7 +435,7 @@ def test_a_still_clips_label_score_counts_whole_vehicles_and_passes_over_partial
     found = np.array([[100, 100, 50, 64], [490, 0, 80, 30], [200, 300, 40, 40]], float)
     score = LabelScore()
     score.add(labels, found)
-    assert (score.hit, score.relevant, score.true, score.counted) == (1, 2, 1, 2)
+    assert (score.hit, score.relevant, score.counted) == (1, 2, 2)
     score.add([], np.zeros((0, 4)))
     assert score.recall == 0.5 and score.precision == 0.5
 

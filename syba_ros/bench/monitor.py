@@ -278,9 +278,11 @@ def mog2_blobs(mog2, image, min_area):
     return stats[stats[:, 4] >= min_area][:, :4].astype(float)
 
 
-STATIONARY_CLIPS = (('oblique (bgslibrary video03)', 'traffic_stationary/bgslibrary_video03.avi'),
-                    ('top-down (Intel)', 'traffic_stationary_extra/intel_car_detection.mp4'))
-STILL_LABEL_STEP = 5  # a still clip's hand labels cover every 5th frame (labels/<stem>.md)
+# (name, path under the data folder, every how many frames its hand labels cover (labels/
+# <stem>.csv and .md), or None)
+STATIONARY_CLIPS = (('oblique (bgslibrary video03)', 'traffic_stationary/bgslibrary_video03.avi',
+                     None),
+                    ('top-down (Intel)', 'traffic_stationary_extra/intel_car_detection.mp4', 5))
 
 
 class LabelScore:
@@ -292,7 +294,7 @@ class LabelScore:
     """
 
     def __init__(self):
-        self.relevant = self.hit = self.counted = self.true = 0
+        self.relevant = self.hit = self.counted = 0  # a hit is a true box: one-to-one
 
     def add(self, labels: list, found: np.ndarray):
         whole = np.array([t[:4] for t in labels if t[4]], float).reshape(-1, 4)
@@ -302,7 +304,6 @@ class LabelScore:
                    and any(_inside(_centre(p), found[f]) for p in partial)}
         self.relevant += len(whole)
         self.hit += len(matched)
-        self.true += len(matched)
         self.counted += len(found) - len(ignored)
 
     @property
@@ -311,21 +312,22 @@ class LabelScore:
 
     @property
     def precision(self):
-        return self.true / self.counted if self.counted else float('nan')
+        return self.hit / self.counted if self.counted else float('nan')
 
 
-def stationary_clip(path: Path, frames=400, warmup=100, config=None):
+def stationary_clip(path: Path, frames=400, warmup=100, config=None, label_step: int = None):
     """
     Return (pairs, camera-still pairs, Score against MOG2, labels) of a still camera's clip.
 
-    On frames warmup..frames (MOG2 learns first). ``labels``: None, or, where the clip has hand
-    labels (``labels/<stem>.csv``), the (monitor, MOG2) ``LabelScore`` on its labelled frames.
+    On frames warmup..frames (MOG2 learns first). ``labels``: None, or, with the ``label_step``
+    of the clip's hand labels (``labels/<stem>.csv``, every that many frames), the (monitor,
+    MOG2) ``LabelScore`` on its labelled frames.
     """
     config = config or MonitorConfig()
     mog2 = cv2.createBackgroundSubtractorMOG2(history=500, varThreshold=16, detectShadows=True)
     score, still, pairs = Score(), 0, 0
-    truth = read_labels(path.stem)[0] if (LABELS / f'{path.stem}.csv').exists() else None
-    by_labels = (LabelScore(), LabelScore()) if truth is not None else None
+    truth = read_labels(path.stem)[0] if label_step else None
+    by_labels = (LabelScore(), LabelScore()) if label_step else None
     source = (f for f in open_frames(path) if f.index < frames)
     cache = {}
 
@@ -342,7 +344,7 @@ def stationary_clip(path: Path, frames=400, warmup=100, config=None):
         still += result.camera_still
         found = _xywh(result.detections)
         score.add(reference, np.ones(len(reference), bool), found)
-        if by_labels is not None and frame.index % STILL_LABEL_STEP == 0:
+        if by_labels is not None and frame.index % label_step == 0:
             by_labels[0].add(truth.get(frame.index, []), found)
             by_labels[1].add(truth.get(frame.index, []), reference)
     return pairs, still, score, by_labels
@@ -353,17 +355,17 @@ def stationary_table(root: Path, frames=400, warmup=100, config=None):
              'hand labels: vehicles | recall | precision | MOG2 against them: recall | '
              'precision |',
              '|---|---|---|---|---|---|---|---|---|---|---|---|']
-    for name, relative in STATIONARY_CLIPS:
+    for name, relative, label_step in STATIONARY_CLIPS:
         pairs, still, score, by_labels = stationary_clip(root / relative, frames, warmup,
-                                                         config)
+                                                         config, label_step)
         if by_labels is None:
             labelled = '- | - | - | - | -'
         else:
             ours, reference = by_labels
             labelled = (f'{ours.relevant} | {_share(ours.hit, ours.relevant)} | '
-                        f'{_share(ours.true, ours.counted)} | '
+                        f'{_share(ours.hit, ours.counted)} | '
                         f'{_share(reference.hit, reference.relevant)} | '
-                        f'{_share(reference.true, reference.counted)}')
+                        f'{_share(reference.hit, reference.counted)}')
         lines.append(f'| {name} | {warmup}-{frames - 1} | {pairs} | {still}/{pairs} | '
                      f'{score.relevant} | {_pct(score.recall)} | {_pct(score.precision)} | '
                      f'{labelled} |')

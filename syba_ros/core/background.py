@@ -68,10 +68,10 @@ class BackgroundModel:
     so a passing car does not smear into the model, while a ghost (a car that was there when
     the model started, or one that left after it was learnt) or a car that stopped, having no
     frame-difference support, is dropped and learnt away with the time constant ``ghost_s``
-    (at the model's rate alone it would stand, and join every car that passes it, for hundreds
-    of frames); the variance learns only from pixels within the limit, so such a ghost does
-    not inflate it. A ghost that touches a moving car's silhouette is confirmed with it and
-    stays in the model, inside that car's box, until the two part.
+    (0: at the model's rate alone, at which it would stand, and join every car that passes
+    it, for hundreds of frames); the variance learns only from pixels within the limit, so
+    such a ghost does not inflate it. A ghost that touches a moving car's silhouette is
+    confirmed with it and stays in the model, inside that car's box, until the two part.
     Until ``warmup`` frames are seen the model learns but frame differencing is used (a young
     model still carries the ghosts of what stood in its first frames). Given colour frames it
     keeps a colour mean too, for ``shadows``.
@@ -116,11 +116,12 @@ class BackgroundModel:
         Bool mask of the foreground pixels that are a shadow on the background.
 
         A shadow dims what it falls on without changing its colour: the blurred colour frame
-        (HxWx3 float32) is the colour mean scaled by a brightness ratio from ``darkest`` up to
-        1, to within ``k`` of the pixel's standard deviations (per channel, root mean square:
-        its noise, with no floor), a vehicle's body is not (its paint's colour differs, or it
-        is brighter). False everywhere while the model has no colour mean, or for
-        ``darkest`` >= 1.
+        (HxWx3 float32) is the colour mean, under the frame's change of exposure, scaled by a
+        brightness ratio from ``darkest`` up to 1, its distortion (the root mean square over
+        the channels of what the scaled mean leaves) within ``k`` of the pixel's gray standard
+        deviation (its noise, with no floor); a vehicle's body is not (its paint's colour
+        differs, or it is brighter). False everywhere while the model has no colour mean, or
+        for ``darkest`` >= 1.
         """
         found = np.zeros(foreground.shape, bool)
         if self._colour is None or self._colour.shape != colour.shape or darkest >= 1.0:
@@ -171,8 +172,8 @@ class BackgroundModel:
             if faster:
                 cv2.accumulateWeighted(colour, self._colour, ghost_rate,
                                        (background & ghosts).view(np.uint8))
-        if faster:
-            rate = np.where(ghosts, ghost_rate, rate)
+        if faster:  # float32, as the mean and the variance are
+            rate = np.where(ghosts, np.float32(ghost_rate), np.float32(rate))
         deviation = blurred - self._mean
         self._mean = np.where(background, self._mean + rate * deviation, self._mean)
         noise = deviation - self._exposure
@@ -211,10 +212,15 @@ def still_foreground(current: np.ndarray, valid: np.ndarray, difference: np.ndar
     shadows = (background.shadows(blurred_colour, silhouettes, config.shadow_darkest,
                                   config.background_k)
                if blurred_colour is not None else np.zeros(silhouettes.shape, bool))
-    objects = np.where(shadows, 0, silhouettes).astype(np.uint8)
-    cleaned = clean_mask(objects, config)
+    cleaned = clean_mask(np.where(shadows, 0, silhouettes).astype(np.uint8), config)
     mask = confirmed(cleaned, difference)
-    # a shadow moves with its vehicle: neither is learnt
-    background.learn(blurred, (mask == 0) & ~shadows, silhouettes == 0,
-                     (cleaned > 0) & (mask == 0), pair_s, blurred_colour)
+    if shadows.any():
+        # a shadow that moves with its vehicle is not learnt, as the vehicle is not; one that
+        # nothing moves in is a ghost as any other silhouette (where the model holds a light
+        # grey car, the road it left reads as that car dimmed)
+        moving = confirmed(clean_mask(silhouettes, config), difference) > 0
+        learnt, ghosts = (mask == 0) & ~(shadows & moving), ((cleaned > 0) | shadows) & ~moving
+    else:
+        learnt, ghosts = mask == 0, (cleaned > 0) & (mask == 0)
+    background.learn(blurred, learnt, silhouettes == 0, ghosts, pair_s, blurred_colour)
     return mask if background.ready else None

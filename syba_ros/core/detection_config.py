@@ -48,9 +48,10 @@ class DetectionConfig:
                                            'whose median vector is shorter than still_motion, '
                                            'for the camera to be still', 0.0, 1.0)
     still_hold_s: float = setting(0.5, 'still camera: longest it stays still while the '
-                                       'ego-motion class says it moves but the scene keeps '
-                                       'still (still_cell_share), as when a vehicle misleads '
-                                       'the class, s', 0.0, 10.0)
+                                       'ego-motion class says it moves, or a pair has no '
+                                       'camera model, but the scene keeps still '
+                                       '(still_cell_share), as when a vehicle misleads the '
+                                       'class or takes the features, s', 0.0, 10.0)
     moving_sigmas: float = setting(4.0, 'moving camera: a vector departs from the static scene '
                                         'when its motion across the line through the focus of '
                                         'expansion, or towards the focus, exceeds this many of '

@@ -404,8 +404,9 @@ class SurroundMonitor:
         """
         Whether the camera stays still without a stationary class (``still_hold_s``).
 
-        It does while the scene keeps still and the class was stationary at most that long
-        ago; once not, only a stationary class starts the hold again.
+        It does while the scene keeps still and it has been held so for at most that long since
+        the class was last stationary with the scene still; once not, only that starts the hold
+        again (a stream whose pairs never have a camera model is never held).
         """
         if keeps_still and self._held_s + pair_s <= self.config.still_hold_s + 1e-9:
             self._held_s += pair_s  # False for nan: no hold before the period is known
@@ -467,7 +468,7 @@ class SurroundMonitor:
         height, width = shape
         return (self.config.vanishing_x * width, self.config.horizon * height)
 
-    def _colour(self, image, size):
+    def _colour_frame(self, image, size):
         """
         Return the frame in colour at ``size`` for a still camera's shadow test, or None.
 
@@ -477,7 +478,7 @@ class SurroundMonitor:
         if (self._background is None or self.detection_config.shadow_darkest >= 1.0
                 or image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] not in (3, 4)):
             return None
-        return shrink(np.ascontiguousarray(image[:, :, :3]), size)
+        return np.ascontiguousarray(shrink(image, size)[:, :, :3])
 
     def _break_chain(self):
         """Drop the frames and vector chains the next pair cannot be chained with."""
@@ -555,7 +556,7 @@ class SurroundMonitor:
         if alignment.ok:
             found = self._detect(prev_gray, gray, field, alignment, camera, still, focus,
                                  ego.baseline_frames, pair_s, stamp_ns,
-                                 self._colour(image, field.image_size) if still else None)
+                                 self._colour_frame(image, field.image_size) if still else None)
             boxes, mask, still = found.boxes, found.difference_mask, found.camera_still
         else:
             self._forget()  # the chain of homographies is broken
