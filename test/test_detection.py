@@ -900,6 +900,22 @@ def test_background_model_learns_ghosts_with_their_time_constant():
     assert mean_is(160.0, slice(0, 2)) and mean_is(140.0, slice(2, 4))
 
 
+def brownish_road_model(rng):
+    """
+    Return (model, road colour, frame shape) of 60 noisy frames of a plain brownish road.
+
+    8x40 px, colour (120, 100, 80) with 2 levels of noise drawn from ``rng``, learnt everywhere.
+    """
+    road = np.array([120.0, 100.0, 80.0], np.float32)
+    model = BackgroundModel(100, 1)
+    everywhere, shape = np.ones((8, 40), bool), (8, 40, 3)
+    model.start(np.full(shape[:2], 100.0, np.float32), np.full(shape, road, np.float32))
+    for _ in range(60):
+        noisy = road + rng.normal(0.0, 2.0, shape).astype(np.float32)
+        model.learn(noisy.mean(axis=2), everywhere, everywhere, colour=noisy)
+    return model, road, shape
+
+
 def test_background_model_tells_a_shadow_from_a_vehicle_by_its_colour():
     """
     Background model tells a shadow from a vehicle by its colour.
@@ -908,13 +924,7 @@ def test_background_model_tells_a_shadow_from_a_vehicle_by_its_colour():
     (darker than ``darkest`` 0.7), brightened, or a grey car as dark as the shadow is not.
     """
     rng = np.random.default_rng(5)
-    road = np.array([120.0, 100.0, 80.0], np.float32)
-    model = BackgroundModel(100, 1)
-    everywhere, shape = np.ones((8, 40), bool), (8, 40, 3)
-    model.start(np.full(shape[:2], 100.0, np.float32), np.full(shape, road, np.float32))
-    for _ in range(60):
-        noisy = road + rng.normal(0.0, 2.0, shape).astype(np.float32)
-        model.learn(noisy.mean(axis=2), everywhere, everywhere, colour=noisy)
+    model, road, shape = brownish_road_model(rng)
     frame = np.tile(road, (8, 40, 1))
     frame[:, :10] *= 0.75  # a shadow
     frame[:, 10:20] *= 0.4  # too dark for one
@@ -983,7 +993,7 @@ def test_a_light_grey_cars_ghost_is_learnt_away_though_the_road_it_left_reads_as
     with nothing moving in it, so it is a ghost as any other silhouette, learnt away within
     ``background_ghost_s`` in both means (gray and colour): a second later no silhouette is
     left there, and the road dimmed there to 75 % (a later car's shadow) reads as a shadow of
-    the road, not as the car dimmed to 57 %.
+    the road, not as the car dimmed to 51 %.
     """
     rng = np.random.default_rng(9)
     shape = (120, 160, 3)
@@ -1018,17 +1028,11 @@ def test_a_shadow_is_told_under_a_change_of_exposure():
 
     The whole frame darkened by 20 levels (the model takes that out as the frame's median
     departure) with a patch of it dimmed to 75 % of the road: against the mean under the
-    exposure the patch is a shadow; against the mean as learnt it would read as 64 %, beyond
+    exposure the patch is a shadow; against the mean as learnt it would read as 60 %, beyond
     ``darkest`` 0.7.
     """
     rng = np.random.default_rng(5)
-    road = np.array([120.0, 100.0, 80.0], np.float32)
-    model = BackgroundModel(100, 1)
-    everywhere, shape = np.ones((8, 40), bool), (8, 40, 3)
-    model.start(np.full(shape[:2], 100.0, np.float32), np.full(shape, road, np.float32))
-    for _ in range(60):
-        noisy = road + rng.normal(0.0, 2.0, shape).astype(np.float32)
-        model.learn(noisy.mean(axis=2), everywhere, everywhere, colour=noisy)
+    model, road, shape = brownish_road_model(rng)
     frame = np.tile(road - 20.0, (8, 40, 1))
     frame[:, :10] *= 0.75
     frame += rng.normal(0.0, 2.0, shape).astype(np.float32)

@@ -435,7 +435,7 @@ def test_a_still_clips_label_score_counts_whole_vehicles_and_passes_over_partial
     found = np.array([[100, 100, 50, 64], [490, 0, 80, 30], [200, 300, 40, 40]], float)
     score = LabelScore()
     score.add(labels, found)
-    assert (score.hit, score.relevant, score.counted) == (1, 2, 2)
+    assert (score.hit, score.relevant, score.true, score.found) == (1, 2, 1, 2)
     score.add([], np.zeros((0, 4)))
     assert score.recall == 0.5 and score.precision == 0.5
 

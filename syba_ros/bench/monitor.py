@@ -285,16 +285,14 @@ STATIONARY_CLIPS = (('oblique (bgslibrary video03)', 'traffic_stationary/bgslibr
                     ('top-down (Intel)', 'traffic_stationary_extra/intel_car_detection.mp4', 5))
 
 
-class LabelScore:
+class LabelScore(Score):
     """
-    Counts against a still clip's hand labels, one-to-one at IoU >= 0.5.
+    ``Score`` against a still clip's hand labels, one-to-one at IoU >= 0.5.
 
     Recall counts the ``near`` labels (a vehicle in view); a box matched to none of them that
-    holds the centre of a partial one (a car at the frame's edge, ``near`` 0) is not counted.
+    holds the centre of a partial one (a car at the frame's edge, ``near`` 0) is not counted
+    among the boxes found.
     """
-
-    def __init__(self):
-        self.relevant = self.hit = self.counted = 0  # a hit is a true box: one-to-one
 
     def add(self, labels: list, found: np.ndarray):
         whole = np.array([t[:4] for t in labels if t[4]], float).reshape(-1, 4)
@@ -304,15 +302,8 @@ class LabelScore:
                    and any(_inside(_centre(p), found[f]) for p in partial)}
         self.relevant += len(whole)
         self.hit += len(matched)
-        self.counted += len(found) - len(ignored)
-
-    @property
-    def recall(self):
-        return self.hit / self.relevant if self.relevant else float('nan')
-
-    @property
-    def precision(self):
-        return self.hit / self.counted if self.counted else float('nan')
+        self.true += len(matched)
+        self.found += len(found) - len(ignored)
 
 
 def stationary_clip(path: Path, frames=400, warmup=100, config=None, label_step: int = None):
@@ -363,9 +354,9 @@ def stationary_table(root: Path, frames=400, warmup=100, config=None):
         else:
             ours, reference = by_labels
             labelled = (f'{ours.relevant} | {_share(ours.hit, ours.relevant)} | '
-                        f'{_share(ours.hit, ours.counted)} | '
+                        f'{_share(ours.true, ours.found)} | '
                         f'{_share(reference.hit, reference.relevant)} | '
-                        f'{_share(reference.hit, reference.counted)}')
+                        f'{_share(reference.true, reference.found)}')
         lines.append(f'| {name} | {warmup}-{frames - 1} | {pairs} | {still}/{pairs} | '
                      f'{score.relevant} | {_pct(score.recall)} | {_pct(score.precision)} | '
                      f'{labelled} |')

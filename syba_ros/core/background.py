@@ -214,13 +214,11 @@ def still_foreground(current: np.ndarray, valid: np.ndarray, difference: np.ndar
                if blurred_colour is not None else np.zeros(silhouettes.shape, bool))
     cleaned = clean_mask(np.where(shadows, 0, silhouettes).astype(np.uint8), config)
     mask = confirmed(cleaned, difference)
-    if shadows.any():
-        # a shadow that moves with its vehicle is not learnt, as the vehicle is not; one that
-        # nothing moves in is a ghost as any other silhouette (where the model holds a light
-        # grey car, the road it left reads as that car dimmed)
-        moving = confirmed(clean_mask(silhouettes, config), difference) > 0
-        learnt, ghosts = (mask == 0) & ~(shadows & moving), ((cleaned > 0) | shadows) & ~moving
-    else:
-        learnt, ghosts = mask == 0, (cleaned > 0) & (mask == 0)
-    background.learn(blurred, learnt, silhouettes == 0, ghosts, pair_s, blurred_colour)
+    # a shadow that moves with its vehicle is not learnt, as the vehicle is not; one that
+    # nothing moves in is a ghost as any other silhouette (where the model holds a light grey
+    # car, the road it left reads as that car dimmed)
+    moving = (confirmed(clean_mask(silhouettes, config), difference) if shadows.any()
+              else mask) > 0
+    background.learn(blurred, (mask == 0) & ~(shadows & moving), silhouettes == 0,
+                     ((cleaned > 0) | shadows) & ~moving, pair_s, blurred_colour)
     return mask if background.ready else None
