@@ -7,7 +7,7 @@ import pytest
 
 from syba_ros.bench.monitor import rear_end_replay
 from syba_ros.core.detection_config import DetectionConfig
-from syba_ros.core.lane_tracks import (across_level, first_focus, lane_region,
+from syba_ros.core.lane_tracks import (across_level, first_focus, lane_region, LK_REACH,
                                        span_lane_vectors, tracked_lane_vectors)
 from syba_ros.core.monitor import MonitorConfig
 from syba_ros.core.motion_cues import lane_box, lane_feet, lane_ladder
@@ -67,10 +67,12 @@ def test_a_span_is_read_exactly_as_the_road_and_an_upright_surface_move_across_i
     Five frames at rate c = 7.6e-4: a road point b0 rows below the focus reaches
     b1 = b0 / (1 - 5 c b0), every coordinate about the focus scaled alike; its reported motion
     is the road's to the last digit (a first-order model would be off by up to a half at the
-    bottom). An upright surface approached from 1.1 times the distance scales by 1.1: each point
-    reads s about its mean radius, s = V / Z at the span's middle (the pairs read theirs
-    there), 2 (1.1 - 1) / (5 (1.1 + 1)) a frame, not V / Z at its start, (1 - 1 / 1.1) / 5,
-    and read three quarters into the span, V / Z there; and bounds the time to contact at 2 s.
+    bottom), where the road moves by at most ``LK_REACH`` over the span; no track is read
+    where it moves further. An upright surface approached from 1.1 times the distance scales
+    by 1.1: each point reads s about its mean radius, s = V / Z at the span's middle (the
+    pairs read theirs there), 2 (1.1 - 1) / (5 (1.1 + 1)) a frame, not V / Z at its start,
+    (1 - 1 / 1.1) / 5, and read three quarters into the span, V / Z there; and bounds the time
+    to contact at 2 s.
     The pairs turn the view: the rotation is taken out and the motion read about the focus of
     the span's motion in its first frame (about the current one, the turn would pass for
     expansion). A pitch moves the focus with the points: the last pair's camera model gives it
@@ -88,12 +90,17 @@ def test_a_span_is_read_exactly_as_the_road_and_an_upright_surface_move_across_i
     shift = np.array([0.8, -0.3])
     turned_end = road_end + FRAMES * shift
     turned_focus = np.add(FOCUS, [0.5 * FRAMES * shift[0], (FRAMES - 0.5) * shift[1]])
-    road = span_lane_vectors(start, turned_end, [camera(shift)] * FRAMES, turned_focus, rate,
-                             FOCUS[0], SPAN_S, FRAMES, 0.1, 360).vectors
+    road_tracks = span_lane_vectors(start, turned_end, [camera(shift)] * FRAMES, turned_focus,
+                                    rate, FOCUS[0], SPAN_S, FRAMES, 0.1, 360)
+    road = road_tracks.vectors
+    # read where the road moves by at most LK_REACH over the span (beyond, a track may be stuck)
+    followed = np.hypot(*(road_end - start).T) <= LK_REACH
+    assert 0 < followed.sum() < len(start)
+    np.testing.assert_allclose(road_tracks.start, start[followed])
     np.testing.assert_allclose(road.radial, road.road, rtol=1e-9)
-    assert (grown > 1.3).any()  # the near road: first order would be far off there
-    np.testing.assert_allclose(road.rows_below, turned_end[:, 1] - turned_focus[1])
-    np.testing.assert_allclose(road.offset, turned_end[:, 0] - FOCUS[0])
+    assert (grown[followed] > 1.3).any()  # the near road: first order would be far off there
+    np.testing.assert_allclose(road.rows_below, turned_end[followed, 1] - turned_focus[1])
+    np.testing.assert_allclose(road.offset, turned_end[followed, 0] - FOCUS[0])
     # read about the current focus, the turn's 4 px would pass for expansion
     unturned = span_lane_vectors(start, turned_end, [camera(shift)] * FRAMES, np.array(FOCUS),
                                  rate, FOCUS[0], SPAN_S, FRAMES, 0.1, 360)
@@ -339,8 +346,9 @@ def test_a_turning_view_keeps_its_tracks_and_the_lane_they_follow():
     five pairs (12 px a pair, a sharp town turn): Lucas-Kanade follows about 12 px, so each
     corner is sought where the rotation took it (without: a few dozen tracks of 454), within a
     crop grown by the turn (without: an eighth of them lost), and from where the lane was in
-    the first frame (without: tracks up to 60 px beyond the lane's reach now); the surface's
-    rate is read as without the turn.
+    the first frame (without: tracks up to 60 px beyond the lane's reach now): 85 % as many as
+    without the turn at least, of the corners where the road can be followed (the turn moves
+    which those are); the surface's rate is read as without the turn.
     """
     reach = 0.5 * SLOPE * lane_feet(lane_ladder(360, FOCUS))[-1]  # the widest window's
     tracked = {}
@@ -351,7 +359,7 @@ def test_a_turning_view_keeps_its_tracks_and_the_lane_they_follow():
                                DetectionConfig(lane_corners=1000), (FOCUS[0] - 0.5 * turn,
                                                                     FOCUS[1]))
         assert_reads_the_nearer_surface(tracked[turn])
-    assert len(tracked[60.0].radial) >= 0.9 * len(tracked[0.0].radial)
+    assert len(tracked[60.0].radial) >= 0.85 * len(tracked[0.0].radial)
     widest = np.abs(tracked[0.0].offset).max()  # the lane's reach, grown by the surface's tenth
     assert widest > reach and np.abs(tracked[60.0].offset).max() <= widest + 10.0
 

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from syba_ros.bench.monitor import (_xywh, LabelScore, matched_pairs, read_labels, rear_end_replay,
                                     run_pairs, same_vehicle, STATIONARY_CLIPS)
+from syba_ros.core import motion_cues
 from syba_ros.core.boxes import points_box
 from syba_ros.core.camera_motion import estimate_camera_motion
 from syba_ros.core.detection import lane_candidate
@@ -21,8 +22,8 @@ from syba_ros.core.field_estimator import FieldConfig, MotionFieldEstimator
 from syba_ros.core.monitor import MonitorConfig, SurroundMonitor
 from syba_ros.core.motion_cues import (box_contact_times, expansion_contact_times, lane_vectors,
                                        LaneVectors, model_departures, moving_evidence, path_bend,
-                                       path_yaw_px, radial_terms, RadialChains, standing_in_lane,
-                                       straight_from)
+                                       path_yaw_px, radial_terms, RadialChains, road_profile,
+                                       road_rate, standing_in_lane, straight_from)
 from syba_ros.core.motion_field import MotionField
 from syba_ros.core.tracking import iou_matrix
 from syba_ros.sim.rear_end import CASES, rear_end
@@ -526,6 +527,9 @@ def test_a_departure_counts_only_when_its_runner_up_departs_too(runner_up_at, ev
     assert counted[:, others].sum() <= 2  # the static scene stays static
 
 
+LANE_FOCUS, LANE_RATE = (320.0, 180.0), 7.6e-4  # lane_field's focus, px, and road rate
+
+
 def lane_field(car_rate=None, noise=0.1, seed=5):
     """
     Return (field, camera stand-in, car vectors) of a road in the ego lane and maybe a car.
@@ -536,15 +540,28 @@ def lane_field(car_rate=None, noise=0.1, seed=5):
     ``car_rate`` per pair (None: no car; c * 30: stopped; 0: at the ego speed).
     """
     rng = np.random.default_rng(seed)
-    focus, rate = np.array([320.0, 180.0]), 7.6e-4
     road = np.column_stack([rng.uniform(160, 480, 150), rng.uniform(185, 360, 150)])
     road = road[np.abs(road[:, 0] - 320) <= 0.5 * 0.7 * 640 * (road[:, 1] - 180) / 180]
     car = np.column_stack([rng.uniform(302, 338, 30), rng.uniform(182, 210, 30)])
     road = road[~((np.abs(road[:, 0] - 320) <= 20) & (road[:, 1] <= 212))]  # hidden by it
+    field, radial, is_car = expanding_field(road, car, car_rate, noise, rng)
+    return field, camera_stand_in(radial, noise), is_car, (LANE_FOCUS, LANE_RATE)
+
+
+def expanding_field(road, car, car_rate, noise, rng, gain=1.0):
+    """
+    Return (field, radial motion, car vectors) of ``lane_field``'s road and maybe a car.
+
+    The static points (M, 2) move radially ``gain`` (scalar or (M,)) times c rows r, as the flat
+    road there would (c = 7.6e-4 about the focus (320, 180)); the car's (K, 2) at ``car_rate`` r
+    (None: no car); each with Gaussian noise of ``noise`` px drawn from ``rng``.
+    """
+    focus, rate = np.array(LANE_FOCUS), LANE_RATE
     points = road if car_rate is None else np.vstack([road, car])
     offset = points - focus
     radius = np.hypot(*offset.T)
     radial = rate * (points[:, 1] - focus[1]) * radius
+    radial[:len(road)] *= gain
     is_car = np.arange(len(points)) >= len(road)
     if car_rate is not None:
         radial[is_car] = car_rate * radius[is_car]
@@ -553,7 +570,7 @@ def lane_field(car_rate=None, noise=0.1, seed=5):
     n = len(points)
     field = MotionField(points.astype(np.float32), cur.astype(np.float32),
                         np.zeros(n, np.int32), np.zeros(n, np.int32), (640, 360))
-    return field, camera_stand_in(radial, noise), is_car, (tuple(focus), rate)
+    return field, radial, is_car
 
 
 def camera_stand_in(radial, noise):
@@ -830,7 +847,7 @@ def test_pooling_pairs_finds_what_one_pair_alone_misses_and_nothing_else(car_rat
     Test that five pairs pooled find the stopped car where the latest pair alone rarely does.
 
     Ten drives of five pairs each (independent noise): the latest pair alone finds the car in
-    4 of them, the five pooled in 8; the road alone, or a car at the ego speed, in none.
+    3 of them, the five pooled in 8; the road alone, or a car at the ego speed, in none.
     """
     config = DetectionConfig()
     alone = pooled = 0
@@ -847,6 +864,132 @@ def test_pooling_pairs_finds_what_one_pair_alone_misses_and_nothing_else(car_rat
         pooled += together[is_car].mean() >= 0.5
     if car_rate:
         assert alone <= 5 and pooled >= 8
+
+
+def graded_road(rise=1.0, car_rate=None, noise=0.1, seed=3, road_vectors=600, verge=0):
+    """
+    Return (field, camera stand-in, car vectors, focus, rate) of a road across the whole width.
+
+    As ``lane_field``'s road (c = 7.6e-4), ``road_vectors`` over a 640x360 frame below the focus,
+    its rows nearer the focus than 40 below it moving ``rise`` times as fast (a sag ahead whose
+    far road is that much nearer than the flat road's at its rows); ``verge`` static points
+    standing beside the road there (columns 0-130 and 510-640, rows 4-40 below the focus,
+    three times as near as the road at their rows); and maybe ``lane_field``'s car standing in
+    the lane (``car_rate``), 60 vectors of it.
+    """
+    rng = np.random.default_rng(seed)
+    road = np.column_stack([rng.uniform(0, 640, road_vectors),
+                            rng.uniform(186, 360, road_vectors)])
+    side = np.where(rng.random(verge) < 0.5, rng.uniform(0, 130, verge),
+                    rng.uniform(510, 640, verge))
+    static = np.vstack([road, np.column_stack([side, rng.uniform(184, 220, verge)])])
+    gain = np.concatenate([np.where(road[:, 1] - LANE_FOCUS[1] < 40, rise, 1.0),
+                           np.full(verge, 3.0)])
+    car = np.column_stack([rng.uniform(302, 338, 60), rng.uniform(182, 210, 60)])
+    field, radial, is_car = expanding_field(static, car, car_rate, noise, rng, gain)
+    camera = camera_stand_in(radial, noise)
+    camera.inliers, camera.z_expansion = np.ones(len(field), bool), 100.0
+    return field, camera, is_car, LANE_FOCUS, LANE_RATE
+
+
+def profile_of(field, camera, focus, config=DetectionConfig()):
+    """Return ``road_profile`` of a pair read beside ``lane_field``'s lane."""
+    return road_profile(field, camera, focus, road_rate(field, camera, focus, config), 320.0,
+                        LANE_SLOPE, config)
+
+
+def test_the_road_profile_reads_a_sag_and_not_what_stands_in_the_lane_or_beside_the_road(
+        monkeypatch):
+    """
+    Test the road's profile: 1 on a flat road, faster where a sag's far road is nearer.
+
+    Of 2400 road vectors, its bands above the row 40 below the focus read the sag's 1.6;
+    those below it, and every band of the flat road, 1 (within a tenth). Neither a stopped car
+    in the lane (its 60 vectors within 30 rows of the focus, expanding faster than the road at
+    their rows, up to 15 times, among 600 of the road's; read in the lane too, they raise its
+    band at row 20 to 1.4) nor static things on the verge beyond the lanes either side at
+    those rows (600, three times as near as the road there) raise it: it is read on the lanes
+    beside the ego lane (read out to the frame's edges, the verge raises it). Without a road
+    rate it says nothing.
+    """
+    field, camera, _, focus, _ = graded_road(road_vectors=2400)
+    rows, shares = profile_of(field, camera, focus)
+    assert len(rows) >= 8 and np.all(np.abs(shares - 1.0) <= 0.1)
+    field, camera, _, focus, _ = graded_road(rise=1.6, road_vectors=2400)
+    rows, shares = profile_of(field, camera, focus)
+    assert np.all(np.abs(shares[rows < 36] - 1.6) <= 0.16) and (rows < 36).sum() >= 2
+    assert np.all(np.abs(shares[rows > 44] - 1.0) <= 0.1)
+    for crowded in ({'car_rate': rate_at_foot(30.0), 'road_vectors': 600},
+                    {'verge': 600, 'road_vectors': 1200}):
+        field, camera, _, focus, _ = graded_road(**crowded)
+        np.testing.assert_allclose(profile_of(field, camera, focus)[1], 1.0, atol=0.1)
+    monkeypatch.setattr(motion_cues, 'ADJACENT_LANES', np.inf)
+    rows, shares = profile_of(field, camera, focus)
+    assert shares[rows < 30].max() > 1.2
+    assert road_profile(field, camera, focus, float('nan'), 320.0, LANE_SLOPE,
+                        DetectionConfig()) is None
+
+
+def rate_at_foot(foot_rows, share=1.0):
+    """
+    Return the expansion per pair of something standing on row ``foot_rows`` below the focus.
+
+    Closing at ``share`` of the ego speed, on ``graded_road``'s and ``lane_field``'s road.
+    """
+    return share * LANE_RATE * foot_rows
+
+
+def test_a_sag_ahead_stands_in_the_lane_only_against_the_flat_road():
+    """
+    Test that the lane pooling judges the lane's vectors against the road's profile.
+
+    The far road of a steep sag (rows within 40 of the focus 2.5 times as fast as the flat
+    road's; 4000 road vectors a pair), pooled over five pairs, stands in the lane as something
+    closing in when judged against the flat road with the profile's band (``lane_road_share``)
+    in all ten drives, and in none against each pair's profile read beside the lane (which
+    reads it as twice the flat road, the most ``road_share`` allows).
+    """
+    config = DetectionConfig(lane_ttc_s=60.0)
+    flat = (np.zeros(1), np.ones(1))  # a profile that reads the flat road
+    stands = {'flat': 0, 'read': 0}
+    for drive in range(10):
+        pools = {'flat': [], 'read': []}
+        for taken in range(5):
+            field, camera, _, focus, rate = graded_road(rise=2.5, seed=100 * drive + taken,
+                                                        road_vectors=4000)
+            for name, profile in (('flat', flat), ('read', profile_of(field, camera, focus))):
+                pools[name].append(lane_vectors(field, camera, focus, rate, 320.0, 0.04, config,
+                                                profile))
+        for name, pool in pools.items():
+            stands[name] += standing_in_lane(pool, LANE_SLOPE, config)[1] is not None
+    assert stands['flat'] >= 8 and stands['read'] == 0
+
+
+@pytest.mark.parametrize('lane_road_share, drives_found', [(0.6, range(7, 11)), (0.5, (0,))])
+def test_a_lead_closing_at_under_a_third_of_the_ego_speed_stands_out_of_the_lane_road_band(
+        lane_road_share, drives_found):
+    """
+    Test the lane's road band: a lead closing at 0.3 of the ego speed is told from the road.
+
+    Standing 30 rows below the focus (``graded_road``, read on its profile), its vectors move
+    as the road does at 0.3 of that row, so the band of 0.5 about the road (0.5-2 times it)
+    holds those of its rows 0.15-0.6 of the way down to its foot: pooled over five pairs it is
+    told from the road in none of ten drives. The band of 0.6 (0.6-1.67 times) holds 0.18-0.5
+    of the way: in 7 of them at least, and what is found is the car.
+    """
+    config = DetectionConfig(lane_ttc_s=60.0, lane_road_share=lane_road_share)
+    found = 0
+    for drive in range(10):
+        pool = []
+        for taken in range(5):
+            field, camera, is_car, focus, rate = graded_road(
+                car_rate=rate_at_foot(30.0, 0.3), seed=40 + 10 * drive + taken, road_vectors=400)
+            pool.append(lane_vectors(field, camera, focus, rate, 320.0, 0.04, config,
+                                     profile_of(field, camera, focus, config)))
+        members = standing_in_lane(pool, LANE_SLOPE, config)[0]
+        found += members[is_car].mean() >= 0.5
+        assert not members.any() or is_car[members].mean() >= 0.9
+    assert found in drives_found
 
 
 def test_the_lane_pool_holds_the_pairs_of_lane_pool_s_and_restarts_without_a_road():
@@ -900,9 +1043,9 @@ def test_the_monitor_pools_a_moving_cameras_lane_and_not_a_still_ones_or_across_
     import syba_ros.core.monitor as monitor_module
     read_at, track = [], monitor_module.tracked_lane_vectors
 
-    def tracked(*args):
+    def tracked(*args, **kwargs):
         read_at.append(args[-1])
-        return track(*args)
+        return track(*args, **kwargs)
 
     monkeypatch.setattr(monitor_module, 'tracked_lane_vectors', tracked)
     for moving_camera, track_s, held, span_s, middle in (

@@ -63,8 +63,16 @@ class DetectionConfig:
     road_share: float = setting(0.5, 'moving camera: a vector below the horizon is slower than '
                                      'the road when it expands by less than this share of the '
                                      "road's own motion at its row (the flat-road model's "
-                                     'error grows with the motion, the noise does not)', 0.0,
-                                0.95)
+                                     'error grows with the motion, the noise does not); the '
+                                     "road's profile stays within that band of the flat road",
+                                0.0, 0.95)
+    lane_road_share: float = setting(0.6, 'moving camera: what stands in the ego lane is '
+                                          'told from the road by a band of this share about '
+                                          "the road's motion at each row, as the pair's road "
+                                          'profile reads it on the lanes beside (a sag ahead '
+                                          "rises in it; the profile's error, not the flat "
+                                          "road's, is left); a pair without a profile keeps "
+                                          'road_share', 0.0, 0.95)
     decisive_ratio: float = setting(1.0, 'moving camera: a vector is radial evidence '
                                          '(towards the FOE, slower than the road, standing in '
                                          "the path or the lane) only when its match's "

@@ -19,7 +19,7 @@ from .contact import ContactTimes, UNKNOWN_CONTACT
 from .detection_config import DetectionConfig
 from .images import lucas_kanade
 from .motion_cues import (expansion_contact_times, lane_feet, lane_ladder, LaneVectors,
-                          reads_contact, straight_from, WINDOW_SHARE)
+                          profiled, reads_contact, straight_from, WINDOW_SHARE)
 
 LK_WINDOW = 7  # px square: a car 15 px wide far ahead holds a few such windows
 LK_LEVELS = 2  # pyramid levels above the frame: the near road moves tens of px over a span
@@ -136,9 +136,13 @@ def across_level(start: np.ndarray, moved: np.ndarray, focus) -> float:
 
 def span_lane_vectors(start: np.ndarray, end: np.ndarray, cameras, focus, rate: float,
                       centre: float, span_s: float, frames: float, noise_px: float,
-                      height: int, read_at: float = 0.5) -> LaneTracks:
+                      height: int, read_at: float = 0.5, profile=None) -> LaneTracks:
     """
     Return the tracks from ``start`` to ``end`` (M, 2) px across a span as ``LaneTracks``.
+
+    Those where the road moves by at most ``LK_REACH`` over the span: beyond, Lucas-Kanade
+    cannot have followed the road, and a track that kept still there is as likely stuck as on
+    something keeping pace (the pairs' vectors read that near road).
 
     ``cameras``: the ``CameraMotion`` of every pair of the span; their rotational flow is taken
     out, and the flow each misplaces adds in full to the track's noise, with the tracks' level:
@@ -156,16 +160,23 @@ def span_lane_vectors(start: np.ndarray, end: np.ndarray, cameras, focus, rate: 
     midpoints at its own middle, read it on the whole; a span as long as the pool's has it at
     its middle, 0.5. The pooling's two models hold across the span without a first-order
     error (over 0.2 s at 100 km/h the road 10 m ahead grows by a half). Rows are the current
-    point's below ``focus``, columns right of ``centre``.
+    point's below ``focus``, columns right of ``centre``. ``profile``: the current pair's
+    ``road_profile``, on which the road is read at those rows (None: the flat road).
     """
     focus = np.asarray(focus, np.float64)
-    midpoints = 0.5 * (start + end)
-    rotation = sum(camera.rotational_flow(midpoints) for camera in cameras)
     span_focus = first_focus(cameras, focus)
+    midpoints = 0.5 * (start + end)
+    # where the translation alone took each point
+    derotated = end - sum(camera.rotational_flow(midpoints) for camera in cameras)
+    radius = np.hypot(*(derotated - span_focus).T)
+    road = rate * (start[:, 1] - span_focus[1]) * radius * frames
+    # where the road moves further over the span than Lucas-Kanade follows (the near road), a
+    # track that kept still may be one that stuck on it: none is read there
+    followed = road <= LK_REACH
+    start, end, midpoints, derotated, radius, road = (
+        values[followed] for values in (start, end, midpoints, derotated, radius, road))
     misplaced = sum(camera.misplaced_share * camera.focal_flow_px(midpoints)
                     for camera in cameras)
-    derotated = end - rotation  # where the translation alone took each point
-    radius = np.hypot(*(derotated - span_focus).T)
     outward = (derotated - span_focus) / np.maximum(radius, 1e-9)[:, None]
     radial = np.einsum('ij,ij->i', derotated - start, outward)
     level = max(noise_px, across_level(start, derotated - start, span_focus))
@@ -174,10 +185,9 @@ def span_lane_vectors(start: np.ndarray, end: np.ndarray, cameras, focus, rate: 
         size=0, index=np.zeros(0, int), rows_below=end[:, 1] - focus[1],
         offset=end[:, 0] - centre,
         radius=(1.0 - read_at) * radius + read_at * np.hypot(*(start - span_focus).T),
-        radial=radial * per_s,
-        road=rate * (start[:, 1] - span_focus[1]) * radius * frames * per_s,
+        radial=radial * per_s, road=profiled(end[:, 1] - focus[1], road, profile) * per_s,
         noise=np.hypot(level, misplaced) * per_s, road_rate=rate * frames * per_s,
-        ladder=lane_ladder(height, focus), current=True)
+        ladder=lane_ladder(height, focus), current=True, profiled=profile is not None)
     return LaneTracks(vectors, start, end, derotated - start, tuple(span_focus), span_s,
                       float(focus[1]))
 
@@ -185,7 +195,7 @@ def span_lane_vectors(start: np.ndarray, end: np.ndarray, cameras, focus, rate: 
 def tracked_lane_vectors(earlier: np.ndarray, current: np.ndarray, cameras, focus,
                          rate: float, centre: float, slope: float, span_s: float,
                          frames: float, config: DetectionConfig, bend: float = 0.0,
-                         read_at: float = 0.5) -> Optional[LaneTracks]:
+                         read_at: float = 0.5, profile=None) -> Optional[LaneTracks]:
     """
     Return the ego lane's corners of ``earlier`` tracked into ``current`` (``LaneTracks``).
 
@@ -193,15 +203,16 @@ def tracked_lane_vectors(earlier: np.ndarray, current: np.ndarray, cameras, focu
     expansion per frame and per px below the focus (``road_rate``); ``centre`` and ``slope``:
     the straight lane's centre column and half-width per row below the focus, px; ``span_s``
     and ``frames``: the time and the frames between the two frames; ``bend``: the ego path's
-    ``path_bend``; ``read_at``: the fraction of the span where the lane pool's centre lies
-    (``span_lane_vectors``). Corners are taken where a window of the lane pooling is read
-    (``lane_region``, where the span's rotation had that lane in ``earlier``), tracked by
-    pyramidal Lucas-Kanade from where the rotation took them, and back; a track that does not
+    ``path_bend``; ``read_at``: the fraction of the span where the lane pool's centre lies;
+    ``profile``: the current pair's ``road_profile`` (both ``span_lane_vectors``). Corners are
+    taken where a window of the lane pooling is read (``lane_region``, where the span's
+    rotation had that lane in ``earlier``), tracked by pyramidal Lucas-Kanade from where the
+    rotation took them, and back; a track that does not
     come back to within ``moving_sigmas`` of the field's noise levels of its start is lost, and
     the median round trip of the others over sqrt 2 (at least the field's noise, which holds
     the camera model's error) is the least noise of each (``span_lane_vectors``). None without a
     camera model for every pair, a road rate, a span, a finite focus, ``lane_corners`` or a
-    window to read (a turn), or a corner tracked.
+    window to read (a turn), or a corner tracked where the road can be followed.
     """
     if not (cameras and all(camera is not None for camera in cameras)
             and np.isfinite(rate) and rate > 0 and span_s > 0 and frames > 0
@@ -253,5 +264,6 @@ def tracked_lane_vectors(earlier: np.ndarray, current: np.ndarray, cameras, focu
         return None
     # one way's error: the round trip's over sqrt 2, its median over the tracks kept
     level = max(float(np.median(round_trip[kept])) / np.sqrt(2.0), field_noise)
-    return span_lane_vectors(start[kept], ahead[kept], cameras, focus, rate, centre, span_s,
-                             frames, level, height, read_at)
+    tracks = span_lane_vectors(start[kept], ahead[kept], cameras, focus, rate, centre, span_s,
+                               frames, level, height, read_at, profile)
+    return tracks if len(tracks.start) else None

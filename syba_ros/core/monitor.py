@@ -27,7 +27,7 @@ from .images import Gray8, resize_matrix, shrink, shrink_factors, to_gray
 from .lane_tracks import tracked_lane_vectors
 from .motion_cues import (box_contact_times, decisive_matches, lane_vectors, path_bend,
                           path_yaw_px, radial_terms, RadialChains, reads_contact, ResidualChains,
-                          road_rate, translates)
+                          road_profile, road_rate, translates)
 from .motion_field import MotionField
 from .timing import FrameClock, RecentMedian, RecentValues
 from .tracking import Tracker, TrackerConfig
@@ -301,11 +301,15 @@ class SurroundMonitor:
             bend = path_bend(self._path_yaw.update(
                 stamp_ns, path_yaw_px(camera, self.detection_config) / baseline,
                 self._clock.period_s), self._road)
-            recent = self._pool_lane(lane_vectors(field, camera, focus, road, centre, pair_s,
-                                                  self.detection_config)
-                                     if self.config.lane_ttc_s > 0 else None, stamp_ns)
+            profile = road_profile(field, camera, focus, measured, centre, slope,
+                                   self.detection_config)
+            recent = self._pool_lane(
+                lane_vectors(field, camera, focus, road, centre, pair_s, self.detection_config,
+                             profile)
+                if self.config.lane_ttc_s > 0 else None, stamp_ns)
             if recent and len(recent) > 1 and self.config.lane_corners > 0:
-                recent = self._track_lane(recent, gray, focus, centre, slope, bend, pair_s)
+                recent = self._track_lane(recent, gray, focus, centre, slope, bend, pair_s,
+                                          profile)
             lane = (recent, slope, centre, bend) if recent else None
             # a camera that only turns has no focus to chain radial motion on
             radial_pairs = self._span_pairs(self.config.radial_span_s, pair_s)
@@ -415,7 +419,7 @@ class SurroundMonitor:
         return False
 
     def _track_lane(self, recent: list, gray, focus, centre: float, slope: float,
-                    bend: float, pair_s: float) -> list:
+                    bend: float, pair_s: float, profile=None) -> list:
         """
         Return the lane pool with its corners tracked across ``lane_track_s``, before its last.
 
@@ -424,7 +428,7 @@ class SurroundMonitor:
         ``difference_span``) have a camera model; its tracks are read where the pool's centre
         lies in it (``tracked_lane_vectors``). ``centre``, ``slope``, ``bend``: the straight
         lane's centre column, its half-width per row below the focus, the ego path's
-        ``path_bend``; ``pair_s``: this pair's span, s.
+        ``path_bend``; ``pair_s``: this pair's span, s; ``profile``: its ``road_profile``.
         """
         pairs = max(len(recent), self._span_pairs(self.config.lane_track_s, pair_s,
                                                   MAX_TRACK_PAIRS))
@@ -437,7 +441,7 @@ class SurroundMonitor:
         self._lane_tracks = tracked_lane_vectors(
             span[0][0], gray, [camera for _, _, camera, _ in span], focus, self._road, centre,
             slope, frames * self._clock.period_s, frames, self.detection_config, bend,
-            1.0 - 0.5 * pooled / frames)
+            1.0 - 0.5 * pooled / frames, profile=profile)
         if self._lane_tracks is None:
             return recent
         return recent[:-1] + [self._lane_tracks.vectors, recent[-1]]

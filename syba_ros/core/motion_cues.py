@@ -580,14 +580,79 @@ def road_rate(field: MotionField, camera, focus, config: DetectionConfig) -> flo
     """
     if not translates(camera, config):
         return float('nan')
-    rows_below, radius = _about_focus(field, focus)
-    radial = np.nan_to_num(camera.radial_px)
-    measured = (camera.inliers & (rows_below > 0.05 * field.image_size[1])
-                & (radial > config.moving_sigmas * camera.noise_px))
+    rows_below, rates, measured = _static_rates(field, camera, focus, config)
+    measured &= rows_below > ROAD_FROM * field.image_size[1]
     if measured.sum() < config.expansion_vectors:
         return float('nan')
-    rates = radial[measured] / np.maximum(radius[measured], 1e-9) / rows_below[measured]
-    return float(np.percentile(rates, 25))
+    return float(np.percentile(rates[measured], ROAD_PERCENTILE))
+
+
+ROAD_FROM = 0.05  # of the image height below the focus: where ``road_rate`` reads the road
+ROAD_PERCENTILE = 25  # of the static points' rates: the road is their lower bound
+PROFILE_FROM = 0.02  # of the image height below the focus: the top of ``road_profile``'s bands
+PROFILE_STEP = 1.25  # ratio between the rows that bound one of its bands
+ADJACENT_LANES = 3.0  # the road's profile is read out to this many of the ego lane's
+# half-widths from its centre: the lane and one more on either side
+
+
+def _static_rates(field: MotionField, camera, focus, config: DetectionConfig) -> tuple:
+    """
+    Return every vector's rows below the focus, its rate c_i and whether it is measured.
+
+    ((N,) px, (N,) its radial motion per px from the focus and per row below it, (N,) bool: an
+    inlier below the focus whose radial motion exceeds ``moving_sigmas`` of the camera model's
+    noise levels).
+    """
+    rows_below, radius = _about_focus(field, focus)
+    radial = np.nan_to_num(camera.radial_px)
+    measured = (camera.inliers & (rows_below > 0)
+                & (radial > config.moving_sigmas * camera.noise_px))
+    rates = radial / np.maximum(radius, 1e-9) / np.maximum(rows_below, 1e-9)
+    return rows_below, rates, measured
+
+
+def road_profile(field: MotionField, camera, focus, rate: float, centre: float, slope: float,
+                 config: DetectionConfig):
+    """
+    Return the road's rate by row as shares of the pair's: ((K,) rows below the focus, (K,)).
+
+    None when the field cannot say. A road that rises ahead (a sag) is nearer than the flat
+    road at its rows and expands faster there, one that falls away (a crest) slower: its rate
+    c varies with the row. Read as ``road_rate`` reads the whole road (the lower quartile of
+    the measured static points' c_i), on the lanes either side of the ego lane (``centre``:
+    its column ahead, ``slope``: its half-width per row below the focus, px; the road's
+    surface out to ``ADJACENT_LANES`` times that half-width: a grade spans the road's width,
+    what stands in the ego lane must not shape the road it is judged against, and the static
+    things on the verge beyond, nearer than the road at their rows, would raise it), in bands
+    of rows ``PROFILE_STEP`` apart from ``PROFILE_FROM`` of the height below the focus down,
+    each with at least ``expansion_vectors`` of them, at the band's median row; as the share
+    of ``rate``, the pair's ``road_rate``, within the ``road_share`` band the flat road's model
+    allows. A flat road reads 1 in every band; a sag's far bands more.
+    """
+    if not rate > 0:  # False for nan
+        return None
+    rows_below, rates, measured = _static_rates(field, camera, focus, config)
+    column = np.abs(field.prev_points[:, 0] - centre)
+    measured &= (column > slope * rows_below) & (column <= ADJACENT_LANES * slope * rows_below)
+    top = PROFILE_FROM * field.image_size[1]
+    if not measured.any() or not top > 0:
+        return None
+    rows, shares = [], []
+    while top <= rows_below[measured].max():
+        band = measured & (rows_below >= top) & (rows_below < top * PROFILE_STEP)
+        if band.sum() >= config.expansion_vectors:
+            rows.append(float(np.median(rows_below[band])))
+            shares.append(float(np.percentile(rates[band], ROAD_PERCENTILE)) / rate)
+        top *= PROFILE_STEP
+    if not rows:
+        return None
+    share = max(config.road_share, 1e-9)
+    return np.array(rows), np.clip(shares, share, 1.0 / share)
+
+
+def profiled(rows_below: np.ndarray, road: np.ndarray, profile) -> np.ndarray:
+    """Return the road's motion ``road`` at ``rows_below`` on a ``road_profile`` (None: flat)."""
+    return road if profile is None else road * np.interp(rows_below, *profile)
 
 
 def _about_focus(field: MotionField, focus) -> tuple:
@@ -633,7 +698,7 @@ def slower_than_road(field: MotionField, camera, focus, rate: float, chained: np
     radial, expected = chained[:, ROAD_RADIAL], chained[:, ROAD]
     limit = chained_limit(chained, config, road=True)
     return (camera.usable & np.isfinite(camera.radial_px)
-            & (rows_below > 0.05 * field.image_size[1]) & (expected > 2 * limit)
+            & (rows_below > ROAD_FROM * field.image_size[1]) & (expected > 2 * limit)
             & (radial < config.road_share * expected - limit))
 
 
@@ -688,6 +753,7 @@ class LaneVectors:
     road_rate: float  # the road's expansion per second and per px below the focus
     ladder: tuple  # (first, last) foot rows below the focus the windows reach down to, px
     current: bool = False  # seen where they are now (tracked into the current frame)
+    profiled: bool = False  # ``road`` read on the pair's ``road_profile`` (not the flat road)
 
 
 def path_bend(yaw_px: float, rate: float) -> float:
@@ -718,12 +784,14 @@ def path_yaw_px(camera, config: DetectionConfig) -> float:
 
 
 def lane_vectors(field: MotionField, camera, focus, rate: float, centre: float, pair_s: float,
-                 config: DetectionConfig) -> Optional[LaneVectors]:
+                 config: DetectionConfig,
+                 profile: Optional[tuple] = None) -> Optional[LaneVectors]:
     """
     Return a pair's ``LaneVectors`` (None without a road rate or a known pair span).
 
     ``rate``: the pair's ``road_rate``; ``centre``: the lane's centre column ahead of a straight
-    drive, px; ``pair_s``: the time the pair spans.
+    drive, px; ``pair_s``: the time the pair spans; ``profile``: its ``road_profile``, on which
+    the road's motion is read (None: the flat road).
     """
     if not np.isfinite(rate) or rate <= 0 or not pair_s > 0:
         return None
@@ -736,8 +804,10 @@ def lane_vectors(field: MotionField, camera, focus, rate: float, centre: float, 
     height = field.image_size[1]
     return LaneVectors(len(field), index, rows_below[index],
                        field.prev_points[index, 0] - centre, radius[index],
-                       radial[index] * per_s, road[index] * per_s,
-                       noise[index] * per_s, rate * per_s, lane_ladder(height, focus))
+                       radial[index] * per_s,
+                       profiled(rows_below[index], road[index], profile) * per_s,
+                       noise[index] * per_s, rate * per_s, lane_ladder(height, focus),
+                       profiled=profile is not None)
 
 
 def lane_ladder(height: int, focus) -> tuple:
@@ -782,10 +852,12 @@ def standing_in_lane(recent, slope: float, config: DetectionConfig, bend: float 
     A turning car's path leaves the straight lane near the focus (``bend`` / F off its centre at
     the depth of row F): windows, and evidence standing (see below), above the row where it
     leaves half the lane's half-width are not read (a turn heads for what its path passes by).
-    Its vectors, over the pairs pooled, are fitted two ways: as road (each within the flat-road
-    band of ``road_share`` about the road's motion at its own row, ``road_rate``) and as one
-    upright surface closing in (radial motion s r about the focus, one s for all: constant time
-    to contact over the pool). The window stands when the upright fit explains its vectors
+    Its vectors, over the pairs pooled, are fitted two ways: as road (each within a band about
+    the road's motion at its own row: ``road_rate`` shaped by its pair's ``road_profile``, so
+    that a sag ahead is road, within ``lane_road_share``, the band need only hold the profile's
+    error; where a pair had no profile, the flat road within ``road_share``) and as one
+    upright surface closing in (radial motion s r about the focus, one s for all: constant
+    time to contact over the pool). The window stands when the upright fit explains its vectors
     better by ``moving_sigmas`` noise levels (a likelihood ratio, each vector's part truncated
     at ``moving_sigmas`` noise levels, s fitted on the vectors within that of the window's median
     rate), and s is ``moving_sigmas`` standard errors above 1 / ``lane_ttc_s`` (what is reached
@@ -825,7 +897,10 @@ def standing_in_lane(recent, slope: float, config: DetectionConfig, bend: float 
         'rows_below', 'offset', 'radius', 'radial', 'road', 'noise', 'now'))
     column = np.abs(offset)
     latest_at = order - (len(order) - len(latest.radial))  # index into latest, < 0: earlier
-    share = max(config.road_share, 1e-9)
+    # the band about the road: narrower where a pair read it on its profile
+    share = np.maximum(np.concatenate([
+        np.full(len(pair.radial), config.lane_road_share if pair.profiled else config.road_share)
+        for pair in recent])[order], 1e-9)
     off_road = np.maximum.reduce([np.zeros(len(radial)), radial - road / share,
                                   share * road - radial])
     least_closing = 1.0 / config.lane_ttc_s
