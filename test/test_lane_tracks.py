@@ -101,6 +101,13 @@ def test_a_span_is_read_exactly_as_the_road_and_an_upright_surface_move_across_i
     assert (grown[followed] > 1.3).any()  # the near road: first order would be far off there
     np.testing.assert_allclose(road.rows_below, turned_end[followed, 1] - turned_focus[1])
     np.testing.assert_allclose(road.offset, turned_end[followed, 0] - FOCUS[0])
+    assert not road.profiled
+    # read on a profile (the road 1.5 times the flat road's at every row): its road is that
+    faster = span_lane_vectors(start, turned_end, [camera(shift)] * FRAMES, turned_focus, rate,
+                               FOCUS[0], SPAN_S, FRAMES, 0.1, 360,
+                               profile=(np.array([0.0, 200.0]), np.array([1.5, 1.5]))).vectors
+    np.testing.assert_allclose(faster.road, 1.5 * road.road)
+    assert faster.profiled
     # read about the current focus, the turn's 4 px would pass for expansion
     unturned = span_lane_vectors(start, turned_end, [camera(shift)] * FRAMES, np.array(FOCUS),
                                  rate, FOCUS[0], SPAN_S, FRAMES, 0.1, 360)
@@ -365,11 +372,18 @@ def test_a_turning_view_keeps_its_tracks_and_the_lane_they_follow():
 
 
 def test_no_tracks_without_a_road_rate_a_span_or_corners_to_track():
-    """Test the cases that give no tracks: no road rate, no span, the option off, a blank frame."""
+    """
+    Test the cases that give no tracks.
+
+    No road rate, no span, the option off, a blank frame, a road moving beyond the tracker's
+    reach at every corner.
+    """
     identity = np.eye(3)
     assert tracks(identity, float('nan')) is None
     assert tracks(identity, 0.0) is None
     assert tracks(identity, 7.6e-4, config=DetectionConfig(lane_corners=0)) is None
+    # a road so fast that it moves beyond what Lucas-Kanade follows at every corner
+    assert tracks(identity, 10.0) is None
     blank = np.full((360, 640), 128, np.uint8)
     assert tracked_lane_vectors(blank, blank, [camera()], FOCUS, 7.6e-4, FOCUS[0], SLOPE, 0.04,
                                 1, DetectionConfig(lane_corners=100)) is None

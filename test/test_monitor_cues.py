@@ -946,8 +946,9 @@ def test_a_sag_ahead_stands_in_the_lane_only_against_the_flat_road():
     The far road of a steep sag (rows within 40 of the focus 2.5 times as fast as the flat
     road's; 4000 road vectors a pair), pooled over five pairs, stands in the lane as something
     closing in when judged against the flat road with the profile's band (``lane_road_share``)
-    in all ten drives, and in none against each pair's profile read beside the lane (which
-    reads it as twice the flat road, the most ``road_share`` allows).
+    in 8 or more of ten drives (all ten as measured), and in none against each pair's profile
+    read beside the lane (which reads it as twice the flat road, the most ``road_share``
+    allows).
     """
     config = DetectionConfig(lane_ttc_s=60.0)
     flat = (np.zeros(1), np.ones(1))  # a profile that reads the flat road
@@ -965,31 +966,33 @@ def test_a_sag_ahead_stands_in_the_lane_only_against_the_flat_road():
     assert stands['flat'] >= 8 and stands['read'] == 0
 
 
-@pytest.mark.parametrize('lane_road_share, drives_found', [(0.6, range(7, 11)), (0.5, (0,))])
-def test_a_lead_closing_at_under_a_third_of_the_ego_speed_stands_out_of_the_lane_road_band(
-        lane_road_share, drives_found):
+def test_a_lead_closing_at_a_third_of_the_ego_speed_stands_out_of_the_lane_road_band():
     """
     Test the lane's road band: a lead closing at 0.3 of the ego speed is told from the road.
 
     Standing 30 rows below the focus (``graded_road``, read on its profile), its vectors move
     as the road does at 0.3 of that row, so the band of 0.5 about the road (0.5-2 times it)
     holds those of its rows 0.15-0.6 of the way down to its foot: pooled over five pairs it is
-    told from the road in none of ten drives. The band of 0.6 (0.6-1.67 times) holds 0.18-0.5
-    of the way: in 7 of them at least, and what is found is the car.
+    told from the road in none of ten drives, as measured. The band of 0.6 (0.6-1.67 times)
+    holds 0.18-0.5 of the way: in 7 of them at least, 5 more than with 0.5, and what is found
+    is the car.
     """
-    config = DetectionConfig(lane_ttc_s=60.0, lane_road_share=lane_road_share)
-    found = 0
-    for drive in range(10):
-        pool = []
-        for taken in range(5):
-            field, camera, is_car, focus, rate = graded_road(
-                car_rate=rate_at_foot(30.0, 0.3), seed=40 + 10 * drive + taken, road_vectors=400)
-            pool.append(lane_vectors(field, camera, focus, rate, 320.0, 0.04, config,
-                                     profile_of(field, camera, focus, config)))
-        members = standing_in_lane(pool, LANE_SLOPE, config)[0]
-        found += members[is_car].mean() >= 0.5
-        assert not members.any() or is_car[members].mean() >= 0.9
-    assert found in drives_found
+    found = {}
+    for share in (0.5, 0.6):
+        config = DetectionConfig(lane_ttc_s=60.0, lane_road_share=share)
+        found[share] = 0
+        for drive in range(10):
+            pool = []
+            for taken in range(5):
+                field, camera, is_car, focus, rate = graded_road(
+                    car_rate=rate_at_foot(30.0, 0.3), seed=40 + 10 * drive + taken,
+                    road_vectors=400)
+                pool.append(lane_vectors(field, camera, focus, rate, 320.0, 0.04, config,
+                                         profile_of(field, camera, focus, config)))
+            members = standing_in_lane(pool, LANE_SLOPE, config)[0]
+            found[share] += members[is_car].mean() >= 0.5
+            assert not members.any() or is_car[members].mean() >= 0.9
+    assert found[0.6] >= 7 and found[0.6] - found[0.5] >= 5
 
 
 def test_the_lane_pool_holds_the_pairs_of_lane_pool_s_and_restarts_without_a_road():

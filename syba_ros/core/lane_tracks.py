@@ -19,7 +19,7 @@ from .contact import ContactTimes, UNKNOWN_CONTACT
 from .detection_config import DetectionConfig
 from .images import lucas_kanade
 from .motion_cues import (expansion_contact_times, lane_feet, lane_ladder, LaneVectors,
-                          profiled, reads_contact, straight_from, WINDOW_SHARE)
+                          reads_contact, road_on_profile, straight_from, WINDOW_SHARE)
 
 LK_WINDOW = 7  # px square: a car 15 px wide far ahead holds a few such windows
 LK_LEVELS = 2  # pyramid levels above the frame: the near road moves tens of px over a span
@@ -161,7 +161,7 @@ def span_lane_vectors(start: np.ndarray, end: np.ndarray, cameras, focus, rate: 
     its middle, 0.5. The pooling's two models hold across the span without a first-order
     error (over 0.2 s at 100 km/h the road 10 m ahead grows by a half). Rows are the current
     point's below ``focus``, columns right of ``centre``. ``profile``: the current pair's
-    ``road_profile``, on which the road is read at those rows (None: the flat road).
+    ``road_profile``, on which the road is read at those current rows (None: the flat road).
     """
     focus = np.asarray(focus, np.float64)
     span_focus = first_focus(cameras, focus)
@@ -181,11 +181,11 @@ def span_lane_vectors(start: np.ndarray, end: np.ndarray, cameras, focus, rate: 
     radial = np.einsum('ij,ij->i', derotated - start, outward)
     level = max(noise_px, across_level(start, derotated - start, span_focus))
     per_s = 1.0 / span_s  # the span's motion as a rate per second
+    rows_below = end[:, 1] - focus[1]
     vectors = LaneVectors(
-        size=0, index=np.zeros(0, int), rows_below=end[:, 1] - focus[1],
-        offset=end[:, 0] - centre,
+        size=0, index=np.zeros(0, int), rows_below=rows_below, offset=end[:, 0] - centre,
         radius=(1.0 - read_at) * radius + read_at * np.hypot(*(start - span_focus).T),
-        radial=radial * per_s, road=profiled(end[:, 1] - focus[1], road, profile) * per_s,
+        radial=radial * per_s, road=road_on_profile(rows_below, road, profile) * per_s,
         noise=np.hypot(level, misplaced) * per_s, road_rate=rate * frames * per_s,
         ladder=lane_ladder(height, focus), current=True, profiled=profile is not None)
     return LaneTracks(vectors, start, end, derotated - start, tuple(span_focus), span_s,
@@ -207,8 +207,8 @@ def tracked_lane_vectors(earlier: np.ndarray, current: np.ndarray, cameras, focu
     ``profile``: the current pair's ``road_profile`` (both ``span_lane_vectors``). Corners are
     taken where a window of the lane pooling is read (``lane_region``, where the span's
     rotation had that lane in ``earlier``), tracked by pyramidal Lucas-Kanade from where the
-    rotation took them, and back; a track that does not
-    come back to within ``moving_sigmas`` of the field's noise levels of its start is lost, and
+    rotation took them, and back; a track that does not come back to within
+    ``moving_sigmas`` of the field's noise levels of its start is lost, and
     the median round trip of the others over sqrt 2 (at least the field's noise, which holds
     the camera model's error) is the least noise of each (``span_lane_vectors``). None without a
     camera model for every pair, a road rate, a span, a finite focus, ``lane_corners`` or a

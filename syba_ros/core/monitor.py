@@ -301,8 +301,9 @@ class SurroundMonitor:
             bend = path_bend(self._path_yaw.update(
                 stamp_ns, path_yaw_px(camera, self.detection_config) / baseline,
                 self._clock.period_s), self._road)
-            profile = road_profile(field, camera, focus, measured, centre, slope,
-                                   self.detection_config)
+            profile = (road_profile(field, camera, focus, measured, centre, slope,
+                                    self.detection_config)
+                       if self.config.lane_ttc_s > 0 else None)
             recent = self._pool_lane(
                 lane_vectors(field, camera, focus, road, centre, pair_s, self.detection_config,
                              profile)

@@ -637,8 +637,8 @@ def road_profile(field: MotionField, camera, focus, rate: float, centre: float, 
     top = PROFILE_FROM * field.image_size[1]
     if not measured.any() or not top > 0:
         return None
-    rows, shares = [], []
-    while top <= rows_below[measured].max():
+    rows, shares, lowest = [], [], rows_below[measured].max()
+    while top <= lowest:
         band = measured & (rows_below >= top) & (rows_below < top * PROFILE_STEP)
         if band.sum() >= config.expansion_vectors:
             rows.append(float(np.median(rows_below[band])))
@@ -650,7 +650,7 @@ def road_profile(field: MotionField, camera, focus, rate: float, centre: float, 
     return np.array(rows), np.clip(shares, share, 1.0 / share)
 
 
-def profiled(rows_below: np.ndarray, road: np.ndarray, profile) -> np.ndarray:
+def road_on_profile(rows_below: np.ndarray, road: np.ndarray, profile) -> np.ndarray:
     """Return the road's motion ``road`` at ``rows_below`` on a ``road_profile`` (None: flat)."""
     return road if profile is None else road * np.interp(rows_below, *profile)
 
@@ -805,7 +805,7 @@ def lane_vectors(field: MotionField, camera, focus, rate: float, centre: float, 
     return LaneVectors(len(field), index, rows_below[index],
                        field.prev_points[index, 0] - centre, radius[index],
                        radial[index] * per_s,
-                       profiled(rows_below[index], road[index], profile) * per_s,
+                       road_on_profile(rows_below[index], road[index], profile) * per_s,
                        noise[index] * per_s, rate * per_s, lane_ladder(height, focus),
                        profiled=profile is not None)
 
