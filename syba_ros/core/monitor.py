@@ -301,13 +301,13 @@ class SurroundMonitor:
             bend = path_bend(self._path_yaw.update(
                 stamp_ns, path_yaw_px(camera, self.detection_config) / baseline,
                 self._clock.period_s), self._road)
-            profile = (road_profile(field, camera, focus, measured, centre, slope,
-                                    self.detection_config)
-                       if self.config.lane_ttc_s > 0 else None)
-            recent = self._pool_lane(
-                lane_vectors(field, camera, focus, road, centre, pair_s, self.detection_config,
-                             profile)
-                if self.config.lane_ttc_s > 0 else None, stamp_ns)
+            profile = vectors = None
+            if self.config.lane_ttc_s > 0:
+                profile = road_profile(field, camera, focus, measured, centre, slope,
+                                       self.detection_config)
+                vectors = lane_vectors(field, camera, focus, road, centre, pair_s,
+                                       self.detection_config, profile)
+            recent = self._pool_lane(vectors, stamp_ns)
             if recent and len(recent) > 1 and self.config.lane_corners > 0:
                 recent = self._track_lane(recent, gray, focus, centre, slope, bend, pair_s,
                                           profile)

@@ -887,20 +887,21 @@ def standing_in_lane(recent, slope: float, config: DetectionConfig, bend: float 
     # earlier pairs' (the car has grown since)
     pooled['now'] = np.concatenate([np.full(len(pair.radial), pair.current or pair is latest)
                                     for pair in recent])
+    # the band about the road: narrower where a pair read it on its profile
+    pooled['share'] = np.concatenate([
+        np.full(len(pair.radial), config.lane_road_share if pair.profiled else config.road_share)
+        for pair in recent])
     # A vector is in every window whose foot row is at least its entry row: the windows
     # nest, each the vectors up to its foot in this order.
     entry = np.maximum(pooled['rows_below'],
                        np.abs(pooled['offset']) / max(WINDOW_SHARE * slope, 1e-12))
     order = np.argsort(entry, kind='stable')
     entry = entry[order]
-    rows, offset, radius, radial, road, noise, now = (pooled[name][order] for name in (
-        'rows_below', 'offset', 'radius', 'radial', 'road', 'noise', 'now'))
+    rows, offset, radius, radial, road, noise, now, share = (pooled[name][order] for name in (
+        'rows_below', 'offset', 'radius', 'radial', 'road', 'noise', 'now', 'share'))
     column = np.abs(offset)
     latest_at = order - (len(order) - len(latest.radial))  # index into latest, < 0: earlier
-    # the band about the road: narrower where a pair read it on its profile
-    share = np.maximum(np.concatenate([
-        np.full(len(pair.radial), config.lane_road_share if pair.profiled else config.road_share)
-        for pair in recent])[order], 1e-9)
+    share = np.maximum(share, 1e-9)
     off_road = np.maximum.reduce([np.zeros(len(radial)), radial - road / share,
                                   share * road - radial])
     least_closing = 1.0 / config.lane_ttc_s
